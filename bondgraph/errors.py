@@ -1,0 +1,108 @@
+"""Domain exceptions and the located problem record shared by every stage.
+
+Every message a user sees points at a place in a model file: ``file:line:col``,
+1-based, as compilers and linters print them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["Location", "Problem", "HybondError", "ModelError", "CausalityError",
+           "DerivationError", "SimulationError", "ScenarioError"]
+
+
+@dataclass(frozen=True)
+class Location:
+    """A place in a source file (1-based line and column; None when unknown)."""
+
+    file: str | None = None
+    line: int | None = None
+    column: int | None = None
+
+    def __str__(self) -> str:
+        parts = [self.file or "<string>"]
+        if self.line is not None:
+            parts.append(str(self.line))
+            if self.column is not None:
+                parts.append(str(self.column))
+        return ":".join(parts)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One thing wrong with a model file.
+
+    Attributes
+    ----------
+    message : str
+        What is wrong, one line.
+    location : Location
+        Where it is.
+    hint : str or None
+        How to fix it, one line.
+    code : str or None
+        Stable identifier of the kind of problem (``"M201"``...).
+    """
+
+    message: str
+    location: Location = Location()
+    hint: str | None = None
+    code: str | None = None
+
+    @property
+    def file(self) -> str | None:
+        return self.location.file
+
+    @property
+    def line(self) -> int | None:
+        return self.location.line
+
+    @property
+    def column(self) -> int | None:
+        return self.location.column
+
+    def __str__(self) -> str:
+        text = f"{self.location}: {self.code + ' ' if self.code else ''}{self.message}"
+        if self.hint:
+            text += f" (hint: {self.hint})"
+        return text
+
+
+class HybondError(Exception):
+    """Base of every error hybond raises on purpose."""
+
+
+class ModelError(HybondError, ValueError):
+    """A model file (or model built in Python) is invalid.
+
+    Carries *every* problem found, not just the first, in ``problems``.
+    """
+
+    def __init__(self, problems: list[Problem] | Problem | str):
+        if isinstance(problems, str):
+            problems = [Problem(problems)]
+        elif isinstance(problems, Problem):
+            problems = [problems]
+        self.problems: list[Problem] = list(problems)
+        super().__init__(self._text())
+
+    def _text(self) -> str:
+        if len(self.problems) == 1:
+            return str(self.problems[0])
+        return f"{len(self.problems)} problems:\n" + "\n".join(str(p) for p in self.problems)
+
+
+class CausalityError(HybondError):
+    """Causality makes the requested operation impossible (e.g. a causal conflict)."""
+
+
+class DerivationError(HybondError):
+    """The state-space model cannot be derived (singular loop, input derivatives...)."""
+
+
+class SimulationError(HybondError):
+    """A simulation cannot proceed (Zeno behaviour, unknown mode...)."""
+
+
+class ScenarioError(ModelError):
+    """A scenario file is invalid; same contract as :class:`ModelError`."""

@@ -1,0 +1,445 @@
+"""The in-memory bond graph: elements, bonds, parameters, modes and automaton.
+
+This module only *holds* a model; reading files lives in :mod:`bondgraph.loader`,
+algorithms (causality, derivation, simulation) are functions over a
+:class:`BondGraph` in their own modules, networkx style.
+
+Conventions
+-----------
+* A bond ``tail -> head`` carries positive power from ``tail`` to ``head``
+  (the half-arrow is drawn at ``head``).
+* Every name (element, bond, parameter, signal, mode) is a Python-style
+  identifier, except junction *types* ``"0"`` and ``"1"``. Element names and
+  parameter names live in separate namespaces (``R1`` may be both an element and
+  the parameter giving its value); detector and signal names share the
+  expression namespace with parameters and must not clash with them.
+* Order is meaningful and kept from the file: states follow the order of the
+  storage elements, inputs the order of the (unmodulated) sources then
+  ``signals``, outputs the order of the detectors.
+* Element values are sympy expressions over :attr:`Parameter.symbol`. A literal
+  number given for an R, C, I, TF or GY becomes an *implicit* parameter named
+  after the element, so derived matrices stay symbolic.
+* Source values (``Se``, ``Sf``, unmodulated ``MSe``/``MSf``) are the nominal value
+  of the input named after the element; a modulated source's value is an
+  expression over parameters, detector names (outputs) and signals.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import networkx as nx
+import sympy
+
+from .errors import Location, ModelError, Problem
+
+__all__ = [
+    "ELEMENT_TYPES", "SOURCE_TYPES", "STORAGE_TYPES", "JUNCTION_TYPES",
+    "DETECTOR_TYPES", "TWO_PORT_TYPES", "Parameter", "Element", "Bond", "Signal",
+    "Mode", "Guard", "Transition", "Automaton", "BondGraph", "DEFAULT_MODE",
+    "symbol", "make_bonds", "resolve_parameter_values",
+]
+
+SOURCE_TYPES = frozenset({"Se", "Sf", "MSe", "MSf"})
+STORAGE_TYPES = frozenset({"C", "I"})
+JUNCTION_TYPES = frozenset({"0", "1"})
+DETECTOR_TYPES = frozenset({"De", "Df"})
+TWO_PORT_TYPES = frozenset({"TF", "GY"})
+ONE_PORT_TYPES = SOURCE_TYPES | STORAGE_TYPES | {"R"}
+ELEMENT_TYPES = ONE_PORT_TYPES | TWO_PORT_TYPES | JUNCTION_TYPES | DETECTOR_TYPES
+
+#: Name of the single mode of a model file without ``modes:``.
+DEFAULT_MODE = "default"
+
+
+def symbol(name: str) -> sympy.Symbol:
+    """The sympy symbol hybond uses for a parameter, output or signal name."""
+    return sympy.Symbol(name, real=True)
+
+
+@dataclass(frozen=True, eq=False)
+class Parameter:
+    """A named model parameter.
+
+    Attributes
+    ----------
+    name : str
+    symbol : sympy.Symbol
+    expr : sympy.Expr
+        Its definition: a number, or an expression over other parameters'
+        symbols (a *derived* parameter such as ``Rh = R/(rho*g)``).
+    value : float
+        Numeric value, every reference resolved.
+    unit, description : str or None
+    implicit : bool
+        Created by the loader for a literal element value.
+    """
+
+    name: str
+    symbol: sympy.Symbol
+    expr: sympy.Expr
+    value: float
+    unit: str | None = None
+    description: str | None = None
+    implicit: bool = False
+    location: Location = Location()
+
+    @property
+    def derived(self) -> bool:
+        return not self.expr.is_Number
+
+
+@dataclass(frozen=True, eq=False)
+class Element:
+    """A bond-graph element (node of :attr:`BondGraph.graph`).
+
+    Attributes
+    ----------
+    name : str
+    type : str
+        One of :data:`ELEMENT_TYPES`.
+    value : sympy.Expr or None
+        See the module conventions. None for junctions, detectors and
+        unmodulated sources without a nominal value (taken as 0).
+    switch : bool
+        Junctions only: can be turned off per mode.
+    pos : tuple of float or None
+        Optional drawing position hint ``(x, y)``.
+    """
+
+    name: str
+    type: str
+    value: sympy.Expr | None = None
+    switch: bool = False
+    unit: str | None = None
+    description: str | None = None
+    pos: tuple[float, float] | None = None
+    location: Location = Location()
+
+    @property
+    def is_junction(self) -> bool:
+        return self.type in JUNCTION_TYPES
+
+    @property
+    def is_source(self) -> bool:
+        return self.type in SOURCE_TYPES
+
+    @property
+    def is_storage(self) -> bool:
+        return self.type in STORAGE_TYPES
+
+    @property
+    def is_detector(self) -> bool:
+        return self.type in DETECTOR_TYPES
+
+    @property
+    def label(self) -> str:
+        """Label as drawn: ``Se:U``, ``R:Ra``, ``1``, ``0``..."""
+        return self.type if self.is_junction else f"{self.type}:{self.name}"
+
+
+@dataclass(frozen=True, eq=False)
+class Bond:
+    """A power bond from ``tail`` to ``head`` (positive power in that direction).
+
+    ``index`` is the bond's 0-based position in the file; ``name`` is the name
+    given in the file or ``b<index+1>``.
+    """
+
+    name: str
+    tail: str
+    head: str
+    index: int
+    location: Location = Location()
+
+    def other(self, element: str) -> str:
+        """The element at the other end from ``element``."""
+        if element == self.tail:
+            return self.head
+        if element == self.head:
+            return self.tail
+        raise KeyError(f"{element!r} is not an end of bond {self.name!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class Signal:
+    """An external signal (an input not tied to a source element)."""
+
+    name: str
+    unit: str | None = None
+    description: str | None = None
+    location: Location = Location()
+
+    @property
+    def symbol(self) -> sympy.Symbol:
+        return symbol(self.name)
+
+
+@dataclass(frozen=True, eq=False)
+class Mode:
+    """A mode of a switched model: the switched junctions that are off in it."""
+
+    name: str
+    off: tuple[str, ...] = ()
+    description: str | None = None
+    location: Location = Location()
+
+
+@dataclass(frozen=True, eq=False)
+class Guard:
+    """A transition condition over outputs, e.g. ``l >= 1.5 and i < 3``.
+
+    Attributes
+    ----------
+    text : str
+        As written in the file.
+    expr : sympy.Basic
+        A sympy boolean (``Relational``, ``And``, ``Or``, ``Not``) over the
+        output symbols.
+    """
+
+    text: str
+    expr: sympy.Basic
+    location: Location = Location()
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """Names of the outputs the guard reads, sorted."""
+        return tuple(sorted(s.name for s in self.expr.free_symbols))
+
+    def relations(self) -> list[sympy.Rel]:
+        """The relational atoms, for root finding on ``lhs - rhs``."""
+        return sorted(self.expr.atoms(sympy.Rel), key=sympy.default_sort_key)
+
+    def compile(self, output_names: Sequence[str]) -> Callable[..., bool]:
+        """A fast ``f(y) -> bool`` where ``y`` is a vector in ``output_names`` order."""
+        syms = [symbol(n) for n in output_names]
+        fn = sympy.lambdify([syms], self.expr, modules="numpy")
+        return lambda y: bool(fn(y))
+
+    def evaluate(self, values: Mapping[str, float]) -> bool:
+        """Truth value for the outputs in ``values`` (name -> number)."""
+        subs = {symbol(k): v for k, v in values.items()}
+        return bool(self.expr.subs(subs))
+
+
+@dataclass(frozen=True, eq=False)
+class Transition:
+    """An automaton edge ``source -> target`` taken when ``guard`` holds."""
+
+    source: str
+    target: str
+    guard: Guard
+    location: Location = Location()
+
+
+@dataclass(frozen=True, eq=False)
+class Automaton:
+    """The hybrid automaton driving the discrete state (mode)."""
+
+    initial: str
+    transitions: tuple[Transition, ...] = ()
+    location: Location = Location()
+
+    def transitions_from(self, mode: str) -> list[Transition]:
+        return [t for t in self.transitions if t.source == mode]
+
+
+@dataclass(eq=False)
+class BondGraph:
+    """A validated bond graph with its modes and automaton.
+
+    Build it with :func:`bondgraph.load` / :func:`bondgraph.loads`, or directly
+    from the parts (the constructor checks only structure: names and bond ends
+    exist; :func:`bondgraph.validate` does the full checks the loader does).
+
+    Attributes
+    ----------
+    name : str
+    parameters : dict of str to Parameter, file order
+    elements : dict of str to Element, file order
+    bonds : list of Bond, file order
+    signals : dict of str to Signal
+    modes : dict of str to Mode
+        Never empty: a model without ``modes:`` has the single mode
+        :data:`DEFAULT_MODE` with nothing off. Iterating gives the mode names
+        in file order.
+    automaton : Automaton or None
+    graph : networkx.DiGraph
+        Nodes are element names (attribute ``element``), edges ``tail -> head``
+        (attribute ``bond``).
+    source : str or None
+        Path of the file it was read from.
+    """
+
+    name: str
+    elements: dict[str, Element]
+    bonds: list[Bond]
+    parameters: dict[str, Parameter] = field(default_factory=dict)
+    signals: dict[str, Signal] = field(default_factory=dict)
+    modes: dict[str, Mode] = field(default_factory=dict)
+    automaton: Automaton | None = None
+    description: str | None = None
+    source: str | None = None
+    location: Location = Location()
+
+    def __post_init__(self) -> None:
+        if isinstance(self.elements, (list, tuple)):
+            self.elements = {e.name: e for e in self.elements}
+        if isinstance(self.parameters, (list, tuple)):
+            self.parameters = {p.name: p for p in self.parameters}
+        if isinstance(self.signals, (list, tuple)):
+            self.signals = {s.name: s for s in self.signals}
+        if isinstance(self.modes, (list, tuple)):
+            self.modes = {m.name: m for m in self.modes}
+        if not self.modes:
+            self.modes = {DEFAULT_MODE: Mode(DEFAULT_MODE)}
+        self.bonds = list(self.bonds)
+        problems = [Problem(f"bond {b.name!r} names unknown element {end!r}", b.location)
+                    for b in self.bonds for end in (b.tail, b.head) if end not in self.elements]
+        if problems:
+            raise ModelError(problems)
+        g = nx.DiGraph(name=self.name)
+        for e in self.elements.values():
+            g.add_node(e.name, element=e, type=e.type)
+        for b in self.bonds:
+            g.add_edge(b.tail, b.head, bond=b, name=b.name)
+        self.graph = g
+
+    # -- look-ups ---------------------------------------------------------
+    @cached_property
+    def _bond_by_name(self) -> dict[str, Bond]:
+        return {b.name: b for b in self.bonds}
+
+    @cached_property
+    def _bonds_by_element(self) -> dict[str, list[Bond]]:
+        out: dict[str, list[Bond]] = {n: [] for n in self.elements}
+        for b in self.bonds:
+            out[b.tail].append(b)
+            out[b.head].append(b)
+        return out
+
+    def bond(self, name: str) -> Bond:
+        return self._bond_by_name[name]
+
+    def bonds_of(self, element: str) -> list[Bond]:
+        """Bonds attached to ``element``, in file order."""
+        return self._bonds_by_element[element]
+
+    def elements_of_type(self, *types: str) -> list[Element]:
+        return [e for e in self.elements.values() if e.type in types]
+
+    # -- ordered views the derivation relies on ---------------------------
+    @property
+    def storage_elements(self) -> list[Element]:
+        """C and I elements in file order (candidate states)."""
+        return self.elements_of_type("C", "I")
+
+    @property
+    def detectors(self) -> list[Element]:
+        return self.elements_of_type("De", "Df")
+
+    @property
+    def outputs(self) -> list[str]:
+        """Output names (detector names), file order."""
+        return [e.name for e in self.detectors]
+
+    def is_modulated(self, element: Element | str) -> bool:
+        """True for an MSe/MSf whose value reads outputs or signals."""
+        e = self.elements[element] if isinstance(element, str) else element
+        if e.type not in ("MSe", "MSf") or e.value is None:
+            return False
+        params = {p.symbol for p in self.parameters.values()}
+        return bool(e.value.free_symbols - params)
+
+    @property
+    def input_sources(self) -> list[Element]:
+        """Sources that are inputs u: Se, Sf and unmodulated MSe/MSf, file order."""
+        return [e for e in self.elements.values() if e.is_source and not self.is_modulated(e)]
+
+    @property
+    def inputs(self) -> list[str]:
+        """Input names: input sources (by element name), then signals."""
+        return [e.name for e in self.input_sources] + list(self.signals)
+
+    @property
+    def switches(self) -> list[str]:
+        """Switched junctions, file order."""
+        return [e.name for e in self.elements.values() if e.is_junction and e.switch]
+
+    def resolve_mode(self, mode: str | None = None) -> str:
+        """``mode``, or the automaton's initial mode, or the first mode."""
+        if mode is None:
+            if self.automaton is not None:
+                return self.automaton.initial
+            return next(iter(self.modes))
+        if mode not in self.modes:
+            raise ModelError(f"unknown mode {mode!r}; modes are {', '.join(self.modes)}")
+        return mode
+
+    def off_junctions(self, mode: str | None = None) -> frozenset[str]:
+        """Switched junctions that are off in ``mode``."""
+        return frozenset(self.modes[self.resolve_mode(mode)].off)
+
+    # -- parameters -------------------------------------------------------
+    @property
+    def symbols(self) -> dict[str, sympy.Symbol]:
+        """Parameter name -> symbol."""
+        return {p.name: p.symbol for p in self.parameters.values()}
+
+    def parameter_values(self, overrides: Mapping[str, float] | None = None
+                         ) -> dict[sympy.Symbol, float]:
+        """Symbol -> numeric value, derived parameters recomputed from ``overrides``.
+
+        ``overrides`` maps parameter names to numbers; a derived parameter that
+        is not itself overridden follows the parameters it is defined from.
+        """
+        return resolve_parameter_values(self.parameters, overrides)
+
+    def element_value(self, name: str) -> sympy.Expr:
+        """The value expression of element ``name`` (0 when absent)."""
+        v = self.elements[name].value
+        return sympy.Integer(0) if v is None else v
+
+    def __repr__(self) -> str:
+        return (f"<BondGraph {self.name!r}: {len(self.elements)} elements, "
+                f"{len(self.bonds)} bonds, {len(self.modes)} mode(s)>")
+
+
+def make_bonds(pairs: Iterable[tuple[str, str]]) -> list[Bond]:
+    """Bonds ``b1, b2, ...`` from ``(tail, head)`` pairs (for programmatic models)."""
+    return [Bond(f"b{i + 1}", t, h, i) for i, (t, h) in enumerate(pairs)]
+
+
+def resolve_parameter_values(parameters: Mapping[str, Parameter],
+                             overrides: Mapping[str, float] | None = None
+                             ) -> dict[sympy.Symbol, float]:
+    """Symbol -> number for ``parameters``, with ``overrides`` (name -> number).
+
+    A derived parameter that is not itself overridden is recomputed from the
+    parameters it is defined from, so overriding ``R`` changes ``Rh = R/(rho*g)``.
+    """
+    overrides = dict(overrides or {})
+    unknown = set(overrides) - set(parameters)
+    if unknown:
+        raise ModelError(f"unknown parameter(s) {', '.join(sorted(unknown))}; "
+                         f"known: {', '.join(parameters)}")
+    values: dict[sympy.Symbol, float] = {}
+    pending = list(parameters.values())
+    # The loader stores parameters in file order, which need not be dependency
+    # order: iterate to a fixed point (a cycle is rejected at load time).
+    while pending:
+        rest = []
+        for p in pending:
+            if p.name in overrides:
+                values[p.symbol] = float(overrides[p.name])
+            elif p.expr.free_symbols <= values.keys():
+                values[p.symbol] = float(p.expr.xreplace(values)) if p.expr.free_symbols else float(p.expr)
+            else:
+                rest.append(p)
+        if len(rest) == len(pending):
+            raise ModelError("circular or dangling parameter definitions: "
+                             + ", ".join(p.name for p in rest))
+        pending = rest
+    return values

@@ -1,0 +1,147 @@
+"""Symbolic state-space model of one mode: x' = A x + B u, y = C x + D u.
+
+Produced by :func:`bondgraph.derive_state_space`; consumed by simulation and by
+the ``diagnosis`` package (which only needs :meth:`StateSpaceModel.to_numpy`).
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import sympy
+
+from .model import Parameter, resolve_parameter_values
+
+__all__ = ["StateSpaceModel"]
+
+
+@dataclass(eq=False)
+class StateSpaceModel:
+    """State-space matrices of one mode, over the model's parameter symbols.
+
+    Attributes
+    ----------
+    A, B, C, D : sympy.Matrix
+        Shapes (n, n), (n, p), (m, n), (m, p).
+    states, inputs, outputs : list of str
+        Names in file order (states: storage elements in integral causality;
+        inputs: sources then signals; outputs: detectors).
+    mode : str
+    state_kind : {"energy", "coenergy"}
+        ``energy``: momenta p of I and displacements q of C;
+        ``coenergy``: flows of I and efforts of C.
+    state_elements : list of str
+        The storage element behind each state.
+    parameters : dict of str to Parameter
+        The parameters the matrices may reference (for numeric evaluation).
+    input_values : dict of str to float
+        Nominal value of each input (the source values in the file; 0 for
+        signals and for sources without a value).
+    E : sympy.Matrix or None
+        Descriptor matrix when requested (``E x' = A x + B u``), else None.
+    model_name : str
+    """
+
+    A: sympy.Matrix
+    B: sympy.Matrix
+    C: sympy.Matrix
+    D: sympy.Matrix
+    states: list[str]
+    inputs: list[str]
+    outputs: list[str]
+    mode: str
+    state_kind: str = "energy"
+    state_elements: list[str] = field(default_factory=list)
+    parameters: dict[str, Parameter] = field(default_factory=dict)
+    input_values: dict[str, float] = field(default_factory=dict)
+    E: sympy.Matrix | None = None
+    model_name: str = ""
+
+    # -- numeric ----------------------------------------------------------
+    def parameter_values(self, values: Mapping[str, float] | None = None
+                         ) -> dict[sympy.Symbol, float]:
+        """Symbol -> number, with ``values`` (parameter name -> number) overriding."""
+        return resolve_parameter_values(self.parameters, values)
+
+    def to_numpy(self, values: Mapping[str, float] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(A, B, C, D)`` as float arrays, parameters from the model or ``values``.
+
+        Raises
+        ------
+        ValueError
+            If an entry still holds a symbol with no value.
+        """
+        subs = self.parameter_values(values)
+        return tuple(_numeric(M, subs) for M in (self.A, self.B, self.C, self.D))  # type: ignore[return-value]
+
+    def to_control(self, values: Mapping[str, float] | None = None):
+        """A :class:`control.StateSpace` with named states, inputs and outputs."""
+        import control
+
+        A, B, C, D = self.to_numpy(values)
+        return control.ss(A, B, C, D, states=list(self.states), inputs=list(self.inputs),
+                          outputs=list(self.outputs), name=f"{self.model_name}:{self.mode}")
+
+    @property
+    def u0(self) -> np.ndarray:
+        """Nominal input vector (source values from the model file)."""
+        return np.array([float(self.input_values.get(n, 0.0)) for n in self.inputs])
+
+    # -- symbolic ---------------------------------------------------------
+    @cached_property
+    def state_symbols(self) -> list[sympy.Symbol]:
+        return [sympy.Symbol(n, real=True) for n in self.states]
+
+    @cached_property
+    def input_symbols(self) -> list[sympy.Symbol]:
+        return [sympy.Symbol(n, real=True) for n in self.inputs]
+
+    def transfer_function(self, s: sympy.Symbol | None = None) -> sympy.Matrix:
+        """G(s) = C (sI - A)^-1 B + D as a sympy Matrix of rational functions.
+
+        Independent of the choice of states, hence the reference check of
+        derivations. Symbolic inversion grows fast: meant for small models.
+        """
+        s = s or sympy.Symbol("s")
+        n = self.A.shape[0]
+        if n == 0:
+            return sympy.Matrix(self.D)
+        X = (s * sympy.eye(n) - self.A).LUsolve(self.B)
+        return (self.C * X + self.D).applyfunc(sympy.cancel)
+
+    def latex(self) -> str:
+        """LaTeX of the four matrices with state/input/output vectors."""
+        vec = lambda names: sympy.latex(sympy.Matrix([sympy.Symbol(n) for n in names]))  # noqa: E731
+        lines = [rf"x = {vec(self.states)},\quad u = {vec(self.inputs)},\quad y = {vec(self.outputs)}"]
+        for name in ("A", "B", "C", "D"):
+            lines.append(rf"{name} = {sympy.latex(getattr(self, name))}")
+        return "\n".join(lines)
+
+    def __str__(self) -> str:
+        out = [f"state space of {self.model_name or 'model'}, mode {self.mode} "
+               f"({self.state_kind} states)",
+               f"  x = [{', '.join(self.states)}]",
+               f"  u = [{', '.join(self.inputs)}]",
+               f"  y = [{', '.join(self.outputs)}]"]
+        for name in ("A", "B", "C", "D"):
+            M = getattr(self, name)
+            out.append(f"  {name} ({M.shape[0]}x{M.shape[1]}):")
+            for r in range(M.shape[0]):
+                out.append("    [" + ", ".join(str(M[r, c]) for c in range(M.shape[1])) + "]")
+        return "\n".join(out)
+
+
+def _numeric(M: sympy.Matrix, subs: Mapping[sympy.Symbol, float]) -> np.ndarray:
+    # Iterate non-zeros only: derived matrices of large networks are sparse and
+    # a dense element-wise substitution would dominate the run time.
+    out = np.zeros(M.shape, dtype=float)
+    for (i, j), v in M.todok().items():
+        val = v.xreplace(subs) if v.free_symbols else v
+        if val.free_symbols:
+            raise ValueError(f"entry ({i}, {j}) = {v} has no value for "
+                             f"{', '.join(sorted(map(str, val.free_symbols)))}")
+        out[i, j] = float(val)
+    return out
