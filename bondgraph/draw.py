@@ -1,0 +1,323 @@
+"""Bond-graph drawings as engineers draw them, with causal strokes, per mode.
+
+Conventions
+-----------
+* Bond ``tail -> head``: a line with a half-arrow (one-sided barb, on the left
+  of the direction of power) at ``head``.
+* Causal stroke: a short bar across the bond at the end of the element that
+  receives the effort, ``CausalityResult.strokes[bond]``.
+* Detector bonds (to ``De``/``Df``) are activated bonds: a full arrow at the
+  detector and no half-arrow; they still carry their causal stroke.
+* Switched junctions read ``0s``/``1s`` with their name and state underneath.
+  In a mode where one is off it is grey, its bonds are dashed grey, and so is
+  every element all of whose bonds touch an off junction.
+* Elements and bonds named by an error diagnostic of the causality are red,
+  those of a warning (derivative causality, algebraic loop) orange.
+* Optional bond labels: the bond's number in the file (1-based) or its own
+  name when the file gives one, on the side opposite the barb.
+
+Every artist has a ``gid`` (``element:<name>``, ``sublabel:<name>``,
+``bond:<name>``, ``barb:<name>``, ``stroke:<name>``, ``bond-label:<name>``),
+which becomes the ``id`` of the SVG group, so drawings can be restyled or
+tested.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
+from matplotlib.transforms import Bbox
+
+from .causality_result import CausalityResult
+from .errors import HybondError
+from .layout import (LABEL_FONTSIZE, SUBLABEL_FONTSIZE, element_box_size, bond_graph_layout,
+                     element_label_lines)
+from .model import BondGraph, DEFAULT_MODE
+
+__all__ = ["draw", "save_drawing", "DRAWING_FORMATS", "bond_label"]
+
+#: File suffixes :func:`save_drawing` writes.
+DRAWING_FORMATS = (".svg", ".png", ".pdf")
+
+_INK = "black"
+_ERROR = "#d62728"
+_WARNING = "#e67e00"
+_OFF = "#9a9a9a"
+_BOND_LABEL_INK = "#4a4a8a"
+
+_BOND_LABEL_FONTSIZE = 7.5
+_BARB = 0.13         # inches: half-arrow and full-arrow length
+_STROKE = 0.075      # inches: half length of a causal stroke
+_CLEARANCE = 0.035   # inches between a label box and the bond end
+_JUNCTION_ROOM = 0.13  # inches: half side of the square a junction's bonds start from
+_MARGIN = 0.3        # inches of paper around the drawing
+_TITLE_FONTSIZE = 10.0
+
+
+def bond_label(bond) -> str:
+    """Text of a bond label: the file number, or the bond's own name if it has one."""
+    return str(bond.index + 1) if bond.name == f"b{bond.index + 1}" else bond.name
+
+
+def _involved(causality: CausalityResult | None, severity: str) -> tuple[set[str], set[str]]:
+    if causality is None:
+        return set(), set()
+    elements: set[str] = set()
+    bonds: set[str] = set()
+    for d in causality.diagnostics:
+        if d.severity == severity:
+            elements.update(d.elements)
+            bonds.update(d.bonds)
+    return elements, bonds
+
+
+def _renderer(fig: Figure):
+    canvas = fig.canvas
+    if hasattr(canvas, "get_renderer"):
+        return canvas.get_renderer()
+    return fig._get_renderer()  # pragma: no cover - non-Agg canvases
+
+
+def _exit_point(c: tuple[float, float], q: tuple[float, float], box: Bbox,
+                clearance: float) -> tuple[float, float]:
+    """Where the segment from ``c`` (inside ``box``) to ``q`` leaves the box, plus clearance."""
+    dx, dy = q[0] - c[0], q[1] - c[1]
+    length = math.hypot(dx, dy)
+    if length == 0:
+        return c
+    ts = []
+    if dx > 0:
+        ts.append((box.x1 - c[0]) / dx)
+    elif dx < 0:
+        ts.append((box.x0 - c[0]) / dx)
+    if dy > 0:
+        ts.append((box.y1 - c[1]) / dy)
+    elif dy < 0:
+        ts.append((box.y0 - c[1]) / dy)
+    t = max(0.0, min(ts)) + clearance / length
+    return c[0] + t * dx, c[1] + t * dy
+
+
+def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult | None = None,
+         ax: Axes | None = None, *, bond_labels: bool = True, show_causality: bool = True,
+         title: bool = True) -> Figure:
+    """Draw ``model`` in ``mode`` with its causal strokes.
+
+    Parameters
+    ----------
+    model : BondGraph
+    mode : str, optional
+        Mode to draw (default: the automaton's initial mode, else the first).
+        Decides which switched junctions are shown off.
+    causality : CausalityResult, optional
+        Causality of ``mode``; computed with :func:`bondgraph.assign_causality`
+        when omitted and ``show_causality`` is true.
+    ax : matplotlib Axes, optional
+        Draw into it (its limits and aspect are set). Default: a new figure
+        sized to the drawing, 1 data unit = 1 inch, Agg canvas (no display
+        needed).
+    bond_labels : bool
+        Write bond numbers (default True).
+    show_causality : bool
+        Draw causal strokes and colour diagnostics (default True).
+    title : bool
+        Write the model name and mode on top (default True).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    ModelError
+        Unknown ``mode``.
+    ValueError
+        ``causality`` is for another mode.
+
+    Notes
+    -----
+    Layout by :func:`bondgraph.layout.bond_graph_layout` (labels never
+    overlap and bonds never cross on tree-shaped graphs). The labels are drawn
+    first and measured with the renderer; every bond is then clipped to the
+    label boxes of its two ends, so barbs and strokes touch the labels whatever
+    the font.
+    """
+    mode = model.resolve_mode(mode)
+    if show_causality and causality is None:
+        from .scap import assign_causality
+
+        causality = assign_causality(model, mode)
+    if causality is not None and causality.mode != mode:
+        raise ValueError(f"causality is for mode {causality.mode!r}, drawing mode {mode!r}")
+    if not show_causality:
+        causality = None
+    off = model.off_junctions(mode)
+    err_el, err_bonds = _involved(causality, "error")
+    warn_el, warn_bonds = _involved(causality, "warning")
+
+    # Bonds touching an off junction carry nothing in this mode; so does an
+    # element all of whose bonds are such.
+    dead_bonds = {b.name for b in model.bonds if b.tail in off or b.head in off}
+    dead_elements = set(off) | {n for n in model.elements
+                                if model.bonds_of(n)
+                                and all(b.name in dead_bonds for b in model.bonds_of(n))}
+
+    sizes = {n: element_box_size(e) for n, e in model.elements.items()}
+    lay = bond_graph_layout(model, sizes)
+    pos = lay.pos
+    if pos:
+        x0 = min(x - sizes[n][0] / 2 for n, (x, y) in pos.items())
+        x1 = max(x + sizes[n][0] / 2 for n, (x, y) in pos.items())
+        y0 = min(y - sizes[n][1] / 2 for n, (x, y) in pos.items())
+        y1 = max(y + sizes[n][1] / 2 for n, (x, y) in pos.items())
+    else:
+        x0 = y0 = 0.0
+        x1 = y1 = 1.0
+    title_text = None
+    if title:
+        title_text = model.name
+        if len(model.modes) > 1 or mode != DEFAULT_MODE:
+            title_text += f" \u2014 mode {mode}"
+            if off:
+                title_text += f" ({', '.join(sorted(off))} off)"
+    top_room = 0.35 if title_text else 0.0
+    xlim = (x0 - _MARGIN, x1 + _MARGIN)
+    ylim = (y0 - _MARGIN, y1 + _MARGIN + top_room)
+
+    if ax is None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        fig = Figure(figsize=(xlim[1] - xlim[0], ylim[1] - ylim[0]))
+        FigureCanvasAgg(fig)
+        ax = fig.add_axes((0, 0, 1, 1))
+    else:
+        fig = ax.figure
+    ax.set_xlim(*xlim)
+    ax.set_ylim(*ylim)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_autoscale_on(False)
+    ax.set_axis_off()
+
+    def colour(kind_err: bool, kind_warn: bool, dead: bool) -> str:
+        if kind_err:
+            return _ERROR
+        if kind_warn:
+            return _WARNING
+        return _OFF if dead else _INK
+
+    # -- labels ---------------------------------------------------------
+    texts: dict[str, list] = {}
+    for n, e in model.elements.items():
+        x, y = pos[n]
+        ink = colour(n in err_el, n in warn_el, n in dead_elements)
+        main, sub = element_label_lines(e)
+        box = dict(boxstyle="square,pad=0.12", fc="white", ec="none")
+        if sub is None:
+            t = ax.text(x, y, main, ha="center", va="center", fontsize=LABEL_FONTSIZE,
+                        color=ink, bbox=box, zorder=3, gid=f"element:{n}", parse_math=False)
+            texts[n] = [t]
+        else:
+            state = "off" if n in off else "on"
+            h = sizes[n][1]
+            t = ax.text(x, y + h / 2 - 0.04, main, ha="center", va="top",
+                        fontsize=LABEL_FONTSIZE, color=ink, bbox=box, zorder=3,
+                        gid=f"element:{n}", parse_math=False)
+            s = ax.text(x, y - h / 2 + 0.04, f"{sub} ({state})", ha="center", va="bottom",
+                        fontsize=SUBLABEL_FONTSIZE, color=ink, style="italic", zorder=3,
+                        gid=f"sublabel:{n}", parse_math=False)
+            texts[n] = [t, s]
+    if title_text:
+        ax.text((xlim[0] + xlim[1]) / 2, ylim[1] - 0.12, title_text, ha="center", va="top",
+                fontsize=_TITLE_FONTSIZE, color="#333333", gid="title", parse_math=False)
+
+    renderer = _renderer(fig)
+    inv = ax.transData.inverted()
+    # Data units per inch (the axes may be the caller's, at any scale).
+    (ox, _), (ix, _) = inv.transform([(0.0, 0.0), (fig.dpi, 0.0)])
+    unit = abs(ix - ox)
+    boxes = {n: Bbox.union([Bbox(inv.transform(t.get_window_extent(renderer).get_points()))
+                            for t in ts]) for n, ts in texts.items()}
+    # Several strokes meet at a junction: give its one-character label a wider
+    # clearance so that they stay apart.
+    room = _JUNCTION_ROOM * unit
+    for n, box in boxes.items():
+        if model.elements[n].is_junction:
+            cx, cy = pos[n]
+            boxes[n] = Bbox.union([box, Bbox([[cx - room, cy - room], [cx + room, cy + room]])])
+
+    # -- bonds ----------------------------------------------------------
+    for b in model.bonds:
+        p, q = pos[b.tail], pos[b.head]
+        if b.tail == b.head:
+            continue  # a self-bond has no direction to draw; validation refuses it
+        dead = b.name in dead_bonds
+        ink = colour(b.name in err_bonds, b.name in warn_bonds, dead)
+        a = _exit_point(p, q, boxes[b.tail], _CLEARANCE * unit)
+        z = _exit_point(q, p, boxes[b.head], _CLEARANCE * unit)
+        dx, dy = z[0] - a[0], z[1] - a[1]
+        length = math.hypot(dx, dy) or 1.0
+        ux, uy = dx / length, dy / length
+        nx_, ny_ = -uy, ux  # left of the power direction
+        ax.plot([a[0], z[0]], [a[1], z[1]], color=ink, lw=1.3, solid_capstyle="butt",
+                ls=(0, (4, 2.5)) if dead else "-", zorder=2, gid=f"bond:{b.name}")
+        barb = _BARB * unit
+        activated = model.elements[b.head].is_detector or model.elements[b.tail].is_detector
+        if activated:
+            w = 0.45 * barb
+            ax.add_patch(Polygon([z, (z[0] - ux * barb + nx_ * w, z[1] - uy * barb + ny_ * w),
+                                  (z[0] - ux * barb - nx_ * w, z[1] - uy * barb - ny_ * w)],
+                                 closed=True, fc=ink, ec=ink, lw=0.8, zorder=2,
+                                 gid=f"barb:{b.name}"))
+        else:
+            ax.plot([z[0], z[0] - ux * barb + nx_ * 0.7 * barb],
+                    [z[1], z[1] - uy * barb + ny_ * 0.7 * barb],
+                    color=ink, lw=1.3, solid_capstyle="round", zorder=2, gid=f"barb:{b.name}")
+        if causality is not None and b.name in causality.strokes:
+            end = z if causality.strokes[b.name] == b.head else a
+            s = _STROKE * unit
+            ax.plot([end[0] + nx_ * s, end[0] - nx_ * s], [end[1] + ny_ * s, end[1] - ny_ * s],
+                    color=ink, lw=1.6, solid_capstyle="butt", zorder=2, gid=f"stroke:{b.name}")
+        if bond_labels:
+            _bond_label(ax, renderer, b, (a, z), (nx_, ny_), unit,
+                        ink if ink != _INK else _BOND_LABEL_INK)
+    return fig
+
+
+def _bond_label(ax: Axes, renderer, bond, ends, normal, unit: float, ink: str) -> None:
+    """Bond number at the middle of the bond, on the side away from the barb."""
+    (a, z), (nx_, ny_) = ends, normal
+    mx, my = (a[0] + z[0]) / 2, (a[1] + z[1]) / 2
+    t = ax.text(mx, my, bond_label(bond), ha="center", va="center",
+                fontsize=_BOND_LABEL_FONTSIZE, color=ink, zorder=3,
+                gid=f"bond-label:{bond.name}", parse_math=False)
+    inv = ax.transData.inverted()
+    box = Bbox(inv.transform(t.get_window_extent(renderer).get_points()))
+    # Push the label centre out until its box clears the line by a small gap.
+    reach = abs(nx_) * box.width / 2 + abs(ny_) * box.height / 2 + 0.03 * unit
+    t.set_position((mx - nx_ * reach, my - ny_ * reach))
+
+
+def save_drawing(model: BondGraph, path: str | Path, mode: str | None = None, *,
+                 dpi: float = 150, **options) -> Path:
+    """Draw ``model`` in ``mode`` and write it to ``path`` (``.svg``, ``.png`` or ``.pdf``).
+
+    ``options`` go to :func:`draw` (``bond_labels``, ``show_causality``,
+    ``title``, ``causality``). Returns the path written.
+
+    Raises
+    ------
+    HybondError
+        Unsupported file suffix.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in DRAWING_FORMATS:
+        raise HybondError(f"cannot write a drawing to {str(path)!r}: use a file name ending "
+                          f"in {', '.join(DRAWING_FORMATS)}")
+    fig = draw(model, mode, **options)
+    fig.savefig(path, format=suffix[1:], dpi=dpi, facecolor="white")
+    return path
+
