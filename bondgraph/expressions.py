@@ -1,0 +1,328 @@
+"""Whitelist parser for the expressions of model files (text -> sympy).
+
+Model files are data, so their expressions never reach ``eval``,
+``sympy.sympify`` or ``parse_expr``. The text is parsed by Python's own
+:mod:`ast` module (which only builds a tree, it runs nothing) and every node of
+the tree is checked against an explicit whitelist before it is translated to
+sympy.
+
+Accepted
+--------
+* numbers (``2``, ``0.5``, ``1e-3``), names (identifiers), parentheses;
+* ``+ - * / **`` and unary ``-``/``+``;
+* calls of ``sqrt exp log sin cos`` with one argument (``log`` is natural), the
+  constant ``pi``;
+* in guards only: comparisons ``< <= > >=`` (chains such as ``0.8 < l < 1.5``
+  too) combined with ``and``, ``or``, ``not``.
+
+Everything else (attributes, subscripts, lambdas, comprehensions, strings,
+f-strings, calls of any other name, keyword arguments, ``==``...) is refused
+with the column where it starts.
+
+Notes
+-----
+Numeric powers are bounded: ``a ** b`` with numbers ``a`` and ``b`` whose
+result would exceed ``1e300`` in magnitude is refused, so ``9**9**9`` fails in
+microseconds instead of computing a 370-million-digit integer. Texts longer
+than :data:`MAX_LENGTH` characters or nested deeper than :data:`MAX_DEPTH`
+are refused too.
+"""
+from __future__ import annotations
+
+import ast
+import difflib
+import math
+from collections.abc import Collection
+
+import sympy
+
+from .errors import Location, ModelError, Problem
+from .model import symbol
+
+__all__ = ["FUNCTIONS", "CONSTANTS", "RESERVED_NAMES", "MAX_LENGTH", "MAX_DEPTH",
+           "parse_expression", "parse_guard"]
+
+#: Whitelisted functions, name -> sympy function.
+FUNCTIONS = {"sqrt": sympy.sqrt, "exp": sympy.exp, "log": sympy.log,
+             "sin": sympy.sin, "cos": sympy.cos}
+#: Whitelisted constants.
+CONSTANTS = {"pi": sympy.pi}
+#: Names a model may not use for its own parameters, elements, signals...
+RESERVED_NAMES = frozenset(FUNCTIONS) | frozenset(CONSTANTS)
+
+#: Longest expression text accepted (characters).
+MAX_LENGTH = 2000
+#: Deepest expression tree accepted.
+MAX_DEPTH = 60
+
+_LOG10_LIMIT = 300.0
+
+_BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
+_CMPOPS = {ast.Lt: sympy.Lt, ast.LtE: sympy.Le, ast.Gt: sympy.Gt, ast.GtE: sympy.Ge}
+
+_REFUSED = {
+    ast.Attribute: "attribute access ('.') is not allowed",
+    ast.Subscript: "subscripts ('[...]') are not allowed",
+    ast.Lambda: "lambda is not allowed",
+    ast.ListComp: "comprehensions are not allowed",
+    ast.SetComp: "comprehensions are not allowed",
+    ast.DictComp: "comprehensions are not allowed",
+    ast.GeneratorExp: "comprehensions are not allowed",
+    ast.JoinedStr: "f-strings are not allowed",
+    ast.FormattedValue: "f-strings are not allowed",
+    ast.List: "lists are not allowed",
+    ast.Tuple: "tuples are not allowed",
+    ast.Set: "sets are not allowed",
+    ast.Dict: "dicts are not allowed",
+    ast.IfExp: "conditional expressions are not allowed",
+    ast.NamedExpr: "assignments (':=') are not allowed",
+    ast.Starred: "'*' unpacking is not allowed",
+    ast.Await: "await is not allowed",
+    ast.Yield: "yield is not allowed",
+    ast.YieldFrom: "yield is not allowed",
+    ast.Slice: "slices are not allowed",
+}
+
+_ALLOWED_HINT = "use numbers, names, + - * / **, parentheses and sqrt exp log sin cos pi"
+
+
+class _Refused(Exception):
+    def __init__(self, message: str, offset: int, hint: str | None = None):
+        self.message, self.offset, self.hint = message, offset, hint
+
+
+def parse_expression(text: str, names: Collection[str] | None = None, *,
+                     location: Location | None = None, kind: str = "name") -> sympy.Expr:
+    """Parse an arithmetic expression to sympy.
+
+    Parameters
+    ----------
+    text : str
+        E.g. ``"Cy*rho*g"`` or ``"K1*(y1 - i)"``.
+    names : collection of str, optional
+        Names the expression may use (each becomes
+        :func:`bondgraph.model.symbol`). None accepts any identifier.
+    location : Location, optional
+        Where ``text`` starts in its file; problem columns are offset from it.
+    kind : str
+        What the names are, for messages (``"parameter"``...).
+
+    Returns
+    -------
+    sympy.Expr
+
+    Raises
+    ------
+    ModelError
+        Syntax errors, refused constructs, unknown names (all of them) and
+        numeric overflow, each located at its column.
+    """
+    return _Parser(text, names, location, kind).parse(guard=False)
+
+
+def parse_guard(text: str, names: Collection[str] | None = None, *,
+                location: Location | None = None, kind: str = "output") -> sympy.Basic:
+    """Parse a guard (a condition) to a sympy boolean.
+
+    Same grammar as :func:`parse_expression` plus comparisons ``< <= > >=``
+    (chained comparisons become ``And``) and ``and``/``or``/``not``. The result
+    is a ``Relational``, ``And``, ``Or`` or ``Not``; a guard that is constant
+    (``1 < 2``) or not a condition at all (``l + 1``) is refused.
+    """
+    return _Parser(text, names, location, kind).parse(guard=True)
+
+
+class _Parser:
+    def __init__(self, text, names, location, kind):
+        self.text = text
+        self.names = None if names is None else set(names)
+        self.location = location or Location()
+        self.kind = kind
+        self.problems: list[Problem] = []
+
+    # -- locations ----------------------------------------------------------
+    def _at(self, offset: int) -> Location:
+        loc = self.location
+        col = None if loc.column is None else loc.column + offset
+        return Location(loc.file, loc.line, col)
+
+    def _char_offset(self, node: ast.AST) -> int:
+        # ast offsets count UTF-8 bytes; columns count characters.
+        line = self.source.splitlines()[node.lineno - 1] if node.lineno > 1 else self.source
+        raw = line.encode("utf-8")[:node.col_offset]
+        off = len(raw.decode("utf-8", errors="ignore"))
+        return off + (self.lead if node.lineno == 1 else 0)
+
+    def _fail(self, message: str, offset: int = 0, hint: str | None = _ALLOWED_HINT):
+        raise ModelError(Problem(message, self._at(offset), hint=hint, code="M050"))
+
+    # -- entry --------------------------------------------------------------
+    def parse(self, guard: bool):
+        text = self.text
+        if not isinstance(text, str):
+            self._fail(f"expected an expression, got {type(text).__name__}")
+        if len(text) > MAX_LENGTH:
+            self._fail(f"expression longer than {MAX_LENGTH} characters", 0,
+                       "split it into intermediate parameters")
+        stripped = text.lstrip()
+        self.lead = len(text) - len(stripped)
+        self.source = stripped.rstrip()
+        if not self.source:
+            self._fail("empty expression", 0, "write a number or an expression")
+        try:
+            tree = ast.parse(self.source, mode="eval")
+        except SyntaxError as exc:
+            off = (exc.offset or 1) - 1 + self.lead if (exc.lineno or 1) == 1 else 0
+            msg = (exc.msg or "invalid syntax").split(" (")[0]
+            self._fail(f"syntax error in {'guard' if guard else 'expression'} "
+                       f"{text.strip()!r}: {msg}", max(off, 0))
+        except (ValueError, RecursionError, MemoryError, OverflowError):
+            self._fail("expression cannot be parsed (too deep, too long or invalid characters)")
+        try:
+            out = self._bool(tree.body, 0) if guard else self._arith(tree.body, 0)
+        except _Refused as r:
+            self._fail(r.message, r.offset, r.hint if r.hint is not None else _ALLOWED_HINT)
+        except RecursionError:  # pragma: no cover - MAX_DEPTH stops it first
+            self._fail("expression nested too deeply")
+        if self.problems:
+            raise ModelError(self.problems)
+        if guard and (out is sympy.true or out is sympy.false):
+            self._fail(f"guard {text.strip()!r} is always {'true' if out else 'false'}", 0,
+                       "compare an output with a number, e.g. 'l >= 1.5'")
+        return out
+
+    # -- arithmetic -----------------------------------------------------------
+    def _arith(self, node: ast.AST, depth: int) -> sympy.Expr:
+        if depth > MAX_DEPTH:
+            raise _Refused(f"expression nested deeper than {MAX_DEPTH} levels",
+                           self._char_offset(node), "use intermediate parameters")
+        off = self._char_offset(node) if hasattr(node, "col_offset") else 0
+        if isinstance(node, ast.Constant):
+            v = node.value
+            if isinstance(v, bool) or v is None or v is Ellipsis:
+                raise _Refused(f"{v!r} is not a number", off)
+            if isinstance(v, int):
+                return sympy.Integer(v)
+            if isinstance(v, float):
+                if not math.isfinite(v):
+                    raise _Refused("number is not finite (too large)", off, "use a finite number")
+                return sympy.Float(v)
+            if isinstance(v, complex):
+                raise _Refused("complex numbers are not allowed", off, "values are real")
+            raise _Refused("strings are not allowed in expressions", off,
+                           "write a number or a name without quotes")
+        if isinstance(node, ast.Name):
+            return self._name(node.id, off)
+        if isinstance(node, ast.UnaryOp):
+            if isinstance(node.op, ast.USub):
+                return -self._arith(node.operand, depth + 1)
+            if isinstance(node.op, ast.UAdd):
+                return self._arith(node.operand, depth + 1)
+            if isinstance(node.op, ast.Not):
+                raise _Refused("'not' is only allowed in guards", off)
+            raise _Refused("operator '~' is not allowed", off)
+        if isinstance(node, ast.BinOp):
+            op = _BINOPS.get(type(node.op))
+            if op is None:
+                sym = {ast.BitXor: "^", ast.Mod: "%", ast.FloorDiv: "//", ast.MatMult: "@",
+                       ast.BitAnd: "&", ast.BitOr: "|", ast.LShift: "<<", ast.RShift: ">>"
+                       }.get(type(node.op), "?")
+                hint = "use ** for powers" if sym == "^" else _ALLOWED_HINT
+                raise _Refused(f"operator '{sym}' is not allowed", off, hint)
+            a = self._arith(node.left, depth + 1)
+            b = self._arith(node.right, depth + 1)
+            if op == "+":
+                return a + b
+            if op == "-":
+                return a - b
+            if op == "*":
+                return a * b
+            if op == "/":
+                return a / b
+            return self._pow(a, b, off)
+        if isinstance(node, ast.Call):
+            return self._call(node, off, depth)
+        if isinstance(node, (ast.Compare, ast.BoolOp)):
+            raise _Refused("comparisons and 'and'/'or' are only allowed in guards", off)
+        for cls, message in _REFUSED.items():
+            if isinstance(node, cls):
+                raise _Refused(message, off)
+        raise _Refused(f"{type(node).__name__} is not allowed", off)
+
+    def _name(self, name: str, off: int) -> sympy.Expr:
+        if name in CONSTANTS:
+            return CONSTANTS[name]
+        if name in FUNCTIONS:
+            raise _Refused(f"function {name!r} used without an argument", off,
+                           f"write {name}(x)")
+        if self.names is not None and name not in self.names:
+            close = difflib.get_close_matches(name, sorted(self.names), n=1)
+            if close:
+                hint = f"did you mean {close[0]!r}?"
+            elif self.names:
+                known = sorted(self.names)
+                hint = "known: " + ", ".join(known[:12]) + (", ..." if len(known) > 12 else "")
+            else:
+                hint = f"define the {self.kind} first"
+            self.problems.append(Problem(f"unknown {self.kind} {name!r}", self._at(off),
+                                         hint=hint, code="M051"))
+        return symbol(name)
+
+    def _pow(self, a: sympy.Expr, b: sympy.Expr, off: int) -> sympy.Expr:
+        if a.is_Number and b.is_Number:
+            try:
+                mag = abs(float(b)) * math.log10(abs(a)) if a != 0 else 0.0
+            except (OverflowError, ValueError, TypeError):
+                mag = math.inf
+            if abs(mag) > _LOG10_LIMIT or (a == 0 and b.is_negative):
+                raise _Refused("numeric power out of range", off,
+                               "powers of numbers must stay within 1e-300..1e300")
+        elif b.is_Number and abs(b) > 10_000:
+            raise _Refused("exponent too large", off, "exponents must stay within +-10000")
+        return a ** b
+
+    def _call(self, node: ast.Call, off: int, depth: int) -> sympy.Expr:
+        if not isinstance(node.func, ast.Name):
+            if isinstance(node.func, ast.Attribute):
+                raise _Refused("attribute access ('.') is not allowed", off)
+            raise _Refused("only the functions sqrt exp log sin cos may be called", off)
+        fname = node.func.id
+        if fname not in FUNCTIONS:
+            close = difflib.get_close_matches(fname, list(FUNCTIONS), n=1)
+            raise _Refused(f"unknown function {fname!r}", off,
+                           (f"did you mean {close[0]!r}? " if close else "")
+                           + "functions: sqrt, exp, log, sin, cos")
+        if node.keywords or len(node.args) != 1:
+            raise _Refused(f"{fname}() takes exactly one argument", off)
+        return FUNCTIONS[fname](self._arith(node.args[0], depth + 1))
+
+    # -- guards -----------------------------------------------------------------
+    def _bool(self, node: ast.AST, depth: int) -> sympy.Basic:
+        if depth > MAX_DEPTH:
+            raise _Refused(f"guard nested deeper than {MAX_DEPTH} levels", 0)
+        off = self._char_offset(node) if hasattr(node, "col_offset") else 0
+        if isinstance(node, ast.BoolOp):
+            parts = [self._bool(v, depth + 1) for v in node.values]
+            return sympy.And(*parts) if isinstance(node.op, ast.And) else sympy.Or(*parts)
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.Not):
+            return sympy.Not(self._bool(node.operand, depth + 1))
+        if isinstance(node, ast.Compare):
+            terms = [self._arith(node.left, depth + 1)]
+            terms += [self._arith(c, depth + 1) for c in node.comparators]
+            rels = []
+            for i, op in enumerate(node.ops):
+                rel = _CMPOPS.get(type(op))
+                if rel is None:
+                    sym = {ast.Eq: "==", ast.NotEq: "!=", ast.Is: "is", ast.IsNot: "is not",
+                           ast.In: "in", ast.NotIn: "not in"}.get(type(op), "?")
+                    raise _Refused(f"comparison '{sym}' is not allowed in guards", off,
+                                   "use < <= > >= (a guard fires when a signal crosses a level)")
+                rels.append(rel(terms[i], terms[i + 1]))
+            return sympy.And(*rels)
+        if isinstance(node, ast.Constant) and isinstance(node.value, bool):
+            raise _Refused(f"guard {node.value!r} is constant", off,
+                           "compare an output with a number, e.g. 'l >= 1.5'")
+        # Parse as arithmetic first so refused constructs get their own message.
+        self._arith(node, depth + 1)
+        raise _Refused("a guard must be a comparison such as 'l >= 1.5'", off,
+                       "combine comparisons with and / or / not")

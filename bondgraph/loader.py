@@ -1,0 +1,650 @@
+"""Read model files (format ``hybond/1``) into :class:`~bondgraph.model.BondGraph`.
+
+The loader does the *file* checks (YAML, keys, value kinds, expressions,
+parameter references) and then runs the structural checks of
+:mod:`bondgraph.validate` on the model it built, so that a file's every
+problem is reported in one :class:`~bondgraph.errors.ModelError`, sorted by
+line. The format itself is documented in ``docs/model-format.md``.
+
+Conventions
+-----------
+* Parameters keep file order; a literal number given as the value of an R, C,
+  I, TF or GY becomes an implicit parameter (``implicit=True``) named after the
+  element, or ``<element>_value`` when that name is already taken, appended
+  after the file's parameters in element order.
+* Bonds without a name are named ``b1, b2, ...`` after their 1-based position.
+* Locations are 1-based; an element, parameter, mode or signal is located at
+  its key, a bond or transition at its list item, a guard at its text.
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import os
+import re
+from collections.abc import Collection, Mapping
+from typing import Any
+
+import networkx as nx
+import sympy
+
+from .errors import Location, ModelError, Problem
+from .expressions import parse_expression, parse_guard
+from .model import (DETECTOR_TYPES, Automaton, Bond, BondGraph, Element, Guard, Mode,
+                    Parameter, Signal, Transition, symbol)
+from .validate import check_model, sort_problems
+from .yamlio import YamlMap, YamlSeq, load_yaml
+
+__all__ = ["load", "loads", "FORMAT", "TOP_KEYS", "ELEMENT_KEYS"]
+
+#: The only format version this loader reads.
+FORMAT = "hybond/1"
+
+TOP_KEYS = ("format", "name", "description", "parameters", "signals", "elements",
+            "bonds", "modes", "automaton")
+PARAMETER_KEYS = ("value", "unit", "description")
+SIGNAL_KEYS = ("unit", "description")
+ELEMENT_KEYS = ("type", "value", "switch", "unit", "description", "pos")
+BOND_KEYS = ("from", "to", "name")
+MODE_KEYS = ("off", "description")
+AUTOMATON_KEYS = ("initial", "transitions")
+TRANSITION_KEYS = ("from", "to", "when")
+
+#: Element types whose literal value becomes an implicit parameter.
+_PARAMETRIC = frozenset({"R", "C", "I", "TF", "GY"})
+_BOND_TEXT = re.compile(r"^\s*(\S+?)\s*->\s*(\S+)\s*$")
+
+
+def load(path: str | os.PathLike[str]) -> BondGraph:
+    """Load a model file.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    BondGraph
+        With ``source`` set to ``path``.
+
+    Raises
+    ------
+    ModelError
+        Every problem of the file (unreadable file included), sorted by line.
+    """
+    name = os.fspath(path)
+    try:
+        with open(name, encoding="utf-8") as fh:
+            text = fh.read()
+    except UnicodeDecodeError as exc:
+        raise ModelError(Problem(f"file is not UTF-8 text ({exc.reason})", Location(name, 1, 1),
+                                 code="M001", hint="save the file as UTF-8")) from None
+    except OSError as exc:
+        raise ModelError(Problem(f"cannot read file: {exc.strerror or exc}", Location(name),
+                                 code="M000", hint="check the path")) from None
+    return loads(text, file=name)
+
+
+def loads(text: str, file: str | None = None) -> BondGraph:
+    """Load a model from YAML text.
+
+    Parameters
+    ----------
+    text : str
+        The model file's content.
+    file : str, optional
+        Name used in locations and stored as ``BondGraph.source``.
+
+    Returns
+    -------
+    BondGraph
+
+    Raises
+    ------
+    ModelError
+        Every problem found, sorted by line.
+    """
+    if isinstance(text, bytes):
+        try:
+            text = text.decode("utf-8")
+        except UnicodeDecodeError:
+            raise ModelError(Problem("model text is not UTF-8", Location(file, 1, 1),
+                                     code="M001")) from None
+    doc = load_yaml(text, file)
+    return _Builder(file).build(doc)
+
+
+def _suggest(word: Any, choices: Collection[str]) -> str | None:
+    close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.5)
+    return f"did you mean {close[0]!r}?" if close else None
+
+
+class _Builder:
+    """One model file being turned into a BondGraph; collects every problem."""
+
+    def __init__(self, file: str | None):
+        self.file = file
+        self.problems: list[Problem] = []
+        # Objects whose own entry already produced a problem: the structural
+        # checks skip what would only repeat it.
+        self.skip: set[int] = set()
+        self.broken: set[str] = set()
+
+    def problem(self, message: str, loc: Location, code: str, hint: str | None = None) -> None:
+        self.problems.append(Problem(message, loc, hint=hint, code=code))
+
+    def expr_problems(self, exc: ModelError) -> None:
+        self.problems.extend(exc.problems)
+
+    # -- shared shape checks ----------------------------------------------
+    def keys(self, m: YamlMap, allowed: tuple[str, ...], what: str) -> None:
+        for k in m:
+            if k not in allowed:
+                hint = _suggest(k, allowed) or f"{what} keys are: {', '.join(allowed)}"
+                self.problem(f"unknown key {k!r} in {what}", m.key_location(k), "M013", hint)
+
+    def mapping(self, value: Any, loc: Location, what: str, null_ok: bool = True) -> YamlMap | None:
+        if value is None and null_ok:
+            return None
+        if not isinstance(value, YamlMap):
+            self.problem(f"{what} must be a mapping, got {_kind(value)}", loc, "M014",
+                         f"write {what} as 'key: value' lines or {{key: value}}")
+            return None
+        return value
+
+    def text(self, value: Any, loc: Location, what: str) -> str | None:
+        if value is None:
+            return None
+        if not isinstance(value, str):
+            self.problem(f"{what} must be text, got {_kind(value)}", loc, "M014",
+                         "quote it")
+            return None
+        return value
+
+    def name_key(self, key: Any, loc: Location, what: str) -> str | None:
+        if isinstance(key, str):
+            return key
+        self.problem(f"{what} name {key!r} is not a name", loc, "M020",
+                     "names are identifiers such as R1 or valve")
+        return None
+
+    # -- whole file -----------------------------------------------------------
+    def build(self, doc: Any) -> BondGraph:
+        top = Location(self.file, 1, 1)
+        if not isinstance(doc, YamlMap):
+            raise ModelError(Problem(f"a model file must be a mapping, got {_kind(doc)}",
+                                     getattr(doc, "location", top), code="M014",
+                                     hint="start with 'format: hybond/1' and 'name: ...'"))
+        self.keys(doc, TOP_KEYS, "the model")
+        self.format(doc, top)
+        name = self.model_name(doc, top)
+        description = self.text(doc.get("description"), doc.value_location("description"),
+                                "description")
+        parameters = self.parameters(doc)
+        signals = self.signals(doc)
+        elements_doc = self.mapping(doc.get("elements"), doc.value_location("elements"),
+                                    "elements")
+        if "elements" not in doc:
+            self.problem("missing 'elements:'", top, "M010",
+                         "list the elements, e.g. 'R1: {type: R, value: 10}'")
+        outputs = [str(k) for k, v in (elements_doc or {}).items()
+                   if isinstance(v, Mapping) and v.get("type") in DETECTOR_TYPES]
+        elements = self.elements(elements_doc or {}, parameters, outputs, list(signals))
+        bonds = self.bonds(doc, elements)
+        modes = self.modes(doc)
+        automaton = self.automaton(doc, outputs)
+        model = BondGraph(name=name or "", elements=elements, bonds=bonds,
+                          parameters=parameters, signals=signals, modes=modes,
+                          automaton=automaton, description=description, source=self.file,
+                          location=top)
+        self.problems.extend(check_model(model, skip=self.skip, skip_elements=self.broken))
+        if self.problems:
+            raise ModelError(sort_problems(self.problems))
+        return model
+
+    def format(self, doc: YamlMap, top: Location) -> None:
+        if "format" not in doc:
+            self.problem("missing 'format:'", top, "M010",
+                         f"add 'format: {FORMAT}' as the first line")
+            return
+        fmt = doc["format"]
+        if fmt != FORMAT:
+            self.problem(f"unsupported format {fmt!r}", doc.value_location("format"), "M011",
+                         f"this version of hybond reads 'format: {FORMAT}'")
+
+    def model_name(self, doc: YamlMap, top: Location) -> str | None:
+        if "name" not in doc:
+            self.problem("missing 'name:'", top, "M010", "add 'name: my_model'")
+            return None
+        name = doc["name"]
+        if not isinstance(name, str):
+            self.problem(f"model name must be an identifier, got {_kind(name)}",
+                         doc.value_location("name"), "M020", "e.g. 'name: series_rlc'")
+            self.skip.add(-1)
+            return None
+        return name
+
+    # -- parameters -------------------------------------------------------------
+    def parameters(self, doc: YamlMap) -> dict[str, Parameter]:
+        section = self.mapping(doc.get("parameters"), doc.value_location("parameters"),
+                               "parameters")
+        if not section:
+            return {}
+        names = [k for k in section if isinstance(k, str)]
+        entries: dict[str, tuple[sympy.Expr | None, str | None, str | None, Location]] = {}
+        for key, raw in section.items():
+            kloc = section.key_location(key)
+            name = self.name_key(key, kloc, "parameter")
+            if name is None:
+                continue
+            vloc = section.value_location(key)
+            unit = description = None
+            if isinstance(raw, YamlMap):
+                self.keys(raw, PARAMETER_KEYS, f"parameter {name!r}")
+                unit = self.text(raw.get("unit"), raw.value_location("unit"), "unit")
+                description = self.text(raw.get("description"),
+                                        raw.value_location("description"), "description")
+                if "value" not in raw:
+                    self.problem(f"parameter {name!r} has no value", kloc, "M101",
+                                 "add 'value:' with a number or an expression")
+                    entries[name] = (None, unit, description, kloc)
+                    continue
+                raw, vloc = raw["value"], raw.value_location("value")
+            expr = self.number_or_expr(raw, vloc, names, "parameter", f"parameter {name!r}")
+            entries[name] = (expr, unit, description, kloc)
+        values = self.evaluate(entries)
+        out = {n: Parameter(n, symbol(n), e if e is not None else sympy.nan,
+                             values.get(n, math.nan), unit=u, description=d, location=loc)
+               for n, (e, u, d, loc) in entries.items()}
+        self.skip.update(id(p) for p in out.values())  # fully checked here
+        return out
+
+    def number_or_expr(self, raw: Any, loc: Location, names: Collection[str] | None,
+                       kind: str, what: str) -> sympy.Expr | None:
+        if isinstance(raw, bool) or raw is None or isinstance(raw, (YamlMap, YamlSeq)):
+            self.problem(f"{what}: value must be a number or an expression, got {_kind(raw)}",
+                         loc, "M101", "e.g. 'value: 0.1' or 'value: L1/R1'")
+            return None
+        if isinstance(raw, (int, float)):
+            if isinstance(raw, float) and not math.isfinite(raw):
+                self.problem(f"{what}: value {raw} is not finite", loc, "M102",
+                             "use a finite number")
+                return None
+            return sympy.Integer(raw) if isinstance(raw, int) else sympy.Float(raw)
+        try:
+            return parse_expression(raw, names, location=loc, kind=kind)
+        except ModelError as exc:
+            self.expr_problems(exc)
+            return None
+
+    def evaluate(self, entries: Mapping[str, tuple]) -> dict[str, float]:
+        deps = nx.DiGraph()
+        for name, (expr, *_rest) in entries.items():
+            deps.add_node(name)
+            if expr is not None:
+                for s in expr.free_symbols:
+                    if s.name in entries:
+                        deps.add_edge(s.name, name)
+        cyclic: set[str] = set()
+        for comp in nx.strongly_connected_components(deps):
+            if len(comp) == 1 and not deps.has_edge(next(iter(comp)), next(iter(comp))):
+                continue
+            cyclic |= comp
+            cycle = [u for u, _ in nx.find_cycle(deps.subgraph(comp))]
+            first = min(cycle, key=lambda n: list(entries).index(n))
+            i = cycle.index(first)
+            cycle = cycle[i:] + cycle[:i]
+            # find_cycle follows "used by" edges; show "defined from" order.
+            shown = " -> ".join([cycle[0], *reversed(cycle[1:]), cycle[0]])
+            self.problem(f"circular parameter definition: {shown}", entries[first][3], "M104",
+                         "define one of these parameters by a number")
+        values: dict[str, float] = {}
+        acyclic = deps.subgraph(n for n in deps if n not in cyclic)
+        for name in nx.topological_sort(acyclic):
+            expr, *_rest, loc = entries[name]
+            if expr is None or not {s.name for s in expr.free_symbols} <= values.keys():
+                continue  # already reported, or depends on something broken
+            try:
+                v = expr.xreplace({symbol(k): sympy.Float(x) for k, x in values.items()})
+                v = complex(v.evalf()) if not v.is_real else float(v)
+            except (TypeError, ValueError, OverflowError, ZeroDivisionError):
+                v = math.nan
+            if isinstance(v, complex) or not math.isfinite(v):
+                what = "not a real number" if isinstance(v, complex) else "not finite"
+                self.problem(f"parameter {name!r} evaluates to a value that is {what}", loc,
+                             "M102", "check divisions by zero, log/sqrt of negatives, overflow")
+                continue
+            values[name] = v
+        return values
+
+    # -- signals ------------------------------------------------------------------
+    def signals(self, doc: YamlMap) -> dict[str, Signal]:
+        raw = doc.get("signals")
+        loc = doc.value_location("signals")
+        out: dict[str, Signal] = {}
+        if raw is None:
+            return out
+        if isinstance(raw, YamlSeq):
+            for i, item in enumerate(raw):
+                iloc = raw.item_location(i)
+                name = self.name_key(item, iloc, "signal")
+                if name is None:
+                    continue
+                if name in out:
+                    self.problem(f"duplicate signal {name!r}", iloc, "M002", "list it once")
+                    continue
+                out[name] = Signal(name, location=iloc)
+            return out
+        section = self.mapping(raw, loc, "signals")
+        for key, entry in (section or {}).items():
+            kloc = section.key_location(key)
+            name = self.name_key(key, kloc, "signal")
+            if name is None:
+                continue
+            entry = self.mapping(entry, section.value_location(key), f"signal {name!r}")
+            unit = description = None
+            if entry is not None:
+                self.keys(entry, SIGNAL_KEYS, f"signal {name!r}")
+                unit = self.text(entry.get("unit"), entry.value_location("unit"), "unit")
+                description = self.text(entry.get("description"),
+                                        entry.value_location("description"), "description")
+            out[name] = Signal(name, unit, description, kloc)
+        return out
+
+    # -- elements -------------------------------------------------------------------
+    def elements(self, section: YamlMap, parameters: dict[str, Parameter],
+                 outputs: list[str], signals: list[str]) -> dict[str, Element]:
+        out: dict[str, Element] = {}
+        implicit: list[Parameter] = []
+        pnames = list(parameters)
+        for key, entry in section.items():
+            kloc = section.key_location(key)
+            name = self.name_key(key, kloc, "element")
+            if name is None:
+                continue
+            entry = self.mapping(entry, section.value_location(key), f"element {name!r}",
+                                 null_ok=False)
+            if entry is None:
+                self.broken.add(name)
+                continue
+            self.keys(entry, ELEMENT_KEYS, f"element {name!r}")
+            etype = entry.get("type")
+            if isinstance(etype, int) and not isinstance(etype, bool) and etype in (0, 1):
+                etype = str(etype)
+            if "type" not in entry:
+                self.problem(f"element {name!r} has no type", kloc, "M201",
+                             "add 'type:' (Se Sf MSe MSf R C I TF GY 0 1 De Df)")
+                self.broken.add(name)
+                continue
+            if not isinstance(etype, str):
+                self.problem(f"element {name!r}: type must be text, got {_kind(etype)}",
+                             entry.value_location("type"), "M201",
+                             "one of Se Sf MSe MSf R C I TF GY 0 1 De Df")
+                self.broken.add(name)
+                continue
+            value, bad_value = self.element_value(name, etype, entry, pnames, outputs, signals)
+            if isinstance(value, Parameter):
+                taken = set(pnames) | {p.name for p in implicit} | set(signals) | set(outputs)
+                pname = name
+                n = 1
+                while pname in taken:
+                    pname = f"{name}_value" if n == 1 else f"{name}_value{n}"
+                    n += 1
+                value = Parameter(pname, symbol(pname), value.expr, value.value,
+                                  unit=self.text(entry.get("unit"), entry.value_location("unit"),
+                                                 "unit"),
+                                  implicit=True, location=value.location)
+                implicit.append(value)
+                value = value.symbol
+            switch = entry.get("switch", False)
+            if not isinstance(switch, bool):
+                self.problem(f"element {name!r}: switch must be true or false, got {switch!r}",
+                             entry.value_location("switch"), "M014", "write 'switch: true'")
+                switch = False
+            pos = self.position(entry, name)
+            element = Element(name, etype, value, switch=switch,
+                              unit=self.text(entry.get("unit"), entry.value_location("unit"),
+                                             "unit"),
+                              description=self.text(entry.get("description"),
+                                                    entry.value_location("description"),
+                                                    "description"),
+                              pos=pos, location=kloc)
+            if bad_value:
+                self.skip.add(id(element))
+            out[name] = element
+        for p in implicit:
+            parameters[p.name] = p
+        return out
+
+    def element_value(self, name, etype, entry, pnames, outputs, signals):
+        """``(value, already_reported)``; value is an expr, None or a Parameter stub."""
+        if "value" not in entry:
+            return None, False
+        raw, vloc = entry["value"], entry.value_location("value")
+        if etype in ("0", "1", "De", "Df"):
+            what = "junction" if etype in ("0", "1") else "detector"
+            self.problem(f"element {name!r}: a {what} takes no value", vloc, "M203",
+                         "remove 'value:'")
+            return None, True
+        if etype not in _PARAMETRIC | {"Se", "Sf", "MSe", "MSf"}:
+            return None, True  # the unknown type is reported by validate
+        if etype in ("MSe", "MSf"):
+            names, kind = [*pnames, *outputs, *signals], "parameter, output or signal"
+        else:
+            names, kind = pnames, "parameter"
+        expr = self.number_or_expr(raw, vloc, names, kind, f"element {name!r}")
+        if expr is None:
+            return None, True
+        if etype in _PARAMETRIC and not expr.free_symbols:
+            try:
+                v = float(expr)
+            except (TypeError, ValueError, OverflowError):
+                v = math.nan
+            if not math.isfinite(v):
+                self.problem(f"element {name!r}: value is not a finite real number", vloc,
+                             "M102", "use a finite number")
+                return None, True
+            return Parameter(name, symbol(name), expr, v, location=vloc), False
+        return expr, False
+
+    def position(self, entry: YamlMap, name: str) -> tuple[float, float] | None:
+        pos = entry.get("pos")
+        if pos is None:
+            return None
+        if (isinstance(pos, YamlSeq) and len(pos) == 2
+                and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                        and math.isfinite(x) for x in pos)):
+            return (float(pos[0]), float(pos[1]))
+        self.problem(f"element {name!r}: pos must be [x, y] numbers", entry.value_location("pos"),
+                     "M014", "e.g. 'pos: [2, 1]'")
+        return None
+
+    # -- bonds -------------------------------------------------------------------------
+    def bonds(self, doc: YamlMap, elements: Mapping[str, Element]) -> list[Bond]:
+        raw = doc.get("bonds")
+        loc = doc.value_location("bonds")
+        if "bonds" not in doc:
+            self.problem("missing 'bonds:'", Location(self.file, 1, 1), "M010",
+                         "list the bonds, e.g. '- U -> j1'")
+            return []
+        if raw is None:
+            return []
+        if not isinstance(raw, YamlSeq):
+            self.problem(f"bonds must be a list, got {_kind(raw)}", loc, "M014",
+                         "write one '- a -> b' line per bond")
+            return []
+        parsed: list[tuple[int, str | None, str, str, Location]] = []
+        for i, item in enumerate(raw):
+            iloc = raw.item_location(i)
+            ends = self.bond_item(item, iloc)
+            if ends is not None:
+                parsed.append((i, *ends, iloc))
+        auto = {f"b{i + 1}": i for i, n, *_ in parsed if n is None}
+        seen: dict[str, Location] = {}
+        out: list[Bond] = []
+        for i, name, tail, head, iloc in parsed:
+            if name is None:
+                name = f"b{i + 1}"
+            elif name in seen:
+                self.problem(f"duplicate bond name {name!r} (first at line {seen[name].line})",
+                             iloc, "M305", "give each bond its own name")
+                continue
+            elif name in auto and auto[name] != i:
+                self.problem(f"bond name {name!r} clashes with the automatic name of bond "
+                             f"{auto[name] + 1}", iloc, "M305",
+                             "automatic names are b<position>: choose another name")
+                continue
+            seen[name] = iloc
+            dangling = False
+            for end in (tail, head):
+                if end in elements:
+                    continue
+                dangling = True
+                if end not in self.broken:
+                    hint = _suggest(end, elements) or "declare it under 'elements:'"
+                    self.problem(f"bond {tail} -> {head} names unknown element {end!r}", iloc,
+                                 "M302", hint)
+            if dangling:
+                for end in (tail, head):
+                    self.broken.add(end)  # its port count would only repeat this
+                continue
+            out.append(Bond(name, tail, head, i, iloc))
+        return out
+
+    def bond_item(self, item: Any, loc: Location) -> tuple[str | None, str, str] | None:
+        forms = "write 'a -> b', [a, b] or {from: a, to: b, name: n}"
+        if isinstance(item, str):
+            m = _BOND_TEXT.match(item)
+            if not m:
+                self.problem(f"cannot read bond {item!r}", loc, "M301", forms)
+                return None
+            return None, m.group(1), m.group(2)
+        if isinstance(item, YamlSeq):
+            if len(item) != 2 or not all(isinstance(x, str) for x in item):
+                self.problem("a bond list must hold two element names", loc, "M301", forms)
+                return None
+            return None, item[0], item[1]
+        if isinstance(item, YamlMap):
+            self.keys(item, BOND_KEYS, "a bond")
+            tail, head, name = item.get("from"), item.get("to"), item.get("name")
+            if not isinstance(tail, str) or not isinstance(head, str):
+                self.problem("a bond mapping needs 'from:' and 'to:' element names", loc,
+                             "M301", forms)
+                return None
+            if name is not None and not isinstance(name, str):
+                self.problem(f"bond name must be a name, got {_kind(name)}",
+                             item.value_location("name"), "M020", "e.g. 'name: b_valve'")
+                name = None
+            return name, tail, head
+        self.problem(f"cannot read bond: got {_kind(item)}", loc, "M301", forms)
+        return None
+
+    # -- modes and automaton -------------------------------------------------------------
+    def modes(self, doc: YamlMap) -> dict[str, Mode]:
+        section = self.mapping(doc.get("modes"), doc.value_location("modes"), "modes")
+        out: dict[str, Mode] = {}
+        for key, entry in (section or {}).items():
+            kloc = section.key_location(key)
+            name = self.name_key(key, kloc, "mode")
+            if name is None:
+                continue
+            entry = self.mapping(entry, section.value_location(key), f"mode {name!r}")
+            off: list[str] = []
+            description = None
+            if entry is not None:
+                self.keys(entry, MODE_KEYS, f"mode {name!r}")
+                raw = entry.get("off")
+                if isinstance(raw, YamlSeq):
+                    for i, j in enumerate(raw):
+                        if isinstance(j, str):
+                            off.append(j)
+                        else:
+                            self.problem(f"mode {name!r}: {j!r} is not a junction name",
+                                         raw.item_location(i), "M014",
+                                         "list switched junction names")
+                elif raw is not None:
+                    self.problem(f"mode {name!r}: 'off' must be a list of junctions, got "
+                                 f"{_kind(raw)}", entry.value_location("off"), "M014",
+                                 "write 'off: [valve]'")
+                description = self.text(entry.get("description"),
+                                        entry.value_location("description"), "description")
+            out[name] = Mode(name, tuple(off), description, kloc)
+        return out
+
+    def automaton(self, doc: YamlMap, outputs: list[str]) -> Automaton | None:
+        section = self.mapping(doc.get("automaton"), doc.value_location("automaton"),
+                               "automaton", null_ok=False) if "automaton" in doc else None
+        if section is None:
+            return None
+        self.keys(section, AUTOMATON_KEYS, "the automaton")
+        initial = section.get("initial")
+        if "initial" not in section:
+            self.problem("automaton has no initial mode", section.location, "M502",
+                         "add 'initial: <mode>'")
+            initial = ""
+        elif not isinstance(initial, str):
+            self.problem(f"initial mode must be a mode name, got {_kind(initial)}",
+                         section.value_location("initial"), "M502", "e.g. 'initial: closed'")
+            initial = ""
+        transitions: list[Transition] = []
+        raw = section.get("transitions")
+        if raw is not None and not isinstance(raw, YamlSeq):
+            self.problem(f"transitions must be a list, got {_kind(raw)}",
+                         section.value_location("transitions"), "M014",
+                         "write '- {from: a, to: b, when: \"y >= 1\"}' items")
+            raw = None
+        for i, item in enumerate(raw or []):
+            iloc = raw.item_location(i)
+            t = self.transition(item, iloc, outputs)
+            if t is not None:
+                transitions.append(t)
+        auto = Automaton(initial, tuple(transitions), section.location)
+        if not initial:
+            self.skip.add(id(auto))
+        return auto
+
+    def transition(self, item: Any, loc: Location, outputs: list[str]) -> Transition | None:
+        item = self.mapping(item, loc, "a transition", null_ok=False)
+        if item is None:
+            return None
+        self.keys(item, TRANSITION_KEYS, "a transition")
+        ok = True
+        for key in ("from", "to", "when"):
+            if key not in item:
+                self.problem(f"transition has no '{key}:'", loc, "M503" if key != "when" else "M505",
+                             "a transition is {from: a, to: b, when: \"y >= 1\"}")
+                ok = False
+            elif not isinstance(item[key], str):
+                self.problem(f"transition '{key}:' must be text, got {_kind(item[key])}",
+                             item.value_location(key), "M014",
+                             "quote guards: when: \"l >= 1.5\"")
+                ok = False
+        if not ok:
+            return None
+        text, gloc = item["when"], item.value_location("when")
+        skip = False
+        try:
+            expr = parse_guard(text, outputs, location=gloc, kind="output")
+        except ModelError as exc:
+            self.expr_problems(exc)
+            expr, skip = sympy.false, True
+        t = Transition(item["from"], item["to"], Guard(text, expr, gloc), loc)
+        if skip:
+            self.skip.add(id(t.guard))
+        return t
+
+
+def _kind(value: Any) -> str:
+    if value is None:
+        return "nothing"
+    if isinstance(value, bool):
+        return f"the boolean {str(value).lower()}"
+    if isinstance(value, (int, float)):
+        return f"the number {value}"
+    if isinstance(value, str):
+        return f"the text {value!r}"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, dict):
+        return "a mapping"
+    return type(value).__name__

@@ -1,0 +1,387 @@
+"""Structural checks of a bond graph, for loaded and programmatic models alike.
+
+:func:`validate` returns every problem it finds as a
+:class:`~bondgraph.errors.Problem` (with the element's, bond's... location
+when the model came from a file); it raises nothing. The loader runs the same
+checks after its file-level checks, so ``bondgraph.loads`` and ``validate``
+agree on what a valid model is.
+
+Rules
+-----
+* Names are identifiers (``[A-Za-z_][A-Za-z0-9_]*``), not Python keywords and
+  not the expression functions ``sqrt exp log sin cos pi``.
+* Ports: R, C, I and sources have exactly one bond; TF and GY exactly one bond
+  in and one out; a detector exactly one bond, from a junction of its kind
+  (``De`` on a ``0``, ``Df`` on a ``1``); a junction at least one bond. A
+  one-port may be bonded directly to another one-port.
+* No bond to itself, no two bonds between the same two elements (in either
+  direction), bond names unique.
+* R, C, I, TF and GY need a value; junctions and detectors take none;
+  ``switch`` only on junctions.
+* Values use parameters only, except modulated sources (``MSe``/``MSf``),
+  which may also read outputs (detector names) and signals. Detector and
+  signal names must not clash with parameter names (one namespace).
+* Modes turn off only switched junctions; the automaton's initial mode and
+  transition ends are modes; guards read outputs only.
+"""
+from __future__ import annotations
+
+import difflib
+import keyword
+import re
+from collections import Counter
+from collections.abc import Collection, Iterable
+
+import networkx as nx
+
+from .errors import Location, Problem
+from .expressions import RESERVED_NAMES
+from .model import (DETECTOR_TYPES, ELEMENT_TYPES, JUNCTION_TYPES, SOURCE_TYPES,
+                    TWO_PORT_TYPES, BondGraph)
+
+__all__ = ["validate", "check_model", "check_name", "sort_problems", "CODES"]
+
+#: Every problem code hybond's model checks use -> short title
+#: (``docs/model-format.md`` documents each one).
+CODES: dict[str, str] = {
+    "M000": "file cannot be read",
+    "M001": "YAML syntax error",
+    "M002": "duplicate key",
+    "M003": "YAML tag not allowed",
+    "M004": "unsupported YAML structure",
+    "M010": "required key missing",
+    "M011": "unsupported format version",
+    "M013": "unknown key",
+    "M014": "wrong kind of value",
+    "M020": "invalid name",
+    "M050": "expression refused",
+    "M051": "unknown name in expression",
+    "M101": "parameter value missing or not a number",
+    "M102": "value not finite or not real",
+    "M103": "undefined parameter reference",
+    "M104": "circular parameter definition",
+    "M201": "unknown or missing element type",
+    "M202": "element value missing",
+    "M203": "value not allowed on this element",
+    "M204": "switch on a non-junction",
+    "M205": "name clash between parameters, outputs and signals",
+    "M206": "element value uses names it may not use",
+    "M302": "bond names an unknown element",
+    "M301": "bond cannot be read",
+    "M303": "bond from an element to itself",
+    "M304": "duplicate bond",
+    "M305": "duplicate or clashing bond name",
+    "M310": "wrong number of bonds",
+    "M311": "two-port bonds not one in and one out",
+    "M312": "detector not bonded from a junction of its kind",
+    "M313": "junction without bonds",
+    "M401": "mode names an unknown element",
+    "M402": "mode turns off a non-switched element",
+    "M403": "junction listed twice in a mode",
+    "M501": "unknown initial mode",
+    "M502": "initial mode missing",
+    "M503": "transition between unknown modes",
+    "M504": "guard reads an unknown output",
+    "M505": "guard missing",
+}
+
+_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_ONE_PORT = SOURCE_TYPES | {"R", "C", "I"}
+_NEEDS_VALUE = frozenset({"R", "C", "I", "TF", "GY"})
+
+
+def validate(model: BondGraph) -> list[Problem]:
+    """Structural problems of ``model`` (empty when it is valid).
+
+    Parameters
+    ----------
+    model : BondGraph
+        Loaded or built in Python.
+
+    Returns
+    -------
+    list of Problem
+        Sorted by location; problems of programmatic models have no file.
+    """
+    return sort_problems(check_model(model))
+
+
+def check_name(name: object, what: str, loc: Location) -> Problem | None:
+    """A problem if ``name`` is not a valid hybond name, else None."""
+    if not isinstance(name, str) or not _IDENT.match(name):
+        return Problem(f"{what} name {name!r} is not an identifier", loc, code="M020",
+                       hint="use letters, digits and _, not starting with a digit")
+    if keyword.iskeyword(name):
+        return Problem(f"{what} name {name!r} is a Python keyword", loc, code="M020",
+                       hint=f"rename it, e.g. {name}_")
+    if name in RESERVED_NAMES:
+        return Problem(f"{what} name {name!r} is reserved for the expression function",
+                       loc, code="M020", hint=f"rename it, e.g. {name}_")
+    return None
+
+
+def sort_problems(problems: Iterable[Problem]) -> list[Problem]:
+    """Problems by file, line and column (unlocated ones first), duplicates dropped."""
+    seen, out = set(), []
+    for p in problems:
+        key = (p.code, p.message, p.location)
+        if key not in seen:
+            seen.add(key)
+            out.append(p)
+    return sorted(out, key=lambda p: (p.location.file or "", p.location.line or 0,
+                                      p.location.column or 0))
+
+
+def check_model(model: BondGraph, *, skip: Collection[int] = (),
+                skip_elements: Collection[str] = ()) -> list[Problem]:
+    """Unsorted problems of ``model``.
+
+    ``skip`` holds ``id()`` of parts (element, guard, parameter, automaton)
+    whose content has already been reported; ``skip_elements`` names elements
+    whose port counts must not be checked (their entry or bonds were broken).
+    The loader uses both so that one mistake gives one message.
+    """
+    out: list[Problem] = []
+    if -1 not in skip:
+        p = check_name(model.name, "model", model.location)
+        if p:
+            out.append(p)
+    out += _names(model)
+    out += _parameters(model, skip)
+    out += _elements(model, skip)
+    out += _bonds(model, skip_elements)
+    out += _modes(model)
+    out += _automaton(model, skip)
+    return out
+
+
+def _names(model: BondGraph) -> list[Problem]:
+    out = []
+    for what, items in (("parameter", [p for p in model.parameters.values() if not p.implicit]),
+                        ("element", model.elements.values()),
+                        ("signal", model.signals.values()),
+                        ("mode", model.modes.values()),
+                        ("bond", model.bonds)):
+        for item in items:
+            p = check_name(item.name, what, item.location)
+            if p:
+                out.append(p)
+    params = model.parameters
+    for e in model.detectors:
+        if e.name in params and not params[e.name].implicit:
+            out.append(Problem(f"output {e.name!r} has the name of a parameter", e.location,
+                               code="M205", hint="rename the detector or the parameter: "
+                                                 "both are names in expressions"))
+    outputs = set(model.outputs)
+    for s in model.signals.values():
+        if s.name in params or s.name in outputs:
+            other = "a parameter" if s.name in params else "an output"
+            out.append(Problem(f"signal {s.name!r} has the name of {other}", s.location,
+                               code="M205", hint="rename the signal"))
+    return out
+
+
+def _parameters(model: BondGraph, skip: Collection[int]) -> list[Problem]:
+    out = []
+    known = {p.symbol for p in model.parameters.values()}
+    deps = nx.DiGraph()
+    for p in model.parameters.values():
+        if id(p) in skip:
+            continue
+        deps.add_node(p.name)
+        for s in sorted(p.expr.free_symbols - known, key=str):
+            hint = _close(s.name, model.parameters) or "define it under 'parameters:'"
+            out.append(Problem(f"parameter {p.name!r} uses undefined parameter {s.name!r}",
+                               p.location, code="M103", hint=hint))
+        for s in p.expr.free_symbols & known:
+            deps.add_edge(s.name, p.name)
+    for comp in nx.strongly_connected_components(deps):
+        first = next(iter(comp))
+        if len(comp) > 1 or deps.has_edge(first, first):
+            names = sorted(comp, key=list(model.parameters).index)
+            out.append(Problem(f"circular parameter definition: {' -> '.join(names)}",
+                               model.parameters[names[0]].location, code="M104",
+                               hint="define one of these parameters by a number"))
+    return out
+
+
+def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
+    out = []
+    params = {p.symbol for p in model.parameters.values()}
+    exprs = params | {s.symbol for s in model.signals.values()}
+    from .model import symbol
+    exprs |= {symbol(n) for n in model.outputs}
+    for e in model.elements.values():
+        loc = e.location
+        if e.type not in ELEMENT_TYPES:
+            hint = _close(e.type, sorted(ELEMENT_TYPES), lower=True)
+            out.append(Problem(f"unknown element type {e.type!r} for {e.name!r}", loc,
+                               code="M201", hint=hint or "types: Se Sf MSe MSf R C I TF GY "
+                                                         "0 1 De Df"))
+            continue
+        if e.switch and e.type not in JUNCTION_TYPES:
+            out.append(Problem(f"element {e.name!r}: only junctions can be switched", loc,
+                               code="M204", hint="put the switch on a 0 or 1 junction "
+                                                 "bonded to this element"))
+        if id(e) in skip:
+            continue
+        if e.type in _NEEDS_VALUE and e.value is None:
+            out.append(Problem(f"element {e.name!r} ({e.type}) has a missing value", loc,
+                               code="M202", hint="add 'value:' with a number or a parameter"))
+        if e.type in JUNCTION_TYPES | DETECTOR_TYPES and e.value is not None:
+            out.append(Problem(f"element {e.name!r} ({e.type}) takes no value", loc,
+                               code="M203", hint="remove 'value:'"))
+        if e.value is None or e.type in JUNCTION_TYPES | DETECTOR_TYPES:
+            continue
+        allowed = exprs if e.type in ("MSe", "MSf") else params
+        for s in sorted(e.value.free_symbols - allowed, key=str):
+            if e.type in ("Se", "Sf") and s in exprs:
+                hint = f"use M{e.type} for a source modulated by outputs or signals"
+            elif s in exprs:
+                hint = "only modulated sources (MSe, MSf) may read outputs and signals"
+            else:
+                hint = "define it under 'parameters:'"
+            out.append(Problem(f"element {e.name!r}: value uses unknown name {s.name!r}", loc,
+                               code="M206", hint=hint))
+    return out
+
+
+def _bonds(model: BondGraph, skip_elements: Collection[str]) -> list[Problem]:
+    out = []
+    elements = model.elements
+    names = Counter(b.name for b in model.bonds)
+    reported_names: set[str] = set()
+    pairs: dict[frozenset, str] = {}
+    for b in model.bonds:
+        if names[b.name] > 1 and b.name in reported_names:
+            out.append(Problem(f"duplicate bond name {b.name!r}", b.location, code="M305",
+                               hint="give each bond its own name"))
+        reported_names.add(b.name)
+        for end in (b.tail, b.head):
+            if end not in elements:
+                out.append(Problem(f"bond {b.name!r} names unknown element {end!r}",
+                                   b.location, code="M302",
+                                   hint=_close(end, elements) or "declare the element"))
+        if b.tail == b.head:
+            out.append(Problem(f"bond {b.tail} -> {b.head} connects {b.tail!r} to itself",
+                               b.location, code="M303", hint="bond it to a junction"))
+            continue
+        key = frozenset((b.tail, b.head))
+        if key in pairs:
+            out.append(Problem(f"duplicate bond between {b.tail!r} and {b.head!r} "
+                               f"(same as {pairs[key]})", b.location, code="M304",
+                               hint="two elements are joined by one bond at most; "
+                                    "remove this one"))
+        else:
+            pairs[key] = b.name
+    by_el: dict[str, list] = {n: [] for n in elements}
+    for b in model.bonds:
+        if b.tail == b.head:
+            continue
+        for end in (b.tail, b.head):
+            if end in by_el:
+                by_el[end].append(b)
+    for e in elements.values():
+        if e.name in skip_elements or e.type not in ELEMENT_TYPES:
+            continue
+        bonds = by_el[e.name]
+        n = len(bonds)
+        if e.type in _ONE_PORT:
+            if n != 1:
+                out.append(Problem(f"{e.type} element {e.name!r} has {n} bonds, needs "
+                                   "exactly 1", e.location, code="M310",
+                                   hint=_port_hint(n, "bond it to one junction")))
+        elif e.type in TWO_PORT_TYPES:
+            ins = sum(b.head == e.name for b in bonds)
+            outs = n - ins
+            if (ins, outs) != (1, 1):
+                out.append(Problem(f"{e.type} {e.name!r} has {ins} bond(s) in and {outs} out, "
+                                   "needs exactly one in and one out", e.location, code="M311",
+                                   hint="write 'a -> {0}' and '{0} -> b'".format(e.name)))
+        elif e.type in DETECTOR_TYPES:
+            kind = "0" if e.type == "De" else "1"
+            if n != 1:
+                out.append(Problem(f"detector {e.name!r} has {n} bonds, needs exactly 1",
+                                   e.location, code="M310",
+                                   hint=f"bond it from one {kind}-junction: 'j -> {e.name}'"))
+                continue
+            b = bonds[0]
+            src = elements.get(b.tail)
+            if b.head != e.name or src is None or src.type != kind:
+                what = ("effort, so it sits on a 0-junction" if e.type == "De"
+                        else "flow, so it sits on a 1-junction")
+                out.append(Problem(f"detector {e.name!r} must be bonded from a {kind}-junction "
+                                   f"(a {e.type} measures {what})", b.location, code="M312",
+                                   hint=f"write 'j -> {e.name}' with j a {kind}-junction"))
+        elif e.type in JUNCTION_TYPES and n == 0:
+            out.append(Problem(f"junction {e.name!r} has no bonds", e.location, code="M313",
+                               hint="bond it or remove it"))
+    return out
+
+
+def _port_hint(n: int, default: str) -> str:
+    return "remove the extra bonds or add a junction" if n > 1 else default
+
+
+def _modes(model: BondGraph) -> list[Problem]:
+    out = []
+    for m in model.modes.values():
+        for name, count in Counter(m.off).items():
+            if count > 1:
+                out.append(Problem(f"mode {m.name!r} lists {name!r} twice", m.location,
+                                   code="M403", hint="list each junction once"))
+        for name in dict.fromkeys(m.off):
+            e = model.elements.get(name)
+            if e is None:
+                out.append(Problem(f"mode {m.name!r} turns off unknown element {name!r}",
+                                   m.location, code="M401",
+                                   hint=_close(name, model.switches) or
+                                   "name a junction declared with 'switch: true'"))
+            elif not (e.is_junction and e.switch):
+                what = "junction" if e.is_junction else f"{e.type} element"
+                hint = (f"add 'switch: true' to {name!r}" if e.is_junction
+                        else "only switched junctions can be turned off")
+                out.append(Problem(f"mode {m.name!r} turns off {name!r}, a non-switched {what}",
+                                   m.location, code="M402", hint=hint))
+    return out
+
+
+def _automaton(model: BondGraph, skip: Collection[int]) -> list[Problem]:
+    a = model.automaton
+    if a is None:
+        return []
+    out = []
+    modes = list(model.modes)
+    if id(a) not in skip and a.initial not in model.modes:
+        out.append(Problem(f"unknown initial mode {a.initial!r}", a.location, code="M501",
+                           hint=_close(a.initial, modes) or f"modes: {', '.join(modes)}"))
+    outputs = set(model.outputs)
+    for t in a.transitions:
+        for end in (t.source, t.target):
+            if end not in model.modes:
+                out.append(Problem(f"transition {t.source} -> {t.target}: unknown mode {end!r}",
+                                   t.location, code="M503",
+                                   hint=_close(end, modes) or f"modes: {', '.join(modes)}"))
+        if id(t.guard) in skip:
+            continue
+        for s in sorted(t.guard.expr.free_symbols, key=str):
+            if s.name in outputs:
+                continue
+            loc = t.guard.location
+            m = re.search(rf"\b{re.escape(s.name)}\b", t.guard.text)
+            if m and loc.column is not None:
+                loc = Location(loc.file, loc.line, loc.column + m.start())
+            out.append(Problem(f"guard {t.guard.text!r} reads unknown output {s.name!r}", loc,
+                               code="M504", hint=_close(s.name, sorted(outputs))
+                               or "guards read detector (De/Df) names"))
+    return out
+
+
+def _close(word: str, choices: Iterable[str], lower: bool = False) -> str | None:
+    choices = list(choices)
+    if lower:
+        for c in choices:
+            if c.lower() == str(word).lower():
+                return f"did you mean {c!r}?"
+    close = difflib.get_close_matches(str(word), choices, n=1, cutoff=0.5)
+    return f"did you mean {close[0]!r}?" if close else None

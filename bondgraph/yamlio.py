@@ -1,0 +1,301 @@
+"""Safe YAML reading that keeps where every value came from.
+
+Model files are data. This module turns YAML text into plain Python values
+(``dict``, ``list``, ``str``, ``int``, ``float``, ``bool``, ``None``) wrapped so
+that every mapping key, mapping value and sequence item keeps its
+:class:`~bondgraph.errors.Location`, and it refuses what PyYAML silently
+accepts.
+
+Conventions
+-----------
+* YAML 1.2 core schema for plain scalars: only ``true``/``false`` (and their
+  ``True``/``TRUE`` spellings) are booleans, so ``on``, ``off``, ``yes``, ``no``
+  stay strings; ``1e-3`` is a float; ``~``/``null``/empty is None;
+  ``0x1F``/``0o17`` are integers; sexagesimal ``1:30`` is a string.
+* Duplicate keys in a mapping are an error (PyYAML keeps the last one).
+* Only the standard tags ``!!str !!int !!float !!bool !!null !!map !!seq`` are
+  allowed; every other tag (``!!python/object/apply:...`` in particular) is an
+  error. Nothing is ever constructed from a tag: the text is *composed* into a
+  node tree and converted here, so no constructor can run.
+* Locations are 1-based ``(line, column)``.
+
+Notes
+-----
+Aliases are resolved, but the number of converted nodes is bounded
+(:data:`MAX_NODES`) so that an alias bomb ("billion laughs") fails fast.
+Merge keys (``<<``) are not supported: they are plain keys, which the loader
+reports as unknown.
+"""
+from __future__ import annotations
+
+import math
+import re
+from typing import Any
+
+import yaml
+from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
+
+from .errors import Location, ModelError, Problem
+
+__all__ = ["YamlMap", "YamlSeq", "load_yaml", "location_of", "MAX_NODES"]
+
+#: Upper bound on converted nodes (aliases count every time they are used).
+MAX_NODES = 200_000
+
+_PLAIN = "tag:hybond:plain"
+_STD = "tag:yaml.org,2002:"
+_ALLOWED_TAGS = {_STD + t for t in ("str", "int", "float", "bool", "null", "map", "seq")}
+
+# YAML 1.2 core schema (https://yaml.org/spec/1.2.2/#1032-tag-resolution).
+_NULL = re.compile(r"^(?:~|null|Null|NULL|)$")
+_BOOL = {"true": True, "True": True, "TRUE": True,
+         "false": False, "False": False, "FALSE": False}
+_INT10 = re.compile(r"^[-+]?[0-9]+$")
+_INT8 = re.compile(r"^0o[0-7]+$")
+_INT16 = re.compile(r"^0x[0-9a-fA-F]+$")
+_FLOAT = re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?$")
+_INF = re.compile(r"^[-+]?\.(?:inf|Inf|INF)$")
+_NAN = re.compile(r"^\.(?:nan|NaN|NAN)$")
+
+
+class YamlMap(dict):
+    """A mapping that remembers where it, its keys and its values are.
+
+    Attributes
+    ----------
+    location : Location
+        Where the mapping starts.
+    key_locations, value_locations : dict
+        Key -> Location of the key / of its value.
+    """
+
+    location: Location
+    key_locations: dict[Any, Location]
+    value_locations: dict[Any, Location]
+
+    def key_location(self, key: Any) -> Location:
+        return self.key_locations.get(key, self.location)
+
+    def value_location(self, key: Any) -> Location:
+        return self.value_locations.get(key, self.location)
+
+
+class YamlSeq(list):
+    """A sequence that remembers where it and each item are."""
+
+    location: Location
+    item_locations: list[Location]
+
+    def item_location(self, index: int) -> Location:
+        if 0 <= index < len(self.item_locations):
+            return self.item_locations[index]
+        return self.location
+
+
+def location_of(value: Any, default: Location = Location()) -> Location:
+    """The location of a :class:`YamlMap`/:class:`YamlSeq`, else ``default``."""
+    return getattr(value, "location", default)
+
+
+def _resolve(self, kind, value, implicit):
+    # Every plain scalar gets our marker tag and is resolved by
+    # _resolve_plain (YAML 1.2 core); other nodes keep PyYAML's default tags.
+    if kind is ScalarNode and implicit[0]:
+        return _PLAIN
+    return yaml.resolver.BaseResolver.resolve(self, kind, value, implicit)
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader whose resolver tags every plain scalar for our own resolution."""
+
+    resolve = _resolve
+
+
+try:  # libyaml's parser is much faster; the resolver stays ours
+    class _CLoader(yaml.CSafeLoader):
+        resolve = _resolve
+    _LOADER: type = _CLoader
+except AttributeError:  # pragma: no cover - PyYAML without libyaml
+    _LOADER = _Loader
+
+
+def _loc(node: Node, file: str | None) -> Location:
+    m = node.start_mark
+    # Point at the text itself, not at its opening quote, so that expression
+    # columns add up.
+    quoted = isinstance(node, ScalarNode) and node.style in ("'", '"')
+    return Location(file, m.line + 1, m.column + 1 + quoted)
+
+
+def load_yaml(text: str, file: str | None = None) -> Any:
+    """Parse one YAML document into located plain values.
+
+    Parameters
+    ----------
+    text : str
+        The YAML text.
+    file : str, optional
+        File name used in locations.
+
+    Returns
+    -------
+    YamlMap, YamlSeq, str, int, float, bool or None
+        None for an empty document.
+
+    Raises
+    ------
+    ModelError
+        Syntax errors, several documents, duplicate keys, disallowed tags,
+        non-scalar keys, malformed typed scalars, alias bombs. Every problem
+        found in the document is reported, sorted by position.
+    """
+    try:
+        node = yaml.compose(text, Loader=_LOADER)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        loc = Location(file, mark.line + 1, mark.column + 1) if mark else Location(file)
+        msg = exc.problem or exc.context or "invalid YAML"
+        if exc.context and exc.problem:
+            msg = f"{exc.problem} ({exc.context})"
+        raise ModelError(Problem(f"YAML syntax error: {msg}", loc, code="M001",
+                                 hint="check indentation, colons and quotes around this place")) from None
+    except yaml.YAMLError as exc:  # e.g. unacceptable characters
+        raise ModelError(Problem(f"YAML error: {exc}".splitlines()[0], Location(file, 1, 1),
+                                 code="M001", hint="save the file as plain UTF-8 text")) from None
+    except RecursionError:
+        raise ModelError(Problem("YAML nesting too deep", Location(file, 1, 1), code="M001",
+                                 hint="model files need only a few levels of nesting")) from None
+    if node is None:
+        return None
+    conv = _Converter(file)
+    try:
+        value = conv.convert(node, 0)
+    except RecursionError:
+        conv.problems.append(Problem("YAML nesting too deep", _loc(node, file), code="M001"))
+        value = None
+    if conv.problems:
+        raise ModelError(sorted(conv.problems, key=_sort_key))
+    return value
+
+
+def _sort_key(p: Problem) -> tuple[int, int]:
+    return (p.location.line or 0, p.location.column or 0)
+
+
+class _TooMany(Exception):
+    pass
+
+
+class _Converter:
+    def __init__(self, file: str | None):
+        self.file = file
+        self.count = 0
+        self.problems: list[Problem] = []
+
+    def convert(self, node: Node, depth: int) -> Any:
+        try:
+            return self._convert(node, depth)
+        except _TooMany:
+            self.problems.append(Problem(
+                f"document too large (more than {MAX_NODES} nodes after expanding aliases)",
+                _loc(node, self.file), code="M004",
+                hint="model files do not need aliases that expand this much"))
+            return None
+
+    def _convert(self, node: Node, depth: int) -> Any:
+        self.count += 1
+        if self.count > MAX_NODES:
+            raise _TooMany
+        if depth > 64:
+            raise RecursionError
+        tag = node.tag
+        if tag != _PLAIN and tag not in _ALLOWED_TAGS and not (tag == "!" and isinstance(node, ScalarNode)):
+            self.problems.append(Problem(
+                f"YAML tag {tag!r} is not allowed", _loc(node, self.file), code="M003",
+                hint="model files are plain data: remove the tag"))
+            return None
+        if isinstance(node, ScalarNode):
+            return self._scalar(node)
+        if isinstance(node, SequenceNode):
+            if tag != _STD + "seq":
+                return self._wrong_tag(node, "a sequence")
+            seq = YamlSeq()
+            seq.location = _loc(node, self.file)
+            seq.item_locations = []
+            for item in node.value:
+                seq.append(self._convert(item, depth + 1))
+                seq.item_locations.append(_loc(item, self.file))
+            return seq
+        if isinstance(node, MappingNode):
+            if tag != _STD + "map":
+                return self._wrong_tag(node, "a mapping")
+            m = YamlMap()
+            m.location = _loc(node, self.file)
+            m.key_locations, m.value_locations = {}, {}
+            for knode, vnode in node.value:
+                kloc = _loc(knode, self.file)
+                if not isinstance(knode, ScalarNode):
+                    self.problems.append(Problem(
+                        "mapping keys must be plain names, not lists or mappings", kloc,
+                        code="M004", hint="write the key as a name"))
+                    continue
+                key = self._convert(knode, depth + 1)
+                if key in m.key_locations:
+                    first = m.key_locations[key]
+                    self.problems.append(Problem(
+                        f"duplicate key {key!r} (first defined at line {first.line})", kloc,
+                        code="M002", hint="each key may appear once in a mapping; "
+                                          "remove or rename one of them"))
+                    continue
+                m[key] = self._convert(vnode, depth + 1)
+                m.key_locations[key] = kloc
+                m.value_locations[key] = _loc(vnode, self.file)
+            return m
+        return None  # pragma: no cover - no other node kinds
+
+    def _wrong_tag(self, node: Node, what: str) -> None:
+        self.problems.append(Problem(f"YAML tag {node.tag!r} does not fit {what}",
+                                     _loc(node, self.file), code="M003",
+                                     hint="remove the tag"))
+        return None
+
+    def _scalar(self, node: ScalarNode) -> Any:
+        text, tag = node.value, node.tag
+        if tag == _PLAIN:
+            return _resolve_plain(text)
+        if tag in (_STD + "str", "!"):
+            return text
+        value = _resolve_plain(text)
+        kind = tag[len(_STD):]
+        ok = {"int": isinstance(value, int) and not isinstance(value, bool),
+              "float": isinstance(value, (int, float)) and not isinstance(value, bool),
+              "bool": isinstance(value, bool),
+              "null": value is None}.get(kind, False)
+        if not ok:
+            self.problems.append(Problem(f"{text!r} is not a valid !!{kind}",
+                                         _loc(node, self.file), code="M003",
+                                         hint=f"write a {kind} value or remove the tag"))
+            return None
+        return float(value) if kind == "float" else value
+
+
+def _resolve_plain(text: str) -> Any:
+    if _NULL.match(text):
+        return None
+    if text in _BOOL:
+        return _BOOL[text]
+    if _INT10.match(text):
+        if len(text) > 4000:  # Python refuses to convert longer digit strings
+            return text
+        return int(text)
+    if _INT8.match(text):
+        return int(text[2:], 8)
+    if _INT16.match(text):
+        return int(text[2:], 16)
+    if _FLOAT.match(text):
+        return float(text)
+    if _INF.match(text):
+        return -math.inf if text.startswith("-") else math.inf
+    if _NAN.match(text):
+        return math.nan
+    return text
