@@ -42,6 +42,8 @@ class StateSpaceModel:
     E : sympy.Matrix or None
         Descriptor matrix when requested (``E x' = A x + B u``), else None.
     model_name : str
+    derivative_elements : list of str
+        Storage elements in derivative causality, eliminated from the states.
     """
 
     A: sympy.Matrix
@@ -58,6 +60,7 @@ class StateSpaceModel:
     input_values: dict[str, float] = field(default_factory=dict)
     E: sympy.Matrix | None = None
     model_name: str = ""
+    derivative_elements: list[str] = field(default_factory=list)
 
     # -- numeric ----------------------------------------------------------
     def parameter_values(self, values: Mapping[str, float] | None = None

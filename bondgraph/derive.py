@@ -1,0 +1,270 @@
+"""State-space derivation: bond graph + causality -> ``x' = A x + B u, y = C x + D u``.
+
+Conventions
+-----------
+* States, in the file order of the storage elements in integral causality:
+  energy ``p_<I>`` (momentum) and ``q_<C>`` (displacement), or co-energy
+  ``f_<I>`` (flow into the I) and ``e_<C>`` (effort on the C).
+* Inputs: unmodulated sources by element name, then signals; outputs:
+  detectors, file order (see :attr:`BondGraph.inputs`, :attr:`BondGraph.outputs`).
+* Signs: see :mod:`bondgraph.equations` (bond orientation gives power
+  direction; a one-port's inward flow is the bond flow for ``j -> X``).
+
+Notes
+-----
+The causal equations are written and evaluated by :mod:`bondgraph.equations`
+as sparse linear combinations; this module collects the state and output
+rows into matrices. A storage element in derivative causality contributes
+the time derivative of a combination of states and inputs, so the state rows
+read ``x' = M x' + A0 x + B0 u + B1 u'``. The rows coupled through ``M`` are
+solved alone (``E = I - M`` restricted to them), giving the reduced ODE; the
+descriptor form ``E x' = A0 x + B0 u`` is returned on request. A non-zero
+``B1`` after the reduction (or an output reading ``u'``) is reported rather
+than dropped.
+
+References
+----------
+.. [1] D. Karnopp, D. Margolis, R. Rosenberg, *System Dynamics: Modeling,
+   Simulation, and Control of Mechatronic Systems*, 5th ed., Wiley, 2012,
+   ch. 5 (state equations from causal bond graphs, derivative causality,
+   algebraic loops).
+.. [2] Abboudi, Belmajdoub, "Hybrid Diagnosis Method Applied to Switched
+   Mechatronic Systems", JESA 54(5), 2021, Eq. (8)-(21).
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import sympy
+
+from .causality_result import CausalityResult
+from .equations import SingularSystem, causal_equations, evaluate, lc_add, solve_linear
+from .errors import CausalityError, DerivationError
+from .model import BondGraph
+from .statespace import StateSpaceModel
+
+__all__ = ["derive_state_space", "derive_all_modes", "state_names", "expansion_map"]
+
+_PREFIX = {("energy", "I"): "p_", ("energy", "C"): "q_",
+           ("coenergy", "I"): "f_", ("coenergy", "C"): "e_"}
+
+
+def state_names(model: BondGraph, elements: list[str], states: str = "energy") -> list[str]:
+    """State names ``p_<I>``/``q_<C>`` (energy) or ``f_<I>``/``e_<C>`` (co-energy)."""
+    return [_PREFIX[(states, model.elements[n].type)] + n for n in elements]
+
+
+def expansion_map(model: BondGraph) -> dict[sympy.Symbol, sympy.Expr]:
+    """Derived parameter symbol -> its definition over base parameters only."""
+    sub = {p.symbol: p.expr for p in model.parameters.values() if p.derived}
+    # Definitions may chain (a derived parameter of derived parameters); the
+    # loader rejects cycles, so this reaches a fixed point in len(sub) rounds.
+    for _ in range(len(sub)):
+        changed = False
+        for s, e in sub.items():
+            new = e.xreplace(sub)
+            if new != e:
+                sub[s], changed = new, True
+        if not changed:
+            break
+    return sub
+
+
+def derive_state_space(model: BondGraph, mode: str | None = None, states: str = "energy",
+                       expand_parameters: bool = False, descriptor: bool = False, *,
+                       causality: CausalityResult | None = None) -> StateSpaceModel:
+    """Derive the symbolic state space of one mode.
+
+    Parameters
+    ----------
+    model : BondGraph
+    mode : str, optional
+        Mode name; default the automaton's initial mode (or the only mode).
+    states : {"energy", "coenergy"}
+        Choice of state variables (see the module conventions).
+    expand_parameters : bool
+        Replace derived parameters (``r = Cy*rho*g``) by their definitions.
+    descriptor : bool
+        Return ``E x' = A x + B u`` with ``E = I - M`` (``M`` couples the
+        state derivatives through storage elements in derivative causality)
+        instead of solving for ``x'``; ``E`` is None otherwise. The output
+        equation is always explicit.
+    causality : CausalityResult, optional
+        A causality already assigned for ``mode``; computed with
+        :func:`bondgraph.assign_causality` when omitted.
+
+    Returns
+    -------
+    StateSpaceModel
+        Matrices over the model's parameter symbols.
+
+    Raises
+    ------
+    CausalityError
+        If the mode's causality has errors (conflicts, undetermined parts).
+    DerivationError
+        If the equations cannot be reduced to an explicit linear state
+        space: singular algebraic or signal loop, non-linear modulation,
+        dependence on time derivatives of inputs.
+
+    Examples
+    --------
+    >>> import bondgraph
+    >>> bg = bondgraph.load("models/dc_motor_pump_tank.yaml")   # doctest: +SKIP
+    >>> ss = bondgraph.derive_state_space(bg, "open", states="coenergy")  # doctest: +SKIP
+    >>> ss.states  # doctest: +SKIP
+    ['f_La', 'f_J', 'e_tank']
+    """
+    mode = model.resolve_mode(mode)
+    if causality is None:
+        from .scap import assign_causality
+        causality = assign_causality(model, mode)
+    _check_causality(model, causality, mode)
+    eqs = causal_equations(model, causality, states)
+    n, p = len(eqs.states), len(eqs.inputs)
+    outputs = eqs.outputs
+    values = evaluate(eqs, [("xdot", k) for k in range(n)] + [("y", o) for o in outputs])
+    rows = [values[("xdot", k)] for k in range(n)]
+    youts = [values[("y", o)] for o in outputs]
+    du_origin = _input_derivative_origins(eqs, values)
+    names = state_names(model, eqs.states, states)
+
+    explicit = _reduce(rows, n, eqs, model)
+    E = None
+    if descriptor:
+        E = sympy.eye(n)
+        for k, row in enumerate(rows):
+            for (kind, i), c in row.items():
+                if kind == "dx":
+                    E[k, i] -= c
+        arows = rows
+    else:
+        arows = explicit
+    for k, row in enumerate(arows):
+        _refuse_input_derivatives(row, f"the state equation of {names[k]}", eqs, du_origin)
+    ys = []
+    for o, row in zip(outputs, youts):
+        y: dict = {}
+        for key, c in row.items():
+            if key[0] == "dx":
+                lc_add(y, explicit[key[1]], c)
+            else:
+                lc_add(y, {key: c})
+        _refuse_input_derivatives(y, f"output {o!r}", eqs, du_origin)
+        ys.append(y)
+
+    A, B = _matrices(arows, n, p)
+    C, D = _matrices(ys, n, p)
+    if expand_parameters:
+        sub = expansion_map(model)
+        if sub:
+            A, B, C, D = (_expand(M, sub) for M in (A, B, C, D))
+            E = _expand(E, sub) if E is not None else None
+    values_num = model.parameter_values()
+    input_values = {}
+    for name in eqs.inputs:
+        el = model.elements.get(name)
+        v = el.value if el is not None and el.is_source else None
+        input_values[name] = float(v.xreplace(values_num)) if v is not None else 0.0
+    return StateSpaceModel(A=A, B=B, C=C, D=D, states=names, inputs=list(eqs.inputs),
+                           outputs=list(outputs), mode=mode, state_kind=states,
+                           state_elements=list(eqs.states), parameters=dict(model.parameters),
+                           input_values=input_values, E=E, model_name=model.name,
+                           derivative_elements=list(eqs.derivative))
+
+
+def derive_all_modes(model: BondGraph, **kw) -> dict[str, StateSpaceModel]:
+    """:func:`derive_state_space` for every mode, in file order (same keywords)."""
+    return {m: derive_state_space(model, m, **kw) for m in model.modes}
+
+
+# ---------------------------------------------------------------------------
+
+
+def _check_causality(model: BondGraph, causality: CausalityResult, mode: str) -> None:
+    if causality.mode != mode:
+        raise DerivationError(f"the causality given is for mode {causality.mode!r}, "
+                              f"not {mode!r}")
+    errors = [d for d in causality.diagnostics if d.severity == "error"]
+    if errors:
+        lines = []
+        for d in errors:
+            where = f"{d.location}: " if (d.location.file or d.location.line) else ""
+            hint = f" (hint: {d.hint})" if d.hint else ""
+            lines.append(f"{where}{d.code} {d.message}{hint}")
+        raise CausalityError(f"cannot derive mode {mode!r} of {model.name!r}: the causality has "
+                             f"errors:\n  " + "\n  ".join(lines))
+
+
+def _input_derivative_origins(eqs, values: Mapping) -> dict[int, set[str]]:
+    """Input index -> storage elements in derivative causality that differentiate it."""
+    out: dict[int, set[str]] = {}
+    for v, d in eqs.defs.items():
+        if d.derivative_of is not None and v in values:
+            for kind, j in values[v]:
+                if kind == "du":
+                    out.setdefault(j, set()).add(d.element)
+    return out
+
+
+def _refuse_input_derivatives(row: Mapping, what: str, eqs, origins: Mapping) -> None:
+    used = sorted(j for kind, j in row if kind == "du")
+    if not used:
+        return
+    parts = []
+    for j in used:
+        via = ", ".join(sorted(origins.get(j, ()))) or "a storage element in derivative causality"
+        parts.append(f"input {eqs.inputs[j]!r} (differentiated by {via})")
+    raise DerivationError(
+        f"{what} depends on the time derivative of {'; '.join(parts)}; x' = Ax + Bu, y = Cx + Du "
+        f"cannot represent it (hint: the storage element is driven directly by the source: add a "
+        f"resistance between them, or measure another variable)")
+
+
+def _reduce(rows: list[dict], n: int, eqs, model: BondGraph) -> list[dict]:
+    """Eliminate the state derivatives that appear on the right-hand sides."""
+    coupled = sorted({i for row in rows for kind, i in row if kind == "dx"})
+    if not coupled:
+        return rows
+    # Every dx referenced is in `coupled`, so these rows form a closed system.
+    keys = [("dx", k) for k in coupled]
+    try:
+        solved = solve_linear({("dx", k): rows[k] for k in coupled}, keys)
+    except SingularSystem:
+        raise DerivationError(
+            f"the storage elements in derivative causality ({', '.join(eqs.derivative)}) make the "
+            f"state equations of {', '.join(eqs.states[k] for k in coupled)} singular") from None
+    out = []
+    for k, row in enumerate(rows):
+        if ("dx", k) in solved:
+            out.append(solved[("dx", k)])
+            continue
+        r: dict = {}
+        for key, c in row.items():
+            if key[0] == "dx":
+                lc_add(r, solved[key], c)
+            else:
+                lc_add(r, {key: c})
+        out.append(r)
+    return out
+
+
+def _matrices(rows: list[dict], n: int, p: int) -> tuple[sympy.Matrix, sympy.Matrix]:
+    X, U = sympy.zeros(len(rows), n), sympy.zeros(len(rows), p)
+    for r, row in enumerate(rows):
+        for (kind, i), c in row.items():
+            if kind == "x":
+                X[r, i] = c
+            elif kind == "u":
+                U[r, i] = c
+            else:  # pragma: no cover - removed or refused before
+                raise AssertionError(f"unexpected terminal {kind}")
+    return X, U
+
+
+def _expand(M: sympy.Matrix, sub: Mapping) -> sympy.Matrix:
+    out = M.copy()
+    for (i, j), v in M.todok().items():
+        if v.free_symbols & sub.keys():
+            out[i, j] = v.xreplace(sub)
+    return out
