@@ -7,9 +7,10 @@ Causal stroke convention
 ------------------------
 The causal stroke of a bond sits at the end whose element *receives* the effort
 (effort is its input, flow its output). ``strokes[bond] == element at the stroke
-end``; the element at the other end imposes the effort. Example: ``Se -> 1``
-has its stroke at the ``1`` end; an I in integral causality has the stroke at
-the junction end (the I imposes flow), a C in integral causality at the C end.
+end``; the element at the other end imposes the effort. Examples: ``Se -> 1``
+has its stroke at the ``1`` end; an I in integral causality receives effort
+(dp/dt = e) and imposes flow, so its stroke is at the I end; a C in integral
+causality imposes effort (e = q/C), so its stroke is at the junction end.
 """
 from __future__ import annotations
 

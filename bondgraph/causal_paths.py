@@ -1,0 +1,193 @@
+"""Causal paths of an assigned bond graph: algebraic loops and dependencies.
+
+Used by :mod:`bondgraph.scap` once every bond has a stroke. The *signal graph*
+has two nodes per bond, its effort ``2 b`` and its flow ``2 b + 1``, and an
+edge ``u -> v`` when an element computes ``v`` from ``u`` with an algebraic
+(zero-order) relation:
+
+* 0-junction with strong bond ``s``: ``e_s -> e_b`` and ``f_b -> f_s`` for every
+  other bond ``b``; 1-junction: ``f_s -> f_b`` and ``e_b -> e_s``;
+* R receiving effort ``e -> f``, receiving flow ``f -> e``;
+* TF with effort in on bond ``i``: ``e_i -> e_o``, ``f_o -> f_i``;
+  GY receiving both efforts: ``e_1 -> f_2``, ``e_2 -> f_1`` (else the reverse);
+* sources, storage elements (states and their derivatives), off junctions and
+  detectors compute nothing algebraically: no edge into their outputs.
+
+Notes
+-----
+An algebraic loop is a strongly connected component of more than one node
+(Tarjan's algorithm, iterative, linear time): its equations must be solved
+together. Components rather than single cycles are reported because that is
+what a derivation has to solve as one block.
+
+References
+----------
+R. E. Tarjan, "Depth-first search and linear graph algorithms", SIAM J.
+Comput. 1(2), 1972.
+
+J. van Dijk, P. C. Breedveld, "Simulation of system models containing
+zero-order causal paths", J. Franklin Inst. 328(5/6), 1991.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+__all__ = ["CausalGraph"]
+
+# Elements whose outputs are not computed algebraically from other bonds.
+_ORIGINS = frozenset({"Se", "Sf", "MSe", "MSf", "C", "I"})
+
+
+class CausalGraph:
+    """The signal graph of an assigned bond graph (integer indices).
+
+    Parameters
+    ----------
+    inc : sequence of list of int
+        Bonds of each element (detector bonds left out).
+    st : sequence of int
+        Element index at the stroke end of each bond (-1 if open).
+    types : sequence of str
+        Element types.
+    off : sequence of bool
+        Off switched junctions.
+    tail, head : sequence of int
+        Bond ends.
+    """
+
+    def __init__(self, inc: Sequence[list[int]], st: Sequence[int], types: Sequence[str],
+                 off: Sequence[bool], tail: Sequence[int], head: Sequence[int]):
+        self.st, self.types, self.tail, self.head, self.off = st, types, tail, head, off
+        adj: list[list[int]] = [[] for _ in range(2 * len(st))]
+        self.adj = adj
+        for n, bonds in enumerate(inc):
+            kind = types[n]
+            if off[n] or not bonds or any(st[b] < 0 for b in bonds):
+                continue
+            if kind == "0" or kind == "1":
+                strong = [b for b in bonds if (st[b] == n) == (kind == "0")]
+                if len(strong) != 1:
+                    continue  # a conflict: reported elsewhere, no causal meaning
+                s = strong[0]
+                for b in bonds:
+                    if b != s:
+                        if kind == "0":
+                            adj[2 * s].append(2 * b)
+                            adj[2 * b + 1].append(2 * s + 1)
+                        else:
+                            adj[2 * s + 1].append(2 * b + 1)
+                            adj[2 * b].append(2 * s)
+            elif kind == "R" and len(bonds) == 1:
+                b = bonds[0]
+                if st[b] == n:
+                    adj[2 * b].append(2 * b + 1)
+                else:
+                    adj[2 * b + 1].append(2 * b)
+            elif kind in ("TF", "GY") and len(bonds) == 2:
+                b1, b2 = bonds
+                at1, at2 = st[b1] == n, st[b2] == n
+                if kind == "TF" and at1 != at2:
+                    i, o = (b1, b2) if at1 else (b2, b1)
+                    adj[2 * i].append(2 * o)
+                    adj[2 * o + 1].append(2 * i + 1)
+                elif kind == "GY" and at1 == at2:
+                    if at1:
+                        adj[2 * b1].append(2 * b2 + 1)
+                        adj[2 * b2].append(2 * b1 + 1)
+                    else:
+                        adj[2 * b1 + 1].append(2 * b2)
+                        adj[2 * b2 + 1].append(2 * b1)
+
+    def components(self) -> list[list[int]]:
+        """Strongly connected components of more than one node (Tarjan, iterative)."""
+        adj = self.adj
+        n = len(adj)
+        index = [-1] * n
+        low = [0] * n
+        on_stack = [False] * n
+        stack: list[int] = []
+        out: list[list[int]] = []
+        counter = 0
+        for root in range(n):
+            if index[root] >= 0 or not adj[root]:
+                continue
+            index[root] = low[root] = counter
+            counter += 1
+            stack.append(root)
+            on_stack[root] = True
+            frames = [(root, iter(adj[root]))]
+            while frames:
+                v, it = frames[-1]
+                for w in it:
+                    if index[w] < 0:
+                        index[w] = low[w] = counter
+                        counter += 1
+                        stack.append(w)
+                        on_stack[w] = True
+                        frames.append((w, iter(adj[w])))
+                        break
+                    if on_stack[w] and index[w] < low[v]:
+                        low[v] = index[w]
+                else:
+                    frames.pop()
+                    if frames and low[v] < low[frames[-1][0]]:
+                        low[frames[-1][0]] = low[v]
+                    if low[v] == index[v]:
+                        comp = []
+                        while True:
+                            w = stack.pop()
+                            on_stack[w] = False
+                            comp.append(w)
+                            if w == v:
+                                break
+                        if len(comp) > 1:
+                            out.append(comp)
+        return out
+
+    def algebraic_loops(self) -> list[tuple[list[int], list[int]]]:
+        """``(R elements, bonds)`` of each algebraic loop, file order, sorted by first bond."""
+        loops = []
+        for comp in self.components():
+            bonds = sorted({v // 2 for v in comp})
+            rs = set()
+            for b in bonds:
+                for n in (self.tail[b], self.head[b]):
+                    if self.types[n] == "R":
+                        rs.add(n)
+            loops.append((sorted(rs), bonds))
+        loops.sort(key=lambda lp: lp[1][0])
+        return loops
+
+    def dependencies(self, bond: int, element: int) -> list[int]:
+        """Sources, storage and off junctions the input of ``element`` on ``bond`` comes from.
+
+        The input is the effort when ``element`` has the stroke, else the flow.
+        Returns element indices in file order, ``element`` itself left out.
+        """
+        st = self.st
+        start = 2 * bond + (0 if st[bond] == element else 1)
+        radj: dict[int, list[int]] | None = getattr(self, "_radj", None)
+        if radj is None:
+            radj = {}
+            for u, vs in enumerate(self.adj):
+                for v in vs:
+                    radj.setdefault(v, []).append(u)
+            self._radj = radj
+        seen = {start}
+        todo = [start]
+        found = set()
+        while todo:
+            v = todo.pop()
+            preds = radj.get(v)
+            if preds:
+                for u in preds:
+                    if u not in seen:
+                        seen.add(u)
+                        todo.append(u)
+                continue
+            b = v // 2
+            # Effort of b comes from the end without the stroke, flow from the other.
+            src = st[b] if v % 2 else (self.head[b] if st[b] == self.tail[b] else self.tail[b])
+            if src != element and (self.off[src] or self.types[src] in _ORIGINS):
+                found.add(src)
+        return sorted(found)

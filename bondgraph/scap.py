@@ -1,0 +1,460 @@
+"""Sequential Causality Assignment Procedure (SCAP) on one mode of a bond graph.
+
+Conventions
+-----------
+* Causal stroke at the end of the element that *receives* the effort
+  (:mod:`bondgraph.causality_result`). ``Se -> 1``: stroke at the ``1``; a C in
+  integral causality imposes effort (stroke at the junction end); an I in
+  integral causality receives effort (stroke at the I end).
+* Junctions: exactly one *strong* bond each. At a 0-junction the strong bond
+  imposes the common effort on it (its stroke is at the junction); at a
+  1-junction the strong bond imposes the common flow (its stroke is at the far
+  end, every other stroke is at the junction).
+* TF passes causality through (exactly one of its two bonds has its stroke at
+  the TF); GY reverses it (both strokes at the GY, or neither).
+* An off switched junction is a zero source on each of its bonds: an off
+  1-junction imposes zero flow (every stroke at the junction), an off
+  0-junction zero effort (no stroke at the junction).
+* Detector bonds are activated: they take no part in SCAP. A De receives the
+  junction's effort (stroke at the De), a Df receives its flow (stroke at the
+  junction end).
+
+Notes
+-----
+The procedure of Karnopp, Margolis & Rosenberg, run as unit propagation over a
+work list so that it takes time linear in the number of bonds:
+
+1. assign the fixed causality of every source and of every off junction, then
+   propagate the junction, TF and GY constraints;
+2. for each storage element in file order still open, assign integral
+   causality and propagate;
+3. for each R still open, choose resistance causality (the R receives flow),
+   propagate, and remember the choice;
+4. for each bond still open, choose arbitrarily, propagate, remember.
+
+Each element keeps how many of its bonds have their stroke at it and away from
+it, so visiting an element is O(1) unless it forces its open bonds, which it
+does at most once. Constraint violations are read from these counts at the end
+(:func:`_check`), and arbitrary choices lead to the algebraic loops found by
+:mod:`bondgraph.causal_paths`.
+
+References
+----------
+D. C. Karnopp, D. L. Margolis, R. C. Rosenberg, *System Dynamics: Modeling,
+Simulation, and Control of Mechatronic Systems*, 5th ed., Wiley, 2012, ch. 5.
+
+W. Borutzky, *Bond Graph Methodology*, Springer, 2010, ch. 2 and 6.
+"""
+from __future__ import annotations
+
+from .causal_paths import CausalGraph
+from .causality_result import AlgebraicLoop, CausalityResult, Diagnostic
+from .errors import Location
+from .model import BondGraph
+
+__all__ = ["assign_causality", "CODES"]
+
+#: Stable diagnostic codes -> (severity, title). Documented in docs/lint-codes.md.
+CODES: dict[str, tuple[str, str]] = {
+    "C101": ("error", "effort conflict at a 0-junction"),
+    "C102": ("error", "flow conflict at a 1-junction"),
+    "C103": ("error", "under-determined 0-junction (nothing sets its effort)"),
+    "C104": ("error", "under-determined 1-junction (nothing sets its flow)"),
+    "C105": ("error", "causal conflict at a TF or GY"),
+    "C106": ("error", "source forced into the wrong causality"),
+    "C107": ("error", "source shorted by a switched junction that is off"),
+    "C108": ("error", "element with a wrong number of bonds"),
+    "C201": ("warning", "storage element in derivative causality"),
+    "C202": ("warning", "algebraic loop"),
+}
+
+# Constraint kinds of an element over its (non-detector) bonds.
+_FREE, _ONE_AT, _ONE_AWAY, _EQUAL, _ALL_AT, _ALL_AWAY = range(6)
+_RULE = {"0": _ONE_AT, "1": _ONE_AWAY, "TF": _ONE_AT, "GY": _EQUAL,
+         "Se": _ALL_AWAY, "MSe": _ALL_AWAY, "Sf": _ALL_AT, "MSf": _ALL_AT}
+
+
+class _Scap:
+    """The mutable state of one assignment, over integer element/bond indices."""
+
+    def __init__(self, model: BondGraph, off: frozenset[str]):
+        self.model = model
+        self.names = list(model.elements)
+        index = {n: i for i, n in enumerate(self.names)}
+        types = [e.type for e in model.elements.values()]
+        self.types = types
+        nb = len(model.bonds)
+        self.tail = [index[b.tail] for b in model.bonds]
+        self.head = [index[b.head] for b in model.bonds]
+        self.detector = [types[t] in ("De", "Df") or types[h] in ("De", "Df")
+                         for t, h in zip(self.tail, self.head)]
+        self.inc: list[list[int]] = [[] for _ in self.names]
+        for b in range(nb):
+            t, h = self.tail[b], self.head[b]
+            if self.detector[b] or t == h:
+                continue
+            self.inc[t].append(b)
+            self.inc[h].append(b)
+        self.off = [False] * len(self.names)
+        rule = []
+        for i, name in enumerate(self.names):
+            kind = types[i]
+            if name in off and kind in ("0", "1"):
+                self.off[i] = True
+                rule.append(_ALL_AWAY if kind == "0" else _ALL_AT)
+            else:
+                rule.append(_RULE.get(kind, _FREE))
+        self.rule = rule
+        self.st = [-1] * nb          # element index at the stroke end, -1 open
+        self.n_at = [0] * len(self.names)
+        self.n_away = [0] * len(self.names)
+        self.work: list[int] = []
+        self.arbitrary: list[int] = []   # bonds whose causality was chosen (steps 3, 4)
+
+    def other(self, b: int, n: int) -> int:
+        return self.head[b] if self.tail[b] == n else self.tail[b]
+
+    def assign(self, b: int, at: int) -> None:
+        """Put the stroke of open bond ``b`` at element ``at``."""
+        self.st[b] = at
+        away = self.other(b, at)
+        self.n_at[at] += 1
+        self.n_away[away] += 1
+        self.work.append(at)
+        self.work.append(away)
+
+    def through_two_ports(self, b: int, n: int) -> None:
+        """Carry the causality of fixed bond ``b`` (from ``n``) through a TF/GY chain.
+
+        Done before any junction propagates, so that a source reaching a
+        junction through two-ports meets the other sources *at the junction*,
+        where the conflict is reported, rather than inside the chain.
+        """
+        st, inc, types = self.st, self.inc, self.types
+        x = self.other(b, n)
+        while types[x] in ("TF", "GY") and len(inc[x]) == 2:
+            nxt = inc[x][1] if inc[x][0] == b else inc[x][0]
+            if st[nxt] >= 0 or nxt == b:
+                return
+            into = st[b] == x
+            at_x = (not into) if types[x] == "TF" else into
+            self.assign(nxt, x if at_x else self.other(nxt, x))
+            b, x = nxt, self.other(nxt, x)
+
+    def propagate(self) -> None:
+        work, inc, st, rule = self.work, self.inc, self.st, self.rule
+        n_at, n_away = self.n_at, self.n_away
+        while work:
+            n = work.pop()
+            r = rule[n]
+            if r == _FREE or r == _ALL_AT or r == _ALL_AWAY:
+                continue
+            bonds = inc[n]
+            k = len(bonds)
+            n_open = k - n_at[n] - n_away[n]
+            if n_open == 0:
+                continue
+            if r == _EQUAL:
+                if k == 2 and n_open == 1:
+                    b = bonds[0] if st[bonds[0]] < 0 else bonds[1]
+                    self.assign(b, n if n_at[n] else self.other(b, n))
+                continue
+            # Exactly one bond with the literal: "at n" (0-junction, TF) or
+            # "away from n" (1-junction).
+            lit = n_at[n] if r == _ONE_AT else n_away[n]
+            if lit >= 1:
+                for b in bonds:
+                    if st[b] < 0:
+                        self.assign(b, self.other(b, n) if r == _ONE_AT else n)
+            elif n_open == 1:
+                for b in bonds:
+                    if st[b] < 0:
+                        self.assign(b, n if r == _ONE_AT else self.other(b, n))
+                        break
+
+    def run(self) -> None:
+        inc, st, types = self.inc, self.st, self.types
+        # (1) sources and off junctions, all before propagating, so that two
+        # sources fighting over a junction both show up at that junction.
+        for n, r in enumerate(self.rule):
+            if r == _ALL_AT or r == _ALL_AWAY:
+                for b in inc[n]:
+                    if st[b] < 0:
+                        self.assign(b, n if r == _ALL_AT else self.other(b, n))
+                        self.through_two_ports(b, n)
+        self.propagate()
+        # (2) storage, preferred integral causality, one at a time.
+        for n, kind in enumerate(types):
+            if kind in ("C", "I") and len(inc[n]) == 1 and st[inc[n][0]] < 0:
+                b = inc[n][0]
+                self.assign(b, n if kind == "I" else self.other(b, n))
+                self.propagate()
+        # (3) resistors left open: resistance causality (e = R f).
+        for n, kind in enumerate(types):
+            if kind == "R":
+                for b in inc[n]:
+                    if st[b] < 0:
+                        self.assign(b, self.other(b, n))
+                        self.arbitrary.append(b)
+                        self.propagate()
+        # (4) whatever is left (loops of the junction structure).
+        for b in range(len(st)):
+            if st[b] < 0 and not self.detector[b] and self.tail[b] != self.head[b]:
+                self.assign(b, self.head[b])
+                self.arbitrary.append(b)
+                self.propagate()
+
+
+def assign_causality(model: BondGraph, mode: str | None = None) -> CausalityResult:
+    """Assign causality to every bond of ``model`` in ``mode`` (SCAP).
+
+    Parameters
+    ----------
+    model : BondGraph
+    mode : str, optional
+        Mode name; default the automaton's initial mode, or the first mode.
+
+    Returns
+    -------
+    CausalityResult
+        Strokes of every bond (detector bonds included), integral and
+        derivative storage elements in file order, algebraic loops and
+        diagnostics (codes in :data:`CODES`, ``mode`` left None: the result
+        carries its mode, :mod:`bondgraph.lint` labels merged findings).
+
+    Raises
+    ------
+    ModelError
+        If ``mode`` is not a mode of the model.
+
+    Notes
+    -----
+    Never raises on a causally wrong model: conflicts are diagnostics, and the
+    bonds involved still get a stroke (the first one propagated), so a drawing
+    can show them. Runs in time linear in the number of bonds, plus the
+    dependency search of each storage element in derivative causality.
+
+    Examples
+    --------
+    >>> from bondgraph import BondGraph, Element
+    >>> from bondgraph.model import make_bonds
+    >>> m = BondGraph("rc", [Element("U", "Se"), Element("j", "1"), Element("R1", "R"),
+    ...                     Element("j0", "0"), Element("C1", "C")],
+    ...               make_bonds([("U", "j"), ("j", "R1"), ("j", "j0"), ("j0", "C1")]))
+    >>> r = assign_causality(m)
+    >>> r.states, r.strokes["b1"], r.strokes["b4"]
+    (['C1'], 'j', 'j0')
+    """
+    name = model.resolve_mode(mode)
+    off = model.off_junctions(name)
+    s = _Scap(model, off)
+    s.run()
+    names = s.names
+    strokes: dict[str, str] = {}
+    for b, bond in enumerate(model.bonds):
+        if s.st[b] >= 0:
+            strokes[bond.name] = names[s.st[b]]
+    _detector_strokes(model, s, strokes)
+    states, derivative = [], []
+    for n, kind in enumerate(s.types):
+        if kind in ("C", "I") and len(s.inc[n]) == 1 and s.st[s.inc[n][0]] >= 0:
+            integral = (s.st[s.inc[n][0]] == n) == (kind == "I")
+            (states if integral else derivative).append(names[n])
+    diagnostics = _check(s)
+    loops: list[AlgebraicLoop] = []
+    if s.arbitrary or derivative:
+        graph = CausalGraph(s.inc, s.st, s.types, s.off, s.tail, s.head)
+        if s.arbitrary:
+            loops = [AlgebraicLoop(tuple(names[n] for n in rs),
+                                   tuple(model.bonds[b].name for b in bs))
+                     for rs, bs in graph.algebraic_loops()]
+            diagnostics += [_loop_diagnostic(s, lp) for lp in loops]
+        for d in derivative:
+            deps = graph.dependencies(s.inc[s.names.index(d)][0], s.names.index(d))
+            diagnostics.append(_derivative_diagnostic(s, s.names.index(d), deps))
+    return CausalityResult(mode=name, strokes=strokes, states=states, derivative=derivative,
+                           algebraic_loops=loops, diagnostics=diagnostics, off=off)
+
+
+def _detector_strokes(model: BondGraph, s: _Scap, strokes: dict[str, str]) -> None:
+    for b, bond in enumerate(model.bonds):
+        if not s.detector[b]:
+            continue
+        t, h = s.tail[b], s.head[b]
+        det = h if s.types[h] in ("De", "Df") else t
+        other = t if det == h else h
+        # A De receives (reads) effort; a Df reads flow, so its far end
+        # receives the (zero) effort of the activated bond.
+        strokes[bond.name] = s.names[det] if s.types[det] == "De" else s.names[other]
+
+
+# -- diagnostics ----------------------------------------------------------
+def _label(s: _Scap, n: int) -> str:
+    e = s.model.elements[s.names[n]]
+    if e.is_junction:
+        return f"{'off ' if s.off[n] else ''}{e.type}-junction {e.name}"
+    return e.label
+
+
+def _loc(s: _Scap, n: int) -> Location:
+    return s.model.elements[s.names[n]].location
+
+
+def _diag(s: _Scap, code: str, message: str, elements: list[int], bonds: list[int],
+          hint: str) -> Diagnostic:
+    names = []
+    for n in elements:
+        if s.names[n] not in names:
+            names.append(s.names[n])
+    return Diagnostic(code, CODES[code][0], message, tuple(names),  # type: ignore[arg-type]
+                      tuple(s.model.bonds[b].name for b in bonds), None,
+                      _loc(s, elements[0]), hint)
+
+
+def _origin(s: _Scap, b: int, n: int) -> tuple[int, list[int]]:
+    """Where the variable bond ``b`` brings to ``n`` comes from, through TF/GY.
+
+    Returns the origin element and the two-ports crossed.
+    """
+    via: list[int] = []
+    seen = {n}
+    src = s.other(b, n)
+    while s.types[src] in ("TF", "GY") and len(s.inc[src]) == 2 and src not in seen:
+        seen.add(src)
+        via.append(src)
+        nxt = s.inc[src][0] if s.inc[src][1] == b else s.inc[src][1]
+        b, src = nxt, s.other(nxt, src)
+    return src, via
+
+
+def _describe(s: _Scap, b: int, n: int) -> tuple[str, int, list[int]]:
+    src, via = _origin(s, b, n)
+    text = f"{_label(s, src)} (bond {s.model.bonds[b].name})"
+    if via:
+        text += " through " + ", ".join(_label(s, v) for v in via)
+    return text, src, via
+
+
+def _check(s: _Scap) -> list[Diagnostic]:
+    out: list[Diagnostic] = []
+    for n, r in enumerate(s.rule):
+        kind, bonds = s.types[n], s.inc[n]
+        if kind in ("C", "I", "R", "Se", "Sf", "MSe", "MSf") and len(bonds) != 1:
+            out.append(_diag(s, "C108", f"{_label(s, n)} has {len(bonds)} bonds; a one-port "
+                             "element takes exactly one", [n], bonds,
+                             "connect it with exactly one bond to a junction"))
+            continue
+        if kind in ("TF", "GY") and len(bonds) != 2:
+            out.append(_diag(s, "C108", f"{_label(s, n)} has {len(bonds)} bonds; a two-port "
+                             "takes exactly two", [n], bonds,
+                             "connect it with one bond in and one bond out"))
+            continue
+        if r in (_ONE_AT, _ONE_AWAY) and kind in ("0", "1") and bonds:
+            out += _check_junction(s, n, r)
+        elif kind in ("TF", "GY") and s.st[bonds[0]] >= 0 and s.st[bonds[1]] >= 0:
+            at = s.n_at[n]
+            if (kind == "TF" and at != 1) or (kind == "GY" and at == 1):
+                side = [_describe(s, b, n) for b in bonds]
+                what = ("effort" if at == 2 else "flow") if kind == "TF" else "the same variable"
+                out.append(_diag(
+                    s, "C105", f"{_label(s, n)} has {what} imposed on both sides: from "
+                    f"{side[0][0]} and from {side[1][0]}", [n, side[0][1], side[1][1]], bonds,
+                    "a TF passes effort one way and flow the other; a GY turns effort "
+                    "into flow: change one of the sources driving it"))
+        elif r in (_ALL_AT, _ALL_AWAY):
+            wrong = [b for b in bonds if s.st[b] >= 0 and (s.st[b] == n) != (r == _ALL_AT)]
+            for b in wrong:
+                out.append(_source_conflict(s, n, b, r))
+    return out
+
+
+def _source_conflict(s: _Scap, n: int, b: int, r: int) -> Diagnostic:
+    imposed = "effort" if r == _ALL_AWAY else "flow"
+    text, src, via = _describe(s, b, n)
+    switched = s.off[n] or s.off[src]
+    code = "C107" if switched else "C106"
+    if s.off[n]:
+        # The off junction lost: name the source as the culprit.
+        msg = (f"{text} imposes {imposed} on {_label(s, n)}, which imposes zero "
+               f"{imposed} on all its bonds in this mode")
+        hint = "a source on a switched junction must impose the variable the junction " \
+               "keeps free when off: put Se on a 1-junction and Sf on a 0-junction, or " \
+               "add an R between them"
+        elements = [src, n]
+    else:
+        msg = (f"{_label(s, n)} must impose {imposed}, but {text} imposes it too")
+        hint = ("add a storage or R element between them, or drive with the other kind "
+                "of source") if not switched else ("a source on a switched junction must "
+                "impose the variable the junction keeps free when off")
+        elements = [n, src]
+    return _diag(s, code, msg, elements + via, [b], hint)
+
+
+def _check_junction(s: _Scap, n: int, r: int) -> list[Diagnostic]:
+    bonds = s.inc[n]
+    if any(s.st[b] < 0 for b in bonds):
+        return []
+    zero = r == _ONE_AT
+    var = "effort" if zero else "flow"
+    strong = [b for b in bonds if (s.st[b] == n) == zero]
+    if len(strong) == 1:
+        return []
+    if not strong:
+        others = [_describe(s, b, n) for b in bonds]
+        code = "C103" if zero else "C104"
+        what = "flow" if zero else "effort"
+        msg = (f"{_label(s, n)}: no bond sets its {var}; every bond imposes {what} on it "
+               f"({', '.join(o[0] for o in others)})")
+        hint = (f"add an element that can set the {var} (" +
+                ("C, R or Se" if zero else "I, R or Sf") +
+                f") on {s.names[n]}, or turn one {what} source into a{'n effort' if zero else ' flow'} source")
+        return [_diag(s, code, msg, [n] + [o[1] for o in others], bonds, hint)]
+    setters = [_describe(s, b, n) for b in strong]
+    switched = any(s.off[o[1]] for o in setters)
+    code = "C107" if switched else ("C101" if zero else "C102")
+    kind = "effort" if zero else "flow"
+    msg = (f"{_label(s, n)} has its {var} imposed by {len(strong)} bonds: "
+           + "; ".join(o[0] for o in setters))
+    if switched:
+        hint = ("in this mode the off junction imposes zero " + kind + " against a source: "
+                "add an R between the source and the switched junction")
+    else:
+        hint = (f"keep one {kind} source on {s.names[n]}: put an R or "
+                + ("I" if zero else "C") + " between the others and the junction, "
+                "or change one into a " + ("flow" if zero else "effort") + " source")
+    return [_diag(s, code, msg, [n] + [o[1] for o in setters] +
+                  [v for o in setters for v in o[2]], strong, hint)]
+
+
+def _loop_diagnostic(s: _Scap, loop: AlgebraicLoop) -> Diagnostic:
+    idx = {n: i for i, n in enumerate(s.names)}
+    elements = [idx[r] for r in loop.resistors]
+    bonds = [s.model.bond(b).index for b in loop.bonds]
+    if not elements:
+        # A loop of the junction structure alone: point at the first bond's tail.
+        elements = [s.tail[bonds[0]]]
+        msg = (f"algebraic loop in the junction structure through bonds "
+               f"{', '.join(loop.bonds)}")
+    else:
+        msg = (f"algebraic loop through {', '.join('R:' + r for r in loop.resistors)} "
+               f"(bonds {', '.join(loop.bonds)}): their equations must be solved together")
+    return Diagnostic("C202", "warning", msg, tuple(s.names[n] for n in elements),
+                      loop.bonds, None, _loc(s, elements[0]),
+                      "usually harmless (solved symbolically); to remove it add a small "
+                      "C or I where the R's meet (a parasitic storage)")
+
+
+def _derivative_diagnostic(s: _Scap, n: int, deps: list[int]) -> Diagnostic:
+    kind = s.types[n]
+    var = "effort" if kind == "C" else "flow"
+    on = (", ".join(_label(s, d) for d in deps) if deps
+          else "the causality of its neighbours (see the other findings)")
+    msg = (f"{_label(s, n)} is in derivative causality (dependent state): its {var} is "
+           f"set by {on}")
+    if kind == "C":
+        hint = ("merge it with the C it depends on (capacitances on one 0-junction add), "
+                "or put an R in series with it")
+    else:
+        hint = ("merge it with the I it depends on (inertias on one 1-junction add), "
+                "or couple it through a compliance (a 0-junction with a C)")
+    return _diag(s, "C201", msg, [n] + deps, [s.inc[n][0]], hint)
