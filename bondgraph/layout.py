@@ -54,7 +54,7 @@ def label_size(text: str, fontsize: float = LABEL_FONTSIZE) -> tuple[float, floa
     # Heights of glyph strings vary with ascenders; use the font's full height so
     # that rows of labels line up.
     _, full_h, _ = TextToPath().get_text_width_height_descent(
-        "Ag", FontProperties(size=fontsize), ismath=False)
+        "Agjy|_", FontProperties(size=fontsize), ismath=False)
     return w / 72.0, max(h, full_h) / 72.0
 
 
@@ -263,19 +263,21 @@ def _place_part(model: BondGraph, adj: Mapping[str, list[str]], spine: list[str]
     # Split the children of each spine node between up (+1) and down (-1).
     side: dict[str, int] = {}
     for s in spine:
-        load = {1: 0.0, -1: 0.0}
+        count = {1: 0, -1: 0}
         flexible = []
         for c in children[s]:
             pref = _SIDE_PREFERENCE.get(els[c].type, 0) if not children[c] else 0
-            if pref:
+            # A preference yields once its side holds two more than the other:
+            # wide one-sided fans are harder to read than a misplaced R.
+            if pref and count[pref] < count[-pref] + 2:
                 side[c] = pref
-                load[pref] += band[c]
+                count[pref] += 1
             else:
                 flexible.append(c)
         for c in flexible:
-            d = 1 if load[1] <= load[-1] else -1
+            d = 1 if count[1] <= count[-1] else -1
             side[c] = d
-            load[d] += band[c]
+            count[d] += 1
 
     def group_width(s: str, d: int) -> float:
         return sum(band[c] for c in children[s] if side[c] == d)
@@ -304,12 +306,21 @@ def _place_part(model: BondGraph, adj: Mapping[str, list[str]], spine: list[str]
             if not group:
                 continue
             total = sum(band[c] for c in group)
-            left = px - total / 2
+            xs, left = [], px - total / 2
             for c in group:
-                d = side.setdefault(c, side.get(n, 1))
-                row = _ROW + max(0.0, (sizes[c][1] + sizes[n][1]) / 2 - 0.35)
-                pos[c] = (left + band[c] / 2, py + d * row)
+                xs.append(left + band[c] / 2)
                 left += band[c]
+            # Row height: far members of a wide fan get shallow bonds; the bond to
+            # a child must reach the top of its row inside the child's own band,
+            # i.e. |dx| * h / (2 row) < (band + gap) / 2 (neighbour labels sit
+            # at least that far away). 1.2 is a safety factor.
+            h = max(sizes[c][1] for c in group) + 0.04
+            row = max([_ROW + max(0.0, (h + sizes[n][1]) / 2 - 0.35)]
+                      + [1.2 * abs(x - px) * h / (band[c] + _SIBLING_GAP)
+                         for c, x in zip(group, xs)])
+            for c, x in zip(group, xs):
+                d = side.setdefault(c, side.get(n, 1))
+                pos[c] = (x, py + d * row)
     return pos, parent
 
 
