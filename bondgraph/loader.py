@@ -305,7 +305,7 @@ class _Builder:
             if expr is None or not {s.name for s in expr.free_symbols} <= values.keys():
                 continue  # already reported, or depends on something broken
             try:
-                v = expr.xreplace({symbol(k): sympy.Float(x) for k, x in values.items()})
+                v = expr.xreplace({s: sympy.Float(values[s.name]) for s in expr.free_symbols})
                 v = complex(v.evalf()) if not v.is_real else float(v)
             except (TypeError, ValueError, OverflowError, ZeroDivisionError):
                 v = math.nan
