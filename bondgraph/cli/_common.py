@@ -1,0 +1,73 @@
+"""Small helpers shared by the ``hybond`` sub-commands.
+
+Every command that reads model files should load them through
+:func:`load_model` so that an invalid file prints located problems
+(``file:line:col: CODE message (hint: ...)``) and the command exits with
+status 2 instead of showing a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Iterable
+from typing import IO, Any
+
+from ..errors import ModelError, Problem
+from ..model import BondGraph
+
+__all__ = ["FORMATS", "EXIT_OK", "EXIT_FINDINGS", "EXIT_INVALID", "add_format_option",
+           "problem_to_dict", "print_problems", "read_model", "load_model", "dump_json"]
+
+#: The ``--format`` choices every command offers at least.
+FORMATS = ("text", "json")
+EXIT_OK, EXIT_FINDINGS, EXIT_INVALID = 0, 1, 2
+
+
+def add_format_option(parser: argparse.ArgumentParser, choices: Iterable[str] = FORMATS,
+                      default: str = "text") -> None:
+    """Add ``--format {text,json,...}`` to ``parser``."""
+    choices = tuple(choices)
+    parser.add_argument("--format", choices=choices, default=default,
+                        help=f"output format (default: {default})")
+
+
+def problem_to_dict(p: Problem) -> dict[str, Any]:
+    """A problem as JSON-ready data (keys file, line, column, code, message, hint)."""
+    return {"file": p.location.file, "line": p.location.line, "column": p.location.column,
+            "code": p.code, "message": p.message, "hint": p.hint}
+
+
+def print_problems(problems: Iterable[Problem], stream: IO[str] | None = None) -> None:
+    """One ``file:line:col: CODE message (hint: ...)`` line per problem."""
+    stream = stream if stream is not None else sys.stderr
+    for p in problems:
+        print(str(p), file=stream)
+
+
+def read_model(path: str) -> BondGraph:
+    """Load ``path`` (``-`` reads standard input); raises :class:`ModelError`."""
+    from ..loader import load, loads
+
+    if path == "-":
+        return loads(sys.stdin.read(), file="<stdin>")
+    return load(path)
+
+
+def load_model(path: str, stream: IO[str] | None = None) -> BondGraph | None:
+    """Load ``path``, or print its problems to ``stream`` (stderr) and return None.
+
+    Callers return :data:`EXIT_INVALID` on None.
+    """
+    try:
+        return read_model(path)
+    except ModelError as exc:
+        print_problems(exc.problems, stream)
+        return None
+
+
+def dump_json(data: Any, stream: IO[str] | None = None) -> None:
+    """Write ``data`` as indented JSON followed by a newline."""
+    stream = stream if stream is not None else sys.stdout
+    json.dump(data, stream, indent=2, allow_nan=False)
+    stream.write("\n")

@@ -1,0 +1,65 @@
+"""``hybond check FILE...``: validate model files and summarise them.
+
+One line per valid file (elements, bonds, modes, storage elements); every
+problem of an invalid file as ``file:line:col: CODE message (hint: ...)``.
+Exit status 0 when every file is valid, 2 otherwise.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from ..errors import ModelError
+from ..model import BondGraph
+from ._common import (EXIT_INVALID, EXIT_OK, add_format_option, dump_json, problem_to_dict,
+                      print_problems, read_model)
+
+__all__ = ["register", "run", "summary"]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("check", help="validate model files",
+                              description="Validate hybond model files and print a summary "
+                                          "of each; exit 2 if any file is invalid.")
+    p.add_argument("files", nargs="+", metavar="FILE", help="model files ('-' reads stdin)")
+    add_format_option(p)
+    p.set_defaults(func=run)
+
+
+def summary(model: BondGraph) -> dict[str, Any]:
+    """Counts and names describing ``model`` (the JSON form of a valid file)."""
+    return {"name": model.name, "elements": len(model.elements), "bonds": len(model.bonds),
+            "modes": list(model.modes), "storage_elements": [e.name for e in model.storage_elements],
+            "inputs": model.inputs, "outputs": model.outputs, "parameters": len(model.parameters),
+            "switches": model.switches}
+
+
+def _text(model: BondGraph) -> str:
+    n_storage = len(model.storage_elements)
+    return (f"ok: {model.name}: {len(model.elements)} elements, {len(model.bonds)} bonds, "
+            f"{len(model.modes)} mode{'s' if len(model.modes) != 1 else ''}, "
+            f"{n_storage} storage element{'s' if n_storage != 1 else ''}")
+
+
+def run(args: argparse.Namespace) -> int:
+    results = []
+    status = EXIT_OK
+    for path in args.files:
+        try:
+            model = read_model(path)
+        except ModelError as exc:
+            status = EXIT_INVALID
+            results.append({"file": path, "valid": False,
+                            "problems": [problem_to_dict(p) for p in exc.problems]})
+            if args.format == "text":
+                print_problems(exc.problems, sys.stdout)
+                n = len(exc.problems)
+                print(f"{path}: invalid: {n} problem{'s' if n != 1 else ''}")
+            continue
+        results.append({"file": path, "valid": True, **summary(model), "problems": []})
+        if args.format == "text":
+            print(f"{path}: {_text(model)}")
+    if args.format == "json":
+        dump_json({"valid": status == EXIT_OK, "files": results})
+    return status
