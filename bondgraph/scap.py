@@ -174,6 +174,9 @@ class _Scap:
 
     def run(self) -> None:
         inc, st, types = self.inc, self.st, self.types
+        # Every constrained element is visited once even if none of its bonds
+        # is ever assigned from outside (a 0-junction with a lone I).
+        self.work.extend(n for n, r in enumerate(self.rule) if r in (_ONE_AT, _ONE_AWAY, _EQUAL))
         # (1) sources and off junctions, all before propagating, so that two
         # sources fighting over a junction both show up at that junction.
         for n, r in enumerate(self.rule):
