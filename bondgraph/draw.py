@@ -50,9 +50,9 @@ _BOND_LABEL_INK = "#4a4a8a"
 
 _BOND_LABEL_FONTSIZE = 7.5
 _BARB = 0.13         # inches: half-arrow and full-arrow length
-_STROKE = 0.075      # inches: half length of a causal stroke
+_STROKE = 0.07      # inches: half length of a causal stroke
 _CLEARANCE = 0.035   # inches between a label box and the bond end
-_JUNCTION_ROOM = 0.13  # inches: half side of the square a junction's bonds start from
+_JUNCTION_ROOM = 0.21  # inches: radius of the circle a junction's bonds start on
 _MARGIN = 0.3        # inches of paper around the drawing
 _TITLE_FONTSIZE = 10.0
 
@@ -99,6 +99,16 @@ def _exit_point(c: tuple[float, float], q: tuple[float, float], box: Bbox,
         ts.append((box.y0 - c[1]) / dy)
     t = max(0.0, min(ts)) + clearance / length
     return c[0] + t * dx, c[1] + t * dy
+
+
+def _bond_end(c: tuple[float, float], q: tuple[float, float], box: Bbox,
+              radius: float | None, clearance: float) -> tuple[float, float]:
+    """Start of a bond drawn from the element at ``c`` towards ``q``."""
+    if radius is None:
+        return _exit_point(c, q, box, clearance)
+    dx, dy = q[0] - c[0], q[1] - c[1]
+    length = math.hypot(dx, dy) or 1.0
+    return c[0] + dx / length * radius, c[1] + dy / length * radius
 
 
 def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult | None = None,
@@ -240,13 +250,11 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
     unit = abs(ix - ox)
     boxes = {n: Bbox.union([Bbox(inv.transform(t.get_window_extent(renderer).get_points()))
                             for t in ts]) for n, ts in texts.items()}
-    # Several strokes meet at a junction: give its one-character label a wider
-    # clearance so that they stay apart.
-    room = _JUNCTION_ROOM * unit
-    for n, box in boxes.items():
-        if model.elements[n].is_junction:
-            cx, cy = pos[n]
-            boxes[n] = Bbox.union([box, Bbox([[cx - room, cy - room], [cx + room, cy + room]])])
+    # Several strokes meet at a junction: bonds of a one-line junction label
+    # start on a circle around it, so that their ends (and strokes) keep apart
+    # whatever their directions.
+    radius = {n: max(_JUNCTION_ROOM * unit, math.hypot(boxes[n].width, boxes[n].height) / 2)
+              for n, e in model.elements.items() if e.is_junction and len(texts[n]) == 1}
 
     # -- bonds ----------------------------------------------------------
     for b in model.bonds:
@@ -255,8 +263,8 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
             continue  # a self-bond has no direction to draw; validation refuses it
         dead = b.name in dead_bonds
         ink = colour(b.name in err_bonds, b.name in warn_bonds, dead)
-        a = _exit_point(p, q, boxes[b.tail], _CLEARANCE * unit)
-        z = _exit_point(q, p, boxes[b.head], _CLEARANCE * unit)
+        a = _bond_end(p, q, boxes[b.tail], radius.get(b.tail), _CLEARANCE * unit)
+        z = _bond_end(q, p, boxes[b.head], radius.get(b.head), _CLEARANCE * unit)
         dx, dy = z[0] - a[0], z[1] - a[1]
         length = math.hypot(dx, dy) or 1.0
         ux, uy = dx / length, dy / length

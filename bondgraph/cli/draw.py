@@ -53,6 +53,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"{args.file}: error: cannot read the model file: {exc.strerror or exc}",
               file=sys.stderr)
         return EXIT_INVALID
+    if args.mode is not None and args.mode not in model.modes:
+        print(f"{args.file}: error: unknown mode {args.mode!r} (hint: modes are "
+              f"{', '.join(model.modes)})", file=sys.stderr)
+        return EXIT_INVALID
     if args.all_modes:
         jobs = [(m, out.with_name(f"{out.stem}_{m}{out.suffix}")) for m in model.modes]
     else:
