@@ -141,7 +141,8 @@ def derive_state_space(model: BondGraph, mode: str | None = None, states: str = 
     else:
         arows = explicit
     for k, row in enumerate(arows):
-        _refuse_input_derivatives(row, f"the state equation of {names[k]}", eqs, du_origin)
+        _refuse_input_derivatives(row, f"the state equation of {names[k]}", eqs, du_origin,
+                                  model.elements[eqs.states[k]])
     ys = []
     for o, row in zip(outputs, youts):
         y: dict = {}
@@ -150,7 +151,7 @@ def derive_state_space(model: BondGraph, mode: str | None = None, states: str = 
                 lc_add(y, explicit[key[1]], c)
             else:
                 lc_add(y, {key: c})
-        _refuse_input_derivatives(y, f"output {o!r}", eqs, du_origin)
+        _refuse_input_derivatives(y, f"output {o!r}", eqs, du_origin, model.elements[o])
         ys.append(y)
 
     A, B = _matrices(arows, n, p)
@@ -207,7 +208,7 @@ def _input_derivative_origins(eqs, values: Mapping) -> dict[int, set[str]]:
     return out
 
 
-def _refuse_input_derivatives(row: Mapping, what: str, eqs, origins: Mapping) -> None:
+def _refuse_input_derivatives(row: Mapping, what: str, eqs, origins: Mapping, element) -> None:
     used = sorted(j for kind, j in row if kind == "du")
     if not used:
         return
@@ -215,8 +216,10 @@ def _refuse_input_derivatives(row: Mapping, what: str, eqs, origins: Mapping) ->
     for j in used:
         via = ", ".join(sorted(origins.get(j, ()))) or "a storage element in derivative causality"
         parts.append(f"input {eqs.inputs[j]!r} (differentiated by {via})")
+    loc = element.location
+    where = f"{loc}: " if (loc.file or loc.line) else ""
     raise DerivationError(
-        f"{what} depends on the time derivative of {'; '.join(parts)}; x' = Ax + Bu, y = Cx + Du "
+        f"{where}{what} depends on the time derivative of {'; '.join(parts)}; x' = Ax + Bu, y = Cx + Du "
         f"cannot represent it (hint: the storage element is driven directly by the source: add a "
         f"resistance between them, or measure another variable)")
 

@@ -464,6 +464,16 @@ def evaluate(eqs: CausalEquations, wanted: Iterable[tuple]) -> dict[tuple, dict]
                 seen.add(k)
                 stack.append(k)
     values: dict[tuple, dict] = {}
+    try:
+        # Most models have no loop: a plain topological order is much cheaper
+        # than the condensation.
+        order = list(nx.topological_sort(g))
+    except nx.NetworkXUnfeasible:
+        order = None
+    if order is not None:
+        for v in order:
+            values[v] = _evaluate_one(defs[v], values)
+        return values
     cond = nx.condensation(g)
     members = cond.graph["mapping"]
     groups: dict[int, list] = {}
