@@ -1,0 +1,252 @@
+"""State re-initialisation at a mode switch: energy variables and storage constraints.
+
+When a switch changes which storage elements are states, the state of the new
+mode is computed from the energy variables (momenta ``p`` of I, displacements
+``q`` of C) of *every* storage element, not copied by position.
+
+The rule
+--------
+1. Energy variables of the old mode: its states, plus those of its storage
+   elements in derivative causality, from the old mode's constraints.
+2. If the new mode has the same storage elements as states, they are kept as
+   they are (energy variables are continuous).
+3. Otherwise the new mode's junction structure constrains the energy
+   variables, ``K z + L u = 0`` (e.g. two capacitors joined on a 0-junction:
+   ``q1/C1 = q2/C2``). The new ``z`` is the projection of the old one onto
+   that set in the metric of the storage constants,
+   ``W = diag(1/C, 1/I)``::
+
+       z+ = z- - W^-1 K^T (K W^-1 K^T)^+ (K z- + L u)
+
+   The jump ``z+ - z-`` is then in the range of ``W^-1 K^T``, which is exactly
+   the impulse that a power-conserving junction structure can carry: charge
+   (momentum) is conserved over the elements the constraint joins, e.g.
+   ``q1 + q2`` for the two capacitors, and the dissipated energy is the
+   classical one of the impulsive equalisation. An off junction acts as a zero
+   flow (effort) source, so a storage element it blocks loses its energy
+   variable entirely (an inertia stopped by a closing valve).
+
+Notes
+-----
+``K, L`` are found numerically and independently of causality: with every
+storage element's co-energy given (``e_C = q/C``, ``f_I = p/I``), the linear
+equations of the bond graph in the bond efforts and flows, ``G w = H z + J u``,
+are consistent iff ``N^T (H z + J u) = 0`` for a basis ``N`` of the left null
+space of ``G``. Modulated sources are left free (no equation), which may make
+the constraint set larger than the true one; switched systems with modulated
+sources in a derivative-causality loop are not supported by this rule.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from .model import BondGraph
+from .statespace import StateSpaceModel
+
+__all__ = ["StorageMap", "storage_constraints"]
+
+
+def storage_constraints(model: BondGraph, off: frozenset[str], values: Mapping,
+                        inputs: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """``K, L`` with ``K z + L u = 0`` the constraints on the storage energy variables.
+
+    Parameters
+    ----------
+    model : BondGraph
+    off : frozenset of str
+        Switched junctions off in the mode.
+    values : mapping
+        Parameter symbol -> number (:meth:`BondGraph.parameter_values`).
+    inputs : sequence of str
+        Input order of ``u``.
+
+    Returns
+    -------
+    K : ndarray, shape (r, n_storage)
+        Columns: :attr:`BondGraph.storage_elements` in file order; rows are
+        orthonormal combinations of the junction-structure equations.
+    L : ndarray, shape (r, n_inputs)
+    """
+    bonds = model.bonds
+    bix = {b.name: i for i, b in enumerate(bonds)}
+    storage = [e.name for e in model.storage_elements]
+    six = {n: i for i, n in enumerate(storage)}
+    uix = {n: i for i, n in enumerate(inputs)}
+    rows_w, rows_z, rows_u = [], [], []
+
+    def E(b):
+        return 2 * bix[b.name]
+
+    def F(b):
+        return 2 * bix[b.name] + 1
+
+    def eq(w, z=None, u=None):
+        rows_w.append(w)
+        rows_z.append(z or {})
+        rows_u.append(u or {})
+
+    def val(el) -> float:
+        return float(model.element_value(el.name).xreplace(values))
+
+    for el in model.elements.values():
+        bs = model.bonds_of(el.name)
+        if not bs:
+            continue
+        b = bs[0]
+        s = 1.0 if b.head == el.name else -1.0  # power into the element
+        T = el.type
+        if T in ("0", "1"):
+            if el.name in off:
+                for bb in bs:
+                    eq({F(bb) if T == "1" else E(bb): 1.0})
+            else:
+                common, summed = (E, F) if T == "0" else (F, E)
+                for bb in bs[1:]:
+                    eq({common(bs[0]): 1.0, common(bb): -1.0})
+                eq({summed(bb): (1.0 if bb.head == el.name else -1.0) for bb in bs})
+        elif T in ("TF", "GY"):
+            ins = [bb for bb in bs if bb.head == el.name]
+            outs = [bb for bb in bs if bb.tail == el.name]
+            bi, bo = (ins[0], outs[0]) if len(ins) == 1 and len(outs) == 1 else (bs[0], bs[-1])
+            m = val(el)
+            if T == "TF":
+                eq({E(bi): 1.0, E(bo): -m})
+                eq({F(bo): 1.0, F(bi): -m})
+            else:
+                eq({E(bi): 1.0, F(bo): -m})
+                eq({E(bo): 1.0, F(bi): -m})
+        elif T == "R":
+            eq({E(b): 1.0, F(b): -val(el) * s})
+        elif T == "C":
+            eq({E(b): 1.0}, z={six[el.name]: 1.0 / val(el)})
+        elif T == "I":
+            eq({F(b): s}, z={six[el.name]: 1.0 / val(el)})
+        elif T in ("Se", "MSe", "Sf", "MSf"):
+            if el.name in uix:
+                eq({E(b) if T.endswith("e") else F(b): 1.0}, u={uix[el.name]: 1.0})
+        elif T == "De":
+            eq({F(b): 1.0})
+        elif T == "Df":
+            eq({E(b): 1.0})
+    ne = len(rows_w)
+    G = np.zeros((ne, 2 * len(bonds)))
+    H = np.zeros((ne, len(storage)))
+    J = np.zeros((ne, len(inputs)))
+    for r, (w, z, u) in enumerate(zip(rows_w, rows_z, rows_u)):
+        for c, v in w.items():
+            G[r, c] += v
+        for c, v in z.items():
+            H[r, c] -= v  # G w - H' z = ...: move to the left-hand side
+        for c, v in u.items():
+            J[r, c] -= v
+    # Consistency of G w + H z + J u = 0 in w: N^T (H z + J u) = 0.
+    Uu, sv, _ = np.linalg.svd(G, full_matrices=True)
+    tol = max(G.shape) * np.finfo(float).eps * (sv[0] if sv.size else 0.0) * 1e3
+    rank = int(np.sum(sv > tol))
+    Nl = Uu[:, rank:]
+    K, L = Nl.T @ H, Nl.T @ J
+    keep = np.linalg.norm(K, axis=1) > 1e-9 * max(1.0, np.abs(K).max(initial=0.0))
+    K, L = K[keep], L[keep]
+    if K.shape[0]:
+        # An orthonormal row basis (drops duplicates).
+        Uk, sk, Vk = np.linalg.svd(np.hstack([K, L]), full_matrices=False)
+        r = int(np.sum(sk > 1e-9 * sk[0]))
+        KL = Vk[:r]
+        K, L = KL[:, :len(storage)], KL[:, len(storage):]
+    return K, L
+
+
+class StorageMap:
+    """Energy variables of all storage elements, and the switch rule of the module doc."""
+
+    def __init__(self, model: BondGraph, values: Mapping):
+        self.model = model
+        self.values = values
+        self.storage = [e.name for e in model.storage_elements]
+        self.k = np.array([float(model.element_value(n).xreplace(values)) for n in self.storage])
+        self._constraints: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+    def _ix(self, ss: StateSpaceModel) -> list[int]:
+        return [self.storage.index(e) for e in ss.state_elements]
+
+    def _scale(self, ss: StateSpaceModel) -> np.ndarray:
+        """Energy variable per state: ``z = scale * x``."""
+        if ss.state_kind == "energy":
+            return np.ones(len(ss.states))
+        return self.k[self._ix(ss)]
+
+    def constraints(self, ss: StateSpaceModel) -> tuple[np.ndarray, np.ndarray]:
+        mode = self._mode_off(ss)
+        key = (mode, tuple(ss.inputs))
+        if key not in self._constraints:
+            self._constraints[key] = storage_constraints(self.model, mode, self.values, ss.inputs)
+        return self._constraints[key]
+
+    def _mode_off(self, ss: StateSpaceModel) -> frozenset[str]:
+        m = self.model.modes.get(ss.mode)
+        if m is not None:
+            return frozenset(m.off)
+        # A mode built on the fly for a stuck switch: name "<mode>[j=on,...]".
+        base, _, forced = ss.mode.partition("[")
+        off = set(self.model.modes[base].off)
+        for item in forced.rstrip("]").split(","):
+            j, _, state = item.partition("=")
+            (off.discard if state == "on" else off.add)(j)
+        return frozenset(off)
+
+    def energy(self, x: np.ndarray, ss: StateSpaceModel, u: np.ndarray) -> np.ndarray:
+        """All storage energy variables from the states ``x`` of ``ss`` (and ``u``)."""
+        z = np.zeros(len(self.storage))
+        ix = self._ix(ss)
+        z[ix] = self._scale(ss) * x
+        dep = [i for i in range(len(self.storage)) if i not in ix]
+        if dep:
+            K, L = self.constraints(ss)
+            if K.shape[0]:
+                rhs = -(K[:, ix] @ z[ix] + L @ u)
+                z[dep] = np.linalg.lstsq(K[:, dep], rhs, rcond=None)[0]
+        return z
+
+    def carry(self, x: np.ndarray, old: StateSpaceModel, new: StateSpaceModel,
+              u: np.ndarray) -> np.ndarray:
+        """State of mode ``new`` right after switching from ``old`` in state ``x``."""
+        if list(old.state_elements) == list(new.state_elements) and old.state_kind == new.state_kind:
+            return np.array(x, dtype=float, copy=True)
+        z = self.energy(x, old, u)
+        if set(new.state_elements) != set(old.state_elements):
+            K, L = self.constraints(new)
+            if K.shape[0]:
+                Winv = np.diag(self.k)
+                r = K @ z + L @ u
+                z = z - Winv @ K.T @ np.linalg.pinv(K @ Winv @ K.T) @ r
+        return z[self._ix(new)] / self._scale(new)
+
+    def completion(self, ss: StateSpaceModel, union: Sequence[str]) -> tuple[np.ndarray, np.ndarray] | None:
+        """Linear maps ``(Mx, Mu)``: union-state values ``= Mx x + Mu u`` in mode ``ss``.
+
+        Union states (named ``p_/q_/f_/e_<element>``) that are not states of
+        ``ss`` get their constrained value; None when a name is not understood.
+        """
+        n, p = len(ss.states), len(ss.inputs)
+        Mz_x = np.zeros((len(self.storage), n))
+        Mz_u = np.zeros((len(self.storage), p))
+        for j in range(n):  # z is linear in (x, u): evaluate on unit vectors
+            e = np.zeros(n)
+            e[j] = 1.0
+            Mz_x[:, j] = self.energy(e, ss, np.zeros(p))
+        for j in range(p):
+            e = np.zeros(p)
+            e[j] = 1.0
+            Mz_u[:, j] = self.energy(np.zeros(n), ss, e)
+        Mx = np.zeros((len(union), n))
+        Mu = np.zeros((len(union), p))
+        for r, name in enumerate(union):
+            prefix, _, el = name.partition("_")
+            if el not in self.storage:
+                return None
+            i = self.storage.index(el)
+            scale = 1.0 if prefix in ("p", "q") else 1.0 / self.k[i]
+            Mx[r], Mu[r] = scale * Mz_x[i], scale * Mz_u[i]
+        return Mx, Mu

@@ -1,0 +1,739 @@
+"""Hybrid simulation of a switched bond graph: linear flows and automaton jumps.
+
+The continuous flow of each mode is its derived state space
+``x' = A x + B u, y = C x + D u``, advanced by the exact discretisation of the
+mode (zero-order hold of the inputs); the discrete jumps are the automaton's
+transitions, whose guards read the *true* outputs. Switching instants are
+located by root finding between samples and the step restarts from them.
+
+Conventions
+-----------
+* Samples on the uniform grid ``t_k = k dt``, ``k = 0..N``, ``N = floor(t_end/dt)``.
+* Inputs are held constant between *break points*: the grid times when an input
+  is an array or a function of time (its value at ``t_k`` held on
+  ``[t_k, t_k+1)``), and the onset/end times of actuator and discrete faults,
+  which are honoured exactly (not rounded to the grid).
+* A guard holds at ``t`` when its boolean expression over the outputs at ``t``
+  is true; the switch happens at the first instant it holds. Guards are checked
+  at every sample and located between the last sample where no guard held and
+  the first where one does.
+* Energy variables are continuous across a switch (see :func:`carry_state`).
+
+Notes
+-----
+Between break points the input ``u`` is constant, so the grid recursion
+``x_{k+1} = Phi x_k + Gamma u`` has the closed form
+``x_{k+j} = Phi^j x_k + Gamma_j u`` with ``Gamma_j = sum_{i<j} Phi^i Gamma``:
+both are tabulated once per (mode, dt) for a chunk of ``j = 0..m`` and a whole
+chunk of samples is one matrix product. Guards are evaluated on the chunk
+vectorised; the chunk is cut at the first sample where one holds, and the
+crossing of the relation that flipped is refined with Brent's method on
+``lhs - rhs`` along the exact inter-sample solution
+``x(t_k + tau) = Phi(tau) x_k + Gamma(tau) u``, where ``Phi(tau), Gamma(tau)``
+come from the matrix exponential of ``[[A, B], [0, 0]] tau`` [1]_.
+
+References
+----------
+.. [1] C. Van Loan, "Computing integrals involving the matrix exponential",
+   IEEE Trans. Automatic Control 23(3), 395-404, 1978.
+.. [2] M. Abboudi, F. Belmajdoub, "Hybrid Diagnosis Method Applied to Switched
+   Mechatronic Systems", JESA 54(5), 2021, section 3.1 and Figures 5, 12, 13.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+import sympy
+
+from .errors import ModelError, SimulationError
+from .faults import (ActuatorFault, Fault, SensorFault, SwitchStuck, add_noise,
+                     apply_sensor_faults)
+from .model import BondGraph, Mode, symbol
+from .reinit import StorageMap
+from .statespace import StateSpaceModel
+from .trajectory import Trajectory
+
+__all__ = ["simulate", "Simulator", "DeriveFn", "InputSpec"]
+
+#: ``derive(model, mode, states=...) -> StateSpaceModel``.
+DeriveFn = Callable[..., StateSpaceModel]
+#: A constant, a function of time, or an array over the sample grid.
+InputSpec = float | Callable[[Any], Any] | Sequence[float] | np.ndarray
+
+_CHUNK = 512
+_SNAP = 1e-9  # fraction of dt under which a time is taken to be on the grid
+
+
+def simulate(model: BondGraph, t_end: float, dt: float, x0: Sequence[float] | Mapping[str, float] | None = None,
+             mode0: str | None = None, inputs: Mapping[str, InputSpec] | None = None,
+             faults: Sequence[Fault] | None = None, noise: Mapping[str, float] | None = None,
+             seed: int | None = None, states: str = "coenergy", *,
+             derive: DeriveFn | None = None, parameters: Mapping[str, float] | None = None,
+             zeno_count: int = 50, zeno_window: float | None = None, max_events: int = 1_000_000,
+             progress: Callable[[float], None] | None = None) -> Trajectory:
+    """Simulate the hybrid automaton of ``model`` from 0 to ``t_end``.
+
+    Parameters
+    ----------
+    model : BondGraph
+    t_end, dt : float
+        Duration and sample time, s.
+    x0 : sequence of float or mapping, optional
+        Initial state of ``mode0`` (state-name order, or name -> value; missing
+        names are 0). Default: rest.
+    mode0 : str, optional
+        Initial automaton mode; default the automaton's initial mode.
+    inputs : mapping, optional
+        Input name -> constant, function of ``t`` (called with an array of
+        sample times when it accepts one, else per sample), or array over the
+        ``N + 1`` samples. Inputs not named keep the model's source values
+        (:attr:`StateSpaceModel.u0`).
+    faults : sequence of Fault, optional
+        See :mod:`bondgraph.faults`.
+    noise : mapping, optional
+        Output name -> standard deviation of gaussian measurement noise.
+    seed : int, optional
+        Seed of the noise generator.
+    states : {"coenergy", "energy"}
+        State variables: co-energy (the paper's ``(i, omega, l)``) or energy.
+    derive : callable, optional
+        ``derive(model, mode, states=...) -> StateSpaceModel``; default
+        :func:`bondgraph.derive_state_space`.
+    parameters : mapping, optional
+        Parameter name -> value overriding the model's.
+    zeno_count, zeno_window : int, float
+        Raise :class:`SimulationError` when ``zeno_count`` switches happen within
+        ``zeno_window`` seconds (default ``10 dt``): chattering or a pair of
+        guards true at once.
+    max_events : int
+        Upper bound on the number of switches.
+    progress : callable, optional
+        Called with the fraction of ``t_end`` done, now and then.
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    SimulationError
+        Zeno behaviour, unknown names, bad inputs, a guard that cannot be located.
+    """
+    sim = Simulator(model, dt, states=states, derive=derive, parameters=parameters,
+                    faults=faults, zeno_count=zeno_count, zeno_window=zeno_window,
+                    max_events=max_events)
+    return sim.run(t_end, x0=x0, mode0=mode0, inputs=inputs, noise=noise, seed=seed,
+                   progress=progress)
+
+
+class _System:
+    """Numeric matrices and discretisation caches of one flow mode."""
+
+    def __init__(self, ss: StateSpaceModel, parameters: Mapping[str, float] | None, dt: float):
+        self.ss = ss
+        A, B, C, D = (np.asarray(M, dtype=float) for M in ss.to_numpy(parameters))
+        self.A, self.B, self.C, self.D = A, B, C, D
+        self.n, self.p = A.shape[0], B.shape[1]
+        self.dt = dt
+        n, p = self.n, self.p
+        self._M = np.zeros((n + p, n + p))
+        self._M[:n, :n], self._M[:n, n:] = A, B
+        E = scipy.linalg.expm(self._M * dt)
+        self.Phi, self.Gam = E[:n, :n], E[:n, n:]
+        self._chunk: tuple[np.ndarray, np.ndarray] | None = None
+        self._eig = self._eigen(E)
+
+    def _eigen(self, E_dt: np.ndarray):
+        # Inter-sample solutions are needed at many tau during root finding: with
+        # a well-conditioned eigenbasis of [[A, B], [0, 0]] each is a few
+        # multiplications instead of a Pade exponential. Kept only when it
+        # reproduces expm at dt (a Jordan block, e.g. an integrator, fails).
+        try:
+            lam, V = np.linalg.eig(self._M)
+            Vinv = np.linalg.inv(V)
+        except np.linalg.LinAlgError:
+            return None
+        if not np.all(np.isfinite(Vinv)) or np.linalg.cond(V) > 1e8:
+            return None
+        E = ((V * np.exp(lam * self.dt)) @ Vinv).real
+        if np.abs(E - E_dt).max() > 1e-11 * max(1.0, np.abs(E_dt).max()):
+            return None
+        return lam, V, Vinv
+
+    def expm(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """``Phi(tau), Gamma(tau)`` from the exponential of ``[[A, B], [0, 0]] tau``."""
+        n = self.n
+        if self._eig is not None:
+            lam, V, Vinv = self._eig
+            E = ((V * np.exp(lam * tau)) @ Vinv).real
+        else:
+            E = scipy.linalg.expm(self._M * tau)
+        return E[:n, :n], E[:n, n:]
+
+    def propagator(self, xa: np.ndarray, u: np.ndarray) -> Callable[[float], np.ndarray]:
+        """``tau -> x(t_a + tau)`` from ``x(t_a) = xa`` under the constant input ``u``."""
+        n = self.n
+        if self._eig is not None:
+            lam, V, Vinv = self._eig
+            w = Vinv @ np.concatenate([xa, u])
+            Vn = V[:n]
+            return lambda tau: (Vn @ (np.exp(lam * tau) * w)).real
+        def state(tau: float) -> np.ndarray:
+            Phi, Gam = self.expm(tau)
+            return Phi @ xa + Gam @ u
+        return state
+
+    def chunk(self) -> tuple[np.ndarray, np.ndarray]:
+        """``Phi^j`` (m+1, n, n) and ``Gamma_j`` (m+1, n, p) for ``j = 0..m``."""
+        if self._chunk is None:
+            m, n, p = _CHUNK, self.n, self.p
+            P = np.empty((m + 1, n, n))
+            G = np.empty((m + 1, n, p))
+            P[0], G[0] = np.eye(n), 0.0
+            for j in range(m):
+                P[j + 1] = self.Phi @ P[j]
+                G[j + 1] = self.Phi @ G[j] + self.Gam
+            self._chunk = (P.reshape((m + 1) * n, n), G.reshape((m + 1) * n, p))
+        return self._chunk
+
+    def outputs(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        return X @ self.C.T + U @ self.D.T
+
+
+class _Guards:
+    """The transitions out of one automaton mode, compiled for one flow mode.
+
+    Each relation ``lhs OP rhs`` is kept as ``h = lhs - rhs`` over the outputs;
+    its truth is ``h >= 0`` (``>=``), ``h > 0`` (``>``), ``h <= 0``, ``h < 0``.
+    A transition's guard is a boolean function of its relations' truths.
+    """
+
+    def __init__(self, transitions, output_names: Sequence[str], pvals: Mapping):
+        self.targets: list[str] = []
+        self.texts: list[str] = []
+        self.rel_fns: list[Callable[[np.ndarray], np.ndarray]] = []
+        self.rel_ops: list[str] = []
+        self.bool_fns: list[Callable[[list[np.ndarray]], np.ndarray]] = []
+        self.rel_of: list[list[int]] = []
+        ysyms = [symbol(n) for n in output_names]
+        known = set(ysyms)
+        for tr in transitions:
+            expr = tr.guard.expr
+            if expr in (sympy.true, sympy.false):
+                rels = []
+            else:
+                rels = sorted(expr.atoms(sympy.Rel), key=sympy.default_sort_key)
+            placeholders = {}
+            idx = []
+            for r in rels:
+                if isinstance(r, (sympy.Eq, sympy.Ne)):
+                    raise SimulationError(
+                        f"{tr.guard.location}: guard {tr.guard.text!r}: equality guards cannot be "
+                        f"located in time; use >= or <=")
+                h = (r.lhs - r.rhs).xreplace(pvals)
+                extra = h.free_symbols - known
+                if extra:
+                    raise SimulationError(
+                        f"{tr.guard.location}: guard {tr.guard.text!r} reads "
+                        f"{', '.join(sorted(map(str, extra)))}, which are not outputs "
+                        f"({', '.join(output_names)})")
+                op = {sympy.GreaterThan: ">=", sympy.StrictGreaterThan: ">",
+                      sympy.LessThan: "<=", sympy.StrictLessThan: "<"}[type(r)]
+                placeholders[r] = sympy.Symbol(f"_r{len(self.rel_fns)}")
+                idx.append(len(self.rel_fns))
+                self.rel_fns.append(_relation_fn(h, ysyms))
+                self.rel_ops.append(op)
+            local = [placeholders[r] for r in rels]
+            bexpr = expr.xreplace(placeholders)
+            if bexpr in (sympy.true, sympy.false):
+                const = bool(bexpr)
+                self.bool_fns.append(lambda truths, c=const: c)
+            else:
+                fn = sympy.lambdify([local], bexpr, modules="numpy")
+                self.bool_fns.append(fn)
+            self.rel_of.append(idx)
+            self.targets.append(tr.target)
+            self.texts.append(tr.guard.text)
+
+    def __bool__(self) -> bool:
+        return bool(self.targets)
+
+    def relation_values(self, Y: np.ndarray) -> np.ndarray:
+        """``h`` of every relation, shape (rows, n_relations)."""
+        if not self.rel_fns:
+            return np.zeros((Y.shape[0], 0))
+        return np.column_stack([f(Y) for f in self.rel_fns])
+
+    def truths(self, H: np.ndarray) -> np.ndarray:
+        T = np.empty(H.shape, dtype=bool)
+        for j, op in enumerate(self.rel_ops):
+            h = H[:, j]
+            T[:, j] = (h >= 0) if op == ">=" else (h > 0) if op == ">" else (h <= 0) if op == "<=" else (h < 0)
+        return T
+
+    def holds(self, T: np.ndarray) -> np.ndarray:
+        """Guard truth per row and transition, shape (rows, n_transitions)."""
+        out = np.empty((T.shape[0], len(self.targets)), dtype=bool)
+        for i, (fn, idx) in enumerate(zip(self.bool_fns, self.rel_of)):
+            out[:, i] = np.broadcast_to(fn([T[:, j] for j in idx]), (T.shape[0],))
+        return out
+
+
+def _relation_fn(h: sympy.Expr, ysyms: list[sympy.Symbol]) -> Callable[[np.ndarray], np.ndarray]:
+    """``Y (rows, ny) -> h`` per row; a dot product when ``h`` is affine in the outputs."""
+    try:
+        poly = sympy.Poly(h, *ysyms) if ysyms else None
+    except sympy.PolynomialError:
+        poly = None
+    if poly is not None and poly.total_degree() <= 1:
+        coef = np.array([float(poly.coeff_monomial(s)) for s in ysyms])
+        const = float(poly.coeff_monomial(1))
+        return lambda Y: Y @ coef + const
+    if not h.free_symbols:
+        c = float(h)
+        return lambda Y: np.full(Y.shape[0], c)
+    fn = sympy.lambdify([ysyms], h, modules="numpy")
+    return lambda Y: np.broadcast_to(np.asarray(fn(Y.T), dtype=float), (Y.shape[0],))
+
+
+class Simulator:
+    """Reusable hybrid simulator of one model at one sample time.
+
+    :func:`simulate` builds one per call; build it yourself to run several
+    scenarios on the same model and dt without re-deriving the modes.
+    """
+
+    def __init__(self, model: BondGraph, dt: float, states: str = "coenergy",
+                 derive: DeriveFn | None = None, parameters: Mapping[str, float] | None = None,
+                 faults: Sequence[Fault] | None = None, zeno_count: int = 50,
+                 zeno_window: float | None = None, max_events: int = 1_000_000):
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise SimulationError(f"dt must be a positive number of seconds, not {dt!r}")
+        if states not in ("coenergy", "energy"):
+            raise SimulationError(f"states must be 'coenergy' or 'energy', not {states!r}")
+        if zeno_count < 2:
+            raise SimulationError("zeno_count must be at least 2")
+        self.model, self.dt, self.states = model, float(dt), states
+        if derive is None:
+            try:
+                from .derive import derive_state_space as derive
+            except ImportError as exc:  # pragma: no cover - until the derivation lands
+                raise SimulationError("simulation needs bondgraph.derive_state_space "
+                                      "(or pass derive=...)") from exc
+        self._derive = derive
+        self.parameters = dict(parameters or {})
+        self.faults = list(faults or [])
+        self.zeno_count, self.max_events = int(zeno_count), int(max_events)
+        self.zeno_window = 10 * self.dt if zeno_window is None else float(zeno_window)
+        self._pvals = model.parameter_values(self.parameters)
+        self._systems: dict[str, _System] = {}
+        self._guards: dict[tuple[str, str], _Guards] = {}
+        self._flow_model = model
+        self._storage = StorageMap(model, self._pvals)
+        self._check_faults()
+
+    # -- modes ------------------------------------------------------------
+    def _check_faults(self) -> None:
+        first = self.system(self.model.resolve_mode(None))
+        outputs, inputs = first.ss.outputs, first.ss.inputs
+        for f in self.faults:
+            if isinstance(f, SensorFault) and f.target not in outputs:
+                raise SimulationError(f"{f.location}: {f.kind} fault on unknown output {f.target!r}; "
+                                      f"outputs are {', '.join(outputs)}")
+            if isinstance(f, ActuatorFault) and f.target not in inputs:
+                raise SimulationError(f"{f.location}: {f.kind} fault on unknown input {f.target!r}; "
+                                      f"inputs are {', '.join(inputs)}")
+            if isinstance(f, SwitchStuck) and f.target not in self.model.switches:
+                raise SimulationError(f"{f.location}: switch_stuck fault on {f.target!r}, which is "
+                                      f"not a switched junction; switches are "
+                                      f"{', '.join(self.model.switches) or '(none)'}")
+
+    def system(self, mode: str) -> _System:
+        """The numeric system of flow mode ``mode`` (derived once)."""
+        sys_ = self._systems.get(mode)
+        if sys_ is None:
+            ss = self._derive(self._flow_model, mode, states=self.states)
+            sys_ = _System(ss, self.parameters, self.dt)
+            if self._systems:
+                ref = next(iter(self._systems.values())).ss
+                if list(ss.inputs) != list(ref.inputs) or list(ss.outputs) != list(ref.outputs):
+                    raise SimulationError(f"modes {ref.mode!r} and {mode!r} have different "
+                                          f"inputs or outputs")
+            self._systems[mode] = sys_
+        return sys_
+
+    def flow_mode(self, mode: str, t: float) -> str:
+        """Mode of the continuous flow at ``t``: ``mode`` with stuck switches forced."""
+        forced = {f.target: f.state for f in self.faults
+                  if isinstance(f, SwitchStuck) and f.active(t)}
+        if not forced:
+            return mode
+        off = set(self.model.modes[mode].off)
+        for j, state in forced.items():
+            (off.discard if state == "on" else off.add)(j)
+        off = frozenset(off)
+        if off == frozenset(self.model.modes[mode].off):
+            return mode
+        for m in self._flow_model.modes.values():
+            if frozenset(m.off) == off:
+                return m.name
+        # A combination no declared mode has: add it to a copy of the model, so
+        # that derivation sees an ordinary mode (the user's model is untouched).
+        name = mode + "[" + ",".join(f"{j}={s}" for j, s in sorted(forced.items())) + "]"
+        modes = dict(self._flow_model.modes)
+        modes[name] = Mode(name, tuple(sorted(off)), description="built for a stuck-switch fault")
+        self._flow_model = dataclasses.replace(self._flow_model, modes=modes)
+        return name
+
+    def guards(self, mode: str, flow: str) -> _Guards:
+        key = (mode, flow)
+        g = self._guards.get(key)
+        if g is None:
+            aut = self.model.automaton
+            trs = aut.transitions_from(mode) if aut is not None else []
+            g = _Guards(trs, self.system(flow).ss.outputs, self._pvals)
+            self._guards[key] = g
+        return g
+
+    # -- run --------------------------------------------------------------
+    def run(self, t_end: float, x0=None, mode0: str | None = None,
+            inputs: Mapping[str, InputSpec] | None = None, noise: Mapping[str, float] | None = None,
+            seed: int | None = None, progress: Callable[[float], None] | None = None) -> Trajectory:
+        """Simulate from 0 to ``t_end``; see :func:`simulate`."""
+        if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
+            raise SimulationError(f"t_end must be a positive number of seconds, not {t_end!r}")
+        dt = self.dt
+        N = int(math.floor(t_end / dt + 1e-9))
+        if N < 1:
+            raise SimulationError(f"t_end ({t_end}) is shorter than one sample (dt = {dt})")
+        t_grid = np.arange(N + 1) * dt
+        try:
+            q = self.model.resolve_mode(mode0)
+        except ModelError as exc:
+            raise SimulationError(str(exc)) from None
+        cur = self.flow_mode(q, 0.0)
+        sys0 = self.system(cur)
+        in_names, out_names = list(sys0.ss.inputs), list(sys0.ss.outputs)
+        U_nom, u_const = _input_table(inputs, in_names, sys0.ss.u0, t_grid)
+        act = [f for f in self.faults if isinstance(f, ActuatorFault)]
+        act_ix = [in_names.index(f.target) for f in act]
+        breaks = sorted({b for f in self.faults if not isinstance(f, SensorFault)
+                         for b in f.breakpoints if 0 < b < N * dt})
+        x = _initial_state(x0, sys0)
+        union = self._state_union()
+        rec = _Recorder(N, union, self._storage)
+        events: list[tuple[float, str, str]] = []
+
+        def u_at(t: float) -> np.ndarray:
+            k = min(int(math.floor(t / dt + _SNAP)), N)
+            u = U_nom[k].copy()
+            for f, j in zip(act, act_ix):
+                if f.active(t):
+                    u[j] = f.value(u[j])
+            return u
+
+        t, g = 0.0, 0  # current time; next grid sample to write
+        fresh = True   # just arrived at t by a start, switch or break point
+        next_report = 0.0
+        while True:
+            if fresh:
+                if abs(t - g * dt) <= _SNAP * dt:
+                    t = g * dt
+                fm = self.flow_mode(q, t)
+                u = u_at(t)
+                if fm != cur:
+                    x = self._storage.carry(x, self.system(cur).ss, self.system(fm).ss, u)
+                    cur = fm
+                sys_, guards = self.system(fm), self.guards(q, fm)
+                # A guard of the mode just entered may hold already: switch at once.
+                if guards:
+                    hit = guards.holds(guards.truths(guards.relation_values(
+                        sys_.outputs(x[None, :], u[None, :]))))[0]
+                    if hit.any():
+                        q = self._switch(events, t, q, guards.targets[int(np.argmax(hit))])
+                        continue
+                if t == g * dt:
+                    rec.write(g, x[None, :], u[None, :], sys_, q, fm)
+                    g += 1
+                fresh = False
+            if g > N:
+                break
+            if progress is not None and t >= next_report:
+                progress(t / (N * dt))
+                next_report = t + 0.02 * N * dt
+            nb = next((b for b in breaks if b > t + _SNAP * dt), math.inf)
+            if t == (g - 1) * dt:
+                steps = N - (g - 1)
+                if nb < math.inf:
+                    steps = min(steps, int(math.floor((nb - t) / dt + _SNAP)))
+                if steps >= 1:
+                    w, x, ev = self._advance(sys_, guards, x, g - 1, steps, u if u_const else None,
+                                             u_at, rec, q, fm)
+                    g += w
+                    if ev is None:
+                        t = (g - 1) * dt
+                        u = u_at(t)
+                    else:
+                        t, target, x = ev
+                        q = self._switch(events, t, q, target)
+                        fresh = True
+                    continue
+            # A partial step, from t to the next grid point or break point.
+            t_to = min(g * dt, nb)
+            x_new, ev = self._partial(sys_, guards, x, u, t_to - t)
+            if ev is None:
+                x, t = x_new, t_to
+            else:
+                tau, target, x = ev
+                t = t + tau
+                q = self._switch(events, t, q, target)
+            fresh = True
+        if progress is not None:
+            progress(1.0)
+
+        U = np.vstack([u_at(tk) for tk in t_grid]) if act else U_nom.copy()
+        Y = np.empty((N + 1, len(out_names)))
+        for name, rows in rec.rows_by_flow_mode().items():
+            s = self.system(name)
+            Y[rows] = s.outputs(rec.X[rows][:, rec.columns(s)], U[rows])
+        Ym = add_noise(Y, out_names, noise, np.random.default_rng(seed)) if noise else Y.copy()
+        Ym = apply_sensor_faults(t_grid, Ym, out_names, self.faults)
+        return Trajectory(t=t_grid, x=rec.X, u=U, u_nominal=U_nom, y=Y, y_measured=Ym,
+                          mode=rec.mode_array(rec.qi), flow_mode=rec.mode_array(rec.fi),
+                          events=events, state_names=union, input_names=in_names,
+                          output_names=out_names, faults=list(self.faults),
+                          model_name=self.model.name, dt=dt)
+
+    # -- pieces of the run --------------------------------------------------
+    def _state_union(self) -> list[str]:
+        """States of every declared mode, in storage-element file order."""
+        order = {e.name: i for i, e in enumerate(self.model.storage_elements)}
+        names: dict[str, int] = {}
+        for m in self.model.modes:
+            ss = self.system(m).ss
+            for s, el in zip(ss.states, ss.state_elements):
+                names.setdefault(s, order.get(el, len(order)))
+        return sorted(names, key=lambda s: names[s])
+
+    def _switch(self, events: list, t: float, q: str, target: str) -> str:
+        events.append((float(t), q, target))
+        n = len(events)
+        if n >= self.zeno_count and t - events[n - self.zeno_count][0] <= self.zeno_window:
+            seen = sorted({m for _, a, b in events[-self.zeno_count:] for m in (a, b)})
+            raise SimulationError(
+                f"Zeno behaviour: {self.zeno_count} switches between t = "
+                f"{events[n - self.zeno_count][0]:.9g} s and t = {t:.9g} s among modes "
+                f"{', '.join(seen)}; the guards chatter or hold at once (add hysteresis "
+                f"to the guards, or raise zeno_count / lower zeno_window)")
+        if n > self.max_events:
+            raise SimulationError(f"more than max_events = {self.max_events} switches by "
+                                  f"t = {t:.9g} s")
+        return target
+
+    def _advance(self, sys_: _System, guards: _Guards, x: np.ndarray, k0: int, steps: int,
+                 u_const: np.ndarray | None, u_at, rec: "_Recorder", q: str, fm: str):
+        """Whole grid steps from sample ``k0`` (written); returns ``(written, x, event)``.
+
+        ``event`` is ``(time, target, state at that time)`` or None.
+        """
+        dt, n = self.dt, sys_.n
+        done = 0
+        while done < steps:
+            mc = min(_CHUNK, steps - done)
+            k = k0 + done
+            if u_const is not None:
+                P, G = sys_.chunk()
+                X = (P[:(mc + 1) * n] @ x + G[:(mc + 1) * n] @ u_const).reshape(mc + 1, n)
+                U = np.broadcast_to(u_const, (mc + 1, sys_.p))
+            else:
+                U = np.vstack([u_at((k + j) * dt) for j in range(mc + 1)])
+                X = np.empty((mc + 1, n))
+                X[0] = x
+                Phi, Gam = sys_.Phi, sys_.Gam
+                for j in range(mc):
+                    X[j + 1] = Phi @ X[j] + Gam @ U[j]
+            if guards:
+                H = guards.relation_values(sys_.outputs(X, U))
+                T = guards.truths(H)
+                hold = guards.holds(T).any(axis=1)
+                hold[0] = False  # no guard held at the written sample
+                if hold.any():
+                    r = int(np.argmax(hold))
+                    if r > 1:
+                        rec.write(k + 1, X[1:r], U[1:r], sys_, q, fm)
+                    tau, target, xe = self._locate(sys_, guards, X[r - 1], U[r - 1], dt,
+                                                   T[r - 1], T[r])
+                    return done + r - 1, xe, ((k + r - 1) * dt + tau, target, xe)
+            rec.write(k + 1, X[1:], U[1:], sys_, q, fm)
+            x = X[mc].copy()
+            done += mc
+        return done, x, None
+
+    def _partial(self, sys_: _System, guards: _Guards, x: np.ndarray, u: np.ndarray, h: float):
+        """One step of length ``h`` (off the grid); returns ``(x, event)``, event ``(tau, target, x)``."""
+        Phi, Gam = sys_.expm(h)
+        x_new = Phi @ x + Gam @ u
+        if guards:
+            X = np.vstack([x, x_new])
+            T = guards.truths(guards.relation_values(sys_.outputs(X, np.vstack([u, u]))))
+            if guards.holds(T[1:])[0].any():
+                return None, self._locate(sys_, guards, x, u, h, T[0], T[1])
+        return x_new, None
+
+    def _locate(self, sys_: _System, guards: _Guards, xa: np.ndarray, u: np.ndarray, h: float,
+                Ta: np.ndarray, Tb: np.ndarray) -> tuple[float, str, np.ndarray]:
+        """First instant in ``(0, h]`` where a guard holds, from state ``xa`` under input ``u``.
+
+        Every relation whose truth flips over the interval is solved for its
+        crossing with Brent's method; at each crossing, in time order, the
+        guards are evaluated with that relation on its new side.
+        """
+        state = sys_.propagator(xa, u)
+
+        def h_rel(tau: float, j: int) -> float:
+            y = sys_.outputs(state(tau)[None, :], u[None, :])
+            return float(guards.rel_fns[j](y)[0])
+
+        roots = []
+        for j in np.flatnonzero(Ta != Tb):
+            fa, fb = h_rel(0.0, j), h_rel(h, j)
+            if fa == 0.0:
+                roots.append((0.0, j))
+            elif fa * fb > 0:  # flipped on strictness only: at the end
+                roots.append((h, j))
+            else:
+                tau = scipy.optimize.brentq(h_rel, 0.0, h, args=(j,), xtol=1e-14 * max(h, 1e-300),
+                                            rtol=8.9e-16, maxiter=200)
+                roots.append((tau, j))
+        for tau, j in sorted(roots):
+            xe = state(tau) if tau > 0 else xa.copy()
+            T = guards.truths(guards.relation_values(sys_.outputs(xe[None, :], u[None, :])))[0]
+            T[j] = Tb[j]
+            hit = guards.holds(T[None, :])[0]
+            if hit.any():
+                return tau, guards.targets[int(np.argmax(hit))], xe
+        hit = guards.holds(Tb[None, :])[0]  # defensive: the end holds by construction
+        return h, guards.targets[int(np.argmax(hit))], state(h)
+
+
+class _Recorder:
+    """Output arrays of a run, filled sample by sample or chunk by chunk."""
+
+    def __init__(self, N: int, union: list[str], storage: "StorageMap"):
+        self.union = union
+        self.X = np.full((N + 1, len(union)), np.nan)
+        self.qi = np.zeros(N + 1, dtype=np.int32)
+        self.fi = np.zeros(N + 1, dtype=np.int32)
+        self.names: list[str] = []
+        self._code: dict[str, int] = {}
+        self._maps: dict[str, tuple] = {}
+        self._storage = storage
+
+    def code(self, name: str) -> int:
+        c = self._code.get(name)
+        if c is None:
+            c = self._code[name] = len(self.names)
+            self.names.append(name)
+        return c
+
+    def columns(self, sys_: _System) -> list[int]:
+        return [self.union.index(s) for s in sys_.ss.states]
+
+    def write(self, k: int, X: np.ndarray, U: np.ndarray, sys_: _System, q: str, fm: str) -> None:
+        m = self._maps.get(fm)
+        if m is None:
+            cols = self.columns(sys_)
+            identity = cols == list(range(len(self.union)))
+            # Columns of the union that are not states of this mode take the
+            # value their constraint gives (derivative causality).
+            extra = self._storage.completion(sys_.ss, self.union) if not identity else None
+            m = self._maps[fm] = (identity, cols, extra)
+        identity, cols, extra = m
+        rows = slice(k, k + X.shape[0])
+        if identity:
+            self.X[rows] = X
+        else:
+            vals = np.full((X.shape[0], len(self.union)), np.nan)
+            if extra is not None:
+                Mx, Mu = extra
+                vals[:] = X @ Mx.T + np.asarray(U) @ Mu.T
+            vals[:, cols] = X
+            self.X[rows] = vals
+        self.qi[rows] = self.code(q)
+        self.fi[rows] = self.code(fm)
+
+    def rows_by_flow_mode(self) -> dict[str, np.ndarray]:
+        return {name: np.flatnonzero(self.fi == c) for name, c in self._code.items()
+                if np.any(self.fi == c)}
+
+    def mode_array(self, idx: np.ndarray) -> np.ndarray:
+        return np.array(self.names, dtype=str)[idx]
+
+
+def _initial_state(x0, sys_: _System) -> np.ndarray:
+    names = list(sys_.ss.states)
+    if x0 is None:
+        return np.zeros(len(names))
+    if isinstance(x0, Mapping):
+        unknown = set(x0) - set(names)
+        if unknown:
+            raise SimulationError(f"x0 names unknown state(s) {', '.join(sorted(unknown))}; "
+                                  f"states of mode {sys_.ss.mode!r} are {', '.join(names)}")
+        return np.array([float(x0.get(n, 0.0)) for n in names])
+    arr = np.asarray(x0, dtype=float).ravel()
+    if arr.shape != (len(names),):
+        raise SimulationError(f"x0 has {arr.size} values; mode {sys_.ss.mode!r} has "
+                              f"{len(names)} states ({', '.join(names)})")
+    if not np.all(np.isfinite(arr)):
+        raise SimulationError("x0 must be finite")
+    return arr
+
+
+def _input_table(inputs: Mapping[str, InputSpec] | None, names: list[str], u0: np.ndarray,
+                 t: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Nominal inputs on the grid, shape (N+1, p), and whether they are all constant."""
+    U = np.repeat(np.asarray(u0, dtype=float).reshape(1, -1), len(t), axis=0)
+    const = True
+    for name, spec in (inputs or {}).items():
+        if name not in names:
+            raise SimulationError(f"unknown input {name!r}; inputs are {', '.join(names) or '(none)'}")
+        j = names.index(name)
+        if callable(spec):
+            U[:, j] = _call_on_grid(name, spec, t)
+            const = const and bool(np.all(U[:, j] == U[0, j]))
+        elif np.ndim(spec) == 0:
+            try:
+                U[:, j] = float(spec)
+            except (TypeError, ValueError):
+                raise SimulationError(f"input {name!r}: {spec!r} is not a number") from None
+        else:
+            arr = np.asarray(spec, dtype=float).ravel()
+            if arr.shape != t.shape:
+                raise SimulationError(f"input {name!r}: array of {arr.size} values, but the run "
+                                      f"has {t.size} samples (t_end/dt + 1)")
+            U[:, j] = arr
+            const = const and bool(np.all(arr == arr[0]))
+    if not np.all(np.isfinite(U)):
+        raise SimulationError("inputs must be finite numbers")
+    return U, const
+
+
+def _call_on_grid(name: str, fn: Callable, t: np.ndarray) -> np.ndarray:
+    # Try the vectorised call first; a scalar-only function (if t < 1: ...) fails
+    # or answers with a scalar, then it is called per sample.
+    try:
+        v = np.asarray(fn(t), dtype=float)
+        if v.shape == t.shape:
+            return v
+    except Exception:  # noqa: BLE001 - any failure means "not vectorised"
+        pass
+    try:
+        return np.array([float(fn(tk)) for tk in t.tolist()])
+    except Exception as exc:  # noqa: BLE001 - user code
+        raise SimulationError(f"input {name!r}: the function failed: {exc}") from None
