@@ -84,12 +84,15 @@ def run(build_and_derive, argv=None):
     state equations and returns ``{state name: rhs}``.  Prints one JSON object:
     ``{"seconds", "n_states", "n", "verified", "problems"}``; with ``--show`` the
     equations too.  ``seconds`` covers build + derive only (not the imports, not
-    the check).
+    the 1-stage warm-up, not the check).
     """
     argv = sys.argv[1:] if argv is None else argv
     show = "--show" in argv
     args = [a for a in argv if not a.startswith("--")]
     n = int(args[0]) if args else 1
+    # A 1-stage ladder first loads the modules the anchor imports lazily, so the
+    # clock measures derivation, as it does for hybond (bench_derive.py).
+    build_and_derive(1)
     t0 = time.perf_counter()
     eqs = build_and_derive(n)
     seconds = time.perf_counter() - t0
