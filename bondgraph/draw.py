@@ -51,7 +51,7 @@ _BOND_LABEL_INK = "#4a4a8a"
 _BOND_LABEL_FONTSIZE = 7.5
 _BARB = 0.13         # inches: half-arrow and full-arrow length
 _STROKE = 0.07      # inches: half length of a causal stroke
-_CLEARANCE = 0.035   # inches between a label box and the bond end
+_CLEARANCE = 0.05   # inches between a label box and the bond end
 _JUNCTION_ROOM = 0.21  # inches: radius of the circle a junction's bonds start on
 _MARGIN = 0.3        # inches of paper around the drawing
 _TITLE_FONTSIZE = 10.0
@@ -256,7 +256,12 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
     radius = {n: max(_JUNCTION_ROOM * unit, math.hypot(boxes[n].width, boxes[n].height) / 2)
               for n, e in model.elements.items() if e.is_junction and len(texts[n]) == 1}
 
+    occupied = _Occupied(0.5 * unit)
+    for box in boxes.values():
+        occupied.add(box)
+
     # -- bonds ----------------------------------------------------------
+    drawn = []
     for b in model.bonds:
         p, q = pos[b.tail], pos[b.head]
         if b.tail == b.head:
@@ -288,24 +293,71 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
             s = _STROKE * unit
             ax.plot([end[0] + nx_ * s, end[0] - nx_ * s], [end[1] + ny_ * s, end[1] - ny_ * s],
                     color=ink, lw=1.6, solid_capstyle="butt", zorder=2, gid=f"stroke:{b.name}")
-        if bond_labels:
-            _bond_label(ax, renderer, b, (a, z), (nx_, ny_), unit,
-                        ink if ink != _INK else _BOND_LABEL_INK)
+        drawn.append((b, (a, z), (nx_, ny_), ink))
+        # Bond labels keep off the lines too: mark points along each bond.
+        steps = max(1, int(length / (0.05 * unit)))
+        for k in range(steps + 1):
+            x, y = a[0] + dx * k / steps, a[1] + dy * k / steps
+            occupied.add(Bbox([[x - 0.01 * unit, y - 0.01 * unit], [x + 0.01 * unit, y + 0.01 * unit]]))
+    if bond_labels:
+        for b, ends, normal, ink in drawn:
+            _bond_label(ax, renderer, b, ends, normal, unit,
+                        ink if ink != _INK else _BOND_LABEL_INK, occupied)
     return fig
 
 
-def _bond_label(ax: Axes, renderer, bond, ends, normal, unit: float, ink: str) -> None:
-    """Bond number at the middle of the bond, on the side away from the barb."""
+class _Occupied:
+    """Boxes already on the paper, bucketed on a grid for quick overlap queries."""
+
+    def __init__(self, cell: float):
+        self.cell = cell
+        self.grid: dict[tuple[int, int], list[Bbox]] = {}
+
+    def _cells(self, box: Bbox):
+        c = self.cell
+        for i in range(math.floor(box.x0 / c), math.floor(box.x1 / c) + 1):
+            for j in range(math.floor(box.y0 / c), math.floor(box.y1 / c) + 1):
+                yield i, j
+
+    def add(self, box: Bbox) -> None:
+        for key in self._cells(box):
+            self.grid.setdefault(key, []).append(box)
+
+    def hits(self, box: Bbox) -> bool:
+        return any(box.x0 < o.x1 and o.x0 < box.x1 and box.y0 < o.y1 and o.y0 < box.y1
+                   for key in self._cells(box) for o in self.grid.get(key, ()))
+
+
+def _bond_label(ax: Axes, renderer, bond, ends, normal, unit: float, ink: str,
+                occupied: _Occupied) -> None:
+    """Bond number beside the bond, on the side away from the barb if there is room.
+
+    Tries the middle first, then points further along the bond and the barb
+    side, and takes the first place whose box meets no text already drawn.
+    """
     (a, z), (nx_, ny_) = ends, normal
-    mx, my = (a[0] + z[0]) / 2, (a[1] + z[1]) / 2
-    t = ax.text(mx, my, bond_label(bond), ha="center", va="center",
-                fontsize=_BOND_LABEL_FONTSIZE, color=ink, zorder=3,
+    t = ax.text(0.5 * (a[0] + z[0]), 0.5 * (a[1] + z[1]), bond_label(bond), ha="center",
+                va="center", fontsize=_BOND_LABEL_FONTSIZE, color=ink, zorder=3,
                 gid=f"bond-label:{bond.name}", parse_math=False)
     inv = ax.transData.inverted()
     box = Bbox(inv.transform(t.get_window_extent(renderer).get_points()))
-    # Push the label centre out until its box clears the line by a small gap.
-    reach = abs(nx_) * box.width / 2 + abs(ny_) * box.height / 2 + 0.03 * unit
-    t.set_position((mx - nx_ * reach, my - ny_ * reach))
+    w, h = box.width, box.height
+    # Centre far enough from the line for the box to clear it by a small gap.
+    reach = abs(nx_) * w / 2 + abs(ny_) * h / 2 + 0.03 * unit
+    first = None
+    for side in (-1.0, 1.0):
+        for f in (0.5, 0.38, 0.62, 0.28, 0.72):
+            cx = a[0] + f * (z[0] - a[0]) + side * nx_ * reach
+            cy = a[1] + f * (z[1] - a[1]) + side * ny_ * reach
+            cand = Bbox([[cx - w / 2, cy - h / 2], [cx + w / 2, cy + h / 2]])
+            first = first or (cx, cy, cand)
+            if not occupied.hits(cand):
+                t.set_position((cx, cy))
+                occupied.add(cand)
+                return
+    cx, cy, cand = first  # crowded everywhere: keep the conventional place
+    t.set_position((cx, cy))
+    occupied.add(cand)
 
 
 def save_drawing(model: BondGraph, path: str | Path, mode: str | None = None, *,
