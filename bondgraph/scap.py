@@ -358,12 +358,18 @@ def _check(s: _Scap) -> list[Diagnostic]:
             at = s.n_at[n]
             if (kind == "TF" and at != 1) or (kind == "GY" and at == 1):
                 side = [_describe(s, b, n) for b in bonds]
-                what = ("effort" if at == 2 else "flow") if kind == "TF" else "the same variable"
+                if kind == "TF":
+                    what = ("effort imposed on both sides" if at == 2
+                            else "flow imposed on both sides")
+                    msg = f"{_label(s, n)} has {what}: from {side[0][0]} and from {side[1][0]}"
+                else:
+                    e_side, f_side = (side[0], side[1]) if s.st[bonds[0]] == n else (side[1], side[0])
+                    msg = (f"{_label(s, n)} receives effort from {e_side[0]} and flow from "
+                           f"{f_side[0]}; a gyrator takes both efforts or both flows")
                 out.append(_diag(
-                    s, "C105", f"{_label(s, n)} has {what} imposed on both sides: from "
-                    f"{side[0][0]} and from {side[1][0]}", [n, side[0][1], side[1][1]], bonds,
-                    "a TF passes effort one way and flow the other; a GY turns effort "
-                    "into flow: change one of the sources driving it"))
+                    s, "C105", msg, [n, side[0][1], side[1][1]], bonds,
+                    "a TF passes effort one way and flow the other, a GY turns effort into "
+                    "flow: change the source or junction type on one side"))
         elif r in (_ALL_AT, _ALL_AWAY):
             wrong = [b for b in bonds if s.st[b] >= 0 and (s.st[b] == n) != (r == _ALL_AT)]
             for b in wrong:

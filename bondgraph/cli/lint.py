@@ -1,0 +1,65 @@
+"""``hybond lint FILE...``: causality lint of model files, for people and for CI.
+
+Exit status: 0 no errors (warnings allowed), 1 lint errors (warnings too with
+``--strict``), 2 a file could not be read or is not a valid model (its
+problems are reported as ``M...`` errors in every format).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..errors import ModelError
+from ..lint import (filter_diagnostics, format_text, lint_model, problem_diagnostic, summary,
+                    to_json, to_sarif)
+from ._common import EXIT_FINDINGS, EXIT_INVALID, EXIT_OK, add_format_option, dump_json, read_model
+
+__all__ = ["register", "run"]
+
+
+def _codes(text: str) -> list[str]:
+    return [c.strip() for c in text.split(",") if c.strip()]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "lint", help="causality lint of model files (every mode)",
+        description="Assign causality in every mode of each model file and report "
+                    "conflicts, under-determined junctions, derivative causality and "
+                    "algebraic loops. Codes: docs/lint-codes.md.",
+        epilog="exit status: 0 no errors, 1 lint errors, 2 unreadable or invalid file")
+    p.add_argument("files", nargs="+", metavar="FILE", help="model files ('-' reads stdin)")
+    add_format_option(p, ("text", "json", "sarif"))
+    p.add_argument("--strict", action="store_true", help="treat warnings as errors")
+    p.add_argument("--select", action="append", type=_codes, default=[], metavar="CODES",
+                   help="only these codes or code prefixes, comma-separated (e.g. C1,C201)")
+    p.add_argument("--ignore", action="append", type=_codes, default=[], metavar="CODES",
+                   help="leave out these codes or code prefixes, comma-separated")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    select = [c for group in args.select for c in group]
+    ignore = [c for group in args.ignore for c in group]
+    found = []
+    invalid = False
+    for path in args.files:
+        try:
+            model = read_model(path)
+        except ModelError as exc:
+            invalid = True
+            found += [problem_diagnostic(p, path) for p in exc.problems]
+            continue
+        found += filter_diagnostics(lint_model(model), select, ignore, args.strict)
+    if args.format == "json":
+        dump_json(to_json(found))
+    elif args.format == "sarif":
+        dump_json(to_sarif(found))
+    else:
+        out = sys.stdout
+        for d in found:
+            print(format_text(d), file=out)
+        print(summary(found, len(args.files)), file=out)
+    if invalid:
+        return EXIT_INVALID
+    return EXIT_FINDINGS if any(d.severity == "error" for d in found) else EXIT_OK

@@ -1,0 +1,179 @@
+"""Causality lint of model files: every mode, merged, filtered, formatted.
+
+Conventions
+-----------
+* A finding that holds in every mode of a model is reported once with
+  ``mode=None``; one that holds only in some modes is reported once per mode
+  that shows it.
+* Codes: ``C1xx`` errors, ``C2xx`` warnings (``bondgraph.scap.CODES``; see
+  ``docs/lint-codes.md``); a file that cannot be loaded yields its loader
+  problems (``M...`` codes) as errors.
+* Text format: ``file:line:col: CODE severity: message [mode M]``, 1-based
+  positions, then one summary line. JSON: a list of objects with the keys
+  ``file, line, column, code, severity, message, mode, elements`` (plus
+  ``bonds`` and ``hint``). SARIF: version 2.1.0, one run, one rule per code.
+"""
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+from .causality_result import Diagnostic
+from .errors import Location, Problem
+from .model import BondGraph
+from .scap import CODES, assign_causality
+
+__all__ = ["lint_model", "problem_diagnostic", "filter_diagnostics", "format_text",
+           "to_json", "to_sarif", "summary", "DOCS"]
+
+#: Where each code is documented (``#c101`` anchors), relative to the repository.
+DOCS = "docs/lint-codes.md"
+
+
+def lint_model(model: BondGraph) -> list[Diagnostic]:
+    """Causality diagnostics of every mode of ``model``, merged across modes.
+
+    Returns
+    -------
+    list of Diagnostic
+        Sorted by file position, then code, then mode order. ``mode`` is None
+        for a finding shown by every mode, else the mode's name. Locations
+        without a file get ``model.source``.
+    """
+    modes = list(model.modes)
+    seen: dict[tuple, list[str]] = {}
+    first: dict[tuple, Diagnostic] = {}
+    for mode in modes:
+        for d in assign_causality(model, mode).diagnostics:
+            key = (d.code, d.severity, d.message, d.elements, d.bonds, d.hint)
+            seen.setdefault(key, []).append(mode)
+            first.setdefault(key, d)
+    out: list[Diagnostic] = []
+    for key, shown in seen.items():
+        d = first[key]
+        if d.location.file is None and model.source is not None:
+            d = dataclasses.replace(d, location=dataclasses.replace(d.location, file=model.source))
+        if len(shown) == len(modes):
+            out.append(dataclasses.replace(d, mode=None))
+        else:
+            out.extend(dataclasses.replace(d, mode=m) for m in shown)
+    order = {m: i for i, m in enumerate(modes)}
+    out.sort(key=lambda d: (d.location.line or 0, d.location.column or 0, d.code,
+                            -1 if d.mode is None else order[d.mode]))
+    return out
+
+
+def problem_diagnostic(p: Problem, file: str | None = None) -> Diagnostic:
+    """A loader problem (invalid file) as an error diagnostic."""
+    loc = p.location if p.location.file or file is None else dataclasses.replace(p.location, file=file)
+    return Diagnostic(p.code or "M000", "error", p.message, location=loc, hint=p.hint)
+
+
+def _matches(code: str, prefixes: Sequence[str]) -> bool:
+    return any(code.upper().startswith(p.upper()) for p in prefixes)
+
+
+def filter_diagnostics(diagnostics: Iterable[Diagnostic], select: Sequence[str] = (),
+                       ignore: Sequence[str] = (), strict: bool = False) -> list[Diagnostic]:
+    """Keep codes matching a ``select`` prefix (all when empty), drop ``ignore`` prefixes.
+
+    ``strict`` turns warnings into errors. Prefixes match like ruff's:
+    ``C2`` selects ``C201`` and ``C202``.
+    """
+    out = []
+    for d in diagnostics:
+        if select and not _matches(d.code, select):
+            continue
+        if ignore and _matches(d.code, ignore):
+            continue
+        if strict and d.severity == "warning":
+            d = dataclasses.replace(d, severity="error")
+        out.append(d)
+    return out
+
+
+def _where(loc: Location) -> str:
+    line = loc.line if loc.line is not None else 1
+    col = loc.column if loc.column is not None else 1
+    return f"{loc.file or '<string>'}:{line}:{col}"
+
+
+def format_text(d: Diagnostic) -> str:
+    """``file:line:col: CODE severity: message [mode M]``."""
+    text = f"{_where(d.location)}: {d.code} {d.severity}: {d.message}"
+    return text + (f" [mode {d.mode}]" if d.mode is not None else "")
+
+
+def summary(diagnostics: Sequence[Diagnostic], n_files: int) -> str:
+    """One line: how many files, errors, warnings and infos."""
+    counts = {s: sum(d.severity == s for d in diagnostics) for s in ("error", "warning", "info")}
+    files = f"{n_files} file{'s' if n_files != 1 else ''} checked"
+    if not diagnostics:
+        return f"{files}: no problems"
+    parts = [f"{n} {s}{'s' if n != 1 else ''}" for s, n in counts.items() if n]
+    return f"{files}: " + ", ".join(parts)
+
+
+def to_json(diagnostics: Iterable[Diagnostic]) -> list[dict[str, Any]]:
+    """JSON-ready list (keys file, line, column, code, severity, message, mode,
+    elements, bonds, hint)."""
+    return [{"file": d.location.file, "line": d.location.line, "column": d.location.column,
+             "code": d.code, "severity": d.severity, "message": d.message, "mode": d.mode,
+             "elements": list(d.elements), "bonds": list(d.bonds), "hint": d.hint}
+            for d in diagnostics]
+
+
+_LEVEL = {"error": "error", "warning": "warning", "info": "note"}
+
+
+def _rule_titles() -> dict[str, tuple[str, str]]:
+    from .validate import CODES as MODEL_CODES
+
+    titles = {c: ("error", t) for c, t in MODEL_CODES.items()}
+    titles.update(CODES)
+    return titles
+
+
+def to_sarif(diagnostics: Sequence[Diagnostic], version: str | None = None) -> dict[str, Any]:
+    """A SARIF 2.1.0 log with one run: a rule per code used, a result per diagnostic.
+
+    Notes
+    -----
+    The mode and the elements go into each result's ``properties``; the hint
+    into the message (code-scanning UIs show only the message). Positions are
+    1-based as SARIF requires; a finding without a line has no ``region``.
+    """
+    if version is None:
+        from . import __version__ as version
+    titles = _rule_titles()
+    used = sorted({d.code for d in diagnostics})
+    rules = []
+    for code in used:
+        level, title = titles.get(code, ("error", code))
+        rules.append({"id": code, "name": code,
+                      "shortDescription": {"text": title},
+                      "help": {"text": f"{title}; see {DOCS}#{code.lower()}"},
+                      "defaultConfiguration": {"level": _LEVEL[level]}})
+    index = {c: i for i, c in enumerate(used)}
+    results = []
+    for d in diagnostics:
+        text = d.message + (f" [mode {d.mode}]" if d.mode else "")
+        if d.hint:
+            text += f" Fix: {d.hint}"
+        phys: dict[str, Any] = {"artifactLocation": {
+            "uri": (d.location.file or "<string>").replace("\\", "/")}}
+        if d.location.line is not None:
+            region = {"startLine": d.location.line}
+            if d.location.column is not None:
+                region["startColumn"] = d.location.column
+            phys["region"] = region
+        results.append({"ruleId": d.code, "ruleIndex": index[d.code],
+                        "level": _LEVEL[d.severity], "message": {"text": text},
+                        "locations": [{"physicalLocation": phys}],
+                        "properties": {"mode": d.mode, "elements": list(d.elements),
+                                       "bonds": list(d.bonds)}})
+    return {"$schema": "https://json.schemastore.org/sarif-2.1.0.json", "version": "2.1.0",
+            "runs": [{"tool": {"driver": {"name": "hybond", "version": version,
+                                          "rules": rules}},
+                      "results": results}]}
