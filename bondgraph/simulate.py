@@ -472,8 +472,8 @@ class Simulator:
             nb = next((b for b in breaks if b > t + _SNAP * dt), math.inf)
             if t == (g - 1) * dt:
                 steps = N - (g - 1)
-                if nb < math.inf:
-                    steps = min(steps, int(math.floor((nb - t) / dt + _SNAP)))
+                if nb < math.inf:  # grid points strictly before the break point
+                    steps = min(steps, int(math.ceil((nb - t) / dt - _SNAP)) - 1)
                 if steps >= 1:
                     w, x, ev = self._advance(sys_, guards, x, g - 1, steps, u if u_const else None,
                                              u_at, rec, q, fm)
