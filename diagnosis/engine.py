@@ -1,0 +1,523 @@
+"""Decision engines: the paper's rules and hybond's default method.
+
+Default method
+--------------
+Per sample ``k``, with ``z_ij = |r_ij| / T_ij`` (normalised residuals):
+
+1. **Detection** (Table 2 read as a test): output ``j`` is suspect when *no
+   mode explains it*, ``min_i z_ij > 1``; it is declared faulty after
+   ``persistence`` consecutive suspect samples, and stays faulty (latched).
+   A wrong-mode observer drifting after a switch cannot raise an alarm on its
+   own, because the active mode's observer still explains the output.
+2. **Switch detection by rewind**: the active mode ``a`` is suspect while a
+   healthy output's residual ``z_aj`` is above ``trigger`` (0.2: a fifth of the
+   threshold), for at most ``lookback`` seconds per excursion. At each such
+   sample the engine tests, for every other mode ``b`` and every
+   candidate switching sample ``s`` of the last ``lookback`` seconds, the
+   hypothesis "the system switched to ``b`` at ``s``": observers of ``b``
+   restarted at ``s`` from the state estimated by ``a`` (the physical state
+   is continuous across a switch) and rerun over the window. The cost of a
+   hypothesis is the sum of squared normalised residuals of the healthy
+   outputs (``a``'s before ``s``, ``b``'s after); the best one is accepted
+   when it costs less than ``gain`` (0.25) times staying in ``a`` and ``b``
+   explains the current sample. On a switch the observers of ``b`` take the
+   rerun states and every other mode's observers are reset to them, so no
+   stale observer carries a switching transient into the residuals.
+   A sensor fault is never taken for a switch: it affects the observers of
+   every mode alike, so no hypothesis explains it.
+3. **Automaton prior** (when known): the initial mode; a switch the automaton
+   does not allow, or whose guard (relaxed by ``guard_tolerance``, 2 % of its
+   constants) held nowhere in the window, is reported as a discrete fault
+   (``unexpected-switch``); a guard holding clearly (tightened by the same
+   tolerance) for ``missed_after`` seconds without a switch is reported as
+   ``missed-switch`` (e.g. a valve stuck closed).
+4. **Mode estimate**: the active mode, None before the first decision (no
+   automaton, no ``mode0``: the first sample where exactly one mode explains
+   every healthy output within ``trigger``) and when more than half of the
+   outputs are declared faulty (the paper's assumption).
+
+Offline runs are evaluated by segments: between two decisions that change the
+observers' states, the bank is LTI and is evaluated vectorised
+(:meth:`~diagnosis.lti.BlockBank.run`); the per-sample rules are evaluated in
+vectorised form up to the next sample that needs a decision, where the same
+per-sample code as the streaming evaluation runs.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import lfilter
+
+from .decision import (first_times, paper_mode_identification, paper_mode_votes,
+                       sensor_signatures, table2_match)
+from .guards import GuardSet
+from .result import DiagnosisResult, DiscreteFault, Switch
+
+__all__ = ["Options", "Stream", "run_default", "run_paper"]
+
+CHUNK = 8192
+
+
+@dataclass(frozen=True)
+class Options:
+    """Tuning of the default method (see the module notes).
+
+    Attributes
+    ----------
+    persistence : int
+        Consecutive samples with ``min_i z_ij > 1`` before output ``j`` is faulty.
+    trigger : float
+        Level of the smoothed normalised residual ``|e_aj|`` of the active
+        mode that makes it suspect (fraction of ``T``).
+    smoothing : float
+        Weight ``alpha`` of the exponential average ``e_aj[k] = (1 - alpha)
+        e_aj[k-1] + alpha r_aj[k] / T_aj`` (1: no smoothing). It divides white
+        noise by ``sqrt(alpha / (2 - alpha))`` (0.58 at 0.5) at the price of
+        about ``1/alpha - 1`` samples of delay.
+    evidence : float
+        Minimum decrease of the cost (sum of squared normalised residuals)
+        for a switch, besides the ratio ``gain``.
+    lookback : float
+        Rewind window (s) of the switching-time search.
+    gain : float
+        Accept a switch whose cost is below ``gain`` times the cost of staying.
+    guard_tolerance : float
+        Relative tolerance on the guards' constants.
+    missed_after : float
+        Seconds a guard must hold clearly before a missed switch is reported.
+    """
+
+    persistence: int = 3
+    trigger: float = 0.2
+    smoothing: float = 0.5
+    evidence: float = 0.1
+    lookback: float = 0.05
+    gain: float = 0.5
+    guard_tolerance: float = 0.02
+    missed_after: float = 0.1
+
+
+def _runlength(b: np.ndarray, carry: np.ndarray) -> np.ndarray:
+    """Length of the run of True ending at each row (``carry`` before row 0)."""
+    L = b.shape[0]
+    idx = np.arange(L)[:, None]
+    last_false = np.maximum.accumulate(np.where(~b, idx, -1), axis=0)
+    return np.where(last_false < 0, idx + 1 + carry[None], idx - last_false)
+
+
+def _nanmin(z: np.ndarray, axis: int) -> np.ndarray:
+    return np.min(np.where(np.isnan(z), np.inf, z), axis=axis)
+
+
+class _Core:
+    """Decision state of the default method, shared by offline and streaming runs."""
+
+    def __init__(self, bank, dt, T, opts: Options, mode0):
+        self.bank, self.T, self.opts = bank, T, opts
+        self.blocks = bank.blocks(dt)
+        self.M, self.m, self.p = bank.n_modes, bank.n_outputs, bank.n_inputs
+        self.H = max(2, int(round(opts.lookback / dt)))
+        self.W = max(1, int(round(opts.missed_after / dt)))
+        self.guards = (GuardSet.from_automaton(bank.automaton, bank.mode_names, bank.output_names,
+                                               opts.guard_tolerance)
+                       if bank.automaton is not None else None)
+        self.n_tr = len(self.guards.edges) if self.guards else 0
+        if mode0 is None and bank.automaton is not None and bank.automaton.initial in bank.mode_names:
+            mode0 = bank.automaton.initial
+        self.a = None if mode0 is None else bank._mode_index(mode0)
+        self.cnt = np.zeros(self.m, dtype=int)
+        self.latched = np.zeros(self.m, dtype=bool)
+        self.hrun = np.zeros(self.m, dtype=int)
+        self.ema = np.zeros(self.m)
+        self.runs = np.zeros(self.n_tr, dtype=int)
+        self.last_reset = 0
+        self.isolated: list = []
+        self.switches: list = []
+        self.faults: list = []
+
+    # -- guards ---------------------------------------------------------
+    def clear_rows(self, Y: np.ndarray) -> np.ndarray:
+        if not self.n_tr:
+            return np.zeros((Y.shape[0], 0), dtype=bool)
+        return np.column_stack([f(Y) for f in self.guards.clear])
+
+    def _from_a(self) -> np.ndarray:
+        mask = np.zeros(self.n_tr, dtype=bool)
+        if self.a is not None and self.n_tr:
+            mask[self.guards.from_mode(self.a)] = True
+        return mask
+
+    def estimate(self) -> int:
+        if self.a is None or self.latched.sum() > self.m / 2:
+            return -1
+        return self.a
+
+    # -- vectorised fast-forward -----------------------------------------
+    def _ema_rows(self, rn: np.ndarray) -> np.ndarray:
+        """Exponential average of normalised residual rows ``rn`` (L, m), from ``self.ema``."""
+        al = self.opts.smoothing
+        x = np.nan_to_num(rn)
+        return lfilter([al], [1.0, -(1.0 - al)], x, axis=0, zi=((1.0 - al) * self.ema)[None])[0]
+
+    def fast_forward(self, r: np.ndarray, clear: np.ndarray, alarms_out: np.ndarray,
+                     est_out: np.ndarray) -> int | None:
+        """Apply the rules to rows of the normalised residuals ``r`` (signed,
+        ``(L, M, m)``) that need no decision; return the offset of the first row
+        that does (None if none)."""
+        z = np.abs(r)
+        L = z.shape[0]
+        P = self.opts.persistence
+        with np.errstate(invalid="ignore"):
+            raw = _nanmin(z, axis=1) > 1.0                             # (L, m)
+        cnt = _runlength(raw, self.cnt)
+        alarm = cnt >= P
+        cand = [L]
+        new = alarm & ~self.latched[None]
+        if new.any():
+            cand.append(int(np.flatnonzero(new.any(axis=1))[0]))
+        healthy = ~self.latched
+        hi = None
+        if self.a is None:
+            ok = self._consistent(z, healthy)
+            if ok.any():
+                cand.append(int(np.flatnonzero(ok)[0]))
+        else:
+            ema = self._ema_rows(r[:, self.a, :])
+            with np.errstate(invalid="ignore"):
+                hi = np.abs(ema) > self.opts.trigger
+            hrun = _runlength(hi, self.hrun)
+            trig = hi & (hrun <= self.H) & healthy[None]
+            if trig.any():
+                cand.append(int(np.flatnonzero(trig.any(axis=1))[0]))
+        from_a = self._from_a()
+        runs = None
+        if self.n_tr:
+            runs = _runlength(clear & from_a[None], self.runs)
+            runs[:, ~from_a] = 0
+            hit = (runs == self.W) & from_a[None]
+            if hit.any():
+                cand.append(int(np.flatnonzero(hit.any(axis=1))[0]))
+        e = min(cand)
+        if e > 0:
+            alarms_out[:e] = alarm[:e]
+            est_out[:e] = self.estimate()
+            self.cnt = cnt[e - 1].copy()
+            if hi is not None:
+                self.hrun = hrun[e - 1].copy()
+                self.ema = ema[e - 1].copy()
+            if runs is not None:
+                self.runs = runs[e - 1].copy()
+        return None if e == L else e
+
+    def _consistent(self, z: np.ndarray, healthy: np.ndarray) -> np.ndarray:
+        """Rows where exactly one mode explains every healthy output within ``trigger``."""
+        kap = self.opts.trigger
+        mon = self.bank.monitored
+        use = healthy[None, :] & mon                                   # (M, m)
+        with np.errstate(invalid="ignore"):
+            explains = np.all((z <= kap) | ~use[None], axis=2) & use.any(axis=1)[None]
+        return explains.sum(axis=1) == 1
+
+    # -- per-sample decision ------------------------------------------------
+    def decide(self, k: int, t: np.ndarray, rn: np.ndarray, clear: np.ndarray, window):
+        """All rules at sample ``k``; returns ``(alarm_row, estimate, new_states or None)``.
+
+        ``window(k0, k1)`` gives ``(X, w)``: observer states ``(L, N_o, n)``
+        and inputs ``(L, q)`` at samples ``k0 .. k1``.
+        """
+        o = self.opts
+        bank = self.bank
+        z = np.abs(rn)
+        with np.errstate(invalid="ignore"):
+            raw = _nanmin(z[None], axis=1)[0] > 1.0
+        self.cnt = np.where(raw, self.cnt + 1, 0)
+        alarm = self.cnt >= o.persistence
+        for j in np.flatnonzero(alarm & ~self.latched):
+            self.isolated.append((float(t[k]), bank.output_names[j]))
+        self.latched |= alarm
+        healthy = ~self.latched
+        new_states = None
+        if self.a is None:
+            ok = self._consistent(z[None], healthy)[0]
+            if ok:
+                kap = o.trigger
+                use = healthy[None, :] & bank.monitored
+                with np.errstate(invalid="ignore"):
+                    b = int(np.flatnonzero(np.all((z <= kap) | ~use, axis=1)
+                                           & use.any(axis=1))[0])
+                X = window(k, k)[0][-1].copy()
+                new_states = self._reset_others(X, b)
+                self.switches.append(Switch(float(t[k]), float(t[k]), None, bank.mode_names[b]))
+                self._enter(b, k)
+        else:
+            al = o.smoothing
+            self.ema = al * np.nan_to_num(rn[self.a]) + (1.0 - al) * self.ema
+            with np.errstate(invalid="ignore"):
+                hi = np.abs(self.ema) > o.trigger
+            self.hrun = np.where(hi, self.hrun + 1, 0)
+            trig = hi & (self.hrun <= self.H) & healthy
+            if trig.any():
+                new_states = self._hypothesis(k, t, healthy, window)
+        if self.n_tr:
+            from_a = self._from_a()
+            self.runs = np.where(clear & from_a, self.runs + 1, 0)
+            for n in np.flatnonzero((self.runs == self.W) & from_a):
+                src, dst = self.guards.edges[n]
+                self.faults.append(DiscreteFault(
+                    float(t[k]), "missed-switch",
+                    f"guard '{self.guards.texts[n]}' of {bank.mode_names[src]} -> "
+                    f"{bank.mode_names[dst]} has held for {o.missed_after:g} s but the residuals "
+                    f"still show mode {bank.mode_names[src]} (switch stuck?)"))
+        return alarm, self.estimate(), new_states
+
+    def _enter(self, b: int, k: int) -> None:
+        self.a = b
+        self.hrun[:] = 0
+        self.ema[:] = 0.0
+        self.runs[:] = 0
+        self.last_reset = k + 1
+
+    def _reset_others(self, X: np.ndarray, b: int) -> np.ndarray:
+        idx = self.bank.index
+        for c in range(self.M):
+            if c == b:
+                continue
+            for j in range(self.m):
+                if idx[c, j] >= 0 and idx[b, j] >= 0:
+                    X[idx[c, j]] = X[idx[b, j]]
+        return X
+
+    def _hypothesis(self, k, t, healthy, window):
+        o, bank, B = self.opts, self.bank, self.blocks
+        a = self.a
+        k0 = max(k - self.H, self.last_reset)
+        if k - k0 < 1:
+            return None
+        Xw, ww = window(k0, k)
+        L = k - k0 + 1
+        oa = bank.index[a]
+        use = healthy & (oa >= 0)
+        if not use.any():
+            return None
+        ja = np.flatnonzero(use)
+        ra = np.einsum("lon,on->lo", Xw[:, oa[ja]], B.h[oa[ja]]) + ww @ B.j[oa[ja]].T
+        za2 = ((ra / self.T[a, ja]) ** 2).sum(axis=1)
+        stay = za2.sum()
+        prefix = np.concatenate([[0.0], np.cumsum(za2)])
+        best = None
+        for b in range(self.M):
+            ob = bank.index[b]
+            if b == a or np.any(ob[ja] < 0):
+                continue
+            sel = np.flatnonzero((oa >= 0) & (ob >= 0))
+            cost_cols = np.isin(sel, ja)
+            obs = ob[sel]
+            Phi, Ga, Gb, h, jv = B.Phi[obs], B.Ga[obs], B.Gb[obs], B.h[obs], B.j[obs]
+            Tb = self.T[b, sel]
+            C = np.zeros((L, len(sel), self.bank.n_states))
+            cost = prefix[:L].copy()
+            for tau in range(L):
+                if tau:
+                    C[:tau] = (np.einsum("onm,som->son", Phi, C[:tau])
+                               + (Ga @ ww[tau - 1])[None] + (Gb @ ww[tau])[None])
+                C[tau] = Xw[tau, oa[sel]]
+                rb = np.einsum("son,on->so", C[:tau + 1], h) + (jv @ ww[tau])[None]
+                zb = np.abs(rb) / Tb[None]
+                cost[:tau + 1] += (zb[:, cost_cols] ** 2).sum(axis=1)
+            s = int(np.argmin(cost))
+            if (cost[s] < o.gain * stay and stay - cost[s] > o.evidence
+                    and np.all(zb[s, cost_cols] <= 1.0)):
+                if best is None or cost[s] < best[0]:
+                    best = (cost[s], b, s, C[s].copy(), obs)
+        if best is None:
+            return None
+        _, b, s, Cs, obs = best
+        X = Xw[-1].copy()
+        X[obs] = Cs
+        X = self._reset_others(X, b)
+        self.switches.append(Switch(float(t[k]), float(t[k0 + s]), bank.mode_names[a],
+                                    bank.mode_names[b]))
+        if self.guards is not None:
+            self._check_automaton(a, b, k, t, ww)
+        self._enter(b, k)
+        return X
+
+    def _check_automaton(self, a, b, k, t, ww):
+        names = self.bank.mode_names
+        allowed = self.guards.allowed(a, b)
+        if not allowed:
+            self.faults.append(DiscreteFault(
+                float(t[k]), "unexpected-switch",
+                f"residuals show a switch {names[a]} -> {names[b]} that the automaton does not have"))
+            return
+        Y = ww[:, self.p:]
+        if not any(self.guards.near[n](Y).any() for n in allowed):
+            texts = " or ".join(f"'{self.guards.texts[n]}'" for n in allowed)
+            self.faults.append(DiscreteFault(
+                float(t[k]), "unexpected-switch",
+                f"residuals show a switch {names[a]} -> {names[b]} but its guard {texts} did "
+                f"not hold on the measured outputs"))
+
+
+def _result(bank, t, R, T, alarms, est, core, method):
+    sig = sensor_signatures(R, T)
+    names = bank.mode_names
+    return DiagnosisResult(
+        t=t, residuals=R, thresholds=T, signatures=sig, alarms=alarms,
+        isolated=sorted(core.isolated) if core is not None else first_times(
+            t, table2_match(sig, bank.monitored), bank.output_names),
+        mode_estimate=[names[i] if i >= 0 else None for i in est],
+        mode_votes=paper_mode_votes(R), mode_names=list(names),
+        output_names=list(bank.output_names), monitored=bank.monitored.copy(), method=method,
+        switches=list(core.switches) if core is not None else _paper_switches(t, est, names),
+        discrete_faults=list(core.faults) if core is not None else [])
+
+
+def _paper_switches(t, est, names) -> list:
+    out = []
+    known = np.flatnonzero(est >= 0)
+    for k0, k1 in zip(known[:-1], known[1:]):
+        if est[k1] != est[k0]:
+            out.append(Switch(float(t[k1]), float(t[k1]), names[est[k0]], names[est[k1]]))
+    return out
+
+
+def run_paper(bank, t, dt, w, T, x0) -> DiagnosisResult:
+    """The paper's rules on the free-running bank.
+
+    Detection: output ``j`` is faulty at ``k`` when any ``S_ij`` fires (section
+    4.2, "If |r_ij(t)| > T_ij, S_ij = 1, the output j is faulty"); isolation:
+    first time the signature matches column ``j`` of Table 2; mode: section 4.3.
+    """
+    r, _ = bank.blocks(dt).run(bank.initial_states(x0), w)
+    R = bank.to_grid(r)
+    sig = sensor_signatures(R, T)
+    alarms = sig.any(axis=1)
+    est = paper_mode_identification(paper_mode_votes(R))
+    return _result(bank, t, R, T, alarms, est, None, "paper")
+
+
+def run_default(bank, t, dt, w, T, x0, mode0, options) -> DiagnosisResult:
+    """The default method over a whole record (see the module notes)."""
+    core = _Core(bank, dt, T, options or Options(), mode0)
+    B = core.blocks
+    N = t.size
+    No = len(bank.pairs)
+    r_all = np.empty((N, No))
+    alarms = np.zeros((N, bank.n_outputs), dtype=bool)
+    est = np.full(N, -1, dtype=int)
+    clear = core.clear_rows(w[:, bank.n_inputs:])
+    starts = {0: bank.initial_states(x0)}          # sample -> states there (segment starts)
+    k = 0
+
+    cache = {}
+
+    def window(k0, k1):
+        # states of the current chunk, computed once per chunk on first use
+        s0 = max(s for s in starts if s <= k0)
+        if cache.get("start") != s0 or cache["end"] <= k1:
+            end = min(N, max(k1 + 1, s0 + CHUNK))
+            cache.update(start=s0, end=end, X=B.run(starts[s0], w[s0:end], return_states=True)[2])
+        return cache["X"][k0 - s0:k1 - s0 + 1], w[k0:k1 + 1]
+
+    while k < N:
+        e_chunk = min(N, k + CHUNK)
+        X = starts[k]
+        r, x_last = B.run(X, w[k:e_chunk])
+        r_all[k:e_chunk] = r
+        z = bank.to_grid(r) / T[None]
+        s, L = 0, e_chunk - k
+        nxt = e_chunk
+        while s < L:
+            e = core.fast_forward(z[s:], clear[k + s:e_chunk], alarms[k + s:e_chunk],
+                                  est[k + s:e_chunk])
+            if e is None:
+                break
+            s += e
+            kk = k + s
+            alarms[kk], est[kk], new = core.decide(kk, t, z[s], clear[kk], window)
+            if new is not None:
+                nxt = kk + 1
+                if nxt < N:
+                    starts = {sk: v for sk, v in starts.items() if sk < nxt}
+                    starts[nxt] = B.step(new, w[kk], w[nxt])
+                    cache.clear()
+                break
+            s += 1
+        else:
+            pass
+        if nxt == e_chunk and e_chunk < N:
+            starts[e_chunk] = B.step(x_last, w[e_chunk - 1], w[e_chunk])
+        k = nxt
+    return _result(bank, t, bank.to_grid(r_all), T, alarms, est, core, "default")
+
+
+class _Times:
+    # t[k] without building an array of every past sample time
+    def __init__(self, t0, dt):
+        self.t0, self.dt = t0, dt
+
+    def __getitem__(self, k):
+        return self.t0 + k * self.dt
+
+
+class Stream:
+    """Sample-by-sample diagnosis with the numbers of :meth:`ObserverBank.run`.
+
+    Use ``step(u_k, y_k)`` for each new sample; it returns ``(residuals (M, m),
+    alarms (m,), mode or None)``. ``result()`` assembles a
+    :class:`DiagnosisResult` of everything seen so far.
+    """
+
+    def __init__(self, bank, dt, T, method, t0, x0, mode0, options):
+        self.bank, self.dt, self.T, self.method = bank, dt, T, method
+        self.blocks = bank.blocks(dt)
+        self.k = 0
+        self.t0 = t0
+        self.X = bank.initial_states(x0)
+        self.w_prev = None
+        self.core = _Core(bank, dt, T, options or Options(), mode0) if method == "default" else None
+        self._buf: list = []
+        self._R, self._A, self._E, self._t = [], [], [], []
+
+    def step(self, u, y):
+        bank = self.bank
+        u = np.broadcast_to(np.asarray(u, float).reshape(-1), (bank.n_inputs,))
+        y = np.asarray(y, float).reshape(bank.n_outputs)
+        w = np.concatenate([u, y])
+        if self.w_prev is not None:
+            self.X = self.blocks.step(self.X, self.w_prev, w)
+        self.w_prev = w
+        r = bank.to_grid(self.blocks.output(self.X, w)[None])[0]
+        k = self.k
+        self._t.append(self.t0 + k * self.dt)
+        z = r / self.T
+        if self.method == "paper":
+            sig = sensor_signatures(r[None], self.T)
+            alarm = sig.any(axis=1)[0]
+            est = int(paper_mode_identification(paper_mode_votes(r[None]))[0])
+        else:
+            core = self.core
+            self._buf.append((k, self.X.copy(), w))
+            if len(self._buf) > core.H + 1:
+                self._buf.pop(0)
+            clear = core.clear_rows(y[None])[0]
+            alarm, est, new = core.decide(k, _Times(self.t0, self.dt), z, clear, self._window)
+            if new is not None:
+                self.X = new
+        self._R.append(r)
+        self._A.append(alarm)
+        self._E.append(est)
+        self.k += 1
+        return r, alarm, (bank.mode_names[est] if est >= 0 else None)
+
+    def _window(self, k0, k1):
+        items = [(X, w) for k, X, w in self._buf if k0 <= k <= k1]
+        return np.array([X for X, _ in items]), np.array([w for _, w in items])
+
+    def result(self) -> DiagnosisResult:
+        t = np.asarray(self._t)
+        R = np.array(self._R).reshape(-1, self.bank.n_modes, self.bank.n_outputs)
+        return _result(self.bank, t, R, self.T, np.array(self._A).reshape(len(t), -1),
+                       np.array(self._E, dtype=int), self.core, self.method)

@@ -1,0 +1,94 @@
+"""The automaton's guards evaluated on measured outputs, vectorised.
+
+Used by the default decision method as a prior: a switch the residuals
+report is plausible only when the automaton allows it and its guard was
+(nearly) true around that time; a guard that is clearly true for long while
+the residuals keep the old mode points at a discrete fault (a stuck switch).
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import sympy
+
+from bondgraph.model import Automaton, symbol
+
+__all__ = ["GuardSet", "relax"]
+
+
+def relax(expr: sympy.Basic, tol: float) -> sympy.Basic:
+    """``expr`` with every inequality moved by ``tol`` toward being true.
+
+    ``l >= 1.5`` becomes ``l - 1.5 >= -tol``; with a negative ``tol`` the
+    guard must hold by a margin (``l - 1.5 >= |tol|``). Equalities are kept.
+    """
+    reps = {}
+    for rel in expr.atoms(sympy.Rel):
+        d = rel.lhs - rel.rhs
+        if isinstance(rel, (sympy.GreaterThan, sympy.StrictGreaterThan)):
+            reps[rel] = rel.func(d + tol, 0)
+        elif isinstance(rel, (sympy.LessThan, sympy.StrictLessThan)):
+            reps[rel] = rel.func(d - tol, 0)
+    return expr.xreplace(reps)
+
+
+def _tolerance(expr: sympy.Basic, rel_tol: float) -> float:
+    # Scale by the guard's constants: 2 % of 1.5 m is 3 cm on a level.
+    consts = [abs(float(r.rhs)) for r in expr.atoms(sympy.Rel) if r.rhs.is_Number]
+    consts += [abs(float(r.lhs)) for r in expr.atoms(sympy.Rel) if r.lhs.is_Number]
+    scale = max([c for c in consts if c > 0], default=1.0)
+    return rel_tol * scale
+
+
+@dataclass
+class GuardSet:
+    """Transitions ``(source, target)`` with near / clear truth functions of y.
+
+    Attributes
+    ----------
+    edges : list of (int, int)
+        Mode indices of each transition.
+    texts : list of str
+    near, clear : list of callables ``f(Y) -> bool array``
+        ``Y`` has shape ``(N, m)``; ``near`` is the guard relaxed by the
+        tolerance, ``clear`` the guard tightened by it.
+    """
+
+    edges: list
+    texts: list
+    near: list
+    clear: list
+
+    @classmethod
+    def from_automaton(cls, automaton: Automaton, mode_names: Sequence[str],
+                       output_names: Sequence[str], rel_tol: float = 0.02) -> "GuardSet":
+        syms = [symbol(n) for n in output_names]
+        edges, texts, near, clear = [], [], [], []
+        for tr in automaton.transitions:
+            if tr.source not in mode_names or tr.target not in mode_names:
+                continue
+            tol = _tolerance(tr.guard.expr, rel_tol)
+            edges.append((list(mode_names).index(tr.source), list(mode_names).index(tr.target)))
+            texts.append(tr.guard.text)
+            near.append(_vectorise(relax(tr.guard.expr, tol), syms))
+            clear.append(_vectorise(relax(tr.guard.expr, -tol), syms))
+        return cls(edges, texts, near, clear)
+
+    def allowed(self, a: int, b: int) -> list[int]:
+        """Indices of the transitions ``a -> b``."""
+        return [n for n, e in enumerate(self.edges) if e == (a, b)]
+
+    def from_mode(self, a: int) -> list[int]:
+        return [n for n, e in enumerate(self.edges) if e[0] == a]
+
+
+def _vectorise(expr: sympy.Basic, syms: list[sympy.Symbol]):
+    fn = sympy.lambdify([syms], expr, modules="numpy")
+
+    def f(Y: np.ndarray) -> np.ndarray:
+        Y = np.atleast_2d(Y)
+        out = fn([Y[:, c] for c in range(Y.shape[1])])
+        return np.broadcast_to(np.asarray(out, dtype=bool), (Y.shape[0],)).copy()
+    return f

@@ -1,0 +1,197 @@
+"""Fast evaluation of a bank of independent discrete LTI blocks over long records.
+
+Every block ``o`` (one observer) is ``x_o[k+1] = Phi_o x_o[k] + Ga_o w[k] +
+Gb_o w[k+1]`` with output ``r_o[k] = h_o . x_o[k] + j_o . w[k]``; all blocks
+share the input record ``w`` (shape ``(N, q)``) and the state size ``n``.
+
+Three evaluations, giving the same numbers up to rounding:
+
+* :meth:`BlockBank.run` (modal): each diagonalisable block is written in its
+  eigen-coordinates, where the recursion decouples into first-order complex
+  filters evaluated by ``scipy.signal.lfilter`` (C speed, no Python loop over
+  samples). Blocks whose eigenvector matrix is ill-conditioned (repeated
+  poles: Jordan blocks) use the lifted recursion instead.
+* lifted: blocks of ``s`` samples at once with precomputed matrix powers, a
+  Python loop over ``N/s`` block boundaries only. Exact for any ``Phi``.
+* :meth:`BlockBank.run_direct`: the plain recursion, one sample at a time
+  (reference, streaming, short windows).
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import matrix_balance
+from scipy.signal import lfilter
+
+__all__ = ["BlockBank"]
+
+#: Condition number of the (balanced) eigenvector matrix above which a block is
+#: treated as defective; rounding grows like COND_LIMIT * eps (1e-8 relative).
+COND_LIMIT = 1e8
+LIFT = 64
+
+
+class BlockBank:
+    """A stack of ``N_o`` LTI blocks of state size ``n`` sharing an input of size ``q``.
+
+    Parameters
+    ----------
+    Phi : (N_o, n, n) array
+    Ga, Gb : (N_o, n, q) arrays
+    h : (N_o, n) array
+    j : (N_o, q) array
+    """
+
+    def __init__(self, Phi, Ga, Gb, h, j):
+        self.Phi = np.asarray(Phi, float)
+        self.Ga, self.Gb = np.asarray(Ga, float), np.asarray(Gb, float)
+        self.h, self.j = np.asarray(h, float), np.asarray(j, float)
+        self.n_blocks, self.n = self.Phi.shape[:2]
+        self.q = self.Ga.shape[2]
+        self._foh = bool(np.any(self.Gb))
+        self._modal: list[int] = []
+        self._lifted: list[int] = []
+        lam, V, Vi = [], [], []
+        for o in range(self.n_blocks):
+            # Balancing first: states of very different scales (amperes, rad/s,
+            # metres) otherwise inflate the eigenvector condition number.
+            Pb, (sc, _) = matrix_balance(self.Phi[o], permute=False, separate=True)
+            w, vb = np.linalg.eig(Pb)
+            v = sc[:, None] * vb
+            if np.all(np.isfinite(vb)) and np.linalg.cond(vb) < COND_LIMIT:
+                self._modal.append(o)
+                lam.append(w)
+                V.append(v)
+                Vi.append(np.linalg.inv(vb) / sc[None, :])
+            else:
+                self._lifted.append(o)
+        if self._modal:
+            idx = self._modal
+            self._lam = np.array(lam)                                   # (Nm, n)
+            self._V = np.array(V)                                       # (Nm, n, n)
+            self._Vi = np.array(Vi)
+            self._hV = np.einsum("on,onm->om", self.h[idx], self._V)    # (Nm, n)
+            # Modal input matrices flattened to one (q, Nm*n) product per record.
+            self._ViGa = np.einsum("onm,omq->onq", self._Vi, self.Ga[idx]).reshape(-1, self.q).T
+            self._ViGb = np.einsum("onm,omq->onq", self._Vi, self.Gb[idx]).reshape(-1, self.q).T
+        self._powers: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    # ------------------------------------------------------------------
+    def run(self, x0: np.ndarray, w: np.ndarray, return_states: bool = False):
+        """Outputs over a record and the state after its last sample.
+
+        Parameters
+        ----------
+        x0 : (N_o, n) array
+            States at the first sample of ``w``.
+        w : (N, q) array
+            Inputs at samples ``0 .. N-1``.
+
+        Returns
+        -------
+        r : (N, N_o) array
+            ``r[k, o] = h_o . x_o[k] + j_o . w[k]``.
+        x_last : (N_o, n) array
+            States at sample ``N - 1`` (the last one of ``w``).
+        states : (N, N_o, n) array
+            Only when ``return_states``.
+        """
+        w = np.asarray(w, float)
+        N = w.shape[0]
+        r = np.empty((N, self.n_blocks))
+        x_last = np.empty((self.n_blocks, self.n))
+        xs_all = np.empty((N, self.n_blocks, self.n)) if return_states else None
+        if N == 0:
+            return (r, np.array(x0, float), xs_all) if return_states else (r, np.array(x0, float))
+        r[:] = w @ self.j.T
+        if self._modal:
+            idx = self._modal
+            Nm, n = len(idx), self.n
+            z0 = np.einsum("onm,om->on", self._Vi, x0[idx]).reshape(-1)
+            # g[k] drives z[k+1]; only samples 0 .. N-2 are needed.
+            g = w[:-1] @ self._ViGa
+            if self._foh:
+                g += w[1:] @ self._ViGb
+            lam = self._lam.reshape(-1)
+            z = np.empty((N, Nm * n), complex)
+            z[0] = z0
+            for c in range(Nm * n):
+                if N > 1:
+                    z[1:, c] = lfilter([1.0], [1.0, -lam[c]], g[:, c], zi=[lam[c] * z0[c]])[0]
+            zz = z.reshape(N, Nm, n)
+            r[:, idx] += np.einsum("kon,on->ko", zz, self._hV).real
+            x_last[idx] = np.einsum("onm,om->on", self._V, zz[-1]).real
+            if return_states:
+                xs_all[:, idx] = np.einsum("onm,kom->kon", self._V, zz).real
+        for o in self._lifted:
+            xs = self._lifted_states(o, x0[o], w)
+            r[:, o] += xs @ self.h[o]
+            x_last[o] = xs[-1]
+            if return_states:
+                xs_all[:, o] = xs
+        return (r, x_last, xs_all) if return_states else (r, x_last)
+
+    def _lifted_states(self, o: int, x0: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """States of block ``o`` at every sample, by blocks of LIFT samples."""
+        n, s = self.n, LIFT
+        if o not in self._powers:
+            P = [np.eye(n)]
+            for _ in range(s):
+                P.append(self.Phi[o] @ P[-1])
+            P = np.array(P)                                      # Phi^0 .. Phi^s
+            # T[i, l] = Phi^(i-1-l) for l < i: zero-state response inside a block.
+            ii = np.arange(s)
+            D = ii[:, None] - 1 - ii[None, :]
+            T = np.where((D >= 0)[:, :, None, None], P[np.clip(D, 0, None)], 0.0)
+            self._powers[o] = (P, T.transpose(0, 2, 1, 3).reshape(s * n, s * n))
+        P, T = self._powers[o]
+        N = w.shape[0]
+        g = np.zeros((N, n))
+        g[:-1] = w[:-1] @ self.Ga[o].T
+        if self._foh:
+            g[:-1] += w[1:] @ self.Gb[o].T
+        nb = -(-N // s)
+        gp = np.zeros((nb * s, n))
+        gp[:N] = g
+        zs = (gp.reshape(nb, s * n) @ T.T).reshape(nb, s, n)    # zero-state, per block
+        # input over the last sample of a block drives the next block's start
+        last = P[1:s + 1][::-1]                                   # Phi^(s-1-l) for l = 0..s-1
+        carry = np.einsum("lnm,blm->bn", np.concatenate([last[1:], np.eye(n)[None]]),
+                          gp.reshape(nb, s, n))
+        xb = np.empty((nb, n))
+        x = np.asarray(x0, float)
+        Ps = P[s]
+        for b in range(nb):
+            xb[b] = x
+            x = Ps @ x + carry[b]
+        xs = zs + np.einsum("inm,bm->bin", P[:s], xb)
+        return xs.reshape(nb * s, n)[:N]
+
+    # ------------------------------------------------------------------
+    def step(self, x: np.ndarray, w_prev: np.ndarray, w_now: np.ndarray) -> np.ndarray:
+        """States at the next sample from the states ``x`` at the previous one."""
+        x_new = np.einsum("onm,om->on", self.Phi, x) + self.Ga @ w_prev
+        if self._foh:
+            x_new += self.Gb @ w_now
+        return x_new
+
+    def output(self, x: np.ndarray, w_now: np.ndarray) -> np.ndarray:
+        """``r_o = h_o . x_o + j_o . w`` for one sample, shape ``(N_o,)``."""
+        return np.einsum("on,on->o", self.h, x) + self.j @ w_now
+
+    def run_direct(self, x0: np.ndarray, w: np.ndarray, return_states: bool = False):
+        """The plain recursion (reference). Same returns as :meth:`run`,
+        plus the ``(N, N_o, n)`` states when ``return_states``."""
+        w = np.asarray(w, float)
+        N = w.shape[0]
+        r = np.empty((N, self.n_blocks))
+        xs = np.empty((N, self.n_blocks, self.n)) if return_states else None
+        x = np.array(x0, float)
+        for k in range(N):
+            if k:
+                x = self.step(x, w[k - 1], w[k])
+            r[k] = self.output(x, w[k])
+            if return_states:
+                xs[k] = x
+        if return_states:
+            return r, x, xs
+        return r, x

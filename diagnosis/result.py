@@ -1,0 +1,150 @@
+"""The outcome of a diagnosis run: residuals, signatures, isolations, modes."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["DiagnosisResult", "Switch", "DiscreteFault"]
+
+
+@dataclass(frozen=True)
+class Switch:
+    """A mode change found by the residuals.
+
+    ``time`` is when it was declared (causal), ``onset`` the estimated
+    switching instant (the rewind of the default method; equal to ``time``
+    for the paper's rule).
+    """
+
+    time: float
+    onset: float
+    source: str | None
+    target: str
+
+
+@dataclass(frozen=True)
+class DiscreteFault:
+    """A disagreement between the automaton and the residuals."""
+
+    time: float
+    kind: str          # "unexpected-switch" or "missed-switch"
+    message: str
+
+
+@dataclass(eq=False)
+class DiagnosisResult:
+    """Everything :meth:`diagnosis.ObserverBank.run` computed.
+
+    Attributes
+    ----------
+    t : (N,) array
+    residuals : (N, M, m) array
+        ``residuals[k, i, j] = r_ij[k] = y_j[k] - C_ij xhat_ij[k] - D_ij u[k]``,
+        the innovation of observer O_ij (mode ``i``, output ``j``, 0-based).
+        NaN for an observer that cannot be built (unobservable, dropped).
+    thresholds : (M, m) array
+    signatures : (N, M, m) bool array
+        Sensor signatures ``S_ij = |r_ij| > T_ij`` (the paper's Figure 15).
+    alarms : (N, m) bool array
+        Output ``j`` declared faulty at sample ``k`` by the method's rule.
+    isolated : list of (float, str)
+        First time each output was declared faulty, in time order.
+    mode_estimate : list of (str or None)
+        Estimated active mode per sample; None where undecided (the paper's
+        "fault mode").
+    mode_votes : (N, m) int array
+        Per-output mode signature (the paper's Figure 16): index of the mode
+        whose residual is the smallest for output ``j``; -1 where the output
+        gives no vote.
+    switches : list of Switch
+    discrete_faults : list of DiscreteFault
+    mode_names, output_names : list of str
+    monitored : (M, m) bool array
+        False for observers dropped as unobservable ("cannot be monitored").
+    method : str
+    """
+
+    t: np.ndarray
+    residuals: np.ndarray
+    thresholds: np.ndarray
+    signatures: np.ndarray
+    alarms: np.ndarray
+    isolated: list
+    mode_estimate: list
+    mode_votes: np.ndarray
+    mode_names: list
+    output_names: list
+    monitored: np.ndarray
+    method: str
+    switches: list = field(default_factory=list)
+    discrete_faults: list = field(default_factory=list)
+
+    @property
+    def isolated_outputs(self) -> list[str]:
+        return [name for _, name in self.isolated]
+
+    def mode_accuracy(self, true_modes) -> float:
+        """Fraction of samples whose estimated mode equals ``true_modes``."""
+        true_modes = list(true_modes)
+        if len(true_modes) != len(self.mode_estimate):
+            raise ValueError(f"{len(true_modes)} true modes for {len(self.mode_estimate)} samples")
+        ok = sum(1 for a, b in zip(self.mode_estimate, true_modes) if a == str(b))
+        return ok / max(1, len(true_modes))
+
+    def detection_delay(self, output: str, start: float) -> float | None:
+        """Time from ``start`` to the isolation of ``output`` (None if never)."""
+        for time, name in self.isolated:
+            if name == output and time >= start - 1e-12:
+                return time - start
+        return None
+
+    def false_alarms(self, faulty: set[str] | None = None, before: float | None = None) -> list:
+        """Isolations of outputs not in ``faulty`` (or earlier than ``before``)."""
+        faulty = faulty or set()
+        return [(t, n) for t, n in self.isolated
+                if n not in faulty or (before is not None and t < before)]
+
+    def to_dict(self, true_modes=None) -> dict:
+        """A JSON-ready summary (no per-sample arrays)."""
+        out = {
+            "method": self.method,
+            "samples": int(len(self.t)),
+            "modes": list(self.mode_names),
+            "outputs": list(self.output_names),
+            "thresholds": {f"{m}/{o}": float(self.thresholds[i, j])
+                           for i, m in enumerate(self.mode_names)
+                           for j, o in enumerate(self.output_names)},
+            "isolated": [{"time": float(t), "output": n} for t, n in self.isolated],
+            "switches": [{"time": s.time, "onset": s.onset, "from": s.source, "to": s.target}
+                         for s in self.switches],
+            "discrete_faults": [{"time": d.time, "kind": d.kind, "message": d.message}
+                                for d in self.discrete_faults],
+            "undecided_fraction": float(np.mean([m is None for m in self.mode_estimate]))
+            if self.mode_estimate else 0.0,
+            "not_monitored": [f"{self.mode_names[i]}/{self.output_names[j]}"
+                              for i, j in zip(*np.nonzero(~self.monitored))],
+        }
+        if true_modes is not None:
+            out["mode_accuracy"] = self.mode_accuracy(true_modes)
+        return out
+
+    def summary(self, true_modes=None) -> str:
+        """A few human-readable lines."""
+        d = self.to_dict(true_modes)
+        lines = [f"diagnosis ({self.method}): {d['samples']} samples, modes "
+                 f"{', '.join(self.mode_names)}, outputs {', '.join(self.output_names)}"]
+        if self.isolated:
+            for t, n in self.isolated:
+                lines.append(f"  faulty output {n} from t = {t:.4g} s")
+        else:
+            lines.append("  no faulty output")
+        if d["not_monitored"]:
+            lines.append(f"  cannot be monitored: {', '.join(d['not_monitored'])}")
+        lines.append(f"  {len(self.switches)} mode switch(es) found, undecided on "
+                     f"{100 * d['undecided_fraction']:.2f} % of samples")
+        if "mode_accuracy" in d:
+            lines.append(f"  estimated mode = real mode on {100 * d['mode_accuracy']:.2f} % of samples")
+        for f in self.discrete_faults:
+            lines.append(f"  discrete fault at t = {f.time:.4g} s: {f.message}")
+        return "\n".join(lines)
