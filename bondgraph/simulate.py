@@ -338,6 +338,8 @@ class Simulator:
         self._guards: dict[tuple[str, str], _Guards] = {}
         self._flow_model = model
         self._storage = StorageMap(model, self._pvals)
+        self._progress: Callable[[float], None] | None = None
+        self._n_steps = 1
         self._check_faults()
 
     # -- modes ------------------------------------------------------------
@@ -440,6 +442,7 @@ class Simulator:
                     u[j] = f.value(u[j])
             return u
 
+        self._progress, self._n_steps = progress, N
         t, g = 0.0, 0  # current time; next grid sample to write
         fresh = True   # just arrived at t by a start, switch or break point
         next_report = 0.0
@@ -575,6 +578,8 @@ class Simulator:
             rec.write(k + 1, X[1:], U[1:], sys_, q, fm)
             x = X[mc].copy()
             done += mc
+            if self._progress is not None:
+                self._progress((k + mc) / self._n_steps)
         return done, x, None
 
     def _partial(self, sys_: _System, guards: _Guards, x: np.ndarray, u: np.ndarray, h: float):

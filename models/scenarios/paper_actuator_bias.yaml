@@ -1,0 +1,10 @@
+# Supply voltage 6 V low from t = 5 s
+format: hybond-scenario/1
+name: paper_actuator_bias
+description: "Supply voltage 6 V low from t = 5 s"
+model: ../dc_motor_pump_tank.yaml
+t_end: 10          # s, as in the paper's Figures 12-17
+dt: 1.0e-3         # s
+mode0: closed      # valve closed, system at rest (x0 = 0)
+faults:
+  - {kind: bias, input: U, start: 5.0, offset: -6.0}     # V

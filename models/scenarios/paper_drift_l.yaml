@@ -1,0 +1,10 @@
+# Level sensor drifting from t = 3 s
+format: hybond-scenario/1
+name: paper_drift_l
+description: "Level sensor drifting from t = 3 s"
+model: ../dc_motor_pump_tank.yaml
+t_end: 10          # s, as in the paper's Figures 12-17
+dt: 1.0e-3         # s
+mode0: closed      # valve closed, system at rest (x0 = 0)
+faults:
+  - {kind: drift, output: l, start: 3.0, rate: 0.02}     # m/s

@@ -1,0 +1,10 @@
+# Speed sensor signal lost between 6 s and 7 s
+format: hybond-scenario/1
+name: paper_dropout_omega
+description: "Speed sensor signal lost between 6 s and 7 s"
+model: ../dc_motor_pump_tank.yaml
+t_end: 10          # s, as in the paper's Figures 12-17
+dt: 1.0e-3         # s
+mode0: closed      # valve closed, system at rest (x0 = 0)
+faults:
+  - {kind: dropout, output: omega, start: 6.0, end: 7.0, fill: nan}   # or fill: zero

@@ -1,0 +1,8 @@
+# The paper's system, fault-free (Figures 12 and 13)
+format: hybond-scenario/1
+name: paper_fault_free
+description: "The paper's system, fault-free (Figures 12 and 13)"
+model: ../dc_motor_pump_tank.yaml
+t_end: 10          # s, as in the paper's Figures 12-17
+dt: 1.0e-3         # s
+mode0: closed      # valve closed, system at rest (x0 = 0)

@@ -1,0 +1,10 @@
+# Speed sensor reading 20 % low between 2 s and 6 s
+format: hybond-scenario/1
+name: paper_gain_omega
+description: "Speed sensor reading 20 % low between 2 s and 6 s"
+model: ../dc_motor_pump_tank.yaml
+t_end: 10          # s, as in the paper's Figures 12-17
+dt: 1.0e-3         # s
+mode0: closed      # valve closed, system at rest (x0 = 0)
+faults:
+  - {kind: gain, output: omega, start: 2.0, end: 6.0, factor: 0.8}

@@ -1,0 +1,10 @@
+# Level sensor frozen at its reading of t = 5 s
+format: hybond-scenario/1
+name: paper_stuck_l
+description: "Level sensor frozen at its reading of t = 5 s"
+model: ../dc_motor_pump_tank.yaml
+t_end: 10          # s, as in the paper's Figures 12-17
+dt: 1.0e-3         # s
+mode0: closed      # valve closed, system at rest (x0 = 0)
+faults:
+  - {kind: stuck, output: l, start: 5.0}                 # add 'value: 1.0' to freeze at a given value

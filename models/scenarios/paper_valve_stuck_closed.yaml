@@ -1,0 +1,10 @@
+# Valve stuck closed from t = 4 s: the automaton commands it open, it does not open
+format: hybond-scenario/1
+name: paper_valve_stuck_closed
+description: "Valve stuck closed from t = 4 s: the automaton commands it open, it does not open"
+model: ../dc_motor_pump_tank.yaml
+t_end: 10          # s, as in the paper's Figures 12-17
+dt: 1.0e-3         # s
+mode0: closed      # valve closed, system at rest (x0 = 0)
+faults:
+  - {kind: stuck, switch: valve, start: 4.0, state: off}
