@@ -28,13 +28,14 @@ from pathlib import Path
 
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
 from matplotlib.transforms import Bbox
 
 from .causality_result import CausalityResult
 from .errors import HybondError
-from .layout import (LABEL_FONTSIZE, SUBLABEL_FONTSIZE, element_box_size, bond_graph_layout,
-                     element_label_lines)
+from .layout import (LABEL_FONTSIZE, LABEL_PAD, SUBLABEL_FONTSIZE, bond_graph_layout,
+                     element_box_size, element_label_lines, label_size)
 from .model import BondGraph, DEFAULT_MODE
 
 __all__ = ["draw", "save_drawing", "DRAWING_FORMATS", "bond_label"]
@@ -74,11 +75,9 @@ def _involved(causality: CausalityResult | None, severity: str) -> tuple[set[str
     return elements, bonds
 
 
-def _renderer(fig: Figure):
-    canvas = fig.canvas
-    if hasattr(canvas, "get_renderer"):
-        return canvas.get_renderer()
-    return fig._get_renderer()  # pragma: no cover - non-Agg canvases
+def _line(ax: Axes, xs, ys, **style) -> Line2D:
+    # add_artist, not plot: no data-limit update per line (the limits are fixed).
+    return ax.add_artist(Line2D(xs, ys, **style))
 
 
 def _exit_point(c: tuple[float, float], q: tuple[float, float], box: Bbox,
@@ -151,9 +150,12 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
     -----
     Layout by :func:`bondgraph.layout.bond_graph_layout` (labels never
     overlap and bonds never cross on tree-shaped graphs). The labels are drawn
-    first and measured with the renderer; every bond is then clipped to the
-    label boxes of its two ends, so barbs and strokes touch the labels whatever
-    the font.
+    first, with boxes from the font metrics; every bond is then clipped to the
+    label boxes of its two ends (bonds of a junction start on a circle around
+    it), so barbs and strokes stand just off the labels whatever the font.
+    Bond labels take the first free place among a few candidates beside their
+    bond. Artists are added without autoscaling (the limits are set first):
+    drawing time is linear in the number of bonds.
     """
     mode = model.resolve_mode(mode)
     if show_causality and causality is None:
@@ -243,13 +245,19 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
         ax.text((xlim[0] + xlim[1]) / 2, ylim[1] - 0.12, title_text, ha="center", va="top",
                 fontsize=_TITLE_FONTSIZE, color="#333333", gid="title", parse_math=False)
 
-    renderer = _renderer(fig)
     inv = ax.transData.inverted()
     # Data units per inch (the axes may be the caller's, at any scale).
     (ox, _), (ix, _) = inv.transform([(0.0, 0.0), (fig.dpi, 0.0)])
     unit = abs(ix - ox)
-    boxes = {n: Bbox.union([Bbox(inv.transform(t.get_window_extent(renderer).get_points()))
-                            for t in ts]) for n, ts in texts.items()}
+    # Text boxes from the font metrics the layout used (the same FreeType
+    # measures the renderer would return, without a text layout per label).
+    boxes = {}
+    for n, (w, h) in sizes.items():
+        x, y = pos[n]
+        hw, hh = (w / 2 - LABEL_PAD) * unit, (h / 2 - LABEL_PAD) * unit
+        if len(texts[n]) == 2:  # the two lines sit 0.04 in inside the padded box
+            hh = (h / 2 - 0.04) * unit
+        boxes[n] = Bbox([[x - hw, y - hh], [x + hw, y + hh]])
     # Several strokes meet at a junction: bonds of a one-line junction label
     # start on a circle around it, so that their ends (and strokes) keep apart
     # whatever their directions.
@@ -274,7 +282,7 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
         length = math.hypot(dx, dy) or 1.0
         ux, uy = dx / length, dy / length
         nx_, ny_ = -uy, ux  # left of the power direction
-        ax.plot([a[0], z[0]], [a[1], z[1]], color=ink, lw=1.3, solid_capstyle="butt",
+        _line(ax, [a[0], z[0]], [a[1], z[1]], color=ink, lw=1.3, solid_capstyle="butt",
                 ls=(0, (4, 2.5)) if dead else "-", zorder=2, gid=f"bond:{b.name}")
         barb = _BARB * unit
         activated = model.elements[b.head].is_detector or model.elements[b.tail].is_detector
@@ -285,13 +293,13 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
                                  closed=True, fc=ink, ec=ink, lw=0.8, zorder=2,
                                  gid=f"barb:{b.name}"))
         else:
-            ax.plot([z[0], z[0] - ux * barb + nx_ * 0.7 * barb],
+            _line(ax, [z[0], z[0] - ux * barb + nx_ * 0.7 * barb],
                     [z[1], z[1] - uy * barb + ny_ * 0.7 * barb],
                     color=ink, lw=1.3, solid_capstyle="round", zorder=2, gid=f"barb:{b.name}")
         if causality is not None and b.name in causality.strokes:
             end = z if causality.strokes[b.name] == b.head else a
             s = _STROKE * unit
-            ax.plot([end[0] + nx_ * s, end[0] - nx_ * s], [end[1] + ny_ * s, end[1] - ny_ * s],
+            _line(ax, [end[0] + nx_ * s, end[0] - nx_ * s], [end[1] + ny_ * s, end[1] - ny_ * s],
                     color=ink, lw=1.6, solid_capstyle="butt", zorder=2, gid=f"stroke:{b.name}")
         drawn.append((b, (a, z), (nx_, ny_), ink))
         # Bond labels keep off the lines too: mark points along each bond.
@@ -301,7 +309,7 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
             occupied.add(Bbox([[x - 0.01 * unit, y - 0.01 * unit], [x + 0.01 * unit, y + 0.01 * unit]]))
     if bond_labels:
         for b, ends, normal, ink in drawn:
-            _bond_label(ax, renderer, b, ends, normal, unit,
+            _bond_label(ax, b, ends, normal, unit,
                         ink if ink != _INK else _BOND_LABEL_INK, occupied)
     return fig
 
@@ -328,7 +336,7 @@ class _Occupied:
                    for key in self._cells(box) for o in self.grid.get(key, ()))
 
 
-def _bond_label(ax: Axes, renderer, bond, ends, normal, unit: float, ink: str,
+def _bond_label(ax: Axes, bond, ends, normal, unit: float, ink: str,
                 occupied: _Occupied) -> None:
     """Bond number beside the bond, on the side away from the barb if there is room.
 
@@ -339,9 +347,7 @@ def _bond_label(ax: Axes, renderer, bond, ends, normal, unit: float, ink: str,
     t = ax.text(0.5 * (a[0] + z[0]), 0.5 * (a[1] + z[1]), bond_label(bond), ha="center",
                 va="center", fontsize=_BOND_LABEL_FONTSIZE, color=ink, zorder=3,
                 gid=f"bond-label:{bond.name}", parse_math=False)
-    inv = ax.transData.inverted()
-    box = Bbox(inv.transform(t.get_window_extent(renderer).get_points()))
-    w, h = box.width, box.height
+    w, h = (v * unit for v in label_size(t.get_text(), _BOND_LABEL_FONTSIZE))
     # Centre far enough from the line for the box to clear it by a small gap.
     reach = abs(nx_) * w / 2 + abs(ny_) * h / 2 + 0.03 * unit
     first = None

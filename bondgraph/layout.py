@@ -18,11 +18,15 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import networkx as nx
+from matplotlib.textpath import TextToPath
 
 from .model import BondGraph, Element
 
 __all__ = ["Layout", "bond_graph_layout", "label_size", "element_label_lines",
-           "element_box_size", "LABEL_FONTSIZE", "SUBLABEL_FONTSIZE"]
+           "element_box_size", "LABEL_FONTSIZE", "SUBLABEL_FONTSIZE",
+           "LABEL_PAD"]
+
+_TEXT_TO_PATH = TextToPath()
 
 #: Font size (points) of element labels.
 LABEL_FONTSIZE = 11.0
@@ -33,7 +37,8 @@ _ROW = 0.85          # vertical distance between a node and the nodes hanging of
 _MIN_BOND = 0.55     # visible length of a bond on the main path, between label boxes
 _SIBLING_GAP = 0.32  # horizontal free space between neighbouring hanging labels
 _COMPONENT_GAP = 0.6  # vertical free space between unconnected parts
-_PAD = 0.06          # label padding on each side (matches the drawn label box)
+#: Inches of padding around a label in its box (each side).
+LABEL_PAD = 0.06
 
 # Which side of the main path a hanging element prefers: +1 up, -1 down, 0 either.
 _SIDE_PREFERENCE = {"I": 1, "C": 1, "R": -1}
@@ -47,15 +52,21 @@ def label_size(text: str, fontsize: float = LABEL_FONTSIZE) -> tuple[float, floa
     Agg and SVG backends draw; no figure is needed.
     """
     from matplotlib.font_manager import FontProperties
-    from matplotlib.textpath import TextToPath
 
-    w, h, _ = TextToPath().get_text_width_height_descent(
+    w, h, _ = _TEXT_TO_PATH.get_text_width_height_descent(
         text, FontProperties(size=fontsize), ismath=False)
     # Heights of glyph strings vary with ascenders; use the font's full height so
     # that rows of labels line up.
-    _, full_h, _ = TextToPath().get_text_width_height_descent(
+    return w / 72.0, max(h / 72.0, _full_height(fontsize))
+
+
+@lru_cache(maxsize=64)
+def _full_height(fontsize: float) -> float:
+    from matplotlib.font_manager import FontProperties
+
+    _, h, _ = _TEXT_TO_PATH.get_text_width_height_descent(
         "Agjy|_", FontProperties(size=fontsize), ismath=False)
-    return w / 72.0, max(h, full_h) / 72.0
+    return h / 72.0
 
 
 def element_label_lines(element: Element) -> tuple[str, str | None]:
@@ -77,7 +88,7 @@ def element_box_size(element: Element) -> tuple[float, float]:
         # Reserve room for the longest second line the drawing uses ("name (off)").
         sw, sh = label_size(f"{sub} (off)", SUBLABEL_FONTSIZE)
         w, h = max(w, sw), h + sh
-    return w + 2 * _PAD, h + 2 * _PAD
+    return w + 2 * LABEL_PAD, h + 2 * LABEL_PAD
 
 
 @dataclass(frozen=True)
