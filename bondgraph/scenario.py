@@ -137,7 +137,8 @@ def dataclass_replace_code(p: Problem, code: str) -> Problem:
 
 
 def _suggest(word: Any, choices: Collection[str]) -> str | None:
-    close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.5)
+    same_case = [c for c in choices if c.lower() == str(word).lower()]
+    close = same_case or difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.5)
     return f"did you mean {close[0]!r}?" if close else None
 
 
@@ -209,8 +210,8 @@ class _Reader:
     def read(self, doc: Any) -> Scenario:
         top = Location(self.file, 1, 1)
         if not isinstance(doc, YamlMap):
-            raise ScenarioError(Problem(f"a scenario is a mapping, got {_kind(doc)}", top, "S012",
-                                        "start from models/scenarios/paper_fault_free.yaml"))
+            raise ScenarioError(Problem(f"a scenario is a mapping, got {_kind(doc)}", top, code="S012",
+                                        hint="start from models/scenarios/paper_fault_free.yaml"))
         self.keys(doc, TOP_KEYS, "the scenario")
         fmt = doc.get("format")
         if fmt is None:
@@ -268,7 +269,7 @@ class _Reader:
                         name=name or stem, description=desc, mode0=mode0, x0=x0, states=states,
                         parameters=parameters, inputs=inputs, noise=noise, seed=seed,
                         faults=faults, diagnosis=diag,
-                        diagnosis_location=doc.value_location("diagnosis") if diag is not None else None,
+                        diagnosis_location=doc.key_location("diagnosis") if diag is not None else None,
                         source=self.file)
 
     def model(self, doc: YamlMap, top: Location) -> tuple[BondGraph | None, Path | None]:
