@@ -21,18 +21,19 @@ with the column where it starts.
 
 Notes
 -----
-Numeric powers are bounded: ``a ** b`` with numbers ``a`` and ``b`` whose
-result would exceed ``1e300`` in magnitude is refused, so ``9**9**9`` fails in
-microseconds instead of computing a 370-million-digit integer. Texts longer
-than :data:`MAX_LENGTH` characters or nested deeper than :data:`MAX_DEPTH`
-are refused too.
+Constants are bounded: every constant sub-expression is evaluated in double
+precision as it is built (:func:`evaluate_float`) and refused if it
+overflows, so ``9**9**9`` or ``exp(exp(exp(100)))`` fail in microseconds
+instead of making sympy compute a 370-million-digit integer or an
+arbitrary-precision exponential. Texts longer than :data:`MAX_LENGTH`
+characters or nested deeper than :data:`MAX_DEPTH` are refused too.
 """
 from __future__ import annotations
 
 import ast
 import difflib
 import math
-from collections.abc import Collection
+from collections.abc import Collection, Mapping
 
 import sympy
 
@@ -40,7 +41,7 @@ from .errors import Location, ModelError, Problem
 from .model import symbol
 
 __all__ = ["FUNCTIONS", "CONSTANTS", "RESERVED_NAMES", "MAX_LENGTH", "MAX_DEPTH",
-           "parse_expression", "parse_guard"]
+           "parse_expression", "parse_guard", "evaluate_float"]
 
 #: Whitelisted functions, name -> sympy function.
 FUNCTIONS = {"sqrt": sympy.sqrt, "exp": sympy.exp, "log": sympy.log,
@@ -184,6 +185,10 @@ class _Parser:
             self._fail(r.message, r.offset, r.hint if r.hint is not None else _ALLOWED_HINT)
         except RecursionError:  # pragma: no cover - MAX_DEPTH stops it first
             self._fail("expression nested too deeply")
+        except (TypeError, ValueError, ZeroDivisionError, OverflowError, ArithmeticError) as exc:
+            # sympy refuses some well-formed inputs, e.g. comparing with sqrt(-1)
+            self._fail(f"invalid {'guard' if guard else 'expression'} {text.strip()!r}: "
+                       f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
         if self.problems:
             raise ModelError(self.problems)
         if guard and (out is sympy.true or out is sympy.false):
@@ -193,6 +198,19 @@ class _Parser:
 
     # -- arithmetic -----------------------------------------------------------
     def _arith(self, node: ast.AST, depth: int) -> sympy.Expr:
+        out = self._arith1(node, depth)
+        if not out.free_symbols:
+            try:
+                if not math.isfinite(evaluate_float(out, {})):
+                    raise OverflowError
+            except OverflowError:
+                raise _Refused("constant out of range (overflows a double)",
+                               self._char_offset(node), "keep numbers within +-1e300") from None
+            except (ValueError, ZeroDivisionError, TypeError):
+                pass  # not real or undefined: reported where a value is needed
+        return out
+
+    def _arith1(self, node: ast.AST, depth: int) -> sympy.Expr:
         if depth > MAX_DEPTH:
             raise _Refused(f"expression nested deeper than {MAX_DEPTH} levels",
                            self._char_offset(node), "use intermediate parameters")
@@ -326,3 +344,53 @@ class _Parser:
         self._arith(node, depth + 1)
         raise _Refused("a guard must be a comparison such as 'l >= 1.5'", off,
                        "combine comparisons with and / or / not")
+
+
+_FLOAT_FUNCS = {sympy.exp: math.exp, sympy.log: math.log, sympy.sin: math.sin,
+                sympy.cos: math.cos, sympy.Abs: abs}
+
+
+def evaluate_float(expr: sympy.Basic, values: Mapping[str, float]) -> float:
+    """Evaluate ``expr`` in double precision, symbols by name from ``values``.
+
+    Unlike ``float(expr.evalf())`` this never switches to arbitrary
+    precision, so it is fast and bounded for any expression this module
+    builds (sympy may rewrite ``sqrt(x**2)`` as ``Abs(x)``, which is covered).
+
+    Raises
+    ------
+    OverflowError
+        A step overflows.
+    ValueError
+        A step is not real (``sqrt(-1)``, ``log(0)``), undefined or the
+        expression holds something this evaluator does not know.
+    KeyError
+        A symbol has no value.
+    """
+    if expr.is_Symbol:
+        return float(values[expr.name])
+    if expr.is_Number:
+        if expr.is_finite is False or expr is sympy.nan or not expr.is_real:
+            raise ValueError(f"{expr} is not a finite real number")
+        return float(expr)
+    if expr is sympy.pi:
+        return math.pi
+    if expr is sympy.E:
+        return math.e
+    args = expr.args
+    if expr.is_Add:
+        return math.fsum(evaluate_float(a, values) for a in args)
+    if expr.is_Mul:
+        out = 1.0
+        for a in args:
+            out *= evaluate_float(a, values)
+        return out
+    if expr.is_Pow:
+        b, e = (evaluate_float(a, values) for a in args)
+        if b == 0.0 and e < 0:
+            raise ZeroDivisionError("0 to a negative power")
+        return math.pow(b, e)
+    fn = _FLOAT_FUNCS.get(expr.func)
+    if fn is not None and len(args) == 1:
+        return fn(evaluate_float(args[0], values))
+    raise ValueError(f"cannot evaluate {type(expr).__name__} numerically")

@@ -29,11 +29,11 @@ import networkx as nx
 import sympy
 
 from .errors import Location, ModelError, Problem
-from .expressions import parse_expression, parse_guard
+from .expressions import evaluate_float, parse_expression, parse_guard
 from .model import (DETECTOR_TYPES, Automaton, Bond, BondGraph, Element, Guard, Mode,
                     Parameter, Signal, Transition, symbol)
-from .validate import check_model, sort_problems
-from .yamlio import YamlMap, YamlSeq, load_yaml
+from .validate import check_model, check_name, sort_problems
+from .yamlio import YamlMap, YamlSeq, parse_yaml
 
 __all__ = ["load", "loads", "FORMAT", "TOP_KEYS", "ELEMENT_KEYS"]
 
@@ -110,8 +110,10 @@ def loads(text: str, file: str | None = None) -> BondGraph:
         except UnicodeDecodeError:
             raise ModelError(Problem("model text is not UTF-8", Location(file, 1, 1),
                                      code="M001")) from None
-    doc = load_yaml(text, file)
-    return _Builder(file).build(doc)
+    doc, problems = parse_yaml(text, file)
+    builder = _Builder(file)
+    builder.problems.extend(problems)
+    return builder.build(doc)
 
 
 def _suggest(word: Any, choices: Collection[str]) -> str | None:
@@ -172,9 +174,9 @@ class _Builder:
     def build(self, doc: Any) -> BondGraph:
         top = Location(self.file, 1, 1)
         if not isinstance(doc, YamlMap):
-            raise ModelError(Problem(f"a model file must be a mapping, got {_kind(doc)}",
+            raise ModelError(self.problems + [Problem(f"a model file must be a mapping, got {_kind(doc)}",
                                      getattr(doc, "location", top), code="M014",
-                                     hint="start with 'format: hybond/1' and 'name: ...'"))
+                                     hint="start with 'format: hybond/1' and 'name: ...'")])
         self.keys(doc, TOP_KEYS, "the model")
         self.format(doc, top)
         name = self.model_name(doc, top)
@@ -188,7 +190,8 @@ class _Builder:
             self.problem("missing 'elements:'", top, "M010",
                          "list the elements, e.g. 'R1: {type: R, value: 10}'")
         outputs = [str(k) for k, v in (elements_doc or {}).items()
-                   if isinstance(v, Mapping) and v.get("type") in DETECTOR_TYPES]
+                   if isinstance(v, Mapping) and isinstance(v.get("type"), str)
+                   and v["type"] in DETECTOR_TYPES]
         elements = self.elements(elements_doc or {}, parameters, outputs, list(signals))
         bonds = self.bonds(doc, elements)
         modes = self.modes(doc)
@@ -217,11 +220,14 @@ class _Builder:
             self.problem("missing 'name:'", top, "M010", "add 'name: my_model'")
             return None
         name = doc["name"]
+        self.skip.add(-1)  # the model's name is checked here, where its location is known
         if not isinstance(name, str):
             self.problem(f"model name must be an identifier, got {_kind(name)}",
                          doc.value_location("name"), "M020", "e.g. 'name: series_rlc'")
-            self.skip.add(-1)
             return None
+        bad = check_name(name, "model", doc.value_location("name"))
+        if bad:
+            self.problems.append(bad)
         return name
 
     # -- parameters -------------------------------------------------------------
@@ -304,18 +310,28 @@ class _Builder:
             expr, *_rest, loc = entries[name]
             if expr is None or not {s.name for s in expr.free_symbols} <= values.keys():
                 continue  # already reported, or depends on something broken
-            try:
-                v = expr.xreplace({s: sympy.Float(values[s.name]) for s in expr.free_symbols})
-                v = complex(v.evalf()) if not v.is_real else float(v)
-            except (TypeError, ValueError, OverflowError, ZeroDivisionError):
-                v = math.nan
-            if isinstance(v, complex) or not math.isfinite(v):
-                what = "not a real number" if isinstance(v, complex) else "not finite"
-                self.problem(f"parameter {name!r} evaluates to a value that is {what}", loc,
-                             "M102", "check divisions by zero, log/sqrt of negatives, overflow")
-                continue
-            values[name] = v
+            v = self.value_of(expr, values, f"parameter {name!r}", loc)
+            if v is not None:
+                values[name] = v
         return values
+
+    def value_of(self, expr: sympy.Expr, values: Mapping[str, float], what: str,
+                 loc: Location) -> float | None:
+        """The float value of ``expr``, or None after reporting why there is none."""
+        try:
+            v = evaluate_float(expr, values)
+            why = None if math.isfinite(v) else "is not finite"
+        except OverflowError:
+            why = "overflows"
+        except ZeroDivisionError:
+            why = "divides by zero"
+        except (ValueError, TypeError):
+            why = "is not a real number"
+        if why is None:
+            return v
+        self.problem(f"{what}: value {why}", loc, "M102",
+                     "check divisions by zero, log/sqrt of negatives and huge numbers")
+        return None
 
     # -- signals ------------------------------------------------------------------
     def signals(self, doc: YamlMap) -> dict[str, Signal]:
@@ -357,6 +373,7 @@ class _Builder:
         out: dict[str, Element] = {}
         implicit: list[Parameter] = []
         pnames = list(parameters)
+        pvalues = {p.name: p.value for p in parameters.values() if math.isfinite(p.value)}
         for key, entry in section.items():
             kloc = section.key_location(key)
             name = self.name_key(key, kloc, "element")
@@ -382,7 +399,8 @@ class _Builder:
                              "one of Se Sf MSe MSf R C I TF GY 0 1 De Df")
                 self.broken.add(name)
                 continue
-            value, bad_value = self.element_value(name, etype, entry, pnames, outputs, signals)
+            value, bad_value = self.element_value(name, etype, entry, pnames, pvalues,
+                                                  outputs, signals)
             if isinstance(value, Parameter):
                 taken = set(pnames) | {p.name for p in implicit} | set(signals) | set(outputs)
                 pname = name
@@ -416,7 +434,7 @@ class _Builder:
             parameters[p.name] = p
         return out
 
-    def element_value(self, name, etype, entry, pnames, outputs, signals):
+    def element_value(self, name, etype, entry, pnames, pvalues, outputs, signals):
         """``(value, already_reported)``; value is an expr, None or a Parameter stub."""
         if "value" not in entry:
             return None, False
@@ -435,15 +453,14 @@ class _Builder:
         expr = self.number_or_expr(raw, vloc, names, kind, f"element {name!r}")
         if expr is None:
             return None, True
-        if etype in _PARAMETRIC and not expr.free_symbols:
-            try:
-                v = float(expr)
-            except (TypeError, ValueError, OverflowError):
-                v = math.nan
-            if not math.isfinite(v):
-                self.problem(f"element {name!r}: value is not a finite real number", vloc,
-                             "M102", "use a finite number")
+        free = {s.name for s in expr.free_symbols}
+        v = None
+        if free <= pvalues.keys():
+            # Checked now so that later stages never meet an overflowing value.
+            v = self.value_of(expr, pvalues, f"element {name!r}", vloc)
+            if v is None:
                 return None, True
+        if etype in _PARAMETRIC and not free:
             return Parameter(name, symbol(name), expr, v, location=vloc), False
         return expr, False
 

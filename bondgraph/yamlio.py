@@ -37,7 +37,7 @@ from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from .errors import Location, ModelError, Problem
 
-__all__ = ["YamlMap", "YamlSeq", "load_yaml", "location_of", "MAX_NODES"]
+__all__ = ["YamlMap", "YamlSeq", "load_yaml", "parse_yaml", "location_of", "MAX_NODES"]
 
 #: Upper bound on converted nodes (aliases count every time they are used).
 MAX_NODES = 200_000
@@ -149,6 +149,20 @@ def load_yaml(text: str, file: str | None = None) -> Any:
         non-scalar keys, malformed typed scalars, alias bombs. Every problem
         found in the document is reported, sorted by position.
     """
+    value, problems = parse_yaml(text, file)
+    if problems:
+        raise ModelError(problems)
+    return value
+
+
+def parse_yaml(text: str, file: str | None = None) -> tuple[Any, list[Problem]]:
+    """Like :func:`load_yaml`, but return the problems that still leave a value.
+
+    Duplicate keys (the first one is kept), disallowed tags and malformed
+    typed scalars (the value becomes None) and non-scalar keys (dropped) are
+    returned with the value so that a caller can go on checking the rest of
+    the document. Syntax errors still raise :class:`ModelError`.
+    """
     try:
         node = yaml.compose(text, Loader=_LOADER)
     except yaml.MarkedYAMLError as exc:
@@ -166,16 +180,14 @@ def load_yaml(text: str, file: str | None = None) -> Any:
         raise ModelError(Problem("YAML nesting too deep", Location(file, 1, 1), code="M001",
                                  hint="model files need only a few levels of nesting")) from None
     if node is None:
-        return None
+        return None, []
     conv = _Converter(file)
     try:
         value = conv.convert(node, 0)
     except RecursionError:
-        conv.problems.append(Problem("YAML nesting too deep", _loc(node, file), code="M001"))
-        value = None
-    if conv.problems:
-        raise ModelError(sorted(conv.problems, key=_sort_key))
-    return value
+        raise ModelError(Problem("YAML nesting too deep", _loc(node, file), code="M001",
+                                 hint="model files need only a few levels of nesting")) from None
+    return value, sorted(conv.problems, key=_sort_key)
 
 
 def _sort_key(p: Problem) -> tuple[int, int]:
