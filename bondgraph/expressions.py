@@ -274,7 +274,7 @@ class _Parser:
             raise _Refused(f"function {name!r} used without an argument", off,
                            f"write {name}(x)")
         if self.names is not None and name not in self.names:
-            close = difflib.get_close_matches(name, sorted(self.names), n=1)
+            close = difflib.get_close_matches(name, sorted(self.names), n=1, cutoff=0.5)
             if close:
                 hint = f"did you mean {close[0]!r}?"
             elif self.names:
