@@ -68,7 +68,8 @@ DeriveFn = Callable[..., StateSpaceModel]
 #: A constant, a function of time, or an array over the sample grid.
 InputSpec = float | Callable[[Any], Any] | Sequence[float] | np.ndarray
 
-_CHUNK = 512
+_CHUNK = 8192      # longest chunk of samples computed at once
+_CHUNK_FIRST = 256  # first chunk after a start, switch or break point (then doubled)
 _SNAP = 1e-9  # fraction of dt under which a time is taken to be on the grid
 
 
@@ -205,7 +206,13 @@ class _System:
         return self._chunk
 
     def outputs(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
-        return X @ self.C.T + U @ self.D.T
+        """``Y = X C^T + U D^T``; ``U`` may be one input vector for every row."""
+        # einsum, not X @ C.T: BLAS is slow on tall, thin products like this one
+        # (1e6 x 3 times 3 x 3 takes ~1 s with OpenBLAS, ~0.05 s with einsum).
+        Y = np.einsum("kj,ij->ki", X, self.C)
+        if U.ndim == 1:
+            return Y + self.D @ U
+        return Y + np.einsum("kj,ij->ki", U, self.D)
 
 
 class _Guards:
@@ -549,13 +556,17 @@ class Simulator:
         """
         dt, n = self.dt, sys_.n
         done = 0
+        # Chunks grow from short (a switch may come soon: little is computed in
+        # vain) to long (few Python round trips on a long quiet stretch).
+        cap = _CHUNK_FIRST
         while done < steps:
-            mc = min(_CHUNK, steps - done)
+            mc = min(cap, steps - done)
+            cap = min(2 * cap, _CHUNK)
             k = k0 + done
             if u_const is not None:
                 P, G = sys_.chunk()
                 X = (P[:(mc + 1) * n] @ x + G[:(mc + 1) * n] @ u_const).reshape(mc + 1, n)
-                U = np.broadcast_to(u_const, (mc + 1, sys_.p))
+                U = u_const
             else:
                 U = np.vstack([u_at((k + j) * dt) for j in range(mc + 1)])
                 X = np.empty((mc + 1, n))
@@ -571,11 +582,12 @@ class Simulator:
                 if hold.any():
                     r = int(np.argmax(hold))
                     if r > 1:
-                        rec.write(k + 1, X[1:r], U[1:r], sys_, q, fm)
-                    tau, target, xe = self._locate(sys_, guards, X[r - 1], U[r - 1], dt,
+                        rec.write(k + 1, X[1:r], U if U.ndim == 1 else U[1:r], sys_, q, fm)
+                    ua = U if U.ndim == 1 else U[r - 1]
+                    tau, target, xe = self._locate(sys_, guards, X[r - 1], ua, dt,
                                                    T[r - 1], T[r])
                     return done + r - 1, xe, ((k + r - 1) * dt + tau, target, xe)
-            rec.write(k + 1, X[1:], U[1:], sys_, q, fm)
+            rec.write(k + 1, X[1:], U if U.ndim == 1 else U[1:], sys_, q, fm)
             x = X[mc].copy()
             done += mc
             if self._progress is not None:
@@ -669,7 +681,7 @@ class _Recorder:
             vals = np.full((X.shape[0], len(self.union)), np.nan)
             if extra is not None:
                 Mx, Mu = extra
-                vals[:] = X @ Mx.T + np.asarray(U) @ Mu.T
+                vals[:] = X @ Mx.T + (Mu @ U if U.ndim == 1 else U @ Mu.T)
             vals[:, cols] = X
             self.X[rows] = vals
         self.qi[rows] = self.code(q)
