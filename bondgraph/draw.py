@@ -81,30 +81,36 @@ def _line(ax: Axes, xs, ys, **style) -> Line2D:
 
 
 def _exit_point(c: tuple[float, float], q: tuple[float, float], box: Bbox,
-                clearance: float) -> tuple[float, float]:
-    """Where the segment from ``c`` (inside ``box``) to ``q`` leaves the box, plus clearance."""
+                clearance: float, half_stroke: float) -> tuple[float, float]:
+    """Where a bond from ``c`` (inside ``box``) towards ``q`` should start.
+
+    Just outside the box, far enough along the bond that a causal stroke
+    (``half_stroke`` either side, perpendicular to the bond) keeps
+    ``clearance`` off the edge it crosses: a slanted bond leaving through the
+    top edge needs more than a vertical one.
+    """
     dx, dy = q[0] - c[0], q[1] - c[1]
     length = math.hypot(dx, dy)
     if length == 0:
         return c
-    ts = []
-    if dx > 0:
-        ts.append((box.x1 - c[0]) / dx)
-    elif dx < 0:
-        ts.append((box.x0 - c[0]) / dx)
-    if dy > 0:
-        ts.append((box.y1 - c[1]) / dy)
-    elif dy < 0:
-        ts.append((box.y0 - c[1]) / dy)
-    t = max(0.0, min(ts)) + clearance / length
-    return c[0] + t * dx, c[1] + t * dy
+    ux, uy = abs(dx) / length, abs(dy) / length
+    tx = ((box.x1 - c[0]) / dx if dx > 0 else (box.x0 - c[0]) / dx) if dx else math.inf
+    ty = ((box.y1 - c[1]) / dy if dy > 0 else (box.y0 - c[1]) / dy) if dy else math.inf
+    t = max(0.0, min(tx, ty))
+    # Distance along the bond beyond the edge: the stroke's corner moves
+    # towards the edge by half_stroke * (component along the edge).
+    along, across = (ux, uy) if tx <= ty else (uy, ux)
+    extra = (clearance + half_stroke * across) / along
+    extra = min(extra, 4 * (clearance + half_stroke))  # grazing exits: cap the gap
+    return c[0] + (t + extra / length) * dx, c[1] + (t + extra / length) * dy
 
 
 def _bond_end(c: tuple[float, float], q: tuple[float, float], box: Bbox,
-              radius: float | None, clearance: float) -> tuple[float, float]:
+              radius: float | None, clearance: float, half_stroke: float
+              ) -> tuple[float, float]:
     """Start of a bond drawn from the element at ``c`` towards ``q``."""
     if radius is None:
-        return _exit_point(c, q, box, clearance)
+        return _exit_point(c, q, box, clearance, half_stroke)
     dx, dy = q[0] - c[0], q[1] - c[1]
     length = math.hypot(dx, dy) or 1.0
     return c[0] + dx / length * radius, c[1] + dy / length * radius
@@ -270,14 +276,15 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
 
     # -- bonds ----------------------------------------------------------
     drawn = []
+    stroke = (_STROKE + 0.01) * unit  # half length, plus its line width
     for b in model.bonds:
         p, q = pos[b.tail], pos[b.head]
         if b.tail == b.head:
             continue  # a self-bond has no direction to draw; validation refuses it
         dead = b.name in dead_bonds
         ink = colour(b.name in err_bonds, b.name in warn_bonds, dead)
-        a = _bond_end(p, q, boxes[b.tail], radius.get(b.tail), _CLEARANCE * unit)
-        z = _bond_end(q, p, boxes[b.head], radius.get(b.head), _CLEARANCE * unit)
+        a = _bond_end(p, q, boxes[b.tail], radius.get(b.tail), _CLEARANCE * unit, stroke)
+        z = _bond_end(q, p, boxes[b.head], radius.get(b.head), _CLEARANCE * unit, stroke)
         dx, dy = z[0] - a[0], z[1] - a[1]
         length = math.hypot(dx, dy) or 1.0
         ux, uy = dx / length, dy / length

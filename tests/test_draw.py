@@ -269,3 +269,46 @@ def test_save_drawing_refuses_unknown_format(paper, tmp_path):
     with pytest.raises(HybondError, match=r"\.svg, \.png, \.pdf"):
         save_drawing(paper, tmp_path / "paper.jpg")
     assert not (tmp_path / "paper.jpg").exists()
+
+
+def test_pos_hints_from_the_model_file():
+    text = PAPER.read_text().replace('j_hyd:  {type: "0"}', 'j_hyd:  {type: "0", pos: [12, 2]}')
+    assert "pos: [12, 2]" in text
+    model = bondgraph.loads(text)
+    fig = draw(model, "open")
+    assert by_gid(fig, "element:")["j_hyd"].get_position() == (12.0, 2.0)
+    tank = by_gid(fig, "element:")["tank"].get_position()
+    assert tank[1] > 2.0 and abs(tank[0] - 12.0) < 1.0  # carried along, still above
+
+
+def test_tiny_models_draw():
+    lone = BondGraph("lone", [Element("R1", "R")], [])
+    fig = draw(lone, show_causality=False)
+    assert [t.get_text() for t in fig.axes[0].texts if t.get_gid() == "element:R1"] == ["R:R1"]
+    pair = BondGraph("pair", [Element("S", "Se"), Element("j", "1")], [Bond("b1", "S", "j", 0)])
+    fig = draw(pair, causality=CausalityResult("default", {"b1": "j"}))
+    assert set(by_gid(fig, "stroke:")) == {"b1"}
+
+
+# -- random tree-shaped graphs, rendered ---------------------------------------
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+from test_draw_layout import tree_bond_graphs  # noqa: E402
+
+
+@settings(max_examples=12, deadline=None)
+@given(tree_bond_graphs(), st.randoms(use_true_random=False))
+def test_random_trees_render_without_marks_on_labels(model, rnd):
+    strokes = {b.name: rnd.choice((b.tail, b.head)) for b in model.bonds}
+    fig = draw(model, causality=CausalityResult("default", strokes))
+    fig.canvas.draw()
+    boxes = display_boxes(fig)
+    for (g1, b1), (g2, b2) in itertools.combinations(boxes, 2):
+        inter_w = min(b1.x1, b2.x1) - max(b1.x0, b2.x0)
+        inter_h = min(b1.y1, b2.y1) - max(b1.y0, b2.y0)
+        assert inter_w < 0.5 or inter_h < 0.5, f"{g1} overlaps {g2}"
+    for prefix in ("bond:", "barb:", "stroke:"):
+        for name, artist in by_gid(fig, prefix).items():
+            for p, q in display_segments(fig, artist):
+                for gid, box in boxes:
+                    assert not box_hits_segment(box, p, q), f"{prefix}{name} runs through {gid}"
