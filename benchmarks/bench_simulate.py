@@ -47,7 +47,7 @@ def run_hybond(sim: Simulator, t_end: float):
     return time.perf_counter() - t0, tr
 
 
-def run_solve_ivp(model, t_end: float, dt: float):
+def run_solve_ivp(model, t_end: float, dt: float, max_step: float = np.inf):
     """The hybrid run with solve_ivp + terminal events, samples on the same grid."""
     systems = {m: bg.derive_state_space(model, m, states="coenergy") for m in model.modes}
     num = {m: s.to_numpy() for m, s in systems.items()}
@@ -69,7 +69,7 @@ def run_solve_ivp(model, t_end: float, dt: float):
         ev.terminal, ev.direction = True, direction
         sel = (grid >= t) & (grid <= t_end)
         sol = solve_ivp(lambda t, x: A @ x + Bu, (t, t_end), x, method="DOP853", rtol=1e-10,
-                        atol=1e-12, events=ev, t_eval=grid[sel])
+                        atol=1e-12, events=ev, t_eval=grid[sel], max_step=max_step)
         X[np.flatnonzero(sel)[:sol.y.shape[1]]] = sol.y.T
         t, x = sol.t[-1], sol.y[:, -1]
         if sol.status == 1:
@@ -85,9 +85,9 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="10x fewer steps")
     args = ap.parse_args(argv)
     model = bg.load(ROOT / "models" / "dc_motor_pump_tank.yaml")
-    print("| case | steps | switches | hybond s | hybond samples/s | solve_ivp s | "
-          "solve_ivp samples/s | ratio | max abs dx | max event dt (s) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| case | method | time (s) | samples/s | solve_ivp / hybond | max abs dx vs hybond "
+          "| max event-time diff (s) |")
+    print("|---|---|---|---|---|---|---|")
     for t_end, dt in CASES:
         if args.quick:
             t_end /= 10
@@ -95,21 +95,26 @@ def main(argv=None) -> int:
         sim = Simulator(model, dt)
         t_setup = time.perf_counter() - t_setup
         best, tr = min((run_hybond(sim, t_end) for _ in range(args.repeat)), key=lambda r: r[0])
-        print(f"  hybond {t_end:g} s at dt={dt:g}: {best:.3f} s (setup {t_setup:.2f} s)",
-              file=sys.stderr)
-        ts, grid, X, events = run_solve_ivp(model, t_end, dt)
-        print(f"  solve_ivp: {ts:.3f} s", file=sys.stderr)
         steps = len(tr.t) - 1
-        dx = float(np.max(np.abs(tr.x - X)))
+        case = f"{t_end:g} s, dt = {dt:g} s ({steps:.0e} steps, {len(tr.events)} switches)"
+        print(f"  {case}: hybond {best:.3f} s (setup {t_setup:.2f} s)", file=sys.stderr)
+        print(f"| {case} | hybond | {best:.3f} | {steps / best:,.0f} | 1 | 0 | 0 |")
         mine = [e[0] for e in tr.events]
-        de = float(np.max(np.abs(np.subtract(mine, events)), initial=0.0)) if len(mine) == len(events) else float("nan")
-        print(f"| {t_end:g} s, dt = {dt:g} s | {steps:.0e} | {len(mine)} | {best:.3f} | "
-              f"{steps / best:,.0f} | {ts:.2f} | {steps / ts:,.0f} | {ts / best:.0f}x | "
-              f"{dx:.1e} | {de:.1e} |")
+        for label, max_step in (("solve_ivp DOP853", np.inf),
+                                ("solve_ivp DOP853, max_step 0.01", 0.01)):
+            ts, grid, X, events = run_solve_ivp(model, t_end, dt, max_step)
+            print(f"  {label}: {ts:.3f} s", file=sys.stderr)
+            dx = float(np.max(np.abs(tr.x - X)))
+            de = (float(np.max(np.abs(np.subtract(mine, events)), initial=0.0))
+                  if len(mine) == len(events) else float("nan"))
+            print(f"| | {label} | {ts:.3f} | {steps / ts:,.0f} | {ts / best:.1f}x | {dx:.1e} "
+                  f"| {de:.1e} |")
     print()
-    print("hybond: modes derived once before the clock (Simulator), best of "
-          f"{args.repeat}; solve_ivp: DOP853 rtol 1e-10 atol 1e-12, terminal events, "
-          "t_eval on the grid. ratio = solve_ivp time / hybond time.")
+    print(f"hybond: modes derived once before the clock (Simulator), best of {args.repeat}. "
+          "solve_ivp: rtol 1e-10, atol 1e-12, terminal event functions, t_eval on the same "
+          "grid; without max_step its long steps make the dense output (hence the samples and "
+          "the event times) less accurate, with max_step 0.01 it agrees with hybond to "
+          "~1e-9 (tests/test_simulate.py checks 1e-6 s on events, 1e-7 relative on states).")
     return 0
 
 
