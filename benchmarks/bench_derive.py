@@ -13,8 +13,9 @@ Run::
                                       [--anchors bondgraph,pybondgraph] [--repeat 3]
                                       [--json FILE]
 
-Prints one table: seconds per tool and N, the ratio fastest anchor / hybond,
-and hybond's growth exponent (least-squares slope of log t over log N).
+Prints two tables, wall-clock and CPU seconds per tool and N, each with the
+ratio fastest anchor / hybond, and hybond's growth exponent (least-squares
+slope of log t over log N).
 
 Notes
 -----
@@ -24,10 +25,13 @@ imported modules, then the clock runs over build (or load) + derive of N
 stages only.  Each result is checked after the clock stops against the
 hand-derived ladder equations (``anchors/_ladder.py``; hybond's own check for
 N <= 80); a tool whose equations are wrong is reported as WRONG, never timed.
-A size whose process does not finish within the timeout (imports and check
-included) is reported as "> 120 s (skipped)" and the tool's larger sizes are
-not tried.  Results under ``quick`` seconds are repeated (best of
-``--repeat``, each in a new process) because the machine is shared.
+A size whose process needs more than the timeout in CPU seconds (imports and
+check included; wall clock is only a backstop at 4 times that, since on a
+shared machine wall time would skip sizes an anchor can do) is reported as
+"> 120 s (skipped)" and the tool's larger sizes are not tried.  Results under
+2 s are repeated (best of ``--repeat``, each in a new process).  Both wall
+and process CPU time of the timed region are reported; the CPU table is the
+one to trust when the load average is above the core count.
 """
 from __future__ import annotations
 
@@ -35,6 +39,8 @@ import argparse
 import json
 import math
 import os
+import resource
+import signal
 import subprocess
 import sys
 import tempfile
@@ -49,6 +55,7 @@ HERE = Path(__file__).resolve().parent
 ANCHOR_ROOT = HERE / ".anchors"
 SIZES = (10, 40, 80, 1000)
 QUICK = 2.0  # seconds: below this a measurement is repeated, best kept
+WALL_FACTOR = 4  # wall-clock backstop = this many times the CPU-time limit
 
 
 @dataclass(frozen=True)
@@ -86,10 +93,15 @@ class Measurement:
     seconds: float | None = None
     status: str = "ok"  # ok | skipped | not tried | WRONG | failed | not available
     detail: str = ""
+    cpu_seconds: float | None = None
 
-    def cell(self, timeout: float) -> str:
+    def value(self, cpu: bool = False) -> float | None:
+        return self.cpu_seconds if cpu else self.seconds
+
+    def cell(self, timeout: float, cpu: bool = False) -> str:
         if self.status == "ok":
-            return f"{self.seconds:.3g}" if self.seconds >= 0.001 else f"{self.seconds:.2e}"
+            t = self.value(cpu)
+            return f"{t:.3g}" if t >= 0.001 else f"{t:.2e}"
         if self.status == "skipped":
             return f"> {timeout:g} s (skipped)"
         return self.status
@@ -105,12 +117,33 @@ def _child_env(extra: dict) -> dict:
     return env
 
 
+def _cpu_limit(seconds: float):
+    """``preexec_fn`` giving the child at most ``seconds`` of CPU time."""
+    limit = max(1, math.ceil(seconds))
+
+    def apply() -> None:
+        # SIGXCPU at the soft limit ends the child; the hard limit (SIGKILL) is
+        # only a backstop should it catch the signal.
+        resource.setrlimit(resource.RLIMIT_CPU, (limit, limit + 5))
+
+    return apply
+
+
 def _run_child(cmd: list[str], env: dict, timeout: float) -> tuple[str, dict | None, str]:
-    """Run one measuring process; return (status, parsed JSON line, detail)."""
+    """Run one measuring process; return (status, parsed JSON line, detail).
+
+    The limit is on the child's CPU time, not on wall-clock time: on a shared
+    machine a wall-clock limit would skip an anchor at sizes it finishes within
+    ``timeout`` seconds of its own work.  A wall-clock backstop of
+    ``WALL_FACTOR * timeout`` keeps a starved run bounded.
+    """
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
-                              env=env, cwd=tempfile.gettempdir())
+        proc = subprocess.run(cmd, capture_output=True, text=True,
+                              timeout=WALL_FACTOR * timeout, env=env,
+                              cwd=tempfile.gettempdir(), preexec_fn=_cpu_limit(timeout))
     except subprocess.TimeoutExpired:
+        return "skipped", None, f"wall-clock backstop {WALL_FACTOR * timeout:g} s"
+    if proc.returncode in (-signal.SIGXCPU, -signal.SIGKILL):
         return "skipped", None, ""
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
     if proc.returncode != 0 or not lines:
@@ -121,19 +154,23 @@ def _run_child(cmd: list[str], env: dict, timeout: float) -> tuple[str, dict | N
 
 def _measure(tool: str, n: int, cmd: list[str], env: dict, timeout: float,
              repeat: int) -> Measurement:
-    best = None
+    best = best_cpu = None
     for attempt in range(max(1, repeat)):
         status, data, detail = _run_child(cmd, env, timeout)
         if status != "ok":
-            return Measurement(tool, n, best, status if best is None else "ok", detail)
+            if best is None:
+                return Measurement(tool, n, None, status, detail)
+            break
         if not data.get("verified", False):
             return Measurement(tool, n, None, "WRONG", "; ".join(data.get("problems", []))[:300])
         if data.get("n_states") != 2 * n:
             return Measurement(tool, n, None, "WRONG", f"{data.get('n_states')} states, expected {2 * n}")
         best = data["seconds"] if best is None else min(best, data["seconds"])
+        cpu = data.get("cpu_seconds", data["seconds"])
+        best_cpu = cpu if best_cpu is None else min(best_cpu, cpu)
         if best >= QUICK:
             break
-    return Measurement(tool, n, best)
+    return Measurement(tool, n, best, cpu_seconds=best_cpu)
 
 
 def measure_anchor(anchor: Anchor, n: int, timeout: float = 120.0, repeat: int = 3) -> Measurement:
@@ -148,12 +185,14 @@ def measure_anchor(anchor: Anchor, n: int, timeout: float = 120.0, repeat: int =
 # The hybond child: warm the imports with a 1-stage ladder, time N, check after
 # the clock (hybond's own check multiplies dense sympy matrices: N <= 80 only).
 _HYBOND_CHILD = """
-import json, sys
+import json, sys, time
 sys.path.insert(0, {here!r})
 from bench_derive_hybond import run_hybond
 n = {n}
 run_hybond(1)
+c0 = time.process_time()
 seconds = run_hybond(n)
+cpu = time.process_time() - c0  # includes writing the YAML file (a few ms at N = 1000)
 verified = True
 problems = []
 if n <= 80:
@@ -161,7 +200,7 @@ if n <= 80:
         run_hybond(n, check=True)
     except AssertionError as exc:
         verified, problems = False, [str(exc)]
-print(json.dumps({{"n": n, "seconds": seconds, "n_states": 2 * n,
+print(json.dumps({{"n": n, "seconds": seconds, "cpu_seconds": cpu, "n_states": 2 * n,
                   "verified": verified, "problems": problems}}))
 """
 
@@ -195,31 +234,32 @@ def growth_exponent(points: list[tuple[int, float]]) -> float | None:
     return sum((x - mx) * (y - my) for x, y in pts) / sxx
 
 
-def _ratio(row: dict, anchors: list[Anchor], timeout: float) -> str:
+def _ratio(row: dict, anchors: list[Anchor], timeout: float, cpu: bool = False) -> str:
     hy = row.get("hybond")
     if hy is None or hy.status != "ok":
         return "-"
-    done = [row[a.name].seconds for a in anchors if a.name in row and row[a.name].status == "ok"]
+    done = [row[a.name].value(cpu) for a in anchors if a.name in row and row[a.name].status == "ok"]
     if done:
-        r = min(done) / hy.seconds
+        r = min(done) / hy.value(cpu)
         return f"{r:,.0f}x" if r >= 10 else f"{r:.2g}x"
     beyond = [a for a in anchors if a.name in row and row[a.name].status in ("skipped", "not tried")]
     if beyond:
         # Every anchor ran out of time: the ratio is at least timeout / hybond.
-        return f"> {timeout / hy.seconds:,.0f}x"
+        return f"> {timeout / hy.value(cpu):,.0f}x"
     return "-"
 
 
 def format_table(results: dict[int, dict[str, Measurement]], anchors: list[Anchor],
-                 timeout: float) -> str:
-    """Markdown table of the results (one row per N)."""
+                 timeout: float, cpu: bool = False) -> str:
+    """Markdown table of the results (one row per N): wall-clock seconds, or
+    process CPU seconds with ``cpu=True``."""
     head = ["N", "states", "hybond"] + [a.label for a in anchors] + ["fastest anchor / hybond"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for n, row in results.items():
         cells = [str(n), str(2 * n)]
-        cells.append(row["hybond"].cell(timeout) if "hybond" in row else "-")
-        cells += [row[a.name].cell(timeout) if a.name in row else "-" for a in anchors]
-        cells.append(_ratio(row, anchors, timeout))
+        cells.append(row["hybond"].cell(timeout, cpu) if "hybond" in row else "-")
+        cells += [row[a.name].cell(timeout, cpu) if a.name in row else "-" for a in anchors]
+        cells.append(_ratio(row, anchors, timeout, cpu))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -242,10 +282,12 @@ def run(sizes, anchors, timeout, repeat, with_hybond=True):
                 results[n]["hybond"] = Measurement("hybond", n, status="not available", detail=why)
     for a in anchors:
         tools.append((a.name, lambda n, a=a: measure_anchor(a, n, timeout, repeat)))
-    for name, measure in tools:
-        given_up = False
-        for n in sizes:
-            if given_up:
+    # Size by size, every tool at one size before the next size: the machine is
+    # shared, and a ratio is only meaningful between numbers taken close in time.
+    given_up = set()
+    for n in sizes:
+        for name, measure in tools:
+            if name in given_up:
                 results[n][name] = Measurement(name, n, status="not tried")
                 continue
             t0 = time.perf_counter()
@@ -253,9 +295,10 @@ def run(sizes, anchors, timeout, repeat, with_hybond=True):
             results[n][name] = m
             wall = time.perf_counter() - t0
             shown = m.cell(timeout) + (" s" if m.status == "ok" else "")
-            _progress(f"  {name:<15} N={n:<5} {shown:<24} (wall {wall:.1f} s) {m.detail}")
+            _progress(f"  N={n:<5} {name:<15} {shown:<24} (process wall {wall:.1f} s, "
+                      f"load {os.getloadavg()[0]:.1f}) {m.detail}")
             if m.status != "ok":
-                given_up = True
+                given_up.add(name)
     return results
 
 
@@ -264,7 +307,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sizes", default=",".join(map(str, SIZES)),
                         help="comma-separated ladder sizes N (default %(default)s)")
     parser.add_argument("--timeout", type=float, default=120.0,
-                        help="seconds per measuring process (default %(default)s)")
+                        help="CPU seconds per measuring process (default %(default)s)")
     parser.add_argument("--anchors", default=",".join(a.name for a in ANCHORS),
                         help="comma-separated anchors to run, or 'none' (default: all)")
     parser.add_argument("--repeat", type=int, default=3,
@@ -283,17 +326,26 @@ def main(argv: list[str] | None = None) -> int:
     _progress(f"RLC ladder, N = {sizes}, timeout {args.timeout:g} s, load {os.getloadavg()[0]:.2f}")
     results = run(sizes, anchors, args.timeout, args.repeat, with_hybond=not args.no_hybond)
 
-    print("RLC ladder: build (hybond: load YAML) + derive state equations, seconds, "
+    print("RLC ladder: build (hybond: load YAML) + derive state equations, "
           "each in a fresh process, best configuration of each anchor")
     print()
-    print(format_table(results, anchors, args.timeout))
-    hy = [(n, row["hybond"].seconds) for n, row in results.items()
-          if "hybond" in row and row["hybond"].status == "ok"]
-    k = growth_exponent(hy)
+    print("Wall-clock seconds:")
     print()
-    if k is not None:
-        print(f"hybond growth exponent (least squares, log t vs log N, N = "
-              f"{', '.join(str(n) for n, _ in hy)}): {k:.2f}  (1 = linear)")
+    print(format_table(results, anchors, args.timeout))
+    print()
+    print("Process CPU seconds (less sensitive to the other load on a shared machine):")
+    print()
+    print(format_table(results, anchors, args.timeout, cpu=True))
+    print()
+    for cpu, what in ((False, "wall"), (True, "CPU")):
+        hy = [(n, row["hybond"].value(cpu)) for n, row in results.items()
+              if "hybond" in row and row["hybond"].status == "ok"]
+        k = growth_exponent(hy)
+        if k is not None:
+            tail = growth_exponent(hy[-2:]) if len(hy) > 2 else None
+            extra = f"; N = {hy[-2][0]} -> {hy[-1][0]}: {tail:.2f}" if tail is not None else ""
+            print(f"hybond growth exponent, {what} time (least squares of log t on log N, "
+                  f"N = {', '.join(str(n) for n, _ in hy)}): {k:.2f}{extra}  (1 = linear)")
     problems = [m for row in results.values() for m in row.values()
                 if m.status in ("WRONG", "failed")]
     for m in problems:

@@ -82,8 +82,8 @@ def run(build_and_derive, argv=None):
 
     ``build_and_derive(n)`` builds the ladder with the anchor's API, derives its
     state equations and returns ``{state name: rhs}``.  Prints one JSON object:
-    ``{"seconds", "n_states", "n", "verified", "problems"}``; with ``--show`` the
-    equations too.  ``seconds`` covers build + derive only (not the imports, not
+    ``{"seconds", "cpu_seconds", "n_states", "n", "verified", "problems"}``
+    (wall-clock and process CPU time); with ``--show`` the equations too.  ``seconds`` covers build + derive only (not the imports, not
     the 1-stage warm-up, not the check).
     """
     argv = sys.argv[1:] if argv is None else argv
@@ -93,15 +93,16 @@ def run(build_and_derive, argv=None):
     # A 1-stage ladder first loads the modules the anchor imports lazily, so the
     # clock measures derivation, as it does for hybond (bench_derive.py).
     build_and_derive(1)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     eqs = build_and_derive(n)
-    seconds = time.perf_counter() - t0
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     # The check's expand() is cheap next to a derivation but not free at
     # N = 1000; it is still worth it: a wrong anchor result is a wrong benchmark.
     problems = check(n, eqs)
     result = {
         "n": n,
         "seconds": seconds,
+        "cpu_seconds": cpu,
         "n_states": len(eqs),
         "verified": not problems,
         "problems": problems,
