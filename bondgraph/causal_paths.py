@@ -36,6 +36,8 @@ __all__ = ["CausalGraph"]
 
 # Elements whose outputs are not computed algebraically from other bonds.
 _ORIGINS = frozenset({"Se", "Sf", "MSe", "MSf", "C", "I"})
+# Elements that relate their bonds' variables algebraically.
+_ALGEBRAIC = frozenset({"0", "1", "R", "TF", "GY"})
 
 
 class CausalGraph:
@@ -62,7 +64,8 @@ class CausalGraph:
         self.adj = adj
         for n, bonds in enumerate(inc):
             kind = types[n]
-            if off[n] or not bonds or any(st[b] < 0 for b in bonds):
+            # Every bond in ``inc`` has its stroke once SCAP has run (step 4).
+            if kind not in _ALGEBRAIC or off[n] or not bonds:
                 continue
             if kind == "0" or kind == "1":
                 strong = [b for b in bonds if (st[b] == n) == (kind == "0")]
@@ -102,46 +105,52 @@ class CausalGraph:
         """Strongly connected components of more than one node (Tarjan, iterative)."""
         adj = self.adj
         n = len(adj)
-        index = [-1] * n
+        index = [0] * n              # 0: not visited yet; visit numbers start at 1
         low = [0] * n
         on_stack = [False] * n
         stack: list[int] = []
         out: list[list[int]] = []
-        counter = 0
+        counter = 1
         for root in range(n):
-            if index[root] >= 0 or not adj[root]:
+            if index[root] or not adj[root]:
                 continue
             index[root] = low[root] = counter
             counter += 1
             stack.append(root)
             on_stack[root] = True
-            frames = [(root, iter(adj[root]))]
-            while frames:
-                v, it = frames[-1]
-                for w in it:
-                    if index[w] < 0:
+            # The recursion as two parallel stacks: node and next-edge position.
+            call, pos = [root], [0]
+            while call:
+                v = call[-1]
+                i = pos[-1]
+                nbrs = adj[v]
+                if i < len(nbrs):
+                    w = nbrs[i]
+                    pos[-1] = i + 1
+                    if not index[w]:
                         index[w] = low[w] = counter
                         counter += 1
                         stack.append(w)
                         on_stack[w] = True
-                        frames.append((w, iter(adj[w])))
-                        break
-                    if on_stack[w] and index[w] < low[v]:
+                        call.append(w)
+                        pos.append(0)
+                    elif on_stack[w] and index[w] < low[v]:
                         low[v] = index[w]
-                else:
-                    frames.pop()
-                    if frames and low[v] < low[frames[-1][0]]:
-                        low[frames[-1][0]] = low[v]
-                    if low[v] == index[v]:
-                        comp = []
-                        while True:
-                            w = stack.pop()
-                            on_stack[w] = False
-                            comp.append(w)
-                            if w == v:
-                                break
-                        if len(comp) > 1:
-                            out.append(comp)
+                    continue
+                call.pop()
+                pos.pop()
+                if call and low[v] < low[call[-1]]:
+                    low[call[-1]] = low[v]
+                if low[v] == index[v]:
+                    k = len(stack) - 1
+                    while stack[k] != v:
+                        k -= 1
+                    comp = stack[k:]
+                    del stack[k:]
+                    for w in comp:
+                        on_stack[w] = False
+                    if len(comp) > 1:
+                        out.append(comp)
         return out
 
     def algebraic_loops(self) -> list[tuple[list[int], list[int]]]:
@@ -166,19 +175,19 @@ class CausalGraph:
         """
         st = self.st
         start = 2 * bond + (0 if st[bond] == element else 1)
-        radj: dict[int, list[int]] | None = getattr(self, "_radj", None)
+        radj: list[list[int]] | None = getattr(self, "_radj", None)
         if radj is None:
-            radj = {}
+            radj = [[] for _ in self.adj]
             for u, vs in enumerate(self.adj):
                 for v in vs:
-                    radj.setdefault(v, []).append(u)
+                    radj[v].append(u)
             self._radj = radj
         seen = {start}
         todo = [start]
         found = set()
         while todo:
             v = todo.pop()
-            preds = radj.get(v)
+            preds = radj[v]
             if preds:
                 for u in preds:
                     if u not in seen:

@@ -47,6 +47,8 @@ W. Borutzky, *Bond Graph Methodology*, Springer, 2010, ch. 2 and 6.
 """
 from __future__ import annotations
 
+import gc
+
 from .causal_paths import CausalGraph
 from .causality_result import AlgebraicLoop, CausalityResult, Diagnostic
 from .errors import Location
@@ -70,6 +72,7 @@ CODES: dict[str, tuple[str, str]] = {
 
 # Constraint kinds of an element over its (non-detector) bonds.
 _FREE, _ONE_AT, _ONE_AWAY, _EQUAL, _ALL_AT, _ALL_AWAY = range(6)
+_ONE_PORTS = frozenset({"C", "I", "R", "Se", "Sf", "MSe", "MSf"})
 _RULE = {"0": _ONE_AT, "1": _ONE_AWAY, "TF": _ONE_AT, "GY": _EQUAL,
          "Se": _ALL_AWAY, "MSe": _ALL_AWAY, "Sf": _ALL_AT, "MSf": _ALL_AT}
 
@@ -250,6 +253,19 @@ def assign_causality(model: BondGraph, mode: str | None = None) -> CausalityResu
     """
     name = model.resolve_mode(mode)
     off = model.off_junctions(name)
+    # The work allocates many small lists; with a large model alive (sympy
+    # values), each generational collection they trigger walks all of it and
+    # costs more than SCAP itself. Nothing here creates reference cycles.
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return _assign(model, name, off)
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _assign(model: BondGraph, name: str, off: frozenset[str]) -> CausalityResult:
     s = _Scap(model, off)
     s.run()
     names = s.names
@@ -262,20 +278,22 @@ def assign_causality(model: BondGraph, mode: str | None = None) -> CausalityResu
     for n, kind in enumerate(s.types):
         if kind in ("C", "I") and len(s.inc[n]) == 1 and s.st[s.inc[n][0]] >= 0:
             integral = (s.st[s.inc[n][0]] == n) == (kind == "I")
-            (states if integral else derivative).append(names[n])
+            (states if integral else derivative).append(n)
     diagnostics = _check(s)
     loops: list[AlgebraicLoop] = []
     if s.arbitrary or derivative:
         graph = CausalGraph(s.inc, s.st, s.types, s.off, s.tail, s.head)
         if s.arbitrary:
-            loops = [AlgebraicLoop(tuple(names[n] for n in rs),
-                                   tuple(model.bonds[b].name for b in bs))
-                     for rs, bs in graph.algebraic_loops()]
-            diagnostics += [_loop_diagnostic(s, lp) for lp in loops]
-        for d in derivative:
-            deps = graph.dependencies(s.inc[s.names.index(d)][0], s.names.index(d))
-            diagnostics.append(_derivative_diagnostic(s, s.names.index(d), deps))
-    return CausalityResult(mode=name, strokes=strokes, states=states, derivative=derivative,
+            for rs, bs in graph.algebraic_loops():
+                loop = AlgebraicLoop(tuple(names[n] for n in rs),
+                                     tuple(model.bonds[b].name for b in bs))
+                loops.append(loop)
+                diagnostics.append(_loop_diagnostic(s, loop, rs, bs))
+        for n in derivative:
+            deps = graph.dependencies(s.inc[n][0], n)
+            diagnostics.append(_derivative_diagnostic(s, n, deps))
+    return CausalityResult(mode=name, strokes=strokes, states=[names[n] for n in states],
+                           derivative=[names[n] for n in derivative],
                            algebraic_loops=loops, diagnostics=diagnostics, off=off)
 
 
@@ -340,9 +358,29 @@ def _describe(s: _Scap, b: int, n: int) -> tuple[str, int, list[int]]:
 
 def _check(s: _Scap) -> list[Diagnostic]:
     out: list[Diagnostic] = []
+    n_at, n_away, types, inc = s.n_at, s.n_away, s.types, s.inc
     for n, r in enumerate(s.rule):
-        kind, bonds = s.types[n], s.inc[n]
-        if kind in ("C", "I", "R", "Se", "Sf", "MSe", "MSf") and len(bonds) != 1:
+        kind, bonds = types[n], inc[n]
+        k = len(bonds)
+        # Fast path from the counts: the element is fine, nothing to say.
+        if r == _FREE:
+            if kind not in _ONE_PORTS or k == 1:
+                continue
+        elif r == _ONE_AT:
+            if n_at[n] == 1 and n_away[n] == k - 1 and (kind == "0" or k == 2):
+                continue
+        elif r == _ONE_AWAY:
+            if n_away[n] == 1 and n_at[n] == k - 1:
+                continue
+        elif r == _EQUAL:
+            if k == 2 and n_at[n] != 1:
+                continue
+        elif r == _ALL_AT:
+            if n_at[n] == k and (k == 1 or kind in ("0", "1")):
+                continue
+        elif n_away[n] == k and (k == 1 or kind in ("0", "1")):
+            continue
+        if kind in _ONE_PORTS and k != 1:
             out.append(_diag(s, "C108", f"{_label(s, n)} has {len(bonds)} bonds; a one-port "
                              "element takes exactly one", [n], bonds,
                              "connect it with exactly one bond to a junction"))
@@ -435,18 +473,23 @@ def _check_junction(s: _Scap, n: int, r: int) -> list[Diagnostic]:
                   [v for o in setters for v in o[2]], strong, hint)]
 
 
-def _loop_diagnostic(s: _Scap, loop: AlgebraicLoop) -> Diagnostic:
-    idx = {n: i for i, n in enumerate(s.names)}
-    elements = [idx[r] for r in loop.resistors]
-    bonds = [s.model.bond(b).index for b in loop.bonds]
+def _few(items, limit: int = 8) -> str:
+    """``a, b, c`` or, for long lists, ``a, b, ... (120 in all)`` (one-line messages)."""
+    items = list(items)
+    if len(items) <= limit:
+        return ", ".join(items)
+    return ", ".join(items[:limit - 1]) + f", ... ({len(items)} in all)"
+
+
+def _loop_diagnostic(s: _Scap, loop: AlgebraicLoop, elements: list[int],
+                     bonds: list[int]) -> Diagnostic:
     if not elements:
         # A loop of the junction structure alone: point at the first bond's tail.
         elements = [s.tail[bonds[0]]]
-        msg = (f"algebraic loop in the junction structure through bonds "
-               f"{', '.join(loop.bonds)}")
+        msg = f"algebraic loop in the junction structure through bonds {_few(loop.bonds)}"
     else:
-        msg = (f"algebraic loop through {', '.join('R:' + r for r in loop.resistors)} "
-               f"(bonds {', '.join(loop.bonds)}): their equations must be solved together")
+        msg = (f"algebraic loop through {_few(['R:' + r for r in loop.resistors])} "
+               f"(bonds {_few(loop.bonds)}): their equations must be solved together")
     return Diagnostic("C202", "warning", msg, tuple(s.names[n] for n in elements),
                       loop.bonds, None, _loc(s, elements[0]),
                       "usually harmless (solved symbolically); to remove it add a small "

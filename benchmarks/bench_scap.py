@@ -1,0 +1,149 @@
+"""SCAP benchmark: causality of chains and ladders of 10^3 to 10^5 elements.
+
+Run::
+
+    python benchmarks/bench_scap.py [--sizes 1000,10000,100000] [--repeat 3]
+
+Families (built in memory, so only :func:`bondgraph.assign_causality` is timed):
+
+``chain``
+    ``Se``, then stages ``1[I, R] -> TF -> 1[I, R] -> GY -> 0[C, R]`` joined in
+    series: the two-ports pass and turn causality along the whole chain; the
+    I behind each TF and the C behind each GY end in derivative causality (two
+    storage elements in three), so the dependency search runs too.
+``ladder``
+    The RLC ladder ``Se``, then ``1[I, R] -> 0[C]`` stages: all integral, the
+    common case.
+``r-ladder``
+    A resistive ladder ``Se``, then ``1[R] -> 0[R]`` stages: every R is
+    assigned arbitrarily and the whole ladder is one algebraic loop, so the
+    strongly connected component search runs over every bond.
+
+Prints one table: elements, bonds, best wall and best CPU time, CPU
+microseconds per bond, the per-bond ratio to the smallest size (1.0 = linear)
+and the growth exponent (least-squares slope of log t over log bonds). The
+brief's bound: 10^5 bonds under 2 s. Ratios and the bound use CPU time
+(``time.process_time``) because the machine is shared: on a loaded machine the
+wall time measures the other processes too.
+"""
+from __future__ import annotations
+
+import argparse
+import gc
+import math
+import sys
+import time
+
+from bondgraph import BondGraph, Element, assign_causality
+from bondgraph.model import make_bonds
+
+__all__ = ["chain", "ladder", "r_ladder", "FAMILIES", "measure", "main"]
+
+
+def _build(elements: list[tuple[str, str]], pairs: list[tuple[str, str]]) -> BondGraph:
+    return BondGraph("bench", [Element(n, t) for n, t in elements], make_bonds(pairs))
+
+
+def chain(n_elements: int) -> BondGraph:
+    """Series chain through TF and GY (about ``n_elements`` elements)."""
+    els, pairs = [("U", "Se")], []
+    prev, k = "U", 0
+    while len(els) < n_elements:
+        a, t, b, g, c = f"a{k}", f"t{k}", f"b{k}", f"g{k}", f"c{k}"
+        els += [(a, "1"), (f"Ia{k}", "I"), (f"Ra{k}", "R"), (t, "TF"), (b, "1"),
+                (f"Ib{k}", "I"), (f"Rb{k}", "R"), (g, "GY"), (c, "0"), (f"Cc{k}", "C"),
+                (f"Rc{k}", "R")]
+        pairs += [(prev, a), (a, f"Ia{k}"), (a, f"Ra{k}"), (a, t), (t, b), (b, f"Ib{k}"),
+                  (b, f"Rb{k}"), (b, g), (g, c), (c, f"Cc{k}"), (c, f"Rc{k}")]
+        prev, k = c, k + 1
+    return _build(els, pairs)
+
+
+def ladder(n_elements: int) -> BondGraph:
+    """RLC ladder ``Se, (1[I, R] -> 0[C])*``."""
+    els, pairs = [("U", "Se")], []
+    prev, k = "U", 0
+    while len(els) < n_elements:
+        a, c = f"s{k}", f"p{k}"
+        els += [(a, "1"), (f"L{k}", "I"), (f"R{k}", "R"), (c, "0"), (f"C{k}", "C")]
+        pairs += [(prev, a), (a, f"L{k}"), (a, f"R{k}"), (a, c), (c, f"C{k}")]
+        prev, k = c, k + 1
+    return _build(els, pairs)
+
+
+def r_ladder(n_elements: int) -> BondGraph:
+    """Resistive ladder ``Se, (1[R] -> 0[R])*``: one algebraic loop."""
+    els, pairs = [("U", "Se")], []
+    prev, k = "U", 0
+    while len(els) < n_elements:
+        a, c = f"s{k}", f"p{k}"
+        els += [(a, "1"), (f"Rs{k}", "R"), (c, "0"), (f"Rp{k}", "R")]
+        pairs += [(prev, a), (a, f"Rs{k}"), (a, c), (c, f"Rp{k}")]
+        prev, k = c, k + 1
+    return _build(els, pairs)
+
+
+FAMILIES = {"chain": chain, "ladder": ladder, "r-ladder": r_ladder}
+
+
+def measure(model: BondGraph, repeat: int = 3) -> tuple[float, float]:
+    """Best wall and best CPU time of ``assign_causality(model)`` over ``repeat`` runs, s."""
+    wall = cpu = math.inf
+    for _ in range(repeat):
+        gc.collect()
+        t0, c0 = time.perf_counter(), time.process_time()
+        assign_causality(model)
+        wall = min(wall, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    return wall, cpu
+
+
+def _slope(xs: list[float], ys: list[float]) -> float:
+    lx, ly = [math.log(x) for x in xs], [math.log(y) for y in ys]
+    mx, my = sum(lx) / len(lx), sum(ly) / len(ly)
+    den = sum((x - mx) ** 2 for x in lx)
+    return sum((x - mx) * (y - my) for x, y in zip(lx, ly)) / den if den else float("nan")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="1000,10000,100000",
+                    help="element counts, comma-separated (default 1000,10000,100000)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per size, best kept")
+    ap.add_argument("--families", default=",".join(FAMILIES))
+    args = ap.parse_args(argv)
+    sizes = [int(s) for s in args.sizes.split(",")]
+    print(f"{'family':9} {'elements':>9} {'bonds':>9} {'wall [s]':>9} {'cpu [s]':>8} "
+          f"{'us/bond':>8} {'ratio':>6}  notes")
+    worst_1e5 = worst_wall = 0.0
+    for fam in args.families.split(","):
+        per_bond0, xs, ys = None, [], []
+        for n in sizes:
+            model = FAMILIES[fam](n)
+            r = assign_causality(model)
+            wall, t = measure(model, args.repeat)
+            nb = len(model.bonds)
+            per_bond = t / nb
+            per_bond0 = per_bond0 or per_bond
+            xs.append(nb)
+            ys.append(t)
+            if nb >= 100_000:
+                worst_1e5 = max(worst_1e5, t * 100_000 / nb)
+                worst_wall = max(worst_wall, wall * 100_000 / nb)
+            notes = (f"{len(r.states)} states, {len(r.derivative)} derivative, "
+                     f"{len(r.algebraic_loops)} loop(s), "
+                     f"{sum(d.severity == 'error' for d in r.diagnostics)} errors")
+            print(f"{fam:9} {len(model.elements):9d} {nb:9d} {wall:9.3f} {t:8.3f} "
+                  f"{per_bond * 1e6:8.2f} {per_bond / per_bond0:6.2f}  {notes}")
+        if len(xs) > 1:
+            print(f"{fam:9} growth exponent (log t / log bonds): {_slope(xs, ys):.2f}")
+    if worst_1e5:
+        verdict = "ok" if worst_1e5 < 2.0 else "TOO SLOW"
+        print(f"10^5 bonds, worst family: {worst_1e5:.3f} s CPU, {worst_wall:.3f} s wall "
+              f"(bound 2 s): {verdict}")
+        return 0 if worst_1e5 < 2.0 else 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
