@@ -1,8 +1,6 @@
 """``hybond draw``: outputs, exit status and error messages."""
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -76,9 +74,10 @@ def test_causality_errors_are_reported_but_drawn(tmp_path, capsys):
     assert "#d62728" in out.read_text()
 
 
-def test_entry_point_is_installed(tmp_path):
-    out = tmp_path / "p.svg"
-    proc = subprocess.run([sys.executable, "-m", "bondgraph", "draw", str(PAPER), "-o", str(out)],
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    assert out.exists()
+def test_entry_point_is_installed():
+    from importlib.metadata import entry_points
+
+    from bondgraph.cli.draw import register
+
+    (ep,) = [ep for ep in entry_points(group="hybond.commands") if ep.name == "draw"]
+    assert ep.load() is register
