@@ -227,8 +227,14 @@ class ObserverBank:
         return self._blocks[key]
 
     # ------------------------------------------------------------------
-    def prepare(self, t, u, y) -> tuple[np.ndarray, float, np.ndarray]:
-        """Check and stack the data: ``(t, dt, w)`` with ``w = [u, y]`` of shape ``(N, p+m)``."""
+    def prepare(self, t, u, y) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+        """Check and stack the data: ``(t, dt, w, missing)``.
+
+        ``w = [u, y]`` has shape ``(N, p+m)``. A NaN measurement (a sensor
+        dropout) is replaced by the last valid value of that output (0 before
+        the first) and flagged in ``missing`` ``(N, m)``: the decision rules
+        treat a missing sample as one no mode explains.
+        """
         t = np.asarray(t, dtype=float).reshape(-1)
         N = t.size
         if N < 2:
@@ -251,9 +257,14 @@ class ObserverBank:
         if y.shape != (N, m):
             raise BankError(f"y must have shape ({N}, {m}) (outputs {', '.join(self.output_names)}), "
                             f"got {y.shape}")
-        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(y))):
-            raise BankError("u and y must be finite (NaN or inf found)")
-        return t, dt, np.hstack([u, y])
+        if not np.all(np.isfinite(u)):
+            raise BankError("u must be finite (NaN or inf found in the inputs)")
+        if np.any(np.isinf(y)):
+            raise BankError("y must not hold inf (NaN marks a missing sample)")
+        missing = np.isnan(y)
+        if missing.any():
+            y = _hold_last(y, missing)
+        return t, dt, np.hstack([u, y]), missing
 
     def initial_states(self, x0=None) -> np.ndarray:
         """Stacked initial observer states: ``x0`` (n,) for every observer, zeros by default."""
@@ -271,7 +282,7 @@ class ObserverBank:
 
     def residuals(self, t, u, y, x0=None) -> np.ndarray:
         """Residuals ``(N, M, m)`` of the free-running bank (no resets: the paper's bank)."""
-        t, dt, w = self.prepare(t, u, y)
+        t, dt, w, _ = self.prepare(t, u, y)
         r, _ = self.blocks(dt).run(self.initial_states(x0), w)
         return self.to_grid(r)
 
@@ -313,11 +324,11 @@ class ObserverBank:
         from .engine import run_default, run_paper
 
         T = self._thresholds(thresholds)
-        t, dt, w = self.prepare(t, u, y)
+        t, dt, w, missing = self.prepare(t, u, y)
         if method == "paper":
-            return run_paper(self, t, dt, w, T, x0)
+            return run_paper(self, t, dt, w, T, x0, missing)
         if method == "default":
-            return run_default(self, t, dt, w, T, x0, mode0, options)
+            return run_default(self, t, dt, w, T, x0, mode0, options, missing)
         raise BankError(f"method must be 'default' or 'paper', got {method!r}")
 
     def stream(self, dt: float, thresholds=None, method: str = "default", *, t0: float = 0.0,
@@ -328,3 +339,12 @@ class ObserverBank:
         if method not in ("default", "paper"):
             raise BankError(f"method must be 'default' or 'paper', got {method!r}")
         return Stream(self, float(dt), self._thresholds(thresholds), method, t0, x0, mode0, options)
+
+
+def _hold_last(y: np.ndarray, missing: np.ndarray) -> np.ndarray:
+    N = y.shape[0]
+    idx = np.where(~missing, np.arange(N)[:, None], -1)
+    idx = np.maximum.accumulate(idx, axis=0)
+    out = np.take_along_axis(np.nan_to_num(y), np.maximum(idx, 0), axis=0)
+    out[idx < 0] = 0.0
+    return out

@@ -20,12 +20,16 @@ Per sample ``k``, with ``z_ij = |r_ij| / T_ij`` (normalised residuals):
    hypothesis is the sum of squared normalised residuals of the healthy
    outputs (``a``'s before ``s``, ``b``'s after); the best one is accepted
    when it costs less than ``gain`` (0.25) times staying in ``a`` and ``b``
-   explains the current sample. On a switch the observers of ``b`` take the
+   explains the current sample (or, in noise, when the cost decreases by
+   more than ``strong_evidence``). On a switch the observers of ``b`` take the
    rerun states and every other mode's observers are reset to them, so no
    stale observer carries a switching transient into the residuals.
    A sensor fault is never taken for a switch: it affects the observers of
    every mode alike, so no hypothesis explains it.
-3. **Automaton prior** (when known): the initial mode; a switch the automaton
+3. **Automaton prior** (when known): the initial mode; the switch test also
+   runs at every sample where a guard leaving the active mode nearly holds
+   on the measured outputs (relaxed by ``guard_tolerance``), so a switch the
+   automaton announces is confirmed as soon as the residuals allow; a switch the automaton
    does not allow, or whose guard (relaxed by ``guard_tolerance``, 2 % of its
    constants) held nowhere in the window, is reported as a discrete fault
    (``unexpected-switch``); a guard holding clearly (tightened by the same
@@ -57,6 +61,8 @@ from .result import DiagnosisResult, DiscreteFault, Switch
 __all__ = ["Options", "Stream", "run_default", "run_paper"]
 
 CHUNK = 8192
+#: While a guard nearly holds, the switch test runs on every n-th sample only.
+GUARD_TEST_EVERY = 4
 
 
 @dataclass(frozen=True)
@@ -78,6 +84,10 @@ class Options:
     evidence : float
         Minimum decrease of the cost (sum of squared normalised residuals)
         for a switch, besides the ratio ``gain``.
+    strong_evidence : float
+        A decrease of the cost that accepts a switch whatever the ratio (in
+        noise, where both costs carry the same noise energy and the ratio
+        stays near 1).
     lookback : float
         Rewind window (s) of the switching-time search.
     gain : float
@@ -94,6 +104,7 @@ class Options:
     evidence: float = 0.1
     lookback: float = 0.05
     gain: float = 0.5
+    strong_evidence: float = 4.0
     guard_tolerance: float = 0.02
     missed_after: float = 0.1
 
@@ -137,10 +148,11 @@ class _Core:
         self.faults: list = []
 
     # -- guards ---------------------------------------------------------
-    def clear_rows(self, Y: np.ndarray) -> np.ndarray:
+    def guard_rows(self, Y: np.ndarray) -> np.ndarray:
+        """``(L, 2 n_tr)`` bool: each guard tightened (clearly true), then relaxed (near)."""
         if not self.n_tr:
             return np.zeros((Y.shape[0], 0), dtype=bool)
-        return np.column_stack([f(Y) for f in self.guards.clear])
+        return np.column_stack([f(Y) for f in self.guards.clear + self.guards.near])
 
     def _from_a(self) -> np.ndarray:
         mask = np.zeros(self.n_tr, dtype=bool)
@@ -157,14 +169,14 @@ class _Core:
     def _ema_rows(self, rn: np.ndarray) -> np.ndarray:
         """Exponential average of normalised residual rows ``rn`` (L, m), from ``self.ema``."""
         al = self.opts.smoothing
-        x = np.nan_to_num(rn)
+        x = np.nan_to_num(rn, posinf=0.0, neginf=0.0)
         return lfilter([al], [1.0, -(1.0 - al)], x, axis=0, zi=((1.0 - al) * self.ema)[None])[0]
 
-    def fast_forward(self, r: np.ndarray, clear: np.ndarray, alarms_out: np.ndarray,
+    def fast_forward(self, k0: int, r: np.ndarray, clear: np.ndarray, alarms_out: np.ndarray,
                      est_out: np.ndarray) -> int | None:
         """Apply the rules to rows of the normalised residuals ``r`` (signed,
-        ``(L, M, m)``) that need no decision; return the offset of the first row
-        that does (None if none)."""
+        ``(L, M, m)``, first row = sample ``k0``) that need no decision; return
+        the offset of the first row that does (None if none)."""
         z = np.abs(r)
         L = z.shape[0]
         P = self.opts.persistence
@@ -187,13 +199,16 @@ class _Core:
             with np.errstate(invalid="ignore"):
                 hi = np.abs(ema) > self.opts.trigger
             hrun = _runlength(hi, self.hrun)
-            trig = hi & (hrun <= self.H) & healthy[None]
+            trig = (hi & (hrun <= self.H) & healthy[None]).any(axis=1)
+            if self.n_tr:
+                every = (np.arange(k0, k0 + L) % GUARD_TEST_EVERY) == 0
+                trig |= (clear[:, self.n_tr:] & self._from_a()[None]).any(axis=1) & every
             if trig.any():
-                cand.append(int(np.flatnonzero(trig.any(axis=1))[0]))
+                cand.append(int(np.flatnonzero(trig)[0]))
         from_a = self._from_a()
         runs = None
         if self.n_tr:
-            runs = _runlength(clear & from_a[None], self.runs)
+            runs = _runlength(clear[:, :self.n_tr] & from_a[None], self.runs)
             runs[:, ~from_a] = 0
             hit = (runs == self.W) & from_a[None]
             if hit.any():
@@ -252,16 +267,20 @@ class _Core:
                 self._enter(b, k)
         else:
             al = o.smoothing
-            self.ema = al * np.nan_to_num(rn[self.a]) + (1.0 - al) * self.ema
+            self.ema = (al * np.nan_to_num(rn[self.a], posinf=0.0, neginf=0.0)
+                        + (1.0 - al) * self.ema)
             with np.errstate(invalid="ignore"):
                 hi = np.abs(self.ema) > o.trigger
             self.hrun = np.where(hi, self.hrun + 1, 0)
             trig = hi & (self.hrun <= self.H) & healthy
+            if (self.n_tr and k % GUARD_TEST_EVERY == 0
+                    and (clear[self.n_tr:] & self._from_a()).any()):
+                trig = np.ones_like(trig)
             if trig.any():
                 new_states = self._hypothesis(k, t, healthy, window)
         if self.n_tr:
             from_a = self._from_a()
-            self.runs = np.where(clear & from_a, self.runs + 1, 0)
+            self.runs = np.where(clear[:self.n_tr] & from_a, self.runs + 1, 0)
             for n in np.flatnonzero((self.runs == self.W) & from_a):
                 src, dst = self.guards.edges[n]
                 self.faults.append(DiscreteFault(
@@ -288,7 +307,29 @@ class _Core:
                     X[idx[c, j]] = X[idx[b, j]]
         return X
 
+    def _hp(self) -> np.ndarray:
+        """``h_o Phi_o^d`` for every observer and ``d = 0 .. H`` (cached)."""
+        if getattr(self, "_hp_cache", None) is None:
+            B = self.blocks
+            out = np.empty((B.n_blocks, self.H + 1, B.n))
+            v = B.h.copy()
+            for d in range(self.H + 1):
+                out[:, d] = v
+                v = np.einsum("on,onm->om", v, B.Phi)
+            self._hp_cache = out
+        return self._hp_cache
+
     def _hypothesis(self, k, t, healthy, window):
+        """Test "switched to b at s" for every other mode b and sample s of the window.
+
+        Notes
+        -----
+        With ``g[l] = Ga w[l] + Gb w[l+1]``, observer ``b`` restarted at ``s``
+        from ``a``'s state ``X_a[s]`` has, for ``tau >= s``, the residual
+        ``r_b[s, tau] = h Phi^(tau-s) X_a[s] + sum_{l=s}^{tau-1} h Phi^(tau-1-l)
+        g[l] + j w[tau]``: one (L, L) array per observer from the powers
+        ``h Phi^d``, a reversed cumulative sum for the convolution, no loop.
+        """
         o, bank, B = self.opts, self.bank, self.blocks
         a = self.a
         k0 = max(k - self.H, self.last_reset)
@@ -305,36 +346,50 @@ class _Core:
         za2 = ((ra / self.T[a, ja]) ** 2).sum(axis=1)
         stay = za2.sum()
         prefix = np.concatenate([[0.0], np.cumsum(za2)])
+        hp = self._hp()
+        tau = np.arange(L)
+        D = tau[None, :] - tau[:, None]                     # D[s, tau] = tau - s
+        valid = D >= 0
+        Dg = D - 1                                          # tau - 1 - l, as D[l, tau] - 1
         best = None
         for b in range(self.M):
             ob = bank.index[b]
             if b == a or np.any(ob[ja] < 0):
                 continue
-            sel = np.flatnonzero((oa >= 0) & (ob >= 0))
-            cost_cols = np.isin(sel, ja)
-            obs = ob[sel]
-            Phi, Ga, Gb, h, jv = B.Phi[obs], B.Ga[obs], B.Gb[obs], B.h[obs], B.j[obs]
-            Tb = self.T[b, sel]
-            C = np.zeros((L, len(sel), self.bank.n_states))
             cost = prefix[:L].copy()
-            for tau in range(L):
-                if tau:
-                    C[:tau] = (np.einsum("onm,som->son", Phi, C[:tau])
-                               + (Ga @ ww[tau - 1])[None] + (Gb @ ww[tau])[None])
-                C[tau] = Xw[tau, oa[sel]]
-                rb = np.einsum("son,on->so", C[:tau + 1], h) + (jv @ ww[tau])[None]
-                zb = np.abs(rb) / Tb[None]
-                cost[:tau + 1] += (zb[:, cost_cols] ** 2).sum(axis=1)
+            zlast = np.zeros(L)
+            for j in ja:
+                ob_j, oa_j = ob[j], oa[j]
+                g = ww[:-1] @ B.Ga[ob_j].T + ww[1:] @ B.Gb[ob_j].T        # (L-1, n)
+                P = hp[ob_j]                                             # (H+1, n)
+                free = np.where(valid, np.einsum("sdn,sn->sd", P[np.clip(D, 0, None)],
+                                                 Xw[:, oa_j]), 0.0)      # (s, tau)
+                Gm = np.zeros((L, L))
+                if L > 1:
+                    Gm[:-1] = np.where(Dg[:-1] >= 0, np.einsum("ldn,ln->ld",
+                                       P[np.clip(Dg[:-1], 0, None)], g), 0.0)
+                S = np.cumsum(Gm[::-1], axis=0)[::-1]                    # sum over l >= s
+                rb = free + S + (ww @ B.j[ob_j])[None, :]
+                zb2 = np.where(valid, (rb / self.T[b, j]) ** 2, 0.0)
+                cost += zb2.sum(axis=1)
+                zlast = np.maximum(zlast, zb2[:, -1])
             s = int(np.argmin(cost))
-            if (cost[s] < o.gain * stay and stay - cost[s] > o.evidence
-                    and np.all(zb[s, cost_cols] <= 1.0)):
+            gain = stay - cost[s]
+            fast = cost[s] < o.gain * stay and gain > o.evidence
+            if (fast or gain > o.strong_evidence) and zlast[s] <= 1.0:
                 if best is None or cost[s] < best[0]:
-                    best = (cost[s], b, s, C[s].copy(), obs)
+                    best = (cost[s], b, s)
         if best is None:
             return None
-        _, b, s, Cs, obs = best
+        _, b, s = best
         X = Xw[-1].copy()
-        X[obs] = Cs
+        sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
+        obs = bank.index[b, sel]
+        C = Xw[s, oa[sel]].copy()
+        for tau_ in range(s + 1, L):
+            C = (np.einsum("onm,om->on", B.Phi[obs], C) + B.Ga[obs] @ ww[tau_ - 1]
+                 + B.Gb[obs] @ ww[tau_])
+        X[obs] = C
         X = self._reset_others(X, b)
         self.switches.append(Switch(float(t[k]), float(t[k0 + s]), bank.mode_names[a],
                                     bank.mode_names[b]))
@@ -360,8 +415,9 @@ class _Core:
                 f"not hold on the measured outputs"))
 
 
-def _result(bank, t, R, T, alarms, est, core, method):
-    sig = sensor_signatures(R, T)
+def _result(bank, t, R, T, alarms, est, core, method, sig=None):
+    if sig is None:
+        sig = sensor_signatures(R, T)
     names = bank.mode_names
     return DiagnosisResult(
         t=t, residuals=R, thresholds=T, signatures=sig, alarms=alarms,
@@ -383,7 +439,7 @@ def _paper_switches(t, est, names) -> list:
     return out
 
 
-def run_paper(bank, t, dt, w, T, x0) -> DiagnosisResult:
+def run_paper(bank, t, dt, w, T, x0, missing=None) -> DiagnosisResult:
     """The paper's rules on the free-running bank.
 
     Detection: output ``j`` is faulty at ``k`` when any ``S_ij`` fires (section
@@ -393,12 +449,14 @@ def run_paper(bank, t, dt, w, T, x0) -> DiagnosisResult:
     r, _ = bank.blocks(dt).run(bank.initial_states(x0), w)
     R = bank.to_grid(r)
     sig = sensor_signatures(R, T)
+    if missing is not None:
+        sig |= missing[:, None, :] & bank.monitored[None]
     alarms = sig.any(axis=1)
     est = paper_mode_identification(paper_mode_votes(R))
-    return _result(bank, t, R, T, alarms, est, None, "paper")
+    return _result(bank, t, R, T, alarms, est, None, "paper", sig)
 
 
-def run_default(bank, t, dt, w, T, x0, mode0, options) -> DiagnosisResult:
+def run_default(bank, t, dt, w, T, x0, mode0, options, missing=None) -> DiagnosisResult:
     """The default method over a whole record (see the module notes)."""
     core = _Core(bank, dt, T, options or Options(), mode0)
     B = core.blocks
@@ -407,7 +465,7 @@ def run_default(bank, t, dt, w, T, x0, mode0, options) -> DiagnosisResult:
     r_all = np.empty((N, No))
     alarms = np.zeros((N, bank.n_outputs), dtype=bool)
     est = np.full(N, -1, dtype=int)
-    clear = core.clear_rows(w[:, bank.n_inputs:])
+    clear = core.guard_rows(w[:, bank.n_inputs:])
     starts = {0: bank.initial_states(x0)}          # sample -> states there (segment starts)
     k = 0
 
@@ -427,13 +485,23 @@ def run_default(bank, t, dt, w, T, x0, mode0, options) -> DiagnosisResult:
         r, x_last = B.run(X, w[k:e_chunk])
         r_all[k:e_chunk] = r
         z = bank.to_grid(r) / T[None]
+        if missing is not None:
+            # a missing sample is explained by no mode
+            z[missing[k:e_chunk][:, None, :] & bank.monitored[None]] = np.inf
         s, L = 0, e_chunk - k
         nxt = e_chunk
+        h = 64
         while s < L:
-            e = core.fast_forward(z[s:], clear[k + s:e_chunk], alarms[k + s:e_chunk],
-                                  est[k + s:e_chunk])
+            # look ahead over a horizon that doubles while nothing happens, so
+            # that a burst of decisions does not rescan the whole chunk each time
+            e_h = min(L, s + h)
+            e = core.fast_forward(k + s, z[s:e_h], clear[k + s:k + e_h], alarms[k + s:k + e_h],
+                                  est[k + s:k + e_h])
             if e is None:
-                break
+                s = e_h
+                h *= 2
+                continue
+            h = 64
             s += e
             kk = k + s
             alarms[kk], est[kk], new = core.decide(kk, t, z[s], clear[kk], window)
@@ -450,7 +518,11 @@ def run_default(bank, t, dt, w, T, x0, mode0, options) -> DiagnosisResult:
         if nxt == e_chunk and e_chunk < N:
             starts[e_chunk] = B.step(x_last, w[e_chunk - 1], w[e_chunk])
         k = nxt
-    return _result(bank, t, bank.to_grid(r_all), T, alarms, est, core, "default")
+    R = bank.to_grid(r_all)
+    sig = sensor_signatures(R, T)
+    if missing is not None:
+        sig |= missing[:, None, :] & bank.monitored[None]
+    return _result(bank, t, R, T, alarms, est, core, "default", sig)
 
 
 class _Times:
@@ -479,12 +551,17 @@ class Stream:
         self.w_prev = None
         self.core = _Core(bank, dt, T, options or Options(), mode0) if method == "default" else None
         self._buf: list = []
-        self._R, self._A, self._E, self._t = [], [], [], []
+        self._y_last = np.zeros(bank.n_outputs)
+        self._R, self._A, self._E, self._t, self._S = [], [], [], [], []
 
     def step(self, u, y):
         bank = self.bank
         u = np.broadcast_to(np.asarray(u, float).reshape(-1), (bank.n_inputs,))
         y = np.asarray(y, float).reshape(bank.n_outputs)
+        missing = np.isnan(y)
+        if missing.any():
+            y = np.where(missing, self._y_last, y)
+        self._y_last = y
         w = np.concatenate([u, y])
         if self.w_prev is not None:
             self.X = self.blocks.step(self.X, self.w_prev, w)
@@ -493,16 +570,18 @@ class Stream:
         k = self.k
         self._t.append(self.t0 + k * self.dt)
         z = r / self.T
+        z[missing[None, :] & bank.monitored] = np.inf
+        sig = sensor_signatures(r[None], self.T)[0] | (missing[None, :] & bank.monitored)
+        self._S.append(sig)
         if self.method == "paper":
-            sig = sensor_signatures(r[None], self.T)
-            alarm = sig.any(axis=1)[0]
+            alarm = sig.any(axis=0)
             est = int(paper_mode_identification(paper_mode_votes(r[None]))[0])
         else:
             core = self.core
             self._buf.append((k, self.X.copy(), w))
             if len(self._buf) > core.H + 1:
                 self._buf.pop(0)
-            clear = core.clear_rows(y[None])[0]
+            clear = core.guard_rows(y[None])[0]
             alarm, est, new = core.decide(k, _Times(self.t0, self.dt), z, clear, self._window)
             if new is not None:
                 self.X = new
@@ -519,5 +598,6 @@ class Stream:
     def result(self) -> DiagnosisResult:
         t = np.asarray(self._t)
         R = np.array(self._R).reshape(-1, self.bank.n_modes, self.bank.n_outputs)
+        sig = np.array(self._S).reshape(R.shape)
         return _result(self.bank, t, R, self.T, np.array(self._A).reshape(len(t), -1),
-                       np.array(self._E, dtype=int), self.core, self.method)
+                       np.array(self._E, dtype=int), self.core, self.method, sig)
