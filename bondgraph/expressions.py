@@ -301,8 +301,9 @@ class _Parser:
 
     def _call(self, node: ast.Call, off: int, depth: int) -> sympy.Expr:
         if not isinstance(node.func, ast.Name):
-            if isinstance(node.func, ast.Attribute):
-                raise _Refused("attribute access ('.') is not allowed", off)
+            for cls, message in _REFUSED.items():
+                if isinstance(node.func, cls):
+                    raise _Refused(message, off)
             raise _Refused("only the functions sqrt exp log sin cos may be called", off)
         fname = node.func.id
         if fname not in FUNCTIONS:
@@ -369,6 +370,8 @@ def evaluate_float(expr: sympy.Basic, values: Mapping[str, float]) -> float:
     """
     if expr.is_Symbol:
         return float(values[expr.name])
+    if expr is sympy.zoo:  # what sympy makes of 1/0
+        raise ZeroDivisionError("division by zero")
     if expr.is_Number:
         if expr.is_finite is False or expr is sympy.nan or not expr.is_real:
             raise ValueError(f"{expr} is not a finite real number")

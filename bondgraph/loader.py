@@ -33,7 +33,7 @@ from .expressions import evaluate_float, parse_expression, parse_guard
 from .model import (DETECTOR_TYPES, Automaton, Bond, BondGraph, Element, Guard, Mode,
                     Parameter, Signal, Transition, symbol)
 from .validate import check_model, check_name, sort_problems
-from .yamlio import YamlMap, YamlSeq, parse_yaml
+from .yamlio import INVALID, YamlMap, YamlSeq, parse_yaml
 
 __all__ = ["load", "loads", "FORMAT", "TOP_KEYS", "ELEMENT_KEYS"]
 
@@ -146,7 +146,7 @@ class _Builder:
                 self.problem(f"unknown key {k!r} in {what}", m.key_location(k), "M013", hint)
 
     def mapping(self, value: Any, loc: Location, what: str, null_ok: bool = True) -> YamlMap | None:
-        if value is None and null_ok:
+        if (value is None and null_ok) or value is INVALID:
             return None
         if not isinstance(value, YamlMap):
             self.problem(f"{what} must be a mapping, got {_kind(value)}", loc, "M014",
@@ -155,7 +155,7 @@ class _Builder:
         return value
 
     def text(self, value: Any, loc: Location, what: str) -> str | None:
-        if value is None:
+        if value is None or value is INVALID:
             return None
         if not isinstance(value, str):
             self.problem(f"{what} must be text, got {_kind(value)}", loc, "M014",
@@ -166,6 +166,8 @@ class _Builder:
     def name_key(self, key: Any, loc: Location, what: str) -> str | None:
         if isinstance(key, str):
             return key
+        if key is INVALID:
+            return None
         self.problem(f"{what} name {key!r} is not a name", loc, "M020",
                      "names are identifiers such as R1 or valve")
         return None
@@ -218,6 +220,7 @@ class _Builder:
     def model_name(self, doc: YamlMap, top: Location) -> str | None:
         if "name" not in doc:
             self.problem("missing 'name:'", top, "M010", "add 'name: my_model'")
+            self.skip.add(-1)
             return None
         name = doc["name"]
         self.skip.add(-1)  # the model's name is checked here, where its location is known
@@ -267,6 +270,8 @@ class _Builder:
 
     def number_or_expr(self, raw: Any, loc: Location, names: Collection[str] | None,
                        kind: str, what: str) -> sympy.Expr | None:
+        if raw is INVALID:
+            return None  # the YAML layer reported it
         if isinstance(raw, bool) or raw is None or isinstance(raw, (YamlMap, YamlSeq)):
             self.problem(f"{what}: value must be a number or an expression, got {_kind(raw)}",
                          loc, "M101", "e.g. 'value: 0.1' or 'value: L1/R1'")
@@ -446,10 +451,10 @@ class _Builder:
             return None, True
         if etype not in _PARAMETRIC | {"Se", "Sf", "MSe", "MSf"}:
             return None, True  # the unknown type is reported by validate
-        if etype in ("MSe", "MSf"):
-            names, kind = [*pnames, *outputs, *signals], "parameter, output or signal"
-        else:
-            names, kind = pnames, "parameter"
+        # Outputs and signals are known names everywhere; validate says which
+        # elements may read them (modulated sources only) with a better hint.
+        names = [*pnames, *outputs, *signals]
+        kind = "parameter, output or signal" if etype in ("MSe", "MSf") else "parameter"
         expr = self.number_or_expr(raw, vloc, names, kind, f"element {name!r}")
         if expr is None:
             return None, True
@@ -496,22 +501,10 @@ class _Builder:
             ends = self.bond_item(item, iloc)
             if ends is not None:
                 parsed.append((i, *ends, iloc))
-        auto = {f"b{i + 1}": i for i, n, *_ in parsed if n is None}
-        seen: dict[str, Location] = {}
         out: list[Bond] = []
         for i, name, tail, head, iloc in parsed:
-            if name is None:
+            if name is None:  # duplicates and clashes are reported by validate
                 name = f"b{i + 1}"
-            elif name in seen:
-                self.problem(f"duplicate bond name {name!r} (first at line {seen[name].line})",
-                             iloc, "M305", "give each bond its own name")
-                continue
-            elif name in auto and auto[name] != i:
-                self.problem(f"bond name {name!r} clashes with the automatic name of bond "
-                             f"{auto[name] + 1}", iloc, "M305",
-                             "automatic names are b<position>: choose another name")
-                continue
-            seen[name] = iloc
             dangling = False
             for end in (tail, head):
                 if end in elements:
@@ -530,6 +523,8 @@ class _Builder:
 
     def bond_item(self, item: Any, loc: Location) -> tuple[str | None, str, str] | None:
         forms = "write 'a -> b', [a, b] or {from: a, to: b, name: n}"
+        if item is INVALID:
+            return None
         if isinstance(item, str):
             m = _BOND_TEXT.match(item)
             if not m:

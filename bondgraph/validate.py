@@ -249,14 +249,10 @@ def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
 def _bonds(model: BondGraph, skip_elements: Collection[str]) -> list[Problem]:
     out = []
     elements = model.elements
-    names = Counter(b.name for b in model.bonds)
-    reported_names: set[str] = set()
+    out += _bond_names(model.bonds)
     pairs: dict[frozenset, str] = {}
+    extra: set[int] = set()  # duplicate and self bonds: not counted as ports
     for b in model.bonds:
-        if names[b.name] > 1 and b.name in reported_names:
-            out.append(Problem(f"duplicate bond name {b.name!r}", b.location, code="M305",
-                               hint="give each bond its own name"))
-        reported_names.add(b.name)
         for end in (b.tail, b.head):
             if end not in elements:
                 out.append(Problem(f"bond {b.name!r} names unknown element {end!r}",
@@ -265,6 +261,7 @@ def _bonds(model: BondGraph, skip_elements: Collection[str]) -> list[Problem]:
         if b.tail == b.head:
             out.append(Problem(f"bond {b.tail} -> {b.head} connects {b.tail!r} to itself",
                                b.location, code="M303", hint="bond it to a junction"))
+            extra.add(id(b))
             continue
         key = frozenset((b.tail, b.head))
         if key in pairs:
@@ -272,11 +269,12 @@ def _bonds(model: BondGraph, skip_elements: Collection[str]) -> list[Problem]:
                                f"(same as {pairs[key]})", b.location, code="M304",
                                hint="two elements are joined by one bond at most; "
                                     "remove this one"))
+            extra.add(id(b))
         else:
             pairs[key] = b.name
     by_el: dict[str, list] = {n: [] for n in elements}
     for b in model.bonds:
-        if b.tail == b.head:
+        if id(b) in extra:
             continue
         for end in (b.tail, b.head):
             if end in by_el:
@@ -316,6 +314,33 @@ def _bonds(model: BondGraph, skip_elements: Collection[str]) -> list[Problem]:
         elif e.type in JUNCTION_TYPES and n == 0:
             out.append(Problem(f"junction {e.name!r} has no bonds", e.location, code="M313",
                                hint="bond it or remove it"))
+    return out
+
+
+def _bond_names(bonds) -> list[Problem]:
+    groups: dict[str, list] = {}
+    for b in bonds:
+        groups.setdefault(b.name, []).append(b)
+    out = []
+    for name, group in groups.items():
+        if len(group) < 2:
+            continue
+        auto = [b for b in group if b.name == f"b{b.index + 1}"]
+        if auto:
+            # An explicit name taken from an unnamed bond's automatic name:
+            # point at the explicit one, which is the one to change.
+            for b in group:
+                if b not in auto:
+                    out.append(Problem(f"bond name {name!r} clashes with the automatic name "
+                                       f"of bond {auto[0].index + 1}", b.location, code="M305",
+                                       hint="unnamed bonds are called b<position>; "
+                                            "choose another name"))
+            continue
+        line = group[0].location.line
+        where = f" (first at line {line})" if line is not None else ""
+        for b in group[1:]:
+            out.append(Problem(f"duplicate bond name {name!r}{where}", b.location,
+                               code="M305", hint="give each bond its own name"))
     return out
 
 

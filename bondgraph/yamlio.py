@@ -37,7 +37,7 @@ from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from .errors import Location, ModelError, Problem
 
-__all__ = ["YamlMap", "YamlSeq", "load_yaml", "parse_yaml", "location_of", "MAX_NODES"]
+__all__ = ["YamlMap", "YamlSeq", "INVALID", "load_yaml", "parse_yaml", "location_of", "MAX_NODES"]
 
 #: Upper bound on converted nodes (aliases count every time they are used).
 MAX_NODES = 200_000
@@ -56,6 +56,28 @@ _INT16 = re.compile(r"^0x[0-9a-fA-F]+$")
 _FLOAT = re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?$")
 _INF = re.compile(r"^[-+]?\.(?:inf|Inf|INF)$")
 _NAN = re.compile(r"^\.(?:nan|NaN|NAN)$")
+
+
+class _Invalid:
+    """Stands for a value the YAML layer refused (and already reported)."""
+
+    _instance = None
+
+    def __new__(cls):
+        if cls._instance is None:
+            cls._instance = super().__new__(cls)
+        return cls._instance
+
+    def __repr__(self) -> str:
+        return "<invalid>"
+
+    def __bool__(self) -> bool:
+        return False
+
+
+#: The value of a node whose tag was refused or whose typed scalar was malformed;
+#: its problem is already among the returned problems, so callers skip it silently.
+INVALID = _Invalid()
 
 
 class YamlMap(dict):
@@ -222,10 +244,11 @@ class _Converter:
             raise RecursionError
         tag = node.tag
         if tag != _PLAIN and tag not in _ALLOWED_TAGS and not (tag == "!" and isinstance(node, ScalarNode)):
+            shown = "!!" + tag[len(_STD):] if tag.startswith(_STD) else tag
             self.problems.append(Problem(
-                f"YAML tag {tag!r} is not allowed", _loc(node, self.file), code="M003",
+                f"YAML tag {shown!r} is not allowed", _loc(node, self.file), code="M003",
                 hint="model files are plain data: remove the tag"))
-            return None
+            return INVALID
         if isinstance(node, ScalarNode):
             return self._scalar(node)
         if isinstance(node, SequenceNode):
@@ -265,11 +288,11 @@ class _Converter:
             return m
         return None  # pragma: no cover - no other node kinds
 
-    def _wrong_tag(self, node: Node, what: str) -> None:
+    def _wrong_tag(self, node: Node, what: str) -> Any:
         self.problems.append(Problem(f"YAML tag {node.tag!r} does not fit {what}",
                                      _loc(node, self.file), code="M003",
                                      hint="remove the tag"))
-        return None
+        return INVALID
 
     def _scalar(self, node: ScalarNode) -> Any:
         text, tag = node.value, node.tag
@@ -287,7 +310,7 @@ class _Converter:
             self.problems.append(Problem(f"{text!r} is not a valid !!{kind}",
                                          _loc(node, self.file), code="M003",
                                          hint=f"write a {kind} value or remove the tag"))
-            return None
+            return INVALID
         return float(value) if kind == "float" else value
 
 
