@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 import scipy.optimize
+import scipy.signal
 import sympy
 
 from .errors import ModelError, SimulationError
@@ -151,6 +152,7 @@ class _System:
         self.Phi, self.Gam = E[:n, :n], E[:n, n:]
         self._chunk: tuple[np.ndarray, np.ndarray] | None = None
         self._eig = self._eigen(E)
+        self._modal = self._modal_form()
 
     def _eigen(self, E_dt: np.ndarray):
         # Inter-sample solutions are needed at many tau during root finding: with
@@ -178,6 +180,45 @@ class _System:
         else:
             E = scipy.linalg.expm(self._M * tau)
         return E[:n, :n], E[:n, n:]
+
+    def recursion(self, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """``x_0 .. x_m`` of ``x_{j+1} = Phi x_j + Gamma u_j`` for the rows ``u_j`` of ``U``.
+
+        In the eigenbasis of ``A`` (when well conditioned) every mode is a
+        first-order recursion ``z_{j+1} = mu z_j + w_j``, run by
+        :func:`scipy.signal.lfilter` in compiled code; otherwise a Python loop.
+        """
+        m, n = U.shape[0], self.n
+        X = np.empty((m + 1, n))
+        X[0] = x0
+        if self._modal is not None and m > 8:
+            mu, VA, VAinv, VG = self._modal
+            W = U @ VG.T
+            z0 = VAinv @ x0
+            Z = np.empty((m + 1, n), dtype=complex)
+            Z[0] = z0
+            for i in range(n):
+                Z[1:, i] = scipy.signal.lfilter([1.0], [1.0, -mu[i]], W[:, i], zi=[mu[i] * z0[i]])[0]
+            X[1:] = np.einsum("kj,ij->ki", Z[1:], VA).real
+            return X
+        for j in range(m):
+            X[j + 1] = self.Phi @ X[j] + self.Gam @ U[j]
+        return X
+
+    def _modal_form(self):
+        if self.n == 0:
+            return None
+        try:
+            lam, VA = np.linalg.eig(self.A)
+            VAinv = np.linalg.inv(VA)
+        except np.linalg.LinAlgError:
+            return None
+        if not np.all(np.isfinite(VAinv)) or np.linalg.cond(VA) > 1e8:
+            return None
+        mu = np.exp(lam * self.dt)
+        if np.abs(((VA * mu) @ VAinv).real - self.Phi).max() > 1e-11 * max(1.0, np.abs(self.Phi).max()):
+            return None
+        return mu, VA, VAinv, VAinv @ self.Gam
 
     def propagator(self, xa: np.ndarray, u: np.ndarray) -> Callable[[float], np.ndarray]:
         """``tau -> x(t_a + tau)`` from ``x(t_a) = xa`` under the constant input ``u``."""
@@ -441,6 +482,15 @@ class Simulator:
         rec = _Recorder(N, union, self._storage)
         events: list[tuple[float, str, str]] = []
 
+        def u_rows(k0: int, m: int) -> np.ndarray:
+            # Inputs of samples k0..k0+m-1, all before the next break point, so
+            # the actuator faults active at k0 are those of every row.
+            U = U_nom[k0:k0 + m].copy()
+            for f, j in zip(act, act_ix):
+                if f.active(k0 * dt):
+                    U[:, j] = f.value(U[:, j])
+            return U
+
         def u_at(t: float) -> np.ndarray:
             k = min(int(math.floor(t / dt + _SNAP)), N)
             u = U_nom[k].copy()
@@ -486,7 +536,7 @@ class Simulator:
                     steps = min(steps, int(math.ceil((nb - t) / dt - _SNAP)) - 1)
                 if steps >= 1:
                     w, x, ev = self._advance(sys_, guards, x, g - 1, steps, u if u_const else None,
-                                             u_at, rec, q, fm)
+                                             u_rows, rec, q, fm)
                     g += w
                     if ev is None:
                         t = (g - 1) * dt
@@ -509,7 +559,10 @@ class Simulator:
         if progress is not None:
             progress(1.0)
 
-        U = np.vstack([u_at(tk) for tk in t_grid]) if act else U_nom.copy()
+        U = U_nom.copy()
+        for f, j in zip(act, act_ix):
+            on = f.active(t_grid)
+            U[on, j] = f.value(U[on, j])
         Y = np.empty((N + 1, len(out_names)))
         for name, rows in rec.rows_by_flow_mode().items():
             s = self.system(name)
@@ -549,7 +602,7 @@ class Simulator:
         return target
 
     def _advance(self, sys_: _System, guards: _Guards, x: np.ndarray, k0: int, steps: int,
-                 u_const: np.ndarray | None, u_at, rec: "_Recorder", q: str, fm: str):
+                 u_const: np.ndarray | None, u_rows, rec: "_Recorder", q: str, fm: str):
         """Whole grid steps from sample ``k0`` (written); returns ``(written, x, event)``.
 
         ``event`` is ``(time, target, state at that time)`` or None.
@@ -568,12 +621,8 @@ class Simulator:
                 X = (P[:(mc + 1) * n] @ x + G[:(mc + 1) * n] @ u_const).reshape(mc + 1, n)
                 U = u_const
             else:
-                U = np.vstack([u_at((k + j) * dt) for j in range(mc + 1)])
-                X = np.empty((mc + 1, n))
-                X[0] = x
-                Phi, Gam = sys_.Phi, sys_.Gam
-                for j in range(mc):
-                    X[j + 1] = Phi @ X[j] + Gam @ U[j]
+                U = u_rows(k, mc + 1)
+                X = sys_.recursion(x, U[:mc])
             if guards:
                 H = guards.relation_values(sys_.outputs(X, U))
                 T = guards.truths(H)

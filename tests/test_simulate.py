@@ -237,3 +237,29 @@ def test_off_grid_dt_ratio_and_long_step(paper):
     tr = bg.simulate(paper, 10.0, 0.05)
     ref, _ = reference_run()
     np.testing.assert_allclose([e[0] for e in tr.events], [e[0] for e in ref], atol=1e-6)
+
+
+def test_varying_input_matches_scipy_dlsim(paper):
+    # a random input held on the grid (ZOH): hybond's modal recursion against
+    # scipy.signal's own ZOH discretisation and simulation of the closed mode
+    from scipy.signal import cont2discrete, dlsim
+    dt, n = 1e-3, 1001
+    u = 48.0 + np.random.default_rng(3).normal(0.0, 5.0, n)
+    tr = bg.simulate(paper, 1.0, dt, inputs={"U": u})
+    assert tr.events == []
+    A, B = paper_matrices("closed")
+    Ad, Bd, Cd, Dd, _ = cont2discrete((A, B, np.eye(3), np.zeros((3, 1))), dt, method="zoh")
+    _, _, xs = dlsim((Ad, Bd, Cd, Dd, dt), u[:, None], x0=np.zeros(3))
+    np.testing.assert_allclose(tr.x, xs, rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(tr.u[:, 0], u)
+
+
+def test_modal_recursion_equals_the_plain_loop(paper):
+    sim = Simulator(paper, 1e-3)
+    u = 48.0 + np.sin(np.arange(5001) * 1e-2) * 10
+    fast = sim.run(5.0, inputs={"U": u})
+    for s in sim._systems.values():
+        s._modal = None  # force the per-step loop
+    slow = sim.run(5.0, inputs={"U": u})
+    np.testing.assert_allclose(fast.x, slow.x, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose([e[0] for e in fast.events], [e[0] for e in slow.events], atol=1e-10)

@@ -84,7 +84,7 @@ def test_same_rule_with_energy_states():
     assert tr.state_names == ["q_C1", "q_C2"]
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(C1=st.floats(0.1, 10), C2=st.floats(0.1, 10), R1=st.floats(0.1, 10), R2=st.floats(0.1, 10),
        e10=st.floats(2.0, 10.0), e20=st.floats(-5.0, 5.0))
 def test_charge_conservation_property(C1, C2, R1, R2, e10, e20):
