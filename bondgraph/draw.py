@@ -227,26 +227,8 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
         return _OFF if dead else _INK
 
     # -- labels ---------------------------------------------------------
-    texts: dict[str, list] = {}
-    for n, e in model.elements.items():
-        x, y = pos[n]
-        ink = colour(n in err_el, n in warn_el, n in dead_elements)
-        main, sub = element_label_lines(e)
-        box = dict(boxstyle="square,pad=0.12", fc="white", ec="none")
-        if sub is None:
-            t = ax.text(x, y, main, ha="center", va="center", fontsize=LABEL_FONTSIZE,
-                        color=ink, bbox=box, zorder=3, gid=f"element:{n}", parse_math=False)
-            texts[n] = [t]
-        else:
-            state = "off" if n in off else "on"
-            h = sizes[n][1]
-            t = ax.text(x, y + h / 2 - 0.04, main, ha="center", va="top",
-                        fontsize=LABEL_FONTSIZE, color=ink, bbox=box, zorder=3,
-                        gid=f"element:{n}", parse_math=False)
-            s = ax.text(x, y - h / 2 + 0.04, f"{sub} ({state})", ha="center", va="bottom",
-                        fontsize=SUBLABEL_FONTSIZE, color=ink, style="italic", zorder=3,
-                        gid=f"sublabel:{n}", parse_math=False)
-            texts[n] = [t, s]
+    inks = {n: colour(n in err_el, n in warn_el, n in dead_elements) for n in model.elements}
+    texts = _draw_labels(ax, model, pos, sizes, inks, off)
     if title_text:
         ax.text((xlim[0] + xlim[1]) / 2, ylim[1] - 0.12, title_text, ha="center", va="top",
                 fontsize=_TITLE_FONTSIZE, color="#333333", gid="title", parse_math=False)
@@ -278,47 +260,87 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
     drawn = []
     stroke = (_STROKE + 0.01) * unit  # half length, plus its line width
     for b in model.bonds:
-        p, q = pos[b.tail], pos[b.head]
         if b.tail == b.head:
             continue  # a self-bond has no direction to draw; validation refuses it
-        dead = b.name in dead_bonds
-        ink = colour(b.name in err_bonds, b.name in warn_bonds, dead)
+        p, q = pos[b.tail], pos[b.head]
         a = _bond_end(p, q, boxes[b.tail], radius.get(b.tail), _CLEARANCE * unit, stroke)
         z = _bond_end(q, p, boxes[b.head], radius.get(b.head), _CLEARANCE * unit, stroke)
-        dx, dy = z[0] - a[0], z[1] - a[1]
-        length = math.hypot(dx, dy) or 1.0
-        ux, uy = dx / length, dy / length
-        nx_, ny_ = -uy, ux  # left of the power direction
-        _line(ax, [a[0], z[0]], [a[1], z[1]], color=ink, lw=1.3, solid_capstyle="butt",
-                ls=(0, (4, 2.5)) if dead else "-", zorder=2, gid=f"bond:{b.name}")
-        barb = _BARB * unit
-        activated = model.elements[b.head].is_detector or model.elements[b.tail].is_detector
-        if activated:
-            w = 0.45 * barb
-            ax.add_patch(Polygon([z, (z[0] - ux * barb + nx_ * w, z[1] - uy * barb + ny_ * w),
-                                  (z[0] - ux * barb - nx_ * w, z[1] - uy * barb - ny_ * w)],
-                                 closed=True, fc=ink, ec=ink, lw=0.8, zorder=2,
-                                 gid=f"barb:{b.name}"))
-        else:
-            _line(ax, [z[0], z[0] - ux * barb + nx_ * 0.7 * barb],
-                    [z[1], z[1] - uy * barb + ny_ * 0.7 * barb],
-                    color=ink, lw=1.3, solid_capstyle="round", zorder=2, gid=f"barb:{b.name}")
+        ink = colour(b.name in err_bonds, b.name in warn_bonds, b.name in dead_bonds)
+        stroke_end = None
         if causality is not None and b.name in causality.strokes:
-            end = z if causality.strokes[b.name] == b.head else a
-            s = _STROKE * unit
-            _line(ax, [end[0] + nx_ * s, end[0] - nx_ * s], [end[1] + ny_ * s, end[1] - ny_ * s],
-                    color=ink, lw=1.6, solid_capstyle="butt", zorder=2, gid=f"stroke:{b.name}")
-        drawn.append((b, (a, z), (nx_, ny_), ink))
-        # Bond labels keep off the lines too: mark points along each bond.
-        steps = max(1, int(length / (0.05 * unit)))
-        for k in range(steps + 1):
-            x, y = a[0] + dx * k / steps, a[1] + dy * k / steps
-            occupied.add(Bbox([[x - 0.01 * unit, y - 0.01 * unit], [x + 0.01 * unit, y + 0.01 * unit]]))
+            stroke_end = z if causality.strokes[b.name] == b.head else a
+        activated = model.elements[b.head].is_detector or model.elements[b.tail].is_detector
+        segments = _draw_bond(ax, b.name, a, z, ink, unit, dashed=b.name in dead_bonds,
+                              activated=activated, stroke_end=stroke_end)
+        drawn.append((b, (a, z), ink))
+        # Bond labels keep off the marks too: dots along every segment drawn.
+        dot = 0.01 * unit
+        for (sx, sy), (ex, ey) in segments:
+            steps = max(1, int(math.hypot(ex - sx, ey - sy) / (0.05 * unit)))
+            for k in range(steps + 1):
+                x, y = sx + (ex - sx) * k / steps, sy + (ey - sy) * k / steps
+                occupied.add(Bbox([[x - dot, y - dot], [x + dot, y + dot]]))
     if bond_labels:
-        for b, ends, normal, ink in drawn:
-            _bond_label(ax, b, ends, normal, unit,
-                        ink if ink != _INK else _BOND_LABEL_INK, occupied)
+        for b, ends, ink in drawn:
+            _bond_label(ax, b, ends, unit, ink if ink != _INK else _BOND_LABEL_INK, occupied)
     return fig
+
+
+def _draw_labels(ax: Axes, model: BondGraph, pos, sizes, inks, off) -> dict[str, list]:
+    """Element labels centred on their positions; switched junctions on two lines."""
+    texts: dict[str, list] = {}
+    for n, e in model.elements.items():
+        x, y = pos[n]
+        main, sub = element_label_lines(e)
+        # A white box hides whatever passes behind a label (chords of cycles).
+        box = dict(boxstyle="square,pad=0.12", fc="white", ec="none")
+        if sub is None:
+            texts[n] = [ax.text(x, y, main, ha="center", va="center", fontsize=LABEL_FONTSIZE,
+                                color=inks[n], bbox=box, zorder=3, gid=f"element:{n}",
+                                parse_math=False)]
+            continue
+        h = sizes[n][1]
+        state = "off" if n in off else "on"
+        texts[n] = [
+            ax.text(x, y + h / 2 - 0.04, main, ha="center", va="top", fontsize=LABEL_FONTSIZE,
+                    color=inks[n], bbox=box, zorder=3, gid=f"element:{n}", parse_math=False),
+            ax.text(x, y - h / 2 + 0.04, f"{sub} ({state})", ha="center", va="bottom",
+                    fontsize=SUBLABEL_FONTSIZE, color=inks[n], style="italic", zorder=3,
+                    gid=f"sublabel:{n}", parse_math=False)]
+    return texts
+
+
+def _draw_bond(ax: Axes, name: str, a, z, ink: str, unit: float, *, dashed: bool,
+               activated: bool, stroke_end) -> list:
+    """Line ``a -> z``, its half-arrow (or full arrow) at ``z``, its stroke; the segments."""
+    dx, dy = z[0] - a[0], z[1] - a[1]
+    length = math.hypot(dx, dy) or 1.0
+    ux, uy = dx / length, dy / length
+    nx_, ny_ = -uy, ux  # left of the power direction
+    segments = [(a, z)]
+    _line(ax, [a[0], z[0]], [a[1], z[1]], color=ink, lw=1.3, solid_capstyle="butt",
+          ls=(0, (4, 2.5)) if dashed else "-", zorder=2, gid=f"bond:{name}")
+    barb = _BARB * unit
+    back = (z[0] - ux * barb, z[1] - uy * barb)
+    if activated:
+        w = 0.45 * barb
+        corners = [(back[0] + nx_ * w, back[1] + ny_ * w), (back[0] - nx_ * w, back[1] - ny_ * w)]
+        ax.add_patch(Polygon([z, *corners], closed=True, fc=ink, ec=ink, lw=0.8, zorder=2,
+                             gid=f"barb:{name}"))
+        segments += [(z, corners[0]), (z, corners[1]), (corners[0], corners[1])]
+    else:
+        tip = (back[0] + nx_ * 0.7 * barb, back[1] + ny_ * 0.7 * barb)
+        _line(ax, [z[0], tip[0]], [z[1], tip[1]], color=ink, lw=1.3, solid_capstyle="round",
+              zorder=2, gid=f"barb:{name}")
+        segments.append((z, tip))
+    if stroke_end is not None:
+        s = _STROKE * unit
+        e0 = (stroke_end[0] + nx_ * s, stroke_end[1] + ny_ * s)
+        e1 = (stroke_end[0] - nx_ * s, stroke_end[1] - ny_ * s)
+        _line(ax, [e0[0], e1[0]], [e0[1], e1[1]], color=ink, lw=1.6, solid_capstyle="butt",
+              zorder=2, gid=f"stroke:{name}")
+        segments.append((e0, e1))
+    return segments
 
 
 class _Occupied:
@@ -343,14 +365,15 @@ class _Occupied:
                    for key in self._cells(box) for o in self.grid.get(key, ()))
 
 
-def _bond_label(ax: Axes, bond, ends, normal, unit: float, ink: str,
-                occupied: _Occupied) -> None:
+def _bond_label(ax: Axes, bond, ends, unit: float, ink: str, occupied: _Occupied) -> None:
     """Bond number beside the bond, on the side away from the barb if there is room.
 
     Tries the middle first, then points further along the bond and the barb
-    side, and takes the first place whose box meets no text already drawn.
+    side, and takes the first place whose box meets no text or mark drawn.
     """
-    (a, z), (nx_, ny_) = ends, normal
+    a, z = ends
+    length = math.hypot(z[0] - a[0], z[1] - a[1]) or 1.0
+    nx_, ny_ = -(z[1] - a[1]) / length, (z[0] - a[0]) / length
     t = ax.text(0.5 * (a[0] + z[0]), 0.5 * (a[1] + z[1]), bond_label(bond), ha="center",
                 va="center", fontsize=_BOND_LABEL_FONTSIZE, color=ink, zorder=3,
                 gid=f"bond-label:{bond.name}", parse_math=False)
