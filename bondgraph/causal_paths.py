@@ -155,9 +155,30 @@ class CausalGraph:
 
     def algebraic_loops(self) -> list[tuple[list[int], list[int]]]:
         """``(R elements, bonds)`` of each algebraic loop, file order, sorted by first bond."""
-        loops = []
+        # The efforts and the flows of a loop of the junction structure alone
+        # form two components over the same bonds: merge components that
+        # share a bond (union-find over bonds).
+        parent: dict[int, int] = {}
+
+        def find(b: int) -> int:
+            while parent[b] != b:
+                parent[b] = parent[parent[b]]
+                b = parent[b]
+            return b
+
         for comp in self.components():
-            bonds = sorted({v // 2 for v in comp})
+            bonds_c = {v // 2 for v in comp}
+            for b in bonds_c:
+                parent.setdefault(b, b)
+            first = find(next(iter(bonds_c)))
+            for b in bonds_c:
+                parent[find(b)] = first
+        groups: dict[int, list[int]] = {}
+        for b in parent:
+            groups.setdefault(find(b), []).append(b)
+        loops = []
+        for members in groups.values():
+            bonds = sorted(members)
             rs = set()
             for b in bonds:
                 for n in (self.tail[b], self.head[b]):

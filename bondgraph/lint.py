@@ -47,7 +47,9 @@ def lint_model(model: BondGraph) -> list[Diagnostic]:
     for mode in modes:
         for d in assign_causality(model, mode).diagnostics:
             key = (d.code, d.severity, d.message, d.elements, d.bonds, d.hint)
-            seen.setdefault(key, []).append(mode)
+            shown = seen.setdefault(key, [])
+            if mode not in shown:
+                shown.append(mode)
             first.setdefault(key, d)
     out: list[Diagnostic] = []
     for key, shown in seen.items():

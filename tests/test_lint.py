@@ -208,3 +208,18 @@ def test_hybond_lint_is_a_subcommand(capsys):
     with pytest.raises(SystemExit):
         main(["lint", "--help"])
     assert "--strict" in capsys.readouterr().out
+
+
+def test_pre_commit_hooks_run_hybond_lint(capsys):
+    import yaml
+
+    hooks = yaml.safe_load((ROOT / ".pre-commit-hooks.yaml").read_text())
+    assert {h["id"] for h in hooks} == {"hybond-lint", "hybond-lint-strict"}
+    for h in hooks:
+        assert h["language"] == "python" and "yaml" in h["types"]
+        prog, cmd, *flags = h["entry"].split()
+        assert (prog, cmd) == ("hybond", "lint")
+        # pre-commit appends the staged file names to the entry
+        code = main([cmd, *flags, str(FIX / "se_1_rr_se.yaml")])
+        assert code == (1 if "--strict" in flags else 0)
+    capsys.readouterr()

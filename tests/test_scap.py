@@ -265,3 +265,13 @@ def test_every_bond_has_a_stroke_even_in_junction_structure_loops():
     r = assign_causality(m)
     assert set(r.strokes) == {"b1", "b2", "b3", "b4", "b5"}
     assert r.states == ["C1"]
+
+
+def test_junction_structure_loop_is_one_loop():
+    # Two TFs in parallel between a 0- and a 1-junction: efforts and flows of
+    # the loop form two cycles over the same bonds, reported as one loop.
+    r = assign_causality(bg("a:0 b:1 t1:TF t2:TF", "a>t1 t1>b a>t2 t2>b"))
+    (loop,) = r.algebraic_loops
+    assert loop.resistors == () and loop.bonds == ("b1", "b2", "b3", "b4")
+    (d,) = r.diagnostics
+    assert d.code == "C202" and "junction structure" in d.message and r.ok

@@ -160,4 +160,5 @@ def test_loops_only_after_arbitrary_choices(model):
     if not s.arbitrary:
         assert comps == []
     r = assign_causality(model, "m")
-    assert len(r.algebraic_loops) == len(comps if s.arbitrary else [])
+    assert bool(r.algebraic_loops) == bool(comps and s.arbitrary)
+    assert len(r.algebraic_loops) <= len(comps)
