@@ -14,6 +14,8 @@ from .model import (DEFAULT_MODE, Automaton, Bond, BondGraph, Element, Guard,  #
                     Mode, Parameter, Signal, Transition)
 from .causality_result import AlgebraicLoop, CausalityResult, Diagnostic  # noqa: F401
 from .statespace import StateSpaceModel  # noqa: F401
+# Eager: importing the submodule bondgraph.validate would otherwise shadow the function.
+from .validate import validate  # noqa: F401,E402
 
 __all__ = [
     "__version__", "load", "loads", "validate", "assign_causality", "derive_state_space",
