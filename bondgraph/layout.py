@@ -197,8 +197,10 @@ def bond_graph_layout(model: BondGraph,
        root's label and the sum of its children's bands (a simple
        Reingold-Tilford without contour compaction); spine nodes are spaced so
        that neighbouring bands never overlap. Hence for a tree no two labels
-       overlap and no two bonds cross; only bonds closing a cycle
-       (:attr:`Layout.extra_bonds`) are drawn as straight chords and may cross.
+       overlap and no two bonds cross. Bonds closing a cycle
+       (:attr:`Layout.extra_bonds`) are straight chords; the spine nodes they
+       pass hang their children on the other side (:func:`_make_room_for_chords`),
+       so single cycles are drawn without crossings too.
     4. Parts are stacked top to bottom in file order.
     5. Hints: in BFS order from the spine start, an element with ``pos`` moves
        to it and carries everything hanging from it (on the spine: everything to
@@ -290,6 +292,8 @@ def _place_part(model: BondGraph, adj: Mapping[str, list[str]], spine: list[str]
             side[c] = d
             count[d] += 1
 
+    _make_room_for_chords(adj, spine, parent, children, side)
+
     def group_width(s: str, d: int) -> float:
         return sum(band[c] for c in children[s] if side[c] == d)
 
@@ -333,6 +337,56 @@ def _place_part(model: BondGraph, adj: Mapping[str, list[str]], spine: list[str]
                 d = side.setdefault(c, side.get(n, 1))
                 pos[c] = (x, py + d * row)
     return pos, parent
+
+
+def _make_room_for_chords(adj: Mapping[str, list[str]], spine: list[str],
+                          parent: Mapping[str, str | None], children: dict[str, list[str]],
+                          side: dict[str, int]) -> None:
+    """Clear the way for bonds that close a cycle (chords of the layout tree).
+
+    A chord from an element hanging off spine node ``i`` (on side ``d``) to
+    one at spine node ``j`` runs along side ``d`` between them: the spine
+    nodes strictly between ``i`` and ``j`` move their side-``d`` children to
+    the other side, and at ``i`` and ``j`` the chord's subtrees go to the end
+    of their group facing each other. Then a single chord, or chords over
+    disjoint stretches of the spine, cross nothing; the usual drawing of a
+    bridge or of two parallel branches.
+    """
+    index = {n: k for k, n in enumerate(spine)}
+    top: dict[str, str | None] = {}  # child of the spine an element hangs under
+    for n in parent:  # BFS order: parents first
+        p = parent[n]
+        top[n] = None if n in index else (n if p in index else top[p])
+
+    def anchor(n: str) -> str:
+        return n if n in index else parent[top[n]]
+
+    pinned: set[str] = set()
+    for u in parent:
+        for v in adj[u]:
+            if parent.get(u) == v or parent.get(v) == u or not (u < v):
+                continue
+            i, j = index[anchor(u)], index[anchor(v)]
+            if i == j:
+                continue
+            if i > j:
+                u, v, i, j = v, u, j, i
+            tops = [t for t in (top[u], top[v]) if t is not None]
+            d = side[tops[0]] if tops else 1
+            pinned.update(tops)
+            for k in range(i + 1, j):
+                for c in children[spine[k]]:
+                    if c not in pinned and side[c] == d:
+                        side[c] = -d
+            # Chord ends face each other: last in the group at i, first at j.
+            if top[u] is not None:
+                kids = children[spine[i]]
+                kids.remove(top[u])
+                kids.append(top[u])
+            if top[v] is not None:
+                kids = children[spine[j]]
+                kids.remove(top[v])
+                kids.insert(0, top[v])
 
 
 def _apply_hints(model: BondGraph, pos: dict[str, tuple[float, float]],

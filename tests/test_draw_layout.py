@@ -74,12 +74,12 @@ def segment_hits_box(p, q, box, steps=200) -> bool:
     return False
 
 
-def assert_readable(model, lay):
+def assert_readable(model, lay, *, chords_too=False):
     boxes = boxes_of(model, lay)
     for a, b in itertools.combinations(model.elements, 2):
         assert not boxes_overlap(boxes[a], boxes[b]), f"labels of {a} and {b} overlap"
     segs = [(bd, lay.pos[bd.tail], lay.pos[bd.head]) for bd in model.bonds]
-    extra = set(lay.extra_bonds)
+    extra = set() if chords_too else set(lay.extra_bonds)
     for (b1, p1, p2), (b2, q1, q2) in itertools.combinations(segs, 2):
         if b1.name in extra or b2.name in extra:
             continue
@@ -167,7 +167,26 @@ def test_cycle_bonds_are_reported_as_extra():
     lay = bond_graph_layout(m)
     assert len(lay.extra_bonds) == len(m.bonds) - (len(m.elements) - 1) == 1
     assert set(lay.pos) == set(m.elements)
-    assert_readable(m, lay)
+    # The chord runs below the spine; what hung there between its ends moves up.
+    assert_readable(m, lay, chords_too=True)
+
+
+@pytest.mark.parametrize("names,bonds", [
+    # Triangle of junctions: a chord between two spine nodes.
+    ([("S", "Se"), ("a", "0"), ("b", "1"), ("c", "0"), ("R1", "R"), ("C1", "C"), ("C2", "C")],
+     [("S", "a"), ("a", "b"), ("b", "c"), ("a", "c"), ("b", "R1"), ("c", "C1"), ("a", "C2")]),
+    # Two parallel branches over disjoint stretches of a long chain.
+    ([("S", "Se")] + [(f"j{k}", "01"[k % 2]) for k in range(8)]
+     + [("p", "1"), ("q", "1"), ("Rp", "R"), ("Rq", "R"), ("Ik", "I"), ("L", "R")],
+     [("S", "j0")] + [(f"j{k}", f"j{k + 1}") for k in range(7)]
+     + [("j0", "p"), ("p", "j2"), ("j4", "q"), ("q", "j6"), ("p", "Rp"), ("q", "Rq"),
+        ("j1", "Ik"), ("j7", "L")]),
+])
+def test_simple_cycles_are_drawn_without_crossings(names, bonds):
+    m = BondGraph("cyclic", [Element(n, t) for n, t in names], make_bonds(bonds))
+    lay = bond_graph_layout(m)
+    assert lay.extra_bonds
+    assert_readable(m, lay, chords_too=True)
 
 
 def test_unconnected_parts_are_stacked_without_overlap():
