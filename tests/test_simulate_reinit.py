@@ -108,3 +108,19 @@ def test_paper_modes_have_no_storage_constraint():
     for mode in m.modes.values():
         K, _ = storage_constraints(m, frozenset(mode.off), m.parameter_values(), m.inputs)
         assert K.shape[0] == 0
+
+
+def test_stuck_switch_joining_capacitors_carries_the_charge_at_the_break():
+    # No automaton switch: a stuck-on fault at t = 0.5 joins the capacitors.
+    from bondgraph.faults import SwitchStuck
+    m = model(th=-1.0)  # the guard never holds
+    tr = bg.simulate(m, 2.0, 0.01, x0=[5.0, 1.0], faults=[SwitchStuck("sw", start=0.5, state="on")])
+    assert tr.events == []
+    e1 = 5.0 * math.exp(-0.5 / 2.0)
+    e2 = 1.0 * math.exp(-0.5 / 15.0)
+    e_join = (2.0 * e1 + 3.0 * e2) / 5.0
+    k = int(round(0.5 / 0.01))
+    assert tr.flow_mode[k - 1] == "apart" and tr.flow_mode[k] == "joined"
+    np.testing.assert_allclose(tr.x[k], [e_join, e_join], rtol=1e-12)
+    # charge before = charge after (at the same instant)
+    np.testing.assert_allclose(2.0 * e1 + 3.0 * e2, 5.0 * tr.x[k, 0], rtol=1e-12)
