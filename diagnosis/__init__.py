@@ -15,20 +15,16 @@ from __future__ import annotations
 from .bank import BankError, ObserverBank
 from .engine import Options, Stream
 from .observers import PolePlacementError, UnobservableError, is_observable, observer_gain
+from .observer_bg import observer_model_text
 from .result import DiagnosisResult, DiscreteFault, Switch
 from .thresholds import ThresholdError, as_thresholds, thresholds_from_data
 
 __all__ = [
     "ObserverBank", "DiagnosisResult", "Switch", "DiscreteFault", "Options", "Stream",
     "observer_gain", "is_observable", "thresholds_from_data", "as_thresholds",
-    "observer_bond_graph", "BankError", "UnobservableError", "PolePlacementError",
+    "observer_bond_graph", "observer_model_text", "BankError", "UnobservableError", "PolePlacementError",
     "ThresholdError",
 ]
 
 
-def __getattr__(name: str):
-    # The observer bond graph pulls in bondgraph's derivation stack: load lazily.
-    if name == "observer_bond_graph":
-        from .observer_bg import observer_bond_graph
-        return observer_bond_graph
-    raise AttributeError(f"module 'diagnosis' has no attribute {name!r}")
+from .observer_bg import observer_bond_graph  # noqa: E402

@@ -1,0 +1,177 @@
+"""Figures and JSON summary of a diagnosis run (the paper's Figures 14-17).
+
+* ``residuals.png`` (Figure 14): every residual ``r_ij`` with its band ``+-T_ij``.
+* ``sensor_signature.png`` (Figure 15): ``S_ij = |r_ij| > T_ij`` per observer
+  and the outputs declared faulty.
+* ``mode_signature.png`` (Figure 16): per output, the mode whose residual is
+  the smallest (the paper's ``S_j``).
+* ``modes.png`` (Figure 17): real (when known) and estimated modes.
+"""
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+
+import numpy as np
+
+from .result import DiagnosisResult
+
+__all__ = ["plot_residuals", "plot_sensor_signature", "plot_mode_signature", "plot_modes",
+           "write_report", "summary_dict"]
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _label(res: DiagnosisResult, i: int, j: int) -> str:
+    return f"r{i + 1}{j + 1}  ({res.mode_names[i]}, {res.output_names[j]})"
+
+
+def plot_residuals(res: DiagnosisResult, path: str, zoom: float | None = None) -> str:
+    """Figure 14: one panel per observer, residual and ``+-T`` band.
+
+    ``zoom`` (a multiple of ``T``) clips the vertical axis so the thresholds
+    stay readable next to large transients.
+    """
+    plt = _plt()
+    M, m = len(res.mode_names), len(res.output_names)
+    fig, axes = plt.subplots(m, M, figsize=(5.5 * M, 2.2 * m), sharex=True, squeeze=False)
+    for i in range(M):
+        for j in range(m):
+            ax = axes[j, i]
+            T = res.thresholds[i, j]
+            if res.monitored[i, j]:
+                ax.plot(res.t, res.residuals[:, i, j], lw=0.8, color="tab:blue")
+            else:
+                ax.text(0.5, 0.5, "cannot be monitored", transform=ax.transAxes, ha="center")
+            ax.axhline(T, color="tab:red", ls="--", lw=0.8)
+            ax.axhline(-T, color="tab:red", ls="--", lw=0.8)
+            if zoom:
+                ax.set_ylim(-zoom * T, zoom * T)
+            ax.set_title(_label(res, i, j) + f", T = {T:g}", fontsize=9)
+            ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    fig.suptitle(f"Residuals and thresholds ({res.method} method)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_sensor_signature(res: DiagnosisResult, path: str) -> str:
+    """Figure 15: ``S_ij`` per observer (0/1), then the per-output alarms."""
+    plt = _plt()
+    M, m = len(res.mode_names), len(res.output_names)
+    rows = M * m + m
+    fig, axes = plt.subplots(rows, 1, figsize=(9, 0.75 * rows + 1), sharex=True, squeeze=False)
+    k = 0
+    for i in range(M):
+        for j in range(m):
+            ax = axes[k, 0]
+            ax.step(res.t, res.signatures[:, i, j].astype(int), where="post", lw=0.9)
+            ax.set_ylim(-0.2, 1.2)
+            ax.set_yticks([0, 1])
+            ax.set_ylabel(f"S{i + 1}{j + 1}", rotation=0, ha="right", va="center")
+            k += 1
+    for j in range(m):
+        ax = axes[k, 0]
+        ax.step(res.t, res.alarms[:, j].astype(int), where="post", lw=0.9, color="tab:red")
+        ax.set_ylim(-0.2, 1.2)
+        ax.set_yticks([0, 1])
+        ax.set_ylabel(f"{res.output_names[j]}\nfaulty", rotation=0, ha="right", va="center")
+        k += 1
+    axes[-1, 0].set_xlabel("t (s)")
+    fig.suptitle(f"Sensor signature ({res.method} method)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_mode_signature(res: DiagnosisResult, path: str) -> str:
+    """Figure 16: per output, the mode with the smallest residual."""
+    plt = _plt()
+    m = len(res.output_names)
+    fig, axes = plt.subplots(m, 1, figsize=(9, 1.3 * m + 1), sharex=True, squeeze=False)
+    for j in range(m):
+        ax = axes[j, 0]
+        v = res.mode_votes[:, j].astype(float)
+        v[v < 0] = np.nan
+        ax.step(res.t, v + 1, where="post", lw=0.9)
+        ax.set_yticks(range(1, len(res.mode_names) + 1))
+        ax.set_yticklabels(res.mode_names)
+        ax.set_ylim(0.5, len(res.mode_names) + 0.5)
+        ax.set_ylabel(f"S_{j + 1} ({res.output_names[j]})")
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("t (s)")
+    fig.suptitle("Mode signature: mode of the smallest |r_ij| per output")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_modes(res: DiagnosisResult, path: str, true_modes: Sequence[str] | None = None) -> str:
+    """Figure 17: real and estimated modes (undecided drawn as a gap)."""
+    plt = _plt()
+    names = list(res.mode_names)
+    fig, ax = plt.subplots(figsize=(9, 3))
+    if true_modes is not None:
+        real = np.array([names.index(str(m)) + 1 if str(m) in names else np.nan
+                         for m in true_modes], float)
+        ax.step(res.t, real, where="post", lw=2.5, color="tab:gray", alpha=0.6, label="real")
+    est = np.array([names.index(m) + 1 if m is not None else np.nan
+                    for m in res.mode_estimate], float)
+    ax.step(res.t, est, where="post", lw=1.0, color="tab:blue", label="estimated")
+    ax.set_yticks(range(1, len(names) + 1))
+    ax.set_yticklabels(names)
+    ax.set_ylim(0.5, len(names) + 0.5)
+    ax.set_xlabel("t (s)")
+    ax.legend(loc="upper right")
+    ax.grid(alpha=0.3)
+    acc = f", accuracy {100 * res.mode_accuracy(true_modes):.2f} %" if true_modes is not None else ""
+    ax.set_title(f"Real vs estimated modes ({res.method} method{acc})")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def summary_dict(res: DiagnosisResult, true_modes=None, faults=()) -> dict:
+    """:meth:`DiagnosisResult.to_dict` plus detection delays of the known sensor faults."""
+    d = res.to_dict(true_modes)
+    delays = []
+    for f in faults:
+        target = getattr(f, "target", None)
+        if target in res.output_names:
+            delays.append({"fault": getattr(f, "kind", type(f).__name__), "output": target,
+                           "start": float(f.start),
+                           "delay": res.detection_delay(target, float(f.start))})
+    d["faults"] = delays
+    if true_modes is not None:
+        wrong = [m != str(tm) for m, tm in zip(res.mode_estimate, true_modes)]
+        d["mode_wrong_samples"] = int(sum(wrong))
+    return d
+
+
+def write_report(res: DiagnosisResult, directory: str, true_modes=None, faults=(),
+                 prefix: str = "") -> dict:
+    """Write the four figures and ``summary.json`` into ``directory``; returns the summary."""
+    os.makedirs(directory, exist_ok=True)
+    p = lambda name: os.path.join(directory, prefix + name)  # noqa: E731
+    plot_residuals(res, p("residuals.png"))
+    plot_sensor_signature(res, p("sensor_signature.png"))
+    plot_mode_signature(res, p("mode_signature.png"))
+    plot_modes(res, p("modes.png"), true_modes)
+    d = summary_dict(res, true_modes, faults)
+    with open(p("summary.json"), "w") as fh:
+        json.dump(d, fh, indent=2)
+        fh.write("\n")
+    return d

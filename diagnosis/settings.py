@@ -1,0 +1,135 @@
+"""Diagnosis settings: observer poles, thresholds and method, from text or a scenario.
+
+A scenario file may hold a ``diagnosis:`` mapping (kept raw, with its
+locations, by :mod:`bondgraph.scenario`)::
+
+    diagnosis:
+      poles: [-70+1j, -70-1j, -70]      # or strings "-70+1j"
+      thresholds: {i: 0.03, omega: 0.1, l: 0.03}   # or one number, or mode -> {output: T}
+      method: default                    # or paper
+      learn: {factor: 1.5, rule: max}    # when thresholds are absent
+
+Poles are parsed with Python's ``complex()`` (a number parser, no
+evaluation of code). Every error names the file, line and column.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from bondgraph.errors import Location, ModelError, Problem
+
+__all__ = ["Settings", "parse_poles", "parse_thresholds_text", "settings_from_mapping",
+           "DIAGNOSIS_KEYS"]
+
+DIAGNOSIS_KEYS = ("poles", "thresholds", "method", "learn")
+METHODS = ("default", "paper")
+
+
+@dataclass
+class Settings:
+    """Resolved diagnosis settings (None: use the defaults)."""
+
+    poles: list | None = None
+    thresholds: object = None
+    method: str = "default"
+    learn: dict = field(default_factory=lambda: {"factor": 1.5, "rule": "max"})
+
+
+def _complex(item, where: Location, what: str) -> complex:
+    if isinstance(item, bool):
+        raise ModelError(Problem(f"{what}: expected a number, got {item!r}", where, code="D001"))
+    if isinstance(item, (int, float, complex)):
+        return complex(item)
+    if isinstance(item, str):
+        try:
+            return complex(item.replace(" ", "").replace("i", "j"))
+        except ValueError:
+            pass
+    raise ModelError(Problem(f"{what}: {item!r} is not a number", where,
+                             "write poles as numbers or strings such as '-70+1j'", "D001"))
+
+
+def parse_poles(text: str, where: Location = Location()) -> list[complex]:
+    """``"-70+1j,-70-1j,-70"`` -> ``[(-70+1j), (-70-1j), (-70+0j)]``."""
+    items = [s for s in text.replace(";", ",").split(",") if s.strip()]
+    if not items:
+        raise ModelError(Problem("no poles given", where, "e.g. --poles=-70+1j,-70-1j,-70", "D001"))
+    return [_complex(s.strip(), where, "pole") for s in items]
+
+
+def parse_thresholds_text(text: str, where: Location = Location()):
+    """``"0.03,0.1,0.03"`` (per output, all modes), ``"0.05"`` (all), or
+    ``"closed/i=0.03,open/i=0.04,..."`` / ``"i=0.03,omega=0.1"``."""
+    items = [s.strip() for s in text.split(",") if s.strip()]
+    if not items:
+        raise ModelError(Problem("no thresholds given", where, code="D002"))
+    try:
+        if all("=" not in s for s in items):
+            vals = [float(s) for s in items]
+            return vals[0] if len(vals) == 1 else vals
+        out: dict = {}
+        for s in items:
+            key, val = (p.strip() for p in s.split("=", 1))
+            if "/" in key:
+                mode, o = key.split("/", 1)
+                out.setdefault(mode, {})[o] = float(val)
+            else:
+                out.setdefault("*", {})[key] = float(val)
+        return out
+    except ValueError:
+        raise ModelError(Problem(f"cannot read thresholds {text!r}", where,
+                                 "use 0.03,0.1,0.03 or i=0.03,omega=0.1 or closed/i=0.03", "D002")
+                         ) from None
+
+
+def settings_from_mapping(raw, where: Location | None) -> Settings:
+    """Validate a scenario's ``diagnosis:`` mapping (a located YamlMap or a dict)."""
+    where = where or Location()
+    s = Settings()
+    if raw is None:
+        return s
+    vloc = getattr(raw, "value_location", lambda k: where)
+    kloc = getattr(raw, "key_location", lambda k: where)
+    problems = [Problem(f"unknown key {k!r} in diagnosis", kloc(k),
+                        f"known keys: {', '.join(DIAGNOSIS_KEYS)}", "D000")
+                for k in raw if k not in DIAGNOSIS_KEYS]
+    if problems:
+        raise ModelError(problems)
+    if "poles" in raw:
+        p, loc = raw["poles"], vloc("poles")
+        if isinstance(p, str):
+            s.poles = parse_poles(p, loc)
+        elif isinstance(p, list) and p:
+            iloc = getattr(p, "item_location", lambda k: loc)
+            s.poles = [_complex(x, iloc(k), "pole") for k, x in enumerate(p)]
+        else:
+            raise ModelError(Problem("poles must be a non-empty list of numbers", loc, code="D001"))
+    if "thresholds" in raw:
+        th, loc = raw["thresholds"], vloc("thresholds")
+        if isinstance(th, str):
+            s.thresholds = parse_thresholds_text(th, loc)
+        elif isinstance(th, bool) or not isinstance(th, (int, float, list, dict)):
+            raise ModelError(Problem("thresholds must be a number, a list per output or a "
+                                     "mapping", loc, code="D002"))
+        else:
+            s.thresholds = _plain(th)
+    if "method" in raw:
+        if raw["method"] not in METHODS:
+            raise ModelError(Problem(f"method must be one of {', '.join(METHODS)}, got "
+                                     f"{raw['method']!r}", vloc("method"), code="D003"))
+        s.method = raw["method"]
+    if "learn" in raw:
+        lr, loc = raw["learn"], vloc("learn")
+        if not isinstance(lr, dict) or set(lr) - {"factor", "rule"}:
+            raise ModelError(Problem("learn must be a mapping with factor and/or rule", loc,
+                                     code="D004"))
+        s.learn.update(_plain(lr))
+    return s
+
+
+def _plain(v):
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_plain(x) for x in v]
+    return v
