@@ -81,3 +81,11 @@ def test_entry_point_is_installed():
 
     (ep,) = [ep for ep in entry_points(group="hybond.commands") if ep.name == "draw"]
     assert ep.load() is register
+
+
+@pytest.mark.parametrize("dpi", ["0", "-3", "abc", "inf"])
+def test_bad_dpi_is_a_usage_error(tmp_path, capsys, dpi):
+    with pytest.raises(SystemExit) as exc:
+        main(["draw", str(PAPER), "--dpi", dpi, "-o", str(tmp_path / "x.png")])
+    assert exc.value.code == 2
+    assert "expected a positive number" in capsys.readouterr().err

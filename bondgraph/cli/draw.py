@@ -33,8 +33,18 @@ def register(subparsers) -> None:
     p.add_argument("--no-bond-labels", action="store_true", help="omit bond numbers")
     p.add_argument("--no-causality", action="store_true",
                    help="omit causal strokes (draw the acausal bond graph)")
-    p.add_argument("--dpi", type=float, default=150.0, help="resolution of PNG output (150)")
+    p.add_argument("--dpi", type=_positive, default=150.0, help="resolution of PNG output (150)")
     p.set_defaults(func=run)
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
 
 
 def run(args: argparse.Namespace) -> int:
