@@ -69,3 +69,9 @@ def test_document_that_is_not_a_mapping(text, code):
     with pytest.raises(ModelError) as ei:
         bondgraph.loads(text)
     assert [p.code for p in ei.value.problems] == [code]
+
+
+def test_every_code_is_documented():
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "model-format.md").read_text()
+    documented = set(re.findall(r"^\| (M\d{3}) \|", doc, re.M))
+    assert documented == set(CODES)
