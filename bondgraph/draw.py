@@ -56,6 +56,7 @@ _CLEARANCE = 0.05   # inches between a label box and the bond end
 _JUNCTION_ROOM = 0.21  # inches: radius of the circle a junction's bonds start on
 _MARGIN = 0.3        # inches of paper around the drawing
 _TITLE_FONTSIZE = 10.0
+_AGG_MAX_PIXELS = 2 ** 16  # the Agg renderer's limit per image side
 
 
 def bond_label(bond) -> str:
@@ -114,6 +115,20 @@ def _bond_end(c: tuple[float, float], q: tuple[float, float], box: Bbox,
     dx, dy = q[0] - c[0], q[1] - c[1]
     length = math.hypot(dx, dy) or 1.0
     return c[0] + dx / length * radius, c[1] + dy / length * radius
+
+
+def _frame(pos, sizes, titled: bool) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Axis limits (inches) holding every label, the margin and the title line."""
+    if pos:
+        x0 = min(x - sizes[n][0] / 2 for n, (x, y) in pos.items())
+        x1 = max(x + sizes[n][0] / 2 for n, (x, y) in pos.items())
+        y0 = min(y - sizes[n][1] / 2 for n, (x, y) in pos.items())
+        y1 = max(y + sizes[n][1] / 2 for n, (x, y) in pos.items())
+    else:
+        x0 = y0 = 0.0
+        x1 = y1 = 1.0
+    top_room = 0.35 if titled else 0.0
+    return (x0 - _MARGIN, x1 + _MARGIN), (y0 - _MARGIN, y1 + _MARGIN + top_room)
 
 
 def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult | None = None,
@@ -184,16 +199,7 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
                                 and all(b.name in dead_bonds for b in model.bonds_of(n))}
 
     sizes = {n: element_box_size(e) for n, e in model.elements.items()}
-    lay = bond_graph_layout(model, sizes)
-    pos = lay.pos
-    if pos:
-        x0 = min(x - sizes[n][0] / 2 for n, (x, y) in pos.items())
-        x1 = max(x + sizes[n][0] / 2 for n, (x, y) in pos.items())
-        y0 = min(y - sizes[n][1] / 2 for n, (x, y) in pos.items())
-        y1 = max(y + sizes[n][1] / 2 for n, (x, y) in pos.items())
-    else:
-        x0 = y0 = 0.0
-        x1 = y1 = 1.0
+    pos = bond_graph_layout(model, sizes).pos
     title_text = None
     if title:
         title_text = model.name
@@ -201,9 +207,7 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
             title_text += f" \u2014 mode {mode}"
             if off:
                 title_text += f" ({', '.join(sorted(off))} off)"
-    top_room = 0.35 if title_text else 0.0
-    xlim = (x0 - _MARGIN, x1 + _MARGIN)
-    ylim = (y0 - _MARGIN, y1 + _MARGIN + top_room)
+    xlim, ylim = _frame(pos, sizes, title_text is not None)
 
     if ax is None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -406,13 +410,22 @@ def save_drawing(model: BondGraph, path: str | Path, mode: str | None = None, *,
     Raises
     ------
     HybondError
-        Unsupported file suffix.
+        Unsupported file suffix, or a PNG too large for the Agg renderer.
     """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in DRAWING_FORMATS:
         raise HybondError(f"cannot write a drawing to {str(path)!r}: use a file name ending "
                           f"in {', '.join(DRAWING_FORMATS)}")
+    if suffix == ".png":  # refuse before drawing: a huge figure takes a while
+        sizes = {n: element_box_size(e) for n, e in model.elements.items()}
+        xlim, ylim = _frame(bond_graph_layout(model, sizes).pos, sizes, True)
+        w, h = xlim[1] - xlim[0], ylim[1] - ylim[0]
+        if max(w, h) * dpi >= _AGG_MAX_PIXELS:
+            raise HybondError(
+                f"the drawing is {w:.0f} x {h:.0f} in; at {dpi:g} dpi that exceeds the "
+                f"{_AGG_MAX_PIXELS} pixels a side a PNG can have: write .svg or .pdf, or use "
+                f"a dpi below {int(_AGG_MAX_PIXELS / max(w, h))}")
     fig = draw(model, mode, **options)
     fig.savefig(path, format=suffix[1:], dpi=dpi, facecolor="white")
     return path

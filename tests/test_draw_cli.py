@@ -83,9 +83,27 @@ def test_entry_point_is_installed():
     assert ep.load() is register
 
 
-@pytest.mark.parametrize("dpi", ["0", "-3", "abc", "inf"])
+@pytest.mark.parametrize("dpi", ["0", "-3", "abc", "inf", "nan", "1e9"])
 def test_bad_dpi_is_a_usage_error(tmp_path, capsys, dpi):
     with pytest.raises(SystemExit) as exc:
         main(["draw", str(PAPER), "--dpi", dpi, "-o", str(tmp_path / "x.png")])
     assert exc.value.code == 2
     assert "expected a positive number" in capsys.readouterr().err
+
+
+def test_too_large_png_is_refused_with_a_way_out(tmp_path, capsys):
+    stages = 150  # a ladder about 220 inches wide
+    lines = ["format: hybond/1", "name: ladder", "elements:", "  U: {type: Se, value: 1}"]
+    bonds = []
+    prev = "U"
+    for k in range(stages):
+        lines += [f"  s{k}: {{type: \"1\"}}", f"  R{k}: {{type: R, value: 1}}"]
+        bonds += [f"  - {prev} -> s{k}", f"  - s{k} -> R{k}"]
+        prev = f"s{k}"
+    path = tmp_path / "ladder.yaml"
+    path.write_text("\n".join(lines + ["bonds:"] + bonds) + "\n")
+    assert main(["draw", str(path), "--no-causality", "--dpi", "600",
+                 "-o", str(tmp_path / "l.png")]) == 2
+    err = capsys.readouterr().err
+    assert "write .svg or .pdf" in err and "dpi below" in err
+    assert not (tmp_path / "l.png").exists()

@@ -33,7 +33,7 @@ def register(subparsers) -> None:
     p.add_argument("--no-bond-labels", action="store_true", help="omit bond numbers")
     p.add_argument("--no-causality", action="store_true",
                    help="omit causal strokes (draw the acausal bond graph)")
-    p.add_argument("--dpi", type=_positive, default=150.0, help="resolution of PNG output (150)")
+    p.add_argument("--dpi", type=_positive, default=150.0, help="resolution of PNG output (150, at most 2400)")
     p.set_defaults(func=run)
 
 
@@ -42,8 +42,8 @@ def _positive(text: str) -> float:
         value = float(text)
     except ValueError:
         value = float("nan")
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    if not 0 < value <= 2400:
+        raise argparse.ArgumentTypeError(f"expected a positive number up to 2400, got {text!r}")
     return value
 
 
