@@ -260,6 +260,8 @@ def _matrices(rows: list[dict], n: int, p: int) -> tuple[sympy.Matrix, sympy.Mat
                 X[r, i] = c
             elif kind == "u":
                 U[r, i] = c
+            elif kind == "dx":  # descriptor rows: E holds these
+                continue
             else:  # pragma: no cover - removed or refused before
                 raise AssertionError(f"unexpected terminal {kind}")
     return X, U

@@ -44,6 +44,8 @@ from dataclasses import dataclass, field
 
 import networkx as nx
 import sympy
+from sympy.polys.matrices import DomainMatrix
+from sympy.polys.matrices.exceptions import DMNonInvertibleMatrixError
 
 from .causality_result import CausalityResult
 from .errors import DerivationError
@@ -560,10 +562,6 @@ class SingularSystem(ArithmeticError):
     """The linear system of a loop does not determine its unknowns."""
 
 
-class _ZeroPivot(Exception):
-    pass
-
-
 def solve_linear(rows: dict, unknowns: list) -> dict:
     """Solve ``v = sum(c_vk k)`` for the ``unknowns`` v, symbolically.
 
@@ -573,106 +571,57 @@ def solve_linear(rows: dict, unknowns: list) -> dict:
         Unknown -> linear combination over unknowns and other keys (the
         right-hand side).
     unknowns : list
-        The unknowns; their order breaks ties of the elimination order.
+        The unknowns, in the order of the system's rows.
 
     Returns
     -------
     dict
-        Unknown -> linear combination over the other keys only.
+        Unknown -> linear combination over the other keys only, each
+        coefficient a cancelled rational function of the parameters.
 
     Raises
     ------
     SingularSystem
-        If the determinant of the system vanishes identically.
+        If the system's determinant vanishes identically.
+
+    Notes
+    -----
+    ``(I - M) v = R`` is solved by LU over the exact field of rational
+    functions of the symbols involved (``sympy.polys.matrices.DomainMatrix``):
+    no expression swell and no ``simplify``, and singularity is decided
+    exactly rather than by a pivot that happens to print as non-zero.
     """
-    try:
-        return _eliminate({v: dict(r) for v, r in rows.items()}, unknowns)
-    except _ZeroPivot:
-        return _lu_fallback(rows, unknowns)
-
-
-def _eliminate(rows: dict, group: list) -> dict:
-    """Sparse Gaussian elimination without pivoting, fewest references first.
-
-    The determinant is the product of the pivots ``1 - a``: a pivot that
-    cancels to zero means either a singular system or a bad order, which
-    :func:`_lu_fallback` tells apart.
-    """
-    inside = set(group)
-    rank = {v: i for i, v in enumerate(group)}
-    refs: dict[tuple, set] = {v: set() for v in group}
-    for v, row in rows.items():
-        for k in row:
-            if k in inside:
-                refs[k].add(v)
-    pending = set(group)
-    order = []
-    while pending:
-        v = min(pending, key=lambda w: (len(refs[w]), rank[w]))
-        pending.discard(v)
-        row = rows[v]
-        a = row.pop(v, _ZERO)
-        refs[v].discard(v)
-        if a != 0:
-            pivot = sympy.cancel(1 - a)
-            if pivot == 0:
-                raise _ZeroPivot
-            row = {k: sympy.cancel(c / pivot) for k, c in row.items()}
-            rows[v] = row
-        for w in list(refs[v]):
-            if w not in pending:
-                continue
-            rw = rows[w]
-            c = rw.pop(v)
-            for k, cv in row.items():
-                new = rw.get(k, _ZERO) + c * cv
-                if new == 0:
-                    rw.pop(k, None)
-                    if k in inside:
-                        refs[k].discard(w)
-                else:
-                    rw[k] = new
-                    if k in inside:
-                        refs[k].add(w)
-        order.append(v)
-    solved: dict = {}
-    for v in reversed(order):
-        out: dict = {}
-        for k, c in rows[v].items():
-            if k in inside:
-                lc_add(out, solved[k], c)
-            else:
-                lc_add(out, {k: c})
-        solved[v] = {}
-        for k, c in out.items():
-            c = sympy.cancel(c)
-            if c != 0:
-                solved[v][k] = c
-    return solved
-
-
-def _lu_fallback(rows: dict, group: list) -> dict:
-    n = len(group)
-    index = {v: i for i, v in enumerate(group)}
-    terms = sorted({k for row in rows.values() for k in row if k not in index}, key=str)
-    col = {k: i for i, k in enumerate(terms)}
-    M = sympy.eye(n)
-    R = sympy.zeros(n, max(len(terms), 1))
+    index = {v: i for i, v in enumerate(unknowns)}
+    n = len(unknowns)
+    others = sorted({k for row in rows.values() for k in row if k not in index}, key=str)
+    col = {k: n + i for i, k in enumerate(others)}
+    entries: dict[int, dict[int, sympy.Expr]] = {i: {i: _ONE} for i in range(n)}
     for v, row in rows.items():
         i = index[v]
+        out = entries[i]
         for k, c in row.items():
             if k in index:
-                M[i, index[k]] -= c
+                out[index[k]] = out.get(index[k], _ZERO) - c
             else:
-                R[i, col[k]] += c
-    if sympy.cancel(M.det(method="berkowitz")) == 0:
-        raise SingularSystem
-    X = M.LUsolve(R)
-    out: dict = {}
-    for v in group:
-        out[v] = {}
-        for k in terms:
-            c = sympy.cancel(X[index[v], col[k]])
-            if c != 0:
-                out[v][k] = c
-    return out
+                out[col[k]] = c
+    for out in entries.values():
+        for j in [j for j, c in out.items() if c == 0]:
+            del out[j]
+    aug = DomainMatrix.from_dict_sympy(n, n + max(len(others), 1), entries).to_field()
+    system = aug.extract(range(n), range(n))
+    if not others:
+        return {v: {} for v in unknowns}
+    rhs = aug.extract(range(n), range(n, n + len(others)))
+    try:
+        X = system.lu_solve(rhs)
+    except DMNonInvertibleMatrixError:
+        raise SingularSystem from None
+    K = X.domain
+    sol = X.to_sdm()
+    result: dict = {v: {} for v in unknowns}
+    for i, r in sol.items():
+        v = unknowns[i]
+        for j, c in r.items():
+            if c:
+                result[v][others[j]] = K.to_sympy(c)
+    return result

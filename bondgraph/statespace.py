@@ -106,14 +106,39 @@ class StateSpaceModel:
         """G(s) = C (sI - A)^-1 B + D as a sympy Matrix of rational functions.
 
         Independent of the choice of states, hence the reference check of
-        derivations. Symbolic inversion grows fast: meant for small models.
+        derivations. Computed exactly over the field of rational functions
+        in ``s`` and the parameters (``DomainMatrix``), so entries come out
+        cancelled; the cost still grows fast with the order: meant for small
+        models.
         """
+        from sympy.polys.matrices import DomainMatrix
+
         s = s or sympy.Symbol("s")
         n = self.A.shape[0]
         if n == 0:
             return sympy.Matrix(self.D)
-        X = (s * sympy.eye(n) - self.A).LUsolve(self.B)
-        return (self.C * X + self.D).applyfunc(sympy.cancel)
+        M = s * sympy.eye(n) - self.A
+        if self.E is not None:
+            M = s * self.E - self.A
+        blocks = [M, self.B, self.C, self.D]
+        # One common domain for the four blocks.
+        big = sympy.diag(*blocks)
+        dm = DomainMatrix.from_Matrix(big).to_field()
+        K = dm.domain
+        m, p = self.C.shape[0], self.B.shape[1]
+        r0, c0 = 0, 0
+        parts = []
+        for blk in blocks:
+            h, w = blk.shape
+            parts.append(dm.extract(range(r0, r0 + h), range(c0, c0 + w)))
+            r0, c0 = r0 + h, c0 + w
+        Md, Bd, Cd, Dd = parts
+        G = Cd * Md.lu_solve(Bd) + Dd
+        out = sympy.zeros(m, p)
+        for i, row in G.to_sdm().items():
+            for j, v in row.items():
+                out[i, j] = K.to_sympy(v)
+        return out
 
     def latex(self) -> str:
         """LaTeX of the four matrices with state/input/output vectors."""
@@ -143,6 +168,9 @@ def _numeric(M: sympy.Matrix, subs: Mapping[sympy.Symbol, float]) -> np.ndarray:
     out = np.zeros(M.shape, dtype=float)
     for (i, j), v in M.todok().items():
         val = v.xreplace(subs) if v.free_symbols else v
+        if not isinstance(val, sympy.Basic):   # a bare symbol replaced by a float
+            out[i, j] = float(val)
+            continue
         if val.free_symbols:
             raise ValueError(f"entry ({i}, {j}) = {v} has no value for "
                              f"{', '.join(sorted(map(str, val.free_symbols)))}")
