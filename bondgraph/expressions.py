@@ -136,7 +136,8 @@ def parse_guard(text: str, names: Collection[str] | None = None, *,
 class _Parser:
     def __init__(self, text, names, location, kind):
         self.text = text
-        self.names = None if names is None else set(names)
+        self.names = (None if names is None else
+                      names if isinstance(names, (set, frozenset)) else set(names))
         self.location = location or Location()
         self.kind = kind
         self.problems: list[Problem] = []

@@ -239,7 +239,7 @@ class _Builder:
                                "parameters")
         if not section:
             return {}
-        names = [k for k in section if isinstance(k, str)]
+        names = frozenset(k for k in section if isinstance(k, str))
         entries: dict[str, tuple[sympy.Expr | None, str | None, str | None, Location]] = {}
         for key, raw in section.items():
             kloc = section.key_location(key)
@@ -379,6 +379,10 @@ class _Builder:
         implicit: list[Parameter] = []
         pnames = list(parameters)
         pvalues = {p.name: p.value for p in parameters.values() if math.isfinite(p.value)}
+        # Outputs and signals are known names everywhere; validate says which
+        # elements may read them (modulated sources only) with a better hint.
+        known = frozenset([*pnames, *outputs, *signals])
+        taken = set(known)
         for key, entry in section.items():
             kloc = section.key_location(key)
             name = self.name_key(key, kloc, "element")
@@ -404,10 +408,8 @@ class _Builder:
                              "one of Se Sf MSe MSf R C I TF GY 0 1 De Df")
                 self.broken.add(name)
                 continue
-            value, bad_value = self.element_value(name, etype, entry, pnames, pvalues,
-                                                  outputs, signals)
+            value, bad_value = self.element_value(name, etype, entry, known, pvalues)
             if isinstance(value, Parameter):
-                taken = set(pnames) | {p.name for p in implicit} | set(signals) | set(outputs)
                 pname = name
                 n = 1
                 while pname in taken:
@@ -418,6 +420,7 @@ class _Builder:
                                                  "unit"),
                                   implicit=True, location=value.location)
                 implicit.append(value)
+                taken.add(pname)
                 value = value.symbol
             switch = entry.get("switch", False)
             if not isinstance(switch, bool):
@@ -439,7 +442,7 @@ class _Builder:
             parameters[p.name] = p
         return out
 
-    def element_value(self, name, etype, entry, pnames, pvalues, outputs, signals):
+    def element_value(self, name, etype, entry, names, pvalues):
         """``(value, already_reported)``; value is an expr, None or a Parameter stub."""
         if "value" not in entry:
             return None, False
@@ -451,9 +454,6 @@ class _Builder:
             return None, True
         if etype not in _PARAMETRIC | {"Se", "Sf", "MSe", "MSf"}:
             return None, True  # the unknown type is reported by validate
-        # Outputs and signals are known names everywhere; validate says which
-        # elements may read them (modulated sources only) with a better hint.
-        names = [*pnames, *outputs, *signals]
         kind = "parameter, output or signal" if etype in ("MSe", "MSf") else "parameter"
         expr = self.number_or_expr(raw, vloc, names, kind, f"element {name!r}")
         if expr is None:

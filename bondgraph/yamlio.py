@@ -314,7 +314,12 @@ class _Converter:
         return float(value) if kind == "float" else value
 
 
+_NON_TEXT_START = frozenset("0123456789+-.~nNtTfF")
+
+
 def _resolve_plain(text: str) -> Any:
+    if text and text[0] not in _NON_TEXT_START:
+        return text  # most scalars are names: skip the regexes
     if _NULL.match(text):
         return None
     if text in _BOOL:
