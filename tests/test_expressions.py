@@ -38,7 +38,7 @@ def test_symbols_are_real_hybond_symbols():
     ("x.real", "attribute access", 0),
     ("x[0]", "subscripts", 0),
     ("(lambda: 1)()", "lambda is not allowed", 0),
-    ("(x)(1)", "only the functions", 0),
+    ("(1)(2)", "only the functions", 0),
     ("[a for a in b]", "comprehensions", 0),
     ("sum(a for a in b)", "unknown function", 0),
     ("f'{x}'", "f-strings", 0),
