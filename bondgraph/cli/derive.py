@@ -1,0 +1,117 @@
+"""``hybond derive FILE``: the state space of every mode (or one), symbolic or numeric.
+
+Text and LaTeX print the matrices (symbolic unless ``--numeric``); JSON always
+carries the names and the numeric matrices (parameters from the file), plus
+the symbolic entries as strings. Exit status 0, or 2 when the file is invalid
+or a mode cannot be derived (the message says why and where).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+import numpy as np
+import sympy
+
+from ..statespace import StateSpaceModel
+from ._common import EXIT_INVALID, EXIT_OK, add_format_option, dump_json, load_model
+
+__all__ = ["register", "run", "to_json"]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "derive", help="derive the state space of each mode",
+        description="Derive x' = A x + B u, y = C x + D u for every mode of a model file "
+                    "(or the one given by --mode).")
+    p.add_argument("file", metavar="FILE", help="model file ('-' reads stdin)")
+    p.add_argument("--mode", help="derive this mode only (default: every mode)")
+    p.add_argument("--states", choices=("energy", "coenergy"), default="energy",
+                   help="energy states p, q (default) or co-energy states f, e")
+    p.add_argument("--numeric", action="store_true",
+                   help="print numeric matrices (parameter values from the file)")
+    p.add_argument("--expand-parameters", action="store_true",
+                   help="replace derived parameters by their definitions")
+    p.add_argument("--descriptor", action="store_true",
+                   help="keep the descriptor form E x' = A x + B u (derivative causality)")
+    add_format_option(p, ("text", "latex", "json"))
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..derive import derive_state_space
+
+    model = load_model(args.file)
+    if model is None:
+        return EXIT_INVALID
+    if args.mode is not None and args.mode not in model.modes:
+        print(f"{args.file}: unknown mode {args.mode!r} (hint: the modes are "
+              f"{', '.join(model.modes)})", file=sys.stderr)
+        return EXIT_INVALID
+    modes = [args.mode] if args.mode else list(model.modes)
+    results = [derive_state_space(model, m, states=args.states,
+                                  expand_parameters=args.expand_parameters,
+                                  descriptor=args.descriptor) for m in modes]
+    if args.format == "json":
+        dump_json({"model": model.name, "file": args.file,
+                   "modes": [to_json(ss) for ss in results]})
+    elif args.format == "latex":
+        print("\n\n".join(_latex(ss, args.numeric) for ss in results))
+    else:
+        print("\n\n".join(_text(ss, args.numeric) for ss in results))
+    return EXIT_OK
+
+
+def to_json(ss: StateSpaceModel) -> dict[str, Any]:
+    """Names, numeric matrices (file values) and symbolic entries of one mode."""
+    A, B, C, D = ss.to_numpy()
+    out: dict[str, Any] = {
+        "mode": ss.mode, "state_kind": ss.state_kind, "states": ss.states,
+        "state_elements": ss.state_elements, "derivative_elements": ss.derivative_elements,
+        "inputs": ss.inputs, "outputs": ss.outputs, "input_values": ss.input_values,
+        "A": A.tolist(), "B": B.tolist(), "C": C.tolist(), "D": D.tolist(),
+        "symbolic": {name: _strings(getattr(ss, name)) for name in ("A", "B", "C", "D")},
+    }
+    if ss.E is not None:
+        out["E"] = _numeric(ss.E, ss).tolist()
+        out["symbolic"]["E"] = _strings(ss.E)
+    return out
+
+
+def _strings(M: sympy.Matrix) -> list[list[str]]:
+    return [[str(M[i, j]) for j in range(M.shape[1])] for i in range(M.shape[0])]
+
+
+def _numeric(M: sympy.Matrix, ss: StateSpaceModel) -> np.ndarray:
+    from ..statespace import _numeric as numeric
+
+    return numeric(M, ss.parameter_values())
+
+
+def _text(ss: StateSpaceModel, numeric: bool) -> str:
+    if not numeric:
+        return str(ss)
+    mats = dict(zip("ABCD", ss.to_numpy()))
+    if ss.E is not None:
+        mats["E"] = _numeric(ss.E, ss)
+    out = [f"state space of {ss.model_name or 'model'}, mode {ss.mode} "
+           f"({ss.state_kind} states, numeric)",
+           f"  x = [{', '.join(ss.states)}]", f"  u = [{', '.join(ss.inputs)}]",
+           f"  y = [{', '.join(ss.outputs)}]"]
+    with np.printoptions(precision=6, suppress=False, linewidth=120):
+        for name, M in mats.items():
+            out.append(f"  {name} ({M.shape[0]}x{M.shape[1]}):")
+            out += ["    " + line for line in np.array2string(M).splitlines()] if M.size else []
+    return "\n".join(out)
+
+
+def _latex(ss: StateSpaceModel, numeric: bool) -> str:
+    head = f"% {ss.model_name}, mode {ss.mode} ({ss.state_kind} states)"
+    if not numeric:
+        return head + "\n" + ss.latex()
+    mats = dict(zip("ABCD", ss.to_numpy()))
+    lines = [head]
+    for name, M in mats.items():
+        lines.append(f"{name} = " + sympy.latex(sympy.Matrix(M.tolist()).evalf(6)))
+    return "\n".join(lines)
