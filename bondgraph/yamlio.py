@@ -21,8 +21,10 @@ Conventions
 
 Notes
 -----
-Aliases are resolved, but the number of converted nodes is bounded
-(:data:`MAX_NODES`) so that an alias bomb ("billion laughs") fails fast.
+An aliased node is converted once and shared by every alias, as PyYAML's
+own constructor does, so an alias bomb ("billion laughs") costs no more than
+its text; recursive aliases are refused, and the number of distinct nodes is
+bounded by :data:`MAX_NODES`.
 Merge keys (``<<``) are not supported: they are plain keys, which the loader
 reports as unknown.
 """
@@ -39,8 +41,8 @@ from .errors import Location, ModelError, Problem
 
 __all__ = ["YamlMap", "YamlSeq", "INVALID", "load_yaml", "parse_yaml", "location_of", "MAX_NODES"]
 
-#: Upper bound on converted nodes (aliases count every time they are used).
-MAX_NODES = 200_000
+#: Upper bound on distinct nodes in a document.
+MAX_NODES = 1_000_000
 
 _PLAIN = "tag:hybond:plain"
 _STD = "tag:yaml.org,2002:"
@@ -225,18 +227,38 @@ class _Converter:
         self.file = file
         self.count = 0
         self.problems: list[Problem] = []
+        self.done: dict[int, Any] = {}    # id(node) -> value, for aliases
+        self.active: set[int] = set()     # containers being converted
 
     def convert(self, node: Node, depth: int) -> Any:
         try:
             return self._convert(node, depth)
         except _TooMany:
             self.problems.append(Problem(
-                f"document too large (more than {MAX_NODES} nodes after expanding aliases)",
-                _loc(node, self.file), code="M004",
-                hint="model files do not need aliases that expand this much"))
+                f"document too large (more than {MAX_NODES} nodes)",
+                _loc(node, self.file), code="M004", hint="split the model"))
             return None
 
     def _convert(self, node: Node, depth: int) -> Any:
+        key = id(node)
+        if key in self.done:
+            return self.done[key]
+        if key in self.active:
+            self.problems.append(Problem("recursive YAML alias", _loc(node, self.file),
+                                         code="M004", hint="an alias may not refer to a "
+                                                           "node that contains it"))
+            return INVALID
+        if isinstance(node, ScalarNode):
+            return self._convert1(node, depth)
+        self.active.add(key)
+        try:
+            value = self._convert1(node, depth)
+        finally:
+            self.active.discard(key)
+        self.done[key] = value
+        return value
+
+    def _convert1(self, node: Node, depth: int) -> Any:
         self.count += 1
         if self.count > MAX_NODES:
             raise _TooMany

@@ -108,15 +108,33 @@ def test_non_scalar_keys_are_refused():
     assert ei.value.problems[0].code == "M004"
 
 
-def test_alias_bomb_fails_fast():
+def _bomb(levels: int = 10) -> str:
     lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
-    for i in range(1, 10):
+    for i in range(1, levels):
         prev = f"*a{i - 1}"
         lines.append(f"a{i}: &a{i} [{', '.join([prev] * 10)}]")
+    return "\n".join(lines) + "\n"
+
+
+def test_alias_bomb_costs_no_more_than_its_text():
     t0 = time.perf_counter()
-    with pytest.raises(ModelError, match="too large"):
-        load_yaml("\n".join(lines) + "\n")
-    assert time.perf_counter() - t0 < 5
+    doc = load_yaml(_bomb())
+    assert time.perf_counter() - t0 < 1.0
+    assert doc["a9"][0] is doc["a8"] and doc["a1"][3] is doc["a0"]  # shared, not copied
+
+
+def test_alias_bomb_in_a_model_is_a_model_error_quickly():
+    import bondgraph
+    t0 = time.perf_counter()
+    with pytest.raises(ModelError):
+        bondgraph.loads("format: hybond/1\nname: m\n" + _bomb() + "elements: {}\nbonds: []\n")
+    assert time.perf_counter() - t0 < 1.0
+
+
+def test_recursive_alias_is_refused():
+    with pytest.raises(ModelError) as ei:
+        load_yaml("a: &a [1, *a]\n")
+    assert ei.value.problems[0].code == "M004" and "recursive" in ei.value.problems[0].message
 
 
 def test_small_aliases_are_fine():
