@@ -262,9 +262,8 @@ def add_noise(y: np.ndarray, output_names: Sequence[str], std: Mapping[str, floa
               rng: np.random.Generator) -> np.ndarray:
     """``y`` (n, ny) plus zero-mean gaussian noise of ``std[name]`` on each named column.
 
-    Columns are drawn in ``output_names`` order, so a given seed gives the same
-    noise on an output whatever the other outputs' settings are... as long as
-    the set of noisy outputs is the same.
+    Columns with a positive std are drawn in ``output_names`` order from
+    ``rng``: the same seed and the same noise settings give the same samples.
     """
     out = np.array(y, dtype=float, copy=True)
     for j, name in enumerate(output_names):

@@ -54,7 +54,7 @@ import scipy.optimize
 import scipy.signal
 import sympy
 
-from .errors import ModelError, SimulationError
+from .errors import HybondError, ModelError, SimulationError
 from .faults import (ActuatorFault, Fault, SensorFault, SwitchStuck, add_noise,
                      apply_sensor_faults)
 from .model import BondGraph, Mode, symbol
@@ -581,7 +581,12 @@ class Simulator:
         order = {e.name: i for i, e in enumerate(self.model.storage_elements)}
         names: dict[str, int] = {}
         for m in self.model.modes:
-            ss = self.system(m).ss
+            try:
+                ss = self.system(m).ss
+            except HybondError:
+                # A declared mode that cannot be derived fails when (if) it is
+                # entered, with its own message; it adds no column.
+                continue
             for s, el in zip(ss.states, ss.state_elements):
                 names.setdefault(s, order.get(el, len(order)))
         return sorted(names, key=lambda s: names[s])
