@@ -173,9 +173,11 @@ def _names(model: BondGraph) -> list[Problem]:
                                code="M205", hint="rename the detector or the parameter: "
                                                  "both are names in expressions"))
     outputs = set(model.outputs)
+    sources = {e.name for e in model.elements.values() if e.is_source}
     for s in model.signals.values():
-        if s.name in params or s.name in outputs:
-            other = "a parameter" if s.name in params else "an output"
+        if s.name in params or s.name in outputs or s.name in sources:
+            other = ("a parameter" if s.name in params else "an output" if s.name in outputs
+                     else "a source (inputs are named after sources and signals)")
             out.append(Problem(f"signal {s.name!r} has the name of {other}", s.location,
                                code="M205", hint="rename the signal"))
     return out

@@ -201,6 +201,8 @@ bonds: [M -> j, j -> L]
                "  i: {type: Df}\nbonds: [j -> L, j -> i]\n"),
     ("signal", "parameters: {w: 1}\nsignals: [w]\nelements:\n  j: {type: '1'}\n"
                "  L: {type: I, value: 1}\nbonds: [j -> L]\n"),
+    ("input", "signals: [u]\nelements:\n  j: {type: '1'}\n  u: {type: MSe}\n"
+              "  L: {type: I, value: 1}\nbonds: [u -> j, j -> L]\n"),
 ])
 def test_output_and_signal_names_must_not_clash_with_parameters(clash, body):
     with pytest.raises(ModelError) as ei:
