@@ -123,7 +123,9 @@ def derive_state_space(model: BondGraph, mode: str | None = None, states: str = 
     eqs = causal_equations(model, causality, states)
     n, p = len(eqs.states), len(eqs.inputs)
     outputs = eqs.outputs
-    values = evaluate(eqs, [("xdot", k) for k in range(n)] + [("y", o) for o in outputs])
+    # Every variable, not only those the states and outputs read: a singular
+    # loop in an unobserved part still makes the model ill-posed.
+    values = evaluate(eqs, list(eqs.defs))
     rows = [values[("xdot", k)] for k in range(n)]
     youts = [values[("y", o)] for o in outputs]
     du_origin = _input_derivative_origins(eqs, values)
