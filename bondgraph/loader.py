@@ -176,9 +176,10 @@ class _Builder:
     def build(self, doc: Any) -> BondGraph:
         top = Location(self.file, 1, 1)
         if not isinstance(doc, YamlMap):
-            raise ModelError(self.problems + [Problem(f"a model file must be a mapping, got {_kind(doc)}",
-                                     getattr(doc, "location", top), code="M014",
-                                     hint="start with 'format: hybond/1' and 'name: ...'")])
+            self.problem(f"a model file must be a mapping, got {_kind(doc)}",
+                         getattr(doc, "location", top), "M014",
+                         "start with 'format: hybond/1' and 'name: ...'")
+            raise ModelError(sort_problems(self.problems))
         self.keys(doc, TOP_KEYS, "the model")
         self.format(doc, top)
         name = self.model_name(doc, top)
@@ -202,7 +203,9 @@ class _Builder:
                           parameters=parameters, signals=signals, modes=modes,
                           automaton=automaton, description=description, source=self.file,
                           location=top)
-        self.problems.extend(check_model(model, skip=self.skip, skip_elements=self.broken))
+        # The model's name was checked above, where its location is known.
+        self.problems.extend(check_model(model, skip=self.skip, skip_elements=self.broken,
+                                         check_model_name=False))
         if self.problems:
             raise ModelError(sort_problems(self.problems))
         return model
@@ -220,10 +223,8 @@ class _Builder:
     def model_name(self, doc: YamlMap, top: Location) -> str | None:
         if "name" not in doc:
             self.problem("missing 'name:'", top, "M010", "add 'name: my_model'")
-            self.skip.add(-1)
             return None
         name = doc["name"]
-        self.skip.add(-1)  # the model's name is checked here, where its location is known
         if not isinstance(name, str):
             self.problem(f"model name must be an identifier, got {_kind(name)}",
                          doc.value_location("name"), "M020", "e.g. 'name: series_rlc'")

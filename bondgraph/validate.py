@@ -37,7 +37,7 @@ import networkx as nx
 from .errors import Location, Problem
 from .expressions import RESERVED_NAMES
 from .model import (DETECTOR_TYPES, ELEMENT_TYPES, JUNCTION_TYPES, SOURCE_TYPES,
-                    TWO_PORT_TYPES, BondGraph)
+                    TWO_PORT_TYPES, BondGraph, symbol)
 
 __all__ = ["validate", "check_model", "check_name", "sort_problems", "CODES"]
 
@@ -133,7 +133,8 @@ def sort_problems(problems: Iterable[Problem]) -> list[Problem]:
 
 
 def check_model(model: BondGraph, *, skip: Collection[int] = (),
-                skip_elements: Collection[str] = ()) -> list[Problem]:
+                skip_elements: Collection[str] = (),
+                check_model_name: bool = True) -> list[Problem]:
     """Unsorted problems of ``model``.
 
     ``skip`` holds ``id()`` of parts (element, guard, parameter, automaton)
@@ -142,7 +143,7 @@ def check_model(model: BondGraph, *, skip: Collection[int] = (),
     The loader uses both so that one mistake gives one message.
     """
     out: list[Problem] = []
-    if -1 not in skip:
+    if check_model_name:
         p = check_name(model.name, "model", model.location)
         if p:
             out.append(p)
@@ -211,7 +212,6 @@ def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
     out = []
     params = {p.symbol for p in model.parameters.values()}
     exprs = params | {s.symbol for s in model.signals.values()}
-    from .model import symbol
     exprs |= {symbol(n) for n in model.outputs}
     for e in model.elements.values():
         loc = e.location
