@@ -310,9 +310,31 @@ class _Guards:
             self.rel_of.append(idx)
             self.targets.append(tr.target)
             self.texts.append(tr.guard.text)
+        affine = [getattr(f, "affine", None) for f in self.rel_fns]
+        self._affine = None
+        if self.rel_fns and all(a is not None for a in affine):
+            self._affine = (np.column_stack([a[0] for a in affine]), np.array([a[1] for a in affine]))
+        self._maps_for: _System | None = None
+        self._maps: tuple[np.ndarray, np.ndarray] | None = None
 
     def __bool__(self) -> bool:
         return bool(self.targets)
+
+    def values(self, sys_: _System, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """``h`` of every relation at states ``X`` (rows) under inputs ``U`` (rows or one vector).
+
+        Affine relations over affine outputs are affine in ``(x, u)``: then ``h``
+        is one product with the states, without forming the outputs.
+        """
+        if self._affine is None:
+            return self.relation_values(sys_.outputs(X, U))
+        Acoef, b = self._affine
+        if self._maps_for is not sys_:
+            self._maps = (sys_.C.T @ Acoef, sys_.D.T @ Acoef)
+            self._maps_for = sys_
+        Mx, Mu = self._maps
+        H = np.einsum("kj,jr->kr", X, Mx) + b
+        return H + (Mu.T @ U if U.ndim == 1 else np.einsum("kj,jr->kr", U, Mu))
 
     def relation_values(self, Y: np.ndarray) -> np.ndarray:
         """``h`` of every relation, shape (rows, n_relations)."""
@@ -344,7 +366,9 @@ def _relation_fn(h: sympy.Expr, ysyms: list[sympy.Symbol]) -> Callable[[np.ndarr
     if poly is not None and poly.total_degree() <= 1:
         coef = np.array([float(poly.coeff_monomial(s)) for s in ysyms])
         const = float(poly.coeff_monomial(1))
-        return lambda Y: Y @ coef + const
+        fn = lambda Y: Y @ coef + const  # noqa: E731
+        fn.affine = (coef, const)  # type: ignore[attr-defined]
+        return fn
     if not h.free_symbols:
         c = float(h)
         return lambda Y: np.full(Y.shape[0], c)
@@ -563,12 +587,9 @@ class Simulator:
         for f, j in zip(act, act_ix):
             on = f.active(t_grid)
             U[on, j] = f.value(U[on, j])
-        Y = np.empty((N + 1, len(out_names)))
-        for name, rows in rec.rows_by_flow_mode().items():
-            s = self.system(name)
-            Y[rows] = s.outputs(rec.X[rows][:, rec.columns(s)], U[rows])
-        Ym = add_noise(Y, out_names, noise, np.random.default_rng(seed)) if noise else Y.copy()
-        Ym = apply_sensor_faults(t_grid, Ym, out_names, self.faults)
+        Y = self._outputs(rec, U)
+        Ym = add_noise(Y, out_names, noise, np.random.default_rng(seed)) if noise else Y
+        Ym = apply_sensor_faults(t_grid, Ym, out_names, self.faults)  # a copy
         return Trajectory(t=t_grid, x=rec.X, u=U, u_nominal=U_nom, y=Y, y_measured=Ym,
                           mode=rec.mode_array(rec.qi), flow_mode=rec.mode_array(rec.fi),
                           events=events, state_names=union, input_names=in_names,
@@ -576,6 +597,22 @@ class Simulator:
                           model_name=self.model.name, dt=dt)
 
     # -- pieces of the run --------------------------------------------------
+    def _outputs(self, rec: "_Recorder", U: np.ndarray) -> np.ndarray:
+        """True outputs of every sample, each with the output map of its flow mode."""
+        used = [self.system(name) for name in rec.names]
+        first = used[0]
+        cols = rec.columns(first)
+        same = all(np.array_equal(s.C, first.C) and np.array_equal(s.D, first.D)
+                   and rec.columns(s) == cols for s in used[1:])
+        if same:  # one output map for all (the paper's modes): no row gathering
+            X = rec.X if cols == list(range(len(rec.union))) else rec.X[:, cols]
+            return first.outputs(X, U)
+        Y = np.empty((rec.X.shape[0], first.C.shape[0]))
+        for name, rows in rec.rows_by_flow_mode().items():
+            s = self.system(name)
+            Y[rows] = s.outputs(rec.X[rows][:, rec.columns(s)], U[rows])
+        return Y
+
     def _state_union(self) -> list[str]:
         """States of every declared mode, in storage-element file order."""
         order = {e.name: i for i, e in enumerate(self.model.storage_elements)}
@@ -629,7 +666,7 @@ class Simulator:
                 U = u_rows(k, mc + 1)
                 X = sys_.recursion(x, U[:mc])
             if guards:
-                H = guards.relation_values(sys_.outputs(X, U))
+                H = guards.values(sys_, X, U)
                 T = guards.truths(H)
                 hold = guards.holds(T).any(axis=1)
                 hold[0] = False  # no guard held at the written sample
@@ -742,8 +779,12 @@ class _Recorder:
         self.fi[rows] = self.code(fm)
 
     def rows_by_flow_mode(self) -> dict[str, np.ndarray]:
-        return {name: np.flatnonzero(self.fi == c) for name, c in self._code.items()
-                if np.any(self.fi == c)}
+        out = {}
+        for name, c in self._code.items():
+            rows = np.flatnonzero(self.fi == c)
+            if rows.size:
+                out[name] = rows
+        return out
 
     def mode_array(self, idx: np.ndarray) -> np.ndarray:
         return np.array(self.names, dtype=str)[idx]
