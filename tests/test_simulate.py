@@ -263,3 +263,13 @@ def test_modal_recursion_equals_the_plain_loop(paper):
     slow = sim.run(5.0, inputs={"U": u})
     np.testing.assert_allclose(fast.x, slow.x, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose([e[0] for e in fast.events], [e[0] for e in slow.events], atol=1e-10)
+
+
+@pytest.mark.parametrize("guard", ["l*l >= 2.25", "not (l < 1.5)", "l >= 1.5 or omega > 1000",
+                                   "1.5 <= l", "2*l - 3 >= 0"])
+def test_equivalent_guards_switch_at_the_same_instant(paper, run10, guard):
+    # non-affine (lambdified), negated, compound and rearranged spellings of "l >= 1.5"
+    model = bg.loads(PAPER.read_text().replace('"l >= 1.5"', f'"{guard}"'))
+    tr = bg.simulate(model, 10.0, 1e-3)
+    assert [e[1:] for e in tr.events] == [e[1:] for e in run10.events]
+    np.testing.assert_allclose([e[0] for e in tr.events], [e[0] for e in run10.events], atol=1e-9)
