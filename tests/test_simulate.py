@@ -273,3 +273,14 @@ def test_equivalent_guards_switch_at_the_same_instant(paper, run10, guard):
     tr = bg.simulate(model, 10.0, 1e-3)
     assert [e[1:] for e in tr.events] == [e[1:] for e in run10.events]
     np.testing.assert_allclose([e[0] for e in tr.events], [e[0] for e in run10.events], atol=1e-9)
+
+
+def test_zeno_limits_are_configurable(paper):
+    # the paper's switches (3.42, 4.51, 7.11, 8.19 s) are legitimate with the defaults...
+    assert len(bg.simulate(paper, 10.0, 1e-3).events) == 4
+    # ... but 3 switches within 4 s are "Zeno" for a stricter setting
+    with pytest.raises(SimulationError, match="3 switches between t = 3.42"):
+        bg.simulate(paper, 10.0, 1e-3, zeno_count=3, zeno_window=4.0)
+    assert len(bg.simulate(paper, 10.0, 1e-3, zeno_count=3, zeno_window=3.0).events) == 4
+    with pytest.raises(SimulationError, match="max_events = 2"):
+        bg.simulate(paper, 10.0, 1e-3, max_events=2)
