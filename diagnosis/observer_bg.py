@@ -150,9 +150,10 @@ def observer_model_text(model: BondGraph, mode: str, output, gain: Sequence[floa
         src = fresh(f"{'MSe' if e.type == 'I' else 'MSf'}_{e.name}")
         jtype = "1" if e.type == "I" else "0"
         scale = "" if states == "energy" else f"({value_text(e)})*"
-        # power toward the storage element: the source adds to its integrated variable
-        sign = "" if b.head == e.name else "-"
-        expr = f"{sign}{scale}{g}*({meas} - {out})"
+        # The source's bond points into the new junction, so its variable adds
+        # to the storage element's integrated one whichever way the storage
+        # bond points (X -> J -> S: dq/dt = f_X + f_s; S -> J -> X: -dq/dt + f_s = f_X).
+        expr = f"{scale}{g}*({meas} - {out})"
         lines.append(f"  {jn}: {{type: {_q(jtype)}}}")
         lines.append(f"  {src}: {{type: {'MSe' if e.type == 'I' else 'MSf'}, value: {_q(expr)}}}")
         cut[b.name] = (b, jn, src)

@@ -30,7 +30,14 @@ def as_thresholds(value, mode_names: Sequence[str], output_names: Sequence[str])
     M, m = len(mode_names), len(output_names)
     if isinstance(value, Mapping):
         T = np.full((M, m), np.nan)
+        # {output: T} applies to every mode; {mode: {output: T}} or
+        # {(mode, output): T} entries override it
         for key, v in value.items():
+            if not isinstance(v, Mapping) and not isinstance(key, tuple):
+                T[:, _index(key, output_names, "output")] = v
+        for key, v in value.items():
+            if not isinstance(v, Mapping) and not isinstance(key, tuple):
+                continue
             if isinstance(v, Mapping):
                 for oj, vv in v.items():
                     T[_index(key, mode_names, "mode"), _index(oj, output_names, "output")] = vv
