@@ -124,3 +124,42 @@ def test_stuck_switch_joining_capacitors_carries_the_charge_at_the_break():
     np.testing.assert_allclose(tr.x[k], [e_join, e_join], rtol=1e-12)
     # charge before = charge after (at the same instant)
     np.testing.assert_allclose(2.0 * e1 + 3.0 * e2, 5.0 * tr.x[k, 0], rtol=1e-12)
+
+
+VALVE_INERTIA = """
+format: hybond/1
+name: pipe_with_valve
+parameters: {P: 10, L: 2, R: 1}
+elements:
+  src: {type: Se, value: P}
+  j0: {type: "0"}
+  sw: {type: "1", switch: true}
+  L: {type: I, value: L}
+  R: {type: R, value: R}
+  q: {type: Df}
+bonds:
+  - src -> j0
+  - j0 -> sw
+  - sw -> L
+  - sw -> R
+  - sw -> q
+modes:
+  open: {}
+  shut: {off: [sw]}
+automaton:
+  initial: open
+  transitions:
+    - {from: open, to: shut, when: "q >= 5"}
+"""
+
+
+def test_closing_valve_stops_the_inertia_and_a_mode_without_states_runs():
+    # open: L q' = P - R q, q = 10 (1 - exp(-t/2)) reaches 5 at t = 2 ln 2; shut: the off
+    # junction imposes zero flow, the inertia is in derivative causality and loses its momentum.
+    tr = bg.simulate(bg.loads(VALVE_INERTIA), 5.0, 0.01)
+    assert len(tr.events) == 1 and abs(tr.events[0][0] - 2 * math.log(2)) < 1e-9
+    before = tr.t < tr.events[0][0]
+    np.testing.assert_allclose(tr.x[before, 0], 10 * (1 - np.exp(-tr.t[before] / 2)), rtol=1e-10,
+                               atol=1e-12)
+    assert np.all(tr.x[~before, 0] == 0.0) and np.all(tr.y[~before, 0] == 0.0)
+    assert set(tr.mode[~before]) == {"shut"}
