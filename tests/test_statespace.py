@@ -1,0 +1,90 @@
+"""StateSpaceModel: numeric evaluation, python-control export, printing, transfer functions."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy
+
+import bondgraph
+from bondgraph import Parameter, StateSpaceModel
+from bondgraph.model import symbol
+
+FIXTURES = Path(__file__).parent / "fixtures" / "derive"
+
+
+@pytest.fixture(scope="module")
+def paper_open(paper_model_path):
+    return bondgraph.derive_state_space(bondgraph.load(paper_model_path), "open",
+                                        states="coenergy")
+
+
+def test_to_numpy_uses_file_values_and_overrides(paper_open):
+    A, B, C, D = paper_open.to_numpy()
+    assert A.dtype == float and A.shape == (3, 3) and B.shape == (3, 1) and D.shape == (3, 1)
+    assert A[0, 0] == pytest.approx(-4 / 55e-3)
+    A2 = paper_open.to_numpy({"Ra": 8})[0]
+    assert A2[0, 0] == pytest.approx(-8 / 55e-3) and A2[1, 1] == A[1, 1]
+    with pytest.raises(bondgraph.ModelError, match="unknown parameter"):
+        paper_open.to_numpy({"nope": 1})
+
+
+def test_missing_value_is_a_clear_error():
+    x = symbol("x")
+    ss = StateSpaceModel(A=sympy.Matrix([[-x]]), B=sympy.Matrix([[1]]), C=sympy.Matrix([[1]]),
+                         D=sympy.Matrix([[0]]), states=["q_C"], inputs=["u"], outputs=["y"],
+                         mode="default")
+    with pytest.raises(ValueError, match=r"entry \(0, 0\) = -x has no value for x"):
+        ss.to_numpy()
+
+
+def test_bare_symbol_entries_evaluate(models_dir):
+    # quarter car: A[1, 0] is the bare symbol kt (a stiffness = 1/compliance)
+    ss = bondgraph.derive_state_space(bondgraph.load(models_dir / "quarter_car.yaml"))
+    assert ss.A[1, 0] == symbol("kt")
+    assert ss.to_numpy()[0][1, 0] == pytest.approx(160000.0)
+
+
+def test_to_control_names_and_response(paper_open):
+    sys = paper_open.to_control()
+    assert sys.state_labels == ["f_La", "f_J", "e_tank"]
+    assert sys.input_labels == ["U"] and sys.output_labels == ["i", "omega", "l"]
+    A, B, C, D = paper_open.to_numpy()
+    dc = -C @ np.linalg.solve(A, B) + D
+    np.testing.assert_allclose(np.asarray(sys.dcgain()).reshape(3), dc[:, 0], rtol=1e-9)
+
+
+def test_str_and_latex(paper_open):
+    text = str(paper_open)
+    assert text.splitlines()[0] == "state space of dc_motor_pump_tank, mode open (coenergy states)"
+    assert "  x = [f_La, f_J, e_tank]" in text and "[k/J, -f/J, -r/J]" in text
+    tex = paper_open.latex()
+    assert r"\frac{k}{J}" in tex and tex.count(r"\begin{matrix}") == 7
+    assert paper_open.u0.tolist() == [48.0]
+
+
+def test_transfer_function_of_a_state_free_model():
+    ss = bondgraph.derive_state_space(bondgraph.load(FIXTURES / "signal_loop.yaml"))
+    R, K = symbol("R"), symbol("K")
+    assert sympy.simplify(ss.transfer_function()[0, 0] - K / (R + K)) == 0
+
+
+def test_transfer_function_honours_the_descriptor_matrix():
+    model = bondgraph.load(FIXTURES / "parallel_capacitors.yaml")
+    d = bondgraph.derive_state_space(model, descriptor=True)
+    e = bondgraph.derive_state_space(model)
+    assert d.E is not None and d.E != sympy.eye(1)
+    assert sympy.simplify(d.transfer_function() - e.transfer_function()) == sympy.zeros(2, 1)
+
+
+def test_transfer_function_is_cancelled():
+    R, L = symbol("R"), symbol("L")
+    params = {"R": Parameter("R", R, sympy.Integer(2), 2.0), "L": Parameter("L", L, sympy.Integer(4), 4.0)}
+    ss = StateSpaceModel(A=sympy.Matrix([[-R / L]]), B=sympy.Matrix([[1]]), C=sympy.Matrix([[1 / L]]),
+                         D=sympy.zeros(1, 1), states=["p_L"], inputs=["U"], outputs=["i"],
+                         mode="default", parameters=params)
+    s = sympy.Symbol("s")
+    G = ss.transfer_function(s)[0, 0]
+    num, den = sympy.fraction(G)
+    assert sympy.expand(num) == 1 and sympy.expand(den - (L * s + R)) == 0
