@@ -212,8 +212,13 @@ class _Reader:
         if not isinstance(doc, YamlMap):
             raise ScenarioError(Problem(f"a scenario is a mapping, got {_kind(doc)}", top, code="S012",
                                         hint="start from models/scenarios/paper_fault_free.yaml"))
-        self.keys(doc, TOP_KEYS, "the scenario")
         fmt = doc.get("format")
+        if isinstance(fmt, str) and fmt.startswith("hybond/"):
+            raise ScenarioError(Problem(
+                "this is a model file, not a scenario", doc.value_location("format"), code="S013",
+                hint="write a scenario that names it ('model: <this file>'), see "
+                     "docs/scenario-format.md or models/scenarios/paper_fault_free.yaml"))
+        self.keys(doc, TOP_KEYS, "the scenario")
         if fmt is None:
             self.problem("missing 'format'", top, "S010", f"add 'format: {FORMAT}'")
         elif fmt != FORMAT:

@@ -107,7 +107,7 @@ def test_missing_keys():
 
 
 def test_wrong_format_and_bad_numbers():
-    ps = problems(HEAD.replace("hybond-scenario/1", "hybond/1").replace("dt: 1.0e-3", "dt: -1"))
+    ps = problems(HEAD.replace("hybond-scenario/1", "hybond-scenario/2").replace("dt: 1.0e-3", "dt: -1"))
     assert [(p.code, p.location.line) for p in ps] == [("S013", 1), ("S013", 4)]
     one(HEAD.replace("t_end: 10", "t_end: ten"), "S012", 3, "t_end must be a number")
     one(HEAD.replace("dt: 1.0e-3", "dt: 20"), "S013", 4, "longer than t_end")
@@ -178,6 +178,12 @@ def test_yaml_is_data_only():
     assert ps[0].code == "S001" and "not allowed" in ps[0].message
     ps = problems(HEAD + "faults: [\n")
     assert ps[0].code == "S001" and "syntax" in ps[0].message
+
+
+def test_a_model_file_given_as_scenario():
+    text = (MODELS / "dc_motor_pump_tank.yaml").read_text()
+    p = problems(text)
+    assert len(p) == 1 and "model file, not a scenario" in str(p[0]) and p[0].location.line == 5
 
 
 def test_not_a_mapping():
