@@ -44,20 +44,26 @@ LABEL_PAD = 0.06
 _SIDE_PREFERENCE = {"I": 1, "C": 1, "R": -1}
 
 
-@lru_cache(maxsize=4096)
 def label_size(text: str, fontsize: float = LABEL_FONTSIZE) -> tuple[float, float]:
-    """Width and height (inches) of ``text`` rendered in the default sans font.
+    """Width and height (inches) of ``text`` in the default sans font.
 
-    Measured with matplotlib's text-to-path engine, so it agrees with what the
-    Agg and SVG backends draw; no figure is needed.
+    The width is the sum of the glyph advances measured by matplotlib's
+    text-to-path engine (the FreeType metrics the Agg and SVG backends use),
+    without kerning, which only narrows pairs in the default font: an upper
+    bound within a few percent, at the cost of one measurement per distinct
+    character. The height is the font's full line height, so that rows of
+    labels line up.
     """
+    return (sum(_glyph_width(c, fontsize) for c in text) / 72.0, _full_height(fontsize))
+
+
+@lru_cache(maxsize=4096)
+def _glyph_width(char: str, fontsize: float) -> float:
     from matplotlib.font_manager import FontProperties
 
-    w, h, _ = _TEXT_TO_PATH.get_text_width_height_descent(
-        text, FontProperties(size=fontsize), ismath=False)
-    # Heights of glyph strings vary with ascenders; use the font's full height so
-    # that rows of labels line up.
-    return w / 72.0, max(h / 72.0, _full_height(fontsize))
+    w, _, _ = _TEXT_TO_PATH.get_text_width_height_descent(
+        char, FontProperties(size=fontsize), ismath=False)
+    return w
 
 
 @lru_cache(maxsize=64)
