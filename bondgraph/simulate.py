@@ -193,7 +193,7 @@ class _System:
         X[0] = x0
         if self._modal is not None and m > 8:
             mu, VA, VAinv, VG = self._modal
-            W = U @ VG.T
+            W = np.einsum("kj,ij->ki", U, VG)
             z0 = VAinv @ x0
             Z = np.empty((m + 1, n), dtype=complex)
             Z[0] = z0
@@ -240,9 +240,18 @@ class _System:
             P = np.empty((m + 1, n, n))
             G = np.empty((m + 1, n, p))
             P[0], G[0] = np.eye(n), 0.0
-            for j in range(m):
-                P[j + 1] = self.Phi @ P[j]
-                G[j + 1] = self.Phi @ G[j] + self.Gam
+            P[1], G[1] = self.Phi, self.Gam
+            # Doubling: with rows 0..b-1 known, Phi^(b+i) = Phi^b Phi^i and
+            # Gamma_(b+i) = Gamma_b + Phi^b Gamma_i, one vectorised product per
+            # doubling; rounding grows with log2(m), not with m.
+            b = 2
+            while b <= m:
+                Pb = P[b - 1] @ self.Phi
+                Gb = G[b - 1] + P[b - 1] @ self.Gam
+                k = min(b, m + 1 - b)
+                P[b:b + k] = np.matmul(Pb, P[:k])
+                G[b:b + k] = Gb + np.matmul(Pb, G[:k])
+                b *= 2
             self._chunk = (P.reshape((m + 1) * n, n), G.reshape((m + 1) * n, p))
         return self._chunk
 
