@@ -131,6 +131,7 @@ class _Builder:
         # checks skip what would only repeat it.
         self.skip: set[int] = set()
         self.broken: set[str] = set()
+        self.no_elements = False
 
     def problem(self, message: str, loc: Location, code: str, hint: str | None = None) -> None:
         self.problems.append(Problem(message, loc, hint=hint, code=code))
@@ -192,20 +193,25 @@ class _Builder:
         if "elements" not in doc:
             self.problem("missing 'elements:'", top, "M010",
                          "list the elements, e.g. 'R1: {type: R, value: 10}'")
+        # Without a readable elements section, every reference to an element
+        # would be reported as unknown: check only the syntax of the rest.
+        self.no_elements = "elements" not in doc or (
+            elements_doc is None and doc["elements"] is not None)
         outputs = [str(k) for k, v in (elements_doc or {}).items()
                    if isinstance(v, Mapping) and isinstance(v.get("type"), str)
                    and v["type"] in DETECTOR_TYPES]
         elements = self.elements(elements_doc or {}, parameters, outputs, list(signals))
         bonds = self.bonds(doc, elements)
         modes = self.modes(doc)
-        automaton = self.automaton(doc, outputs)
+        automaton = self.automaton(doc, None if self.no_elements else outputs)
         model = BondGraph(name=name or "", elements=elements, bonds=bonds,
                           parameters=parameters, signals=signals, modes=modes,
                           automaton=automaton, description=description, source=self.file,
                           location=top)
-        # The model's name was checked above, where its location is known.
-        self.problems.extend(check_model(model, skip=self.skip, skip_elements=self.broken,
-                                         check_model_name=False))
+        if not self.no_elements:
+            # The model's name was checked above, where its location is known.
+            self.problems.extend(check_model(model, skip=self.skip, skip_elements=self.broken,
+                                             check_model_name=False))
         if self.problems:
             raise ModelError(sort_problems(self.problems))
         return model
@@ -511,7 +517,7 @@ class _Builder:
                 if end in elements:
                     continue
                 dangling = True
-                if end not in self.broken:
+                if end not in self.broken and not self.no_elements:
                     hint = _suggest(end, elements) or "declare it under 'elements:'"
                     self.problem(f"bond {tail} -> {head} names unknown element {end!r}", iloc,
                                  "M302", hint)
@@ -584,7 +590,7 @@ class _Builder:
             out[name] = Mode(name, tuple(off), description, kloc)
         return out
 
-    def automaton(self, doc: YamlMap, outputs: list[str]) -> Automaton | None:
+    def automaton(self, doc: YamlMap, outputs: list[str] | None) -> Automaton | None:
         section = self.mapping(doc.get("automaton"), doc.value_location("automaton"),
                                "automaton", null_ok=False) if "automaton" in doc else None
         if section is None:
@@ -616,7 +622,8 @@ class _Builder:
             self.skip.add(id(auto))
         return auto
 
-    def transition(self, item: Any, loc: Location, outputs: list[str]) -> Transition | None:
+    def transition(self, item: Any, loc: Location,
+                   outputs: list[str] | None) -> Transition | None:
         item = self.mapping(item, loc, "a transition", null_ok=False)
         if item is None:
             return None

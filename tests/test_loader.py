@@ -323,3 +323,22 @@ bonds: [j -> R, j -> nope]
 def test_bytes_input_and_no_file():
     m = bondgraph.loads(RLC.encode())
     assert m.source is None and m.elements["L1"].location.file is None
+
+
+def test_unreadable_elements_section_does_not_cascade():
+    with pytest.raises(ModelError) as ei:
+        _model("""
+elements:
+  - U: {type: Se}
+  - j: {type: "1"}
+bonds:
+  - U -> j
+  - 3
+modes:
+  a: {off: [j]}
+automaton:
+  initial: a
+  transitions:
+    - {from: a, to: a, when: "y > 1"}
+""")
+    assert [(p.code, p.line) for p in ei.value.problems] == [("M014", 4), ("M301", 8)]
