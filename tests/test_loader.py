@@ -341,4 +341,4 @@ automaton:
   transitions:
     - {from: a, to: a, when: "y > 1"}
 """)
-    assert [(p.code, p.line) for p in ei.value.problems] == [("M014", 4), ("M301", 8)]
+    assert [(p.code, p.line) for p in ei.value.problems] == [("M014", 5), ("M301", 9)]
