@@ -33,6 +33,7 @@ from collections import Counter
 from collections.abc import Collection, Iterable
 
 import networkx as nx
+import sympy
 
 from .errors import Location, Problem
 from .expressions import RESERVED_NAMES
@@ -191,6 +192,10 @@ def _parameters(model: BondGraph, skip: Collection[int]) -> list[Problem]:
     for p in model.parameters.values():
         if id(p) in skip:
             continue
+        if not isinstance(p.expr, sympy.Basic):
+            out.append(Problem(f"parameter {p.name!r}: expr {p.expr!r} is not a sympy expression",
+                               p.location, code="M014", hint="use sympy.Float(value)"))
+            continue
         deps.add_node(p.name)
         for s in sorted(p.expr.free_symbols - known, key=str):
             hint = _close(s.name, model.parameters) or "define it under 'parameters:'"
@@ -234,6 +239,11 @@ def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
             out.append(Problem(f"element {e.name!r} ({e.type}) takes no value", loc,
                                code="M203", hint="remove 'value:'"))
         if e.value is None or e.type in JUNCTION_TYPES | DETECTOR_TYPES:
+            continue
+        if not isinstance(e.value, sympy.Basic):
+            out.append(Problem(f"element {e.name!r}: value {e.value!r} is not a sympy expression",
+                               loc, code="M014", hint="use sympy numbers or "
+                                                      "bondgraph.model.symbol(name)"))
             continue
         allowed = exprs if e.type in ("MSe", "MSf") else params
         for s in sorted(e.value.free_symbols - allowed, key=str):

@@ -76,3 +76,12 @@ def test_reserved_and_keyword_names():
     bonds = m.bonds + [Bond("b6", "sqrt", "class", 5)]
     codes = _codes(_rlc(elements=els, bonds=bonds))
     assert codes == ["M020", "M020"]
+
+
+def test_plain_python_numbers_are_reported_not_crashed_on():
+    m = _rlc()
+    els = list(m.elements.values())
+    els[2] = Element("R", "R", 2.0)
+    params = list(m.parameters.values()) + [Parameter("z", symbol("z"), 3.0, 3.0)]
+    codes = _codes(_rlc(elements=els, parameters=params))
+    assert codes == ["M014", "M014"]
