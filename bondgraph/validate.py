@@ -401,6 +401,11 @@ def _automaton(model: BondGraph, skip: Collection[int]) -> list[Problem]:
                                    hint=_close(end, modes) or f"modes: {', '.join(modes)}"))
         if id(t.guard) in skip:
             continue
+        if not isinstance(t.guard.expr, sympy.Basic):
+            out.append(Problem(f"guard {t.guard.text!r} is not a sympy expression",
+                               t.guard.location, code="M014",
+                               hint="build guards with bondgraph.expressions.parse_guard"))
+            continue
         for s in sorted(t.guard.expr.free_symbols, key=str):
             if s.name in outputs:
                 continue
