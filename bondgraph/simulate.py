@@ -259,6 +259,8 @@ class _System:
         """``Y = X C^T + U D^T``; ``U`` may be one input vector for every row."""
         # einsum, not X @ C.T: BLAS is slow on tall, thin products like this one
         # (1e6 x 3 times 3 x 3 takes ~1 s with OpenBLAS, ~0.05 s with einsum).
+        if X.shape[0] <= 64:  # a few rows (root finding): plain products are cheapest
+            return X @ self.C.T + (self.D @ U if U.ndim == 1 else U @ self.D.T)
         Y = np.einsum("kj,ij->ki", X, self.C)
         if U.ndim == 1:
             return Y + self.D @ U
@@ -342,6 +344,8 @@ class _Guards:
             self._maps = (sys_.C.T @ Acoef, sys_.D.T @ Acoef)
             self._maps_for = sys_
         Mx, Mu = self._maps
+        if X.shape[0] <= 64:
+            return X @ Mx + b + (U @ Mu)
         H = np.einsum("kj,jr->kr", X, Mx) + b
         return H + (Mu.T @ U if U.ndim == 1 else np.einsum("kj,jr->kr", U, Mu))
 
@@ -548,8 +552,7 @@ class Simulator:
                 sys_, guards = self.system(fm), self.guards(q, fm)
                 # A guard of the mode just entered may hold already: switch at once.
                 if guards:
-                    hit = guards.holds(guards.truths(guards.relation_values(
-                        sys_.outputs(x[None, :], u[None, :]))))[0]
+                    hit = guards.holds(guards.truths(guards.values(sys_, x[None, :], u)))[0]
                     if hit.any():
                         q = self._switch(events, t, q, guards.targets[int(np.argmax(hit))])
                         continue
@@ -700,7 +703,7 @@ class Simulator:
         x_new = Phi @ x + Gam @ u
         if guards:
             X = np.vstack([x, x_new])
-            T = guards.truths(guards.relation_values(sys_.outputs(X, np.vstack([u, u]))))
+            T = guards.truths(guards.values(sys_, X, u))
             if guards.holds(T[1:])[0].any():
                 return None, self._locate(sys_, guards, x, u, h, T[0], T[1])
         return x_new, None
@@ -716,8 +719,7 @@ class Simulator:
         state = sys_.propagator(xa, u)
 
         def h_rel(tau: float, j: int) -> float:
-            y = sys_.outputs(state(tau)[None, :], u[None, :])
-            return float(guards.rel_fns[j](y)[0])
+            return float(guards.values(sys_, state(tau)[None, :], u)[0, j])
 
         roots = []
         for j in np.flatnonzero(Ta != Tb):
@@ -732,7 +734,7 @@ class Simulator:
                 roots.append((tau, j))
         for tau, j in sorted(roots):
             xe = state(tau) if tau > 0 else xa.copy()
-            T = guards.truths(guards.relation_values(sys_.outputs(xe[None, :], u[None, :])))[0]
+            T = guards.truths(guards.values(sys_, xe[None, :], u))[0]
             T[j] = Tb[j]
             hit = guards.holds(T[None, :])[0]
             if hit.any():
