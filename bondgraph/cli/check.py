@@ -35,11 +35,14 @@ def summary(model: BondGraph) -> dict[str, Any]:
             "switches": model.switches}
 
 
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
 def _text(model: BondGraph) -> str:
-    n_storage = len(model.storage_elements)
-    return (f"ok: {model.name}: {len(model.elements)} elements, {len(model.bonds)} bonds, "
-            f"{len(model.modes)} mode{'s' if len(model.modes) != 1 else ''}, "
-            f"{n_storage} storage element{'s' if n_storage != 1 else ''}")
+    return (f"ok: {model.name}: {_plural(len(model.elements), 'element')}, "
+            f"{_plural(len(model.bonds), 'bond')}, {_plural(len(model.modes), 'mode')}, "
+            f"{_plural(len(model.storage_elements), 'storage element')}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -54,8 +57,7 @@ def run(args: argparse.Namespace) -> int:
                             "problems": [problem_to_dict(p) for p in exc.problems]})
             if args.format == "text":
                 print_problems(exc.problems, sys.stdout)
-                n = len(exc.problems)
-                print(f"{path}: invalid: {n} problem{'s' if n != 1 else ''}")
+                print(f"{path}: invalid: {_plural(len(exc.problems), 'problem')}")
             continue
         results.append({"file": path, "valid": True, **summary(model), "problems": []})
         if args.format == "text":
