@@ -342,3 +342,12 @@ automaton:
     - {from: a, to: a, when: "y > 1"}
 """)
     assert [(p.code, p.line) for p in ei.value.problems] == [("M014", 5), ("M301", 9)]
+
+
+def test_the_documented_example_loads():
+    import re
+    from pathlib import Path
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "model-format.md").read_text()
+    first = re.search(r"```yaml\n(.*?)```", doc, re.S).group(1)
+    m = bondgraph.loads(first)
+    assert m.name == "rlc" and m.parameters["tau"].value == pytest.approx(0.01)
