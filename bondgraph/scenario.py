@@ -17,7 +17,7 @@ from __future__ import annotations
 import difflib
 import math
 import os
-from collections.abc import Callable, Collection, Mapping
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -128,11 +128,11 @@ def loads_scenario(text: str, base_dir: str | os.PathLike[str] | None = None,
     try:
         doc = load_yaml(text, file)
     except ModelError as exc:
-        raise ScenarioError([dataclass_replace_code(p, "S001") for p in exc.problems]) from None
+        raise ScenarioError([_with_code(p, "S001") for p in exc.problems]) from None
     return _Reader(file, Path(base_dir) if base_dir is not None else Path.cwd()).read(doc)
 
 
-def dataclass_replace_code(p: Problem, code: str) -> Problem:
+def _with_code(p: Problem, code: str) -> Problem:
     return Problem(p.message, p.location, p.hint, code)
 
 
