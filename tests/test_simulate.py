@@ -284,3 +284,15 @@ def test_zeno_limits_are_configurable(paper):
     assert len(bg.simulate(paper, 10.0, 1e-3, zeno_count=3, zeno_window=3.0).events) == 4
     with pytest.raises(SimulationError, match="max_events = 2"):
         bg.simulate(paper, 10.0, 1e-3, max_events=2)
+
+
+def test_parameter_overrides_reach_the_dynamics_and_derived_parameters(paper):
+    import dataclasses
+    still = dataclasses.replace(paper, automaton=None)
+    tr = bg.simulate(still, 60.0, 1e-2, parameters={"Ra": 8.0})
+    np.testing.assert_allclose(tr.x[-1], [Ua / 8.0, 0.0, k * Ua / 8.0 / r], rtol=1e-8, atol=1e-9)
+    # R is a base parameter of Rh = R/(rho g): doubling R doubles Rh in the open mode
+    tr = bg.simulate(still, 60.0, 1e-2, mode0="open", parameters={"R": 2 * R})
+    A, B = paper_matrices("open")
+    A[2, 2] = -1.0 / (2 * Rh * S)
+    np.testing.assert_allclose(tr.x[-1], -np.linalg.solve(A, B[:, 0] * Ua), rtol=1e-8)
