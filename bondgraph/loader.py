@@ -518,9 +518,14 @@ class _Builder:
                     continue
                 dangling = True
                 if end not in self.broken and not self.no_elements:
-                    hint = _suggest(end, elements) or "declare it under 'elements:'"
+                    close = difflib.get_close_matches(end, list(elements), n=1, cutoff=0.5)
+                    hint = (f"did you mean {close[0]!r}?" if close
+                            else "declare it under 'elements:'")
                     self.problem(f"bond {tail} -> {head} names unknown element {end!r}", iloc,
                                  "M302", hint)
+                    # The element meant (likely the suggestion) would only
+                    # repeat this as a missing bond.
+                    self.broken.update(close)
             if dangling:
                 for end in (tail, head):
                     self.broken.add(end)  # its port count would only repeat this
