@@ -636,7 +636,8 @@ class _Builder:
         ok = True
         for key in ("from", "to", "when"):
             if key not in item:
-                self.problem(f"transition has no '{key}:'", loc, "M503" if key != "when" else "M505",
+                code = "M503" if key != "when" else "M505"
+                self.problem(f"transition has no '{key}:'", loc, code,
                              "a transition is {from: a, to: b, when: \"y >= 1\"}")
                 ok = False
             elif not isinstance(item[key], str):

@@ -195,8 +195,9 @@ def parse_yaml(text: str, file: str | None = None) -> tuple[Any, list[Problem]]:
         msg = exc.problem or exc.context or "invalid YAML"
         if exc.context and exc.problem:
             msg = f"{exc.problem} ({exc.context})"
-        raise ModelError(Problem(f"YAML syntax error: {msg}", loc, code="M001",
-                                 hint="check indentation, colons and quotes around this place")) from None
+        raise ModelError(Problem(
+            f"YAML syntax error: {msg}", loc, code="M001",
+            hint="check indentation, colons and quotes around this place")) from None
     except yaml.YAMLError as exc:  # e.g. unacceptable characters
         raise ModelError(Problem(f"YAML error: {exc}".splitlines()[0], Location(file, 1, 1),
                                  code="M001", hint="save the file as plain UTF-8 text")) from None
@@ -265,7 +266,8 @@ class _Converter:
         if depth > 64:
             raise RecursionError
         tag = node.tag
-        if tag != _PLAIN and tag not in _ALLOWED_TAGS and not (tag == "!" and isinstance(node, ScalarNode)):
+        plain_str = tag == "!" and isinstance(node, ScalarNode)  # '! text' is a string
+        if tag != _PLAIN and tag not in _ALLOWED_TAGS and not plain_str:
             shown = "!!" + tag[len(_STD):] if tag.startswith(_STD) else tag
             self.problems.append(Problem(
                 f"YAML tag {shown!r} is not allowed", _loc(node, self.file), code="M003",

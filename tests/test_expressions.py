@@ -20,7 +20,8 @@ x, y = symbol("x"), symbol("y")
     ("2", sympy.Integer(2)), ("1 + 2*3", sympy.Integer(7)), ("(1 + 2)*3", sympy.Integer(9)),
     ("2**3**2", sympy.Integer(512)), ("-2**2", sympy.Integer(-4)), ("7/2", sympy.Rational(7, 2)),
     ("x - -y", x + y), ("+x", x), ("x/y*2", 2 * x / y), ("sqrt(x)", sympy.sqrt(x)),
-    ("exp(x) + log(y)", sympy.exp(x) + sympy.log(y)), ("sin(x)*cos(y)", sympy.sin(x) * sympy.cos(y)),
+    ("exp(x) + log(y)", sympy.exp(x) + sympy.log(y)),
+    ("sin(x)*cos(y)", sympy.sin(x) * sympy.cos(y)),
     ("2*pi", 2 * sympy.pi), ("x**2", x ** 2), ("1e-3*x", sympy.Float(1e-3) * x),
 ])
 def test_grammar(text, expected):
@@ -157,7 +158,7 @@ def _extend(children):
 
     def func(args):
         name, (t, v) = args
-        if name in ("sqrt", "log") and v <= 0:
+        if name in ("sqrt", "log") and v <= 1e-6:  # sympy knows sin(pi) is exactly 0
             name = "exp" if v < 5 else "sin"
         if name == "exp" and v > 5:
             name = "cos"

@@ -12,7 +12,8 @@ from bondgraph import ModelError
 
 FIXTURE = Path(__file__).parent / "fixtures" / "loader" / "bad_security.yaml"
 
-HEAD = "format: hybond/1\nname: m\nelements: {j: {type: '0'}, C: {type: C, value: 1}}\nbonds: [j -> C]\n"
+HEAD = ("format: hybond/1\nname: m\nelements: {j: {type: '0'}, C: {type: C, value: 1}}\n"
+        "bonds: [j -> C]\n")
 
 ATTACKS = [
     "parameters: {a: !!python/object/apply:os.system ['touch {s}']}",

@@ -30,7 +30,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def summary(model: BondGraph) -> dict[str, Any]:
     """Counts and names describing ``model`` (the JSON form of a valid file)."""
     return {"name": model.name, "elements": len(model.elements), "bonds": len(model.bonds),
-            "modes": list(model.modes), "storage_elements": [e.name for e in model.storage_elements],
+            "modes": list(model.modes),
+            "storage_elements": [e.name for e in model.storage_elements],
             "inputs": model.inputs, "outputs": model.outputs, "parameters": len(model.parameters),
             "switches": model.switches}
 
