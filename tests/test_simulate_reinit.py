@@ -163,3 +163,21 @@ def test_closing_valve_stops_the_inertia_and_a_mode_without_states_runs():
                                atol=1e-12)
     assert np.all(tr.x[~before, 0] == 0.0) and np.all(tr.y[~before, 0] == 0.0)
     assert set(tr.mode[~before]) == {"shut"}
+
+
+def test_separating_capacitors_keeps_each_charge():
+    # joined on [0, 0.5) by a stuck switch, then apart: at 0.5 each capacitor keeps
+    # the common effort (the dependent one's charge comes from the joined constraint)
+    from bondgraph.faults import SwitchStuck
+    m = model(th=-1.0)
+    tr = bg.simulate(m, 1.0, 0.01, x0=[5.0, 1.0],
+                     faults=[SwitchStuck("sw", start=0.0, end=0.5, state="on")])
+    e0 = (2.0 * 5.0 + 3.0 * 1.0) / 5.0
+    tau = 5.0 / (1 + 1 / 5.0)
+    np.testing.assert_allclose(tr.x[0], [e0, e0], rtol=1e-12)
+    e_half = e0 * math.exp(-0.5 / tau)
+    k = 50
+    np.testing.assert_allclose(tr.x[k], [e_half, e_half], rtol=1e-10)
+    t = tr.t[k:] - 0.5
+    np.testing.assert_allclose(tr.x[k:, 0], e_half * np.exp(-t / 2.0), rtol=1e-10)
+    np.testing.assert_allclose(tr.x[k:, 1], e_half * np.exp(-t / 15.0), rtol=1e-10)
