@@ -506,7 +506,9 @@ class Simulator:
             q = self.model.resolve_mode(mode0)
         except ModelError as exc:
             raise SimulationError(str(exc)) from None
-        cur = self.flow_mode(q, 0.0)
+        # x0 is a state of mode0; a stuck switch active at 0 carries it to the
+        # flow mode like any change of dynamics.
+        cur = q
         sys0 = self.system(cur)
         in_names, out_names = list(sys0.ss.inputs), list(sys0.ss.outputs)
         U_nom, u_const = _input_table(inputs, in_names, sys0.ss.u0, t_grid)
