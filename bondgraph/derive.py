@@ -163,6 +163,8 @@ def derive_state_space(model: BondGraph, mode: str | None = None, states: str = 
         if sub:
             A, B, C, D = (_expand(M, sub) for M in (A, B, C, D))
             E = _expand(E, sub) if E is not None else None
+    A, B, C, D = (_tidy(M) for M in (A, B, C, D))
+    E = _tidy(E) if E is not None else None
     values_num = model.parameter_values()
     input_values = {}
     for name in eqs.inputs:
@@ -267,6 +269,20 @@ def _matrices(rows: list[dict], n: int, p: int) -> tuple[sympy.Matrix, sympy.Mat
             else:  # pragma: no cover - removed or refused before
                 raise AssertionError(f"unexpected terminal {kind}")
     return X, U
+
+
+def _tidy(M: sympy.Matrix) -> sympy.Matrix:
+    """Local simplification of the entries that are not monomials.
+
+    Sums arise where several causal paths meet (``-b1/m1 - b2/m1``) and from
+    loops; ``cancel`` then ``factor_terms`` gives one fraction with common
+    factors pulled out (``-(b1 + b2)/m1``). Monomials, the bulk of a large
+    model, are left untouched, so the cost stays proportional to the sums.
+    """
+    for (i, j), v in M.todok().items():
+        if v.has(sympy.Add):
+            M[i, j] = sympy.factor_terms(sympy.cancel(v))
+    return M
 
 
 def _expand(M: sympy.Matrix, sub: Mapping) -> sympy.Matrix:

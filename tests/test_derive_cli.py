@@ -59,7 +59,7 @@ def test_descriptor_json(capsys):
                        "--descriptor", "--states", "coenergy")
     m = json.loads(out)["modes"][0]
     assert code == 0 and m["derivative_elements"] == ["C2"]
-    assert m["E"] == [[pytest.approx(4.0)]] and m["symbolic"]["E"] == [["1 + C2/C1"]]
+    assert m["E"] == [[pytest.approx(4.0)]] and m["symbolic"]["E"] == [["(C1 + C2)/C1"]]
 
 
 def test_underivable_mode_is_a_located_error(capsys):

@@ -185,3 +185,73 @@ def test_input_derivative_in_a_state_free_path_is_fine():
     ss = bondgraph.derive_state_space(bondgraph.loads(text))
     R, L = sym("R L")
     assert ss.states == ["p_L"] and same(ss.A, [[-R / L]]) and same(ss.B, [[1]])
+
+
+TWO_PORT = """\
+format: hybond/1
+name: two_port
+parameters:
+  m: {value: 3}
+  R: {value: 2}
+  L: {value: 0.5}
+  C: {value: 0.1}
+elements:
+  U:  {type: Se, value: 1}
+  T:  {type: %s, value: m}
+  %s
+bonds:
+  - U -> T
+  - T -> j
+  %s
+"""
+
+
+def test_transformer_receiving_the_source_effort():
+    # Se -> TF(m) -> 1[L, R]: e_in = m e_out  ->  the 1-junction sees U/m.
+    text = TWO_PORT % ("TF", "j: {type: '1'}\n  L: {type: I, value: L}\n  R: {type: R, value: R}",
+                       "- j -> L\n  - j -> R")
+    ss = bondgraph.derive_state_space(bondgraph.loads(text))
+    m, R, L = sym("m R L")
+    assert same(ss.A, [[-R / L]]) and same(ss.B, [[1 / m]])
+
+
+def test_gyrator_receiving_both_efforts():
+    # Se -> GY(m) -> 0[C, R]: GY gets U and the C's effort, f_out = U/m:
+    #   dq/dt = U/m - q/(R C)
+    text = TWO_PORT % ("GY", "j: {type: '0'}\n  C: {type: C, value: C}\n  R: {type: R, value: R}\n"
+                             "  v: {type: De}", "- j -> C\n  - j -> R\n  - j -> v")
+    model = bondgraph.loads(text)
+    strokes = bondgraph.assign_causality(model).strokes
+    assert strokes["b1"] == "T" and strokes["b2"] == "T"   # both strokes at the GY
+    ss = bondgraph.derive_state_space(model)
+    m, R, C = sym("m R C")
+    assert same(ss.A, [[-1 / (R * C)]]) and same(ss.B, [[1 / m]]) and same(ss.C, [[1 / C]])
+
+
+def test_modulated_flow_source_level_control():
+    # Tank (C = area) filled by a pump commanded K (r - l), drained through R:
+    #   dq/dt = K (r - q/C) - q/(R C)
+    text = """\
+format: hybond/1
+name: level_control
+parameters:
+  K: {value: 2}
+  C: {value: 1.5}
+  R: {value: 4}
+signals: [r]
+elements:
+  P:  {type: MSf, value: K*(r - l)}
+  n:  {type: "0"}
+  C:  {type: C, value: C}
+  R:  {type: R, value: R}
+  l:  {type: De}
+bonds:
+  - P -> n
+  - n -> C
+  - n -> R
+  - n -> l
+"""
+    ss = bondgraph.derive_state_space(bondgraph.loads(text))
+    K, C, R = sym("K C R")
+    assert ss.inputs == ["r"]
+    assert same(ss.A, [[-K / C - 1 / (R * C)]]) and same(ss.B, [[K]])
