@@ -10,3 +10,6 @@ faults:
   # The paper gives the onset (4 s) but not the size; 0.5 A is ~4 % of the
   # 12 A steady current and well above the residual thresholds of Table 4.
   - {kind: bias, output: i, start: 4.0, offset: 0.5}
+diagnosis:                 # read by the diagnosis package (hybond diagnose)
+  poles: ["-70+1j", "-70-1j", -70]              # Eq. (23), every observer
+  thresholds: {i: 0.03, omega: 0.1, l: 0.03}    # Table 4 (T_1j, T_2j)
