@@ -10,9 +10,9 @@ Per sample ``k``, with ``z_ij = |r_ij| / T_ij`` (normalised residuals):
    A wrong-mode observer drifting after a switch cannot raise an alarm on its
    own, because the active mode's observer still explains the output.
 2. **Switch detection by rewind**: the active mode ``a`` is suspect while a
-   healthy output's residual ``z_aj`` is above ``trigger`` (0.2: a fifth of the
-   threshold), for at most ``lookback`` seconds per excursion. At each such
-   sample the engine tests, for every other mode ``b`` and every
+   healthy output's smoothed residual is above ``trigger`` (0.2: a fifth of the
+   threshold), for at most ``lookback`` seconds per excursion (at every
+   sample first, then backing off, see ``TEST_AGES``). The engine then tests, for every other mode ``b`` and every
    candidate switching sample ``s`` of the last ``lookback`` seconds, the
    hypothesis "the system switched to ``b`` at ``s``": observers of ``b``
    restarted at ``s`` from the state estimated by ``a`` (the physical state
@@ -63,6 +63,10 @@ __all__ = ["Options", "Stream", "run_default", "run_paper"]
 CHUNK = 8192
 #: While a guard nearly holds, the switch test runs on every n-th sample only.
 GUARD_TEST_EVERY = 4
+#: Ages (samples) of an excursion of the active residuals at which the switch
+#: test runs: every sample first, then backing off (evidence accumulates, so a
+#: later test catches what an earlier one could not yet accept).
+TEST_AGES = frozenset({1, 2, 3, 4, 5, 6, 8, 10, 12, 15, 18, 22, 27, 33, 40, 50, 60, 75, 90})
 
 
 @dataclass(frozen=True)
@@ -160,6 +164,11 @@ class _Core:
             mask[self.guards.from_mode(self.a)] = True
         return mask
 
+    def _age_ok(self, hrun: np.ndarray) -> np.ndarray:
+        if getattr(self, "_ages", None) is None:
+            self._ages = np.array([a in TEST_AGES and a <= self.H for a in range(self.H + 2)])
+        return self._ages[np.minimum(hrun, self.H + 1)]
+
     def estimate(self) -> int:
         if self.a is None or self.latched.sum() > self.m / 2:
             return -1
@@ -199,7 +208,7 @@ class _Core:
             with np.errstate(invalid="ignore"):
                 hi = np.abs(ema) > self.opts.trigger
             hrun = _runlength(hi, self.hrun)
-            trig = (hi & (hrun <= self.H) & healthy[None]).any(axis=1)
+            trig = (hi & self._age_ok(hrun) & healthy[None]).any(axis=1)
             if self.n_tr:
                 every = (np.arange(k0, k0 + L) % GUARD_TEST_EVERY) == 0
                 trig |= (clear[:, self.n_tr:] & self._from_a()[None]).any(axis=1) & every
@@ -272,7 +281,7 @@ class _Core:
             with np.errstate(invalid="ignore"):
                 hi = np.abs(self.ema) > o.trigger
             self.hrun = np.where(hi, self.hrun + 1, 0)
-            trig = hi & (self.hrun <= self.H) & healthy
+            trig = hi & self._age_ok(self.hrun) & healthy
             if (self.n_tr and k % GUARD_TEST_EVERY == 0
                     and (clear[self.n_tr:] & self._from_a()).any()):
                 trig = np.ones_like(trig)
@@ -475,12 +484,16 @@ def run_default(bank, t, dt, w, T, x0, mode0, options, missing=None) -> Diagnosi
         # states of the current chunk, computed once per chunk on first use
         s0 = max(s for s in starts if s <= k0)
         if cache.get("start") != s0 or cache["end"] <= k1:
-            end = min(N, max(k1 + 1, s0 + CHUNK))
+            end = min(N, max(k1 + 1, s0 + 1024))
             cache.update(start=s0, end=end, X=B.run(starts[s0], w[s0:end], return_states=True)[2])
         return cache["X"][k0 - s0:k1 - s0 + 1], w[k0:k1 + 1]
 
+    seg = 0                          # chunks since the last reset
     while k < N:
-        e_chunk = min(N, k + CHUNK)
+        # short chunks right after a reset (decisions cluster around switches),
+        # doubling up to CHUNK while nothing happens
+        e_chunk = min(N, k + min(CHUNK, 512 << seg))
+        seg += 1
         X = starts[k]
         r, x_last = B.run(X, w[k:e_chunk])
         r_all[k:e_chunk] = r
@@ -507,6 +520,7 @@ def run_default(bank, t, dt, w, T, x0, mode0, options, missing=None) -> Diagnosi
             alarms[kk], est[kk], new = core.decide(kk, t, z[s], clear[kk], window)
             if new is not None:
                 nxt = kk + 1
+                seg = 0
                 if nxt < N:
                     starts = {sk: v for sk, v in starts.items() if sk < nxt}
                     starts[nxt] = B.step(new, w[kk], w[nxt])

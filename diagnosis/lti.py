@@ -70,9 +70,19 @@ class BlockBank:
             self._V = np.array(V)                                       # (Nm, n, n)
             self._Vi = np.array(Vi)
             self._hV = np.einsum("on,onm->om", self.h[idx], self._V)    # (Nm, n)
-            # Modal input matrices flattened to one (q, Nm*n) product per record.
-            self._ViGa = np.einsum("onm,omq->onq", self._Vi, self.Ga[idx]).reshape(-1, self.q).T
-            self._ViGb = np.einsum("onm,omq->onq", self._Vi, self.Gb[idx]).reshape(-1, self.q).T
+            self._ViGa = np.einsum("onm,omq->onq", self._Vi, self.Ga[idx])
+            self._ViGb = np.einsum("onm,omq->onq", self._Vi, self.Gb[idx])
+            # Conjugate pairs give conjugate modal coordinates: keep the one
+            # with positive imaginary part and double its contribution; real
+            # eigenvalues run as real filters (several times faster).
+            self._coords = []
+            for b, o in enumerate(idx):
+                for c in range(self.n):
+                    lm = self._lam[b, c]
+                    if abs(lm.imag) <= 1e-13 * max(1.0, abs(lm)):
+                        self._coords.append((b, o, c, 1.0, True))
+                    elif lm.imag > 0:
+                        self._coords.append((b, o, c, 2.0, False))
         self._powers: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     # ------------------------------------------------------------------
@@ -104,24 +114,7 @@ class BlockBank:
             return (r, np.array(x0, float), xs_all) if return_states else (r, np.array(x0, float))
         r[:] = w @ self.j.T
         if self._modal:
-            idx = self._modal
-            Nm, n = len(idx), self.n
-            z0 = np.einsum("onm,om->on", self._Vi, x0[idx]).reshape(-1)
-            # g[k] drives z[k+1]; only samples 0 .. N-2 are needed.
-            g = w[:-1] @ self._ViGa
-            if self._foh:
-                g += w[1:] @ self._ViGb
-            lam = self._lam.reshape(-1)
-            z = np.empty((N, Nm * n), complex)
-            z[0] = z0
-            for c in range(Nm * n):
-                if N > 1:
-                    z[1:, c] = lfilter([1.0], [1.0, -lam[c]], g[:, c], zi=[lam[c] * z0[c]])[0]
-            zz = z.reshape(N, Nm, n)
-            r[:, idx] += np.einsum("kon,on->ko", zz, self._hV).real
-            x_last[idx] = np.einsum("onm,om->on", self._V, zz[-1]).real
-            if return_states:
-                xs_all[:, idx] = np.einsum("onm,kom->kon", self._V, zz).real
+            self._run_modal(np.asarray(x0, float), w, r, x_last, xs_all)
         for o in self._lifted:
             xs = self._lifted_states(o, x0[o], w)
             r[:, o] += xs @ self.h[o]
@@ -129,6 +122,90 @@ class BlockBank:
             if return_states:
                 xs_all[:, o] = xs
         return (r, x_last, xs_all) if return_states else (r, x_last)
+
+    def _modal_matrices(self):
+        """Real-stacked input, output and state matrices of the kept coordinates.
+
+        Row layout: a real coordinate is one row; a complex one two rows (real
+        and imaginary parts), so that the inputs of every coordinate come from
+        one matrix product and the outputs go back in another.
+        """
+        if getattr(self, "_mm", None) is not None:
+            return self._mm
+        rows_a, rows_b, kinds = [], [], []
+        H = []                      # (No) output row per stacked row
+        Vs = []                     # (No*n) state row per stacked row
+        for b, o, c, mult, real in self._coords:
+            a, bb, h, v = self._ViGa[b, c], self._ViGb[b, c], self._hV[b, c], self._V[b, :, c]
+            hr = np.zeros(self.n_blocks)
+            vr = np.zeros((self.n_blocks, self.n))
+            if real:
+                rows_a.append(a.real), rows_b.append(bb.real)
+                hr[o] = h.real
+                vr[o] = v.real
+                H.append(hr), Vs.append(vr.reshape(-1))
+                kinds.append((self._lam[b, c].real, True))
+            else:
+                rows_a += [a.real, a.imag]
+                rows_b += [bb.real, bb.imag]
+                hi = np.zeros(self.n_blocks)
+                vi = np.zeros((self.n_blocks, self.n))
+                # Re(m h z) = m (h_r z_r - h_i z_i)
+                hr[o], hi[o] = mult * h.real, -mult * h.imag
+                vr[o], vi[o] = mult * v.real, -mult * v.imag
+                H += [hr, hi]
+                Vs += [vr.reshape(-1), vi.reshape(-1)]
+                kinds.append((self._lam[b, c], False))
+        self._mm = (np.array(rows_a), np.array(rows_b), kinds, np.array(H).T, np.array(Vs).T)
+        return self._mm
+
+    def _run_modal(self, x0, w, r, x_last, xs_all, chunk: int = 1 << 15) -> None:
+        """Modal evaluation by time chunks: products for the inputs and outputs,
+        one first-order ``lfilter`` per kept eigen-coordinate (state carried)."""
+        Ma, Mb, kinds, Hm, Vm = self._modal_matrices()
+        N = w.shape[0]
+        # z at sample 0 of each kept coordinate, real-stacked
+        zc = []
+        for b, o, c, mult, real in self._coords:
+            z0 = self._Vi[b, c] @ x0[o]
+            zc.append(z0.real if real else z0)
+        wT = np.ascontiguousarray(w.T)
+        wT = np.hstack([wT, wT[:, -1:]])                    # w[N] (unused) for g[N-1]
+        Z = np.empty((Ma.shape[0], min(chunk, N)))
+        out = np.empty((self.n_blocks, N))
+        xs = np.empty((self.n_blocks * self.n, N)) if xs_all is not None else None
+        for k0 in range(0, N, chunk):
+            k1 = min(N, k0 + chunk)
+            L = k1 - k0
+            G = Ma @ wT[:, k0:k1]
+            if self._foh:
+                G += Mb @ wT[:, k0 + 1:k1 + 1]
+            row = 0
+            for n_c, (lm, real) in enumerate(kinds):
+                z0 = zc[n_c]
+                if real:
+                    zz = lfilter([1.0], [1.0, -lm], G[row], zi=[lm * z0])[0]
+                    Z[row, 0] = z0
+                    Z[row, 1:L] = zz[:-1]
+                    zc[n_c] = zz[-1]
+                    row += 1
+                else:
+                    g = G[row] + 1j * G[row + 1]
+                    zz = lfilter([1.0], [1.0, -lm], g, zi=[lm * z0])[0]
+                    Z[row, 0], Z[row + 1, 0] = z0.real, z0.imag
+                    Z[row, 1:L], Z[row + 1, 1:L] = zz[:-1].real, zz[:-1].imag
+                    zc[n_c] = zz[-1]
+                    row += 2
+            out[:, k0:k1] = Hm @ Z[:, :L]
+            if xs is not None:
+                xs[:, k0:k1] = Vm @ Z[:, :L]
+            if k1 == N:
+                x_last_all = (Vm @ Z[:, L - 1]).reshape(self.n_blocks, self.n)
+        idx = self._modal
+        r[:, idx] += out[idx].T
+        x_last[idx] = x_last_all[idx]
+        if xs_all is not None:
+            xs_all[:, idx] = xs.reshape(self.n_blocks, self.n, N)[idx].transpose(2, 0, 1)
 
     def _lifted_states(self, o: int, x0: np.ndarray, w: np.ndarray) -> np.ndarray:
         """States of block ``o`` at every sample, by blocks of LIFT samples."""

@@ -1,0 +1,166 @@
+"""Observer bank speed: the stacked, vectorised bank against per-observer loops.
+
+Cases, all in the same run:
+
+1. The paper's bank (2 modes x 3 outputs = 6 observers, 3 states each) over
+   10^6 samples of the paper's system (1000 s at dt = 1 ms, ~540 switches,
+   simulated once outside the clock):
+
+   * ``bank.residuals`` -- the free-running bank, modal coordinates +
+     ``scipy.signal.lfilter`` (what the paper's method evaluates);
+   * ``bank.run(method="paper")`` and ``bank.run()`` (default method:
+     segments between resets, rewind tests at the switches);
+   * the stacked recursion one sample at a time (``BlockBank.run_direct``,
+     also the streaming path) and a direct per-observer Python loop
+     (``for each observer: for each sample: x = Phi x + ...``), both timed on
+     a prefix and reported per sample.
+
+2. A 10-mode x 10-output bank (100 observers, 6 states, random stable
+   modes) over 10^5 samples: vectorised against the per-observer loop.
+
+Prints samples per second and the speed-up ratios, and checks that the
+vectorised residuals equal the loop's (exit status 1 otherwise).
+
+Run::
+
+    python benchmarks/bench_bank.py [--quick]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+# One core, as the target says: OpenBLAS threads on small products only
+# contend (and on a shared machine are several times slower).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import bondgraph as bg  # noqa: E402
+from diagnosis import ObserverBank  # noqa: E402
+
+__all__ = ["per_observer_loop", "main"]
+
+POLES = [-70 + 1j, -70 - 1j, -70]
+TABLE4 = [[0.03, 0.1, 0.03], [0.03, 0.1, 0.03]]
+
+
+def per_observer_loop(blocks, x0, w):
+    """The obvious implementation: one observer after another, one sample after another."""
+    N, No = w.shape[0], blocks.n_blocks
+    r = np.empty((N, No))
+    for o in range(No):
+        Phi, Ga, Gb, h, j = (blocks.Phi[o], blocks.Ga[o], blocks.Gb[o], blocks.h[o], blocks.j[o])
+        x = x0[o].copy()
+        for k in range(N):
+            if k:
+                x = Phi @ x + Ga @ w[k - 1] + Gb @ w[k]
+            r[k, o] = h @ x + j @ w[k]
+    return r
+
+
+def _best(fn, repeat):
+    best, out = np.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def paper_case(n_samples: int, loop_samples: int, repeat: int) -> bool:
+    model = bg.load(str(ROOT / "models" / "dc_motor_pump_tank.yaml"))
+    models = {m: bg.derive_state_space(model, m, states="coenergy") for m in model.modes}
+    bank = ObserverBank(models, POLES, model.automaton)
+    dt = 1e-3
+    print(f"simulating {n_samples} samples of the paper's system ...", file=sys.stderr)
+    tr = bg.simulate(model, (n_samples - 1) * dt, dt)
+    t, u, y = tr.t, tr.u, tr.y_measured
+    N = len(t)
+    blocks = bank.blocks(dt)
+    w = np.hstack([u, y])
+    X0 = bank.initial_states()
+    print(f"## Paper bank: {bank.n_modes} modes x {bank.n_outputs} outputs = "
+          f"{len(bank.pairs)} observers, {N} samples ({len(tr.events)} switches)\n")
+    t_res, R = _best(lambda: bank.residuals(t, u, y), repeat)
+    t_pap, _ = _best(lambda: bank.run(t, u, y, TABLE4, method="paper"), repeat)
+    t_def, res = _best(lambda: bank.run(t, u, y, TABLE4), 1)
+    M = min(loop_samples, N)
+    t_dir, (r_dir, _) = _best(lambda: blocks.run_direct(X0, w[:M]), 1)
+    t_obs, r_obs = _best(lambda: per_observer_loop(blocks, X0, w[:M]), 1)
+    rows = [("bank.residuals (vectorised, free-running)", N / t_res),
+            ('bank.run(method="paper")', N / t_pap),
+            ("bank.run() (default method)", N / t_def),
+            (f"stacked recursion, one sample at a time ({M} samples)", M / t_dir),
+            (f"per-observer Python loop ({M} samples)", M / t_obs)]
+    base = M / t_obs
+    print("| evaluation | samples/s | x per-observer loop |")
+    print("|---|---:|---:|")
+    for name, sps in rows:
+        print(f"| {name} | {sps:,.0f} | {sps / base:,.1f} |")
+    acc = res.mode_accuracy(tr.mode)
+    print(f"\ndefault method on the 10^6 samples: {len(res.switches)} switches found for "
+          f"{len(tr.events)} true, mode accuracy {100 * acc:.3f} %, isolated {res.isolated}")
+    err = np.max(np.abs(R[:M].reshape(M, -1)[:, bank.index.reshape(-1)] - r_obs))
+    ok = err < 1e-6 and np.allclose(r_dir, r_obs, atol=1e-8)
+    print(f"largest |vectorised - loop| residual difference: {err:.2e} ({'ok' if ok else 'WRONG'})")
+    print(f"target >= 1e6 samples/s for the free-running paper bank: "
+          f"{'met' if N / t_res >= 1e6 else 'NOT met'} ({N / t_res:,.0f})\n")
+    return ok
+
+
+def big_case(n_samples: int, loop_samples: int, repeat: int) -> bool:
+    rng = np.random.default_rng(0)
+    n, p, m, M_modes = 6, 2, 10, 10
+    models = {}
+    for i in range(M_modes):
+        A = rng.normal(size=(n, n))
+        A -= (np.max(np.linalg.eigvals(A).real) + 1.0) * np.eye(n)
+        models[f"m{i}"] = (A, rng.normal(size=(n, p)), rng.normal(size=(m, n)), np.zeros((m, p)))
+    poles = [-20.0 - 3 * k for k in range(n)]
+    bank = ObserverBank(models, poles)
+    dt = 1e-3
+    t = np.arange(n_samples) * dt
+    u = rng.normal(size=(n_samples, p))
+    y = np.cumsum(rng.normal(size=(n_samples, m)), axis=0) * 1e-2
+    blocks = bank.blocks(dt)
+    w = np.hstack([u, y])
+    print(f"## Large bank: {M_modes} modes x {m} outputs = {len(bank.pairs)} observers, "
+          f"{n} states, {n_samples} samples\n")
+    t_res, R = _best(lambda: bank.residuals(t, u, y), repeat)
+    Ml = min(loop_samples, n_samples)
+    t_obs, r_obs = _best(lambda: per_observer_loop(blocks, bank.initial_states(), w[:Ml]), 1)
+    print("| evaluation | samples/s | observer-samples/s | x per-observer loop |")
+    print("|---|---:|---:|---:|")
+    for name, sps in (("bank.residuals (vectorised)", n_samples / t_res),
+                      (f"per-observer Python loop ({Ml} samples)", Ml / t_obs)):
+        print(f"| {name} | {sps:,.0f} | {sps * len(bank.pairs):,.0f} | "
+              f"{sps / (Ml / t_obs):,.1f} |")
+    err = np.max(np.abs(R[:Ml].reshape(Ml, -1) - r_obs))
+    ok = err < 1e-6 * (1 + np.abs(r_obs).max())
+    print(f"\nlargest |vectorised - loop| residual difference: {err:.2e} "
+          f"({'ok' if ok else 'WRONG'})\n")
+    return ok
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="10^5 samples, one repeat")
+    ap.add_argument("--repeat", type=int, default=3)
+    a = ap.parse_args(argv)
+    n = 100_000 if a.quick else 1_000_000
+    rep = 1 if a.quick else a.repeat
+    ok = paper_case(n, 20_000, rep)
+    ok &= big_case(20_000 if a.quick else 100_000, 2_000, rep)
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
