@@ -1,9 +1,11 @@
 """SCAP on minimal hand-checked bond graphs (one per diagnostic) and the paper's model."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
-from bondgraph import BondGraph, Element, Mode, ModelError, assign_causality
+from bondgraph import BondGraph, Element, Mode, ModelError, assign_causality, load
 from bondgraph.model import make_bonds
 
 
@@ -19,7 +21,15 @@ def bg(spec: str, bonds: str, modes: dict[str, tuple[str, ...]] | None = None) -
                      modes=[Mode(k, v) for k, v in (modes or {}).items()])
 
 
+ROOT = Path(__file__).resolve().parent.parent
+
+
 def paper() -> BondGraph:
+    """The paper's model as shipped in models/ (bond numbers as in Figures 6, 7)."""
+    return load(ROOT / "models" / "dc_motor_pump_tank.yaml")
+
+
+def paper_by_hand() -> BondGraph:
     return bg("U:Se j_el:1 Ra:R La:I motor:GY j_mech:1 J:I fr:R pump:TF j_hyd:0 tank:C "
               "valve:1s Rh:R i:Df omega:Df l:De",
               "U>j_el j_el>La j_el>Ra j_el>motor motor>j_mech j_mech>J j_mech>fr "
@@ -54,8 +64,15 @@ def test_paper_model_all_integral(mode):
     assert r.off == (frozenset({"valve"}) if mode == "closed" else frozenset())
 
 
-def test_default_mode_is_first_mode_and_unknown_mode_is_an_error():
-    assert assign_causality(paper()).mode == "closed"
+def test_paper_model_file_matches_the_hand_built_graph():
+    for mode in ("closed", "open"):
+        a, b = assign_causality(paper(), mode), assign_causality(paper_by_hand(), mode)
+        assert (a.strokes, a.states, a.diagnostics) == (b.strokes, b.states, b.diagnostics)
+
+
+def test_default_mode_and_unknown_mode():
+    assert assign_causality(paper()).mode == "closed"           # the automaton's initial
+    assert assign_causality(paper_by_hand()).mode == "closed"   # no automaton: the first
     with pytest.raises(ModelError, match="unknown mode"):
         assign_causality(paper(), "ajar")
 
