@@ -41,7 +41,7 @@ from .errors import Location
 
 __all__ = ["Fault", "SensorFault", "ActuatorFault", "SensorBias", "SensorDrift",
            "SensorGain", "SensorStuck", "SensorDropout", "ActuatorBias", "ActuatorGain",
-           "SwitchStuck", "Noise", "SENSOR_KINDS", "ACTUATOR_KINDS", "apply_sensor_faults",
+           "SwitchStuck", "SENSOR_KINDS", "ACTUATOR_KINDS", "apply_sensor_faults",
            "add_noise"]
 
 
@@ -248,14 +248,6 @@ SENSOR_KINDS: dict[str, type[SensorFault]] = {
     "stuck": SensorStuck, "dropout": SensorDropout}
 #: Scenario-file ``kind`` -> class, actuator faults.
 ACTUATOR_KINDS: dict[str, type[ActuatorFault]] = {"bias": ActuatorBias, "gain": ActuatorGain}
-
-
-@dataclass(frozen=True)
-class Noise:
-    """Gaussian measurement noise: ``std`` per output name, drawn with ``seed``."""
-
-    std: Mapping[str, float]
-    seed: int | None = None
 
 
 def add_noise(y: np.ndarray, output_names: Sequence[str], std: Mapping[str, float],
