@@ -33,7 +33,9 @@ References
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
+import gc
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 
 import sympy
 
@@ -120,6 +122,12 @@ def derive_state_space(model: BondGraph, mode: str | None = None, states: str = 
         from .scap import assign_causality
         causality = assign_causality(model, mode)
     _check_causality(model, causality, mode)
+    with _gc_paused():
+        return _derive(model, mode, causality, states, expand_parameters, descriptor)
+
+
+def _derive(model: BondGraph, mode: str, causality: CausalityResult, states: str,
+            expand_parameters: bool, descriptor: bool) -> StateSpaceModel:
     eqs = causal_equations(model, causality, states)
     n, p = len(eqs.states), len(eqs.inputs)
     outputs = eqs.outputs
@@ -184,6 +192,20 @@ def derive_all_modes(model: BondGraph, **kw) -> dict[str, StateSpaceModel]:
 
 
 # ---------------------------------------------------------------------------
+
+
+@contextmanager
+def _gc_paused() -> Iterator[None]:
+    # The derivation allocates many small acyclic sympy objects; the cyclic
+    # collector's full passes over a heap full of them cost a third of the
+    # run time on large models and collect nothing.
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
 
 
 def _check_causality(model: BondGraph, causality: CausalityResult, mode: str) -> None:
