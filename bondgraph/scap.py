@@ -24,8 +24,10 @@ Notes
 The procedure of Karnopp, Margolis & Rosenberg, run as unit propagation over a
 work list so that it takes time linear in the number of bonds:
 
-1. assign the fixed causality of every source and of every off junction, then
-   propagate the junction, TF and GY constraints;
+1. assign the fixed causality of every source and of every off junction,
+   carried through any TF/GY chain it feeds, then propagate the junction, TF
+   and GY constraints (so two sources meeting at a junction, even through
+   two-ports, are reported there, naming the chain);
 2. for each storage element in file order still open, assign integral
    causality and propagate;
 3. for each R still open, choose resistance causality (the R receives flow),
@@ -36,7 +38,13 @@ Each element keeps how many of its bonds have their stroke at it and away from
 it, so visiting an element is O(1) unless it forces its open bonds, which it
 does at most once. Constraint violations are read from these counts at the end
 (:func:`_check`), and arbitrary choices lead to the algebraic loops found by
-:mod:`bondgraph.causal_paths`.
+:mod:`bondgraph.causal_paths`. A violated constraint does not stop the
+propagation, so every bond still gets a stroke and a drawing can show the
+conflict. On tree-structured junction graphs the procedure is complete and
+keeps the most storage elements in integral causality (checked against an
+exhaustive search in ``tests/test_scap_properties.py``); with loops in the
+junction structure an arbitrary choice in step 4 may report a conflict that
+another choice would avoid, as in every SCAP.
 
 References
 ----------
