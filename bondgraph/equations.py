@@ -272,9 +272,7 @@ def causal_equations(model: BondGraph, causality: CausalityResult,
                            f"in mode {causality.mode!r}",
                        "run 'hybond lint' to see why causality could not be assigned") from None
 
-    def sigma(b: Bond, el: Element) -> sympy.Expr:
-        return _ONE if b.head == el.name else _MINUS_ONE
-
+    ctx = _Context(params, inputs, energy, input_index, state_index, derivative, causality.mode)
     for el in els.values():
         t = el.type
         bonds = [b for b in model.bonds_of(el.name) if b.name not in detector_bond]
@@ -287,56 +285,80 @@ def causal_equations(model: BondGraph, causality: CausalityResult,
         if t in ("TF", "GY"):
             _two_port(model, el, bonds, params, stroke, define)
             continue
-        if len(bonds) != 1:
-            raise _err(el, f"{t} element {el.name!r} must have exactly one bond, has {len(bonds)}")
-        (b,) = bonds
-        e, f, s = ("e", b.name), ("f", b.name), sigma(b, el)
-        if el.is_source:
-            flow_source = t in ("Sf", "MSf")
-            imposes_effort = not stroke(b, el)
-            if imposes_effort == flow_source:
-                kind = "flow" if flow_source else "effort"
-                raise _err(el, f"source {el.name!r} imposes {kind} but the causality of bond "
-                               f"{b.name!r} disagrees (causal conflict)",
-                           "run 'hybond lint' on the model")
-            if model.is_modulated(el):
-                terms = _modulated_terms(model, el, params, inputs)
-            else:
-                terms = {("u", input_index[el.name]): _ONE}
-            define(f if flow_source else e, terms, el)
-        elif t == "R":
-            r = _element_value(model, el, params)
-            if stroke(b, el):   # R receives effort: f = e / R, signed
-                define(f, {e: s / _nonzero(el, r, "conductance causality f = e/R")}, el)
-            else:
-                define(e, {f: s * r}, el)
-        elif t in ("C", "I"):
-            v = _element_value(model, el, params)
-            cap = t == "C"
-            if el.name in state_index:
-                k = state_index[el.name]
-                x, xdot = ("x", k), ("xdot", k)
-                if cap:     # e = q / C, dq/dt = inward flow
-                    define(e, {x: _ONE / _nonzero(el, v, "e = q/C") if energy else _ONE}, el)
-                    define(xdot, {f: s if energy else s / _nonzero(el, v, "de/dt = f/C")}, el)
-                else:       # f_in = p / I, dp/dt = e
-                    define(f, {x: s / _nonzero(el, v, "f = p/I") if energy else s}, el)
-                    define(xdot, {e: _ONE if energy else _ONE / _nonzero(el, v, "df/dt = e/I")}, el)
-            elif el.name in derivative:
-                # Derivative causality: the imposed co-energy variable fixes the
-                # energy variable, whose derivative is the element's output.
-                if cap:     # q = C e  ->  f_in = C de/dt
-                    define(f, {e: s * v}, el, derivative_of=e)
-                else:       # p = I f_in  ->  e = I d(f_in)/dt
-                    define(e, {f: s * v}, el, derivative_of=f)
-            else:
-                raise _err(el, f"storage element {el.name!r} is neither a state nor in "
-                               f"derivative causality in mode {causality.mode!r}",
-                           "run 'hybond lint' to see the causality problem")
-        else:  # pragma: no cover - the loader rejects unknown types
-            raise _err(el, f"unknown element type {t!r}")
+        _one_port(model, el, bonds, ctx, stroke, define)
     return CausalEquations(defs, list(causality.states), inputs, model.outputs,
                            list(causality.derivative))
+
+
+@dataclass(frozen=True)
+class _Context:
+    """What the element equations of one mode need to know besides the element."""
+
+    params: set
+    inputs: list[str]
+    energy: bool
+    input_index: dict[str, int]
+    state_index: dict[str, int]
+    derivative: set
+    mode: str
+
+
+def _one_port(model: BondGraph, el: Element, bonds: list[Bond], ctx: _Context, stroke,
+              define) -> None:
+    """Sources, R, and C/I in integral or derivative causality."""
+    t = el.type
+    params, inputs, energy = ctx.params, ctx.inputs, ctx.energy
+    input_index, state_index, derivative, mode = (ctx.input_index, ctx.state_index,
+                                                  ctx.derivative, ctx.mode)
+    if len(bonds) != 1:
+        raise _err(el, f"{t} element {el.name!r} must have exactly one bond, has {len(bonds)}")
+    (b,) = bonds
+    # One-port sign: inward flow is +f for j -> X, -f for X -> j.
+    e, f, s = ("e", b.name), ("f", b.name), (_ONE if b.head == el.name else _MINUS_ONE)
+    if el.is_source:
+        flow_source = t in ("Sf", "MSf")
+        imposes_effort = not stroke(b, el)
+        if imposes_effort == flow_source:
+            kind = "flow" if flow_source else "effort"
+            raise _err(el, f"source {el.name!r} imposes {kind} but the causality of bond "
+                           f"{b.name!r} disagrees (causal conflict)",
+                       "run 'hybond lint' on the model")
+        if model.is_modulated(el):
+            terms = _modulated_terms(model, el, params, inputs)
+        else:
+            terms = {("u", input_index[el.name]): _ONE}
+        define(f if flow_source else e, terms, el)
+    elif t == "R":
+        r = _element_value(model, el, params)
+        if stroke(b, el):   # R receives effort: f = e / R, signed
+            define(f, {e: s / _nonzero(el, r, "conductance causality f = e/R")}, el)
+        else:
+            define(e, {f: s * r}, el)
+    elif t in ("C", "I"):
+        v = _element_value(model, el, params)
+        cap = t == "C"
+        if el.name in state_index:
+            k = state_index[el.name]
+            x, xdot = ("x", k), ("xdot", k)
+            if cap:     # e = q / C, dq/dt = inward flow
+                define(e, {x: _ONE / _nonzero(el, v, "e = q/C") if energy else _ONE}, el)
+                define(xdot, {f: s if energy else s / _nonzero(el, v, "de/dt = f/C")}, el)
+            else:       # f_in = p / I, dp/dt = e
+                define(f, {x: s / _nonzero(el, v, "f = p/I") if energy else s}, el)
+                define(xdot, {e: _ONE if energy else _ONE / _nonzero(el, v, "df/dt = e/I")}, el)
+        elif el.name in derivative:
+            # Derivative causality: the imposed co-energy variable fixes the
+            # energy variable, whose derivative is the element's output.
+            if cap:     # q = C e  ->  f_in = C de/dt
+                define(f, {e: s * v}, el, derivative_of=e)
+            else:       # p = I f_in  ->  e = I d(f_in)/dt
+                define(e, {f: s * v}, el, derivative_of=f)
+        else:
+            raise _err(el, f"storage element {el.name!r} is neither a state nor in "
+                           f"derivative causality in mode {mode!r}",
+                       "run 'hybond lint' to see the causality problem")
+    else:  # pragma: no cover - the loader rejects unknown types
+        raise _err(el, f"unknown element type {t!r}")
 
 
 def _junction(model: BondGraph, el: Element, bonds: list[Bond], is_off: bool, stroke, define) -> None:

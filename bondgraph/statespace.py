@@ -5,7 +5,7 @@ the ``diagnosis`` package (which only needs :meth:`StateSpaceModel.to_numpy`).
 """
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 
