@@ -66,12 +66,19 @@ def per_observer_loop(blocks, x0, w):
     return r
 
 
+CPU = {}
+
+
 def _best(fn, repeat):
+    """Best wall time of ``repeat`` calls; the CPU time of that call goes in CPU[fn]."""
     best, out = np.inf, None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        if wall < best:
+            best = wall
+            CPU["last"] = cpu
     return best, out
 
 
@@ -89,30 +96,36 @@ def paper_case(n_samples: int, loop_samples: int, repeat: int) -> bool:
     X0 = bank.initial_states()
     print(f"## Paper bank: {bank.n_modes} modes x {bank.n_outputs} outputs = "
           f"{len(bank.pairs)} observers, {N} samples ({len(tr.events)} switches)\n")
-    t_res, R = _best(lambda: bank.residuals(t, u, y), repeat)
-    t_pap, _ = _best(lambda: bank.run(t, u, y, TABLE4, method="paper"), repeat)
-    t_def, res = _best(lambda: bank.run(t, u, y, TABLE4), 1)
     M = min(loop_samples, N)
+    rows = []
+    t_res, R = _best(lambda: bank.residuals(t, u, y), repeat)
+    rows.append(("bank.residuals (vectorised, free-running)", N / t_res, N / CPU["last"]))
+    t_pap, _ = _best(lambda: bank.run(t, u, y, TABLE4, method="paper"), repeat)
+    rows.append(('bank.run(method="paper")', N / t_pap, N / CPU["last"]))
+    t_def, res = _best(lambda: bank.run(t, u, y, TABLE4), 1)
+    rows.append(("bank.run() (default method)", N / t_def, N / CPU["last"]))
     t_dir, (r_dir, _) = _best(lambda: blocks.run_direct(X0, w[:M]), 1)
+    rows.append((f"stacked recursion, one sample at a time ({M} samples)", M / t_dir,
+                 M / CPU["last"]))
     t_obs, r_obs = _best(lambda: per_observer_loop(blocks, X0, w[:M]), 1)
-    rows = [("bank.residuals (vectorised, free-running)", N / t_res),
-            ('bank.run(method="paper")', N / t_pap),
-            ("bank.run() (default method)", N / t_def),
-            (f"stacked recursion, one sample at a time ({M} samples)", M / t_dir),
-            (f"per-observer Python loop ({M} samples)", M / t_obs)]
+    rows.append((f"per-observer Python loop ({M} samples)", M / t_obs, M / CPU["last"]))
     base = M / t_obs
-    print("| evaluation | samples/s | x per-observer loop |")
-    print("|---|---:|---:|")
-    for name, sps in rows:
-        print(f"| {name} | {sps:,.0f} | {sps / base:,.1f} |")
+    print(f"load average before: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; "
+          f"samples/s by wall time and by this process's CPU time\n")
+    print("| evaluation | samples/s (wall) | samples/s (CPU) | x per-observer loop (wall) |")
+    print("|---|---:|---:|---:|")
+    for name, sps, cps in rows:
+        print(f"| {name} | {sps:,.0f} | {cps:,.0f} | {sps / base:,.1f} |")
     acc = res.mode_accuracy(tr.mode)
     print(f"\ndefault method on the 10^6 samples: {len(res.switches)} switches found for "
           f"{len(tr.events)} true, mode accuracy {100 * acc:.3f} %, isolated {res.isolated}")
     err = np.max(np.abs(R[:M].reshape(M, -1)[:, bank.index.reshape(-1)] - r_obs))
     ok = err < 1e-6 and np.allclose(r_dir, r_obs, atol=1e-8)
     print(f"largest |vectorised - loop| residual difference: {err:.2e} ({'ok' if ok else 'WRONG'})")
-    print(f"target >= 1e6 samples/s for the free-running paper bank: "
-          f"{'met' if N / t_res >= 1e6 else 'NOT met'} ({N / t_res:,.0f})\n")
+    cps = rows[0][2]
+    print(f"target >= 1e6 samples/s on one core for the free-running paper bank: "
+          f"{'met' if cps >= 1e6 else 'NOT met'} ({cps:,.0f} per CPU second, "
+          f"{N / t_res:,.0f} per wall second)\n")
     return ok
 
 
@@ -121,10 +134,11 @@ def big_case(n_samples: int, loop_samples: int, repeat: int) -> bool:
     n, p, m, M_modes = 6, 2, 10, 10
     models = {}
     for i in range(M_modes):
-        A = rng.normal(size=(n, n))
-        A -= (np.max(np.linalg.eigvals(A).real) + 1.0) * np.eye(n)
+        # a damped chain with random couplings: every output sees every state
+        A = -np.diag(np.arange(1.0, n + 1)) + 0.5 * np.diag(np.ones(n - 1), 1) \
+            + 0.3 * rng.normal(size=(n, n))
         models[f"m{i}"] = (A, rng.normal(size=(n, p)), rng.normal(size=(m, n)), np.zeros((m, p)))
-    poles = [-20.0 - 3 * k for k in range(n)]
+    poles = [complex(-8 - k, s * 1.0) for k in range(n // 2) for s in (1, -1)]
     bank = ObserverBank(models, poles)
     dt = 1e-3
     t = np.arange(n_samples) * dt

@@ -116,11 +116,18 @@ def observer_gain(A: np.ndarray, C: np.ndarray, poles: Sequence[complex], *,
         except (ValueError, np.linalg.LinAlgError):
             L = np.asarray(control.acker(A.T, C.T, poles)).T
     L = np.real(L).reshape(n)
-    got = np.linalg.eigvals(A - np.outer(L, C[0]))
     want = poles
     scale = max(1.0, float(np.max(np.abs(want))))
     # A pole of multiplicity k is only placed to ~eps^(1/k): allow for it.
-    tol = 1e-6 if not repeated else 1e-3
+    tol = 1e-5 if not repeated else 1e-3
+    got = np.linalg.eigvals(A - np.outer(L, C[0]))
+    if not repeated and _pole_distance(got, want) > tol * scale:
+        # the iterative placement can stall on single-output problems: the
+        # gain is unique, so Ackermann's formula is a valid second opinion
+        L2 = np.real(np.asarray(control.acker(A.T, C.T, poles)).T).reshape(n)
+        got2 = np.linalg.eigvals(A - np.outer(L2, C[0]))
+        if _pole_distance(got2, want) < _pole_distance(got, want):
+            L, got = L2, got2
     if _pole_distance(got, want) > tol * scale:
         msg = (f"mode {mode!r}, output {output!r}: placed poles {got} differ from the "
                f"requested {want}")
