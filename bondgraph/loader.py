@@ -19,6 +19,7 @@ Conventions
 from __future__ import annotations
 
 import difflib
+import gc
 import math
 import os
 import re
@@ -110,10 +111,19 @@ def loads(text: str, file: str | None = None) -> BondGraph:
         except UnicodeDecodeError:
             raise ModelError(Problem("model text is not UTF-8", Location(file, 1, 1),
                                      code="M001")) from None
-    doc, problems = parse_yaml(text, file)
-    builder = _Builder(file)
-    builder.problems.extend(problems)
-    return builder.build(doc)
+    # Loading allocates many small, acyclic objects (YAML nodes, sympy
+    # expressions); the cyclic collector's full passes over them made loading
+    # superlinear (40% of the time for 10k elements), so it pauses meanwhile.
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        doc, problems = parse_yaml(text, file)
+        builder = _Builder(file)
+        builder.problems.extend(problems)
+        return builder.build(doc)
+    finally:
+        if gc_was_enabled:
+            gc.enable()
 
 
 def _suggest(word: Any, choices: Collection[str]) -> str | None:
