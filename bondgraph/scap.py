@@ -418,6 +418,9 @@ def _check(s: _Scap) -> list[Diagnostic]:
                     "flow: change the source or junction type on one side"))
         elif r in (_ALL_AT, _ALL_AWAY):
             wrong = [b for b in bonds if s.st[b] >= 0 and (s.st[b] == n) != (r == _ALL_AT)]
+            if s.off[n]:
+                # Two off junctions side by side both impose a zero: 0 = 0.
+                wrong = [b for b in wrong if not s.off[_origin(s, b, n)[0]]]
             for b in wrong:
                 out.append(_source_conflict(s, n, b, r))
     return out
@@ -465,6 +468,8 @@ def _check_junction(s: _Scap, n: int, r: int) -> list[Diagnostic]:
                 f") on {s.names[n]}, or turn one {what} source into a{'n effort' if zero else ' flow'} source")
         return [_diag(s, code, msg, [n] + [o[1] for o in others], bonds, hint)]
     setters = [_describe(s, b, n) for b in strong]
+    if all(s.off[o[1]] for o in setters):
+        return []   # only off junctions, each imposing a zero: 0 = 0
     switched = any(s.off[o[1]] for o in setters)
     code = "C107" if switched else ("C101" if zero else "C102")
     kind = "effort" if zero else "flow"

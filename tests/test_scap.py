@@ -292,3 +292,18 @@ def test_junction_structure_loop_is_one_loop():
     assert loop.resistors == () and loop.bonds == ("b1", "b2", "b3", "b4")
     (d,) = r.diagnostics
     assert d.code == "C202" and "junction structure" in d.message and r.ok
+
+
+def test_off_junctions_agreeing_on_a_zero_are_no_conflict():
+    # Two adjacent off 0-junctions both impose zero effort on their common
+    # bond; two off 0-junctions both impose zero effort on the 0-junction j.
+    m = bg("a:0s b:0s R1:R R2:R", "a>b a>R1 b>R2", modes={"off": ("a", "b")})
+    r = assign_causality(m)
+    assert r.ok and r.diagnostics == []
+    m = bg("v1:0s j:0 v2:0s R1:R R2:R C1:C",
+           "v1>j j>v2 v1>R1 v2>R2 j>C1", modes={"off": ("v1", "v2")})
+    r = assign_causality(m)
+    assert r.ok and [d.code for d in r.diagnostics] == ["C201"]   # C1 frozen at zero
+    # ... but a source meeting an off junction's zero is shorted.
+    m = bg("U:Se j:0 v:0s R1:R", "U>j j>v v>R1", modes={"off": ("v",)})
+    assert [d.code for d in assign_causality(m).diagnostics] == ["C107"]

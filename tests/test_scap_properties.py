@@ -64,20 +64,41 @@ def networks(draw, max_junctions=5, max_ports=3, loops=False):
     return BondGraph("random", elements, make_bonds(pairs), modes=[Mode("m", off)])
 
 
+def origin(model: BondGraph, bond, element: str) -> str:
+    """The element beyond ``bond`` seen from ``element``, through TF/GY chains."""
+    seen = {element}
+    src = bond.other(element)
+    while model.elements[src].type in ("TF", "GY") and src not in seen:
+        seen.add(src)
+        (bond,) = [b for b in model.bonds_of(src) if b is not bond]
+        src = bond.other(src)
+    return src
+
+
 def satisfied(model: BondGraph, strokes: dict[str, str], off: frozenset[str]) -> bool:
-    """The hard causal constraints, written out independently of scap.py."""
+    """The hard causal constraints, written out independently of scap.py.
+
+    Off switched junctions impose zeros, so where only they compete for a
+    variable (two of them side by side, or several on one junction) the
+    values agree (0 = 0) and the constraint is waived.
+    """
     for e in model.elements.values():
         bonds = [b for b in model.bonds_of(e.name)
                  if model.elements[b.other(e.name)].type not in ("De", "Df")]
+        if e.name in off:
+            bonds = [b for b in bonds if origin(model, b, e.name) not in off]
         at = sum(strokes[b.name] == e.name for b in bonds)
+        # bonds imposing the junction's common variable, and from where
+        strong = [b for b in bonds if (strokes[b.name] == e.name) == (e.type == "0")]
+        only_zeros = len(strong) > 1 and all(origin(model, b, e.name) in off for b in strong)
         if e.type in ("Se", "MSe") or (e.type == "0" and e.name in off):
             ok = at == 0
         elif e.type in ("Sf", "MSf") or (e.type == "1" and e.name in off):
             ok = at == len(bonds)
         elif e.type == "0":
-            ok = at == 1
+            ok = at == 1 or only_zeros
         elif e.type == "1":
-            ok = at == len(bonds) - 1
+            ok = at == len(bonds) - 1 or only_zeros
         elif e.type == "TF":
             ok = at == 1
         elif e.type == "GY":
