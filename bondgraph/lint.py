@@ -16,8 +16,10 @@ Conventions
 from __future__ import annotations
 
 import dataclasses
+import re
 from collections.abc import Iterable, Sequence
 from typing import Any
+from urllib.parse import quote
 
 from .causality_result import Diagnostic
 from .errors import Location, Problem
@@ -129,6 +131,13 @@ def to_json(diagnostics: Iterable[Diagnostic]) -> list[dict[str, Any]]:
 _LEVEL = {"error": "error", "warning": "warning", "info": "note"}
 
 
+def _pascal(title: str) -> str:
+    """SARIF rule names are identifiers: ``effort conflict at a 0-junction`` ->
+    ``EffortConflictAtA0Junction``."""
+    words = re.findall(r"[A-Za-z0-9]+", title.split("(")[0])
+    return "".join(w[:1].upper() + w[1:] for w in words)
+
+
 def _rule_titles() -> dict[str, tuple[str, str]]:
     from .validate import CODES as MODEL_CODES
 
@@ -153,7 +162,7 @@ def to_sarif(diagnostics: Sequence[Diagnostic], version: str | None = None) -> d
     rules = []
     for code in used:
         level, title = titles.get(code, ("error", code))
-        rules.append({"id": code, "name": code,
+        rules.append({"id": code, "name": _pascal(title),
                       "shortDescription": {"text": title},
                       "help": {"text": f"{title}; see {DOCS}#{code.lower()}"},
                       "defaultConfiguration": {"level": _LEVEL[level]}})
@@ -162,9 +171,9 @@ def to_sarif(diagnostics: Sequence[Diagnostic], version: str | None = None) -> d
     for d in diagnostics:
         text = d.message + (f" [mode {d.mode}]" if d.mode else "")
         if d.hint:
-            text += f" Fix: {d.hint}"
-        phys: dict[str, Any] = {"artifactLocation": {
-            "uri": (d.location.file or "<string>").replace("\\", "/")}}
+            text += f". Fix: {d.hint}"
+        uri = quote((d.location.file or "<string>").replace("\\", "/"), safe="/:")
+        phys: dict[str, Any] = {"artifactLocation": {"uri": uri}}
         if d.location.line is not None:
             region = {"startLine": d.location.line}
             if d.location.column is not None:

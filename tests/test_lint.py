@@ -160,6 +160,7 @@ def test_sarif_2_1_0(capsys):
     (run_,) = log["runs"]
     rules = run_["tool"]["driver"]["rules"]
     assert [r["id"] for r in rules] == ["C107", "C201"]
+    assert rules[0]["name"] == "SourceShortedByASwitchedJunctionThatIsOff"
     assert rules[1]["defaultConfiguration"]["level"] == "warning"
     res = run_["results"]
     assert [(r["ruleId"], r["level"], r["ruleIndex"]) for r in res] == [("C107", "error", 0),
@@ -223,3 +224,15 @@ def test_pre_commit_hooks_run_hybond_lint(capsys):
         code = main([cmd, *flags, str(FIX / "se_1_rr_se.yaml")])
         assert code == (1 if "--strict" in flags else 0)
     capsys.readouterr()
+
+
+def test_sarif_uri_of_stdin_is_a_valid_uri_reference(capsys, monkeypatch):
+    import io
+
+    monkeypatch.setattr("sys.stdin", io.StringIO((FIX / "se_1_rr_se.yaml").read_text()))
+    code, out, _ = run(capsys, "--format", "sarif", "-")
+    (res,) = json.loads(out)["runs"][0]["results"]
+    assert code == 0
+    assert res["locations"][0]["physicalLocation"]["artifactLocation"]["uri"] == "%3Cstdin%3E"
+    assert res["message"]["text"].endswith("(a parasitic storage)")
+    assert ". Fix: " in res["message"]["text"]
