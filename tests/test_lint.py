@@ -236,3 +236,14 @@ def test_sarif_uri_of_stdin_is_a_valid_uri_reference(capsys, monkeypatch):
     assert res["locations"][0]["physicalLocation"]["artifactLocation"]["uri"] == "%3Cstdin%3E"
     assert res["message"]["text"].endswith("(a parasitic storage)")
     assert ". Fix: " in res["message"]["text"]
+
+
+def test_unknown_code_in_select_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["lint", "--select", "C1,X99", str(PAPER)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "unknown code 'X99'" in err and "C101" in err
+    with pytest.raises(SystemExit):
+        main(["lint", "--ignore", ",", str(PAPER)])
+    assert "expected comma-separated codes" in capsys.readouterr().err

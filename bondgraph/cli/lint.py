@@ -18,7 +18,20 @@ __all__ = ["register", "run"]
 
 
 def _codes(text: str) -> list[str]:
-    return [c.strip() for c in text.split(",") if c.strip()]
+    """``C1,c201`` -> ``["C1", "C201"]``; a prefix matching no code is an error."""
+    from ..scap import CODES
+    from ..validate import CODES as MODEL_CODES
+
+    known = sorted(CODES) + sorted(MODEL_CODES)
+    out = [c.strip().upper() for c in text.split(",") if c.strip()]
+    for c in out:
+        if not any(k.startswith(c) for k in known):
+            raise argparse.ArgumentTypeError(
+                f"unknown code {c!r}; causality codes are {', '.join(sorted(CODES))} "
+                "(docs/lint-codes.md), model codes M000-M999 (hybond check)")
+    if not out:
+        raise argparse.ArgumentTypeError("expected comma-separated codes, e.g. C1,C201")
+    return out
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
