@@ -327,6 +327,10 @@ class _Guards:
             self._affine = (np.column_stack([a[0] for a in affine]), np.array([a[1] for a in affine]))
         self._maps_for: _System | None = None
         self._maps: tuple[np.ndarray, np.ndarray] | None = None
+        self._slope_for: _System | None = None
+        self._slope: tuple[np.ndarray, np.ndarray] | None = None
+        self._both_for: _System | None = None
+        self._both: tuple[np.ndarray, np.ndarray] | None = None
 
     def __bool__(self) -> bool:
         return bool(self.targets)
@@ -348,6 +352,36 @@ class _Guards:
             return X @ Mx + b + (U @ Mu)
         H = np.einsum("kj,jr->kr", X, Mx) + b
         return H + (Mu.T @ U if U.ndim == 1 else np.einsum("kj,jr->kr", U, Mu))
+
+    @property
+    def affine(self) -> bool:
+        """Every relation is affine in the outputs."""
+        return self._affine is not None
+
+    def slopes(self, sys_: _System, X: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``dh/dt`` of every (affine) relation at states ``X`` under the constant input ``u``."""
+        Acoef, _ = self._affine
+        if self._slope_for is not sys_:
+            CA = sys_.C.T @ Acoef                   # (n, nrel): h = x . CA + ...
+            self._slope = (sys_.A.T @ CA, sys_.B.T @ CA)
+            self._slope_for = sys_
+        Mx, Mu = self._slope
+        return X @ Mx + u @ Mu if X.shape[0] <= 64 else np.einsum("kj,jr->kr", X, Mx) + u @ Mu
+
+    def values_and_slopes(self, sys_: _System, X: np.ndarray, u: np.ndarray
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`values` and :meth:`slopes` at once (one pass over ``X``), constant ``u``."""
+        if self._both_for is not sys_:
+            self.values(sys_, X[:1], u)
+            self.slopes(sys_, X[:1], u)
+            (Mx, Mu), (Sx, Su) = self._maps, self._slope
+            self._both = (np.hstack([Mx, Sx]), np.hstack([Mu, Su]))
+            self._both_for = sys_
+        Bx, Bu = self._both
+        r = len(self.rel_fns)
+        HD = np.einsum("kj,jr->kr", X, Bx) + u @ Bu
+        HD[:, :r] += self._affine[1]
+        return HD[:, :r], HD[:, r:]
 
     def relation_values(self, Y: np.ndarray) -> np.ndarray:
         """``h`` of every relation, shape (rows, n_relations)."""
@@ -680,12 +714,26 @@ class Simulator:
                 U = u_rows(k, mc + 1)
                 X = sys_.recursion(x, U[:mc])
             if guards:
-                H = guards.values(sys_, X, U)
+                graze = U.ndim == 1 and guards.affine
+                if graze:
+                    H, Dh = guards.values_and_slopes(sys_, X, U)
+                else:
+                    H = guards.values(sys_, X, U)
                 T = guards.truths(H)
                 hold = guards.holds(T).any(axis=1)
                 hold[0] = False  # no guard held at the written sample
-                if hold.any():
-                    r = int(np.argmax(hold))
+                r = int(np.argmax(hold)) if hold.any() else mc + 1
+                if graze:
+                    # A guard may hold only between two samples (a peak of the
+                    # signal crossing the level): look before the first sample
+                    # where one holds.
+                    gz = self._graze(sys_, guards, X, U, H, Dh, T, r - 1)
+                    if gz is not None:
+                        j, tau, target, xe = gz
+                        if j > 0:
+                            rec.write(k + 1, X[1:j + 1], U, sys_, q, fm)
+                        return done + j, xe, ((k + j) * dt + tau, target, xe)
+                if r <= mc:
                     if r > 1:
                         rec.write(k + 1, X[1:r], U if U.ndim == 1 else U[1:r], sys_, q, fm)
                     ua = U if U.ndim == 1 else U[r - 1]
@@ -698,6 +746,48 @@ class Simulator:
             if self._progress is not None:
                 self._progress((k + mc) / self._n_steps)
         return done, x, None
+
+    def _graze(self, sys_: _System, guards: _Guards, X: np.ndarray, u: np.ndarray,
+               H: np.ndarray, Dh: np.ndarray, T: np.ndarray, upto: int):
+        """First guard that holds strictly between two samples where it does not.
+
+        For an affine relation ``h``, ``h' = a C (A x + B u)`` is affine in the
+        state too; an interval where ``h'`` changes sign towards the true side
+        while ``h`` is false at both ends (and close enough to the level for the
+        slope to reach it) holds an extremum, found with Brent's method on
+        ``h'``; if the extremum is on the true side, the crossing before it is
+        the candidate switching instant. Intervals ``0 .. upto - 1`` are searched.
+        Returns ``(interval, tau, target, state)`` or None.
+        """
+        if upto <= 0:
+            return None
+        dt = self.dt
+        D = Dh[:upto + 1]
+        cands = []
+        for j, op in enumerate(guards.rel_ops):
+            up = op in (">=", ">")
+            a, b = D[:-1, j], D[1:, j]
+            ext = (a > 0) & (b < 0) if up else (a < 0) & (b > 0)
+            false_both = ~T[:upto, j] & ~T[1:upto + 1, j]
+            near = np.abs(H[:upto, j]) <= 2.0 * np.maximum(np.abs(a), np.abs(b)) * dt
+            cands += [(int(i), j, up) for i in np.flatnonzero(ext & false_both & near)]
+        for i, j, up in sorted(cands):
+            state = sys_.propagator(X[i], u)
+            slope = lambda tau: float(guards.slopes(sys_, state(tau)[None, :], u)[0, j])  # noqa: E731
+            level = lambda tau: float(guards.values(sys_, state(tau)[None, :], u)[0, j])  # noqa: E731
+            t_ext = scipy.optimize.brentq(slope, 0.0, dt, xtol=1e-14 * dt, rtol=8.9e-16)
+            h_ext = level(t_ext)
+            if (h_ext < 0) if up else (h_ext > 0):
+                continue
+            tau = scipy.optimize.brentq(level, 0.0, t_ext, xtol=1e-14 * dt, rtol=8.9e-16) \
+                if level(0.0) * h_ext < 0 else t_ext
+            xe = state(tau)
+            Tc = guards.truths(guards.values(sys_, xe[None, :], u))[0]
+            Tc[j] = True
+            hit = guards.holds(Tc[None, :])[0]
+            if hit.any():
+                return i, tau, guards.targets[int(np.argmax(hit))], xe
+        return None
 
     def _partial(self, sys_: _System, guards: _Guards, x: np.ndarray, u: np.ndarray, h: float):
         """One step of length ``h`` (off the grid); returns ``(x, event)``, event ``(tau, target, x)``."""

@@ -296,3 +296,28 @@ def test_parameter_overrides_reach_the_dynamics_and_derived_parameters(paper):
     A, B = paper_matrices("open")
     A[2, 2] = -1.0 / (2 * Rh * S)
     np.testing.assert_allclose(tr.x[-1], -np.linalg.solve(A, B[:, 0] * Ua), rtol=1e-8)
+
+
+def test_guard_true_only_between_two_samples_is_found(paper):
+    # omega peaks at 72.80 near t = 0.40 s; with dt = 0.15 s no sample sees it above
+    # W, halfway between the best sample and the peak: the switch must still happen
+    # at the first crossing, as solve_ivp's event function finds it.
+    import dataclasses
+    coarse = bg.simulate(dataclasses.replace(paper, automaton=None), 1.0, 0.15)
+    best = coarse.column("omega").max()
+    A, B = paper_matrices("closed")
+    fine = solve_ivp(lambda t, x: A @ x + B[:, 0] * Ua, (0, 1.0), np.zeros(3), method="DOP853",
+                     rtol=1e-12, atol=1e-12, dense_output=True, max_step=1e-3)
+    tt = np.linspace(0.3, 0.5, 20001)
+    peak = fine.sol(tt)[1].max()
+    assert peak - best > 0.05
+    W = best + 0.5 * (peak - best)
+    ev = lambda t, x: x[1] - W  # noqa: E731
+    ev.terminal, ev.direction = True, 1
+    ref = solve_ivp(lambda t, x: A @ x + B[:, 0] * Ua, (0, 1.0), np.zeros(3), method="DOP853",
+                    rtol=1e-12, atol=1e-12, events=ev, max_step=1e-3).t_events[0][0]
+    text = PAPER.read_text().replace('"l >= 1.5"', f'"omega >= {float(W):.12f}"')
+    model = bg.loads(text.replace('"l <= 0.8"', '"omega <= 10"'))
+    tr = bg.simulate(model, 1.0, 0.15)
+    assert tr.events and tr.events[0][1:] == ("closed", "open")
+    assert abs(tr.events[0][0] - ref) < 1e-7
