@@ -481,7 +481,7 @@ def _check_junction(s: _Scap, n: int, r: int) -> list[Diagnostic]:
     else:
         hint = (f"keep one {kind} source on {s.names[n]}: put an R or "
                 + ("I" if zero else "C") + " between the others and the junction, "
-                "or change one into a " + ("flow" if zero else "effort") + " source")
+                "or change one into a" + (" flow" if zero else "n effort") + " source")
     return [_diag(s, code, msg, [n] + [o[1] for o in setters] +
                   [v for o in setters for v in o[2]], strong, hint)]
 
@@ -516,10 +516,13 @@ def _derivative_diagnostic(s: _Scap, n: int, deps: list[int]) -> Diagnostic:
           else "the causality of its neighbours (see the other findings)")
     msg = (f"{_label(s, n)} is in derivative causality (dependent state): its {var} is "
            f"set by {on}")
+    same = any(s.types[d] == kind for d in deps)
     if kind == "C":
         hint = ("merge it with the C it depends on (capacitances on one 0-junction add), "
-                "or put an R in series with it")
+                "or put an R in series with it") if same else \
+            "put an R in series with it (e.g. the internal resistance of the source)"
     else:
         hint = ("merge it with the I it depends on (inertias on one 1-junction add), "
-                "or couple it through a compliance (a 0-junction with a C)")
+                "or couple it through a compliance (a 0-junction with a C)") if same else \
+            "put an R in parallel with it, or couple it through a compliance (a C)"
     return _diag(s, "C201", msg, [n] + deps, [s.inc[n][0]], hint)
