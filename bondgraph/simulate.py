@@ -16,7 +16,8 @@ Conventions
 * A guard holds at ``t`` when its boolean expression over the outputs at ``t``
   is true; the switch happens at the first instant it holds. Guards are checked
   at every sample and located between the last sample where no guard held and
-  the first where one does.
+  the first where one does; an affine guard that holds only between two samples
+  is found from the sign change of its slope (constant inputs).
 * Energy variables are continuous across a switch (see :func:`carry_state`).
 
 Notes
