@@ -32,6 +32,9 @@ crossing of the relation that flipped is refined with Brent's method on
 ``lhs - rhs`` along the exact inter-sample solution
 ``x(t_k + tau) = Phi(tau) x_k + Gamma(tau) u``, where ``Phi(tau), Gamma(tau)``
 come from the matrix exponential of ``[[A, B], [0, 0]] tau`` [1]_.
+The flow of one mode lives in :mod:`bondgraph.flow`, the compiled guards in
+:mod:`bondgraph.guards`, the state carried across switches in
+:mod:`bondgraph.reinit`; this module runs the automaton.
 
 References
 ----------
@@ -43,22 +46,21 @@ References
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 import types
-import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 import scipy.optimize
-import scipy.signal
-import sympy
 
 from .errors import HybondError, ModelError, SimulationError
 from .faults import (ActuatorFault, Fault, SensorFault, SwitchStuck, add_noise,
                      apply_sensor_faults)
-from .model import BondGraph, Mode, symbol
+from .flow import CHUNK, LinearFlow
+from .guards import CompiledGuards
+from .model import BondGraph, Mode
 from .reinit import StorageMap
 from .statespace import StateSpaceModel
 from .trajectory import Trajectory
@@ -70,7 +72,6 @@ DeriveFn = Callable[..., StateSpaceModel]
 #: A constant, a function of time, or an array over the sample grid.
 InputSpec = float | Callable[[Any], Any] | Sequence[float] | np.ndarray
 
-_CHUNK = 8192      # longest chunk of samples computed at once
 _CHUNK_FIRST = 256  # first chunk after a start, switch or break point (then doubled)
 _SNAP = 1e-9  # fraction of dt under which a time is taken to be on the grid
 
@@ -137,293 +138,6 @@ def simulate(model: BondGraph, t_end: float, dt: float, x0: Sequence[float] | Ma
                    progress=progress)
 
 
-class _System:
-    """Numeric matrices and discretisation caches of one flow mode."""
-
-    def __init__(self, ss: StateSpaceModel, parameters: Mapping[str, float] | None, dt: float):
-        self.ss = ss
-        A, B, C, D = (np.asarray(M, dtype=float) for M in ss.to_numpy(parameters))
-        self.A, self.B, self.C, self.D = A, B, C, D
-        self.n, self.p = A.shape[0], B.shape[1]
-        self.dt = dt
-        n, p = self.n, self.p
-        self._M = np.zeros((n + p, n + p))
-        self._M[:n, :n], self._M[:n, n:] = A, B
-        E = scipy.linalg.expm(self._M * dt)
-        self.Phi, self.Gam = E[:n, :n], E[:n, n:]
-        self._chunk: tuple[np.ndarray, np.ndarray] | None = None
-        self._eig = self._eigen(E)
-        self._modal = self._modal_form()
-
-    def _eigen(self, E_dt: np.ndarray):
-        # Inter-sample solutions are needed at many tau during root finding: with
-        # a well-conditioned eigenbasis of [[A, B], [0, 0]] each is a few
-        # multiplications instead of a Pade exponential. Kept only when it
-        # reproduces expm at dt (a Jordan block, e.g. an integrator, fails).
-        try:
-            lam, V = np.linalg.eig(self._M)
-            Vinv = np.linalg.inv(V)
-        except np.linalg.LinAlgError:
-            return None
-        if not np.all(np.isfinite(Vinv)) or np.linalg.cond(V) > 1e8:
-            return None
-        E = ((V * np.exp(lam * self.dt)) @ Vinv).real
-        if np.abs(E - E_dt).max() > 1e-11 * max(1.0, np.abs(E_dt).max()):
-            return None
-        return lam, V, Vinv
-
-    def expm(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
-        """``Phi(tau), Gamma(tau)`` from the exponential of ``[[A, B], [0, 0]] tau``."""
-        n = self.n
-        if self._eig is not None:
-            lam, V, Vinv = self._eig
-            E = ((V * np.exp(lam * tau)) @ Vinv).real
-        else:
-            E = scipy.linalg.expm(self._M * tau)
-        return E[:n, :n], E[:n, n:]
-
-    def recursion(self, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """``x_0 .. x_m`` of ``x_{j+1} = Phi x_j + Gamma u_j`` for the rows ``u_j`` of ``U``.
-
-        In the eigenbasis of ``A`` (when well conditioned) every mode is a
-        first-order recursion ``z_{j+1} = mu z_j + w_j``, run by
-        :func:`scipy.signal.lfilter` in compiled code; otherwise a Python loop.
-        """
-        m, n = U.shape[0], self.n
-        X = np.empty((m + 1, n))
-        X[0] = x0
-        if self._modal is not None and m > 8:
-            mu, VA, VAinv, VG = self._modal
-            W = np.einsum("kj,ij->ki", U, VG)
-            z0 = VAinv @ x0
-            Z = np.empty((m + 1, n), dtype=complex)
-            Z[0] = z0
-            for i in range(n):
-                Z[1:, i] = scipy.signal.lfilter([1.0], [1.0, -mu[i]], W[:, i], zi=[mu[i] * z0[i]])[0]
-            X[1:] = np.einsum("kj,ij->ki", Z[1:], VA).real
-            return X
-        for j in range(m):
-            X[j + 1] = self.Phi @ X[j] + self.Gam @ U[j]
-        return X
-
-    def _modal_form(self):
-        if self.n == 0:
-            return None
-        try:
-            lam, VA = np.linalg.eig(self.A)
-            VAinv = np.linalg.inv(VA)
-        except np.linalg.LinAlgError:
-            return None
-        if not np.all(np.isfinite(VAinv)) or np.linalg.cond(VA) > 1e8:
-            return None
-        mu = np.exp(lam * self.dt)
-        if np.abs(((VA * mu) @ VAinv).real - self.Phi).max() > 1e-11 * max(1.0, np.abs(self.Phi).max()):
-            return None
-        return mu, VA, VAinv, VAinv @ self.Gam
-
-    def propagator(self, xa: np.ndarray, u: np.ndarray) -> Callable[[float], np.ndarray]:
-        """``tau -> x(t_a + tau)`` from ``x(t_a) = xa`` under the constant input ``u``."""
-        n = self.n
-        if self._eig is not None:
-            lam, V, Vinv = self._eig
-            w = Vinv @ np.concatenate([xa, u])
-            Vn = V[:n]
-            return lambda tau: (Vn @ (np.exp(lam * tau) * w)).real
-        def state(tau: float) -> np.ndarray:
-            Phi, Gam = self.expm(tau)
-            return Phi @ xa + Gam @ u
-        return state
-
-    def chunk(self) -> tuple[np.ndarray, np.ndarray]:
-        """``Phi^j`` (m+1, n, n) and ``Gamma_j`` (m+1, n, p) for ``j = 0..m``."""
-        if self._chunk is None:
-            m, n, p = _CHUNK, self.n, self.p
-            P = np.empty((m + 1, n, n))
-            G = np.empty((m + 1, n, p))
-            P[0], G[0] = np.eye(n), 0.0
-            P[1], G[1] = self.Phi, self.Gam
-            # Doubling: with rows 0..b-1 known, Phi^(b+i) = Phi^b Phi^i and
-            # Gamma_(b+i) = Gamma_b + Phi^b Gamma_i, one vectorised product per
-            # doubling; rounding grows with log2(m), not with m.
-            b = 2
-            while b <= m:
-                Pb = P[b - 1] @ self.Phi
-                Gb = G[b - 1] + P[b - 1] @ self.Gam
-                k = min(b, m + 1 - b)
-                P[b:b + k] = np.matmul(Pb, P[:k])
-                G[b:b + k] = Gb + np.matmul(Pb, G[:k])
-                b *= 2
-            self._chunk = (P.reshape((m + 1) * n, n), G.reshape((m + 1) * n, p))
-        return self._chunk
-
-    def outputs(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """``Y = X C^T + U D^T``; ``U`` may be one input vector for every row."""
-        # einsum, not X @ C.T: BLAS is slow on tall, thin products like this one
-        # (1e6 x 3 times 3 x 3 takes ~1 s with OpenBLAS, ~0.05 s with einsum).
-        if X.shape[0] <= 64:  # a few rows (root finding): plain products are cheapest
-            return X @ self.C.T + (self.D @ U if U.ndim == 1 else U @ self.D.T)
-        Y = np.einsum("kj,ij->ki", X, self.C)
-        if U.ndim == 1:
-            return Y + self.D @ U
-        return Y + np.einsum("kj,ij->ki", U, self.D)
-
-
-class _Guards:
-    """The transitions out of one automaton mode, compiled for one flow mode.
-
-    Each relation ``lhs OP rhs`` is kept as ``h = lhs - rhs`` over the outputs;
-    its truth is ``h >= 0`` (``>=``), ``h > 0`` (``>``), ``h <= 0``, ``h < 0``.
-    A transition's guard is a boolean function of its relations' truths.
-    """
-
-    def __init__(self, transitions, output_names: Sequence[str], pvals: Mapping):
-        self.targets: list[str] = []
-        self.texts: list[str] = []
-        self.rel_fns: list[Callable[[np.ndarray], np.ndarray]] = []
-        self.rel_ops: list[str] = []
-        self.bool_fns: list[Callable[[list[np.ndarray]], np.ndarray]] = []
-        self.rel_of: list[list[int]] = []
-        ysyms = [symbol(n) for n in output_names]
-        known = set(ysyms)
-        for tr in transitions:
-            expr = tr.guard.expr
-            if expr in (sympy.true, sympy.false):
-                rels = []
-            else:
-                rels = sorted(expr.atoms(sympy.Rel), key=sympy.default_sort_key)
-            placeholders = {}
-            idx = []
-            for r in rels:
-                if isinstance(r, (sympy.Eq, sympy.Ne)):
-                    raise SimulationError(
-                        f"{tr.guard.location}: guard {tr.guard.text!r}: equality guards cannot be "
-                        f"located in time; use >= or <=")
-                h = (r.lhs - r.rhs).xreplace(pvals)
-                extra = h.free_symbols - known
-                if extra:
-                    raise SimulationError(
-                        f"{tr.guard.location}: guard {tr.guard.text!r} reads "
-                        f"{', '.join(sorted(map(str, extra)))}, which are not outputs "
-                        f"({', '.join(output_names)})")
-                op = {sympy.GreaterThan: ">=", sympy.StrictGreaterThan: ">",
-                      sympy.LessThan: "<=", sympy.StrictLessThan: "<"}[type(r)]
-                placeholders[r] = sympy.Symbol(f"_r{len(self.rel_fns)}")
-                idx.append(len(self.rel_fns))
-                self.rel_fns.append(_relation_fn(h, ysyms))
-                self.rel_ops.append(op)
-            local = [placeholders[r] for r in rels]
-            bexpr = expr.xreplace(placeholders)
-            if bexpr in (sympy.true, sympy.false):
-                const = bool(bexpr)
-                self.bool_fns.append(lambda truths, c=const: c)
-            else:
-                fn = sympy.lambdify([local], bexpr, modules="numpy")
-                self.bool_fns.append(fn)
-            self.rel_of.append(idx)
-            self.targets.append(tr.target)
-            self.texts.append(tr.guard.text)
-        affine = [getattr(f, "affine", None) for f in self.rel_fns]
-        self._affine = None
-        if self.rel_fns and all(a is not None for a in affine):
-            self._affine = (np.column_stack([a[0] for a in affine]), np.array([a[1] for a in affine]))
-        self._maps_for: _System | None = None
-        self._maps: tuple[np.ndarray, np.ndarray] | None = None
-        self._slope_for: _System | None = None
-        self._slope: tuple[np.ndarray, np.ndarray] | None = None
-        self._both_for: _System | None = None
-        self._both: tuple[np.ndarray, np.ndarray] | None = None
-
-    def __bool__(self) -> bool:
-        return bool(self.targets)
-
-    def values(self, sys_: _System, X: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """``h`` of every relation at states ``X`` (rows) under inputs ``U`` (rows or one vector).
-
-        Affine relations over affine outputs are affine in ``(x, u)``: then ``h``
-        is one product with the states, without forming the outputs.
-        """
-        if self._affine is None:
-            return self.relation_values(sys_.outputs(X, U))
-        Acoef, b = self._affine
-        if self._maps_for is not sys_:
-            self._maps = (sys_.C.T @ Acoef, sys_.D.T @ Acoef)
-            self._maps_for = sys_
-        Mx, Mu = self._maps
-        if X.shape[0] <= 64:
-            return X @ Mx + b + (U @ Mu)
-        H = np.einsum("kj,jr->kr", X, Mx) + b
-        return H + (Mu.T @ U if U.ndim == 1 else np.einsum("kj,jr->kr", U, Mu))
-
-    @property
-    def affine(self) -> bool:
-        """Every relation is affine in the outputs."""
-        return self._affine is not None
-
-    def slopes(self, sys_: _System, X: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``dh/dt`` of every (affine) relation at states ``X`` under the constant input ``u``."""
-        Acoef, _ = self._affine
-        if self._slope_for is not sys_:
-            CA = sys_.C.T @ Acoef                   # (n, nrel): h = x . CA + ...
-            self._slope = (sys_.A.T @ CA, sys_.B.T @ CA)
-            self._slope_for = sys_
-        Mx, Mu = self._slope
-        return X @ Mx + u @ Mu if X.shape[0] <= 64 else np.einsum("kj,jr->kr", X, Mx) + u @ Mu
-
-    def values_and_slopes(self, sys_: _System, X: np.ndarray, u: np.ndarray
-                          ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`values` and :meth:`slopes` at once (one pass over ``X``), constant ``u``."""
-        if self._both_for is not sys_:
-            self.values(sys_, X[:1], u)
-            self.slopes(sys_, X[:1], u)
-            (Mx, Mu), (Sx, Su) = self._maps, self._slope
-            self._both = (np.hstack([Mx, Sx]), np.hstack([Mu, Su]))
-            self._both_for = sys_
-        Bx, Bu = self._both
-        r = len(self.rel_fns)
-        HD = np.einsum("kj,jr->kr", X, Bx) + u @ Bu
-        HD[:, :r] += self._affine[1]
-        return HD[:, :r], HD[:, r:]
-
-    def relation_values(self, Y: np.ndarray) -> np.ndarray:
-        """``h`` of every relation, shape (rows, n_relations)."""
-        if not self.rel_fns:
-            return np.zeros((Y.shape[0], 0))
-        return np.column_stack([f(Y) for f in self.rel_fns])
-
-    def truths(self, H: np.ndarray) -> np.ndarray:
-        T = np.empty(H.shape, dtype=bool)
-        for j, op in enumerate(self.rel_ops):
-            h = H[:, j]
-            T[:, j] = (h >= 0) if op == ">=" else (h > 0) if op == ">" else (h <= 0) if op == "<=" else (h < 0)
-        return T
-
-    def holds(self, T: np.ndarray) -> np.ndarray:
-        """Guard truth per row and transition, shape (rows, n_transitions)."""
-        out = np.empty((T.shape[0], len(self.targets)), dtype=bool)
-        for i, (fn, idx) in enumerate(zip(self.bool_fns, self.rel_of)):
-            out[:, i] = np.broadcast_to(fn([T[:, j] for j in idx]), (T.shape[0],))
-        return out
-
-
-def _relation_fn(h: sympy.Expr, ysyms: list[sympy.Symbol]) -> Callable[[np.ndarray], np.ndarray]:
-    """``Y (rows, ny) -> h`` per row; a dot product when ``h`` is affine in the outputs."""
-    try:
-        poly = sympy.Poly(h, *ysyms) if ysyms else None
-    except sympy.PolynomialError:
-        poly = None
-    if poly is not None and poly.total_degree() <= 1:
-        coef = np.array([float(poly.coeff_monomial(s)) for s in ysyms])
-        const = float(poly.coeff_monomial(1))
-        fn = lambda Y: Y @ coef + const  # noqa: E731
-        fn.affine = (coef, const)  # type: ignore[attr-defined]
-        return fn
-    if not h.free_symbols:
-        c = float(h)
-        return lambda Y: np.full(Y.shape[0], c)
-    fn = sympy.lambdify([ysyms], h, modules="numpy")
-    return lambda Y: np.broadcast_to(np.asarray(fn(Y.T), dtype=float), (Y.shape[0],))
-
-
 class Simulator:
     """Reusable hybrid simulator of one model at one sample time.
 
@@ -454,8 +168,8 @@ class Simulator:
         self.zeno_count, self.max_events = int(zeno_count), int(max_events)
         self.zeno_window = 10 * self.dt if zeno_window is None else float(zeno_window)
         self._pvals = model.parameter_values(self.parameters)
-        self._systems: dict[str, _System] = {}
-        self._guards: dict[tuple[str, str], _Guards] = {}
+        self._systems: dict[str, LinearFlow] = {}
+        self._guards: dict[tuple[str, str], CompiledGuards] = {}
         self._flow_model = model
         self._storage = StorageMap(model, self._pvals)
         self._progress: Callable[[float], None] | None = None
@@ -478,12 +192,12 @@ class Simulator:
                                       f"not a switched junction; switches are "
                                       f"{', '.join(self.model.switches) or '(none)'}")
 
-    def system(self, mode: str) -> _System:
+    def system(self, mode: str) -> LinearFlow:
         """The numeric system of flow mode ``mode`` (derived once)."""
         sys_ = self._systems.get(mode)
         if sys_ is None:
             ss = self._derive(self._flow_model, mode, states=self.states)
-            sys_ = _System(ss, self.parameters, self.dt)
+            sys_ = LinearFlow(ss, self.parameters, self.dt)
             if self._systems:
                 ref = next(iter(self._systems.values())).ss
                 if list(ss.inputs) != list(ref.inputs) or list(ss.outputs) != list(ref.outputs):
@@ -515,13 +229,13 @@ class Simulator:
         self._flow_model = dataclasses.replace(self._flow_model, modes=modes)
         return name
 
-    def guards(self, mode: str, flow: str) -> _Guards:
+    def guards(self, mode: str, flow: str) -> CompiledGuards:
         key = (mode, flow)
         g = self._guards.get(key)
         if g is None:
             aut = self.model.automaton
             trs = aut.transitions_from(mode) if aut is not None else []
-            g = _Guards(trs, self.system(flow).ss.outputs, self._pvals)
+            g = CompiledGuards(trs, self.system(flow).ss.outputs, self._pvals)
             self._guards[key] = g
         return g
 
@@ -692,7 +406,7 @@ class Simulator:
                                   f"t = {t:.9g} s")
         return target
 
-    def _advance(self, sys_: _System, guards: _Guards, x: np.ndarray, k0: int, steps: int,
+    def _advance(self, sys_: LinearFlow, guards: CompiledGuards, x: np.ndarray, k0: int, steps: int,
                  u_const: np.ndarray | None, u_rows, rec: "_Recorder", q: str, fm: str):
         """Whole grid steps from sample ``k0`` (written); returns ``(written, x, event)``.
 
@@ -705,7 +419,7 @@ class Simulator:
         cap = _CHUNK_FIRST
         while done < steps:
             mc = min(cap, steps - done)
-            cap = min(2 * cap, _CHUNK)
+            cap = min(2 * cap, CHUNK)
             k = k0 + done
             if u_const is not None:
                 P, G = sys_.chunk()
@@ -748,7 +462,7 @@ class Simulator:
                 self._progress((k + mc) / self._n_steps)
         return done, x, None
 
-    def _graze(self, sys_: _System, guards: _Guards, X: np.ndarray, u: np.ndarray,
+    def _graze(self, sys_: LinearFlow, guards: CompiledGuards, X: np.ndarray, u: np.ndarray,
                H: np.ndarray, Dh: np.ndarray, T: np.ndarray, upto: int):
         """First guard that holds strictly between two samples where it does not.
 
@@ -790,7 +504,7 @@ class Simulator:
                 return i, tau, guards.targets[int(np.argmax(hit))], xe
         return None
 
-    def _partial(self, sys_: _System, guards: _Guards, x: np.ndarray, u: np.ndarray, h: float):
+    def _partial(self, sys_: LinearFlow, guards: CompiledGuards, x: np.ndarray, u: np.ndarray, h: float):
         """One step of length ``h`` (off the grid); returns ``(x, event)``, event ``(tau, target, x)``."""
         Phi, Gam = sys_.expm(h)
         x_new = Phi @ x + Gam @ u
@@ -801,7 +515,7 @@ class Simulator:
                 return None, self._locate(sys_, guards, x, u, h, T[0], T[1])
         return x_new, None
 
-    def _locate(self, sys_: _System, guards: _Guards, xa: np.ndarray, u: np.ndarray, h: float,
+    def _locate(self, sys_: LinearFlow, guards: CompiledGuards, xa: np.ndarray, u: np.ndarray, h: float,
                 Ta: np.ndarray, Tb: np.ndarray) -> tuple[float, str, np.ndarray]:
         """First instant in ``(0, h]`` where a guard holds, from state ``xa`` under input ``u``.
 
@@ -856,10 +570,10 @@ class _Recorder:
             self.names.append(name)
         return c
 
-    def columns(self, sys_: _System) -> list[int]:
+    def columns(self, sys_: LinearFlow) -> list[int]:
         return [self.union.index(s) for s in sys_.ss.states]
 
-    def write(self, k: int, X: np.ndarray, U: np.ndarray, sys_: _System, q: str, fm: str) -> None:
+    def write(self, k: int, X: np.ndarray, U: np.ndarray, sys_: LinearFlow, q: str, fm: str) -> None:
         m = self._maps.get(fm)
         if m is None:
             cols = self.columns(sys_)
@@ -894,7 +608,7 @@ class _Recorder:
         return np.array(self.names, dtype=str)[idx]
 
 
-def _initial_state(x0, sys_: _System) -> np.ndarray:
+def _initial_state(x0, sys_: LinearFlow) -> np.ndarray:
     names = list(sys_.ss.states)
     if x0 is None:
         return np.zeros(len(names))
