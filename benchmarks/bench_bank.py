@@ -138,7 +138,7 @@ def big_case(n_samples: int, loop_samples: int, repeat: int) -> bool:
         A = -np.diag(np.arange(1.0, n + 1)) + 0.5 * np.diag(np.ones(n - 1), 1) \
             + 0.3 * rng.normal(size=(n, n))
         models[f"m{i}"] = (A, rng.normal(size=(n, p)), rng.normal(size=(m, n)), np.zeros((m, p)))
-    poles = [complex(-8 - k, s * 1.0) for k in range(n // 2) for s in (1, -1)]
+    poles = [complex(-8 - 4 * k, s * 1.0) for k in range(n // 2) for s in (1, -1)]
     bank = ObserverBank(models, poles)
     dt = 1e-3
     t = np.arange(n_samples) * dt

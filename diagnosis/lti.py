@@ -10,9 +10,11 @@ Three evaluations, giving the same numbers up to rounding:
   eigen-coordinates, where the recursion decouples into first-order complex
   filters evaluated by ``scipy.signal.lfilter`` (C speed, no Python loop over
   samples). Blocks whose eigenvector matrix is ill-conditioned (repeated
-  poles: Jordan blocks) use the lifted recursion instead.
-* lifted: blocks of ``s`` samples at once with precomputed matrix powers, a
-  Python loop over ``N/s`` block boundaries only. Exact for any ``Phi``.
+  poles: Jordan blocks) use the Schur back-substitution instead.
+* Schur back-substitution: in the complex Schur form of ``Phi`` the
+  recursion is triangular, one scalar ``lfilter`` per coordinate from the
+  last up. Unitary coordinates keep the rounding of the plain recursion for
+  any ``Phi`` (Jordan blocks, strongly non-normal observers).
 * :meth:`BlockBank.run_direct`: the plain recursion, one sample at a time
   (reference, streaming, short windows).
 """
@@ -25,9 +27,8 @@ from scipy.signal import lfilter
 __all__ = ["BlockBank"]
 
 #: Condition number of the (balanced) eigenvector matrix above which a block is
-#: treated as defective; rounding grows like COND_LIMIT * eps (1e-8 relative).
-COND_LIMIT = 1e8
-LIFT = 64
+#: treated as defective; rounding grows like COND_LIMIT * eps (1e-10 relative).
+COND_LIMIT = 1e6
 
 
 class BlockBank:
@@ -208,40 +209,41 @@ class BlockBank:
             xs_all[:, idx] = xs.reshape(self.n_blocks, self.n, N)[idx].transpose(2, 0, 1)
 
     def _lifted_states(self, o: int, x0: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """States of block ``o`` at every sample, by blocks of LIFT samples."""
-        n, s = self.n, LIFT
+        """States of block ``o`` at every sample, by back-substitution in Schur form.
+
+        ``Phi = Q T Q^H`` (complex Schur: ``Q`` unitary, ``T`` upper
+        triangular). In ``s = Q^H x`` the recursion is triangular: the last
+        coordinate is a scalar first-order filter, each one above it a scalar
+        filter driven by its input plus the coordinates below it, so every
+        step is an ``lfilter`` over the whole record. Unitary changes of
+        coordinates keep the rounding of the plain recursion, whatever the
+        conditioning of the eigenvectors (Jordan blocks, non-normal observers
+        with huge gains).
+        """
         if o not in self._powers:
-            P = [np.eye(n)]
-            for _ in range(s):
-                P.append(self.Phi[o] @ P[-1])
-            P = np.array(P)                                      # Phi^0 .. Phi^s
-            # T[i, l] = Phi^(i-1-l) for l < i: zero-state response inside a block.
-            ii = np.arange(s)
-            D = ii[:, None] - 1 - ii[None, :]
-            T = np.where((D >= 0)[:, :, None, None], P[np.clip(D, 0, None)], 0.0)
-            self._powers[o] = (P, T.transpose(0, 2, 1, 3).reshape(s * n, s * n))
-        P, T = self._powers[o]
-        N = w.shape[0]
-        g = np.zeros((N, n))
-        g[:-1] = w[:-1] @ self.Ga[o].T
-        if self._foh:
-            g[:-1] += w[1:] @ self.Gb[o].T
-        nb = -(-N // s)
-        gp = np.zeros((nb * s, n))
-        gp[:N] = g
-        zs = (gp.reshape(nb, s * n) @ T.T).reshape(nb, s, n)    # zero-state, per block
-        # input over the last sample of a block drives the next block's start
-        last = P[1:s + 1][::-1]                                   # Phi^(s-1-l) for l = 0..s-1
-        carry = np.einsum("lnm,blm->bn", np.concatenate([last[1:], np.eye(n)[None]]),
-                          gp.reshape(nb, s, n))
-        xb = np.empty((nb, n))
-        x = np.asarray(x0, float)
-        Ps = P[s]
-        for b in range(nb):
-            xb[b] = x
-            x = Ps @ x + carry[b]
-        xs = zs + np.einsum("inm,bm->bin", P[:s], xb)
-        return xs.reshape(nb * s, n)[:N]
+            from scipy.linalg import schur
+
+            T, Q = schur(self.Phi[o].astype(complex), output="complex")
+            self._powers[o] = (T, Q)
+        T, Q = self._powers[o]
+        n, N = self.n, w.shape[0]
+        QH = Q.conj().T
+        g = np.zeros((n, N), complex)
+        if N > 1:
+            gr = self.Ga[o] @ w[:-1].T
+            if self._foh:
+                gr += self.Gb[o] @ w[1:].T
+            g[:, :N - 1] = QH @ gr
+        s0 = QH @ np.asarray(x0, float)
+        S = np.empty((n, N), complex)
+        for i in range(n - 1, -1, -1):
+            drive = g[i].copy()
+            if i < n - 1:
+                drive += T[i, i + 1:] @ S[i + 1:]
+            S[i, 0] = s0[i]
+            if N > 1:
+                S[i, 1:] = lfilter([1.0], [1.0, -T[i, i]], drive[:N - 1], zi=[T[i, i] * s0[i]])[0]
+        return (Q @ S).real.T
 
     # ------------------------------------------------------------------
     def step(self, x: np.ndarray, w_prev: np.ndarray, w_now: np.ndarray) -> np.ndarray:

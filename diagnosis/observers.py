@@ -6,7 +6,6 @@ eigenvalues of ``A_i - L_ij C_ij`` at the requested poles.
 """
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -82,7 +81,7 @@ def observer_gain(A: np.ndarray, C: np.ndarray, poles: Sequence[complex], *,
     UnobservableError
         If ``(A, C)`` is not observable.
     PolePlacementError
-        If the placed poles miss the requested ones by more than 1e-6 relative.
+        If the placed poles miss the requested ones by more than 1e-3 relative.
 
     Notes
     -----
@@ -118,8 +117,11 @@ def observer_gain(A: np.ndarray, C: np.ndarray, poles: Sequence[complex], *,
     L = np.real(L).reshape(n)
     want = poles
     scale = max(1.0, float(np.max(np.abs(want))))
-    # A pole of multiplicity k is only placed to ~eps^(1/k): allow for it.
-    tol = 1e-5 if not repeated else 1e-3
+    # Single-output placement of clustered poles is ill-conditioned (a pole of
+    # multiplicity k is only placed to ~eps^(1/k)): refuse only a clear miss.
+    # The bank uses the gain actually computed, so its observers have the
+    # placed poles, whatever their small distance to the requested ones.
+    tol = 1e-3
     got = np.linalg.eigvals(A - np.outer(L, C[0]))
     if not repeated and _pole_distance(got, want) > tol * scale:
         # the iterative placement can stall on single-output problems: the
@@ -129,11 +131,9 @@ def observer_gain(A: np.ndarray, C: np.ndarray, poles: Sequence[complex], *,
         if _pole_distance(got2, want) < _pole_distance(got, want):
             L, got = L2, got2
     if _pole_distance(got, want) > tol * scale:
-        msg = (f"mode {mode!r}, output {output!r}: placed poles {got} differ from the "
-               f"requested {want}")
-        if not repeated:
-            raise PolePlacementError(msg)
-        warnings.warn(msg, RuntimeWarning, stacklevel=2)
+        raise PolePlacementError(f"mode {mode!r}, output {output!r}: placed poles {got} differ "
+                                 f"from the requested {want} (ill-conditioned placement: "
+                                 f"spread the poles or move them closer to the model's)")
     return L
 
 

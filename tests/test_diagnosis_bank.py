@@ -66,10 +66,10 @@ def test_modal_evaluation_equals_the_direct_recursion(seed, No, n, N):
 
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.integers(1, 4), N=st.integers(1, 400))
-def test_lifted_evaluation_equals_the_direct_recursion(seed, n, N):
+def test_schur_evaluation_equals_the_direct_recursion(seed, n, N):
     rng = np.random.default_rng(seed)
     bb = _bank_from(rng, 2, n, 3)
-    bb._lifted, bb._modal = [0, 1], []          # force the exact fallback
+    bb._lifted, bb._modal = [0, 1], []          # force the Schur back-substitution
     w = rng.normal(size=(N, 3))
     x0 = rng.normal(size=(2, n))
     r1, x1 = bb.run(x0, w)
@@ -78,7 +78,7 @@ def test_lifted_evaluation_equals_the_direct_recursion(seed, n, N):
     np.testing.assert_allclose(x1, x2, atol=1e-9 * (1 + np.abs(x2).max()))
 
 
-def test_jordan_block_uses_the_lifted_path():
+def test_jordan_block_uses_the_schur_path():
     F = np.array([[-2.0, 1.0], [0.0, -2.0]])            # defective
     P, a, b = discretize(F, np.eye(2), 0.1, "foh")
     bb = BlockBank([P], [a], [b], [[1.0, 0.0]], [[0.0, 0.0]])
@@ -139,3 +139,28 @@ def test_data_checks():
         bank.run(t, [48.0], y, TABLE4, method="magic")
     with pytest.raises(BankError, match="at least 2 samples"):
         bank.run(t[:1], [48.0], y[:1], TABLE4)
+
+
+def test_schur_path_is_accurate_on_a_strongly_non_normal_observer():
+    # huge gain on a weakly observable direction: ill-conditioned eigenvectors
+    rng = np.random.default_rng(0)
+    n = 6
+    A = (-np.diag(np.arange(1.0, n + 1)) + 0.5 * np.diag(np.ones(n - 1), 1)
+         + 0.3 * rng.normal(size=(n, n)))
+    c = rng.normal(size=n)
+    from diagnosis import observer_gain
+    L = observer_gain(A, c, [complex(-8 - 4 * k, s) for k in range(3) for s in (1, -1)])
+    F = A - np.outer(L, c)
+    G = np.column_stack([rng.normal(size=n), L])
+    P, a, b = discretize(F, G, 1e-3, "foh")
+    bb = BlockBank([P], [a], [b], [-c], [[0.0, 1.0]])
+    w = np.column_stack([rng.normal(size=3000), np.cumsum(rng.normal(size=3000)) * 1e-2])
+    x0 = np.zeros((1, n))
+    r1, _ = bb.run(x0, w)
+    bb2 = BlockBank([P], [a], [b], [-c], [[0.0, 1.0]])
+    bb2._lifted, bb2._modal = [0], []
+    r2, _ = bb2.run(x0, w)
+    r3, _ = bb.run_direct(x0, w)
+    scale = np.abs(r3).max()
+    np.testing.assert_allclose(r2, r3, atol=1e-8 * scale)
+    np.testing.assert_allclose(r1, r3, atol=1e-6 * scale)
