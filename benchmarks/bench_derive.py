@@ -155,7 +155,7 @@ def _run_child(cmd: list[str], env: dict, timeout: float) -> tuple[str, dict | N
 def _measure(tool: str, n: int, cmd: list[str], env: dict, timeout: float,
              repeat: int) -> Measurement:
     best = best_cpu = None
-    for attempt in range(max(1, repeat)):
+    for _ in range(max(1, repeat)):
         status, data, detail = _run_child(cmd, env, timeout)
         if status != "ok":
             if best is None:
