@@ -302,9 +302,18 @@ def _tidy(M: sympy.Matrix) -> sympy.Matrix:
     model, are left untouched, so the cost stays proportional to the sums.
     """
     for (i, j), v in M.todok().items():
-        if v.has(sympy.Add):
+        if not _is_monomial(v):
             M[i, j] = sympy.factor_terms(sympy.cancel(v))
     return M
+
+
+def _atom(v: sympy.Expr) -> bool:
+    return v.is_Symbol or v.is_Number or (v.is_Pow and v.base.is_Symbol and v.exp.is_Number)
+
+
+def _is_monomial(v: sympy.Expr) -> bool:
+    # Cheaper than v.has(Add) on the thousands of entries of a large model.
+    return _atom(v) or (v.is_Mul and all(_atom(a) for a in v.args))
 
 
 def _expand(M: sympy.Matrix, sub: Mapping) -> sympy.Matrix:

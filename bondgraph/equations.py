@@ -61,19 +61,36 @@ _ZERO, _ONE, _MINUS_ONE = sympy.S.Zero, sympy.S.One, sympy.S.NegativeOne
 _TERMINALS = frozenset({"x", "u", "dx", "du"})
 
 
+def _times(c: sympy.Expr, v: sympy.Expr) -> sympy.Expr:
+    """``c * v``, with the signs of bond-graph coefficients taken cheaply.
+
+    ``-v`` costs a few microseconds where sympy's general ``(-1) * v`` costs
+    over a hundred: most coefficients of a causal pass are plus or minus one.
+    """
+    if c is _ONE:
+        return v
+    if c is _MINUS_ONE:
+        return -v
+    if v is _ONE:
+        return c
+    if v is _MINUS_ONE:
+        return -c
+    return c * v
+
+
 def lc_scale(c: sympy.Expr, a: Mapping) -> dict:
     """``c * a`` for a linear combination ``a``."""
     if c is _ONE:
         return dict(a)
     if c is _ZERO:
         return {}
-    return {k: c * v for k, v in a.items()}
+    return {k: _times(c, v) for k, v in a.items()}
 
 
 def lc_add(acc: dict, a: Mapping, c: sympy.Expr = _ONE) -> dict:
     """``acc += c * a`` in place (zeros dropped); returns ``acc``."""
     for k, v in a.items():
-        term = v if c is _ONE else c * v
+        term = _times(c, v)
         old = acc.get(k)
         if old is None:
             acc[k] = term
@@ -331,9 +348,9 @@ def _one_port(model: BondGraph, el: Element, bonds: list[Bond], ctx: _Context, s
     elif t == "R":
         r = _element_value(model, el, params)
         if stroke(b, el):   # R receives effort: f = e / R, signed
-            define(f, {e: s / _nonzero(el, r, "conductance causality f = e/R")}, el)
+            define(f, {e: _times(s, _ONE / _nonzero(el, r, "conductance causality f = e/R"))}, el)
         else:
-            define(e, {f: s * r}, el)
+            define(e, {f: _times(s, r)}, el)
     elif t in ("C", "I"):
         v = _element_value(model, el, params)
         cap = t == "C"
@@ -342,17 +359,17 @@ def _one_port(model: BondGraph, el: Element, bonds: list[Bond], ctx: _Context, s
             x, xdot = ("x", k), ("xdot", k)
             if cap:     # e = q / C, dq/dt = inward flow
                 define(e, {x: _ONE / _nonzero(el, v, "e = q/C") if energy else _ONE}, el)
-                define(xdot, {f: s if energy else s / _nonzero(el, v, "de/dt = f/C")}, el)
+                define(xdot, {f: s if energy else _times(s, _ONE / _nonzero(el, v, "de/dt = f/C"))}, el)
             else:       # f_in = p / I, dp/dt = e
-                define(f, {x: s / _nonzero(el, v, "f = p/I") if energy else s}, el)
+                define(f, {x: _times(s, _ONE / _nonzero(el, v, "f = p/I")) if energy else s}, el)
                 define(xdot, {e: _ONE if energy else _ONE / _nonzero(el, v, "df/dt = e/I")}, el)
         elif el.name in derivative:
             # Derivative causality: the imposed co-energy variable fixes the
             # energy variable, whose derivative is the element's output.
             if cap:     # q = C e  ->  f_in = C de/dt
-                define(f, {e: s * v}, el, derivative_of=e)
+                define(f, {e: _times(s, v)}, el, derivative_of=e)
             else:       # p = I f_in  ->  e = I d(f_in)/dt
-                define(e, {f: s * v}, el, derivative_of=f)
+                define(e, {f: _times(s, v)}, el, derivative_of=f)
         else:
             raise _err(el, f"storage element {el.name!r} is neither a state nor in "
                            f"derivative causality in mode {mode!r}",
@@ -387,7 +404,8 @@ def _junction(model: BondGraph, el: Element, bonds: list[Bond], is_off: bool, st
             define((common, b.name), {(common, s.name): _ONE}, el)
     # sum(sgn * var) = 0 solved for the strong bond's variable.
     k = -sgn[s.name]
-    define((balance, s.name), {(balance, b.name): k * sgn[b.name] for b in bonds if b is not s}, el)
+    define((balance, s.name), {(balance, b.name): _times(k, sgn[b.name])
+                               for b in bonds if b is not s}, el)
 
 
 def _two_port(model: BondGraph, el: Element, bonds: list[Bond], params: set, stroke, define) -> None:
