@@ -96,19 +96,32 @@ def check_ladder(n: int, ss) -> list[str]:
 
 
 def main(argv: list[str]) -> int:
+    import math
+
     sizes = [int(a) for a in argv] or [10, 40, 80, 1000]
     run_hybond(5)   # warm the imports, as a long-running process would be
-    print(f"{'N':>6} {'states':>7} {'seconds':>9} {'s/stage (ms)':>13}")
+    print("hybond, RLC ladder, load from YAML + derive (best of 3 below 2 s)")
+    print(f"{'N':>6} {'states':>7} {'wall s':>9} {'cpu s':>9} {'cpu ms/stage':>13}")
     results = []
     for n in sizes:
-        t = run_hybond(n, check=n <= 80)
-        results.append((n, t))
-        print(f"{n:>6} {2 * n:>7} {t:>9.4f} {1e3 * t / n:>13.3f}")
+        best_wall = best_cpu = math.inf
+        for rep in range(3):
+            c0 = time.process_time()
+            wall = run_hybond(n, check=(n <= 80 and rep == 0))
+            cpu = time.process_time() - c0
+            best_wall, best_cpu = min(best_wall, wall), min(best_cpu, cpu)
+            if wall > 2.0:
+                break
+        results.append((n, best_cpu))
+        print(f"{n:>6} {2 * n:>7} {best_wall:>9.4f} {best_cpu:>9.4f} {1e3 * best_cpu / n:>13.3f}")
     if len(results) >= 2:
-        (n0, t0), (n1, t1) = results[0], results[-1]
-        import math
-        slope = math.log(t1 / t0) / math.log(n1 / n0)
-        print(f"growth exponent between N={n0} and N={n1}: {slope:.2f} (1 = linear)")
+        xs = [math.log(n) for n, _ in results]
+        ys = [math.log(t) for _, t in results]
+        mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
+        slope = (sum((x - mx) * (y - my) for x, y in zip(xs, ys))
+                 / sum((x - mx) ** 2 for x in xs))
+        print(f"growth exponent (least squares of log cpu time on log N): {slope:.2f} "
+              f"(1 = linear)")
     return 0
 
 
