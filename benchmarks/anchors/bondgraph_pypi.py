@@ -8,6 +8,9 @@ package's only derivation path (README, "Usage").  Run it with
 ``xreplace`` passes whose results sympy's (default 1000-entry) cache would
 otherwise evict.
 
+(This file is not called ``bondgraph.py``: the script's folder comes first on
+``sys.path`` and the file would shadow the package it measures.)
+
 Usage: ``python bondgraph_pypi.py N [--show]``; prints one JSON line (see
 ``_ladder.run``).
 """
