@@ -150,6 +150,9 @@ def main(argv: list[str] | None = None) -> int:
         if rc != 0:
             failed.append(path.name)
         name = path.stem.removeprefix("bench_")
+        # A fence longer than any backtick run in the output, so it cannot close early.
+        runs = re.findall(r"`{3,}", out)
+        fence = "`" * max([3] + [len(r) + 1 for r in runs])
         sections[name] = "\n".join([
             f"## `{path.name}`",
             "",
@@ -158,9 +161,9 @@ def main(argv: list[str] | None = None) -> int:
             f"Machine: {machine()}.  ",
             f"Command: `{command}`",
             "",
-            "```text",
+            f"{fence}text",
             out.rstrip(),
-            "```",
+            fence,
         ])
     if not args.no_write:
         update_doc(args.doc, sections)
