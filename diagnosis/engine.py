@@ -27,9 +27,13 @@ Per sample ``k``, with ``z_ij = |r_ij| / T_ij`` (normalised residuals):
    A sensor fault is never taken for a switch: it affects the observers of
    every mode alike, so no hypothesis explains it.
 3. **Automaton prior** (when known): the initial mode; the switch test also
-   runs at every sample where a guard leaving the active mode nearly holds
-   on the measured outputs (relaxed by ``guard_tolerance``), so a switch the
-   automaton announces is confirmed as soon as the residuals allow; a switch the automaton
+   runs every 4 samples while a guard leaving the active mode nearly holds
+   on the measured outputs (relaxed by ``guard_tolerance``), and at every
+   sample where it has held as written for 3 samples; then its target mode is accepted unless
+   the residuals show a little evidence for it (cost lower by ``evidence``), so
+   a switch the automaton announces is taken even where noise hides it from
+   the residuals (the test
+   also runs every ``periodic`` seconds, for switches in noise); a switch the automaton
    does not allow, or whose guard (relaxed by ``guard_tolerance``, 2 % of its
    constants) held nowhere in the window, is reported as a discrete fault
    (``unexpected-switch``); a guard holding clearly (tightened by the same
@@ -63,6 +67,9 @@ __all__ = ["Options", "Stream", "run_default", "run_paper"]
 CHUNK = 8192
 #: While a guard nearly holds, the switch test runs on every n-th sample only.
 GUARD_TEST_EVERY = 4
+#: Consecutive samples a guard must hold on the measured outputs before its
+#: switch is taken on the automaton's word (noise debouncing).
+GUARD_HOLD = 3
 #: Ages (samples) of an excursion of the active residuals at which the switch
 #: test runs: every sample first, then backing off (evidence accumulates, so a
 #: later test catches what an earlier one could not yet accept).
@@ -100,6 +107,10 @@ class Options:
         Relative tolerance on the guards' constants.
     missed_after : float
         Seconds a guard must hold clearly before a missed switch is reported.
+    periodic : float
+        The switch test also runs every ``periodic`` seconds (0: never), so a
+        switch whose evidence builds up too slowly to trigger a test (in
+        noise) is still found.
     """
 
     persistence: int = 3
@@ -111,6 +122,7 @@ class Options:
     strong_evidence: float = 4.0
     guard_tolerance: float = 0.02
     missed_after: float = 0.1
+    periodic: float = 0.1
 
 
 def _runlength(b: np.ndarray, carry: np.ndarray) -> np.ndarray:
@@ -134,6 +146,7 @@ class _Core:
         self.M, self.m, self.p = bank.n_modes, bank.n_outputs, bank.n_inputs
         self.H = max(2, int(round(opts.lookback / dt)))
         self.W = max(1, int(round(opts.missed_after / dt)))
+        self.P = int(round(opts.periodic / dt)) if opts.periodic > 0 else 0
         self.guards = (GuardSet.from_automaton(bank.automaton, bank.mode_names, bank.output_names,
                                                opts.guard_tolerance)
                        if bank.automaton is not None else None)
@@ -146,6 +159,12 @@ class _Core:
         self.hrun = np.zeros(self.m, dtype=int)
         self.ema = np.zeros(self.m)
         self.runs = np.zeros(self.n_tr, dtype=int)
+        # a switch taken on the automaton's word and then undone by the
+        # residuals vetoes that word until its guard stops nearly holding
+        # (no chatter while a noisy output hovers at the guard)
+        self.veto = np.zeros(self.n_tr, dtype=bool)
+        self.eruns = np.zeros(self.n_tr, dtype=int)     # samples the guard has held
+        self.prior_edge = None
         self.last_reset = 0
         self.isolated: list = []
         self.switches: list = []
@@ -153,10 +172,12 @@ class _Core:
 
     # -- guards ---------------------------------------------------------
     def guard_rows(self, Y: np.ndarray) -> np.ndarray:
-        """``(L, 2 n_tr)`` bool: each guard tightened (clearly true), then relaxed (near)."""
+        """``(L, 3 n_tr)`` bool: each guard tightened (clearly true), relaxed
+        (near), as written (exact)."""
         if not self.n_tr:
             return np.zeros((Y.shape[0], 0), dtype=bool)
-        return np.column_stack([f(Y) for f in self.guards.clear + self.guards.near])
+        g = self.guards
+        return np.column_stack([f(Y) for f in g.clear + g.near + g.exact])
 
     def _from_a(self) -> np.ndarray:
         mask = np.zeros(self.n_tr, dtype=bool)
@@ -209,9 +230,18 @@ class _Core:
                 hi = np.abs(ema) > self.opts.trigger
             hrun = _runlength(hi, self.hrun)
             trig = (hi & self._age_ok(hrun) & healthy[None]).any(axis=1)
+            ks = np.arange(k0, k0 + L)
             if self.n_tr:
-                every = (np.arange(k0, k0 + L) % GUARD_TEST_EVERY) == 0
-                trig |= (clear[:, self.n_tr:] & self._from_a()[None]).any(axis=1) & every
+                nt, fa = self.n_tr, self._from_a()[None]
+                every = (ks % GUARD_TEST_EVERY) == 0
+                trig |= (clear[:, nt:2 * nt] & fa).any(axis=1) & every
+                eruns = _runlength(clear[:, 2 * nt:], self.eruns)
+                trig |= ((eruns >= GUARD_HOLD) & fa & ~self.veto[None]).any(axis=1)
+                lift = (self.veto[None] & ~clear[:, nt:2 * nt]).any(axis=1)
+                if lift.any():
+                    cand.append(int(np.flatnonzero(lift)[0]))
+            if self.P:
+                trig |= ((ks - self.last_reset) % self.P == self.P - 1)
             if trig.any():
                 cand.append(int(np.flatnonzero(trig)[0]))
         from_a = self._from_a()
@@ -232,6 +262,7 @@ class _Core:
                 self.ema = ema[e - 1].copy()
             if runs is not None:
                 self.runs = runs[e - 1].copy()
+                self.eruns = _runlength(clear[:e, 2 * self.n_tr:], self.eruns)[e - 1].copy()
         return None if e == L else e
 
     def _consistent(self, z: np.ndarray, healthy: np.ndarray) -> np.ndarray:
@@ -282,14 +313,25 @@ class _Core:
                 hi = np.abs(self.ema) > o.trigger
             self.hrun = np.where(hi, self.hrun + 1, 0)
             trig = hi & self._age_ok(self.hrun) & healthy
-            if (self.n_tr and k % GUARD_TEST_EVERY == 0
-                    and (clear[self.n_tr:] & self._from_a()).any()):
+            nt = self.n_tr
+            guard_now = []
+            if nt:
+                self.veto &= clear[nt:2 * nt]
+                self.eruns = np.where(clear[2 * nt:], self.eruns + 1, 0)
+                fa = self._from_a() & ~self.veto
+                if k % GUARD_TEST_EVERY == 0 and (clear[nt:2 * nt] & fa).any():
+                    trig = np.ones_like(trig)
+                guard_now = [self.guards.edges[n][1]
+                             for n in np.flatnonzero((self.eruns >= GUARD_HOLD) & fa)]
+                if guard_now:
+                    trig = np.ones_like(trig)
+            if self.P and (k - self.last_reset) % self.P == self.P - 1:
                 trig = np.ones_like(trig)
             if trig.any():
-                new_states = self._hypothesis(k, t, healthy, window)
+                new_states = self._hypothesis(k, t, healthy, window, guard_now)
         if self.n_tr:
             from_a = self._from_a()
-            self.runs = np.where(clear[:self.n_tr] & from_a, self.runs + 1, 0)
+            self.runs = np.where(clear[:self.n_tr] & from_a, self.runs + 1, 0)  # clear part
             for n in np.flatnonzero((self.runs == self.W) & from_a):
                 src, dst = self.guards.edges[n]
                 self.faults.append(DiscreteFault(
@@ -328,7 +370,7 @@ class _Core:
             self._hp_cache = out
         return self._hp_cache
 
-    def _hypothesis(self, k, t, healthy, window):
+    def _hypothesis(self, k, t, healthy, window, guard_now=()):
         """Test "switched to b at s" for every other mode b and sample s of the window.
 
         Notes
@@ -342,7 +384,9 @@ class _Core:
         o, bank, B = self.opts, self.bank, self.blocks
         a = self.a
         k0 = max(k - self.H, self.last_reset)
-        if k - k0 < 1:
+        if k - k0 < self.H // 2:
+            # dwell: half a window of evidence since the last switch, or
+            # noise on a few samples could pass for a switch
             return None
         Xw, ww = window(k0, k)
         L = k - k0 + 1
@@ -385,12 +429,21 @@ class _Core:
             s = int(np.argmin(cost))
             gain = stay - cost[s]
             fast = cost[s] < o.gain * stay and gain > o.evidence
-            if (fast or gain > o.strong_evidence) and zlast[s] <= 1.0:
+            # the automaton's guard holds on the measured outputs right now:
+            # take its switch unless the residuals argue against it
+            prior = b in guard_now and gain > -o.evidence
+            strong = fast or gain > o.strong_evidence
+            if (strong or prior) and zlast[s] <= 1.0:
                 if best is None or cost[s] < best[0]:
-                    best = (cost[s], b, s)
+                    best = (cost[s], b, s, not strong)
         if best is None:
             return None
-        _, b, s = best
+        _, b, s, by_prior = best
+        revert = self.guards is not None and self.prior_edge == (b, a)
+        if revert:
+            # undoing our own premature switch: veto, and no discrete fault
+            self.veto[self.guards.allowed(b, a)] = True
+        self.prior_edge = (a, b) if by_prior else None
         X = Xw[-1].copy()
         sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
         obs = bank.index[b, sel]
@@ -402,7 +455,7 @@ class _Core:
         X = self._reset_others(X, b)
         self.switches.append(Switch(float(t[k]), float(t[k0 + s]), bank.mode_names[a],
                                     bank.mode_names[b]))
-        if self.guards is not None:
+        if self.guards is not None and not revert:
             self._check_automaton(a, b, k, t, ww)
         self._enter(b, k)
         return X

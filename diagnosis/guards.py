@@ -51,21 +51,22 @@ class GuardSet:
     edges : list of (int, int)
         Mode indices of each transition.
     texts : list of str
-    near, clear : list of callables ``f(Y) -> bool array``
+    near, clear, exact : list of callables ``f(Y) -> bool array``
         ``Y`` has shape ``(N, m)``; ``near`` is the guard relaxed by the
-        tolerance, ``clear`` the guard tightened by it.
+        tolerance, ``clear`` the guard tightened by it, ``exact`` as written.
     """
 
     edges: list
     texts: list
     near: list
     clear: list
+    exact: list
 
     @classmethod
     def from_automaton(cls, automaton: Automaton, mode_names: Sequence[str],
                        output_names: Sequence[str], rel_tol: float = 0.02) -> "GuardSet":
         syms = [symbol(n) for n in output_names]
-        edges, texts, near, clear = [], [], [], []
+        edges, texts, near, clear, exact = [], [], [], [], []
         for tr in automaton.transitions:
             if tr.source not in mode_names or tr.target not in mode_names:
                 continue
@@ -74,7 +75,8 @@ class GuardSet:
             texts.append(tr.guard.text)
             near.append(_vectorise(relax(tr.guard.expr, tol), syms))
             clear.append(_vectorise(relax(tr.guard.expr, -tol), syms))
-        return cls(edges, texts, near, clear)
+            exact.append(_vectorise(tr.guard.expr, syms))
+        return cls(edges, texts, near, clear, exact)
 
     def allowed(self, a: int, b: int) -> list[int]:
         """Indices of the transitions ``a -> b``."""

@@ -108,7 +108,11 @@ def test_stream_gives_the_offline_numbers(setup, method):
     np.testing.assert_allclose([t for t, _ in on.isolated], [t for t, _ in off.isolated])
     assert len(on.switches) == len(off.switches)
     if method == "default":
-        assert len(off.switches) == 2 and off.isolated_outputs == ["i"]
+        assert off.isolated_outputs == ["i"] and off.discrete_faults == []
+        for ev in tr.events:
+            assert any(abs(s.onset - ev[0]) < 0.01 and s.target == ev[2] for s in off.switches)
+        assert [(s.time, s.target) for s in on.switches] == [(pytest.approx(s.time), s.target)
+                                                               for s in off.switches]
 
 
 def test_dropout_is_a_fault_of_that_output(setup):

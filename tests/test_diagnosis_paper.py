@@ -97,9 +97,13 @@ def test_noise_default_beats_paper(bank, model):
                             seed=5)
     res = bank.run(tr.t, tr.u, tr.y_measured, TABLE4)
     paper = bank.run(tr.t, tr.u, tr.y_measured, TABLE4, method="paper")
-    assert res.isolated == []
-    assert res.mode_accuracy(tr.mode) >= 0.99
+    assert res.isolated == [] and res.discrete_faults == []
+    # the noisy level can satisfy 'l >= 1.5' tens of ms before the switch: the
+    # switch may be taken early on the automaton's word, then undone
+    assert res.mode_accuracy(tr.mode) >= 0.98
     assert paper.mode_accuracy(tr.mode) < 0.9
+    for ev in tr.events:
+        assert any(abs(s.onset - ev[0]) < 0.01 and s.target == ev[2] for s in res.switches)
 
 
 def test_valve_stuck_closed_is_a_discrete_fault(bank, model):
