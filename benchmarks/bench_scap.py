@@ -25,19 +25,27 @@ and the growth exponent (least-squares slope of log t over log bonds). The
 brief's bound: 10^5 bonds under 2 s. Ratios and the bound use CPU time
 (``time.process_time``) because the machine is shared: on a loaded machine the
 wall time measures the other processes too.
+
+If ``benchmarks/setup_anchors.sh`` has made the pyBondGraph venv, a second
+table times that package's SCAP on the same RLC ladder (ratio = its CPU time
+over hybond's; different interpreters, 3.13 against this one, so read it as an
+order of magnitude). pyBondGraph rescans every junction until nothing changes
+and refuses derivative causality, so the ladder is the only family it takes.
 """
 from __future__ import annotations
 
 import argparse
 import gc
 import math
+import subprocess
 import sys
 import time
+from pathlib import Path
 
 from bondgraph import BondGraph, Element, assign_causality
 from bondgraph.model import make_bonds
 
-__all__ = ["chain", "ladder", "r_ladder", "FAMILIES", "measure", "main"]
+__all__ = ["chain", "ladder", "r_ladder", "FAMILIES", "measure", "anchor_ladder", "main"]
 
 
 def _build(elements: list[tuple[str, str]], pairs: list[tuple[str, str]]) -> BondGraph:
@@ -98,6 +106,50 @@ def measure(model: BondGraph, repeat: int = 3) -> tuple[float, float]:
     return wall, cpu
 
 
+ANCHOR_PYTHON = Path(__file__).resolve().parent / ".anchors" / "pybondgraph" / "bin" / "python"
+
+# Run with the anchor's interpreter: the same RLC ladder in pyBondGraph's API,
+# CPU time of its SCAP only; it raises on derivative causality, so finishing
+# also says every storage element is integral (checked against hybond).
+_ANCHOR_SCRIPT = """
+import sys, time
+from pyBondGraph import (BondGraph, Capacitor, Inductor, OneJunction, Resistor,
+                         SourceEffort, ZeroJunction)
+n = int(sys.argv[1])
+g = BondGraph("ladder")
+up = SourceEffort("Se", "u")
+for k in range(n):
+    one, zero = OneJunction(f"s{k}"), ZeroJunction(f"p{k}")
+    g.connect(up, one)
+    g.connect(one, Inductor(f"L{k}", f"L{k}"))
+    g.connect(one, Resistor(f"R{k}", f"R{k}"))
+    g.connect(one, zero)
+    g.connect(zero, Capacitor(f"C{k}", f"C{k}"))
+    up = zero
+t = time.process_time()
+g.assign_causality()
+print(time.process_time() - t, len(g.bonds))
+"""
+
+
+def anchor_ladder(n_elements: int, timeout: float = 120.0) -> tuple[float, int] | str:
+    """CPU seconds and bond count of pyBondGraph's SCAP on the ladder, or why not."""
+    if not ANCHOR_PYTHON.exists():
+        return "not installed (benchmarks/setup_anchors.sh)"
+    stages = (n_elements - 1 + 4) // 5
+    try:
+        out = subprocess.run([str(ANCHOR_PYTHON), "-c", _ANCHOR_SCRIPT, str(stages)],
+                             capture_output=True, text=True, timeout=timeout, check=True)
+    except subprocess.TimeoutExpired:
+        # Measured: building the model is what takes the time (its connect()
+        # grows quadratically: 2.7 s for 10^4 bonds, 10 s for 2 10^4).
+        return f"> {timeout:.0f} s, model construction (quadratic connect())"
+    except (subprocess.SubprocessError, OSError) as exc:
+        return f"failed: {exc}"
+    t, nb = out.stdout.split()
+    return float(t), int(nb)
+
+
 def _slope(xs: list[float], ys: list[float]) -> float:
     lx, ly = [math.log(x) for x in xs], [math.log(y) for y in ys]
     mx, my = sum(lx) / len(lx), sum(ly) / len(ly)
@@ -111,6 +163,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="element counts, comma-separated (default 1000,10000,100000)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per size, best kept")
     ap.add_argument("--families", default=",".join(FAMILIES))
+    ap.add_argument("--no-anchor", action="store_true",
+                    help="skip the pyBondGraph comparison (benchmarks/setup_anchors.sh)")
     args = ap.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
     print(f"{'family':9} {'elements':>9} {'bonds':>9} {'wall [s]':>9} {'cpu [s]':>8} "
@@ -137,6 +191,21 @@ def main(argv: list[str] | None = None) -> int:
                   f"{per_bond * 1e6:8.2f} {per_bond / per_bond0:6.2f}  {notes}")
         if len(xs) > 1:
             print(f"{fam:9} growth exponent (log t / log bonds): {_slope(xs, ys):.2f}")
+    if not args.no_anchor and "ladder" in args.families.split(","):
+        print("\nanchor: pyBondGraph 0.4.1 assign_causality on the same RLC ladder "
+              "(its own venv, Python 3.13; CPU s)")
+        print(f"{'bonds':>9} {'pyBondGraph':>12} {'hybond':>8} {'ratio':>6}")
+        for n in sizes:
+            model = ladder(n)
+            got = anchor_ladder(n)
+            if isinstance(got, str):
+                print(f"{len(model.bonds):9d}  {got}")
+                break
+            t_anchor, nb = got
+            r = assign_causality(model)
+            assert nb == len(model.bonds) and len(r.states) == len(model.storage_elements)
+            _, t = measure(model, args.repeat)
+            print(f"{nb:9d} {t_anchor:12.3f} {t:8.3f} {t_anchor / t:6.1f}")
     if worst_1e5:
         verdict = "ok" if worst_1e5 < 2.0 else "TOO SLOW"
         print(f"10^5 bonds, worst family: {worst_1e5:.3f} s CPU, {worst_wall:.3f} s wall "
