@@ -10,35 +10,37 @@ Per sample ``k``, with ``z_ij = |r_ij| / T_ij`` (normalised residuals):
    A wrong-mode observer drifting after a switch cannot raise an alarm on its
    own, because the active mode's observer still explains the output.
 2. **Switch detection by rewind**: the active mode ``a`` is suspect while a
-   healthy output's smoothed residual is above ``trigger`` (0.2: a fifth of the
-   threshold), for at most ``lookback`` seconds per excursion (at every
-   sample first, then backing off, see ``TEST_AGES``). The engine then tests, for every other mode ``b`` and every
-   candidate switching sample ``s`` of the last ``lookback`` seconds, the
-   hypothesis "the system switched to ``b`` at ``s``": observers of ``b``
-   restarted at ``s`` from the state estimated by ``a`` (the physical state
-   is continuous across a switch) and rerun over the window. The cost of a
-   hypothesis is the sum of squared normalised residuals of the healthy
-   outputs (``a``'s before ``s``, ``b``'s after); the best one is accepted
-   when it costs less than ``gain`` (0.25) times staying in ``a`` and ``b``
-   explains the current sample (or, in noise, when the cost decreases by
-   more than ``strong_evidence``). On a switch the observers of ``b`` take the
-   rerun states and every other mode's observers are reset to them, so no
-   stale observer carries a switching transient into the residuals.
-   A sensor fault is never taken for a switch: it affects the observers of
-   every mode alike, so no hypothesis explains it.
+   healthy output's smoothed residual is above ``trigger`` (0.2: a fifth of
+   the threshold), for at most ``lookback`` seconds per excursion (at every
+   sample first, then backing off, see ``TEST_AGES``). The engine then tests,
+   for every other mode ``b`` and every candidate switching sample ``s`` of
+   the last ``lookback`` seconds, the hypothesis "the system switched to
+   ``b`` at ``s``": observers of ``b`` restarted at ``s`` from the state
+   estimated by ``a`` (the physical state is continuous across a switch) and
+   rerun over the window. The cost of a hypothesis is the sum of squared
+   normalised residuals of the healthy outputs (``a``'s before ``s``,
+   ``b``'s after); the best one is accepted when ``b`` explains the current
+   sample and the cost is below ``gain`` (0.5) times staying in ``a`` and
+   lower by ``evidence`` (0.1), or lower by ``strong_evidence`` (4, for
+   noise). On a switch the observers of ``b`` take the rerun states and every
+   other mode's observers are reset to them, so no stale observer carries a
+   switching transient into the residuals. A sensor fault is never taken for
+   a switch: it affects the observers of every mode alike, so no hypothesis
+   explains it. Switches are at least half a window apart (dwell).
 3. **Automaton prior** (when known): the initial mode; the switch test also
-   runs every 4 samples while a guard leaving the active mode nearly holds
-   on the measured outputs (relaxed by ``guard_tolerance``), and at every
-   sample where it has held as written for 3 samples; then its target mode is accepted unless
-   the residuals show a little evidence for it (cost lower by ``evidence``), so
-   a switch the automaton announces is taken even where noise hides it from
-   the residuals (the test
-   also runs every ``periodic`` seconds, for switches in noise); a switch the automaton
-   does not allow, or whose guard (relaxed by ``guard_tolerance``, 2 % of its
-   constants) held nowhere in the window, is reported as a discrete fault
-   (``unexpected-switch``); a guard holding clearly (tightened by the same
-   tolerance) for ``missed_after`` seconds without a switch is reported as
-   ``missed-switch`` (e.g. a valve stuck closed).
+   runs every 4 samples while a guard leaving the active mode nearly holds on
+   the measured outputs (relaxed by ``guard_tolerance``, 2 % of its
+   constants), every ``periodic`` seconds anyway, and at every sample once
+   the guard has held as written for ``GUARD_HOLD`` samples; then its target
+   mode is accepted unless the residuals argue against it (cost higher by
+   more than ``evidence``), so a switch the automaton announces is taken even
+   where noise hides it from the residuals. If the residuals undo such a
+   switch, the prior is vetoed until the guard stops nearly holding. A switch
+   the automaton does not allow, or whose relaxed guard held nowhere in the
+   window, is reported as a discrete fault (``unexpected-switch``); a guard
+   holding clearly (tightened by the same tolerance) for ``missed_after``
+   seconds without a switch is reported as ``missed-switch`` (e.g. a valve
+   stuck closed).
 4. **Mode estimate**: the active mode, None before the first decision (no
    automaton, no ``mode0``: the first sample where exactly one mode explains
    every healthy output within ``trigger``) and when more than half of the

@@ -66,7 +66,8 @@ def plot_residuals(res: DiagnosisResult, path: str, zoom: float | None = None) -
 
 
 def plot_sensor_signature(res: DiagnosisResult, path: str) -> str:
-    """Figure 15: ``S_ij`` per observer (0/1), then the per-output alarms."""
+    """Figure 15: ``S_ij`` per observer (0/1), then the per-output alarms
+    (shaded from the isolation on: a declared output stays faulty)."""
     plt = _plt()
     M, m = len(res.mode_names), len(res.output_names)
     rows = M * m + m
@@ -80,8 +81,14 @@ def plot_sensor_signature(res: DiagnosisResult, path: str) -> str:
             ax.set_yticks([0, 1])
             ax.set_ylabel(f"S{i + 1}{j + 1}", rotation=0, ha="right", va="center")
             k += 1
+    first = {name: time for time, name in res.isolated}
     for j in range(m):
         ax = axes[k, 0]
+        name = res.output_names[j]
+        if name in first:
+            # the output stays faulty once declared, even when its residual
+            # settles back (an observer absorbs a constant bias)
+            ax.axvspan(first[name], res.t[-1], color="tab:red", alpha=0.12, lw=0)
         ax.step(res.t, res.alarms[:, j].astype(int), where="post", lw=0.9, color="tab:red")
         ax.set_ylim(-0.2, 1.2)
         ax.set_yticks([0, 1])
