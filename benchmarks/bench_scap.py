@@ -31,11 +31,14 @@ table times that package's SCAP on the same RLC ladder (ratio = its CPU time
 over hybond's; different interpreters, 3.13 against this one, so read it as an
 order of magnitude). pyBondGraph rescans every junction until nothing changes
 and refuses derivative causality, so the ladder is the only family it takes.
+The same venv cross-checks the strokes of every bundled model (``models/``)
+against pyBondGraph's, an independent SCAP.
 """
 from __future__ import annotations
 
 import argparse
 import gc
+import json
 import math
 import subprocess
 import sys
@@ -45,7 +48,8 @@ from pathlib import Path
 from bondgraph import BondGraph, Element, assign_causality
 from bondgraph.model import make_bonds
 
-__all__ = ["chain", "ladder", "r_ladder", "FAMILIES", "measure", "anchor_ladder", "main"]
+__all__ = ["chain", "ladder", "r_ladder", "FAMILIES", "measure", "anchor_ladder",
+           "crosscheck_models", "main"]
 
 
 def _build(elements: list[tuple[str, str]], pairs: list[tuple[str, str]]) -> BondGraph:
@@ -150,6 +154,55 @@ def anchor_ladder(n_elements: int, timeout: float = 120.0) -> tuple[float, int] 
     return float(t), int(nb)
 
 
+# Strokes of pyBondGraph's SCAP on a bond graph given as JSON (element types,
+# bonds); printed as bond -> element at the stroke end, hybond's convention.
+_STROKES_SCRIPT = """
+import json, sys
+from pyBondGraph import (BondGraph, Capacitor, Gyrator, Inductor, OneJunction, Resistor,
+                         SourceEffort, SourceFlow, Transformer, ZeroJunction)
+from pyBondGraph.core import Causality
+spec = json.loads(sys.stdin.read())
+cls = {"Se": SourceEffort, "Sf": SourceFlow, "C": Capacitor, "I": Inductor, "R": Resistor,
+       "TF": Transformer, "GY": Gyrator, "1": OneJunction, "0": ZeroJunction}
+nodes = {n: (cls[k](n) if k in "01" else cls[k](n, "v_" + n)) for n, k in spec["elements"]}
+g = BondGraph("x")
+made = [g.connect(nodes[t], nodes[h]) for _, t, h in spec["bonds"]]
+g.assign_causality()
+print(json.dumps({name: (h if b.causality == Causality.EFFORT_OUT else t)
+                  for (name, t, h), b in zip(spec["bonds"], made)}))
+"""
+
+
+def crosscheck_models(paths: list[Path]) -> list[str]:
+    """Compare hybond's strokes with pyBondGraph's on model files (last mode with
+    nothing off; detectors left out; modulated sources skipped). One line each."""
+    from bondgraph import load
+
+    lines = []
+    for path in paths:
+        m = load(path)
+        modes = [k for k, v in m.modes.items() if not v.off]
+        if not modes or any(e.type in ("MSe", "MSf") for e in m.elements.values()):
+            lines.append(f"{path.name}: skipped (no mode without switches off, or modulated)")
+            continue
+        keep = [b for b in m.bonds
+                if not (m.elements[b.tail].is_detector or m.elements[b.head].is_detector)]
+        spec = {"elements": [(e.name, e.type) for e in m.elements.values() if not e.is_detector],
+                "bonds": [(b.name, b.tail, b.head) for b in keep]}
+        try:
+            out = subprocess.run([str(ANCHOR_PYTHON), "-c", _STROKES_SCRIPT], input=json.dumps(spec),
+                                 capture_output=True, text=True, timeout=120, check=True)
+        except (subprocess.SubprocessError, OSError) as exc:
+            lines.append(f"{path.name}: pyBondGraph failed ({type(exc).__name__})")
+            continue
+        theirs = json.loads(out.stdout)
+        ours = assign_causality(m, modes[-1]).strokes
+        diff = sorted(b for b in theirs if theirs[b] != ours[b])
+        lines.append(f"{path.name} (mode {modes[-1]}): {len(theirs)} bonds, "
+                     + (f"DIFFERENT strokes on {', '.join(diff)}" if diff else "identical strokes"))
+    return lines
+
+
 def _slope(xs: list[float], ys: list[float]) -> float:
     lx, ly = [math.log(x) for x in xs], [math.log(y) for y in ys]
     mx, my = sum(lx) / len(lx), sum(ly) / len(ly)
@@ -206,6 +259,11 @@ def main(argv: list[str] | None = None) -> int:
             assert nb == len(model.bonds) and len(r.states) == len(model.storage_elements)
             _, t = measure(model, args.repeat)
             print(f"{nb:9d} {t_anchor:12.3f} {t:8.3f} {t_anchor / t:6.1f}")
+    if not args.no_anchor and ANCHOR_PYTHON.exists():
+        models = sorted((Path(__file__).resolve().parent.parent / "models").glob("*.yaml"))
+        print("\ncross-check: causal strokes of pyBondGraph's SCAP on the bundled models")
+        for line in crosscheck_models(models):
+            print("  " + line)
     if worst_1e5:
         verdict = "ok" if worst_1e5 < 2.0 else "TOO SLOW"
         print(f"10^5 bonds, worst family: {worst_1e5:.3f} s CPU, {worst_wall:.3f} s wall "
