@@ -33,7 +33,9 @@ def register_diagnose(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=("default", "paper"),
                    help="decision rules (default: the scenario's, else 'default')")
     p.add_argument("--poles", metavar="P1,P2,...",
-                   help="observer poles for every observer, e.g. -70+1j,-70-1j,-70")
+                   help="observer poles for every observer, e.g. --poles=-70+1j,-70-1j,-70 (with =: the "
+                        "values start with -); default: distinct real poles just faster "
+                        "than the fastest mode")
     p.add_argument("--thresholds", metavar="T",
                    help="thresholds: 0.03,0.1,0.03 (per output) or i=0.03,... or closed/i=0.03,...; "
                         "default: learnt from a fault-free run of the scenario")
@@ -52,7 +54,8 @@ def register_observer_bg(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--mode", help="mode of the observer (default: the initial mode)")
     p.add_argument("--output", required=True, help="output: 0-based index or detector name")
     p.add_argument("--poles", required=True, metavar="P1,P2,...",
-                   help="observer poles, e.g. -70+1j,-70-1j,-70")
+                   help="observer poles, e.g. --poles=-70+1j,-70-1j,-70 (with =: the values "
+                        "start with -)")
     p.add_argument("-o", "--out", metavar="YAML", help="output file (default: stdout)")
     p.set_defaults(func=run_observer_bg)
 
