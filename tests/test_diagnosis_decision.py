@@ -138,3 +138,51 @@ def test_no_automaton_no_mode0_decides_from_residuals(setup):
     decided = est != None  # noqa: E711
     assert np.mean(est[decided] == tr.mode[decided]) >= 0.99
     assert res.isolated == []
+
+
+def _switched_record(seed, t_end=5.0, dt=1e-3):
+    """The paper's system switched at random instants (no automaton), exactly."""
+    from scipy.linalg import expm
+
+    from _diag_paper import MODELS
+
+    rng = np.random.default_rng(seed)
+    N = int(round(t_end / dt)) + 1
+    t = np.arange(N) * dt
+    # level must be well above 0 for the modes to differ: start full, at rest
+    times = np.sort(rng.uniform(0.4, t_end - 0.2, size=4))
+    while np.min(np.diff(times)) < 0.3:
+        times = np.sort(rng.uniform(0.4, t_end - 0.2, size=4))
+    A = [MODELS["closed"][0], MODELS["open"][0]]
+    B = MODELS["closed"][1][:, 0] * 48.0
+    h = 1e-5                                    # fine exact steps, switch on that grid
+    E = [expm(np.block([[a * h, B[:, None] * h], [np.zeros((1, 4))]])) for a in A]
+    x = np.array([0.0, 0.0, 1.2])
+    mode, k_sw = 0, 0
+    Y, modes = np.empty((N, 3)), []
+    steps = int(round(dt / h))
+    tt = 0.0
+    for k in range(N):
+        Y[k] = x
+        modes.append(("closed", "open")[mode])
+        for _ in range(steps):
+            if k_sw < len(times) and tt >= times[k_sw]:
+                mode, k_sw = 1 - mode, k_sw + 1
+            x = E[mode][:3, :3] @ x + E[mode][:3, 3]
+            tt += h
+    return t, Y, np.array(modes), times
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_rewind_finds_random_switches_without_automaton(setup, seed):
+    _, bank0 = setup
+    bank = ObserverBank(dict(zip(bank0.mode_names, bank0.models)), POLES)   # no automaton
+    t, Y, modes, times = _switched_record(seed)
+    x0 = np.array([0.0, 0.0, 1.2])
+    res = bank.run(t, [48.0], Y, TABLE4, mode0="closed", x0=x0)
+    assert res.isolated == []
+    assert len(res.switches) == len(times)
+    for sw, ts in zip(res.switches, times):
+        assert abs(sw.onset - ts) <= 2e-3                    # switching instant recovered
+        assert 0 <= sw.time - ts <= 0.03                     # declared within 30 ms
+    assert res.mode_accuracy(modes) >= 0.98
