@@ -54,11 +54,16 @@ def paper_mode_votes(residuals: np.ndarray) -> np.ndarray:
     Ties go to the lowest mode index (the paper's loop keeps the first
     minimum, ``if r_ij < Min``). Outputs without any observer vote -1.
     """
-    R = np.abs(residuals)
-    none = np.all(np.isnan(R), axis=1)
-    votes = np.argmin(np.where(np.isnan(R), np.inf, R), axis=1)
-    votes[none] = -1
-    return votes
+    # modes on the last, contiguous axis: the reduction is several times faster
+    R = np.ascontiguousarray(np.abs(np.moveaxis(residuals, 1, 2)))
+    nan = np.isnan(R)
+    if nan.any():
+        none = np.all(nan, axis=2)
+        R[nan] = np.inf
+        votes = np.argmin(R, axis=2)
+        votes[none] = -1
+        return votes
+    return np.argmin(R, axis=2)
 
 
 def paper_mode_identification(votes: np.ndarray) -> np.ndarray:

@@ -479,7 +479,7 @@ class _Core:
                 f"not hold on the measured outputs"))
 
 
-def _result(bank, t, R, T, alarms, est, core, method, sig=None):
+def _result(bank, t, R, T, alarms, est, core, method, sig=None, votes=None):
     if sig is None:
         sig = sensor_signatures(R, T)
     names = bank.mode_names
@@ -488,19 +488,18 @@ def _result(bank, t, R, T, alarms, est, core, method, sig=None):
         isolated=sorted(core.isolated) if core is not None else first_times(
             t, table2_match(sig, bank.monitored), bank.output_names),
         mode_estimate=[names[i] if i >= 0 else None for i in est],
-        mode_votes=paper_mode_votes(R), mode_names=list(names),
+        mode_votes=paper_mode_votes(R) if votes is None else votes, mode_names=list(names),
         output_names=list(bank.output_names), monitored=bank.monitored.copy(), method=method,
         switches=list(core.switches) if core is not None else _paper_switches(t, est, names),
         discrete_faults=list(core.faults) if core is not None else [])
 
 
 def _paper_switches(t, est, names) -> list:
-    out = []
     known = np.flatnonzero(est >= 0)
-    for k0, k1 in zip(known[:-1], known[1:]):
-        if est[k1] != est[k0]:
-            out.append(Switch(float(t[k1]), float(t[k1]), names[est[k0]], names[est[k1]]))
-    return out
+    ek = est[known]
+    ch = np.flatnonzero(ek[1:] != ek[:-1])      # changes between consecutive decided samples
+    return [Switch(float(t[known[c + 1]]), float(t[known[c + 1]]), names[ek[c]], names[ek[c + 1]])
+            for c in ch]
 
 
 def run_paper(bank, t, dt, w, T, x0, missing=None) -> DiagnosisResult:
@@ -516,8 +515,9 @@ def run_paper(bank, t, dt, w, T, x0, missing=None) -> DiagnosisResult:
     if missing is not None:
         sig |= missing[:, None, :] & bank.monitored[None]
     alarms = sig.any(axis=1)
-    est = paper_mode_identification(paper_mode_votes(R))
-    return _result(bank, t, R, T, alarms, est, None, "paper", sig)
+    votes = paper_mode_votes(R)
+    est = paper_mode_identification(votes)
+    return _result(bank, t, R, T, alarms, est, None, "paper", sig, votes)
 
 
 def run_default(bank, t, dt, w, T, x0, mode0, options, missing=None) -> DiagnosisResult:
