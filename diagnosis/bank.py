@@ -14,7 +14,7 @@ zero-order hold on request) and all observers are stacked into one
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 
 import numpy as np
 

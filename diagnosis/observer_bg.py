@@ -40,7 +40,7 @@ import sympy
 from bondgraph.errors import HybondError
 from bondgraph.model import BondGraph
 
-__all__ = ["observer_bond_graph", "observer_model_text"]
+__all__ = ["observer_bond_graph", "observer_model_text", "ObserverGraphError"]
 
 
 class ObserverGraphError(HybondError):
