@@ -219,6 +219,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-anchor", action="store_true",
                     help="skip the pyBondGraph comparison (benchmarks/setup_anchors.sh)")
     args = ap.parse_args(argv)
+    sys.stdout.reconfigure(line_buffering=True)   # rows appear as they are measured
     sizes = [int(s) for s in args.sizes.split(",")]
     print(f"{'family':9} {'elements':>9} {'bonds':>9} {'wall [s]':>9} {'cpu [s]':>8} "
           f"{'us/bond':>8} {'ratio':>6}  notes")
