@@ -405,29 +405,29 @@ class _Core:
         tau = np.arange(L)
         D = tau[None, :] - tau[:, None]                     # D[s, tau] = tau - s
         valid = D >= 0
+        Dc = np.clip(D, 0, None)
         Dg = D - 1                                          # tau - 1 - l, as D[l, tau] - 1
+        Dgc = np.clip(Dg, 0, None)
+        gmask = Dg[:-1] >= 0
         best = None
         for b in range(self.M):
             ob = bank.index[b]
             if b == a or np.any(ob[ja] < 0):
                 continue
-            cost = prefix[:L].copy()
-            zlast = np.zeros(L)
-            for j in ja:
-                ob_j, oa_j = ob[j], oa[j]
-                g = ww[:-1] @ B.Ga[ob_j].T + ww[1:] @ B.Gb[ob_j].T        # (L-1, n)
-                P = hp[ob_j]                                             # (H+1, n)
-                free = np.where(valid, np.einsum("sdn,sn->sd", P[np.clip(D, 0, None)],
-                                                 Xw[:, oa_j]), 0.0)      # (s, tau)
-                Gm = np.zeros((L, L))
-                if L > 1:
-                    Gm[:-1] = np.where(Dg[:-1] >= 0, np.einsum("ldn,ln->ld",
-                                       P[np.clip(Dg[:-1], 0, None)], g), 0.0)
-                S = np.cumsum(Gm[::-1], axis=0)[::-1]                    # sum over l >= s
-                rb = free + S + (ww @ B.j[ob_j])[None, :]
-                zb2 = np.where(valid, (rb / self.T[b, j]) ** 2, 0.0)
-                cost += zb2.sum(axis=1)
-                zlast = np.maximum(zlast, zb2[:, -1])
+            ob_j, oa_j = ob[ja], oa[ja]
+            # every used output at once: (outputs, s, tau) arrays
+            g = (np.einsum("lq,onq->oln", ww[:-1], B.Ga[ob_j])
+                 + np.einsum("lq,onq->oln", ww[1:], B.Gb[ob_j]))           # (o, L-1, n)
+            P = hp[ob_j]                                                   # (o, H+1, n)
+            free = np.einsum("osdn,osn->osd", P[:, Dc], Xw[:, oa_j].transpose(1, 0, 2))
+            Gm = np.zeros((len(ja), L, L))
+            if L > 1:
+                Gm[:, :-1] = np.einsum("oldn,oln->old", P[:, Dgc[:-1]], g) * gmask[None]
+            S = np.cumsum(Gm[:, ::-1], axis=1)[:, ::-1]                     # sum over l >= s
+            rb = free + S + (ww @ B.j[ob_j].T).T[:, None, :]
+            zb2 = np.where(valid[None], (rb / self.T[b, ja][:, None, None]) ** 2, 0.0)
+            cost = prefix[:L] + zb2.sum(axis=(0, 2))
+            zlast = zb2[:, :, -1].max(axis=0)
             s = int(np.argmin(cost))
             gain = stay - cost[s]
             fast = cost[s] < o.gain * stay and gain > o.evidence
