@@ -293,6 +293,9 @@ def _matrices(rows: list[dict], n: int, p: int) -> tuple[sympy.Matrix, sympy.Mat
     return X, U
 
 
+_TIDY_MAX_OPS = 60
+
+
 def _tidy(M: sympy.Matrix) -> sympy.Matrix:
     """Local simplification of the entries that are not monomials.
 
@@ -302,7 +305,9 @@ def _tidy(M: sympy.Matrix) -> sympy.Matrix:
     model, are left untouched, so the cost stays proportional to the sums.
     """
     for (i, j), v in M.todok().items():
-        if not _is_monomial(v):
+        # Large entries (loop solutions of big resistive networks) are left as
+        # they come: tidying them would cost more than deriving them.
+        if not _is_monomial(v) and sympy.count_ops(v) <= _TIDY_MAX_OPS:
             M[i, j] = sympy.factor_terms(sympy.cancel(v))
     return M
 

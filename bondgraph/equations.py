@@ -626,10 +626,13 @@ def solve_linear(rows: dict, unknowns: list) -> dict:
 
     Notes
     -----
-    ``(I - M) v = R`` is solved by LU over the exact field of rational
-    functions of the symbols involved (``sympy.polys.matrices.DomainMatrix``):
-    no expression swell and no ``simplify``, and singularity is decided
-    exactly rather than by a pivot that happens to print as non-zero.
+    ``(I - M) v = R`` is solved over the exact field of rational functions
+    of the symbols involved (the domain of ``sympy.polys.matrices.
+    DomainMatrix``): no expression swell and no ``simplify``, and
+    singularity is decided exactly rather than by a pivot that happens to
+    print as non-zero. Sparse elimination with diagonal pivots first
+    (:func:`_sparse_solve`); dense LU with pivoting when a diagonal pivot
+    vanishes, which also proves singularity.
     """
     index = {v: i for i, v in enumerate(unknowns)}
     n = len(unknowns)
@@ -648,20 +651,83 @@ def solve_linear(rows: dict, unknowns: list) -> dict:
         for j in [j for j, c in out.items() if c == 0]:
             del out[j]
     aug = DomainMatrix.from_dict_sympy(n, n + max(len(others), 1), entries).to_field()
-    system = aug.extract(range(n), range(n))
-    if not others:
-        return {v: {} for v in unknowns}
-    rhs = aug.extract(range(n), range(n, n + len(others)))
+    K = aug.domain
     try:
-        X = system.lu_solve(rhs)
-    except DMNonInvertibleMatrixError:
-        raise SingularSystem from None
-    K = X.domain
-    sol = X.to_sdm()
+        sol = _sparse_solve({i: dict(r) for i, r in aug.to_sdm().items()}, n, K)
+    except _NoPivot:
+        # A vanishing diagonal pivot: dense LU with row pivoting decides.
+        system = aug.extract(range(n), range(n))
+        rhs = aug.extract(range(n), range(n, aug.shape[1]))
+        try:
+            X = system.lu_solve(rhs)
+        except DMNonInvertibleMatrixError:
+            raise SingularSystem from None
+        sol = {i: {j + n: c for j, c in r.items()} for i, r in X.to_sdm().items()}
     result: dict = {v: {} for v in unknowns}
     for i, r in sol.items():
         v = unknowns[i]
         for j, c in r.items():
-            if c:
-                result[v][others[j]] = K.to_sympy(c)
+            if c and j - n < len(others):
+                result[v][others[j - n]] = K.to_sympy(c)
     return result
+
+
+class _NoPivot(Exception):
+    pass
+
+
+def _sparse_solve(rows: dict[int, dict], n: int, K) -> dict[int, dict]:
+    """Gauss-Jordan on a sparse augmented system over the field ``K``.
+
+    Unknown ``i`` is row ``i`` and column ``i``; columns ``>= n`` are the
+    right-hand sides. Pivots stay on the diagonal, chosen by fewest
+    references (Markowitz-like), which keeps the chain structure of causal
+    loops (each variable read by one or two others) from filling in; a loop
+    through a ladder then costs about what the continued fraction of its
+    result does.
+    """
+    refs: dict[int, set] = {j: set() for j in range(n)}
+    for i, r in rows.items():
+        for j in r:
+            if j < n:
+                refs[j].add(i)
+    pending = set(range(n))
+    order = []
+    while pending:
+        cands = [i for i in pending if rows[i].get(i)]
+        if not cands:
+            raise _NoPivot
+        p = min(cands, key=lambda i: (len(refs[i]), len(rows[i]), i))
+        pending.discard(p)
+        row = rows[p]
+        inv = K.one / row.pop(p)
+        for j in row:
+            row[j] = row[j] * inv
+        refs[p].discard(p)
+        for i in [i for i in refs[p] if i in pending]:
+            ri = rows[i]
+            f = ri.pop(p)
+            for j, v in row.items():
+                new = ri.get(j, K.zero) - f * v
+                if new:
+                    ri[j] = new
+                    if j < n:
+                        refs[j].add(i)
+                else:
+                    ri.pop(j, None)
+                    if j < n:
+                        refs[j].discard(i)
+        order.append(p)
+    sol: dict[int, dict] = {}
+    for p in reversed(order):
+        out = {j: v for j, v in rows[p].items() if j >= n}
+        for j, v in rows[p].items():
+            if j < n:
+                for k, w in sol[j].items():
+                    new = out.get(k, K.zero) - v * w
+                    if new:
+                        out[k] = new
+                    else:
+                        out.pop(k, None)
+        sol[p] = out
+    return sol
