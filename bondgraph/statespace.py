@@ -75,7 +75,8 @@ class StateSpaceModel:
         Raises
         ------
         ValueError
-            If an entry still holds a symbol with no value.
+            If an entry still holds a symbol with no value, or is not finite
+            (a parameter that a law divides by is 0).
         """
         subs = self.parameter_values(values)
         return tuple(_numeric(M, subs) for M in (self.A, self.B, self.C, self.D))  # type: ignore[return-value]
@@ -174,5 +175,10 @@ def _numeric(M: sympy.Matrix, subs: Mapping[sympy.Symbol, float]) -> np.ndarray:
         if val.free_symbols:
             raise ValueError(f"entry ({i}, {j}) = {v} has no value for "
                              f"{', '.join(sorted(map(str, val.free_symbols)))}")
+        if not (val.is_extended_real and val.is_finite):
+            zeros = sorted(str(k) for k in v.free_symbols if subs.get(k) == 0)
+            why = f" ({', '.join(zeros)} = 0)" if zeros else ""
+            raise ValueError(f"entry ({i}, {j}) = {v} is not a finite number with these "
+                             f"parameter values{why}")
         out[i, j] = float(val)
     return out

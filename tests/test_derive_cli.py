@@ -80,3 +80,11 @@ def test_invalid_file_reports_problems(capsys, tmp_path):
     bad.write_text("format: hybond/1\nname: x\nelements:\n  a: {type: Q}\nbonds: []\n")
     code, out, err = run(capsys, bad)
     assert code == 2 and str(bad) in err and "Traceback" not in err
+
+
+def test_numeric_failure_is_reported_not_raised(capsys):
+    path = FIXTURES / "zero_capacitance.yaml"
+    for fmt in ("text", "json"):
+        code, out, err = run(capsys, path, "--numeric", "--format", fmt)
+        assert code == 2 and not out and "Traceback" not in err
+        assert "(C = 0)" in err and "hint:" in err

@@ -88,3 +88,11 @@ def test_transfer_function_is_cancelled():
     G = ss.transfer_function(s)[0, 0]
     num, den = sympy.fraction(G)
     assert sympy.expand(num) == 1 and sympy.expand(den - (L * s + R)) == 0
+
+
+def test_non_finite_entry_names_the_zero_parameter():
+    ss = bondgraph.derive_state_space(bondgraph.load(FIXTURES / "zero_capacitance.yaml"))
+    assert ss.A[0, 0] == -1 / (symbol("C") * symbol("R"))     # symbolic form is fine
+    with pytest.raises(ValueError, match=r"not a finite number .*\(C = 0\)"):
+        ss.to_numpy()
+    assert ss.to_numpy({"C": 2})[0][0, 0] == pytest.approx(-0.5)

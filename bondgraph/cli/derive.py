@@ -53,13 +53,23 @@ def run(args: argparse.Namespace) -> int:
     results = [derive_state_space(model, m, states=args.states,
                                   expand_parameters=args.expand_parameters,
                                   descriptor=args.descriptor) for m in modes]
-    if args.format == "json":
-        dump_json({"model": model.name, "file": args.file,
-                   "modes": [to_json(ss) for ss in results]})
-    elif args.format == "latex":
-        print("\n\n".join(_latex(ss, args.numeric) for ss in results))
+    try:
+        if args.format == "json":
+            text = None
+            data = {"model": model.name, "file": args.file,
+                    "modes": [to_json(ss) for ss in results]}
+        elif args.format == "latex":
+            text = "\n\n".join(_latex(ss, args.numeric) for ss in results)
+        else:
+            text = "\n\n".join(_text(ss, args.numeric) for ss in results)
+    except ValueError as exc:   # numeric evaluation: a zero divisor, say
+        print(f"{args.file}: cannot evaluate the matrices numerically: {exc} (hint: give the "
+              f"parameter a non-zero value, or drop --numeric)", file=sys.stderr)
+        return EXIT_INVALID
+    if text is None:
+        dump_json(data)
     else:
-        print("\n\n".join(_text(ss, args.numeric) for ss in results))
+        print(text)
     return EXIT_OK
 
 
