@@ -29,7 +29,8 @@ A size whose process needs more than the timeout in CPU seconds (imports and
 check included; wall clock is only a backstop at 4 times that, since on a
 shared machine wall time would skip sizes an anchor can do) is reported as
 "> 120 s (skipped)" and the tool's larger sizes are not tried.  Results under
-2 s are repeated (best of ``--repeat``, each in a new process).  Both wall
+2 s are repeated (best of ``--repeat``, each in a new process; under 0.1 s at
+least 5 runs).  Children run with one BLAS/OpenMP thread.  Both wall
 and process CPU time of the timed region are reported; the CPU table is the
 one to trust when the load average is above the core count.
 """
@@ -55,6 +56,8 @@ HERE = Path(__file__).resolve().parent
 ANCHOR_ROOT = HERE / ".anchors"
 SIZES = (10, 40, 80, 1000)
 QUICK = 2.0  # seconds: below this a measurement is repeated, best kept
+TINY = 0.1  # seconds: below this, at least TINY_REPEAT runs (load spikes dominate)
+TINY_REPEAT = 5
 WALL_FACTOR = 4  # wall-clock backstop = this many times the CPU-time limit
 
 
@@ -113,6 +116,10 @@ def _child_env(extra: dict) -> dict:
     # shadow the PyPI package of the same name inside an anchor's venv.
     env.pop("PYTHONPATH", None)
     env.setdefault("MPLBACKEND", "Agg")
+    # One core per tool: the targets are per core, and BLAS threads spinning on
+    # a shared 2-core machine only add noise (process time counts all threads).
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        env.setdefault(var, "1")
     env.update(extra)
     return env
 
@@ -155,7 +162,9 @@ def _run_child(cmd: list[str], env: dict, timeout: float) -> tuple[str, dict | N
 def _measure(tool: str, n: int, cmd: list[str], env: dict, timeout: float,
              repeat: int) -> Measurement:
     best = best_cpu = None
-    for _ in range(max(1, repeat)):
+    runs = 0
+    while runs < max(1, repeat) or (best is not None and best < TINY and runs < TINY_REPEAT):
+        runs += 1
         status, data, detail = _run_child(cmd, env, timeout)
         if status != "ok":
             if best is None:
