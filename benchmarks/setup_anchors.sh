@@ -38,6 +38,12 @@ pipq() {  # quiet pip install; drop the noise about unused local index locations
 }
 
 status=0
+for arg in "$@"; do
+  case " bondgraphtools bondgraph pybondgraph " in
+    *" $arg "*) ;;
+    *) echo "unknown anchor '$arg' (known: bondgraphtools bondgraph pybondgraph)" >&2; exit 2 ;;
+  esac
+done
 for spec in "${ANCHORS[@]}"; do
   IFS='|' read -r name py req mod <<<"$spec"
   if [ $# -gt 0 ] && ! want "$name" "$@"; then continue; fi
