@@ -70,16 +70,37 @@ class StateSpaceModel:
 
     def to_numpy(self, values: Mapping[str, float] | None = None
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(A, B, C, D)`` as float arrays, parameters from the model or ``values``.
+        """``(A, B, C, D)`` of ``x' = A x + B u`` as float arrays.
+
+        Parameters come from the model, ``values`` (name -> number)
+        overriding them. For a descriptor model (``E`` set) the explicit
+        ``E^-1 A, E^-1 B`` are returned, so the result is always an ODE; use
+        :meth:`descriptor_numpy` for ``E`` itself.
 
         Raises
         ------
         ValueError
             If an entry still holds a symbol with no value, or is not finite
-            (a parameter that a law divides by is 0).
+            (a parameter that a law divides by is 0), or ``E`` is singular.
         """
         subs = self.parameter_values(values)
-        return tuple(_numeric(M, subs) for M in (self.A, self.B, self.C, self.D))  # type: ignore[return-value]
+        A, B, C, D = (_numeric(M, subs) for M in (self.A, self.B, self.C, self.D))
+        if self.E is not None:
+            E = _numeric(self.E, subs)
+            try:
+                A, B = np.linalg.solve(E, A), np.linalg.solve(E, B)
+            except np.linalg.LinAlgError:
+                raise ValueError("the descriptor matrix E is singular with these parameter "
+                                 "values") from None
+        return A, B, C, D
+
+    def descriptor_numpy(self, values: Mapping[str, float] | None = None
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(E, A, B, C, D)`` of ``E x' = A x + B u`` as stored (``E = I`` when not set)."""
+        subs = self.parameter_values(values)
+        n = self.A.shape[0]
+        E = _numeric(self.E, subs) if self.E is not None else np.eye(n)
+        return (E, *(_numeric(M, subs) for M in (self.A, self.B, self.C, self.D)))
 
     def to_control(self, values: Mapping[str, float] | None = None):
         """A :class:`control.StateSpace` with named states, inputs and outputs."""
@@ -145,9 +166,12 @@ class StateSpaceModel:
         """LaTeX of the four matrices with state/input/output vectors."""
         vec = lambda names: sympy.latex(sympy.Matrix([sympy.Symbol(n) for n in names]))  # noqa: E731
         lines = [rf"x = {vec(self.states)},\quad u = {vec(self.inputs)},\quad y = {vec(self.outputs)}"]
-        for name in ("A", "B", "C", "D"):
+        for name in self._matrix_names():
             lines.append(rf"{name} = {sympy.latex(getattr(self, name))}")
         return "\n".join(lines)
+
+    def _matrix_names(self) -> tuple[str, ...]:
+        return ("E", "A", "B", "C", "D") if self.E is not None else ("A", "B", "C", "D")
 
     def __str__(self) -> str:
         out = [f"state space of {self.model_name or 'model'}, mode {self.mode} "
@@ -155,7 +179,9 @@ class StateSpaceModel:
                f"  x = [{', '.join(self.states)}]",
                f"  u = [{', '.join(self.inputs)}]",
                f"  y = [{', '.join(self.outputs)}]"]
-        for name in ("A", "B", "C", "D"):
+        if self.E is not None:
+            out.append("  descriptor form: E x' = A x + B u")
+        for name in self._matrix_names():
             M = getattr(self, name)
             out.append(f"  {name} ({M.shape[0]}x{M.shape[1]}):")
             for r in range(M.shape[0]):

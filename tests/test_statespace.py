@@ -96,3 +96,19 @@ def test_non_finite_entry_names_the_zero_parameter():
     with pytest.raises(ValueError, match=r"not a finite number .*\(C = 0\)"):
         ss.to_numpy()
     assert ss.to_numpy({"C": 2})[0][0, 0] == pytest.approx(-0.5)
+
+
+def test_descriptor_model_numeric_forms():
+    model = bondgraph.load(FIXTURES / "parallel_capacitors.yaml")
+    d = bondgraph.derive_state_space(model, descriptor=True)
+    e = bondgraph.derive_state_space(model)
+    # to_numpy is always the explicit ODE; descriptor_numpy keeps E.
+    for got, want in zip(d.to_numpy(), e.to_numpy()):
+        np.testing.assert_allclose(got, want)
+    E, A, B, C, D = d.descriptor_numpy()
+    np.testing.assert_allclose(E, [[4.0]])          # 1 + C2/C1 with C2 = 3 C1
+    np.testing.assert_allclose(np.linalg.solve(E, A), e.to_numpy()[0])
+    assert "descriptor form: E x' = A x + B u" in str(d) and d.latex().startswith("x = ")
+    assert "E = " in d.latex()
+    E0 = e.descriptor_numpy()[0]
+    np.testing.assert_allclose(E0, np.eye(1))

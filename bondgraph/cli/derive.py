@@ -75,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
 
 def to_json(ss: StateSpaceModel) -> dict[str, Any]:
     """Names, numeric matrices (file values) and symbolic entries of one mode."""
-    A, B, C, D = ss.to_numpy()
+    mats = _numeric_matrices(ss)
+    A, B, C, D = (mats[k] for k in "ABCD")
     out: dict[str, Any] = {
         "mode": ss.mode, "state_kind": ss.state_kind, "states": ss.states,
         "state_elements": ss.state_elements, "derivative_elements": ss.derivative_elements,
@@ -84,27 +85,26 @@ def to_json(ss: StateSpaceModel) -> dict[str, Any]:
         "symbolic": {name: _strings(getattr(ss, name)) for name in ("A", "B", "C", "D")},
     }
     if ss.E is not None:
-        out["E"] = _numeric(ss.E, ss).tolist()
+        out["E"] = mats["E"].tolist()
         out["symbolic"]["E"] = _strings(ss.E)
     return out
+
+
+def _numeric_matrices(ss: StateSpaceModel) -> dict[str, np.ndarray]:
+    """Numeric matrices as derived: with E (descriptor form) when it is set."""
+    if ss.E is not None:
+        return dict(zip("EABCD", ss.descriptor_numpy()))
+    return dict(zip("ABCD", ss.to_numpy()))
 
 
 def _strings(M: sympy.Matrix) -> list[list[str]]:
     return [[str(M[i, j]) for j in range(M.shape[1])] for i in range(M.shape[0])]
 
 
-def _numeric(M: sympy.Matrix, ss: StateSpaceModel) -> np.ndarray:
-    from ..statespace import _numeric as numeric
-
-    return numeric(M, ss.parameter_values())
-
-
 def _text(ss: StateSpaceModel, numeric: bool) -> str:
     if not numeric:
         return str(ss)
-    mats = dict(zip("ABCD", ss.to_numpy()))
-    if ss.E is not None:
-        mats["E"] = _numeric(ss.E, ss)
+    mats = _numeric_matrices(ss)
     out = [f"state space of {ss.model_name or 'model'}, mode {ss.mode} "
            f"({ss.state_kind} states, numeric)",
            f"  x = [{', '.join(ss.states)}]", f"  u = [{', '.join(ss.inputs)}]",
@@ -120,7 +120,7 @@ def _latex(ss: StateSpaceModel, numeric: bool) -> str:
     head = f"% {ss.model_name}, mode {ss.mode} ({ss.state_kind} states)"
     if not numeric:
         return head + "\n" + ss.latex()
-    mats = dict(zip("ABCD", ss.to_numpy()))
+    mats = _numeric_matrices(ss)
     lines = [head]
     for name, M in mats.items():
         lines.append(f"{name} = " + sympy.latex(sympy.Matrix(M.tolist()).evalf(6)))
