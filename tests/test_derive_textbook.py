@@ -255,3 +255,26 @@ bonds:
     K, C, R = sym("K C R")
     assert ss.inputs == ["r"]
     assert same(ss.A, [[-K / C - 1 / (R * C)]]) and same(ss.B, [[K]])
+
+
+def test_expand_parameters_follows_chains():
+    text = """\
+format: hybond/1
+name: chain
+parameters:
+  Rc: {value: Rb + Ra}
+  Rb: {value: 3*Ra}
+  Ra: {value: 2}
+  L:  {value: 1}
+elements:
+  U: {type: Se, value: 1}
+  j: {type: "1"}
+  R: {type: R, value: Rc}
+  L: {type: I, value: L}
+bonds: [U -> j, j -> R, j -> L]
+"""
+    model = bondgraph.loads(text)
+    Ra, Rc, L = sym("Ra Rc L")
+    assert bondgraph.derive_state_space(model).A[0, 0] == -Rc / L
+    assert bondgraph.derive_state_space(model, expand_parameters=True).A[0, 0] == -4 * Ra / L
+    assert bondgraph.derive_state_space(model).to_numpy()[0][0, 0] == pytest.approx(-8.0)
