@@ -278,3 +278,14 @@ bonds: [U -> j, j -> R, j -> L]
     assert bondgraph.derive_state_space(model).A[0, 0] == -Rc / L
     assert bondgraph.derive_state_space(model, expand_parameters=True).A[0, 0] == -4 * Ra / L
     assert bondgraph.derive_state_space(model).to_numpy()[0][0, 0] == pytest.approx(-8.0)
+
+
+def test_two_tanks_valve_adjacent_switched_junctions():
+    model = load("two_tanks_valve")
+    C1, C2, Rv, Ro = sym("C1 C2 Rv Ro")
+    op = bondgraph.derive_state_space(model, "open", states="coenergy")
+    e1, e2 = op.state_symbols
+    (Q,) = op.input_symbols
+    assert same(rhs(op), [(Q - (e1 - e2) / Rv) / C1, ((e1 - e2) / Rv - e2 / Ro) / C2])
+    cl = bondgraph.derive_state_space(model, "closed", states="coenergy")
+    assert same(rhs(cl), [Q / C1, -e2 / (Ro * C2)])
