@@ -142,6 +142,9 @@ def _nanmin(z: np.ndarray, axis: int) -> np.ndarray:
 class _Core:
     """Decision state of the default method, shared by offline and streaming runs."""
 
+    #: Use the straightforward switch test (:meth:`_hypothesis_rerun`); tests only.
+    reference = False
+
     def __init__(self, bank, dt, T, opts: Options, mode0):
         self.bank, self.T, self.opts = bank, T, opts
         self.blocks = bank.blocks(dt)
@@ -171,6 +174,9 @@ class _Core:
         self.isolated: list = []
         self.switches: list = []
         self.faults: list = []
+        self._lag_cache: dict = {}
+        #: ``rows(k0, k1)``: raw residuals of samples ``k0 .. k1 - 1`` (offline runs)
+        self.rows = None
 
     # -- guards ---------------------------------------------------------
     def guard_rows(self, Y: np.ndarray) -> np.ndarray:
@@ -244,6 +250,10 @@ class _Core:
                     cand.append(int(np.flatnonzero(lift)[0]))
             if self.P:
                 trig |= ((ks - self.last_reset) % self.P == self.P - 1)
+            if trig.any() and self.rows is not None:
+                prior = (((eruns >= GUARD_HOLD) & fa & ~self.veto[None]).any(axis=1)
+                         if self.n_tr else np.zeros(L, dtype=bool))
+                trig &= self._may_switch(ks, healthy, prior)
             if trig.any():
                 cand.append(int(np.flatnonzero(trig)[0]))
         from_a = self._from_a()
@@ -266,6 +276,37 @@ class _Core:
                 self.runs = runs[e - 1].copy()
                 self.eruns = _runlength(clear[:e, 2 * self.n_tr:], self.eruns)[e - 1].copy()
         return None if e == L else e
+
+    def _may_switch(self, ks: np.ndarray, healthy: np.ndarray, prior: np.ndarray) -> np.ndarray:
+        """Rows ``ks`` where the switch test could accept a switch (a necessary condition).
+
+        The test returns None without a switch during the dwell (fewer than
+        ``H // 2`` samples since the last reset) and, unless the automaton's
+        prior holds (``prior``), whenever the cost of staying in ``a`` over
+        the window is at most ``min(evidence, strong_evidence)``: every
+        cost is >= 0, so no hypothesis can lower it by more. That cost is a
+        windowed sum of squared normalised residuals, here one cumulative sum
+        over the rows (``self.rows(k0, k1)``: raw residuals ``(k1 - k0, N_o)``),
+        with a margin for the rounding of the cumulative sum. Skipping those
+        rows changes no decision; it removes most tests on a quiet record
+        (the guard of a slowly rising level nearly holds for a long time).
+        """
+        o, H = self.opts, self.H
+        start = np.maximum(ks - H, self.last_reset)
+        ok = (ks - start) >= H // 2
+        bound = min(o.evidence, o.strong_evidence)
+        oa = self.bank.index[self.a]
+        use = healthy & (oa >= 0)
+        if bound < 0:
+            return ok
+        if not use.any():
+            return np.zeros(ks.size, dtype=bool)
+        ja = np.flatnonzero(use)
+        lo = int(start[0])
+        rr = self.rows(lo, int(ks[-1]) + 1)[:, oa[ja]] / self.T[self.a, ja]
+        c = np.concatenate([[0.0], np.cumsum(np.einsum("lj,lj->l", rr, rr))])
+        stay = c[ks - lo + 1] - c[start - lo]
+        return ok & ((stay > bound - 1e-9 * (1.0 + c[-1])) | prior)
 
     def _consistent(self, z: np.ndarray, healthy: np.ndarray) -> np.ndarray:
         """Rows where exactly one mode explains every healthy output within ``trigger``."""
@@ -375,6 +416,112 @@ class _Core:
     def _hypothesis(self, k, t, healthy, window, guard_now=()):
         """Test "switched to b at s" for every other mode b and sample s of the window.
 
+        Returns the new observer states at ``k`` when a switch is accepted, else None.
+
+        Notes
+        -----
+        The bank is LTI over the window (no reset inside it), so observer
+        ``b`` restarted at ``s`` from ``a``'s state ``X_a[s]`` differs from
+        the running observer ``b`` only by the free response of the state
+        difference: ``xb_s[tau] = X_b[tau] + Phi_b^(tau-s) (X_a[s] - X_b[s])``
+        and ``r_b[s, tau] = r_b[tau] + h_b Phi_b^(tau-s) (X_a[s] - X_b[s])``
+        for ``tau >= s``. With the cached powers ``h Phi^d`` this is one
+        ``(L, n) x (n, L)`` product per observer and a gather; the input
+        convolution of :meth:`_hypothesis_rerun` (same numbers up to
+        rounding) is not needed.
+        """
+        if self.reference:
+            return self._hypothesis_rerun(k, t, healthy, window, guard_now)
+        o, bank, B = self.opts, self.bank, self.blocks
+        a = self.a
+        k0 = max(k - self.H, self.last_reset)
+        if k - k0 < self.H // 2:
+            return None
+        oa = bank.index[a]
+        use = healthy & (oa >= 0)
+        if not use.any():
+            return None
+        Xw, ww = window(k0, k)
+        L = k - k0 + 1
+        ja = np.flatnonzero(use)
+        oa_j = oa[ja]
+        R = np.einsum("lon,on->lo", Xw, B.h) + ww @ B.j.T                # (L, N_o)
+        za2 = ((R[:, oa_j] / self.T[a, ja]) ** 2).sum(axis=1)
+        stay = za2.sum()
+        prefix = np.concatenate([[0.0], np.cumsum(za2)])
+        hp = self._hp()
+        Dc, valid, ar = self._lags(L)
+        best = None
+        for b in range(self.M):
+            ob = bank.index[b]
+            if b == a or np.any(ob[ja] < 0):
+                continue
+            ob_j = ob[ja]
+            delta = (Xw[:, oa_j] - Xw[:, ob_j]).transpose(1, 2, 0)         # (o, n, s)
+            Q = np.matmul(hp[ob_j, :L], delta)                            # (o, d, s)
+            rb = R[:, ob_j].T[:, None, :] + Q[:, Dc, ar]                   # (o, s, tau)
+            zb2 = (rb / self.T[b, ja][:, None, None]) ** 2
+            zb2 *= valid
+            cost = prefix[:L] + zb2.sum(axis=(0, 2))
+            s = int(np.argmin(cost))
+            gain = stay - cost[s]
+            fast = cost[s] < o.gain * stay and gain > o.evidence
+            prior = b in guard_now and gain > -o.evidence
+            strong = fast or gain > o.strong_evidence
+            if (strong or prior) and zb2[:, s, -1].max() <= 1.0:
+                if best is None or cost[s] < best[0]:
+                    best = (cost[s], b, s, not strong)
+        if best is None:
+            return None
+        _, b, s, _ = best
+        X = Xw[-1].copy()
+        sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
+        obs = bank.index[b, sel]
+        X[obs] += np.einsum("onm,om->on", self._powers()[obs, L - 1 - s],
+                            Xw[s, oa[sel]] - Xw[s, obs])
+        return self._accept(best, X, k, k0, t, ww)
+
+    def _lags(self, L: int):
+        """``(tau - s)`` clipped at 0, the mask ``tau >= s`` and the column of ``s``, (L, L)."""
+        c = self._lag_cache.get(L)
+        if c is None:
+            tau = np.arange(L)
+            D = tau[None, :] - tau[:, None]
+            c = self._lag_cache[L] = (np.clip(D, 0, None), (D >= 0).astype(float),
+                                      np.broadcast_to(tau[:, None], (L, L)))
+        return c
+
+    def _powers(self) -> np.ndarray:
+        """``Phi_o^d`` for every observer and ``d = 0 .. H`` (cached)."""
+        if getattr(self, "_pw_cache", None) is None:
+            B = self.blocks
+            out = np.empty((B.n_blocks, self.H + 1, B.n, B.n))
+            out[:, 0] = np.eye(B.n)
+            for d in range(1, self.H + 1):
+                out[:, d] = np.matmul(B.Phi, out[:, d - 1])
+            self._pw_cache = out
+        return self._pw_cache
+
+    def _accept(self, best, X, k, k0, t, ww) -> np.ndarray:
+        """Take the switch ``best = (cost, b, s, by_prior)`` with states ``X`` at ``k``."""
+        bank, a = self.bank, self.a
+        _, b, s, by_prior = best
+        revert = self.guards is not None and self.prior_edge == (b, a)
+        if revert:
+            # undoing our own premature switch: veto, and no discrete fault
+            self.veto[self.guards.allowed(b, a)] = True
+        self.prior_edge = (a, b) if by_prior else None
+        X = self._reset_others(X, b)
+        self.switches.append(Switch(float(t[k]), float(t[k0 + s]), bank.mode_names[a],
+                                    bank.mode_names[b]))
+        if self.guards is not None and not revert:
+            self._check_automaton(a, b, k, t, ww)
+        self._enter(b, k)
+        return X
+
+    def _hypothesis_rerun(self, k, t, healthy, window, guard_now=()):
+        """Reference of :meth:`_hypothesis`: the observers of ``b`` rerun from ``a``'s state.
+
         Notes
         -----
         With ``g[l] = Ga w[l] + Gb w[l+1]``, observer ``b`` restarted at ``s``
@@ -440,12 +587,7 @@ class _Core:
                     best = (cost[s], b, s, not strong)
         if best is None:
             return None
-        _, b, s, by_prior = best
-        revert = self.guards is not None and self.prior_edge == (b, a)
-        if revert:
-            # undoing our own premature switch: veto, and no discrete fault
-            self.veto[self.guards.allowed(b, a)] = True
-        self.prior_edge = (a, b) if by_prior else None
+        _, b, s, _ = best
         X = Xw[-1].copy()
         sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
         obs = bank.index[b, sel]
@@ -454,13 +596,7 @@ class _Core:
             C = (np.einsum("onm,om->on", B.Phi[obs], C) + B.Ga[obs] @ ww[tau_ - 1]
                  + B.Gb[obs] @ ww[tau_])
         X[obs] = C
-        X = self._reset_others(X, b)
-        self.switches.append(Switch(float(t[k]), float(t[k0 + s]), bank.mode_names[a],
-                                    bank.mode_names[b]))
-        if self.guards is not None and not revert:
-            self._check_automaton(a, b, k, t, ww)
-        self._enter(b, k)
-        return X
+        return self._accept(best, X, k, k0, t, ww)
 
     def _check_automaton(self, a, b, k, t, ww):
         names = self.bank.mode_names
@@ -527,6 +663,7 @@ def run_default(bank, t, dt, w, T, x0, mode0, options, missing=None) -> Diagnosi
     N = t.size
     No = len(bank.pairs)
     r_all = np.empty((N, No))
+    core.rows = lambda k0, k1: r_all[k0:k1]
     alarms = np.zeros((N, bank.n_outputs), dtype=bool)
     est = np.full(N, -1, dtype=int)
     clear = core.guard_rows(w[:, bank.n_inputs:])
