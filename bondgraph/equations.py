@@ -31,11 +31,18 @@ Notes
 The variables and their dependencies form a directed graph (networkx);
 its condensation is walked in topological order. A strongly connected
 component of more than one variable is an algebraic loop (through R
-elements) or a signal loop (through modulated sources): it is solved alone,
-by sparse Gaussian elimination on the combinations of the loop variables,
-falling back to ``sympy.Matrix.LUsolve`` when a pivot vanishes. The cost is
-linear in the size of the graph outside loops, which is what makes large
-models fast: no global ``sympy.solve`` and no large expressions are built.
+elements) or a signal loop (through modulated sources): it is solved alone
+(:func:`solve_linear`), exactly, over the field of rational functions of the
+parameters, by sparse elimination, with dense LU when a diagonal pivot
+vanishes. The cost is linear in the size of the graph outside loops, which
+is what makes large models fast: no global ``sympy.solve``, no large
+expressions, and no reliance on sympy's cache (each coefficient is built
+once; signs are applied as ``-v``, far cheaper in sympy than ``(-1) * v``).
+
+References
+----------
+.. [1] D. Karnopp, D. Margolis, R. Rosenberg, *System Dynamics*, 5th ed.,
+   Wiley, 2012, ch. 5 (causal equation formulation).
 """
 from __future__ import annotations
 
