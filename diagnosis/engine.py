@@ -623,7 +623,7 @@ def _result(bank, t, R, T, alarms, est, core, method, sig=None, votes=None):
         t=t, residuals=R, thresholds=T, signatures=sig, alarms=alarms,
         isolated=sorted(core.isolated) if core is not None else first_times(
             t, table2_match(sig, bank.monitored), bank.output_names),
-        mode_estimate=[names[i] if i >= 0 else None for i in est],
+        mode_estimate=np.array(list(names) + [None], dtype=object)[est].tolist(),
         mode_votes=paper_mode_votes(R) if votes is None else votes, mode_names=list(names),
         output_names=list(bank.output_names), monitored=bank.monitored.copy(), method=method,
         switches=list(core.switches) if core is not None else _paper_switches(t, est, names),
@@ -684,18 +684,19 @@ def run_default(bank, t, dt, w, T, x0, mode0, options, missing=None) -> Diagnosi
     while k < N:
         # short chunks right after a reset (decisions cluster around switches),
         # doubling up to CHUNK while nothing happens
-        e_chunk = min(N, k + min(CHUNK, 512 << seg))
+        e_chunk = min(N, k + min(CHUNK, 1024 << seg))
         seg += 1
         X = starts[k]
-        r, x_last = B.run(X, w[k:e_chunk])
+        r, x_last, xs = B.run(X, w[k:e_chunk], return_states=True)
         r_all[k:e_chunk] = r
+        cache.update(start=k, end=e_chunk, X=xs)
         z = bank.to_grid(r) / T[None]
         if missing is not None:
             # a missing sample is explained by no mode
             z[missing[k:e_chunk][:, None, :] & bank.monitored[None]] = np.inf
         s, L = 0, e_chunk - k
         nxt = e_chunk
-        h = 64
+        h = 1024
         while s < L:
             # look ahead over a horizon that doubles while nothing happens, so
             # that a burst of decisions does not rescan the whole chunk each time
@@ -706,7 +707,7 @@ def run_default(bank, t, dt, w, T, x0, mode0, options, missing=None) -> Diagnosi
                 s = e_h
                 h *= 2
                 continue
-            h = 64
+            h = 1024
             s += e
             kk = k + s
             alarms[kk], est[kk], new = core.decide(kk, t, z[s], clear[kk], window)
@@ -723,6 +724,10 @@ def run_default(bank, t, dt, w, T, x0, mode0, options, missing=None) -> Diagnosi
             pass
         if nxt == e_chunk and e_chunk < N:
             starts[e_chunk] = B.step(x_last, w[e_chunk - 1], w[e_chunk])
+        # a window reaches back H samples at most: older segment starts are dead
+        old = [sk for sk in starts if sk <= nxt - core.H]
+        for sk in old[:-1]:
+            del starts[sk]
         k = nxt
     R = bank.to_grid(r_all)
     sig = sensor_signatures(R, T)
