@@ -9,15 +9,15 @@ Mechatronic Systems", JESA 54(5), 2021: one Luenberger observer per mode and
 output, residuals, sensor signatures (Table 2) and active-mode
 identification, plus hybond's default decision method (see
 :mod:`diagnosis.engine` and ``docs/diagnosis.md``).
+
+The names below are imported on first use (PEP 562): ``import diagnosis``
+and the ``hybond`` command line (whose ``diagnose`` plugin lives in
+:mod:`diagnosis.cli`) do not pay for scipy and python-control until a bank
+is built.
 """
 from __future__ import annotations
 
-from .bank import BankError, ObserverBank
-from .engine import Options, Stream
-from .observers import PolePlacementError, UnobservableError, is_observable, observer_gain
-from .observer_bg import observer_model_text
-from .result import DiagnosisResult, DiscreteFault, Switch
-from .thresholds import ThresholdError, as_thresholds, thresholds_from_data
+import importlib
 
 __all__ = [
     "ObserverBank", "DiagnosisResult", "Switch", "DiscreteFault", "Options", "Stream",
@@ -26,5 +26,26 @@ __all__ = [
     "ThresholdError",
 ]
 
+_WHERE = {
+    "ObserverBank": "bank", "BankError": "bank",
+    "Options": "engine", "Stream": "engine",
+    "PolePlacementError": "observers", "UnobservableError": "observers",
+    "is_observable": "observers", "observer_gain": "observers",
+    "observer_model_text": "observer_bg", "observer_bond_graph": "observer_bg",
+    "DiagnosisResult": "result", "DiscreteFault": "result", "Switch": "result",
+    "ThresholdError": "thresholds", "as_thresholds": "thresholds",
+    "thresholds_from_data": "thresholds",
+}
 
-from .observer_bg import observer_bond_graph  # noqa: E402
+
+def __getattr__(name: str):
+    where = _WHERE.get(name)
+    if where is None:
+        raise AttributeError(f"module 'diagnosis' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{where}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
