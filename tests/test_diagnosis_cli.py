@@ -29,17 +29,36 @@ def test_diagnose_bias_report(tmp_path, capsys):
     assert d["mode_accuracy"] >= 0.99 and d["thresholds_source"] == "given"
 
 
+def _without_diagnosis(src, tmp_path):
+    """A copy of a bundled scenario without its ``diagnosis:`` section."""
+    text = open(src).read().split("\ndiagnosis:")[0] + "\n"
+    text = text.replace("model: ../dc_motor_pump_tank.yaml", f"model: {os.path.abspath(MODEL)}")
+    out = tmp_path / os.path.basename(src)
+    out.write_text(text)
+    return str(out)
+
+
+def test_bundled_paper_scenarios_carry_the_paper_settings(capsys):
+    # hybond diagnose reproduces the paper without flags: Eq. (23) poles, Table 4
+    code = main(["diagnose", os.path.join(SCEN, "paper_bias_y1.yaml"), "--json"])
+    d = json.loads(capsys.readouterr().out)
+    assert code == 0 and d["thresholds_source"] == "given"
+    assert d["poles"] == ["(-70+1j)", "(-70-1j)", "(-70+0j)"]
+    assert [x["output"] for x in d["isolated"]] == ["i"]
+    assert d["isolated"][0]["time"] == pytest.approx(4.002, abs=1e-9)
+    assert d["mode_accuracy"] == pytest.approx(0.9963, abs=5e-5)
+
+
 def test_diagnose_learns_thresholds_json(tmp_path, capsys):
-    code = main(["diagnose", os.path.join(SCEN, "paper_fault_free.yaml"), "--json",
-                 "--poles=-70+1j,-70-1j,-70", "--check"])
+    scen = _without_diagnosis(os.path.join(SCEN, "paper_fault_free.yaml"), tmp_path)
+    code = main(["diagnose", scen, "--json", "--poles=-70+1j,-70-1j,-70", "--check"])
     d = json.loads(capsys.readouterr().out)
     assert code == 0
     assert d["method"] == "default" and d["thresholds_source"] == "learnt from a fault-free run"
     assert d["isolated"] == [] and d["mode_accuracy"] >= 0.99
     # the paper's rules with the same tight thresholds blame the level sensor
     # right after a switch (both level observers leave their bands at once)
-    main(["diagnose", os.path.join(SCEN, "paper_fault_free.yaml"), "--json",
-          "--poles=-70+1j,-70-1j,-70", "--method", "paper"])
+    main(["diagnose", scen, "--json", "--poles=-70+1j,-70-1j,-70", "--method", "paper"])
     d = json.loads(capsys.readouterr().out)
     assert d["isolated"] and d["isolated"][0]["output"] == "l"
 

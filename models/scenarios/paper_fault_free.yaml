@@ -6,3 +6,6 @@ model: ../dc_motor_pump_tank.yaml
 t_end: 10          # s, as in the paper's Figures 12-17
 dt: 1.0e-3         # s
 mode0: closed      # valve closed, system at rest (x0 = 0)
+diagnosis:                 # read by the diagnosis package (hybond diagnose)
+  poles: ["-70+1j", "-70-1j", -70]              # Eq. (23), every observer
+  thresholds: {i: 0.03, omega: 0.1, l: 0.03}    # Table 4 (T_1j, T_2j)

@@ -8,3 +8,6 @@ dt: 1.0e-3         # s
 mode0: closed      # valve closed, system at rest (x0 = 0)
 faults:
   - {kind: gain, output: omega, start: 2.0, end: 6.0, factor: 0.8}
+diagnosis:                 # read by the diagnosis package (hybond diagnose)
+  poles: ["-70+1j", "-70-1j", -70]              # Eq. (23), every observer
+  thresholds: {i: 0.03, omega: 0.1, l: 0.03}    # Table 4 (T_1j, T_2j)

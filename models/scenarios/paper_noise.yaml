@@ -8,3 +8,9 @@ dt: 1.0e-3         # s
 mode0: closed      # valve closed, system at rest (x0 = 0)
 noise: {i: 0.05, omega: 0.5, l: 0.005}                   # standard deviations, output units
 seed: 2021
+diagnosis:                 # read by the diagnosis package (hybond diagnose)
+  poles: ["-70+1j", "-70-1j", -70]              # Eq. (23), every observer
+  # no thresholds: sigma_i = 0.05 A is above T11 = 0.03 of Table 4, which
+  # would raise alarms on noise alone; hybond diagnose learns them instead
+  # from a fault-free run with the same noise (another seed)
+  learn: {factor: 1.5, rule: max}

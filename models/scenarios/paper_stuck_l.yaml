@@ -8,3 +8,6 @@ dt: 1.0e-3         # s
 mode0: closed      # valve closed, system at rest (x0 = 0)
 faults:
   - {kind: stuck, output: l, start: 5.0}                 # add 'value: 1.0' to freeze at a given value
+diagnosis:                 # read by the diagnosis package (hybond diagnose)
+  poles: ["-70+1j", "-70-1j", -70]              # Eq. (23), every observer
+  thresholds: {i: 0.03, omega: 0.1, l: 0.03}    # Table 4 (T_1j, T_2j)
