@@ -54,6 +54,7 @@ per-sample code as the streaming evaluation runs.
 """
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -175,6 +176,9 @@ class _Core:
         self.switches: list = []
         self.faults: list = []
         self._lag_cache: dict = {}
+        self._from_cache: dict = {}
+        self._unmonitored = ~bank.monitored
+        self._all_monitored = bool(bank.monitored.all())
         #: ``rows(k0, k1)``: raw residuals of samples ``k0 .. k1 - 1`` (offline runs)
         self.rows = None
 
@@ -187,11 +191,21 @@ class _Core:
         g = self.guards
         return np.column_stack([f(Y) for f in g.clear + g.near + g.exact])
 
+    def guard_row(self, y) -> np.ndarray:
+        """:meth:`guard_rows` of one sample ``y`` (a list of floats)."""
+        if not self.n_tr:
+            return np.zeros(0, dtype=bool)
+        g = self.guards
+        return np.array([f.row(y) for f in g.clear + g.near + g.exact])
+
     def _from_a(self) -> np.ndarray:
-        mask = np.zeros(self.n_tr, dtype=bool)
-        if self.a is not None and self.n_tr:
-            mask[self.guards.from_mode(self.a)] = True
-        return mask
+        mask = self._from_cache.get(self.a)
+        if mask is None:
+            mask = np.zeros(self.n_tr, dtype=bool)
+            if self.a is not None and self.n_tr:
+                mask[self.guards.from_mode(self.a)] = True
+            self._from_cache[self.a] = mask
+        return mask.copy()
 
     def _age_ok(self, hrun: np.ndarray) -> np.ndarray:
         if getattr(self, "_ages", None) is None:
@@ -327,11 +341,15 @@ class _Core:
         o = self.opts
         bank = self.bank
         z = np.abs(rn)
-        with np.errstate(invalid="ignore"):
-            raw = _nanmin(z[None], axis=1)[0] > 1.0
+        if self._all_monitored and not np.isnan(z).any():
+            raw = z.min(axis=0) > 1.0
+        else:
+            with np.errstate(invalid="ignore"):
+                raw = _nanmin(z[None], axis=1)[0] > 1.0
         self.cnt = np.where(raw, self.cnt + 1, 0)
         alarm = self.cnt >= o.persistence
-        for j in np.flatnonzero(alarm & ~self.latched):
+        new_alarm = alarm & ~self.latched
+        for j in (np.flatnonzero(new_alarm) if new_alarm.any() else ()):
             self.isolated.append((float(t[k]), bank.output_names[j]))
         self.latched |= alarm
         healthy = ~self.latched
@@ -350,7 +368,10 @@ class _Core:
                 self._enter(b, k)
         else:
             al = o.smoothing
-            self.ema = (al * np.nan_to_num(rn[self.a], posinf=0.0, neginf=0.0)
+            ra = rn[self.a]
+            if not np.isfinite(ra).all():
+                ra = np.nan_to_num(ra, posinf=0.0, neginf=0.0)
+            self.ema = (al * ra
                         + (1.0 - al) * self.ema)
             with np.errstate(invalid="ignore"):
                 hi = np.abs(self.ema) > o.trigger
@@ -364,8 +385,9 @@ class _Core:
                 fa = self._from_a() & ~self.veto
                 if k % GUARD_TEST_EVERY == 0 and (clear[nt:2 * nt] & fa).any():
                     trig = np.ones_like(trig)
-                guard_now = [self.guards.edges[n][1]
-                             for n in np.flatnonzero((self.eruns >= GUARD_HOLD) & fa)]
+                held = (self.eruns >= GUARD_HOLD) & fa
+                guard_now = ([self.guards.edges[n][1] for n in np.flatnonzero(held)]
+                             if held.any() else [])
                 if guard_now:
                     trig = np.ones_like(trig)
             if self.P and (k - self.last_reset) % self.P == self.P - 1:
@@ -375,7 +397,8 @@ class _Core:
         if self.n_tr:
             from_a = self._from_a()
             self.runs = np.where(clear[:self.n_tr] & from_a, self.runs + 1, 0)  # clear part
-            for n in np.flatnonzero((self.runs == self.W) & from_a):
+            stuck = (self.runs == self.W) & from_a
+            for n in (np.flatnonzero(stuck) if stuck.any() else ()):
                 src, dst = self.guards.edges[n]
                 self.faults.append(DiscreteFault(
                     float(t[k]), "missed-switch",
@@ -448,6 +471,9 @@ class _Core:
         R = np.einsum("lon,on->lo", Xw, B.h) + ww @ B.j.T                # (L, N_o)
         za2 = ((R[:, oa_j] / self.T[a, ja]) ** 2).sum(axis=1)
         stay = za2.sum()
+        if not guard_now and stay <= min(o.evidence, o.strong_evidence):
+            # every cost is >= 0: no hypothesis can gain more than ``stay``
+            return None
         prefix = np.concatenate([[0.0], np.cumsum(za2)])
         hp = self._hp()
         Dc, valid, ar = self._lags(L)
@@ -755,34 +781,56 @@ class Stream:
 
     def __init__(self, bank, dt, T, method, t0, x0, mode0, options):
         self.bank, self.dt, self.T, self.method = bank, dt, T, method
-        self.blocks = bank.blocks(dt)
+        self.blocks = B = bank.blocks(dt)
         self.k = 0
         self.t0 = t0
         self.X = bank.initial_states(x0)
         self.w_prev = None
         self.core = _Core(bank, dt, T, options or Options(), mode0) if method == "default" else None
-        self._buf: list = []
+        self._buf: deque = deque(maxlen=self.core.H + 1 if self.core else 1)
         self._y_last = np.zeros(bank.n_outputs)
         self._R, self._A, self._E, self._t, self._S = [], [], [], [], []
+        # The stacked blocks as one dense map [x; w_prev; w] -> x_next and
+        # [x; w] -> r: two small products per sample instead of einsums
+        # (block-diagonal zeros add exact zeros; same numbers up to rounding).
+        No, n, q = B.n_blocks, B.n, B.q
+        Phi = np.zeros((No * n, No * n))
+        Hd = np.zeros((No, No * n))
+        for o in range(No):
+            Phi[o * n:(o + 1) * n, o * n:(o + 1) * n] = B.Phi[o]
+            Hd[o, o * n:(o + 1) * n] = B.h[o]
+        self._step_map = np.hstack([Phi, B.Ga.reshape(No * n, q), B.Gb.reshape(No * n, q)])
+        self._out_map = np.hstack([Hd, B.j])
+        self._times = _Times(t0, dt)
+        self._grid = bank.monitored.all()
 
     def step(self, u, y):
         bank = self.bank
-        u = np.broadcast_to(np.asarray(u, float).reshape(-1), (bank.n_inputs,))
-        y = np.asarray(y, float).reshape(bank.n_outputs)
+        p, m = bank.n_inputs, bank.n_outputs
+        u = np.asarray(u, float).reshape(-1)
+        if u.size != p:
+            u = np.broadcast_to(u, (p,))
+        y = np.asarray(y, float).reshape(m)
         missing = np.isnan(y)
-        if missing.any():
+        any_missing = bool(missing.any())
+        if any_missing:
             y = np.where(missing, self._y_last, y)
         self._y_last = y
         w = np.concatenate([u, y])
         if self.w_prev is not None:
-            self.X = self.blocks.step(self.X, self.w_prev, w)
+            self.X = (self._step_map @ np.concatenate([self.X.reshape(-1), self.w_prev, w])
+                      ).reshape(self.X.shape)
         self.w_prev = w
-        r = bank.to_grid(self.blocks.output(self.X, w)[None])[0]
+        ro = self._out_map @ np.concatenate([self.X.reshape(-1), w])
+        r = ro.reshape(bank.n_modes, m) if self._grid else bank.to_grid(ro[None])[0]
         k = self.k
         self._t.append(self.t0 + k * self.dt)
         z = r / self.T
-        z[missing[None, :] & bank.monitored] = np.inf
-        sig = sensor_signatures(r[None], self.T)[0] | (missing[None, :] & bank.monitored)
+        sig = np.abs(r) > self.T
+        if any_missing:
+            gone = missing[None, :] & bank.monitored
+            z[gone] = np.inf
+            sig |= gone
         self._S.append(sig)
         if self.method == "paper":
             alarm = sig.any(axis=0)
@@ -790,10 +838,8 @@ class Stream:
         else:
             core = self.core
             self._buf.append((k, self.X.copy(), w))
-            if len(self._buf) > core.H + 1:
-                self._buf.pop(0)
-            clear = core.guard_rows(y[None])[0]
-            alarm, est, new = core.decide(k, _Times(self.t0, self.dt), z, clear, self._window)
+            clear = core.guard_row(y.tolist())
+            alarm, est, new = core.decide(k, self._times, z, clear, self._window)
             if new is not None:
                 self.X = new
         self._R.append(r)

@@ -93,4 +93,7 @@ def _vectorise(expr: sympy.Basic, syms: list[sympy.Symbol]):
         Y = np.atleast_2d(Y)
         out = fn([Y[:, c] for c in range(Y.shape[1])])
         return np.broadcast_to(np.asarray(out, dtype=bool), (Y.shape[0],)).copy()
+
+    # one sample of a stream: Python floats, no array round trip
+    f.row = lambda y: bool(fn(y))
     return f
