@@ -143,7 +143,8 @@ def _nanmin(z: np.ndarray, axis: int) -> np.ndarray:
 class _Core:
     """Decision state of the default method, shared by offline and streaming runs."""
 
-    #: Use the straightforward switch test (:meth:`_hypothesis_rerun`); tests only.
+    #: The straightforward path (tests only): every triggered switch test is
+    #: run, each by rerunning the observers (:meth:`_hypothesis_rerun`).
     reference = False
 
     def __init__(self, bank, dt, T, opts: Options, mode0):
@@ -305,6 +306,8 @@ class _Core:
         rows changes no decision; it removes most tests on a quiet record
         (the guard of a slowly rising level nearly holds for a long time).
         """
+        if self.reference:
+            return np.ones(ks.size, dtype=bool)
         o, H = self.opts, self.H
         start = np.maximum(ks - H, self.last_reset)
         ok = (ks - start) >= H // 2
