@@ -54,16 +54,17 @@ def paper_mode_votes(residuals: np.ndarray) -> np.ndarray:
     Ties go to the lowest mode index (the paper's loop keeps the first
     minimum, ``if r_ij < Min``). Outputs without any observer vote -1.
     """
-    # modes on the last, contiguous axis: the reduction is several times faster
-    R = np.ascontiguousarray(np.abs(np.moveaxis(residuals, 1, 2)))
-    nan = np.isnan(R)
-    if nan.any():
-        none = np.all(nan, axis=2)
-        R[nan] = np.inf
-        votes = np.argmin(R, axis=2)
-        votes[none] = -1
-        return votes
-    return np.argmin(R, axis=2)
+    # a running minimum over the modes: M passes over (N, m) arrays, no
+    # transposed copy; the strict < keeps the first minimum on ties
+    N, M, m = residuals.shape
+    best = np.full((N, m), np.inf)
+    votes = np.full((N, m), -1, dtype=np.intp)
+    for i in range(M):
+        ri = np.abs(residuals[:, i, :])
+        better = ri < best          # False for NaN: a missing observer never votes
+        best[better] = ri[better]
+        votes[better] = i
+    return votes
 
 
 def paper_mode_identification(votes: np.ndarray) -> np.ndarray:
