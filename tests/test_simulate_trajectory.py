@@ -31,7 +31,7 @@ def test_csv_round_trip_is_exact(tr, tmp_path):
 
 
 def test_dataframe(tr):
-    pytest.importorskip("pandas")
+    # pandas is in the test extra: a missing pandas must fail here, not skip
     df = tr.to_dataframe()
     assert list(df.columns) == ["t", "f_La", "f_J", "e_tank", "U", "i", "omega", "l",
                                 "i_measured", "omega_measured", "l_measured", "mode"]
