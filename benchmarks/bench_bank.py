@@ -9,7 +9,9 @@ Cases, all in the same run:
    * ``bank.residuals`` -- the free-running bank, modal coordinates +
      ``scipy.signal.lfilter`` (what the paper's method evaluates);
    * ``bank.run(method="paper")`` and ``bank.run()`` (default method:
-     segments between resets, rewind tests at the switches);
+     segments between resets, rewind tests at the switches), the default
+     method's straightforward path (every triggered test rerun, on a prefix)
+     and its streaming evaluation (``bank.stream()``, per sample);
    * the stacked recursion one sample at a time (``BlockBank.run_direct``,
      also the streaming path) and a direct per-observer Python loop
      (``for each observer: for each sample: x = Phi x + ...``), both timed on
@@ -67,6 +69,27 @@ def per_observer_loop(blocks, x0, w):
 
 
 CPU = {}
+REF_SAMPLES = 100_000
+STREAM_SAMPLES = 20_000
+
+
+def _reference_run(bank, t, u, y):
+    """The default method the straightforward way: every triggered switch test
+    run, each by rerunning the observers (what the optimised path must equal)."""
+    from diagnosis import engine
+
+    engine._Core.reference = True
+    try:
+        return bank.run(t, u, y, TABLE4)
+    finally:
+        engine._Core.reference = False
+
+
+def _stream(bank, u, y):
+    s = bank.stream(1e-3, TABLE4)
+    for k in range(len(u)):
+        s.step(u[k], y[k])
+    return s.result()
 
 
 def _best(fn, repeat):
@@ -102,8 +125,17 @@ def paper_case(n_samples: int, loop_samples: int, repeat: int) -> bool:
     rows.append(("bank.residuals (vectorised, free-running)", N / t_res, N / CPU["last"]))
     t_pap, _ = _best(lambda: bank.run(t, u, y, TABLE4, method="paper"), repeat)
     rows.append(('bank.run(method="paper")', N / t_pap, N / CPU["last"]))
-    t_def, res = _best(lambda: bank.run(t, u, y, TABLE4), 1)
+    t_def, res = _best(lambda: bank.run(t, u, y, TABLE4), repeat)
     rows.append(("bank.run() (default method)", N / t_def, N / CPU["last"]))
+    Mr = min(REF_SAMPLES, N)
+    t_ref, ref = _best(lambda: _reference_run(bank, t[:Mr], u[:Mr], y[:Mr]), 1)
+    rows.append((f"default method, straightforward path ({Mr} samples)", Mr / t_ref,
+                 Mr / CPU["last"]))
+    Ms = min(STREAM_SAMPLES, N)
+    t_str, on = _best(lambda: _stream(bank, u[:Ms], y[:Ms]), 1)
+    rows.append((f"bank.stream() default method, one sample at a time ({Ms} samples)",
+                 Ms / t_str, Ms / CPU["last"]))
+    stream_cps = Ms / CPU["last"]
     t_dir, (r_dir, _) = _best(lambda: blocks.run_direct(X0, w[:M]), 1)
     rows.append((f"stacked recursion, one sample at a time ({M} samples)", M / t_dir,
                  M / CPU["last"]))
@@ -119,8 +151,19 @@ def paper_case(n_samples: int, loop_samples: int, repeat: int) -> bool:
     acc = res.mode_accuracy(tr.mode)
     print(f"\ndefault method on the 10^6 samples: {len(res.switches)} switches found for "
           f"{len(tr.events)} true, mode accuracy {100 * acc:.3f} %, isolated {res.isolated}")
+    print(f"default method per stream sample: {1e6 * t_str / Ms:.1f} us (wall), "
+          f"{1e6 / stream_cps:.1f} us (CPU); offline default vs straightforward path: "
+          f"x{(N / t_def) / (Mr / t_ref):,.1f}")
     err = np.max(np.abs(R[:M].reshape(M, -1)[:, bank.index.reshape(-1)] - r_obs))
     ok = err < 1e-6 and np.allclose(r_dir, r_obs, atol=1e-8)
+    # the fast paths decide exactly what the straightforward one does
+    part = bank.run(t[:Mr], u[:Mr], y[:Mr], TABLE4)
+    same = (part.mode_estimate == ref.mode_estimate and part.isolated == ref.isolated
+            and len(part.switches) == len(ref.switches)
+            and on.mode_estimate == res.mode_estimate[:Ms])
+    print(f"fast default = straightforward path and stream = offline (modes, switches, "
+          f"isolation): {'ok' if same else 'WRONG'}")
+    ok &= same
     print(f"largest |vectorised - loop| residual difference: {err:.2e} ({'ok' if ok else 'WRONG'})")
     cps = rows[0][2]
     print(f"target >= 1e6 samples/s on one core for the free-running paper bank: "

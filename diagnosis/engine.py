@@ -205,8 +205,9 @@ class _Core:
             mask = np.zeros(self.n_tr, dtype=bool)
             if self.a is not None and self.n_tr:
                 mask[self.guards.from_mode(self.a)] = True
+            mask.flags.writeable = False
             self._from_cache[self.a] = mask
-        return mask.copy()
+        return mask
 
     def _age_ok(self, hrun: np.ndarray) -> np.ndarray:
         if getattr(self, "_ages", None) is None:
@@ -374,10 +375,8 @@ class _Core:
             ra = rn[self.a]
             if not np.isfinite(ra).all():
                 ra = np.nan_to_num(ra, posinf=0.0, neginf=0.0)
-            self.ema = (al * ra
-                        + (1.0 - al) * self.ema)
-            with np.errstate(invalid="ignore"):
-                hi = np.abs(self.ema) > o.trigger
+            self.ema = al * ra + (1.0 - al) * self.ema
+            hi = np.abs(self.ema) > o.trigger           # ema is finite: no NaN test
             self.hrun = np.where(hi, self.hrun + 1, 0)
             trig = hi & self._age_ok(self.hrun) & healthy
             nt = self.n_tr
