@@ -196,8 +196,7 @@ class _Core:
         """:meth:`guard_rows` of one sample ``y`` (a list of floats)."""
         if not self.n_tr:
             return np.zeros(0, dtype=bool)
-        g = self.guards
-        return np.array([f.row(y) for f in g.clear + g.near + g.exact])
+        return np.array(self.guards.row(y), dtype=bool)
 
     def _from_a(self) -> np.ndarray:
         mask = self._from_cache.get(self.a)

@@ -76,7 +76,11 @@ class GuardSet:
             near.append(_vectorise(relax(tr.guard.expr, tol), syms))
             clear.append(_vectorise(relax(tr.guard.expr, -tol), syms))
             exact.append(_vectorise(tr.guard.expr, syms))
-        return cls(edges, texts, near, clear, exact)
+        gs = cls(edges, texts, near, clear, exact)
+        # clear + near + exact of one sample in one call (streaming)
+        exprs = [f.expr for f in clear + near + exact]
+        gs.row = sympy.lambdify([syms], sympy.Tuple(*exprs), modules="numpy") if exprs else None
+        return gs
 
     def allowed(self, a: int, b: int) -> list[int]:
         """Indices of the transitions ``a -> b``."""
@@ -94,6 +98,5 @@ def _vectorise(expr: sympy.Basic, syms: list[sympy.Symbol]):
         out = fn([Y[:, c] for c in range(Y.shape[1])])
         return np.broadcast_to(np.asarray(out, dtype=bool), (Y.shape[0],)).copy()
 
-    # one sample of a stream: Python floats, no array round trip
-    f.row = lambda y: bool(fn(y))
+    f.expr = expr
     return f
