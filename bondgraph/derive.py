@@ -307,9 +307,18 @@ def _tidy(M: sympy.Matrix) -> sympy.Matrix:
     for (i, j), v in M.todok().items():
         # Large entries (loop solutions of big resistive networks) are left as
         # they come: tidying them would cost more than deriving them.
-        if not _is_monomial(v) and sympy.count_ops(v) <= _TIDY_MAX_OPS:
+        if not _is_monomial(v) and _few_nodes(v) and sympy.count_ops(v) <= _TIDY_MAX_OPS:
             M[i, j] = sympy.factor_terms(sympy.cancel(v))
     return M
+
+
+def _few_nodes(v: sympy.Expr, limit: int = 10 * _TIDY_MAX_OPS) -> bool:
+    # count_ops walks the whole tree; nested loop solutions (ladders) have
+    # hundreds of thousands of nodes, and an operation takes at most a few.
+    for count, _ in enumerate(sympy.preorder_traversal(v), 1):
+        if count > limit:
+            return False
+    return True
 
 
 def _atom(v: sympy.Expr) -> bool:
