@@ -48,9 +48,21 @@ Per sample ``k``, with ``z_ij = |r_ij| / T_ij`` (normalised residuals):
 
 Offline runs are evaluated by segments: between two decisions that change the
 observers' states, the bank is LTI and is evaluated vectorised
-(:meth:`~diagnosis.lti.BlockBank.run`); the per-sample rules are evaluated in
-vectorised form up to the next sample that needs a decision, where the same
-per-sample code as the streaming evaluation runs.
+(:meth:`~diagnosis.lti.BlockBank.run`, states kept for the switch test); the
+per-sample rules are evaluated in vectorised form up to the next sample that
+needs a decision, where the same per-sample code as the streaming evaluation
+runs. Two exact shortcuts keep the cost per switch, not per sample:
+
+* a triggered switch test that cannot accept (dwell, or a window where the
+  active mode's cost is at most ``min(evidence, strong_evidence)`` and no
+  guard prior holds: every cost is >= 0) is not run; on the paper's system
+  that removes about 90 of every 91 tests (the level guard nearly holds for
+  ~0.3 s before each switch and asks for a test every 4 samples);
+* the test itself uses superposition (restarted observer = running observer
+  + free response of the state difference), so it needs no rerun of the
+  inputs (:meth:`_Core._hypothesis`; the rerun is kept as the reference
+  :meth:`_Core._hypothesis_rerun`, and ``_Core.reference = True`` selects the
+  straightforward path for the equivalence tests).
 """
 from __future__ import annotations
 
