@@ -83,3 +83,13 @@ def test_plot_other_format(tmp_path, fmt):
     p = tmp_path / f"run.{fmt}"
     assert main(["simulate", str(BIAS), "--t-end", "1", "-q", "--plot", str(p)]) == 0
     assert p.read_text().lstrip().startswith("<?xml")
+
+
+def test_output_over_an_input_file_is_refused(capsys):
+    from bondgraph.cli import main
+
+    scenario = ROOT / "models" / "scenarios" / "paper_fault_free.yaml"
+    before = scenario.read_bytes()
+    assert main(["simulate", str(scenario), "-o", str(scenario)]) == 2
+    assert "refusing to write" in capsys.readouterr().err
+    assert scenario.read_bytes() == before

@@ -17,7 +17,8 @@ from ..errors import ModelError, Problem
 from ..model import BondGraph
 
 __all__ = ["FORMATS", "EXIT_OK", "EXIT_FINDINGS", "EXIT_INVALID", "add_format_option",
-           "problem_to_dict", "print_problems", "read_model", "load_model", "dump_json"]
+           "problem_to_dict", "print_problems", "read_model", "load_model", "dump_json",
+           "output_clashes"]
 
 #: The ``--format`` choices every command offers at least.
 FORMATS = ("text", "json")
@@ -71,3 +72,18 @@ def dump_json(data: Any, stream: IO[str] | None = None) -> None:
     stream = stream if stream is not None else sys.stdout
     json.dump(data, stream, indent=2, allow_nan=False)
     stream.write("\n")
+
+
+def output_clashes(outputs: Iterable[str | None], inputs: Iterable[str | None]) -> str | None:
+    """A one-line reason when an output path would overwrite an input file, else None.
+
+    Commands write only where the user asked, and never over the model or
+    scenario they read (a mistyped ``-o`` must not destroy a model file).
+    """
+    from pathlib import Path
+
+    ins = {Path(p).resolve() for p in inputs if p and p != "-" and Path(p).exists()}
+    for out in outputs:
+        if out and out != "-" and Path(out).resolve() in ins:
+            return f"refusing to write {out!r}: it is an input of this command; choose another output path"
+    return None

@@ -18,7 +18,7 @@ import sympy
 
 from ..model import BondGraph
 from ..scenario import load_scenario
-from ._common import EXIT_OK
+from ._common import EXIT_OK, output_clashes
 
 __all__ = ["register", "run", "ProgressBar", "guard_levels"]
 
@@ -86,6 +86,10 @@ def guard_levels(model: BondGraph, output: str) -> list[float]:
 
 def run(args: argparse.Namespace) -> int:
     sc = load_scenario(args.scenario)
+    clash = output_clashes([args.output, args.plot], [args.scenario, sc.model_path])
+    if clash:
+        print(f"hybond simulate: error: {clash}", file=sys.stderr)
+        return 2
     if args.t_end is not None:
         sc.t_end = args.t_end
     if args.dt is not None:
