@@ -204,11 +204,11 @@ class _Core:
         g = self.guards
         return np.column_stack([f(Y) for f in g.clear + g.near + g.exact])
 
-    def guard_row(self, y) -> np.ndarray:
-        """:meth:`guard_rows` of one sample ``y`` (a list of floats)."""
+    def guard_row(self, y) -> tuple:
+        """:meth:`guard_rows` of one sample ``y`` (a list of floats), as a tuple of bools."""
         if not self.n_tr:
-            return np.zeros(0, dtype=bool)
-        return np.array(self.guards.row(y), dtype=bool)
+            return ()
+        return self.guards.row(y)
 
     def _from_a(self) -> np.ndarray:
         mask = self._from_cache.get(self.a)
@@ -347,27 +347,42 @@ class _Core:
         return explains.sum(axis=1) == 1
 
     # -- per-sample decision ------------------------------------------------
-    def decide(self, k: int, t: np.ndarray, rn: np.ndarray, clear: np.ndarray, window):
+    def decide(self, k: int, t: np.ndarray, rn: np.ndarray, clear, window):
         """All rules at sample ``k``; returns ``(alarm_row, estimate, new_states or None)``.
 
+        ``clear`` is the guard row of sample ``k`` (see :meth:`guard_rows`).
         ``window(k0, k1)`` gives ``(X, w)``: observer states ``(L, N_o, n)``
         and inputs ``(L, q)`` at samples ``k0 .. k1``.
+
+        Notes
+        -----
+        The per-output and per-guard counters are updated on Python lists:
+        with a handful of outputs a ufunc call on a 3-vector costs more than
+        the arithmetic (this is the streaming path, once per sample); the
+        rules are those of :meth:`fast_forward`, row by row.
         """
         o = self.opts
         bank = self.bank
         z = np.abs(rn)
-        if self._all_monitored and not np.isnan(z).any():
-            raw = z.min(axis=0) > 1.0
-        else:
+        zmin = z.min(axis=0)            # NaN propagates: then the general rule
+        if not self._all_monitored or np.isnan(zmin).any():
             with np.errstate(invalid="ignore"):
-                raw = _nanmin(z[None], axis=1)[0] > 1.0
-        self.cnt = np.where(raw, self.cnt + 1, 0)
-        alarm = self.cnt >= o.persistence
-        new_alarm = alarm & ~self.latched
-        for j in (np.flatnonzero(new_alarm) if new_alarm.any() else ()):
-            self.isolated.append((float(t[k]), bank.output_names[j]))
-        self.latched |= alarm
+                zmin = _nanmin(z[None], axis=1)[0]
+        raw = (zmin > 1.0).tolist()
+        P = o.persistence
+        cnt = [c + 1 if r else 0 for c, r in zip(self.cnt.tolist(), raw)]
+        alarm_l = [c >= P for c in cnt]
+        latched = self.latched.tolist()
+        for j in range(self.m):
+            if alarm_l[j] and not latched[j]:
+                self.isolated.append((float(t[k]), bank.output_names[j]))
+                latched[j] = True
+        self.cnt = np.array(cnt, dtype=int)
+        self.latched = np.array(latched, dtype=bool)
+        alarm = np.array(alarm_l, dtype=bool)
         healthy = ~self.latched
+        nt = self.n_tr
+        clear = clear.tolist() if isinstance(clear, np.ndarray) else list(clear)
         new_states = None
         if self.a is None:
             ok = self._consistent(z[None], healthy)[0]
@@ -382,43 +397,54 @@ class _Core:
                 self.switches.append(Switch(float(t[k]), float(t[k]), None, bank.mode_names[b]))
                 self._enter(b, k)
         else:
-            al = o.smoothing
+            al, kap = o.smoothing, o.trigger
             ra = rn[self.a]
             if not np.isfinite(ra).all():
                 ra = np.nan_to_num(ra, posinf=0.0, neginf=0.0)
-            self.ema = al * ra + (1.0 - al) * self.ema
-            hi = np.abs(self.ema) > o.trigger           # ema is finite: no NaN test
-            self.hrun = np.where(hi, self.hrun + 1, 0)
-            trig = hi & self._age_ok(self.hrun) & healthy
-            nt = self.n_tr
+            ema = [al * x + (1.0 - al) * e for x, e in zip(ra.tolist(), self.ema.tolist())]
+            hi = [abs(e) > kap for e in ema]
+            hrun = [h + 1 if x else 0 for h, x in zip(self.hrun.tolist(), hi)]
+            ages, top = self._age_list(), self.H + 1
+            test = any(x and ages[min(h, top)] and not lt for x, h, lt in zip(hi, hrun, latched))
+            self.ema = np.array(ema)
+            self.hrun = np.array(hrun, dtype=int)
             guard_now = []
             if nt:
-                self.veto &= clear[nt:2 * nt]
-                self.eruns = np.where(clear[2 * nt:], self.eruns + 1, 0)
-                fa = self._from_a() & ~self.veto
-                if k % GUARD_TEST_EVERY == 0 and (clear[nt:2 * nt] & fa).any():
-                    trig = np.ones_like(trig)
-                held = (self.eruns >= GUARD_HOLD) & fa
-                guard_now = ([self.guards.edges[n][1] for n in np.flatnonzero(held)]
-                             if held.any() else [])
+                near, exact = clear[nt:2 * nt], clear[2 * nt:]
+                veto = [v and x for v, x in zip(self.veto.tolist(), near)]
+                eruns = [e + 1 if x else 0 for e, x in zip(self.eruns.tolist(), exact)]
+                self.veto = np.array(veto, dtype=bool)
+                self.eruns = np.array(eruns, dtype=int)
+                fa = [f and not v for f, v in zip(self._from_a().tolist(), veto)]
+                if k % GUARD_TEST_EVERY == 0 and any(x and f for x, f in zip(near, fa)):
+                    test = True
+                guard_now = [self.guards.edges[n][1] for n in range(nt)
+                             if eruns[n] >= GUARD_HOLD and fa[n]]
                 if guard_now:
-                    trig = np.ones_like(trig)
+                    test = True
             if self.P and (k - self.last_reset) % self.P == self.P - 1:
-                trig = np.ones_like(trig)
-            if trig.any():
+                test = True
+            if test:
                 new_states = self._hypothesis(k, t, healthy, window, guard_now)
-        if self.n_tr:
-            from_a = self._from_a()
-            self.runs = np.where(clear[:self.n_tr] & from_a, self.runs + 1, 0)  # clear part
-            stuck = (self.runs == self.W) & from_a
-            for n in (np.flatnonzero(stuck) if stuck.any() else ()):
-                src, dst = self.guards.edges[n]
-                self.faults.append(DiscreteFault(
-                    float(t[k]), "missed-switch",
-                    f"guard '{self.guards.texts[n]}' of {bank.mode_names[src]} -> "
-                    f"{bank.mode_names[dst]} has held for {o.missed_after:g} s but the residuals "
-                    f"still show mode {bank.mode_names[src]} (switch stuck?)"))
+        if nt:
+            from_a = self._from_a().tolist()
+            runs = [r + 1 if (c and f) else 0
+                    for r, c, f in zip(self.runs.tolist(), clear[:nt], from_a)]
+            self.runs = np.array(runs, dtype=int)
+            for n in range(nt):
+                if runs[n] == self.W and from_a[n]:
+                    src, dst = self.guards.edges[n]
+                    self.faults.append(DiscreteFault(
+                        float(t[k]), "missed-switch",
+                        f"guard '{self.guards.texts[n]}' of {bank.mode_names[src]} -> "
+                        f"{bank.mode_names[dst]} has held for {o.missed_after:g} s but the "
+                        f"residuals still show mode {bank.mode_names[src]} (switch stuck?)"))
         return alarm, self.estimate(), new_states
+
+    def _age_list(self) -> list:
+        if getattr(self, "_ages_l", None) is None:
+            self._ages_l = [a in TEST_AGES and a <= self.H for a in range(self.H + 2)]
+        return self._ages_l
 
     def _enter(self, b: int, k: int) -> None:
         self.a = b
