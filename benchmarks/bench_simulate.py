@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import bondgraph as bg  # noqa: E402
-from bondgraph.simulate import Simulator  # noqa: E402
+from bondgraph.simulation import Simulator  # noqa: E402
 
 __all__ = ["run_hybond", "run_solve_ivp", "main"]
 

@@ -14,8 +14,6 @@ from .model import (DEFAULT_MODE, Automaton, Bond, BondGraph, Element, Guard,  #
                     Mode, Parameter, Signal, Transition)
 from .causality_result import AlgebraicLoop, CausalityResult, Diagnostic  # noqa: F401
 from .statespace import StateSpaceModel  # noqa: F401
-# Eager: importing the submodule bondgraph.validate would otherwise shadow the function.
-from .validate import validate  # noqa: F401,E402
 
 __all__ = [
     "__version__", "load", "loads", "validate", "assign_causality", "derive_state_space",
@@ -25,16 +23,18 @@ __all__ = [
     "ModelError", "CausalityError", "DerivationError", "SimulationError", "ScenarioError",
 ]
 
-# Stages land in their own modules; import them lazily so that a light use
-# (loading a file) does not pay for the heavier ones.
+# Stages live in their own modules (named for what they hold, never for the
+# function they export, so a submodule import cannot shadow the function);
+# import them lazily so that a light use (loading a file) does not pay for the
+# heavier ones.
 _LAZY = {
     "load": ("loader", "load"),
     "loads": ("loader", "loads"),
-    "validate": ("validate", "validate"),
+    "validate": ("validation", "validate"),
     "assign_causality": ("scap", "assign_causality"),
     "derive_state_space": ("derive", "derive_state_space"),
     "derive_all_modes": ("derive", "derive_all_modes"),
-    "simulate": ("simulate", "simulate"),
+    "simulate": ("simulation", "simulate"),
 }
 
 

@@ -139,7 +139,7 @@ def _pascal(title: str) -> str:
 
 
 def _rule_titles() -> dict[str, tuple[str, str]]:
-    from .validate import CODES as MODEL_CODES
+    from .validation import CODES as MODEL_CODES
 
     titles = {c: ("error", t) for c, t in MODEL_CODES.items()}
     titles.update(CODES)

@@ -33,7 +33,7 @@ from .errors import Location, ModelError, Problem
 from .expressions import evaluate_float, parse_expression, parse_guard
 from .model import (DETECTOR_TYPES, Automaton, Bond, BondGraph, Element, Guard, Mode,
                     Parameter, Signal, Transition, symbol)
-from .validate import check_model, check_name, sort_problems
+from .validation import check_model, check_name, sort_problems
 from .yamlio import INVALID, YamlMap, YamlSeq, parse_yaml
 
 __all__ = ["load", "loads", "FORMAT", "TOP_KEYS", "ELEMENT_KEYS"]

@@ -94,7 +94,7 @@ class Scenario:
 
     def run(self, progress: Callable[[float], None] | None = None, **kwargs):
         """Simulate the scenario (:func:`bondgraph.simulate`); returns a Trajectory."""
-        from .simulate import simulate
+        from .simulation import simulate
 
         return simulate(self.model, self.t_end, self.dt, x0=self.x0, mode0=self.mode0,
                         inputs=self.inputs or None, faults=self.faults, noise=self.noise or None,

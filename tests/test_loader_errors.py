@@ -14,7 +14,7 @@ import pytest
 
 import bondgraph
 from bondgraph import ModelError
-from bondgraph.validate import CODES
+from bondgraph.validation import CODES
 
 FIXTURES = Path(__file__).parent / "fixtures" / "loader"
 BAD = sorted(FIXTURES.glob("bad_*.yaml")) + [FIXTURES / "missing_required.yaml"]

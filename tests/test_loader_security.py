@@ -63,7 +63,7 @@ def test_security_fixture_refuses_every_line(tmp_path, monkeypatch):
 
 def test_no_eval_sympify_or_unsafe_yaml_in_the_loading_modules():
     src = Path(bondgraph.__file__).parent
-    for name in ("yamlio.py", "expressions.py", "loader.py", "validate.py"):
+    for name in ("yamlio.py", "expressions.py", "loader.py", "validation.py"):
         text = (src / name).read_text()
         for banned in ("eval(", "exec(", "sympify(", "parse_expr(", "yaml.load(",
                        "yaml.unsafe_load", "FullLoader", "UnsafeLoader"):

@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 
 import bondgraph as bg
 from bondgraph import SimulationError, StateSpaceModel
-from bondgraph.simulate import Simulator
+from bondgraph.simulation import Simulator
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "models" / "dc_motor_pump_tank.yaml"

@@ -20,7 +20,7 @@ __all__ = ["register", "run"]
 def _codes(text: str) -> list[str]:
     """``C1,c201`` -> ``["C1", "C201"]``; a prefix matching no code is an error."""
     from ..scap import CODES
-    from ..validate import CODES as MODEL_CODES
+    from ..validation import CODES as MODEL_CODES
 
     known = sorted(CODES) + sorted(MODEL_CODES)
     out = [c.strip().upper() for c in text.split(",") if c.strip()]

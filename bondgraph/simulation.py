@@ -47,8 +47,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
-import types
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -669,19 +667,3 @@ def _call_on_grid(name: str, fn: Callable, t: np.ndarray) -> np.ndarray:
         return np.array([float(fn(tk)) for tk in t.tolist()])
     except Exception as exc:  # noqa: BLE001 - user code
         raise SimulationError(f"input {name!r}: the function failed: {exc}") from None
-
-
-class _CallableModule(types.ModuleType):
-    """This module, callable as :func:`simulate`.
-
-    ``bondgraph.simulate`` is both this module and the function: once any code
-    runs ``import bondgraph.simulate`` the import system binds the *module* to
-    the package attribute, shadowing the lazily exported function. Making the
-    module callable keeps ``bondgraph.simulate(model, ...)`` working either way.
-    """
-
-    def __call__(self, *args, **kwargs) -> Trajectory:
-        return simulate(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
