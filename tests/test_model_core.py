@@ -60,3 +60,15 @@ def test_state_space_numeric_and_transfer_function():
     sys = ss.to_control()
     assert sys.state_labels == ["p_L"] and sys.output_labels == ["i"]
     np.testing.assert_allclose(ss.u0, [3.0])
+
+
+def test_stage_functions_are_not_shadowed_by_their_modules():
+    import importlib
+
+    import bondgraph
+
+    for mod in ("simulation", "validation", "scap", "derive", "loader"):
+        importlib.import_module(f"bondgraph.{mod}")
+    for name in ("simulate", "validate", "assign_causality", "derive_state_space", "load", "loads"):
+        fn = getattr(bondgraph, name)
+        assert callable(fn) and fn.__name__ == name, name
