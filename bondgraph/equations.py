@@ -697,6 +697,11 @@ def _exact_solve(entries: dict[int, dict], n: int, m: int) -> dict[int, dict]:
     polynomials, whose size can grow exponentially with the loop (resistive
     ladders): the fallback of :func:`_nested_solve`.
     """
+    # Unexpanded entries ((a+b)**2 - a**2 - ...) would make sympy pick the
+    # inexact expression domain EX; cancelled, they are rational functions
+    # (and a hidden zero shows as 0).
+    entries = {i: {j: c for j, c in ((j, sympy.cancel(c)) for j, c in r.items()) if c != 0}
+               for i, r in entries.items()}
     aug = DomainMatrix.from_dict_sympy(n, n + max(m, 1), entries).to_field()
     K = aug.domain
     try:
