@@ -11,8 +11,10 @@ Run::
 
     python benchmarks/bench_loops.py [N ...]
 
-prints seconds per N (best of a few runs under 0.1 s) and the growth
-exponent between successive sizes (1 is linear).
+prints seconds per N (best of a few runs under 0.1 s), the growth
+exponent between successive sizes (1 is linear), and, up to N = 50, the
+tree sizes (nodes) of the A, B, C, D entries: the loop solution is compact
+as a DAG, but printing or ``to_numpy`` walk it as a tree.
 """
 from __future__ import annotations
 
@@ -43,8 +45,8 @@ def resistive_ladder_yaml(n: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run(n: int) -> float:
-    """Seconds to load the ``n``-section ladder from text and derive its state space."""
+def run(n: int) -> tuple[float, object]:
+    """Seconds to load the ``n``-section ladder from text and derive it, and the result."""
     import bondgraph
 
     text = resistive_ladder_yaml(n)
@@ -57,20 +59,28 @@ def run(n: int) -> float:
         if dt > 0.1:
             break
     assert ss.A.shape == (1, 1)
-    return best
+    return best, ss
+
+
+def _nodes(e) -> int:
+    import sympy
+
+    return sum(1 for _ in sympy.preorder_traversal(e))
 
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     sizes = [int(a) for a in args] or [5, 10, 20, 50, 100, 200]
-    print(f"{'N':>5} {'seconds':>9} {'growth':>7}")
+    print(f"{'N':>5} {'seconds':>9} {'growth':>7}  tree nodes of A, B, C, D")
     prev = None
     for n in sizes:
-        t = run(n)
+        t, ss = run(n)
+        nodes = ", ".join(str(_nodes(M[0, 0])) for M in (ss.A, ss.B, ss.C, ss.D)) if n <= 50 else "-"
+
         growth = ""
         if prev is not None and n != prev[0]:
             growth = f"{math.log(t / prev[1]) / math.log(n / prev[0]):7.2f}"
-        print(f"{n:>5} {t:9.4f} {growth:>7}", flush=True)
+        print(f"{n:>5} {t:9.4f} {growth:>7}  {nodes}", flush=True)
         prev = (n, t)
     return 0
 
