@@ -15,8 +15,8 @@ Conventions
   Terminals are ``("x", k)``, ``("u", j)``, ``("dx", k)``, ``("du", j)``
   with ``k`` the state index and ``j`` the input index.
 * A linear combination is a ``dict`` key -> sympy coefficient; absent keys
-  are zero. Coefficients are simplified only where a division by a pivot
-  happens (``sympy.cancel``), never globally.
+  are zero. Coefficients are never simplified globally; loop solutions are
+  cancelled only when small (see :func:`solve_linear`).
 * One-port sign: the element's port effort is the bond effort, its inward
   flow is ``+f`` for a bond ``j -> X`` and ``-f`` for ``X -> j``. Sources
   impose their value on the bond variable as it is oriented in the file.
@@ -32,9 +32,9 @@ The variables and their dependencies form a directed graph (networkx);
 its condensation is walked in topological order. A strongly connected
 component of more than one variable is an algebraic loop (through R
 elements) or a signal loop (through modulated sources): it is solved alone
-(:func:`solve_linear`), exactly, over the field of rational functions of the
-parameters, by sparse elimination, with dense LU when a diagonal pivot
-vanishes. The cost is linear in the size of the graph outside loops, which
+(:func:`solve_linear`), exactly, by sparse elimination over unexpanded
+expressions whose pivots are proved non-zero modulo a prime, with an exact
+rational-function solve when that proof fails. The cost is linear in the size of the graph outside loops, which
 is what makes large models fast: no global ``sympy.solve``, no large
 expressions, and no reliance on sympy's cache (each coefficient is built
 once; signs are applied as ``-v``, far cheaper in sympy than ``(-1) * v``).
@@ -934,16 +934,17 @@ def _eliminate(entries: dict[int, dict], n: int, shadow: _Shadow, last: int | No
     return rows, vals, order
 
 
-def _nodes(e: sympy.Expr) -> int:
-    return sum(1 for _ in sympy.preorder_traversal(e))
-
-
-def _small(e: sympy.Expr, limit: int = _SMALL_NODES) -> bool:
-    """At most ``limit`` nodes (stops counting early on large trees)."""
+def _nodes(e: sympy.Expr, limit: int | None = None) -> int:
+    """Tree size of ``e``, counted up to ``limit + 1`` at most."""
+    count = 0
     for count, _ in enumerate(sympy.preorder_traversal(e), 1):
-        if count > limit:
-            return False
-    return True
+        if limit is not None and count > limit:
+            break
+    return count
+
+
+def _small(e: sympy.Expr) -> bool:
+    return _nodes(e, _SMALL_NODES) <= _SMALL_NODES
 
 
 class _NoPivot(Exception):
