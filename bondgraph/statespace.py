@@ -5,6 +5,7 @@ the ``diagnosis`` package (which only needs :meth:`StateSpaceModel.to_numpy`).
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -191,20 +192,77 @@ class StateSpaceModel:
 
 def _numeric(M: sympy.Matrix, subs: Mapping[sympy.Symbol, float]) -> np.ndarray:
     # Iterate non-zeros only: derived matrices of large networks are sparse and
-    # a dense element-wise substitution would dominate the run time.
+    # a dense element-wise substitution would dominate the run time. Entries of
+    # solved loops are DAGs with much sharing (a tree walk is cubic in a ladder's
+    # length), so they are evaluated in floats with one memo for the matrix.
     out = np.zeros(M.shape, dtype=float)
+    memo: dict = {}
     for (i, j), v in M.todok().items():
-        val = v.xreplace(subs) if v.free_symbols else v
-        if not isinstance(val, sympy.Basic):   # a bare symbol replaced by a float
-            out[i, j] = float(val)
-            continue
-        if val.free_symbols:
+        try:
+            val = _float_dag(v, subs, memo)
+        except KeyError:
+            # only here: free_symbols walks the entry as a tree, without sharing
+            missing = v.free_symbols - subs.keys()
             raise ValueError(f"entry ({i}, {j}) = {v} has no value for "
-                             f"{', '.join(sorted(map(str, val.free_symbols)))}")
-        if not (val.is_extended_real and val.is_finite):
+                             f"{', '.join(sorted(map(str, missing)))}") from None
+        except (ZeroDivisionError, OverflowError, ValueError):
+            val = math.nan
+        except _Unsupported:
+            val = _float_sympy(v, subs)
+        if not math.isfinite(val):
             zeros = sorted(str(k) for k in v.free_symbols if subs.get(k) == 0)
             why = f" ({', '.join(zeros)} = 0)" if zeros else ""
             raise ValueError(f"entry ({i}, {j}) = {v} is not a finite number with these "
                              f"parameter values{why}")
-        out[i, j] = float(val)
+        out[i, j] = val
     return out
+
+
+class _Unsupported(Exception):
+    """A node the float evaluator does not know; sympy evaluates the entry."""
+
+
+_FUNCS = {sympy.exp: math.exp, sympy.log: math.log, sympy.sin: math.sin, sympy.cos: math.cos}
+
+
+def _float_dag(expr: sympy.Expr, subs: Mapping[sympy.Symbol, float], memo: dict) -> float:
+    """Float value of ``expr``, each shared subexpression evaluated once (iterative)."""
+    stack = [expr]
+    while stack:
+        e = stack[-1]
+        if e in memo:
+            stack.pop()
+            continue
+        if e.is_Symbol:
+            memo[e] = float(subs[e])
+        elif e.is_Number or e.is_NumberSymbol:
+            memo[e] = float(e)
+        else:
+            todo = [a for a in e.args if a not in memo]
+            if todo:
+                stack.extend(todo)
+                continue
+            vals = [memo[a] for a in e.args]
+            if e.is_Add:
+                memo[e] = math.fsum(vals)
+            elif e.is_Mul:
+                memo[e] = math.prod(vals)
+            elif e.is_Pow:
+                memo[e] = vals[0] ** vals[1]
+            elif e.func in _FUNCS:
+                memo[e] = _FUNCS[e.func](vals[0])
+            else:
+                raise _Unsupported(e.func)
+            if isinstance(memo[e], complex):
+                raise ValueError("complex value")
+        stack.pop()
+    return memo[expr]
+
+
+def _float_sympy(v: sympy.Expr, subs: Mapping[sympy.Symbol, float]) -> float:
+    val = v.xreplace(subs) if v.free_symbols else v
+    if not isinstance(val, sympy.Basic):   # a bare symbol replaced by a float
+        return float(val)
+    if not (val.is_extended_real and val.is_finite):
+        return math.nan
+    return float(val)

@@ -112,3 +112,49 @@ def test_descriptor_model_numeric_forms():
     assert "E = " in d.latex()
     E0 = e.descriptor_numpy()[0]
     np.testing.assert_allclose(E0, np.eye(1))
+
+
+def test_float_dag_evaluation_matches_sympy_on_shared_expressions():
+    """to_numpy's memoised float walk equals sympy's own evaluation."""
+    import math
+
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from bondgraph.statespace import _float_dag
+
+    a, b, c = sympy.symbols("a b c", real=True)
+    leaves = st.sampled_from([a, b, c, sympy.Integer(2), sympy.Rational(1, 3), sympy.pi])
+
+    def extend(children):
+        return st.one_of(
+            st.tuples(children, children).map(lambda t: t[0] + t[1]),
+            st.tuples(children, children).map(lambda t: t[0] * t[1]),
+            st.tuples(children, children).map(lambda t: t[0] / (t[1] ** 2 + 1)),
+            children.map(sympy.exp), children.map(lambda e: sympy.sqrt(e ** 2 + 1)),
+            children.map(sympy.sin))
+
+    @settings(max_examples=150, deadline=None)
+    @given(st.recursive(leaves, extend, max_leaves=12),
+           st.floats(0.1, 3), st.floats(0.1, 3), st.floats(0.1, 3))
+    def check(expr, va, vb, vc):
+        subs = {a: va, b: vb, c: vc}
+        try:
+            ref = float(expr.subs(subs).evalf())
+        except (OverflowError, TypeError):
+            return
+        if not math.isfinite(ref):
+            return
+        assert _float_dag(expr, subs, {}) == pytest.approx(ref, rel=1e-9)
+
+    check()
+
+
+def test_numeric_errors_name_the_missing_or_zero_parameter():
+    from bondgraph.statespace import _numeric
+
+    x, y = sympy.symbols("x y", real=True)
+    with pytest.raises(ValueError, match="no value for y"):
+        _numeric(sympy.Matrix([[x + y]]), {x: 1.0})
+    with pytest.raises(ValueError, match=r"not a finite number .*\(y = 0\)"):
+        _numeric(sympy.Matrix([[x / y]]), {x: 1.0, y: 0.0})
