@@ -528,14 +528,7 @@ class _Core:
             zb2 = (rb / self.T[b, ja][:, None, None]) ** 2
             zb2 *= valid
             cost = prefix[:L] + zb2.sum(axis=(0, 2))
-            s = int(np.argmin(cost))
-            gain = stay - cost[s]
-            fast = cost[s] < o.gain * stay and gain > o.evidence
-            prior = b in guard_now and gain > -o.evidence
-            strong = fast or gain > o.strong_evidence
-            if (strong or prior) and zb2[:, s, -1].max() <= 1.0:
-                if best is None or cost[s] < best[0]:
-                    best = (cost[s], b, s, not strong)
+            best = self._better(best, b, cost, stay, zb2[:, :, -1].max(axis=0), guard_now)
         if best is None:
             return None
         _, b, s, _ = best
@@ -545,6 +538,24 @@ class _Core:
         X[obs] += np.einsum("onm,om->on", self._powers()[obs, L - 1 - s],
                             Xw[s, oa[sel]] - Xw[s, obs])
         return self._accept(best, X, k, k0, t, ww)
+
+    def _better(self, best, b: int, cost: np.ndarray, stay: float, zlast: np.ndarray, guard_now):
+        """``best`` or the hypothesis "switch to mode b at the argmin of ``cost``" if it wins.
+
+        ``best`` is ``(cost, mode, start, weak)`` or None; ``zlast`` the largest
+        normalised squared residual at the last sample per start.
+        """
+        o = self.opts
+        s = int(np.argmin(cost))
+        gain = stay - cost[s]
+        fast = cost[s] < o.gain * stay and gain > o.evidence
+        # the automaton's guard holds on the measured outputs right now:
+        # take its switch unless the residuals argue against it
+        prior = b in guard_now and gain > -o.evidence
+        strong = fast or gain > o.strong_evidence
+        if (strong or prior) and zlast[s] <= 1.0 and (best is None or cost[s] < best[0]):
+            return (cost[s], b, s, not strong)
+        return best
 
     def _lags(self, L: int):
         """``(tau - s)`` clipped at 0, the mask ``tau >= s`` and the column of ``s``, (L, L)."""
@@ -640,16 +651,7 @@ class _Core:
             zb2 = np.where(valid[None], (rb / self.T[b, ja][:, None, None]) ** 2, 0.0)
             cost = prefix[:L] + zb2.sum(axis=(0, 2))
             zlast = zb2[:, :, -1].max(axis=0)
-            s = int(np.argmin(cost))
-            gain = stay - cost[s]
-            fast = cost[s] < o.gain * stay and gain > o.evidence
-            # the automaton's guard holds on the measured outputs right now:
-            # take its switch unless the residuals argue against it
-            prior = b in guard_now and gain > -o.evidence
-            strong = fast or gain > o.strong_evidence
-            if (strong or prior) and zlast[s] <= 1.0:
-                if best is None or cost[s] < best[0]:
-                    best = (cost[s], b, s, not strong)
+            best = self._better(best, b, cost, stay, zlast, guard_now)
         if best is None:
             return None
         _, b, s, _ = best
