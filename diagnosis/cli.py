@@ -57,6 +57,8 @@ def register_observer_bg(subparsers: argparse._SubParsersAction) -> None:
                    help="observer poles, e.g. --poles=-70+1j,-70-1j,-70 (with =: the values "
                         "start with -)")
     p.add_argument("-o", "--out", metavar="YAML", help="output file (default: stdout)")
+    p.add_argument("--force", action="store_true",
+                   help="replace OUT if it exists (never allowed for the input model)")
     p.set_defaults(func=run_observer_bg)
 
 
@@ -174,6 +176,17 @@ def run_observer_bg(args) -> int:
     from .observers import observer_gain
     from .settings import parse_poles
 
+    from pathlib import Path
+
+    from bondgraph.cli._common import output_clashes
+
+    # a model file is something the user wrote: never replace it by accident
+    clash = output_clashes([args.out], [args.model])
+    if clash is None and args.out and Path(args.out).exists() and not args.force:
+        clash = f"{args.out!r} exists; pass --force to replace it"
+    if clash:
+        print(f"hybond observer-bg: error: {clash}", file=sys.stderr)
+        return 2
     model = read_model(args.model)
     mode = model.resolve_mode(args.mode)
     out = int(args.output) if args.output.isdigit() else args.output

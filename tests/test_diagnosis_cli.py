@@ -107,3 +107,24 @@ def test_observer_bg_command(tmp_path, capsys):
     assert "out of range" in capsys.readouterr().err
     assert main(["observer-bg", MODEL, "--output", "0", "--poles=-1,-2"]) == 2
     assert "2 poles given for 3 states" in capsys.readouterr().err
+
+
+def test_observer_bg_never_overwrites_a_model_file(tmp_path, capsys):
+    from pathlib import Path
+
+    from bondgraph.cli import main
+
+    model = Path(__file__).resolve().parents[1] / "models" / "dc_motor_pump_tank.yaml"
+    before = model.read_bytes()
+    args = ["observer-bg", str(model), "--mode", "closed", "--output", "0", "--poles=-70+1j,-70-1j,-70"]
+    assert main(args + ["-o", str(model)]) == 2
+    assert model.read_bytes() == before
+    assert main(args + ["-o", str(model), "--force"]) == 2          # the input: never
+    assert model.read_bytes() == before
+    existing = tmp_path / "mine.yaml"
+    existing.write_text("# my notes\n")
+    assert main(args + ["-o", str(existing)]) == 2
+    assert existing.read_text() == "# my notes\n"
+    assert "--force" in capsys.readouterr().err
+    assert main(args + ["-o", str(existing), "--force"]) == 0
+    assert "format: hybond/1" in existing.read_text()
