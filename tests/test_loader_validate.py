@@ -53,7 +53,6 @@ def test_parameter_cycles_and_undefined_references():
 
 
 def test_modes_automaton_and_guards():
-    m = _rlc()
     modes = [Mode("a", ("j", "nope", "j")), Mode("b")]
     guard = Guard("zz > 1", sympy.Gt(symbol("zz"), 1))
     auto = Automaton("c", (Transition("a", "d", guard),))
