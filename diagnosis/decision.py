@@ -20,8 +20,13 @@ __all__ = ["sensor_signatures", "table2_match", "first_times", "paper_mode_votes
 
 def sensor_signatures(residuals: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
     """``S_ij[k] = |r_ij[k]| > T_ij`` (NaN residuals give False)."""
+    # two comparisons instead of |r|: no (N, M, m) float temporary, same
+    # truth table (NaN compares False, and T >= 0 or not)
+    Tn = thresholds[None]
     with np.errstate(invalid="ignore"):
-        return np.abs(residuals) > thresholds[None]
+        sig = residuals > Tn
+        sig |= residuals < -Tn
+    return sig
 
 
 def table2_match(signatures: np.ndarray, monitored: np.ndarray) -> np.ndarray:
@@ -59,11 +64,14 @@ def paper_mode_votes(residuals: np.ndarray) -> np.ndarray:
     N, M, m = residuals.shape
     best = np.full((N, m), np.inf)
     votes = np.full((N, m), -1, dtype=np.intp)
+    ri = np.empty((N, m))
+    better = np.empty((N, m), dtype=bool)
     for i in range(M):
-        ri = np.abs(residuals[:, i, :])
-        better = ri < best          # False for NaN: a missing observer never votes
-        best[better] = ri[better]
-        votes[better] = i
+        np.abs(residuals[:, i, :], out=ri)
+        np.less(ri, best, out=better)   # False for NaN: a missing observer never votes
+        # masked copies, not boolean indexing (no gathered temporaries)
+        np.copyto(best, ri, where=better)
+        np.copyto(votes, i, where=better)
     return votes
 
 
