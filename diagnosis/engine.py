@@ -142,6 +142,10 @@ class Options:
 
 def _runlength(b: np.ndarray, carry: np.ndarray) -> np.ndarray:
     """Length of the run of True ending at each row (``carry`` before row 0)."""
+    if not b.any():
+        # the common case on a quiet record (and exactly what the general
+        # formula gives: every run is broken at its own row)
+        return np.zeros(b.shape, dtype=int)
     L = b.shape[0]
     idx = np.arange(L)[:, None]
     last_false = np.maximum.accumulate(np.where(~b, idx, -1), axis=0)
@@ -150,6 +154,15 @@ def _runlength(b: np.ndarray, carry: np.ndarray) -> np.ndarray:
 
 def _nanmin(z: np.ndarray, axis: int) -> np.ndarray:
     return np.min(np.where(np.isnan(z), np.inf, z), axis=axis)
+
+
+def _nanmin_modes(z: np.ndarray) -> np.ndarray:
+    """``_nanmin(z, axis=1)`` of ``(L, M, m)`` rows: a running ``fmin`` over
+    the few modes (a reduction over a short middle axis is slow in numpy)."""
+    out = np.full((z.shape[0], z.shape[2]), np.inf)
+    for i in range(z.shape[1]):
+        np.fmin(out, z[:, i], out=out)      # fmin ignores NaN: inf if all are NaN
+    return out
 
 
 class _Core:
@@ -246,7 +259,7 @@ class _Core:
         L = z.shape[0]
         P = self.opts.persistence
         with np.errstate(invalid="ignore"):
-            raw = _nanmin(z, axis=1) > 1.0                             # (L, m)
+            raw = _nanmin_modes(z) > 1.0                               # (L, m)
         cnt = _runlength(raw, self.cnt)
         alarm = cnt >= P
         cand = [L]
@@ -254,7 +267,7 @@ class _Core:
         if new.any():
             cand.append(int(np.flatnonzero(new.any(axis=1))[0]))
         healthy = ~self.latched
-        hi = None
+        hi = eruns = None
         if self.a is None:
             ok = self._consistent(z, healthy)
             if ok.any():
@@ -301,7 +314,10 @@ class _Core:
                 self.ema = ema[e - 1].copy()
             if runs is not None:
                 self.runs = runs[e - 1].copy()
-                self.eruns = _runlength(clear[:e, 2 * self.n_tr:], self.eruns)[e - 1].copy()
+                if eruns is None:
+                    eruns = _runlength(clear[:e, 2 * self.n_tr:], self.eruns)
+                # a run length at row e - 1 depends on rows 0 .. e - 1 only
+                self.eruns = eruns[e - 1].copy()
         return None if e == L else e
 
     def _may_switch(self, ks: np.ndarray, healthy: np.ndarray, prior: np.ndarray) -> np.ndarray:
