@@ -764,10 +764,17 @@ def run_default(bank, t, dt, w, T, x0, mode0, options, missing=None) -> Diagnosi
         return cache["X"][k0 - s0:k1 - s0 + 1], w[k0:k1 + 1]
 
     seg = 0                          # chunks since the last reset
+    k_reset = 0                      # first sample of the current segment
+    # samples from a reset into a mode to the next switch, the last time:
+    # the first chunk of a segment is sized on it, so that a switched system
+    # with regular dwell times is filtered about once (speed only: chunk
+    # boundaries change no decision)
+    seg_len: dict = {}
     while k < N:
         # short chunks right after a reset (decisions cluster around switches),
         # doubling up to CHUNK while nothing happens
-        e_chunk = min(N, k + min(CHUNK, 1024 << seg))
+        first = max(1024, seg_len.get(core.a, 0) + 128) if seg == 0 else 1024
+        e_chunk = min(N, k + min(CHUNK, first << seg))
         seg += 1
         X = starts[k]
         r, x_last, xs = B.run(X, w[k:e_chunk], return_states=True)
@@ -793,9 +800,12 @@ def run_default(bank, t, dt, w, T, x0, mode0, options, missing=None) -> Diagnosi
             h = 1024
             s += e
             kk = k + s
+            a_before = core.a
             alarms[kk], est[kk], new = core.decide(kk, t, z[s], clear[kk], window)
             if new is not None:
                 nxt = kk + 1
+                seg_len[a_before] = nxt - k_reset
+                k_reset = nxt
                 seg = 0
                 if nxt < N:
                     starts = {sk: v for sk, v in starts.items() if sk < nxt}
