@@ -274,10 +274,13 @@ class ObserverBank:
         return np.tile(x0, (len(self.pairs), 1))
 
     def to_grid(self, r: np.ndarray) -> np.ndarray:
-        """``(N, N_o)`` observer outputs -> ``(N, M, m)`` with NaN where not monitored."""
+        """``(N, N_o)`` observer outputs -> ``(N, M, m)`` with NaN where not monitored.
+
+        When every observer is kept this is a view of ``r`` (no copy).
+        """
         if len(self.pairs) == self.n_modes * self.n_outputs:
             # every observer kept: o = i * m + j is a plain reshape
-            return np.array(r, dtype=float).reshape(r.shape[0], self.n_modes, self.n_outputs)
+            return np.asarray(r, dtype=float).reshape(r.shape[0], self.n_modes, self.n_outputs)
         out = np.full((r.shape[0], self.n_modes, self.n_outputs), np.nan)
         ii, jj = zip(*self.pairs)
         out[:, list(ii), list(jj)] = r

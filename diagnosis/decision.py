@@ -62,16 +62,24 @@ def paper_mode_votes(residuals: np.ndarray) -> np.ndarray:
     # a running minimum over the modes: M passes over (N, m) arrays, no
     # transposed copy; the strict < keeps the first minimum on ties
     N, M, m = residuals.shape
-    best = np.full((N, m), np.inf)
     votes = np.full((N, m), -1, dtype=np.intp)
-    ri = np.empty((N, m))
-    better = np.empty((N, m), dtype=bool)
-    for i in range(M):
-        np.abs(residuals[:, i, :], out=ri)
-        np.less(ri, best, out=better)   # False for NaN: a missing observer never votes
-        # masked copies, not boolean indexing (no gathered temporaries)
-        np.copyto(best, ri, where=better)
-        np.copyto(votes, i, where=better)
+    # by blocks of rows: the temporaries stay in cache (a fresh (N, m) array
+    # per temporary costs more in page faults than the arithmetic)
+    B = max(1, min(N, 1 << 14))
+    best = np.empty((B, m))
+    ri = np.empty((B, m))
+    better = np.empty((B, m), dtype=bool)
+    for k0 in range(0, N, B):
+        k1 = min(N, k0 + B)
+        n = k1 - k0
+        bs, rs, bt, vs = best[:n], ri[:n], better[:n], votes[k0:k1]
+        bs.fill(np.inf)
+        for i in range(M):
+            np.abs(residuals[k0:k1, i, :], out=rs)
+            np.less(rs, bs, out=bt)     # False for NaN: a missing observer never votes
+            # masked copies, not boolean indexing (no gathered temporaries)
+            np.copyto(bs, rs, where=bt)
+            np.copyto(vs, i, where=bt)
     return votes
 
 
