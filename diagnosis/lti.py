@@ -24,6 +24,25 @@ import numpy as np
 from scipy.linalg import matrix_balance
 from scipy.signal import lfilter
 
+try:
+    # The C routine behind ``lfilter`` (what it calls after checking its
+    # arguments): the same numbers without ~15 us of checks per call, and
+    # there is one call per modal coordinate and segment.
+    from scipy.signal._sigtools import _linear_filter
+except ImportError:  # pragma: no cover - private scipy API moved
+    _linear_filter = None
+
+_ONE = np.ones(1)
+
+
+def _first_order(lm, g: np.ndarray, z0) -> np.ndarray:
+    """``lfilter([1], [1, -lm], g, zi=[lm z0])[0]``: ``y[k] = lm y[k-1] + g[k]``, ``y[-1] = z0``."""
+    a = np.array([1.0, -lm])
+    zi = np.array([lm * z0])
+    if _linear_filter is None:  # pragma: no cover
+        return lfilter(_ONE, a, g, zi=zi)[0]
+    return _linear_filter(_ONE, a, g, -1, zi)[0]
+
 __all__ = ["BlockBank"]
 
 #: Condition number of the (balanced) eigenvector matrix above which a block is
@@ -185,14 +204,14 @@ class BlockBank:
             for n_c, (lm, real) in enumerate(kinds):
                 z0 = zc[n_c]
                 if real:
-                    zz = lfilter([1.0], [1.0, -lm], G[row], zi=[lm * z0])[0]
+                    zz = _first_order(lm, G[row], z0)
                     Z[row, 0] = z0
                     Z[row, 1:L] = zz[:-1]
                     zc[n_c] = zz[-1]
                     row += 1
                 else:
                     g = G[row] + 1j * G[row + 1]
-                    zz = lfilter([1.0], [1.0, -lm], g, zi=[lm * z0])[0]
+                    zz = _first_order(lm, g, z0)
                     Z[row, 0], Z[row + 1, 0] = z0.real, z0.imag
                     Z[row, 1:L], Z[row + 1, 1:L] = zz[:-1].real, zz[:-1].imag
                     zc[n_c] = zz[-1]
