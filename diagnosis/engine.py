@@ -247,7 +247,7 @@ class _Core:
     def _ema_rows(self, rn: np.ndarray) -> np.ndarray:
         """Exponential average of normalised residual rows ``rn`` (L, m), from ``self.ema``."""
         al = self.opts.smoothing
-        x = np.nan_to_num(rn, posinf=0.0, neginf=0.0)
+        x = rn if np.isfinite(rn).all() else np.nan_to_num(rn, posinf=0.0, neginf=0.0)
         return lfilter([al], [1.0, -(1.0 - al)], x, axis=0, zi=((1.0 - al) * self.ema)[None])[0]
 
     def fast_forward(self, k0: int, r: np.ndarray, clear: np.ndarray, alarms_out: np.ndarray,
@@ -786,7 +786,9 @@ def run_default(bank, t, dt, w, T, x0, mode0, options, missing=None) -> Diagnosi
             z[missing[k:e_chunk][:, None, :] & bank.monitored[None]] = np.inf
         s, L = 0, e_chunk - k
         nxt = e_chunk
-        h = 1024
+        # the whole chunk first: it is sized to end shortly after the next
+        # expected switch, so one pass of the rules usually reaches it
+        h = max(1024, L)
         while s < L:
             # look ahead over a horizon that doubles while nothing happens, so
             # that a burst of decisions does not rescan the whole chunk each time
