@@ -156,6 +156,16 @@ def _nanmin(z: np.ndarray, axis: int) -> np.ndarray:
     return np.min(np.where(np.isnan(z), np.inf, z), axis=axis)
 
 
+def _any_rows(x: np.ndarray) -> np.ndarray:
+    """``x.any(axis=1)`` of an ``(L, c)`` bool array with few columns: an OR
+    over the columns (several times faster than a reduction over a short
+    last axis)."""
+    out = np.zeros(x.shape[0], dtype=bool)
+    for c in range(x.shape[1]):
+        out |= x[:, c]
+    return out
+
+
 def _nanmin_modes(z: np.ndarray) -> np.ndarray:
     """``_nanmin(z, axis=1)`` of ``(L, M, m)`` rows: a running ``fmin`` over
     the few modes (a reduction over a short middle axis is slow in numpy)."""
@@ -265,7 +275,7 @@ class _Core:
         cand = [L]
         new = alarm & ~self.latched[None]
         if new.any():
-            cand.append(int(np.flatnonzero(new.any(axis=1))[0]))
+            cand.append(int(np.flatnonzero(_any_rows(new))[0]))
         healthy = ~self.latched
         hi = eruns = None
         if self.a is None:
@@ -277,22 +287,22 @@ class _Core:
             with np.errstate(invalid="ignore"):
                 hi = np.abs(ema) > self.opts.trigger
             hrun = _runlength(hi, self.hrun)
-            trig = (hi & self._age_ok(hrun) & healthy[None]).any(axis=1)
+            trig = _any_rows(hi & self._age_ok(hrun) & healthy[None])
             ks = np.arange(k0, k0 + L)
             if self.n_tr:
                 nt, fa = self.n_tr, self._from_a()[None]
                 every = (ks % GUARD_TEST_EVERY) == 0
-                trig |= (clear[:, nt:2 * nt] & fa).any(axis=1) & every
+                trig |= _any_rows(clear[:, nt:2 * nt] & fa) & every
                 eruns = _runlength(clear[:, 2 * nt:], self.eruns)
-                trig |= ((eruns >= GUARD_HOLD) & fa & ~self.veto[None]).any(axis=1)
-                lift = (self.veto[None] & ~clear[:, nt:2 * nt]).any(axis=1)
+                prior_rows = _any_rows((eruns >= GUARD_HOLD) & fa & ~self.veto[None])
+                trig |= prior_rows
+                lift = _any_rows(self.veto[None] & ~clear[:, nt:2 * nt])
                 if lift.any():
                     cand.append(int(np.flatnonzero(lift)[0]))
             if self.P:
                 trig |= ((ks - self.last_reset) % self.P == self.P - 1)
             if trig.any() and self.rows is not None:
-                prior = (((eruns >= GUARD_HOLD) & fa & ~self.veto[None]).any(axis=1)
-                         if self.n_tr else np.zeros(L, dtype=bool))
+                prior = prior_rows if self.n_tr else np.zeros(L, dtype=bool)
                 trig &= self._may_switch(ks, healthy, prior)
             if trig.any():
                 cand.append(int(np.flatnonzero(trig)[0]))
@@ -303,7 +313,7 @@ class _Core:
             runs[:, ~from_a] = 0
             hit = (runs == self.W) & from_a[None]
             if hit.any():
-                cand.append(int(np.flatnonzero(hit.any(axis=1))[0]))
+                cand.append(int(np.flatnonzero(_any_rows(hit))[0]))
         e = min(cand)
         if e > 0:
             alarms_out[:e] = alarm[:e]
