@@ -131,10 +131,13 @@ def test_float_dag_evaluation_matches_sympy_on_shared_expressions():
             st.tuples(children, children).map(lambda t: t[0] + t[1]),
             st.tuples(children, children).map(lambda t: t[0] * t[1]),
             st.tuples(children, children).map(lambda t: t[0] / (t[1] ** 2 + 1)),
-            children.map(sympy.exp), children.map(lambda e: sympy.sqrt(e ** 2 + 1)),
-            children.map(sympy.sin))
+            # bounded arguments keep the reference well conditioned: sin of a huge
+            # float argument differs from sympy's high-precision value by itself
+            children.map(lambda e: sympy.exp(e / (e ** 2 + 1))),
+            children.map(lambda e: sympy.sqrt(e ** 2 + 1)),
+            children.map(lambda e: sympy.sin(e / (e ** 2 + 1))))
 
-    @settings(max_examples=150, deadline=None)
+    @settings(max_examples=300, deadline=None)
     @given(st.recursive(leaves, extend, max_leaves=12),
            st.floats(0.1, 3), st.floats(0.1, 3), st.floats(0.1, 3))
     def check(expr, va, vb, vc):
@@ -145,7 +148,7 @@ def test_float_dag_evaluation_matches_sympy_on_shared_expressions():
             return
         if not math.isfinite(ref):
             return
-        assert _float_dag(expr, subs, {}) == pytest.approx(ref, rel=1e-9)
+        assert _float_dag(expr, subs, {}) == pytest.approx(ref, rel=1e-9, abs=1e-12)
 
     check()
 
