@@ -632,7 +632,7 @@ class _Core:
         g[l] + j w[tau]``: one (L, L) array per observer from the powers
         ``h Phi^d``, a reversed cumulative sum for the convolution, no loop.
         """
-        o, bank, B = self.opts, self.bank, self.blocks
+        bank, B = self.bank, self.blocks
         a = self.a
         k0 = max(k - self.H, self.last_reset)
         if k - k0 < self.H // 2:
