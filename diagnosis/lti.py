@@ -39,7 +39,7 @@ def _first_order(lm, g: np.ndarray, z0) -> np.ndarray:
     """``lfilter([1], [1, -lm], g, zi=[lm z0])[0]``: ``y[k] = lm y[k-1] + g[k]``, ``y[-1] = z0``."""
     a = np.array([1.0, -lm])
     zi = np.array([lm * z0])
-    if _linear_filter is None:  # pragma: no cover
+    if _linear_filter is None:
         return lfilter(_ONE, a, g, zi=zi)[0]
     return _linear_filter(_ONE, a, g, -1, zi)[0]
 

@@ -164,3 +164,19 @@ def test_schur_path_is_accurate_on_a_strongly_non_normal_observer():
     scale = np.abs(r3).max()
     np.testing.assert_allclose(r2, r3, atol=1e-8 * scale)
     np.testing.assert_allclose(r1, r3, atol=1e-6 * scale)
+
+
+def test_first_order_filter_equals_lfilter_without_the_private_fast_path(monkeypatch):
+    """lti's direct call of lfilter's C routine and its public fallback agree."""
+    import numpy as np
+    from scipy.signal import lfilter
+
+    from diagnosis import lti
+
+    rng = np.random.default_rng(7)
+    g = rng.normal(size=500) + 1j * rng.normal(size=500)
+    lm, z0 = 0.93 * np.exp(0.2j), 0.4 - 0.1j
+    ref = lfilter([1.0], [1.0, -lm], g, zi=[lm * z0])[0]
+    np.testing.assert_allclose(lti._first_order(lm, g, z0), ref, rtol=1e-12, atol=1e-12)
+    monkeypatch.setattr(lti, "_linear_filter", None)      # as if scipy moved its private routine
+    np.testing.assert_allclose(lti._first_order(lm, g, z0), ref, rtol=1e-12, atol=1e-12)
