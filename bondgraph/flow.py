@@ -48,19 +48,8 @@ class LinearFlow:
     def _eigen(self, E_dt: np.ndarray):
         # Inter-sample solutions are needed at many tau during root finding: with
         # a well-conditioned eigenbasis of [[A, B], [0, 0]] each is a few
-        # multiplications instead of a Pade exponential. Kept only when it
-        # reproduces expm at dt (a Jordan block, e.g. an integrator, fails).
-        try:
-            lam, V = np.linalg.eig(self._M)
-            Vinv = np.linalg.inv(V)
-        except np.linalg.LinAlgError:
-            return None
-        if not np.all(np.isfinite(Vinv)) or np.linalg.cond(V) > 1e8:
-            return None
-        E = ((V * np.exp(lam * self.dt)) @ Vinv).real
-        if np.abs(E - E_dt).max() > 1e-11 * max(1.0, np.abs(E_dt).max()):
-            return None
-        return lam, V, Vinv
+        # multiplications instead of a Pade exponential.
+        return _checked_eig(self._M, self.dt, E_dt)
 
     def expm(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """``Phi(tau), Gamma(tau)`` from the exponential of ``[[A, B], [0, 0]] tau``."""
@@ -99,16 +88,11 @@ class LinearFlow:
     def _modal_form(self):
         if self.n == 0:
             return None
-        try:
-            lam, VA = np.linalg.eig(self.A)
-            VAinv = np.linalg.inv(VA)
-        except np.linalg.LinAlgError:
+        eig = _checked_eig(self.A, self.dt, self.Phi)
+        if eig is None:
             return None
-        if not np.all(np.isfinite(VAinv)) or np.linalg.cond(VA) > 1e8:
-            return None
+        lam, VA, VAinv = eig
         mu = np.exp(lam * self.dt)
-        if np.abs(((VA * mu) @ VAinv).real - self.Phi).max() > 1e-11 * max(1.0, np.abs(self.Phi).max()):
-            return None
         return mu, VA, VAinv, VAinv @ self.Gam
 
     def propagator(self, xa: np.ndarray, u: np.ndarray) -> Callable[[float], np.ndarray]:
@@ -156,3 +140,20 @@ class LinearFlow:
         if U.ndim == 1:
             return Y + self.D @ U
         return Y + np.einsum("kj,ij->ki", U, self.D)
+
+
+def _checked_eig(M: np.ndarray, dt: float, E_dt: np.ndarray):
+    """``(lam, V, V^-1)`` of ``M`` if that eigenbasis is well conditioned and
+    reproduces ``E_dt = expm(M dt)``, else None (a Jordan block, e.g. an
+    integrator, fails the check)."""
+    try:
+        lam, V = np.linalg.eig(M)
+        Vinv = np.linalg.inv(V)
+    except np.linalg.LinAlgError:
+        return None
+    if not np.all(np.isfinite(Vinv)) or np.linalg.cond(V) > 1e8:
+        return None
+    E = ((V * np.exp(lam * dt)) @ Vinv).real
+    if np.abs(E - E_dt).max() > 1e-11 * max(1.0, np.abs(E_dt).max()):
+        return None
+    return lam, V, Vinv
