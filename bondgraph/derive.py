@@ -173,17 +173,22 @@ def _derive(model: BondGraph, mode: str, causality: CausalityResult, states: str
             E = _expand(E, sub) if E is not None else None
     A, B, C, D = (_tidy(M) for M in (A, B, C, D))
     E = _tidy(E) if E is not None else None
+    # Source values stay expressions over the parameters (input_exprs) so that
+    # an override of a parameter reaches the input; input_values are the
+    # file's numbers, for display.
     values_num = model.parameter_values()
-    input_values = {}
+    input_values, input_exprs = {}, {}
     for name in eqs.inputs:
         el = model.elements.get(name)
         v = el.value if el is not None and el.is_source else None
         input_values[name] = float(v.xreplace(values_num)) if v is not None else 0.0
+        if v is not None:
+            input_exprs[name] = v
     return StateSpaceModel(A=A, B=B, C=C, D=D, states=names, inputs=list(eqs.inputs),
                            outputs=list(outputs), mode=mode, state_kind=states,
                            state_elements=list(eqs.states), parameters=dict(model.parameters),
                            input_values=input_values, E=E, model_name=model.name,
-                           derivative_elements=list(eqs.derivative))
+                           derivative_elements=list(eqs.derivative), input_exprs=input_exprs)
 
 
 def derive_all_modes(model: BondGraph, **kw) -> dict[str, StateSpaceModel]:

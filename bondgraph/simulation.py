@@ -258,7 +258,12 @@ class Simulator:
         cur = q
         sys0 = self.system(cur)
         in_names, out_names = list(sys0.ss.inputs), list(sys0.ss.outputs)
-        U_nom, u_const = _input_table(inputs, in_names, sys0.ss.u0, t_grid)
+        # the source values with this run's parameter overrides (not the file's)
+        try:
+            u_src = sys0.ss.input_vector(self.parameters)
+        except ValueError as exc:
+            raise SimulationError(str(exc)) from None
+        U_nom, u_const = _input_table(inputs, in_names, u_src, t_grid)
         act = [f for f in self.faults if isinstance(f, ActuatorFault)]
         act_ix = [in_names.index(f.target) for f in act]
         breaks = sorted({b for f in self.faults if not isinstance(f, SensorFault)

@@ -38,8 +38,15 @@ class StateSpaceModel:
     parameters : dict of str to Parameter
         The parameters the matrices may reference (for numeric evaluation).
     input_values : dict of str to float
-        Nominal value of each input (the source values in the file; 0 for
-        signals and for sources without a value).
+        Nominal value of each input with the file's parameter values (the
+        source values; 0 for signals and for sources without a value), for
+        display. Numeric work uses :meth:`input_vector`, which follows
+        parameter overrides.
+    input_exprs : dict of str to sympy.Expr
+        Source values as expressions over the parameter symbols (``Ua`` for
+        ``U: {type: Se, value: Ua}``), so that overriding ``Ua`` changes the
+        input. Inputs missing here (signals, sources without a value, models
+        built by hand) take their ``input_values`` entry.
     E : sympy.Matrix or None
         Descriptor matrix when requested (``E x' = A x + B u``), else None.
     model_name : str
@@ -62,6 +69,7 @@ class StateSpaceModel:
     E: sympy.Matrix | None = None
     model_name: str = ""
     derivative_elements: list[str] = field(default_factory=list)
+    input_exprs: dict[str, sympy.Expr] = field(default_factory=dict)
 
     # -- numeric ----------------------------------------------------------
     def parameter_values(self, values: Mapping[str, float] | None = None
@@ -111,10 +119,34 @@ class StateSpaceModel:
         return control.ss(A, B, C, D, states=list(self.states), inputs=list(self.inputs),
                           outputs=list(self.outputs), name=f"{self.model_name}:{self.mode}")
 
+    def input_vector(self, values: Mapping[str, float] | None = None) -> np.ndarray:
+        """Nominal input vector, in input order, with ``values`` overriding parameters.
+
+        Source values are evaluated from :attr:`input_exprs` with the same
+        parameter resolution as :meth:`to_numpy` (a derived parameter follows
+        the ones it is defined from), so ``values={"Ua": 24}`` on a source
+        ``U: {type: Se, value: Ua}`` gives ``U = 24``.
+
+        Raises
+        ------
+        ValueError
+            If a source value reads a parameter with no value or is not finite.
+        """
+        if not self.input_exprs:
+            return np.array([float(self.input_values.get(n, 0.0)) for n in self.inputs])
+        subs = self.parameter_values(values)
+        expr = sympy.Matrix([[self.input_exprs.get(n, sympy.Float(self.input_values.get(n, 0.0)))
+                              for n in self.inputs]]) if self.inputs else sympy.zeros(1, 0)
+        try:
+            row = _numeric(expr, subs)
+        except ValueError as exc:
+            raise ValueError(f"source values: {exc}") from None
+        return row.reshape(-1)
+
     @property
     def u0(self) -> np.ndarray:
-        """Nominal input vector (source values from the model file)."""
-        return np.array([float(self.input_values.get(n, 0.0)) for n in self.inputs])
+        """Nominal input vector with the model's own parameter values (:meth:`input_vector`)."""
+        return self.input_vector()
 
     # -- symbolic ---------------------------------------------------------
     @cached_property
