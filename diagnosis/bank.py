@@ -13,7 +13,6 @@ zero-order hold on request) and all observers are stacked into one
 """
 from __future__ import annotations
 
-import warnings
 from collections.abc import Mapping
 
 import numpy as np
@@ -21,8 +20,10 @@ import numpy as np
 from bondgraph.errors import HybondError
 
 from .discretize import HOLDS, discretize
+from .handover import HandoverMap
 from .lti import BlockBank
-from .observers import UnobservableError, observer_gain
+from .observers import check_poles, default_pole_speed
+from .schemes import SCHEMES, Observer, build_observer, dc_sensitivity, isolates, reached, reads_of
 from .thresholds import as_thresholds
 
 __all__ = ["ObserverBank", "BankError", "ModeModel"]
@@ -72,19 +73,39 @@ class ObserverBank:
     Parameters
     ----------
     models : mapping of str to StateSpaceModel or (A, B, C, D), or a sequence of StateSpaceModel
-        The state-space model of every mode. All modes must share the state,
-        input and output vectors (same names and order).
-    poles : sequence of complex, or mapping of (mode, output) to sequence
-        Observer poles: one list for every observer, or one per ``(mode,
-        j)`` (``j`` an output index or name). Repeated poles are allowed.
+        The state-space model of every mode. All modes share the input and
+        output vectors (same names and order); their states may differ (a
+        storage element in derivative causality in one mode): the bank's
+        state is the union of every mode's state names (``state_names``).
+    poles : sequence of complex, or mapping of (mode, output) to sequence, optional
+        Observer poles (continuous time, rad/s, strictly stable): one list for
+        every observer, or one per ``(mode, j)`` (``j`` an output index or
+        name). An observer of order ``r`` smaller than the list takes ``r``
+        of them (:func:`~diagnosis.observers.select_poles`). Repeated poles
+        are allowed. None: the default poles, see Notes.
     automaton : bondgraph.Automaton, optional
         The model's automaton; the default decision method uses its initial
         mode and guards as a prior.
+    scheme : {"dos", "gos", "auto"}
+        Which outputs observer ``O_ij`` reads (:mod:`diagnosis.schemes`):
+        ``y_j`` only (the paper's DOS), every output but ``y_j`` (GOS), or
+        per mode the first of DOS, GOS that isolates every single sensor bias
+        there. ``scheme_of[i]`` records what mode ``i`` uses.
+    dt : float, optional
+        Sample period the bank will run at (s): bounds the default poles.
+    noise : sequence of float, optional
+        Measurement noise standard deviation per output: GOS residual weights
+        ``1 / sigma`` and, with ``process_noise``, the full-output observers'
+        Kalman gains.
+    process_noise : float or sequence, optional
+        Standard deviation of a white disturbance on each (union) state
+        derivative; with ``noise`` the full-output observers get the
+        steady-state Kalman gain (``control.lqe``) instead of placed poles.
     unobservable : {"error", "drop"}
-        What to do with an unobservable ``(A_i, C_ij)``: raise
-        :class:`~diagnosis.observers.UnobservableError`, or drop the observer
-        with a warning (its residual is NaN and the pair is reported as
-        "cannot be monitored").
+        Kept for compatibility and no longer needed: an unobservable
+        ``(A_i, C_ij)`` gets an observer of its observable part. Only an
+        output no state and no input reaches in a mode is "cannot be
+        monitored" there, whatever this says.
     hold : {"foh", "zoh"}
         Inter-sample model of ``u`` and ``y`` for the exact discretisation.
     thresholds : optional
@@ -92,10 +113,40 @@ class ObserverBank:
 
     Notes
     -----
-    Observer ``O_ij`` has index ``o = i * m + j`` in the stacked system. Its
-    residual is the innovation ``r_ij = y_j - C_ij xhat_ij - D_ij u``. A fault
-    on the sensor ``j`` enters only the observers reading ``y_j``, whatever
-    the mode: this is the structure of the paper's Table 2.
+    Observer ``O_ij`` has index ``o = index[i, j]`` in the stacked system
+    (``i * m + j`` when every pair is monitored). Its residual is the
+    innovation ``r_ij = y_j - C_ij xhat_ij - D_ij u`` (DOS), or the weighted
+    innovations of the outputs it reads (GOS). ``reads[i, j, f]`` says
+    whether residual ``(i, j)`` reads sensor ``f``: a bias on sensor ``f``
+    moves exactly those residuals; ``dc_sensitivity[i, j, f]`` is its
+    steady-state effect per unit bias.
+
+    **Reduced observers.** Each observer runs on the observable part of its
+    mode's state seen from the outputs it reads (orthogonal staircase,
+    :mod:`diagnosis.reduction`): order ``r <= n_i``, exact residual of the
+    minimal system from ``u`` to those outputs. ``order[i, j]`` holds it; an
+    output no state and no input reaches has no residual
+    (``monitored[i, j]`` False).
+
+    **Default poles** (``poles=None``): ``r`` distinct real poles
+    ``-w0 (1 + 0.5 k / (r - 1))`` with ``w0 = 2 rho``, ``rho`` the largest
+    eigenvalue modulus of every mode matrix (the fastest natural dynamics),
+    clipped to ``[1e-3, 0.1] * pi / dt`` when ``dt`` is given
+    (:func:`~diagnosis.observers.default_pole_speed`). ``pole_speed`` holds
+    ``w0`` (rad/s), ``pole_rule`` the rule as a sentence, and
+    ``time_constant`` the slowest observer time constant ``1 / min |Re p|``
+    over the bank, the time scale the decision defaults derive from.
+
+    **Full-output observers** (``tracker(mode)``): one per mode, reading every
+    output, for state estimation and mode tracking; ``tracker_algorithm[i]``
+    says whether its gain is placed or Kalman.
+
+    **Hand-over** (:meth:`handover`): at a switch the observers of the other
+    modes restart from the estimate of the mode handing over, projected into
+    their own coordinates (:mod:`diagnosis.handover`).
+
+    ``algorithm[i, j]`` records the gain algorithm of each observer
+    (``"place"``, ``"acker"``, ``"kalman"``, ``"none"`` for order 0).
 
     The default inter-sample model is the first-order (triangle) hold: the
     observer integrates ``y`` interpolated linearly between samples, which is
@@ -109,14 +160,18 @@ class ObserverBank:
     References
     ----------
     A. Abboudi, F. Belmajdoub, JESA 54(5), 2021, Eq. (4)-(7) and (22)-(24).
+    P. M. Frank, Automatica 26(3), 1990 (observer schemes).
     """
 
-    def __init__(self, models, poles, automaton=None, *, unobservable: str = "error",
-                 hold: str = "foh", thresholds=None):
+    def __init__(self, models, poles=None, automaton=None, *, scheme: str = "dos",
+                 dt: float | None = None, noise=None, process_noise=None,
+                 unobservable: str = "error", hold: str = "foh", thresholds=None):
         if unobservable not in ("error", "drop"):
             raise BankError(f"unobservable must be 'error' or 'drop', got {unobservable!r}")
         if hold not in HOLDS:
             raise BankError(f"hold must be one of {HOLDS}, got {hold!r}")
+        if scheme not in SCHEMES:
+            raise BankError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
         if not isinstance(models, Mapping):
             models = {getattr(mm, "mode", f"mode{k + 1}"): mm for k, mm in enumerate(models)}
         if not models:
@@ -124,42 +179,152 @@ class ObserverBank:
         self.models = [ModeModel.of(name, mm) for name, mm in models.items()]
         first = self.models[0]
         for mm in self.models[1:]:
-            for what in ("states", "inputs", "outputs"):
+            for what in ("inputs", "outputs"):
                 if getattr(mm, what) != getattr(first, what):
                     raise BankError(f"mode {mm.name!r} has {what} {getattr(mm, what)} but mode "
                                     f"{first.name!r} has {getattr(first, what)}; every mode of "
                                     f"a bank must share them")
-            if mm.A.shape != first.A.shape or mm.B.shape != first.B.shape:
+            if mm.B.shape[1] != first.B.shape[1] or mm.C.shape[0] != first.C.shape[0]:
                 raise BankError(f"mode {mm.name!r}: matrix shapes differ from mode {first.name!r}")
+            if len(set(mm.states)) != len(mm.states):
+                raise BankError(f"mode {mm.name!r}: repeated state names {mm.states}")
         self.mode_names = [mm.name for mm in self.models]
-        self.state_names, self.input_names = first.states, first.inputs
+        union: list[str] = []
+        for mm in self.models:
+            union += [s for s in mm.states if s not in union]
+        self.state_names, self.input_names = union, first.inputs
         self.output_names = first.outputs
         self.automaton = automaton
         self.hold = hold
+        self.scheme = scheme
         self.thresholds = (None if thresholds is None else
                            as_thresholds(thresholds, self.mode_names, self.output_names))
-        M, m, n = len(self.models), len(self.output_names), first.A.shape[0]
-        self.n_states, self.n_inputs, self.n_outputs, self.n_modes = n, first.B.shape[1], m, M
-        self.monitored = np.ones((M, m), dtype=bool)
-        self._gains: dict[tuple[int, int], np.ndarray] = {}
+        M, m, nU, p = len(self.models), len(self.output_names), len(union), first.B.shape[1]
+        self.n_states, self.n_inputs, self.n_outputs, self.n_modes = nU, p, m, M
+        # selection of each mode's states in the union state
+        self._select = []
+        for mm in self.models:
+            S = np.zeros((mm.A.shape[0], nU))
+            S[np.arange(mm.A.shape[0]), [union.index(s) for s in mm.states]] = 1.0
+            self._select.append(S)
+        self.noise = None if noise is None else _per_output(noise, m, "noise")
+        if process_noise is not None and self.noise is None:
+            raise BankError("process_noise needs noise= (measurement noise per output) for a "
+                            "Kalman gain")
+        self.process_noise = (None if process_noise is None else
+                              np.broadcast_to(np.asarray(process_noise, float), (nU,)).copy())
+        # default poles: one speed for the whole bank
+        if poles is None:
+            self.pole_speed, self.pole_rule = default_pole_speed([mm.A for mm in self.models], dt)
+        else:
+            self.pole_speed, self.pole_rule = None, "given"
+        weights = None if self.noise is None else 1.0 / np.where(self.noise > 0, self.noise, 1.0)
+        self.reached = np.array([reached(mm) for mm in self.models])       # (M, m)
+        self.monitored = np.zeros((M, m), dtype=bool)
+        self.scheme_of: list[str] = []
+        self.isolating: list[bool] = []
+        built: dict[tuple[int, int], Observer] = {}
         for i, mm in enumerate(self.models):
-            for j, out in enumerate(self.output_names):
-                P = self._poles_for(poles, i, j)
-                try:
-                    self._gains[i, j] = observer_gain(mm.A, mm.C[j], P, mode=mm.name, output=out)
-                except UnobservableError as exc:
-                    if unobservable == "error":
-                        raise
-                    warnings.warn(f"{exc} -- dropped", RuntimeWarning, stacklevel=2)
-                    self.monitored[i, j] = False
-        # observer index o of (i, j), -1 where dropped
-        self.index = -np.ones((M, m), dtype=int)
+            sch, obs, ok = self._scheme_observers(i, mm, "dos" if scheme == "auto" else scheme,
+                                                  poles, weights)
+            if scheme == "auto" and not ok:
+                alt = self._scheme_observers(i, mm, "gos", poles, weights)
+                if alt[2]:
+                    sch, obs, ok = alt
+                # neither isolates every sustained bias: keep the paper's scheme
+            self.scheme_of.append(sch)
+            self.isolating.append(ok)
+            for j, ob in obs.items():
+                built[i, j] = ob
+                self.monitored[i, j] = True
         self.pairs = [(i, j) for i in range(M) for j in range(m) if self.monitored[i, j]]
+        self.index = -np.ones((M, m), dtype=int)
         for o, (i, j) in enumerate(self.pairs):
             self.index[i, j] = o
         if not self.pairs:
-            raise BankError("every observer was dropped: nothing can be monitored")
+            raise BankError("no output is reached by any state or input in any mode: nothing "
+                            "can be monitored")
+        self.observers = [built[ij] for ij in self.pairs]
+        self.order = np.zeros((M, m), dtype=int)
+        self.algorithm = np.full((M, m), "", dtype=object)
+        self.reads = np.zeros((M, m, m), dtype=bool)
+        self.dc_sensitivity = np.full((M, m, m), np.nan)
+        for (i, j), ob in zip(self.pairs, self.observers):
+            self.order[i, j] = ob.order
+            self.algorithm[i, j] = ob.algorithm
+            self.reads[i, j, list(ob.reads)] = True
+            self.dc_sensitivity[i, j] = dc_sensitivity(ob, p, m)
+        self.n_pad = max(1, int(self.order.max()))
+        slow = [float(np.min(-ob.poles.real)) for ob in self.observers if ob.order]
+        self.time_constant = 1.0 / min(slow) if slow else 0.0
+        self._gains = {ij: ob.L for ij, ob in zip(self.pairs, self.observers)}
+        self._poles_arg, self._dt = poles, dt
+        self._trackers: dict[int, Observer] = {}
+        self._handover: dict[int, HandoverMap] = {}
         self._blocks: dict[float, BlockBank] = {}
+
+    def _scheme_observers(self, i, mm, sch, poles, weights):
+        """``(scheme, {j: Observer}, isolates)`` of mode ``i`` under scheme ``sch``."""
+        p, m = self.n_inputs, self.n_outputs
+        obs = {}
+        for j in range(m):
+            R = reads_of(sch, j, self.reached[i])
+            if not R:
+                continue
+            if poles is None:
+                P = self.pole_speed
+            else:
+                P = check_poles(self._poles_for(poles, i, j),
+                                what=f"mode {mm.name!r}, output {self.output_names[j]!r}")
+            obs[j] = build_observer(mm, i, j, R, P, weights, None, self.output_names)
+        S = np.zeros((m, m))
+        for j, ob in obs.items():
+            S[j] = dc_sensitivity(ob, p, m)
+        return sch, obs, isolates(S, self.reached[i])
+
+    # -- coordinates -----------------------------------------------------
+    def projection(self, mode, j) -> tuple[np.ndarray, np.ndarray]:
+        """``(W, V)`` of observer O_ij over the union state: ``z = W x``, ``W V = I``."""
+        i, jj = self._mode_index(mode), self._output_index(j)
+        ob = self._observer(i, jj)
+        return ob.part.W @ self._select[i], self._select[i].T @ ob.part.V
+
+    def handover(self, X: np.ndarray, from_mode) -> np.ndarray:
+        """Observer states after a switch out of ``from_mode``: every other mode's
+        observers restart from what ``from_mode``'s observers estimate.
+
+        Parameters
+        ----------
+        X : (..., N_o, n_pad) array
+            Stacked (padded) observer states, as :meth:`initial_states` and
+            :class:`~diagnosis.lti.BlockBank` hold them; leading axes (e.g.
+            time) are mapped alike.
+        from_mode : str or int
+
+        Returns
+        -------
+        array like ``X`` (a new array): the observers of ``from_mode``
+        unchanged, every other observer set to the projection of the
+        hand-over estimate into its own coordinates (see
+        :mod:`diagnosis.handover`; a copy ``z_bj = z_aj`` when all observers
+        estimate the same full state).
+        """
+        a = self._mode_index(from_mode)
+        H = self._handover.get(a)
+        if H is None:
+            W = [self.projection(i, j)[0] for i, j in self.pairs]
+            V = [self.projection(i, j)[1] for i, j in self.pairs]
+            H = self._handover[a] = HandoverMap(W, V, [i for i, _ in self.pairs],
+                                                [j for _, j in self.pairs], a, self.n_pad)
+        return H(X)
+
+    def state_estimate(self, X: np.ndarray, mode) -> np.ndarray:
+        """Union-state estimate ``(..., n_U)`` from the observers of ``mode`` (least squares)."""
+        i = self._mode_index(mode)
+        os_ = [o for o, (ii, _) in enumerate(self.pairs) if ii == i]
+        W = np.vstack([self.projection(*self.pairs[o])[0] for o in os_])
+        Z = np.concatenate([np.asarray(X)[..., o, :self.observers[o].order] for o in os_], axis=-1)
+        return Z @ np.linalg.pinv(W).T
 
     # ------------------------------------------------------------------
     def _poles_for(self, poles, i: int, j: int):
@@ -189,41 +354,127 @@ class ObserverBank:
         raise BankError(f"unknown output {j!r}; outputs are {', '.join(self.output_names)} "
                         f"(0-based indices 0..{self.n_outputs - 1})")
 
-    def gain(self, mode, j) -> np.ndarray:
-        """Gain ``L_ij`` (shape ``(n,)``) of the observer of ``mode`` reading output ``j``.
+    def _observer(self, i: int, j: int) -> Observer:
+        if not self.monitored[i, j]:
+            raise BankError(f"mode {self.mode_names[i]!r}, output {self.output_names[j]!r} "
+                            f"cannot be monitored (no state and no input reaches it in this mode)")
+        return self.observers[self.index[i, j]]
 
-        ``j`` is a 0-based output index (or an output name).
+    def observer(self, mode, j) -> Observer:
+        """The :class:`~diagnosis.schemes.Observer` O_ij (order, outputs read, gain, algorithm)."""
+        return self._observer(self._mode_index(mode), self._output_index(j))
+
+    def gain(self, mode, j) -> np.ndarray:
+        """Gain of the observer of ``mode`` for output ``j``, in the mode's state coordinates.
+
+        ``j`` is a 0-based output index (or an output name). Shape ``(n_i,)``
+        for an observer reading one output (DOS), ``(n_i, q)`` for one
+        reading ``q`` outputs (GOS). For a reduced observer it is ``V L``:
+        the injection its correction makes on the mode's state.
         """
         i, jj = self._mode_index(mode), self._output_index(j)
-        if not self.monitored[i, jj]:
-            raise BankError(f"mode {self.mode_names[i]!r}, output {self.output_names[jj]!r} "
-                            f"cannot be monitored (unobservable, dropped)")
-        return self._gains[i, jj].copy()
+        ob = self._observer(i, jj)
+        L = ob.part.V @ ob.L
+        return L[:, 0].copy() if L.shape[1] == 1 else L
 
     def observer_matrices(self, mode, j) -> tuple[np.ndarray, np.ndarray]:
-        """``(F, G)`` of observer O_ij: ``xhat' = F xhat + G [u; y]``."""
-        i, jj = self._mode_index(mode), self._output_index(j)
-        mm, L = self.models[i], self.gain(i, jj)
-        F = mm.A - np.outer(L, mm.C[jj])
-        G = np.zeros((self.n_states, self.n_inputs + self.n_outputs))
-        G[:, :self.n_inputs] = mm.B - np.outer(L, mm.D[jj])
-        G[:, self.n_inputs + jj] = L
-        return F, G
+        """``(F, G)`` of observer O_ij in its own coordinates: ``z' = F z + G [u; y]``."""
+        ob = self.observer(mode, j)
+        return ob.F.copy(), ob.G.copy()
+
+    def tracker(self, mode) -> Observer:
+        """The full-output observer of ``mode`` (reads every output some state or input reaches).
+
+        Its gain is the steady-state Kalman gain (``control.lqe``) when the
+        bank has ``noise`` and ``process_noise``, else placed poles (the
+        bank's poles or default poles). For state estimation and mode
+        tracking: :meth:`track`.
+        """
+        i = self._mode_index(mode)
+        ob = self._trackers.get(i)
+        if ob is None:
+            mm = self.models[i]
+            R = tuple(np.flatnonzero(self.reached[i]).tolist())
+            kal = None
+            if self.process_noise is not None:
+                Qx = np.diag((self._select[i] @ self.process_noise) ** 2)
+                Rn = np.diag(np.maximum(self.noise[list(R)], 1e-300) ** 2)
+                kal = (Qx, Rn)
+            if self._poles_arg is None:
+                P = self.pole_speed
+            elif isinstance(self._poles_arg, Mapping):
+                P = self.pole_speed if self.pole_speed is not None else default_pole_speed(
+                    [m_.A for m_ in self.models], self._dt)[0]
+            else:
+                P = check_poles(self._poles_arg, what=f"mode {mm.name!r}, full-output observer")
+            if not R:
+                raise BankError(f"mode {mm.name!r}: no output is reached, no full-output observer")
+            ob = self._trackers[i] = build_observer(mm, i, -1, R, P, None, kal, self.output_names)
+        return ob
+
+    @property
+    def tracker_algorithm(self) -> list[str]:
+        """Gain algorithm of each mode's full-output observer."""
+        return [self.tracker(i).algorithm for i in range(self.n_modes)]
+
+    def track(self, t, u, y, x0=None):
+        """Run every mode's full-output observer over a record.
+
+        Returns
+        -------
+        states : (N, M, n_U) array
+            Union-state estimate of each mode's observer (NaN for states the
+            mode does not have or its outputs do not see).
+        innovations : (N, M, m) array
+            ``y - C_i xhat - D_i u`` (NaN on outputs not reached in mode i).
+        """
+        t, dt, w, _ = self.prepare(t, u, y)
+        N, M, m, p = t.size, self.n_modes, self.n_outputs, self.n_inputs
+        states = np.full((N, M, self.n_states), np.nan)
+        innov = np.full((N, M, m), np.nan)
+        x0 = np.zeros(self.n_states) if x0 is None else np.asarray(x0, float).reshape(-1)
+        for i in range(M):
+            ob = self.tracker(i)
+            r = max(1, ob.order)
+            Phi, Ga, Gb = (np.zeros((1, r, r)), np.zeros((1, r, w.shape[1])),
+                           np.zeros((1, r, w.shape[1])))
+            if ob.order:
+                Phi[0], Ga[0], Gb[0] = discretize(ob.F, ob.G, dt, self.hold)
+            B = BlockBank(Phi, Ga, Gb, np.zeros((1, r)), np.zeros((1, w.shape[1])))
+            z0 = np.zeros((1, r))
+            z0[0, :ob.order] = ob.part.W @ (self._select[i] @ x0)
+            Z = B.run(z0, w, return_states=True)[2][:, 0, :ob.order]
+            x = Z @ ob.part.V.T                                  # (N, n_i) observable part
+            mm = self.models[i]
+            R = list(ob.reads)
+            innov[:, i, R] = w[:, p + np.array(R)] - x @ mm.C[R].T - w[:, :p] @ mm.D[R].T
+            seen = np.abs(ob.part.V).max(axis=1) > 0 if not ob.part.full else np.ones(
+                mm.A.shape[0], bool)
+            cols = [self.state_names.index(s) for s in mm.states]
+            xs = np.where(seen[None], x, np.nan)
+            states[:, i, cols] = xs
+        return states, innov
 
     def blocks(self, dt: float) -> BlockBank:
-        """The stacked discrete observers for sample period ``dt`` (cached)."""
+        """The stacked discrete observers for sample period ``dt`` (cached).
+
+        Observers of order ``r < n_pad`` are padded with zero states (zero
+        dynamics, no input, no output weight): they stay at zero.
+        """
         key = round(float(dt), 15)
         if key not in self._blocks:
-            No, n, q = len(self.pairs), self.n_states, self.n_inputs + self.n_outputs
-            Phi, Ga, Gb = np.empty((No, n, n)), np.empty((No, n, q)), np.empty((No, n, q))
-            h, jv = np.empty((No, n)), np.zeros((No, q))
-            for o, (i, j) in enumerate(self.pairs):
-                F, G = self.observer_matrices(i, j)
-                Phi[o], Ga[o], Gb[o] = discretize(F, G, dt, self.hold)
-                h[o] = -self.models[i].C[j]
-                jv[o, :self.n_inputs] = -self.models[i].D[j]
-                jv[o, self.n_inputs + j] = 1.0
-            self._blocks[key] = BlockBank(Phi, Ga, Gb, h, jv)
+            No, n, q = len(self.pairs), self.n_pad, self.n_inputs + self.n_outputs
+            Phi, Ga, Gb = np.zeros((No, n, n)), np.zeros((No, n, q)), np.zeros((No, n, q))
+            h, jv = np.zeros((No, n)), np.zeros((No, q))
+            orders = []
+            for o, ob in enumerate(self.observers):
+                r = ob.order
+                orders.append(r)
+                if r:
+                    Phi[o, :r, :r], Ga[o, :r], Gb[o, :r] = discretize(ob.F, ob.G, dt, self.hold)
+                    h[o, :r] = ob.h
+                jv[o] = ob.jv
+            self._blocks[key] = BlockBank(Phi, Ga, Gb, h, jv, orders=orders)
         return self._blocks[key]
 
     # ------------------------------------------------------------------
@@ -267,11 +518,19 @@ class ObserverBank:
         return t, dt, np.hstack([u, y]), missing
 
     def initial_states(self, x0=None) -> np.ndarray:
-        """Stacked initial observer states: ``x0`` (n,) for every observer, zeros by default."""
+        """Stacked, padded initial observer states ``(N_o, n_pad)``.
+
+        ``x0`` is the union state (``state_names``, zeros by default), projected
+        into each observer's coordinates (a copy of ``x0`` for a full-order
+        observer of a mode with every state).
+        """
         x0 = np.zeros(self.n_states) if x0 is None else np.asarray(x0, dtype=float).reshape(-1)
         if x0.shape != (self.n_states,):
             raise BankError(f"x0 must have {self.n_states} entries ({', '.join(self.state_names)})")
-        return np.tile(x0, (len(self.pairs), 1))
+        X = np.zeros((len(self.pairs), self.n_pad))
+        for o, ((i, _), ob) in enumerate(zip(self.pairs, self.observers)):
+            X[o, :ob.order] = ob.part.W @ (self._select[i] @ x0)
+        return X
 
     def to_grid(self, r: np.ndarray) -> np.ndarray:
         """``(N, N_o)`` observer outputs -> ``(N, M, m)`` with NaN where not monitored.
@@ -345,6 +604,15 @@ class ObserverBank:
         if method not in ("default", "paper"):
             raise BankError(f"method must be 'default' or 'paper', got {method!r}")
         return Stream(self, float(dt), self._thresholds(thresholds), method, t0, x0, mode0, options)
+
+
+def _per_output(v, m: int, what: str) -> np.ndarray:
+    a = np.asarray(v, dtype=float).reshape(-1)
+    if a.size == 1:
+        a = np.full(m, float(a[0]))
+    if a.shape != (m,) or np.any(~np.isfinite(a)) or np.any(a < 0):
+        raise BankError(f"{what} must be one non-negative number or one per output ({m}), got {v!r}")
+    return a
 
 
 def _hold_last(y: np.ndarray, missing: np.ndarray) -> np.ndarray:

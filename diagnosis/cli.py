@@ -125,8 +125,8 @@ def run_diagnose(args) -> int:
         st.method = args.method
     model = sc.model
     models = {m: bondgraph.derive_state_space(model, m, states=sc.states) for m in model.modes}
-    poles = st.poles or default_poles(models)
-    bank = ObserverBank(models, poles, model.automaton)
+    bank = ObserverBank(models, st.poles or None, model.automaton, dt=sc.dt)
+    poles = st.poles or [f"default: {bank.pole_speed:.6g} rad/s ({bank.pole_rule})"]
     tr = sc.run()
     if st.thresholds is None:
         T = learn_thresholds(bank, sc, **st.learn)

@@ -480,14 +480,8 @@ class _Core:
         self.last_reset = k + 1
 
     def _reset_others(self, X: np.ndarray, b: int) -> np.ndarray:
-        idx = self.bank.index
-        for c in range(self.M):
-            if c == b:
-                continue
-            for j in range(self.m):
-                if idx[c, j] >= 0 and idx[b, j] >= 0:
-                    X[idx[c, j]] = X[idx[b, j]]
-        return X
+        # projections between observers of any order and state set (bank.handover)
+        return self.bank.handover(X, b)
 
     def _hp(self) -> np.ndarray:
         """``h_o Phi_o^d`` for every observer and ``d = 0 .. H`` (cached)."""
@@ -542,13 +536,14 @@ class _Core:
         prefix = np.concatenate([[0.0], np.cumsum(za2)])
         hp = self._hp()
         Dc, valid, ar = self._lags(L)
+        Xh = bank.handover(Xw, a)             # every other mode restarted from a's estimate
         best = None
         for b in range(self.M):
             ob = bank.index[b]
             if b == a or np.any(ob[ja] < 0):
                 continue
             ob_j = ob[ja]
-            delta = (Xw[:, oa_j] - Xw[:, ob_j]).transpose(1, 2, 0)         # (o, n, s)
+            delta = (Xh[:, ob_j] - Xw[:, ob_j]).transpose(1, 2, 0)         # (o, n, s)
             Q = np.matmul(hp[ob_j, :L], delta)                            # (o, d, s)
             rb = R[:, ob_j].T[:, None, :] + Q[:, Dc, ar]                   # (o, s, tau)
             zb2 = (rb / self.T[b, ja][:, None, None]) ** 2
@@ -562,7 +557,7 @@ class _Core:
         sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
         obs = bank.index[b, sel]
         X[obs] += np.einsum("onm,om->on", self._powers()[obs, L - 1 - s],
-                            Xw[s, oa[sel]] - Xw[s, obs])
+                            bank.handover(Xw[s], a)[obs] - Xw[s, obs])
         return self._accept(best, X, k, k0, t, ww)
 
     def _better(self, best, b: int, cost: np.ndarray, stay: float, zlast: np.ndarray, guard_now):
@@ -658,17 +653,18 @@ class _Core:
         Dg = D - 1                                          # tau - 1 - l, as D[l, tau] - 1
         Dgc = np.clip(Dg, 0, None)
         gmask = Dg[:-1] >= 0
+        Xh = bank.handover(Xw, a)             # every other mode restarted from a's estimate
         best = None
         for b in range(self.M):
             ob = bank.index[b]
             if b == a or np.any(ob[ja] < 0):
                 continue
-            ob_j, oa_j = ob[ja], oa[ja]
+            ob_j = ob[ja]
             # every used output at once: (outputs, s, tau) arrays
             g = (np.einsum("lq,onq->oln", ww[:-1], B.Ga[ob_j])
                  + np.einsum("lq,onq->oln", ww[1:], B.Gb[ob_j]))           # (o, L-1, n)
             P = hp[ob_j]                                                   # (o, H+1, n)
-            free = np.einsum("osdn,osn->osd", P[:, Dc], Xw[:, oa_j].transpose(1, 0, 2))
+            free = np.einsum("osdn,osn->osd", P[:, Dc], Xh[:, ob_j].transpose(1, 0, 2))
             Gm = np.zeros((len(ja), L, L))
             if L > 1:
                 Gm[:, :-1] = np.einsum("oldn,oln->old", P[:, Dgc[:-1]], g) * gmask[None]
@@ -684,7 +680,7 @@ class _Core:
         X = Xw[-1].copy()
         sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
         obs = bank.index[b, sel]
-        C = Xw[s, oa[sel]].copy()
+        C = bank.handover(Xw[s], a)[obs]
         for tau_ in range(s + 1, L):
             C = (np.einsum("onm,om->on", B.Phi[obs], C) + B.Ga[obs] @ ww[tau_ - 1]
                  + B.Gb[obs] @ ww[tau_])

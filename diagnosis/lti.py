@@ -59,29 +59,49 @@ class BlockBank:
     Ga, Gb : (N_o, n, q) arrays
     h : (N_o, n) array
     j : (N_o, q) array
+    orders : sequence of int, optional
+        Order ``r_o <= n`` of each block: only its leading ``r_o`` states
+        are live, the others are padding (zero dynamics, inputs and output
+        weights) and stay at zero. Default ``n`` for every block.
     """
 
-    def __init__(self, Phi, Ga, Gb, h, j):
+    def __init__(self, Phi, Ga, Gb, h, j, orders=None):
         self.Phi = np.asarray(Phi, float)
         self.Ga, self.Gb = np.asarray(Ga, float), np.asarray(Gb, float)
         self.h, self.j = np.asarray(h, float), np.asarray(j, float)
         self.n_blocks, self.n = self.Phi.shape[:2]
         self.q = self.Ga.shape[2]
         self._foh = bool(np.any(self.Gb))
+        n = self.n
+        self.orders = (np.full(self.n_blocks, n, dtype=int) if orders is None
+                       else np.asarray(orders, dtype=int).reshape(self.n_blocks))
         self._modal: list[int] = []
         self._lifted: list[int] = []
         lam, V, Vi = [], [], []
         for o in range(self.n_blocks):
+            r = int(self.orders[o])
+            if r == 0:
+                # nothing to filter: the residual is j . w
+                self._modal.append(o)
+                lam.append(np.zeros(n, complex))
+                V.append(np.zeros((n, n), complex))
+                Vi.append(np.zeros((n, n), complex))
+                continue
             # Balancing first: states of very different scales (amperes, rad/s,
             # metres) otherwise inflate the eigenvector condition number.
-            Pb, (sc, _) = matrix_balance(self.Phi[o], permute=False, separate=True)
+            Pb, (sc, _) = matrix_balance(self.Phi[o, :r, :r], permute=False, separate=True)
             w, vb = np.linalg.eig(Pb)
-            v = sc[:, None] * vb
             if np.all(np.isfinite(vb)) and np.linalg.cond(vb) < COND_LIMIT:
                 self._modal.append(o)
-                lam.append(w)
+                lw = np.zeros(n, complex)
+                lw[:r] = w
+                v = np.zeros((n, n), complex)
+                v[:r, :r] = sc[:, None] * vb
+                vi = np.zeros((n, n), complex)
+                vi[:r, :r] = np.linalg.inv(vb) / sc[None, :]
+                lam.append(lw)
                 V.append(v)
-                Vi.append(np.linalg.inv(vb) / sc[None, :])
+                Vi.append(vi)
             else:
                 self._lifted.append(o)
         if self._modal:
@@ -97,7 +117,7 @@ class BlockBank:
             # eigenvalues run as real filters (several times faster).
             self._coords = []
             for b, o in enumerate(idx):
-                for c in range(self.n):
+                for c in range(int(self.orders[o])):
                     lm = self._lam[b, c]
                     if abs(lm.imag) <= 1e-13 * max(1.0, abs(lm)):
                         self._coords.append((b, o, c, 1.0, True))
@@ -176,7 +196,10 @@ class BlockBank:
                 H += [hr, hi]
                 Vs += [vr.reshape(-1), vi.reshape(-1)]
                 kinds.append((self._lam[b, c], False))
-        self._mm = (np.array(rows_a), np.array(rows_b), kinds, np.array(H).T, np.array(Vs).T)
+        nr = len(rows_a)
+        self._mm = (np.array(rows_a).reshape(nr, self.q), np.array(rows_b).reshape(nr, self.q),
+                    kinds, np.array(H).reshape(nr, self.n_blocks).T,
+                    np.array(Vs).reshape(nr, self.n_blocks * self.n).T)
         return self._mm
 
     def _run_modal(self, x0, w, r, x_last, xs_all, chunk: int = 1 << 15) -> None:

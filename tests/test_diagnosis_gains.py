@@ -116,24 +116,37 @@ def test_repeated_poles_bank_runs_and_agrees_with_direct_loop():
     assert bank.residuals(t, [48.0], y).shape == (2000, 2, 3)
 
 
-def test_unobservable_pair_is_a_clear_error():
-    # the level alone cannot see the current when the tank is decoupled
+def test_unobservable_pair_gets_a_reduced_observer():
+    # the level alone cannot see the current when the tank is decoupled:
+    # its observer runs on the part of the state the level sees (order 1)
     A = A1.copy()
     A[2, 1] = 0.0
     models = {"closed": (A, B, np.eye(3), None), "open": (A2, B, np.eye(3), None)}
-    with pytest.raises(UnobservableError) as exc:
-        ObserverBank(models, POLES)
-    msg = str(exc.value)
-    assert "'closed'" in msg and "'y3'" in msg and "unobservable='drop'" in msg
+    for kw in ({}, {"unobservable": "drop"}, {"unobservable": "error"}):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            bank = ObserverBank(models, POLES, **kw)
+        assert bank.monitored.all()
+        assert bank.order.tolist() == [[3, 3, 1], [3, 3, 3]]
     assert not is_observable(A, np.eye(3)[[2]])
+    # the fastest of the given poles for an order-1 observer
+    F, _ = bank.observer_matrices("closed", 2)
+    np.testing.assert_allclose(np.linalg.eigvals(F), [-70.0])
+    t = np.arange(500) * 1e-3
+    res = bank.run(t, [48.0], np.zeros((500, 3)), [[0.03, 0.1, 0.03]] * 2, method="paper")
+    assert np.all(np.isfinite(res.residuals))
+    assert "cannot be monitored" not in res.summary()
+    # the observer function itself still refuses an unobservable pair
+    with pytest.raises(UnobservableError, match="'y3'"):
+        observer_gain(A, np.eye(3)[2], POLES, output="y3")
 
 
-def test_unobservable_pair_dropped_with_warning():
-    A = A1.copy()
-    A[2, 1] = 0.0
-    models = {"closed": (A, B, np.eye(3), None), "open": (A2, B, np.eye(3), None)}
-    with pytest.warns(RuntimeWarning, match="dropped"):
-        bank = ObserverBank(models, POLES, unobservable="drop")
+def test_unreached_output_cannot_be_monitored():
+    # an output no state and no input reaches in a mode has no residual there
+    C = np.eye(3)
+    C[2] = 0.0
+    models = {"closed": (A1, B, C, None), "open": (A2, B, np.eye(3), None)}
+    bank = ObserverBank(models, POLES)
     assert not bank.monitored[0, 2] and bank.monitored.sum() == 5
     with pytest.raises(diagnosis.BankError, match="cannot be monitored"):
         bank.gain("closed", 2)

@@ -1,0 +1,87 @@
+"""Default poles, pole checks and the state hand-over between observers of different orders."""
+import numpy as np
+import pytest
+
+from diagnosis import ObserverBank, PolePlacementError
+from diagnosis.observers import default_pole_speed, select_poles
+
+from _diag_paper import A1, A2, B, MODELS, POLES
+
+
+def test_default_poles_follow_the_rule_and_are_stated():
+    rho = max(np.abs(np.linalg.eigvals(A)).max() for A in (A1, A2))
+    bank = ObserverBank(MODELS, dt=1e-3)
+    assert bank.pole_speed == pytest.approx(2 * rho)
+    assert "fastest mode eigenvalue" in bank.pole_rule
+    for i in range(2):
+        for j in range(3):
+            F, _ = bank.observer_matrices(i, j)
+            got = np.sort(np.linalg.eigvals(F).real)
+            np.testing.assert_allclose(got, -2 * rho * np.array([1.5, 1.25, 1.0]), rtol=1e-6)
+    assert bank.time_constant == pytest.approx(1 / (2 * rho))
+    # capped by the sample rate: at dt = 10 ms, 0.1 pi / dt = 31.4 rad/s
+    slow = ObserverBank(MODELS, dt=1e-2)
+    assert slow.pole_speed == pytest.approx(0.1 * np.pi / 1e-2)
+    assert "Nyquist" in slow.pole_rule
+    # pure integrators: only the sample rate gives a time scale
+    Z = np.zeros((2, 2))
+    w, rule = default_pole_speed([Z], dt=1e-3)
+    assert w == pytest.approx(1e-3 * np.pi / 1e-3) and "raised" in rule
+    with pytest.raises(PolePlacementError, match="no time scale"):
+        ObserverBank({"a": (Z, np.ones((2, 1)), np.eye(2), None)})
+
+
+@pytest.mark.parametrize("poles", [[-1, 0, -2], [-1, 1, -2], [1j, -1j, -3]])
+def test_unstable_or_marginal_poles_refused(poles):
+    with pytest.raises(PolePlacementError, match="not strictly stable"):
+        ObserverBank(MODELS, poles)
+
+
+def test_select_poles_keeps_pairs():
+    p = [-70 + 1j, -70 - 1j, -60]
+    assert sorted(select_poles(p, 2).tolist(), key=lambda z: z.imag) == [-70 - 1j, -70 + 1j]
+    assert select_poles([-60, -70 + 1j, -70 - 1j], 1).tolist() == [-70]
+    assert select_poles([-1 + 2j, -1 - 2j, -3], 1).tolist() == [-3]
+
+
+def _two_state_sets():
+    # mode "a": x1, x2, x3; mode "b": x1, x2 only (x3 eliminated), y3 unreached there
+    A = A1
+    Ab, Bb = A1[:2, :2], B[:2]
+    Cb = np.eye(3)[:, :2]
+    return {"a": (A, B, np.eye(3), None), "b": (Ab, Bb, Cb, None)}
+
+
+def test_handover_between_orders_and_state_sets():
+    bank = ObserverBank(_two_state_sets(), POLES)
+    assert bank.order.tolist() == [[3, 3, 3], [2, 2, 0]]
+    assert not bank.monitored[1, 2]
+    X = bank.initial_states([1.0, 2.0, 3.0])
+    assert X.shape == (5, 3)
+    np.testing.assert_array_equal(X[3:], [[1, 2, 0], [1, 2, 0]])
+    # from "b": x3 is unknown there, each observer of "a" keeps its own x3
+    Xb = X.copy()
+    Xb[3:, :2] += [10.0, 20.0]
+    Xa = X.copy()
+    Xa[:3, 2] = [7.0, 8.0, 9.0]
+    Y = bank.handover(np.where(np.arange(5)[:, None] >= 3, Xb, Xa), "b")
+    np.testing.assert_allclose(Y[:3], [[11, 22, 7], [11, 22, 8], [11, 22, 9]])
+    # from "a": the observers of "b" take the projection of a's estimate
+    Xa = X.copy()
+    Xa[:3] += [[1, 1, 1], [2, 2, 2], [3, 3, 3]]
+    Y = bank.handover(Xa, "a")
+    np.testing.assert_allclose(Y[3:], [[2, 3, 0], [3, 4, 0]])
+    np.testing.assert_array_equal(Y[:3], Xa[:3])
+    # vectorised over leading axes (the engine's windows)
+    W = np.stack([Xa, 2 * Xa])
+    np.testing.assert_allclose(bank.handover(W, "a")[1], 2 * Y)
+
+
+def test_handover_is_a_copy_for_full_order_observers():
+    bank = ObserverBank(MODELS, POLES)
+    X = np.arange(18.0).reshape(6, 3)
+    Y = bank.handover(X, "closed")
+    np.testing.assert_array_equal(Y[:3], X[:3])
+    np.testing.assert_array_equal(Y[3:], X[:3])
+    Y = bank.handover(X, 1)
+    np.testing.assert_array_equal(Y[:3], X[3:])
