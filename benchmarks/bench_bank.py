@@ -76,13 +76,9 @@ STREAM_SAMPLES = 20_000
 def _reference_run(bank, t, u, y):
     """The default method the straightforward way: every triggered switch test
     run, each by rerunning the observers (what the optimised path must equal)."""
-    from diagnosis import engine
+    from diagnosis.offline import run_rewind
 
-    engine._Core.reference = True
-    try:
-        return bank.run(t, u, y, TABLE4)
-    finally:
-        engine._Core.reference = False
+    return run_rewind(bank, *bank.prepare(t, u, y), bank._thresholds(TABLE4), reference=True)
 
 
 def _stream(bank, u, y):

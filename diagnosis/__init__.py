@@ -7,8 +7,9 @@ Consumes state-space models per mode (``bondgraph.StateSpaceModel`` or plain
 Implements Abboudi & Belmajdoub, "Hybrid Diagnosis Method Applied to Switched
 Mechatronic Systems", JESA 54(5), 2021: one Luenberger observer per mode and
 output, residuals, sensor signatures (Table 2) and active-mode
-identification, plus hybond's default decision method (see
-:mod:`diagnosis.engine` and ``docs/diagnosis.md``).
+identification, plus hybond's own decision method, ``"rewind"`` (see
+:mod:`diagnosis.rewind`, the registry of methods :mod:`diagnosis.methods`
+and ``docs/diagnosis.md``).
 
 The names below are imported on first use (PEP 562): ``import diagnosis``
 and the ``hybond`` command line (whose ``diagnose`` plugin lives in
@@ -28,7 +29,7 @@ __all__ = [
 
 _WHERE = {
     "ObserverBank": "bank", "BankError": "bank",
-    "Options": "engine", "Stream": "engine",
+    "Options": "options", "Stream": "streaming",
     "PolePlacementError": "observers", "UnobservableError": "observers",
     "is_observable": "observers", "observer_gain": "observers",
     "observer_model_text": "observer_bg", "observer_bond_graph": "observer_bg",

@@ -573,36 +573,43 @@ class ObserverBank:
             Measured outputs (``bank.output_names`` order).
         thresholds : optional
             ``T_ij``, see :func:`diagnosis.as_thresholds`; default the bank's.
-        method : {"default", "paper"}
-            ``"paper"``: the reference paper's rules on the free-running bank.
-            ``"default"``: see :mod:`diagnosis.engine`.
+        method : str
+            A registered decision method (:mod:`diagnosis.methods`):
+            ``"rewind"`` (hybond's own, also ``"default"``, see
+            :mod:`diagnosis.rewind`) or ``"paper"`` (the reference paper's
+            rules on the free-running bank).
         x0 : (n,) array, optional
             Initial observer state (zeros).
         mode0 : str, optional
             Known initial mode (default method; else the automaton's initial).
-        options : diagnosis.engine.Options, optional
+        options : optional
+            The method's tuning (:class:`diagnosis.Options` for ``"rewind"``).
 
         Returns
         -------
         DiagnosisResult
         """
-        from .engine import run_default, run_paper
+        from .methods import UnknownMethodError, get_method
 
+        try:
+            dm = get_method(method)
+        except UnknownMethodError as exc:
+            raise BankError(str(exc)) from None
         T = self._thresholds(thresholds)
         t, dt, w, missing = self.prepare(t, u, y)
-        if method == "paper":
-            return run_paper(self, t, dt, w, T, x0, missing)
-        if method == "default":
-            return run_default(self, t, dt, w, T, x0, mode0, options, missing)
-        raise BankError(f"method must be 'default' or 'paper', got {method!r}")
+        return dm.run(self, t, dt, w, missing, T, x0=x0, mode0=mode0, options=options,
+                      label=method)
 
     def stream(self, dt: float, thresholds=None, method: str = "default", *, t0: float = 0.0,
                x0=None, mode0=None, options=None):
         """A streaming diagnoser: ``s.step(u_k, y_k)`` per sample, same numbers as :meth:`run`."""
-        from .engine import Stream
+        from .methods import UnknownMethodError, get_method
+        from .streaming import Stream
 
-        if method not in ("default", "paper"):
-            raise BankError(f"method must be 'default' or 'paper', got {method!r}")
+        try:
+            get_method(method)
+        except UnknownMethodError as exc:
+            raise BankError(str(exc)) from None
         return Stream(self, float(dt), self._thresholds(thresholds), method, t0, x0, mode0, options)
 
 

@@ -30,8 +30,11 @@ def register_diagnose(subparsers: argparse._SubParsersAction) -> None:
                     "the estimated modes.")
     p.add_argument("scenario", metavar="SCENARIO", help="scenario file (YAML)")
     p.add_argument("--report", metavar="DIR", help="write Figures 14-17 (PNG) and summary.json")
-    p.add_argument("--method", choices=("default", "paper"),
-                   help="decision rules (default: the scenario's, else 'default')")
+    from .methods import default_method_name, method_choices
+
+    p.add_argument("--method", choices=method_choices(),
+                   help=f"decision method (default: the scenario's, else 'default' = "
+                        f"{default_method_name()!r})")
     p.add_argument("--poles", metavar="P1,P2,...",
                    help="observer poles for every observer, e.g. --poles=-70+1j,-70-1j,-70 (with =: the "
                         "values start with -); default: distinct real poles just faster "

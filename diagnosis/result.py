@@ -5,7 +5,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["DiagnosisResult", "Switch", "DiscreteFault"]
+__all__ = ["DiagnosisResult", "Switch", "DiscreteFault", "build_result"]
 
 
 @dataclass(frozen=True)
@@ -148,3 +148,39 @@ class DiagnosisResult:
         for f in self.discrete_faults:
             lines.append(f"  discrete fault at t = {f.time:.4g} s: {f.message}")
         return "\n".join(lines)
+
+
+def build_result(bank, t, R, T, alarms, est, method: str, sig=None, votes=None,
+                 events: tuple | None = None) -> DiagnosisResult:
+    """Assemble a :class:`DiagnosisResult` from a method's per-sample decisions.
+
+    ``est`` (N,) holds mode indices, -1 where undecided. ``events`` is
+    ``(isolated, switches, discrete_faults)`` as the method found them; None
+    derives the isolations from the Table 2 matches of the signatures and the
+    switches from the changes of the estimate (the paper's rules), with no
+    discrete faults.
+    """
+    from .decision import first_times, paper_mode_votes, sensor_signatures, table2_match
+
+    if sig is None:
+        sig = sensor_signatures(R, T)
+    names = bank.mode_names
+    if events is None:
+        events = (first_times(t, table2_match(sig, bank.monitored), bank.output_names),
+                  _estimate_switches(t, est, names), [])
+    isolated, switches, faults = events
+    return DiagnosisResult(
+        t=t, residuals=R, thresholds=T, signatures=sig, alarms=alarms, isolated=list(isolated),
+        mode_estimate=np.array(list(names) + [None], dtype=object)[est].tolist(),
+        mode_votes=paper_mode_votes(R) if votes is None else votes, mode_names=list(names),
+        output_names=list(bank.output_names), monitored=bank.monitored.copy(), method=method,
+        switches=list(switches), discrete_faults=list(faults))
+
+
+def _estimate_switches(t, est, names) -> list:
+    """Switches as the changes between consecutive decided samples of ``est``."""
+    known = np.flatnonzero(est >= 0)
+    ek = est[known]
+    ch = np.flatnonzero(ek[1:] != ek[:-1])
+    return [Switch(float(t[known[c + 1]]), float(t[known[c + 1]]), names[ek[c]], names[ek[c + 1]])
+            for c in ch]

@@ -6,7 +6,7 @@ locations, by :mod:`bondgraph.scenario`)::
     diagnosis:
       poles: [-70+1j, -70-1j, -70]      # or strings "-70+1j"
       thresholds: {i: 0.03, omega: 0.1, l: 0.03}   # or one number, or mode -> {output: T}
-      method: default                    # or paper
+      method: default                    # rewind (= default) or paper
       learn: {factor: 1.5, rule: max}    # when thresholds are absent
 
 Poles are parsed with Python's ``complex()`` (a number parser, no
@@ -22,7 +22,6 @@ __all__ = ["Settings", "parse_poles", "parse_thresholds_text", "settings_from_ma
            "DIAGNOSIS_KEYS"]
 
 DIAGNOSIS_KEYS = ("poles", "thresholds", "method", "learn")
-METHODS = ("default", "paper")
 
 
 @dataclass
@@ -114,9 +113,12 @@ def settings_from_mapping(raw, where: Location | None) -> Settings:
         else:
             s.thresholds = _plain(th)
     if "method" in raw:
-        if raw["method"] not in METHODS:
-            raise ModelError(Problem(f"method must be one of {', '.join(METHODS)}, got "
-                                     f"{raw['method']!r}", vloc("method"), code="D003"))
+        from .methods import UnknownMethodError, get_method
+
+        try:
+            get_method(raw["method"])
+        except UnknownMethodError as exc:
+            raise ModelError(Problem(str(exc), vloc("method"), code="D003")) from None
         s.method = raw["method"]
     if "learn" in raw:
         lr, loc = raw["learn"], vloc("learn")

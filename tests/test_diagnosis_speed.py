@@ -13,7 +13,7 @@ import pytest
 import bondgraph
 from bondgraph.faults import SensorBias
 from diagnosis import ObserverBank
-from diagnosis import engine
+from diagnosis.offline import run_rewind
 
 from _diag_paper import POLES, TABLE4
 
@@ -27,12 +27,9 @@ def paper():
     return model, ObserverBank(models, POLES, model.automaton)
 
 
-def _reference(bank, *args, **kw):
-    engine._Core.reference = True
-    try:
-        return bank.run(*args, **kw)
-    finally:
-        engine._Core.reference = False
+def _reference(bank, t, u, y, T):
+    # the straightforward path: RewindCore(..., reference=True)
+    return run_rewind(bank, *bank.prepare(t, u, y), bank._thresholds(T), reference=True)
 
 
 def _same(a, b, atol=1e-8):

@@ -1,7 +1,7 @@
-"""Decision engines: the paper's rules and hybond's default method.
+"""The decision state machine of hybond's rewind method (``method="rewind"``, alias ``"default"``).
 
-Default method
---------------
+Rules
+-----
 Per sample ``k``, with ``z_ij = |r_ij| / T_ij`` (normalised residuals):
 
 1. **Detection** (Table 2 read as a test): output ``j`` is suspect when *no
@@ -48,7 +48,8 @@ Per sample ``k``, with ``z_ij = |r_ij| / T_ij`` (normalised residuals):
 
 Offline runs are evaluated by segments: between two decisions that change the
 observers' states, the bank is LTI and is evaluated vectorised
-(:meth:`~diagnosis.lti.BlockBank.run`, states kept for the switch test); the
+(:meth:`~diagnosis.lti.BlockBank.run`, states kept for the switch test,
+:mod:`diagnosis.offline`); the
 per-sample rules are evaluated in vectorised form up to the next sample that
 needs a decision, where the same per-sample code as the streaming evaluation
 runs. Two exact shortcuts keep the cost per switch, not per sample:
@@ -60,26 +61,25 @@ runs. Two exact shortcuts keep the cost per switch, not per sample:
   ~0.3 s before each switch and asks for a test every 4 samples);
 * the test itself uses superposition (restarted observer = running observer
   + free response of the state difference), so it needs no rerun of the
-  inputs (:meth:`_Core._hypothesis`; the rerun is kept as the reference
-  :meth:`_Core._hypothesis_rerun`, and ``_Core.reference = True`` selects the
-  straightforward path for the equivalence tests).
+  inputs (:mod:`diagnosis.switch_test`; the rerun is kept as the reference,
+  and ``RewindCore(..., reference=True)`` selects the straightforward path
+  for the equivalence tests).
+
+The offline driver is :mod:`diagnosis.offline`, the streaming one
+:mod:`diagnosis.streaming`; both call :meth:`RewindCore.decide`.
 """
 from __future__ import annotations
-
-from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.signal import lfilter
 
-from .decision import (first_times, paper_mode_identification, paper_mode_votes,
-                       sensor_signatures, table2_match)
 from .guards import GuardSet
-from .result import DiagnosisResult, DiscreteFault, Switch
+from .options import Options
+from .result import DiscreteFault, Switch
+from .switch_test import SwitchTest
 
-__all__ = ["Options", "Stream", "run_default", "run_paper"]
+__all__ = ["RewindCore", "GUARD_TEST_EVERY", "GUARD_HOLD", "TEST_AGES"]
 
-CHUNK = 8192
 #: While a guard nearly holds, the switch test runs on every n-th sample only.
 GUARD_TEST_EVERY = 4
 #: Consecutive samples a guard must hold on the measured outputs before its
@@ -89,55 +89,6 @@ GUARD_HOLD = 3
 #: test runs: every sample first, then backing off (evidence accumulates, so a
 #: later test catches what an earlier one could not yet accept).
 TEST_AGES = frozenset({1, 2, 3, 4, 5, 6, 8, 10, 12, 15, 18, 22, 27, 33, 40, 50, 60, 75, 90})
-
-
-@dataclass(frozen=True)
-class Options:
-    """Tuning of the default method (see the module notes).
-
-    Attributes
-    ----------
-    persistence : int
-        Consecutive samples with ``min_i z_ij > 1`` before output ``j`` is faulty.
-    trigger : float
-        Level of the smoothed normalised residual ``|e_aj|`` of the active
-        mode that makes it suspect (fraction of ``T``).
-    smoothing : float
-        Weight ``alpha`` of the exponential average ``e_aj[k] = (1 - alpha)
-        e_aj[k-1] + alpha r_aj[k] / T_aj`` (1: no smoothing). It divides white
-        noise by ``sqrt(alpha / (2 - alpha))`` (0.58 at 0.5) at the price of
-        about ``1/alpha - 1`` samples of delay.
-    evidence : float
-        Minimum decrease of the cost (sum of squared normalised residuals)
-        for a switch, besides the ratio ``gain``.
-    strong_evidence : float
-        A decrease of the cost that accepts a switch whatever the ratio (in
-        noise, where both costs carry the same noise energy and the ratio
-        stays near 1).
-    lookback : float
-        Rewind window (s) of the switching-time search.
-    gain : float
-        Accept a switch whose cost is below ``gain`` times the cost of staying.
-    guard_tolerance : float
-        Relative tolerance on the guards' constants.
-    missed_after : float
-        Seconds a guard must hold clearly before a missed switch is reported.
-    periodic : float
-        The switch test also runs every ``periodic`` seconds (0: never), so a
-        switch whose evidence builds up too slowly to trigger a test (in
-        noise) is still found.
-    """
-
-    persistence: int = 3
-    trigger: float = 0.2
-    smoothing: float = 0.5
-    evidence: float = 0.1
-    lookback: float = 0.05
-    gain: float = 0.5
-    strong_evidence: float = 4.0
-    guard_tolerance: float = 0.02
-    missed_after: float = 0.1
-    periodic: float = 0.1
 
 
 def _runlength(b: np.ndarray, carry: np.ndarray) -> np.ndarray:
@@ -175,20 +126,36 @@ def _nanmin_modes(z: np.ndarray) -> np.ndarray:
     return out
 
 
-class _Core:
-    """Decision state of the default method, shared by offline and streaming runs."""
+class RewindCore:
+    """Decision state of the rewind method, shared by offline and streaming runs.
 
-    #: The straightforward path (tests only): every triggered switch test is
-    #: run, each by rerunning the observers (:meth:`_hypothesis_rerun`).
-    reference = False
+    Parameters
+    ----------
+    bank : ObserverBank
+    dt : float
+        Sample period (s).
+    T : (M, m) array
+        Thresholds.
+    opts : Options
+    mode0 : str or int or None
+        Known initial mode (else the automaton's initial mode, else decided
+        from the residuals).
+    reference : bool
+        The straightforward path (tests only): every triggered switch test is
+        run, each by rerunning the observers (:meth:`SwitchTest.rerun`).
+    """
 
-    def __init__(self, bank, dt, T, opts: Options, mode0):
+    def __init__(self, bank, dt, T, opts: Options, mode0, *, reference: bool = False):
+        self.reference = reference
         self.bank, self.T, self.opts = bank, T, opts
         self.blocks = bank.blocks(dt)
         self.M, self.m, self.p = bank.n_modes, bank.n_outputs, bank.n_inputs
         self.H = max(2, int(round(opts.lookback / dt)))
         self.W = max(1, int(round(opts.missed_after / dt)))
         self.P = int(round(opts.periodic / dt)) if opts.periodic > 0 else 0
+        #: dwell: a switch test needs this many samples since the last reset
+        self.dwell = self.H // 2
+        self.switch_test = SwitchTest(bank, self.blocks, T, opts, self.H, reference=reference)
         self.guards = (GuardSet.from_automaton(bank.automaton, bank.mode_names, bank.output_names,
                                                opts.guard_tolerance)
                        if bank.automaton is not None else None)
@@ -211,7 +178,6 @@ class _Core:
         self.isolated: list = []
         self.switches: list = []
         self.faults: list = []
-        self._lag_cache: dict = {}
         self._from_cache: dict = {}
         self._unmonitored = ~bank.monitored
         self._all_monitored = bool(bank.monitored.all())
@@ -334,7 +300,7 @@ class _Core:
         """Rows ``ks`` where the switch test could accept a switch (a necessary condition).
 
         The test returns None without a switch during the dwell (fewer than
-        ``H // 2`` samples since the last reset) and, unless the automaton's
+        ``dwell`` samples since the last reset) and, unless the automaton's
         prior holds (``prior``), whenever the cost of staying in ``a`` over
         the window is at most ``min(evidence, strong_evidence)``: every
         cost is >= 0, so no hypothesis can lower it by more. That cost is a
@@ -348,7 +314,7 @@ class _Core:
             return np.ones(ks.size, dtype=bool)
         o, H = self.opts, self.H
         start = np.maximum(ks - H, self.last_reset)
-        ok = (ks - start) >= H // 2
+        ok = (ks - start) >= self.dwell
         bound = min(o.evidence, o.strong_evidence)
         oa = self.bank.index[self.a]
         use = healthy & (oa >= 0)
@@ -419,7 +385,7 @@ class _Core:
                     b = int(np.flatnonzero(np.all((z <= kap) | ~use, axis=1)
                                            & use.any(axis=1))[0])
                 X = window(k, k)[0][-1].copy()
-                new_states = self._reset_others(X, b)
+                new_states = self._handover(X, b)
                 self.switches.append(Switch(float(t[k]), float(t[k]), None, bank.mode_names[b]))
                 self._enter(b, k)
         else:
@@ -479,125 +445,33 @@ class _Core:
         self.runs[:] = 0
         self.last_reset = k + 1
 
-    def _reset_others(self, X: np.ndarray, b: int) -> np.ndarray:
+    def _handover(self, X: np.ndarray, b: int) -> np.ndarray:
+        """Observer states after entering mode ``b``: every other mode's
+        observers restart from ``b``'s (the one place where observers are
+        reset; no stale observer carries a switching transient)."""
         # projections between observers of any order and state set (bank.handover)
         return self.bank.handover(X, b)
 
-    def _hp(self) -> np.ndarray:
-        """``h_o Phi_o^d`` for every observer and ``d = 0 .. H`` (cached)."""
-        if getattr(self, "_hp_cache", None) is None:
-            B = self.blocks
-            out = np.empty((B.n_blocks, self.H + 1, B.n))
-            v = B.h.copy()
-            for d in range(self.H + 1):
-                out[:, d] = v
-                v = np.einsum("on,onm->om", v, B.Phi)
-            self._hp_cache = out
-        return self._hp_cache
-
     def _hypothesis(self, k, t, healthy, window, guard_now=()):
-        """Test "switched to b at s" for every other mode b and sample s of the window.
+        """The switch test at sample ``k`` (:class:`~diagnosis.switch_test.SwitchTest`).
 
         Returns the new observer states at ``k`` when a switch is accepted, else None.
-
-        Notes
-        -----
-        The bank is LTI over the window (no reset inside it), so observer
-        ``b`` restarted at ``s`` from ``a``'s state ``X_a[s]`` differs from
-        the running observer ``b`` only by the free response of the state
-        difference: ``xb_s[tau] = X_b[tau] + Phi_b^(tau-s) (X_a[s] - X_b[s])``
-        and ``r_b[s, tau] = r_b[tau] + h_b Phi_b^(tau-s) (X_a[s] - X_b[s])``
-        for ``tau >= s``. With the cached powers ``h Phi^d`` this is one
-        ``(L, n) x (n, L)`` product per observer and a gather; the input
-        convolution of :meth:`_hypothesis_rerun` (same numbers up to
-        rounding) is not needed.
         """
-        if self.reference:
-            return self._hypothesis_rerun(k, t, healthy, window, guard_now)
-        o, bank, B = self.opts, self.bank, self.blocks
-        a = self.a
         k0 = max(k - self.H, self.last_reset)
-        if k - k0 < self.H // 2:
+        if k - k0 < self.dwell:
+            # dwell: half a window of evidence since the last switch, or
+            # noise on a few samples could pass for a switch
             return None
-        oa = bank.index[a]
+        oa = self.bank.index[self.a]
         use = healthy & (oa >= 0)
         if not use.any():
             return None
         Xw, ww = window(k0, k)
-        L = k - k0 + 1
-        ja = np.flatnonzero(use)
-        oa_j = oa[ja]
-        R = np.einsum("lon,on->lo", Xw, B.h) + ww @ B.j.T                # (L, N_o)
-        za2 = ((R[:, oa_j] / self.T[a, ja]) ** 2).sum(axis=1)
-        stay = za2.sum()
-        if not guard_now and stay <= min(o.evidence, o.strong_evidence):
-            # every cost is >= 0: no hypothesis can gain more than ``stay``
+        found = self.switch_test(self.a, np.flatnonzero(use), Xw, ww, guard_now)
+        if found is None:
             return None
-        prefix = np.concatenate([[0.0], np.cumsum(za2)])
-        hp = self._hp()
-        Dc, valid, ar = self._lags(L)
-        Xh = bank.handover(Xw, a)             # every other mode restarted from a's estimate
-        best = None
-        for b in range(self.M):
-            ob = bank.index[b]
-            if b == a or np.any(ob[ja] < 0):
-                continue
-            ob_j = ob[ja]
-            delta = (Xh[:, ob_j] - Xw[:, ob_j]).transpose(1, 2, 0)         # (o, n, s)
-            Q = np.matmul(hp[ob_j, :L], delta)                            # (o, d, s)
-            rb = R[:, ob_j].T[:, None, :] + Q[:, Dc, ar]                   # (o, s, tau)
-            zb2 = (rb / self.T[b, ja][:, None, None]) ** 2
-            zb2 *= valid
-            cost = prefix[:L] + zb2.sum(axis=(0, 2))
-            best = self._better(best, b, cost, stay, zb2[:, :, -1].max(axis=0), guard_now)
-        if best is None:
-            return None
-        _, b, s, _ = best
-        X = Xw[-1].copy()
-        sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
-        obs = bank.index[b, sel]
-        X[obs] += np.einsum("onm,om->on", self._powers()[obs, L - 1 - s],
-                            bank.handover(Xw[s], a)[obs] - Xw[s, obs])
+        best, X = found
         return self._accept(best, X, k, k0, t, ww)
-
-    def _better(self, best, b: int, cost: np.ndarray, stay: float, zlast: np.ndarray, guard_now):
-        """``best`` or the hypothesis "switch to mode b at the argmin of ``cost``" if it wins.
-
-        ``best`` is ``(cost, mode, start, weak)`` or None; ``zlast`` the largest
-        normalised squared residual at the last sample per start.
-        """
-        o = self.opts
-        s = int(np.argmin(cost))
-        gain = stay - cost[s]
-        fast = cost[s] < o.gain * stay and gain > o.evidence
-        # the automaton's guard holds on the measured outputs right now:
-        # take its switch unless the residuals argue against it
-        prior = b in guard_now and gain > -o.evidence
-        strong = fast or gain > o.strong_evidence
-        if (strong or prior) and zlast[s] <= 1.0 and (best is None or cost[s] < best[0]):
-            return (cost[s], b, s, not strong)
-        return best
-
-    def _lags(self, L: int):
-        """``(tau - s)`` clipped at 0, the mask ``tau >= s`` and the column of ``s``, (L, L)."""
-        c = self._lag_cache.get(L)
-        if c is None:
-            tau = np.arange(L)
-            D = tau[None, :] - tau[:, None]
-            c = self._lag_cache[L] = (np.clip(D, 0, None), (D >= 0).astype(float),
-                                      np.broadcast_to(tau[:, None], (L, L)))
-        return c
-
-    def _powers(self) -> np.ndarray:
-        """``Phi_o^d`` for every observer and ``d = 0 .. H`` (cached)."""
-        if getattr(self, "_pw_cache", None) is None:
-            B = self.blocks
-            out = np.empty((B.n_blocks, self.H + 1, B.n, B.n))
-            out[:, 0] = np.eye(B.n)
-            for d in range(1, self.H + 1):
-                out[:, d] = np.matmul(B.Phi, out[:, d - 1])
-            self._pw_cache = out
-        return self._pw_cache
 
     def _accept(self, best, X, k, k0, t, ww) -> np.ndarray:
         """Take the switch ``best = (cost, b, s, by_prior)`` with states ``X`` at ``k``."""
@@ -608,84 +482,13 @@ class _Core:
             # undoing our own premature switch: veto, and no discrete fault
             self.veto[self.guards.allowed(b, a)] = True
         self.prior_edge = (a, b) if by_prior else None
-        X = self._reset_others(X, b)
+        X = self._handover(X, b)
         self.switches.append(Switch(float(t[k]), float(t[k0 + s]), bank.mode_names[a],
                                     bank.mode_names[b]))
         if self.guards is not None and not revert:
             self._check_automaton(a, b, k, t, ww)
         self._enter(b, k)
         return X
-
-    def _hypothesis_rerun(self, k, t, healthy, window, guard_now=()):
-        """Reference of :meth:`_hypothesis`: the observers of ``b`` rerun from ``a``'s state.
-
-        Notes
-        -----
-        With ``g[l] = Ga w[l] + Gb w[l+1]``, observer ``b`` restarted at ``s``
-        from ``a``'s state ``X_a[s]`` has, for ``tau >= s``, the residual
-        ``r_b[s, tau] = h Phi^(tau-s) X_a[s] + sum_{l=s}^{tau-1} h Phi^(tau-1-l)
-        g[l] + j w[tau]``: one (L, L) array per observer from the powers
-        ``h Phi^d``, a reversed cumulative sum for the convolution, no loop.
-        """
-        bank, B = self.bank, self.blocks
-        a = self.a
-        k0 = max(k - self.H, self.last_reset)
-        if k - k0 < self.H // 2:
-            # dwell: half a window of evidence since the last switch, or
-            # noise on a few samples could pass for a switch
-            return None
-        Xw, ww = window(k0, k)
-        L = k - k0 + 1
-        oa = bank.index[a]
-        use = healthy & (oa >= 0)
-        if not use.any():
-            return None
-        ja = np.flatnonzero(use)
-        ra = np.einsum("lon,on->lo", Xw[:, oa[ja]], B.h[oa[ja]]) + ww @ B.j[oa[ja]].T
-        za2 = ((ra / self.T[a, ja]) ** 2).sum(axis=1)
-        stay = za2.sum()
-        prefix = np.concatenate([[0.0], np.cumsum(za2)])
-        hp = self._hp()
-        tau = np.arange(L)
-        D = tau[None, :] - tau[:, None]                     # D[s, tau] = tau - s
-        valid = D >= 0
-        Dc = np.clip(D, 0, None)
-        Dg = D - 1                                          # tau - 1 - l, as D[l, tau] - 1
-        Dgc = np.clip(Dg, 0, None)
-        gmask = Dg[:-1] >= 0
-        Xh = bank.handover(Xw, a)             # every other mode restarted from a's estimate
-        best = None
-        for b in range(self.M):
-            ob = bank.index[b]
-            if b == a or np.any(ob[ja] < 0):
-                continue
-            ob_j = ob[ja]
-            # every used output at once: (outputs, s, tau) arrays
-            g = (np.einsum("lq,onq->oln", ww[:-1], B.Ga[ob_j])
-                 + np.einsum("lq,onq->oln", ww[1:], B.Gb[ob_j]))           # (o, L-1, n)
-            P = hp[ob_j]                                                   # (o, H+1, n)
-            free = np.einsum("osdn,osn->osd", P[:, Dc], Xh[:, ob_j].transpose(1, 0, 2))
-            Gm = np.zeros((len(ja), L, L))
-            if L > 1:
-                Gm[:, :-1] = np.einsum("oldn,oln->old", P[:, Dgc[:-1]], g) * gmask[None]
-            S = np.cumsum(Gm[:, ::-1], axis=1)[:, ::-1]                     # sum over l >= s
-            rb = free + S + (ww @ B.j[ob_j].T).T[:, None, :]
-            zb2 = np.where(valid[None], (rb / self.T[b, ja][:, None, None]) ** 2, 0.0)
-            cost = prefix[:L] + zb2.sum(axis=(0, 2))
-            zlast = zb2[:, :, -1].max(axis=0)
-            best = self._better(best, b, cost, stay, zlast, guard_now)
-        if best is None:
-            return None
-        _, b, s, _ = best
-        X = Xw[-1].copy()
-        sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
-        obs = bank.index[b, sel]
-        C = bank.handover(Xw[s], a)[obs]
-        for tau_ in range(s + 1, L):
-            C = (np.einsum("onm,om->on", B.Phi[obs], C) + B.Ga[obs] @ ww[tau_ - 1]
-                 + B.Gb[obs] @ ww[tau_])
-        X[obs] = C
-        return self._accept(best, X, k, k0, t, ww)
 
     def _check_automaton(self, a, b, k, t, ww):
         names = self.bank.mode_names
@@ -704,232 +507,3 @@ class _Core:
                 f"not hold on the measured outputs"))
 
 
-def _result(bank, t, R, T, alarms, est, core, method, sig=None, votes=None):
-    if sig is None:
-        sig = sensor_signatures(R, T)
-    names = bank.mode_names
-    return DiagnosisResult(
-        t=t, residuals=R, thresholds=T, signatures=sig, alarms=alarms,
-        isolated=sorted(core.isolated) if core is not None else first_times(
-            t, table2_match(sig, bank.monitored), bank.output_names),
-        mode_estimate=np.array(list(names) + [None], dtype=object)[est].tolist(),
-        mode_votes=paper_mode_votes(R) if votes is None else votes, mode_names=list(names),
-        output_names=list(bank.output_names), monitored=bank.monitored.copy(), method=method,
-        switches=list(core.switches) if core is not None else _paper_switches(t, est, names),
-        discrete_faults=list(core.faults) if core is not None else [])
-
-
-def _paper_switches(t, est, names) -> list:
-    known = np.flatnonzero(est >= 0)
-    ek = est[known]
-    ch = np.flatnonzero(ek[1:] != ek[:-1])      # changes between consecutive decided samples
-    return [Switch(float(t[known[c + 1]]), float(t[known[c + 1]]), names[ek[c]], names[ek[c + 1]])
-            for c in ch]
-
-
-def run_paper(bank, t, dt, w, T, x0, missing=None) -> DiagnosisResult:
-    """The paper's rules on the free-running bank.
-
-    Detection: output ``j`` is faulty at ``k`` when any ``S_ij`` fires (section
-    4.2, "If |r_ij(t)| > T_ij, S_ij = 1, the output j is faulty"); isolation:
-    first time the signature matches column ``j`` of Table 2; mode: section 4.3.
-    """
-    r, _ = bank.blocks(dt).run(bank.initial_states(x0), w)
-    R = bank.to_grid(r)
-    sig = sensor_signatures(R, T)
-    if missing is not None:
-        sig |= missing[:, None, :] & bank.monitored[None]
-    alarms = sig.any(axis=1)
-    votes = paper_mode_votes(R)
-    est = paper_mode_identification(votes)
-    return _result(bank, t, R, T, alarms, est, None, "paper", sig, votes)
-
-
-def run_default(bank, t, dt, w, T, x0, mode0, options, missing=None) -> DiagnosisResult:
-    """The default method over a whole record (see the module notes)."""
-    core = _Core(bank, dt, T, options or Options(), mode0)
-    B = core.blocks
-    N = t.size
-    No = len(bank.pairs)
-    r_all = np.empty((N, No))
-    core.rows = lambda k0, k1: r_all[k0:k1]
-    alarms = np.zeros((N, bank.n_outputs), dtype=bool)
-    est = np.full(N, -1, dtype=int)
-    clear = core.guard_rows(w[:, bank.n_inputs:])
-    starts = {0: bank.initial_states(x0)}          # sample -> states there (segment starts)
-    k = 0
-
-    cache = {}
-
-    def window(k0, k1):
-        # states of the current chunk, computed once per chunk on first use
-        s0 = max(s for s in starts if s <= k0)
-        if cache.get("start") != s0 or cache["end"] <= k1:
-            end = min(N, max(k1 + 1, s0 + 1024))
-            cache.update(start=s0, end=end, X=B.run(starts[s0], w[s0:end], return_states=True)[2])
-        return cache["X"][k0 - s0:k1 - s0 + 1], w[k0:k1 + 1]
-
-    seg = 0                          # chunks since the last reset
-    k_reset = 0                      # first sample of the current segment
-    # samples from a reset into a mode to the next switch, the last time:
-    # the first chunk of a segment is sized on it, so that a switched system
-    # with regular dwell times is filtered about once (speed only: chunk
-    # boundaries change no decision)
-    seg_len: dict = {}
-    while k < N:
-        # short chunks right after a reset (decisions cluster around switches),
-        # doubling up to CHUNK while nothing happens
-        first = max(1024, seg_len.get(core.a, 0) + 128) if seg == 0 else 1024
-        e_chunk = min(N, k + min(CHUNK, first << seg))
-        seg += 1
-        X = starts[k]
-        r, x_last, xs = B.run(X, w[k:e_chunk], return_states=True)
-        r_all[k:e_chunk] = r
-        cache.update(start=k, end=e_chunk, X=xs)
-        z = bank.to_grid(r) / T[None]
-        if missing is not None:
-            # a missing sample is explained by no mode
-            z[missing[k:e_chunk][:, None, :] & bank.monitored[None]] = np.inf
-        s, L = 0, e_chunk - k
-        nxt = e_chunk
-        # the whole chunk first: it is sized to end shortly after the next
-        # expected switch, so one pass of the rules usually reaches it
-        h = max(1024, L)
-        while s < L:
-            # look ahead over a horizon that doubles while nothing happens, so
-            # that a burst of decisions does not rescan the whole chunk each time
-            e_h = min(L, s + h)
-            e = core.fast_forward(k + s, z[s:e_h], clear[k + s:k + e_h], alarms[k + s:k + e_h],
-                                  est[k + s:k + e_h])
-            if e is None:
-                s = e_h
-                h *= 2
-                continue
-            h = 1024
-            s += e
-            kk = k + s
-            a_before = core.a
-            alarms[kk], est[kk], new = core.decide(kk, t, z[s], clear[kk], window)
-            if new is not None:
-                nxt = kk + 1
-                seg_len[a_before] = nxt - k_reset
-                k_reset = nxt
-                seg = 0
-                if nxt < N:
-                    starts = {sk: v for sk, v in starts.items() if sk < nxt}
-                    starts[nxt] = B.step(new, w[kk], w[nxt])
-                    cache.clear()
-                break
-            s += 1
-        else:
-            pass
-        if nxt == e_chunk and e_chunk < N:
-            starts[e_chunk] = B.step(x_last, w[e_chunk - 1], w[e_chunk])
-        # a window reaches back H samples at most: older segment starts are dead
-        old = [sk for sk in starts if sk <= nxt - core.H]
-        for sk in old[:-1]:
-            del starts[sk]
-        k = nxt
-    R = bank.to_grid(r_all)
-    sig = sensor_signatures(R, T)
-    if missing is not None:
-        sig |= missing[:, None, :] & bank.monitored[None]
-    return _result(bank, t, R, T, alarms, est, core, "default", sig)
-
-
-class _Times:
-    # t[k] without building an array of every past sample time
-    def __init__(self, t0, dt):
-        self.t0, self.dt = t0, dt
-
-    def __getitem__(self, k):
-        return self.t0 + k * self.dt
-
-
-class Stream:
-    """Sample-by-sample diagnosis with the numbers of :meth:`ObserverBank.run`.
-
-    Use ``step(u_k, y_k)`` for each new sample; it returns ``(residuals (M, m),
-    alarms (m,), mode or None)``. ``result()`` assembles a
-    :class:`DiagnosisResult` of everything seen so far.
-    """
-
-    def __init__(self, bank, dt, T, method, t0, x0, mode0, options):
-        self.bank, self.dt, self.T, self.method = bank, dt, T, method
-        self.blocks = B = bank.blocks(dt)
-        self.k = 0
-        self.t0 = t0
-        self.X = bank.initial_states(x0)
-        self.w_prev = None
-        self.core = _Core(bank, dt, T, options or Options(), mode0) if method == "default" else None
-        self._buf: deque = deque(maxlen=self.core.H + 1 if self.core else 1)
-        self._y_last = np.zeros(bank.n_outputs)
-        self._R, self._A, self._E, self._t, self._S = [], [], [], [], []
-        # The stacked blocks as one dense map [x; w_prev; w] -> x_next and
-        # [x; w] -> r: two small products per sample instead of einsums
-        # (block-diagonal zeros add exact zeros; same numbers up to rounding).
-        No, n, q = B.n_blocks, B.n, B.q
-        Phi = np.zeros((No * n, No * n))
-        Hd = np.zeros((No, No * n))
-        for o in range(No):
-            Phi[o * n:(o + 1) * n, o * n:(o + 1) * n] = B.Phi[o]
-            Hd[o, o * n:(o + 1) * n] = B.h[o]
-        self._step_map = np.hstack([Phi, B.Ga.reshape(No * n, q), B.Gb.reshape(No * n, q)])
-        self._out_map = np.hstack([Hd, B.j])
-        self._times = _Times(t0, dt)
-        self._grid = bank.monitored.all()
-
-    def step(self, u, y):
-        bank = self.bank
-        p, m = bank.n_inputs, bank.n_outputs
-        u = np.asarray(u, float).reshape(-1)
-        if u.size != p:
-            u = np.broadcast_to(u, (p,))
-        y = np.asarray(y, float).reshape(m)
-        missing = np.isnan(y)
-        any_missing = bool(missing.any())
-        if any_missing:
-            y = np.where(missing, self._y_last, y)
-        self._y_last = y
-        w = np.concatenate([u, y])
-        if self.w_prev is not None:
-            self.X = (self._step_map @ np.concatenate([self.X.reshape(-1), self.w_prev, w])
-                      ).reshape(self.X.shape)
-        self.w_prev = w
-        ro = self._out_map @ np.concatenate([self.X.reshape(-1), w])
-        r = ro.reshape(bank.n_modes, m) if self._grid else bank.to_grid(ro[None])[0]
-        k = self.k
-        self._t.append(self.t0 + k * self.dt)
-        z = r / self.T
-        sig = np.abs(r) > self.T
-        if any_missing:
-            gone = missing[None, :] & bank.monitored
-            z[gone] = np.inf
-            sig |= gone
-        self._S.append(sig)
-        if self.method == "paper":
-            alarm = sig.any(axis=0)
-            est = int(paper_mode_identification(paper_mode_votes(r[None]))[0])
-        else:
-            core = self.core
-            self._buf.append((k, self.X.copy(), w))
-            clear = core.guard_row(y.tolist())
-            alarm, est, new = core.decide(k, self._times, z, clear, self._window)
-            if new is not None:
-                self.X = new
-        self._R.append(r)
-        self._A.append(alarm)
-        self._E.append(est)
-        self.k += 1
-        return r, alarm, (bank.mode_names[est] if est >= 0 else None)
-
-    def _window(self, k0, k1):
-        items = [(X, w) for k, X, w in self._buf if k0 <= k <= k1]
-        return np.array([X for X, _ in items]), np.array([w for _, w in items])
-
-    def result(self) -> DiagnosisResult:
-        t = np.asarray(self._t)
-        R = np.array(self._R).reshape(-1, self.bank.n_modes, self.bank.n_outputs)
-        sig = np.array(self._S).reshape(R.shape)
-        return _result(self.bank, t, R, self.T, np.array(self._A).reshape(len(t), -1),
-                       np.array(self._E, dtype=int), self.core, self.method, sig)

@@ -1,0 +1,131 @@
+"""Offline driver of the rewind method: a whole record, evaluated by segments.
+
+Between two decisions that change the observers' states the bank is LTI and
+is evaluated vectorised (:meth:`~diagnosis.lti.BlockBank.run`, states kept
+for the switch test); :meth:`RewindCore.fast_forward` applies the per-sample
+rules in vectorised form up to the next sample that needs a decision, where
+:meth:`RewindCore.decide` (the streaming path's code) runs. Chunk boundaries
+change residuals by rounding only, no decision.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .decision import sensor_signatures
+from .options import Options
+from .result import DiagnosisResult, build_result
+from .rewind import RewindCore
+
+__all__ = ["run_rewind", "CHUNK"]
+
+#: Longest chunk of samples filtered in one pass.
+CHUNK = 8192
+
+
+def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
+               label: str = "rewind", reference: bool = False) -> DiagnosisResult:
+    """The rewind method over a whole record (:mod:`diagnosis.rewind`).
+
+    Parameters
+    ----------
+    bank : ObserverBank
+    t, dt, w, missing
+        The record as :meth:`ObserverBank.prepare` returns it.
+    T : (M, m) array
+        Thresholds.
+    x0, mode0, options
+        See :meth:`ObserverBank.run`.
+    label : str
+        ``method`` of the result (the name the method was asked by).
+    reference : bool
+        The straightforward path (tests only): every triggered switch test
+        run, each by rerunning the observers.
+    """
+    core = RewindCore(bank, dt, T, options or Options(), mode0, reference=reference)
+    B = core.blocks
+    N = t.size
+    No = len(bank.pairs)
+    r_all = np.empty((N, No))
+    core.rows = lambda k0, k1: r_all[k0:k1]
+    alarms = np.zeros((N, bank.n_outputs), dtype=bool)
+    est = np.full(N, -1, dtype=int)
+    clear = core.guard_rows(w[:, bank.n_inputs:])
+    starts = {0: bank.initial_states(x0)}          # sample -> states there (segment starts)
+    k = 0
+
+    cache = {}
+
+    def window(k0, k1):
+        # states of the current chunk, computed once per chunk on first use
+        s0 = max(s for s in starts if s <= k0)
+        if cache.get("start") != s0 or cache["end"] <= k1:
+            end = min(N, max(k1 + 1, s0 + 1024))
+            cache.update(start=s0, end=end, X=B.run(starts[s0], w[s0:end], return_states=True)[2])
+        return cache["X"][k0 - s0:k1 - s0 + 1], w[k0:k1 + 1]
+
+    seg = 0                          # chunks since the last reset
+    k_reset = 0                      # first sample of the current segment
+    # samples from a reset into a mode to the next switch, the last time:
+    # the first chunk of a segment is sized on it, so that a switched system
+    # with regular dwell times is filtered about once (speed only: chunk
+    # boundaries change no decision)
+    seg_len: dict = {}
+    while k < N:
+        # short chunks right after a reset (decisions cluster around switches),
+        # doubling up to CHUNK while nothing happens
+        first = max(1024, seg_len.get(core.a, 0) + 128) if seg == 0 else 1024
+        e_chunk = min(N, k + min(CHUNK, first << seg))
+        seg += 1
+        X = starts[k]
+        r, x_last, xs = B.run(X, w[k:e_chunk], return_states=True)
+        r_all[k:e_chunk] = r
+        cache.update(start=k, end=e_chunk, X=xs)
+        z = bank.to_grid(r) / T[None]
+        if missing is not None:
+            # a missing sample is explained by no mode
+            z[missing[k:e_chunk][:, None, :] & bank.monitored[None]] = np.inf
+        s, L = 0, e_chunk - k
+        nxt = e_chunk
+        # the whole chunk first: it is sized to end shortly after the next
+        # expected switch, so one pass of the rules usually reaches it
+        h = max(1024, L)
+        while s < L:
+            # look ahead over a horizon that doubles while nothing happens, so
+            # that a burst of decisions does not rescan the whole chunk each time
+            e_h = min(L, s + h)
+            e = core.fast_forward(k + s, z[s:e_h], clear[k + s:k + e_h], alarms[k + s:k + e_h],
+                                  est[k + s:k + e_h])
+            if e is None:
+                s = e_h
+                h *= 2
+                continue
+            h = 1024
+            s += e
+            kk = k + s
+            a_before = core.a
+            alarms[kk], est[kk], new = core.decide(kk, t, z[s], clear[kk], window)
+            if new is not None:
+                nxt = kk + 1
+                seg_len[a_before] = nxt - k_reset
+                k_reset = nxt
+                seg = 0
+                if nxt < N:
+                    starts = {sk: v for sk, v in starts.items() if sk < nxt}
+                    starts[nxt] = B.step(new, w[kk], w[nxt])
+                    cache.clear()
+                break
+            s += 1
+        if nxt == e_chunk and e_chunk < N:
+            starts[e_chunk] = B.step(x_last, w[e_chunk - 1], w[e_chunk])
+        # a window reaches back H samples at most: older segment starts are dead
+        old = [sk for sk in starts if sk <= nxt - core.H]
+        for sk in old[:-1]:
+            del starts[sk]
+        k = nxt
+    R = bank.to_grid(r_all)
+    sig = sensor_signatures(R, T)
+    if missing is not None:
+        sig |= missing[:, None, :] & bank.monitored[None]
+    return build_result(bank, t, R, T, alarms, est, label, sig,
+                        events=(sorted(core.isolated), list(core.switches), list(core.faults)))
+

@@ -1,0 +1,134 @@
+"""Sample-by-sample diagnosis with any registered decision method.
+
+:class:`Stream` advances the stacked observers one sample at a time (the
+plain recursion of the offline evaluation, as one dense map) and hands the
+residuals to the method's :class:`~diagnosis.methods.Stepper`; it gives the
+numbers of :meth:`ObserverBank.run` (residuals to rounding, the same
+decisions).
+"""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from .methods import get_method
+from .options import Options
+from .result import DiagnosisResult, build_result
+from .rewind import RewindCore
+
+__all__ = ["Stream", "RewindStepper"]
+
+
+class _Times:
+    # t[k] without building an array of every past sample time
+    def __init__(self, t0, dt):
+        self.t0, self.dt = t0, dt
+
+    def __getitem__(self, k):
+        return self.t0 + k * self.dt
+
+
+class RewindStepper:
+    """The rewind method's per-sample decisions (:meth:`RewindCore.decide`)."""
+
+    def __init__(self, bank, dt, T, *, mode0=None, options=None, reference: bool = False):
+        self.core = RewindCore(bank, dt, T, options or Options(), mode0, reference=reference)
+        self.history = self.core.H
+        self._p = bank.n_inputs
+
+    def step(self, k, times, r, z, sig, X, w, window):
+        core = self.core
+        clear = core.guard_row(w[self._p:].tolist())
+        return core.decide(k, times, z, clear, window)
+
+    def events(self):
+        c = self.core
+        return sorted(c.isolated), list(c.switches), list(c.faults)
+
+
+class Stream:
+    """Sample-by-sample diagnosis with the numbers of :meth:`ObserverBank.run`.
+
+    Use ``step(u_k, y_k)`` for each new sample; it returns ``(residuals (M, m),
+    alarms (m,), mode or None)``. ``result()`` assembles a
+    :class:`DiagnosisResult` of everything seen so far.
+    """
+
+    def __init__(self, bank, dt, T, method, t0, x0, mode0, options):
+        self.bank, self.dt, self.T = bank, dt, T
+        self.method = method
+        self.stepper = get_method(method).stepper(bank, dt, T, mode0=mode0, options=options)
+        self.blocks = B = bank.blocks(dt)
+        self.k = 0
+        self.t0 = t0
+        self.X = bank.initial_states(x0)
+        self.w_prev = None
+        self._hist = self.stepper.history
+        self._buf: deque = deque(maxlen=self._hist + 1)
+        self._y_last = np.zeros(bank.n_outputs)
+        self._R, self._A, self._E, self._t, self._S = [], [], [], [], []
+        # The stacked blocks as one dense map [x; w_prev; w] -> x_next and
+        # [x; w] -> r: two small products per sample instead of einsums
+        # (block-diagonal zeros add exact zeros; same numbers up to rounding).
+        No, n, q = B.n_blocks, B.n, B.q
+        Phi = np.zeros((No * n, No * n))
+        Hd = np.zeros((No, No * n))
+        for o in range(No):
+            Phi[o * n:(o + 1) * n, o * n:(o + 1) * n] = B.Phi[o]
+            Hd[o, o * n:(o + 1) * n] = B.h[o]
+        self._step_map = np.hstack([Phi, B.Ga.reshape(No * n, q), B.Gb.reshape(No * n, q)])
+        self._out_map = np.hstack([Hd, B.j])
+        self._times = _Times(t0, dt)
+        self._grid = bank.monitored.all()
+
+    def step(self, u, y):
+        bank = self.bank
+        p, m = bank.n_inputs, bank.n_outputs
+        u = np.asarray(u, float).reshape(-1)
+        if u.size != p:
+            u = np.broadcast_to(u, (p,))
+        y = np.asarray(y, float).reshape(m)
+        missing = np.isnan(y)
+        any_missing = bool(missing.any())
+        if any_missing:
+            y = np.where(missing, self._y_last, y)
+        self._y_last = y
+        w = np.concatenate([u, y])
+        if self.w_prev is not None:
+            self.X = (self._step_map @ np.concatenate([self.X.reshape(-1), self.w_prev, w])
+                      ).reshape(self.X.shape)
+        self.w_prev = w
+        ro = self._out_map @ np.concatenate([self.X.reshape(-1), w])
+        r = ro.reshape(bank.n_modes, m) if self._grid else bank.to_grid(ro[None])[0]
+        k = self.k
+        self._t.append(self.t0 + k * self.dt)
+        z = r / self.T
+        sig = np.abs(r) > self.T
+        if any_missing:
+            gone = missing[None, :] & bank.monitored
+            z[gone] = np.inf
+            sig |= gone
+        self._S.append(sig)
+        if self._hist:
+            self._buf.append((k, self.X.copy(), w))
+        alarm, est, new = self.stepper.step(k, self._times, r, z, sig, self.X, w, self._window)
+        if new is not None:
+            self.X = new
+        self._R.append(r)
+        self._A.append(alarm)
+        self._E.append(est)
+        self.k += 1
+        return r, alarm, (bank.mode_names[est] if est >= 0 else None)
+
+    def _window(self, k0, k1):
+        items = [(X, w) for k, X, w in self._buf if k0 <= k <= k1]
+        return np.array([X for X, _ in items]), np.array([w for _, w in items])
+
+    def result(self) -> DiagnosisResult:
+        t = np.asarray(self._t)
+        R = np.array(self._R).reshape(-1, self.bank.n_modes, self.bank.n_outputs)
+        sig = np.array(self._S).reshape(R.shape)
+        return build_result(self.bank, t, R, self.T, np.array(self._A).reshape(len(t), -1),
+                            np.array(self._E, dtype=int), self.method, sig,
+                            events=self.stepper.events())

@@ -1,0 +1,232 @@
+"""The switch-hypothesis test of the rewind method, and its reference rerun.
+
+Hypothesis "the system switched from the active mode ``a`` to mode ``b`` at
+sample ``s`` of the window": the observers of ``b`` restart at ``s`` from the
+state estimated by ``a`` (the physical state is continuous across a switch).
+Its cost is the sum of squared normalised residuals of the healthy outputs
+over the window, ``a``'s before ``s`` and ``b``'s from ``s`` on. The best
+hypothesis is accepted when ``b`` explains the current sample and the cost is
+below ``gain`` times the cost of staying in ``a`` and lower by ``evidence``,
+or lower by ``strong_evidence`` whatever the ratio (noise), or when the
+automaton's guard into ``b`` holds and the residuals do not argue against it
+(cost higher by at most ``evidence``).
+
+Two evaluations give the same numbers up to rounding:
+
+* :meth:`SwitchTest.superposition` (the fast path): the bank is LTI over the
+  window, so the restarted observer is the running observer plus the free
+  response of the state difference, one product per observer with cached
+  powers ``h Phi^d``;
+* :meth:`SwitchTest.rerun` (the reference, selected by ``reference=True``):
+  the observers of ``b`` rerun from ``a``'s state, convolution written out.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["SwitchTest"]
+
+
+class SwitchTest:
+    """Switch-hypothesis test over a window of observer states.
+
+    Parameters
+    ----------
+    bank : ObserverBank
+    blocks : diagnosis.lti.BlockBank
+        The bank's discrete observers at the data's sample period.
+    T : (M, m) array
+        Thresholds.
+    opts : Options
+        ``gain``, ``evidence``, ``strong_evidence`` are read.
+    H : int
+        Window length in samples (the longest window is ``H + 1`` samples).
+    reference : bool
+        Evaluate every hypothesis by rerunning the observers (tests only).
+    """
+
+    def __init__(self, bank, blocks, T, opts, H: int, *, reference: bool = False):
+        self.bank, self.blocks, self.T, self.opts, self.H = bank, blocks, T, opts, H
+        self.reference = reference
+        self.M, self.m = bank.n_modes, bank.n_outputs
+        self._lag_cache: dict = {}
+        self._hp_cache = None
+        self._pw_cache = None
+
+    def __call__(self, a: int, ja: np.ndarray, Xw: np.ndarray, ww: np.ndarray, guard_now=()):
+        """The best accepted hypothesis and the observer states at the window's end.
+
+        ``a`` is the active mode, ``ja`` the healthy outputs it monitors,
+        ``Xw`` (L, N_o, n) the observer states and ``ww`` (L, q) the inputs
+        ``[u, y]`` of the window, ``guard_now`` the modes whose guard from
+        ``a`` holds now. Returns ``((cost, b, s, by_prior), X)`` or None.
+        """
+        if self.reference:
+            return self.rerun(a, ja, Xw, ww, guard_now)
+        return self.superposition(a, ja, Xw, ww, guard_now)
+
+    # -- fast path ---------------------------------------------------------
+    def superposition(self, a, ja, Xw, ww, guard_now=()):
+        """Every hypothesis by superposition (no rerun of the inputs).
+
+        Notes
+        -----
+        The bank is LTI over the window (no reset inside it), so observer
+        ``b`` restarted at ``s`` from ``a``'s state ``X_a[s]`` differs from
+        the running observer ``b`` only by the free response of the state
+        difference: ``xb_s[tau] = X_b[tau] + Phi_b^(tau-s) (X_a[s] - X_b[s])``
+        and ``r_b[s, tau] = r_b[tau] + h_b Phi_b^(tau-s) (X_a[s] - X_b[s])``
+        for ``tau >= s``. With the cached powers ``h Phi^d`` this is one
+        ``(L, n) x (n, L)`` product per observer and a gather; the input
+        convolution of :meth:`rerun` (same numbers up to rounding) is not
+        needed.
+        """
+        o, bank, B = self.opts, self.bank, self.blocks
+        oa = bank.index[a]
+        L = Xw.shape[0]
+        oa_j = oa[ja]
+        R = np.einsum("lon,on->lo", Xw, B.h) + ww @ B.j.T                # (L, N_o)
+        za2 = ((R[:, oa_j] / self.T[a, ja]) ** 2).sum(axis=1)
+        stay = za2.sum()
+        if not guard_now and stay <= min(o.evidence, o.strong_evidence):
+            # every cost is >= 0: no hypothesis can gain more than ``stay``
+            return None
+        prefix = np.concatenate([[0.0], np.cumsum(za2)])
+        hp = self._hp()
+        Dc, valid, ar = self._lags(L)
+        Xh = bank.handover(Xw, a)             # every other mode restarted from a's estimate
+        best = None
+        for b in range(self.M):
+            ob = bank.index[b]
+            if b == a or np.any(ob[ja] < 0):
+                continue
+            ob_j = ob[ja]
+            delta = (Xh[:, ob_j] - Xw[:, ob_j]).transpose(1, 2, 0)         # (o, n, s)
+            Q = np.matmul(hp[ob_j, :L], delta)                            # (o, d, s)
+            rb = R[:, ob_j].T[:, None, :] + Q[:, Dc, ar]                   # (o, s, tau)
+            zb2 = (rb / self.T[b, ja][:, None, None]) ** 2
+            zb2 *= valid
+            cost = prefix[:L] + zb2.sum(axis=(0, 2))
+            best = self.better(best, b, cost, stay, zb2[:, :, -1].max(axis=0), guard_now)
+        if best is None:
+            return None
+        _, b, s, _ = best
+        X = Xw[-1].copy()
+        sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
+        obs = bank.index[b, sel]
+        X[obs] += np.einsum("onm,om->on", self._powers()[obs, L - 1 - s],
+                            bank.handover(Xw[s], a)[obs] - Xw[s, obs])
+        return best, X
+
+    # -- reference -----------------------------------------------------------
+    def rerun(self, a, ja, Xw, ww, guard_now=()):
+        """Reference of :meth:`superposition`: the observers of ``b`` rerun from ``a``'s state.
+
+        Notes
+        -----
+        With ``g[l] = Ga w[l] + Gb w[l+1]``, observer ``b`` restarted at ``s``
+        from ``a``'s state ``X_a[s]`` has, for ``tau >= s``, the residual
+        ``r_b[s, tau] = h Phi^(tau-s) X_a[s] + sum_{l=s}^{tau-1} h Phi^(tau-1-l)
+        g[l] + j w[tau]``: one (L, L) array per observer from the powers
+        ``h Phi^d``, a reversed cumulative sum for the convolution, no loop.
+        """
+        bank, B = self.bank, self.blocks
+        L = Xw.shape[0]
+        oa = bank.index[a]
+        ra = np.einsum("lon,on->lo", Xw[:, oa[ja]], B.h[oa[ja]]) + ww @ B.j[oa[ja]].T
+        za2 = ((ra / self.T[a, ja]) ** 2).sum(axis=1)
+        stay = za2.sum()
+        prefix = np.concatenate([[0.0], np.cumsum(za2)])
+        hp = self._hp()
+        tau = np.arange(L)
+        D = tau[None, :] - tau[:, None]                     # D[s, tau] = tau - s
+        valid = D >= 0
+        Dc = np.clip(D, 0, None)
+        Dg = D - 1                                          # tau - 1 - l, as D[l, tau] - 1
+        Dgc = np.clip(Dg, 0, None)
+        gmask = Dg[:-1] >= 0
+        Xh = bank.handover(Xw, a)             # every other mode restarted from a's estimate
+        best = None
+        for b in range(self.M):
+            ob = bank.index[b]
+            if b == a or np.any(ob[ja] < 0):
+                continue
+            ob_j = ob[ja]
+            # every used output at once: (outputs, s, tau) arrays
+            g = (np.einsum("lq,onq->oln", ww[:-1], B.Ga[ob_j])
+                 + np.einsum("lq,onq->oln", ww[1:], B.Gb[ob_j]))           # (o, L-1, n)
+            P = hp[ob_j]                                                   # (o, H+1, n)
+            free = np.einsum("osdn,osn->osd", P[:, Dc], Xh[:, ob_j].transpose(1, 0, 2))
+            Gm = np.zeros((len(ja), L, L))
+            if L > 1:
+                Gm[:, :-1] = np.einsum("oldn,oln->old", P[:, Dgc[:-1]], g) * gmask[None]
+            S = np.cumsum(Gm[:, ::-1], axis=1)[:, ::-1]                     # sum over l >= s
+            rb = free + S + (ww @ B.j[ob_j].T).T[:, None, :]
+            zb2 = np.where(valid[None], (rb / self.T[b, ja][:, None, None]) ** 2, 0.0)
+            cost = prefix[:L] + zb2.sum(axis=(0, 2))
+            zlast = zb2[:, :, -1].max(axis=0)
+            best = self.better(best, b, cost, stay, zlast, guard_now)
+        if best is None:
+            return None
+        _, b, s, _ = best
+        X = Xw[-1].copy()
+        sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
+        obs = bank.index[b, sel]
+        C = bank.handover(Xw[s], a)[obs]
+        for tau_ in range(s + 1, L):
+            C = (np.einsum("onm,om->on", B.Phi[obs], C) + B.Ga[obs] @ ww[tau_ - 1]
+                 + B.Gb[obs] @ ww[tau_])
+        X[obs] = C
+        return best, X
+
+    # -- shared by both paths -------------------------------------------------
+    def better(self, best, b: int, cost: np.ndarray, stay: float, zlast: np.ndarray, guard_now):
+        """``best`` or the hypothesis "switch to mode b at the argmin of ``cost``" if it wins.
+
+        ``best`` is ``(cost, mode, start, weak)`` or None; ``zlast`` the largest
+        normalised squared residual at the last sample per start.
+        """
+        o = self.opts
+        s = int(np.argmin(cost))
+        gain = stay - cost[s]
+        fast = cost[s] < o.gain * stay and gain > o.evidence
+        # the automaton's guard holds on the measured outputs right now:
+        # take its switch unless the residuals argue against it
+        prior = b in guard_now and gain > -o.evidence
+        strong = fast or gain > o.strong_evidence
+        if (strong or prior) and zlast[s] <= 1.0 and (best is None or cost[s] < best[0]):
+            return (cost[s], b, s, not strong)
+        return best
+
+    def _hp(self) -> np.ndarray:
+        """``h_o Phi_o^d`` for every observer and ``d = 0 .. H`` (cached)."""
+        if self._hp_cache is None:
+            B = self.blocks
+            out = np.empty((B.n_blocks, self.H + 1, B.n))
+            v = B.h.copy()
+            for d in range(self.H + 1):
+                out[:, d] = v
+                v = np.einsum("on,onm->om", v, B.Phi)
+            self._hp_cache = out
+        return self._hp_cache
+
+    def _lags(self, L: int):
+        """``(tau - s)`` clipped at 0, the mask ``tau >= s`` and the column of ``s``, (L, L)."""
+        c = self._lag_cache.get(L)
+        if c is None:
+            tau = np.arange(L)
+            D = tau[None, :] - tau[:, None]
+            c = self._lag_cache[L] = (np.clip(D, 0, None), (D >= 0).astype(float),
+                                      np.broadcast_to(tau[:, None], (L, L)))
+        return c
+
+    def _powers(self) -> np.ndarray:
+        """``Phi_o^d`` for every observer and ``d = 0 .. H`` (cached)."""
+        if self._pw_cache is None:
+            B = self.blocks
+            out = np.empty((B.n_blocks, self.H + 1, B.n, B.n))
+            out[:, 0] = np.eye(B.n)
+            for d in range(1, self.H + 1):
+                out[:, d] = np.matmul(B.Phi, out[:, d - 1])
+            self._pw_cache = out
+        return self._pw_cache
