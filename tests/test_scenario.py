@@ -49,6 +49,11 @@ def test_bundled_scenarios_cover_every_fault_kind():
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
 def test_bundled_scenario_runs(path):
     sc = load_scenario(path)
+    if not path.stem.startswith("paper_"):
+        # the other bundled systems (docs/models.md): they run and switch
+        tr = sc.run()
+        assert len(tr) == round(sc.t_end / sc.dt) + 1 and len(tr.events) >= 2
+        return
     assert sc.model.name == "dc_motor_pump_tank" and sc.t_end == 10.0 and sc.dt == 1e-3
     tr = sc.run()
     assert len(tr) == 10001 and tr.events and tr.events[0][1:] == ("closed", "open")
