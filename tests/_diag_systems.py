@@ -1,0 +1,143 @@
+"""What ``hybond diagnose SCENARIO`` does with its defaults, as numbers (issue 9 acceptance).
+
+Shared by ``tests/test_diagnosis_systems.py`` and ``python tests/_diag_systems.py``
+(which prints the acceptance table of every bundled switched system).
+The pipeline is the CLI's: default poles, thresholds learnt from a
+fault-free run of the scenario (another seed), the commanded input, the
+scenario's noise; the estimated mode is compared with the *physical* mode
+(``Trajectory.flow_mode``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+SCEN = ROOT / "models" / "scenarios"
+
+#: system -> (fault-free scenario, 5-sigma sensor-bias scenario, biased output)
+SYSTEMS = {
+    "dc_motor_pump_tank": ("paper_noise", "paper_noise_bias_l", "l"),
+    "two_tanks_valve": ("two_tanks_noise", "two_tanks_bias_h2", "h2"),
+    "drivetrain_clutch": ("drivetrain_noise", "drivetrain_bias_w2", "w2"),
+    "buck_converter": ("buck_noise", "buck_bias_v", "v"),
+    "dc_motor_starter": ("starter_noise", "starter_bias_vt", "vt"),
+}
+
+
+@dataclass
+class Run:
+    """One diagnosed scenario."""
+
+    name: str
+    result: object
+    trajectory: object
+    poles: list
+    thresholds: np.ndarray
+    info: dict = field(default_factory=dict)
+
+    @property
+    def tau(self) -> float:
+        """Observer time constant: 1 / the slowest pole's decay rate."""
+        return 1.0 / min(abs(complex(p).real) for p in self.poles)
+
+    @property
+    def physical_accuracy(self) -> float:
+        return self.result.mode_accuracy(self.trajectory.flow_mode)
+
+    @property
+    def alarms(self) -> list:
+        return list(self.result.isolated) + [(d.time, d.kind) for d in self.result.discrete_faults]
+
+
+def diagnose(scenario: str | Path) -> Run:
+    """``hybond diagnose SCENARIO`` with its defaults, in process."""
+    import diagnosis
+    from bondgraph.scenario import load_scenario
+
+    path = Path(scenario)
+    if not path.suffix:
+        path = SCEN / f"{scenario}.yaml"
+    sc = load_scenario(path)
+    fn = getattr(diagnosis, "diagnose_scenario", None)
+    if fn is not None:              # the CLI's own pipeline, when the engine exposes it
+        res, tr, info = fn(sc)
+        return Run(path.stem, res, tr, list(info["poles"]), np.asarray(info["thresholds"]), info)
+    return _mirror_cli(sc, path.stem)
+
+
+def _mirror_cli(sc, name: str) -> Run:
+    # The body of diagnosis.cli.run_diagnose (without printing), for as long
+    # as the CLI has no Python entry point.
+    import bondgraph
+    from diagnosis.bank import ObserverBank
+    from diagnosis.cli import default_poles, learn_thresholds
+    from diagnosis.settings import settings_from_mapping
+
+    st = settings_from_mapping(sc.diagnosis, sc.diagnosis_location)
+    model = sc.model
+    models = {m: bondgraph.derive_state_space(model, m, states=sc.states) for m in model.modes}
+    poles = st.poles or default_poles(models)
+    bank = ObserverBank(models, poles, model.automaton)
+    tr = sc.run()
+    T = learn_thresholds(bank, sc, **st.learn)
+    u = getattr(tr, "u_nominal", None)
+    u = tr.u if u is None else u
+    res = bank.run(tr.t, u, tr.y_measured, T, method=st.method, mode0=sc.mode0)
+    return Run(name, res, tr, list(poles), T)
+
+
+def acceptance(system: str) -> dict:
+    """The numbers of issue 9's "Done when" for one system."""
+    free, biased, output = SYSTEMS[system]
+    a = diagnose(free)
+    b = diagnose(biased)
+    start = _bias_start(biased)
+    delay = b.result.detection_delay(output, start)
+    others = [n for t, n in b.result.isolated if n != output]
+    return {
+        "system": system, "samples": len(a.trajectory.t),
+        "switches": len(a.trajectory.events),
+        "tau": a.tau, "poles": a.poles,
+        "false_alarms": a.alarms,
+        "accuracy": a.physical_accuracy,
+        "bias_accuracy": b.physical_accuracy,
+        "delay": delay, "delay_taus": None if delay is None else delay / b.tau,
+        "wrong_outputs": others,
+        "bias_alarms_before": [x for x in b.alarms if x[0] < start],
+    }
+
+
+def _bias_start(scenario: str) -> float:
+    from bondgraph.scenario import load_scenario
+
+    sc = load_scenario(SCEN / f"{scenario}.yaml")
+    return min(f.start for f in sc.faults)
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "none"
+    if isinstance(v, float):
+        return f"{v:.4g}" if math.isfinite(v) else str(v)
+    return str(v)
+
+
+if __name__ == "__main__":  # pragma: no cover - the report table
+    import sys
+    import time
+
+    names = sys.argv[1:] or list(SYSTEMS)
+    print("| system | samples | switches | tau_obs (s) | alarms fault-free | mode acc. fault-free "
+          "| mode acc. biased | isolation delay (s) | delay / tau | other outputs |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for n in names:
+        t0 = time.process_time()
+        d = acceptance(n)
+        print(f"| {n} | {d['samples']} | {d['switches']} | {_fmt(d['tau'])} | "
+              f"{len(d['false_alarms'])} {d['false_alarms'][:3]} | {100 * d['accuracy']:.2f} % | "
+              f"{100 * d['bias_accuracy']:.2f} % | {_fmt(d['delay'])} | {_fmt(d['delay_taus'])} | "
+              f"{d['wrong_outputs'][:3]} |  ({time.process_time() - t0:.1f} s CPU)", flush=True)
