@@ -725,7 +725,7 @@ class _Reader(_ScenarioReader):
                 self.problem("a diagnoser has given thresholds or learns them, not both",
                              item.key_location("learn"), "C013", "remove 'learn' or 'thresholds'")
             # (the allowed names come from the diagnosis API itself, imported only when used)
-            options = self.kwargs(item, "options", _option_names, "options")
+            options = self.kwargs(item, "options", lambda: _option_names(st.method), "options")
             bank = self.kwargs(item, "bank", _bank_names, "bank")
             out.append(Diagnoser(name=name, method=st.method,
                                  poles=None if st.poles is None else tuple(st.poles),
@@ -819,10 +819,12 @@ def _suggest(word, choices):
     return s(word, choices)
 
 
-def _option_names() -> tuple[str, ...]:
-    from diagnosis.engine import Options
+def _option_names(method: str) -> tuple[str, ...]:
+    """Tuning fields of the decision method (its options dataclass in the registry)."""
+    from diagnosis.methods import get_method
 
-    return tuple(f.name for f in dataclasses.fields(Options))
+    cls = get_method(method).options
+    return tuple(f.name for f in dataclasses.fields(cls)) if cls is not None else ()
 
 
 def _bank_names() -> tuple[str, ...]:
@@ -830,7 +832,7 @@ def _bank_names() -> tuple[str, ...]:
 
     sig = inspect.signature(ObserverBank.__init__)
     return tuple(p.name for p in sig.parameters.values()
-                 if p.kind == p.KEYWORD_ONLY and p.name != "thresholds")
+                 if p.kind == p.KEYWORD_ONLY and p.name not in ("thresholds", "dt"))
 
 
 def campaign_schema() -> dict:
