@@ -342,7 +342,19 @@ def output_gain(A: np.ndarray, C: np.ndarray, poles=None, *, kalman=None,
             seen[key] = c + 1
             out.append(z * (1 + 1e-3 * c) if z.imag == 0 else z + 1e-3 * c * z.real)
         p = np.asarray(out)
-    L = np.asarray(control.place(A.T, C.T, p), dtype=float).T
+    if rank < q:
+        # redundant sensors: place on the row space of C (C = U_r C_r), L = L_r U_r^T
+        U, sv, _ = np.linalg.svd(C, full_matrices=False)
+        Ur = U[:, :rank]
+        Cr = Ur.T @ C
+        if rank == 1:
+            Lr, _ = _siso_gain(A, Cr, p, mode=mode, output=output, check_observable=False)
+            L = Lr.reshape(n, 1) @ Ur.T
+            got = np.linalg.eigvals(A - L @ C)
+            return L, "acker" if len(np.unique(np.round(p, 12))) < n else "place"
+        L = np.asarray(control.place(A.T, Cr.T, p), dtype=float).T @ Ur.T
+    else:
+        L = np.asarray(control.place(A.T, C.T, p), dtype=float).T
     got = np.linalg.eigvals(A - L @ C)
     if _pole_distance(got, p) > 1e-3 * max(1.0, float(np.max(np.abs(p)))):
         raise PolePlacementError(f"mode {mode!r}, {output}: placed poles {got} differ from the "

@@ -98,7 +98,8 @@ def build_observer(mm, i: int, slot: int, reads: tuple, poles, weights=None, kal
     part = observable_part(mm.A, CR)
     A, B, C, D = part.reduce(mm.A, mm.B, CR, DR)
     r = part.order
-    wts = np.ones(len(R)) if weights is None else np.asarray(weights, float)[R]
+    # one output read: the residual stays in its unit (the paper's r_ij)
+    wts = np.ones(len(R)) if weights is None or len(R) == 1 else np.asarray(weights, float)[R]
     what = (f"output {output_names[slot]!r}" if output_names else f"output {slot}") + \
         (f" (reads {', '.join(output_names[k] for k in R)})" if output_names and len(R) > 1 else "")
     if r == 0:
@@ -117,23 +118,62 @@ def build_observer(mm, i: int, slot: int, reads: tuple, poles, weights=None, kal
     G = np.zeros((r, p + m))
     G[:, :p] = B - L @ D
     G[:, [p + k for k in R]] = L
-    # residual: weighted innovation of the outputs read
-    h = -(wts @ C) if R else np.zeros(r)
-    jv = np.zeros(p + m)
-    if R:
-        jv[:p] = -(wts @ D)
-        jv[[p + k for k in R]] = wts
+    # innovations of the outputs read, in units of their noise (weights)
+    HR = -(wts[:, None] * C)                                    # (q, r)
+    JR = np.zeros((len(R), p + m))
+    JR[:, :p] = -(wts[:, None] * D)
+    JR[np.arange(len(R)), [p + k for k in R]] = wts
+    w = _combination(_dc(F, G, HR, JR, p, m)[:, list(R)]) if len(R) > 1 else np.ones(len(R))
+    h, jv = w @ HR, w @ JR
     return Observer(i, slot, tuple(R), part, F, G, np.asarray(h, float).reshape(r), jv, L,
                     algorithm, placed)
 
 
-def dc_sensitivity(ob: Observer, p: int, m: int) -> np.ndarray:
-    """Steady-state residual of a unit constant bias on each sensor, ``(m,)``."""
+def _dc(F, G, H, J, p: int, m: int) -> np.ndarray:
+    """Steady-state outputs ``H z + J w`` per unit constant bias on each sensor, ``(rows, m)``."""
     E = np.zeros((p + m, m))
     E[p:, :] = np.eye(m)
-    if ob.order == 0:
-        return ob.jv @ E
-    return -ob.h @ np.linalg.solve(ob.F, ob.G @ E) + ob.jv @ E
+    if F.shape[0] == 0:
+        return J @ E
+    return -H @ np.linalg.solve(F, G @ E) + J @ E
+
+
+def _combination(Gdc: np.ndarray) -> np.ndarray:
+    """Weights ``w`` of the innovations so that no sensor's steady-state effect cancels.
+
+    ``Gdc[:, k]`` is the steady-state innovation vector of a unit bias on the
+    ``k``-th output read. The plain sum cancels on redundant sensors (an
+    observer reading two sensors of the same level splits a bias on one of
+    them into +b/2 and -b/2), so the columns are added with signs chosen one
+    after the other to agree with the sum so far, then any column the sum is
+    still (nearly) orthogonal to is added with more weight. Falls back to the
+    plain sum when no bias has a steady-state effect (all absorbed).
+    """
+    q = Gdc.shape[0]
+    nrm = np.linalg.norm(Gdc, axis=0)
+    live = nrm > 1e-9 * max(1.0, float(nrm.max(initial=0.0)))
+    w = np.ones(q)
+    if not live.any():
+        return w
+    g = Gdc[:, live] / nrm[live]
+    for _ in range(g.shape[1]):
+        c = np.abs(w @ g) / np.linalg.norm(w)
+        k = int(np.argmin(c))
+        if c[k] > 0.1:
+            break
+        # the sum is (nearly) blind to that sensor's sustained bias: tilt it
+        w = w + np.linalg.norm(w) * g[:, k]
+    # every output read keeps a weight (its transients count too)
+    top = np.abs(w).max()
+    small = np.abs(w) < 0.1 * top
+    w[small] = np.where(w[small] < 0, -0.1, 0.1) * top
+    # scale: as the plain sum would be for one dominant sensor
+    return w / max(np.abs(w).max(), 1e-300)
+
+
+def dc_sensitivity(ob: Observer, p: int, m: int) -> np.ndarray:
+    """Steady-state residual of a unit constant bias on each sensor, ``(m,)``."""
+    return _dc(ob.F, ob.G, ob.h[None], ob.jv[None], p, m)[0]
 
 
 def isolates(S: np.ndarray, reach: np.ndarray, rtol: float = 1e-6) -> bool:
@@ -143,9 +183,7 @@ def isolates(S: np.ndarray, reach: np.ndarray, rtol: float = 1e-6) -> bool:
     steady state, ``|S| > rtol max|S|``) is not empty and differs from
     every other reached sensor's column.
     """
-    scale = float(np.abs(S).max(initial=0.0))
-    if scale == 0.0:
-        return False
+    scale = max(1.0, float(np.abs(S).max(initial=0.0)))
     sig = np.abs(S) > rtol * scale
     cols = [tuple(sig[:, f]) for f in range(S.shape[1]) if reach[f]]
     return all(any(c) for c in cols) and len(set(cols)) == len(cols)
