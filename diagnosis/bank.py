@@ -102,10 +102,9 @@ class ObserverBank:
         derivative; with ``noise`` the full-output observers get the
         steady-state Kalman gain (``control.lqe``) instead of placed poles.
     unobservable : {"error", "drop"}
-        Kept for compatibility and no longer needed: an unobservable
-        ``(A_i, C_ij)`` gets an observer of its observable part. Only an
-        output no state and no input reaches in a mode is "cannot be
-        monitored" there, whatever this says.
+        Kept for compatibility and no longer needed (either value gives the
+        same bank): an unobservable ``(A_i, C_ij)`` gets an observer of its
+        observable part, and every ``(mode, output)`` pair has a residual.
     hold : {"foh", "zoh"}
         Inter-sample model of ``u`` and ``y`` for the exact discretisation.
     thresholds : optional
@@ -124,9 +123,12 @@ class ObserverBank:
     **Reduced observers.** Each observer runs on the observable part of its
     mode's state seen from the outputs it reads (orthogonal staircase,
     :mod:`diagnosis.reduction`): order ``r <= n_i``, exact residual of the
-    minimal system from ``u`` to those outputs. ``order[i, j]`` holds it; an
-    output no state and no input reaches has no residual
-    (``monitored[i, j]`` False).
+    minimal system from ``u`` to those outputs. ``order[i, j]`` holds it. An
+    output that no state and no input reaches in mode ``i``
+    (``reached[i, j]`` False: a flow through a closed valve) cannot be
+    estimated there; its residual is the measurement itself (order 0: the
+    model says ``y_j = 0`` in that mode), so that mode still explains a
+    zero reading and a bias on that sensor still shows.
 
     **Default poles** (``poles=None``): ``r`` distinct real poles
     ``-w0 (1 + 0.5 k / (r - 1))`` with ``w0 = 2 rho``, ``rho`` the largest
@@ -242,8 +244,7 @@ class ObserverBank:
         for o, (i, j) in enumerate(self.pairs):
             self.index[i, j] = o
         if not self.pairs:
-            raise BankError("no output is reached by any state or input in any mode: nothing "
-                            "can be monitored")
+            raise BankError("no observer could be built: nothing can be monitored")
         self.observers = [built[ij] for ij in self.pairs]
         self.order = np.zeros((M, m), dtype=int)
         self.algorithm = np.full((M, m), "", dtype=object)
@@ -268,9 +269,7 @@ class ObserverBank:
         p, m = self.n_inputs, self.n_outputs
         obs = {}
         for j in range(m):
-            R = reads_of(sch, j, self.reached[i])
-            if not R:
-                continue
+            R = reads_of(sch, j, m)
             if poles is None:
                 P = self.pole_speed
             else:
@@ -280,7 +279,7 @@ class ObserverBank:
         S = np.zeros((m, m))
         for j, ob in obs.items():
             S[j] = dc_sensitivity(ob, p, m)
-        return sch, obs, isolates(S, self.reached[i])
+        return sch, obs, isolates(S)
 
     # -- coordinates -----------------------------------------------------
     def projection(self, mode, j) -> tuple[np.ndarray, np.ndarray]:
@@ -357,7 +356,7 @@ class ObserverBank:
     def _observer(self, i: int, j: int) -> Observer:
         if not self.monitored[i, j]:
             raise BankError(f"mode {self.mode_names[i]!r}, output {self.output_names[j]!r} "
-                            f"cannot be monitored (no state and no input reaches it in this mode)")
+                            f"cannot be monitored")
         return self.observers[self.index[i, j]]
 
     def observer(self, mode, j) -> Observer:
@@ -383,7 +382,7 @@ class ObserverBank:
         return ob.F.copy(), ob.G.copy()
 
     def tracker(self, mode) -> Observer:
-        """The full-output observer of ``mode`` (reads every output some state or input reaches).
+        """The full-output observer of ``mode`` (reads every output).
 
         Its gain is the steady-state Kalman gain (``control.lqe``) when the
         bank has ``noise`` and ``process_noise``, else placed poles (the
@@ -394,7 +393,7 @@ class ObserverBank:
         ob = self._trackers.get(i)
         if ob is None:
             mm = self.models[i]
-            R = tuple(np.flatnonzero(self.reached[i]).tolist())
+            R = tuple(range(self.n_outputs))
             kal = None
             if self.process_noise is not None:
                 Qx = np.diag((self._select[i] @ self.process_noise) ** 2)
@@ -407,8 +406,6 @@ class ObserverBank:
                     [m_.A for m_ in self.models], self._dt)[0]
             else:
                 P = check_poles(self._poles_arg, what=f"mode {mm.name!r}, full-output observer")
-            if not R:
-                raise BankError(f"mode {mm.name!r}: no output is reached, no full-output observer")
             ob = self._trackers[i] = build_observer(mm, i, -1, R, P, None, kal, self.output_names)
         return ob
 
@@ -426,7 +423,7 @@ class ObserverBank:
             Union-state estimate of each mode's observer (NaN for states the
             mode does not have or its outputs do not see).
         innovations : (N, M, m) array
-            ``y - C_i xhat - D_i u`` (NaN on outputs not reached in mode i).
+            ``y - C_i xhat - D_i u``.
         """
         t, dt, w, _ = self.prepare(t, u, y)
         N, M, m, p = t.size, self.n_modes, self.n_outputs, self.n_inputs

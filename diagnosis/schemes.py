@@ -14,7 +14,10 @@
 
 Every observer runs on the observable part of its mode's state seen from the
 outputs it reads (:mod:`diagnosis.reduction`), so a residual exists for every
-``(mode, output)`` pair whose outputs some state or input reaches.
+``(mode, output)`` pair. An output that no state and no input reaches in a
+mode (a flow through a closed valve) gets an observer of order 0: the model
+predicts ``y_j = 0`` there, and the residual is the measurement itself, so
+the mode still explains (or not) what the sensor reads.
 
 References
 ----------
@@ -75,11 +78,11 @@ def reached(mm, tol: float = 1e-12) -> np.ndarray:
         (np.abs(mm.D).max(axis=1, initial=0.0) > tol * sc)
 
 
-def reads_of(scheme: str, j: int, reach: np.ndarray) -> tuple:
-    """Outputs observer ``O_ij`` reads under ``scheme`` ("dos" or "gos"); () if none."""
+def reads_of(scheme: str, j: int, m: int) -> tuple:
+    """Outputs observer ``O_ij`` reads under ``scheme`` ("dos" or "gos")."""
     if scheme == "dos":
-        return (j,) if reach[j] else ()
-    return tuple(k for k in range(reach.size) if k != j and reach[k])
+        return (j,)
+    return tuple(k for k in range(m) if k != j)
 
 
 def build_observer(mm, i: int, slot: int, reads: tuple, poles, weights=None, kalman=None,
@@ -176,14 +179,14 @@ def dc_sensitivity(ob: Observer, p: int, m: int) -> np.ndarray:
     return _dc(ob.F, ob.G, ob.h[None], ob.jv[None], p, m)[0]
 
 
-def isolates(S: np.ndarray, reach: np.ndarray, rtol: float = 1e-6) -> bool:
-    """True when the signatures ``S`` ``(m residuals, m sensors)`` tell every reached sensor apart.
+def isolates(S: np.ndarray, rtol: float = 1e-6) -> bool:
+    """True when the signatures ``S`` ``(m residuals, m sensors)`` tell every sensor apart.
 
     A sensor bias is isolable when its column (which residuals it moves at
-    steady state, ``|S| > rtol max|S|``) is not empty and differs from
-    every other reached sensor's column.
+    steady state, ``|S| > rtol max(1, max|S|)``) is not empty and differs
+    from every other sensor's column.
     """
     scale = max(1.0, float(np.abs(S).max(initial=0.0)))
     sig = np.abs(S) > rtol * scale
-    cols = [tuple(sig[:, f]) for f in range(S.shape[1]) if reach[f]]
+    cols = [tuple(sig[:, f]) for f in range(S.shape[1])]
     return all(any(c) for c in cols) and len(set(cols)) == len(cols)

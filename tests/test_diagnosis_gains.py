@@ -141,19 +141,19 @@ def test_unobservable_pair_gets_a_reduced_observer():
         observer_gain(A, np.eye(3)[2], POLES, output="y3")
 
 
-def test_unreached_output_cannot_be_monitored():
-    # an output no state and no input reaches in a mode has no residual there
+def test_unreached_output_residual_is_the_measurement():
+    # an output no state and no input reaches in a mode: the model says it is
+    # 0 there, its residual is the measurement itself (order 0)
     C = np.eye(3)
     C[2] = 0.0
     models = {"closed": (A1, B, C, None), "open": (A2, B, np.eye(3), None)}
     bank = ObserverBank(models, POLES)
-    assert not bank.monitored[0, 2] and bank.monitored.sum() == 5
-    with pytest.raises(diagnosis.BankError, match="cannot be monitored"):
-        bank.gain("closed", 2)
+    assert bank.monitored.all() and not bank.reached[0, 2] and bank.reached.sum() == 5
+    assert bank.order[0, 2] == 0 and bank.algorithm[0, 2] == "none"
     t = np.arange(500) * 1e-3
-    res = bank.run(t, [48.0], np.zeros((500, 3)), [[0.03, 0.1, 0.03]] * 2, method="paper")
-    assert np.all(np.isnan(res.residuals[:, 0, 2]))
-    assert "cannot be monitored: closed/y3" in res.summary()
+    y = np.random.default_rng(0).normal(size=(500, 3))
+    res = bank.run(t, [48.0], y, [[0.03, 0.1, 0.03]] * 2, method="paper")
+    np.testing.assert_array_equal(res.residuals[:, 0, 2], y[:, 2])
 
 
 def test_bad_poles():

@@ -55,22 +55,22 @@ def _two_state_sets():
 def test_handover_between_orders_and_state_sets():
     bank = ObserverBank(_two_state_sets(), POLES)
     assert bank.order.tolist() == [[3, 3, 3], [2, 2, 0]]
-    assert not bank.monitored[1, 2]
+    assert bank.monitored.all() and not bank.reached[1, 2]     # y3 = 0 in "b": order 0
     X = bank.initial_states([1.0, 2.0, 3.0])
-    assert X.shape == (5, 3)
-    np.testing.assert_array_equal(X[3:], [[1, 2, 0], [1, 2, 0]])
+    assert X.shape == (6, 3)
+    np.testing.assert_array_equal(X[3:], [[1, 2, 0], [1, 2, 0], [0, 0, 0]])
     # from "b": x3 is unknown there, each observer of "a" keeps its own x3
     Xb = X.copy()
-    Xb[3:, :2] += [10.0, 20.0]
+    Xb[3:5, :2] += [10.0, 20.0]
     Xa = X.copy()
     Xa[:3, 2] = [7.0, 8.0, 9.0]
-    Y = bank.handover(np.where(np.arange(5)[:, None] >= 3, Xb, Xa), "b")
+    Y = bank.handover(np.where(np.arange(6)[:, None] >= 3, Xb, Xa), "b")
     np.testing.assert_allclose(Y[:3], [[11, 22, 7], [11, 22, 8], [11, 22, 9]])
     # from "a": the observers of "b" take the projection of a's estimate
     Xa = X.copy()
     Xa[:3] += [[1, 1, 1], [2, 2, 2], [3, 3, 3]]
     Y = bank.handover(Xa, "a")
-    np.testing.assert_allclose(Y[3:], [[2, 3, 0], [3, 4, 0]])
+    np.testing.assert_allclose(Y[3:], [[2, 3, 0], [3, 4, 0], [0, 0, 0]])
     np.testing.assert_array_equal(Y[:3], Xa[:3])
     # vectorised over leading axes (the engine's windows)
     W = np.stack([Xa, 2 * Xa])

@@ -44,7 +44,7 @@ def test_fault_free_noiseless_residuals_vanish(plant, scheme):
         t, u, y, x0 = _mode_run(models, dt, mode, seed=i)
         r = bank.residuals(t, u, y, x0=_union_x0(bank, models, mode, x0))[:, i]
         mon = bank.monitored[i]
-        assert np.all(np.isfinite(r[:, mon])) and np.all(np.isnan(r[:, ~mon]))
+        assert mon.all() and np.all(np.isfinite(r))
         scale = np.abs(y).max()
         # exact but for the triangle hold on y (y is not linear between samples)
         assert np.abs(r[:, mon]).max() < 1e-4 * scale, (plant, scheme, mode)
@@ -89,21 +89,20 @@ def test_a_sensor_bias_moves_exactly_the_residuals_that_read_it(plant, scheme):
             if not bank.monitored[i, j]:
                 continue
             want = {j} if sch == "dos" else {k for k in range(m) if k != j}
-            want &= set(np.flatnonzero(bank.reached[i]).tolist())
             assert set(np.flatnonzero(bank.reads[i, j]).tolist()) == want
 
 
 def test_reduced_orders_and_unreached_outputs():
     bank, _, _ = _bank("tanks", "dos")
     # closed valve: each level sees only its own tank, the valve flow nothing
+    # (its residual is the measurement: the model says 0)
     assert bank.order.tolist() == [[2, 2, 2], [1, 1, 0]]
-    assert bank.monitored.tolist() == [[True, True, True], [True, True, False]]
+    assert bank.monitored.all()
+    assert bank.reached.tolist() == [[True, True, True], [True, True, False]]
     gos, _, _ = _bank("tanks", "gos")
-    # GOS in the closed mode: y1's observer reads y2 (tank 2 only), y2's reads
-    # y1 (tank 1 only), y3's reads both levels; nobody reads the unreached y3
+    # GOS in the closed mode: y1's observer reads y2, y3 (tank 2 only), y2's
+    # reads y1, y3 (tank 1 only), y3's reads both levels
     assert gos.order[1].tolist() == [1, 1, 2]
-    assert gos.monitored.all()
-    assert not gos.reads[1, :, 2].any()
 
 
 def test_auto_records_what_isolates_single_sensor_faults():
@@ -154,3 +153,79 @@ def test_full_output_observer_tracks_the_state(plant):
     err = np.abs(states[tail, 0] - X[tail]).max()
     assert err < 1e-3 * np.abs(X).max()
     assert np.abs(innov[tail, 0]).max() < 1e-3 * np.abs(y).max()
+
+
+def _switched(models, dt, tau, n_per, n_cycles, seed=3):
+    names = list(models)
+    N = n_per * n_cycles
+    modes = [names[(k // n_per) % len(names)] for k in range(N)]
+    p = next(iter(models.values()))[1].shape[1]
+    t, u = smooth_input(N, p, dt, seed=seed)
+    u = np.abs(u) + 0.5
+    n = max(A.shape[0] for A, *_ in models.values())
+    y, _ = simulate_union(models, modes, t, u, np.zeros(n))
+    return t, u, y, modes
+
+
+def simulate_union(models, modes, t, u, x0):
+    # a mode may have fewer states (the first n_i of the union): the others
+    # are 0 there (e.g. a tank drained while disconnected)
+    n = x0.size
+    full = {}
+    for k_, (A, B, C, D) in models.items():
+        ni = A.shape[0]
+        Af = np.zeros((n, n))
+        Af[:ni, :ni] = A
+        Af[ni:, ni:] = -1e9 * np.eye(n - ni)         # at 0 within a sample
+        Bf = np.zeros((n, B.shape[1]))
+        Bf[:ni] = B
+        Cf = np.zeros((C.shape[0], n))
+        Cf[:, :ni] = C
+        full[k_] = (Af, Bf, Cf, D)
+    return simulate(full, modes, t, u, x0)
+
+
+def _learnt(bank, t, u, y, modes, opts, tau, dt):
+    from diagnosis import thresholds_from_data
+    names = bank.mode_names
+    true = np.array([names.index(m) for m in modes])
+    quiet = np.ones(t.size, bool)
+    for s in np.r_[0, np.flatnonzero(np.diff(true)) + 1]:
+        quiet[s:s + int(5 * tau / dt)] = False
+    R = bank.run(t, u, y, thresholds=np.ones((bank.n_modes, bank.n_outputs)), mode0=modes[0],
+                 options=opts).residuals
+    T = np.ones((bank.n_modes, bank.n_outputs))
+    for i in range(bank.n_modes):
+        T[i] = thresholds_from_data(R[:, [i], :], mask=quiet & (true == i))[0]
+    return np.maximum(np.nan_to_num(T, nan=1.0), 0.01 * np.ptp(y, axis=0))
+
+
+@pytest.mark.parametrize("plant", ["starter", "states"])
+def test_switched_run_with_reduced_observers_and_handover(plant):
+    from diagnosis import Options
+    if plant == "starter":
+        models, dt = PLANTS["starter"]
+    else:
+        # the paper's motor-pump-tank and a mode without the tank state
+        # (3 states vs 2: a storage element in derivative causality there)
+        A, B, C, D = PAPER["closed"]
+        models = {"tank": (A, B, C, D), "no_tank": (A[:2, :2], B[:2], C[:, :2], D)}
+        dt = 1e-3
+    bank = ObserverBank(models, dt=dt)
+    tau = bank.time_constant
+    opts = Options(lookback=5 * tau, periodic=5 * tau, missed_after=10 * tau)
+    n_per = int(40 * tau / dt)
+    t, u, y, modes = _switched(models, dt, tau, n_per, 4)
+    T = _learnt(bank, t, u, y, modes, opts, tau, dt)
+    res = bank.run(t, u, y, thresholds=T, mode0=modes[0], options=opts)
+    assert res.mode_accuracy(modes) >= 0.99
+    assert not res.alarms.any()
+    assert len(res.switches) == 3
+    # a bias of 5 % of the range on each sensor is isolated to it within 10 time constants
+    for f in range(bank.n_outputs):
+        k0 = 2 * n_per + n_per // 3
+        yb = y.copy()
+        yb[k0:, f] += 0.05 * np.ptp(y[:, f])
+        rb = bank.run(t, u, yb, thresholds=T, mode0=modes[0], options=opts)
+        assert rb.isolated and rb.isolated[0][1] == bank.output_names[f], (f, rb.isolated)
+        assert rb.isolated[0][0] - t[k0] <= 10 * tau
