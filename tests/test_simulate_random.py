@@ -9,7 +9,7 @@ with ``solve_ivp`` event functions on the derived matrices.
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, settings, strategies as st
 from scipy.integrate import solve_ivp
 
 import bondgraph as bg
@@ -75,7 +75,9 @@ def test_random_ladder_events_match_solve_ivp(n, data):
     tr = bg.simulate(model, t_end, 0.01)
     want = [te for te in reference(model, t_end) if te < t_end - 0.05]
     got = [te for te, _, _ in tr.events if te < t_end - 0.05]
-    assert len(want) >= 2
+    # A drawn ladder may settle inside the hysteresis band after one switch;
+    # such a draw exercises no event location, so it is discarded, not failed.
+    assume(len(want) >= 2)
     assert len(got) == len(want)
     np.testing.assert_allclose(got, want, atol=1e-7)
     assert [m for _, _, m in tr.events[:2]] == ["leak", "charge"]
