@@ -24,7 +24,7 @@ __all__ = [
     "ObserverBank", "DiagnosisResult", "Switch", "DiscreteFault", "Options", "Stream",
     "observer_gain", "is_observable", "thresholds_from_data", "as_thresholds",
     "observer_bond_graph", "observer_model_text", "BankError", "UnobservableError", "PolePlacementError",
-    "ThresholdError",
+    "ThresholdError", "fault_signatures", "FaultSignatures", "SignatureError",
 ]
 
 _WHERE = {
@@ -36,6 +36,8 @@ _WHERE = {
     "DiagnosisResult": "result", "DiscreteFault": "result", "Switch": "result",
     "ThresholdError": "thresholds", "as_thresholds": "thresholds",
     "thresholds_from_data": "thresholds",
+    "fault_signatures": "signatures", "FaultSignatures": "signatures",
+    "SignatureError": "signatures",
 }
 
 
