@@ -475,20 +475,23 @@ def _causal_digraph(model: BondGraph, c) -> nx.DiGraph:
             if len(strong) != 1:
                 continue
             s = strong[0]
+            # the junction imposes the strong bond's flow (0) or effort (1) and the
+            # common effort (0) or flow (1) on every other bond
+            outs_ = [("f", s)] if t == "0" else [("e", s)]
             for b in bonds:
                 if b == s:
                     continue
                 if t == "0":
                     g.add_edge(("e", s), ("e", b))
                     g.add_edge(("f", b), ("f", s))
-                    outs_ = [("e", b), ("f", s)]
+                    outs_.append(("e", b))
                 else:
                     g.add_edge(("f", s), ("f", b))
                     g.add_edge(("e", b), ("e", s))
-                    outs_ = [("f", b), ("e", s)]
-                if src:
-                    for o in outs_:
-                        g.add_edge(src, o)
+                    outs_.append(("f", b))
+            if src:
+                for o in outs_:
+                    g.add_edge(src, o)
         elif el.is_detector:
             v = _detector_variable(model, n, power)
             kind, b = v.split(":", 1)
