@@ -7,8 +7,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .limits import MAX_SHOWN_PROBLEMS, safe_text
+
 __all__ = ["Location", "Problem", "HybondError", "ModelError", "CausalityError",
-           "DerivationError", "SimulationError", "ScenarioError"]
+           "DerivationError", "SimulationError", "ScenarioError", "ParameterError",
+           "with_location"]
 
 
 @dataclass(frozen=True)
@@ -20,7 +23,7 @@ class Location:
     column: int | None = None
 
     def __str__(self) -> str:
-        parts = [self.file or "<string>"]
+        parts = [safe_text(self.file) if self.file else "<string>"]
         if self.line is not None:
             parts.append(str(self.line))
             if self.column is not None:
@@ -65,11 +68,24 @@ class Problem:
         text = f"{self.location}: {self.code + ' ' if self.code else ''}{self.message}"
         if self.hint:
             text += f" (hint: {self.hint})"
-        return text
+        return safe_text(text)
 
 
 class HybondError(Exception):
-    """Base of every error hybond raises on purpose."""
+    """Base of every error hybond raises on purpose.
+
+    ``location`` (None when unknown) is where the cause lies in a model or
+    scenario file; the command line prints it in front of the message.
+    """
+
+    location: Location | None = None
+
+
+def with_location(exc: HybondError, location: Location | None) -> HybondError:
+    """``exc`` with ``location`` set unless it already has one (for ``raise ... from``)."""
+    if getattr(exc, "location", None) is None and location is not None:
+        exc.location = location
+    return exc
 
 
 class ModelError(HybondError, ValueError):
@@ -89,7 +105,11 @@ class ModelError(HybondError, ValueError):
     def _text(self) -> str:
         if len(self.problems) == 1:
             return str(self.problems[0])
-        return f"{len(self.problems)} problems:\n" + "\n".join(str(p) for p in self.problems)
+        shown = self.problems[:MAX_SHOWN_PROBLEMS]
+        text = f"{len(self.problems)} problems:\n" + "\n".join(str(p) for p in shown)
+        if len(self.problems) > len(shown):
+            text += f"\n... and {len(self.problems) - len(shown)} more problems"
+        return text
 
 
 class CausalityError(HybondError):
@@ -102,6 +122,12 @@ class DerivationError(HybondError):
 
 class SimulationError(HybondError):
     """A simulation cannot proceed (Zeno behaviour, unknown mode...)."""
+
+
+class ParameterError(HybondError, ValueError):
+    """Parameter values make a model numerically meaningless (a zero divisor, an
+    entry that is not a finite real number). A ValueError too, for callers that
+    evaluate matrices numerically."""
 
 
 class ScenarioError(ModelError):

@@ -38,6 +38,7 @@ from collections.abc import Collection, Mapping
 import sympy
 
 from .errors import Location, ModelError, Problem
+from .limits import closest
 from .model import symbol
 
 __all__ = ["FUNCTIONS", "CONSTANTS", "RESERVED_NAMES", "MAX_LENGTH", "MAX_DEPTH",
@@ -275,12 +276,14 @@ class _Parser:
             raise _Refused(f"function {name!r} used without an argument", off,
                            f"write {name}(x)")
         if self.names is not None and name not in self.names:
-            close = difflib.get_close_matches(name, sorted(self.names), n=1, cutoff=0.5)
+            close = closest(name, self.names)
             if close:
-                hint = f"did you mean {close[0]!r}?"
-            elif self.names:
+                hint = f"did you mean {close!r}?"
+            elif self.names and len(self.names) <= 50:  # sorting per message is O(n log n)
                 known = sorted(self.names)
                 hint = "known: " + ", ".join(known[:12]) + (", ..." if len(known) > 12 else "")
+            elif self.names:
+                hint = f"check the spelling, or define the {self.kind} first"
             else:
                 hint = f"define the {self.kind} first"
             self.problems.append(Problem(f"unknown {self.kind} {name!r}", self._at(off),

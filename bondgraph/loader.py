@@ -18,11 +18,9 @@ Conventions
 """
 from __future__ import annotations
 
-import difflib
 import gc
 import math
 import os
-import re
 from collections.abc import Collection, Mapping
 from typing import Any
 
@@ -34,6 +32,7 @@ from .expressions import evaluate_float, parse_expression, parse_guard
 from .model import (DETECTOR_TYPES, Automaton, Bond, BondGraph, Element, Guard, Mode,
                     Parameter, Signal, Transition, symbol)
 from .validation import check_model, check_name, sort_problems
+from .limits import closest, read_source, short_repr, suggestion_budget
 from .yamlio import INVALID, YamlMap, YamlSeq, parse_yaml
 
 __all__ = ["load", "loads", "FORMAT", "TOP_KEYS", "ELEMENT_KEYS"]
@@ -53,7 +52,6 @@ TRANSITION_KEYS = ("from", "to", "when")
 
 #: Element types whose literal value becomes an implicit parameter.
 _PARAMETRIC = frozenset({"R", "C", "I", "TF", "GY"})
-_BOND_TEXT = re.compile(r"^\s*(\S+?)\s*->\s*(\S+)\s*$")
 
 
 def load(path: str | os.PathLike[str]) -> BondGraph:
@@ -74,15 +72,7 @@ def load(path: str | os.PathLike[str]) -> BondGraph:
         Every problem of the file (unreadable file included), sorted by line.
     """
     name = os.fspath(path)
-    try:
-        with open(name, encoding="utf-8") as fh:
-            text = fh.read()
-    except UnicodeDecodeError as exc:
-        raise ModelError(Problem(f"file is not UTF-8 text ({exc.reason})", Location(name, 1, 1),
-                                 code="M001", hint="save the file as UTF-8")) from None
-    except OSError as exc:
-        raise ModelError(Problem(f"cannot read file: {exc.strerror or exc}", Location(name),
-                                 code="M000", hint="check the path")) from None
+    text = read_source(name)
     return loads(text, file=name)
 
 
@@ -117,18 +107,19 @@ def loads(text: str, file: str | None = None) -> BondGraph:
     gc_was_enabled = gc.isenabled()
     gc.disable()
     try:
-        doc, problems = parse_yaml(text, file)
-        builder = _Builder(file)
-        builder.problems.extend(problems)
-        return builder.build(doc)
+        with suggestion_budget():
+            doc, problems = parse_yaml(text, file)
+            builder = _Builder(file)
+            builder.problems.extend(problems)
+            return builder.build(doc)
     finally:
         if gc_was_enabled:
             gc.enable()
 
 
 def _suggest(word: Any, choices: Collection[str]) -> str | None:
-    close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.5)
-    return f"did you mean {close[0]!r}?" if close else None
+    close = closest(word, choices)
+    return f"did you mean {close!r}?" if close else None
 
 
 class _Builder:
@@ -179,7 +170,7 @@ class _Builder:
             return key
         if key is INVALID:
             return None
-        self.problem(f"{what} name {key!r} is not a name", loc, "M020",
+        self.problem(f"{what} name {short_repr(key)} is not a name", loc, "M020",
                      "names are identifiers such as R1 or valve")
         return None
 
@@ -233,7 +224,8 @@ class _Builder:
             return
         fmt = doc["format"]
         if fmt != FORMAT:
-            self.problem(f"unsupported format {fmt!r}", doc.value_location("format"), "M011",
+            self.problem(f"unsupported format {short_repr(fmt)}", doc.value_location("format"),
+                         "M011",
                          f"this version of hybond reads 'format: {FORMAT}'")
 
     def model_name(self, doc: YamlMap, top: Location) -> str | None:
@@ -441,7 +433,8 @@ class _Builder:
                 value = value.symbol
             switch = entry.get("switch", False)
             if not isinstance(switch, bool):
-                self.problem(f"element {name!r}: switch must be true or false, got {switch!r}",
+                self.problem(f"element {name!r}: switch must be true or false, got "
+                             f"{short_repr(switch)}",
                              entry.value_location("switch"), "M014", "write 'switch: true'")
                 switch = False
             pos = self.position(entry, name)
@@ -528,8 +521,9 @@ class _Builder:
                     continue
                 dangling = True
                 if end not in self.broken and not self.no_elements:
-                    close = difflib.get_close_matches(end, list(elements), n=1, cutoff=0.5)
-                    hint = (f"did you mean {close[0]!r}?" if close
+                    found = closest(end, elements)
+                    close = [found] if found else []
+                    hint = (f"did you mean {found!r}?" if found
                             else "declare it under 'elements:'")
                     self.problem(f"bond {tail} -> {head} names unknown element {end!r}", iloc,
                                  "M302", hint)
@@ -548,11 +542,11 @@ class _Builder:
         if item is INVALID:
             return None
         if isinstance(item, str):
-            m = _BOND_TEXT.match(item)
-            if not m:
-                self.problem(f"cannot read bond {item!r}", loc, "M301", forms)
+            ends = _bond_text(item)
+            if ends is None:
+                self.problem(f"cannot read bond {short_repr(item)}", loc, "M301", forms)
                 return None
-            return None, m.group(1), m.group(2)
+            return None, *ends
         if isinstance(item, YamlSeq):
             if len(item) != 2 or not all(isinstance(x, str) for x in item):
                 self.problem("a bond list must hold two element names", loc, "M301", forms)
@@ -593,7 +587,7 @@ class _Builder:
                         if isinstance(j, str):
                             off.append(j)
                         else:
-                            self.problem(f"mode {name!r}: {j!r} is not a junction name",
+                            self.problem(f"mode {name!r}: {short_repr(j)} is not a junction name",
                                          raw.item_location(i), "M014",
                                          "list switched junction names")
                 elif raw is not None:
@@ -678,9 +672,24 @@ def _kind(value: Any) -> str:
     if isinstance(value, (int, float)):
         return f"the number {value}"
     if isinstance(value, str):
-        return f"the text {value!r}"
+        return f"the text {short_repr(value)}"
     if isinstance(value, list):
         return "a list"
     if isinstance(value, dict):
         return "a mapping"
     return type(value).__name__
+
+
+def _bond_text(text: str) -> tuple[str, str] | None:
+    """``"a -> b"`` -> ``("a", "b")``; None unless exactly one ``->`` joins two names.
+
+    A split, not a regular expression: ``\\S+?\\s*->`` backtracks
+    quadratically on a line of 100000 arrows.
+    """
+    parts = text.split("->")
+    if len(parts) != 2:
+        return None
+    tail, head = parts[0].strip(), parts[1].strip()
+    if not tail or not head or any(ch.isspace() for ch in tail + head):
+        return None
+    return tail, head

@@ -25,6 +25,7 @@ Conventions
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -32,7 +33,7 @@ from functools import cached_property
 import networkx as nx
 import sympy
 
-from .errors import Location, ModelError, Problem
+from .errors import Location, ModelError, ParameterError, Problem, with_location
 
 __all__ = [
     "ELEMENT_TYPES", "SOURCE_TYPES", "STORAGE_TYPES", "JUNCTION_TYPES",
@@ -433,9 +434,10 @@ def resolve_parameter_values(parameters: Mapping[str, Parameter],
         rest = []
         for p in pending:
             if p.name in overrides:
-                values[p.symbol] = float(overrides[p.name])
+                values[p.symbol] = _finite_value(p, overrides[p.name], overridden=True)
             elif p.expr.free_symbols <= values.keys():
-                values[p.symbol] = float(p.expr.xreplace(values)) if p.expr.free_symbols else float(p.expr)
+                values[p.symbol] = _finite_value(
+                    p, p.expr.xreplace(values) if p.expr.free_symbols else p.expr)
             else:
                 rest.append(p)
         if len(rest) == len(pending):
@@ -443,3 +445,18 @@ def resolve_parameter_values(parameters: Mapping[str, Parameter],
                              + ", ".join(p.name for p in rest))
         pending = rest
     return values
+
+
+def _finite_value(p: Parameter, value, overridden: bool = False) -> float:
+    """``float(value)`` for parameter ``p``, or a ParameterError saying why not
+    (``Rh = R/(rho*g)`` with ``rho = 0`` is complex infinity, not a number)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError, ZeroDivisionError):
+        v = math.nan
+    if not math.isfinite(v):
+        how = "given" if overridden else f"= {p.expr} ="
+        raise with_location(ParameterError(
+            f"parameter {p.name!r} {how} {value} is not a finite real number with these "
+            "parameter values (hint: check for zero divisors among the overrides)"), p.location)
+    return v

@@ -14,7 +14,6 @@ has problems (its own problems follow, located in the model file).
 """
 from __future__ import annotations
 
-import difflib
 import math
 import os
 from collections.abc import Callable, Collection
@@ -24,8 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import Location, ModelError, Problem, ScenarioError
+from .errors import (Location, ModelError, ParameterError, Problem, ScenarioError,
+                     SimulationError, with_location)
 from .faults import (ACTUATOR_KINDS, SENSOR_KINDS, Fault, SwitchStuck)
+from .limits import MAX_FAULTS, MAX_SAMPLES, closest, read_source, short_repr, suggestion_budget
 from .model import BondGraph
 from .yamlio import YamlMap, YamlSeq, load_yaml
 
@@ -72,6 +73,9 @@ class Scenario:
     diagnosis_location : Location or None
     source : str or None
         Path of the scenario file.
+    locations : dict of str to Location
+        Where each top-level key's value is in the scenario file (runtime
+        errors, such as an override that divides by zero, point there).
     """
 
     model: BondGraph
@@ -91,15 +95,26 @@ class Scenario:
     diagnosis: dict | None = None
     diagnosis_location: Location | None = None
     source: str | None = None
+    locations: dict[str, Location] = field(default_factory=dict)
 
     def run(self, progress: Callable[[float], None] | None = None, **kwargs):
         """Simulate the scenario (:func:`bondgraph.simulate`); returns a Trajectory."""
         from .simulation import simulate
 
-        return simulate(self.model, self.t_end, self.dt, x0=self.x0, mode0=self.mode0,
-                        inputs=self.inputs or None, faults=self.faults, noise=self.noise or None,
-                        seed=self.seed, states=self.states, parameters=self.parameters or None,
-                        progress=progress, **kwargs)
+        try:
+            return simulate(self.model, self.t_end, self.dt, x0=self.x0, mode0=self.mode0,
+                            inputs=self.inputs or None, faults=self.faults,
+                            noise=self.noise or None, seed=self.seed, states=self.states,
+                            parameters=self.parameters or None, progress=progress, **kwargs)
+        except ParameterError as exc:
+            # an override is the likely cause: point at it, else at the model
+            if self.parameters and "parameters" in self.locations:
+                exc.location = self.locations["parameters"]
+            raise with_location(exc, Location(str(self.model_path))) from None
+        except SimulationError as exc:
+            auto = self.model.automaton
+            raise with_location(exc, auto.location if auto is not None and auto.location.file
+                                else Location(self.source)) from None
 
 
 def load_scenario(path: str | os.PathLike[str]) -> Scenario:
@@ -111,25 +126,26 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
         Every problem of the file (and of its model file), sorted by line.
     """
     name = os.fspath(path)
-    try:
-        text = Path(name).read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(Problem(f"file is not UTF-8 text ({exc.reason})",
-                                    Location(name, 1, 1), code="S001")) from None
-    except OSError as exc:
-        raise ScenarioError(Problem(f"cannot read scenario: {exc.strerror or exc}",
-                                    Location(name), code="S001", hint="check the path")) from None
+    text = read_source(name, what="scenario", read_code="S001", text_code="S001",
+                       error=ScenarioError)
     return loads_scenario(text, base_dir=Path(name).resolve().parent, file=name)
 
 
 def loads_scenario(text: str, base_dir: str | os.PathLike[str] | None = None,
                    file: str | None = None) -> Scenario:
     """Validate scenario text; ``model:`` is resolved against ``base_dir`` (default: cwd)."""
-    try:
-        doc = load_yaml(text, file)
-    except ModelError as exc:
-        raise ScenarioError([_with_code(p, "S001") for p in exc.problems]) from None
-    return _Reader(file, Path(base_dir) if base_dir is not None else Path.cwd()).read(doc)
+    with suggestion_budget():
+        try:
+            doc = load_yaml(text, file)
+        except ModelError as exc:
+            raise ScenarioError([_with_code(p, "S001") for p in exc.problems]) from None
+        return _Reader(file, Path(base_dir) if base_dir is not None else Path.cwd()).read(doc)
+
+
+def _listing(names: Collection[str], most: int = 20) -> str:
+    """The first names, comma-separated (hints stay short for huge models)."""
+    shown = [str(n) for _, n in zip(range(most), names)]
+    return ", ".join(shown) + (", ..." if len(names) > most else "")
 
 
 def _with_code(p: Problem, code: str) -> Problem:
@@ -137,9 +153,12 @@ def _with_code(p: Problem, code: str) -> Problem:
 
 
 def _suggest(word: Any, choices: Collection[str]) -> str | None:
-    same_case = [c for c in choices if c.lower() == str(word).lower()]
-    close = same_case or difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.5)
-    return f"did you mean {close[0]!r}?" if close else None
+    if not isinstance(word, str):
+        return None
+    low = word.lower()
+    same_case = next((c for c in choices if c.lower() == low), None)
+    close = same_case or closest(word, choices)
+    return f"did you mean {close!r}?" if close else None
 
 
 def _kind(value: Any) -> str:
@@ -167,7 +186,7 @@ class _Reader:
     def keys(self, m: YamlMap, allowed: Collection[str], what: str) -> None:
         for k in m:
             if k not in allowed:
-                hint = _suggest(k, allowed) or f"{what} keys are: {', '.join(allowed)}"
+                hint = _suggest(k, allowed) or f"{what} keys are: {_listing(allowed)}"
                 self.problem(f"unknown key {k!r} in {what}", m.key_location(k), "S011", hint)
 
     def number(self, m: YamlMap, key: str, what: str, *, positive=False, nonneg=False,
@@ -182,9 +201,13 @@ class _Reader:
             self.problem(f"{key} must be a number, got {_kind(v)}", loc, "S012",
                          "write a plain number such as 1e-3")
             return None
-        v = float(v)
+        try:
+            v = float(v)
+        except OverflowError:  # an integer beyond the float range
+            v = math.inf if v > 0 else -math.inf
         if not math.isfinite(v):
-            self.problem(f"{key} must be finite, got {v}", loc, "S013")
+            self.problem(f"{key} must be finite, got {short_repr(m[key])}", loc, "S013",
+                         "numbers must stay within about +-1e308")
             return None
         if positive and v <= 0:
             self.problem(f"{key} must be positive, got {v:g}", loc, "S013")
@@ -200,9 +223,9 @@ class _Reader:
             self.problem(f"{key} must be a name, got {_kind(v)}", loc, "S012")
             return None
         if v not in choices:
-            hint = _suggest(v, choices) or (f"{what}s are: {', '.join(choices)}" if choices
+            hint = _suggest(v, choices) or (f"{what}s are: {_listing(choices)}" if choices
                                             else f"the model has no {what}")
-            self.problem(f"unknown {what} {v!r}", loc, "S020", hint)
+            self.problem(f"unknown {what} {short_repr(v)}", loc, "S020", hint)
             return None
         return v
 
@@ -222,7 +245,7 @@ class _Reader:
         if fmt is None:
             self.problem("missing 'format'", top, "S010", f"add 'format: {FORMAT}'")
         elif fmt != FORMAT:
-            self.problem(f"unsupported format {fmt!r}", doc.value_location("format"), "S013",
+            self.problem(f"unsupported format {short_repr(fmt)}", doc.value_location("format"), "S013",
                          f"this version reads '{FORMAT}'")
         model, model_path = self.model(doc, top)
         t_end = self.number(doc, "t_end", "the scenario", positive=True, required=True)
@@ -230,9 +253,13 @@ class _Reader:
         if t_end is not None and dt is not None and dt > t_end:
             self.problem(f"dt ({dt:g}) is longer than t_end ({t_end:g})", doc.value_location("dt"),
                          "S013", "choose dt much shorter than the run")
+        elif t_end is not None and dt is not None and t_end / dt + 1 > MAX_SAMPLES:
+            self.problem(f"t_end / dt gives {t_end / dt + 1:.3g} samples, more than the limit of "
+                         f"{MAX_SAMPLES:.0e}", doc.value_location("t_end"), "S013",
+                         "shorten t_end or lengthen dt (a long campaign is many scenarios)")
         states = doc.get("states", "coenergy")
         if states not in ("coenergy", "energy"):
-            self.problem(f"states must be 'coenergy' or 'energy', not {states!r}",
+            self.problem(f"states must be 'coenergy' or 'energy', not {short_repr(states)}",
                          doc.value_location("states"), "S013")
             states = "coenergy"
         name = doc.get("name")
@@ -258,7 +285,7 @@ class _Reader:
             faults = self.faults(doc, model, t_end)
         seed = doc.get("seed")
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
-            self.problem(f"seed must be a non-negative integer, got {seed!r}",
+            self.problem(f"seed must be a non-negative integer, got {short_repr(seed)}",
                          doc.value_location("seed"), "S012")
             seed = None
         diag = doc.get("diagnosis")
@@ -275,7 +302,7 @@ class _Reader:
                         parameters=parameters, inputs=inputs, noise=noise, seed=seed,
                         faults=faults, diagnosis=diag,
                         diagnosis_location=doc.key_location("diagnosis") if diag is not None else None,
-                        source=self.file)
+                        source=self.file, locations=dict(doc.value_locations))
 
     def model(self, doc: YamlMap, top: Location) -> tuple[BondGraph | None, Path | None]:
         from .loader import load
@@ -312,9 +339,10 @@ class _Reader:
         prefix = {"I": "f_", "C": "e_"} if states == "coenergy" else {"I": "p_", "C": "q_"}
         names = [prefix[e.type] + e.name for e in model.storage_elements]
         out = {}
+        known = set(names)
         for key in raw:
-            if key not in names:
-                hint = _suggest(key, names) or f"{states} states are: {', '.join(names)}"
+            if key not in known:
+                hint = _suggest(key, names) or f"{states} states are: {_listing(names)}"
                 self.problem(f"unknown state {key!r} in x0", raw.key_location(key), "S020", hint)
                 continue
             v = self.number(raw, key, "x0")
@@ -335,7 +363,7 @@ class _Reader:
             if key not in model.parameters:
                 self.problem(f"unknown parameter {key!r}", raw.key_location(key), "S020",
                              _suggest(key, model.parameters) or
-                             f"parameters are: {', '.join(model.parameters)}")
+                             f"parameters are: {_listing(model.parameters)}")
                 continue
             v = self.number(raw, key, "parameters")
             if v is not None:
@@ -355,7 +383,7 @@ class _Reader:
             if key not in model.inputs:
                 self.problem(f"unknown input {key!r}", raw.key_location(key), "S020",
                              _suggest(key, model.inputs) or
-                             f"inputs are: {', '.join(model.inputs) or '(none)'}")
+                             f"inputs are: {_listing(model.inputs) or '(none)'}")
                 continue
             v, loc = raw[key], raw.value_location(key)
             if isinstance(v, YamlMap):
@@ -418,7 +446,7 @@ class _Reader:
         for key in raw:
             if key not in model.outputs:
                 self.problem(f"unknown output {key!r} in noise", raw.key_location(key), "S020",
-                             _suggest(key, model.outputs) or f"outputs are: {', '.join(model.outputs)}")
+                             _suggest(key, model.outputs) or f"outputs are: {_listing(model.outputs)}")
                 continue
             v = self.number(raw, key, "noise", nonneg=True)
             if v is not None:
@@ -432,6 +460,11 @@ class _Reader:
         if not isinstance(raw, YamlSeq):
             self.problem(f"faults must be a list, got {_kind(raw)}", doc.value_location("faults"),
                          "S012", "write one '- {kind: bias, output: i, start: 4, offset: 0.5}' per fault")
+            return []
+        if len(raw) > MAX_FAULTS:
+            self.problem(f"{len(raw)} faults: at most {MAX_FAULTS} in one scenario",
+                         raw.item_location(MAX_FAULTS), "S013",
+                         "split the campaign into several scenarios")
             return []
         out = []
         for i, item in enumerate(raw):
@@ -454,11 +487,11 @@ class _Reader:
         kind = m.get("kind")
         kinds = {"output": _SENSOR_KEYS, "input": _ACTUATOR_KEYS, "switch": {"stuck": ("state",)}}[target_key]
         if kind is None:
-            self.problem("a fault needs 'kind'", loc, "S010", f"{target_key} faults: {', '.join(kinds)}")
+            self.problem("a fault needs 'kind'", loc, "S010", f"{target_key} faults: {_listing(kinds)}")
             return None
-        if kind not in kinds:
-            self.problem(f"{kind!r} is not a kind of {target_key} fault", m.value_location("kind"),
-                         "S013", _suggest(kind, kinds) or f"{target_key} faults: {', '.join(kinds)}")
+        if not isinstance(kind, str) or kind not in kinds:
+            self.problem(f"{short_repr(kind)} is not a kind of {target_key} fault", m.value_location("kind"),
+                         "S013", _suggest(kind, kinds) or f"{target_key} faults: {_listing(kinds)}")
             return None
         own = kinds[kind]
         self.keys(m, _COMMON_FAULT_KEYS + (target_key,) + own, f"a {kind} fault on an {target_key}")
@@ -487,13 +520,14 @@ class _Reader:
         if "fill" in own and "fill" in m:
             fill = m["fill"]
             if fill not in ("nan", "zero"):
-                self.problem(f"fill must be 'nan' or 'zero', not {fill!r}", m.value_location("fill"), "S013")
+                self.problem(f"fill must be 'nan' or 'zero', not {short_repr(fill)}",
+                             m.value_location("fill"), "S013")
                 return None
             params["fill"] = fill
         if target_key == "switch":
             state = m.get("state")
             if state not in ("on", "off"):
-                self.problem(f"a stuck switch is 'on' or 'off', not {state!r}",
+                self.problem(f"a stuck switch is 'on' or 'off', not {short_repr(state)}",
                              m.value_location("state") if "state" in m else loc, "S013" if "state" in m else "S010",
                              "state: off  # the valve does not open")
                 return None

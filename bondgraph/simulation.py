@@ -58,6 +58,7 @@ from .faults import (ActuatorFault, Fault, SensorFault, SwitchStuck, add_noise,
                      apply_sensor_faults)
 from .flow import CHUNK, LinearFlow
 from .guards import CompiledGuards
+from .limits import MAX_SAMPLES
 from .model import BondGraph, Mode
 from .reinit import StorageMap
 from .statespace import StateSpaceModel
@@ -147,7 +148,7 @@ class Simulator:
                  derive: DeriveFn | None = None, parameters: Mapping[str, float] | None = None,
                  faults: Sequence[Fault] | None = None, zeno_count: int = 50,
                  zeno_window: float | None = None, max_events: int = 1_000_000):
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        if not (isinstance(dt, (int, float)) and _finite(dt) and dt > 0):
             raise SimulationError(f"dt must be a positive number of seconds, not {dt!r}")
         if states not in ("coenergy", "energy"):
             raise SimulationError(f"states must be 'coenergy' or 'energy', not {states!r}")
@@ -242,9 +243,13 @@ class Simulator:
             inputs: Mapping[str, InputSpec] | None = None, noise: Mapping[str, float] | None = None,
             seed: int | None = None, progress: Callable[[float], None] | None = None) -> Trajectory:
         """Simulate from 0 to ``t_end``; see :func:`simulate`."""
-        if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
+        if not (isinstance(t_end, (int, float)) and _finite(t_end) and t_end > 0):
             raise SimulationError(f"t_end must be a positive number of seconds, not {t_end!r}")
         dt = self.dt
+        if t_end / dt + 1 > MAX_SAMPLES:  # refused before any array is allocated
+            raise SimulationError(f"t_end / dt = {t_end / dt:.3g} samples, more than the limit "
+                                  f"of {MAX_SAMPLES:.0e} (bondgraph.limits.MAX_SAMPLES); "
+                                  "shorten the run or lengthen dt")
         N = int(math.floor(t_end / dt + 1e-9))
         if N < 1:
             raise SimulationError(f"t_end ({t_end}) is shorter than one sample (dt = {dt})")
@@ -672,3 +677,11 @@ def _call_on_grid(name: str, fn: Callable, t: np.ndarray) -> np.ndarray:
         return np.array([float(fn(tk)) for tk in t.tolist()])
     except Exception as exc:  # noqa: BLE001 - user code
         raise SimulationError(f"input {name!r}: the function failed: {exc}") from None
+
+
+def _finite(v: float) -> bool:
+    """``math.isfinite`` that says False for an int beyond the float range."""
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False

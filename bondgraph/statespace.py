@@ -13,6 +13,7 @@ from functools import cached_property
 import numpy as np
 import sympy
 
+from .errors import ParameterError
 from .model import Parameter, resolve_parameter_values
 
 __all__ = ["StateSpaceModel"]
@@ -235,7 +236,7 @@ def _numeric(M: sympy.Matrix, subs: Mapping[sympy.Symbol, float]) -> np.ndarray:
         except KeyError:
             # only here: free_symbols walks the entry as a tree, without sharing
             missing = v.free_symbols - subs.keys()
-            raise ValueError(f"entry ({i}, {j}) = {v} has no value for "
+            raise ParameterError(f"entry ({i}, {j}) = {_short_expr(v)} has no value for "
                              f"{', '.join(sorted(map(str, missing)))}") from None
         except (ZeroDivisionError, OverflowError, ValueError):
             val = math.nan
@@ -244,10 +245,19 @@ def _numeric(M: sympy.Matrix, subs: Mapping[sympy.Symbol, float]) -> np.ndarray:
         if not math.isfinite(val):
             zeros = sorted(str(k) for k in v.free_symbols if subs.get(k) == 0)
             why = f" ({', '.join(zeros)} = 0)" if zeros else ""
-            raise ValueError(f"entry ({i}, {j}) = {v} is not a finite number with these "
-                             f"parameter values{why}")
+            raise ParameterError(f"entry ({i}, {j}) = {_short_expr(v)} is not a finite number "
+                                 f"with these parameter values{why}")
         out[i, j] = val
     return out
+
+
+def _short_expr(v: sympy.Expr, limit: int = 200) -> str:
+    """An entry for a message: ``str`` of a solved-loop DAG can be megabytes."""
+    for k, _node in enumerate(sympy.preorder_traversal(v)):
+        if k > 200:  # printing walks the DAG as a tree: stop before it explodes
+            return "<a large expression>"
+    text = str(v)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 class _Unsupported(Exception):

@@ -26,7 +26,6 @@ Rules
 """
 from __future__ import annotations
 
-import difflib
 import keyword
 import re
 from collections import Counter
@@ -37,6 +36,7 @@ import sympy
 
 from .errors import Location, Problem
 from .expressions import RESERVED_NAMES
+from .limits import closest, short_repr, suggestion_budget
 from .model import (DETECTOR_TYPES, ELEMENT_TYPES, JUNCTION_TYPES, SOURCE_TYPES,
                     TWO_PORT_TYPES, BondGraph, symbol)
 
@@ -86,7 +86,7 @@ CODES: dict[str, str] = {
     "M505": "guard missing",
 }
 
-_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _ONE_PORT = SOURCE_TYPES | {"R", "C", "I"}
 _NEEDS_VALUE = frozenset({"R", "C", "I", "TF", "GY"})
 
@@ -104,13 +104,15 @@ def validate(model: BondGraph) -> list[Problem]:
     list of Problem
         Sorted by location; problems of programmatic models have no file.
     """
-    return sort_problems(check_model(model))
+    with suggestion_budget():
+        return sort_problems(check_model(model))
 
 
 def check_name(name: object, what: str, loc: Location) -> Problem | None:
     """A problem if ``name`` is not a valid hybond name, else None."""
-    if not isinstance(name, str) or not _IDENT.match(name):
-        return Problem(f"{what} name {name!r} is not an identifier", loc, code="M020",
+    if not isinstance(name, str) or not _IDENT.fullmatch(name):
+        # fullmatch: '$' would accept a trailing newline ("R1\n")
+        return Problem(f"{what} name {short_repr(name)} is not an identifier", loc, code="M020",
                        hint="use letters, digits and _, not starting with a digit")
     if keyword.iskeyword(name):
         return Problem(f"{what} name {name!r} is a Python keyword", loc, code="M020",
@@ -420,10 +422,10 @@ def _automaton(model: BondGraph, skip: Collection[int]) -> list[Problem]:
 
 
 def _close(word: str, choices: Iterable[str], lower: bool = False) -> str | None:
-    choices = list(choices)
     if lower:
+        choices = list(choices)
         for c in choices:
             if c.lower() == str(word).lower():
                 return f"did you mean {c!r}?"
-    close = difflib.get_close_matches(str(word), choices, n=1, cutoff=0.5)
-    return f"did you mean {close[0]!r}?" if close else None
+    close = closest(word, choices)
+    return f"did you mean {close!r}?" if close else None

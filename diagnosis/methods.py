@@ -38,6 +38,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
 from bondgraph.errors import HybondError
+from bondgraph.limits import short_repr
 
 if TYPE_CHECKING:
     import numpy as np
@@ -179,7 +180,7 @@ def get_method(name: str | None = None) -> DecisionMethod:
         if key in _REGISTRY:
             return _REGISTRY[key]
     raise UnknownMethodError(f"method must be one of {', '.join(repr(c) for c in method_choices())}"
-                             f", got {name!r}")
+                             f", got {short_repr(name)}")
 
 
 def method_names() -> list[str]:

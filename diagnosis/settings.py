@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from bondgraph.errors import Location, ModelError, Problem
+from bondgraph.limits import short_repr
 
 __all__ = ["Settings", "parse_poles", "parse_thresholds_text", "settings_from_mapping",
            "DIAGNOSIS_KEYS"]
@@ -36,7 +37,8 @@ class Settings:
 
 def _complex(item, where: Location, what: str) -> complex:
     if isinstance(item, bool):
-        raise ModelError(Problem(f"{what}: expected a number, got {item!r}", where, code="D001"))
+        raise ModelError(Problem(f"{what}: expected a number, got {short_repr(item)}", where,
+                                 code="D001"))
     if isinstance(item, (int, float, complex)):
         return complex(item)
     if isinstance(item, str):
@@ -44,7 +46,7 @@ def _complex(item, where: Location, what: str) -> complex:
             return complex(item.replace(" ", "").replace("i", "j"))
         except ValueError:
             pass
-    raise ModelError(Problem(f"{what}: {item!r} is not a number", where,
+    raise ModelError(Problem(f"{what}: {short_repr(item)} is not a number", where,
                              "write poles as numbers or strings such as '-70+1j'", "D001"))
 
 
@@ -76,7 +78,7 @@ def parse_thresholds_text(text: str, where: Location = Location()):
                 out.setdefault("*", {})[key] = float(val)
         return out
     except ValueError:
-        raise ModelError(Problem(f"cannot read thresholds {text!r}", where,
+        raise ModelError(Problem(f"cannot read thresholds {short_repr(text)}", where,
                                  "use 0.03,0.1,0.03 or i=0.03,omega=0.1 or closed/i=0.03", "D002")
                          ) from None
 
@@ -89,7 +91,7 @@ def settings_from_mapping(raw, where: Location | None) -> Settings:
         return s
     vloc = getattr(raw, "value_location", lambda k: where)
     kloc = getattr(raw, "key_location", lambda k: where)
-    problems = [Problem(f"unknown key {k!r} in diagnosis", kloc(k),
+    problems = [Problem(f"unknown key {short_repr(k)} in diagnosis", kloc(k),
                         f"known keys: {', '.join(DIAGNOSIS_KEYS)}", "D000")
                 for k in raw if k not in DIAGNOSIS_KEYS]
     if problems:
@@ -110,6 +112,9 @@ def settings_from_mapping(raw, where: Location | None) -> Settings:
         elif isinstance(th, bool) or not isinstance(th, (int, float, list, dict)):
             raise ModelError(Problem("thresholds must be a number, a list per output or a "
                                      "mapping", loc, code="D002"))
+        elif _nodes(th, 10_000) > 10_000:  # a table per mode and output is small
+            raise ModelError(Problem("thresholds: more than 10000 values", loc,
+                                     "give one number per mode and output", "D002"))
         else:
             s.thresholds = _plain(th)
     if "method" in raw:
@@ -125,13 +130,44 @@ def settings_from_mapping(raw, where: Location | None) -> Settings:
         if not isinstance(lr, dict) or set(lr) - {"factor", "rule"}:
             raise ModelError(Problem("learn must be a mapping with factor and/or rule", loc,
                                      code="D004"))
+        factor, rule = lr.get("factor", 1.5), lr.get("rule", "max")
+        if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not factor > 0:
+            raise ModelError(Problem(f"learn: factor must be a positive number, got "
+                                     f"{short_repr(factor)}", loc, code="D004"))
+        if not isinstance(rule, str) or rule not in ("max", "sigma"):
+            raise ModelError(Problem(f"learn: rule must be 'max' or 'sigma', got "
+                                     f"{short_repr(rule)}", loc, code="D004"))
         s.learn.update(_plain(lr))
     return s
 
 
-def _plain(v):
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, list):
-        return [_plain(x) for x in v]
+def _nodes(v, most: int) -> int:
+    """Values in ``v`` counted as a tree, stopping past ``most``."""
+    count, stack = 0, [v]
+    while stack and count <= most:
+        x = stack.pop()
+        count += 1
+        if isinstance(x, dict):
+            stack.extend(x.values())
+        elif isinstance(x, list):
+            stack.extend(x)
+    return count
+
+
+def _plain(v, memo: dict | None = None):
+    # memo by id: YAML aliases share one value, and an alias bomb's 10**9
+    # leaves are 90 distinct lists; copying them as a tree would never end.
+    memo = {} if memo is None else memo
+    if isinstance(v, (dict, list)):
+        if id(v) in memo:
+            return memo[id(v)]
+        if isinstance(v, dict):
+            out: dict | list = {}
+            memo[id(v)] = out
+            out.update((k, _plain(x, memo)) for k, x in v.items())
+        else:
+            out = []
+            memo[id(v)] = out
+            out.extend(_plain(x, memo) for x in v)
+        return out
     return v
