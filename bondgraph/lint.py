@@ -23,6 +23,7 @@ from urllib.parse import quote
 
 from .causality_result import Diagnostic
 from .errors import Location, Problem
+from .limits import safe_text
 from .model import BondGraph
 from .scap import CODES, assign_causality
 
@@ -106,7 +107,8 @@ def _where(loc: Location) -> str:
 def format_text(d: Diagnostic) -> str:
     """``file:line:col: CODE severity: message [mode M]``."""
     text = f"{_where(d.location)}: {d.code} {d.severity}: {d.message}"
-    return text + (f" [mode {d.mode}]" if d.mode is not None else "")
+    # one finding, one line: a file name holding a newline cannot forge another
+    return safe_text(text + (f" [mode {d.mode}]" if d.mode is not None else ""))
 
 
 def summary(diagnostics: Sequence[Diagnostic], n_files: int) -> str:

@@ -6,19 +6,29 @@ diagnose`` still exists. Each entry point is a ``register(subparsers)``
 function that adds its parser and sets ``func(args) -> int`` as default.
 
 Exit status follows linter conventions: 0 success, 1 findings (lint errors,
-faults detected where asked), 2 unreadable or invalid input.
+faults detected where asked), 2 unreadable or invalid input and tool errors
+(never 1: a crash must not look like findings), 130 interrupted by SIGINT,
+143 terminated by SIGTERM; no traceback in any case.
 """
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
+import threading
+import traceback
 from importlib.metadata import entry_points
 
 from ..errors import HybondError, ModelError
+from ..limits import safe_text
+from ._common import print_problems
 
-__all__ = ["main", "build_parser", "EXIT_OK", "EXIT_FINDINGS", "EXIT_INVALID"]
+__all__ = ["main", "build_parser", "EXIT_OK", "EXIT_FINDINGS", "EXIT_INVALID",
+           "EXIT_INTERRUPTED", "EXIT_TERMINATED"]
 
 EXIT_OK, EXIT_FINDINGS, EXIT_INVALID = 0, 1, 2
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
 
 _ORDER = ["check", "lint", "schema", "derive", "draw", "simulate", "diagnose", "observer-bg"]
 
@@ -43,25 +53,84 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that ``finally`` blocks (temporary
+    output files) run before the process ends."""
+
+
+def _on_sigterm(signum, frame):  # pragma: no cover - exercised by subprocess tests
+    raise _Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return EXIT_INVALID
+    """Run one sub-command; returns the exit status.
+
+    0 ok, 1 findings, 2 invalid input or a tool error (ruff's and flake8's
+    convention: a crashing ``hybond lint`` must not look like a lint
+    failure), 130 interrupted (SIGINT), 143 terminated (SIGTERM). Errors are
+    one line each, never a traceback (``HYBOND_TRACEBACK=1`` shows it for a
+    tool error).
+    """
+    command = "hybond"
+    previous = None
     try:
+        _robust_streams()
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        command = f"hybond {args.command}" if getattr(args, "command", None) else "hybond"
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return EXIT_INVALID
         return int(args.func(args) or 0)
     except ModelError as exc:
-        for p in exc.problems:
-            print(f"{p}", file=sys.stderr)
+        print_problems(exc.problems)
         return EXIT_INVALID
     except HybondError as exc:
-        print(f"hybond {args.command}: error: {exc}", file=sys.stderr)
+        where = f"{exc.location}: " if exc.location is not None else ""
+        print(safe_text(f"{where}{command}: error: {exc}"), file=sys.stderr)
         return EXIT_INVALID
     except KeyboardInterrupt:
-        return 130
+        print(f"{command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except _Terminated:
+        print(f"{command}: terminated", file=sys.stderr)
+        return EXIT_TERMINATED
     except BrokenPipeError:
+        # the reader went away (``hybond derive m.yaml | head``): not an error;
+        # stdout is pointed at devnull so that the exit flush stays quiet
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
         return EXIT_OK
+    except MemoryError:
+        print(f"{command}: error: out of memory (hint: a smaller model, a shorter run or a "
+              "longer dt)", file=sys.stderr)
+        return EXIT_INVALID
+    except Exception as exc:  # a bug: report it in one line, exit as a tool error
+        if os.environ.get("HYBOND_TRACEBACK"):
+            traceback.print_exc()
+        print(safe_text(f"{command}: internal error: {type(exc).__name__}: {exc}"[:2000])
+              + " (this is a bug in hybond; please report it with the input file; "
+              "HYBOND_TRACEBACK=1 shows the traceback)", file=sys.stderr)
+        return EXIT_INVALID
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _robust_streams() -> None:
+    """Never crash on printing: unencodable characters (a non-UTF-8 locale, file
+    names with undecodable bytes) are written as backslash escapes."""
+    for stream in (sys.stdout, sys.stderr):
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            try:
+                reconfigure(errors="backslashreplace")
+            except (ValueError, OSError):  # pragma: no cover - a detached stream
+                pass
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -14,6 +14,7 @@ from collections.abc import Iterable
 from typing import IO, Any
 
 from ..errors import ModelError, Problem
+from ..limits import MAX_SHOWN_PROBLEMS
 from ..model import BondGraph
 
 __all__ = ["FORMATS", "EXIT_OK", "EXIT_FINDINGS", "EXIT_INVALID", "add_format_option",
@@ -39,11 +40,23 @@ def problem_to_dict(p: Problem) -> dict[str, Any]:
             "code": p.code, "message": p.message, "hint": p.hint}
 
 
-def print_problems(problems: Iterable[Problem], stream: IO[str] | None = None) -> None:
-    """One ``file:line:col: CODE message (hint: ...)`` line per problem."""
+def print_problems(problems: Iterable[Problem], stream: IO[str] | None = None,
+                   most: int = MAX_SHOWN_PROBLEMS) -> None:
+    """One ``file:line:col: CODE message (hint: ...)`` line per problem.
+
+    At most ``most`` lines, then one line counting the others (a file with
+    100000 mistakes must not print 100000 lines to a terminal).
+    """
     stream = stream if stream is not None else sys.stderr
-    for p in problems:
+    rest = 0
+    for k, p in enumerate(problems):
+        if k >= most:
+            rest += 1
+            continue
         print(str(p), file=stream)
+    if rest:
+        print(f"... and {rest} more problem{'s' if rest != 1 else ''} "
+              "(--format json lists them all where a command offers it)", file=stream)
 
 
 def read_model(path: str) -> BondGraph:

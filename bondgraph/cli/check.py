@@ -11,6 +11,7 @@ import sys
 from typing import Any
 
 from ..errors import ModelError
+from ..limits import safe_text
 from ..model import BondGraph
 from ._common import (EXIT_INVALID, EXIT_OK, add_format_option, dump_json, problem_to_dict,
                       print_problems, read_model)
@@ -58,11 +59,11 @@ def run(args: argparse.Namespace) -> int:
                             "problems": [problem_to_dict(p) for p in exc.problems]})
             if args.format == "text":
                 print_problems(exc.problems, sys.stdout)
-                print(f"{path}: invalid: {_plural(len(exc.problems), 'problem')}")
+                print(safe_text(f"{path}: invalid: {_plural(len(exc.problems), 'problem')}"))
             continue
         results.append({"file": path, "valid": True, **summary(model), "problems": []})
         if args.format == "text":
-            print(f"{path}: {_text(model)}")
+            print(safe_text(f"{path}: {_text(model)}"))
     if args.format == "json":
         dump_json({"valid": status == EXIT_OK, "files": results})
     return status

@@ -10,6 +10,7 @@ import argparse
 import sys
 
 from ..errors import ModelError
+from ..limits import MAX_SHOWN_PROBLEMS, safe_text
 from ..lint import (filter_diagnostics, format_text, lint_model, problem_diagnostic, summary,
                     to_json, to_sarif)
 from ._common import EXIT_FINDINGS, EXIT_INVALID, EXIT_OK, add_format_option, dump_json, read_model
@@ -70,8 +71,15 @@ def run(args: argparse.Namespace) -> int:
         dump_json(to_sarif(found))
     else:
         out = sys.stdout
+        per_file: dict[str | None, int] = {}
         for d in found:
-            print(format_text(d), file=out)
+            n = per_file[d.location.file] = per_file.get(d.location.file, 0) + 1
+            if n <= MAX_SHOWN_PROBLEMS:
+                print(format_text(d), file=out)
+        for file, n in per_file.items():
+            if n > MAX_SHOWN_PROBLEMS:
+                print(safe_text(f"{file or '<string>'}: ... and {n - MAX_SHOWN_PROBLEMS} more "
+                                "findings (--format json lists them all)"), file=out)
         print(summary(found, len(args.files)), file=out)
     if invalid:
         return EXIT_INVALID
