@@ -101,6 +101,14 @@ class ObserverBank:
         Standard deviation of a white disturbance on each (union) state
         derivative; with ``noise`` the full-output observers get the
         steady-state Kalman gain (``control.lqe``) instead of placed poles.
+    completions : mapping of mode to (n_U, n_i) array, optional
+        The union state as a linear function of each mode's state, ``x_U =
+        Mx_i x_i`` (a storage element in derivative causality in mode ``i``
+        is a combination of that mode's states): the hand-over out of that
+        mode then gives every other mode's observers the constrained value
+        instead of their own estimate. :func:`diagnosis.completion.state_completions`
+        computes them from a bond graph. Default: the selection of the
+        mode's own states (other states unknown there).
     unobservable : {"error", "drop"}
         Kept for compatibility and no longer needed (either value gives the
         same bank): an unobservable ``(A_i, C_ij)`` gets an observer of its
@@ -166,7 +174,7 @@ class ObserverBank:
     """
 
     def __init__(self, models, poles=None, automaton=None, *, scheme: str = "dos",
-                 dt: float | None = None, noise=None, process_noise=None,
+                 dt: float | None = None, noise=None, process_noise=None, completions=None,
                  unobservable: str = "error", hold: str = "foh", thresholds=None):
         if unobservable not in ("error", "drop"):
             raise BankError(f"unobservable must be 'error' or 'drop', got {unobservable!r}")
@@ -209,6 +217,23 @@ class ObserverBank:
             S = np.zeros((mm.A.shape[0], nU))
             S[np.arange(mm.A.shape[0]), [union.index(s) for s in mm.states]] = 1.0
             self._select.append(S)
+        # union state from each mode's state (hand-over sources)
+        self._complete = [S.T.copy() for S in self._select]
+        # union states a mode knows nothing about (none once completed)
+        self._unknown = [np.eye(nU)[:, S.sum(axis=0) == 0] for S in self._select]
+        for key, Mx in (completions or {}).items():
+            i = self._mode_index(key)
+            Mx = np.asarray(Mx, dtype=float)
+            ni = self.models[i].A.shape[0]
+            if Mx.shape != (nU, ni):
+                raise BankError(f"completions[{key!r}] must have shape ({nU}, {ni}) (union "
+                                f"states {', '.join(union)} from the states of mode "
+                                f"{self.models[i].name!r}), got {Mx.shape}")
+            if not np.allclose(self._select[i] @ Mx, np.eye(ni)):
+                raise BankError(f"completions[{key!r}] must keep the mode's own states "
+                                f"(its rows of {', '.join(self.models[i].states)} = identity)")
+            self._complete[i] = Mx
+            self._unknown[i] = np.zeros((nU, 0))
         self.noise = None if noise is None else _per_output(noise, m, "noise")
         if process_noise is not None and self.noise is None:
             raise BankError("process_noise needs noise= (measurement noise per output) for a "
@@ -283,10 +308,15 @@ class ObserverBank:
 
     # -- coordinates -----------------------------------------------------
     def projection(self, mode, j) -> tuple[np.ndarray, np.ndarray]:
-        """``(W, V)`` of observer O_ij over the union state: ``z = W x``, ``W V = I``."""
+        """``(W, V)`` of observer O_ij over the union state: ``z = W x``, ``W V = I``.
+
+        ``V z`` is the union state the observer's estimate stands for (with
+        the mode's completion: states the mode does not have take their
+        constrained value).
+        """
         i, jj = self._mode_index(mode), self._output_index(j)
         ob = self._observer(i, jj)
-        return ob.part.W @ self._select[i], self._select[i].T @ ob.part.V
+        return ob.part.W @ self._select[i], self._complete[i] @ ob.part.V
 
     def handover(self, X: np.ndarray, from_mode) -> np.ndarray:
         """Observer states after a switch out of ``from_mode``: every other mode's
@@ -311,10 +341,11 @@ class ObserverBank:
         a = self._mode_index(from_mode)
         H = self._handover.get(a)
         if H is None:
-            W = [self.projection(i, j)[0] for i, j in self.pairs]
-            V = [self.projection(i, j)[1] for i, j in self.pairs]
-            H = self._handover[a] = HandoverMap(W, V, [i for i, _ in self.pairs],
-                                                [j for _, j in self.pairs], a, self.n_pad)
+            W = [ob.part.W for ob in self.observers]
+            V = [ob.part.V for ob in self.observers]
+            H = self._handover[a] = HandoverMap(
+                W, V, [i for i, _ in self.pairs], [j for _, j in self.pairs], self._select,
+                self._complete, self._unknown, a, self.n_pad)
         return H(X)
 
     def state_estimate(self, X: np.ndarray, mode) -> np.ndarray:

@@ -1,22 +1,25 @@
 """State hand-over between observers of different modes, orders and state sets.
 
 At a switch from mode ``a`` the physical state is continuous, so every
-observer of another mode restarts from what mode ``a``'s observers know. Each
-observer ``o`` has its own coordinates ``z_o = W_o x`` over the bank's *union
-state* ``x`` (every state name of every mode; a mode's state is a selection of
-it), with ``V_o`` such that ``W_o V_o = I``. For a target ``o`` of mode
-``b != a`` with the same slot ``j`` as ``a``'s observer ``o*``::
+observer of another mode restarts from what mode ``a``'s observers know.
+Observer ``o`` of mode ``i`` has its own coordinates ``z_o = W_o x_i`` over its
+mode's state ``x_i`` (``W_o V_o = I``). The bank's *union state* ``x_U`` holds
+every state name of every mode; ``x_i = S_i x_U`` (selection) and, on mode
+``i``'s manifold, ``x_U = C_i x_i + N_i eta`` with ``C_i`` the completion (by
+default ``S_i^T``; from the junction structure when a storage element is in
+derivative causality in mode ``i``) and ``N_i`` the union states mode ``i``
+knows nothing about. For a target ``o`` of mode ``b != a`` whose slot ``j``
+has an observer ``o*`` in mode ``a``::
 
-    xhat = V_o* z_o*                                   what O_aj knows, first
-         + (I - V_o* W_o*) pinv(W_a) z_a               then all of mode a
-         + (I - V_o* W_o*) (I - P_a) V_o z_o           then the target's own estimate
-    z_o <- W_o xhat
+    x_a  = V_o* z_o*                                            what O_aj knows, first
+         + (I - V_o* W_o*) [ pinv(W_a) z_a                      then all of mode a
+                             + (I - pinv(W_a) W_a) S_a x_o ]    then the target's own estimate
+    x_U  = C_a x_a + N_a N_a^T x_o                              states mode a does not know
+    z_o <- W_o S_b x_U
 
-with ``W_a``/``z_a`` the stacked observers of mode ``a`` and ``P_a =
-pinv(W_a) W_a``. When every observer estimates the whole, shared state (the
-paper's bank) this is the copy ``z_bj <- z_aj``; a state that mode ``a`` does
-not have (a storage element in derivative causality there) or does not see
-keeps the target's own estimate.
+with ``W_a``/``z_a`` the stacked observers of mode ``a`` and ``x_o = C_b V_o z_o``
+the target's own estimate. When every observer estimates the whole, shared
+state (the paper's bank) this is the copy ``z_bj <- z_aj``.
 """
 from __future__ import annotations
 
@@ -31,58 +34,60 @@ class HandoverMap:
     Parameters
     ----------
     W, V : list of arrays
-        Per observer ``(r_o, n_U)`` and ``(n_U, r_o)``.
+        Per observer, in its mode's coordinates: ``(r_o, n_i)``, ``(n_i, r_o)``.
     modes, slots : sequences of int
         Mode and slot (output index) of each observer.
+    S, Cm, Nm : list of arrays
+        Per mode: selection ``(n_i, n_U)``, completion ``(n_U, n_i)``, unknown
+        union directions ``(n_U, k_i)``.
     a : int
         The mode handing over.
     """
 
-    def __init__(self, W, V, modes, slots, a: int, n_pad: int):
+    def __init__(self, W, V, modes, slots, S, Cm, Nm, a: int, n_pad: int):
         No = len(W)
         self.n_pad = n_pad
         src_a = [o for o in range(No) if modes[o] == a]
         by_slot = {slots[o]: o for o in src_a}
         self.src = np.arange(No)            # pure copies: target <- src
         self.general: list = []             # (target, [(source, K)])
-        if src_a:
-            Wa = np.vstack([W[o] for o in src_a]) if src_a else np.zeros((0, W[0].shape[1]))
-            Pa_inv = np.linalg.pinv(Wa) if Wa.shape[0] else np.zeros((Wa.shape[1], 0))
-            Pa = Pa_inv @ Wa
-        else:
-            Wa = Pa_inv = Pa = None
+        na = S[a].shape[0]
+        Wa = np.vstack([W[o] for o in src_a] + [np.zeros((0, na))])
+        Pinv = np.linalg.pinv(Wa) if Wa.shape[0] else np.zeros((na, 0))
+        Ia = np.eye(na)
         offs = np.cumsum([0] + [W[o].shape[0] for o in src_a])
         for o in range(No):
-            if modes[o] == a:
-                continue
+            b = modes[o]
             ro = W[o].shape[0]
-            if ro == 0:
+            if b == a or ro == 0:
                 continue
             star = by_slot.get(slots[o])
-            nU = W[o].shape[1]
-            I = np.eye(nU)
-            if star is not None:
+            if star is not None and W[star].shape[0]:
                 Pstar = V[star] @ W[star]
-                Kstar = W[o] @ V[star]
-                rest = W[o] @ (I - Pstar)
+                Kstar_a = V[star]                                   # x_a from z*
             else:
-                Pstar, Kstar, rest = np.zeros((nU, nU)), None, W[o]
+                star, Pstar, Kstar_a = None, np.zeros((na, na)), None
+            Rest = Ia - Pstar
+            Wt = W[o] @ S[b]                                        # z_o from x_U
+            Xo = Cm[b] @ V[o]                                       # x_U own, from z_o
             terms = []
-            if Kstar is not None and Kstar.size:
-                terms.append((star, Kstar))
-            if Pa_inv is not None:
-                Ka = rest @ Pa_inv
-                for k, s in enumerate(src_a):
-                    terms.append((s, Ka[:, offs[k]:offs[k + 1]]))
-                Kown = rest @ (I - Pa) @ V[o]
-            else:
-                Kown = rest @ V[o]
+            if star is not None:
+                terms.append((star, Wt @ Cm[a] @ Kstar_a))
+            if Pinv.shape[1]:
+                Ka = Wt @ Cm[a] @ Rest @ Pinv
+                for k, s_ in enumerate(src_a):
+                    terms.append((s_, Ka[:, offs[k]:offs[k + 1]]))
+            own_a = Rest @ (Ia - Pinv @ Wa) @ S[a]
+            Kown = Wt @ (Cm[a] @ own_a + Nm[a] @ Nm[a].T) @ Xo
             terms.append((o, Kown))
             scale = max(1.0, max(float(np.abs(K).max(initial=0.0)) for _, K in terms))
-            terms = [(s, K) for s, K in terms if float(np.abs(K).max(initial=0.0)) > 1e-12 * scale]
+            merged: dict = {}
+            for s_, K in terms:
+                merged[s_] = merged[s_] + K if s_ in merged else K
+            terms = [(s_, K) for s_, K in merged.items()
+                     if K.size and float(np.abs(K).max()) > 1e-12 * scale]
             if (len(terms) == 1 and terms[0][1].shape == (ro, ro)
-                    and np.allclose(terms[0][1], np.eye(ro), rtol=0, atol=1e-12)
-                    and W[terms[0][0]].shape[0] == ro):
+                    and np.allclose(terms[0][1], np.eye(ro), rtol=0, atol=1e-12)):
                 self.src[o] = terms[0][0]
             else:
                 self.general.append((o, terms))
@@ -92,7 +97,7 @@ class HandoverMap:
         X = np.asarray(X, float)
         out = X[..., self.src, :]           # fancy indexing: a copy
         for o, terms in self.general:
-            ro = terms[0][1].shape[0]
+            ro = terms[0][1].shape[0] if terms else 0
             acc = np.zeros(X.shape[:-2] + (ro,))
             for s, K in terms:
                 acc += X[..., s, :K.shape[1]] @ K.T

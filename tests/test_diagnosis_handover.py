@@ -85,3 +85,35 @@ def test_handover_is_a_copy_for_full_order_observers():
     np.testing.assert_array_equal(Y[3:], X[:3])
     Y = bank.handover(X, 1)
     np.testing.assert_array_equal(Y[:3], X[3:])
+
+
+def test_completion_gives_a_dependent_storage_its_constrained_value():
+    # drivetrain with a clutch: engaged, J2 is in derivative causality (w2 = w1)
+    import bondgraph
+    from diagnosis.completion import state_completions
+
+    model = bondgraph.load("models/drivetrain_clutch.yaml")
+    models = {m: bondgraph.derive_state_space(model, m, states="coenergy") for m in model.modes}
+    comp = state_completions(model, models)
+    assert list(comp) == ["engaged"]
+    np.testing.assert_allclose(comp["engaged"], [[1, 0], [0, 1], [0, 1]], atol=1e-12)
+    bank = ObserverBank(models, dt=1e-4, completions=comp)
+    plain = ObserverBank(models, dt=1e-4)
+    assert bank.state_names == ["f_La", "f_J1", "f_J2"]
+    i_open = bank.mode_names.index("open")
+    X = bank.initial_states([1.0, 2.0, 5.0])
+    eng = bank.index[bank.mode_names.index("engaged")]
+    X[eng] = 0.0
+    X[eng, :2] = [3.0, 4.0]                       # engaged: i = 3, w1 = 4
+    Y, Y0 = bank.handover(X, "engaged"), plain.handover(X, "engaged")
+    for j in range(3):
+        o = bank.index[i_open, j]
+        Wv = bank.projection(i_open, j)[1]          # union state the observer stands for
+        x = Wv @ Y[o, :bank.order[i_open, j]]
+        x0 = Wv @ Y0[o, :bank.order[i_open, j]]
+        seen = np.abs(Wv).max(axis=1) > 0
+        np.testing.assert_allclose(x[seen], np.array([3.0, 4.0, 4.0])[seen])   # w2 = w1
+        if seen[2]:
+            assert x0[2] == pytest.approx(5.0)        # without: its own estimate
+    with pytest.raises(Exception, match="must have shape"):
+        ObserverBank(models, dt=1e-4, completions={"engaged": np.eye(2)})
