@@ -37,12 +37,8 @@ class Run:
     trajectory: object
     poles: list
     thresholds: np.ndarray
+    tau: float                  # slowest observer time constant 1 / min |Re p|, s
     info: dict = field(default_factory=dict)
-
-    @property
-    def tau(self) -> float:
-        """Observer time constant: 1 / the slowest pole's decay rate."""
-        return 1.0 / min(abs(complex(p).real) for p in self.poles)
 
     @property
     def physical_accuracy(self) -> float:
@@ -65,7 +61,8 @@ def diagnose(scenario: str | Path) -> Run:
     fn = getattr(diagnosis, "diagnose_scenario", None)
     if fn is not None:              # the CLI's own pipeline, when the engine exposes it
         res, tr, info = fn(sc)
-        return Run(path.stem, res, tr, list(info["poles"]), np.asarray(info["thresholds"]), info)
+        return Run(path.stem, res, tr, list(info["poles"]), np.asarray(info["thresholds"]),
+                   float(info["time_constant"]), info)
     return _mirror_cli(sc, path.stem)
 
 
@@ -74,20 +71,22 @@ def _mirror_cli(sc, name: str) -> Run:
     # as the CLI has no Python entry point.
     import bondgraph
     from diagnosis.bank import ObserverBank
-    from diagnosis.cli import default_poles, learn_thresholds
+    from diagnosis.cli import learn_thresholds
     from diagnosis.settings import settings_from_mapping
 
     st = settings_from_mapping(sc.diagnosis, sc.diagnosis_location)
     model = sc.model
     models = {m: bondgraph.derive_state_space(model, m, states=sc.states) for m in model.modes}
-    poles = st.poles or default_poles(models)
-    bank = ObserverBank(models, poles, model.automaton)
+    bank = ObserverBank(models, st.poles or None, model.automaton, dt=sc.dt)
     tr = sc.run()
     T = learn_thresholds(bank, sc, **st.learn)
-    u = getattr(tr, "u_nominal", None)
+    u = getattr(tr, "u_nominal", None)      # the commanded input (issue 9, 5c)
     u = tr.u if u is None else u
-    res = bank.run(tr.t, u, tr.y_measured, T, method=st.method, mode0=sc.mode0)
-    return Run(name, res, tr, list(poles), T)
+    x0 = np.zeros(bank.n_states)            # the scenario's initial state, as the plant's
+    for k, v in (sc.x0 or {}).items():
+        x0[bank.state_names.index(k)] = v
+    res = bank.run(tr.t, u, tr.y_measured, T, method=st.method, mode0=sc.mode0, x0=x0)
+    return Run(name, res, tr, [bank.pole_speed], T, bank.time_constant)
 
 
 def acceptance(system: str) -> dict:
@@ -101,7 +100,7 @@ def acceptance(system: str) -> dict:
     return {
         "system": system, "samples": len(a.trajectory.t),
         "switches": len(a.trajectory.events),
-        "tau": a.tau, "poles": a.poles,
+        "tau": b.tau, "poles": a.poles,
         "false_alarms": a.alarms,
         "accuracy": a.physical_accuracy,
         "bias_accuracy": b.physical_accuracy,
