@@ -50,7 +50,12 @@ class Run:
 
 
 def diagnose(scenario: str | Path) -> Run:
-    """``hybond diagnose SCENARIO`` with its defaults, in process."""
+    """``hybond diagnose SCENARIO`` with its defaults, in process.
+
+    Poles and thresholds the scenario's ``diagnosis:`` may give (the paper's
+    scenarios carry the paper's) are ignored: the acceptance is on the
+    defaults (default poles, thresholds learnt from a fault-free run).
+    """
     import diagnosis
     from bondgraph.scenario import load_scenario
 
@@ -60,7 +65,7 @@ def diagnose(scenario: str | Path) -> Run:
     sc = load_scenario(path)
     fn = getattr(diagnosis, "diagnose_scenario", None)
     if fn is not None:              # the CLI's own pipeline, when the engine exposes it
-        res, tr, info = fn(sc)
+        res, tr, info = fn(sc, poles=None, thresholds=None)
         return Run(path.stem, res, tr, list(info["poles"]), np.asarray(info["thresholds"]),
                    float(info["time_constant"]), info)
     return _mirror_cli(sc, path.stem)
@@ -75,6 +80,7 @@ def _mirror_cli(sc, name: str) -> Run:
     from diagnosis.settings import settings_from_mapping
 
     st = settings_from_mapping(sc.diagnosis, sc.diagnosis_location)
+    st.poles = st.thresholds = None
     model = sc.model
     models = {m: bondgraph.derive_state_space(model, m, states=sc.states) for m in model.modes}
     bank = ObserverBank(models, st.poles or None, model.automaton, dt=sc.dt)
