@@ -42,7 +42,7 @@ FORMAT = "hybond/1"
 
 TOP_KEYS = ("format", "name", "description", "parameters", "signals", "elements",
             "bonds", "modes", "automaton")
-PARAMETER_KEYS = ("value", "unit", "description")
+PARAMETER_KEYS = ("value", "unit", "description", "tolerance")
 SIGNAL_KEYS = ("unit", "description")
 ELEMENT_KEYS = ("type", "value", "switch", "unit", "description", "pos")
 BOND_KEYS = ("from", "to", "name")
@@ -250,6 +250,7 @@ class _Builder:
             return {}
         names = frozenset(k for k in section if isinstance(k, str))
         entries: dict[str, tuple[sympy.Expr | None, str | None, str | None, Location]] = {}
+        tolerances: dict[str, tuple[Any, Location]] = {}
         for key, raw in section.items():
             kloc = section.key_location(key)
             name = self.name_key(key, kloc, "parameter")
@@ -262,6 +263,8 @@ class _Builder:
                 unit = self.text(raw.get("unit"), raw.value_location("unit"), "unit")
                 description = self.text(raw.get("description"),
                                         raw.value_location("description"), "description")
+                if "tolerance" in raw:
+                    tolerances[name] = (raw["tolerance"], raw.value_location("tolerance"))
                 if "value" not in raw:
                     self.problem(f"parameter {name!r} has no value", kloc, "M101",
                                  "add 'value:' with a number or an expression")
@@ -271,11 +274,49 @@ class _Builder:
             expr = self.number_or_expr(raw, vloc, names, "parameter", f"parameter {name!r}")
             entries[name] = (expr, unit, description, kloc)
         values = self.evaluate(entries)
+        tol = {n: self.tolerance(n, raw, loc, entries[n][0], values.get(n))
+               for n, (raw, loc) in tolerances.items()}
         out = {n: Parameter(n, symbol(n), e if e is not None else sympy.nan,
-                             values.get(n, math.nan), unit=u, description=d, location=loc)
+                             values.get(n, math.nan), unit=u, description=d, location=loc,
+                             tolerance=tol.get(n))
                for n, (e, u, d, loc) in entries.items()}
         self.skip.update(id(p) for p in out.values())  # fully checked here
         return out
+
+    def tolerance(self, name: str, raw: Any, loc: Location, expr, value
+                  ) -> tuple[float, float] | None:
+        """The interval ``(low, high)`` a parameter's ``tolerance:`` allows, or None."""
+        what = f"parameter {name!r}: tolerance"
+        hint = "write 'tolerance: 5%', an absolute deviation such as 0.2, or [low, high]"
+        if raw is INVALID or expr is None or value is None:
+            return None
+        if not expr.is_Number:
+            self.problem(f"{what} on a derived parameter: its uncertainty follows from the "
+                         f"parameters it is defined from", loc, "M105",
+                         "put the tolerance on those parameters")
+            return None
+        dev = None
+        if isinstance(raw, str) and raw.strip().endswith("%"):
+            try:
+                dev = abs(value) * float(raw.strip()[:-1]) / 100.0
+            except ValueError:
+                dev = None
+        elif isinstance(raw, (int, float)) and not isinstance(raw, bool):
+            dev = float(raw)
+        elif isinstance(raw, YamlSeq) and len(raw) == 2 and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) for x in raw):
+            lo, hi = float(raw[0]), float(raw[1])
+            if math.isfinite(lo) and math.isfinite(hi) and lo <= value <= hi:
+                return lo, hi
+            self.problem(f"{what} [{raw[0]}, {raw[1]}] must contain the value {value:g}", loc,
+                         "M105", hint)
+            return None
+        if dev is None or not math.isfinite(dev) or dev < 0:
+            self.problem(f"{what} must be a percentage, a deviation >= 0 or an interval, got "
+                         f"{_kind(raw) if not isinstance(raw, (str, int, float)) else repr(raw)}",
+                         loc, "M105", hint)
+            return None
+        return value - dev, value + dev
 
     def number_or_expr(self, raw: Any, loc: Location, names: Collection[str] | None,
                        kind: str, what: str) -> sympy.Expr | None:

@@ -75,6 +75,10 @@ class Parameter:
     unit, description : str or None
     implicit : bool
         Created by the loader for a literal element value.
+    tolerance : (float, float) or None
+        Interval the real value may lie in (``tolerance: 5%``, ``0.2`` or
+        ``[low, high]`` in the file); None when not declared. Robust
+        diagnosis bounds its residuals over it.
     """
 
     name: str
@@ -85,6 +89,7 @@ class Parameter:
     description: str | None = None
     implicit: bool = False
     location: Location = Location()
+    tolerance: tuple[float, float] | None = None
 
     @property
     def derived(self) -> bool:

@@ -61,6 +61,7 @@ CODES: dict[str, str] = {
     "M102": "value not finite or not real",
     "M103": "undefined parameter reference",
     "M104": "circular parameter definition",
+    "M105": "parameter tolerance not a percentage, deviation or interval around the value",
     "M201": "unknown or missing element type",
     "M202": "element value missing",
     "M203": "value not allowed on this element",
