@@ -219,6 +219,7 @@ def _builtins() -> None:
     if _REGISTRY:
         return
     from .options import Options
+    from .robust_options import RobustOptions
 
     _add(DecisionMethod(
         name="rewind",
@@ -232,3 +233,10 @@ def _builtins() -> None:
                 "majority vote of the smallest residuals (V_c > m/2)",
         run=_lazy("paper_method", "run_paper"), stepper=_lazy("paper_method", "PaperStepper")),
         default=False, replace=False)
+    _add(DecisionMethod(
+        name="robust",
+        summary="bounds from the parameter tolerances and the noise (adaptive thresholds, "
+                "CUSUM), windowed multiple-model mode tracking, GLR isolation of sensor, "
+                "actuator and parameter faults with size estimates (offline)",
+        run=_lazy("robust", "run_robust"), stepper=_lazy("robust", "RobustStepper"),
+        options=RobustOptions), default=False, replace=False)

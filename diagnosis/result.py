@@ -63,6 +63,18 @@ class DiagnosisResult:
     monitored : (M, m) bool array
         False for observers dropped as unobservable ("cannot be monitored").
     method : str
+    candidates : list of (float, list of str)
+        Methods that isolate among fault classes (``"robust"``): the
+        candidate set at each time it was evaluated, best first, labels
+        ``"sensor:<output>"``, ``"actuator:<input>"``, ``"component:<parameter>"``,
+        ``"switch:<junction>"``; it shrinks as evidence accumulates. Empty
+        for the sensor-only methods.
+    estimates : list of dict
+        Estimated fault of the isolated candidate: ``candidate``, ``kind``
+        (bias, drift, gain, parameter, stuck), ``size`` (signal units, or a
+        relative change for gain and parameter faults), ``std``,
+        ``uncertainty_bound`` (what the parameter tolerances could add),
+        ``onset`` (s).
     """
 
     t: np.ndarray
@@ -79,6 +91,15 @@ class DiagnosisResult:
     method: str
     switches: list = field(default_factory=list)
     discrete_faults: list = field(default_factory=list)
+    candidates: list = field(default_factory=list)
+    estimates: list = field(default_factory=list)
+
+    @property
+    def diagnosed(self) -> str | None:
+        """The first-named candidate at the end (None when nothing was isolated)."""
+        if self.candidates and self.candidates[-1][1]:
+            return self.candidates[-1][1][0]
+        return None
 
     @property
     def isolated_outputs(self) -> list[str]:
@@ -125,6 +146,10 @@ class DiagnosisResult:
             "not_monitored": [f"{self.mode_names[i]}/{self.output_names[j]}"
                               for i, j in zip(*np.nonzero(~self.monitored))],
         }
+        if self.candidates:
+            out["candidates"] = [{"time": float(t), "candidates": list(c)}
+                                 for t, c in self.candidates]
+            out["estimates"] = [dict(e) for e in self.estimates]
         if true_modes is not None:
             out["mode_accuracy"] = self.mode_accuracy(true_modes)
         return out
@@ -147,6 +172,15 @@ class DiagnosisResult:
             lines.append(f"  estimated mode = real mode on {100 * d['mode_accuracy']:.2f} % of samples")
         for f in self.discrete_faults:
             lines.append(f"  discrete fault at t = {f.time:.4g} s: {f.message}")
+        if self.candidates:
+            t0, c0 = self.candidates[0]
+            t1, c1 = self.candidates[-1]
+            lines.append(f"  candidates at t = {t0:.4g} s: {', '.join(c0) or 'none'}; at "
+                         f"t = {t1:.4g} s: {', '.join(c1) or 'none'}")
+        for e in self.estimates:
+            lines.append(f"  estimate: {e['candidate']} {e['kind']} {e['size']:.4g} "
+                         f"+- {2 * e['std']:.2g} (2 sigma; tolerances up to "
+                         f"{e['uncertainty_bound']:.2g}) from t = {e['onset']:.4g} s")
         return "\n".join(lines)
 
 

@@ -1,0 +1,116 @@
+"""The robust method: tolerance + noise bounds, modes, GLR isolation, on two plants."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bondgraph
+from bondgraph.faults import ActuatorBias, SensorBias, SensorStuck, SwitchStuck
+from diagnosis import ObserverBank, fault_signatures
+from diagnosis.robust import RobustDiagnoser, RobustOptions, relative_tolerances
+
+MODELS = Path(__file__).resolve().parent.parent / "models"
+# the paper's motor-pump-tank and two tanks with a switched valve: noise at ~1 % of range
+PLANTS = {"dc_motor_pump_tank": ({"i": 0.005, "omega": 0.05, "l": 0.0005}, 5.0),
+          "two_tanks_valve": (None, None)}
+
+
+def plant(name):
+    m = bondgraph.load(MODELS / f"{name}.yaml")
+    ss = {md: bondgraph.derive_state_space(m, md, states="coenergy") for md in m.modes}
+    return m, ss
+
+
+_CACHE: dict = {}
+
+
+def setup(name):
+    if name in _CACHE:
+        return _CACHE[name]
+    m, ss = plant(name)
+    noise, t_end = PLANTS[name]
+    if noise is None:
+        # 1 % of each output's range
+        tr = bondgraph.simulate(m, 30.0, 0.01)
+        noise = {o: 0.01 * float(np.ptp(tr.y[:, j])) for j, o in enumerate(m.outputs)}
+        t_end = 30.0
+    dt = 1e-3 if name == "dc_motor_pump_tank" else 0.01
+    D = RobustDiagnoser(ss, m.automaton, noise=noise, tolerance=0.05)
+    _CACHE[name] = (m, ss, noise, t_end, dt, D)
+    return _CACHE[name]
+
+
+def perturbed(m, rng, tol=0.05):
+    return {k: p.value * (1 + rng.uniform(-tol, tol)) for k, p in m.parameters.items()
+            if not p.derived}
+
+
+def run(name, faults, seed):
+    m, ss, noise, t_end, dt, D = setup(name)
+    rng = np.random.default_rng(seed)
+    tr = bondgraph.simulate(m, t_end, dt, faults=faults, noise=noise, seed=seed,
+                            parameters=perturbed(m, rng))
+    return tr, D.run(tr.t, tr.u_nominal, tr.y_measured), D
+
+
+@pytest.mark.parametrize("name", list(PLANTS))
+def test_fault_free_within_tolerances_no_alarm(name):
+    for seed in (1,):
+        tr, r, _ = run(name, [], seed)
+        assert not r.alarms.any(), (name, seed)
+        assert r.mode_accuracy(tr.mode) >= 0.99
+        assert r.candidates == [] and r.discrete_faults == []
+
+
+@pytest.mark.parametrize("name", list(PLANTS))
+def test_sensor_bias_isolated_and_estimated(name):
+    m, ss, noise, t_end, dt, D = setup(name)
+    tr0, r0, _ = run(name, [], 3)
+    for j, o in enumerate(m.outputs):
+        # three times the largest fault-free bound of that output: well above detectable
+        size = 3.0 * float(np.max(r0.bounds[len(tr0.t) // 2:, :, j]))
+        tr, r, _ = run(name, [SensorBias(o, t_end / 2, offset=size)], 3)
+        assert r.alarms[:, j].any() and not r.alarms[tr.t < t_end / 2].any(), o
+        assert r.diagnosed == f"sensor:{o}", (o, r.candidates[-1])
+        e = r.estimates[0]
+        assert e["candidate"] == f"sensor:{o}"
+        if e["kind"] == "bias":
+            assert e["size"] == pytest.approx(size, rel=0.1)
+
+
+def test_actuator_fault_names_its_group():
+    m, ss, noise, t_end, dt, D = setup("dc_motor_pump_tank")
+    fs = fault_signatures(m)
+    group = next(g for g in fs.groups() if "actuator:U" in g)
+    par = {f.name: f"component:{f.parameter}" for f in fs.faults if f.kind == "component"}
+    allowed = {par.get(g, g) for g in group}
+    tr, r, _ = run("dc_motor_pump_tank", [ActuatorBias("U", 3.0, offset=-12.0)], 4)
+    assert not r.alarms[tr.t < 3.0].any() and r.alarms.any()
+    assert r.diagnosed in allowed, (r.diagnosed, allowed)
+    assert r.isolated == []          # not blamed on a sensor
+
+
+def test_stuck_sensor_and_stuck_valve():
+    tr, r, _ = run("dc_motor_pump_tank", [SensorStuck("l", 3.0)], 5)
+    assert r.diagnosed == "sensor:l" and r.estimates[0]["kind"] == "stuck"
+    assert 3.0 <= r.isolated[0][0] < 3.1
+    tr, r, _ = run("dc_motor_pump_tank", [SwitchStuck("valve", 0.0, state="off")], 6)
+    assert any(d.kind == "missed-switch" for d in r.discrete_faults)
+    phys = np.asarray(tr.flow_mode)
+    assert np.mean(np.asarray(r.mode_estimate, dtype=object) == phys) >= 0.99
+
+
+def test_registered_and_noise_from_data():
+    m, ss, noise, t_end, dt, D = setup("dc_motor_pump_tank")
+    rng = np.random.default_rng(7)
+    tr = bondgraph.simulate(m, 4.0, dt, noise=noise, seed=7, parameters=perturbed(m, rng))
+    bank = ObserverBank(ss, [-70 + 1j, -70 - 1j, -70], m.automaton)
+    r = bank.run(tr.t, tr.u_nominal, tr.y_measured, thresholds=1.0, method="robust",
+                 options=RobustOptions(models=ss, tolerance=0.05))   # noise estimated
+    assert r.method == "robust" and not r.alarms.any()
+    assert r.mode_accuracy(tr.mode) >= 0.99
+    assert "robust" in __import__("diagnosis.methods", fromlist=["x"]).method_names()
+    tol = relative_tolerances(ss["open"], 0.05)
+    assert tol["Ra"] == pytest.approx((3.8, 4.2))
