@@ -113,11 +113,16 @@ def run_diagnose(args) -> int:
     from bondgraph.scenario import load_scenario
 
     from .bank import ObserverBank
-    from .report import summary_dict, write_report
+    from bondgraph.outputs import atomic_directory, check_report_directory
+
+    from .report import REPORT_FILES, summary_dict, write_report
     from .settings import parse_poles, parse_thresholds_text, settings_from_mapping
     from .thresholds import as_thresholds
 
     sc = load_scenario(args.scenario)
+    inputs = [args.scenario, sc.model_path]
+    if args.report:  # refused before the work, not after it
+        check_report_directory(args.report, inputs, REPORT_FILES)
     st = settings_from_mapping(sc.diagnosis, sc.diagnosis_location)
     cli_loc = Location("<command line>")
     if args.poles:
@@ -148,16 +153,17 @@ def run_diagnose(args) -> int:
                 from None
         source = "given"
     res = bank.run(tr.t, tr.u, tr.y_measured, T, method=st.method, mode0=sc.mode0)
-    if args.report:
-        d = write_report(res, args.report, tr.mode, sc.faults)
-    else:
-        d = summary_dict(res, tr.mode, sc.faults)
+    d = summary_dict(res, tr.mode, sc.faults)
     d["poles"] = [str(p) for p in poles]
     d["thresholds_source"] = source
     if args.report:
-        with open(f"{args.report}/summary.json", "w") as fh:
-            json.dump(d, fh, indent=2)
-            fh.write("\n")
+        # built beside DIR and swapped in whole: an interrupt leaves the old
+        # report or the new one, never old figures beside a new summary
+        with atomic_directory(args.report, inputs, REPORT_FILES) as tmp:
+            write_report(res, str(tmp), tr.mode, sc.faults)
+            with open(tmp / "summary.json", "w") as fh:
+                json.dump(d, fh, indent=2)
+                fh.write("\n")
     if args.json:
         json.dump(d, sys.stdout, indent=2)
         sys.stdout.write("\n")
@@ -184,15 +190,16 @@ def run_observer_bg(args) -> int:
 
     from pathlib import Path
 
-    from bondgraph.cli._common import output_clashes
+    from bondgraph.outputs import check_output, write_text
 
     # a model file is something the user wrote: never replace it by accident
-    clash = output_clashes([args.out], [args.model])
-    if clash is None and args.out and Path(args.out).exists() and not args.force:
-        clash = f"{args.out!r} exists; pass --force to replace it"
-    if clash:
-        print(f"hybond observer-bg: error: {clash}", file=sys.stderr)
-        return 2
+    # (compared by inode: a hard link to the model is the model)
+    if args.out:
+        check_output(args.out, [args.model])
+        if Path(args.out).exists() and not args.force:
+            print(f"hybond observer-bg: error: {args.out!r} exists; pass --force to replace it",
+                  file=sys.stderr)
+            return 2
     model = read_model(args.model)
     mode = model.resolve_mode(args.mode)
     out = int(args.output) if args.output.isdigit() else args.output
@@ -212,8 +219,7 @@ def run_observer_bg(args) -> int:
                       mode=mode, output=ss.outputs[j])
     text = observer_model_text(model, mode, j, L)
     if args.out:
-        with open(args.out, "w") as fh:
-            fh.write(text)
+        write_text(args.out, text, [args.model])
         print(f"observer of mode {mode}, output {ss.outputs[j]}: L = "
               f"[{', '.join(f'{v:.6g}' for v in L)}] -> {args.out}")
     else:

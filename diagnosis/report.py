@@ -18,7 +18,12 @@ import numpy as np
 from .result import DiagnosisResult
 
 __all__ = ["plot_residuals", "plot_sensor_signature", "plot_mode_signature", "plot_modes",
-           "write_report", "summary_dict"]
+           "write_report", "summary_dict", "REPORT_FILES"]
+
+#: Every file a report directory holds (``hybond diagnose --report`` replaces
+#: a directory holding only these as a whole).
+REPORT_FILES = ("residuals.png", "sensor_signature.png", "mode_signature.png", "modes.png",
+                "summary.json")
 
 
 def _plt():

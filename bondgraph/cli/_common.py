@@ -88,15 +88,18 @@ def dump_json(data: Any, stream: IO[str] | None = None) -> None:
 
 
 def output_clashes(outputs: Iterable[str | None], inputs: Iterable[str | None]) -> str | None:
-    """A one-line reason when an output path would overwrite an input file, else None.
+    """A one-line reason when an output path cannot be written or is an input file, else None.
 
     Commands write only where the user asked, and never over the model or
     scenario they read (a mistyped ``-o`` must not destroy a model file).
     """
-    from pathlib import Path
+    from ..outputs import OutputError, check_output
 
-    ins = {Path(p).resolve() for p in inputs if p and p != "-" and Path(p).exists()}
+    inputs = list(inputs)
     for out in outputs:
-        if out and out != "-" and Path(out).resolve() in ins:
-            return f"refusing to write {out!r}: it is an input of this command; choose another output path"
+        if out and out != "-":
+            try:
+                check_output(out, inputs)
+            except OutputError as exc:
+                return str(exc)
     return None

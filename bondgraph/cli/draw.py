@@ -10,7 +10,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import EXIT_INVALID, EXIT_OK
+from ..outputs import atomic_path, check_output
+from ._common import EXIT_INVALID, EXIT_OK
 
 __all__ = ["register", "run"]
 
@@ -71,6 +72,8 @@ def run(args: argparse.Namespace) -> int:
         jobs = [(m, out.with_name(f"{out.stem}_{m}{out.suffix}")) for m in model.modes]
     else:
         jobs = [(model.resolve_mode(args.mode), out)]
+    for _, path in jobs:  # every drawing checked before any is drawn
+        check_output(path, [args.file])
 
     options = dict(bond_labels=not args.no_bond_labels, show_causality=not args.no_causality)
     for mode, path in jobs:
@@ -84,7 +87,8 @@ def run(args: argparse.Namespace) -> int:
                 print(f"{args.file}: {len(errors)} causality error(s) in mode {mode} drawn in "
                       f"red; run 'hybond lint {args.file}' for details", file=sys.stderr)
         try:
-            save_drawing(model, path, mode, dpi=args.dpi, causality=causality, **options)
+            with atomic_path(path, [args.file]) as tmp:
+                save_drawing(model, tmp, mode, dpi=args.dpi, causality=causality, **options)
         except OSError as exc:
             print(f"hybond draw: error: cannot write {str(path)!r}: {exc.strerror or exc}",
                   file=sys.stderr)

@@ -18,7 +18,8 @@ import sympy
 
 from ..model import BondGraph
 from ..scenario import load_scenario
-from ._common import EXIT_OK, output_clashes
+from ..outputs import atomic_path, check_output
+from ._common import EXIT_OK
 
 __all__ = ["register", "run", "ProgressBar", "guard_levels"]
 
@@ -86,10 +87,10 @@ def guard_levels(model: BondGraph, output: str) -> list[float]:
 
 def run(args: argparse.Namespace) -> int:
     sc = load_scenario(args.scenario)
-    clash = output_clashes([args.output, args.plot], [args.scenario, sc.model_path])
-    if clash:
-        print(f"hybond simulate: error: {clash}", file=sys.stderr)
-        return 2
+    inputs = [args.scenario, sc.model_path]
+    for path in (args.output, args.plot):  # refused before the run, not after it
+        if path:
+            check_output(path, inputs)
     if args.t_end is not None:
         sc.t_end = args.t_end
     if args.dt is not None:
@@ -106,11 +107,15 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     tr = sc.run(progress=progress)
     elapsed = time.perf_counter() - t0
+    # written aside and renamed when complete: an interrupt or a concurrent
+    # run leaves a complete file, old or new
     if args.output:
-        tr.to_csv(args.output)
+        with atomic_path(args.output, inputs) as tmp:
+            tr.to_csv(tmp)
     if args.plot:
         levels = guard_levels(sc.model, args.zoom) if args.zoom else None
-        tr.plot(args.plot, zoom=args.zoom, bounds=levels)
+        with atomic_path(args.plot, inputs) as tmp:
+            tr.plot(tmp, zoom=args.zoom, bounds=levels)
     if not args.quiet:
         faults = "; ".join(f.describe() for f in tr.faults) or "none"
         print(f"{sc.name}: {len(tr)} samples, {len(tr.events)} switches, modes "
