@@ -6,7 +6,8 @@ Conventions
   ``mode=None``; one that holds only in some modes is reported once per mode
   that shows it.
 * Codes: ``C1xx`` errors, ``C2xx`` warnings (``bondgraph.scap.CODES``; see
-  ``docs/lint-codes.md``); a file that cannot be loaded yields its loader
+  ``docs/lint-codes.md``), ``C203`` (physically suspicious values) from
+  :mod:`bondgraph.plausibility`; a file that cannot be loaded yields its loader
   problems (``M...`` codes) as errors.
 * Text format: ``file:line:col: CODE severity: message [mode M]``, 1-based
   positions, then one summary line. JSON: a list of objects with the keys
@@ -19,19 +20,58 @@ import dataclasses
 import re
 from collections.abc import Iterable, Sequence
 from typing import Any
+from pathlib import Path
 from urllib.parse import quote
 
 from .causality_result import Diagnostic
 from .errors import Location, Problem
 from .limits import safe_text
 from .model import BondGraph
+from .plausibility import suspicious_values
 from .scap import CODES, assign_causality
 
 __all__ = ["lint_model", "problem_diagnostic", "filter_diagnostics", "format_text",
-           "to_json", "to_sarif", "summary", "DOCS"]
+           "to_json", "to_sarif", "summary", "DOCS", "MODEL_DOCS", "doc_path", "doc_url"]
 
 #: Where each code is documented (``#c101`` anchors), relative to the repository.
 DOCS = "docs/lint-codes.md"
+#: Where the model-file codes (M...) are documented (``#m001`` anchors).
+MODEL_DOCS = "docs/model-format.md"
+#: The project's home; SARIF rules link to the documentation under it. Set
+#: ``HYBOND_DOCS_URL`` to point the links at a fork or a mirror.
+HOME_URL = "https://github.com/OWNER/hybond"
+
+
+def doc_path(code: str) -> str:
+    """Repository-relative documentation of ``code`` with its anchor: ``docs/lint-codes.md#c201``."""
+    return f"{MODEL_DOCS if code.upper().startswith('M') else DOCS}#{code.lower()}"
+
+
+def doc_url(code: str, version: str) -> str:
+    """Absolute documentation URL of ``code`` for the released ``version``."""
+    import os
+
+    base = os.environ.get("HYBOND_DOCS_URL") or f"{HOME_URL}/blob/v{version}"
+    return f"{base.rstrip('/')}/{doc_path(code)}"
+
+
+def _artifact_uri(file: str | None) -> tuple[str, bool]:
+    """(URI, relative to the working directory?): code-scanning UIs match
+    repository-relative paths; an absolute path under the working directory
+    is made relative, one outside it stays an absolute ``file://`` URI."""
+    import os
+    from pathlib import Path
+
+    if not file or file == "<stdin>":
+        return quote((file or "<string>").replace("\\", "/"), safe="/:"), False
+    path = Path(file)
+    if path.is_absolute():
+        try:
+            rel = path.relative_to(Path.cwd())
+        except ValueError:
+            return path.as_uri(), False
+        return quote(rel.as_posix(), safe="/"), True
+    return quote(os.path.normpath(file).replace("\\", "/"), safe="/"), True
 
 
 def lint_model(model: BondGraph) -> list[Diagnostic]:
@@ -63,6 +103,10 @@ def lint_model(model: BondGraph) -> list[Diagnostic]:
             out.append(dataclasses.replace(d, mode=None))
         else:
             out.extend(dataclasses.replace(d, mode=m) for m in shown)
+    for d in suspicious_values(model):  # mode-independent warnings (C203)
+        if d.location.file is None and model.source is not None:
+            d = dataclasses.replace(d, location=dataclasses.replace(d.location, file=model.source))
+        out.append(d)
     order = {m: i for i, m in enumerate(modes)}
     out.sort(key=lambda d: (d.location.line or 0, d.location.column or 0, d.code,
                             -1 if d.mode is None else order[d.mode]))
@@ -166,7 +210,8 @@ def to_sarif(diagnostics: Sequence[Diagnostic], version: str | None = None) -> d
         level, title = titles.get(code, ("error", code))
         rules.append({"id": code, "name": _pascal(title),
                       "shortDescription": {"text": title},
-                      "help": {"text": f"{title}; see {DOCS}#{code.lower()}"},
+                      "help": {"text": f"{title}; see {doc_path(code)}"},
+                      "helpUri": doc_url(code, version),
                       "defaultConfiguration": {"level": _LEVEL[level]}})
     index = {c: i for i, c in enumerate(used)}
     results = []
@@ -174,8 +219,11 @@ def to_sarif(diagnostics: Sequence[Diagnostic], version: str | None = None) -> d
         text = d.message + (f" [mode {d.mode}]" if d.mode else "")
         if d.hint:
             text += f". Fix: {d.hint}"
-        uri = quote((d.location.file or "<string>").replace("\\", "/"), safe="/:")
-        phys: dict[str, Any] = {"artifactLocation": {"uri": uri}}
+        uri, relative = _artifact_uri(d.location.file)
+        artifact: dict[str, Any] = {"uri": uri}
+        if relative:
+            artifact["uriBaseId"] = "%SRCROOT%"
+        phys: dict[str, Any] = {"artifactLocation": artifact}
         if d.location.line is not None:
             region = {"startLine": d.location.line}
             if d.location.column is not None:
@@ -188,5 +236,5 @@ def to_sarif(diagnostics: Sequence[Diagnostic], version: str | None = None) -> d
                                        "bonds": list(d.bonds)}})
     return {"$schema": "https://json.schemastore.org/sarif-2.1.0.json", "version": "2.1.0",
             "runs": [{"tool": {"driver": {"name": "hybond", "version": version,
-                                          "rules": rules}},
+                                          "informationUri": HOME_URL, "rules": rules}},
                       "results": results}]}

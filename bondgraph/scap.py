@@ -76,6 +76,8 @@ CODES: dict[str, tuple[str, str]] = {
     "C108": ("error", "element with a wrong number of bonds"),
     "C201": ("warning", "storage element in derivative causality"),
     "C202": ("warning", "algebraic loop"),
+    # not a causality finding: bondgraph.plausibility checks it for the lint
+    "C203": ("warning", "negative R, or non-positive C or I"),
 }
 
 # Constraint kinds of an element over its (non-detector) bonds.

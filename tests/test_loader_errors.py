@@ -73,5 +73,7 @@ def test_document_that_is_not_a_mapping(text, code):
 
 def test_every_code_is_documented():
     doc = (Path(__file__).resolve().parent.parent / "docs" / "model-format.md").read_text()
-    documented = set(re.findall(r"^\| (M\d{3}) \|", doc, re.M))
+    documented = set(re.findall(r'^\| <a id="m\d{3}"></a>(M\d{3}) \|', doc, re.M))
     assert documented == set(CODES)
+    for code in CODES:  # the anchors SARIF's helpUri points at
+        assert f'<a id="{code.lower()}"></a>{code}' in doc
