@@ -215,9 +215,9 @@ def test_pre_commit_hooks_run_hybond_lint(capsys):
     import yaml
 
     hooks = yaml.safe_load((ROOT / ".pre-commit-hooks.yaml").read_text())
-    assert {h["id"] for h in hooks} == {"hybond-lint", "hybond-lint-strict"}
+    assert {h["id"] for h in hooks} == {"hybond-lint", "hybond-lint-strict", "hybond-lint-system"}
     for h in hooks:
-        assert h["language"] == "python" and "yaml" in h["types"]
+        assert h["language"] in ("python", "system") and "yaml" in h["types"]
         prog, cmd, *flags = h["entry"].split()
         assert (prog, cmd) == ("hybond", "lint")
         # pre-commit appends the staged file names to the entry

@@ -2,7 +2,9 @@
 
 Exit status: 0 no errors (warnings allowed), 1 lint errors (warnings too with
 ``--strict``), 2 a file could not be read or is not a valid model (its
-problems are reported as ``M...`` errors in every format).
+problems are reported as ``M...`` errors in every format). Scenario and
+campaign files (``format: hybond-scenario/1``...) are skipped with a note on
+stderr: a broad pre-commit pattern must not make them lint errors.
 """
 from __future__ import annotations
 
@@ -35,6 +37,17 @@ def _codes(text: str) -> list[str]:
     return out
 
 
+def _other_hybond_format(exc: ModelError) -> str | None:
+    """``"hybond-scenario/1"`` when the only trouble is that the file is another
+    hybond format (scenario, campaign), else None."""
+    for p in exc.problems:
+        if p.code == "M011":
+            fmt = p.message.removeprefix("unsupported format ").strip("'\"")
+            if fmt.startswith("hybond-") and "/" in fmt:
+                return fmt
+    return None
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "lint", help="causality lint of model files (every mode)",
@@ -57,10 +70,17 @@ def run(args: argparse.Namespace) -> int:
     ignore = [c for group in args.ignore for c in group]
     found = []
     invalid = False
+    skipped = 0
     for path in args.files:
         try:
             model = read_model(path)
         except ModelError as exc:
+            other = _other_hybond_format(exc)
+            if other is not None:  # a scenario or campaign matched by a broad file pattern
+                print(safe_text(f"{path}: note: skipped, a {other} file is not a model "
+                                "(lint reads hybond/1 model files)"), file=sys.stderr)
+                skipped += 1
+                continue
             invalid = True
             found += [problem_diagnostic(p, path) for p in exc.problems]
             continue
@@ -80,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
             if n > MAX_SHOWN_PROBLEMS:
                 print(safe_text(f"{file or '<string>'}: ... and {n - MAX_SHOWN_PROBLEMS} more "
                                 "findings (--format json lists them all)"), file=out)
-        print(summary(found, len(args.files)), file=out)
+        print(summary(found, len(args.files) - skipped), file=out)
     if invalid:
         return EXIT_INVALID
     return EXIT_FINDINGS if any(d.severity == "error" for d in found) else EXIT_OK
