@@ -412,6 +412,21 @@ class BondGraph:
         return (f"<BondGraph {self.name!r}: {len(self.elements)} elements, "
                 f"{len(self.bonds)} bonds, {len(self.modes)} mode(s)>")
 
+    # Jupyter: a summary table with the drawing (bondgraph.display)
+    def _repr_html_(self) -> str:
+        from .display import model_html, model_svg
+
+        svg = model_svg(self)
+        text = model_html(self)
+        if svg is not None:
+            text += "<div>" + svg[svg.find("<svg"):] + "</div>"
+        return text
+
+    def _repr_svg_(self) -> str | None:
+        from .display import model_svg
+
+        return model_svg(self)
+
 
 def make_bonds(pairs: Iterable[tuple[str, str]]) -> list[Bond]:
     """Bonds ``b1, b2, ...`` from ``(tail, head)`` pairs (for programmatic models)."""

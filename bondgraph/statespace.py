@@ -196,13 +196,45 @@ class StateSpaceModel:
                 out[i, j] = K.to_sympy(v)
         return out
 
-    def latex(self) -> str:
-        """LaTeX of the four matrices with state/input/output vectors."""
+    def latex(self, environment: str | None = "align*") -> str:
+        """LaTeX of the matrices with the state, input and output vectors.
+
+        Parameters
+        ----------
+        environment : str or None
+            The math environment the lines are set in (``"align*"``, needing
+            amsmath, by default; ``"aligned"`` for inside ``$$ ... $$`` as
+            notebooks want it); None gives the bare ``x = ...`` lines.
+        """
         vec = lambda names: sympy.latex(sympy.Matrix([sympy.Symbol(n) for n in names]))  # noqa: E731
         lines = [rf"x = {vec(self.states)},\quad u = {vec(self.inputs)},\quad y = {vec(self.outputs)}"]
         for name in self._matrix_names():
             lines.append(rf"{name} = {sympy.latex(getattr(self, name))}")
-        return "\n".join(lines)
+        if environment is None:
+            return "\n".join(lines)
+        body = " \\\\\n".join(line.replace(" = ", " &= ", 1) for line in lines)
+        return f"\\begin{{{environment}}}\n{body}\n\\end{{{environment}}}"
+
+    @property
+    def symbols(self) -> dict[str, sympy.Symbol]:
+        """Name -> the sympy symbol the matrices use, for ``subs``.
+
+        hybond's symbols are real (``Symbol(name, real=True)``): a plain
+        ``sympy.Symbol("R1")`` is another symbol, so ``A.subs(Symbol("R1"), 1)``
+        silently changes nothing. Use ``A.subs(ss.symbols["R1"], 1)``.
+        """
+        found: dict[str, sympy.Symbol] = {}
+        for M in (self.A, self.B, self.C, self.D) + ((self.E,) if self.E is not None else ()):
+            for s in M.free_symbols:
+                found[s.name] = s
+        for name, p in self.parameters.items():
+            found.setdefault(name, p.symbol)
+        return dict(sorted(found.items()))
+
+    def _repr_latex_(self) -> str:
+        from .display import statespace_latex
+
+        return statespace_latex(self)
 
     def _matrix_names(self) -> tuple[str, ...]:
         return ("E", "A", "B", "C", "D") if self.E is not None else ("A", "B", "C", "D")

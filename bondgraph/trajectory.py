@@ -103,8 +103,9 @@ class Trajectory:
         return cols
 
     def to_dataframe(self):
-        """A :class:`pandas.DataFrame`: ``t``, states, inputs, true outputs,
-        ``<output>_measured`` and ``mode`` (and ``flow_mode`` when it differs).
+        """A :class:`pandas.DataFrame` indexed by time ``t`` (s): states, inputs,
+        true outputs, ``<output>_measured`` and ``mode`` (and ``flow_mode`` when
+        it differs).
 
         Requires pandas (``pip install hybond[pandas]``).
         """
@@ -116,7 +117,33 @@ class Trajectory:
         data["mode"] = self.mode
         if np.any(self.flow_mode != self.mode):
             data["flow_mode"] = self.flow_mode
-        return pd.DataFrame(data)
+        return pd.DataFrame(data).set_index("t")
+
+    # -- Jupyter ------------------------------------------------------------
+    def _repr_html_(self) -> str:
+        import base64
+
+        from .display import samples_html
+
+        summary = [("model", self.model_name), ("samples", f"{len(self.t)} (dt = {self.dt:g} s)"),
+                   ("modes", " -> ".join(self.modes)), ("switches", len(self.events)),
+                   ("faults", "; ".join(f.describe() for f in self.faults) or "none")]
+        cols = self._columns()
+        text = samples_html(f"Trajectory {self.model_name}", summary,
+                            [c for c, _ in cols] + ["mode"],
+                            [c for _, c in cols] + [self.mode], len(self.t))
+        png = self._repr_png_()
+        if png:
+            text += f"<img src='data:image/png;base64,{base64.b64encode(png).decode()}'/>"
+        return text
+
+    def _repr_png_(self) -> bytes | None:
+        """The :meth:`plot` figure, for runs short enough to draw quickly."""
+        if len(self.t) > 200_000 or len(self.t) == 0:
+            return None
+        from .display import figure_png
+
+        return figure_png(self.plot())
 
     def to_csv(self, path: str | Path) -> Path:
         """Write the samples as CSV (same columns as :meth:`to_dataframe`); returns the path.

@@ -6,6 +6,8 @@
 * ``mode_signature.png`` (Figure 16): per output, the mode whose residual is
   the smallest (the paper's ``S_j``).
 * ``modes.png`` (Figure 17): real (when known) and estimated modes.
+* ``residuals.csv``, ``decisions.csv``: the per-sample residuals and decisions
+  (:func:`write_csvs`).
 """
 from __future__ import annotations
 
@@ -18,12 +20,12 @@ import numpy as np
 from .result import DiagnosisResult
 
 __all__ = ["plot_residuals", "plot_sensor_signature", "plot_mode_signature", "plot_modes",
-           "write_report", "summary_dict", "REPORT_FILES"]
+           "write_report", "write_csvs", "summary_dict", "REPORT_FILES"]
 
 #: Every file a report directory holds (``hybond diagnose --report`` replaces
 #: a directory holding only these as a whole).
 REPORT_FILES = ("residuals.png", "sensor_signature.png", "mode_signature.png", "modes.png",
-                "summary.json")
+                "summary.json", "residuals.csv", "decisions.csv")
 
 
 def _plt():
@@ -47,16 +49,27 @@ def plot_residuals(res: DiagnosisResult, path: str, zoom: float | None = None) -
     plt = _plt()
     M, m = len(res.mode_names), len(res.output_names)
     fig, axes = plt.subplots(m, M, figsize=(5.5 * M, 2.2 * m), sharex=True, squeeze=False)
+    first = {name: time for time, name in reversed(res.isolated)}
     for i in range(M):
         for j in range(m):
             ax = axes[j, i]
             T = res.thresholds[i, j]
             if res.monitored[i, j]:
-                ax.plot(res.t, res.residuals[:, i, j], lw=0.8, color="tab:blue")
+                ax.plot(res.t, res.residuals[:, i, j], lw=0.8, color="tab:blue",
+                        label=f"r{i + 1}{j + 1}")
             else:
                 ax.text(0.5, 0.5, "cannot be monitored", transform=ax.transAxes, ha="center")
-            ax.axhline(T, color="tab:red", ls="--", lw=0.8)
+            ax.axhline(T, color="tab:red", ls="--", lw=0.8, label="+-T")
             ax.axhline(-T, color="tab:red", ls="--", lw=0.8)
+            name = res.output_names[j]
+            if name in first and len(res.t):
+                # the decision latches: the output stays faulty even when the
+                # residual settles back (an observer absorbs a constant bias)
+                ax.axvspan(first[name], res.t[-1], color="tab:red", alpha=0.10, lw=0,
+                           label=f"{name} declared faulty (latched) from {first[name]:.4g} s")
+                ax.axvline(first[name], color="tab:red", lw=1.0)
+            ax.legend(loc="upper left", fontsize=6, framealpha=0.8)
+            ax.set_ylabel(f"r{i + 1}{j + 1} ({name})", fontsize=8)
             if zoom:
                 ax.set_ylim(-zoom * T, zoom * T)
             ax.set_title(_label(res, i, j) + f", T = {T:g}", fontsize=9)
@@ -182,8 +195,36 @@ def write_report(res: DiagnosisResult, directory: str, true_modes=None, faults=(
     plot_sensor_signature(res, p("sensor_signature.png"))
     plot_mode_signature(res, p("mode_signature.png"))
     plot_modes(res, p("modes.png"), true_modes)
+    write_csvs(res, directory, true_modes, prefix)
     d = summary_dict(res, true_modes, faults)
     with open(p("summary.json"), "w") as fh:
         json.dump(d, fh, indent=2)
         fh.write("\n")
     return d
+
+
+def write_csvs(res: DiagnosisResult, directory: str, true_modes=None, prefix: str = "") -> None:
+    """``residuals.csv`` (``t`` and every ``r_<mode>_<output>``) and ``decisions.csv``
+    (``t``, ``faulty_<output>`` as 0/1, ``mode_estimate`` (empty: undecided) and,
+    when known, ``mode_true``), the columns of :meth:`DiagnosisResult.to_dataframe`
+    without pandas. Time in s; residuals in their output's unit."""
+    import csv
+
+    M, m = len(res.mode_names), len(res.output_names)
+    with open(os.path.join(directory, prefix + "residuals.csv"), "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t"] + [f"r_{a}_{b}" for a in res.mode_names for b in res.output_names])
+        flat = res.residuals.reshape(len(res.t), M * m)
+        for k in range(len(res.t)):
+            w.writerow([repr(float(res.t[k]))] + [repr(float(v)) for v in flat[k]])
+    with open(os.path.join(directory, prefix + "decisions.csv"), "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t"] + [f"faulty_{b}" for b in res.output_names] + ["mode_estimate"]
+                   + (["mode_true"] if true_modes is not None else []))
+        true = list(true_modes) if true_modes is not None else None
+        for k in range(len(res.t)):
+            row = [repr(float(res.t[k]))] + [int(a) for a in res.alarms[k]]
+            row.append(res.mode_estimate[k] or "")
+            if true is not None:
+                row.append(str(true[k]))
+            w.writerow(row)

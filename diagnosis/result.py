@@ -154,6 +154,51 @@ class DiagnosisResult:
             out["mode_accuracy"] = self.mode_accuracy(true_modes)
         return out
 
+    def to_dataframe(self, true_modes=None):
+        """Per-sample residuals and decisions as a :class:`pandas.DataFrame` indexed by ``t`` (s).
+
+        Columns: ``r_<mode>_<output>`` (residual of observer O_ij, the output's
+        unit), ``above_<mode>_<output>`` (``|r| > T``, the sensor signature),
+        ``faulty_<output>`` (the method's alarm), ``mode_estimate`` (None
+        where undecided) and, given ``true_modes``, ``mode_true``.
+        Requires pandas.
+        """
+        import pandas as pd
+
+        data: dict = {"t": self.t}
+        for i, mode in enumerate(self.mode_names):
+            for j, out in enumerate(self.output_names):
+                data[f"r_{mode}_{out}"] = self.residuals[:, i, j]
+        for i, mode in enumerate(self.mode_names):
+            for j, out in enumerate(self.output_names):
+                data[f"above_{mode}_{out}"] = self.signatures[:, i, j]
+        for j, out in enumerate(self.output_names):
+            data[f"faulty_{out}"] = self.alarms[:, j]
+        data["mode_estimate"] = list(self.mode_estimate)
+        if true_modes is not None:
+            data["mode_true"] = [str(m) for m in true_modes]
+        return pd.DataFrame(data).set_index("t")
+
+    def _repr_html_(self) -> str:
+        import base64
+        import io
+
+        from bondgraph.display import table_html
+
+        rows = [("method", self.method), ("samples", len(self.t)),
+                ("faulty outputs", ", ".join(f"{n} from {t:.4g} s" for t, n in self.isolated)
+                 or "none"),
+                ("mode switches found", len(self.switches)),
+                ("discrete faults", "; ".join(d.message for d in self.discrete_faults) or "none")]
+        text = table_html(rows, caption="DiagnosisResult")
+        if 0 < len(self.t) <= 200_000:
+            from .report import plot_residuals
+
+            buf = io.BytesIO()
+            plot_residuals(self, buf)
+            text += f"<img src='data:image/png;base64,{base64.b64encode(buf.getvalue()).decode()}'/>"
+        return text
+
     def summary(self, true_modes=None) -> str:
         """A few human-readable lines."""
         d = self.to_dict(true_modes)

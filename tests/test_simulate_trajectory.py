@@ -33,7 +33,8 @@ def test_csv_round_trip_is_exact(tr, tmp_path):
 def test_dataframe(tr):
     # pandas is in the test extra: a missing pandas must fail here, not skip
     df = tr.to_dataframe()
-    assert list(df.columns) == ["t", "f_La", "f_J", "e_tank", "U", "i", "omega", "l",
+    assert df.index.name == "t" and np.array_equal(df.index.to_numpy(), tr.t)
+    assert list(df.columns) == ["f_La", "f_J", "e_tank", "U", "i", "omega", "l",
                                 "i_measured", "omega_measured", "l_measured", "mode"]
     assert df["omega_measured"].isna().sum() == 100
     assert set(df["mode"]) == {"closed", "open"}

@@ -108,8 +108,8 @@ def test_descriptor_model_numeric_forms():
     E, A, B, C, D = d.descriptor_numpy()
     np.testing.assert_allclose(E, [[4.0]])          # 1 + C2/C1 with C2 = 3 C1
     np.testing.assert_allclose(np.linalg.solve(E, A), e.to_numpy()[0])
-    assert "descriptor form: E x' = A x + B u" in str(d) and d.latex().startswith("x = ")
-    assert "E = " in d.latex()
+    assert "descriptor form: E x' = A x + B u" in str(d) and d.latex(environment=None).startswith("x = ")
+    assert "E = " in d.latex(environment=None)
     E0 = e.descriptor_numpy()[0]
     np.testing.assert_allclose(E0, np.eye(1))
 
