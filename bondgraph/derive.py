@@ -83,7 +83,12 @@ def derive_state_space(model: BondGraph, mode: str | None = None, states: str = 
     mode : str, optional
         Mode name; default the automaton's initial mode (or the only mode).
     states : {"energy", "coenergy"}
-        Choice of state variables (see the module conventions).
+        Choice of state variables (see the module conventions). ``"energy"``
+        (momenta p, displacements q: the bond-graph convention) is the default
+        here and in ``hybond derive``; simulation, scenarios and diagnosis
+        default to ``"coenergy"`` (flows f, efforts e: what sensors measure and
+        what initial conditions are given in). Both give the same transfer
+        functions.
     expand_parameters : bool
         Replace derived parameters (``r = Cy*rho*g``) by their definitions.
     descriptor : bool

@@ -106,7 +106,10 @@ def simulate(model: BondGraph, t_end: float, dt: float, x0: Sequence[float] | Ma
     seed : int, optional
         Seed of the noise generator.
     states : {"coenergy", "energy"}
-        State variables: co-energy (the paper's ``(i, omega, l)``) or energy.
+        State variables: co-energy (the paper's ``(i, omega, l)``), the default
+        here, in scenarios and in diagnosis (what sensors measure and initial
+        conditions are given in), or energy (p, q; the default of
+        :func:`bondgraph.derive_state_space` and ``hybond derive``).
     derive : callable, optional
         ``derive(model, mode, states=...) -> StateSpaceModel``; default
         :func:`bondgraph.derive_state_space`.

@@ -15,6 +15,7 @@ import numpy as np
 import sympy
 
 from ..statespace import StateSpaceModel
+from ..limits import safe_text
 from ._common import EXIT_INVALID, EXIT_OK, add_format_option, dump_json, load_model
 
 __all__ = ["register", "run", "to_json"]
@@ -28,7 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("file", metavar="FILE", help="model file ('-' reads stdin)")
     p.add_argument("--mode", help="derive this mode only (default: every mode)")
     p.add_argument("--states", choices=("energy", "coenergy"), default="energy",
-                   help="energy states p, q (default) or co-energy states f, e")
+                   help="energy states p, q (default: the bond-graph convention) or "
+                        "co-energy states f, e (what simulate, scenarios and diagnose use)")
     p.add_argument("--numeric", action="store_true",
                    help="print numeric matrices (parameter values from the file)")
     p.add_argument("--expand-parameters", action="store_true",
@@ -66,11 +68,28 @@ def run(args: argparse.Namespace) -> int:
         print(f"{args.file}: cannot evaluate the matrices numerically: {exc} (hint: give the "
               f"parameter a non-zero value, or drop --numeric)", file=sys.stderr)
         return EXIT_INVALID
+    for ss in results:  # a dropped state is news: say so where a pipe does not hide it
+        if ss.derivative_elements:
+            print(safe_text(f"{args.file}: note: mode {ss.mode}: {', '.join(ss.derivative_elements)} "
+                            "in derivative causality, not a state (its value follows the "
+                            "others; see 'hybond lint', C201)"), file=sys.stderr)
     if text is None:
-        dump_json(data)
+        dump_json(_tidy(data))
     else:
         print(text)
     return EXIT_OK
+
+
+def _tidy(value: Any) -> Any:
+    """Floats rounded to 15 significant digits: ``4.5200000000000005`` is
+    float noise of the evaluation, not information (a double holds 15-17)."""
+    if isinstance(value, float):
+        return float(f"{value:.15g}")
+    if isinstance(value, dict):
+        return {k: _tidy(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_tidy(v) for v in value]
+    return value
 
 
 def to_json(ss: StateSpaceModel) -> dict[str, Any]:
