@@ -215,8 +215,11 @@ def run_observer_bg(args) -> int:
     else:
         raise ModelError(Problem(f"unknown output {out!r}; outputs are {', '.join(ss.outputs)}",
                                  Location(args.model), code="D010"))
-    L = observer_gain(A, C[j], parse_poles(args.poles, Location("<command line>")),
-                      mode=mode, output=ss.outputs[j])
+    from .observers import check_poles
+
+    poles = parse_poles(args.poles, Location("<command line>"))
+    check_poles(poles, what=f"--poles of observer-bg (mode {mode}, output {ss.outputs[j]})")
+    L = observer_gain(A, C[j], poles, mode=mode, output=ss.outputs[j])
     text = observer_model_text(model, mode, j, L)
     if args.out:
         write_text(args.out, text, [args.model])

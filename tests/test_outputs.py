@@ -207,3 +207,9 @@ def test_interrupted_report_is_old_or_new_never_a_mix(tmp_path):
         assert all(after[n] != before[n] for n in REPORT_FILES)
     json.loads(after["summary.json"])
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_observer_bg_refuses_unstable_poles(capsys):
+    assert main(["observer-bg", str(MODELS / "series_rlc.yaml"), "--output", "i",
+                 "--poles=70,71"]) == 2
+    assert "not strictly stable" in capsys.readouterr().err
