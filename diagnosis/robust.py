@@ -215,9 +215,12 @@ class RobustDiagnoser:
         noise = dict(noise or {})
         self.noise_std = np.array([float(noise.get(o, 0.0)) for o in self.output_names])
         tol = relative_tolerances(first, tolerance)
-        rho = max(max(1.0, float(np.max(np.abs(np.linalg.eigvals(_abcd(s, self.params)[0])))))
-                  for s in models.values())
-        self.rho = 2.0 * rho
+        rho = max(float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
+                  for A in (np.atleast_2d(_abcd(s, self.params)[0]) for s in models.values()))
+        # twice the fastest mode; pure integrators only: one rad per time unit until
+        # the sample period is known (run() raises it to 1/(5 dt) when faster)
+        self.rho = 2.0 * rho if rho > 0 else 1.0
+        self._models, self._tol = dict(models), tol
         self.filters = [_ModeFilter(n, s, self.params, tol, self.noise_std, None, self.rho)
                         for n, s in models.items()]
         self.tolerances = tol
@@ -344,6 +347,13 @@ class RobustDiagnoser:
         if missing.any():
             y = _hold_last(y, missing)
         opts = self.options
+        if 1.0 / (5.0 * dt) > 1.01 * self.rho:
+            # a slow plant sampled fast: filters at 1/5 of the sample rate, so the
+            # waits derived from them (window, settling) stay a few samples long
+            self.rho = 1.0 / (5.0 * dt)
+            self.filters = [_ModeFilter(n, s, self.params, self._tol, self.noise_std, None,
+                                        self.rho) for n, s in self._models.items()]
+            self._cache = {}
         M, m, p = len(self.filters), y.shape[1], u.shape[1]
         if not self.noise_given:
             # no noise levels given: estimate them from the record (median absolute
@@ -391,8 +401,8 @@ class RobustDiagnoser:
         cost = np.cumsum(zc.sum(axis=2), axis=0)
         cost = cost - np.vstack([np.zeros((W, M)), cost[:-W]])
         expl = np.abs(nu) <= bound        # (N, M, m) output explained by mode i
-        self._u = u
-        est, switches, dfaults = self._modes(t, cost, expl, states, W, missed, m)
+        self._u, self._y = u, y
+        est, switches, dfaults = self._modes(t, cost, expl, states, W, missed, m, settle)
         # detection on the active mode
         act = np.array([-1 if e is None else e for e in est])
         alarms = np.zeros((N, m), dtype=bool)
@@ -475,7 +485,7 @@ class RobustDiagnoser:
         return res
 
     # -- modes ----------------------------------------------------------------
-    def _modes(self, t, cost, expl, states, W, missed, m):
+    def _modes(self, t, cost, expl, states, W, missed, m, settle):
         from .result import DiscreteFault, Switch
 
         N, M = cost.shape
@@ -498,6 +508,8 @@ class RobustDiagnoser:
         switches, dfaults = [], []
         dwell_until = 0
         held = {}
+        veto: set = set()
+        last = None
         no_mode = 0
         reported_missed = set()
         import sympy
@@ -506,8 +518,12 @@ class RobustDiagnoser:
 
         syms = [symbol(o) for o in self.output_names]
         gtrue = {}
+        # guards read the measurements averaged over 3 samples (noise / sqrt 3, one
+        # sample of lag; the filter's estimate lags by its time constant)
+        ys = self._y.copy()
+        ys[2:] = (self._y[2:] + self._y[1:-1] + self._y[:-2]) / 3.0
         for src, lst in guards.items():
-            yh = (states[src] @ self.filters[src].C.T + self._u @ self.filters[src].D.T).T
+            yh = ys.T
             for tgt, gd in lst:
                 fn = sympy.lambdify([syms], gd.expr, modules="numpy")
                 gtrue[(src, tgt)] = np.broadcast_to(np.asarray(fn(yh), dtype=bool), (N,))
@@ -523,23 +539,29 @@ class RobustDiagnoser:
                 dfaults.append(DiscreteFault(float(t[k]), "no-mode",
                                              "no mode explains the data (more than half of the "
                                              "outputs unexplained by every mode)"))
+            gb = None
+            for tgt, gt in guards.get(a, []):
+                if gt[k]:
+                    held[(a, tgt)] = held.get((a, tgt), 0) + 1
+                    if held[(a, tgt)] >= 1:
+                        gb = tgt
+                else:
+                    held[(a, tgt)] = 0
+                    veto.discard((a, tgt))
             if k >= dwell_until and k >= W:
                 c = cost[k]
                 b = int(best[k])
-                # guard prior on the filtered outputs of the active mode
-                gb = None
-                for tgt, gt in guards.get(a, []):
-                    if gt[k]:
-                        held[(a, tgt)] = held.get((a, tgt), 0) + 1
-                        if held[(a, tgt)] >= 3:
-                            gb = tgt
-                    else:
-                        held[(a, tgt)] = 0
-                target = None
-                if b != a and c[b] < c[a] - margin:
+                target, by_guard = None, False
+                if gb is not None and (a, gb) not in veto:
+                    # the automaton's guard holds: follow it (the target's filter has
+                    # run in the wrong mode, its cost is no evidence yet)
+                    target, by_guard = gb, True
+                elif b != a and c[b] < c[a] - margin:
                     target = b
-                elif gb is not None and not (c[a] < c[gb] - margin):
-                    target = gb
+                    if last is not None and last[1] == a and last[0] == b and last[2]:
+                        # the residuals undo a switch the guard asked for: veto it while
+                        # the guard holds
+                        veto.add((b, a))
                 elif gb is not None and held[(a, gb)] >= missed and (a, gb) not in reported_missed:
                     reported_missed.add((a, gb))
                     dfaults.append(DiscreteFault(float(t[k]), "missed-switch",
@@ -550,11 +572,13 @@ class RobustDiagnoser:
                         dfaults.append(DiscreteFault(float(t[k]), "unexpected-switch",
                                                      f"{names[a]} -> {names[target]} is not a "
                                                      f"transition of the automaton"))
-                    k0 = max(0, k - W)
+                    k0 = max(0, k - (3 if by_guard else W))
                     switches.append(Switch(float(t[k]), float(t[k0]), names[a], names[target]))
+                    last = (a, target, by_guard)
                     a = target
                     held = {}
-                    dwell_until = k + W
+                    # the new mode's filter settles before the residuals may decide again
+                    dwell_until = k + settle
             est[k] = a if no_mode < W else None
         return est, switches, dfaults
 
