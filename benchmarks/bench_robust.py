@@ -170,9 +170,11 @@ def main(argv=None):
                 grp = next((g for g in groups if label in g), {label})
                 st["iso"][0] += verdict in grp
                 if me == "robust" and label.split(":")[0] in ("sensor", "actuator") and size \
-                        and r.estimates and r.estimates[0]["candidate"] == label \
-                        and r.estimates[0]["kind"] == "bias":
-                    st["est"].append(abs(r.estimates[0]["size"] - size) / abs(size))
+                        and r.estimates and r.estimates[0]["candidate"] == label:
+                    e = r.estimates[0]
+                    val = e["size"] if e["kind"] == "bias" else e.get("equivalent_bias")
+                    if val is not None:
+                        st["est"].append(abs(val - size) / abs(size))
             if (run + 1) % 10 == 0:
                 print(f"  {run + 1}/{args.runs} runs, {time.time() - t_start:.0f} s", flush=True)
         print(f"  {'method':8} {'false alarms':>13} {'early':>6} {'missed':>10} {'isolation':>10} "

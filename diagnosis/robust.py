@@ -403,6 +403,7 @@ class RobustDiagnoser:
         expl = np.abs(nu) <= bound        # (N, M, m) output explained by mode i
         self._u, self._y = u, y
         est, switches, dfaults = self._modes(t, cost, expl, states, W, missed, m, settle)
+        est, switches = _drop_blips(t, est, switches, self._by_guard, settle + W)
         # detection on the active mode
         act = np.array([-1 if e is None else e for e in est])
         alarms = np.zeros((N, m), dtype=bool)
@@ -508,6 +509,7 @@ class RobustDiagnoser:
         switches, dfaults = [], []
         dwell_until = 0
         held = {}
+        self._by_guard = []
         veto: set = set()
         last = None
         no_mode = 0
@@ -574,6 +576,7 @@ class RobustDiagnoser:
                                                      f"transition of the automaton"))
                     k0 = max(0, k - (3 if by_guard else W))
                     switches.append(Switch(float(t[k]), float(t[k0]), names[a], names[target]))
+                    self._by_guard.append(by_guard)
                     last = (a, target, by_guard)
                     a = target
                     held = {}
@@ -656,12 +659,20 @@ class RobustDiagnoser:
             candidates.append((float(t[min(N - 1, k0 + Lk - 1)]), labels))
             if Lk >= L:
                 break
-            J, key, d, den = fits[0]
+            # of the best label's kinds that fit as well, the simplest: a bias before
+            # a drift before a gain (a gain on a steady signal is a bias)
+            pref = {"bias": 0, "parameter": 0, "drift": 1, "gain": 2}
+            same = [f_ for f_ in fits if f_[1][0] == fits[0][1][0] and f_[0] <= Jmin + chi]
+            J, key, d, den = min(same, key=lambda f_: (pref.get(f_[1][1], 3), f_[0]))
             std = math.sqrt(tc / den)
             bias = float(np.sum(np.abs(resp[key][:Lk]) * Ua[k0:k0 + Lk] * wgt)) / den
             est = {"candidate": key[0], "kind": key[1], "size": d, "std": std,
                    "uncertainty_bound": bias, "onset": float(t[k0]),
                    "unit": "relative change" if key[1] in ("gain", "parameter") else "signal units"}
+            if key[1] == "gain" and key[0].startswith("sensor:"):
+                # a gain on a slowly varying signal is read as the bias it amounts to
+                jj = self.output_names.index(key_target(key, self.hyp))
+                est["equivalent_bias"] = d * float(np.mean(y[k0:k0 + Lk, jj]))
             if key[1] == "parameter":
                 p0 = f.sens[[s[0] for s in f.sens].index(key_target(key, self.hyp))]
                 est["parameter"] = p0[0]
@@ -707,6 +718,29 @@ class RobustStepper:
     def __init__(self, *args, **kwargs):
         raise RobustError("the robust method runs offline only (bank.run); stream with "
                           "method='rewind' or 'paper'")
+
+
+def _drop_blips(t, est, switches, by_guard, span):
+    """A switch found by the residuals alone and undone by them within ``span``
+    samples is not a switch: a fault's onset moved the residuals (the mode
+    estimate keeps the first mode; detection is not paused there)."""
+    keep, k = [], 0
+    idx = [int(np.searchsorted(t, s.time)) for s in switches]
+    est = list(est)
+    while k < len(switches):
+        s1 = switches[k]
+        if k + 1 < len(switches):
+            s2 = switches[k + 1]
+            if s2.target == s1.source and idx[k + 1] - idx[k] <= span \
+                    and not by_guard[k] and not by_guard[k + 1]:
+                a = est[idx[k] - 1] if idx[k] > 0 else est[idx[k]]
+                for j in range(idx[k], idx[k + 1]):
+                    est[j] = a
+                k += 2
+                continue
+        keep.append(s1)
+        k += 1
+    return est, keep
 
 
 def _runlength(b: np.ndarray) -> np.ndarray:
