@@ -56,20 +56,9 @@ def setup(name, noise_scale=1.0):
 
 
 def minimal_sizes(D, r0, m):
-    """Minimal detectable size per class from a fault-free run's bounds."""
-    N = len(r0.t)
-    B = np.max(r0.bounds[N // 4:], axis=0)       # (M, m)
-    out = {}
-    for j, o in enumerate(m.outputs):
-        out[("sensor", o)] = float(np.min(B[:, j]))
-    for q, u in enumerate(D.input_names):
-        sizes = []
-        for i, f in enumerate(D.filters):
-            g = f.C @ np.linalg.solve(-f.F, f.B[:, q] - f.K @ f.D[:, q]) + f.D[:, q]
-            with np.errstate(divide="ignore"):
-                sizes.append(np.min(np.where(np.abs(g) > 0, B[i] / np.abs(g), np.inf)))
-        out[("actuator", u)] = float(np.min(sizes))
-    return out
+    """The robust method's minimal detectable sizes (its own report)."""
+    md = D.minimal_detectable(r0)
+    return {tuple(k.split(":", 1)): v for k, v in md.items()}
 
 
 def draw(m, rng, sizes, t_end):

@@ -485,6 +485,50 @@ class RobustDiagnoser:
         res.bounds = bound
         return res
 
+    def minimal_detectable(self, result) -> dict:
+        """Smallest step bias per sensor and actuator this method detects, from a fault-free result.
+
+        For each class and mode: the fault-free bound (median over the second
+        half of the record) against the innovation response of a unit step
+        fault (over half the record), as the detector reads it: the largest
+        over time of the smallest ``|nu_j|`` over ``persistence`` consecutive
+        samples. The full-output filters absorb most of a constant sensor
+        bias into their state, so a sensor step is mostly seen at its onset.
+        The smallest size over outputs and modes (a persistent fault shows
+        in the mode that reveals it). ``{"sensor:<o>": size, "actuator:<u>":
+        size}`` in signal units.
+        """
+        N = len(result.t)
+        dt = float(np.median(np.diff(result.t)))
+        B = np.median(result.bounds[N // 2:], axis=0)          # (M, m)
+        L = max(10, N // 2)
+        P = max(1, self.options.persistence)
+        m, p = len(self.output_names), len(self.input_names)
+        out = {}
+
+        def seen(r):
+            a = np.abs(r)
+            if P > 1:
+                a = np.min(np.stack([a[k:len(a) - P + 1 + k] for k in range(P)]), axis=0)
+            return a.max(axis=0)
+
+        for j, o in enumerate(self.output_names):
+            sizes = []
+            for i, (inn, *_r) in enumerate(self._banks(dt)):
+                wv = np.zeros((L, p + m + 1))
+                wv[:, p + j] = 1.0
+                r, _ = inn.run(np.zeros((inn.n_blocks, inn.n)), wv)
+                sizes.append(_min_ratio(B[i], seen(r[:, :m])))
+            out[f"sensor:{o}"] = float(min(sizes))
+        for q, u in enumerate(self.input_names):
+            sizes = []
+            for i, (inn, sb, Phi, Ga, Gb) in enumerate(self._banks(dt)):
+                f = self.filters[i]
+                r = _plant_response(f, Phi, Ga, Gb, dt, np.ones(L), q, L, m)
+                sizes.append(_min_ratio(B[i], seen(r)))
+            out[f"actuator:{u}"] = float(min(sizes))
+        return out
+
     # -- modes ----------------------------------------------------------------
     def _modes(self, t, cost, expl, states, W, missed, m, settle):
         from .result import DiscreteFault, Switch
@@ -718,6 +762,13 @@ class RobustStepper:
     def __init__(self, *args, **kwargs):
         raise RobustError("the robust method runs offline only (bank.run); stream with "
                           "method='rewind' or 'paper'")
+
+
+def _min_ratio(bound, gain) -> float:
+    g = np.abs(np.asarray(gain, float))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(g > 1e-12, bound / g, np.inf)
+    return float(np.min(r))
 
 
 def _drop_blips(t, est, switches, by_guard, span):

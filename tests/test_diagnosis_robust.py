@@ -110,3 +110,13 @@ def test_registered_and_noise_from_data():
     assert "robust" in __import__("diagnosis.methods", fromlist=["x"]).method_names()
     tol = relative_tolerances(ss["open"], 0.05)
     assert tol["Ra"] == pytest.approx((3.8, 4.2))
+
+
+def test_minimal_detectable_sizes():
+    tr, r, D = run("dc_motor_pump_tank", [], 8)
+    md = D.minimal_detectable(r)
+    assert set(md) == {"sensor:i", "sensor:omega", "sensor:l", "actuator:U"}
+    # at least the noise bound, and finite for every class the signatures call detectable
+    sig = D.filters[0].noise
+    for j, o in enumerate(D.output_names):
+        assert np.isfinite(md[f"sensor:{o}"]) and md[f"sensor:{o}"] >= 3 * sig[j]
