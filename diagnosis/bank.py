@@ -109,6 +109,11 @@ class ObserverBank:
         instead of their own estimate. :func:`diagnosis.completion.state_completions`
         computes them from a bond graph. Default: the selection of the
         mode's own states (other states unknown there).
+    jumps : mapping of (mode a, mode b) to (n_b, n_a) array, optional
+        State re-initialisation at a switch ``a -> b``, ``x_b = J x_a`` (the
+        momentum shared when a clutch engages): the hand-over then applies it
+        instead of continuity. :func:`diagnosis.completion.state_jumps`
+        computes them from a bond graph.
     unobservable : {"error", "drop"}
         Kept for compatibility and no longer needed (either value gives the
         same bank): an unobservable ``(A_i, C_ij)`` gets an observer of its
@@ -175,6 +180,7 @@ class ObserverBank:
 
     def __init__(self, models, poles=None, automaton=None, *, scheme: str = "dos",
                  dt: float | None = None, noise=None, process_noise=None, completions=None,
+                 jumps=None,
                  unobservable: str = "error", hold: str = "foh", thresholds=None):
         if unobservable not in ("error", "drop"):
             raise BankError(f"unobservable must be 'error' or 'drop', got {unobservable!r}")
@@ -234,6 +240,16 @@ class ObserverBank:
                                 f"(its rows of {', '.join(self.models[i].states)} = identity)")
             self._complete[i] = Mx
             self._unknown[i] = np.zeros((nU, 0))
+        self._jumps: dict = {}
+        for (ka, kb), J in (jumps or {}).items():
+            ia, ib = self._mode_index(ka), self._mode_index(kb)
+            J = np.asarray(J, dtype=float)
+            shape = (self.models[ib].A.shape[0], self.models[ia].A.shape[0])
+            if J.shape != shape:
+                raise BankError(f"jumps[({ka!r}, {kb!r})] must have shape {shape} (states of "
+                                f"{self.models[ib].name!r} from those of {self.models[ia].name!r}),"
+                                f" got {J.shape}")
+            self._jumps.setdefault(ia, {})[ib] = J
         self.noise = None if noise is None else _per_output(noise, m, "noise")
         if process_noise is not None and self.noise is None:
             raise BankError("process_noise needs noise= (measurement noise per output) for a "
@@ -345,7 +361,7 @@ class ObserverBank:
             V = [ob.part.V for ob in self.observers]
             H = self._handover[a] = HandoverMap(
                 W, V, [i for i, _ in self.pairs], [j for _, j in self.pairs], self._select,
-                self._complete, self._unknown, a, self.n_pad)
+                self._complete, self._unknown, a, self.n_pad, self._jumps.get(a))
         return H(X)
 
     def state_estimate(self, X: np.ndarray, mode) -> np.ndarray:

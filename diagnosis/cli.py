@@ -133,10 +133,11 @@ def run_diagnose(args) -> int:
         st.method = args.method
     model = sc.model
     models = {m: bondgraph.derive_state_space(model, m, states=sc.states) for m in model.modes}
-    from .completion import state_completions
+    from .completion import state_completions, state_jumps
 
     bank = ObserverBank(models, st.poles or None, model.automaton, dt=sc.dt,
-                        completions=state_completions(model, models))
+                        completions=state_completions(model, models),
+                        jumps=state_jumps(model, models))
     poles = st.poles or [f"default: {bank.pole_speed:.6g} rad/s ({bank.pole_rule})"]
     tr = sc.run()
     if st.thresholds is None:

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-__all__ = ["state_completions", "union_states"]
+__all__ = ["state_completions", "state_jumps", "union_states"]
 
 
 def union_states(models: Mapping) -> list[str]:
@@ -68,4 +68,49 @@ def state_completions(model, models: Mapping, values=None) -> dict:
         Mx = np.asarray(got[0], dtype=float)
         Mx[np.abs(Mx) < 1e-14 * max(1.0, float(np.abs(Mx).max()))] = 0.0
         out[mode] = Mx
+    return out
+
+
+def state_jumps(model, models: Mapping, values=None) -> dict:
+    """``{(a, b): J}`` for :class:`~diagnosis.ObserverBank` ``jumps=``: ``x_b = J x_a`` at a switch.
+
+    From :meth:`bondgraph.reinit.StorageMap.carry`, the simulator's rule
+    (energy variables projected onto the new mode's junction constraints in
+    the metric of the storage constants: momentum shared when a clutch
+    engages), evaluated on unit states with zero input. Only the pairs whose
+    map is not the plain continuity of same-named states.
+
+    Notes
+    -----
+    The input part of the rule is ignored (a hand-over maps observer states
+    only); exact for constraints between storage elements.
+    """
+    from bondgraph.reinit import StorageMap
+
+    out = {}
+    names = list(models)
+    maps: dict = {}
+    for a in names:
+        for b in names:
+            if a == b:
+                continue
+            sa, sb = models[a], models[b]
+            if list(sa.state_elements) == list(sb.state_elements) and sa.state_kind == sb.state_kind:
+                continue
+            pv = sa.parameter_values(values)
+            key = tuple(sorted((str(k), float(v)) for k, v in pv.items()))
+            sm = maps.get(key)
+            if sm is None:
+                sm = maps[key] = StorageMap(model, pv)
+            na, nb = len(sa.states), len(sb.states)
+            u0 = np.zeros(len(sa.inputs))
+            J = np.column_stack([sm.carry(np.eye(na)[k], sa, sb, u0) for k in range(na)]) \
+                if na else np.zeros((nb, 0))
+            J[np.abs(J) < 1e-14 * max(1.0, float(np.abs(J).max(initial=0.0)))] = 0.0
+            cont = np.zeros((nb, na))
+            for r, st in enumerate(sb.states):
+                if st in sa.states:
+                    cont[r, sa.states.index(st)] = 1.0
+            if not np.allclose(J, cont):
+                out[(a, b)] = J
     return out

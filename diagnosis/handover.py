@@ -17,6 +17,9 @@ has an observer ``o*`` in mode ``a``::
     x_U  = C_a x_a + N_a N_a^T x_o                              states mode a does not know
     z_o <- W_o S_b x_U
 
+or, when the switch ``a -> b`` re-initialises the state (``x_b = J_ab x_a``,
+:func:`diagnosis.completion.state_jumps`), ``z_o <- W_o J_ab x_a``.
+
 with ``W_a``/``z_a`` the stacked observers of mode ``a`` and ``x_o = C_b V_o z_o``
 the target's own estimate. When every observer estimates the whole, shared
 state (the paper's bank) this is the copy ``z_bj <- z_aj``.
@@ -44,7 +47,7 @@ class HandoverMap:
         The mode handing over.
     """
 
-    def __init__(self, W, V, modes, slots, S, Cm, Nm, a: int, n_pad: int):
+    def __init__(self, W, V, modes, slots, S, Cm, Nm, a: int, n_pad: int, jumps=None):
         No = len(W)
         self.n_pad = n_pad
         src_a = [o for o in range(No) if modes[o] == a]
@@ -68,17 +71,22 @@ class HandoverMap:
             else:
                 star, Pstar, Kstar_a = None, np.zeros((na, na)), None
             Rest = Ia - Pstar
-            Wt = W[o] @ S[b]                                        # z_o from x_U
             Xo = Cm[b] @ V[o]                                       # x_U own, from z_o
+            J = (jumps or {}).get(b)
+            if J is not None:
+                G, Gn = W[o] @ J, None                              # z_o from x_a
+            else:
+                Wt = W[o] @ S[b]                                    # z_o from x_U
+                G, Gn = Wt @ Cm[a], Wt @ Nm[a] @ Nm[a].T
             terms = []
             if star is not None:
-                terms.append((star, Wt @ Cm[a] @ Kstar_a))
+                terms.append((star, G @ Kstar_a))
             if Pinv.shape[1]:
-                Ka = Wt @ Cm[a] @ Rest @ Pinv
+                Ka = G @ Rest @ Pinv
                 for k, s_ in enumerate(src_a):
                     terms.append((s_, Ka[:, offs[k]:offs[k + 1]]))
             own_a = Rest @ (Ia - Pinv @ Wa) @ S[a]
-            Kown = Wt @ (Cm[a] @ own_a + Nm[a] @ Nm[a].T) @ Xo
+            Kown = G @ own_a @ Xo + (0.0 if Gn is None else Gn @ Xo)
             terms.append((o, Kown))
             scale = max(1.0, max(float(np.abs(K).max(initial=0.0)) for _, K in terms))
             merged: dict = {}

@@ -117,3 +117,29 @@ def test_completion_gives_a_dependent_storage_its_constrained_value():
             assert x0[2] == pytest.approx(5.0)        # without: its own estimate
     with pytest.raises(Exception, match="must have shape"):
         ObserverBank(models, dt=1e-4, completions={"engaged": np.eye(2)})
+
+
+def test_jump_map_shares_momentum_when_the_clutch_engages():
+    import bondgraph
+    from diagnosis.completion import state_completions, state_jumps
+
+    model = bondgraph.load("models/drivetrain_clutch.yaml")
+    models = {m: bondgraph.derive_state_space(model, m, states="coenergy") for m in model.modes}
+    jumps = state_jumps(model, models)
+    J = jumps[("open", "engaged")]
+    # the simulator's rule: w = (J1 w1 + J2 w2) / (J1 + J2), current unchanged
+    J1, J2 = (float(model.element_value(e).xreplace(models["open"].parameter_values()))
+              for e in ("J1", "J2"))
+    np.testing.assert_allclose(J, [[1, 0, 0], [0, J1 / (J1 + J2), J2 / (J1 + J2)]], atol=1e-12)
+    bank = ObserverBank(models, dt=1e-4, jumps=jumps, completions=state_completions(model, models))
+    X = bank.initial_states([1.0, 300.0, 100.0])
+    Y = bank.handover(X, "open")
+    ie = bank.mode_names.index("engaged")
+    for j in range(3):
+        o = bank.index[ie, j]
+        V = bank.projection(ie, j)[1]
+        x = V @ Y[o, :bank.order[ie, j]]
+        w = (J1 * 300.0 + J2 * 100.0) / (J1 + J2)
+        np.testing.assert_allclose(x, [1.0, w, w])           # engaged: w2 = w1 = w
+    with pytest.raises(Exception, match="must have shape"):
+        ObserverBank(models, dt=1e-4, jumps={("open", "engaged"): np.eye(3)})
