@@ -94,7 +94,7 @@ def build_observer(mm, i: int, slot: int, reads: tuple, poles, weights=None, kal
     poles of that speed). ``kalman``: ``(Qx, Rn)`` covariances over the
     mode's states and the read outputs.
     """
-    n, p = mm.A.shape[0], mm.B.shape[1]
+    p = mm.B.shape[1]
     m = mm.C.shape[0]
     R = list(reads)
     CR, DR = mm.C[R], mm.D[R]
