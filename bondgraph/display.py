@@ -157,7 +157,7 @@ def figure_png(fig) -> bytes:
 
 
 def samples_html(title: str, summary_rows: Sequence[Sequence[Any]], columns: Sequence[str],
-                 data: Sequence[Sequence[Any]], n: int) -> str:
+                 data: Sequence[Any], n: int) -> str:
     """A summary table then the first and last sample rows of a time series."""
     text = table_html(summary_rows, caption=title)
     if n == 0:

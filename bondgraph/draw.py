@@ -78,7 +78,9 @@ def _involved(causality: CausalityResult | None, severity: str) -> tuple[set[str
 
 def _line(ax: Axes, xs, ys, **style) -> Line2D:
     # add_artist, not plot: no data-limit update per line (the limits are fixed).
-    return ax.add_artist(Line2D(xs, ys, **style))
+    line = Line2D(xs, ys, **style)
+    ax.add_artist(line)
+    return line
 
 
 def _exit_point(c: tuple[float, float], q: tuple[float, float], box: Bbox,
@@ -216,7 +218,7 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
         FigureCanvasAgg(fig)
         ax = fig.add_axes((0, 0, 1, 1))
     else:
-        fig = ax.figure
+        fig = ax.figure  # type: ignore[assignment]  # an Axes of a SubFigure draws the same
     ax.set_xlim(*xlim)
     ax.set_ylim(*ylim)
     ax.set_aspect("equal", adjustable="datalim")
@@ -395,6 +397,7 @@ def _bond_label(ax: Axes, bond, ends, unit: float, ink: str, occupied: _Occupied
                 t.set_position((cx, cy))
                 occupied.add(cand)
                 return
+    assert first is not None  # the loop saw at least the conventional place
     cx, cy, cand = first  # crowded everywhere: keep the conventional place
     t.set_position((cx, cy))
     occupied.add(cand)

@@ -46,7 +46,7 @@ References
 """
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass, field
 
 import networkx as nx
@@ -431,7 +431,7 @@ def _two_port(model: BondGraph, el: Element, bonds: list[Bond], params: set, str
                            f"mixes them", "run 'hybond lint' on the model")
 
 
-def _detector(model: BondGraph, el: Element, off: frozenset, strokes: Mapping,
+def _detector(model: BondGraph, el: Element, off: Collection, strokes: Mapping,
               detector_bond: set, defs: dict) -> None:
     bonds = model.bonds_of(el.name)
     if len(bonds) != 1:

@@ -33,7 +33,8 @@ from __future__ import annotations
 import ast
 import difflib
 import math
-from collections.abc import Collection, Mapping
+from collections.abc import Callable, Collection, Mapping
+from typing import Any
 
 import sympy
 
@@ -151,10 +152,11 @@ class _Parser:
 
     def _char_offset(self, node: ast.AST) -> int:
         # ast offsets count UTF-8 bytes; columns count characters.
-        line = self.source.splitlines()[node.lineno - 1] if node.lineno > 1 else self.source
-        raw = line.encode("utf-8")[:node.col_offset]
+        lineno, col = getattr(node, "lineno", 1), getattr(node, "col_offset", 0)
+        line = self.source.splitlines()[lineno - 1] if lineno > 1 else self.source
+        raw = line.encode("utf-8")[:col]
         off = len(raw.decode("utf-8", errors="ignore"))
-        return off + (self.lead if node.lineno == 1 else 0)
+        return off + (self.lead if lineno == 1 else 0)
 
     def _fail(self, message: str, offset: int = 0, hint: str | None = _ALLOWED_HINT):
         raise ModelError(Problem(message, self._at(offset), hint=hint, code="M050"))
@@ -351,7 +353,7 @@ class _Parser:
                        "combine comparisons with and / or / not")
 
 
-_FLOAT_FUNCS = {sympy.exp: math.exp, sympy.log: math.log, sympy.sin: math.sin,
+_FLOAT_FUNCS: dict[Any, Callable[[float], float]] = {sympy.exp: math.exp, sympy.log: math.log, sympy.sin: math.sin,
                 sympy.cos: math.cos, sympy.Abs: abs}
 
 

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -113,8 +114,9 @@ class SensorFault(Fault):
 class ActuatorFault(Fault):
     """A fault of the actuator behind input :attr:`target` (a source or a signal)."""
 
-    def value(self, u: float) -> float:
-        """The applied value when the nominal one is ``u`` (inside the window)."""
+    def value(self, u: Any) -> Any:
+        """The applied value when the nominal one is ``u`` (a number or an array
+        of samples, inside the window)."""
         raise NotImplementedError  # pragma: no cover - abstract
 
 
@@ -205,7 +207,7 @@ class ActuatorBias(ActuatorFault):
     offset: float = 0.0
     kind = "actuator_bias"
 
-    def value(self, u: float) -> float:
+    def value(self, u: Any) -> Any:
         return u + self.offset
 
     def _detail(self) -> str:
@@ -219,7 +221,7 @@ class ActuatorGain(ActuatorFault):
     factor: float = 1.0
     kind = "actuator_gain"
 
-    def value(self, u: float) -> float:
+    def value(self, u: Any) -> Any:
         return self.factor * u
 
     def _detail(self) -> str:

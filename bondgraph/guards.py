@@ -22,6 +22,13 @@ from .model import symbol
 __all__ = ["CompiledGuards"]
 
 
+
+def _constant(value: bool):
+    """A guard whose relations fold to a constant (``true``/``false``)."""
+    def fn(truths):
+        return value
+    return fn
+
 class CompiledGuards:
     """The transitions out of one automaton mode, compiled for one flow mode.
 
@@ -69,16 +76,17 @@ class CompiledGuards:
             bexpr = expr.xreplace(placeholders)
             if bexpr in (sympy.true, sympy.false):
                 const = bool(bexpr)
-                self.bool_fns.append(lambda truths, c=const: c)
+                self.bool_fns.append(_constant(const))
             else:
                 fn = sympy.lambdify([local], bexpr, modules="numpy")
                 self.bool_fns.append(fn)
             self.rel_of.append(idx)
             self.targets.append(tr.target)
             self.texts.append(tr.guard.text)
-        affine = [getattr(f, "affine", None) for f in self.rel_fns]
-        self._affine = None
-        if self.rel_fns and all(a is not None for a in affine):
+        found = [getattr(f, "affine", None) for f in self.rel_fns]
+        affine = [a for a in found if a is not None]
+        self._affine: tuple[np.ndarray, np.ndarray] | None = None
+        if self.rel_fns and len(affine) == len(found):
             self._affine = (np.column_stack([a[0] for a in affine]), np.array([a[1] for a in affine]))
         self._maps_for: LinearFlow | None = None
         self._maps: tuple[np.ndarray, np.ndarray] | None = None
@@ -102,6 +110,7 @@ class CompiledGuards:
         if self._maps_for is not sys_:
             self._maps = (sys_.C.T @ Acoef, sys_.D.T @ Acoef)
             self._maps_for = sys_
+        assert self._maps is not None
         Mx, Mu = self._maps
         if X.shape[0] <= 64:
             return X @ Mx + b + (U @ Mu)
@@ -115,11 +124,13 @@ class CompiledGuards:
 
     def slopes(self, sys_: LinearFlow, X: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``dh/dt`` of every (affine) relation at states ``X`` under the constant input ``u``."""
+        assert self._affine is not None, "slopes need affine relations"
         Acoef, _ = self._affine
         if self._slope_for is not sys_:
             CA = sys_.C.T @ Acoef                   # (n, nrel): h = x . CA + ...
             self._slope = (sys_.A.T @ CA, sys_.B.T @ CA)
             self._slope_for = sys_
+        assert self._slope is not None
         Mx, Mu = self._slope
         return X @ Mx + u @ Mu if X.shape[0] <= 64 else np.einsum("kj,jr->kr", X, Mx) + u @ Mu
 
@@ -129,9 +140,11 @@ class CompiledGuards:
         if self._both_for is not sys_:
             self.values(sys_, X[:1], u)
             self.slopes(sys_, X[:1], u)
+            assert self._maps is not None and self._slope is not None
             (Mx, Mu), (Sx, Su) = self._maps, self._slope
             self._both = (np.hstack([Mx, Sx]), np.hstack([Mu, Su]))
             self._both_for = sys_
+        assert self._both is not None and self._affine is not None
         Bx, Bu = self._both
         r = len(self.rel_fns)
         HD = np.einsum("kj,jr->kr", X, Bx) + u @ Bu

@@ -155,8 +155,10 @@ def _spine(model: BondGraph, adj: Mapping[str, list[str]], nodes: list[str],
     a, _ = _farthest(adj, start, rank)
     b, parent = _farthest(adj, a, rank)
     path = [b]
-    while parent[path[-1]] is not None:
-        path.append(parent[path[-1]])
+    node = parent[b]
+    while node is not None:
+        path.append(node)
+        node = parent[node]
     path.reverse()  # a ... b
     left_source = els[path[0]].is_source
     right_source = els[path[-1]].is_source
@@ -362,10 +364,19 @@ def _make_room_for_chords(adj: Mapping[str, list[str]], spine: list[str],
     top: dict[str, str | None] = {}  # child of the spine an element hangs under
     for n in parent:  # BFS order: parents first
         p = parent[n]
-        top[n] = None if n in index else (n if p in index else top[p])
+        if n in index:
+            top[n] = None
+        else:
+            assert p is not None  # an element off the spine hangs from a parent
+            top[n] = n if p in index else top[p]
 
     def anchor(n: str) -> str:
-        return n if n in index else parent[top[n]]
+        if n in index:
+            return n
+        t = top[n]
+        a = parent[t] if t is not None else None
+        assert a is not None
+        return a
 
     pinned: set[str] = set()
     for u in parent:
@@ -385,14 +396,15 @@ def _make_room_for_chords(adj: Mapping[str, list[str]], spine: list[str],
                     if c not in pinned and side[c] == d:
                         side[c] = -d
             # Chord ends face each other: last in the group at i, first at j.
-            if top[u] is not None:
+            tu, tv = top[u], top[v]
+            if tu is not None:
                 kids = children[spine[i]]
-                kids.remove(top[u])
-                kids.append(top[u])
-            if top[v] is not None:
+                kids.remove(tu)
+                kids.append(tu)
+            if tv is not None:
                 kids = children[spine[j]]
-                kids.remove(top[v])
-                kids.insert(0, top[v])
+                kids.remove(tv)
+                kids.insert(0, tv)
 
 
 def _apply_hints(model: BondGraph, pos: dict[str, tuple[float, float]],

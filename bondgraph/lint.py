@@ -20,7 +20,6 @@ import dataclasses
 import re
 from collections.abc import Iterable, Sequence
 from typing import Any
-from pathlib import Path
 from urllib.parse import quote
 
 from .causality_result import Diagnostic
@@ -203,6 +202,7 @@ def to_sarif(diagnostics: Sequence[Diagnostic], version: str | None = None) -> d
     """
     if version is None:
         from . import __version__ as version
+    assert version is not None
     titles = _rule_titles()
     used = sorted({d.code for d in diagnostics})
     rules = []

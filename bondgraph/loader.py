@@ -201,7 +201,8 @@ class _Builder:
         outputs = [str(k) for k, v in (elements_doc or {}).items()
                    if isinstance(v, Mapping) and isinstance(v.get("type"), str)
                    and v["type"] in DETECTOR_TYPES]
-        elements = self.elements(elements_doc or {}, parameters, outputs, list(signals))
+        elements = self.elements(elements_doc if elements_doc is not None else _EMPTY,
+                                 parameters, outputs, list(signals))
         bonds = self.bonds(doc, elements)
         modes = self.modes(doc)
         automaton = self.automaton(doc, None if self.no_elements else outputs)
@@ -406,8 +407,8 @@ class _Builder:
                     continue
                 out[name] = Signal(name, location=iloc)
             return out
-        section = self.mapping(raw, loc, "signals")
-        for key, entry in (section or {}).items():
+        section = self.mapping(raw, loc, "signals") or _EMPTY
+        for key, entry in section.items():
             kloc = section.key_location(key)
             name = self.name_key(key, kloc, "signal")
             if name is None:
@@ -610,9 +611,9 @@ class _Builder:
 
     # -- modes and automaton -------------------------------------------------------------
     def modes(self, doc: YamlMap) -> dict[str, Mode]:
-        section = self.mapping(doc.get("modes"), doc.value_location("modes"), "modes")
+        section = self.mapping(doc.get("modes"), doc.value_location("modes"), "modes") or _EMPTY
         out: dict[str, Mode] = {}
-        for key, entry in (section or {}).items():
+        for key, entry in section.items():
             kloc = section.key_location(key)
             name = self.name_key(key, kloc, "mode")
             if name is None:
@@ -662,8 +663,9 @@ class _Builder:
                          section.value_location("transitions"), "M014",
                          "write '- {from: a, to: b, when: \"y >= 1\"}' items")
             raw = None
-        for i, item in enumerate(raw or []):
-            iloc = raw.item_location(i)
+        items: YamlSeq = raw if raw is not None else YamlSeq()
+        for i, item in enumerate(items):
+            iloc = items.item_location(i)
             t = self.transition(item, iloc, outputs)
             if t is not None:
                 transitions.append(t)
@@ -703,6 +705,10 @@ class _Builder:
         if skip:
             self.skip.add(id(t.guard))
         return t
+
+
+_EMPTY = YamlMap()
+_EMPTY.location, _EMPTY.key_locations, _EMPTY.value_locations = Location(), {}, {}
 
 
 def _kind(value: Any) -> str:

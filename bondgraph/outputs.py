@@ -177,13 +177,13 @@ def check_report_directory(path: str | os.PathLike,
     """The checks of :func:`atomic_directory`, for a command to run before its work."""
     inputs = list(inputs)
     out = check_output(path, inputs, directory=True)
-    inputs = [p for p in inputs if p is not None and os.fspath(p) not in ("-", "")]
+    given = [os.fspath(p) for p in inputs if p is not None and os.fspath(p) not in ("-", "")]
     if out.is_symlink():
         raise OutputError(f"refusing to write the report into {_show(out)}: it is a symbolic "
                           "link (hint: give the real directory)")
     if out.is_dir():
         real = os.path.realpath(out)
-        for p in inputs:
+        for p in given:
             if os.path.realpath(p).startswith(real + os.sep):
                 raise OutputError(f"refusing to replace the report directory {_show(out)}: it "
                                   f"holds the input {_show(p)} (hint: choose another directory)")

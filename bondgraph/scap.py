@@ -284,7 +284,8 @@ def _assign(model: BondGraph, name: str, off: frozenset[str]) -> CausalityResult
         if s.st[b] >= 0:
             strokes[bond.name] = names[s.st[b]]
     _detector_strokes(model, s, strokes)
-    states, derivative = [], []
+    states: list[int] = []
+    derivative: list[int] = []
     for n, kind in enumerate(s.types):
         if kind in ("C", "I") and len(s.inc[n]) == 1 and s.st[s.inc[n][0]] >= 0:
             integral = (s.st[s.inc[n][0]] == n) == (kind == "I")

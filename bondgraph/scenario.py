@@ -297,6 +297,8 @@ class _Reader:
             raise ScenarioError(sorted(self.problems, key=lambda p: (
                 p.location.file != self.file, p.location.line or 0, p.location.column or 0)))
         stem = Path(self.file).stem if self.file else "scenario"
+        # no problems: every required part was read
+        assert model is not None and model_path is not None and t_end is not None and dt is not None
         return Scenario(model=model, model_path=model_path, t_end=t_end, dt=dt,
                         name=name or stem, description=desc, mode0=mode0, x0=x0, states=states,
                         parameters=parameters, inputs=inputs, noise=noise, seed=seed,
@@ -407,7 +409,8 @@ class _Reader:
             self.problem(f"steps of input {name!r} must be a list of [time, value] pairs",
                          loc, "S012", hint)
             return None
-        times, values = [], []
+        times: list[float] = []
+        values: list[float] = []
         for i, item in enumerate(seq):
             iloc = seq.item_location(i)
             ok = (isinstance(item, list) and len(item) == 2 and all(
@@ -534,5 +537,7 @@ class _Reader:
             params["state"] = state
         if target is None or start is None:
             return None
-        cls = {"output": SENSOR_KINDS, "input": ACTUATOR_KINDS}.get(target_key, {"stuck": SwitchStuck})[kind]
+        kinds_of: dict[str, dict[str, Any]] = {"output": SENSOR_KINDS, "input": ACTUATOR_KINDS,
+                                               "switch": {"stuck": SwitchStuck}}
+        cls = kinds_of[target_key][kind]
         return cls(target, start=start, end=end, location=loc, **params)

@@ -229,6 +229,7 @@ def structural_model(model: BondGraph, mode: str | None = None,
         if t in ("Se", "Sf", "MSe", "MSf"):
             var = (e if t in ("Se", "MSe") else fl)(bonds[0].name)
             if model.is_modulated(el):
+                assert el.value is not None  # a modulated source has a value
                 names = {s.name for s in el.value.free_symbols}
                 reads = [_detector_variable(model, d, power) for d in sorted(names & outputs)]
                 sig = sorted(names & signals)
@@ -268,18 +269,18 @@ def structural_model(model: BondGraph, mode: str | None = None,
                 if ("switch", el.name) in by_target:
                     fs = [by_target[("switch", el.name)]]
                 bld.add(f"{el.name} switch state", [sg], (), fs)
-            names = [b.name for b in bonds]
+            bond_names = [b.name for b in bonds]
             if el.name in off:
                 # off 1-junction: zero flow on every bond; off 0-junction: zero effort
-                var = fl if el.type == "1" else e
-                for b in names:
-                    bld.add(f"{el.type}:{el.name} off ({b})", [var(b)] + extra)
+                zero = fl if el.type == "1" else e
+                for b in bond_names:
+                    bld.add(f"{el.type}:{el.name} off ({b})", [zero(b)] + extra)
             else:
                 common, summed = (e, fl) if el.type == "0" else (fl, e)
-                for b in names[1:]:
-                    bld.add(f"{el.type}:{el.name} equal ({names[0]}, {b})",
-                            [common(names[0]), common(b)] + extra)
-                bld.add(f"{el.type}:{el.name} balance", [summed(b) for b in names] + extra)
+                for b in bond_names[1:]:
+                    bld.add(f"{el.type}:{el.name} equal ({bond_names[0]}, {b})",
+                            [common(bond_names[0]), common(b)] + extra)
+                bld.add(f"{el.type}:{el.name} balance", [summed(b) for b in bond_names] + extra)
         elif el.is_detector:
             var = _detector_variable(model, el.name, power)
             fs = [by_target[("sensor", el.name)]] if ("sensor", el.name) in by_target else []
@@ -445,6 +446,7 @@ def _causal_digraph(model: BondGraph, c) -> nx.DiGraph:
         if t in ("Se", "Sf", "MSe", "MSf"):
             o = out(bonds[0], n)
             if model.is_modulated(el):
+                assert el.value is not None  # a modulated source has a value
                 names = {s.name for s in el.value.free_symbols}
                 for d in names & outputs:
                     g.add_edge(("true", d), o)
@@ -464,12 +466,12 @@ def _causal_digraph(model: BondGraph, c) -> nx.DiGraph:
                     if t in ("R", "C", "I") or i[1] != o[1]:
                         g.add_edge(i, o)
         elif el.is_junction:
-            src = ("fault", "switch", n) if el.switch else None
+            switch_src = ("fault", "switch", n) if el.switch else None
             if n in off:
                 var = "f" if t == "1" else "e"
                 for b in bonds:
-                    if src:
-                        g.add_edge(src, (var, b))
+                    if switch_src:
+                        g.add_edge(switch_src, (var, b))
                 continue
             strong = [b for b in bonds if (st.get(b) == n) == (t == "0")]
             if len(strong) != 1:
@@ -489,9 +491,9 @@ def _causal_digraph(model: BondGraph, c) -> nx.DiGraph:
                     g.add_edge(("f", s), ("f", b))
                     g.add_edge(("e", b), ("e", s))
                     outs_.append(("f", b))
-            if src:
+            if switch_src:
                 for o in outs_:
-                    g.add_edge(src, o)
+                    g.add_edge(switch_src, o)
         elif el.is_detector:
             v = _detector_variable(model, n, power)
             kind, b = v.split(":", 1)

@@ -160,11 +160,12 @@ class Simulator:
         self.model, self.dt, self.states = model, float(dt), states
         if derive is None:
             try:
-                from .derive import derive_state_space as derive
+                from .derive import derive_state_space
             except ImportError as exc:  # pragma: no cover - until the derivation lands
                 raise SimulationError("simulation needs bondgraph.derive_state_space "
                                       "(or pass derive=...)") from exc
-        self._derive = derive
+            derive = derive_state_space
+        self._derive: Callable[..., StateSpaceModel] = derive
         self.parameters = dict(parameters or {})
         self.faults = list(faults or [])
         self.zeno_count, self.max_events = int(zeno_count), int(max_events)
@@ -214,10 +215,10 @@ class Simulator:
                   if isinstance(f, SwitchStuck) and f.active(t)}
         if not forced:
             return mode
-        off = set(self.model.modes[mode].off)
+        turned_off = set(self.model.modes[mode].off)
         for j, state in forced.items():
-            (off.discard if state == "on" else off.add)(j)
-        off = frozenset(off)
+            (turned_off.discard if state == "on" else turned_off.add)(j)
+        off = frozenset(turned_off)
         if off == frozenset(self.model.modes[mode].off):
             return mode
         for m in self._flow_model.modes.values():
@@ -446,7 +447,7 @@ class Simulator:
                 else:
                     H = guards.values(sys_, X, U)
                 T = guards.truths(H)
-                hold = guards.holds(T).any(axis=1)
+                hold = np.asarray(guards.holds(T).any(axis=1))
                 hold[0] = False  # no guard held at the written sample
                 r = int(np.argmax(hold)) if hold.any() else mc + 1
                 if graze:
@@ -540,7 +541,7 @@ class Simulator:
             return float(guards.values(sys_, state(tau)[None, :], u)[0, j])
 
         roots = []
-        for j in np.flatnonzero(Ta != Tb):
+        for j in map(int, np.flatnonzero(Ta != Tb)):
             fa, fb = h_rel(0.0, j), h_rel(h, j)
             if fa == 0.0:
                 roots.append((0.0, j))
@@ -652,7 +653,7 @@ def _input_table(inputs: Mapping[str, InputSpec] | None, names: list[str], u0: n
             const = const and bool(np.all(U[:, j] == U[0, j]))
         elif np.ndim(spec) == 0:
             try:
-                U[:, j] = float(spec)
+                U[:, j] = float(spec)  # type: ignore[arg-type]  # a 0-d array or a number
             except (TypeError, ValueError):
                 raise SimulationError(f"input {name!r}: {spec!r} is not a number") from None
         else:

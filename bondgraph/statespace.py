@@ -110,7 +110,8 @@ class StateSpaceModel:
         subs = self.parameter_values(values)
         n = self.A.shape[0]
         E = _numeric(self.E, subs) if self.E is not None else np.eye(n)
-        return (E, *(_numeric(M, subs) for M in (self.A, self.B, self.C, self.D)))
+        A, B, C, D = (_numeric(M, subs) for M in (self.A, self.B, self.C, self.D))
+        return E, A, B, C, D
 
     def to_control(self, values: Mapping[str, float] | None = None):
         """A :class:`control.StateSpace` with named states, inputs and outputs."""

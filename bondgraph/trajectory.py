@@ -68,7 +68,8 @@ class Trajectory:
     input_names: list[str]
     output_names: list[str]
     faults: list = field(default_factory=list)
-    flow_mode: np.ndarray | None = None
+    # None at construction means 'same as mode' (set in __post_init__)
+    flow_mode: np.ndarray = None  # type: ignore[assignment]
     model_name: str = ""
     dt: float = 0.0
 
