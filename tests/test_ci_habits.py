@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from bondgraph.cli import main
-from bondgraph.lint import doc_path, to_sarif
+from bondgraph.lint import doc_path
 from bondgraph.scap import CODES
 from bondgraph.validation import CODES as MODEL_CODES
 

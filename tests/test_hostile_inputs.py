@@ -10,7 +10,6 @@ repository stays small. Each case must finish in well under 5 s of CPU time
 from __future__ import annotations
 
 import os
-import stat
 import subprocess
 import sys
 import time
