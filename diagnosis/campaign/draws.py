@@ -1,0 +1,200 @@
+"""What one run of a campaign is: the draws, from the run's own seed.
+
+Seeds are per run, never per worker: run ``k`` of a campaign with seed ``s``
+draws everything from ``numpy.random.SeedSequence(s, spawn_key=(0, k))``
+(what ``SeedSequence(s).spawn(k + 1)[k]`` gives, without spawning the
+others), so a run's draws and its noise are the same whichever worker runs
+it, in whatever order. Threshold learning uses ``spawn_key=(1, level,
+profile, r)``.
+
+Order of the draws (fixed, each from the run's generator): run length,
+input profile, noise level, mismatch level, one uniform in [-1, 1] per
+toleranced parameter (file order), faulty or not, then for a faulty run the
+class (by weight), the target, the magnitude, its sign, the onset, the
+duration, the stuck state; last the seed of the measurement noise.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bondgraph.faults import (ActuatorBias, ActuatorGain, Fault, SensorBias, SensorDrift,
+                              SensorDropout, SensorGain, SensorStuck, SwitchStuck)
+
+from .spec import Campaign, FaultClass, Window
+
+__all__ = ["RunDraw", "Nominal", "draw_run", "run_seed_sequence", "noise_std"]
+
+
+@dataclass
+class Nominal:
+    """Signal scales of the nominal plant, per input profile (noise-free, fault-free run).
+
+    Attributes
+    ----------
+    output_range : list of dict
+        Per profile, output name -> ``max - min`` over the run.
+    input_peak : list of dict
+        Per profile, input name -> ``max |u|``.
+    switches : list of list of float
+        Per profile, the times of the automaton's switches.
+    """
+
+    output_range: list
+    input_peak: list
+    switches: list
+
+
+@dataclass
+class RunDraw:
+    """Everything drawn for one run (the ``runs`` row of the store)."""
+
+    run: int
+    t_end: float
+    input: int
+    noise: int
+    noise_std: dict
+    mismatch: float
+    parameters: dict
+    noise_seed: int
+    fault_class: str = "none"
+    kind: str | None = None
+    target: str | None = None
+    label: str | None = None
+    magnitude: float | None = None
+    relative_to: str | None = None
+    value: float | None = None
+    onset: float | None = None
+    end: float | None = None
+    state: str | None = None
+    faults: list = field(default_factory=list)
+    component: tuple | None = None   # (parameter, plant value after the onset)
+
+    def row(self) -> dict:
+        """The draws as a flat, JSON-ready row."""
+        import json
+
+        return {"run": self.run, "t_end": self.t_end, "input": self.input, "noise": self.noise,
+                "noise_std": json.dumps(self.noise_std, sort_keys=True), "mismatch": self.mismatch,
+                "parameters": json.dumps(self.parameters, sort_keys=True),
+                "noise_seed": str(self.noise_seed), "fault_class": self.fault_class,
+                "kind": self.kind, "target": self.target, "label": self.label,
+                "magnitude": self.magnitude, "relative_to": self.relative_to, "value": self.value,
+                "onset": self.onset, "end": self.end, "state": self.state}
+
+
+def run_seed_sequence(seed: int, run: int) -> np.random.SeedSequence:
+    """The seed sequence of run ``run`` (child ``run`` of ``SeedSequence(seed)``)."""
+    return np.random.SeedSequence(seed, spawn_key=(0, int(run)))
+
+
+def noise_std(campaign: Campaign, level: int, profile: int, nominal: Nominal) -> dict:
+    """Output name -> standard deviation of noise level ``level`` (relative ones resolved)."""
+    lv = campaign.noise[level]
+    if "relative" in lv:
+        rng = nominal.output_range[profile]
+        return {o: float(lv["relative"]) * float(rng[o]) for o in campaign.model.outputs
+                if lv["relative"] * rng[o] > 0}
+    return {o: float(v) for o, v in lv.items() if v > 0}
+
+
+def _uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
+    return float(lo) if hi <= lo else float(rng.uniform(lo, hi))
+
+
+def _onset(rng, w: Window, t_end: float, dt: float, switches) -> float:
+    if w.near_switch is not None:
+        sw = [s for s in switches if s < t_end]
+        if sw:
+            s = sw[int(rng.integers(len(sw)))]
+            t = s + _uniform(rng, -w.near_switch, w.near_switch)
+        else:  # no nominal switch in this run: anywhere in the middle 80 %
+            t = _uniform(rng, 0.1 * t_end, 0.9 * t_end)
+    else:
+        t = _uniform(rng, w.lo(t_end, dt), w.hi(t_end, dt))
+    return float(min(max(t, dt), t_end - 2 * dt))
+
+
+def draw_run(campaign: Campaign, run: int, nominal: Nominal) -> RunDraw:
+    """The draws of run ``run`` (see the module docstring for the order)."""
+    c = campaign
+    rng = np.random.default_rng(run_seed_sequence(c.seed, run))
+    dt = c.dt
+    t_end = _uniform(rng, *c.t_end)
+    t_end = max(round(t_end / dt), 2) * dt
+    profile = int(rng.integers(len(c.inputs)))
+    level = int(rng.integers(len(c.noise)))
+    mismatch = float(c.mismatch_levels[int(rng.integers(len(c.mismatch_levels)))])
+    pvals = {name: float(p.value) for name, p in c.model.parameters.items()}
+    params = {}
+    for name, tol in c.tolerances.items():
+        u = float(rng.uniform(-1.0, 1.0))
+        if mismatch > 0 and tol > 0:
+            params[name] = pvals[name] * (1.0 + mismatch * tol * u)
+    std = noise_std(c, level, profile, nominal)
+    d = RunDraw(run=run, t_end=t_end, input=profile, noise=level, noise_std=std,
+                mismatch=mismatch, parameters=params, noise_seed=0)
+    faulty = c.classes and float(rng.random()) >= c.fault_free
+    if faulty:
+        w = np.array([fc.weight for fc in c.classes], dtype=float)
+        fc = c.classes[int(rng.choice(len(c.classes), p=w / w.sum()))]
+        _draw_fault(rng, d, fc, c, nominal, pvals)
+    d.noise_seed = int(rng.integers(0, 2**63 - 1))
+    return d
+
+
+def _draw_fault(rng, d: RunDraw, fc: FaultClass, c: Campaign, nominal: Nominal, pvals) -> None:
+    target = fc.names[int(rng.integers(len(fc.names)))]
+    m = None
+    if fc.magnitude is not None:
+        m = _uniform(rng, *fc.magnitude)
+    negative = {"both": bool(rng.random() < 0.5), "positive": False, "negative": True}[fc.sign]
+    window = fc.onset or c.onset
+    onset = _onset(rng, window, d.t_end, c.dt, nominal.switches[d.input])
+    dur = fc.duration or c.duration
+    end = None
+    if dur is not None:
+        length = _uniform(rng, dur.lo(d.t_end, c.dt), dur.hi(d.t_end, c.dt))
+        end = onset + length if onset + length < d.t_end - c.dt else None
+        if end is not None and end <= onset:
+            end = None
+    state = fc.states[int(rng.integers(len(fc.states)))] if fc.target == "switch" else None
+    d.fault_class, d.kind, d.target = fc.name, fc.kind, target
+    d.label = f"{fc.label_prefix}:{target}"
+    d.magnitude, d.relative_to, d.onset, d.end, d.state = m, (fc.relative_to if m is not None else None), \
+        onset, end, state
+    sgn = -1.0 if negative else 1.0
+    if fc.target == "output":
+        scale = {"absolute": 1.0, "signal": nominal.output_range[d.input].get(target, 1.0),
+                 "noise": d.noise_std.get(target, 0.0)}[fc.relative_to]
+        cls = {"bias": SensorBias, "drift": SensorDrift, "gain": SensorGain, "stuck": SensorStuck,
+               "dropout": SensorDropout}[fc.kind]
+        kw: dict = {}
+        if fc.kind in ("bias", "drift"):
+            d.value = sgn * m * scale
+            kw = {"offset": d.value} if fc.kind == "bias" else {"rate": d.value}
+        elif fc.kind == "gain":
+            d.value = 1.0 + sgn * m
+            kw = {"factor": d.value}
+        d.faults = [cls(target, start=onset, end=end, **kw)]
+    elif fc.target == "input":
+        if fc.kind == "bias":
+            scale = {"absolute": 1.0, "signal": nominal.input_peak[d.input].get(target, 1.0)}[fc.relative_to]
+            d.value = sgn * m * scale
+            d.faults = [ActuatorBias(target, start=onset, end=end, offset=d.value)]
+        else:
+            d.value = 1.0 + sgn * m
+            d.faults = [ActuatorGain(target, start=onset, end=end, factor=d.value)]
+    elif fc.target == "parameter":
+        base = d.parameters.get(target, pvals[target])
+        d.value = base * (1.0 + sgn * m) if fc.relative_to == "nominal" else base + sgn * m
+        d.component = (target, d.value)
+        d.end = None  # a component fault persists (a worn part does not heal)
+    else:
+        d.faults = [SwitchStuck(target, start=onset, end=end, state=state)]
+
+
+def faults_of(d: RunDraw) -> list[Fault]:
+    """The simulator's faults of a run (the component fault is not one: see execute)."""
+    return list(d.faults)

@@ -1,0 +1,286 @@
+"""One run of a campaign: simulate the drawn plant, diagnose it with every diagnoser, score.
+
+:func:`prepare` does the work shared by all runs once, in the process that
+starts the campaign: a nominal (noise-free, fault-free) run per input
+profile for the signal scales and the switching times, and the thresholds
+of every diagnoser that learns them. Its result, a :class:`Prepared`, is
+plain data and pickles; :func:`execute_run` turns it into observer banks
+once per process (cached) and runs one index.
+
+The plant of a run is the model with the drawn parameter perturbations (and
+the component fault); the observers keep the nominal model. A diagnoser sees
+the *commanded* input (``Trajectory.u_nominal``: an actuator fault changes
+what the plant receives, not what the controller sent) and the measured
+outputs ``faults(y + noise)``.
+
+A component fault (a parameter that changes at ``t_f``) is simulated in two
+pieces: the plant up to the sample of ``t_f`` and, from the state and mode
+reached there, the changed plant (its input profile shifted in time). The
+measurement noise of the whole run is drawn once afterwards, so it does not
+depend on where the run is cut.
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bondgraph.faults import SensorFault, add_noise, apply_sensor_faults
+
+from .draws import Nominal, RunDraw, draw_run, noise_std
+from .metrics import Truth, Verdict, first_indication, score_run
+from .spec import Campaign, Diagnoser, Shifted, Steps
+
+__all__ = ["Prepared", "prepare", "execute_run", "simulate_run", "diagnosed"]
+
+#: Samples after the start and after each switch left out when learning thresholds (s).
+LEARN_SETTLE = 0.1
+#: Threshold floor, fraction of each output's nominal range.
+LEARN_FLOOR = 0.002
+
+
+@dataclass
+class Prepared:
+    """What every run needs, computed once (picklable)."""
+
+    campaign: Campaign
+    nominal: Nominal
+    mode_names: list
+    output_names: list
+    thresholds: dict = field(default_factory=dict)   # diagnoser -> [per noise level (M, m)]
+    poles: dict = field(default_factory=dict)        # diagnoser -> list of complex
+
+    @property
+    def key(self) -> str:
+        return self.campaign.digest()
+
+
+def _models(c: Campaign):
+    import bondgraph
+
+    return {m: bondgraph.derive_state_space(c.model, m, states=c.states) for m in c.model.modes}
+
+
+def _bank(c: Campaign, d: Diagnoser, models, poles):
+    """The diagnoser's bank; ``poles=None``: the bank's default poles for the campaign's dt."""
+    from diagnosis.bank import ObserverBank
+
+    return ObserverBank(models, poles, c.model.automaton, dt=c.dt, **d.bank)
+
+
+def _simulator(c: Campaign, parameters, faults):
+    from bondgraph.simulation import Simulator
+
+    return Simulator(c.model, c.dt, states=c.states, parameters=parameters or None, faults=faults)
+
+
+def _nominal(c: Campaign) -> Nominal:
+    t_end = c.t_end[1]
+    rng, peak, sw = [], [], []
+    for prof in c.inputs:
+        tr = _simulator(c, None, None).run(t_end, x0=c.x0, mode0=c.mode0, inputs=prof or None)
+        rng.append({o: float(np.ptp(tr.y[:, j])) for j, o in enumerate(tr.output_names)})
+        peak.append({n: float(np.max(np.abs(tr.u_nominal[:, j]))) for j, n in enumerate(tr.input_names)})
+        sw.append([float(e[0]) for e in tr.events])
+    return Nominal(rng, peak, sw)
+
+
+def prepare(c: Campaign, progress=None) -> Prepared:
+    """The nominal runs and the learnt thresholds of campaign ``c`` (deterministic)."""
+    from diagnosis.thresholds import as_thresholds
+
+    nominal = _nominal(c)
+    models = _models(c)
+    mode_names = list(models)
+    first = next(iter(models.values()))
+    outputs = list(first.outputs)
+    p = Prepared(c, nominal, mode_names, outputs)
+    learnt: dict = {}
+    for d in c.diagnosers:
+        poles = list(d.poles) if d.poles is not None else None
+        p.poles[d.name] = poles
+        if d.thresholds is not None:
+            th = d.thresholds
+            if isinstance(th, dict) and "*" in th:
+                th = {m: th["*"] for m in mode_names} | {k: v for k, v in th.items() if k != "*"}
+            T = as_thresholds(th, mode_names, outputs)
+            p.thresholds[d.name] = [T for _ in c.noise]
+            continue
+        key = (None if poles is None else tuple(poles), json.dumps(d.bank, sort_keys=True), json.dumps(d.learn, sort_keys=True))
+        if key not in learnt:
+            bank = _bank(c, d, models, poles)
+            learnt[key] = [_learn(c, bank, nominal, lv, d.learn) for lv in range(len(c.noise))]
+            if progress:
+                progress(f"thresholds of {d.name} learnt")
+        p.thresholds[d.name] = learnt[key]
+    return p
+
+
+def _learn(c: Campaign, bank, nominal: Nominal, level: int, learn: dict) -> np.ndarray:
+    """Thresholds for noise level ``level``: the learn rule over fault-free nominal runs.
+
+    Per observer O_ij, ``thresholds_from_data`` over the samples where mode
+    ``i`` is the true mode, outside :data:`LEARN_SETTLE` after the start and
+    after each switch, pooled over every input profile and ``learn["runs"]``
+    noise draws (the largest statistic wins); floor :data:`LEARN_FLOOR` of
+    the output's nominal range.
+    """
+    from diagnosis.thresholds import thresholds_from_data
+
+    M, m = bank.n_modes, bank.n_outputs
+    T = np.zeros((M, m))
+    floor = np.zeros(m)
+    for prof in range(len(c.inputs)):
+        rng = nominal.output_range[prof]
+        floor = np.maximum(floor, [LEARN_FLOOR * (rng[o] if rng[o] > 0 else 1.0)
+                                   for o in bank.output_names])
+        std = noise_std(c, level, prof, nominal)
+        for r in range(int(learn.get("runs", 1))):
+            ss = np.random.SeedSequence(c.seed, spawn_key=(1, level, prof, r))
+            tr = _simulator(c, None, None).run(c.t_end[1], x0=c.x0, mode0=c.mode0,
+                                               inputs=c.inputs[prof] or None, noise=std or None,
+                                               seed=int(ss.generate_state(1, np.uint64)[0]))
+            R = bank.residuals(tr.t, tr.u_nominal, tr.y_measured)
+            quiet = tr.t >= tr.t[0] + LEARN_SETTLE
+            for ev in tr.events:
+                quiet &= ~((tr.t >= ev[0]) & (tr.t < ev[0] + LEARN_SETTLE))
+            modes = np.asarray(tr.mode)
+            for i, name in enumerate(bank.mode_names):
+                mask = quiet & (modes == name)
+                if mask.sum() < 10:
+                    continue  # mode i not visited: another run or the floor decides
+                Ti = thresholds_from_data(R[:, [i], :], mask=mask, factor=learn.get("factor", 1.5),
+                                          rule=learn.get("rule", "max"))[0]
+                T[i] = np.maximum(T[i], Ti)
+    return np.maximum(T, floor[None, :])
+
+
+# -- per process -------------------------------------------------------------
+_CACHE: dict = {}
+
+
+def _banks(p: Prepared) -> dict:
+    got = _CACHE.get(p.key)
+    if got is None:
+        _CACHE.clear()
+        models = _models(p.campaign)
+        got = {d.name: _bank(p.campaign, d, models, p.poles[d.name]) for d in p.campaign.diagnosers}
+        _CACHE[p.key] = got
+    return got
+
+
+def _physical_modes(c: Campaign, flow_mode) -> list:
+    """Flow-mode names mapped to the declared mode with the same off junctions."""
+    declared = {tuple(sorted(m.off)): name for name, m in c.model.modes.items()}
+    cache: dict = {}
+    out = []
+    for fm in flow_mode:
+        fm = str(fm)
+        if fm not in cache:
+            if fm in c.model.modes:
+                cache[fm] = fm
+            else:  # "<mode>[<junction>=on|off]" added by the simulator for a stuck switch
+                base, _, forced = fm.partition("[")
+                off = set(c.model.modes[base].off) if base in c.model.modes else set()
+                for item in forced.rstrip("]").split(","):
+                    j, _, st = item.partition("=")
+                    (off.add if st == "off" else off.discard)(j)
+                cache[fm] = declared.get(tuple(sorted(off)), fm)
+        out.append(cache[fm])
+    return out
+
+
+def simulate_run(c: Campaign, d: RunDraw):
+    """``(t, u_commanded, y_measured, physical_mode)`` of a drawn run."""
+    prof = c.inputs[d.input]
+    if d.component is None:
+        tr = _simulator(c, d.parameters, d.faults).run(d.t_end, x0=c.x0, mode0=c.mode0,
+                                                      inputs=prof or None)
+        t, u, y, fm = tr.t, tr.u_nominal, tr.y, list(tr.flow_mode)
+        names = tr.output_names
+    else:
+        name, value = d.component
+        k = max(1, int(np.ceil(d.onset / c.dt - 1e-9)))
+        t0 = k * c.dt
+        a = _simulator(c, d.parameters, None).run(t0, x0=c.x0, mode0=c.mode0, inputs=prof or None)
+        sim_b = _simulator(c, d.parameters | {name: value}, None)
+        mode_b = str(a.mode[-1])
+        states_b = sim_b.system(str(a.flow_mode[-1])).ss.states
+        x_b = {s: float(a.x[-1, a.state_names.index(s)]) for s in states_b if s in a.state_names}
+        shifted = {n: (v.shifted(t0) if isinstance(v, Steps) else Shifted(v, t0) if callable(v) else v)
+                   for n, v in prof.items()}
+        b = sim_b.run(d.t_end - t0, x0=x_b, mode0=mode_b, inputs=shifted or None)
+        t = np.arange(len(a.t) - 1 + len(b.t)) * c.dt  # the simulator's own grid, k dt
+        u = np.vstack([a.u_nominal[:-1], b.u_nominal])
+        y = np.vstack([a.y[:-1], b.y])
+        fm = list(a.flow_mode[:-1]) + list(b.flow_mode)
+        names = a.output_names
+    rng = np.random.default_rng(d.noise_seed)
+    ym = add_noise(y, names, d.noise_std, rng) if d.noise_std else y
+    ym = apply_sensor_faults(t, ym, names, [f for f in d.faults if isinstance(f, SensorFault)])
+    return t, u, ym, _physical_modes(c, fm)
+
+
+def diagnosed(result, switch_label: str) -> Verdict:
+    """A :class:`~diagnosis.campaign.metrics.Verdict` from a ``DiagnosisResult``.
+
+    Isolated outputs are the candidates ``sensor:<output>``; a discrete fault
+    (automaton/residual disagreement) is ``switch_label``.
+    """
+    named = [(float(t), f"sensor:{o}") for t, o in result.isolated]
+    named += [(float(df.time), switch_label) for df in result.discrete_faults]
+    return Verdict(np.asarray(result.alarms, dtype=bool), sorted(named, key=lambda p: p[0]),
+                   result.mode_estimate)
+
+
+def _options(d: Diagnoser):
+    if not d.options:
+        return None
+    from diagnosis.methods import get_method
+
+    return get_method(d.method).options(**d.options)
+
+
+def execute_run(p: Prepared, run: int) -> dict:
+    """Simulate, diagnose and score run ``run``; returns the rows for the store.
+
+    Returns
+    -------
+    dict
+        ``run`` (the draws, the simulation time), ``results`` (one dict per
+        diagnoser: the metrics of :func:`score_run`, lists as JSON),
+        ``indications`` (``(diagnoser, scale, first indication)`` per ROC
+        threshold scale).
+    """
+    c = p.campaign
+    banks = _banks(p)
+    t0 = time.perf_counter()
+    d = draw_run(c, run, p.nominal)
+    t, u, y, phys = simulate_run(c, d)
+    sim_s = time.perf_counter() - t0
+    truth = Truth(t, phys, d.label, d.onset)
+    sw = c.model.switches
+    switch_label = f"switch:{sw[0]}" if len(sw) == 1 else "switch"
+    results, indications = [], []
+    for dg in c.diagnosers:
+        bank, T = banks[dg.name], p.thresholds[dg.name][d.noise]
+        a = time.perf_counter()
+        res = bank.run(t, u, y, T, method=dg.method, mode0=c.mode0, options=_options(dg))
+        s = score_run(truth, diagnosed(res, switch_label))
+        s["seconds"] = time.perf_counter() - a
+        s["named"] = json.dumps(s["named"])
+        s["reid_times"] = json.dumps(s["reid_times"])
+        results.append({"diagnoser": dg.name} | s)
+        for scale in c.roc_scales:
+            if scale == 1.0:
+                ind = s["indication"]
+            else:
+                r2 = bank.run(t, u, y, T * scale, method=dg.method, mode0=c.mode0,
+                              options=_options(dg))
+                ind = first_indication(t, r2.alarms, diagnosed(r2, switch_label).named)
+            indications.append((dg.name, scale, np.nan if ind is None else float(ind)))
+    row = d.row() | {"samples": len(t), "true_switches": results[0]["true_switches"] if results else 0,
+                     "sim_seconds": sim_s}
+    return {"run": row, "results": results, "indications": indications}

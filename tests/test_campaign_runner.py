@@ -1,0 +1,191 @@
+"""Campaign runner: same figures run by run for 1 process, a pool and Dask; kill + resume; report."""
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from diagnosis.campaign import load_campaign, open_results, run_campaign
+from diagnosis.campaign.draws import draw_run
+from diagnosis.campaign.execute import prepare, simulate_run
+from diagnosis.campaign.store import StoreError
+
+ROOT = Path(__file__).resolve().parent.parent
+PAPER = ROOT / "models" / "dc_motor_pump_tank.yaml"
+RLC = ROOT / "models" / "series_rlc.yaml"
+
+
+def _write(tmp: Path, name: str, text: str) -> Path:
+    p = tmp / f"{name}.yaml"
+    p.write_text(text)
+    return p
+
+
+SMALL = f"""format: hybond-campaign/1
+name: small
+model: {PAPER}
+runs: 5
+seed: 11
+t_end: 1.2
+dt: 2.0e-3
+mode0: closed
+x0: {{e_tank: 1.45}}          # close to the opening level: switches within the run
+noise: [{{}}, {{i: 0.002, omega: 0.02, l: 0.0005}}]
+mismatch: {{tolerances: {{Ra: 0.01, J: 0.01}}, levels: [0, 1]}}
+faults:
+  fault_free: 0.2
+  onset: {{uniform: [0.3, "0.8*t_end"]}}
+  classes:
+    - {{kind: bias, output: "*", magnitude: {{range: [0.01, 0.1], relative_to: signal}}}}
+    - {{kind: component, parameter: R, magnitude: [0.2, 0.5]}}
+    - {{kind: stuck, switch: valve, onset: {{near_switch: 0.1}}}}
+diagnosers:
+  - {{name: paper, method: paper, poles: ["-70+1j", "-70-1j", -70], thresholds: {{i: 0.03, omega: 0.1, l: 0.03}}}}
+  - {{name: hybond, method: default}}
+metrics: {{roc_scales: [1, 2]}}
+"""
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("campaign")
+    path = _write(tmp, "small", SMALL)
+    res = run_campaign(load_campaign(path), tmp / "w1", workers=1, progress=False, report=True)
+    return path, tmp, res
+
+
+def _same(a, b):
+    ra, xa = a.comparable()
+    rb, xb = b.comparable()
+    pd.testing.assert_frame_equal(ra, rb, check_exact=True)
+    pd.testing.assert_frame_equal(xa, xb, check_exact=True)
+    pd.testing.assert_frame_equal(a.indications, b.indications, check_exact=True)
+
+
+def test_results_shape_and_report(small):
+    path, tmp, res = small
+    assert len(res.runs) == 5 and len(res.results) == 10
+    assert list(res.results["diagnoser"][:2]) == ["paper", "hybond"]
+    assert set(res.indications["scale"]) == {1.0, 2.0}
+    s = res.summary()
+    assert set(s.index) == {"paper", "hybond"}
+    md = (tmp / "w1" / "report.md").read_text()
+    assert "## Overall" in md and "| hybond |" in md and "confusion.png" in md
+    for png in ("confusion.png", "roc.png", "delays.png"):
+        assert (tmp / "w1" / png).stat().st_size > 5000
+
+
+def test_process_pool_gives_the_same_figures_run_by_run(small):
+    path, tmp, res1 = small
+    res2 = run_campaign(load_campaign(path), tmp / "w2", workers=2, progress=False, report=False)
+    _same(res1, res2)
+
+
+def test_dask_local_cluster_gives_the_same_figures_run_by_run(small):
+    pytest.importorskip("dask.distributed")
+    path, tmp, res1 = small
+    res3 = run_campaign(load_campaign(path), tmp / "dask", workers=2, dask="local", progress=False,
+                        report=False)
+    _same(res1, res3)
+
+
+def test_kill_midway_then_resume_gives_the_same_results(small):
+    path, tmp, res1 = small
+    out = tmp / "killed"
+    cmd = [sys.executable, "-m", "bondgraph", "campaign", str(path), "--out", str(out),
+           "--no-report", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    db = out / "results.sqlite"
+    deadline = time.monotonic() + 240
+    n = 0
+    while time.monotonic() < deadline and proc.poll() is None:
+        if db.exists():
+            try:
+                with sqlite3.connect(db) as con:
+                    n = con.execute("SELECT count(*) FROM runs").fetchone()[0]
+            except sqlite3.OperationalError:
+                n = 0
+            if n >= 2:
+                break
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.stderr.read().decode()
+    proc.send_signal(signal.SIGKILL)          # no clean-up: as a crash or a killed job
+    proc.wait()
+    with sqlite3.connect(db) as con:
+        stored = con.execute("SELECT count(*) FROM runs").fetchone()[0]
+    assert 2 <= stored < 5
+    with pytest.raises(StoreError, match="--resume"):
+        run_campaign(load_campaign(path), out, progress=False, report=False)
+    res = run_campaign(load_campaign(path), out, resume=True, progress=False, report=False)
+    _same(res1, res)
+
+
+def test_resume_refuses_another_campaign(small, tmp_path):
+    path, tmp, _ = small
+    other = _write(tmp_path, "other", SMALL.replace("seed: 11", "seed: 12"))
+    with pytest.raises(StoreError, match="another campaign"):
+        run_campaign(load_campaign(other), tmp / "w1", resume=True, progress=False, report=False)
+
+
+def test_draws_are_per_run_not_per_order(small):
+    path, _, _ = small
+    c = load_campaign(path)
+    p = prepare(c)
+    a = [draw_run(c, k, p.nominal).row() for k in range(5)]
+    b = [draw_run(c, k, p.nominal).row() for k in reversed(range(5))][::-1]
+    assert a == b
+    assert len({r["noise_seed"] for r in a}) == 5
+
+
+@pytest.mark.parametrize("model", [PAPER, RLC], ids=["paper", "rlc"])
+def test_component_fault_split_run_equals_one_run_when_nothing_changes(model, tmp_path):
+    """The two-piece simulation of a component fault is exact: with the parameter unchanged
+    it gives the one-piece run (same samples, modes and noise)."""
+    import bondgraph
+
+    m = bondgraph.load(model)
+    par = next(iter(m.parameters))
+    out = m.outputs[0]
+    text = f"""format: hybond-campaign/1
+model: {model}
+runs: 1
+t_end: 1.0
+dt: 1.0e-3
+noise: [{{{out}: 0.01}}]
+faults:
+  fault_free: 0
+  onset: {{uniform: [0.4, 0.6]}}
+  classes: [{{kind: component, parameter: {par}, magnitude: [0.1, 0.1]}}]
+diagnosers: [{{name: d, method: paper, thresholds: 1.0}}]
+"""
+    c = load_campaign(_write(tmp_path, "c", text))
+    p = prepare(c)
+    d = draw_run(c, 0, p.nominal)
+    assert d.component is not None and d.kind == "component"
+    pv = float(m.parameters[par].value)
+    d.component = (par, pv)                          # no change at the onset
+    t, u, y, modes = simulate_run(c, d)
+    d.component, d.label = None, None
+    t1, u1, y1, modes1 = simulate_run(c, d)
+    np.testing.assert_array_equal(t, t1)
+    np.testing.assert_allclose(y, y1, rtol=1e-9, atol=1e-9)
+    assert modes == modes1
+
+
+def test_cli_schema_and_bad_input(tmp_path, capsys):
+    from bondgraph.cli import main
+
+    assert main(["campaign", "--schema"]) == 0
+    schema = json.loads(capsys.readouterr().out)
+    assert schema["properties"]["format"]["const"] == "hybond-campaign/1"
+    bad = _write(tmp_path, "bad", SMALL.replace("runs: 5", "runs: five"))
+    assert main(["campaign", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert f"{bad}:4:7: C012 runs must be an integer, got text" in err
