@@ -256,24 +256,24 @@ def execute_run(p: Prepared, run: int) -> dict:
     """
     c = p.campaign
     banks = _banks(p)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     d = draw_run(c, run, p.nominal)
     t, u, y, phys = simulate_run(c, d)
-    sim_s = time.perf_counter() - t0
+    sim_s, sim_cpu = time.perf_counter() - t0, time.process_time() - c0
     truth = Truth(t, phys, d.label, d.onset)
     sw = c.model.switches
     switch_label = f"switch:{sw[0]}" if len(sw) == 1 else "switch"
     results, indications = [], []
     for dg in c.diagnosers:
         bank, T = banks[dg.name], p.thresholds[dg.name][d.noise]
-        a = time.perf_counter()
+        a, ac = time.perf_counter(), time.process_time()
         res = bank.run(t, u, y, T, method=dg.method, mode0=c.mode0, options=_options(dg))
         s = score_run(truth, diagnosed(res, switch_label))
-        s["seconds"] = time.perf_counter() - a
+        s["seconds"], s["cpu_seconds"] = time.perf_counter() - a, time.process_time() - ac
         s["named"] = json.dumps(s["named"])
         s["reid_times"] = json.dumps(s["reid_times"])
-        results.append({"diagnoser": dg.name} | s)
-        for scale in c.roc_scales:
+        roc = c.roc_scales if c.roc_runs is None or run < c.roc_runs else []
+        for scale in roc:
             if scale == 1.0:
                 ind = s["indication"]
             else:
@@ -281,6 +281,8 @@ def execute_run(p: Prepared, run: int) -> dict:
                               options=_options(dg))
                 ind = first_indication(t, r2.alarms, diagnosed(r2, switch_label).named)
             indications.append((dg.name, scale, np.nan if ind is None else float(ind)))
+        s["roc_cpu_seconds"] = time.process_time() - ac - s["cpu_seconds"]
+        results.append({"diagnoser": dg.name} | s)
     row = d.row() | {"samples": len(t), "true_switches": results[0]["true_switches"] if results else 0,
-                     "sim_seconds": sim_s}
+                     "sim_seconds": sim_s, "sim_cpu_seconds": sim_cpu}
     return {"run": row, "results": results, "indications": indications}

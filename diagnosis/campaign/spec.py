@@ -51,7 +51,7 @@ FAULT_KEYS = ("fault_free", "onset", "duration", "classes")
 CLASS_KEYS = ("name", "kind", "output", "input", "parameter", "switch", "magnitude", "sign",
               "onset", "duration", "state", "weight")
 DIAGNOSER_KEYS = ("name", "method", "poles", "thresholds", "learn", "options", "bank")
-METRIC_KEYS = ("roc_scales", "magnitude_bins", "pod_target")
+METRIC_KEYS = ("roc_scales", "roc_runs", "magnitude_bins", "pod_target")
 #: target key -> kind -> (magnitude required, allowed ``relative_to``)
 KINDS = {
     "output": {"bias": (True, ("absolute", "signal", "noise")),
@@ -203,6 +203,7 @@ class Campaign:
     duration: Window | None = None
     classes: list[FaultClass] = field(default_factory=list)
     roc_scales: list[float] = field(default_factory=list)
+    roc_runs: int | None = None
     magnitude_bins: int = 5
     pod_target: float = 0.9
     source: str | None = None
@@ -774,7 +775,7 @@ class _Reader(_ScenarioReader):
 
     def metrics(self, doc: YamlMap) -> dict:
         raw = doc.get("metrics")
-        out = {"roc_scales": [], "magnitude_bins": 5, "pod_target": 0.9}
+        out = {"roc_scales": [], "roc_runs": None, "magnitude_bins": 5, "pod_target": 0.9}
         if raw is None:
             return out
         if not isinstance(raw, YamlMap):
@@ -792,6 +793,8 @@ class _Reader(_ScenarioReader):
                 else:
                     scales.append(float(s))
             out["roc_scales"] = sorted(set(scales))
+        # the ROC reruns cost one decision pass per scale: a subsample of runs may do
+        out["roc_runs"] = self.count(raw, "roc_runs", raw.location)
         b = self.count(raw, "magnitude_bins", raw.location)
         if b is not None:
             out["magnitude_bins"] = b
@@ -907,6 +910,7 @@ def campaign_schema() -> dict:
             "diagnosers": {"type": "array", "items": diag, "minItems": 1},
             "metrics": {"type": "object", "properties": {
                 "roc_scales": {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}},
+                "roc_runs": {"type": "integer", "minimum": 1},
                 "magnitude_bins": {"type": "integer", "minimum": 1},
                 "pod_target": {"type": "number", "exclusiveMinimum": 0, "maximum": 1}},
                 "additionalProperties": False},

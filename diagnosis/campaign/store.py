@@ -40,7 +40,7 @@ __all__ = ["Store", "StoreError", "open_results", "CampaignResults", "STORE_NAME
 STORE_NAME = "results.sqlite"
 STORE_FORMAT = "hybond-campaign-store/1"
 #: Columns that hold wall-clock times (differ between runs of the same campaign).
-TIMING_COLUMNS = ("sim_seconds", "seconds")
+TIMING_COLUMNS = ("sim_seconds", "sim_cpu_seconds", "seconds", "cpu_seconds", "roc_cpu_seconds")
 
 from bondgraph.errors import HybondError  # noqa: E402
 
@@ -180,8 +180,8 @@ class CampaignResults:
                     res[c] = res[c].astype(bool)
             res["reid_times"] = res["reid_times"].map(json.loads)
             res["named"] = res["named"].map(json.loads)
-            draws = self.runs.drop(columns=[c for c in ("sim_seconds", "true_switches")
-                                            if c in self.runs])
+            draws = self.runs.drop(columns=[c for c in ("sim_seconds", "sim_cpu_seconds",
+                                                        "true_switches") if c in self.runs])
             res = res.merge(draws, on="run", how="left", suffixes=("", "_run"))
             if order:
                 res["_o"] = res["diagnoser"].map({d: k for k, d in enumerate(order)})
@@ -193,13 +193,17 @@ class CampaignResults:
     @property
     def diagnosers(self) -> list[str]:
         order = json.loads(self.meta.get("diagnosers", "[]"))
-        return order or sorted(self.results["diagnoser"].unique()) if len(self.results) else order
+        if order or not len(self.results):
+            return order
+        return sorted(self.results["diagnoser"].unique())
 
     def summary(self, by=None):
         """:func:`~diagnosis.campaign.metrics.summarize` of the results."""
         from .metrics import summarize
 
-        return summarize(self.results, by)
+        s = summarize(self.results, by)
+        order = [d for d in self.diagnosers if d in s.index.get_level_values(0)]
+        return s.reindex(order, level=0) if by is not None else s.reindex(order)
 
     def comparable(self):
         """``(runs, results)`` without the wall-clock columns: equal between runs of a campaign."""
