@@ -35,8 +35,9 @@ from .spec import Campaign, Diagnoser, Shifted, Steps
 
 __all__ = ["Prepared", "prepare", "execute_run", "simulate_run", "diagnosed"]
 
-#: Samples after the start and after each switch left out when learning thresholds (s).
-LEARN_SETTLE = 0.1
+#: Observer time constants after the start and after each switch left out when learning
+#: thresholds (the transients of the free-running observers), at most a tenth of the run.
+LEARN_SETTLE = 5.0
 #: Threshold floor, fraction of each output's nominal range.
 LEARN_FLOOR = 0.002
 
@@ -122,8 +123,9 @@ def _learn(c: Campaign, bank, nominal: Nominal, level: int, learn: dict) -> np.n
     """Thresholds for noise level ``level``: the learn rule over fault-free nominal runs.
 
     Per observer O_ij, ``thresholds_from_data`` over the samples where mode
-    ``i`` is the true mode, outside :data:`LEARN_SETTLE` after the start and
-    after each switch, pooled over every input profile and ``learn["runs"]``
+    ``i`` is the true mode, outside :data:`LEARN_SETTLE` slowest observer
+    time constants (``bank.time_constant``; at most a tenth of the run) after
+    the start and after each switch, pooled over every input profile and ``learn["runs"]``
     noise draws (the largest statistic wins); floor :data:`LEARN_FLOOR` of
     the output's nominal range.
     """
@@ -142,19 +144,36 @@ def _learn(c: Campaign, bank, nominal: Nominal, level: int, learn: dict) -> np.n
             tr = _simulator(c, None, None).run(c.t_end[1], x0=c.x0, mode0=c.mode0,
                                                inputs=c.inputs[prof] or None, noise=std or None,
                                                seed=int(ss.generate_state(1, np.uint64)[0]))
-            R = bank.residuals(tr.t, tr.u_nominal, tr.y_measured)
-            quiet = tr.t >= tr.t[0] + LEARN_SETTLE
+            R = bank.residuals(tr.t, tr.u_nominal, tr.y_measured, x0=observer_x0(c, bank))
+            settle = min(LEARN_SETTLE * bank.time_constant, 0.1 * c.t_end[1])
+            start = tr.t >= tr.t[0] + settle
+            quiet = start.copy()
             for ev in tr.events:
-                quiet &= ~((tr.t >= ev[0]) & (tr.t < ev[0] + LEARN_SETTLE))
+                quiet &= ~((tr.t >= ev[0]) & (tr.t < ev[0] + settle))
+            if quiet.sum() < 10:  # switches faster than the observers settle (a converter)
+                quiet = start if start.sum() >= 10 else np.ones_like(start)
             modes = np.asarray(tr.mode)
             for i, name in enumerate(bank.mode_names):
                 mask = quiet & (modes == name)
                 if mask.sum() < 10:
-                    continue  # mode i not visited: another run or the floor decides
+                    # mode i (nearly) not visited: all quiet samples, as hybond diagnose does
+                    # (the wrong-mode residual is larger: a safe side for the threshold)
+                    mask = quiet
                 Ti = thresholds_from_data(R[:, [i], :], mask=mask, factor=learn.get("factor", 1.5),
                                           rule=learn.get("rule", "max"))[0]
                 T[i] = np.maximum(T[i], Ti)
     return np.maximum(T, floor[None, :])
+
+
+def observer_x0(c: Campaign, bank):
+    """The campaign's known initial state on the bank's state vector (None: rest).
+
+    The observers start where the plant is said to start (``x0`` of the
+    campaign): a diagnoser is told the initial condition, not the faults.
+    """
+    if not c.x0:
+        return None
+    return np.array([float(c.x0.get(s, 0.0)) for s in bank.state_names])
 
 
 # -- per process -------------------------------------------------------------
@@ -267,7 +286,8 @@ def execute_run(p: Prepared, run: int) -> dict:
     for dg in c.diagnosers:
         bank, T = banks[dg.name], p.thresholds[dg.name][d.noise]
         a, ac = time.perf_counter(), time.process_time()
-        res = bank.run(t, u, y, T, method=dg.method, mode0=c.mode0, options=_options(dg))
+        x0 = observer_x0(c, bank)
+        res = bank.run(t, u, y, T, method=dg.method, mode0=c.mode0, x0=x0, options=_options(dg))
         s = score_run(truth, diagnosed(res, switch_label))
         s["seconds"], s["cpu_seconds"] = time.perf_counter() - a, time.process_time() - ac
         s["named"] = json.dumps(s["named"])
@@ -277,7 +297,7 @@ def execute_run(p: Prepared, run: int) -> dict:
             if scale == 1.0:
                 ind = s["indication"]
             else:
-                r2 = bank.run(t, u, y, T * scale, method=dg.method, mode0=c.mode0,
+                r2 = bank.run(t, u, y, T * scale, method=dg.method, mode0=c.mode0, x0=x0,
                               options=_options(dg))
                 ind = first_indication(t, r2.alarms, diagnosed(r2, switch_label).named)
             indications.append((dg.name, scale, np.nan if ind is None else float(ind)))
