@@ -189,3 +189,22 @@ def test_cli_schema_and_bad_input(tmp_path, capsys):
     assert main(["campaign", str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert f"{bad}:4:7: C012 runs must be an integer, got text" in err
+
+
+def test_a_run_that_cannot_be_simulated_is_recorded_not_fatal(small, monkeypatch, tmp_path):
+    from bondgraph.errors import SimulationError
+    from diagnosis.campaign import execute
+
+    path, _, _ = small
+    real = execute.simulate_run
+
+    def flaky(c, d):
+        if d.run == 1:
+            raise SimulationError("Zeno behaviour: 50 switches (test)")
+        return real(c, d)
+
+    monkeypatch.setattr(execute, "simulate_run", flaky)
+    res = run_campaign(load_campaign(path), tmp_path / "o", runs=2, progress=False, report=True)
+    assert res.runs["error"].isna().tolist() == [True, False] and "Zeno" in res.runs["error"][1]
+    assert sorted(set(res.results["run"])) == [0]
+    assert "1 run(s) failed" in (tmp_path / "o" / "report.md").read_text()

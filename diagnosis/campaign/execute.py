@@ -275,9 +275,19 @@ def execute_run(p: Prepared, run: int) -> dict:
     """
     c = p.campaign
     banks = _banks(p)
+    from bondgraph.errors import HybondError
+
     t0, c0 = time.perf_counter(), time.process_time()
     d = draw_run(c, run, p.nominal)
-    t, u, y, phys = simulate_run(c, d)
+    try:
+        t, u, y, phys = simulate_run(c, d)
+    except HybondError as exc:
+        # a drawn plant that cannot be simulated (Zeno chattering after a component
+        # fault...) is recorded, not fatal to the campaign
+        return {"run": d.row() | {"samples": 0, "true_switches": 0, "error": f"simulation: {exc}",
+                                  "sim_seconds": time.perf_counter() - t0,
+                                  "sim_cpu_seconds": time.process_time() - c0},
+                "results": [], "indications": []}
     sim_s, sim_cpu = time.perf_counter() - t0, time.process_time() - c0
     truth = Truth(t, phys, d.label, d.onset)
     sw = c.model.switches
@@ -304,5 +314,5 @@ def execute_run(p: Prepared, run: int) -> dict:
         s["roc_cpu_seconds"] = time.process_time() - ac - s["cpu_seconds"]
         results.append({"diagnoser": dg.name} | s)
     row = d.row() | {"samples": len(t), "true_switches": results[0]["true_switches"] if results else 0,
-                     "sim_seconds": sim_s, "sim_cpu_seconds": sim_cpu}
+                     "error": None, "sim_seconds": sim_s, "sim_cpu_seconds": sim_cpu}
     return {"run": row, "results": results, "indications": indications}

@@ -200,15 +200,8 @@ def write_report(results, out) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     meta = results.meta
     df = results.results
-    bins = 5
-    try:
-        from .spec import loads_campaign  # noqa: F401  (bins from the campaign text, if readable)
-        import yaml
-
-        bins = int((yaml.safe_load(meta.get("campaign", "")) or {}).get("metrics", {})
-                   .get("magnitude_bins", 5))
-    except Exception:
-        pass
+    bins = int(meta.get("magnitude_bins", 5))
+    target = float(meta.get("pod_target", 0.9))
     _confusion_png(results, out / "confusion.png")
     has_det = _detection_png(results, out / "detection_vs_magnitude.png", bins)
     has_roc = _roc_png(results, out / "roc.png")
@@ -221,7 +214,12 @@ def write_report(results, out) -> Path:
              f"diagnosers: {', '.join(results.diagnosers)}. Wall time "
              f"{float(meta.get('wall_seconds', 'nan')):.1f} s (last session; workers "
              f"{meta.get('workers')}, dask {meta.get('dask')}).", "",
-             "Metric definitions: docs/evaluation.md (DXC'09, Kurtoglu et al. 2009).", "",
+             "Metric definitions: docs/evaluation.md (DXC'09, Kurtoglu et al. 2009).", ""]
+    failed = results.runs[results.runs["error"].notna()] if "error" in results.runs else []
+    if len(failed):
+        lines += [f"**{len(failed)} run(s) failed** and are left out of every table "
+                  f"(first: run {int(failed['run'].iloc[0])}: {failed['error'].iloc[0]}).", ""]
+    lines += [
              "## Overall", "", tabs["overall"], ""]
     titles = {"fault_class": "Per fault class", "noise": "Per noise level (index in the campaign's list)",
               "mismatch": "Per mismatch level (fraction of the tolerances)"}
@@ -229,8 +227,9 @@ def write_report(results, out) -> Path:
         if key in tabs:
             lines += [f"## {title}", "", tabs[key], ""]
     if has_det:
-        small = smallest_detectable(detection_curve(df, bins=bins))
-        lines += ["## Smallest detectable fault (detection probability >= 90 % from this magnitude up)",
+        small = smallest_detectable(detection_curve(df, bins=bins), target)
+        lines += [f"## Smallest detectable fault (detection probability >= {100 * target:g} % "
+                  "from this magnitude up)",
                   "", "| diagnoser | fault class | from |", "|---|---|---:|"]
         for _, r in small.iterrows():
             lines.append(f"| {r['diagnoser']} | {r['fault_class']} | "

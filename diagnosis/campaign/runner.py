@@ -219,6 +219,8 @@ def run_campaign(campaign: Campaign, out: str | os.PathLike, *, workers: int = 1
         store.set_meta(format=STORE_FORMAT, digest=digest, campaign=campaign.text,
                        source=str(campaign.source), runs=str(campaign.runs), name=campaign.name,
                        diagnosers=[d.name for d in campaign.diagnosers],
+                       magnitude_bins=str(campaign.magnitude_bins),
+                       pod_target=str(campaign.pod_target),
                        prepared=_prepared_json(prepared))
 
         def sink(result: dict) -> None:
