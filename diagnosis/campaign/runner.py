@@ -127,8 +127,14 @@ def _pool(prepared, todo, sink, workers: int) -> None:
                 nxt = next(it, None)
                 if nxt is not None:
                     pending.add(ex.submit(_pool_task, nxt))
-    finally:
-        ex.shutdown(wait=True, cancel_futures=True)
+    except BaseException:
+        # interrupted (Ctrl-C, SIGTERM): stop the workers now, not after their current run;
+        # the runs already stored are complete (one transaction each)
+        ex.shutdown(wait=False, cancel_futures=True)
+        for proc in list(getattr(ex, "_processes", {}).values()):
+            proc.terminate()
+        raise
+    ex.shutdown(wait=True)
 
 
 def _dask(prepared, todo, sink, address: str, workers: int) -> None:
