@@ -177,7 +177,8 @@ def _delays_png(results, path: Path) -> None:
             vals[d] = np.asarray([x for x in v if np.isfinite(x)], dtype=float)
         allv = np.concatenate([v for v in vals.values()]) if vals else np.array([])
         if allv.size:
-            hi = max(float(np.percentile(allv, 99)), 1e-3)
+            # the axis follows the data (micro-seconds on a converter, seconds on tanks)
+            hi = float(np.percentile(allv, 99)) or float(allv.max()) or 1.0
             edges = np.linspace(0, hi, 31)
             for d, v in vals.items():
                 ax.hist(np.clip(v, 0, hi), bins=edges, histtype="step", lw=1.5,
