@@ -33,7 +33,7 @@ from __future__ import annotations
 import ast
 import difflib
 import math
-from collections.abc import Callable, Collection, Mapping
+from collections.abc import Callable, Collection, Mapping, Sequence
 from typing import Any
 
 import sympy
@@ -43,7 +43,7 @@ from .limits import closest
 from .model import symbol
 
 __all__ = ["FUNCTIONS", "CONSTANTS", "RESERVED_NAMES", "MAX_LENGTH", "MAX_DEPTH",
-           "parse_expression", "parse_guard", "evaluate_float"]
+           "parse_expression", "parse_guard", "evaluate_float", "lambdify_numpy"]
 
 #: Whitelisted functions, name -> sympy function.
 FUNCTIONS = {"sqrt": sympy.sqrt, "exp": sympy.exp, "log": sympy.log,
@@ -403,3 +403,16 @@ def evaluate_float(expr: sympy.Basic, values: Mapping[str, float]) -> float:
     if fn is not None and len(args) == 1:
         return fn(evaluate_float(args[0], values))
     raise ValueError(f"cannot evaluate {type(expr).__name__} numerically")
+
+
+def lambdify_numpy(symbols: Sequence[sympy.Symbol], expr: sympy.Basic) -> Callable:
+    """``f(vector) -> value`` of ``expr`` over ``symbols`` (numpy), safe for any names.
+
+    ``sympy.lambdify`` binds each symbol's *name* in the generated function, so
+    an output named ``greater_equal`` or ``abs`` hid the numpy function of that
+    name (``'numpy.float64' object is not callable``); the symbols are replaced
+    by dummies first.
+    """
+    dummies = [sympy.Dummy(f"x{k}") for k in range(len(symbols))]
+    body = expr.xreplace(dict(zip(symbols, dummies)))
+    return sympy.lambdify([dummies], body, modules="numpy")

@@ -16,6 +16,7 @@ import numpy as np
 import sympy
 
 from .errors import SimulationError
+from .expressions import lambdify_numpy
 from .flow import LinearFlow
 from .model import symbol
 
@@ -187,5 +188,5 @@ def _relation_fn(h: sympy.Expr, ysyms: list[sympy.Symbol]) -> Callable[[np.ndarr
     if not h.free_symbols:
         c = float(h)
         return lambda Y: np.full(Y.shape[0], c)
-    fn = sympy.lambdify([ysyms], h, modules="numpy")
+    fn = lambdify_numpy(ysyms, h)
     return lambda Y: np.broadcast_to(np.asarray(fn(Y.T), dtype=float), (Y.shape[0],))

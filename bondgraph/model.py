@@ -221,7 +221,9 @@ class Guard:
     def compile(self, output_names: Sequence[str]) -> Callable[..., bool]:
         """A fast ``f(y) -> bool`` where ``y`` is a vector in ``output_names`` order."""
         syms = [symbol(n) for n in output_names]
-        fn = sympy.lambdify([syms], self.expr, modules="numpy")
+        from .expressions import lambdify_numpy
+
+        fn = lambdify_numpy(syms, self.expr)
         return lambda y: bool(fn(y))
 
     def evaluate(self, values: Mapping[str, float]) -> bool:

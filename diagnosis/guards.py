@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy
 
+from bondgraph.expressions import lambdify_numpy
 from bondgraph.model import Automaton, symbol
 
 __all__ = ["GuardSet", "relax"]
@@ -79,7 +80,7 @@ class GuardSet:
         gs = cls(edges, texts, near, clear, exact)
         # clear + near + exact of one sample in one call (streaming)
         exprs = [f.expr for f in clear + near + exact]
-        gs.row = sympy.lambdify([syms], sympy.Tuple(*exprs), modules="numpy") if exprs else None
+        gs.row = lambdify_numpy(syms, sympy.Tuple(*exprs)) if exprs else None
         return gs
 
     def allowed(self, a: int, b: int) -> list[int]:
@@ -91,7 +92,7 @@ class GuardSet:
 
 
 def _vectorise(expr: sympy.Basic, syms: list[sympy.Symbol]):
-    fn = sympy.lambdify([syms], expr, modules="numpy")
+    fn = lambdify_numpy(syms, expr)
 
     def f(Y: np.ndarray) -> np.ndarray:
         Y = np.atleast_2d(Y)

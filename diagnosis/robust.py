@@ -73,6 +73,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from bondgraph.errors import HybondError
+from bondgraph.expressions import lambdify_numpy
 
 from .discretize import discretize
 from .lti import BlockBank
@@ -571,7 +572,7 @@ class RobustDiagnoser:
         for src, lst in guards.items():
             yh = ys.T
             for tgt, gd in lst:
-                fn = sympy.lambdify([syms], gd.expr, modules="numpy")
+                fn = lambdify_numpy(syms, gd.expr)
                 gtrue[(src, tgt)] = np.broadcast_to(np.asarray(fn(yh), dtype=bool), (N,))
         guards = {src: [(tgt, gtrue[(src, tgt)]) for tgt, _ in lst] for src, lst in guards.items()}
         best = np.argmin(cost, axis=1)

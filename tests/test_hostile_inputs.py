@@ -258,3 +258,22 @@ def test_keyboard_interrupt_exits_130(monkeypatch, capsys):
     monkeypatch.setattr(check, "run", interrupted)
     assert main(["check", str(MODELS / "series_rlc.yaml")]) == 130
     assert "Traceback" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["greater_equal", "abs", "less_equal", "select"])
+def test_outputs_named_like_numpy_functions(name):
+    import re
+
+    import numpy as np
+
+    import bondgraph
+    from diagnosis.guards import GuardSet
+
+    text = re.sub(r"\bl\b", name, (MODELS / "dc_motor_pump_tank.yaml").read_text())
+    model = loads(text, file="numpy_names.yaml")
+    guard = model.automaton.transitions[0].guard
+    assert guard.compile(model.outputs)(np.array([0.0, 0.0, 2.0])) is True
+    tr = bondgraph.simulate(model, 4.0, 1e-3, mode0="closed")
+    assert len(tr.events) >= 1
+    gs = GuardSet.from_automaton(model.automaton, list(model.modes), model.outputs)
+    assert gs.row(np.array([0.0, 0.0, 2.0])) is not None  # the bank's guard rows
