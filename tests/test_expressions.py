@@ -149,8 +149,11 @@ def _extend(children):
         if op == "/" and abs(vb) < 1e-6:
             op = "*"
         if op == "**":
-            tb, vb = ("2", 2.0) if abs(vb) > 3 or va <= 0 else (tb, vb)
-            if va <= 0:
+            # sin(pi) is 1.2e-16 in floats but exactly 0 to sympy: a base that
+            # small is treated as zero, or the float oracle divides by it.
+            tiny = va <= 1e-9
+            tb, vb = ("2", 2.0) if abs(vb) > 3 or tiny else (tb, vb)
+            if tiny:
                 return f"({ta})*({tb})", va * vb
         val = {"+": va + vb, "-": va - vb, "*": va * vb,
                "/": va / vb if op == "/" else 0, "**": va ** vb if op == "**" else 0}[op]
