@@ -25,6 +25,7 @@ __all__ = [
     "observer_gain", "is_observable", "thresholds_from_data", "as_thresholds",
     "observer_bond_graph", "observer_model_text", "BankError", "UnobservableError", "PolePlacementError",
     "ThresholdError", "fault_signatures", "FaultSignatures", "SignatureError",
+    "ThresholdError", "diagnose_scenario", "method_names",
 ]
 
 _WHERE = {
@@ -38,6 +39,7 @@ _WHERE = {
     "thresholds_from_data": "thresholds",
     "fault_signatures": "signatures", "FaultSignatures": "signatures",
     "SignatureError": "signatures",
+    "diagnose_scenario": "pipeline", "method_names": "methods",
 }
 
 

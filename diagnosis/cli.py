@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
+import time
 
 import numpy as np
 
@@ -22,28 +24,51 @@ __all__ = ["register_diagnose", "register_observer_bg", "run_diagnose", "run_obs
            "default_poles", "learn_thresholds"]
 
 
+#: ``--poles -70,-71``: argparse takes a value starting with "-" for an
+#: option unless it looks like a negative number; pole lists do.
+_NUMBERS = re.compile(r"^-\.?\d[0-9.eE+\-ijJ,; ]*$")
+
+
+def _accept_negative_lists(p: argparse.ArgumentParser) -> None:
+    p._negative_number_matcher = _NUMBERS
+
+
 def register_diagnose(subparsers: argparse._SubParsersAction) -> None:
+    from .methods import default_method_name, method_choices
+    from .settings import SCHEMES
+
     p = subparsers.add_parser(
         "diagnose", help="simulate a scenario and diagnose it with the observer bank",
         description="Simulate a scenario, run the bank of Luenberger observers (one per mode "
-                    "and output) on its measured outputs, and report faulty outputs and "
-                    "the estimated modes.")
+                    "and output) on its measured outputs with the commanded inputs, and "
+                    "report faulty outputs and the estimated modes. Every setting defaults "
+                    "to the scenario's diagnosis: section, else to values derived from the "
+                    "system (docs/diagnosis.md).")
+    _accept_negative_lists(p)
     p.add_argument("scenario", metavar="SCENARIO", help="scenario file (YAML)")
     p.add_argument("--report", metavar="DIR", help="write Figures 14-17 (PNG) and summary.json")
-    from .methods import default_method_name, method_choices
-
     p.add_argument("--method", choices=method_choices(),
                    help=f"decision method (default: the scenario's, else 'default' = "
                         f"{default_method_name()!r})")
     p.add_argument("--poles", metavar="P1,P2,...",
-                   help="observer poles for every observer, e.g. --poles=-70+1j,-70-1j,-70 (with =: the "
-                        "values start with -); default: distinct real poles just faster "
-                        "than the fastest mode")
+                   help="observer poles for every observer, e.g. --poles -70+1j,-70-1j,-70; "
+                        "default: derived from the modes' eigenvalues and the sample period")
     p.add_argument("--thresholds", metavar="T",
                    help="thresholds: 0.03,0.1,0.03 (per output) or i=0.03,... or closed/i=0.03,...; "
                         "default: learnt from a fault-free run of the scenario")
+    p.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
+                   help="a tuning option of the method (repeatable), e.g. --option lookback=2e-6; "
+                        "default: derived from the observers' time constant (docs/diagnosis.md)")
+    p.add_argument("--scheme", choices=SCHEMES, help="observer scheme (default: the scenario's, "
+                                                     "else dos)")
+    p.add_argument("--unobservable", choices=("error", "drop"),
+                   help="an output no observer can be built for: stop, or drop it")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--check", action="store_true", help="exit 1 when a fault is found")
+    bar = p.add_mutually_exclusive_group()
+    bar.add_argument("--progress", action="store_true",
+                     help="show progress on stderr (default: only when stderr is a terminal)")
+    bar.add_argument("-q", "--quiet", action="store_true", help="no progress")
     p.set_defaults(func=run_diagnose)
 
 
@@ -56,9 +81,9 @@ def register_observer_bg(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("model", metavar="MODEL", help="model file (YAML)")
     p.add_argument("--mode", help="mode of the observer (default: the initial mode)")
     p.add_argument("--output", required=True, help="output: 0-based index or detector name")
+    _accept_negative_lists(p)
     p.add_argument("--poles", required=True, metavar="P1,P2,...",
-                   help="observer poles, e.g. --poles=-70+1j,-70-1j,-70 (with =: the values "
-                        "start with -)")
+                   help="observer poles, e.g. --poles -70+1j,-70-1j,-70")
     p.add_argument("-o", "--out", metavar="YAML", help="output file (default: stdout)")
     p.add_argument("--force", action="store_true",
                    help="replace OUT if it exists (never allowed for the input model)")
@@ -78,90 +103,80 @@ def default_poles(models) -> list[complex]:
 
 
 def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max") -> np.ndarray:
-    """Thresholds from a fault-free run of ``scenario`` (same noise, another seed).
+    """Thresholds from a fault-free run (:func:`diagnosis.pipeline.learn_thresholds`)."""
+    from .pipeline import learn_thresholds as learn
 
-    Rule: for observer O_ij, ``factor * max |r_ij|`` (or mean + 3 sigma) over
-    the samples where mode ``i`` is the true mode, outside 0.1 s after the
-    start and after each switch (the observer's transient), with a floor of
-    0.2 % of the output's range.
-    """
-    from bondgraph import simulate
+    return learn(bank, scenario, factor, rule)[0]
 
-    from .thresholds import thresholds_from_data
 
-    seed = None if scenario.seed is None else scenario.seed + 1
-    tr = simulate(scenario.model, scenario.t_end, scenario.dt, x0=scenario.x0,
-                  mode0=scenario.mode0, inputs=scenario.inputs or None, faults=None,
-                  noise=scenario.noise or None, seed=seed, states=scenario.states,
-                  parameters=scenario.parameters or None)
-    R = bank.residuals(tr.t, tr.u, tr.y_measured)
-    quiet = tr.t >= tr.t[0] + 0.1
-    for ev in tr.events:
-        quiet &= ~((tr.t >= ev[0]) & (tr.t < ev[0] + 0.1))
-    T = np.empty((bank.n_modes, bank.n_outputs))
-    rng = np.ptp(tr.y, axis=0)
-    for i, name in enumerate(bank.mode_names):
-        mask = quiet & (np.asarray(tr.mode) == name)
-        if mask.sum() < 10:
-            mask = quiet
-        T[i] = thresholds_from_data(R[:, [i], :], mask=mask, factor=factor, rule=rule)[0]
-    return np.maximum(T, 0.002 * np.where(rng > 0, rng, 1.0))
+class _Progress:
+    """One progress line per phase on stderr (simulate, learn, diagnose)."""
+
+    LABELS = {"simulate": "simulating ", "learn": "fault-free run for thresholds ",
+              "diagnose": "diagnosing "}
+
+    def __init__(self, name: str):
+        from bondgraph.cli.simulate import ProgressBar
+
+        self._bar_type, self.name = ProgressBar, name
+        self.phase, self.bar, self.t0 = None, None, 0.0
+
+    def __call__(self, phase: str, fraction: float) -> None:
+        if phase != self.phase:
+            self.phase = phase
+            self.t0 = time.perf_counter()
+            if phase == "diagnose":
+                sys.stderr.write(f"{self.name}: {self.LABELS[phase]}...")
+                sys.stderr.flush()
+                return
+            self.bar = self._bar_type(label=f"{self.name}: {self.LABELS[phase]}")
+        if phase == "diagnose":
+            if fraction >= 1.0:
+                sys.stderr.write(f" {time.perf_counter() - self.t0:.1f} s\n")
+            return
+        self.bar(fraction)
 
 
 def run_diagnose(args) -> int:
-    import bondgraph
     from bondgraph.scenario import load_scenario
 
-    from .bank import ObserverBank
+    from .options import OptionError, parse_option
+    from .pipeline import diagnose_scenario
+    from .report import write_report
+    from .settings import options_from_mapping, parse_poles, parse_thresholds_text
+
     from bondgraph.outputs import atomic_directory, check_report_directory
 
-    from .report import REPORT_FILES, summary_dict, write_report
-    from .settings import parse_poles, parse_thresholds_text, settings_from_mapping
-    from .thresholds import as_thresholds
+    from .report import REPORT_FILES
 
     sc = load_scenario(args.scenario)
     inputs = [args.scenario, sc.model_path]
     if args.report:  # refused before the work, not after it
         check_report_directory(args.report, inputs, REPORT_FILES)
-    st = settings_from_mapping(sc.diagnosis, sc.diagnosis_location)
     cli_loc = Location("<command line>")
-    if args.poles:
-        st.poles = parse_poles(args.poles, cli_loc)
-    if args.thresholds:
-        st.thresholds = parse_thresholds_text(args.thresholds, cli_loc)
-    if args.method:
-        st.method = args.method
-    model = sc.model
-    models = {m: bondgraph.derive_state_space(model, m, states=sc.states) for m in model.modes}
-    from .completion import state_completions, state_jumps
-
-    bank = ObserverBank(models, st.poles or None, model.automaton, dt=sc.dt,
-                        completions=state_completions(model, models),
-                        jumps=state_jumps(model, models))
-    poles = st.poles or [f"default: {bank.pole_speed:.6g} rad/s ({bank.pole_rule})"]
-    tr = sc.run()
-    if st.thresholds is None:
-        T = learn_thresholds(bank, sc, **st.learn)
-        source = "learnt from a fault-free run"
-    else:
-        th = st.thresholds
-        if isinstance(th, dict) and "*" in th:
-            th = {m: th["*"] for m in bank.mode_names} | {k: v for k, v in th.items() if k != "*"}
+    options = {}
+    for text in args.option:
         try:
-            T = as_thresholds(th, bank.mode_names, bank.output_names)
-        except Exception as exc:
-            raise ModelError(Problem(str(exc), sc.diagnosis_location or cli_loc, code="D002")) \
+            name, value = parse_option(text)
+        except OptionError as exc:
+            raise ModelError(Problem(str(exc), cli_loc, "e.g. --option lookback=0.05", "D006")) \
                 from None
-        source = "given"
-    res = bank.run(tr.t, tr.u, tr.y_measured, T, method=st.method, mode0=sc.mode0)
-    d = summary_dict(res, tr.mode, sc.faults)
-    d["poles"] = [str(p) for p in poles]
-    d["thresholds_source"] = source
+        options[name] = value
+    options = options_from_mapping(options, cli_loc)
+    show = not args.quiet and (args.progress or sys.stderr.isatty())
+    name = sc.name or args.scenario
+    run = diagnose_scenario(
+        sc, poles=parse_poles(args.poles, cli_loc) if args.poles else None,
+        thresholds=parse_thresholds_text(args.thresholds, cli_loc) if args.thresholds else None,
+        method=args.method, options=options or None, scheme=args.scheme,
+        unobservable=args.unobservable, progress=_Progress(name) if show else None)
+    res, tr = run.result, run.trajectory
+    d = run.summary_dict()
     if args.report:
         # built beside DIR and swapped in whole: an interrupt leaves the old
         # report or the new one, never old figures beside a new summary
         with atomic_directory(args.report, inputs, REPORT_FILES) as tmp:
-            write_report(res, str(tmp), tr.mode, sc.faults)
+            write_report(res, str(tmp), tr.flow_mode, sc.faults, commanded_modes=tr.mode)
             with open(tmp / "summary.json", "w") as fh:
                 json.dump(d, fh, indent=2)
                 fh.write("\n")
@@ -169,9 +184,20 @@ def run_diagnose(args) -> int:
         json.dump(d, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
-        print(f"{sc.name or args.scenario}: {len(tr.t)} samples, poles "
-              f"{', '.join(str(p) for p in poles)}, thresholds {source}")
-        print(res.summary(tr.mode))
+        info = run.info
+        print(f"{name}: {len(tr.t)} samples, poles {', '.join(info['poles'])}, thresholds "
+              f"{info['thresholds_source']}")
+        if "derivation" in info:
+            o, how = info["options"], info["derivation"]
+            timing = ", ".join(f"{k} {o[k]:.4g}{'' if k == 'persistence' else ' s'}"
+                               + (" (given)" if how.get(k) == "given" else "")
+                               for k in ("lookback", "dwell", "periodic", "missed_after",
+                                         "persistence"))
+            print(f"  {info['method_name']} method, observer time constant tau = "
+                  f"{info['time_constant']:.4g} s: {timing}")
+        for note in info.get("learning", {}).get("notes", []):
+            print(f"  thresholds: {note}")
+        print(res.summary(tr.flow_mode, tr.mode))
         for f in d["faults"]:
             delay = "not detected" if f["delay"] is None else f"detected after {f['delay']:.4g} s"
             print(f"  injected {f['fault']} on {f['output']} at t = {f['start']:g} s: {delay}")

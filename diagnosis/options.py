@@ -1,18 +1,69 @@
-"""Tuning of the rewind method (:mod:`diagnosis.rewind`)."""
+"""Tuning of the rewind method (:mod:`diagnosis.rewind`), derived from the system.
+
+Every time constant of the method is a multiple of the bank's slowest
+observer time constant ``tau = 1 / min |Re p|`` over all observer poles
+(``ObserverBank.time_constant``; with default poles it follows from the
+modes' eigenvalues and the sample period) and is rounded to whole samples of
+the data's period ``dt``. An observer's error decays like ``exp(-t / tau)``:
+
+=================  ===========================  ==================================================
+option             default                      why
+=================  ===========================  ==================================================
+``lookback``       ``3.5 tau``                  the window of the switch search: a state
+                                                mismatch has decayed to ``exp(-3.5)`` = 3 % of its
+                                                size, so what the window cannot see no longer
+                                                matters; 4 to ``MAX_WINDOW`` samples
+``dwell``          ``lookback / 2``             evidence needed after a switch before the next
+                                                one (noise on a few samples is no switch)
+``periodic``       ``7 tau``                    the switch test also runs this often
+                                                (``exp(-7)`` < 0.1 %: a mismatch that slow to
+                                                show would be noise)
+``missed_after``   ``7 tau``                    a guard holding this long without a switch is a
+                                                missed switch
+``persistence``    ``max(3, ceil(0.2 tau/dt))`` samples of "no mode explains output j" before
+                                                an alarm: samples closer than a fraction of
+                                                ``tau`` are correlated, so the count covers the
+                                                same fraction of ``tau`` at any sample rate
+``learn_margin``   ``7 tau``                    threshold learning leaves out this long after the
+                                                start (the observers' initial transient)
+=================  ===========================  ==================================================
+
+The other options are dimensionless (fractions of a threshold, cost ratios)
+or per sample (``smoothing`` filters white measurement noise, which is white
+at any rate). On the paper's system (poles -70 +- 1j, -70; ``tau`` = 1/70 s,
+``dt`` = 1 ms) this gives 50 ms, 25 ms, 0.1 s, 0.1 s, 3 samples, 0.1 s.
+"""
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field, fields, replace
 
-__all__ = ["Options"]
+from bondgraph.limits import short_repr
+
+__all__ = ["Options", "OptionError", "MAX_WINDOW", "DERIVED", "parse_option"]
+
+#: Longest switch-search window in samples: the test costs ~ window^2 per
+#: candidate mode, so a lookback of more samples is shortened (and says so).
+MAX_WINDOW = 400
+#: Multiples of the slowest observer time constant.
+LOOKBACK_TAU = 3.5
+SETTLE_TAU = 7.0
+PERSISTENCE_TAU = 0.2
+#: Options derived from the system when not given.
+DERIVED = ("lookback", "dwell", "periodic", "missed_after", "persistence", "learn_margin")
+
+
+class OptionError(ValueError):
+    """An option of the wrong name, type or range."""
 
 
 @dataclass(frozen=True)
 class Options:
-    """Tuning of the default method (see the module notes).
+    """Tuning of the rewind method; None means "derived from the system" (module notes).
 
     Attributes
     ----------
-    persistence : int
+    persistence : int or None
         Consecutive samples with ``min_i z_ij > 1`` before output ``j`` is faulty.
     trigger : float
         Level of the smoothed normalised residual ``|e_aj|`` of the active
@@ -25,32 +76,123 @@ class Options:
     evidence : float
         Minimum decrease of the cost (sum of squared normalised residuals)
         for a switch, besides the ratio ``gain``.
+    lookback : float or None
+        Rewind window (s) of the switching-time search.
+    dwell : float or None
+        Least time (s) after a switch before the next one can be accepted.
+    gain : float
+        Accept a switch whose cost is below ``gain`` times the cost of staying.
     strong_evidence : float
         A decrease of the cost that accepts a switch whatever the ratio (in
         noise, where both costs carry the same noise energy and the ratio
         stays near 1).
-    lookback : float
-        Rewind window (s) of the switching-time search.
-    gain : float
-        Accept a switch whose cost is below ``gain`` times the cost of staying.
     guard_tolerance : float
         Relative tolerance on the guards' constants.
-    missed_after : float
+    missed_after : float or None
         Seconds a guard must hold clearly before a missed switch is reported.
-    periodic : float
+    periodic : float or None
         The switch test also runs every ``periodic`` seconds (0: never), so a
         switch whose evidence builds up too slowly to trigger a test (in
         noise) is still found.
+    learn_margin : float or None
+        Threshold learning (``hybond diagnose`` without thresholds) leaves out
+        this many seconds after the start of the record.
+    derivation : dict
+        After :meth:`derive`: option name -> how its value was obtained.
     """
 
-    persistence: int = 3
+    persistence: int | None = None
     trigger: float = 0.2
     smoothing: float = 0.5
     evidence: float = 0.1
-    lookback: float = 0.05
+    lookback: float | None = None
     gain: float = 0.5
     strong_evidence: float = 4.0
     guard_tolerance: float = 0.02
-    missed_after: float = 0.1
-    periodic: float = 0.1
+    missed_after: float | None = None
+    periodic: float | None = None
+    dwell: float | None = None
+    learn_margin: float | None = None
+    derivation: dict = field(default_factory=dict, compare=False, repr=False)
 
+    def __post_init__(self):
+        for f in fields(self):
+            if f.name == "derivation":
+                continue
+            v = getattr(self, f.name)
+            if v is None:
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise OptionError(f"option {f.name} must be a finite number, got {short_repr(v)}")
+            if f.name == "persistence" and (int(v) != v or v < 1):
+                raise OptionError(f"option persistence must be a whole number of samples >= 1, "
+                                  f"got {short_repr(v)}")
+            if v < 0 or (v == 0 and f.name not in ("periodic", "evidence", "guard_tolerance",
+                                                   "dwell", "learn_margin")):
+                raise OptionError(f"option {f.name} must be > 0, got {v!r}")
+        if self.smoothing > 1:
+            raise OptionError(f"option smoothing must be in (0, 1], got {self.smoothing!r}")
+
+    @classmethod
+    def names(cls) -> list[str]:
+        """Names of the settable options."""
+        return [f.name for f in fields(cls) if f.name != "derivation"]
+
+    def derive(self, tau: float, dt: float) -> "Options":
+        """These options with every None filled from ``tau`` (s) and ``dt`` (s).
+
+        ``tau`` is the slowest observer time constant (``bank.time_constant``);
+        without one (no observer has dynamics) ``tau`` is taken as ``dt``.
+        ``derivation`` says, per option, what was given or how it was derived.
+        """
+        how = dict(self.derivation)
+        tau_s = f"tau = {tau:.4g} s" if tau > 0 else f"tau = dt = {dt:.4g} s (no observer dynamics)"
+        tau = tau if tau > 0 else dt
+        vals = {}
+        for name in DERIVED:
+            if getattr(self, name) is not None:
+                how.setdefault(name, "given")
+        if self.lookback is None:
+            lb = LOOKBACK_TAU * tau
+            note = f"{LOOKBACK_TAU:g} tau ({tau_s})"
+            if lb > MAX_WINDOW * dt:
+                lb = MAX_WINDOW * dt
+                note += f", shortened to {MAX_WINDOW} samples"
+            elif lb < 4 * dt:
+                lb = 4 * dt
+                note += ", lengthened to 4 samples"
+            vals["lookback"], how["lookback"] = lb, note
+        lookback = vals.get("lookback", self.lookback)
+        if self.dwell is None:
+            vals["dwell"], how["dwell"] = lookback / 2, "lookback / 2"
+        for name in ("periodic", "missed_after", "learn_margin"):
+            if getattr(self, name) is None:
+                vals[name], how[name] = SETTLE_TAU * tau, f"{SETTLE_TAU:g} tau ({tau_s})"
+        if self.persistence is None:
+            vals["persistence"] = max(3, math.ceil(PERSISTENCE_TAU * tau / dt - 1e-9))
+            how["persistence"] = f"max(3, ceil({PERSISTENCE_TAU:g} tau / dt)) samples"
+        return replace(self, **vals, derivation=how)
+
+    def as_dict(self) -> dict:
+        """Option name -> value (None where still to be derived)."""
+        return {n: getattr(self, n) for n in self.names()}
+
+
+def parse_option(text: str) -> tuple[str, float]:
+    """``"lookback=2e-6"`` -> ``("lookback", 2e-06)`` (numbers only, no evaluation)."""
+    if "=" not in text:
+        raise OptionError(f"option {short_repr(text)}: expected name=value (e.g. lookback=0.05)")
+    name, val = (s.strip() for s in text.split("=", 1))
+    if name not in Options.names():
+        import difflib
+
+        close = difflib.get_close_matches(name, Options.names(), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise OptionError(f"unknown option {short_repr(name)}{hint}; options are {', '.join(Options.names())}")
+    try:
+        v = float(val)
+    except ValueError:
+        raise OptionError(f"option {name}: {short_repr(val)} is not a number") from None
+    if name == "persistence" and v == int(v):
+        v = int(v)
+    return name, v

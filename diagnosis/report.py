@@ -151,7 +151,7 @@ def plot_modes(res: DiagnosisResult, path: str, true_modes: Sequence[str] | None
     if true_modes is not None:
         real = np.array([names.index(str(m)) + 1 if str(m) in names else np.nan
                          for m in true_modes], float)
-        ax.step(res.t, real, where="post", lw=2.5, color="tab:gray", alpha=0.6, label="real")
+        ax.step(res.t, real, where="post", lw=2.5, color="tab:gray", alpha=0.6, label="physical")
     est = np.array([names.index(m) + 1 if m is not None else np.nan
                     for m in res.mode_estimate], float)
     ax.step(res.t, est, where="post", lw=1.0, color="tab:blue", label="estimated")
@@ -169,9 +169,12 @@ def plot_modes(res: DiagnosisResult, path: str, true_modes: Sequence[str] | None
     return path
 
 
-def summary_dict(res: DiagnosisResult, true_modes=None, faults=()) -> dict:
-    """:meth:`DiagnosisResult.to_dict` plus detection delays of the known sensor faults."""
-    d = res.to_dict(true_modes)
+def summary_dict(res: DiagnosisResult, true_modes=None, faults=(), commanded_modes=None) -> dict:
+    """:meth:`DiagnosisResult.to_dict` plus detection delays of the known sensor faults.
+
+    ``true_modes``: physical modes, ``commanded_modes``: the automaton's.
+    """
+    d = res.to_dict(true_modes, commanded_modes)
     delays = []
     for f in faults:
         target = getattr(f, "target", None)
@@ -187,7 +190,7 @@ def summary_dict(res: DiagnosisResult, true_modes=None, faults=()) -> dict:
 
 
 def write_report(res: DiagnosisResult, directory: str, true_modes=None, faults=(),
-                 prefix: str = "") -> dict:
+                 prefix: str = "", commanded_modes=None) -> dict:
     """Write the four figures and ``summary.json`` into ``directory``; returns the summary."""
     os.makedirs(directory, exist_ok=True)
     p = lambda name: os.path.join(directory, prefix + name)  # noqa: E731
@@ -196,7 +199,7 @@ def write_report(res: DiagnosisResult, directory: str, true_modes=None, faults=(
     plot_mode_signature(res, p("mode_signature.png"))
     plot_modes(res, p("modes.png"), true_modes)
     write_csvs(res, directory, true_modes, prefix)
-    d = summary_dict(res, true_modes, faults)
+    d = summary_dict(res, true_modes, faults, commanded_modes)
     with open(p("summary.json"), "w") as fh:
         json.dump(d, fh, indent=2)
         fh.write("\n")

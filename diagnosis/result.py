@@ -126,8 +126,16 @@ class DiagnosisResult:
         return [(t, n) for t, n in self.isolated
                 if n not in faulty or (before is not None and t < before)]
 
-    def to_dict(self, true_modes=None) -> dict:
-        """A JSON-ready summary (no per-sample arrays)."""
+    def to_dict(self, true_modes=None, commanded_modes=None) -> dict:
+        """A JSON-ready summary (no per-sample arrays).
+
+        ``true_modes`` are the physical modes (the dynamics that ran,
+        ``Trajectory.flow_mode``), ``commanded_modes`` the automaton's
+        (``Trajectory.mode``). They differ under a discrete fault (a valve
+        stuck closed while the automaton opens it). ``mode_accuracy`` is
+        against the physical mode; ``mode_accuracy_physical`` and
+        ``mode_accuracy_commanded`` name both.
+        """
         out = {
             "method": self.method,
             "samples": int(len(self.t)),
@@ -152,6 +160,9 @@ class DiagnosisResult:
             out["estimates"] = [dict(e) for e in self.estimates]
         if true_modes is not None:
             out["mode_accuracy"] = self.mode_accuracy(true_modes)
+            out["mode_accuracy_physical"] = out["mode_accuracy"]
+        if commanded_modes is not None:
+            out["mode_accuracy_commanded"] = self.mode_accuracy(commanded_modes)
         return out
 
     def to_dataframe(self, true_modes=None):
@@ -199,9 +210,9 @@ class DiagnosisResult:
             text += f"<img src='data:image/png;base64,{base64.b64encode(buf.getvalue()).decode()}'/>"
         return text
 
-    def summary(self, true_modes=None) -> str:
-        """A few human-readable lines."""
-        d = self.to_dict(true_modes)
+    def summary(self, true_modes=None, commanded_modes=None) -> str:
+        """A few human-readable lines (modes as in :meth:`to_dict`)."""
+        d = self.to_dict(true_modes, commanded_modes)
         lines = [f"diagnosis ({self.method}): {d['samples']} samples, modes "
                  f"{', '.join(self.mode_names)}, outputs {', '.join(self.output_names)}"]
         if self.isolated:
@@ -213,8 +224,15 @@ class DiagnosisResult:
             lines.append(f"  cannot be monitored: {', '.join(d['not_monitored'])}")
         lines.append(f"  {len(self.switches)} mode switch(es) found, undecided on "
                      f"{100 * d['undecided_fraction']:.2f} % of samples")
-        if "mode_accuracy" in d:
-            lines.append(f"  estimated mode = real mode on {100 * d['mode_accuracy']:.2f} % of samples")
+        phys, cmd = d.get("mode_accuracy_physical"), d.get("mode_accuracy_commanded")
+        if phys is not None and cmd is not None and list(true_modes) == list(commanded_modes):
+            lines.append(f"  estimated mode = physical mode (= commanded mode) on "
+                         f"{100 * phys:.2f} % of samples")
+        else:
+            if phys is not None:
+                lines.append(f"  estimated mode = physical mode on {100 * phys:.2f} % of samples")
+            if cmd is not None:
+                lines.append(f"  estimated mode = commanded mode on {100 * cmd:.2f} % of samples")
         for f in self.discrete_faults:
             lines.append(f"  discrete fault at t = {f.time:.4g} s: {f.message}")
         if self.candidates:

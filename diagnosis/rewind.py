@@ -78,7 +78,7 @@ from .options import Options
 from .result import DiscreteFault, Switch
 from .switch_test import SwitchTest
 
-__all__ = ["RewindCore", "GUARD_TEST_EVERY", "GUARD_HOLD", "TEST_AGES"]
+__all__ = ["RewindCore", "GUARD_TEST_EVERY", "GUARD_HOLD", "TEST_AGES", "excursion_ages"]
 
 #: While a guard nearly holds, the switch test runs on every n-th sample only.
 GUARD_TEST_EVERY = 4
@@ -86,9 +86,19 @@ GUARD_TEST_EVERY = 4
 #: switch is taken on the automaton's word (noise debouncing).
 GUARD_HOLD = 3
 #: Ages (samples) of an excursion of the active residuals at which the switch
-#: test runs: every sample first, then backing off (evidence accumulates, so a
-#: later test catches what an earlier one could not yet accept).
+#: test runs: every sample first, then backing off by ~1.2x (evidence
+#: accumulates, so a later test catches what an earlier one could not yet
+#: accept); continued geometrically up to the window (:func:`excursion_ages`).
 TEST_AGES = frozenset({1, 2, 3, 4, 5, 6, 8, 10, 12, 15, 18, 22, 27, 33, 40, 50, 60, 75, 90})
+
+
+def excursion_ages(H: int) -> frozenset:
+    """:data:`TEST_AGES` up to ``H``, continued by a factor 1.2 beyond 90 samples."""
+    ages, a = set(TEST_AGES), 90.0
+    while a <= H:
+        a *= 1.2
+        ages.add(int(round(a)))
+    return frozenset(x for x in ages if x <= H)
 
 
 def _runlength(b: np.ndarray, carry: np.ndarray) -> np.ndarray:
@@ -150,11 +160,15 @@ class RewindCore:
         self.bank, self.T, self.opts = bank, T, opts
         self.blocks = bank.blocks(dt)
         self.M, self.m, self.p = bank.n_modes, bank.n_outputs, bank.n_inputs
+        # every time constant from the system: the bank's slowest observer
+        # time constant and the sample period (diagnosis.options)
+        opts = opts.derive(bank.time_constant, dt)
+        self.opts = opts
         self.H = max(2, int(round(opts.lookback / dt)))
         self.W = max(1, int(round(opts.missed_after / dt)))
         self.P = int(round(opts.periodic / dt)) if opts.periodic > 0 else 0
         #: dwell: a switch test needs this many samples since the last reset
-        self.dwell = self.H // 2
+        self.dwell = min(self.H, int(opts.dwell / dt + 1e-9))
         self.switch_test = SwitchTest(bank, self.blocks, T, opts, self.H, reference=reference)
         self.guards = (GuardSet.from_automaton(bank.automaton, bank.mode_names, bank.output_names,
                                                opts.guard_tolerance)
@@ -211,7 +225,8 @@ class RewindCore:
 
     def _age_ok(self, hrun: np.ndarray) -> np.ndarray:
         if getattr(self, "_ages", None) is None:
-            self._ages = np.array([a in TEST_AGES and a <= self.H for a in range(self.H + 2)])
+            ages = excursion_ages(self.H)
+            self._ages = np.array([a in ages for a in range(self.H + 2)])
         return self._ages[np.minimum(hrun, self.H + 1)]
 
     def estimate(self) -> int:
@@ -435,7 +450,8 @@ class RewindCore:
 
     def _age_list(self) -> list:
         if getattr(self, "_ages_l", None) is None:
-            self._ages_l = [a in TEST_AGES and a <= self.H for a in range(self.H + 2)]
+            ages = excursion_ages(self.H)
+            self._ages_l = [a in ages for a in range(self.H + 2)]
         return self._ages_l
 
     def _enter(self, b: int, k: int) -> None:

@@ -8,6 +8,9 @@ locations, by :mod:`bondgraph.scenario`)::
       thresholds: {i: 0.03, omega: 0.1, l: 0.03}   # or one number, or mode -> {output: T}
       method: default                    # rewind (= default) or paper
       learn: {factor: 1.5, rule: max}    # when thresholds are absent
+      options: {lookback: 2.0e-6}        # the method's tuning (default: derived from the system)
+      scheme: dos                        # observer scheme (dos, gos, auto)
+      unobservable: error                # or drop
 
 Poles are parsed with Python's ``complex()`` (a number parser, no
 evaluation of code). Every error names the file, line and column.
@@ -19,10 +22,13 @@ from dataclasses import dataclass, field
 from bondgraph.errors import Location, ModelError, Problem
 from bondgraph.limits import short_repr
 
-__all__ = ["Settings", "parse_poles", "parse_thresholds_text", "settings_from_mapping",
-           "DIAGNOSIS_KEYS"]
+#: Observer schemes of :class:`~diagnosis.ObserverBank` (``scheme=``).
+SCHEMES = ("dos", "gos", "auto")
 
-DIAGNOSIS_KEYS = ("poles", "thresholds", "method", "learn")
+__all__ = ["Settings", "parse_poles", "parse_thresholds_text", "settings_from_mapping",
+           "options_from_mapping", "DIAGNOSIS_KEYS", "SCHEMES"]
+
+DIAGNOSIS_KEYS = ("poles", "thresholds", "method", "learn", "options", "scheme", "unobservable")
 
 
 @dataclass
@@ -33,6 +39,9 @@ class Settings:
     thresholds: object = None
     method: str = "default"
     learn: dict = field(default_factory=lambda: {"factor": 1.5, "rule": "max"})
+    options: dict = field(default_factory=dict)
+    scheme: str | None = None
+    unobservable: str | None = None
 
 
 def _complex(item, where: Location, what: str) -> complex:
@@ -138,7 +147,42 @@ def settings_from_mapping(raw, where: Location | None) -> Settings:
             raise ModelError(Problem(f"learn: rule must be 'max' or 'sigma', got "
                                      f"{short_repr(rule)}", loc, code="D004"))
         s.learn.update(_plain(lr))
+    if "options" in raw:
+        s.options = options_from_mapping(raw["options"], vloc("options"))
+    for key, choices in (("scheme", SCHEMES), ("unobservable", ("error", "drop"))):
+        if key in raw:
+            if raw[key] not in choices:
+                raise ModelError(Problem(f"{key} must be one of {', '.join(choices)}, got "
+                                         f"{short_repr(raw[key])}", vloc(key), code="D005"))
+            setattr(s, key, raw[key])
     return s
+
+
+def options_from_mapping(raw, where: Location) -> dict:
+    """Validate ``diagnosis: options:`` (name -> number) against :class:`Options`."""
+    from .options import OptionError, Options
+
+    if not isinstance(raw, dict):
+        raise ModelError(Problem("options must be a mapping of option names to numbers", where,
+                                 f"options are {', '.join(Options.names())}", "D006"))
+    kloc = getattr(raw, "key_location", lambda k: where)
+    vloc = getattr(raw, "value_location", lambda k: where)
+    out = {}
+    problems = []
+    for k, v in raw.items():
+        if k not in Options.names():
+            problems.append(Problem(f"unknown option {short_repr(k)}", kloc(k),
+                                    f"options are {', '.join(Options.names())}", "D006"))
+            continue
+        try:
+            Options(**{k: v})
+        except (OptionError, TypeError) as exc:
+            problems.append(Problem(str(exc), vloc(k), code="D006"))
+            continue
+        out[k] = v
+    if problems:
+        raise ModelError(problems)
+    return out
 
 
 def _nodes(v, most: int) -> int:

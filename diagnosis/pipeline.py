@@ -1,0 +1,296 @@
+"""What ``hybond diagnose`` does, as one function: scenario in, diagnosis out.
+
+:func:`diagnose_scenario` simulates a scenario, builds the observer bank
+(default poles when none are given), learns thresholds from a fault-free run
+when none are given (:func:`learn_thresholds`), and runs the decision method
+on the measured outputs with the **commanded** inputs (an actuator fault
+changes what the plant receives, not what the diagnoser knows was sent).
+The CLI wraps it; tests and scripts call it to get exactly the CLI's numbers.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bondgraph.errors import Location, ModelError, Problem
+
+from .settings import Settings, settings_from_mapping
+
+__all__ = ["diagnose_scenario", "learn_thresholds", "initial_estimate", "DiagnosisRun",
+           "resolve_settings"]
+
+
+@dataclass
+class DiagnosisRun:
+    """Everything a scenario diagnosis produced.
+
+    Attributes
+    ----------
+    result : DiagnosisResult
+    trajectory : bondgraph.Trajectory
+        The simulated run (``u`` applied, ``u_nominal`` commanded, ``mode``
+        commanded by the automaton, ``flow_mode`` physical).
+    bank : ObserverBank
+    settings : Settings
+        The resolved settings (scenario's ``diagnosis:`` then overrides).
+    info : dict
+        ``poles`` (text), ``pole_rule``, ``time_constant`` (s),
+        ``thresholds_source``, ``learning`` (how thresholds were learnt),
+        ``options`` (name -> value used), ``derivation`` (name -> how),
+        ``method`` (canonical name), ``scheme``.
+    """
+
+    result: object
+    trajectory: object
+    bank: object
+    settings: Settings
+    info: dict = field(default_factory=dict)
+
+    def summary_dict(self) -> dict:
+        """The CLI's JSON summary: :func:`diagnosis.report.summary_dict` plus ``info``."""
+        from .report import summary_dict
+
+        tr = self.trajectory
+        d = summary_dict(self.result, tr.flow_mode, self.scenario_faults, tr.mode)
+        d.update(self.info)
+        return d
+
+    scenario_faults: list = field(default_factory=list)
+
+    def __iter__(self):
+        # ``res, tr, info = diagnose_scenario(sc)``
+        return iter((self.result, self.trajectory, self.info))
+
+
+def resolve_settings(scenario, **overrides) -> Settings:
+    """The scenario's ``diagnosis:`` settings with ``overrides`` (None: keep) applied."""
+    st = settings_from_mapping(scenario.diagnosis, scenario.diagnosis_location)
+    for key, value in overrides.items():
+        if value is None:
+            continue
+        if key == "options":
+            st.options = {**st.options, **dict(value)}
+        elif key == "learn":
+            st.learn = {**st.learn, **dict(value)}
+        elif hasattr(st, key):
+            setattr(st, key, value)
+        else:
+            raise TypeError(f"unknown setting {key!r}")
+    return st
+
+
+def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | None = None,
+                      options: Mapping | None = None, scheme: str | None = None,
+                      unobservable: str | None = None, learn: Mapping | None = None,
+                      progress: Callable[[str, float], None] | None = None) -> DiagnosisRun:
+    """Simulate ``scenario`` and diagnose it as ``hybond diagnose`` does.
+
+    Parameters
+    ----------
+    scenario : bondgraph.scenario.Scenario
+    poles, thresholds, method, options, scheme, unobservable, learn : optional
+        Override the scenario's ``diagnosis:`` keys (docs/diagnosis.md);
+        ``options`` are merged key by key.
+    progress : callable, optional
+        ``progress(phase, fraction)`` with phases ``"simulate"``,
+        ``"learn"`` and ``"diagnose"``.
+
+    Returns
+    -------
+    DiagnosisRun
+    """
+    import bondgraph
+
+    from .bank import ObserverBank
+    from .methods import get_method
+    from .options import OptionError, Options
+    from .thresholds import as_thresholds
+
+    st = resolve_settings(scenario, poles=poles, thresholds=thresholds, method=method,
+                          options=options, scheme=scheme, unobservable=unobservable, learn=learn)
+    where = scenario.diagnosis_location or Location(scenario.source or "<scenario>")
+    dm = get_method(st.method)
+    model = scenario.model
+    models = {m: bondgraph.derive_state_space(model, m, states=scenario.states)
+              for m in model.modes}
+    kw = {}
+    if st.scheme is not None:
+        kw["scheme"] = st.scheme
+    if st.unobservable is not None:
+        kw["unobservable"] = st.unobservable
+    from .completion import state_completions
+
+    # a storage element in derivative causality is handed over at its
+    # constrained value (the bond graph's state completions)
+    bank = ObserverBank(models, st.poles or None, model.automaton, dt=scenario.dt,
+                        completions=state_completions(model, models), **kw)
+    tau = float(bank.time_constant)
+    try:
+        opts = Options(**st.options).derive(tau, scenario.dt)
+    except OptionError as exc:
+        raise ModelError(Problem(str(exc), where, code="D006")) from None
+    tick = (lambda phase: (lambda f: progress(phase, f))) if progress else (lambda phase: None)
+    tr = scenario.run(progress=tick("simulate"))
+    learning = None
+    if st.thresholds is None:
+        T, learning = learn_thresholds(bank, scenario, margin=opts.learn_margin,
+                                       progress=tick("learn"), **st.learn)
+        source = "learnt from a fault-free run"
+    else:
+        th = st.thresholds
+        if isinstance(th, dict) and "*" in th:
+            th = {m: th["*"] for m in bank.mode_names} | {k: v for k, v in th.items() if k != "*"}
+        try:
+            T = as_thresholds(th, bank.mode_names, bank.output_names)
+        except Exception as exc:
+            raise ModelError(Problem(str(exc), where, code="D002")) from None
+        source = "given"
+    if progress:
+        progress("diagnose", 0.0)
+    # the commanded input: what the controller sent, not what a faulty
+    # actuator applied (else an actuator fault is invisible by construction)
+    u_cmd = tr.u_nominal if getattr(tr, "u_nominal", None) is not None else tr.u
+    x0 = initial_estimate(bank, scenario.mode0, u_cmd[0], tr.y_measured[0])
+    res = bank.run(tr.t, u_cmd, tr.y_measured, T, method=st.method, mode0=scenario.mode0,
+                   options=opts if dm.options is Options else None, x0=x0)
+    if progress:
+        progress("diagnose", 1.0)
+    poles_text = ([str(p) for p in st.poles] if st.poles else
+                  [f"default: {bank.pole_speed:.6g} rad/s ({bank.pole_rule})"])
+    info = {
+        "poles": poles_text,
+        "pole_rule": bank.pole_rule,
+        "time_constant": tau,
+        "thresholds_source": source,
+        "thresholds": T.tolist(),
+        "method_name": dm.name,
+        "scheme": getattr(bank, "scheme", None),
+    }
+    if dm.options is Options:
+        info["options"] = {k: v for k, v in opts.as_dict().items()}
+        info["derivation"] = dict(opts.derivation)
+    if learning is not None:
+        info["learning"] = learning
+    run = DiagnosisRun(res, tr, bank, st, info)
+    run.scenario_faults = list(scenario.faults)
+    return run
+
+
+def initial_estimate(bank, mode, u0, y0) -> np.ndarray:
+    """Observer initial state (union coordinates) fitted to the first sample.
+
+    The least-squares (minimum-norm) solution of ``C_i x = y0 - D_i u0`` in
+    the initial mode ``i`` (``mode``, else the automaton's initial mode,
+    else the first): the observers start where the first measurement puts
+    them, not at zero, so a plant that does not start at rest raises no
+    start-up alarm. Zero where a measurement is missing or a state is not
+    seen. At rest (``y0 = D u0``) this is ``x0 = 0``.
+    """
+    names = bank.mode_names
+    if mode is None and bank.automaton is not None and bank.automaton.initial in names:
+        mode = bank.automaton.initial
+    i = names.index(mode) if mode in names else 0
+    mm = bank.models[i]
+    u0 = np.asarray(u0, float).reshape(-1)
+    y0 = np.asarray(y0, float).reshape(-1)
+    ok = np.isfinite(y0)
+    x_i = np.zeros(mm.A.shape[0])
+    if ok.any() and mm.A.shape[0]:
+        x_i = np.linalg.lstsq(mm.C[ok], (y0 - mm.D @ u0)[ok], rcond=None)[0]
+    return bank._select[i].T @ x_i
+
+
+#: Least samples per mode for a threshold statistic; fewer and the margin shrinks.
+MIN_LEARN_SAMPLES = 20
+
+
+def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
+                     margin: float | None = None, progress=None, floor_fraction: float = 0.002):
+    """Thresholds from a fault-free run of ``scenario`` (same noise, another seed).
+
+    Rule: for observer O_ij, ``factor * max |r_ij|`` (or mean + 3 sigma,
+    ``rule="sigma"``) over the samples where mode ``i`` is the physical mode,
+    leaving out ``margin`` seconds after the start and after each switch
+    (the observers' transients; default ``7 tau``, ``tau`` the bank's
+    slowest observer time constant), with a floor of ``floor_fraction`` of
+    the output's range. A mode whose samples the margin would use up (a
+    fast switching system: dwell shorter than the margin) is learnt with the
+    margin halved until ``MIN_LEARN_SAMPLES`` remain (down to no margin
+    after its switches); a mode never visited takes, per output, the largest
+    threshold of the visited modes.
+
+    Returns
+    -------
+    T : (M, m) array
+    info : dict
+        ``margin`` (s) per mode actually used, ``samples`` per mode, notes.
+
+    Raises
+    ------
+    ModelError
+        The run is too short to learn from (with a hint).
+    """
+    from bondgraph import simulate
+
+    from .thresholds import thresholds_from_data
+
+    tau = float(bank.time_constant) or scenario.dt
+    margin = 7.0 * tau if margin is None else float(margin)
+    seed = None if scenario.seed is None else scenario.seed + 1
+    tr = simulate(scenario.model, scenario.t_end, scenario.dt, x0=scenario.x0,
+                  mode0=scenario.mode0, inputs=scenario.inputs or None, faults=None,
+                  noise=scenario.noise or None, seed=seed, states=scenario.states,
+                  parameters=scenario.parameters or None, progress=progress)
+    t = tr.t
+    after_start = t >= t[0] + margin
+    if after_start.sum() < MIN_LEARN_SAMPLES:
+        raise ModelError(Problem(
+            f"cannot learn thresholds: the run lasts {t[-1] - t[0]:.4g} s but the observers "
+            f"settle in {margin:.4g} s (7 observer time constants, tau = {tau:.4g} s); fewer "
+            f"than {MIN_LEARN_SAMPLES} samples are left",
+            Location(scenario.source or "<scenario>"),
+            "lengthen t_end, give thresholds (diagnosis: thresholds: or --thresholds), use "
+            "faster observer poles, or set --option learn_margin=...", "D007"))
+    x0 = initial_estimate(bank, scenario.mode0, tr.u[0], tr.y_measured[0])
+    R = bank.residuals(t, tr.u, tr.y_measured, x0=x0)
+    modes = np.asarray(tr.flow_mode if getattr(tr, "flow_mode", None) is not None else tr.mode)
+    switch_times = [ev[0] for ev in tr.events]
+    T = np.full((bank.n_modes, bank.n_outputs), np.nan)
+    used, counts, notes = {}, {}, []
+    for i, name in enumerate(bank.mode_names):
+        in_mode = (modes == name) & after_start
+        if not in_mode.any():
+            continue
+        mk = margin
+        while True:
+            mask = in_mode.copy()
+            if mk > 0:
+                for te in switch_times:
+                    mask &= ~((t >= te) & (t < te + mk))
+            if mask.sum() >= MIN_LEARN_SAMPLES or mk == 0.0:
+                break
+            mk = mk / 2 if mk > 4 * scenario.dt else 0.0
+        if not mask.any():
+            continue
+        if mk < margin:
+            notes.append(f"mode {name}: dwell shorter than the margin, learnt with {mk:.3g} s "
+                         f"after each switch")
+        used[name], counts[name] = mk, int(mask.sum())
+        T[i] = thresholds_from_data(R[:, [i], :], mask=mask, factor=factor, rule=rule)[0]
+    if np.isnan(T).all():
+        raise ModelError(Problem("cannot learn thresholds: no mode of the bank occurs in the "
+                                 "fault-free run", Location(scenario.source or "<scenario>"),
+                                 "give thresholds (diagnosis: thresholds:)", "D007"))
+    for i, name in enumerate(bank.mode_names):
+        if np.isnan(T[i]).any():
+            T[i] = np.nanmax(T, axis=0)
+            notes.append(f"mode {name} never occurs in the fault-free run: the largest "
+                         f"threshold of the other modes per output")
+    rng = np.ptp(tr.y, axis=0)
+    T = np.maximum(T, floor_fraction * np.where(rng > 0, rng, 1.0))
+    # an output that is not monitored in a mode keeps a positive finite T
+    T = np.where(np.isfinite(T) & (T > 0), T, 1.0)
+    return T, {"margin": used, "samples": counts, "rule": rule, "factor": factor,
+               "notes": notes}
