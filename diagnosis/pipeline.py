@@ -18,8 +18,8 @@ from bondgraph.errors import Location, ModelError, Problem
 
 from .settings import Settings, settings_from_mapping
 
-__all__ = ["diagnose_scenario", "learn_thresholds", "initial_estimate", "DiagnosisRun",
-           "resolve_settings"]
+__all__ = ["diagnose_scenario", "learn_thresholds", "initial_state", "initial_estimate",
+           "residuals_with_handover", "DiagnosisRun", "resolve_settings"]
 
 
 @dataclass
@@ -116,8 +116,10 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     models = {m: bondgraph.derive_state_space(model, m, states=scenario.states)
               for m in model.modes}
     kw = {}
-    if st.scheme is not None:
-        kw["scheme"] = st.scheme
+    # the paper's method keeps the paper's scheme (DOS); hybond's own methods
+    # default to "auto" (per mode the scheme that isolates single sensor faults)
+    scheme = st.scheme if st.scheme is not None else ("dos" if dm.name == "paper" else "auto")
+    kw["scheme"] = scheme
     if st.unobservable is not None:
         kw["unobservable"] = st.unobservable
     from .completion import state_completions
@@ -152,7 +154,7 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     # the commanded input: what the controller sent, not what a faulty
     # actuator applied (else an actuator fault is invisible by construction)
     u_cmd = tr.u_nominal if getattr(tr, "u_nominal", None) is not None else tr.u
-    x0 = initial_estimate(bank, scenario.mode0, u_cmd[0], tr.y_measured[0])
+    x0 = initial_state(bank, scenario, u_cmd[0], tr.y_measured[0])
     res = bank.run(tr.t, u_cmd, tr.y_measured, T, method=st.method, mode0=scenario.mode0,
                    options=opts if dm.options is Options else None, x0=x0)
     if progress:
@@ -176,6 +178,41 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     run = DiagnosisRun(res, tr, bank, st, info)
     run.scenario_faults = list(scenario.faults)
     return run
+
+
+def initial_state(bank, scenario, u0, y0) -> np.ndarray:
+    """Observer initial state (union coordinates): the scenario's ``x0`` where
+    it names a state (the rest 0), else :func:`initial_estimate`."""
+    if scenario.x0:
+        x = np.zeros(bank.n_states)
+        for name, v in scenario.x0.items():
+            if name in bank.state_names:
+                x[bank.state_names.index(name)] = float(v)
+        return x
+    return initial_estimate(bank, scenario.mode0, u0, y0)
+
+
+def residuals_with_handover(bank, t, u, y, modes, x0=None) -> np.ndarray:
+    """Residuals ``(N, M, m)`` of the bank with the observers handed over at
+    the known switches of ``modes`` (``bank.handover`` from the mode left,
+    as the rewind method does at a switch it finds), for threshold learning.
+    """
+    t, dt, w, _ = bank.prepare(t, u, y)
+    B = bank.blocks(dt)
+    names = bank.mode_names
+    idx = np.array([names.index(str(mm)) if str(mm) in names else -1 for mm in modes])
+    N = t.size
+    out = np.empty((N, len(bank.pairs)))
+    X = bank.initial_states(x0)
+    k0 = 0
+    for ks in [*(np.flatnonzero(idx[1:] != idx[:-1]) + 1).tolist(), N]:
+        r, x_last = B.run(X, w[k0:ks])[:2]
+        out[k0:ks] = r
+        if ks < N:
+            a = int(idx[ks - 1])
+            X = B.step(bank.handover(x_last, a) if a >= 0 else x_last, w[ks - 1], w[ks])
+        k0 = ks
+    return bank.to_grid(out)
 
 
 def initial_estimate(bank, mode, u0, y0) -> np.ndarray:
@@ -253,9 +290,11 @@ def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
             Location(scenario.source or "<scenario>"),
             "lengthen t_end, give thresholds (diagnosis: thresholds: or --thresholds), use "
             "faster observer poles, or set --option learn_margin=...", "D007"))
-    x0 = initial_estimate(bank, scenario.mode0, tr.u[0], tr.y_measured[0])
-    R = bank.residuals(t, tr.u, tr.y_measured, x0=x0)
+    x0 = initial_state(bank, scenario, tr.u[0], tr.y_measured[0])
     modes = np.asarray(tr.flow_mode if getattr(tr, "flow_mode", None) is not None else tr.mode)
+    # residuals of observers handed over at the run's true switches, as the
+    # method hands them over at the switches it finds
+    R = residuals_with_handover(bank, t, tr.u, tr.y_measured, modes, x0)
     switch_times = [ev[0] for ev in tr.events]
     T = np.full((bank.n_modes, bank.n_outputs), np.nan)
     used, counts, notes = {}, {}, []
