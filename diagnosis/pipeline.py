@@ -122,12 +122,14 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     kw["scheme"] = scheme
     if st.unobservable is not None:
         kw["unobservable"] = st.unobservable
-    from .completion import state_completions
+    from .completion import state_completions, state_jumps
 
     # a storage element in derivative causality is handed over at its
-    # constrained value (the bond graph's state completions)
+    # constrained value (the bond graph's state completions), and the state
+    # jumps at a switch as the simulator carries it (jump maps)
     bank = ObserverBank(models, st.poles or None, model.automaton, dt=scenario.dt,
-                        completions=state_completions(model, models), **kw)
+                        completions=state_completions(model, models),
+                        jumps=state_jumps(model, models), **kw)
     tau = float(bank.time_constant)
     try:
         opts = Options(**st.options).derive(tau, scenario.dt)
