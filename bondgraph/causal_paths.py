@@ -32,12 +32,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-__all__ = ["CausalGraph"]
+from .elements import element_type
 
-# Elements whose outputs are not computed algebraically from other bonds.
-_ORIGINS = frozenset({"Se", "Sf", "MSe", "MSf", "C", "I"})
-# Elements that relate their bonds' variables algebraically.
-_ALGEBRAIC = frozenset({"0", "1", "R", "TF", "GY"})
+__all__ = ["CausalGraph"]
 
 
 class CausalGraph:
@@ -62,44 +59,17 @@ class CausalGraph:
         self.st, self.types, self.tail, self.head, self.off = st, types, tail, head, off
         adj: list[list[int]] = [[] for _ in range(2 * len(st))]
         self.adj = adj
+        specs = {t: element_type(t) for t in set(types)}
+        # Elements whose outputs are not computed algebraically from other bonds.
+        self.origin = [specs[t].origin for t in types]
+        self.resistor = [specs[t].category == "resistor" for t in types]
         for n, bonds in enumerate(inc):
-            kind = types[n]
+            # The edges of an algebraic element come from its declaration.
             # Every bond in ``inc`` has its stroke once SCAP has run (step 4).
-            if kind not in _ALGEBRAIC or off[n] or not bonds:
+            edges = specs[types[n]].edges
+            if edges is None or off[n] or not bonds:
                 continue
-            if kind == "0" or kind == "1":
-                strong = [b for b in bonds if (st[b] == n) == (kind == "0")]
-                if len(strong) != 1:
-                    continue  # a conflict: reported elsewhere, no causal meaning
-                s = strong[0]
-                for b in bonds:
-                    if b != s:
-                        if kind == "0":
-                            adj[2 * s].append(2 * b)
-                            adj[2 * b + 1].append(2 * s + 1)
-                        else:
-                            adj[2 * s + 1].append(2 * b + 1)
-                            adj[2 * b].append(2 * s)
-            elif kind == "R" and len(bonds) == 1:
-                b = bonds[0]
-                if st[b] == n:
-                    adj[2 * b].append(2 * b + 1)
-                else:
-                    adj[2 * b + 1].append(2 * b)
-            elif kind in ("TF", "GY") and len(bonds) == 2:
-                b1, b2 = bonds
-                at1, at2 = st[b1] == n, st[b2] == n
-                if kind == "TF" and at1 != at2:
-                    i, o = (b1, b2) if at1 else (b2, b1)
-                    adj[2 * i].append(2 * o)
-                    adj[2 * o + 1].append(2 * i + 1)
-                elif kind == "GY" and at1 == at2:
-                    if at1:
-                        adj[2 * b1].append(2 * b2 + 1)
-                        adj[2 * b2].append(2 * b1 + 1)
-                    else:
-                        adj[2 * b1 + 1].append(2 * b2)
-                        adj[2 * b2 + 1].append(2 * b1)
+            edges(adj, n, bonds, st)
 
     def components(self) -> list[list[int]]:
         """Strongly connected components of more than one node (Tarjan, iterative)."""
@@ -182,7 +152,7 @@ class CausalGraph:
             rs = set()
             for b in bonds:
                 for n in (self.tail[b], self.head[b]):
-                    if self.types[n] == "R":
+                    if self.resistor[n]:
                         rs.add(n)
             loops.append((sorted(rs), bonds))
         loops.sort(key=lambda lp: lp[1][0])
@@ -218,6 +188,6 @@ class CausalGraph:
             b = v // 2
             # Effort of b comes from the end without the stroke, flow from the other.
             src = st[b] if v % 2 else (self.head[b] if st[b] == self.tail[b] else self.tail[b])
-            if src != element and (self.off[src] or self.types[src] in _ORIGINS):
+            if src != element and (self.off[src] or self.origin[src]):
                 found.add(src)
         return sorted(found)

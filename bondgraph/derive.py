@@ -40,6 +40,7 @@ from contextlib import contextmanager
 import sympy
 
 from .causality_result import CausalityResult
+from .elements import element_type
 from .equations import SingularSystem, causal_equations, evaluate, lc_add, solve_linear
 from .errors import CausalityError, DerivationError
 from .model import BondGraph
@@ -47,13 +48,16 @@ from .statespace import StateSpaceModel
 
 __all__ = ["derive_state_space", "derive_all_modes", "state_names", "expansion_map"]
 
-_PREFIX = {("energy", "I"): "p_", ("energy", "C"): "q_",
-           ("coenergy", "I"): "f_", ("coenergy", "C"): "e_"}
-
-
 def state_names(model: BondGraph, elements: list[str], states: str = "energy") -> list[str]:
-    """State names ``p_<I>``/``q_<C>`` (energy) or ``f_<I>``/``e_<C>`` (co-energy)."""
-    return [_PREFIX[(states, model.elements[n].type)] + n for n in elements]
+    """State names ``p_<I>``/``q_<C>`` (energy) or ``f_<I>``/``e_<C>`` (co-energy).
+
+    The prefixes are those of the storage type's declaration (:mod:`bondgraph.elements`).
+    """
+    out = []
+    for n in elements:
+        law = element_type(model.elements[n].type).storage
+        out.append(f"{law.energy if states == 'energy' else law.coenergy}_{n}")
+    return out
 
 
 def expansion_map(model: BondGraph) -> dict[sympy.Symbol, sympy.Expr]:

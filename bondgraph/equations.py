@@ -46,19 +46,20 @@ References
 """
 from __future__ import annotations
 
-from collections.abc import Collection, Iterable, Mapping
+from collections.abc import Callable, Collection, Iterable, Mapping
 from dataclasses import dataclass, field
 
 import networkx as nx
 import sympy
 
 from .causality_result import CausalityResult
+from .elements import element_type, is_known, law_error
 from .errors import DerivationError
-from .linsolve import _MINUS_ONE, _ONE, _ZERO, SingularSystem, _times, solve_linear
+from .linsolve import _ONE, _ZERO, SingularSystem, _times, solve_linear
 from .model import Bond, BondGraph, Element
 
-__all__ = ["LinComb", "Definition", "CausalEquations", "causal_equations", "evaluate",
-           "solve_linear", "SingularSystem", "lc_add", "lc_scale"]
+__all__ = ["LinComb", "Definition", "CausalEquations", "LawContext", "causal_equations",
+           "evaluate", "solve_linear", "SingularSystem", "lc_add", "lc_scale"]
 
 LinComb = dict
 """Sparse linear combination: key -> sympy coefficient."""
@@ -142,37 +143,8 @@ class CausalEquations:
 # writing the equations
 
 
-def _where(element: Element) -> str:
-    loc = element.location
-    return f"{loc}: " if loc.file or loc.line else ""
-
-
 def _err(element: Element | None, message: str, hint: str | None = None) -> DerivationError:
-    text = (_where(element) if element is not None else "") + message
-    if hint:
-        text += f" (hint: {hint})"
-    return DerivationError(text)
-
-
-def _element_value(model: BondGraph, el: Element, params: set) -> sympy.Expr:
-    """The parameter expression of an R, C, I, TF or GY (checked)."""
-    if el.value is None:
-        raise _err(el, f"{el.type} element {el.name!r} has no value",
-                   "give it a value or a parameter name")
-    extra = el.value.free_symbols - params
-    if extra:
-        raise _err(el, f"the value of {el.type} element {el.name!r} reads "
-                       f"{', '.join(sorted(map(str, extra)))}, which are not parameters; only "
-                       f"modulated sources (MSe, MSf) may depend on outputs or signals",
-                   "make the value a parameter expression")
-    return el.value
-
-
-def _nonzero(el: Element, value: sympy.Expr, role: str) -> sympy.Expr:
-    if value.is_zero:
-        raise _err(el, f"{el.type} element {el.name!r} has value 0, but its causality "
-                       f"divides by it ({role})", "give it a non-zero value or change the model")
-    return value
+    return law_error(element, message, hint)
 
 
 def _modulated_terms(model: BondGraph, el: Element, params: set, inputs: list[str]) -> dict:
@@ -277,28 +249,28 @@ def causal_equations(model: BondGraph, causality: CausalityResult,
                            f"in mode {causality.mode!r}",
                        "run 'hybond lint' to see why causality could not be assigned") from None
 
-    ctx = _Context(params, inputs, energy, input_index, state_index, derivative, causality.mode)
+    ctx = LawContext(model, params, inputs, energy, input_index, state_index, derivative,
+                     causality.mode, frozenset(off), detector_bond, defs, stroke, define)
     for el in els.values():
-        t = el.type
+        if not is_known(el.type):  # pragma: no cover - the loader rejects unknown types
+            raise _err(el, f"unknown element type {el.type!r}")
         bonds = [b for b in model.bonds_of(el.name) if b.name not in detector_bond]
-        if el.is_detector:
-            _detector(model, el, off, strokes, detector_bond, defs)
-            continue
-        if el.is_junction:
-            _junction(model, el, bonds, el.name in off, stroke, define)
-            continue
-        if t in ("TF", "GY"):
-            _two_port(model, el, bonds, params, stroke, define)
-            continue
-        _one_port(model, el, bonds, ctx, stroke, define)
+        # The constitutive law of the element's type, for the causality it got.
+        element_type(el.type).law(ctx, el, bonds)
     return CausalEquations(defs, list(causality.states), inputs, model.outputs,
                            list(causality.derivative))
 
 
 @dataclass(frozen=True)
-class _Context:
-    """What the element equations of one mode need to know besides the element."""
+class LawContext:
+    """What the law of an element (:attr:`ElementType.law`) needs besides the element.
 
+    ``stroke(b, el)`` is True when ``el`` receives the effort of bond ``b``;
+    ``define(var, terms, el, derivative_of=None, zero_by_switch=False)``
+    records the definition of one variable (refusing a second one).
+    """
+
+    model: BondGraph
     params: set
     inputs: list[str]
     energy: bool
@@ -306,154 +278,15 @@ class _Context:
     state_index: dict[str, int]
     derivative: set
     mode: str
+    off: frozenset
+    detector_bond: set
+    defs: dict
+    stroke: Callable[[Bond, Element], bool]
+    define: Callable[..., None]
 
-
-def _one_port(model: BondGraph, el: Element, bonds: list[Bond], ctx: _Context, stroke,
-              define) -> None:
-    """Sources, R, and C/I in integral or derivative causality."""
-    t = el.type
-    params, inputs, energy = ctx.params, ctx.inputs, ctx.energy
-    input_index, state_index, derivative, mode = (ctx.input_index, ctx.state_index,
-                                                  ctx.derivative, ctx.mode)
-    if len(bonds) != 1:
-        raise _err(el, f"{t} element {el.name!r} must have exactly one bond, has {len(bonds)}")
-    (b,) = bonds
-    # One-port sign: inward flow is +f for j -> X, -f for X -> j.
-    e, f, s = ("e", b.name), ("f", b.name), (_ONE if b.head == el.name else _MINUS_ONE)
-    if el.is_source:
-        flow_source = t in ("Sf", "MSf")
-        imposes_effort = not stroke(b, el)
-        if imposes_effort == flow_source:
-            kind = "flow" if flow_source else "effort"
-            raise _err(el, f"source {el.name!r} imposes {kind} but the causality of bond "
-                           f"{b.name!r} disagrees (causal conflict)",
-                       "run 'hybond lint' on the model")
-        if model.is_modulated(el):
-            terms = _modulated_terms(model, el, params, inputs)
-        else:
-            terms = {("u", input_index[el.name]): _ONE}
-        define(f if flow_source else e, terms, el)
-    elif t == "R":
-        r = _element_value(model, el, params)
-        if stroke(b, el):   # R receives effort: f = e / R, signed
-            define(f, {e: _times(s, _ONE / _nonzero(el, r, "conductance causality f = e/R"))}, el)
-        else:
-            define(e, {f: _times(s, r)}, el)
-    elif t in ("C", "I"):
-        v = _element_value(model, el, params)
-        cap = t == "C"
-        if el.name in state_index:
-            k = state_index[el.name]
-            x, xdot = ("x", k), ("xdot", k)
-            if cap:     # e = q / C, dq/dt = inward flow
-                define(e, {x: _ONE / _nonzero(el, v, "e = q/C") if energy else _ONE}, el)
-                define(xdot, {f: s if energy else _times(s, _ONE / _nonzero(el, v, "de/dt = f/C"))}, el)
-            else:       # f_in = p / I, dp/dt = e
-                define(f, {x: _times(s, _ONE / _nonzero(el, v, "f = p/I")) if energy else s}, el)
-                define(xdot, {e: _ONE if energy else _ONE / _nonzero(el, v, "df/dt = e/I")}, el)
-        elif el.name in derivative:
-            # Derivative causality: the imposed co-energy variable fixes the
-            # energy variable, whose derivative is the element's output.
-            if cap:     # q = C e  ->  f_in = C de/dt
-                define(f, {e: _times(s, v)}, el, derivative_of=e)
-            else:       # p = I f_in  ->  e = I d(f_in)/dt
-                define(e, {f: _times(s, v)}, el, derivative_of=f)
-        else:
-            raise _err(el, f"storage element {el.name!r} is neither a state nor in "
-                           f"derivative causality in mode {mode!r}",
-                       "run 'hybond lint' to see the causality problem")
-    else:  # pragma: no cover - the loader rejects unknown types
-        raise _err(el, f"unknown element type {t!r}")
-
-
-def _junction(model: BondGraph, el: Element, bonds: list[Bond], is_off: bool, stroke, define) -> None:
-    effort_junction = el.type == "0"
-    if not bonds:
-        raise _err(el, f"junction {el.name!r} has no power bond")
-    if is_off:
-        for b in bonds:
-            define(("e" if effort_junction else "f", b.name), {}, el, zero_by_switch=True)
-        return
-    # 0-junction: the one bond that imposes the common effort has its stroke
-    # at the junction; 1-junction: the one that imposes the common flow has it
-    # at the other end.
-    strong = [b for b in bonds if stroke(b, el) == effort_junction]
-    if len(strong) != 1:
-        what = "effort" if effort_junction else "flow"
-        names = ", ".join(b.name for b in strong) or "none"
-        raise _err(el, f"{el.type}-junction {el.name!r} must have exactly one bond imposing its "
-                       f"common {what}; bonds imposing it: {names} (causal conflict)",
-                   "run 'hybond lint' on the model")
-    (s,) = strong
-    common, balance = ("e", "f") if effort_junction else ("f", "e")
-    sgn = {b.name: (_ONE if b.head == el.name else _MINUS_ONE) for b in bonds}
-    for b in bonds:
-        if b is not s:
-            define((common, b.name), {(common, s.name): _ONE}, el)
-    # sum(sgn * var) = 0 solved for the strong bond's variable.
-    k = -sgn[s.name]
-    define((balance, s.name), {(balance, b.name): _times(k, sgn[b.name])
-                               for b in bonds if b is not s}, el)
-
-
-def _two_port(model: BondGraph, el: Element, bonds: list[Bond], params: set, stroke, define) -> None:
-    ins = [b for b in bonds if b.head == el.name]
-    outs = [b for b in bonds if b.tail == el.name]
-    if len(ins) != 1 or len(outs) != 1:
-        raise _err(el, f"{el.type} {el.name!r} needs one bond in and one bond out, has "
-                       f"{len(ins)} in and {len(outs)} out", "orient its bonds j -> TF -> j")
-    (bi,), (bo,) = ins, outs
-    m = _element_value(model, el, params)
-    ei, fi, eo, fo = ("e", bi.name), ("f", bi.name), ("e", bo.name), ("f", bo.name)
-    si, so = stroke(bi, el), stroke(bo, el)
-    if el.type == "TF":     # e_in = m e_out, f_out = m f_in
-        if si and not so:
-            inv = _ONE / _nonzero(el, m, "e_out = e_in/m")
-            define(eo, {ei: inv}, el)
-            define(fi, {fo: inv}, el)
-        elif so and not si:
-            define(ei, {eo: m}, el)
-            define(fo, {fi: m}, el)
-        else:
-            raise _err(el, f"TF {el.name!r} must pass the effort through (one stroke at it, one "
-                           f"away), the causality has {'both' if si else 'no'} strokes at it",
-                       "run 'hybond lint' on the model")
-    else:                   # GY: e_in = r f_out, e_out = r f_in
-        if si and so:
-            inv = _ONE / _nonzero(el, m, "f = e/r")
-            define(fi, {eo: inv}, el)
-            define(fo, {ei: inv}, el)
-        elif not si and not so:
-            define(ei, {fo: m}, el)
-            define(eo, {fi: m}, el)
-        else:
-            raise _err(el, f"GY {el.name!r} must receive or impose both efforts; the causality "
-                           f"mixes them", "run 'hybond lint' on the model")
-
-
-def _detector(model: BondGraph, el: Element, off: Collection, strokes: Mapping,
-              detector_bond: set, defs: dict) -> None:
-    bonds = model.bonds_of(el.name)
-    if len(bonds) != 1:
-        raise _err(el, f"detector {el.name!r} must have exactly one bond, has {len(bonds)}")
-    j = model.elements[bonds[0].other(el.name)]
-    want = "0" if el.type == "De" else "1"
-    if j.type != want:
-        what = "effort" if el.type == "De" else "flow"
-        raise _err(el, f"{el.type} {el.name!r} is attached to {j.label}; it must sit on a "
-                       f"{want}-junction, whose {what} is common to all its bonds",
-                   f"attach it to a {want}-junction")
-    y = ("y", el.name)
-    if j.name in off:
-        defs[y] = Definition({}, el.name)
-        return
-    common = "e" if want == "0" else "f"
-    power = [b for b in model.bonds_of(j.name) if b.name not in detector_bond]
-    if not power:
-        raise _err(el, f"detector {el.name!r} sits on junction {j.name!r}, which has no power bond")
-    # Any power bond of the junction carries the common variable; the first
-    # keeps the dependency chain short.
-    defs[y] = Definition({(common, power[0].name): _ONE}, el.name)
+    def modulated_terms(self, el: Element) -> dict:
+        """Linear combination of a modulated source's value over outputs and signals."""
+        return _modulated_terms(self.model, el, self.params, self.inputs)
 
 
 # ---------------------------------------------------------------------------

@@ -20,6 +20,7 @@ from functools import lru_cache
 import networkx as nx
 from matplotlib.textpath import TextToPath
 
+from .elements import element_type, is_known
 from .model import BondGraph, Element
 
 __all__ = ["Layout", "bond_graph_layout", "label_size", "element_label_lines",
@@ -40,8 +41,10 @@ _COMPONENT_GAP = 0.6  # vertical free space between unconnected parts
 #: Inches of padding around a label in its box (each side).
 LABEL_PAD = 0.06
 
-# Which side of the main path a hanging element prefers: +1 up, -1 down, 0 either.
-_SIDE_PREFERENCE = {"I": 1, "C": 1, "R": -1}
+
+
+def _side(etype: str) -> int:
+    return element_type(etype).side if is_known(etype) else 0
 
 
 def label_size(text: str, fontsize: float = LABEL_FONTSIZE) -> tuple[float, float]:
@@ -287,7 +290,9 @@ def _place_part(model: BondGraph, adj: Mapping[str, list[str]], spine: list[str]
         count = {1: 0, -1: 0}
         flexible = []
         for c in children[s]:
-            pref = _SIDE_PREFERENCE.get(els[c].type, 0) if not children[c] else 0
+            # Which side of the main path a hanging element prefers (its type's
+            # declaration): +1 up, -1 down, 0 either.
+            pref = _side(els[c].type) if not children[c] else 0
             # A preference yields once its side holds two more than the other:
             # wide one-sided fans are harder to read than a misplaced R.
             if pref and count[pref] < count[-pref] + 2:

@@ -29,8 +29,9 @@ import sympy
 
 from .errors import Location, ModelError, Problem
 from .expressions import evaluate_float, parse_expression, parse_guard
-from .model import (DETECTOR_TYPES, Automaton, Bond, BondGraph, Element, Guard, Mode,
-                    Parameter, Signal, Transition, symbol)
+from .elements import element_type, is_known, type_names
+from .model import (Automaton, Bond, BondGraph, Element, Guard, Mode, Parameter, Signal,
+                    Transition, symbol)
 from .validation import check_model, check_name, sort_problems
 from .limits import closest, read_source, short_repr, suggestion_budget
 from .yamlio import INVALID, YamlMap, YamlSeq, parse_yaml
@@ -50,8 +51,6 @@ MODE_KEYS = ("off", "description")
 AUTOMATON_KEYS = ("initial", "transitions")
 TRANSITION_KEYS = ("from", "to", "when")
 
-#: Element types whose literal value becomes an implicit parameter.
-_PARAMETRIC = frozenset({"R", "C", "I", "TF", "GY"})
 
 
 def load(path: str | os.PathLike[str]) -> BondGraph:
@@ -200,7 +199,7 @@ class _Builder:
             elements_doc is None and doc["elements"] is not None)
         outputs = [str(k) for k, v in (elements_doc or {}).items()
                    if isinstance(v, Mapping) and isinstance(v.get("type"), str)
-                   and v["type"] in DETECTOR_TYPES]
+                   and is_known(v["type"]) and element_type(v["type"]).category == "detector"]
         elements = self.elements(elements_doc if elements_doc is not None else _EMPTY,
                                  parameters, outputs, list(signals))
         bonds = self.bonds(doc, elements)
@@ -450,13 +449,13 @@ class _Builder:
                 etype = str(etype)
             if "type" not in entry:
                 self.problem(f"element {name!r} has no type", kloc, "M201",
-                             "add 'type:' (Se Sf MSe MSf R C I TF GY 0 1 De Df)")
+                             f"add 'type:' ({' '.join(type_names())})")
                 self.broken.add(name)
                 continue
             if not isinstance(etype, str):
                 self.problem(f"element {name!r}: type must be text, got {_kind(etype)}",
                              entry.value_location("type"), "M201",
-                             "one of Se Sf MSe MSf R C I TF GY 0 1 De Df")
+                             f"one of {' '.join(type_names())}")
                 self.broken.add(name)
                 continue
             value, bad_value = self.element_value(name, etype, entry, known, pvalues)
@@ -499,14 +498,17 @@ class _Builder:
         if "value" not in entry:
             return None, False
         raw, vloc = entry["value"], entry.value_location("value")
-        if etype in ("0", "1", "De", "Df"):
-            what = "junction" if etype in ("0", "1") else "detector"
+        if not is_known(etype):
+            return None, True  # the unknown type is reported by validate
+        spec = element_type(etype)
+        if spec.value == "none":
+            what = {"junction": "junction", "detector": "detector"}.get(spec.category,
+                                                                       f"{etype} element")
             self.problem(f"element {name!r}: a {what} takes no value", vloc, "M203",
                          "remove 'value:'")
             return None, True
-        if etype not in _PARAMETRIC | {"Se", "Sf", "MSe", "MSf"}:
-            return None, True  # the unknown type is reported by validate
-        kind = "parameter, output or signal" if etype in ("MSe", "MSf") else "parameter"
+        kind = ("parameter, output or signal" if {"outputs", "signals"} <= spec.reads
+                else "parameter")
         expr = self.number_or_expr(raw, vloc, names, kind, f"element {name!r}")
         if expr is None:
             return None, True
@@ -517,7 +519,7 @@ class _Builder:
             v = self.value_of(expr, pvalues, f"element {name!r}", vloc)
             if v is None:
                 return None, True
-        if etype in _PARAMETRIC and not free:
+        if spec.parametric and not free:
             return Parameter(name, symbol(name), expr, v, location=vloc), False
         return expr, False
 

@@ -33,6 +33,7 @@ from functools import cached_property
 import networkx as nx
 import sympy
 
+from .elements import BUILTIN_TYPES, element_type, is_known, names_in
 from .errors import Location, ModelError, ParameterError, Problem, with_location
 
 __all__ = [
@@ -42,13 +43,15 @@ __all__ = [
     "symbol", "make_bonds", "resolve_parameter_values",
 ]
 
-SOURCE_TYPES = frozenset({"Se", "Sf", "MSe", "MSf"})
-STORAGE_TYPES = frozenset({"C", "I"})
-JUNCTION_TYPES = frozenset({"0", "1"})
-DETECTOR_TYPES = frozenset({"De", "Df"})
-TWO_PORT_TYPES = frozenset({"TF", "GY"})
-ONE_PORT_TYPES = SOURCE_TYPES | STORAGE_TYPES | {"R"}
-ELEMENT_TYPES = ONE_PORT_TYPES | TWO_PORT_TYPES | JUNCTION_TYPES | DETECTOR_TYPES
+# The built-in types by category, kept for callers that test membership; the
+# stages themselves read :mod:`bondgraph.elements`, which may hold more types.
+SOURCE_TYPES = names_in("source")
+STORAGE_TYPES = names_in("storage")
+JUNCTION_TYPES = names_in("junction")
+DETECTOR_TYPES = names_in("detector")
+TWO_PORT_TYPES = names_in("two_port")
+ONE_PORT_TYPES = SOURCE_TYPES | STORAGE_TYPES | names_in("resistor")
+ELEMENT_TYPES = frozenset(BUILTIN_TYPES)
 
 #: Name of the single mode of a model file without ``modes:``.
 DEFAULT_MODE = "default"
@@ -104,7 +107,7 @@ class Element:
     ----------
     name : str
     type : str
-        One of :data:`ELEMENT_TYPES`.
+        A registered type (:mod:`bondgraph.elements`; built in: :data:`ELEMENT_TYPES`).
     value : sympy.Expr or None
         See the module conventions. None for junctions, detectors and
         unmodulated sources without a nominal value (taken as 0).
@@ -124,20 +127,25 @@ class Element:
     location: Location = Location()
 
     @property
+    def category(self) -> str | None:
+        """The category of its type (:data:`bondgraph.elements.CATEGORIES`), None if unknown."""
+        return element_type(self.type).category if is_known(self.type) else None
+
+    @property
     def is_junction(self) -> bool:
-        return self.type in JUNCTION_TYPES
+        return self.category == "junction"
 
     @property
     def is_source(self) -> bool:
-        return self.type in SOURCE_TYPES
+        return self.category == "source"
 
     @property
     def is_storage(self) -> bool:
-        return self.type in STORAGE_TYPES
+        return self.category == "storage"
 
     @property
     def is_detector(self) -> bool:
-        return self.type in DETECTOR_TYPES
+        return self.category == "detector"
 
     @property
     def label(self) -> str:
@@ -339,14 +347,17 @@ class BondGraph:
         return [e for e in self.elements.values() if e.type in types]
 
     # -- ordered views the derivation relies on ---------------------------
+    def elements_of_category(self, category: str) -> list[Element]:
+        return [e for e in self.elements.values() if e.category == category]
+
     @property
     def storage_elements(self) -> list[Element]:
-        """C and I elements in file order (candidate states)."""
-        return self.elements_of_type("C", "I")
+        """Storage elements (C, I) in file order (candidate states)."""
+        return self.elements_of_category("storage")
 
     @property
     def detectors(self) -> list[Element]:
-        return self.elements_of_type("De", "Df")
+        return self.elements_of_category("detector")
 
     @property
     def outputs(self) -> list[str]:
@@ -356,7 +367,7 @@ class BondGraph:
     def is_modulated(self, element: Element | str) -> bool:
         """True for an MSe/MSf whose value reads outputs or signals."""
         e = self.elements[element] if isinstance(element, str) else element
-        if e.type not in ("MSe", "MSf") or e.value is None:
+        if e.value is None or not is_known(e.type) or not element_type(e.type).modulated:
             return False
         params = {p.symbol for p in self.parameters.values()}
         return bool(e.value.free_symbols - params)

@@ -42,6 +42,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from .elements import element_type
 from .model import BondGraph
 from .statespace import StateSpaceModel
 
@@ -90,46 +91,15 @@ def storage_constraints(model: BondGraph, off: frozenset[str], values: Mapping,
     def val(el) -> float:
         return float(model.element_value(el.name).xreplace(values))
 
+    ctx = _RowContext(E, F, eq, val, six, uix, off)
     for el in model.elements.values():
         bs = model.bonds_of(el.name)
         if not bs:
             continue
-        b = bs[0]
-        s = 1.0 if b.head == el.name else -1.0  # power into the element
-        T = el.type
-        if T in ("0", "1"):
-            if el.name in off:
-                for bb in bs:
-                    eq({F(bb) if T == "1" else E(bb): 1.0})
-            else:
-                common, summed = (E, F) if T == "0" else (F, E)
-                for bb in bs[1:]:
-                    eq({common(bs[0]): 1.0, common(bb): -1.0})
-                eq({summed(bb): (1.0 if bb.head == el.name else -1.0) for bb in bs})
-        elif T in ("TF", "GY"):
-            ins = [bb for bb in bs if bb.head == el.name]
-            outs = [bb for bb in bs if bb.tail == el.name]
-            bi, bo = (ins[0], outs[0]) if len(ins) == 1 and len(outs) == 1 else (bs[0], bs[-1])
-            m = val(el)
-            if T == "TF":
-                eq({E(bi): 1.0, E(bo): -m})
-                eq({F(bo): 1.0, F(bi): -m})
-            else:
-                eq({E(bi): 1.0, F(bo): -m})
-                eq({E(bo): 1.0, F(bi): -m})
-        elif T == "R":
-            eq({E(b): 1.0, F(b): -val(el) * s})
-        elif T == "C":
-            eq({E(b): 1.0}, z={six[el.name]: 1.0 / val(el)})
-        elif T == "I":
-            eq({F(b): s}, z={six[el.name]: 1.0 / val(el)})
-        elif T in ("Se", "MSe", "Sf", "MSf"):
-            if el.name in uix:
-                eq({E(b) if T.endswith("e") else F(b): 1.0}, u={uix[el.name]: 1.0})
-        elif T == "De":
-            eq({F(b): 1.0})
-        elif T == "Df":
-            eq({E(b): 1.0})
+        # The element's law as linear rows, from its declaration.
+        rows = element_type(el.type).constraints
+        if rows is not None:
+            rows(ctx, el, bs)
     ne = len(rows_w)
     G = np.zeros((ne, 2 * len(bonds)))
     H = np.zeros((ne, len(storage)))
@@ -156,6 +126,16 @@ def storage_constraints(model: BondGraph, off: frozenset[str], values: Mapping,
         KL = Vk[:r]
         K, L = KL[:, :len(storage)], KL[:, len(storage):]
     return K, L
+
+
+class _RowContext:
+    """What a type's ``constraints`` function writes with (see :mod:`bondgraph.elements`)."""
+
+    __slots__ = ("E", "F", "eq", "val", "six", "uix", "off")
+
+    def __init__(self, E, F, eq, val, six, uix, off):
+        self.E, self.F, self.eq, self.val = E, F, eq, val
+        self.six, self.uix, self.off = six, uix, off
 
 
 class StorageMap:

@@ -59,6 +59,7 @@ import gc
 
 from .causal_paths import CausalGraph
 from .causality_result import AlgebraicLoop, CausalityResult, Diagnostic
+from .elements import element_type
 from .errors import Location
 from .model import BondGraph
 
@@ -80,11 +81,11 @@ CODES: dict[str, tuple[str, str]] = {
     "C203": ("warning", "negative R, or non-positive C or I"),
 }
 
-# Constraint kinds of an element over its (non-detector) bonds.
+# Constraint kinds of an element over its (non-detector) bonds, from the
+# causality rule of its type (bondgraph.elements).
 _FREE, _ONE_AT, _ONE_AWAY, _EQUAL, _ALL_AT, _ALL_AWAY = range(6)
-_ONE_PORTS = frozenset({"C", "I", "R", "Se", "Sf", "MSe", "MSf"})
-_RULE = {"0": _ONE_AT, "1": _ONE_AWAY, "TF": _ONE_AT, "GY": _EQUAL,
-         "Se": _ALL_AWAY, "MSe": _ALL_AWAY, "Sf": _ALL_AT, "MSf": _ALL_AT}
+_RULE = {"free": _FREE, "one_at": _ONE_AT, "one_away": _ONE_AWAY, "equal": _EQUAL,
+         "all_at": _ALL_AT, "all_away": _ALL_AWAY}
 
 
 class _Scap:
@@ -96,11 +97,16 @@ class _Scap:
         index = {n: i for i, n in enumerate(self.names)}
         types = [e.type for e in model.elements.values()]
         self.types = types
+        specs = {t: element_type(t) for t in set(types)}
+        self.spec = [specs[t] for t in types]
+        # Per element: 1 one-port, 2 two-port, 3 junction, 0 anything else.
+        self.port = [{"one": 1, "in_out": 2, "many": 3}.get(sp.ports, 0) for sp in self.spec]
         nb = len(model.bonds)
         self.tail = [index[b.tail] for b in model.bonds]
         self.head = [index[b.head] for b in model.bonds]
-        self.detector = [types[t] in ("De", "Df") or types[h] in ("De", "Df")
-                         for t, h in zip(self.tail, self.head)]
+        is_det = [sp.ports == "detector" for sp in self.spec]
+        self.is_det = is_det
+        self.detector = [is_det[t] or is_det[h] for t, h in zip(self.tail, self.head)]
         self.inc: list[list[int]] = [[] for _ in self.names]
         for b in range(nb):
             t, h = self.tail[b], self.head[b]
@@ -111,12 +117,12 @@ class _Scap:
         self.off = [False] * len(self.names)
         rule = []
         for i, name in enumerate(self.names):
-            kind = types[i]
-            if name in off and kind in ("0", "1"):
+            sp = self.spec[i]
+            if name in off and sp.off_causality is not None:
                 self.off[i] = True
-                rule.append(_ALL_AWAY if kind == "0" else _ALL_AT)
+                rule.append(_RULE[sp.off_causality])
             else:
-                rule.append(_RULE.get(kind, _FREE))
+                rule.append(_RULE[sp.causality])
         self.rule = rule
         self.st = [-1] * nb          # element index at the stroke end, -1 open
         self.n_at = [0] * len(self.names)
@@ -143,14 +149,14 @@ class _Scap:
         junction through two-ports meets the other sources *at the junction*,
         where the conflict is reported, rather than inside the chain.
         """
-        st, inc, types = self.st, self.inc, self.types
+        st, inc, port, rule = self.st, self.inc, self.port, self.rule
         x = self.other(b, n)
-        while types[x] in ("TF", "GY") and len(inc[x]) == 2:
+        while port[x] == 2 and len(inc[x]) == 2:
             nxt = inc[x][1] if inc[x][0] == b else inc[x][0]
             if st[nxt] >= 0 or nxt == b:
                 return
             into = st[b] == x
-            at_x = (not into) if types[x] == "TF" else into
+            at_x = (not into) if rule[x] == _ONE_AT else into
             self.assign(nxt, x if at_x else self.other(nxt, x))
             b, x = nxt, self.other(nxt, x)
 
@@ -186,7 +192,7 @@ class _Scap:
                         break
 
     def run(self) -> None:
-        inc, st, types = self.inc, self.st, self.types
+        inc, st, spec = self.inc, self.st, self.spec
         # Every constrained element is visited once even if none of its bonds
         # is ever assigned from outside (a 0-junction with a lone I).
         self.work.extend(n for n, r in enumerate(self.rule) if r in (_ONE_AT, _ONE_AWAY, _EQUAL))
@@ -200,17 +206,17 @@ class _Scap:
                         self.through_two_ports(b, n)
         self.propagate()
         # (2) storage, preferred integral causality, one at a time.
-        for n, kind in enumerate(types):
-            if kind in ("C", "I") and len(inc[n]) == 1 and st[inc[n][0]] < 0:
+        for n, sp in enumerate(spec):
+            if sp.preferred == "integral" and len(inc[n]) == 1 and st[inc[n][0]] < 0:
                 b = inc[n][0]
-                self.assign(b, n if kind == "I" else self.other(b, n))
+                self.assign(b, n if sp.preferred_at else self.other(b, n))
                 self.propagate()
         # (3) resistors left open: resistance causality (e = R f).
-        for n, kind in enumerate(types):
-            if kind == "R":
+        for n, sp in enumerate(spec):
+            if sp.preferred == "resistance":
                 for b in inc[n]:
                     if st[b] < 0:
-                        self.assign(b, self.other(b, n))
+                        self.assign(b, n if sp.preferred_at else self.other(b, n))
                         self.arbitrary.append(b)
                         self.propagate()
         # (4) whatever is left (loops of the junction structure).
@@ -286,9 +292,9 @@ def _assign(model: BondGraph, name: str, off: frozenset[str]) -> CausalityResult
     _detector_strokes(model, s, strokes)
     states: list[int] = []
     derivative: list[int] = []
-    for n, kind in enumerate(s.types):
-        if kind in ("C", "I") and len(s.inc[n]) == 1 and s.st[s.inc[n][0]] >= 0:
-            integral = (s.st[s.inc[n][0]] == n) == (kind == "I")
+    for n, sp in enumerate(s.spec):
+        if sp.storage is not None and len(s.inc[n]) == 1 and s.st[s.inc[n][0]] >= 0:
+            integral = (s.st[s.inc[n][0]] == n) == sp.storage.integral_at
             (states if integral else derivative).append(n)
     diagnostics = _check(s)
     loops: list[AlgebraicLoop] = []
@@ -313,11 +319,11 @@ def _detector_strokes(model: BondGraph, s: _Scap, strokes: dict[str, str]) -> No
         if not s.detector[b]:
             continue
         t, h = s.tail[b], s.head[b]
-        det = h if s.types[h] in ("De", "Df") else t
+        det = h if s.is_det[h] else t
         other = t if det == h else h
         # A De receives (reads) effort; a Df reads flow, so its far end
         # receives the (zero) effort of the activated bond.
-        strokes[bond.name] = s.names[det] if s.types[det] == "De" else s.names[other]
+        strokes[bond.name] = s.names[det] if s.spec[det].detector_at else s.names[other]
 
 
 # -- diagnostics ----------------------------------------------------------
@@ -351,7 +357,7 @@ def _origin(s: _Scap, b: int, n: int) -> tuple[int, list[int]]:
     via: list[int] = []
     seen = {n}
     src = s.other(b, n)
-    while s.types[src] in ("TF", "GY") and len(s.inc[src]) == 2 and src not in seen:
+    while s.port[src] == 2 and len(s.inc[src]) == 2 and src not in seen:
         seen.add(src)
         via.append(src)
         nxt = s.inc[src][0] if s.inc[src][1] == b else s.inc[src][1]
@@ -369,16 +375,16 @@ def _describe(s: _Scap, b: int, n: int) -> tuple[str, int, list[int]]:
 
 def _check(s: _Scap) -> list[Diagnostic]:
     out: list[Diagnostic] = []
-    n_at, n_away, types, inc = s.n_at, s.n_away, s.types, s.inc
+    n_at, n_away, port, inc = s.n_at, s.n_away, s.port, s.inc
     for n, r in enumerate(s.rule):
-        kind, bonds = types[n], inc[n]
+        pk, bonds = port[n], inc[n]
         k = len(bonds)
         # Fast path from the counts: the element is fine, nothing to say.
         if r == _FREE:
-            if kind not in _ONE_PORTS or k == 1:
+            if pk != 1 or k == 1:
                 continue
         elif r == _ONE_AT:
-            if n_at[n] == 1 and n_away[n] == k - 1 and (kind == "0" or k == 2):
+            if n_at[n] == 1 and n_away[n] == k - 1 and (pk == 3 or k == 2):
                 continue
         elif r == _ONE_AWAY:
             if n_away[n] == 1 and n_at[n] == k - 1:
@@ -387,27 +393,28 @@ def _check(s: _Scap) -> list[Diagnostic]:
             if k == 2 and n_at[n] != 1:
                 continue
         elif r == _ALL_AT:
-            if n_at[n] == k and (k == 1 or kind in ("0", "1")):
+            if n_at[n] == k and (k == 1 or pk == 3):
                 continue
-        elif n_away[n] == k and (k == 1 or kind in ("0", "1")):
+        elif n_away[n] == k and (k == 1 or pk == 3):
             continue
-        if kind in _ONE_PORTS and k != 1:
+        if pk == 1 and k != 1:
             out.append(_diag(s, "C108", f"{_label(s, n)} has {len(bonds)} bonds; a one-port "
                              "element takes exactly one", [n], bonds,
                              "connect it with exactly one bond to a junction"))
             continue
-        if kind in ("TF", "GY") and len(bonds) != 2:
+        if pk == 2 and len(bonds) != 2:
             out.append(_diag(s, "C108", f"{_label(s, n)} has {len(bonds)} bonds; a two-port "
                              "takes exactly two", [n], bonds,
                              "connect it with one bond in and one bond out"))
             continue
-        if r in (_ONE_AT, _ONE_AWAY) and kind in ("0", "1") and bonds:
+        if r in (_ONE_AT, _ONE_AWAY) and pk == 3 and bonds:
             out += _check_junction(s, n, r)
-        elif kind in ("TF", "GY") and s.st[bonds[0]] >= 0 and s.st[bonds[1]] >= 0:
+        elif pk == 2 and s.st[bonds[0]] >= 0 and s.st[bonds[1]] >= 0:
             at = s.n_at[n]
-            if (kind == "TF" and at != 1) or (kind == "GY" and at == 1):
+            passes = r == _ONE_AT   # a TF passes causality through, a GY reverses it
+            if (passes and at != 1) or (not passes and at == 1):
                 side = [_describe(s, b, n) for b in bonds]
-                if kind == "TF":
+                if passes:
                     what = ("effort imposed on both sides" if at == 2
                             else "flow imposed on both sides")
                     msg = f"{_label(s, n)} has {what}: from {side[0][0]} and from {side[1][0]}"
@@ -514,13 +521,14 @@ def _loop_diagnostic(s: _Scap, loop: AlgebraicLoop, elements: list[int],
 
 def _derivative_diagnostic(s: _Scap, n: int, deps: list[int]) -> Diagnostic:
     kind = s.types[n]
-    var = "effort" if kind == "C" else "flow"
+    cap = not s.spec[n].storage.integral_at   # C-like: its effort is imposed on it
+    var = "effort" if cap else "flow"
     on = (", ".join(_label(s, d) for d in deps) if deps
           else "the causality of its neighbours (see the other findings)")
     msg = (f"{_label(s, n)} is in derivative causality (dependent state): its {var} is "
            f"set by {on}")
     same = any(s.types[d] == kind for d in deps)
-    if kind == "C":
+    if cap:
         hint = ("merge it with the C it depends on (capacitances on one 0-junction add), "
                 "or put an R in series with it") if same else \
             "put an R in series with it (e.g. the internal resistance of the source)"

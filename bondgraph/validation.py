@@ -36,9 +36,9 @@ import sympy
 
 from .errors import Location, Problem
 from .expressions import RESERVED_NAMES
+from .elements import element_type, is_known, type_names
 from .limits import closest, short_repr, suggestion_budget
-from .model import (DETECTOR_TYPES, ELEMENT_TYPES, JUNCTION_TYPES, SOURCE_TYPES,
-                    TWO_PORT_TYPES, BondGraph, symbol)
+from .model import BondGraph, symbol
 
 __all__ = ["validate", "check_model", "check_name", "sort_problems", "CODES"]
 
@@ -88,8 +88,6 @@ CODES: dict[str, str] = {
 }
 
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
-_ONE_PORT = SOURCE_TYPES | {"R", "C", "I"}
-_NEEDS_VALUE = frozenset({"R", "C", "I", "TF", "GY"})
 
 
 def validate(model: BondGraph) -> list[Problem]:
@@ -221,37 +219,39 @@ def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
     params = {p.symbol for p in model.parameters.values()}
     exprs = params | {s.symbol for s in model.signals.values()}
     exprs |= {symbol(n) for n in model.outputs}
+    readable = {"parameters": params, "signals": {s.symbol for s in model.signals.values()},
+                "outputs": {symbol(n) for n in model.outputs}}
     for e in model.elements.values():
         loc = e.location
-        if e.type not in ELEMENT_TYPES:
-            hint = _close(e.type, sorted(ELEMENT_TYPES), lower=True)
+        if not is_known(e.type):
+            hint = _close(e.type, type_names(), lower=True)
             out.append(Problem(f"unknown element type {e.type!r} for {e.name!r}", loc,
-                               code="M201", hint=hint or "types: Se Sf MSe MSf R C I TF GY "
-                                                         "0 1 De Df"))
+                               code="M201", hint=hint or "types: " + " ".join(type_names())))
             continue
-        if e.switch and e.type not in JUNCTION_TYPES:
+        spec = element_type(e.type)
+        if e.switch and spec.category != "junction":
             out.append(Problem(f"element {e.name!r}: only junctions can be switched", loc,
                                code="M204", hint="put the switch on a 0 or 1 junction "
                                                  "bonded to this element"))
         if id(e) in skip:
             continue
-        if e.type in _NEEDS_VALUE and e.value is None:
+        if spec.value == "required" and e.value is None:
             out.append(Problem(f"element {e.name!r} ({e.type}) has a missing value", loc,
                                code="M202", hint="add 'value:' with a number or a parameter"))
-        if e.type in JUNCTION_TYPES | DETECTOR_TYPES and e.value is not None:
+        if spec.value == "none" and e.value is not None:
             out.append(Problem(f"element {e.name!r} ({e.type}) takes no value", loc,
                                code="M203", hint="remove 'value:'"))
-        if e.value is None or e.type in JUNCTION_TYPES | DETECTOR_TYPES:
+        if e.value is None or spec.value == "none":
             continue
         if not isinstance(e.value, sympy.Basic):
             out.append(Problem(f"element {e.name!r}: value {e.value!r} is not a sympy expression",
                                loc, code="M014", hint="use sympy numbers or "
                                                       "bondgraph.model.symbol(name)"))
             continue
-        allowed = exprs if e.type in ("MSe", "MSf") else params
+        allowed = set().union(*(readable[r] for r in spec.reads))
         for s in sorted(e.value.free_symbols - allowed, key=str):
-            if e.type in ("Se", "Sf") and s in exprs:
-                hint = f"use M{e.type} for a source modulated by outputs or signals"
+            if spec.unmodulated_hint and s in exprs:
+                hint = f"use {spec.unmodulated_hint} for a source modulated by outputs or signals"
             elif s in exprs:
                 hint = "only modulated sources (MSe, MSf) may read outputs and signals"
             else:
@@ -295,24 +295,25 @@ def _bonds(model: BondGraph, skip_elements: Collection[str]) -> list[Problem]:
             if end in by_el:
                 by_el[end].append(b)
     for e in elements.values():
-        if e.name in skip_elements or e.type not in ELEMENT_TYPES:
+        if e.name in skip_elements or not is_known(e.type):
             continue
         bonds = by_el[e.name]
         n = len(bonds)
-        if e.type in _ONE_PORT:
+        ports = element_type(e.type).ports
+        if ports == "one":
             if n != 1:
                 out.append(Problem(f"{e.type} element {e.name!r} has {n} bonds, needs "
                                    "exactly 1", e.location, code="M310",
                                    hint=_port_hint(n, "bond it to one junction")))
-        elif e.type in TWO_PORT_TYPES:
+        elif ports == "in_out":
             ins = sum(b.head == e.name for b in bonds)
             outs = n - ins
             if (ins, outs) != (1, 1):
                 out.append(Problem(f"{e.type} {e.name!r} has {ins} bond(s) in and {outs} out, "
                                    "needs exactly one in and one out", e.location, code="M311",
                                    hint="write 'a -> {0}' and '{0} -> b'".format(e.name)))
-        elif e.type in DETECTOR_TYPES:
-            kind = "0" if e.type == "De" else "1"
+        elif ports == "detector":
+            kind = element_type(e.type).detects
             if n != 1:
                 out.append(Problem(f"detector {e.name!r} has {n} bonds, needs exactly 1",
                                    e.location, code="M310",
@@ -321,12 +322,12 @@ def _bonds(model: BondGraph, skip_elements: Collection[str]) -> list[Problem]:
             b = bonds[0]
             src = elements.get(b.tail)
             if b.head != e.name or src is None or src.type != kind:
-                what = ("effort, so it sits on a 0-junction" if e.type == "De"
+                what = ("effort, so it sits on a 0-junction" if kind == "0"
                         else "flow, so it sits on a 1-junction")
                 out.append(Problem(f"detector {e.name!r} must be bonded from a {kind}-junction "
                                    f"(a {e.type} measures {what})", b.location, code="M312",
                                    hint=f"write 'j -> {e.name}' with j a {kind}-junction"))
-        elif e.type in JUNCTION_TYPES and n == 0:
+        elif ports == "many" and n == 0:
             out.append(Problem(f"junction {e.name!r} has no bonds", e.location, code="M313",
                                hint="bond it or remove it"))
     return out
