@@ -10,9 +10,14 @@ Accepted
 --------
 * numbers (``2``, ``0.5``, ``1e-3``), names (identifiers), parentheses;
 * ``+ - * / **`` and unary ``-``/``+``;
-* calls of ``sqrt exp log sin cos`` with one argument (``log`` is natural), the
-  constant ``pi``;
-* in guards only: comparisons ``< <= > >=`` (chains such as ``0.8 < l < 1.5``
+* calls of ``sqrt exp log sin cos tan sinh cosh tanh atan sign abs`` with one
+  argument (``log`` is natural), ``min`` and ``max`` with two or more,
+  ``atan2(y, x)``, the constant ``pi``;
+* conditional values: ``where(cond, a, b)`` (``a`` where ``cond`` holds, else
+  ``b``) and ``piecewise(c1, v1, c2, v2, ..., otherwise)`` (the first ``v``
+  whose condition holds); a condition is a comparison ``< <= > >=``
+  combined with ``and``, ``or``, ``not``;
+* in guards: comparisons ``< <= > >=`` (chains such as ``0.8 < l < 1.5``
   too) combined with ``and``, ``or``, ``not``.
 
 Everything else (attributes, subscripts, lambdas, comprehensions, strings,
@@ -42,16 +47,25 @@ from .errors import Location, ModelError, Problem
 from .limits import closest
 from .model import symbol
 
-__all__ = ["FUNCTIONS", "CONSTANTS", "RESERVED_NAMES", "MAX_LENGTH", "MAX_DEPTH",
+__all__ = ["FUNCTIONS", "MULTI_FUNCTIONS", "CONDITIONALS", "CONSTANTS", "RESERVED_NAMES",
+           "MAX_LENGTH", "MAX_DEPTH",
            "parse_expression", "parse_guard", "evaluate_float", "lambdify_numpy"]
 
-#: Whitelisted functions, name -> sympy function.
+#: Whitelisted functions of one argument, name -> sympy function.
 FUNCTIONS = {"sqrt": sympy.sqrt, "exp": sympy.exp, "log": sympy.log,
-             "sin": sympy.sin, "cos": sympy.cos}
+             "sin": sympy.sin, "cos": sympy.cos, "tan": sympy.tan, "sinh": sympy.sinh,
+             "cosh": sympy.cosh, "tanh": sympy.tanh, "atan": sympy.atan,
+             "sign": sympy.sign, "abs": sympy.Abs}
+#: Whitelisted functions of several arguments, name -> (sympy function, min, max arguments).
+MULTI_FUNCTIONS = {"min": (sympy.Min, 2, None), "max": (sympy.Max, 2, None),
+                   "atan2": (sympy.atan2, 2, 2)}
+#: Conditional values: ``where(cond, a, b)``, ``piecewise(c1, v1, ..., otherwise)``.
+CONDITIONALS = ("where", "piecewise")
 #: Whitelisted constants.
 CONSTANTS = {"pi": sympy.pi}
 #: Names a model may not use for its own parameters, elements, signals...
-RESERVED_NAMES = frozenset(FUNCTIONS) | frozenset(CONSTANTS)
+RESERVED_NAMES = (frozenset(FUNCTIONS) | frozenset(MULTI_FUNCTIONS) | frozenset(CONDITIONALS)
+                  | frozenset(CONSTANTS))
 
 #: Longest expression text accepted (characters).
 MAX_LENGTH = 2000
@@ -86,7 +100,8 @@ _REFUSED = {
     ast.Slice: "slices are not allowed",
 }
 
-_ALLOWED_HINT = "use numbers, names, + - * / **, parentheses and sqrt exp log sin cos pi"
+_ALLOWED_HINT = ("use numbers, names, + - * / **, parentheses, the functions "
+                 + " ".join([*FUNCTIONS, *MULTI_FUNCTIONS, *CONDITIONALS]) + " and pi")
 
 
 class _Refused(Exception):
@@ -274,9 +289,9 @@ class _Parser:
     def _name(self, name: str, off: int) -> sympy.Expr:
         if name in CONSTANTS:
             return CONSTANTS[name]
-        if name in FUNCTIONS:
+        if name in FUNCTIONS or name in MULTI_FUNCTIONS or name in CONDITIONALS:
             raise _Refused(f"function {name!r} used without an argument", off,
-                           f"write {name}(x)")
+                           f"write {name}(...)")
         if self.names is not None and name not in self.names:
             close = closest(name, self.names)
             if close:
@@ -310,16 +325,55 @@ class _Parser:
             for cls, message in _REFUSED.items():
                 if isinstance(node.func, cls):
                     raise _Refused(message, off)
-            raise _Refused("only the functions sqrt exp log sin cos may be called", off)
+            raise _Refused("only the functions of the whitelist may be called", off)
         fname = node.func.id
-        if fname not in FUNCTIONS:
-            close = difflib.get_close_matches(fname, list(FUNCTIONS), n=1)
+        known = [*FUNCTIONS, *MULTI_FUNCTIONS, *CONDITIONALS]
+        if fname not in known:
+            close = difflib.get_close_matches(fname, known, n=1)
             raise _Refused(f"unknown function {fname!r}", off,
                            (f"did you mean {close[0]!r}? " if close else "")
-                           + "functions: sqrt, exp, log, sin, cos")
-        if node.keywords or len(node.args) != 1:
-            raise _Refused(f"{fname}() takes exactly one argument", off)
-        return FUNCTIONS[fname](self._arith(node.args[0], depth + 1))
+                           + "functions: " + ", ".join(known))
+        args = node.args
+        if node.keywords:
+            if fname in FUNCTIONS:
+                raise _Refused(f"{fname}() takes exactly one argument (no keywords)", off)
+            raise _Refused(f"{fname}() takes no keyword arguments", off)
+        if any(isinstance(a, ast.Starred) for a in args):
+            raise _Refused("'*' unpacking is not allowed", off)
+        if fname in FUNCTIONS:
+            if len(args) != 1:
+                raise _Refused(f"{fname}() takes exactly one argument", off)
+            return FUNCTIONS[fname](self._arith(args[0], depth + 1))
+        if fname in MULTI_FUNCTIONS:
+            fn, lo, hi = MULTI_FUNCTIONS[fname]
+            if len(args) < lo or (hi is not None and len(args) > hi):
+                want = f"exactly {lo}" if hi == lo else f"at least {lo}"
+                raise _Refused(f"{fname}() takes {want} arguments", off)
+            return fn(*(self._arith(a, depth + 1) for a in args))
+        if fname == "where":
+            if len(args) != 3:
+                raise _Refused("where() takes three arguments: where(condition, a, b)", off)
+            cond = self._condition(args[0], depth + 1)
+            a, b = self._arith(args[1], depth + 1), self._arith(args[2], depth + 1)
+            return sympy.Piecewise((a, cond), (b, True))
+        if len(args) < 3 or len(args) % 2 == 0:
+            raise _Refused("piecewise() takes condition/value pairs and a last value: "
+                           "piecewise(c1, v1, c2, v2, ..., otherwise)", off)
+        pieces = []
+        for i in range(0, len(args) - 1, 2):
+            pieces.append((self._arith(args[i + 1], depth + 1),
+                           self._condition(args[i], depth + 1)))
+        pieces.append((self._arith(args[-1], depth + 1), True))
+        return sympy.Piecewise(*pieces)
+
+    def _condition(self, node: ast.AST, depth: int) -> sympy.Basic:
+        """A condition of ``where``/``piecewise``: the boolean grammar of guards."""
+        off = self._char_offset(node) if hasattr(node, "col_offset") else 0
+        out = self._bool(node, depth)
+        if out is sympy.true or out is sympy.false:
+            raise _Refused("the condition is constant", off,
+                           "compare a variable with a value, e.g. 'e > 0'")
+        return out
 
     # -- guards -----------------------------------------------------------------
     def _bool(self, node: ast.AST, depth: int) -> sympy.Basic:
@@ -354,7 +408,10 @@ class _Parser:
 
 
 _FLOAT_FUNCS: dict[Any, Callable[[float], float]] = {sympy.exp: math.exp, sympy.log: math.log, sympy.sin: math.sin,
-                sympy.cos: math.cos, sympy.Abs: abs}
+                sympy.cos: math.cos, sympy.Abs: abs, sympy.tan: math.tan,
+                sympy.sinh: math.sinh, sympy.cosh: math.cosh, sympy.tanh: math.tanh,
+                sympy.atan: math.atan,
+                sympy.sign: lambda v: (v > 0) - (v < 0)}
 
 
 def evaluate_float(expr: sympy.Basic, values: Mapping[str, float]) -> float:
@@ -402,6 +459,17 @@ def evaluate_float(expr: sympy.Basic, values: Mapping[str, float]) -> float:
     fn = _FLOAT_FUNCS.get(expr.func)
     if fn is not None and len(args) == 1:
         return fn(evaluate_float(args[0], values))
+    if expr.func is sympy.Min:
+        return min(evaluate_float(a, values) for a in args)
+    if expr.func is sympy.Max:
+        return max(evaluate_float(a, values) for a in args)
+    if expr.func is sympy.atan2:
+        return math.atan2(evaluate_float(args[0], values), evaluate_float(args[1], values))
+    if isinstance(expr, sympy.Piecewise):
+        for value, cond in args:
+            if _truth(cond, values):
+                return evaluate_float(value, values)
+        raise ValueError("no piece of the piecewise expression holds")
     raise ValueError(f"cannot evaluate {type(expr).__name__} numerically")
 
 
@@ -416,3 +484,25 @@ def lambdify_numpy(symbols: Sequence[sympy.Symbol], expr: sympy.Basic) -> Callab
     dummies = [sympy.Dummy(f"x{k}") for k in range(len(symbols))]
     body = expr.xreplace(dict(zip(symbols, dummies)))
     return sympy.lambdify([dummies], body, modules="numpy")
+
+
+_REL_FLOAT = {sympy.StrictLessThan: lambda a, b: a < b, sympy.LessThan: lambda a, b: a <= b,
+              sympy.StrictGreaterThan: lambda a, b: a > b, sympy.GreaterThan: lambda a, b: a >= b}
+
+
+def _truth(cond: sympy.Basic, values: Mapping[str, float]) -> bool:
+    """Truth value of a condition of a piecewise expression, in double precision."""
+    if cond is sympy.true or cond == True:  # noqa: E712 - sympy's true
+        return True
+    if cond is sympy.false or cond == False:  # noqa: E712
+        return False
+    rel = _REL_FLOAT.get(type(cond))
+    if rel is not None:
+        return rel(evaluate_float(cond.lhs, values), evaluate_float(cond.rhs, values))
+    if isinstance(cond, sympy.And):
+        return all(_truth(a, values) for a in cond.args)
+    if isinstance(cond, sympy.Or):
+        return any(_truth(a, values) for a in cond.args)
+    if isinstance(cond, sympy.Not):
+        return not _truth(cond.args[0], values)
+    raise ValueError(f"cannot evaluate the condition {cond}")

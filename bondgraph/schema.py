@@ -12,12 +12,14 @@ shipped file from the registry of built-in types.
 from __future__ import annotations
 
 import json
+import keyword
 import sys
 from functools import lru_cache
 from importlib.resources import files
 from typing import Any
 
 from .elements import element_schema
+from .expressions import CONDITIONALS, CONSTANTS, FUNCTIONS, MULTI_FUNCTIONS
 
 __all__ = ["SCHEMA_RESOURCE", "schema_text", "load_schema", "shipped_schema_text"]
 
@@ -38,6 +40,9 @@ def _shipped() -> str:
 def _build() -> dict[str, Any]:
     schema = json.loads(_shipped())
     schema["$defs"]["element"] = element_schema()
+    # Names an expression reserves, from the whitelist parser.
+    schema["$defs"]["name"]["not"]["enum"] = [*FUNCTIONS, *MULTI_FUNCTIONS, *CONDITIONALS,
+                                              *CONSTANTS, *keyword.kwlist]
     return schema
 
 

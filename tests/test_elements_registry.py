@@ -22,10 +22,10 @@ from bondgraph.schema import load_schema, shipped_schema_text
 from bondgraph.yamlio import load_yaml
 
 
-def test_shipped_schema_element_part_is_the_registry():
+def test_shipped_schema_is_the_registry():
     shipped = json.loads(shipped_schema_text())
-    assert shipped["$defs"]["element"] == elements.element_schema(), \
-        "regenerate the schema file: python -m bondgraph.schema"
+    assert shipped["$defs"]["element"] == elements.element_schema()
+    assert shipped == load_schema(), "regenerate the schema file: python -m bondgraph.schema"
 
 
 def test_builtin_declarations_are_consistent():
