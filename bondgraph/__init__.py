@@ -17,7 +17,8 @@ from .statespace import StateSpaceModel  # noqa: F401
 
 __all__ = [
     "__version__", "load", "loads", "validate", "assign_causality", "derive_state_space",
-    "derive_all_modes", "simulate", "BondGraph", "Element", "Bond", "Parameter", "Signal",
+    "derive_all_modes", "simulate", "derive_equations", "equilibrium", "linearize",
+    "linearize_all_modes", "BondGraph", "Element", "Bond", "Parameter", "Signal",
     "Mode", "Guard", "Transition", "Automaton", "DEFAULT_MODE", "StateSpaceModel",
     "CausalityResult", "Diagnostic", "AlgebraicLoop", "Location", "Problem", "HybondError",
     "ModelError", "CausalityError", "DerivationError", "SimulationError", "ScenarioError",
@@ -35,6 +36,10 @@ _LAZY = {
     "derive_state_space": ("derive", "derive_state_space"),
     "derive_all_modes": ("derive", "derive_all_modes"),
     "simulate": ("simulation", "simulate"),
+    "derive_equations": ("nonlinear", "derive_equations"),
+    "equilibrium": ("operating_point", "equilibrium"),
+    "linearize": ("operating_point", "linearize"),
+    "linearize_all_modes": ("operating_point", "linearize_all_modes"),
 }
 
 

@@ -43,7 +43,7 @@ from .causality_result import CausalityResult
 from .elements import element_type
 from .equations import SingularSystem, causal_equations, evaluate, lc_add, solve_linear
 from .errors import CausalityError, DerivationError
-from .model import BondGraph
+from .model import BondGraph, resolve_parameter_values
 from .statespace import StateSpaceModel
 
 __all__ = ["derive_state_space", "derive_all_modes", "state_names", "expansion_map"]
@@ -127,6 +127,14 @@ def derive_state_space(model: BondGraph, mode: str | None = None, states: str = 
     ['f_La', 'f_J', 'e_tank']
     """
     mode = model.resolve_mode(mode)
+    from .nonlinear import nonlinear_elements
+    nl = nonlinear_elements(model)
+    if nl:
+        raise DerivationError(
+            f"{model.name!r} is nonlinear ({', '.join(nl)}): x' = Ax + Bu does not describe it "
+            f"(hint: bondgraph.linearize(model, mode, x0, u0) gives the state space at an "
+            f"operating point, bondgraph.derive_equations(model, mode) the nonlinear "
+            f"equations)")
     if causality is None:
         from .scap import assign_causality
         causality = assign_causality(model, mode)
@@ -185,7 +193,8 @@ def _derive(model: BondGraph, mode: str, causality: CausalityResult, states: str
     # Source values stay expressions over the parameters (input_exprs) so that
     # an override of a parameter reaches the input; input_values are the
     # file's numbers, for display.
-    values_num = model.parameter_values()
+    mode_parameters = model.mode_parameters(mode)
+    values_num = resolve_parameter_values(mode_parameters)
     input_values, input_exprs = {}, {}
     for name in eqs.inputs:
         el = model.elements.get(name)
@@ -195,7 +204,7 @@ def _derive(model: BondGraph, mode: str, causality: CausalityResult, states: str
             input_exprs[name] = v
     return StateSpaceModel(A=A, B=B, C=C, D=D, states=names, inputs=list(eqs.inputs),
                            outputs=list(outputs), mode=mode, state_kind=states,
-                           state_elements=list(eqs.states), parameters=dict(model.parameters),
+                           state_elements=list(eqs.states), parameters=dict(mode_parameters),
                            input_values=input_values, E=E, model_name=model.name,
                            derivative_elements=list(eqs.derivative), input_exprs=input_exprs)
 

@@ -64,8 +64,8 @@ CAUSALITY_RULES = ("free", "one_at", "one_away", "equal", "all_at", "all_away")
 CATEGORIES = ("source", "storage", "resistor", "two_port", "junction", "detector")
 #: Whether ``value:`` is required, optional or refused.
 VALUE_RULES = ("required", "optional", "none")
-#: Namespaces a value may read.
-READABLE = ("parameters", "outputs", "signals")
+#: Namespaces a value may read (``time``: the symbol ``t``).
+READABLE = ("parameters", "outputs", "signals", "time")
 
 
 @dataclass(frozen=True)
@@ -139,6 +139,16 @@ class ElementType:
         ``constraints(ctx, el, bonds)`` writes the law as numeric linear rows.
     side : int
         Drawing: +1 hangs above the main path, -1 below, 0 either.
+    law_reads : frozenset of str
+        Namespaces a ``law:`` may read besides the element's own variables;
+        empty: the type takes no ``law:``.
+    nonlinear : callable or None
+        ``nonlinear(ctx, el, bonds)`` writes the equations of the nonlinear
+        derivation (:mod:`bondgraph.nonlinear`) as sympy expressions; None:
+        the linear ``law`` is used there too.
+    linear_if_parametric : bool
+        The element is linear when its value reads parameters only (MTF, MGY,
+        modulated sources); otherwise it needs the nonlinear derivation.
     """
 
     name: str
@@ -163,6 +173,9 @@ class ElementType:
     edges: Callable[..., None] | None = None
     constraints: Callable[..., None] | None = None
     side: int = 0
+    law_reads: frozenset[str] = frozenset()
+    nonlinear: Callable[..., None] | None = None
+    linear_if_parametric: bool = False
 
     def __post_init__(self) -> None:
         for what, v, allowed in (("category", self.category, CATEGORIES),
@@ -172,7 +185,7 @@ class ElementType:
             if v not in allowed:
                 raise ValueError(f"element type {self.name!r}: {what} {v!r} is not one of "
                                  f"{', '.join(allowed)}")
-        bad = set(self.reads) - set(READABLE)
+        bad = (set(self.reads) | set(self.law_reads)) - set(READABLE)
         if bad:
             raise ValueError(f"element type {self.name!r}: cannot read {', '.join(sorted(bad))}")
         if self.category == "storage" and self.storage is None:
@@ -516,7 +529,7 @@ def _two_port_rows(ctx, el, bonds) -> None:
     bi, bo = (ins[0], outs[0]) if len(ins) == 1 and len(outs) == 1 else (bonds[0], bonds[-1])
     m = ctx.val(el)
     E, F = ctx.E, ctx.F
-    if el.type == "TF":
+    if element_type(el.type).causality == "one_at":   # TF, MTF
         ctx.eq({E(bi): 1.0, E(bo): -m})
         ctx.eq({F(bo): 1.0, F(bi): -m})
     else:
@@ -557,9 +570,19 @@ def _detector_rows(ctx, el, bonds) -> None:
 # ---------------------------------------------------------------------------
 # the built-in types
 
+def _nl(name: str):
+    """The nonlinear writer ``name`` of :mod:`bondgraph.nonlinear` (imported when used)."""
+    def writer(ctx, el, bonds):
+        from . import nonlinear
+        return getattr(nonlinear, name)(ctx, el, bonds)
+    writer.__name__ = name
+    return writer
+
+
 _SOURCE = dict(category="source", ports="one", value="optional", law=_source_law,
-               origin=True, constraints=_source_rows)
-_MOD = frozenset({"parameters", "outputs", "signals"})
+               origin=True, constraints=_source_rows, nonlinear=_nl("source_equations"))
+_MOD = frozenset({"parameters", "outputs", "signals", "time"})
+_LAW = frozenset({"parameters", "outputs", "signals", "time"})
 
 for _spec in (
     ElementType("Se", title="effort source: an input u named after the element",
@@ -567,29 +590,42 @@ for _spec in (
     ElementType("Sf", title="flow source: an input u named after the element",
                 causality="all_at", imposes="flow", unmodulated_hint="MSf", **_SOURCE),
     ElementType("MSe", title="modulated effort source (value over parameters, outputs, signals)",
-                causality="all_away", imposes="effort", modulated=True, reads=_MOD, **_SOURCE),
+                causality="all_away", imposes="effort", modulated=True, reads=_MOD,
+                linear_if_parametric=True, **_SOURCE),
     ElementType("MSf", title="modulated flow source (value over parameters, outputs, signals)",
-                causality="all_at", imposes="flow", modulated=True, reads=_MOD, **_SOURCE),
+                causality="all_at", imposes="flow", modulated=True, reads=_MOD,
+                linear_if_parametric=True, **_SOURCE),
     ElementType("R", category="resistor", title="resistor e = R f", ports="one",
                 causality="free", value="required", parametric=True, law=_resistor_law,
                 preferred="resistance", preferred_at=False, edges=_resistor_edges,
-                constraints=_resistor_rows, side=-1),
+                constraints=_resistor_rows, side=-1, law_reads=_LAW,
+                nonlinear=_nl("resistor_equations")),
     ElementType("C", category="storage", title="capacitor q = C e, dq/dt = f", ports="one",
                 causality="free", value="required", parametric=True, law=_storage_law,
                 preferred="integral", preferred_at=False, origin=True,
                 storage=StorageLaw("q", "e", integral_at=False), constraints=_storage_rows,
-                side=1),
+                side=1, law_reads=_LAW, nonlinear=_nl("storage_equations")),
     ElementType("I", category="storage", title="inertia p = I f, dp/dt = e", ports="one",
                 causality="free", value="required", parametric=True, law=_storage_law,
                 preferred="integral", preferred_at=True, origin=True,
                 storage=StorageLaw("p", "f", integral_at=True), constraints=_storage_rows,
-                side=1),
+                side=1, law_reads=_LAW, nonlinear=_nl("storage_equations")),
     ElementType("TF", category="two_port", title="transformer e_in = m e_out, f_out = m f_in",
                 ports="in_out", causality="one_at", value="required", parametric=True,
                 law=_tf_law, edges=_tf_edges, constraints=_two_port_rows),
     ElementType("GY", category="two_port", title="gyrator e_in = r f_out, e_out = r f_in",
                 ports="in_out", causality="equal", value="required", parametric=True,
                 law=_gy_law, edges=_gy_edges, constraints=_two_port_rows),
+    ElementType("MTF", category="two_port",
+                title="modulated transformer: TF whose modulus reads outputs, signals, t",
+                ports="in_out", causality="one_at", value="required", parametric=True,
+                reads=_MOD, linear_if_parametric=True, law=_tf_law, edges=_tf_edges,
+                constraints=_two_port_rows, nonlinear=_nl("two_port_equations")),
+    ElementType("MGY", category="two_port",
+                title="modulated gyrator: GY whose ratio reads outputs, signals, t",
+                ports="in_out", causality="equal", value="required", parametric=True,
+                reads=_MOD, linear_if_parametric=True, law=_gy_law, edges=_gy_edges,
+                constraints=_two_port_rows, nonlinear=_nl("two_port_equations")),
     ElementType("0", category="junction", title="0-junction: common effort, flows sum to zero",
                 ports="many", causality="one_at", value="none", off_causality="all_away",
                 law=_junction_law,
@@ -649,6 +685,9 @@ def element_schema() -> dict:
         "properties": {
             "type": {"enum": _enum(names), "description": desc},
             "value": {"$ref": "#/$defs/value"},
+            "law": {"type": "string", "minLength": 3, "maxLength": 2000,
+                    "description": "Nonlinear law of an R (e, f), C (e, q) or I (f, p): "
+                                   "'f = Kv*sign(e)*sqrt(abs(e))'."},
             "switch": {"type": "boolean",
                        "description": "Junctions only: can be turned off per mode."},
             "unit": {"type": "string"},
@@ -657,7 +696,8 @@ def element_schema() -> dict:
                     "description": "Drawing position hint [x, y]."},
         },
         "allOf": [
-            {"if": {"properties": {"type": {"enum": _enum(required)}}},
+            {"if": {"properties": {"type": {"enum": _enum(required)}},
+                    "not": {"required": ["law"]}},
              "then": {"required": ["value"]}},
             {"if": {"properties": {"type": {"enum": _enum(refused)}}},
              "then": {"not": {"required": ["value"]}}},

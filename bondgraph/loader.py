@@ -21,6 +21,7 @@ from __future__ import annotations
 import gc
 import math
 import os
+import re
 from collections.abc import Collection, Mapping
 from typing import Any
 
@@ -30,8 +31,8 @@ import sympy
 from .errors import Location, ModelError, Problem
 from .expressions import evaluate_float, parse_expression, parse_guard
 from .elements import element_type, is_known, type_names
-from .model import (Automaton, Bond, BondGraph, Element, Guard, Mode, Parameter, Signal,
-                    Transition, symbol)
+from .model import (Automaton, Bond, BondGraph, Element, Guard, Law, Mode, Parameter, Signal,
+                    Transition, port_symbol, symbol)
 from .validation import check_model, check_name, sort_problems
 from .limits import closest, read_source, short_repr, suggestion_budget
 from .yamlio import INVALID, YamlMap, YamlSeq, parse_yaml
@@ -45,12 +46,15 @@ TOP_KEYS = ("format", "name", "description", "parameters", "signals", "elements"
             "bonds", "modes", "automaton")
 PARAMETER_KEYS = ("value", "unit", "description", "tolerance")
 SIGNAL_KEYS = ("unit", "description")
-ELEMENT_KEYS = ("type", "value", "switch", "unit", "description", "pos")
+ELEMENT_KEYS = ("type", "value", "law", "switch", "unit", "description", "pos")
 BOND_KEYS = ("from", "to", "name")
-MODE_KEYS = ("off", "description")
+MODE_KEYS = ("off", "parameters", "description")
 AUTOMATON_KEYS = ("initial", "transitions")
 TRANSITION_KEYS = ("from", "to", "when")
 
+_LAW_TEXT = re.compile(r"^(\s*)([A-Za-z_][A-Za-z0-9_]*)\s*=(?!=)(.*)$", re.S)
+#: The time symbol's name in expressions that may read it.
+TIME_NAME = "t"
 
 
 def load(path: str | os.PathLike[str]) -> BondGraph:
@@ -203,7 +207,7 @@ class _Builder:
         elements = self.elements(elements_doc if elements_doc is not None else _EMPTY,
                                  parameters, outputs, list(signals))
         bonds = self.bonds(doc, elements)
-        modes = self.modes(doc)
+        modes = self.modes(doc, parameters)
         automaton = self.automaton(doc, None if self.no_elements else outputs)
         model = BondGraph(name=name or "", elements=elements, bonds=bonds,
                           parameters=parameters, signals=signals, modes=modes,
@@ -431,7 +435,7 @@ class _Builder:
         pvalues = {p.name: p.value for p in parameters.values() if math.isfinite(p.value)}
         # Outputs and signals are known names everywhere; validate says which
         # elements may read them (modulated sources only) with a better hint.
-        known = frozenset([*pnames, *outputs, *signals])
+        known = frozenset([*pnames, *outputs, *signals, TIME_NAME])
         taken = set(known)
         for key, entry in section.items():
             kloc = section.key_location(key)
@@ -479,7 +483,12 @@ class _Builder:
                              entry.value_location("switch"), "M014", "write 'switch: true'")
                 switch = False
             pos = self.position(entry, name)
-            element = Element(name, etype, value, switch=switch,
+            law = None
+            if "law" in entry:
+                law = self.law(name, etype, entry, known)
+                if law is None:
+                    bad_value = True
+            element = Element(name, etype, value, switch=switch, law=law,
                               unit=self.text(entry.get("unit"), entry.value_location("unit"),
                                              "unit"),
                               description=self.text(entry.get("description"),
@@ -522,6 +531,47 @@ class _Builder:
         if spec.parametric and not free:
             return Parameter(name, symbol(name), expr, v, location=vloc), False
         return expr, False
+
+    def law(self, name: str, etype: str, entry: YamlMap, names) -> Law | None:
+        """The ``law:`` of an element, parsed; None after reporting why there is none."""
+        raw, loc = entry["law"], entry.value_location("law")
+        if not is_known(etype):
+            return None
+        spec = element_type(etype)
+        variables = _law_variables(spec)
+        if variables is None:
+            self.problem(f"element {name!r}: a {etype} takes no 'law:'", loc, "M207",
+                         "laws are written for R, C and I elements")
+            return None
+        if "value" in entry:
+            self.problem(f"element {name!r} has both 'value:' and 'law:'", loc, "M207",
+                         "keep one: a law replaces the linear value")
+            return None
+        if not isinstance(raw, str):
+            self.problem(f"element {name!r}: law must be text, got {_kind(raw)}", loc, "M208",
+                         f"e.g. law: \"{variables[0]} = ...\"")
+            return None
+        m = _LAW_TEXT.match(raw)
+        if not m or m.group(2) not in variables:
+            self.problem(f"element {name!r}: cannot read law {raw!r}", loc, "M208",
+                         f"write '{variables[0]} = <expression of {variables[1]}>' or "
+                         f"'{variables[1]} = <expression of {variables[0]}>'")
+            return None
+        output = m.group(2)
+        own = [v for v in variables if v != output]
+        allowed = set(names) | set(own) | {TIME_NAME}
+        rhs_start = raw.index("=", m.end(2)) + 1
+        rloc = loc if loc.column is None else Location(loc.file, loc.line,
+                                                        loc.column + rhs_start)
+        try:
+            expr = parse_expression(m.group(3), allowed, location=rloc,
+                                    kind="name (parameter, output, signal, t or "
+                                         + " ".join(own) + ")")
+        except ModelError as exc:
+            self.expr_problems(exc)
+            return None
+        expr = expr.xreplace({symbol(v): port_symbol(v) for v in own})
+        return Law(raw.strip(), output, expr, loc)
 
     def position(self, entry: YamlMap, name: str) -> tuple[float, float] | None:
         pos = entry.get("pos")
@@ -612,7 +662,7 @@ class _Builder:
         return None
 
     # -- modes and automaton -------------------------------------------------------------
-    def modes(self, doc: YamlMap) -> dict[str, Mode]:
+    def modes(self, doc: YamlMap, parameters: Mapping[str, Parameter]) -> dict[str, Mode]:
         section = self.mapping(doc.get("modes"), doc.value_location("modes"), "modes") or _EMPTY
         out: dict[str, Mode] = {}
         for key, entry in section.items():
@@ -640,7 +690,35 @@ class _Builder:
                                  "write 'off: [valve]'")
                 description = self.text(entry.get("description"),
                                         entry.value_location("description"), "description")
-            out[name] = Mode(name, tuple(off), description, kloc)
+                mode_params = self.mode_parameters(name, entry, parameters)
+            else:
+                mode_params = {}
+            out[name] = Mode(name, tuple(off), description, kloc, mode_params)
+        return out
+
+    def mode_parameters(self, mode: str, entry: YamlMap,
+                        parameters: Mapping[str, Parameter]) -> dict[str, sympy.Expr]:
+        section = self.mapping(entry.get("parameters"), entry.value_location("parameters"),
+                               f"the parameters of mode {mode!r}")
+        out: dict[str, sympy.Expr] = {}
+        values = {p.name: p.value for p in parameters.values() if math.isfinite(p.value)}
+        for key, raw in (section or {}).items():
+            kloc = section.key_location(key)
+            if key not in parameters or parameters[key].implicit:
+                self.problem(f"mode {mode!r} sets unknown parameter {key!r}", kloc, "M404",
+                             _suggest(key, [n for n, p in parameters.items() if not p.implicit])
+                             or "declare it under the top-level 'parameters:' first")
+                continue
+            vloc = section.value_location(key)
+            expr = self.number_or_expr(raw, vloc, list(parameters), "parameter",
+                                       f"parameter {key!r} of mode {mode!r}")
+            if expr is None:
+                continue
+            if {s.name for s in expr.free_symbols} <= values.keys():
+                if self.value_of(expr, values, f"parameter {key!r} of mode {mode!r}",
+                                 vloc) is None:
+                    continue
+            out[str(key)] = expr
         return out
 
     def automaton(self, doc: YamlMap, outputs: list[str] | None) -> Automaton | None:
@@ -698,8 +776,9 @@ class _Builder:
             return None
         text, gloc = item["when"], item.value_location("when")
         skip = False
+        names = None if outputs is None else [*outputs, TIME_NAME]
         try:
-            expr = parse_guard(text, outputs, location=gloc, kind="output")
+            expr = parse_guard(text, names, location=gloc, kind="output")
         except ModelError as exc:
             self.expr_problems(exc)
             expr, skip = sympy.false, True
@@ -742,3 +821,12 @@ def _bond_text(text: str) -> tuple[str, str] | None:
     if not tail or not head or any(ch.isspace() for ch in tail + head):
         return None
     return tail, head
+
+
+def _law_variables(spec) -> tuple[str, str] | None:
+    """The variables a ``law:`` of this type relates (its declaration), or None."""
+    if not spec.law_reads:
+        return None
+    if spec.storage is not None:
+        return ("f" if spec.storage.integral_at else "e", spec.storage.energy)
+    return ("e", "f")

@@ -37,7 +37,7 @@ from .elements import BUILTIN_TYPES, element_type, is_known, names_in
 from .errors import Location, ModelError, ParameterError, Problem, with_location
 
 __all__ = [
-    "ELEMENT_TYPES", "SOURCE_TYPES", "STORAGE_TYPES", "JUNCTION_TYPES",
+    "Law", "TIME", "port_symbol", "ELEMENT_TYPES", "SOURCE_TYPES", "STORAGE_TYPES", "JUNCTION_TYPES",
     "DETECTOR_TYPES", "TWO_PORT_TYPES", "Parameter", "Element", "Bond", "Signal",
     "Mode", "Guard", "Transition", "Automaton", "BondGraph", "DEFAULT_MODE",
     "symbol", "make_bonds", "resolve_parameter_values",
@@ -60,6 +60,45 @@ DEFAULT_MODE = "default"
 def symbol(name: str) -> sympy.Symbol:
     """The sympy symbol hybond uses for a parameter, output or signal name."""
     return sympy.Symbol(name, real=True)
+
+
+#: Time, the symbol ``t`` of expressions that may read it (sources, laws, guards).
+TIME = symbol("t")
+
+
+def port_symbol(name: str) -> sympy.Symbol:
+    """The symbol of a port or state variable (``e f q p``) in a constitutive law.
+
+    Distinct from :func:`symbol` (``@e`` is no identifier), so a law's ``e`` is
+    never a parameter named ``e``.
+    """
+    return sympy.Symbol("@" + name, real=True)
+
+
+@dataclass(frozen=True, eq=False)
+class Law:
+    """A constitutive law written ``output = expr`` for an element's port variables.
+
+    Attributes
+    ----------
+    text : str
+        As written, e.g. ``"f = Kv*sign(e)*sqrt(abs(e))"``.
+    output : str
+        The variable the law gives (``e``, ``f``, ``q`` or ``p``).
+    expr : sympy.Expr
+        Over :func:`port_symbol` of the element's other variables, parameters,
+        outputs, signals and :data:`TIME`.
+    """
+
+    text: str
+    output: str
+    expr: sympy.Expr
+    location: Location = Location()
+
+    @property
+    def relation(self) -> sympy.Expr:
+        """``output - expr``, zero on the law."""
+        return port_symbol(self.output) - self.expr
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,6 +150,8 @@ class Element:
     value : sympy.Expr or None
         See the module conventions. None for junctions, detectors and
         unmodulated sources without a nominal value (taken as 0).
+    law : Law or None
+        A nonlinear constitutive law (R, C, I), instead of ``value``.
     switch : bool
         Junctions only: can be turned off per mode.
     pos : tuple of float or None
@@ -121,6 +162,7 @@ class Element:
     type: str
     value: sympy.Expr | None = None
     switch: bool = False
+    law: Law | None = None
     unit: str | None = None
     description: str | None = None
     pos: tuple[float, float] | None = None
@@ -192,12 +234,18 @@ class Signal:
 
 @dataclass(frozen=True, eq=False)
 class Mode:
-    """A mode of a switched model: the switched junctions that are off in it."""
+    """A mode of a switched model: the switched junctions that are off in it.
+
+    ``parameters`` maps parameter names to the value they take in this mode
+    (a sympy number or an expression over the model's parameters); the others
+    keep their model value.
+    """
 
     name: str
     off: tuple[str, ...] = ()
     description: str | None = None
     location: Location = Location()
+    parameters: Mapping[str, sympy.Expr] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, eq=False)
@@ -400,6 +448,31 @@ class BondGraph:
     def off_junctions(self, mode: str | None = None) -> frozenset[str]:
         """Switched junctions that are off in ``mode``."""
         return frozenset(self.modes[self.resolve_mode(mode)].off)
+
+    def mode_parameters(self, mode: str | None = None) -> dict[str, Parameter]:
+        """The parameters as they are in ``mode``: its ``parameters:`` applied.
+
+        An overridden parameter becomes a plain one with the mode's value; a
+        derived parameter that is not overridden follows the overridden ones.
+        Returns :attr:`parameters` itself when the mode overrides nothing.
+        """
+        m = self.modes[self.resolve_mode(mode)]
+        if not m.parameters:
+            return self.parameters
+        base = resolve_parameter_values(self.parameters)
+        over = {n: float(sympy.sympify(e).xreplace(base)) for n, e in m.parameters.items()}
+        values = resolve_parameter_values(self.parameters, over)
+        out = {}
+        for n, p in self.parameters.items():
+            if n in over:
+                out[n] = Parameter(p.name, p.symbol, sympy.Float(over[n]), over[n], p.unit,
+                                   p.description, p.implicit, p.location)
+            elif p.derived and values[p.symbol] != p.value:
+                out[n] = Parameter(p.name, p.symbol, p.expr, values[p.symbol], p.unit,
+                                   p.description, p.implicit, p.location)
+            else:
+                out[n] = p
+        return out
 
     # -- parameters -------------------------------------------------------
     @property

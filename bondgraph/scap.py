@@ -79,6 +79,7 @@ CODES: dict[str, tuple[str, str]] = {
     "C202": ("warning", "algebraic loop"),
     # not a causality finding: bondgraph.plausibility checks it for the lint
     "C203": ("warning", "negative R, or non-positive C or I"),
+    "C301": ("error", "constitutive law cannot be solved for the causality assigned"),
 }
 
 # Constraint kinds of an element over its (non-detector) bonds, from the
@@ -101,6 +102,12 @@ class _Scap:
         self.spec = [specs[t] for t in types]
         # Per element: 1 one-port, 2 two-port, 3 junction, 0 anything else.
         self.port = [{"one": 1, "in_out": 2, "many": 3}.get(sp.ports, 0) for sp in self.spec]
+        # The preferred stroke: the type's, or the one a resistor's law is
+        # written for ('f = ...': conductance causality, stroke at the R), so
+        # that the law need not be inverted where the graph leaves the choice.
+        self.pref_at = [sp.preferred_at if (e.law is None or sp.storage is not None)
+                        else e.law.output == "f"
+                        for sp, e in zip(self.spec, model.elements.values())]
         nb = len(model.bonds)
         self.tail = [index[b.tail] for b in model.bonds]
         self.head = [index[b.head] for b in model.bonds]
@@ -216,7 +223,7 @@ class _Scap:
             if sp.preferred == "resistance":
                 for b in inc[n]:
                     if st[b] < 0:
-                        self.assign(b, n if sp.preferred_at else self.other(b, n))
+                        self.assign(b, n if self.pref_at[n] else self.other(b, n))
                         self.arbitrary.append(b)
                         self.propagate()
         # (4) whatever is left (loops of the junction structure).
@@ -297,6 +304,10 @@ def _assign(model: BondGraph, name: str, off: frozenset[str]) -> CausalityResult
             integral = (s.st[s.inc[n][0]] == n) == sp.storage.integral_at
             (states if integral else derivative).append(n)
     diagnostics = _check(s)
+    if any(e.law is not None for e in model.elements.values()):
+        from .laws import law_diagnostics
+        diagnostics += law_diagnostics(model, strokes, [names[n] for n in states],
+                                       [names[n] for n in derivative], name)
     loops: list[AlgebraicLoop] = []
     if s.arbitrary or derivative:
         graph = CausalGraph(s.inc, s.st, s.types, s.off, s.tail, s.head)

@@ -133,6 +133,15 @@ def simulate(model: BondGraph, t_end: float, dt: float, x0: Sequence[float] | Ma
     SimulationError
         Zeno behaviour, unknown names, bad inputs, a guard that cannot be located.
     """
+    if derive is None:
+        from .nonlinear import is_nonlinear
+        if is_nonlinear(model):
+            # Nonlinear laws: integrated flows beside the exact linear path.
+            from .nonlinear_simulation import simulate_nonlinear
+            return simulate_nonlinear(model, t_end, dt, x0, mode0, inputs, faults, noise, seed,
+                                      states, parameters=parameters, zeno_count=zeno_count,
+                                      zeno_window=zeno_window, max_events=max_events,
+                                      progress=progress)
     sim = Simulator(model, dt, states=states, derive=derive, parameters=parameters,
                     faults=faults, zeno_count=zeno_count, zeno_window=zeno_window,
                     max_events=max_events)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import Any
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -53,6 +54,9 @@ class StateSpaceModel:
     model_name : str
     derivative_elements : list of str
         Storage elements in derivative causality, eliminated from the states.
+    operating_point : bondgraph.operating_point.OperatingPoint or None
+        For a linearised nonlinear model (:func:`bondgraph.linearize`): the
+        point ``(x0, u0, y0, f(x0, u0))``; the matrices act on deviations from it.
     """
 
     A: sympy.Matrix
@@ -71,6 +75,7 @@ class StateSpaceModel:
     model_name: str = ""
     derivative_elements: list[str] = field(default_factory=list)
     input_exprs: dict[str, sympy.Expr] = field(default_factory=dict)
+    operating_point: Any = None
 
     # -- numeric ----------------------------------------------------------
     def parameter_values(self, values: Mapping[str, float] | None = None

@@ -38,7 +38,7 @@ from .errors import Location, Problem
 from .expressions import RESERVED_NAMES
 from .elements import element_type, is_known, type_names
 from .limits import closest, short_repr, suggestion_budget
-from .model import BondGraph, symbol
+from .model import TIME, BondGraph, port_symbol, symbol
 
 __all__ = ["validate", "check_model", "check_name", "sort_problems", "CODES"]
 
@@ -68,6 +68,8 @@ CODES: dict[str, str] = {
     "M204": "switch on a non-junction",
     "M205": "name clash between parameters, outputs and signals",
     "M206": "element value uses names it may not use",
+    "M207": "law on an element that takes none, or with a value",
+    "M208": "law cannot be read",
     "M302": "bond names an unknown element",
     "M301": "bond cannot be read",
     "M303": "bond from an element to itself",
@@ -80,6 +82,7 @@ CODES: dict[str, str] = {
     "M401": "mode names an unknown element",
     "M402": "mode turns off a non-switched element",
     "M403": "junction listed twice in a mode",
+    "M404": "mode sets an unknown parameter",
     "M501": "unknown initial mode",
     "M502": "initial mode missing",
     "M503": "transition between unknown modes",
@@ -175,6 +178,13 @@ def _names(model: BondGraph) -> list[Problem]:
             out.append(Problem(f"output {e.name!r} has the name of a parameter", e.location,
                                code="M205", hint="rename the detector or the parameter: "
                                                  "both are names in expressions"))
+    for what, items in (("parameter", [p for p in params.values() if not p.implicit]),
+                        ("output", model.detectors), ("signal", model.signals.values())):
+        for item in items:
+            if item.name == TIME.name:
+                out.append(Problem(f"{what} {item.name!r} has the name of time", item.location,
+                                   code="M205", hint="'t' is the time in expressions; "
+                                                     "rename it"))
     outputs = set(model.outputs)
     sources = {e.name for e in model.elements.values() if e.is_source}
     for s in model.signals.values():
@@ -220,7 +230,7 @@ def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
     exprs = params | {s.symbol for s in model.signals.values()}
     exprs |= {symbol(n) for n in model.outputs}
     readable = {"parameters": params, "signals": {s.symbol for s in model.signals.values()},
-                "outputs": {symbol(n) for n in model.outputs}}
+                "outputs": {symbol(n) for n in model.outputs}, "time": {TIME}}
     for e in model.elements.values():
         loc = e.location
         if not is_known(e.type):
@@ -234,6 +244,9 @@ def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
                                code="M204", hint="put the switch on a 0 or 1 junction "
                                                  "bonded to this element"))
         if id(e) in skip:
+            continue
+        if e.law is not None:
+            out += _law(e, spec, readable)
             continue
         if spec.value == "required" and e.value is None:
             out.append(Problem(f"element {e.name!r} ({e.type}) has a missing value", loc,
@@ -250,7 +263,9 @@ def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
             continue
         allowed = set().union(*(readable[r] for r in spec.reads))
         for s in sorted(e.value.free_symbols - allowed, key=str):
-            if spec.unmodulated_hint and s in exprs:
+            if s == TIME:
+                hint = "only modulated elements (MSe, MSf, MTF, MGY) and laws read the time t"
+            elif spec.unmodulated_hint and s in exprs:
                 hint = f"use {spec.unmodulated_hint} for a source modulated by outputs or signals"
             elif s in exprs:
                 hint = "only modulated sources (MSe, MSf) may read outputs and signals"
@@ -259,6 +274,30 @@ def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
             out.append(Problem(f"element {e.name!r}: value uses unknown name {s.name!r}", loc,
                                code="M206", hint=hint))
     return out
+
+
+def _law(e, spec, readable) -> list[Problem]:
+    if not spec.law_reads:
+        return [Problem(f"element {e.name!r}: a {e.type} takes no law", e.location, code="M207",
+                        hint="laws are written for R, C and I elements")]
+    if e.value is not None:
+        return [Problem(f"element {e.name!r} has both a value and a law", e.location,
+                        code="M207", hint="keep one: a law replaces the linear value")]
+    if spec.storage is not None:
+        own = ("f" if spec.storage.integral_at else "e", spec.storage.energy)
+    else:
+        own = ("e", "f")
+    if e.law.output not in own:
+        return [Problem(f"element {e.name!r}: a law of a {e.type} gives {' or '.join(own)}, "
+                        f"not {e.law.output!r}", e.law.location, code="M208",
+                        hint=f"write '{own[0]} = ...' or '{own[1]} = ...'")]
+    allowed = set().union(*(readable[r] for r in spec.law_reads))
+    allowed |= {port_symbol(v) for v in own if v != e.law.output}
+    return [Problem(f"element {e.name!r}: law uses unknown name {s.name.lstrip('@')!r}",
+                    e.law.location, code="M206",
+                    hint="a law reads the element's own variables, parameters, outputs, "
+                         "signals and t")
+            for s in sorted(e.law.expr.free_symbols - allowed, key=str)]
 
 
 def _bonds(model: BondGraph, skip_elements: Collection[str]) -> list[Problem]:
@@ -396,7 +435,7 @@ def _automaton(model: BondGraph, skip: Collection[int]) -> list[Problem]:
     if id(a) not in skip and a.initial not in model.modes:
         out.append(Problem(f"unknown initial mode {a.initial!r}", a.location, code="M501",
                            hint=_close(a.initial, modes) or f"modes: {', '.join(modes)}"))
-    outputs = set(model.outputs)
+    outputs = set(model.outputs) | {TIME.name}
     for t in a.transitions:
         for end in (t.source, t.target):
             if end not in model.modes:

@@ -1,0 +1,178 @@
+"""Nonlinear constitutive laws: parsing ``law:`` texts and solving them for a causality.
+
+A law relates an element's own variables: for an R its effort ``e`` and
+inward flow ``f``; for a C its effort ``e`` and displacement ``q`` (the state);
+for an I its flow ``f`` and momentum ``p``. It is written for one of them,
+``output = expression``, e.g. ``f = Kv*sign(e)*sqrt(abs(e))`` (an orifice),
+``e = q/(rho*g*S)`` (a tank), ``e = R1*f + R3*f**3`` (a cubic damper). The
+expression may also read parameters, outputs (detector names), signals and
+the time ``t``.
+
+Causality decides which variable the element must compute: an R receiving
+effort computes ``f``, one receiving flow computes ``e``; a C in integral
+causality computes ``e`` from ``q``, in derivative causality ``q`` from ``e``
+(and then ``f = dq/dt``); an I likewise with ``f`` and ``p``. When the law is
+written for the other variable, :func:`solve_law` inverts it symbolically.
+
+Notes
+-----
+Inversion is attempted only where it is well defined and cheap:
+
+* ``y = c*sign(v)*abs(v)**a`` (orifices, power laws; odd and monotone) gives
+  ``v = sign(y/c)*abs(y/c)**(1/a)``;
+* otherwise, when the expression is algebraic in ``v`` (polynomials, powers,
+  ``exp``, ``log``) and has no conditional parts, ``sympy.solve`` must find
+  exactly one solution, which must satisfy the law back at a sample point.
+
+A law that is not invertible for the causality it gets is reported by
+:func:`law_diagnostics` (lint code C301) naming the element, and SCAP prefers
+the causality the law is written for (resistors) so that this is avoided where
+the graph allows.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+
+import sympy
+
+from .causality_result import Diagnostic
+from .elements import element_type
+from .model import BondGraph, Element, Law, port_symbol
+
+__all__ = ["LAW_CODES", "solve_law", "needed_variable", "law_diagnostics", "law_variables"]
+
+#: Lint codes of laws -> (severity, title).
+LAW_CODES = {
+    "C301": ("error", "constitutive law cannot be solved for the causality assigned"),
+}
+
+_CONDITIONAL = (sympy.Piecewise, sympy.Min, sympy.Max, sympy.sign, sympy.Abs,
+                sympy.Heaviside)
+
+
+def law_variables(element: Element) -> tuple[str, str] | None:
+    """``(co-energy variable, other)`` a law of ``element`` relates, or None.
+
+    R: ``("e", "f")``; C: ``("e", "q")``; I: ``("f", "p")`` (storage types by
+    their declaration).
+    """
+    spec = element_type(element.type)
+    if spec.category == "resistor":
+        return ("e", "f")
+    if spec.storage is not None:
+        return ("f", "p") if spec.storage.integral_at else ("e", "q")
+    return None
+
+
+def needed_variable(element: Element, at: bool, integral: bool = True) -> str:
+    """The variable the causality makes ``element`` compute from its law.
+
+    An R computes ``f`` when it receives effort (``at``, stroke at the R),
+    else ``e``. A storage element computes its co-energy variable (C: ``e``,
+    I: ``f``) in integral causality, its energy variable (``q``, ``p``) in
+    derivative causality.
+    """
+    co, other = law_variables(element)
+    if element_type(element.type).storage is not None:
+        return co if integral else other
+    return "f" if at else "e"
+
+
+def solve_law(law: Law, var: str) -> sympy.Expr | None:
+    """``law`` solved for ``var``: an expression of the law's other variables, or None."""
+    if law.output == var:
+        return law.expr
+    return _invert(law.output, law.expr, var)
+
+
+@lru_cache(maxsize=4096)
+def _invert(output: str, expr: sympy.Expr, var: str) -> sympy.Expr | None:
+    y, v = port_symbol(output), port_symbol(var)
+    if not expr.has(v):
+        return None  # the law does not depend on var: nothing determines it
+    odd = _odd_power(expr, v)
+    if odd is not None:
+        c, a = odd
+        return sympy.sign(y / c) * sympy.Abs(y / c) ** (1 / a)
+    if any(expr.has(f) for f in _CONDITIONAL) or expr.has(sympy.sin) or expr.has(sympy.cos):
+        return None
+    try:
+        sols = sympy.solve(sympy.Eq(y, expr), v, dict=False)
+    except (NotImplementedError, ValueError, TypeError):
+        return None
+    sols = [s for s in sols if not s.has(sympy.I)]
+    if len(sols) != 1:
+        return None
+    sol = sols[0]
+    # Check back at a point (solve may return a branch that is not one).
+    point = {s: sympy.Rational(7, 5) + i / 10 for i, s in
+             enumerate(sorted(expr.free_symbols - {v}, key=str))}
+    point[y] = sympy.Rational(3, 2)
+    try:
+        vv = complex(sol.xreplace(point).evalf())
+        back = complex(expr.xreplace({**point, v: vv}).evalf())
+    except (TypeError, ValueError):
+        return None
+    if abs(vv.imag) > 1e-12 or abs(back - 1.5) > 1e-9:
+        return None
+    return sol
+
+
+def _odd_power(expr: sympy.Expr, v: sympy.Symbol) -> tuple[sympy.Expr, sympy.Expr] | None:
+    """``(c, a)`` when ``expr == c*sign(v)*abs(v)**a`` with c, a free of v, a > 0."""
+    c, rest = expr.as_independent(v, as_Add=False)
+    if rest == sympy.sign(v) * sympy.Abs(v):
+        return c, sympy.Integer(1)
+    if not rest.is_Mul:
+        return None
+    parts = list(rest.args)
+    if sympy.sign(v) not in parts:
+        return None
+    parts.remove(sympy.sign(v))
+    if len(parts) != 1:
+        return None
+    p = parts[0]
+    if p == sympy.Abs(v):
+        return c, sympy.Integer(1)
+    if p.is_Pow and p.base == sympy.Abs(v) and not p.exp.has(v) and p.exp.is_positive:
+        return c, p.exp
+    return None
+
+
+def law_diagnostics(model: BondGraph, strokes: dict[str, str], states: list[str],
+                    derivative: list[str], mode: str | None = None) -> list[Diagnostic]:
+    """C301 for each element whose law cannot give what its causality needs.
+
+    An element bonded to a junction that is off in ``mode`` is left out: the
+    junction imposes its zero, and the variable the law would give is read by
+    nothing.
+    """
+    out = []
+    integral = set(states)
+    off = model.off_junctions(mode) if mode in model.modes else frozenset()
+    for el in model.elements.values():
+        if el.law is None:
+            continue
+        bonds = model.bonds_of(el.name)
+        if len(bonds) != 1 or bonds[0].name not in strokes:
+            continue
+        b = bonds[0]
+        if b.other(el.name) in off:
+            continue  # the off junction's zero: the law's other variable is read by nothing
+        at = strokes[b.name] == el.name
+        if el.is_storage:
+            if el.name not in integral and el.name not in derivative:
+                continue
+            var = needed_variable(el, at, integral=el.name in integral)
+            what = "integral" if el.name in integral else "derivative"
+        else:
+            var = needed_variable(el, at)
+            what = "conductance" if at else "resistance"
+        if solve_law(el.law, var) is None:
+            out.append(Diagnostic(
+                "C301", "error",
+                f"{el.label}: the law '{el.law.text}' cannot be solved for {var} "
+                f"({what} causality)", (el.name,), (b.name,), None, el.law.location,
+                f"write the law for {var} ('{var} = ...'), or change the model so that "
+                f"{el.name} gets the causality its law is written for"))
+    return out
