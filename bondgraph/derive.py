@@ -128,7 +128,9 @@ def derive_state_space(model: BondGraph, mode: str | None = None, states: str = 
     """
     mode = model.resolve_mode(mode)
     from .nonlinear import nonlinear_elements
-    nl = nonlinear_elements(model)
+    # Modulated sources keep the linear derivation's own messages (which say
+    # what is not linear in what); laws and modulated two-ports are refused here.
+    nl = [n for n in nonlinear_elements(model) if not model.elements[n].is_source]
     if nl:
         raise DerivationError(
             f"{model.name!r} is nonlinear ({', '.join(nl)}): x' = Ax + Bu does not describe it "
