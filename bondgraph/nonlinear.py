@@ -52,6 +52,7 @@ from .causality_result import CausalityResult
 from .elements import element_type, in_out, law_error, nonzero, one_bond
 from .errors import DerivationError
 from .laws import needed_variable, solve_law
+from .linsolve import _times
 from .model import TIME, BondGraph, Element, Parameter, port_symbol, resolve_parameter_values, symbol
 
 __all__ = ["NonlinearEquations", "derive_equations", "nonlinear_elements", "is_nonlinear"]
@@ -195,6 +196,7 @@ class _NonlinearContext:
         self.inputs = list(model.inputs)
         self.input_index = {n: j for j, n in enumerate(self.inputs)}
         self.state_index = {n: k for k, n in enumerate(causality.states)}
+        self._state_list = list(causality.states)
         self.derivative = set(causality.derivative)
         self.energy = True
         self.off = set(causality.off) | set(model.off_junctions(causality.mode)
@@ -239,15 +241,15 @@ class _NonlinearContext:
     def define(self, var: tuple, terms: dict, el: Element, derivative_of: tuple | None = None,
                zero_by_switch: bool = False) -> None:
         if derivative_of is not None:
-            expr = terms[derivative_of] * _var(derivative_of)
+            expr = _times(terms[derivative_of], _var(derivative_of))
         else:
-            expr = sympy.Add(*[c * self.terminal(k) for k, c in terms.items()])
+            expr = sympy.Add(*[_times(c, self.terminal(k)) for k, c in terms.items()])
         self.define_expr(var, expr, el, derivative_of, zero_by_switch)
 
     def terminal(self, key: tuple) -> sympy.Expr:
         kind, i = key
         if kind == "x":
-            return self.x[list(self.state_index)[i]]
+            return self.x[self._state_list[i]]
         if kind == "u":
             return self.u[self.inputs[i]]
         return _var(key)
@@ -281,7 +283,7 @@ class _LinearDefs(dict):
         self._ctx = ctx
 
     def __setitem__(self, key, d) -> None:
-        expr = sympy.Add(*[c * self._ctx.terminal(k) for k, c in d.terms.items()])
+        expr = sympy.Add(*[_times(c, self._ctx.terminal(k)) for k, c in d.terms.items()])
         self._ctx.ndefs[key] = _Def(expr, d.element)
 
 
@@ -486,11 +488,12 @@ def _derive(model: BondGraph, mode: str, causality: CausalityResult, states: str
     u_list = [us[n_] for n_ in model.inputs]
     ud = [_du(us[n_]) for n_ in model.inputs]
     shift = None
-    if any(r.has(*ud) for r in rows) if ud else False:
+    uds = set(ud)
+    if uds and any(r.free_symbols & uds for r in rows):
         rows, youts, shift, x_list = _shift_states(rows, youts, x_list, u_list, ud, model,
                                                    causality)
     for o, y in zip(model.outputs, youts):
-        if ud and y.has(*ud):
+        if uds and y.free_symbols & uds:
             el = model.elements[o]
             raise law_error(el, f"output {o!r} depends on the time derivative of an input; "
                                 f"y = g(x, u, t) cannot represent it",
@@ -515,6 +518,30 @@ def _derive(model: BondGraph, mode: str, causality: CausalityResult, states: str
                               mode=mode, parameters=dict(parameters), input_exprs=input_exprs,
                               derivative_elements=list(causality.derivative),
                               model_name=model.name, shift=shift)
+
+
+def _subs(expr: sympy.Basic, sub: Mapping) -> sympy.Basic:
+    """``expr.xreplace(sub)`` without re-evaluating the nodes it rebuilds.
+
+    ``xreplace`` rebuilds every node above a replaced symbol with evaluation,
+    and evaluating ``sign``, ``Abs``, ``Min``... of an expression runs sympy's
+    assumption queries on it: most of the derivation time of a chain of
+    orifices. Nodes are rebuilt unevaluated instead (``evaluate=False``),
+    which keeps the same value.
+    """
+    hit = sub.get(expr)
+    if hit is not None:
+        return hit
+    args = expr.args
+    if not args:
+        return expr
+    new = [_subs(a, sub) for a in args]
+    if all(a is b for a, b in zip(new, args)):
+        return expr
+    try:
+        return expr.func(*new, evaluate=False)
+    except TypeError:
+        return expr.func(*new)
 
 
 def _du(u: sympy.Symbol) -> sympy.Symbol:
@@ -547,10 +574,10 @@ def _evaluate(defs: dict, wanted, ctx, xs, us) -> dict:
         d = defs[v]
         sub = {sym_of[w]: values[w] for w in (var_of[s] for s in d.expr.free_symbols
                                               if s in var_of)}
+        inner = _subs(d.expr, sub) if sub else d.expr
         if d.derivative_of is None:
-            return d.expr.xreplace(sub)
+            return inner
         # var = d/dt z(w): chain rule over states, inputs and time.
-        inner = d.expr.xreplace(sub)
         return _time_derivative(inner, xd, ud, d.element)
 
     try:
@@ -639,9 +666,9 @@ def _undefined(name: str) -> str:
 
 def _reduce_derivatives(rows, youts, xd, causality, model):
     """Eliminate the state derivatives ``d[k]`` from the right-hand sides."""
-    coupled = [k for k, r in enumerate(rows) if any(r.has(s) for s in xd)]
-    used = sorted({k for r in rows + youts for k, s in enumerate(xd) if r.has(s)})
-    if not used:
+    xds = set(xd)
+    coupled = [k for k, r in enumerate(rows) if r.free_symbols & xds]
+    if not coupled and not any(y.free_symbols & xds for y in youts):
         return rows, youts
     # x'_k = rows_k(d) for every k: d_k = rows_k, linear in d (chain rule).
     eqs = [xd[k] - rows[k] for k in range(len(rows))]
@@ -721,6 +748,6 @@ def _to_coenergy(model, causality, rows, youts, x_list, parameters):
     new_rows = []
     for phi, x, r in zip(forward, x_list, rows):
         dphi = sympy.diff(phi, x)
-        new_rows.append((dphi * r).xreplace(back))
-    youts = [y.xreplace(back) for y in youts]
+        new_rows.append(_subs(dphi * r, back))
+    youts = [_subs(y, back) for y in youts]
     return new_rows, youts, co_syms, names

@@ -3,8 +3,11 @@
 # transmission whose ratio n = n0 (1 + a r) follows a command signal r (MTF,
 # bond in -> out: T1 = n T2, w2 = n w1), a compliant output shaft (stiffness
 # kt, twist th) and a load of inertia J2 with smoothed Coulomb and viscous
-# friction Fc tanh(w2/w0) + b2 w2:
+# friction Fc tanh(w2/w0) + b2 w2.
 #
+# Reference system: a geared drive with a compliant output shaft (Karnopp,
+# Margolis & Rosenberg, "System Dynamics", ch. 4 and 12 for the MTF and the
+# friction law). Expected state equations (co-energy states w1, kt th, w2):
 #   J1 w1' = T - b1 w1 - n kt th
 #   th'    = n w1 - w2
 #   J2 w2' = kt th - Fc tanh(w2/w0) - b2 w2

@@ -3,8 +3,11 @@
 # compliance V/beta, a leakage orifice back to the tank, a piston of area Ap
 # (TF: force = Ap p, flow = Ap v) moving a mass against a spring and a damper.
 #
+# Reference system: the valve-controlled cylinder of Merritt, "Hydraulic
+# Control Systems", Wiley 1967, ch. 3 and 5 (one chamber).
+# Expected state equations (co-energy states p, v, F = k x):
 #   V/beta p' = Cd xv sign(Ps - p) sqrt|Ps - p| - Cl sign(p) sqrt|p| - Ap v
-#   m v' = Ap p - k x - b v,   x' = v
+#   m v' = Ap p - F - b v,   F' = k v
 #
 # Orifice laws (Merritt, Hydraulic Control Systems, 1967, ch. 3) with the
 # density folded into Cd, Cl (SI units). Nonlinear: the laws are R laws and

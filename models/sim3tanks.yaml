@@ -3,6 +3,8 @@
 # src/sysFlowRates.m) and default parameters (src/defaultPhysicalParam.m,
 # src/defaultOperationMode.m); units cm, s, cm^3/s.
 #
+# Reference system: Sim3Tanks, https://github.com/e-controls/Sim3Tanks (MIT).
+# Expected state equations (co-energy states: the levels h1, h2, h3):
 #   Sc h1' = Q1in - Qa - Q13 - Q1
 #   Sc h2' = Q2in - Qb - Q23 - Q2
 #   Sc h3' = Q3in + Q13 + Q23 + Qa + Qb - Q3

@@ -229,7 +229,7 @@ def _random_model(n, edges, rlaws, claws, vals):
         lines.append(f"  R{k}: {{type: R, law: \"{law}\"}}")
         lines.append(f"  q{k}: {{type: Df}}")
         bonds += [f"J{a} -> j{k}", f"j{k} -> J{b}", f"j{k} -> R{k}", f"j{k} -> q{k}"]
-    lines.append("  Rout: {{type: R, law: \"f = 0.7*sign(e)*sqrt(abs(e))\"}}")
+    lines.append("  Rout: {type: R, law: \"f = 0.7*sign(e)*sqrt(abs(e))\"}")
     bonds.append(f"J{n - 1} -> Rout")
     lines.append("bonds:")
     lines += [f"  - {b}" for b in bonds]
