@@ -165,3 +165,21 @@ def test_simulation_matches_the_published_equations_across_regimes_and_valves(mo
     assert tr.mode[k] == "pipes_ab"
     np.testing.assert_allclose([y["Q13"], y["Q23"], y["Q3"], y["Qa"], y["Qb"]],
                                [Q13, Q23, Q3, Qa, Qb], rtol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["h1_offset", "leak_K1", "block_K13"])
+def test_fault_scenarios(name):
+    from bondgraph.scenario import load_scenario
+    sc = load_scenario(MODEL.parent / "scenarios" / "sim3tanks" / f"{name}.yaml")
+    tr = sc.run()
+    before, after = tr.t < 30.0, tr.t > 30.0
+    # At the default operating point the levels stay put until the fault.
+    np.testing.assert_allclose(tr.x[before], np.broadcast_to(tr.x[0], tr.x[before].shape),
+                               atol=1e-5)
+    if name == "h1_offset":
+        d = tr.y_measured[:, 0] - tr.y[:, 0]
+        assert abs(d[after].mean() - 2.0) < 0.05 and np.allclose(tr.x[-1], tr.x[0], atol=1e-5)
+    elif name == "leak_K1":
+        assert set(tr.flow_mode[after]) == {"default[v1=on]"} and tr.x[-1, 0] < 20.0
+    else:
+        assert tr.x[-1, 0] > 40.0 and tr.x[-1, 0] < Hmax

@@ -3,11 +3,11 @@
 format: hybond-scenario/1
 name: sim3tanks_h1_offset
 description: "Sim3Tanks: +2 cm offset on the h1 sensor from t = 30 s (fault f11)"
-model: ../sim3tanks.yaml
+model: ../../sim3tanks.yaml
 t_end: 60          # s
 dt: 0.5            # s
 x0: {e_T1: 25.0, e_T2: 25.0, e_T3: 20.0}   # cm
-inputs: {u1: 0.9335, u2: 0.9335}
+inputs: {u1: 0.9334813, u2: 0.9334813}
 noise: {h1: 0.05, h2: 0.05, h3: 0.05}      # cm
 seed: 11
 faults:
