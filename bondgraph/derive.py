@@ -56,6 +56,7 @@ def state_names(model: BondGraph, elements: list[str], states: str = "energy") -
     out = []
     for n in elements:
         law = element_type(model.elements[n].type).storage
+        assert law is not None  # a storage type declares its storage law
         out.append(f"{law.energy if states == 'energy' else law.coenergy}_{n}")
     return out
 

@@ -335,6 +335,7 @@ def _storage_law(ctx, el, bonds) -> None:
     energy = ctx.energy
     # The C form in the co-energy/energy variables of the stroke side; the I
     # form is its dual (effort <-> flow) with the sign on the flow.
+    assert law is not None  # a storage type declares its storage law
     cap = not law.integral_at
     if el.name in ctx.state_index:
         k = ctx.state_index[el.name]
@@ -546,6 +547,7 @@ def _resistor_rows(ctx, el, bonds) -> None:
 def _storage_rows(ctx, el, bonds) -> None:
     b = bonds[0]
     law = element_type(el.type).storage
+    assert law is not None  # a storage type declares its storage law
     if law.integral_at:   # I: inward flow = p / I
         s = 1.0 if b.head == el.name else -1.0
         ctx.eq({ctx.F(b): s}, z={ctx.six[el.name]: 1.0 / ctx.val(el)})

@@ -72,7 +72,7 @@ def needed_variable(element: Element, at: bool, integral: bool = True) -> str:
     I: ``f``) in integral causality, its energy variable (``q``, ``p``) in
     derivative causality.
     """
-    co, other = law_variables(element)
+    co, other = law_variables(element)  # type: ignore[misc]
     if element_type(element.type).storage is not None:
         return co if integral else other
     return "f" if at else "e"

@@ -699,10 +699,10 @@ class _Builder:
     def mode_parameters(self, mode: str, entry: YamlMap,
                         parameters: Mapping[str, Parameter]) -> dict[str, sympy.Expr]:
         section = self.mapping(entry.get("parameters"), entry.value_location("parameters"),
-                               f"the parameters of mode {mode!r}")
+                               f"the parameters of mode {mode!r}") or _EMPTY
         out: dict[str, sympy.Expr] = {}
         values = {p.name: p.value for p in parameters.values() if math.isfinite(p.value)}
-        for key, raw in (section or {}).items():
+        for key, raw in section.items():
             kloc = section.key_location(key)
             if key not in parameters or parameters[key].implicit:
                 self.problem(f"mode {mode!r} sets unknown parameter {key!r}", kloc, "M404",

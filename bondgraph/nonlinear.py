@@ -339,6 +339,7 @@ def storage_equations(ctx: _NonlinearContext, el: Element, bonds) -> None:
     b = one_bond(el, bonds)
     e, f, s = _port(ctx, el, b)
     law = element_type(el.type).storage
+    assert law is not None  # a storage type declares its storage law
     co = "f" if law.integral_at else "e"
     # The bond variable of the co-energy side, as the law sees it (inward flow).
     co_key, co_sign = (f, s) if law.integral_at else (e, _ONE)
@@ -398,7 +399,7 @@ def two_port_equations(ctx: _NonlinearContext, el: Element, bonds) -> None:
 
 
 def _not_invertible(el: Element, var: str, what: str) -> DerivationError:
-    return law_error(el, f"C301 the law '{el.law.text}' of {el.label} cannot be solved for "
+    return law_error(el, f"C301 the law '{el.law.text}' of {el.label} cannot be solved for "  # type: ignore[union-attr]
                          f"{var}, which its {what} causality needs",
                      f"write the law for {var} ('{var} = ...'), or change the model so that "
                      f"{el.name} gets the causality its law is written for")
@@ -507,7 +508,7 @@ def _derive(model: BondGraph, mode: str, causality: CausalityResult, states: str
         names = [f"{s}~" for s in names]
     input_exprs = {}
     for name in model.inputs:
-        el = model.elements.get(name)
+        el = model.elements.get(name)  # type: ignore[assignment]
         if el is not None and el.is_source and el.value is not None:
             input_exprs[name] = el.value
     f = sympy.Matrix(rows) if rows else sympy.zeros(0, 1)

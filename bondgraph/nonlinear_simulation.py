@@ -235,7 +235,7 @@ class NonlinearSimulator:
         act_ix = [self.inputs.index(f.target) for f in act]
         for f in act:
             breaks.update(f.breakpoints)
-        for f in self.faults:
+        for f in self.faults:  # type: ignore[assignment]
             if isinstance(f, SwitchStuck):
                 breaks.update(f.breakpoints)
         dt = self.dt
@@ -371,10 +371,10 @@ class NonlinearSimulator:
         for j in range(len(sys_.rels)):
             def ev(t, x, j=j):
                 return float(sys_.h(t, cf.g(t, x, applied(t)))[j])
-            ev.terminal = True
+            ev.terminal = True  # type: ignore[attr-defined]
             # The relation's next crossing is towards the side it is not on.
             up = sys_.ops[j] in (sympy.GreaterThan, sympy.StrictGreaterThan)
-            ev.direction = (-1.0 if truths[j] else 1.0) if up else (1.0 if truths[j] else -1.0)
+            ev.direction = (-1.0 if truths[j] else 1.0) if up else (1.0 if truths[j] else -1.0)  # type: ignore[attr-defined]
             evs.append(ev)
         if cf.n == 0:
             x_end = np.zeros(0)

@@ -172,7 +172,7 @@ def equilibrium(model: BondGraph, mode: str | None = None,
             best = (sol.x, res)
         if res <= tol * scale:
             break
-    x, res = best
+    x, res = best  # type: ignore[misc]
     if not res <= tol * scale:
         raise DerivationError(f"no equilibrium of mode {eqs.mode!r} of {model.name!r} found "
                               f"for u = {uu.tolist()}: best max |f| = {res:.3g} (hint: give "
@@ -225,7 +225,7 @@ def linearize(model: BondGraph, mode: str | None = None,
     cf = CompiledEquations(eqs, parameters)
     uu = _vector(u0, eqs.inputs, eqs.input_vector(parameters), "u0")
     if x0 is None:
-        op = equilibrium(model, eqs.mode, uu, t=t, states=states, parameters=parameters,
+        op = equilibrium(model, eqs.mode, uu, t=t, states=states, parameters=parameters,  # type: ignore[arg-type]
                          equations=eqs)
         xx = op.x
     else:

@@ -532,7 +532,9 @@ def _loop_diagnostic(s: _Scap, loop: AlgebraicLoop, elements: list[int],
 
 def _derivative_diagnostic(s: _Scap, n: int, deps: list[int]) -> Diagnostic:
     kind = s.types[n]
-    cap = not s.spec[n].storage.integral_at   # C-like: its effort is imposed on it
+    storage = s.spec[n].storage
+    assert storage is not None  # only storage elements reach derivative causality
+    cap = not storage.integral_at   # C-like: its effort is imposed on it
     var = "effort" if cap else "flow"
     on = (", ".join(_label(s, d) for d in deps) if deps
           else "the causality of its neighbours (see the other findings)")

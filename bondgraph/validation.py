@@ -30,6 +30,7 @@ import keyword
 import re
 from collections import Counter
 from collections.abc import Collection, Iterable
+from typing import Any
 
 import networkx as nx
 import sympy
@@ -178,8 +179,10 @@ def _names(model: BondGraph) -> list[Problem]:
             out.append(Problem(f"output {e.name!r} has the name of a parameter", e.location,
                                code="M205", hint="rename the detector or the parameter: "
                                                  "both are names in expressions"))
-    for what, items in (("parameter", [p for p in params.values() if not p.implicit]),
-                        ("output", model.detectors), ("signal", model.signals.values())):
+    named: tuple[tuple[str, Iterable[Any]], ...] = (
+        ("parameter", [p for p in params.values() if not p.implicit]),
+        ("output", model.detectors), ("signal", model.signals.values()))
+    for what, items in named:  # type: ignore[assignment]
         for item in items:
             if item.name == TIME.name:
                 out.append(Problem(f"{what} {item.name!r} has the name of time", item.location,
