@@ -45,7 +45,7 @@ import numpy as np
 import scipy.integrate
 import sympy
 
-from .compiled import CompiledEquations
+from .equation_functions import CompiledEquations
 from .errors import HybondError, SimulationError
 from .faults import ActuatorFault, Fault, SensorFault, SwitchStuck, add_noise, apply_sensor_faults
 from .model import TIME, BondGraph, Mode, symbol

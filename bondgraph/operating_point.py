@@ -44,7 +44,7 @@ import numpy as np
 import scipy.optimize
 import sympy
 
-from .compiled import CompiledEquations
+from .equation_functions import CompiledEquations
 from .errors import DerivationError
 from .model import BondGraph
 from .nonlinear import NonlinearEquations, derive_equations

@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import bondgraph
-from bondgraph.compiled import CompiledEquations
+from bondgraph.equation_functions import CompiledEquations
 from bondgraph.model import symbol
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
