@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 import scipy.optimize
 
+from . import compiled
 from .errors import HybondError, ModelError, SimulationError
 from .faults import (ActuatorFault, Fault, SensorFault, SwitchStuck, add_noise,
                      apply_sensor_faults)
@@ -73,6 +74,7 @@ InputSpec = float | Callable[[Any], Any] | Sequence[float] | np.ndarray
 
 _CHUNK_FIRST = 256  # first chunk after a start, switch or break point (then doubled)
 _SNAP = 1e-9  # fraction of dt under which a time is taken to be on the grid
+_UNSET = object()
 
 
 def simulate(model: BondGraph, t_end: float, dt: float, x0: Sequence[float] | Mapping[str, float] | None = None,
@@ -177,6 +179,7 @@ class Simulator:
         self._storage = StorageMap(model, self._pvals)
         self._progress: Callable[[float], None] | None = None
         self._n_steps = 1
+        self._plan: Any = _UNSET   # data of the compiled path (bondgraph.compiled_run)
         self._check_faults()
 
     # -- modes ------------------------------------------------------------
@@ -257,7 +260,8 @@ class Simulator:
         N = int(math.floor(t_end / dt + 1e-9))
         if N < 1:
             raise SimulationError(f"t_end ({t_end}) is shorter than one sample (dt = {dt})")
-        t_grid = np.arange(N + 1) * dt
+        t_grid = np.arange(N + 1, dtype=float)
+        t_grid *= dt  # in place: the same k * dt, one array
         try:
             q = self.model.resolve_mode(mode0)
         except ModelError as exc:
@@ -278,6 +282,11 @@ class Simulator:
         breaks = sorted({b for f in self.faults if not isinstance(f, SensorFault)
                          for b in f.breakpoints if 0 < b < N * dt})
         x = _initial_state(x0, sys0)
+        if u_const and not act and not breaks and compiled.enabled():
+            pl = self._compiled_plan()
+            if pl is not None:
+                return self._run_compiled(pl, N, t_grid, U_nom, x, q, in_names, out_names, noise,
+                                          seed, progress)
         union = self._state_union()
         rec = _Recorder(N, union, self._storage)
         events: list[tuple[float, str, str]] = []
@@ -371,6 +380,31 @@ class Simulator:
                           output_names=out_names, faults=list(self.faults),
                           model_name=self.model.name, dt=dt)
 
+    def _compiled_plan(self):
+        if self._plan is _UNSET:
+            from . import compiled_run
+            self._plan = compiled_run.plan(self)
+        return self._plan
+
+    def _run_compiled(self, pl, N: int, t_grid: np.ndarray, U_nom: np.ndarray, x: np.ndarray,
+                      q: str, in_names: list[str], out_names: list[str], noise, seed,
+                      progress) -> Trajectory:
+        """:meth:`run` on the compiled kernel (:mod:`bondgraph.compiled_run`): same results."""
+        from . import compiled_run
+
+        X, qi, Y, events = compiled_run.run(self, pl, N, U_nom, x, q, progress, self._zeno_error)
+        if progress is not None:
+            progress(1.0)
+        U = U_nom.copy()
+        Ym = add_noise(Y, out_names, noise, np.random.default_rng(seed)) if noise else Y
+        Ym = apply_sensor_faults(t_grid, Ym, out_names, self.faults)  # a copy
+        # flow_mode is mode itself: without stuck switches they are equal
+        return Trajectory(t=t_grid, x=X, u=U, u_nominal=U_nom, y=Y, y_measured=Ym,
+                          mode=compiled_run.mode_names(pl, qi), flow_mode=None, events=events,
+                          state_names=list(pl.union), input_names=in_names,
+                          output_names=out_names, faults=list(self.faults),
+                          model_name=self.model.name, dt=self.dt)
+
     # -- pieces of the run --------------------------------------------------
     def _outputs(self, rec: "_Recorder", U: np.ndarray) -> np.ndarray:
         """True outputs of every sample, each with the output map of its flow mode."""
@@ -407,16 +441,20 @@ class Simulator:
         events.append((float(t), q, target))
         n = len(events)
         if n >= self.zeno_count and t - events[n - self.zeno_count][0] <= self.zeno_window:
-            seen = sorted({m for _, a, b in events[-self.zeno_count:] for m in (a, b)})
-            raise SimulationError(
-                f"Zeno behaviour: {self.zeno_count} switches between t = "
-                f"{events[n - self.zeno_count][0]:.9g} s and t = {t:.9g} s among modes "
-                f"{', '.join(seen)}; the guards chatter or hold at once (add hysteresis "
-                f"to the guards, or raise zeno_count / lower zeno_window)")
+            raise self._zeno_error(events)
         if n > self.max_events:
             raise SimulationError(f"more than max_events = {self.max_events} switches by "
                                   f"t = {t:.9g} s")
         return target
+
+    def _zeno_error(self, events: list) -> SimulationError:
+        n, t = len(events), events[-1][0]
+        seen = sorted({m for _, a, b in events[-self.zeno_count:] for m in (a, b)})
+        return SimulationError(
+            f"Zeno behaviour: {self.zeno_count} switches between t = "
+            f"{events[n - self.zeno_count][0]:.9g} s and t = {t:.9g} s among modes "
+            f"{', '.join(seen)}; the guards chatter or hold at once (add hysteresis "
+            f"to the guards, or raise zeno_count / lower zeno_window)")
 
     def _advance(self, sys_: LinearFlow, guards: CompiledGuards, x: np.ndarray, k0: int, steps: int,
                  u_const: np.ndarray | None, u_rows, rec: "_Recorder", q: str, fm: str):
