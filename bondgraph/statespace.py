@@ -301,37 +301,50 @@ _FUNCS = {sympy.exp: math.exp, sympy.log: math.log, sympy.sin: math.sin, sympy.c
 
 
 def _float_dag(expr: sympy.Expr, subs: Mapping[sympy.Symbol, float], memo: dict) -> float:
-    """Float value of ``expr``, each shared subexpression evaluated once (iterative)."""
+    """Float value of ``expr``, each shared subexpression evaluated once (iterative).
+
+    The memo is keyed by object identity, ``id(node) -> (node, value)``:
+    hashing sympy expressions for a dict key compares them structurally
+    (``Basic.__eq__``), millions of calls on the loop solutions of meshed
+    networks, while the nodes shared by a DAG are the same objects. The node
+    is kept in the entry so that its id cannot be reused while the memo lives.
+    Structurally equal but distinct nodes are evaluated once each (same value).
+    """
+    got = memo.get(id(expr))
+    if got is not None:
+        return got[1]
     stack = [expr]
     while stack:
         e = stack[-1]
-        if e in memo:
+        if id(e) in memo:
             stack.pop()
             continue
         if e.is_Symbol:
-            memo[e] = float(subs[e])
+            val = float(subs[e])
         elif e.is_Number or e.is_NumberSymbol:
-            memo[e] = float(e)
+            val = float(e)
         else:
-            todo = [a for a in e.args if a not in memo]
+            args = e.args
+            todo = [a for a in args if id(a) not in memo]
             if todo:
                 stack.extend(todo)
                 continue
-            vals = [memo[a] for a in e.args]
+            vals = [memo[id(a)][1] for a in args]
             if e.is_Add:
-                memo[e] = math.fsum(vals)
+                val = math.fsum(vals)
             elif e.is_Mul:
-                memo[e] = math.prod(vals)
+                val = math.prod(vals)
             elif e.is_Pow:
-                memo[e] = vals[0] ** vals[1]
+                val = vals[0] ** vals[1]
             elif e.func in _FUNCS:
-                memo[e] = _FUNCS[e.func](vals[0])
+                val = _FUNCS[e.func](vals[0])
             else:
                 raise _Unsupported(e.func)
-            if isinstance(memo[e], complex):
+            if isinstance(val, complex):
                 raise ValueError("complex value")
+        memo[id(e)] = (e, val)
         stack.pop()
-    return memo[expr]
+    return memo[id(expr)][1]
 
 
 def _float_sympy(v: sympy.Expr, subs: Mapping[sympy.Symbol, float]) -> float:

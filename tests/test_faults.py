@@ -100,7 +100,8 @@ def test_actuator_bias_is_exact_at_an_off_grid_onset(paper, clean):
     t0, t1 = 2.0004, 2.5
     tr = bg.simulate(paper, 10.0, DT, faults=[ActuatorBias("U", start=t0, end=t1, offset=-24.0)])
     before = tr.t < t0
-    np.testing.assert_array_equal(tr.x[before], clean.x[before])
+    # the clean run may take the compiled kernel (bondgraph.compiled): equal to rounding
+    np.testing.assert_allclose(tr.x[before], clean.x[before], rtol=1e-12, atol=1e-12)
     w = (tr.t >= t0) & (tr.t < t1)
     assert np.all(tr.u[w, 0] == 24.0) and np.all(tr.u[~w, 0] == 48.0)
     assert np.all(tr.u_nominal == 48.0)
@@ -122,7 +123,8 @@ def test_actuator_gain(paper, clean):
     tr = bg.simulate(paper, 10.0, DT, faults=[ActuatorGain("U", start=1.0, factor=0.5)])
     w = tr.t >= 1.0
     assert np.all(tr.u[w, 0] == 24.0) and np.all(tr.u[~w, 0] == 48.0)
-    np.testing.assert_array_equal(tr.x[tr.t < 1.0], clean.x[clean.t < 1.0])
+    # the clean run may take the compiled kernel (bondgraph.compiled): equal to rounding
+    np.testing.assert_allclose(tr.x[tr.t < 1.0], clean.x[clean.t < 1.0], rtol=1e-12, atol=1e-12)
     # half the voltage: closed-mode equilibrium level k (U/2)/Ra / r = 0.77 < 1.5, never switches
     assert tr.events == [] and tr.column("l").max() < 1.5
     assert abs(tr.column("l")[-1] - 0.002 * 24 / 4 / (1.59e-6 * 1e3 * 9.8)) < 0.01
@@ -145,7 +147,8 @@ def test_valve_stuck_open_window_only(paper, clean):
     tr = bg.simulate(paper, 10.0, DT, faults=[SwitchStuck("valve", start=1.0, end=2.0, state="on")])
     w = (tr.t >= 1.0) & (tr.t < 2.0)
     assert set(tr.flow_mode[w]) == {"open"} and set(tr.mode[w]) == {"closed"}
-    np.testing.assert_array_equal(tr.x[tr.t < 1.0], clean.x[clean.t < 1.0])
+    # the clean run may take the compiled kernel (bondgraph.compiled): equal to rounding
+    np.testing.assert_allclose(tr.x[tr.t < 1.0], clean.x[clean.t < 1.0], rtol=1e-12, atol=1e-12)
     assert tr.column("l")[np.argmax(tr.t >= 2.0)] < clean.column("l")[np.argmax(clean.t >= 2.0)]
     assert np.all(tr.flow_mode[tr.t >= 2.0] == tr.mode[tr.t >= 2.0])
 
