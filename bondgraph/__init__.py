@@ -10,10 +10,6 @@ __version__ = "0.1.0"
 
 from .errors import (CausalityError, DerivationError, HybondError, Location,  # noqa: F401
                      ModelError, Problem, ScenarioError, SimulationError)
-from .model import (DEFAULT_MODE, Automaton, Bond, BondGraph, Element, Guard,  # noqa: F401
-                    Mode, Parameter, Signal, Transition)
-from .causality_result import AlgebraicLoop, CausalityResult, Diagnostic  # noqa: F401
-from .statespace import StateSpaceModel  # noqa: F401
 
 __all__ = [
     "__version__", "load", "loads", "validate", "assign_causality", "derive_state_space",
@@ -26,8 +22,15 @@ __all__ = [
 # Stages live in their own modules (named for what they hold, never for the
 # function they export, so a submodule import cannot shadow the function);
 # import them lazily so that a light use (loading a file) does not pay for the
-# heavier ones.
+# heavier ones, and ``import bondgraph`` (the CLI's start-up, ``hybond
+# --help``) imports neither sympy, networkx nor numpy.
 _LAZY = {
+    **{name: ("model", name) for name in ("DEFAULT_MODE", "Automaton", "Bond", "BondGraph",
+                                          "Element", "Guard", "Mode", "Parameter", "Signal",
+                                          "Transition")},
+    **{name: ("causality_result", name) for name in ("AlgebraicLoop", "CausalityResult",
+                                                     "Diagnostic")},
+    "StateSpaceModel": ("statespace", "StateSpaceModel"),
     "load": ("loader", "load"),
     "loads": ("loader", "loads"),
     "validate": ("validation", "validate"),
@@ -39,11 +42,22 @@ _LAZY = {
 
 
 def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
+    import importlib
 
+    if name in _LAZY:
         mod, attr = _LAZY[name]
         value = getattr(importlib.import_module(f".{mod}", __name__), attr)
         globals()[name] = value
         return value
+    if not name.startswith("_"):
+        # ``import bondgraph; bondgraph.model`` worked while __init__ imported
+        # the submodules eagerly; keep it working.
+        import importlib.util
+
+        if importlib.util.find_spec(f"{__name__}.{name}") is not None:
+            return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'bondgraph' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

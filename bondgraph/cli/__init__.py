@@ -32,8 +32,30 @@ EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
 
 _ORDER = ["check", "lint", "schema", "derive", "draw", "simulate", "diagnose", "observer-bg"]
 
+#: One-line help of the bundled commands, for ``hybond --help`` without importing
+#: them (each plugin's own ``register`` says the same; tests/test_cli_startup.py
+#: checks that they agree).
+SUMMARIES = {
+    "check": "validate model files",
+    "lint": "causality lint of model files (every mode)",
+    "schema": "print the JSON Schema of model files",
+    "derive": "derive the state space of each mode",
+    "draw": "draw a bond graph with causal strokes (SVG, PNG or PDF)",
+    "simulate": "simulate a scenario (model, faults, noise)",
+    "diagnose": "simulate a scenario and diagnose it with the observer bank",
+    "observer-bg": "write the bond graph of one observer as a model file",
+    "analyze": "fault signatures: detectable and isolable faults, sensor placement",
+}
 
-def build_parser() -> argparse.ArgumentParser:
+
+def build_parser(command: str | None = None, *, lazy: bool = False) -> argparse.ArgumentParser:
+    """The ``hybond`` parser with every sub-command plugin registered.
+
+    With ``lazy``, only the plugin of ``command`` is imported; the other
+    bundled commands get a placeholder with their one-line help, so that
+    ``hybond --help`` and ``hybond lint FILE`` do not import what they do not
+    use (sympy, numpy, scipy ... cost about a second of start-up).
+    """
     parser = argparse.ArgumentParser(
         prog="hybond",
         description="Bond-graph modelling, causality lint, state-space derivation, "
@@ -44,6 +66,9 @@ def build_parser() -> argparse.ArgumentParser:
     eps = sorted(entry_points(group="hybond.commands"),
                  key=lambda ep: (_ORDER.index(ep.name) if ep.name in _ORDER else 99, ep.name))
     for ep in eps:
+        if lazy and ep.name != command and ep.name in SUMMARIES:
+            sub.add_parser(ep.name, help=SUMMARIES[ep.name], add_help=False)
+            continue
         try:
             register = ep.load()
         except ImportError as exc:  # a plugin whose package is missing
@@ -51,6 +76,17 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         register(sub)
     return parser
+
+
+def _command_of(argv: list[str]) -> str | None:
+    """The sub-command named on the command line (the first word that is not an
+    option: the top-level options take no value)."""
+    for a in argv:
+        if a == "--":
+            return None
+        if not a.startswith("-"):
+            return a
+    return None
 
 
 class _Terminated(BaseException):
@@ -77,7 +113,8 @@ def main(argv: list[str] | None = None) -> int:
         _robust_streams()
         if threading.current_thread() is threading.main_thread():
             previous = signal.signal(signal.SIGTERM, _on_sigterm)
-        parser = build_parser()
+        argv = sys.argv[1:] if argv is None else list(argv)
+        parser = build_parser(_command_of(argv), lazy=True)
         args = parser.parse_args(argv)
         command = f"hybond {args.command}" if getattr(args, "command", None) else "hybond"
         if not getattr(args, "func", None):

@@ -11,11 +11,12 @@ import argparse
 import json
 import sys
 from collections.abc import Iterable
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from ..errors import ModelError, Problem
 from ..limits import MAX_SHOWN_PROBLEMS
-from ..model import BondGraph
+if TYPE_CHECKING:  # the model module imports sympy: not on the start-up path of the CLI
+    from ..model import BondGraph
 
 __all__ = ["FORMATS", "EXIT_OK", "EXIT_FINDINGS", "EXIT_INVALID", "add_format_option",
            "problem_to_dict", "print_problems", "read_model", "load_model", "dump_json",
