@@ -35,6 +35,11 @@ except ImportError:  # pragma: no cover - private scipy API moved
 _ONE = np.ones(1)
 
 
+def _kernels_enabled() -> bool:
+    from bondgraph.compiled import enabled
+    return enabled()
+
+
 def _first_order(lm, g: np.ndarray, z0) -> np.ndarray:
     """``lfilter([1], [1, -lm], g, zi=[lm z0])[0]``: ``y[k] = lm y[k-1] + g[k]``, ``y[-1] = z0``."""
     a = np.array([1.0, -lm])
@@ -146,6 +151,9 @@ class BlockBank:
             Only when ``return_states``.
         """
         w = np.asarray(w, float)
+        if not return_states and _kernels_enabled():
+            from .kernels import run as run_kernel  # compiled recursion (numba), same numbers
+            return run_kernel(self, x0, w)
         N = w.shape[0]
         r = np.empty((N, self.n_blocks))
         x_last = np.empty((self.n_blocks, self.n))

@@ -1,0 +1,93 @@
+"""The compiled observer-bank recursion (diagnosis.kernels) against the numpy paths of BlockBank.
+
+Random stable banks (hypothesis: block count, state size, padding orders,
+first- or zero-order hold) and the paper's bank: the kernel's residuals and
+final states equal the plain recursion (``run_direct``, the reference) and the
+modal path to 1e-9 relative; the paper's decisions are identical on both paths.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import bondgraph as bg
+from bondgraph import compiled
+from diagnosis.lti import BlockBank
+
+pytest.importorskip("numba")
+
+PAPER = Path(__file__).resolve().parents[1] / "models" / "dc_motor_pump_tank.yaml"
+
+
+def random_bank(rng, No, n, q, foh, orders):
+    Phi = np.zeros((No, n, n))
+    for o in range(No):
+        r = orders[o]
+        M = rng.normal(size=(r, r))
+        rho = max(np.abs(np.linalg.eigvals(M)).max(), 1e-9) if r else 1.0
+        Phi[o, :r, :r] = 0.95 * M / rho
+    Ga = rng.normal(size=(No, n, q))
+    Gb = rng.normal(size=(No, n, q)) if foh else np.zeros((No, n, q))
+    h = rng.normal(size=(No, n))
+    for o in range(No):  # padding states: no dynamics, no input, no output weight
+        Ga[o, orders[o]:] = Gb[o, orders[o]:] = 0.0
+        h[o, orders[o]:] = 0.0
+    return BlockBank(Phi, Ga, Gb, h, rng.normal(size=(No, q)), orders=orders)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(No=st.integers(1, 5), n=st.integers(1, 4), q=st.integers(1, 3), foh=st.booleans(),
+       seed=st.integers(0, 2**31 - 1), data=st.data())
+def test_random_banks_equal_the_reference(No, n, q, foh, seed, data):
+    rng = np.random.default_rng(seed)
+    orders = [data.draw(st.integers(0, n)) for _ in range(No)]
+    bank = random_bank(rng, No, n, q, foh, orders)
+    N = data.draw(st.integers(1, 400))
+    w = rng.normal(size=(N, q))
+    x0 = rng.normal(size=(No, n))
+    for o in range(No):
+        x0[o, orders[o]:] = 0.0
+    r_ref, x_ref = bank.run_direct(x0, w)
+    with compiled.use_kernels(False):
+        r_mod, x_mod = bank.run(x0, w)
+    with compiled.use_kernels(True):
+        r_k, x_k = bank.run(x0, w)
+    scale = max(np.abs(r_ref).max(), 1e-300)
+    assert np.abs(r_k - r_ref).max() <= 1e-9 * scale
+    assert np.abs(r_k - r_mod).max() <= 1e-9 * scale
+    np.testing.assert_allclose(x_k, x_ref, rtol=1e-9, atol=1e-9 * max(np.abs(x_ref).max(), 1.0))
+
+
+def test_paper_bank_residuals_and_decisions_equal_the_reference():
+    import diagnosis
+
+    model = bg.load(PAPER)
+    tr = bg.simulate(model, 20.0, 1e-3, noise={"i": 0.01, "omega": 0.1, "l": 0.001}, seed=1)
+    models = {m: bg.derive_state_space(model, m, states="coenergy") for m in model.modes}
+    bank = diagnosis.ObserverBank(models, [-30, -40, -50], model.automaton, dt=1e-3)
+    T = [[0.03, 0.3, 0.003], [0.03, 0.3, 0.003]]
+    out = {}
+    for flag in (False, True):
+        with compiled.use_kernels(flag):
+            out[flag] = (bank.residuals(tr.t, tr.u, tr.y_measured),
+                         bank.run(tr.t, tr.u, tr.y_measured, thresholds=T, method="paper"))
+    (R0, d0), (R1, d1) = out[False], out[True]
+    assert np.nanmax(np.abs(R1 - R0)) <= 1e-9 * np.nanmax(np.abs(R0))
+    np.testing.assert_array_equal(d1.signatures, d0.signatures)
+    np.testing.assert_array_equal(d1.alarms, d0.alarms)
+    np.testing.assert_array_equal(d1.mode_votes, d0.mode_votes)
+    assert d1.mode_estimate == d0.mode_estimate and d1.isolated == d0.isolated
+
+
+def test_states_requested_use_the_reference_path():
+    rng = np.random.default_rng(0)
+    bank = random_bank(rng, 2, 3, 2, True, [3, 2])
+    w = rng.normal(size=(50, 2))
+    with compiled.use_kernels(True):
+        r, x_last, xs = bank.run(np.zeros((2, 3)), w, return_states=True)
+    assert xs.shape == (50, 2, 3)
+    r_ref, _ = bank.run_direct(np.zeros((2, 3)), w)
+    np.testing.assert_allclose(r, r_ref, rtol=1e-9, atol=1e-12)
