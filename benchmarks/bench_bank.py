@@ -117,8 +117,13 @@ def paper_case(n_samples: int, loop_samples: int, repeat: int) -> bool:
           f"{len(bank.pairs)} observers, {N} samples ({len(tr.events)} switches)\n")
     M = min(loop_samples, N)
     rows = []
+    from bondgraph import compiled
+    kernel = "compiled kernel" if compiled.enabled() else "numba not installed: numpy path"
     t_res, R = _best(lambda: bank.residuals(t, u, y), repeat)
-    rows.append(("bank.residuals (vectorised, free-running)", N / t_res, N / CPU["last"]))
+    rows.append((f"bank.residuals (free-running, {kernel})", N / t_res, N / CPU["last"]))
+    with compiled.use_kernels(False):
+        t_mod, R_mod = _best(lambda: bank.residuals(t, u, y), repeat)
+    rows.append(("bank.residuals (free-running, numpy modal path)", N / t_mod, N / CPU["last"]))
     t_pap, _ = _best(lambda: bank.run(t, u, y, TABLE4, method="paper"), repeat)
     rows.append(('bank.run(method="paper")', N / t_pap, N / CPU["last"]))
     t_def, res = _best(lambda: bank.run(t, u, y, TABLE4), repeat)
@@ -152,6 +157,10 @@ def paper_case(n_samples: int, loop_samples: int, repeat: int) -> bool:
           f"x{(N / t_def) / (Mr / t_ref):,.1f}")
     err = np.max(np.abs(R[:M].reshape(M, -1)[:, bank.index.reshape(-1)] - r_obs))
     ok = err < 1e-6 and np.allclose(r_dir, r_obs, atol=1e-8)
+    kdiff = float(np.nanmax(np.abs(R - R_mod)) / np.nanmax(np.abs(R_mod)))
+    ok = ok and kdiff <= 1e-9
+    print(f"kernel vs numpy modal path, largest residual difference / largest residual: "
+          f"{kdiff:.1e} ({'ok' if kdiff <= 1e-9 else 'WRONG'})")
     # the fast paths decide exactly what the straightforward one does
     part = bank.run(t[:Mr], u[:Mr], y[:Mr], TABLE4)
     same = (part.mode_estimate == ref.mode_estimate and part.isolated == ref.isolated
