@@ -157,14 +157,18 @@ def derive_numeric(model: BondGraph, mode: str | None = None, states: str = "ene
             if val == 0.0:
                 continue
             if k[0] in toff:
-                trows.append(i), tcols.append(toff[k[0]] + k[1]), tvals.append(val)
+                trows.append(i)
+                tcols.append(toff[k[0]] + k[1])
+                tvals.append(val)
             else:
                 try:
                     j = index[k]
                 except KeyError:
                     from .equations import _undefined
                     raise DerivationError(_undefined(k)) from None
-                rows.append(i), cols.append(j), vals.append(val)
+                rows.append(i)
+                cols.append(j)
+                vals.append(val)
     Mmat = scipy.sparse.coo_matrix((vals, (rows, cols)), shape=(nv, nv)).tocsr()
     Rmat = scipy.sparse.coo_matrix((tvals, (trows, tcols)), shape=(nv, nt)).tocsr()
     K = (scipy.sparse.identity(nv, format="csc") - Mmat.tocsc())
@@ -182,8 +186,8 @@ def derive_numeric(model: BondGraph, mode: str | None = None, states: str = "ene
         Rmat = Rmat.tolil()
         for (i, w, c), src in zip(deriv_rows, Sw):
             _no_second_derivative(src, n, p, eqs.defs[variables[i]].element)
-            for j in np.flatnonzero(src[:n + p]):
-                Rmat[i, n + p + j] = c * src[j]
+            for jt in np.flatnonzero(src[:n + p]).tolist():
+                Rmat[i, n + p + jt] = c * src[jt]
         Rmat = Rmat.tocsr()
         for (i, w, c), src in zip(deriv_rows, _solve_rows(lu, Rmat, ws)):
             _no_second_derivative(src, n, p, eqs.defs[variables[i]].element)

@@ -399,8 +399,9 @@ class Simulator:
         Ym = add_noise(Y, out_names, noise, np.random.default_rng(seed)) if noise else Y
         Ym = apply_sensor_faults(t_grid, Ym, out_names, self.faults)  # a copy
         # flow_mode is mode itself: without stuck switches they are equal
+        mode = compiled_run.mode_names(pl, qi)
         return Trajectory(t=t_grid, x=X, u=U, u_nominal=U_nom, y=Y, y_measured=Ym,
-                          mode=compiled_run.mode_names(pl, qi), flow_mode=None, events=events,
+                          mode=mode, flow_mode=mode, events=events,
                           state_names=list(pl.union), input_names=in_names,
                           output_names=out_names, faults=list(self.faults),
                           model_name=self.model.name, dt=self.dt)
