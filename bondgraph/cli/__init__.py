@@ -38,13 +38,14 @@ _ORDER = ["check", "lint", "schema", "derive", "draw", "simulate", "diagnose", "
 SUMMARIES = {
     "check": "validate model files",
     "lint": "causality lint of model files (every mode)",
-    "schema": "print the JSON Schema of model files",
+    "schema": "print the JSON Schema of model (or scenario) files",
     "derive": "derive the state space of each mode",
     "draw": "draw a bond graph with causal strokes (SVG, PNG or PDF)",
     "simulate": "simulate a scenario (model, faults, noise)",
     "diagnose": "simulate a scenario and diagnose it with the observer bank",
     "observer-bg": "write the bond graph of one observer as a model file",
     "analyze": "fault signatures: detectable and isolable faults, sensor placement",
+    "campaign": "run a Monte Carlo evaluation campaign (DXC metrics, report)",
 }
 
 
