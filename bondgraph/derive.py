@@ -128,16 +128,7 @@ def derive_state_space(model: BondGraph, mode: str | None = None, states: str = 
     ['f_La', 'f_J', 'e_tank']
     """
     mode = model.resolve_mode(mode)
-    from .nonlinear import nonlinear_elements
-    # Modulated sources keep the linear derivation's own messages (which say
-    # what is not linear in what); laws and modulated two-ports are refused here.
-    nl = [n for n in nonlinear_elements(model) if not model.elements[n].is_source]
-    if nl:
-        raise DerivationError(
-            f"{model.name!r} is nonlinear ({', '.join(nl)}): x' = Ax + Bu does not describe it "
-            f"(hint: bondgraph.linearize(model, mode, x0, u0) gives the state space at an "
-            f"operating point, bondgraph.derive_equations(model, mode) the nonlinear "
-            f"equations)")
+    _refuse_nonlinear(model)
     if causality is None:
         from .scap import assign_causality
         causality = assign_causality(model, mode)
@@ -258,6 +249,20 @@ def _input_derivative_origins(eqs, values: Mapping) -> dict[int, set[str]]:
                 if kind == "du":
                     out.setdefault(j, set()).add(d.element)
     return out
+
+
+def _refuse_nonlinear(model: BondGraph) -> None:
+    """A linear state space (symbolic or numeric) cannot describe laws or modulated two-ports."""
+    from .nonlinear import nonlinear_elements
+    # Modulated sources keep the linear derivation's own messages (which say
+    # what is not linear in what); laws and modulated two-ports are refused here.
+    nl = [n for n in nonlinear_elements(model) if not model.elements[n].is_source]
+    if nl:
+        raise DerivationError(
+            f"{model.name!r} is nonlinear ({', '.join(nl)}): x' = Ax + Bu does not describe it "
+            f"(hint: bondgraph.linearize(model, mode, x0, u0) gives the state space at an "
+            f"operating point, bondgraph.derive_equations(model, mode) the nonlinear "
+            f"equations)")
 
 
 def _refuse_input_derivatives(row: Mapping, what: str, eqs, origins: Mapping, element) -> None:

@@ -124,10 +124,11 @@ def derive_numeric(model: BondGraph, mode: str | None = None, states: str = "ene
     import scipy.sparse
     import scipy.sparse.linalg
 
-    from .derive import _check_causality, state_names
+    from .derive import _check_causality, _refuse_nonlinear, state_names
     from .equations import causal_equations
 
     mode = model.resolve_mode(mode)
+    _refuse_nonlinear(model)
     if causality is None:
         from .scap import assign_causality
         causality = assign_causality(model, mode)

@@ -55,7 +55,10 @@ def test_bundled_models_every_mode(path):
                 continue
             assert_equal_paths(model, mode, states)
             done += 1
-    assert done
+    # A nonlinear model (laws, MTF/MGY) has no linear state space on either
+    # path: both refuse it in every mode, which the loop has checked.
+    from bondgraph.nonlinear import is_nonlinear
+    assert done or is_nonlinear(model)
 
 
 @pytest.mark.parametrize("r", [1, 2, 3])
