@@ -260,7 +260,9 @@ def test_keyboard_interrupt_exits_130(monkeypatch, capsys):
     assert "Traceback" not in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("name", ["greater_equal", "abs", "less_equal", "select"])
+# ``abs`` is a function of the expression language now (a reserved name): numpy's
+# ``absolute`` stands for the names lambdify could confuse.
+@pytest.mark.parametrize("name", ["greater_equal", "absolute", "less_equal", "select"])
 def test_outputs_named_like_numpy_functions(name):
     import re
 
