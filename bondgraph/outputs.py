@@ -176,6 +176,16 @@ def check_report_directory(path: str | os.PathLike,
                            names: Iterable[str] = ()) -> Path:
     """The checks of :func:`atomic_directory`, for a command to run before its work."""
     inputs = list(inputs)
+    parent = Path(os.fspath(path)).parent
+    if str(parent) and not parent.exists() and not parent.is_symlink():
+        # Parents of a report directory are created as `mkdir -p` would (the
+        # README's `--report out/paper` on a fresh clone); a parent that exists
+        # but is no directory is still refused by check_output.
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"cannot create the directory {_show(parent)}: "
+                              f"{exc.strerror or exc}") from None
     out = check_output(path, inputs, directory=True)
     given = [os.fspath(p) for p in inputs if p is not None and os.fspath(p) not in ("-", "")]
     if out.is_symlink():

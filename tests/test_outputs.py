@@ -213,3 +213,15 @@ def test_observer_bg_refuses_unstable_poles(capsys):
     assert main(["observer-bg", str(MODELS / "series_rlc.yaml"), "--output", "i",
                  "--poles=70,71"]) == 2
     assert "not strictly stable" in capsys.readouterr().err
+
+
+def test_report_directory_parents_are_created_like_mkdir_p(tmp_path):
+    # The README's `hybond diagnose ... --report out/paper` on a fresh clone.
+    from bondgraph.outputs import check_report_directory
+
+    out = check_report_directory(tmp_path / "out" / "paper", [], REPORT_FILES)
+    assert (tmp_path / "out").is_dir() and not out.exists()
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(OutputError, match="not a directory"):
+        check_report_directory(tmp_path / "file" / "paper", [], REPORT_FILES)
+    assert (tmp_path / "file").read_text() == "x"
