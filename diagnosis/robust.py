@@ -75,6 +75,7 @@ import numpy as np
 from bondgraph.errors import HybondError
 from bondgraph.expressions import lambdify_numpy
 
+from .bank import _hold_last
 from .discretize import discretize
 from .lti import BlockBank
 from .robust_options import RobustOptions
@@ -836,12 +837,3 @@ def _param_response(f, dt, xs, u, dA, dB, dC, dD, du):
     r, _ = bank.run(np.zeros((m, n)), wv)
     del q
     return r
-
-
-def _hold_last(y: np.ndarray, missing: np.ndarray) -> np.ndarray:
-    N = y.shape[0]
-    idx = np.where(~missing, np.arange(N)[:, None], -1)
-    idx = np.maximum.accumulate(idx, axis=0)
-    out = np.take_along_axis(np.nan_to_num(y), np.maximum(idx, 0), axis=0)
-    out[idx < 0] = 0.0
-    return out
