@@ -25,6 +25,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # imported lazily at run time (CLI start-up)
+    from .signatures import FaultSignatures
 
 __all__ = ["register", "run", "analyze_model"]
 
@@ -51,7 +55,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def analyze_model(model, scheme: str = "dos") -> tuple[object, list[dict]]:
+def analyze_model(model, scheme: str = "dos") -> tuple[FaultSignatures, list[dict]]:
     """``(FaultSignatures, diagnostics)`` of a loaded model."""
     from .signatures import fault_signatures
 
@@ -121,7 +125,8 @@ def run(args: argparse.Namespace) -> int:
     from bondgraph.errors import HybondError, ModelError
     from bondgraph.lint import problem_diagnostic
 
-    results, invalid, all_diags = [], False, []
+    results: list[tuple[str, FaultSignatures, list]] = []
+    invalid, all_diags = False, []
     for path in args.files:
         try:
             model = read_model(path)

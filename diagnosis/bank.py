@@ -257,6 +257,7 @@ class ObserverBank:
         self.process_noise = (None if process_noise is None else
                               np.broadcast_to(np.asarray(process_noise, float), (nU,)).copy())
         # default poles: one speed for the whole bank
+        self.pole_speed: float | None
         if poles is None:
             self.pole_speed, self.pole_rule = default_pole_speed([mm.A for mm in self.models], dt)
         else:
@@ -444,8 +445,10 @@ class ObserverBank:
             kal = None
             if self.process_noise is not None:
                 Qx = np.diag((self._select[i] @ self.process_noise) ** 2)
+                assert self.noise is not None  # process_noise needs noise (checked above)
                 Rn = np.diag(np.maximum(self.noise[list(R)], 1e-300) ** 2)
                 kal = (Qx, Rn)
+            P: float | np.ndarray | None
             if self._poles_arg is None:
                 P = self.pole_speed
             elif isinstance(self._poles_arg, Mapping):

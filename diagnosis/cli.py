@@ -119,7 +119,9 @@ class _Progress:
         from bondgraph.cli.simulate import ProgressBar
 
         self._bar_type, self.name = ProgressBar, name
-        self.phase, self.bar, self.t0 = None, None, 0.0
+        self.phase: str | None = None
+        self.bar: ProgressBar | None = None
+        self.t0 = 0.0
 
     def __call__(self, phase: str, fraction: float) -> None:
         if phase != self.phase:
@@ -134,7 +136,8 @@ class _Progress:
             if fraction >= 1.0:
                 sys.stderr.write(f" {time.perf_counter() - self.t0:.1f} s\n")
             return
-        self.bar(fraction)
+        if self.bar is not None:
+            self.bar(fraction)
 
 
 def run_diagnose(args) -> int:

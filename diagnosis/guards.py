@@ -8,7 +8,8 @@ the residuals keep the old mode points at a discrete fault (a stuck switch).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import sympy
@@ -62,6 +63,8 @@ class GuardSet:
     near: list
     clear: list
     exact: list
+    #: clear + near + exact of one sample in one call (set by from_automaton)
+    row: Any = field(default=None, init=False, repr=False, compare=False)
 
     @classmethod
     def from_automaton(cls, automaton: Automaton, mode_names: Sequence[str],
@@ -99,5 +102,5 @@ def _vectorise(expr: sympy.Basic, syms: list[sympy.Symbol]):
         out = fn([Y[:, c] for c in range(Y.shape[1])])
         return np.broadcast_to(np.asarray(out, dtype=bool), (Y.shape[0],)).copy()
 
-    f.expr = expr
+    f.expr = expr  # type: ignore[attr-defined]
     return f

@@ -167,7 +167,7 @@ class BlockBank:
             xs = self._lifted_states(o, x0[o], w)
             r[:, o] += xs @ self.h[o]
             x_last[o] = xs[-1]
-            if return_states:
+            if xs_all is not None:
                 xs_all[:, o] = xs
         return (r, x_last, xs_all) if return_states else (r, x_last)
 
@@ -256,6 +256,7 @@ class BlockBank:
         r[:, idx] += out[idx].T
         x_last[idx] = x_last_all[idx]
         if xs_all is not None:
+            assert xs is not None  # allocated whenever states are asked for
             xs_all[:, idx] = xs.reshape(self.n_blocks, self.n, N)[idx].transpose(2, 0, 1)
 
     def _lifted_states(self, o: int, x0: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -319,7 +320,7 @@ class BlockBank:
             if k:
                 x = self.step(x, w[k - 1], w[k])
             r[k] = self.output(x, w[k])
-            if return_states:
+            if xs is not None:
                 xs[k] = x
         if return_states:
             return r, x, xs

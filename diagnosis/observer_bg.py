@@ -58,7 +58,7 @@ def _q(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def observer_model_text(model: BondGraph, mode: str, output, gain: Sequence[float],
+def observer_model_text(model: BondGraph, mode: str, output, gain: Sequence[float] | np.ndarray,
                         states: str = "coenergy") -> str:
     """The observer bond graph as a model file (format ``hybond/1``).
 
@@ -88,9 +88,9 @@ def observer_model_text(model: BondGraph, mode: str, output, gain: Sequence[floa
     else:
         raise ObserverGraphError(f"unknown output {output!r}; outputs are {', '.join(outs)}")
     storages = model.storage_elements
-    gain = np.asarray(gain, dtype=float).reshape(-1)
-    if gain.size != len(storages):
-        raise ObserverGraphError(f"gain has {gain.size} entries but the model has "
+    gains = np.asarray(gain, dtype=float).reshape(-1)
+    if gains.size != len(storages):
+        raise ObserverGraphError(f"gain has {gains.size} entries but the model has "
                                  f"{len(storages)} storage elements "
                                  f"({', '.join(e.name for e in storages)})")
     taken = set(model.elements) | set(model.parameters) | set(model.signals) | set(outs)
@@ -115,7 +115,7 @@ def observer_model_text(model: BondGraph, mode: str, output, gain: Sequence[floa
         extra = f", unit: {_q(p.unit)}" if p.unit else ""
         lines.append(f"  {p.name}: {{value: {_q(val)}{extra}}}")
     gnames = []
-    for e, L in zip(storages, gain):
+    for e, L in zip(storages, gains):
         g = fresh(f"K_{e.name}")
         gnames.append(g)
         lines.append(f"  {g}: {{value: {float(L)!r}, description: {_q(f'observer gain on {e.name}')}}}")
@@ -171,7 +171,7 @@ def observer_model_text(model: BondGraph, mode: str, output, gain: Sequence[floa
     return "\n".join(lines) + "\n"
 
 
-def observer_bond_graph(model: BondGraph, mode: str, output, gain: Sequence[float],
+def observer_bond_graph(model: BondGraph, mode: str, output, gain: Sequence[float] | np.ndarray,
                         states: str = "coenergy") -> BondGraph:
     """The bond graph of observer ``O_ij`` (see the module notes).
 

@@ -53,7 +53,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     starts = {0: bank.initial_states(x0)}          # sample -> states there (segment starts)
     k = 0
 
-    cache = {}
+    cache: dict = {}
 
     def window(k0, k1):
         # states of the current chunk, computed once per chunk on first use

@@ -36,6 +36,7 @@ at any rate). On the paper's system (poles -70 +- 1j, -70; ``tau`` = 1/70 s,
 from __future__ import annotations
 
 import math
+from typing import Any
 from dataclasses import dataclass, field, fields, replace
 
 from bondgraph.limits import short_repr
@@ -148,7 +149,7 @@ class Options:
         how = dict(self.derivation)
         tau_s = f"tau = {tau:.4g} s" if tau > 0 else f"tau = dt = {dt:.4g} s (no observer dynamics)"
         tau = tau if tau > 0 else dt
-        vals = {}
+        vals: dict[str, Any] = {}
         for name in DERIVED:
             if getattr(self, name) is not None:
                 how.setdefault(name, "given")
@@ -163,6 +164,7 @@ class Options:
                 note += ", lengthened to 4 samples"
             vals["lookback"], how["lookback"] = lb, note
         lookback = vals.get("lookback", self.lookback)
+        assert lookback is not None  # given, or derived just above
         if self.dwell is None:
             vals["dwell"], how["dwell"] = lookback / 2, "lookback / 2"
         for name in ("periodic", "missed_after", "learn_margin"):

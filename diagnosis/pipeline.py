@@ -11,12 +11,19 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from bondgraph.errors import Location, ModelError, Problem
 
 from .settings import Settings, settings_from_mapping
+
+if TYPE_CHECKING:
+    from bondgraph.trajectory import Trajectory
+
+    from .bank import ObserverBank
+    from .result import DiagnosisResult
 
 __all__ = ["diagnose_scenario", "learn_thresholds", "initial_state", "initial_estimate",
            "residuals_with_handover", "DiagnosisRun", "resolve_settings"]
@@ -42,9 +49,9 @@ class DiagnosisRun:
         ``method`` (canonical name), ``scheme``.
     """
 
-    result: object
-    trajectory: object
-    bank: object
+    result: DiagnosisResult
+    trajectory: Trajectory
+    bank: ObserverBank
     settings: Settings
     info: dict = field(default_factory=dict)
 

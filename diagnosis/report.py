@@ -14,10 +14,14 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Sequence
+from typing import IO, Union
 
 import numpy as np
 
 from .result import DiagnosisResult
+
+#: Where a figure goes: a path, or a binary file object (a notebook's buffer).
+Target = Union[str, "os.PathLike[str]", IO[bytes]]
 
 __all__ = ["plot_residuals", "plot_sensor_signature", "plot_mode_signature", "plot_modes",
            "write_report", "write_csvs", "summary_dict", "REPORT_FILES"]
@@ -40,7 +44,7 @@ def _label(res: DiagnosisResult, i: int, j: int) -> str:
     return f"r{i + 1}{j + 1}  ({res.mode_names[i]}, {res.output_names[j]})"
 
 
-def plot_residuals(res: DiagnosisResult, path: str, zoom: float | None = None) -> str:
+def plot_residuals(res: DiagnosisResult, path: Target, zoom: float | None = None) -> Target:
     """Figure 14: one panel per observer, residual and ``+-T`` band.
 
     ``zoom`` (a multiple of ``T``) clips the vertical axis so the thresholds
@@ -83,7 +87,7 @@ def plot_residuals(res: DiagnosisResult, path: str, zoom: float | None = None) -
     return path
 
 
-def plot_sensor_signature(res: DiagnosisResult, path: str) -> str:
+def plot_sensor_signature(res: DiagnosisResult, path: Target) -> Target:
     """Figure 15: ``S_ij`` per observer (0/1), then the per-output alarms
     (shaded from the isolation on: a declared output stays faulty)."""
     plt = _plt()
@@ -120,7 +124,7 @@ def plot_sensor_signature(res: DiagnosisResult, path: str) -> str:
     return path
 
 
-def plot_mode_signature(res: DiagnosisResult, path: str) -> str:
+def plot_mode_signature(res: DiagnosisResult, path: Target) -> Target:
     """Figure 16: per output, the mode with the smallest residual."""
     plt = _plt()
     m = len(res.output_names)
@@ -143,7 +147,8 @@ def plot_mode_signature(res: DiagnosisResult, path: str) -> str:
     return path
 
 
-def plot_modes(res: DiagnosisResult, path: str, true_modes: Sequence[str] | None = None) -> str:
+def plot_modes(res: DiagnosisResult, path: Target,
+               true_modes: Sequence[str] | None = None) -> Target:
     """Figure 17: real and estimated modes (undecided drawn as a gap)."""
     plt = _plt()
     names = list(res.mode_names)
@@ -178,7 +183,7 @@ def summary_dict(res: DiagnosisResult, true_modes=None, faults=(), commanded_mod
     delays = []
     for f in faults:
         target = getattr(f, "target", None)
-        if target in res.output_names:
+        if isinstance(target, str) and target in res.output_names:
             delays.append({"fault": getattr(f, "kind", type(f).__name__), "output": target,
                            "start": float(f.start),
                            "delay": res.detection_delay(target, float(f.start))})

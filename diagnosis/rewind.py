@@ -70,6 +70,8 @@ The offline driver is :mod:`diagnosis.offline`, the streaming one
 """
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy.signal import lfilter
 
@@ -163,6 +165,7 @@ class RewindCore:
         # every time constant from the system: the bank's slowest observer
         # time constant and the sample period (diagnosis.options)
         opts = opts.derive(bank.time_constant, dt)
+        assert opts.periodic is not None and opts.lookback is not None  # derived above
         self.opts = opts
         self.H = max(2, int(round(opts.lookback / dt)))
         self.W = max(1, int(round(opts.missed_after / dt)))
@@ -170,7 +173,7 @@ class RewindCore:
         #: dwell: a switch test needs this many samples since the last reset
         self.dwell = min(self.H, int(opts.dwell / dt + 1e-9))
         self.switch_test = SwitchTest(bank, self.blocks, T, opts, self.H, reference=reference)
-        self.guards = (GuardSet.from_automaton(bank.automaton, bank.mode_names, bank.output_names,
+        self.guards: GuardSet | None = (GuardSet.from_automaton(bank.automaton, bank.mode_names, bank.output_names,
                                                opts.guard_tolerance)
                        if bank.automaton is not None else None)
         self.n_tr = len(self.guards.edges) if self.guards else 0
@@ -187,7 +190,7 @@ class RewindCore:
         # (no chatter while a noisy output hovers at the guard)
         self.veto = np.zeros(self.n_tr, dtype=bool)
         self.eruns = np.zeros(self.n_tr, dtype=int)     # samples the guard has held
-        self.prior_edge = None
+        self.prior_edge: tuple[int | None, int] | None = None
         self.last_reset = 0
         self.isolated: list = []
         self.switches: list = []
@@ -196,29 +199,35 @@ class RewindCore:
         self._unmonitored = ~bank.monitored
         self._all_monitored = bool(bank.monitored.all())
         #: ``rows(k0, k1)``: raw residuals of samples ``k0 .. k1 - 1`` (offline runs)
-        self.rows = None
+        self.rows: Callable[[int, int], np.ndarray] | None = None
 
     # -- guards ---------------------------------------------------------
+    @property
+    def _guards(self) -> GuardSet:
+        # read only where n_tr > 0, i.e. the bank has an automaton
+        assert self.guards is not None
+        return self.guards
+
     def guard_rows(self, Y: np.ndarray) -> np.ndarray:
         """``(L, 3 n_tr)`` bool: each guard tightened (clearly true), relaxed
         (near), as written (exact)."""
         if not self.n_tr:
             return np.zeros((Y.shape[0], 0), dtype=bool)
-        g = self.guards
+        g = self._guards
         return np.column_stack([f(Y) for f in g.clear + g.near + g.exact])
 
     def guard_row(self, y) -> tuple:
         """:meth:`guard_rows` of one sample ``y`` (a list of floats), as a tuple of bools."""
         if not self.n_tr:
             return ()
-        return self.guards.row(y)
+        return self._guards.row(y)
 
     def _from_a(self) -> np.ndarray:
         mask = self._from_cache.get(self.a)
         if mask is None:
             mask = np.zeros(self.n_tr, dtype=bool)
             if self.a is not None and self.n_tr:
-                mask[self.guards.from_mode(self.a)] = True
+                mask[self._guards.from_mode(self.a)] = True
             mask.flags.writeable = False
             self._from_cache[self.a] = mask
         return mask
@@ -339,6 +348,7 @@ class RewindCore:
             return np.zeros(ks.size, dtype=bool)
         ja = np.flatnonzero(use)
         lo = int(start[0])
+        assert self.rows is not None  # set by the offline run before any test
         rr = self.rows(lo, int(ks[-1]) + 1)[:, oa[ja]] / self.T[self.a, ja]
         c = np.concatenate([[0.0], np.cumsum(np.einsum("lj,lj->l", rr, rr))])
         stay = c[ks - lo + 1] - c[start - lo]
@@ -377,6 +387,7 @@ class RewindCore:
                 zmin = _nanmin(z[None], axis=1)[0]
         raw = (zmin > 1.0).tolist()
         P = o.persistence
+        assert P is not None  # derived in __init__
         cnt = [c + 1 if r else 0 for c, r in zip(self.cnt.tolist(), raw)]
         alarm_l = [c >= P for c in cnt]
         latched = self.latched.tolist()
@@ -425,7 +436,7 @@ class RewindCore:
                 fa = [f and not v for f, v in zip(self._from_a().tolist(), veto)]
                 if k % GUARD_TEST_EVERY == 0 and any(x and f for x, f in zip(near, fa)):
                     test = True
-                guard_now = [self.guards.edges[n][1] for n in range(nt)
+                guard_now = [self._guards.edges[n][1] for n in range(nt)
                              if eruns[n] >= GUARD_HOLD and fa[n]]
                 if guard_now:
                     test = True
@@ -440,10 +451,10 @@ class RewindCore:
             self.runs = np.array(runs, dtype=int)
             for n in range(nt):
                 if runs[n] == self.W and from_a[n]:
-                    src, dst = self.guards.edges[n]
+                    src, dst = self._guards.edges[n]
                     self.faults.append(DiscreteFault(
                         float(t[k]), "missed-switch",
-                        f"guard '{self.guards.texts[n]}' of {bank.mode_names[src]} -> "
+                        f"guard '{self._guards.texts[n]}' of {bank.mode_names[src]} -> "
                         f"{bank.mode_names[dst]} has held for {o.missed_after:g} s but the "
                         f"residuals still show mode {bank.mode_names[src]} (switch stuck?)"))
         return alarm, self.estimate(), new_states
@@ -496,7 +507,8 @@ class RewindCore:
         revert = self.guards is not None and self.prior_edge == (b, a)
         if revert:
             # undoing our own premature switch: veto, and no discrete fault
-            self.veto[self.guards.allowed(b, a)] = True
+            assert a is not None  # a switch leaves a known mode
+            self.veto[self._guards.allowed(b, a)] = True
         self.prior_edge = (a, b) if by_prior else None
         X = self._handover(X, b)
         self.switches.append(Switch(float(t[k]), float(t[k0 + s]), bank.mode_names[a],

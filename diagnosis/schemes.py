@@ -28,6 +28,7 @@ knowledge-based redundancy", Automatica 26(3), 1990 (DOS, GOS). R. N. Clark,
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -114,7 +115,7 @@ def build_observer(mm, i: int, slot: int, reads: tuple, poles, weights=None, kal
             Qz = part.W @ Qx @ part.W.T
             L, algorithm = output_gain(A, C, kalman=(Qz, Rn), mode=mm.name, output=what)
         else:
-            P = default_poles(poles, r) if np.isscalar(poles) else select_poles(poles, r)
+            P = default_poles(cast(float, poles), r) if np.isscalar(poles) else select_poles(poles, r)
             L, algorithm = output_gain(A, C, P, mode=mm.name, output=what)
         placed = np.linalg.eigvals(A - L @ C)
     F = A - L @ C

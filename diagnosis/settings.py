@@ -205,10 +205,11 @@ def _plain(v, memo: dict | None = None):
     if isinstance(v, (dict, list)):
         if id(v) in memo:
             return memo[id(v)]
+        out: dict | list
         if isinstance(v, dict):
-            out: dict | list = {}
-            memo[id(v)] = out
-            out.update((k, _plain(x, memo)) for k, x in v.items())
+            d: dict = {}
+            out = memo[id(v)] = d
+            d.update((k, _plain(x, memo)) for k, x in v.items())
         else:
             out = []
             memo[id(v)] = out

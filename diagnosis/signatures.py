@@ -54,11 +54,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from bondgraph.errors import HybondError
 from bondgraph.signatures import FaultCandidate
+
+if TYPE_CHECKING:
+    from bondgraph.model import BondGraph
 
 __all__ = ["fault_signatures", "FaultSignatures", "ModeSignatures", "SignatureError"]
 
@@ -117,7 +121,7 @@ class FaultSignatures:
     modes: dict[str, ModeSignatures]
     scheme: str = "dos"
     model_name: str = ""
-    model: object = None
+    model: BondGraph | None = None
 
     def splitting_sensors(self, group: Sequence[str], mode: str | None = None) -> list:
         """Added measurements that split ``group``: ``[(SensorCandidate, pairs split)]``.
@@ -400,14 +404,16 @@ def _isolability(G: list) -> np.ndarray:
         return int(np.sum(s > 1e-8 * max(1.0, s[0]))) if s[0] > 1e-12 else 0
 
     for a in range(nf):
-        if Gs[a] is None:
+        Ga = Gs[a]
+        if Ga is None:
             continue
         for b in range(nf):
             if a == b:
                 continue
             for k in range(S):
-                Gb = Gs[b][k] if Gs[b] is not None else np.zeros((rows.shape[1], 0))
-                if rank(np.hstack([Gb, Gs[a][k]])) > rank(Gb):
+                Gsb = Gs[b]
+                Gb = Gsb[k] if Gsb is not None else np.zeros((rows.shape[1], 0))
+                if rank(np.hstack([Gb, Ga[k]])) > rank(Gb):
                     im[a, b] = 0
                     break
     return im
@@ -432,31 +438,33 @@ def _gos(transfer: np.ndarray, cands, outputs) -> np.ndarray:
 
 
 def _compare(ms: ModeSignatures, cands, outputs) -> None:
+    st, st_iso, st_det = ms.structural, ms.structural_isolability, ms.structural_detectable
+    assert st is not None and st_iso is not None and st_det is not None  # set by the caller
     for a, f in enumerate(cands):
         if not ms.checked[a]:
             # no numeric direction: take the structure, say so once
-            ms.transfer[a] = ms.structural[a]
-            ms.residuals[a] = ms.structural[a]
-            ms.detectable[a] = ms.structural_detectable[a]
-            ms.isolability[a, :] = ms.structural_isolability[a, :]
-            ms.isolability[:, a] = ms.structural_isolability[:, a]
+            ms.transfer[a] = st[a]
+            ms.residuals[a] = st[a]
+            ms.detectable[a] = st_det[a]
+            ms.isolability[a, :] = st_iso[a, :]
+            ms.isolability[:, a] = st_iso[:, a]
             continue
         for j, o in enumerate(outputs):
-            if ms.structural[a, j] != ms.transfer[a, j]:
-                what = "has a causal path to" if ms.structural[a, j] else "has no causal path to"
+            if st[a, j] != ms.transfer[a, j]:
+                what = "has a causal path to" if st[a, j] else "has no causal path to"
                 ms.mismatches.append(f"{f.name} {what} {o} but its transfer to {o} is "
-                                     f"{'zero' if ms.structural[a, j] else 'nonzero'}")
-        if ms.structural_detectable[a] != ms.detectable[a]:
+                                     f"{'zero' if st[a, j] else 'nonzero'}")
+        if st_det[a] != ms.detectable[a]:
             ms.mismatches.append(f"{f.name} is structurally "
-                                 f"{'' if ms.structural_detectable[a] else 'un'}detectable but "
+                                 f"{'' if st_det[a] else 'un'}detectable but "
                                  f"numerically {'' if ms.detectable[a] else 'un'}detectable")
     nf = len(cands)
     for a in range(nf):
         for b in range(nf):
             if a != b and ms.checked[a] and ms.checked[b] and \
-                    ms.structural_isolability[a, b] != ms.isolability[a, b]:
+                    st_iso[a, b] != ms.isolability[a, b]:
                 ms.mismatches.append(
                     f"{cands[a].name} is structurally "
-                    f"{'not ' if ms.structural_isolability[a, b] else ''}isolable from "
+                    f"{'not ' if st_iso[a, b] else ''}isolable from "
                     f"{cands[b].name} but numerically {'not ' if ms.isolability[a, b] else ''}"
                     f"isolable")

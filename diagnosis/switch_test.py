@@ -50,8 +50,8 @@ class SwitchTest:
         self.reference = reference
         self.M, self.m = bank.n_modes, bank.n_outputs
         self._lag_cache: dict = {}
-        self._hp_cache = None
-        self._pw_cache = None
+        self._hp_cache: np.ndarray | None = None
+        self._pw_cache: np.ndarray | None = None
 
     def __call__(self, a: int, ja: np.ndarray, Xw: np.ndarray, ww: np.ndarray, guard_now=()):
         """The best accepted hypothesis and the observer states at the window's end.

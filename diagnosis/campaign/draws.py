@@ -16,13 +16,14 @@ duration, the stuck state; last the seed of the measurement noise.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
 from bondgraph.faults import (ActuatorBias, ActuatorGain, Fault, SensorBias, SensorDrift,
                               SensorDropout, SensorGain, SensorStuck, SwitchStuck)
 
-from .spec import Campaign, FaultClass, Window
+from .spec import Bound, Campaign, FaultClass, Window
 
 __all__ = ["RunDraw", "Nominal", "draw_run", "run_seed_sequence", "noise_std"]
 
@@ -112,7 +113,8 @@ def _onset(rng, w: Window, t_end: float, dt: float, switches) -> float:
         else:  # no nominal switch in this run: anywhere in the middle 80 %
             t = _uniform(rng, 0.1 * t_end, 0.9 * t_end)
     else:
-        t = _uniform(rng, w.lo(t_end, dt), w.hi(t_end, dt))
+        lo, hi = cast(Bound, w.lo), cast(Bound, w.hi)  # a window without near_switch has both
+        t = _uniform(rng, lo(t_end, dt), hi(t_end, dt))
     return float(min(max(t, dt), t_end - 2 * dt))
 
 
@@ -151,11 +153,11 @@ def _draw_fault(rng, d: RunDraw, fc: FaultClass, c: Campaign, nominal: Nominal, 
         m = _uniform(rng, *fc.magnitude)
     negative = {"both": bool(rng.random() < 0.5), "positive": False, "negative": True}[fc.sign]
     window = fc.onset or c.onset
-    onset = _onset(rng, window, d.t_end, c.dt, nominal.switches[d.input])
+    onset = _onset(rng, cast(Window, window), d.t_end, c.dt, nominal.switches[d.input])
     dur = fc.duration or c.duration
     end = None
     if dur is not None:
-        length = _uniform(rng, dur.lo(d.t_end, c.dt), dur.hi(d.t_end, c.dt))
+        length = _uniform(rng, cast(Bound, dur.lo)(d.t_end, c.dt), cast(Bound, dur.hi)(d.t_end, c.dt))
         end = onset + length if onset + length < d.t_end - c.dt else None
         if end is not None and end <= onset:
             end = None
@@ -165,6 +167,7 @@ def _draw_fault(rng, d: RunDraw, fc: FaultClass, c: Campaign, nominal: Nominal, 
     d.magnitude, d.relative_to, d.onset, d.end, d.state = m, (fc.relative_to if m is not None else None), \
         onset, end, state
     sgn = -1.0 if negative else 1.0
+    mag = cast(float, m)  # drawn above for every kind that reads it
     if fc.target == "output":
         scale = {"absolute": 1.0, "signal": nominal.output_range[d.input].get(target, 1.0),
                  "noise": d.noise_std.get(target, 0.0)}[fc.relative_to]
@@ -172,27 +175,27 @@ def _draw_fault(rng, d: RunDraw, fc: FaultClass, c: Campaign, nominal: Nominal, 
                "dropout": SensorDropout}[fc.kind]
         kw: dict = {}
         if fc.kind in ("bias", "drift"):
-            d.value = sgn * m * scale
+            d.value = sgn * mag * scale
             kw = {"offset": d.value} if fc.kind == "bias" else {"rate": d.value}
         elif fc.kind == "gain":
-            d.value = 1.0 + sgn * m
+            d.value = 1.0 + sgn * mag
             kw = {"factor": d.value}
         d.faults = [cls(target, start=onset, end=end, **kw)]
     elif fc.target == "input":
         if fc.kind == "bias":
             scale = {"absolute": 1.0, "signal": nominal.input_peak[d.input].get(target, 1.0)}[fc.relative_to]
-            d.value = sgn * m * scale
+            d.value = sgn * mag * scale
             d.faults = [ActuatorBias(target, start=onset, end=end, offset=d.value)]
         else:
-            d.value = 1.0 + sgn * m
+            d.value = 1.0 + sgn * mag
             d.faults = [ActuatorGain(target, start=onset, end=end, factor=d.value)]
     elif fc.target == "parameter":
         base = d.parameters.get(target, pvals[target])
-        d.value = base * (1.0 + sgn * m) if fc.relative_to == "nominal" else base + sgn * m
+        d.value = base * (1.0 + sgn * mag) if fc.relative_to == "nominal" else base + sgn * mag
         d.component = (target, d.value)
         d.end = None  # a component fault persists (a worn part does not heal)
     else:
-        d.faults = [SwitchStuck(target, start=onset, end=end, state=state)]
+        d.faults = [SwitchStuck(target, start=onset, end=end, state=cast(str, state))]
 
 
 def faults_of(d: RunDraw) -> list[Fault]:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
 
@@ -221,7 +222,7 @@ def simulate_run(c: Campaign, d: RunDraw):
         names = tr.output_names
     else:
         name, value = d.component
-        k = max(1, int(np.ceil(d.onset / c.dt - 1e-9)))
+        k = max(1, int(np.ceil(cast(float, d.onset) / c.dt - 1e-9)))
         t0 = k * c.dt
         a = _simulator(c, d.parameters, None).run(t0, x0=c.x0, mode0=c.mode0, inputs=prof or None)
         sim_b = _simulator(c, d.parameters | {name: value}, None)
@@ -259,7 +260,7 @@ def _options(d: Diagnoser):
         return None
     from diagnosis.methods import get_method
 
-    return get_method(d.method).options(**d.options)
+    return cast(Any, get_method(d.method).options)(**d.options)  # options given: it has a class
 
 
 def execute_run(p: Prepared, run: int) -> dict:

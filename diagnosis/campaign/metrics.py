@@ -69,6 +69,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -148,7 +149,7 @@ def _mode_scores(t: np.ndarray, true_mode: Sequence, est: Sequence, onset: float
     if len(est_arr) != N:
         raise ValueError(f"{len(est_arr)} mode estimates for {N} samples")
     ok = est_arr == true_arr
-    out = {"mode_accuracy": float(ok.mean()) if N else np.nan}
+    out: dict = {"mode_accuracy": float(ok.mean()) if N else np.nan}
     if onset is not None:
         pre = t < onset - _eps(t)
         out["mode_accuracy_prefault"] = float(ok[pre].mean()) if pre.any() else np.nan
@@ -200,6 +201,7 @@ def score_run(truth: Truth, verdict: Verdict) -> dict:
     t_d = first_indication(t, alarms, named)
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
     faulty = truth.label is not None
+    onset = cast(float, truth.onset)  # set whenever label is (a fault-free run reads no onset)
     labels = []
     for _, lab in named:
         if lab not in labels:
@@ -208,16 +210,16 @@ def score_run(truth: Truth, verdict: Verdict) -> dict:
                  "named": labels, "first_named": labels[0] if labels else NONE}
     out["fp_time"] = float(np.count_nonzero(alarms.any(axis=1)) * dt) if not faulty else np.nan
     out["false_positive"] = (not faulty) and t_d is not None
-    early = faulty and t_d is not None and t_d < truth.onset - eps
+    early = faulty and t_d is not None and t_d < onset - eps
     out["alarm_before_onset"] = bool(early)
     out["detected"] = bool(faulty and t_d is not None and not early)
     out["missed"] = bool(faulty and t_d is None)
-    out["detection_delay"] = (t_d - truth.onset) if out["detected"] else np.nan
+    out["detection_delay"] = (cast(float, t_d) - onset) if out["detected"] else np.nan
     iso = np.nan
     if faulty:
         for time, lab in named:
-            if lab == truth.label and time >= truth.onset - eps:
-                iso = time - truth.onset
+            if lab == truth.label and time >= onset - eps:
+                iso = time - onset
                 break
     out["isolation_delay"] = iso
     truth_set = {truth.label} if faulty else set()

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -170,19 +171,19 @@ def _delays_png(results, path: Path) -> None:
             ("reid_times", "mode re-identification (s)")]
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
     for ax, (col, label) in zip(axes, what):
-        vals = {}
+        vals: dict[str, np.ndarray] = {}
         for d in results.diagnosers:
             g = df[df["diagnoser"] == d][col]
             v = [x for lst in g for x in lst] if col == "reid_times" else list(g.dropna())
             vals[d] = np.asarray([x for x in v if np.isfinite(x)], dtype=float)
-        allv = np.concatenate([v for v in vals.values()]) if vals else np.array([])
+        allv = np.concatenate(list(vals.values())) if vals else np.array([])
         if allv.size:
             # the axis follows the data (micro-seconds on a converter, seconds on tanks)
             hi = float(np.percentile(allv, 99)) or float(allv.max()) or 1.0
             edges = np.linspace(0, hi, 31)
-            for d, v in vals.items():
-                ax.hist(np.clip(v, 0, hi), bins=edges, histtype="step", lw=1.5,
-                        label=f"{d} (n={v.size})")
+            for d, arr in vals.items():
+                ax.hist(np.clip(arr, 0, hi), bins=edges, histtype="step", lw=1.5,
+                        label=f"{d} (n={arr.size})")
             ax.legend(fontsize=8)
         else:
             ax.text(0.5, 0.5, "none", ha="center", transform=ax.transAxes)
@@ -216,7 +217,7 @@ def write_report(results, out) -> Path:
              f"{float(meta.get('wall_seconds', 'nan')):.1f} s (last session; workers "
              f"{meta.get('workers')}, dask {meta.get('dask')}).", "",
              "Metric definitions: docs/evaluation.md (DXC'09, Kurtoglu et al. 2009).", ""]
-    failed = results.runs[results.runs["error"].notna()] if "error" in results.runs else []
+    failed: Any = results.runs[results.runs["error"].notna()] if "error" in results.runs else []
     if len(failed):
         lines += [f"**{len(failed)} run(s) failed** and are left out of every table "
                   f"(first: run {int(failed['run'].iloc[0])}: {failed['error'].iloc[0]}).", ""]

@@ -24,8 +24,12 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 from .spec import Campaign
+
+if TYPE_CHECKING:
+    from .execute import Prepared
 from .store import STORE_FORMAT, STORE_NAME, Store, StoreError
 
 __all__ = ["run_campaign", "Progress"]
@@ -89,7 +93,7 @@ def _init_worker(prepared) -> None:
 def _pool_task(run: int) -> dict:
     from .execute import execute_run
 
-    return execute_run(_PREPARED, run)
+    return execute_run(cast("Prepared", _PREPARED), run)  # set by the pool initialiser
 
 
 def _dask_task(prepared, run: int) -> dict:

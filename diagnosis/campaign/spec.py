@@ -32,7 +32,7 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -53,7 +53,7 @@ CLASS_KEYS = ("name", "kind", "output", "input", "parameter", "switch", "magnitu
 DIAGNOSER_KEYS = ("name", "method", "poles", "thresholds", "learn", "options", "bank")
 METRIC_KEYS = ("roc_scales", "roc_runs", "magnitude_bins", "pod_target")
 #: target key -> kind -> (magnitude required, allowed ``relative_to``)
-KINDS = {
+KINDS: dict[str, dict[str, tuple[bool, tuple[str, ...]]]] = {
     "output": {"bias": (True, ("absolute", "signal", "noise")),
                "drift": (True, ("absolute", "signal", "noise")),
                "gain": (True, ("absolute",)), "stuck": (False, ()), "dropout": (False, ())},
@@ -111,7 +111,7 @@ class Bound:
 
     def __call__(self, t_end: float, dt: float) -> float:
         if self.expr is None:
-            return float(self.value)
+            return float(cast(float, self.value))  # a Bound holds a value or an expr
         from bondgraph.expressions import evaluate_float
 
         return evaluate_float(self.expr, {"t_end": t_end, "dt": dt})
@@ -300,11 +300,13 @@ class _Reader(_ScenarioReader):
             out.append(b)
         lo, hi = out
         if lo.expr is None and hi.expr is None:
-            if nonneg and lo.value < 0:
-                self.problem(f"{what} must not be negative, got {lo.value:g}", loc, "C013", hint)
+            # no expression: both are numbers
+            lv, hv = cast(float, lo.value), cast(float, hi.value)
+            if nonneg and lv < 0:
+                self.problem(f"{what} must not be negative, got {lv:g}", loc, "C013", hint)
                 return None
-            if hi.value < lo.value:
-                self.problem(f"{what}: high ({hi.value:g}) is below low ({lo.value:g})", loc,
+            if hv < lv:
+                self.problem(f"{what}: high ({hv:g}) is below low ({lv:g})", loc,
                              "C013", hint)
                 return None
         return lo, hi
@@ -393,7 +395,7 @@ class _Reader(_ScenarioReader):
         for key, v in (("name", name), ("description", desc)):
             if v is not None and not isinstance(v, str):
                 self.problem(f"{key} must be text, got {_kind(v)}", doc.value_location(key), "C012")
-        c = dict(mode0=None, x0=None, inputs=[{}], noise=[{}], tolerances={}, mismatch_levels=[0.0],
+        c: dict[str, Any] = dict(mode0=None, x0=None, inputs=[{}], noise=[{}], tolerances={}, mismatch_levels=[0.0],
                  fault_free=0.0, onset=None, duration=None, classes=[], diagnosers=[])
         if model is not None:
             if doc.get("mode0") is not None:
@@ -409,7 +411,8 @@ class _Reader(_ScenarioReader):
             raise CampaignError(sorted(self.problems, key=lambda p: (
                 p.location.file != self.file, p.location.line or 0, p.location.column or 0)))
         stem = Path(self.file).stem if self.file else "campaign"
-        return Campaign(model=model, model_path=model_path, runs=runs, seed=seed, dt=dt,
+        return Campaign(model=model, model_path=model_path, runs=cast(int, runs), seed=seed,
+                        dt=cast(float, dt),
                         t_end=t_end, name=name or stem, description=desc, states=states,
                         source=self.file, **c, **metrics)
 
@@ -445,7 +448,7 @@ class _Reader(_ScenarioReader):
             p = self.pair(v["uniform"], v.value_location("uniform"), "t_end")
             if p is None:
                 return None
-            lo, hi = p[0].value, p[1].value
+            lo, hi = cast(float, p[0].value), cast(float, p[1].value)  # no expression allowed
             if lo <= 0:
                 self.problem(f"t_end must be positive, got {lo:g}", v.value_location("uniform"), "C013")
                 return None
@@ -462,7 +465,7 @@ class _Reader(_ScenarioReader):
         for k, item in enumerate(seq):
             if not isinstance(item, YamlMap):
                 self.problem(f"input profile {k + 1} must map input names to values, got "
-                             f"{_kind(item)}", seq.item_location(k), "C012")
+                             f"{_kind(item)}", cast(YamlSeq, seq).item_location(k), "C012")
                 continue
             prof = self.inputs(_wrap("inputs", item), model)
             out.append({n: (Steps(v.steps) if callable(v) else v) for n, v in prof.items()})
@@ -476,7 +479,7 @@ class _Reader(_ScenarioReader):
             return [{}]
         out: list = []
         for k, item in enumerate(seq):
-            loc = seq.item_location(k)
+            loc = cast(YamlSeq, seq).item_location(k)
             if not isinstance(item, YamlMap):
                 self.problem(f"noise level {k + 1} must be a mapping, got {_kind(item)}", loc, "C012")
                 continue
@@ -523,7 +526,7 @@ class _Reader(_ScenarioReader):
             for k, item in enumerate(seq or []):
                 if isinstance(item, bool) or not isinstance(item, (int, float)) or not 0 <= item <= 1:
                     self.problem(f"a mismatch level is a fraction of the tolerances in [0, 1], "
-                                 f"got {item!r}", seq.item_location(k), "C013")
+                                 f"got {item!r}", cast(YamlSeq, seq).item_location(k), "C013")
                     continue
                 levels.append(float(item))
             levels = levels or [1.0]
@@ -567,7 +570,7 @@ class _Reader(_ScenarioReader):
                        "classes: [{kind: bias, output: '*', magnitude: [0.1, 1.0]}]")
         classes = []
         for k, item in enumerate(seq or []):
-            fc = self.fault_class(item, seq.item_location(k), model, c)
+            fc = self.fault_class(item, cast(YamlSeq, seq).item_location(k), model, c)
             if fc is not None:
                 classes.append(fc)
         if not classes and ff is not None and ff < 1:
@@ -578,7 +581,7 @@ class _Reader(_ScenarioReader):
         names = [fc.name for fc in classes]
         for k, fc in enumerate(classes):
             if names.index(fc.name) != k:
-                self.problem(f"two fault classes are named {fc.name!r}", seq.item_location(k),
+                self.problem(f"two fault classes are named {fc.name!r}", cast(YamlSeq, seq).item_location(k),
                              "C013", "give each class its own 'name'")
         if classes and any(fc.onset is None for fc in classes) and c["onset"] is None:
             self.problem("faults need an 'onset' (here or in every class)", raw.location, "C010",
@@ -697,7 +700,7 @@ class _Reader(_ScenarioReader):
         seq = self.seq(doc, "diagnosers", "diagnosers")
         out: list[Diagnoser] = []
         for k, item in enumerate(seq or []):
-            loc = seq.item_location(k)
+            loc = cast(YamlSeq, seq).item_location(k)
             if not isinstance(item, YamlMap):
                 self.problem(f"a diagnoser is a mapping, got {_kind(item)}", loc, "C012")
                 continue
@@ -775,7 +778,8 @@ class _Reader(_ScenarioReader):
 
     def metrics(self, doc: YamlMap) -> dict:
         raw = doc.get("metrics")
-        out = {"roc_scales": [], "roc_runs": None, "magnitude_bins": 5, "pod_target": 0.9}
+        out: dict[str, Any] = {"roc_scales": [], "roc_runs": None, "magnitude_bins": 5,
+                               "pod_target": 0.9}
         if raw is None:
             return out
         if not isinstance(raw, YamlMap):
@@ -789,7 +793,7 @@ class _Reader(_ScenarioReader):
             for k, s in enumerate(seq or []):
                 if isinstance(s, bool) or not isinstance(s, (int, float)) or not s > 0:
                     self.problem(f"a threshold scale is a positive number, got {s!r}",
-                                 seq.item_location(k), "C013")
+                                 cast(YamlSeq, seq).item_location(k), "C013")
                 else:
                     scales.append(float(s))
             out["roc_scales"] = sorted(set(scales))
