@@ -83,7 +83,13 @@ def _mirror_cli(sc, name: str) -> Run:
     st.poles = st.thresholds = None
     model = sc.model
     models = {m: bondgraph.derive_state_space(model, m, states=sc.states) for m in model.modes}
-    bank = ObserverBank(models, st.poles or None, model.automaton, dt=sc.dt)
+    kw = {}
+    try:                                    # the hand-over of derivative-causality states
+        from diagnosis.completion import state_completions
+        kw["completions"] = state_completions(model, models)
+    except ImportError:
+        pass
+    bank = ObserverBank(models, st.poles or None, model.automaton, dt=sc.dt, **kw)
     tr = sc.run()
     T = learn_thresholds(bank, sc, **st.learn)
     u = getattr(tr, "u_nominal", None)      # the commanded input (issue 9, 5c)
