@@ -101,25 +101,30 @@ def _mirror_cli(sc, name: str) -> Run:
     return Run(name, res, tr, [bank.pole_speed], T, bank.time_constant)
 
 
-def acceptance(system: str) -> dict:
-    """The numbers of issue 9's "Done when" for one system."""
-    free, biased, output = SYSTEMS[system]
-    a = diagnose(free)
+def fault_free_numbers(system: str) -> dict:
+    """Alarms and mode accuracy on the system's fault-free scenario."""
+    a = diagnose(SYSTEMS[system][0])
+    return {"system": system, "samples": len(a.trajectory.t),
+            "switches": len(a.trajectory.events), "tau": a.tau, "poles": a.poles,
+            "false_alarms": a.alarms, "accuracy": a.physical_accuracy}
+
+
+def bias_numbers(system: str) -> dict:
+    """Isolation of the 5-sigma sensor bias: delay (s and observer time constants)."""
+    _, biased, output = SYSTEMS[system]
     b = diagnose(biased)
     start = _bias_start(biased)
     delay = b.result.detection_delay(output, start)
-    others = [n for t, n in b.result.isolated if n != output]
-    return {
-        "system": system, "samples": len(a.trajectory.t),
-        "switches": len(a.trajectory.events),
-        "tau": b.tau, "poles": a.poles,
-        "false_alarms": a.alarms,
-        "accuracy": a.physical_accuracy,
-        "bias_accuracy": b.physical_accuracy,
-        "delay": delay, "delay_taus": None if delay is None else delay / b.tau,
-        "wrong_outputs": others,
-        "bias_alarms_before": [x for x in b.alarms if x[0] < start],
-    }
+    return {"system": system, "output": output, "start": start, "tau": b.tau,
+            "bias_accuracy": b.physical_accuracy,
+            "delay": delay, "delay_taus": None if delay is None else delay / b.tau,
+            "wrong_outputs": [n for t, n in b.result.isolated if n != output],
+            "bias_alarms_before": [x for x in b.alarms if x[0] < start]}
+
+
+def acceptance(system: str) -> dict:
+    """The numbers of issue 9's "Done when" for one system."""
+    return fault_free_numbers(system) | bias_numbers(system)
 
 
 def _bias_start(scenario: str) -> float:
