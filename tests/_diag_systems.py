@@ -84,11 +84,11 @@ def _mirror_cli(sc, name: str) -> Run:
     model = sc.model
     models = {m: bondgraph.derive_state_space(model, m, states=sc.states) for m in model.modes}
     kw = {}
-    try:                                    # the hand-over of derivative-causality states
-        from diagnosis.completion import state_completions
-        kw["completions"] = state_completions(model, models)
-    except ImportError:
-        pass
+    # the hand-over at a switch: derivative-causality states and the state jumps
+    from diagnosis import completion
+    kw["completions"] = completion.state_completions(model, models)
+    if hasattr(completion, "state_jumps"):
+        kw["jumps"] = completion.state_jumps(model, models)
     bank = ObserverBank(models, st.poles or None, model.automaton, dt=sc.dt, **kw)
     tr = sc.run()
     T = learn_thresholds(bank, sc, **st.learn)
