@@ -56,11 +56,28 @@ def test_issue9_done_when(system, check):
         assert d["wrong_outputs"] == [], d
 
 
-def test_every_bundled_switched_system_is_in_the_acceptance():
+def test_every_bundled_switched_linear_system_is_in_the_acceptance():
+    """Every bundled switched LINEAR model is in the acceptance.
+
+    Issue 9 is about switched linear models. A nonlinear model (sim3tanks:
+    orifice laws, 4 valve configurations that are fault modes, no automaton,
+    no fault-free scenario) is diagnosed through per-mode linearisation
+    (``bondgraph.linearize_all_modes``); the scenario pipeline
+    (``diagnose_scenario``) derives linear state spaces and refuses it with a
+    clear error, and its operating-point offsets are not modelled by the
+    bank, so it is outside this acceptance (docs/models.md, "Acceptance").
+    """
     from pathlib import Path
 
     import bondgraph
+    from bondgraph.nonlinear import is_nonlinear
 
     models = Path(__file__).resolve().parent.parent / "models"
-    switched = {p.stem for p in models.glob("*.yaml") if len(bondgraph.load(p).modes) > 1}
-    assert switched == set(SYSTEMS)
+    loaded = {p.stem: bondgraph.load(p) for p in models.glob("*.yaml")}
+    switched = {n for n, m in loaded.items() if len(m.modes) > 1}
+    linear = {n for n in switched if not is_nonlinear(loaded[n])}
+    assert linear == set(SYSTEMS)
+    # the exclusion is only for nonlinear models, and says so in the docs
+    excluded = switched - linear
+    doc = (models.parent / "docs" / "models.md").read_text()
+    assert all(n in doc for n in excluded)
