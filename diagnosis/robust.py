@@ -77,7 +77,7 @@ from bondgraph.expressions import lambdify_numpy
 
 from .bank import _hold_last
 from .discretize import discretize
-from .lti import BlockBank
+from .robust_kernels import MISSED, NO_MODE, modal, modal_run, track_modes
 from .robust_options import RobustOptions
 
 __all__ = ["RobustDiagnoser", "RobustOptions", "RobustError", "relative_tolerances",
@@ -117,8 +117,6 @@ class _ModeFilter:
         self.A, self.B, self.C, self.D = A, B, C, D
         n, p, m = A.shape[0], B.shape[1], C.shape[0]
         self.n, self.p, self.m = n, p, m
-        self.K = _gain(A, C, rho, name)
-        self.F = A - self.K @ C
         self.u0 = _inputs(ss, params)
         # sensitivities to each base parameter (those with a tolerance enter the bound)
         self.sens = []
@@ -160,22 +158,129 @@ def _value(ss, name, params):
     return ss.parameters[name].value
 
 
-def _gain(A, C, rho, mode):
+def _zoh(A, B, dt):
+    """Exact ZOH discretisation ``(Ad, Bd)`` (inputs held over each sample period)."""
+    Ad, Bd, _ = discretize(A, B, dt, "zoh")
+    return Ad, Bd
+
+
+def _dgain(Ad, C, rho, dt, mode):
+    """Predictor gain ``L`` placing ``Ad - L C`` at ``exp(-rho (1 + 0.1 k) dt)``."""
     import control
 
-    n = A.shape[0]
+    n = Ad.shape[0]
     if n == 0:
         return np.zeros((0, C.shape[0]))
-    poles = [-rho * (1.0 + 0.1 * k) for k in range(n)]
+    poles = [math.exp(-rho * (1.0 + 0.1 * k) * dt) for k in range(n)]
     try:
-        return np.asarray(control.place(A.T, C.T, poles)).T
+        return np.asarray(control.place(Ad.T, C.T, poles)).T
     except Exception:   # noqa: BLE001 - python-control raises several kinds
         try:
-            K, _, _ = control.lqe(A, np.eye(n), C, np.eye(n) * rho, np.eye(C.shape[0]))
-            return np.asarray(K)
+            from scipy.linalg import solve_discrete_are
+
+            R = np.eye(C.shape[0])
+            P = solve_discrete_are(Ad.T, C.T, np.eye(n) * rho * dt, R)
+            return Ad @ P @ C.T @ np.linalg.inv(C @ P @ C.T + R)
         except Exception as exc:  # noqa: BLE001
             raise RobustError(f"mode {mode!r}: no stable full-output observer ({exc}); "
                               "the outputs do not make the state detectable") from None
+
+
+class _DFilter:
+    """One mode's discrete-time full-output observer at a sample period (ZOH-exact).
+
+    ``xhat[k+1] = Ad xhat[k] + Bd u[k] + L nu[k]``, ``nu[k] = y[k] - C xhat[k] - D u[k]``:
+    exact for inputs held over each sample (the simulator's piecewise-constant
+    inputs), so an input step leaves no transient in the innovations. Every
+    evaluation (filter, sensitivities, fault responses) shares ``Phi = Ad - L C``
+    and runs by modal first-order filters (:func:`diagnosis.robust_kernels.modal_run`).
+    """
+
+    def __init__(self, f, dt, rho):
+        self.f = f
+        n, p, m = f.n, f.p, f.m
+        self.n, self.p, self.m = n, p, m
+        Ad, Bd = _zoh(f.A, f.B, dt)
+        self.Ad, self.Bd, self.C, self.D = Ad, Bd, f.C, f.D
+        L = self.L = _dgain(Ad, f.C, rho, dt, f.name)
+        self.Phi = Ad - L @ f.C
+        self.md = modal(self.Phi)
+        q = p + m + 1
+        G = np.zeros((n, q))
+        G[:, :p] = Bd - L @ f.D
+        G[:, p:p + m] = L
+        self.Gw = G
+        self.Hm = np.vstack([-f.C, np.eye(n)])
+        self.Jm = np.vstack([np.hstack([-f.D, np.eye(m), np.zeros((m, 1))]), np.zeros((n, q))])
+        self.BL = Bd - L @ f.D
+        # sensitivities, driven by v = [xhat; u; 1]: discrete derivatives of the
+        # discretisation along each parameter's direction (central differences)
+        self.sens = {}
+        for (k, delta, dA, dB, dC, dD, du, v0) in f.sens:
+            eps = 1e-6 * max(1.0, float(np.abs(f.A).max(initial=0.0)) * dt) / max(
+                float(np.abs(dA).max(initial=0.0)) * dt + float(np.abs(dB).max(initial=0.0)) * dt,
+                1e-300) if (np.any(dA) or np.any(dB)) else 1.0
+            if np.any(dA) or np.any(dB):
+                hp, lp = _zoh(f.A + eps * dA, f.B + eps * dB, dt), _zoh(f.A - eps * dA,
+                                                                         f.B - eps * dB, dt)
+                dAd, dBd = (hp[0] - lp[0]) / (2 * eps), (hp[1] - lp[1]) / (2 * eps)
+            else:
+                dAd, dBd = np.zeros_like(Ad), np.zeros_like(Bd)
+            G2 = np.hstack([dAd - L @ dC, dBd - L @ dD, (self.BL @ du).reshape(-1, 1)])
+            J2 = np.hstack([dC, dD, (f.D @ du).reshape(-1, 1)])
+            self.sens[k] = (delta, G2, J2, v0)
+        bs = [(k, v) for k, v in self.sens.items() if v[0] > 0]
+        self.bnames = [k for k, _ in bs]
+        self.bdelta = np.array([v[0] for _, v in bs])
+        self.bG = np.array([v[1] for _, v in bs]).reshape(len(bs), n, n + p + 1)
+        self.bJ = np.array([v[2] for _, v in bs]).reshape(len(bs), m, n + p + 1)
+
+    def x0(self, u0, y0):
+        """Least-squares initial estimate: ``C x = y0 - D u0`` first, near equilibrium."""
+        n = self.n
+        if n == 0:
+            return np.zeros(0)
+        f = self.f
+        sa = float(np.abs(f.A).max(initial=0.0)) or 1.0
+        sc = float(np.abs(f.C).max(initial=0.0)) or 1.0
+        M = np.vstack([1e3 * f.C / sc, f.A / sa])
+        rhs = np.concatenate([1e3 * (y0 - f.D @ u0) / sc, -(f.B @ u0) / sa])
+        return np.linalg.lstsq(M, rhs, rcond=None)[0]
+
+    def run(self, w, x0=None):
+        """Innovations (N, m) and state estimates (N, n) for ``w = [u, y, 1]``."""
+        r = modal_run(self.md, self.Phi, self.Gw[None], self.Hm, self.Jm[None], w, x0)[:, 0]
+        return r[:, :self.m], r[:, self.m:]
+
+    def innovations(self, w):
+        return self.run(w)[0]
+
+    def bound(self, xs, u):
+        """``sum_k |delta_k| |s_k|`` (N, m): first-order innovation spread of the tolerances."""
+        N = xs.shape[0]
+        if not self.bnames:
+            return np.zeros((N, self.m))
+        v = np.hstack([xs, u, np.ones((N, 1))])
+        rs = modal_run(self.md, self.Phi, self.bG, self.C, self.bJ, v)
+        return np.einsum("kpj,p->kj", np.abs(rs), self.bdelta)
+
+    def sensor_response(self, j, sig):
+        L = sig.shape[0]
+        w = np.zeros((L, self.p + self.m + 1))
+        w[:, self.p + j] = sig
+        return self.innovations(w)
+
+    def actuator_response(self, q, sig):
+        """Innovation response to a fault ``sig`` added to input ``q`` of the plant."""
+        # e = x - xhat: e[k+1] = Phi e + (Bd - L D)_q s, nu = C e + D_q s
+        return modal_run(self.md, self.Phi, self.BL[:, [q]][None], self.C, self.D[:, [q]][None],
+                         sig.reshape(-1, 1))[:, 0]
+
+    def param_response(self, name, xs, u):
+        """Innovation response to a unit step of a parameter from the window start."""
+        _, G2, J2, _ = self.sens[name]
+        v = np.hstack([xs, u, np.ones((xs.shape[0], 1))])
+        return modal_run(self.md, self.Phi, G2[None], self.C, J2[None], v)[:, 0]
 
 
 # -- the diagnoser ----------------------------------------------------------------
@@ -253,54 +358,12 @@ class RobustDiagnoser:
             hyp = [h for h in hyp if h[0] in allowed]
         return hyp
 
-    # -- discrete-time blocks ---------------------------------------------------
+    # -- discrete-time filters ----------------------------------------------------
     def _banks(self, dt):
         key = round(dt, 15)
-        if key in self._cache:
-            return self._cache[key]
-        p, m = len(self.input_names), len(self.output_names)
-        q = p + m + 1                  # [u; y; 1]
-        fl = []
-        for f in self.filters:
-            n = f.n
-            G = np.zeros((n, q))
-            G[:, :p] = f.B - f.K @ f.D
-            G[:, p:p + m] = f.K
-            Phi, Ga, Gb = discretize(f.F, G, dt, "foh")
-            # innovation blocks: one per output, then one per state (its estimate),
-            # the same filter (the modal evaluation is much faster than returning
-            # the states of a block)
-            nb = m + n
-            inn = BlockBank(np.repeat(Phi[None], nb, 0), np.repeat(Ga[None], nb, 0),
-                            np.repeat(Gb[None], nb, 0), np.vstack([-f.C, np.eye(n)]),
-                            np.vstack([np.hstack([-f.D, np.eye(m), np.zeros((m, 1))]),
-                                       np.zeros((n, q))]))
-            # sensitivity blocks: state [xhat; e] per (parameter, output)
-            sb = None
-            bs = [sn for sn in f.sens if sn[1] > 0]
-            if bs:
-                # e' = F e + (dA - K dC) xhat + (dB - K dD) u + (B - K D) du, driven by
-                # v = [xhat; u; 1] (the filter's own estimate): a cascade, so the
-                # blocks keep F's distinct eigenvalues (modal evaluation)
-                qv = n + p + 1
-                Phis, Gas, Gbs, hs, js = [], [], [], [], []
-                for (_, _, dA, dB, dC, dD, du, _) in bs:
-                    G2 = np.hstack([dA - f.K @ dC, dB - f.K @ dD,
-                                    ((f.B - f.K @ f.D) @ du).reshape(-1, 1)])
-                    P2, A2, B2 = discretize(f.F, G2, dt, "foh")
-                    jv = np.hstack([dC, dD, (f.D @ du).reshape(-1, 1)])
-                    for j in range(m):
-                        Phis.append(P2)
-                        Gas.append(A2)
-                        Gbs.append(B2)
-                        hs.append(f.C[j])
-                        js.append(jv[j])
-                sb = BlockBank(np.array(Phis), np.array(Gas), np.array(Gbs), np.array(hs),
-                               np.array(js))
-                del qv
-            fl.append((inn, sb, Phi, Ga, Gb))
-        self._cache[key] = fl
-        return fl
+        if key not in self._cache:
+            self._cache[key] = [_DFilter(f, dt, self.rho) for f in self.filters]
+        return self._cache[key]
 
     def _noise_stats(self, dt):
         """Innovation std and correlation time (samples) per mode and output, from a
@@ -315,9 +378,8 @@ class RobustDiagnoser:
         w = np.hstack([np.zeros((L, p)), v, np.zeros((L, 1))])
         sig = np.zeros((len(self.filters), m))
         tau = np.ones((len(self.filters), m))
-        for i, (inn, *_rest) in enumerate(self._banks(dt)):
-            r, _ = inn.run(np.zeros((inn.n_blocks, inn.n)), w)
-            r = r[L // 10:, :m]
+        for i, df in enumerate(self._banks(dt)):
+            r = df.innovations(w)[L // 10:]
             sig[i] = r.std(axis=0)
             for j in range(m):
                 x = r[:, j] - r[:, j].mean()
@@ -376,17 +438,10 @@ class RobustDiagnoser:
         nu = np.empty((N, M, m))
         U = np.zeros((N, M, m))
         states = []
-        for i, (inn, sb, *_r) in enumerate(banks):
-            r, _ = inn.run(np.zeros((inn.n_blocks, inn.n)), w)
-            nu[:, i] = r[:, :m]
-            states.append(r[:, m:])
-            if sb is not None:
-                v = np.hstack([r[:, m:], u, np.ones((N, 1))])
-                rs, _ = sb.run(np.zeros((sb.n_blocks, sb.n)), v)
-                f = self.filters[i]
-                bs = [sn[1] for sn in f.sens if sn[1] > 0]
-                deltas = np.repeat(bs, m)
-                U[:, i] = opts.margin * (np.abs(rs) * deltas).reshape(N, len(bs), m).sum(axis=1)
+        for i, df in enumerate(banks):
+            nu[:, i], xs = df.run(w, df.x0(u[0], y[0]))
+            states.append(xs)
+            U[:, i] = opts.margin * df.bound(xs, u)
         # false-alarm control: per-sample level from alpha over the record
         from scipy.stats import norm
 
@@ -400,10 +455,12 @@ class RobustDiagnoser:
         # mode costs: windowed, capped per output
         zc = np.minimum((nu / (sig[None] + U)) ** 2, 25.0)
         zc[missing[:, None, :].repeat(M, 1)] = 25.0
-        cost = np.cumsum(zc.sum(axis=2), axis=0)
+        csamp = zc.sum(axis=2)
+        cost = np.cumsum(csamp, axis=0)
         cost = cost - np.vstack([np.zeros((W, M)), cost[:-W]])
+        self._csamp = csamp
         expl = np.abs(nu) <= bound        # (N, M, m) output explained by mode i
-        self._u, self._y = u, y
+        self._u, self._y, self._nu = u, y, nu
         est, switches, dfaults = self._modes(t, cost, expl, states, W, missed, m, settle)
         est, switches = _drop_blips(t, est, switches, self._by_guard, settle + W)
         # detection on the active mode
@@ -415,10 +472,15 @@ class RobustDiagnoser:
         hcus = math.log(max(N, 2) / opts.alpha) * var0 / (2 * abs(mu0))
         quiet = np.ones(N, dtype=bool)
         quiet[:settle] = False
+        # the last 2 W samples are undecided: a switch there would be decided after
+        # the record ends (offline detection latency)
+        quiet[max(0, N - 2 * W):] = False
         for s in switches:
             # from the window the switch was decided on to the filters' settling
+            # (a switch the residuals found was decided up to 2 W after it happened:
+            # the excursion before the decision is the switch's, not a fault's)
             k, k0s = int(np.searchsorted(t, s.time)), int(np.searchsorted(t, s.onset))
-            quiet[max(0, k0s - W):k + settle] = False
+            quiet[max(0, min(k0s, k - 2 * W) - W):k + settle] = False
         ia = np.where(act >= 0, act, 0)
         Ua = U[np.arange(N), ia]
         taua = tau[ia]
@@ -516,22 +578,32 @@ class RobustDiagnoser:
 
         for j, o in enumerate(self.output_names):
             sizes = []
-            for i, (inn, *_r) in enumerate(self._banks(dt)):
-                wv = np.zeros((L, p + m + 1))
-                wv[:, p + j] = 1.0
-                r, _ = inn.run(np.zeros((inn.n_blocks, inn.n)), wv)
-                sizes.append(_min_ratio(B[i], seen(r[:, :m])))
+            for i, df in enumerate(self._banks(dt)):
+                sizes.append(_min_ratio(B[i], seen(df.sensor_response(j, np.ones(L)))))
             out[f"sensor:{o}"] = float(min(sizes))
         for q, u in enumerate(self.input_names):
             sizes = []
-            for i, (inn, sb, Phi, Ga, Gb) in enumerate(self._banks(dt)):
-                f = self.filters[i]
-                r = _plant_response(f, Phi, Ga, Gb, dt, np.ones(L), q, L, m)
-                sizes.append(_min_ratio(B[i], seen(r)))
+            for i, df in enumerate(self._banks(dt)):
+                sizes.append(_min_ratio(B[i], seen(df.actuator_response(q, np.ones(L)))))
             out[f"actuator:{u}"] = float(min(sizes))
         return out
 
     # -- modes ----------------------------------------------------------------
+    def _guard_functions(self):
+        """Compiled guards ``[(source, target, fn(y.T) -> bool)]`` (built once)."""
+        if "guards" not in self._cache:
+            from bondgraph.model import symbol
+
+            names = self.mode_names
+            syms = [symbol(o) for o in self.output_names]
+            out = []
+            for tr in getattr(self.automaton, "transitions", None) or ():
+                if tr.source in names and tr.target in names:
+                    out.append((names.index(tr.source), names.index(tr.target),
+                                lambdify_numpy(syms, tr.guard.expr)))
+            self._cache["guards"] = out
+        return self._cache["guards"]
+
     def _modes(self, t, cost, expl, states, W, missed, m, settle):
         from .result import DiscreteFault, Switch
 
@@ -542,93 +614,64 @@ class RobustDiagnoser:
         if a is None:
             a = int(np.argmin(cost[min(N - 1, W)]))
         allowed = np.ones((M, M), dtype=bool)
-        guards = {}
+        gl = self._guard_functions()
         if aut is not None:
             allowed[:] = False
-            for tr in aut.transitions:
-                if tr.source in names and tr.target in names:
-                    allowed[names.index(tr.source), names.index(tr.target)] = True
-                    guards.setdefault(names.index(tr.source), []).append(
-                        (names.index(tr.target), tr.guard))
+            for src, tgt, _ in gl:
+                allowed[src, tgt] = True
         margin = max(9.0, 3.0 * math.sqrt(2.0 * W * m))
-        est: list = [None] * N
-        switches, dfaults = [], []
-        dwell_until = 0
-        held = {}
-        self._by_guard = []
-        veto: set = set()
-        last = None
-        no_mode = 0
-        reported_missed = set()
-        import sympy
-
-        from bondgraph.model import symbol
-
-        syms = [symbol(o) for o in self.output_names]
-        gtrue = {}
-        # guards read the measurements averaged over 3 samples (noise / sqrt 3, one
-        # sample of lag; the filter's estimate lags by its time constant)
-        ys = self._y.copy()
-        ys[2:] = (self._y[2:] + self._y[1:-1] + self._y[:-2]) / 3.0
-        for src, lst in guards.items():
-            yh = ys.T
-            for tgt, gd in lst:
-                fn = lambdify_numpy(syms, gd.expr)
-                gtrue[(src, tgt)] = np.broadcast_to(np.asarray(fn(yh), dtype=bool), (N,))
-        guards = {src: [(tgt, gtrue[(src, tgt)]) for tgt, _ in lst] for src, lst in guards.items()}
+        # a guard out of mode s reads s's one-step prediction of the outputs,
+        # y[k] - nu_s[k] (filtered, and computed before sample k is seen: a state
+        # jump at the switch, such as a clutch engaging, cannot hide the crossing
+        # that caused it)
+        gtrue = np.zeros((len(gl), N), dtype=bool)
+        for r, (src, _, fn) in enumerate(gl):
+            yp = self._y - self._nu[:, src]
+            gtrue[r] = np.broadcast_to(np.asarray(fn(yp.T), dtype=bool), (N,))
+        gsrc = np.array([g[0] for g in gl], dtype=np.int64)
+        gtgt = np.array([g[1] for g in gl], dtype=np.int64)
         best = np.argmin(cost, axis=1)
         nomode = (~expl).sum(axis=2).min(axis=1) > m / 2
-        for k in range(N):
-            if nomode[k]:
-                no_mode += 1
-            else:
-                no_mode = 0
-            if no_mode == W:
+        # "no mode explains the data" must outlast the decision of a switch that
+        # would explain it (window, then the new filter's settling)
+        est_i, sw, dfl = track_modes(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a, W,
+                                     missed, settle, margin, gp=max(1, self.options.persistence),
+                                     NW=2 * W + settle)
+        # offline, the estimate is backdated to each switch's onset: the guard's
+        # first sample, or for a switch the residuals found, the change point of
+        # the two modes' cost difference (Page's estimate: the start of the
+        # stretch where the target's cost is the lower, cumulatively)
+        prev = 0
+        for row in sw:
+            k, k0, s_, g_, byg = (int(v) for v in row)
+            if not byg:
+                lo = max(prev, k - 2 * W)
+                d = self._csamp[lo:k + 1, s_] - self._csamp[lo:k + 1, g_]
+                tail = np.cumsum(d[::-1])[::-1]         # sum_{j..k} d
+                k0 = lo + int(np.argmax(tail))
+                row[1] = k0
+            k0 = max(k0, prev)
+            est_i[k0:k] = g_
+            prev = k
+        switches = [Switch(float(t[k]), float(t[k0]), names[s_], names[g_])
+                    for k, k0, s_, g_, _ in sw]
+        self._by_guard = [bool(b) for *_, b in sw]
+        dfaults = []
+        for k, kind, s_, g_ in dfl:
+            if kind == NO_MODE:
                 dfaults.append(DiscreteFault(float(t[k]), "no-mode",
                                              "no mode explains the data (more than half of the "
                                              "outputs unexplained by every mode)"))
-            gb = None
-            for tgt, gt in guards.get(a, []):
-                if gt[k]:
-                    held[(a, tgt)] = held.get((a, tgt), 0) + 1
-                    if held[(a, tgt)] >= 1:
-                        gb = tgt
-                else:
-                    held[(a, tgt)] = 0
-                    veto.discard((a, tgt))
-            if k >= dwell_until and k >= W:
-                c = cost[k]
-                b = int(best[k])
-                target, by_guard = None, False
-                if gb is not None and (a, gb) not in veto:
-                    # the automaton's guard holds: follow it (the target's filter has
-                    # run in the wrong mode, its cost is no evidence yet)
-                    target, by_guard = gb, True
-                elif b != a and c[b] < c[a] - margin:
-                    target = b
-                    if last is not None and last[1] == a and last[0] == b and last[2]:
-                        # the residuals undo a switch the guard asked for: veto it while
-                        # the guard holds
-                        veto.add((b, a))
-                elif gb is not None and held[(a, gb)] >= missed and (a, gb) not in reported_missed:
-                    reported_missed.add((a, gb))
-                    dfaults.append(DiscreteFault(float(t[k]), "missed-switch",
-                                                 f"the guard {names[a]} -> {names[gb]} holds but "
-                                                 f"the residuals stay in {names[a]} (switch stuck?)"))
-                if target is not None:
-                    if not allowed[a, target]:
-                        dfaults.append(DiscreteFault(float(t[k]), "unexpected-switch",
-                                                     f"{names[a]} -> {names[target]} is not a "
-                                                     f"transition of the automaton"))
-                    k0 = max(0, k - (3 if by_guard else W))
-                    switches.append(Switch(float(t[k]), float(t[k0]), names[a], names[target]))
-                    self._by_guard.append(by_guard)
-                    last = (a, target, by_guard)
-                    a = target
-                    held = {}
-                    # the new mode's filter settles before the residuals may decide again
-                    dwell_until = k + settle
-            est[k] = a if no_mode < W else None
+            elif kind == MISSED:
+                dfaults.append(DiscreteFault(float(t[k]), "missed-switch",
+                                             f"the guard {names[s_]} -> {names[g_]} holds but "
+                                             f"the residuals stay in {names[s_]} (switch stuck?)"))
+            else:
+                dfaults.append(DiscreteFault(float(t[k]), "unexpected-switch",
+                                             f"{names[s_]} -> {names[g_]} is not a "
+                                             f"transition of the automaton"))
+        dfaults.sort(key=lambda d: d.time)
+        est = [None if e < 0 else int(e) for e in est_i]
         return est, switches, dfaults
 
     # -- isolation --------------------------------------------------------------
@@ -636,7 +679,7 @@ class RobustDiagnoser:
         m = y.shape[1]
         a = int(ia[kd])
         f = self.filters[a]
-        inn, sb, Phi, Ga, Gb = self._banks(dt)[a]
+        df = self._banks(dt)[a]
         # the hypotheses' responses hold while mode a is active: the window ends at
         # the next estimated switch (the filter of another mode responds otherwise)
         nxt = np.flatnonzero(ia[kd:] != a)
@@ -660,21 +703,16 @@ class RobustDiagnoser:
             if kind in ("bias", "drift", "gain") and label.startswith("sensor:"):
                 j = self.output_names.index(target)
                 sgn = {"bias": np.ones(L), "drift": tt, "gain": y[k0:, j]}[kind]
-                wv = np.zeros((L, p + m + 1))
-                wv[:, p + j] = sgn
-                r, _ = inn.run(np.zeros((inn.n_blocks, inn.n)), wv)
-                resp[(label, kind)] = r[:, :m]
+                resp[(label, kind)] = df.sensor_response(j, sgn)
             elif label.startswith("actuator:"):
                 q = self.input_names.index(target)
                 sgn = np.ones(L) if kind == "bias" else u[k0:, q]
-                resp[(label, kind)] = _plant_response(f, Phi, Ga, Gb, dt, sgn, q, L, m)
+                resp[(label, kind)] = df.actuator_response(q, sgn)
             elif kind == "parameter":
-                sidx = [s[0] for s in f.sens].index(target) if target in [s[0] for s in f.sens] else None
-                if sidx is None:
+                if target not in df.sens:
                     continue
-                _, _, dA, dB, dC, dD, du, v0 = f.sens[sidx]
                 # per unit relative change of the parameter
-                resp[(label, kind)] = _param_response(f, dt, xs, u[k0:], dA, dB, dC, dD, du) * v0
+                resp[(label, kind)] = df.param_response(target, xs, u[k0:]) * df.sens[target][3]
         # GLR fit over growing windows: candidates over time
         marks = sorted({kd - k0 + 1} | {int(x) for x in np.geomspace(max(2, kd - k0 + 1), L, 8)})
         candidates = []
@@ -809,31 +847,3 @@ def key_target(key, hyp):
         if (label, kind) == key:
             return target
     raise KeyError(key)
-
-
-def _plant_response(f, Phi, Ga, Gb, dt, sgn, q, L, m):
-    """Innovation response to an actuator fault signal ``sgn`` on input ``q``."""
-    n = f.n
-    # e' = F e + (B_q - K D_q) s, nu = C e + D_q s
-    Gq = (f.B[:, [q]] - f.K @ f.D[:, [q]])
-    P, A_, B_ = discretize(f.F, Gq, dt, "foh")
-    bank = BlockBank(np.repeat(P[None], m, 0), np.repeat(A_[None], m, 0), np.repeat(B_[None], m, 0),
-                     f.C, f.D[:, [q]])
-    r, _ = bank.run(np.zeros((m, n)), sgn.reshape(-1, 1))
-    return r
-
-
-def _param_response(f, dt, xs, u, dA, dB, dC, dD, du):
-    """Innovation response to a unit step of a parameter from the window start."""
-    n, m = f.n, f.m
-    L = xs.shape[0]
-    q = n + u.shape[1] + 1
-    G = np.hstack([dA - f.K @ dC, dB - f.K @ dD, ((f.B - f.K @ f.D) @ du).reshape(-1, 1)])
-    P, A_, B_ = discretize(f.F, G, dt, "foh")
-    jv = np.hstack([dC, dD, (f.D @ du).reshape(-1, 1)])
-    bank = BlockBank(np.repeat(P[None], m, 0), np.repeat(A_[None], m, 0), np.repeat(B_[None], m, 0),
-                     f.C, jv)
-    wv = np.hstack([xs, u, np.ones((L, 1))])
-    r, _ = bank.run(np.zeros((m, n)), wv)
-    del q
-    return r

@@ -1,0 +1,216 @@
+"""Vectorised kernels of the robust method (:mod:`diagnosis.robust`).
+
+* :func:`modal_run` evaluates a batch of discrete-time LTI systems that share
+  one state matrix (a mode's filter and all its parameter sensitivities):
+  diagonalised once, each eigen-coordinate is a first-order recursion run by
+  :func:`scipy.signal.lfilter` over every column at once (no Python loop
+  over samples).
+* :func:`track_modes` is the sequential part of mode tracking (current mode,
+  guard hold counts, vetoes, missed / unexpected switches, "no mode"), a
+  loop over samples compiled by numba when it is installed (``hybond[fast]``)
+  and kernels are enabled (:func:`bondgraph.compiled.enabled`); the same
+  function runs as plain Python otherwise.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import lfilter
+
+__all__ = ["modal", "modal_run", "track_modes", "NO_MODE", "MISSED", "UNEXPECTED"]
+
+NO_MODE, MISSED, UNEXPECTED = 0, 1, 2
+
+
+def modal(Phi: np.ndarray):
+    """``(lam, V, Vi)`` with ``Phi = V diag(lam) Vi``, or None when ill-conditioned."""
+    n = Phi.shape[0]
+    if n == 0:
+        return np.zeros(0), np.zeros((0, 0)), np.zeros((0, 0))
+    lam, V = np.linalg.eig(Phi)
+    if np.linalg.cond(V) > 1e8:
+        return None
+    if np.all(np.abs(lam.imag) < 1e-14 * (1 + np.abs(lam.real))) and np.all(np.isreal(V)):
+        lam, V = lam.real, V.real
+    return lam, V, np.linalg.inv(V)
+
+
+def modal_run(md, Phi, G, H, J, w, x0=None):
+    """Outputs of ``x_p[k+1] = Phi x_p[k] + G_p w[k]``, ``out[k, p] = H x_p[k] + J_p w[k]``.
+
+    Parameters
+    ----------
+    md : (lam, V, Vi) from :func:`modal`, or None (direct recursion)
+    Phi : (n, n)
+    G : (P, n, q)
+    H : (r, n)
+    J : (P, r, q)
+    w : (N, q)
+    x0 : (n,), optional
+        Initial state of every system (default 0).
+
+    Returns
+    -------
+    out : (N, P, r)
+    """
+    N = w.shape[0]
+    P, n, q = G.shape
+    r = H.shape[0]
+    # direct term, one matrix product: (N, q) @ (q, P*r)
+    out = (w @ J.transpose(2, 0, 1).reshape(q, P * r)).reshape(N, P, r)
+    if n == 0:
+        return out
+    if md is None:
+        x = np.zeros((P, n)) if x0 is None else np.repeat(np.asarray(x0, float)[None], P, 0)
+        for k in range(N):
+            out[k] += x @ H.T
+            x = x @ Phi.T + np.einsum("pnq,q->pn", G, w[k])
+        return out
+    lam, V, Vi = md
+    Gm = np.einsum("ln,pnq->qpl", Vi, G).reshape(q, P * n)     # modal input matrices
+    Z = (w @ Gm).reshape(N, P, n)                             # drive of each coordinate
+    z0 = None if x0 is None else Vi @ np.asarray(x0, float)
+    kk = np.arange(N)
+    for ell in range(n):
+        # z[k+1] = lam z[k] + drive[k]: a one-sample delayed first-order filter
+        z = lfilter([0.0, 1.0], [1.0, -lam[ell]], Z[:, :, ell], axis=0)
+        if z0 is not None and z0[ell] != 0:
+            z = z + (z0[ell] * lam[ell] ** kk)[:, None]
+        Z[:, :, ell] = z
+    acc = (Z.reshape(N * P, n) @ (H @ V).T).reshape(N, P, r)   # one product, not N*P
+    return out + (acc.real if np.iscomplexobj(acc) else acc)
+
+
+def _track(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a0, W, missed, settle, margin,
+           gp, NW):
+    N, M = cost.shape
+    T = gsrc.shape[0]
+    est = np.empty(N, np.int64)
+    held = np.zeros(T, np.int64)
+    veto = np.zeros(T, np.bool_)
+    reported = np.zeros(T, np.bool_)
+    sw = np.zeros((N, 5), np.int64)          # k, k0, source, target, by_guard
+    df = np.zeros((N, 4), np.int64)          # k, kind, source, target
+    nsw = 0
+    ndf = 0
+    a = a0
+    dwell_until = 0
+    last_src, last_tgt, last_byg = -1, -1, 0
+    no_mode = 0
+    for k in range(N):
+        if nomode[k] and k >= dwell_until and k >= settle:
+            no_mode += 1
+        else:
+            no_mode = 0
+        if no_mode == NW:
+            df[ndf, 0] = k
+            df[ndf, 1] = 0
+            df[ndf, 2] = a
+            df[ndf, 3] = -1
+            ndf += 1
+        gb = -1
+        gbi = -1
+        pending = False
+        for tr in range(T):
+            if gsrc[tr] == a:
+                if gtrue[tr, k]:
+                    pending = True
+                    held[tr] += 1
+                    if held[tr] >= gp:
+                        gb = gtgt[tr]
+                        gbi = tr
+                else:
+                    held[tr] = 0
+                    veto[tr] = False
+        if k >= dwell_until and k >= W:
+            b = best[k]
+            target = -1
+            byg = 0
+            if gb >= 0 and not veto[gbi]:
+                # the automaton's guard holds: follow it (the target's filter has run
+                # in the wrong mode, its cost is no evidence yet)
+                target = gb
+                byg = 1
+            elif b != a and not allowed[a, b] and pending:
+                # a guard out of a has started to hold: wait for it rather than
+                # jump to a mode the automaton does not reach from a
+                target = -1
+            elif b != a and cost[k, b] < cost[k, a] - margin:
+                target = b
+                if not allowed[a, b]:
+                    # the best allowed target, when it explains the data as well
+                    c = -1
+                    for j in range(M):
+                        if allowed[a, j] and j != a and (c < 0 or cost[k, j] < cost[k, c]):
+                            c = j
+                    if c >= 0 and cost[k, c] < cost[k, a] - margin:
+                        target = c
+                if last_src == b and last_tgt == a and last_byg == 1:
+                    # the residuals undo a switch the guard asked for: veto that
+                    # guard while it holds
+                    for tr in range(T):
+                        if gsrc[tr] == b and gtgt[tr] == a:
+                            veto[tr] = True
+            elif gb >= 0 and held[gbi] >= missed and not reported[gbi]:
+                reported[gbi] = True
+                df[ndf, 0] = k
+                df[ndf, 1] = 1
+                df[ndf, 2] = a
+                df[ndf, 3] = gb
+                ndf += 1
+            if target >= 0:
+                if not allowed[a, target]:
+                    df[ndf, 0] = k
+                    df[ndf, 1] = 2
+                    df[ndf, 2] = a
+                    df[ndf, 3] = target
+                    ndf += 1
+                k0 = k - (held[gbi] - 1 if byg == 1 else W)
+                if k0 < 0:
+                    k0 = 0
+                sw[nsw, 0] = k
+                sw[nsw, 1] = k0
+                sw[nsw, 2] = a
+                sw[nsw, 3] = target
+                sw[nsw, 4] = byg
+                nsw += 1
+                last_src, last_tgt, last_byg = a, target, byg
+                a = target
+                for tr in range(T):
+                    held[tr] = 0
+                # the new mode's filter settles before the residuals may decide again
+                dwell_until = k + settle
+        est[k] = a if no_mode < NW else -1
+    return est, sw[:nsw].copy(), df[:ndf].copy()
+
+
+_compiled = None
+
+
+def track_modes(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a0, W, missed, settle, margin,
+                gp=1, NW=None):
+    """Sequential mode tracking; returns ``(est (N,), switches (S, 5), faults (F, 4))``.
+
+    A guard switches after holding ``gp`` samples; "no mode" is reported after
+    ``NW`` samples (default ``W``). ``est[k]`` is the mode index (-1: no mode explains the data); a switch row
+    is ``(k, k0, source, target, by_guard)``; a fault row ``(k, kind, source,
+    target)`` with kind :data:`NO_MODE`, :data:`MISSED` or :data:`UNEXPECTED`.
+    """
+    global _compiled
+    args = (np.ascontiguousarray(cost, float), np.ascontiguousarray(best, np.int64),
+            np.ascontiguousarray(nomode, np.bool_), np.ascontiguousarray(gsrc, np.int64),
+            np.ascontiguousarray(gtgt, np.int64), np.ascontiguousarray(gtrue, np.bool_),
+            np.ascontiguousarray(allowed, np.bool_), int(a0), int(W), int(missed), int(settle),
+            float(margin), int(gp), int(W if NW is None else NW))
+    fn = _track
+    try:
+        from bondgraph import compiled
+
+        if compiled.enabled():
+            if _compiled is None:
+                import numba
+
+                _compiled = numba.njit(cache=True, nogil=True)(_track)
+            fn = _compiled
+    except ImportError:       # numba missing: the plain loop
+        fn = _track
+    return fn(*args)
