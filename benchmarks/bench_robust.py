@@ -2,14 +2,16 @@
 
     python benchmarks/bench_robust.py [--runs N] [--plants a,b] [--methods robust,rewind,paper]
 
-Per plant and run (the plant's bundled noisy scenario: duration, dt, initial
-state, noise levels): parameters drawn within +-5 % (uniform, every base
-parameter; the diagnosers keep the nominal ones), and a
-fault class drawn uniformly among: none, a sensor bias on each output, an
-actuator bias on each input, a stuck sensor, a stuck switch (when the model
-has one). Magnitudes are drawn between 1.5 and 4 times the minimal detectable
-size the robust method reports for that class (its fault-free bound divided by
-the class's steady innovation gain). Onset uniform in the middle half.
+Per plant (the paper's system and the four bundled switched systems, each on
+its bundled noisy scenario: duration, dt, initial state, inputs, noise levels)
+and run: parameters drawn within +-5 % (uniform, every base parameter; the
+diagnosers keep the nominal ones, the robust one is told 5 %), and a fault
+class drawn uniformly among: none, a sensor bias / a sensor drift / a stuck
+sensor on each output, an actuator bias on each input, a stuck switch (when
+the model has one). Magnitudes are drawn between 1 and 4 times the minimal
+detectable size the robust method reports for that class
+(``RobustDiagnoser.minimal_detectable`` on a fault-free run, the mode where
+the class shows least), random sign. Onset uniform in the middle half.
 
 Printed per plant and method: false alarms (fault-free runs with an alarm),
 alarms before onset, missed detections, isolation right (first-named =
@@ -34,14 +36,18 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import bondgraph  # noqa: E402
-from bondgraph.faults import ActuatorBias, SensorBias, SensorStuck, SwitchStuck  # noqa: E402
+from bondgraph.faults import (ActuatorBias, SensorBias, SensorDrift, SensorStuck,  # noqa: E402
+                              SwitchStuck)
 from diagnosis import ObserverBank, fault_signatures, thresholds_from_data  # noqa: E402
 from diagnosis.robust import RobustDiagnoser  # noqa: E402
 
 PLANTS = {
-    # plant: its bundled noisy fault-free scenario (duration, dt, x0, noise level)
+    # plant: its bundled noisy fault-free scenario (duration, dt, x0, inputs, noise)
     "dc_motor_pump_tank": "paper_noise",
     "two_tanks_valve": "two_tanks_noise",
+    "drivetrain_clutch": "drivetrain_noise",
+    "buck_converter": "buck_noise",
+    "dc_motor_starter": "starter_noise",
 }
 
 
@@ -50,34 +56,38 @@ def setup(name, noise_scale=1.0):
 
     sc = load_scenario(ROOT / "models" / "scenarios" / f"{PLANTS[name]}.yaml")
     m = sc.model
-    ss = {md: bondgraph.derive_state_space(m, md, states="coenergy") for md in m.modes}
+    ss = {md: bondgraph.derive_state_space(m, md, states=sc.states) for md in m.modes}
     noise = {k: v * noise_scale for k, v in sc.noise.items()}
-    return m, ss, sc.t_end, sc.dt, noise, sc.x0
+    return sc, m, ss, sc.t_end, sc.dt, noise, sc.x0
 
 
 def minimal_sizes(D, r0, m):
     """The robust method's minimal detectable sizes (its own report)."""
-    md = D.minimal_detectable(r0)
-    return {tuple(k.split(":", 1)): v for k, v in md.items()}
+    return D.minimal_detectable(r0)
 
 
 def draw(m, rng, sizes, t_end):
-    kinds = ["none"] + [("sensor", o) for o in m.outputs] + [("actuator", u) for u in m.inputs]
-    kinds += [("stuck", o) for o in m.outputs[:1]] + [("switch", s) for s in m.switches]
+    kinds = ["none"] + [("sensor", o) for o in m.outputs] + [("drift", o) for o in m.outputs]
+    kinds += [("stuck", o) for o in m.outputs] + [("actuator", u) for u in m.inputs]
+    kinds += [("switch", s) for s in m.switches]
     k = kinds[rng.integers(len(kinds))]
-    onset = float(rng.uniform(0.3, 0.7) * t_end)
+    onset = float(rng.uniform(0.25, 0.75) * t_end)
     if k == "none":
-        return [], "none", onset, 0.0
+        return [], "none", onset, 0.0, 0.0
     cls, tgt = k
+    scale = float(rng.uniform(1.0, 4.0)) * float(rng.choice([-1, 1]))
     if cls == "sensor":
-        size = float(rng.uniform(1.5, 4.0) * sizes[("sensor", tgt)] * rng.choice([-1, 1]))
-        return [SensorBias(tgt, onset, offset=size)], f"sensor:{tgt}", onset, size
+        size = scale * sizes[f"sensor:{tgt}"]
+        return [SensorBias(tgt, onset, offset=size)], f"sensor:{tgt}", onset, size, abs(scale)
+    if cls == "drift":
+        size = scale * sizes[f"sensor:{tgt}/drift"]
+        return [SensorDrift(tgt, onset, rate=size)], f"sensor:{tgt}", onset, 0.0, abs(scale)
     if cls == "actuator":
-        size = float(rng.uniform(1.5, 4.0) * sizes[("actuator", tgt)] * rng.choice([-1, 1]))
-        return [ActuatorBias(tgt, onset, offset=size)], f"actuator:{tgt}", onset, size
+        size = scale * sizes[f"actuator:{tgt}"]
+        return [ActuatorBias(tgt, onset, offset=size)], f"actuator:{tgt}", onset, size, abs(scale)
     if cls == "stuck":
-        return [SensorStuck(tgt, onset)], f"sensor:{tgt}", onset, 0.0
-    return [SwitchStuck(tgt, 0.0, state="off")], f"switch:{tgt}", 0.0, 0.0
+        return [SensorStuck(tgt, onset)], f"sensor:{tgt}", onset, 0.0, np.inf
+    return [SwitchStuck(tgt, 0.0, state="off")], f"switch:{tgt}", 0.0, 0.0, np.inf
 
 
 def verdict_classic(r):
@@ -90,41 +100,56 @@ def verdict_classic(r):
 
 def main(argv=None):
     ap = argparse.ArgumentParser()
-    ap.add_argument("--runs", type=int, default=40)
+    ap.add_argument("--runs", type=int, default=40, help="runs per plant")
     ap.add_argument("--plants", default=",".join(PLANTS))
-    ap.add_argument("--methods", default="robust,rewind,paper")
+    ap.add_argument("--methods", default="robust,paper")
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--noise-scale", type=float, default=1.0,
                     help="scale of the scenario's noise levels (1: as in the scenario)")
     args = ap.parse_args(argv)
     methods = args.methods.split(",")
     for name in args.plants.split(","):
-        m, ss, t_end, dt, noise, x0 = setup(name, args.noise_scale)
-        D = RobustDiagnoser(ss, m.automaton, noise=noise, tolerance=0.05)
+        sc, m, ss, t_end, dt, noise, x0 = setup(name, args.noise_scale)
+        sim = dict(x0=x0, mode0=sc.mode0, inputs=sc.inputs or None)
+        D = RobustDiagnoser(ss, m.automaton, noise=noise, tolerance=0.05,
+                            parameters=sc.parameters or None)
         fs = fault_signatures(m)
         par = {f.name: f"component:{f.parameter}" for f in fs.faults if f.kind == "component"}
         groups = [{par.get(x, x) for x in g} for g in fs.groups()]
-        tr0 = bondgraph.simulate(m, t_end, dt, x0=x0, noise=noise, seed=1)
+        tr0 = bondgraph.simulate(m, t_end, dt, noise=noise, seed=1, parameters=sc.parameters or None,
+                                 **sim)
         r0 = D.run(tr0.t, tr0.u_nominal, tr0.y_measured)
         sizes = minimal_sizes(D, r0, m)
-        bank = ObserverBank(ss, None, m.automaton, dt=dt) if "rewind" in methods or "paper" in methods \
-            else None
+        # same-run speed anchor: the robust method on the noise-free record
+        c0 = time.process_time()
+        trq = bondgraph.simulate(m, t_end, dt, seed=1, parameters=sc.parameters or None, **sim)
+        c0 = time.process_time()
+        D.run(trq.t, trq.u_nominal, trq.y)
+        quiet_rate = len(trq.t) / max(time.process_time() - c0, 1e-9)
+        bank = ObserverBank(ss, None, m.automaton, dt=dt, scheme="dos") \
+            if "rewind" in methods or "paper" in methods else None
         if bank is not None:
-            quiet = tr0.t > tr0.t[0] + 0.1 * t_end
+            mask = tr0.t > tr0.t[0] + 0.1 * t_end
             R = bank.residuals(tr0.t, tr0.u_nominal, tr0.y_measured)
-            T = thresholds_from_data(R, mask=quiet, factor=1.5)
+            T = thresholds_from_data(R, mask=mask, factor=1.5)
         rng = np.random.default_rng(args.seed)
-        base = {k: p.value for k, p in m.parameters.items() if not p.derived}
-        stats = {me: {"fa": [0, 0], "early": 0, "missed": [0, 0], "iso": [0, 0], "mode": [],
-                      "est": [], "cpu": 0.0, "n": 0} for me in methods}
+        base = {k: (sc.parameters or {}).get(k, p.value) for k, p in m.parameters.items()
+                if not p.derived}
+        stats = {me: {"fa": [0, 0], "early": 0, "missed": [0, 0], "iso": [0, 0], "mode": [0, 0],
+                      "est": [], "cpu": 0.0, "n": 0, "byclass": {}} for me in methods}
+        shown = {k: f"{v:.3g}" for k, v in sizes.items()}
         print(f"\n{name}: {args.runs} runs, {t_end} s at dt {dt} s, noise {noise}, "
-              f"tolerance 5 %; minimal detectable sizes {sizes}")
+              f"tolerance 5 %;\n  minimal detectable sizes (robust, worst mode): {shown}")
         t_start = time.time()
         for run in range(args.runs):
-            faults, label, onset, size = draw(m, rng, sizes, t_end)
+            faults, label, onset, size, scale = draw(m, rng, sizes, t_end)
             pert = {k: v * (1 + rng.uniform(-0.05, 0.05)) for k, v in base.items()}
-            tr = bondgraph.simulate(m, t_end, dt, x0=x0, faults=faults, noise=noise,
-                                    seed=100 + run, parameters=pert)
+            try:
+                tr = bondgraph.simulate(m, t_end, dt, faults=faults, noise=noise, seed=100 + run,
+                                        parameters=pert, **sim)
+            except Exception as exc:  # noqa: BLE001 - a drawn plant that cannot be simulated
+                print(f"  run {run}: not simulated ({exc})")
+                continue
             phys = np.asarray(tr.flow_mode)
             for me in methods:
                 st = stats[me]
@@ -144,38 +169,52 @@ def main(argv=None):
                         verdict = f"switch:{m.switches[0]}"
                 st["cpu"] += time.process_time() - c0
                 st["n"] += len(tr.t)
-                st["mode"].append(float(np.mean(np.asarray(r.mode_estimate, dtype=object) == phys)))
+                ok = np.asarray(r.mode_estimate, dtype=object) == phys
+                st["mode"][0] += int(ok.sum())
+                st["mode"][1] += ok.size
                 if label == "none":
                     st["fa"][1] += 1
                     st["fa"][0] += det_t is not None
                     continue
+                cls = type(faults[0]).__name__
+                bc = st["byclass"].setdefault(cls, [0, 0, 0])     # runs, missed, isolated
+                bc[0] += 1
                 if det_t is not None and det_t < onset - 1e-9 and not label.startswith("switch"):
                     st["early"] += 1
                 st["missed"][1] += 1
                 if det_t is None:
                     st["missed"][0] += 1
+                    bc[1] += 1
                     continue
                 st["iso"][1] += 1
                 grp = next((g for g in groups if label in g), {label})
-                st["iso"][0] += verdict in grp
-                if me == "robust" and label.split(":")[0] in ("sensor", "actuator") and size \
-                        and r.estimates and r.estimates[0]["candidate"] == label:
+                right = verdict in grp
+                st["iso"][0] += right
+                bc[2] += right
+                if me == "robust" and size and scale >= 2.0 and r.estimates \
+                        and r.estimates[0]["candidate"] == label:
                     e = r.estimates[0]
                     val = e["size"] if e["kind"] == "bias" else e.get("equivalent_bias")
                     if val is not None:
                         st["est"].append(abs(val - size) / abs(size))
-            if (run + 1) % 10 == 0:
+            if (run + 1) % 20 == 0:
                 print(f"  {run + 1}/{args.runs} runs, {time.time() - t_start:.0f} s", flush=True)
         print(f"  {'method':8} {'false alarms':>13} {'early':>6} {'missed':>10} {'isolation':>10} "
-              f"{'mode (median, worst)':>22} {'bias est err (median)':>22} {'samples/s CPU':>14}")
+              f"{'mode right':>11} {'size err <=10% (>=2x min)':>26} {'samples/s CPU':>14}")
         for me, st in stats.items():
             fa = f"{st['fa'][0]}/{st['fa'][1]}"
             mi = f"{st['missed'][0]}/{st['missed'][1]}"
             iso = f"{st['iso'][0]}/{st['iso'][1]}"
-            mo = f"{100 * np.median(st['mode']):.2f} %, {100 * np.min(st['mode']):.2f} %"
-            est = f"{100 * np.median(st['est']):.1f} % (n={len(st['est'])})" if st["est"] else "-"
-            print(f"  {me:8} {fa:>13} {st['early']:>6} {mi:>10} {iso:>10} {mo:>22} {est:>22} "
+            mo = f"{100 * st['mode'][0] / max(st['mode'][1], 1):.2f} %"
+            e = np.asarray(st["est"])
+            est = (f"{int((e <= 0.1).sum())}/{e.size} (median {100 * np.median(e):.1f} %)"
+                   if e.size else "-")
+            print(f"  {me:8} {fa:>13} {st['early']:>6} {mi:>10} {iso:>10} {mo:>11} {est:>26} "
                   f"{st['n'] / max(st['cpu'], 1e-9):>14,.0f}")
+            per = ", ".join(f"{k} {v[1]}/{v[0]} missed, {v[2]} isolated"
+                            for k, v in sorted(st["byclass"].items()))
+            print(f"           by class: {per}")
+        print(f"  robust on the noise-free record: {quiet_rate:,.0f} samples/s (same run)")
 
 
 if __name__ == "__main__":

@@ -138,14 +138,24 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
                         completions=state_completions(model, models),
                         jumps=state_jumps(model, models), **kw)
     tau = float(bank.time_constant)
+    # a method whose options come from the scenario itself (robust: noise,
+    # tolerances; no learnt thresholds) builds them there
+    own = getattr(dm.options, "from_scenario", None)
     try:
-        opts = Options(**st.options).derive(tau, scenario.dt)
-    except OptionError as exc:
+        if own is not None:
+            mopts = own(scenario, models, st.options)
+            opts = Options().derive(tau, scenario.dt)
+        else:
+            opts = mopts = Options(**st.options).derive(tau, scenario.dt)
+    except (OptionError, ValueError) as exc:
         raise ModelError(Problem(str(exc), where, code="D006")) from None
     tick = (lambda phase: (lambda f: progress(phase, f))) if progress else (lambda phase: None)
     tr = scenario.run(progress=tick("simulate"))
     learning = None
-    if st.thresholds is None:
+    if own is not None and not getattr(mopts, "uses_thresholds", True):
+        T = np.ones((len(bank.mode_names), len(bank.output_names)))   # placeholder
+        source = "not used (bounds from the tolerances and the noise)"
+    elif st.thresholds is None:
         T, learning = learn_thresholds(bank, scenario, margin=opts.learn_margin,
                                        progress=tick("learn"), **st.learn)
         source = "learnt from a fault-free run"
@@ -165,7 +175,7 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     u_cmd = tr.u_nominal if getattr(tr, "u_nominal", None) is not None else tr.u
     x0 = initial_state(bank, scenario, u_cmd[0], tr.y_measured[0])
     res = bank.run(tr.t, u_cmd, tr.y_measured, T, method=st.method, mode0=scenario.mode0,
-                   options=opts if dm.options is Options else None, x0=x0)
+                   options=opts if dm.options is Options else mopts, x0=x0)
     if progress:
         progress("diagnose", 1.0)
     poles_text = ([str(p) for p in st.poles] if st.poles else

@@ -468,8 +468,7 @@ class RobustDiagnoser:
         alarms = np.zeros((N, m), dtype=bool)
         cus = np.zeros((N, m))
         kappa = 0.8 + opts.kappa
-        mu0, var0 = 0.798 - kappa, 0.363
-        hcus = math.log(max(N, 2) / opts.alpha) * var0 / (2 * abs(mu0))
+        hcus = math.log(max(N, 2) / opts.alpha) / _lundberg(kappa)
         quiet = np.ones(N, dtype=bool)
         quiet[:settle] = False
         # the last 2 W samples are undecided: a switch there would be decided after
@@ -547,28 +546,50 @@ class RobustDiagnoser:
         res.candidates = candidates
         res.estimates = [estimate] if estimate else []
         res.bounds = bound
+        res._robust_states, res._robust_u = states, u
         return res
 
-    def minimal_detectable(self, result) -> dict:
-        """Smallest step bias per sensor and actuator this method detects, from a fault-free result.
+    def minimal_detectable(self, result, *, worst_mode: bool = True) -> dict:
+        """Smallest fault per class this method detects, from a fault-free result.
 
         For each class and mode: the fault-free bound (median over the second
-        half of the record) against the innovation response of a unit step
-        fault (over half the record), as the detector reads it: the largest
-        over time of the smallest ``|nu_j|`` over ``persistence`` consecutive
-        samples. The full-output filters absorb most of a constant sensor
-        bias into their state, so a sensor step is mostly seen at its onset.
-        The smallest size over outputs and modes (a persistent fault shows
-        in the mode that reveals it). ``{"sensor:<o>": size, "actuator:<u>":
-        size}`` in signal units.
+        half of the record) against the innovation response of a unit fault
+        (over half the record) as the detector reads it: the largest over
+        time of the smallest ``|nu_j|`` over ``persistence`` consecutive
+        samples, at the output that shows it best. The full-output filters
+        absorb most of a constant sensor bias into their state, so a sensor
+        step is mostly seen at its onset.
+
+        Parameters
+        ----------
+        result : DiagnosisResult
+            Of this diagnoser on a fault-free record.
+        worst_mode : bool
+            True (default): the size detectable whichever mode is active at
+            the onset (largest over the modes where the class shows at all);
+            False: in the mode that reveals the class best.
+
+        Returns
+        -------
+        dict
+            ``"sensor:<o>"`` (bias, output units), ``"sensor:<o>/drift"``
+            (rate, output units per second, detected within a quarter of the
+            record), ``"actuator:<u>"`` (bias, input units) and
+            ``"component:<p>"`` (relative step of the parameter, along the
+            record's own state trajectory).
         """
         N = len(result.t)
         dt = float(np.median(np.diff(result.t)))
         B = np.median(result.bounds[N // 2:], axis=0)          # (M, m)
         L = max(10, N // 2)
         P = max(1, self.options.persistence)
-        m, p = len(self.output_names), len(self.input_names)
         out = {}
+
+        def pick(sizes):
+            # a mode where the class does not show at all (inf) is not counted: it is
+            # found once the plant is in a mode that reveals it
+            sizes = [x for x in sizes if np.isfinite(x)] or [np.inf]
+            return max(sizes) if worst_mode else min(sizes)
 
         def seen(r):
             a = np.abs(r)
@@ -576,16 +597,29 @@ class RobustDiagnoser:
                 a = np.min(np.stack([a[k:len(a) - P + 1 + k] for k in range(P)]), axis=0)
             return a.max(axis=0)
 
+        banks = self._banks(dt)
+        ramp = np.arange(max(10, N // 4)) * dt
         for j, o in enumerate(self.output_names):
-            sizes = []
-            for i, df in enumerate(self._banks(dt)):
-                sizes.append(_min_ratio(B[i], seen(df.sensor_response(j, np.ones(L)))))
-            out[f"sensor:{o}"] = float(min(sizes))
+            out[f"sensor:{o}"] = float(pick(_min_ratio(B[i], seen(df.sensor_response(j, np.ones(L))))
+                                            for i, df in enumerate(banks)))
+            out[f"sensor:{o}/drift"] = float(pick(_min_ratio(B[i], seen(df.sensor_response(j, ramp)))
+                                                  for i, df in enumerate(banks)))
         for q, u in enumerate(self.input_names):
-            sizes = []
-            for i, df in enumerate(self._banks(dt)):
-                sizes.append(_min_ratio(B[i], seen(df.actuator_response(q, np.ones(L)))))
-            out[f"actuator:{u}"] = float(min(sizes))
+            out[f"actuator:{u}"] = float(pick(_min_ratio(B[i], seen(df.actuator_response(q, np.ones(L))))
+                                              for i, df in enumerate(banks)))
+        states = getattr(result, "_robust_states", None)
+        if states is not None:
+            uu = result._robust_u[N // 2:]
+            for label, kind, target in self.hyp:
+                if kind != "parameter":
+                    continue
+                sizes = []
+                for i, df in enumerate(banks):
+                    if target in df.sens:
+                        r = df.param_response(target, states[i][N // 2:], uu) * df.sens[target][3]
+                        sizes.append(_min_ratio(B[i], seen(r)))
+                if sizes:
+                    out[label] = float(pick(sizes))
         return out
 
     # -- modes ----------------------------------------------------------------
@@ -781,11 +815,13 @@ def run_robust(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     """
     opts = options if isinstance(options, RobustOptions) else RobustOptions()
     models = opts.models or {mm.name: mm for mm in bank.models}
-    key = ("robust", id(models), opts.tolerance, tuple(sorted((opts.noise or {}).items())))
+    key = ("robust", id(models), opts.tolerance, tuple(sorted((opts.noise or {}).items())),
+           tuple(sorted((opts.parameters or {}).items())))
     cache = bank.__dict__.setdefault("_robust_cache", {})
     if key not in cache:
         cache[key] = RobustDiagnoser(models, bank.automaton, noise=opts.noise,
-                                     tolerance=opts.tolerance, options=opts)
+                                     tolerance=opts.tolerance, options=opts,
+                                     parameters=opts.parameters)
     p = bank.n_inputs
     y = np.array(w[:, p:], dtype=float)
     y[missing] = np.nan
@@ -802,6 +838,28 @@ class RobustStepper:
     def __init__(self, *args, **kwargs):
         raise RobustError("the robust method runs offline only (bank.run); stream with "
                           "method='rewind' or 'paper'")
+
+
+def _lundberg(kappa: float) -> float:
+    """Exponent ``theta`` of the CUSUM of ``|Z| - kappa`` (``Z`` standard normal).
+
+    ``P(CUSUM ever > h) <= exp(-theta h)`` per start (Lundberg's bound), with
+    ``E exp(theta (|Z| - kappa)) = 1``: ``2 exp(theta^2 / 2) Phi(theta) =
+    exp(theta kappa)``. The Gaussian (Wald) approximation ``2 |mu| / var``
+    overestimates it for the skewed ``|Z|`` (2.75 against 1.9 at kappa 1.3),
+    which would set the threshold too low.
+    """
+    from scipy.optimize import brentq
+    from scipy.special import log_ndtr
+
+    if kappa <= math.sqrt(2.0 / math.pi):
+        raise RobustError(f"CUSUM drift {kappa} must exceed E|Z| = 0.798")
+
+    def f(th):
+        return math.log(2.0) + th * th / 2.0 + float(log_ndtr(th)) - th * kappa
+
+    hi = 2.0 * kappa + 2.0
+    return float(brentq(f, 1e-6 + 1e-3, hi)) if f(1e-3) < 0 else float(brentq(f, 1e-2, hi))
 
 
 def _min_ratio(bound, gain) -> float:

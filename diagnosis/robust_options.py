@@ -42,6 +42,8 @@ class RobustOptions:
         Sensor noise standard deviations.
     tolerance : float, optional
         Relative tolerance on every base parameter (default: as declared).
+    parameters : mapping of str to float, optional
+        Parameter values of the plant model (a scenario's overrides).
     """
 
     alpha: float = 0.01
@@ -54,3 +56,34 @@ class RobustOptions:
     models: Mapping | None = None
     noise: Mapping | None = None
     tolerance: float | None = None
+    parameters: Mapping | None = None
+
+    #: the bounds follow from tolerances and noise: no learnt thresholds
+    uses_thresholds = False
+
+    @classmethod
+    def from_scenario(cls, scenario, models: Mapping, options: Mapping | None = None
+                      ) -> "RobustOptions":
+        """The options ``hybond diagnose --method robust`` uses for a scenario.
+
+        ``models`` are the derived mode models (their parameters carry the
+        model file's ``tolerance:`` intervals); the noise levels are the
+        scenario's ``noise:``, the parameter values its ``parameters:``;
+        ``options`` (``--option k=v``, the scenario's ``diagnosis: options:``)
+        set the fields by name.
+
+        Raises
+        ------
+        ValueError
+            For an option that is not a field (one-line reason).
+        """
+        from dataclasses import fields
+
+        names = {f.name for f in fields(cls)} - {"models", "noise", "parameters"}
+        given = dict(options or {})
+        bad = sorted(k for k in given if k not in names)
+        if bad:
+            raise ValueError(f"unknown option(s) of the robust method: {', '.join(bad)} "
+                             f"(known: {', '.join(sorted(names))})")
+        return cls(models=dict(models), noise=dict(scenario.noise or {}) or None,
+                   parameters=dict(scenario.parameters or {}) or None, **given)

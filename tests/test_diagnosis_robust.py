@@ -112,11 +112,69 @@ def test_registered_and_noise_from_data():
     assert tol["Ra"] == pytest.approx((3.8, 4.2))
 
 
-def test_minimal_detectable_sizes():
-    tr, r, D = run("dc_motor_pump_tank", [], 8)
+@pytest.mark.parametrize("name", PLANTS)
+def test_minimal_detectable_sizes(name):
+    tr, r, D = run(name, [], 8)
     md = D.minimal_detectable(r)
-    assert set(md) == {"sensor:i", "sensor:omega", "sensor:l", "actuator:U"}
-    # at least the noise bound, and finite for every class the signatures call detectable
+    best = D.minimal_detectable(r, worst_mode=False)
+    outs, ins = D.output_names, D.input_names
+    assert {f"sensor:{o}" for o in outs} | {f"sensor:{o}/drift" for o in outs} \
+        | {f"actuator:{u}" for u in ins} <= set(md)
+    assert any(k.startswith("component:") for k in md)
+    # at least the noise bound, finite for every sensor, and the worst mode never
+    # below the best one
     sig = D.filters[0].noise
-    for j, o in enumerate(D.output_names):
+    for j, o in enumerate(outs):
         assert np.isfinite(md[f"sensor:{o}"]) and md[f"sensor:{o}"] >= 3 * sig[j]
+        assert np.isfinite(md[f"sensor:{o}/drift"])
+    assert all(md[k] >= best[k] for k in md)
+
+
+@pytest.mark.parametrize("scenario, faulty", [("two_tanks_noise", None), ("buck_bias_v", "v")])
+def test_diagnose_scenario_builds_robust_options(scenario, faulty):
+    # `hybond diagnose --method robust`: noise and parameters from the scenario, no
+    # learnt thresholds
+    from bondgraph.scenario import load_scenario
+    from diagnosis.pipeline import diagnose_scenario
+
+    sc = load_scenario(MODELS / "scenarios" / f"{scenario}.yaml")
+    res, tr, info = diagnose_scenario(sc, method="robust", options={"tolerance": 0.05})
+    assert res.method == "robust" and info["thresholds_source"].startswith("not used")
+    assert res.mode_accuracy(tr.flow_mode) >= 0.99
+    if faulty is None:
+        assert not res.alarms.any() and res.discrete_faults == []
+    else:
+        assert res.diagnosed == f"sensor:{faulty}"
+    with pytest.raises(Exception, match="unknown option"):
+        diagnose_scenario(sc, method="robust", options={"lookback": 3})
+
+
+def test_modal_run_equals_the_recursion():
+    from diagnosis.robust_kernels import modal, modal_run
+
+    rng = np.random.default_rng(0)
+    for n, P, q, r in ((3, 4, 5, 2), (1, 1, 2, 3), (4, 2, 3, 1)):
+        Phi = np.diag(rng.uniform(0.2, 0.95, n))
+        T = rng.standard_normal((n, n)) + 3 * np.eye(n)
+        Phi = T @ Phi @ np.linalg.inv(T)
+        G, H = rng.standard_normal((P, n, q)), rng.standard_normal((r, n))
+        J, w, x0 = rng.standard_normal((P, r, q)), rng.standard_normal((200, q)), rng.standard_normal(n)
+        ref = modal_run(None, Phi, G, H, J, w, x0)
+        np.testing.assert_allclose(modal_run(modal(Phi), Phi, G, H, J, w, x0), ref,
+                                   rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", PLANTS)
+def test_mode_tracking_kernel_equals_plain_python(name):
+    from bondgraph import compiled
+
+    if not compiled.enabled():
+        pytest.skip("numba not installed: the plain loop is the only path")
+    m, ss, noise, t_end, dt, x0, D = setup(name)
+    tr, r, D = run(name, [SensorBias(m.outputs[-1], 0.5 * t_end, offset=0.05)], 9)
+    with compiled.use_kernels(False):
+        r2 = D.run(tr.t, tr.u_nominal, tr.y_measured)
+    assert r2.mode_estimate == r.mode_estimate
+    assert [(s.time, s.source, s.target) for s in r2.switches] == \
+        [(s.time, s.source, s.target) for s in r.switches]
+    assert (r2.alarms == r.alarms).all()
