@@ -9,10 +9,15 @@ located by root finding between samples and the step restarts from them.
 Conventions
 -----------
 * Samples on the uniform grid ``t_k = k dt``, ``k = 0..N``, ``N = floor(t_end/dt)``.
-* Inputs are held constant between *break points*: the grid times when an input
-  is an array or a function of time (its value at ``t_k`` held on
-  ``[t_k, t_k+1)``), and the onset/end times of actuator and discrete faults,
-  which are honoured exactly (not rounded to the grid).
+* An input given as an array over the samples, or as a step profile (a
+  scenario's ``steps:``), is held: its value at ``t_k`` on ``[t_k, t_k+1)``.
+  An input given as any other function of time is *integrated*: over each
+  step it is the quadratic through its values at the step's three
+  Gauss-Legendre nodes, integrated exactly against the mode's exponential
+  (:mod:`bondgraph.smooth_inputs`; local error of order ``dt^7`` for a smooth
+  input, a jump that falls on a sample is taken exactly as held). The
+  onset/end times of actuator and discrete faults are break points, honoured
+  exactly (not rounded to the grid).
 * A guard holds at ``t`` when its boolean expression over the outputs at ``t``
   is true; the switch happens at the first instant it holds. Guards are checked
   at every sample and located between the last sample where no guard held and
@@ -62,6 +67,7 @@ from .guards import CompiledGuards
 from .limits import MAX_SAMPLES
 from .model import BondGraph, Mode
 from .reinit import StorageMap
+from .smooth_inputs import NODES, is_piecewise_constant, node_gains, poly_propagator
 from .statespace import StateSpaceModel
 from .trajectory import Trajectory
 
@@ -286,6 +292,11 @@ class Simulator:
         except ValueError as exc:
             raise SimulationError(str(exc)) from None
         U_nom, u_const = _input_table(inputs, in_names, u_src, t_grid)
+        # functions of time integrated between samples (arrays and steps held)
+        smooth = {} if u_const else {
+            in_names.index(n): fn for n, fn in (inputs or {}).items()
+            if callable(fn) and not is_piecewise_constant(fn)
+            and not np.all(U_nom[:, in_names.index(n)] == U_nom[0, in_names.index(n)])}
         act = [f for f in self.faults if isinstance(f, ActuatorFault)]
         act_ix = [in_names.index(f.target) for f in act]
         breaks = sorted({b for f in self.faults if not isinstance(f, SensorFault)
@@ -312,10 +323,36 @@ class Simulator:
         def u_at(t: float) -> np.ndarray:
             k = min(int(math.floor(t / dt + _SNAP)), N)
             u = U_nom[k].copy()
+            if smooth and t != k * dt:
+                for j, fn in smooth.items():
+                    u[j] = _call_on_grid(in_names[j], fn, np.array([t]))[0]
             for f, j in zip(act, act_ix):
                 if f.active(t):
                     u[j] = f.value(u[j])
             return u
+
+        def nodes_of(base: np.ndarray, tn: np.ndarray, t0: float) -> np.ndarray:
+            # inputs at the Gauss nodes tn (m, 3) of steps that all start at or
+            # after t0 and end before the next break point: held columns keep
+            # their sample value, functions of time are called, the actuator
+            # faults active at t0 apply (they switch only at break points)
+            Un = np.repeat(base[:, None, :], 3, axis=1)
+            for j, fn in smooth.items():
+                Un[:, :, j] = _call_on_grid(in_names[j], fn, tn.ravel()).reshape(tn.shape)
+            for f, j in zip(act, act_ix):
+                if f.active(t0):
+                    Un[:, :, j] = np.asarray(f.value(Un[:, :, j].ravel())).reshape(tn.shape)
+            return Un
+
+        def grid_nodes(k0: int, m: int) -> np.ndarray:
+            """Node inputs (m, 3, p) of the grid steps k0 .. k0 + m - 1."""
+            tn = (np.arange(k0, k0 + m, dtype=float)[:, None] + NODES[None, :]) * dt
+            return nodes_of(U_nom[k0:k0 + m], tn, k0 * dt)
+
+        def step_nodes(t0: float, h: float) -> np.ndarray:
+            """Node inputs (3, p) of the step [t0, t0 + h] (off the grid)."""
+            k = min(int(math.floor(t0 / dt + _SNAP)), N)
+            return nodes_of(U_nom[k:k + 1], (t0 + NODES * h)[None, :], t0)[0]
 
         self._progress, self._n_steps = progress, N
         t, g = 0.0, 0  # current time; next grid sample to write
@@ -353,7 +390,7 @@ class Simulator:
                     steps = min(steps, int(math.ceil((nb - t) / dt - _SNAP)) - 1)
                 if steps >= 1:
                     w, x, ev = self._advance(sys_, guards, x, g - 1, steps, u if u_const else None,
-                                             u_rows, rec, q, fm)
+                                             u_rows, rec, q, fm, grid_nodes if smooth else None)
                     g += w
                     if ev is None:
                         t = (g - 1) * dt
@@ -365,7 +402,8 @@ class Simulator:
                     continue
             # A partial step, from t to the next grid point or break point.
             t_to = min(g * dt, nb)
-            x_new, ev = self._partial(sys_, guards, x, u, t_to - t)
+            x_new, ev = self._partial(sys_, guards, x, u, t_to - t,
+                                      step_nodes(t, t_to - t) if smooth else None)
             if ev is None:
                 x, t = x_new, t_to
             else:
@@ -467,10 +505,13 @@ class Simulator:
             f"to the guards, or raise zeno_count / lower zeno_window)")
 
     def _advance(self, sys_: LinearFlow, guards: CompiledGuards, x: np.ndarray, k0: int, steps: int,
-                 u_const: np.ndarray | None, u_rows, rec: "_Recorder", q: str, fm: str):
+                 u_const: np.ndarray | None, u_rows, rec: "_Recorder", q: str, fm: str,
+                 grid_nodes: Callable[[int, int], np.ndarray] | None = None):
         """Whole grid steps from sample ``k0`` (written); returns ``(written, x, event)``.
 
         ``event`` is ``(time, target, state at that time)`` or None.
+        ``grid_nodes(k, m)``: the inputs at the Gauss nodes of steps ``k .. k + m - 1``
+        when some input is integrated (a function of time), else None.
         """
         dt, n = self.dt, sys_.n
         done = 0
@@ -485,6 +526,10 @@ class Simulator:
                 P, G = sys_.chunk()
                 X = (P[:(mc + 1) * n] @ x + G[:(mc + 1) * n] @ u_const).reshape(mc + 1, n)
                 U = u_const
+            elif grid_nodes is not None:
+                U = u_rows(k, mc + 1)
+                Un = grid_nodes(k, mc)
+                X = _node_recursion(sys_, self._gains(sys_, dt), x, Un)
             else:
                 U = u_rows(k, mc + 1)
                 X = sys_.recursion(x, U[:mc])
@@ -513,7 +558,8 @@ class Simulator:
                         rec.write(k + 1, X[1:r], U if U.ndim == 1 else U[1:r], sys_, q, fm)
                     ua = U if U.ndim == 1 else U[r - 1]
                     tau, target, xe = self._locate(sys_, guards, X[r - 1], ua, dt,
-                                                   T[r - 1], T[r])
+                                                   T[r - 1], T[r],
+                                                   Un[r - 1] if grid_nodes is not None else None)
                     return done + r - 1, xe, ((k + r - 1) * dt + tau, target, xe)
             rec.write(k + 1, X[1:], U if U.ndim == 1 else U[1:], sys_, q, fm)
             x = X[mc].copy()
@@ -564,29 +610,56 @@ class Simulator:
                 return i, tau, guards.targets[int(np.argmax(hit))], xe
         return None
 
-    def _partial(self, sys_: LinearFlow, guards: CompiledGuards, x: np.ndarray, u: np.ndarray, h: float):
-        """One step of length ``h`` (off the grid); returns ``(x, event)``, event ``(tau, target, x)``."""
-        Phi, Gam = sys_.expm(h)
-        x_new = Phi @ x + Gam @ u
+    def _partial(self, sys_: LinearFlow, guards: CompiledGuards, x: np.ndarray, u: np.ndarray, h: float,
+                 nodes: np.ndarray | None = None):
+        """One step of length ``h`` (off the grid); returns ``(x, event)``, event ``(tau, target, x)``.
+
+        ``nodes``: the inputs at the step's Gauss nodes (3, p) when some input is
+        integrated; ``u`` is then the input at the start of the step.
+        """
+        if nodes is None:
+            Phi, Gam = sys_.expm(h)
+            x_new = Phi @ x + Gam @ u
+            U: np.ndarray = u
+        else:
+            Phi, G = node_gains(sys_.A, sys_.B, h)
+            x_new = Phi @ x + np.einsum("inp,ip->n", G, nodes)
+            _, inp = poly_propagator(sys_.A, sys_.B, h, x, nodes)
+            U = np.vstack([u, inp(h)])
         if guards:
             X = np.vstack([x, x_new])
-            T = guards.truths(guards.values(sys_, X, u))
+            T = guards.truths(guards.values(sys_, X, U))
             if guards.holds(T[1:])[0].any():
-                return None, self._locate(sys_, guards, x, u, h, T[0], T[1])
+                return None, self._locate(sys_, guards, x, u, h, T[0], T[1], nodes)
         return x_new, None
 
+    def _gains(self, sys_: LinearFlow, h: float) -> np.ndarray:
+        """Node gains (3, n, p) of a grid step of ``sys_`` (cached per flow)."""
+        cache = self.__dict__.setdefault("_node_gains", {})
+        G = cache.get(id(sys_))
+        if G is None:
+            G = cache[id(sys_)] = node_gains(sys_.A, sys_.B, h)[1]
+        return G
+
     def _locate(self, sys_: LinearFlow, guards: CompiledGuards, xa: np.ndarray, u: np.ndarray, h: float,
-                Ta: np.ndarray, Tb: np.ndarray) -> tuple[float, str, np.ndarray]:
+                Ta: np.ndarray, Tb: np.ndarray,
+                nodes: np.ndarray | None = None) -> tuple[float, str, np.ndarray]:
         """First instant in ``(0, h]`` where a guard holds, from state ``xa`` under input ``u``.
 
         Every relation whose truth flips over the interval is solved for its
         crossing with Brent's method; at each crossing, in time order, the
-        guards are evaluated with that relation on its new side.
+        guards are evaluated with that relation on its new side. With
+        ``nodes`` (inputs at the step's Gauss nodes) the input varies over the
+        step as in :mod:`bondgraph.smooth_inputs`.
         """
-        state = sys_.propagator(xa, u)
+        if nodes is None:
+            state = sys_.propagator(xa, u)
+            inp: Callable[[float], np.ndarray] = lambda tau: u  # noqa: E731
+        else:
+            state, inp = poly_propagator(sys_.A, sys_.B, h, xa, nodes)
 
         def h_rel(tau: float, j: int) -> float:
-            return float(guards.values(sys_, state(tau)[None, :], u)[0, j])
+            return float(guards.values(sys_, state(tau)[None, :], inp(tau))[0, j])
 
         roots = []
         for j in map(int, np.flatnonzero(Ta != Tb)):
@@ -601,7 +674,7 @@ class Simulator:
                 roots.append((tau, j))
         for tau, j in sorted(roots):
             xe = state(tau) if tau > 0 else xa.copy()
-            T = guards.truths(guards.values(sys_, xe[None, :], u))[0]
+            T = guards.truths(guards.values(sys_, xe[None, :], inp(tau)))[0]
             T[j] = Tb[j]
             hit = guards.holds(T[None, :])[0]
             if hit.any():
@@ -685,6 +758,33 @@ def _initial_state(x0, sys_: LinearFlow) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise SimulationError("x0 must be finite")
     return arr
+
+
+def _node_recursion(sys_: LinearFlow, G: np.ndarray, x0: np.ndarray, Un: np.ndarray) -> np.ndarray:
+    """``x_0 .. x_m`` of ``x_{j+1} = Phi x_j + sum_i G_i u_{j,i}`` (inputs at the Gauss nodes).
+
+    As :meth:`LinearFlow.recursion`: modal first-order recursions run by
+    :func:`scipy.signal.lfilter` when the eigenbasis is well conditioned.
+    """
+    import scipy.signal
+
+    m, n = Un.shape[0], sys_.n
+    Dk = np.einsum("kip,inp->kn", Un, G)          # the input's contribution per step
+    X = np.empty((m + 1, n))
+    X[0] = x0
+    modal = sys_._modal
+    if modal is not None and m > 8:
+        mu, VA, VAinv, _ = modal
+        W = Dk @ VAinv.T
+        z0 = VAinv @ x0
+        Z = np.empty((m, n), dtype=complex)
+        for i in range(n):
+            Z[:, i] = scipy.signal.lfilter([1.0], [1.0, -mu[i]], W[:, i], zi=[mu[i] * z0[i]])[0]
+        X[1:] = (Z @ VA.T).real
+        return X
+    for j in range(m):
+        X[j + 1] = sys_.Phi @ X[j] + Dk[j]
+    return X
 
 
 def _input_table(inputs: Mapping[str, InputSpec] | None, names: list[str], u0: np.ndarray,
