@@ -50,6 +50,7 @@ _OFF = "#9a9a9a"
 _BOND_LABEL_INK = "#4a4a8a"
 
 _BOND_LABEL_FONTSIZE = 7.5
+_LEGEND_ROOM = 0.3  # inches below the drawing for the one-row colour legend
 _BARB = 0.13         # inches: half-arrow and full-arrow length
 _STROKE = 0.07      # inches: half length of a causal stroke
 _CLEARANCE = 0.05   # inches between a label box and the bond end
@@ -135,7 +136,7 @@ def _frame(pos, sizes, titled: bool) -> tuple[tuple[float, float], tuple[float, 
 
 def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult | None = None,
          ax: Axes | None = None, *, bond_labels: bool = True, show_causality: bool = True,
-         title: bool = True) -> Figure:
+         title: bool = True, legend: bool = True) -> Figure:
     """Draw ``model`` in ``mode`` with its causal strokes.
 
     Parameters
@@ -157,6 +158,12 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
         Draw causal strokes and colour diagnostics (default True).
     title : bool
         Write the model name and mode on top (default True).
+    legend : bool
+        Explain the colours used (default True): red for elements and bonds
+        of a causality error, orange for a warning (derivative causality, an
+        algebraic loop), grey dashed for what a switched junction turns off
+        in this mode. Black (the plain drawing) needs no legend, so a drawing
+        without diagnostics or switched-off parts has none.
 
     Returns
     -------
@@ -210,6 +217,12 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
             if off:
                 title_text += f" ({', '.join(sorted(off))} off)"
     xlim, ylim = _frame(pos, sizes, title_text is not None)
+    keys = [(c, text, ls) for used, c, text, ls in (
+        (err_el or err_bonds, _ERROR, "causality error", "-"),
+        (warn_el or warn_bonds, _WARNING, "causality warning", "-"),
+        (dead_bonds or dead_elements, _OFF, f"off in mode {mode}", "--")) if used] if legend else []
+    if keys:
+        ylim = (ylim[0] - _LEGEND_ROOM, ylim[1])
 
     if ax is None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -289,6 +302,11 @@ def draw(model: BondGraph, mode: str | None = None, causality: CausalityResult |
     if bond_labels:
         for b, ends, ink in drawn:
             _bond_label(ax, b, ends, unit, ink if ink != _INK else _BOND_LABEL_INK, occupied)
+    if keys:
+        handles = [Line2D([], [], color=c, lw=1.6, ls=ls, label=text) for c, text, ls in keys]
+        leg = ax.legend(handles=handles, loc="lower left", ncols=len(handles), frameon=False,
+                        fontsize=_BOND_LABEL_FONTSIZE, handlelength=2.0, borderaxespad=0.2)
+        leg.set_gid("legend")
     return fig
 
 

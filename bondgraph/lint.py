@@ -36,9 +36,9 @@ __all__ = ["lint_model", "problem_diagnostic", "filter_diagnostics", "format_tex
 DOCS = "docs/lint-codes.md"
 #: Where the model-file codes (M...) are documented (``#m001`` anchors).
 MODEL_DOCS = "docs/model-format.md"
-#: The project's home; SARIF rules link to the documentation under it. Set
-#: ``HYBOND_DOCS_URL`` to point the links at a fork or a mirror.
-HOME_URL = "https://github.com/OWNER/hybond"
+#: Environment variable naming the documentation base of SARIF links
+#: (``https://github.com/<owner>/hybond/blob/v0.1.0``, a mirror, an intranet copy).
+DOCS_URL_VARIABLE = "HYBOND_DOCS_URL"
 
 
 def doc_path(code: str) -> str:
@@ -46,12 +46,47 @@ def doc_path(code: str) -> str:
     return f"{MODEL_DOCS if code.upper().startswith('M') else DOCS}#{code.lower()}"
 
 
-def doc_url(code: str, version: str) -> str:
-    """Absolute documentation URL of ``code`` for the released ``version``."""
+def home_url() -> str | None:
+    """The project's home page as the installed distribution declares it
+    (``[project.urls]`` ``Repository``/``Homepage``/``Source``), else None."""
+    try:
+        from importlib.metadata import PackageNotFoundError, metadata
+        urls = metadata("hybond").get_all("Project-URL") or []
+    except (ImportError, PackageNotFoundError):  # pragma: no cover - not installed
+        return None
+    found = {}
+    for entry in urls:
+        label, _, url = entry.partition(",")
+        found[label.strip().lower()] = url.strip()
+    for key in ("repository", "source", "homepage"):
+        if found.get(key, "").startswith(("https://", "http://")):
+            return found[key].rstrip("/")
+    return None
+
+
+def docs_base(version: str) -> str | None:
+    """Base URL the documentation paths are appended to, or None when unknown.
+
+    ``$HYBOND_DOCS_URL`` when set; else ``<home>/blob/v<version>`` for a home
+    on GitHub declared in the package metadata. No base is guessed: without
+    one, SARIF carries the repository-relative documentation path in the
+    rule's help text and no ``helpUri`` (which SARIF requires absolute).
+    """
     import os
 
-    base = os.environ.get("HYBOND_DOCS_URL") or f"{HOME_URL}/blob/v{version}"
-    return f"{base.rstrip('/')}/{doc_path(code)}"
+    base = os.environ.get(DOCS_URL_VARIABLE, "").strip()
+    if base:
+        return base.rstrip("/")
+    home = home_url()
+    if home and home.startswith("https://github.com/"):
+        return f"{home}/blob/v{version}"
+    return None
+
+
+def doc_url(code: str, version: str) -> str | None:
+    """Absolute documentation URL of ``code`` for the released ``version`` (None: no base)."""
+    base = docs_base(version)
+    return f"{base}/{doc_path(code)}" if base else None
 
 
 def _artifact_uri(file: str | None) -> tuple[str, bool]:
@@ -208,11 +243,14 @@ def to_sarif(diagnostics: Sequence[Diagnostic], version: str | None = None) -> d
     rules = []
     for code in used:
         level, title = titles.get(code, ("error", code))
-        rules.append({"id": code, "name": _pascal(title),
-                      "shortDescription": {"text": title},
-                      "help": {"text": f"{title}; see {doc_path(code)}"},
-                      "helpUri": doc_url(code, version),
-                      "defaultConfiguration": {"level": _LEVEL[level]}})
+        rule: dict[str, Any] = {"id": code, "name": _pascal(title),
+                                "shortDescription": {"text": title},
+                                "help": {"text": f"{title}; see {doc_path(code)}"},
+                                "defaultConfiguration": {"level": _LEVEL[level]}}
+        url = doc_url(code, version)
+        if url:
+            rule["helpUri"] = url
+        rules.append(rule)
     index = {c: i for i, c in enumerate(used)}
     results = []
     for d in diagnostics:
@@ -234,7 +272,11 @@ def to_sarif(diagnostics: Sequence[Diagnostic], version: str | None = None) -> d
                         "locations": [{"physicalLocation": phys}],
                         "properties": {"mode": d.mode, "elements": list(d.elements),
                                        "bonds": list(d.bonds)}})
+    driver: dict[str, Any] = {"name": "hybond", "version": version, "rules": rules}
+    home = home_url()
+    if home:
+        driver["informationUri"] = home
+    elif docs_base(version):
+        driver["informationUri"] = f"{docs_base(version)}/README.md"
     return {"$schema": "https://json.schemastore.org/sarif-2.1.0.json", "version": "2.1.0",
-            "runs": [{"tool": {"driver": {"name": "hybond", "version": version,
-                                          "informationUri": HOME_URL, "rules": rules}},
-                      "results": results}]}
+            "runs": [{"tool": {"driver": driver}, "results": results}]}

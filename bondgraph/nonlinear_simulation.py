@@ -51,6 +51,7 @@ from .faults import ActuatorFault, Fault, SensorFault, SwitchStuck, add_noise, a
 from .model import TIME, BondGraph, Mode, symbol
 from .nonlinear import NonlinearEquations, derive_equations
 from .trajectory import Trajectory
+from .units import signal_units
 
 __all__ = ["simulate_nonlinear", "NonlinearSimulator"]
 
@@ -344,7 +345,7 @@ class NonlinearSimulator:
                           mode=Q.astype(str), flow_mode=F.astype(str), events=events,
                           state_names=union, input_names=list(self.inputs),
                           output_names=list(self.outputs), faults=list(self.faults),
-                          model_name=self.model.name, dt=dt)
+                          model_name=self.model.name, dt=dt, units=signal_units(self.model))
 
     def _segment(self, sys_: _Mode, t0: float, t1: float, x0: np.ndarray, applied, truths):
         """Integrate from ``t0`` to ``t1`` or the first relation event.

@@ -70,6 +70,7 @@ from .reinit import StorageMap
 from .smooth_inputs import NODES, is_piecewise_constant, node_gains, poly_propagator
 from .statespace import StateSpaceModel
 from .trajectory import Trajectory
+from .units import signal_units
 
 __all__ = ["simulate", "Simulator", "DeriveFn", "InputSpec"]
 
@@ -425,7 +426,7 @@ class Simulator:
                           mode=rec.mode_array(rec.qi), flow_mode=rec.mode_array(rec.fi),
                           events=events, state_names=union, input_names=in_names,
                           output_names=out_names, faults=list(self.faults),
-                          model_name=self.model.name, dt=dt)
+                          model_name=self.model.name, dt=dt, units=signal_units(self.model))
 
     def _compiled_plan(self):
         if self._plan is _UNSET:
@@ -451,7 +452,8 @@ class Simulator:
                           mode=mode, flow_mode=mode, events=events,
                           state_names=list(pl.union), input_names=in_names,
                           output_names=out_names, faults=list(self.faults),
-                          model_name=self.model.name, dt=self.dt)
+                          model_name=self.model.name, dt=self.dt,
+                          units=signal_units(self.model))
 
     # -- pieces of the run --------------------------------------------------
     def _outputs(self, rec: "_Recorder", U: np.ndarray) -> np.ndarray:

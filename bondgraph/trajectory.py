@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .units import label
+
 __all__ = ["Trajectory"]
 
 
@@ -54,6 +56,9 @@ class Trajectory:
     state_names, input_names, output_names : list of str
     model_name : str
     dt : float
+    units : dict of str to str
+        Units the model declares for inputs, outputs and signals (used in the
+        CSV header and on plot axes: ``omega [rad/s]``).
     """
 
     t: np.ndarray
@@ -72,6 +77,8 @@ class Trajectory:
     flow_mode: np.ndarray = None  # type: ignore[assignment]
     model_name: str = ""
     dt: float = 0.0
+    #: signal name -> unit declared in the model file (inputs, outputs, signals)
+    units: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.flow_mode is None:
@@ -150,11 +157,14 @@ class Trajectory:
         """Write the samples as CSV (same columns as :meth:`to_dataframe`); returns the path.
 
         Floats are written with ``repr`` precision (round-trip exact); NaN as ``nan``.
+        A header carries the unit of a column the model declares one for
+        (``t [s]``, ``omega [rad/s]``, ``omega_measured [rad/s]``); other
+        columns keep their plain name.
         """
         path = Path(path)
         cols = self._columns()
         diff = bool(np.any(self.flow_mode != self.mode))
-        header = [c for c, _ in cols] + ["mode"] + (["flow_mode"] if diff else [])
+        header = [self._header(c) for c, _ in cols] + ["mode"] + (["flow_mode"] if diff else [])
         data = np.column_stack([c for _, c in cols])
         with path.open("w", newline="") as fh:
             w = csv.writer(fh)
@@ -165,6 +175,13 @@ class Trajectory:
                     row.append(self.flow_mode[k])
                 w.writerow(row)
         return path
+
+    def _header(self, column: str) -> str:
+        if column == "t":
+            return "t [s]"
+        base = column[:-len("_measured")] if column.endswith("_measured") and \
+            column[:-len("_measured")] in self.output_names else None
+        return label(column, self.units, base)
 
     # -- pictures ---------------------------------------------------------
     def plot(self, path: str | Path | None = None, signals: Sequence[str] | None = None,
@@ -223,7 +240,7 @@ class Trajectory:
                     a.plot(self.t, self.y_measured[:, j], lw=0.8, alpha=0.7,
                            label=f"{name} (measured)")
                     a.legend(loc="best", fontsize=7)
-            a.set_ylabel(name)
+            a.set_ylabel(label(name, self.units))
             a.grid(alpha=0.3)
         if zoom:
             a = axes[-1]
@@ -232,7 +249,7 @@ class Trajectory:
                 a.axhline(b, color="tab:red", ls="--", lw=0.8)
             for te, _, _ in self.events:
                 a.axvline(te, color="0.6", ls=":", lw=0.8)
-            a.set_ylabel(f"{zoom} (zoom)")
+            a.set_ylabel(label(zoom, self.units) + " (zoom)")
             a.grid(alpha=0.3)
             vals = self.column(zoom)
             if bounds:

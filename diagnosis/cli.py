@@ -179,7 +179,8 @@ def run_diagnose(args) -> int:
         # built beside DIR and swapped in whole: an interrupt leaves the old
         # report or the new one, never old figures beside a new summary
         with atomic_directory(args.report, inputs, REPORT_FILES) as tmp:
-            write_report(res, str(tmp), tr.flow_mode, sc.faults, commanded_modes=tr.mode)
+            write_report(res, str(tmp), tr.flow_mode, sc.faults, commanded_modes=tr.mode,
+                         units=tr.units)
             with open(tmp / "summary.json", "w") as fh:
                 json.dump(d, fh, indent=2)
                 fh.write("\n")

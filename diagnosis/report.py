@@ -13,10 +13,12 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import IO, Union
 
 import numpy as np
+
+from bondgraph.units import label
 
 from .result import DiagnosisResult
 
@@ -44,11 +46,13 @@ def _label(res: DiagnosisResult, i: int, j: int) -> str:
     return f"r{i + 1}{j + 1}  ({res.mode_names[i]}, {res.output_names[j]})"
 
 
-def plot_residuals(res: DiagnosisResult, path: Target, zoom: float | None = None) -> Target:
+def plot_residuals(res: DiagnosisResult, path: Target, zoom: float | None = None,
+                   units: Mapping[str, str] | None = None) -> Target:
     """Figure 14: one panel per observer, residual and ``+-T`` band.
 
     ``zoom`` (a multiple of ``T``) clips the vertical axis so the thresholds
-    stay readable next to large transients.
+    stay readable next to large transients. ``units``: output name -> unit
+    (a residual is in its output's unit), e.g. :attr:`Trajectory.units`.
     """
     plt = _plt()
     M, m = len(res.mode_names), len(res.output_names)
@@ -73,10 +77,12 @@ def plot_residuals(res: DiagnosisResult, path: Target, zoom: float | None = None
                            label=f"{name} declared faulty (latched) from {first[name]:.4g} s")
                 ax.axvline(first[name], color="tab:red", lw=1.0)
             ax.legend(loc="upper left", fontsize=6, framealpha=0.8)
-            ax.set_ylabel(f"r{i + 1}{j + 1} ({name})", fontsize=8)
+            unit = (units or {}).get(name)
+            ax.set_ylabel(f"r{i + 1}{j + 1} ({name})" + (f" [{unit}]" if unit else ""), fontsize=8)
             if zoom:
                 ax.set_ylim(-zoom * T, zoom * T)
-            ax.set_title(_label(res, i, j) + f", T = {T:g}", fontsize=9)
+            ax.set_title(_label(res, i, j) + f", T = {T:g}" + (f" {unit}" if unit else ""),
+                         fontsize=9)
             ax.grid(alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel("t (s)")
@@ -195,15 +201,18 @@ def summary_dict(res: DiagnosisResult, true_modes=None, faults=(), commanded_mod
 
 
 def write_report(res: DiagnosisResult, directory: str, true_modes=None, faults=(),
-                 prefix: str = "", commanded_modes=None) -> dict:
-    """Write the four figures and ``summary.json`` into ``directory``; returns the summary."""
+                 prefix: str = "", commanded_modes=None,
+                 units: Mapping[str, str] | None = None) -> dict:
+    """Write the four figures, the two CSV files and ``summary.json`` into
+    ``directory``; returns the summary. ``units``: output name -> unit, on the
+    residual axes and in the CSV headers (:attr:`Trajectory.units`)."""
     os.makedirs(directory, exist_ok=True)
     p = lambda name: os.path.join(directory, prefix + name)  # noqa: E731
-    plot_residuals(res, p("residuals.png"))
+    plot_residuals(res, p("residuals.png"), units=units)
     plot_sensor_signature(res, p("sensor_signature.png"))
     plot_mode_signature(res, p("mode_signature.png"))
     plot_modes(res, p("modes.png"), true_modes)
-    write_csvs(res, directory, true_modes, prefix)
+    write_csvs(res, directory, true_modes, prefix, units)
     d = summary_dict(res, true_modes, faults, commanded_modes)
     with open(p("summary.json"), "w") as fh:
         json.dump(d, fh, indent=2)
@@ -211,23 +220,26 @@ def write_report(res: DiagnosisResult, directory: str, true_modes=None, faults=(
     return d
 
 
-def write_csvs(res: DiagnosisResult, directory: str, true_modes=None, prefix: str = "") -> None:
+def write_csvs(res: DiagnosisResult, directory: str, true_modes=None, prefix: str = "",
+               units: Mapping[str, str] | None = None) -> None:
     """``residuals.csv`` (``t`` and every ``r_<mode>_<output>``) and ``decisions.csv``
     (``t``, ``faulty_<output>`` as 0/1, ``mode_estimate`` (empty: undecided) and,
     when known, ``mode_true``), the columns of :meth:`DiagnosisResult.to_dataframe`
-    without pandas. Time in s; residuals in their output's unit."""
+    without pandas. Time in s (header ``t [s]``); residuals in their output's
+    unit, named in the header when ``units`` has it (``r_closed_omega [rad/s]``)."""
     import csv
 
     M, m = len(res.mode_names), len(res.output_names)
     with open(os.path.join(directory, prefix + "residuals.csv"), "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["t"] + [f"r_{a}_{b}" for a in res.mode_names for b in res.output_names])
+        w.writerow(["t [s]"] + [label(f"r_{a}_{b}", units, b)
+                                for a in res.mode_names for b in res.output_names])
         flat = res.residuals.reshape(len(res.t), M * m)
         for k in range(len(res.t)):
             w.writerow([repr(float(res.t[k]))] + [repr(float(v)) for v in flat[k]])
     with open(os.path.join(directory, prefix + "decisions.csv"), "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["t"] + [f"faulty_{b}" for b in res.output_names] + ["mode_estimate"]
+        w.writerow(["t [s]"] + [f"faulty_{b}" for b in res.output_names] + ["mode_estimate"]
                    + (["mode_true"] if true_modes is not None else []))
         true = list(true_modes) if true_modes is not None else None
         for k in range(len(res.t)):

@@ -38,9 +38,9 @@ elements:
   tank:   {type: C, value: Ch}            # bond 10
   valve:  {type: "1", switch: true}       # on/off drain valve
   Rh:     {type: R, value: Rh}            # bond 11
-  i:      {type: Df}                      # y1: current sensor
-  omega:  {type: Df}                      # y2: speed sensor
-  l:      {type: De}                      # y3: level sensor
+  i:      {type: Df, unit: A}             # y1: current sensor
+  omega:  {type: Df, unit: rad/s}         # y2: speed sensor
+  l:      {type: De, unit: m}             # y3: level sensor
 
 bonds:
   - U -> j_el

@@ -44,12 +44,26 @@ def test_sarif_links_to_anchors_that_exist_and_uses_relative_uris(monkeypatch, c
                  str(ROOT / "tests/fixtures/hostile/bomb_name.yaml")]) == 2
     log = json.loads(capsys.readouterr().out)
     driver = log["runs"][0]["tool"]["driver"]
+    # no home declared and no base configured: no invented URL, the
+    # repository-relative path is in the help text
+    monkeypatch.delenv("HYBOND_DOCS_URL", raising=False)
+    assert main(["lint", "--format", "sarif", "tests/fixtures/causality/se_se.yaml"]) == 1
+    bare = json.loads(capsys.readouterr().out)["runs"][0]["tool"]["driver"]
+    if "informationUri" not in bare:  # the metadata of this checkout declares no home
+        assert all("helpUri" not in r and doc_path(r["id"]) in r["help"]["text"]
+                   for r in bare["rules"])
+    assert "OWNER" not in json.dumps(log)
+    monkeypatch.setenv("HYBOND_DOCS_URL", "https://example.org/hybond/docs-mirror/")
+    assert main(["lint", "--format", "sarif", "tests/fixtures/causality/se_se.yaml",
+                 str(ROOT / "tests/fixtures/causality/sf_0_sf.yaml"),
+                 str(ROOT / "tests/fixtures/hostile/bomb_name.yaml")]) == 2
+    log = json.loads(capsys.readouterr().out)
+    driver = log["runs"][0]["tool"]["driver"]
     assert driver["informationUri"].startswith("https://")
     codes = {r["id"] for r in driver["rules"]}
     assert any(c.startswith("M") for c in codes) and any(c.startswith("C") for c in codes)
     for rule in driver["rules"]:
-        assert rule["helpUri"].startswith("https://") and rule["helpUri"].endswith(
-            doc_path(rule["id"]))
+        assert rule["helpUri"] == "https://example.org/hybond/docs-mirror/" + doc_path(rule["id"])
     for res in log["runs"][0]["results"]:
         art = res["locations"][0]["physicalLocation"]["artifactLocation"]
         assert not art["uri"].startswith(("/", "file:")), art

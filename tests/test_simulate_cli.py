@@ -23,8 +23,10 @@ def test_csv_and_plot(tmp_path, capsys):
     assert "paper_bias_y1: 10001 samples, 4 switches" in text and "bias on i" in text
     assert "t = 3.4230135" in text
     rows = list(csv.reader(out.open()))
-    assert rows[0] == ["t", "f_La", "f_J", "e_tank", "U", "i", "omega", "l",
-                       "i_measured", "omega_measured", "l_measured", "mode"]
+    # units as the model declares them (U's from its parameter Ua); states have none
+    assert rows[0] == ["t [s]", "f_La", "f_J", "e_tank", "U [V]", "i [A]", "omega [rad/s]",
+                       "l [m]", "i_measured [A]", "omega_measured [rad/s]", "l_measured [m]",
+                       "mode"]
     assert len(rows) == 10002
     data = np.array([[float(v) for v in r[:-1]] for r in rows[1:]])
     k = int(np.argmax(data[:, 0] >= 4.0))

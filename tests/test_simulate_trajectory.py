@@ -55,7 +55,8 @@ def test_plot_returns_a_figure_with_mode_and_output_panels(tr):
     axes = fig.get_axes()
     assert len(axes) == 5
     assert [t.get_text() for t in axes[0].get_yticklabels()] == ["closed", "open"]
-    assert axes[-1].get_ylabel() == "l (zoom)"
+    # units from the model's detectors
+    assert axes[1].get_ylabel() == "i [A]" and axes[-1].get_ylabel() == "l [m] (zoom)"
     import matplotlib.pyplot as plt
     plt.close(fig)
 

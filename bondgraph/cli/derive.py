@@ -120,9 +120,68 @@ def _strings(M: sympy.Matrix) -> list[list[str]]:
     return [[str(M[i, j]) for j in range(M.shape[1])] for i in range(M.shape[0])]
 
 
+#: Matrices with more entries than this are printed as their nonzero entries.
+DENSE_ENTRIES = 400
+#: At most this many entries are printed per matrix (the rest are counted).
+MAX_ENTRIES = 2000
+#: An entry whose expression tree has more nodes than this is summarised.
+MAX_NODES = 5000
+
+
+def _entry(expr: Any) -> str:
+    """``str(expr)``, or a summary when its tree is too big to print usefully.
+
+    The nodes are counted with an early stop, so a huge (shared) expression
+    costs ``MAX_NODES`` steps, not a walk of its whole tree.
+    """
+    for k, _ in enumerate(sympy.preorder_traversal(expr)):
+        if k >= MAX_NODES:
+            return (f"<expression of more than {MAX_NODES} nodes: see --numeric, or "
+                    f"bondgraph.derive_state_space in Python>")
+    return str(expr)
+
+
+def _sparse_lines(name: str, M: sympy.Matrix, rows: list[str], cols: list[str]) -> list[str]:
+    """Nonzero entries of a large matrix, one a line, at most ``MAX_ENTRIES``."""
+    entries = sorted(M.todok().items())
+    out = [f"  {name} ({M.shape[0]}x{M.shape[1]}, {len(entries)} nonzero entries):"]
+    for (i, j), v in entries[:MAX_ENTRIES]:
+        out.append(f"    {name}[{rows[i]}, {cols[j]}] = {_entry(v)}")
+    if len(entries) > MAX_ENTRIES:
+        out.append(f"    ... {len(entries) - MAX_ENTRIES} more nonzero entries of {name} "
+                   f"(--format json writes every entry)")
+    return out
+
+
+def _symbolic_text(ss: StateSpaceModel) -> str:
+    """``str(ss)`` for small models; for large ones the nonzero entries, bounded.
+
+    Printing a 4000 x 4000 matrix entry by entry took minutes (and gigabytes)
+    where deriving it takes a second: large matrices are listed sparsely.
+    """
+    names = ["E", "A", "B", "C", "D"] if ss.E is not None else ["A", "B", "C", "D"]
+    mats = {n: getattr(ss, n) for n in names}
+    if all(M.shape[0] * M.shape[1] <= DENSE_ENTRIES for M in mats.values()):
+        return str(ss)
+    x, u, y = list(ss.states), list(ss.inputs), list(ss.outputs)
+    axes = {"E": (x, x), "A": (x, x), "B": (x, u), "C": (y, x), "D": (y, u)}
+    shown = MAX_ENTRIES // 20
+
+    def listing(v: list[str]) -> str:
+        return ", ".join(v[:shown]) + (f", ... ({len(v)} in all)" if len(v) > shown else "")
+
+    out = [f"state space of {ss.model_name or 'model'}, mode {ss.mode} ({ss.state_kind} states)",
+           f"  x = [{listing(x)}]", f"  u = [{listing(u)}]", f"  y = [{listing(y)}]"]
+    if ss.E is not None:
+        out.append("  descriptor form: E x' = A x + B u")
+    for n, M in mats.items():
+        out += _sparse_lines(n, M, *axes[n])
+    return "\n".join(out)
+
+
 def _text(ss: StateSpaceModel, numeric: bool) -> str:
     if not numeric:
-        return str(ss)
+        return _symbolic_text(ss)
     mats = _numeric_matrices(ss)
     out = [f"state space of {ss.model_name or 'model'}, mode {ss.mode} "
            f"({ss.state_kind} states, numeric)",
@@ -137,6 +196,21 @@ def _text(ss: StateSpaceModel, numeric: bool) -> str:
 
 def _latex(ss: StateSpaceModel, numeric: bool) -> str:
     head = f"% {ss.model_name}, mode {ss.mode} ({ss.state_kind} states)"
+    names = ["E", "A", "B", "C", "D"] if ss.E is not None else ["A", "B", "C", "D"]
+    if not numeric and any(getattr(ss, n).shape[0] * getattr(ss, n).shape[1] > DENSE_ENTRIES
+                           for n in names):
+        # a large model: its nonzero entries, bounded as in the text output
+        lines = [head, "\\begin{align*}"]
+        for n in names:
+            entries = sorted(getattr(ss, n).todok().items())
+            for (i, j), v in entries[:MAX_ENTRIES]:
+                body = _entry(v)
+                tex = sympy.latex(v) if not body.startswith("<") else r"\text{(large)}"
+                lines.append(f"{n}_{{{i + 1},{j + 1}}} &= {tex} \\\\")
+            if len(entries) > MAX_ENTRIES:
+                lines.append(f"% ... {len(entries) - MAX_ENTRIES} more nonzero entries of {n}")
+        lines.append("\\end{align*}")
+        return "\n".join(lines)
     if not numeric:
         return head + "\n" + ss.latex()
     mats = _numeric_matrices(ss)
