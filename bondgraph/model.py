@@ -29,12 +29,15 @@ import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
-import networkx as nx
 import sympy
 
 from .elements import BUILTIN_TYPES, element_type, is_known, names_in
 from .errors import Location, ModelError, ParameterError, Problem, with_location
+
+if TYPE_CHECKING:
+    import networkx as nx
 
 __all__ = [
     "Law", "TIME", "port_symbol", "ELEMENT_TYPES", "SOURCE_TYPES", "STORAGE_TYPES", "JUNCTION_TYPES",
@@ -360,16 +363,31 @@ class BondGraph:
         if not self.modes:
             self.modes = {DEFAULT_MODE: Mode(DEFAULT_MODE)}
         self.bonds = list(self.bonds)
-        problems = [Problem(f"bond {b.name!r} names unknown element {end!r}", b.location)
-                    for b in self.bonds for end in (b.tail, b.head) if end not in self.elements]
-        if problems:
-            raise ModelError(problems)
+        names = self.elements
+        ends = {b.tail for b in self.bonds}
+        ends.update(b.head for b in self.bonds)
+        if not ends <= names.keys():
+            raise ModelError([Problem(f"bond {b.name!r} names unknown element {end!r}",
+                                      b.location)
+                              for b in self.bonds for end in (b.tail, b.head)
+                              if end not in names])
+
+    @cached_property
+    def graph(self) -> nx.DiGraph:
+        """The elements and bonds as a networkx ``DiGraph`` (built on first use).
+
+        Built lazily: the stages themselves read :meth:`bonds_of`, and the graph
+        was two thirds of the time and most of the memory of building a large
+        model (10^6 bonds: ~1 GB of networkx dictionaries).
+        """
+        import networkx as nx
+
         g = nx.DiGraph(name=self.name)
         for e in self.elements.values():
             g.add_node(e.name, element=e, type=e.type)
         for b in self.bonds:
             g.add_edge(b.tail, b.head, bond=b, name=b.name)
-        self.graph = g
+        return g
 
     # -- look-ups ---------------------------------------------------------
     @cached_property

@@ -234,6 +234,7 @@ def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
     exprs |= {symbol(n) for n in model.outputs}
     readable = {"parameters": params, "signals": {s.symbol for s in model.signals.values()},
                 "outputs": {symbol(n) for n in model.outputs}, "time": {TIME}}
+    allowed_by: dict[Any, set] = {}
     for e in model.elements.values():
         loc = e.location
         if not is_known(e.type):
@@ -264,7 +265,11 @@ def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
                                loc, code="M014", hint="use sympy numbers or "
                                                       "bondgraph.model.symbol(name)"))
             continue
-        allowed = set().union(*(readable[r] for r in spec.reads))
+        # One union per distinct 'reads' set: a union per element made
+        # validation quadratic in the number of elements (N = 10^4 ladder: 4 s).
+        allowed = allowed_by.get(spec.reads)
+        if allowed is None:
+            allowed = allowed_by[spec.reads] = set().union(*(readable[r] for r in spec.reads))
         for s in sorted(e.value.free_symbols - allowed, key=str):
             if s == TIME:
                 hint = "only modulated elements (MSe, MSf, MTF, MGY) and laws read the time t"
