@@ -41,13 +41,16 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-import sympy
-
+from ._lazy import lazy_module
 from .errors import DerivationError
-from .linsolve import _MINUS_ONE, _ONE, _times
 
 if TYPE_CHECKING:  # pragma: no cover
+    import sympy
+
+    from . import linsolve as _ls
     from .model import Bond, Element
+else:  # the derivation rules need sympy; the registry itself (lint, SCAP) does not
+    _ls = lazy_module("bondgraph.linsolve", globals(), "_ls")
 
 __all__ = ["ElementType", "StorageLaw", "register", "unregister", "element_type",
            "is_known", "registered", "type_names", "names_in", "element_schema",
@@ -293,7 +296,7 @@ def in_out(el: Element, bonds: list[Bond]) -> tuple[Bond, Bond]:
 
 def _sign(b: Bond, el: Element) -> sympy.Expr:
     # One-port sign: inward flow is +f for j -> X, -f for X -> j.
-    return _ONE if b.head == el.name else _MINUS_ONE
+    return _ls._ONE if b.head == el.name else _ls._MINUS_ONE
 
 
 # ---------------------------------------------------------------------------
@@ -312,7 +315,7 @@ def _source_law(ctx, el, bonds) -> None:
     if ctx.model.is_modulated(el):
         terms = ctx.modulated_terms(el)
     else:
-        terms = {("u", ctx.input_index[el.name]): _ONE}
+        terms = {("u", ctx.input_index[el.name]): _ls._ONE}
     ctx.define(("f" if flow_source else "e", b.name), terms, el)
 
 
@@ -321,9 +324,9 @@ def _resistor_law(ctx, el, bonds) -> None:
     e, f, s = ("e", b.name), ("f", b.name), _sign(b, el)
     r = parameter_value(el, ctx.params)
     if ctx.stroke(b, el):   # R receives effort: f = e / R, signed
-        ctx.define(f, {e: _times(s, _ONE / nonzero(el, r, "conductance causality f = e/R"))}, el)
+        ctx.define(f, {e: _ls._times(s, _ls._ONE / nonzero(el, r, "conductance causality f = e/R"))}, el)
     else:
-        ctx.define(e, {f: _times(s, r)}, el)
+        ctx.define(e, {f: _ls._times(s, r)}, el)
 
 
 def _storage_law(ctx, el, bonds) -> None:
@@ -341,18 +344,18 @@ def _storage_law(ctx, el, bonds) -> None:
         k = ctx.state_index[el.name]
         x, xdot = ("x", k), ("xdot", k)
         if cap:     # e = q / C, dq/dt = inward flow
-            ctx.define(e, {x: _ONE / nonzero(el, v, "e = q/C") if energy else _ONE}, el)
-            ctx.define(xdot, {f: s if energy else _times(s, _ONE / nonzero(el, v, "de/dt = f/C"))}, el)
+            ctx.define(e, {x: _ls._ONE / nonzero(el, v, "e = q/C") if energy else _ls._ONE}, el)
+            ctx.define(xdot, {f: s if energy else _ls._times(s, _ls._ONE / nonzero(el, v, "de/dt = f/C"))}, el)
         else:       # f_in = p / I, dp/dt = e
-            ctx.define(f, {x: _times(s, _ONE / nonzero(el, v, "f = p/I")) if energy else s}, el)
-            ctx.define(xdot, {e: _ONE if energy else _ONE / nonzero(el, v, "df/dt = e/I")}, el)
+            ctx.define(f, {x: _ls._times(s, _ls._ONE / nonzero(el, v, "f = p/I")) if energy else s}, el)
+            ctx.define(xdot, {e: _ls._ONE if energy else _ls._ONE / nonzero(el, v, "df/dt = e/I")}, el)
     elif el.name in ctx.derivative:
         # Derivative causality: the imposed co-energy variable fixes the
         # energy variable, whose derivative is the element's output.
         if cap:     # q = C e  ->  f_in = C de/dt
-            ctx.define(f, {e: _times(s, v)}, el, derivative_of=e)
+            ctx.define(f, {e: _ls._times(s, v)}, el, derivative_of=e)
         else:       # p = I f_in  ->  e = I d(f_in)/dt
-            ctx.define(e, {f: _times(s, v)}, el, derivative_of=f)
+            ctx.define(e, {f: _ls._times(s, v)}, el, derivative_of=f)
     else:
         raise law_error(el, f"storage element {el.name!r} is neither a state nor in "
                             f"derivative causality in mode {ctx.mode!r}",
@@ -379,13 +382,13 @@ def _junction_law(ctx, el, bonds) -> None:
                         "run 'hybond lint' on the model")
     (s,) = strong
     common, balance = ("e", "f") if effort_junction else ("f", "e")
-    sgn = {b.name: (_ONE if b.head == el.name else _MINUS_ONE) for b in bonds}
+    sgn = {b.name: (_ls._ONE if b.head == el.name else _ls._MINUS_ONE) for b in bonds}
     for b in bonds:
         if b is not s:
-            ctx.define((common, b.name), {(common, s.name): _ONE}, el)
+            ctx.define((common, b.name), {(common, s.name): _ls._ONE}, el)
     # sum(sgn * var) = 0 solved for the strong bond's variable.
     k = -sgn[s.name]
-    ctx.define((balance, s.name), {(balance, b.name): _times(k, sgn[b.name])
+    ctx.define((balance, s.name), {(balance, b.name): _ls._times(k, sgn[b.name])
                                    for b in bonds if b is not s}, el)
 
 
@@ -396,7 +399,7 @@ def _tf_law(ctx, el, bonds) -> None:
     si, so = ctx.stroke(bi, el), ctx.stroke(bo, el)
     # e_in = m e_out, f_out = m f_in
     if si and not so:
-        inv = _ONE / nonzero(el, m, "e_out = e_in/m")
+        inv = _ls._ONE / nonzero(el, m, "e_out = e_in/m")
         ctx.define(eo, {ei: inv}, el)
         ctx.define(fi, {fo: inv}, el)
     elif so and not si:
@@ -415,7 +418,7 @@ def _gy_law(ctx, el, bonds) -> None:
     si, so = ctx.stroke(bi, el), ctx.stroke(bo, el)
     # e_in = r f_out, e_out = r f_in
     if si and so:
-        inv = _ONE / nonzero(el, m, "f = e/r")
+        inv = _ls._ONE / nonzero(el, m, "f = e/r")
         ctx.define(fi, {eo: inv}, el)
         ctx.define(fo, {ei: inv}, el)
     elif not si and not so:
@@ -453,7 +456,7 @@ def _detector_law(ctx, el, bonds) -> None:
                             f"power bond")
     # Any power bond of the junction carries the common variable; the first
     # keeps the dependency chain short.
-    ctx.defs[y] = Definition({(common, power[0].name): _ONE}, el.name)
+    ctx.defs[y] = Definition({(common, power[0].name): _ls._ONE}, el.name)
 
 
 # ---------------------------------------------------------------------------

@@ -39,30 +39,68 @@ import ast
 import difflib
 import math
 from collections.abc import Callable, Collection, Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import sympy
-
+from ._lazy import lazy_module
 from .errors import Location, ModelError, Problem
 from .limits import closest
 from .model import symbol
+
+if TYPE_CHECKING:
+    import sympy
+else:  # imported on first use (the light path of loading never needs it)
+    sympy = lazy_module("sympy", globals())
 
 __all__ = ["FUNCTIONS", "MULTI_FUNCTIONS", "CONDITIONALS", "CONSTANTS", "RESERVED_NAMES",
            "MAX_LENGTH", "MAX_DEPTH",
            "parse_expression", "parse_guard", "evaluate_float", "lambdify_numpy"]
 
-#: Whitelisted functions of one argument, name -> sympy function.
-FUNCTIONS = {"sqrt": sympy.sqrt, "exp": sympy.exp, "log": sympy.log,
-             "sin": sympy.sin, "cos": sympy.cos, "tan": sympy.tan, "sinh": sympy.sinh,
-             "cosh": sympy.cosh, "tanh": sympy.tanh, "atan": sympy.atan,
-             "sign": sympy.sign, "abs": sympy.Abs}
-#: Whitelisted functions of several arguments, name -> (sympy function, min, max arguments).
-MULTI_FUNCTIONS = {"min": (sympy.Min, 2, None), "max": (sympy.Max, 2, None),
-                   "atan2": (sympy.atan2, 2, 2)}
+_FUNCTION_NAMES = ("sqrt", "exp", "log", "sin", "cos", "tan", "sinh", "cosh", "tanh", "atan",
+                   "sign", "abs")
+_MULTI_NAMES = ("min", "max", "atan2")
 #: Conditional values: ``where(cond, a, b)``, ``piecewise(c1, v1, ..., otherwise)``.
 CONDITIONALS = ("where", "piecewise")
+
+
+class _SympyTable(dict):
+    """A name -> sympy object table filled on first use (sympy is imported lazily)."""
+
+    def __init__(self, names, build):
+        super().__init__((n, None) for n in names)
+        self._build = build
+
+    def _fill(self):
+        if self._build is not None:
+            build, self._build = self._build, None
+            self.update(build())
+
+    def __getitem__(self, key):
+        self._fill()
+        return super().__getitem__(key)
+
+    def get(self, key, default=None):
+        self._fill()
+        return super().get(key, default)
+
+    def items(self):
+        self._fill()
+        return super().items()
+
+    def values(self):
+        self._fill()
+        return super().values()
+
+
+#: Whitelisted functions of one argument, name -> sympy function.
+FUNCTIONS: dict[str, Any] = _SympyTable(_FUNCTION_NAMES, lambda: {
+    "sqrt": sympy.sqrt, "exp": sympy.exp, "log": sympy.log, "sin": sympy.sin,
+    "cos": sympy.cos, "tan": sympy.tan, "sinh": sympy.sinh, "cosh": sympy.cosh,
+    "tanh": sympy.tanh, "atan": sympy.atan, "sign": sympy.sign, "abs": sympy.Abs})
+#: Whitelisted functions of several arguments, name -> (sympy function, min, max arguments).
+MULTI_FUNCTIONS: dict[str, Any] = _SympyTable(_MULTI_NAMES, lambda: {
+    "min": (sympy.Min, 2, None), "max": (sympy.Max, 2, None), "atan2": (sympy.atan2, 2, 2)})
 #: Whitelisted constants.
-CONSTANTS = {"pi": sympy.pi}
+CONSTANTS: dict[str, Any] = _SympyTable(("pi",), lambda: {"pi": sympy.pi})
 #: Names a model may not use for its own parameters, elements, signals...
 RESERVED_NAMES = (frozenset(FUNCTIONS) | frozenset(MULTI_FUNCTIONS) | frozenset(CONDITIONALS)
                   | frozenset(CONSTANTS))
@@ -75,7 +113,8 @@ MAX_DEPTH = 60
 _LOG10_LIMIT = 300.0
 
 _BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
-_CMPOPS = {ast.Lt: sympy.Lt, ast.LtE: sympy.Le, ast.Gt: sympy.Gt, ast.GtE: sympy.Ge}
+_CMPOPS: dict[Any, Any] = _SympyTable((ast.Lt, ast.LtE, ast.Gt, ast.GtE), lambda: {
+    ast.Lt: sympy.Lt, ast.LtE: sympy.Le, ast.Gt: sympy.Gt, ast.GtE: sympy.Ge})
 
 _REFUSED = {
     ast.Attribute: "attribute access ('.') is not allowed",
@@ -407,11 +446,10 @@ class _Parser:
                        "combine comparisons with and / or / not")
 
 
-_FLOAT_FUNCS: dict[Any, Callable[[float], float]] = {sympy.exp: math.exp, sympy.log: math.log, sympy.sin: math.sin,
-                sympy.cos: math.cos, sympy.Abs: abs, sympy.tan: math.tan,
-                sympy.sinh: math.sinh, sympy.cosh: math.cosh, sympy.tanh: math.tanh,
-                sympy.atan: math.atan,
-                sympy.sign: lambda v: (v > 0) - (v < 0)}
+_FLOAT_FUNCS: dict[Any, Callable[[float], float]] = _SympyTable((), lambda: {
+    sympy.exp: math.exp, sympy.log: math.log, sympy.sin: math.sin, sympy.cos: math.cos,
+    sympy.Abs: abs, sympy.tan: math.tan, sympy.sinh: math.sinh, sympy.cosh: math.cosh,
+    sympy.tanh: math.tanh, sympy.atan: math.atan, sympy.sign: lambda v: (v > 0) - (v < 0)})
 
 
 def evaluate_float(expr: sympy.Basic, values: Mapping[str, float]) -> float:
@@ -486,8 +524,9 @@ def lambdify_numpy(symbols: Sequence[sympy.Symbol], expr: sympy.Basic) -> Callab
     return sympy.lambdify([dummies], body, modules="numpy")
 
 
-_REL_FLOAT = {sympy.StrictLessThan: lambda a, b: a < b, sympy.LessThan: lambda a, b: a <= b,
-              sympy.StrictGreaterThan: lambda a, b: a > b, sympy.GreaterThan: lambda a, b: a >= b}
+_REL_FLOAT: dict[Any, Any] = _SympyTable((), lambda: {
+    sympy.StrictLessThan: lambda a, b: a < b, sympy.LessThan: lambda a, b: a <= b,
+    sympy.StrictGreaterThan: lambda a, b: a > b, sympy.GreaterThan: lambda a, b: a >= b})
 
 
 def _truth(cond: sympy.Basic, values: Mapping[str, float]) -> bool:

@@ -23,21 +23,32 @@ import math
 import os
 import re
 from collections.abc import Collection, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import networkx as nx
-import sympy
-
+from ._lazy import lazy_module
 from .errors import Location, ModelError, Problem
-from .expressions import evaluate_float, parse_expression, parse_guard
+from .expressions import parse_expression, parse_guard
 from .elements import element_type, is_known, type_names
-from .model import (Automaton, Bond, BondGraph, Element, Guard, Law, Mode, Parameter, Signal,
-                    Transition, port_symbol, symbol)
+from .light_expressions import (LightExpr, float_of, is_number, light_name, light_number, names_of,
+                                parse_light, to_sympy)
+from .model import (Automaton, Bond, BondGraph, DeferredValue, Element, Guard, Law, Mode,
+                    Parameter, Signal, Transition, port_symbol, raw_field, symbol)
 from .validation import check_model, check_name, sort_problems
 from .limits import closest, read_source, short_repr, suggestion_budget
 from .yamlio import INVALID, YamlMap, YamlSeq, parse_yaml
 
 __all__ = ["load", "loads", "FORMAT", "TOP_KEYS", "ELEMENT_KEYS"]
+
+# Loading a valid model with plain expressions builds no sympy object and no
+# networkx graph (bondgraph.light_expressions): ``hybond lint`` and ``check``
+# import neither. Both are imported on the first use that needs them (laws,
+# mode parameters, expressions outside the light subset, error paths).
+if TYPE_CHECKING:
+    import networkx as nx
+    import sympy
+else:
+    nx = lazy_module("networkx", globals(), "nx")
+    sympy = lazy_module("sympy", globals())
 
 #: The only format version this loader reads.
 FORMAT = "hybond/1"
@@ -278,14 +289,36 @@ class _Builder:
             expr = self.number_or_expr(raw, vloc, names, "parameter", f"parameter {name!r}")
             entries[name] = (expr, unit, description, kloc)
         values = self.evaluate(entries)
+        out_ref: dict[str, Parameter] = {}
         tol = {n: self.tolerance(n, raw, loc, entries[n][0], values.get(n))
                for n, (raw, loc) in tolerances.items()}
-        out = {n: Parameter(n, symbol(n), e if e is not None else sympy.nan,
-                             values.get(n, math.nan), unit=u, description=d, location=loc,
-                             tolerance=tol.get(n))
+        out = {n: Parameter(n, light_name(n), e if e is not None else light_number(math.nan),
+                             self.stored_value(n, e, values, out_ref),
+                             unit=u, description=d, location=loc, tolerance=tol.get(n))
                for n, (e, u, d, loc) in entries.items()}
+        out_ref.update(out)
         self.skip.update(id(p) for p in out.values())  # fully checked here
         return out
+
+    @staticmethod
+    def stored_value(name: str, expr: Any, values: Mapping[str, float],
+                     parameters: Mapping[str, Parameter]) -> Any:
+        """A parameter's value: its number, or a value computed on first read.
+
+        A derived parameter's stored value is computed from the sympy form of
+        its definition, exactly as the full parser's path computed it; the
+        loader's checks used the light value (same up to rounding).
+        """
+        v = values.get(name, math.nan)
+        if not isinstance(expr, LightExpr) or expr.is_number or not math.isfinite(v):
+            return v
+
+        def compute() -> float:
+            from .expressions import evaluate_float
+
+            return evaluate_float(to_sympy(expr), {n: parameters[n].value for n in expr.names})
+
+        return DeferredValue(v, compute)
 
     def tolerance(self, name: str, raw: Any, loc: Location, expr, value
                   ) -> tuple[float, float] | None:
@@ -294,7 +327,7 @@ class _Builder:
         hint = "write 'tolerance: 5%', an absolute deviation such as 0.2, or [low, high]"
         if raw is INVALID or expr is None or value is None:
             return None
-        if not expr.is_Number:
+        if not is_number(expr):
             self.problem(f"{what} on a derived parameter: its uncertainty follows from the "
                          f"parameters it is defined from", loc, "M105",
                          "put the tolerance on those parameters")
@@ -323,7 +356,7 @@ class _Builder:
         return value - dev, value + dev
 
     def number_or_expr(self, raw: Any, loc: Location, names: Collection[str] | None,
-                       kind: str, what: str) -> sympy.Expr | None:
+                       kind: str, what: str) -> Any:
         if raw is INVALID:
             return None  # the YAML layer reported it
         if isinstance(raw, bool) or raw is None or isinstance(raw, (YamlMap, YamlSeq)):
@@ -335,7 +368,12 @@ class _Builder:
                 self.problem(f"{what}: value {raw} is not finite", loc, "M102",
                              "use a finite number")
                 return None
-            return sympy.Integer(raw) if isinstance(raw, int) else sympy.Float(raw)
+            if isinstance(raw, int) and abs(raw) >= 2 ** 1023:
+                return sympy.Integer(raw)  # no double: the full path says how it overflows
+            return light_number(raw)
+        light = parse_light(raw, names, location=loc, kind=kind)
+        if light is not None:
+            return light
         try:
             return parse_expression(raw, names, location=loc, kind=kind)
         except ModelError as exc:
@@ -343,13 +381,28 @@ class _Builder:
             return None
 
     def evaluate(self, entries: Mapping[str, tuple]) -> dict[str, float]:
+        order = _definition_order(entries)
+        if order is None:
+            return self.evaluate_cyclic(entries)
+        values: dict[str, float] = {}
+        for name in order:
+            expr, *_rest, loc = entries[name]
+            if expr is None or not names_of(expr) <= values.keys():
+                continue  # already reported, or depends on something broken
+            v = self.value_of(expr, values, f"parameter {name!r}", loc)
+            if v is not None:
+                values[name] = v
+        return values
+
+    def evaluate_cyclic(self, entries: Mapping[str, tuple]) -> dict[str, float]:
+        """:meth:`evaluate` when some definitions are circular (reported, with the cycle)."""
         deps = nx.DiGraph()
         for name, (expr, *_rest) in entries.items():
             deps.add_node(name)
             if expr is not None:
-                for s in expr.free_symbols:
-                    if s.name in entries:
-                        deps.add_edge(s.name, name)
+                for s in names_of(expr):
+                    if s in entries:
+                        deps.add_edge(s, name)
         cyclic: set[str] = set()
         for comp in nx.strongly_connected_components(deps):
             if len(comp) == 1 and not deps.has_edge(next(iter(comp)), next(iter(comp))):
@@ -367,18 +420,18 @@ class _Builder:
         acyclic = deps.subgraph(n for n in deps if n not in cyclic)
         for name in nx.topological_sort(acyclic):
             expr, *_rest, loc = entries[name]
-            if expr is None or not {s.name for s in expr.free_symbols} <= values.keys():
+            if expr is None or not names_of(expr) <= values.keys():
                 continue  # already reported, or depends on something broken
             v = self.value_of(expr, values, f"parameter {name!r}", loc)
             if v is not None:
                 values[name] = v
         return values
 
-    def value_of(self, expr: sympy.Expr, values: Mapping[str, float], what: str,
+    def value_of(self, expr: Any, values: Mapping[str, float], what: str,
                  loc: Location) -> float | None:
         """The float value of ``expr``, or None after reporting why there is none."""
         try:
-            v = evaluate_float(expr, values)
+            v = float_of(expr, values)
             why = None if math.isfinite(v) else "is not finite"
         except OverflowError:
             why = "overflows"
@@ -432,7 +485,8 @@ class _Builder:
         out: dict[str, Element] = {}
         implicit: list[Parameter] = []
         pnames = list(parameters)
-        pvalues = {p.name: p.value for p in parameters.values() if math.isfinite(p.value)}
+        pvalues = {p.name: v for p in parameters.values()
+                   if math.isfinite(v := raw_field(p, "value"))}
         # Outputs and signals are known names everywhere; validate says which
         # elements may read them (modulated sources only) with a better hint.
         known = frozenset([*pnames, *outputs, *signals, TIME_NAME])
@@ -469,13 +523,14 @@ class _Builder:
                 while pname in taken:
                     pname = f"{name}_value" if n == 1 else f"{name}_value{n}"
                     n += 1
-                value = Parameter(pname, symbol(pname), value.expr, value.value,
+                value = Parameter(pname, light_name(pname), raw_field(value, "expr"),
+                                  raw_field(value, "value"),
                                   unit=self.text(entry.get("unit"), entry.value_location("unit"),
                                                  "unit"),
                                   implicit=True, location=value.location)
                 implicit.append(value)
                 taken.add(pname)
-                value = value.symbol
+                value = light_name(pname)
             switch = entry.get("switch", False)
             if not isinstance(switch, bool):
                 self.problem(f"element {name!r}: switch must be true or false, got "
@@ -521,7 +576,7 @@ class _Builder:
         expr = self.number_or_expr(raw, vloc, names, kind, f"element {name!r}")
         if expr is None:
             return None, True
-        free = {s.name for s in expr.free_symbols}
+        free = names_of(expr)
         v = None
         if free <= pvalues.keys():
             # Checked now so that later stages never meet an overflowing value.
@@ -529,7 +584,7 @@ class _Builder:
             if v is None:
                 return None, True
         if spec.parametric and not free:
-            return Parameter(name, symbol(name), expr, v, location=vloc), False
+            return Parameter(name, light_name(name), expr, v, location=vloc), False
         return expr, False
 
     def law(self, name: str, etype: str, entry: YamlMap, names) -> Law | None:
@@ -697,11 +752,12 @@ class _Builder:
         return out
 
     def mode_parameters(self, mode: str, entry: YamlMap,
-                        parameters: Mapping[str, Parameter]) -> dict[str, sympy.Expr]:
+                        parameters: Mapping[str, Parameter]) -> dict[str, Any]:
         section = self.mapping(entry.get("parameters"), entry.value_location("parameters"),
                                f"the parameters of mode {mode!r}") or _EMPTY
-        out: dict[str, sympy.Expr] = {}
-        values = {p.name: p.value for p in parameters.values() if math.isfinite(p.value)}
+        out: dict[str, Any] = {}
+        values = {p.name: v for p in parameters.values()
+                  if math.isfinite(v := raw_field(p, "value"))}
         for key, raw in section.items():
             kloc = section.key_location(key)
             if key not in parameters or parameters[key].implicit:
@@ -714,11 +770,11 @@ class _Builder:
                                        f"parameter {key!r} of mode {mode!r}")
             if expr is None:
                 continue
-            if {s.name for s in expr.free_symbols} <= values.keys():
+            if names_of(expr) <= values.keys():
                 if self.value_of(expr, values, f"parameter {key!r} of mode {mode!r}",
                                  vloc) is None:
                     continue
-            out[str(key)] = expr
+            out[str(key)] = to_sympy(expr)  # Mode.parameters holds sympy (derivation reads it)
         return out
 
     def automaton(self, doc: YamlMap, outputs: list[str] | None) -> Automaton | None:
@@ -778,7 +834,9 @@ class _Builder:
         skip = False
         names = None if outputs is None else [*outputs, TIME_NAME]
         try:
-            expr = parse_guard(text, names, location=gloc, kind="output")
+            expr = parse_light(text, names, guard=True, location=gloc, kind="output")
+            if expr is None:
+                expr = parse_guard(text, names, location=gloc, kind="output")
         except ModelError as exc:
             self.expr_problems(exc)
             expr, skip = sympy.false, True
@@ -790,6 +848,31 @@ class _Builder:
 
 _EMPTY = YamlMap()
 _EMPTY.location, _EMPTY.key_locations, _EMPTY.value_locations = Location(), {}, {}
+
+
+def _definition_order(entries: Mapping[str, tuple]) -> list[str] | None:
+    """Parameters in an order where each follows those it is defined from; None on a cycle.
+
+    Kahn's algorithm over the 'defined from' edges (file order among the
+    ready ones); the cyclic case goes to networkx, which names the cycle.
+    """
+    users: dict[str, list[str]] = {n: [] for n in entries}
+    waiting: dict[str, int] = {}
+    for name, (expr, *_rest) in entries.items():
+        used = [] if expr is None else [s for s in names_of(expr) if s in entries]
+        waiting[name] = len(used)
+        for s in used:
+            users[s].append(name)
+    ready = [n for n in entries if not waiting[n]]
+    order: list[str] = []
+    while ready:
+        n = ready.pop()
+        order.append(n)
+        for u in users[n]:
+            waiting[u] -= 1
+            if not waiting[u]:
+                ready.append(u)
+    return order if len(order) == len(entries) else None
 
 
 def _kind(value: Any) -> str:

@@ -29,15 +29,19 @@ import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-import sympy
-
+from ._lazy import lazy_module
 from .elements import BUILTIN_TYPES, element_type, is_known, names_in
 from .errors import Location, ModelError, ParameterError, Problem, with_location
 
+from .light_expressions import LightExpr, is_number, light_name, names_of
+
 if TYPE_CHECKING:
     import networkx as nx
+    import sympy
+else:  # imported on first use: loading and lint run without sympy
+    sympy = lazy_module("sympy", globals())
 
 __all__ = [
     "Law", "TIME", "port_symbol", "ELEMENT_TYPES", "SOURCE_TYPES", "STORAGE_TYPES", "JUNCTION_TYPES",
@@ -65,8 +69,82 @@ def symbol(name: str) -> sympy.Symbol:
     return sympy.Symbol(name, real=True)
 
 
-#: Time, the symbol ``t`` of expressions that may read it (sources, laws, guards).
-TIME = symbol("t")
+#: Name of time in expressions (sources, laws, guards).
+TIME_NAME = "t"
+
+
+def __getattr__(name: str):
+    # TIME, the symbol ``t`` of expressions that may read it, is a sympy
+    # object: made on first use so that importing this module needs no sympy.
+    if name == "TIME":
+        value = globals()["TIME"] = symbol(TIME_NAME)
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+_NO_DEFAULT = object()
+
+
+class _SympyField:
+    """A dataclass field that may hold a :class:`~bondgraph.light_expressions.LightExpr`.
+
+    Reading it gives the sympy form (built on first read); :func:`raw_field`
+    gives what is stored, so that loading and lint never build sympy.
+    """
+
+    def __init__(self, default: Any = _NO_DEFAULT):
+        self.default = default
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.key = "_raw_" + name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            if self.default is _NO_DEFAULT:
+                raise AttributeError(self.key)  # dataclasses: no default
+            return self.default
+        value = obj.__dict__[self.key]
+        return value.sympy() if isinstance(value, LightExpr) else value
+
+    def __set__(self, obj, value) -> None:
+        obj.__dict__[self.key] = value
+
+
+class DeferredValue:
+    """A parameter value computed on first read (from the sympy form of its definition).
+
+    ``check`` is the double-precision value the loader checked (finite), from
+    the light form; the stored value is computed as the full path computes it.
+    """
+
+    __slots__ = ("check", "compute")
+
+    def __init__(self, check: float, compute: Callable[[], float]):
+        self.check, self.compute = check, compute
+
+
+class _ValueField(_SympyField):
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return super().__get__(obj, owner)
+        value = obj.__dict__[self.key]
+        if isinstance(value, DeferredValue):
+            try:
+                v = float(value.compute())
+            except (ArithmeticError, ValueError, TypeError, KeyError):
+                v = value.check
+            obj.__dict__[self.key] = value = v
+        return value
+
+
+def raw_field(obj: Any, name: str) -> Any:
+    """What a model object stores in field ``name``: a LightExpr, a sympy object, a number..."""
+    value = obj.__dict__.get("_raw_" + name, _NO_DEFAULT)
+    if value is _NO_DEFAULT:
+        return getattr(obj, name)
+    if isinstance(value, DeferredValue):
+        return value.check
+    return value
 
 
 def port_symbol(name: str) -> sympy.Symbol:
@@ -127,9 +205,9 @@ class Parameter:
     """
 
     name: str
-    symbol: sympy.Symbol
-    expr: sympy.Expr
-    value: float
+    symbol: sympy.Symbol = _SympyField()
+    expr: sympy.Expr = _SympyField()
+    value: float = _ValueField()  # type: ignore[assignment]
     unit: str | None = None
     description: str | None = None
     implicit: bool = False
@@ -138,7 +216,7 @@ class Parameter:
 
     @property
     def derived(self) -> bool:
-        return not self.expr.is_Number
+        return not is_number(raw_field(self, "expr"))
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,7 +241,7 @@ class Element:
 
     name: str
     type: str
-    value: sympy.Expr | None = None
+    value: sympy.Expr | None = _SympyField(None)
     switch: bool = False
     law: Law | None = None
     unit: str | None = None
@@ -265,13 +343,13 @@ class Guard:
     """
 
     text: str
-    expr: sympy.Basic
+    expr: sympy.Basic = _SympyField()
     location: Location = Location()
 
     @property
     def outputs(self) -> tuple[str, ...]:
         """Names of the outputs the guard reads, sorted."""
-        return tuple(sorted(s.name for s in self.expr.free_symbols))
+        return tuple(sorted(names_of(raw_field(self, "expr"))))
 
     def relations(self) -> list[sympy.Rel]:
         """The relational atoms, for root finding on ``lhs - rhs``."""
@@ -433,10 +511,10 @@ class BondGraph:
     def is_modulated(self, element: Element | str) -> bool:
         """True for an MSe/MSf whose value reads outputs or signals."""
         e = self.elements[element] if isinstance(element, str) else element
-        if e.value is None or not is_known(e.type) or not element_type(e.type).modulated:
+        value = raw_field(e, "value")
+        if value is None or not is_known(e.type) or not element_type(e.type).modulated:
             return False
-        params = {p.symbol for p in self.parameters.values()}
-        return bool(e.value.free_symbols - params)
+        return not names_of(value) <= self.parameters.keys()
 
     @property
     def input_sources(self) -> list[Element]:
@@ -506,6 +584,37 @@ class BondGraph:
         is not itself overridden follows the parameters it is defined from.
         """
         return resolve_parameter_values(self.parameters, overrides)
+
+    def parameter_floats(self) -> dict[str, float]:
+        """Parameter name -> value in double precision, computed without sympy.
+
+        For checks (lint's plausibility): derived parameters are evaluated from
+        their light form, equal to :meth:`parameter_values` up to rounding.
+
+        Raises
+        ------
+        ValueError
+            A value is not a finite number, or definitions are circular.
+        """
+        from .light_expressions import float_of
+
+        values: dict[str, float] = {}
+        pending = list(self.parameters.values())
+        while pending:
+            rest = []
+            for p in pending:
+                expr = raw_field(p, "expr")
+                if names_of(expr) <= values.keys():
+                    v = float_of(expr, values)
+                    if not math.isfinite(v):
+                        raise ValueError(f"parameter {p.name!r} is not finite")
+                    values[p.name] = v
+                else:
+                    rest.append(p)
+            if len(rest) == len(pending):
+                raise ValueError("circular or dangling parameter definitions")
+            pending = rest
+        return values
 
     def element_value(self, name: str) -> sympy.Expr:
         """The value expression of element ``name`` (0 when absent)."""

@@ -7,8 +7,8 @@ causality lint reports it as ``C203`` (a warning; ``--strict`` fails on it).
 
 Notes
 -----
-Values are evaluated with the file's parameter values
-(:meth:`~bondgraph.model.BondGraph.parameter_values`); an element whose value
+Values are evaluated in double precision with the file's parameter values
+(:meth:`~bondgraph.model.BondGraph.parameter_floats`, no sympy); an element whose value
 reads outputs or signals, or cannot be evaluated, is not checked.
 """
 from __future__ import annotations
@@ -17,7 +17,8 @@ import math
 
 from .causality_result import Diagnostic
 from .errors import HybondError
-from .model import BondGraph
+from .light_expressions import float_of
+from .model import BondGraph, raw_field
 
 __all__ = ["suspicious_values"]
 
@@ -38,20 +39,18 @@ def suspicious_values(model: BondGraph) -> list[Diagnostic]:
         ``mode`` None (values do not depend on the mode).
     """
     try:
-        values = model.parameter_values()
+        values = model.parameter_floats()
     except (HybondError, ValueError, TypeError, ArithmeticError):
         return []  # a model whose values cannot be computed has other messages
     out = []
     for e in model.elements.values():
-        if e.type not in _WHAT or e.value is None:
+        value = raw_field(e, "value")  # light or sympy: no sympy built for the check
+        if e.type not in _WHAT or value is None:
             continue
         try:
-            expr = e.value.xreplace(values)  # a bare symbol becomes its float
-            if getattr(expr, "free_symbols", None):
-                continue
-            v = float(expr)
-        except (TypeError, ValueError, ArithmeticError, AttributeError):
-            continue
+            v = float_of(value, values)
+        except (KeyError, TypeError, ValueError, ArithmeticError, AttributeError):
+            continue  # reads outputs or signals, or has no value
         if not math.isfinite(v):
             continue
         bad = v < 0 if e.type == "R" else v <= 0

@@ -32,14 +32,18 @@ from collections import Counter
 from collections.abc import Collection, Iterable
 from typing import Any
 
-import networkx as nx
-import sympy
-
+from ._lazy import lazy_module
 from .errors import Location, Problem
 from .expressions import RESERVED_NAMES
 from .elements import element_type, is_known, type_names
 from .limits import closest, short_repr, suggestion_budget
-from .model import TIME, BondGraph, port_symbol, symbol
+from .light_expressions import is_expression, names_of
+from .model import TIME_NAME, BondGraph, raw_field
+
+# Names, not sympy symbols, throughout: validation runs on the lint path, which
+# imports neither sympy nor networkx (networkx only for parameter cycles of
+# models built in Python; the loader checks its own).
+nx = lazy_module("networkx", globals(), "nx")
 
 __all__ = ["validate", "check_model", "check_name", "sort_problems", "CODES"]
 
@@ -184,7 +188,7 @@ def _names(model: BondGraph) -> list[Problem]:
         ("output", model.detectors), ("signal", model.signals.values()))
     for what, items in named:  # type: ignore[assignment]
         for item in items:
-            if item.name == TIME.name:
+            if item.name == TIME_NAME:
                 out.append(Problem(f"{what} {item.name!r} has the name of time", item.location,
                                    code="M205", hint="'t' is the time in expressions; "
                                                      "rename it"))
@@ -201,22 +205,29 @@ def _names(model: BondGraph) -> list[Problem]:
 
 def _parameters(model: BondGraph, skip: Collection[int]) -> list[Problem]:
     out = []
-    known = {p.symbol for p in model.parameters.values()}
-    deps = nx.DiGraph()
+    known = model.parameters.keys()
+    nodes: list[str] = []
+    edges: list[tuple[str, str]] = []
     for p in model.parameters.values():
         if id(p) in skip:
             continue
-        if not isinstance(p.expr, sympy.Basic):
-            out.append(Problem(f"parameter {p.name!r}: expr {p.expr!r} is not a sympy expression",
+        expr = raw_field(p, "expr")
+        if not is_expression(expr):
+            out.append(Problem(f"parameter {p.name!r}: expr {expr!r} is not a sympy expression",
                                p.location, code="M014", hint="use sympy.Float(value)"))
             continue
-        deps.add_node(p.name)
-        for s in sorted(p.expr.free_symbols - known, key=str):
-            hint = _close(s.name, model.parameters) or "define it under 'parameters:'"
-            out.append(Problem(f"parameter {p.name!r} uses undefined parameter {s.name!r}",
+        nodes.append(p.name)
+        used = names_of(expr)
+        for s in sorted(used - known):
+            hint = _close(s, model.parameters) or "define it under 'parameters:'"
+            out.append(Problem(f"parameter {p.name!r} uses undefined parameter {s!r}",
                                p.location, code="M103", hint=hint))
-        for s in p.expr.free_symbols & known:
-            deps.add_edge(s.name, p.name)
+        edges += [(s, p.name) for s in used & known]
+    if not nodes:
+        return out
+    deps = nx.DiGraph()
+    deps.add_nodes_from(nodes)
+    deps.add_edges_from(edges)
     for comp in nx.strongly_connected_components(deps):
         first = next(iter(comp))
         if len(comp) > 1 or deps.has_edge(first, first):
@@ -229,11 +240,10 @@ def _parameters(model: BondGraph, skip: Collection[int]) -> list[Problem]:
 
 def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
     out = []
-    params = {p.symbol for p in model.parameters.values()}
-    exprs = params | {s.symbol for s in model.signals.values()}
-    exprs |= {symbol(n) for n in model.outputs}
-    readable = {"parameters": params, "signals": {s.symbol for s in model.signals.values()},
-                "outputs": {symbol(n) for n in model.outputs}, "time": {TIME}}
+    params = set(model.parameters)
+    exprs = params | set(model.signals) | set(model.outputs)
+    readable = {"parameters": params, "signals": set(model.signals),
+                "outputs": set(model.outputs), "time": {TIME_NAME}}
     allowed_by: dict[Any, set] = {}
     for e in model.elements.values():
         loc = e.location
@@ -252,16 +262,17 @@ def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
         if e.law is not None:
             out += _law(e, spec, readable)
             continue
-        if spec.value == "required" and e.value is None:
+        value = raw_field(e, "value")
+        if spec.value == "required" and value is None:
             out.append(Problem(f"element {e.name!r} ({e.type}) has a missing value", loc,
                                code="M202", hint="add 'value:' with a number or a parameter"))
-        if spec.value == "none" and e.value is not None:
+        if spec.value == "none" and value is not None:
             out.append(Problem(f"element {e.name!r} ({e.type}) takes no value", loc,
                                code="M203", hint="remove 'value:'"))
-        if e.value is None or spec.value == "none":
+        if value is None or spec.value == "none":
             continue
-        if not isinstance(e.value, sympy.Basic):
-            out.append(Problem(f"element {e.name!r}: value {e.value!r} is not a sympy expression",
+        if not is_expression(value):
+            out.append(Problem(f"element {e.name!r}: value {value!r} is not a sympy expression",
                                loc, code="M014", hint="use sympy numbers or "
                                                       "bondgraph.model.symbol(name)"))
             continue
@@ -270,8 +281,8 @@ def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
         allowed = allowed_by.get(spec.reads)
         if allowed is None:
             allowed = allowed_by[spec.reads] = set().union(*(readable[r] for r in spec.reads))
-        for s in sorted(e.value.free_symbols - allowed, key=str):
-            if s == TIME:
+        for s in sorted(names_of(value) - allowed):
+            if s == TIME_NAME:
                 hint = "only modulated elements (MSe, MSf, MTF, MGY) and laws read the time t"
             elif spec.unmodulated_hint and s in exprs:
                 hint = f"use {spec.unmodulated_hint} for a source modulated by outputs or signals"
@@ -279,7 +290,7 @@ def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
                 hint = "only modulated sources (MSe, MSf) may read outputs and signals"
             else:
                 hint = "define it under 'parameters:'"
-            out.append(Problem(f"element {e.name!r}: value uses unknown name {s.name!r}", loc,
+            out.append(Problem(f"element {e.name!r}: value uses unknown name {s!r}", loc,
                                code="M206", hint=hint))
     return out
 
@@ -288,7 +299,7 @@ def _law(e, spec, readable) -> list[Problem]:
     if not spec.law_reads:
         return [Problem(f"element {e.name!r}: a {e.type} takes no law", e.location, code="M207",
                         hint="laws are written for R, C and I elements")]
-    if e.value is not None:
+    if raw_field(e, "value") is not None:
         return [Problem(f"element {e.name!r} has both a value and a law", e.location,
                         code="M207", hint="keep one: a law replaces the linear value")]
     if spec.storage is not None:
@@ -300,12 +311,12 @@ def _law(e, spec, readable) -> list[Problem]:
                         f"not {e.law.output!r}", e.law.location, code="M208",
                         hint=f"write '{own[0]} = ...' or '{own[1]} = ...'")]
     allowed = set().union(*(readable[r] for r in spec.law_reads))
-    allowed |= {port_symbol(v) for v in own if v != e.law.output}
-    return [Problem(f"element {e.name!r}: law uses unknown name {s.name.lstrip('@')!r}",
+    allowed |= {"@" + v for v in own if v != e.law.output}  # model.port_symbol names
+    return [Problem(f"element {e.name!r}: law uses unknown name {s.lstrip('@')!r}",
                     e.law.location, code="M206",
                     hint="a law reads the element's own variables, parameters, outputs, "
                          "signals and t")
-            for s in sorted(e.law.expr.free_symbols - allowed, key=str)]
+            for s in sorted(names_of(e.law.expr) - allowed)]
 
 
 def _bonds(model: BondGraph, skip_elements: Collection[str]) -> list[Problem]:
@@ -443,7 +454,7 @@ def _automaton(model: BondGraph, skip: Collection[int]) -> list[Problem]:
     if id(a) not in skip and a.initial not in model.modes:
         out.append(Problem(f"unknown initial mode {a.initial!r}", a.location, code="M501",
                            hint=_close(a.initial, modes) or f"modes: {', '.join(modes)}"))
-    outputs = set(model.outputs) | {TIME.name}
+    outputs = set(model.outputs) | {TIME_NAME}
     for t in a.transitions:
         for end in (t.source, t.target):
             if end not in model.modes:
@@ -452,20 +463,21 @@ def _automaton(model: BondGraph, skip: Collection[int]) -> list[Problem]:
                                    hint=_close(end, modes) or f"modes: {', '.join(modes)}"))
         if id(t.guard) in skip:
             continue
-        if not isinstance(t.guard.expr, sympy.Basic):
+        gexpr = raw_field(t.guard, "expr")
+        if not is_expression(gexpr):
             out.append(Problem(f"guard {t.guard.text!r} is not a sympy expression",
                                t.guard.location, code="M014",
                                hint="build guards with bondgraph.expressions.parse_guard"))
             continue
-        for s in sorted(t.guard.expr.free_symbols, key=str):
-            if s.name in outputs:
+        for s in sorted(names_of(gexpr)):
+            if s in outputs:
                 continue
             loc = t.guard.location
-            m = re.search(rf"\b{re.escape(s.name)}\b", t.guard.text)
+            m = re.search(rf"\b{re.escape(s)}\b", t.guard.text)
             if m and loc.column is not None:
                 loc = Location(loc.file, loc.line, loc.column + m.start())
-            out.append(Problem(f"guard {t.guard.text!r} reads unknown output {s.name!r}", loc,
-                               code="M504", hint=_close(s.name, sorted(outputs))
+            out.append(Problem(f"guard {t.guard.text!r} reads unknown output {s!r}", loc,
+                               code="M504", hint=_close(s, sorted(outputs))
                                or "guards read detector (De/Df) names"))
     return out
 
