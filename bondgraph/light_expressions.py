@@ -23,6 +23,7 @@ parser. Values computed here (:meth:`LightExpr.evaluate`) serve the checks
 from __future__ import annotations
 
 import ast
+import keyword
 import math
 import sys
 from collections.abc import Callable, Collection, Mapping
@@ -132,6 +133,12 @@ def parse_light(text: Any, names: Collection[str] | None, *, guard: bool = False
     source = text.strip()
     if not source or "\n" in source or "\r" in source:
         return None
+    if not guard and source.isascii() and source.isidentifier():
+        # The commonest value, a parameter's name: no tree to walk.
+        if source in _RESERVED or source not in names or keyword.iskeyword(source):
+            return None
+        return LightExpr(source, frozenset((source,)), None, ast.Name(id=source),
+                         _full_parse(text, names, guard, location, kind))
     try:
         tree = ast.parse(source, mode="eval").body
     except (SyntaxError, ValueError, RecursionError, MemoryError, OverflowError):
@@ -147,13 +154,18 @@ def parse_light(text: Any, names: Collection[str] | None, *, guard: bool = False
     if not walker.seen:
         return None  # a constant ('2', '-3'): the full parser folds it
 
+    return LightExpr(source, frozenset(walker.seen), None, tree,
+                     _full_parse(text, names, guard, location, kind))
+
+
+def _full_parse(text, names, guard, location, kind) -> Callable[[], Any]:
     def make():
         from .expressions import parse_expression, parse_guard
 
         parse = parse_guard if guard else parse_expression
         return parse(text, names, location=location, kind=kind)
 
-    return LightExpr(source, frozenset(walker.seen), None, tree, make)
+    return make
 
 
 class _Walker:

@@ -122,6 +122,15 @@ class DeferredValue:
     def __init__(self, check: float, compute: Callable[[], float]):
         self.check, self.compute = check, compute
 
+    def value(self) -> float:
+        try:
+            return float(self.compute())
+        except (ArithmeticError, ValueError, TypeError, KeyError):
+            return self.check
+
+    def __reduce__(self):
+        return float, (self.value(),)  # pickled (multiprocessing, dask) as the number
+
 
 class _ValueField(_SympyField):
     def __get__(self, obj, owner=None):
@@ -129,11 +138,7 @@ class _ValueField(_SympyField):
             return super().__get__(obj, owner)
         value = obj.__dict__[self.key]
         if isinstance(value, DeferredValue):
-            try:
-                v = float(value.compute())
-            except (ArithmeticError, ValueError, TypeError, KeyError):
-                v = value.check
-            obj.__dict__[self.key] = value = v
+            obj.__dict__[self.key] = value = value.value()
         return value
 
 
