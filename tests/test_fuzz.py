@@ -5,12 +5,16 @@ or swapped, characters replaced, hostile snippets inserted) and runs it
 through the loader, lint, derive and the command line. The only outcomes
 allowed are a result or a :class:`~bondgraph.HybondError` whose problems are
 located in the file; the command line exits 0, 1 or 2, never with a
-traceback; each example stays under a second of CPU time. Example counts are
+traceback; each example stays under a second of CPU time and grows the
+process's resident memory by less than 1 GB (peak from ``getrusage``, one
+system call, no tracing overhead; an example that sets no new peak stayed below
+an earlier one). Example counts are
 small so that the suite stays fast; the hostile corpus
 (``test_hostile_inputs.py``) covers the known worst cases deterministically.
 """
 from __future__ import annotations
 
+import resource
 import time
 from pathlib import Path
 
@@ -32,6 +36,31 @@ SNIPPETS = ["&a [x, *a]", "*nowhere", "!!python/object:os.system", "1e999", "-" 
             "value: 1/0", "value: sqrt(-1)", "value: exp(exp(100))", "type: Q", "off: [j]",
             "when: 'l >= '", "switch: maybe", "\t", "\x00", "x" * 3000]
 CPU_LIMIT_S = 1.0
+MEMORY_LIMIT_KB = 1024 * 1024  # 1 GB (ru_maxrss is in kB on Linux)
+
+
+def _peak_kb() -> int:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+
+def _current_kb() -> int:
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * resource.getpagesize() // 1024
+    except OSError:  # not Linux: the peak alone (weaker, never wrong)
+        return _peak_kb()
+
+
+def _memory_now() -> tuple[int, int]:
+    return _current_kb(), _peak_kb()
+
+
+def _within_memory(before: tuple[int, int]) -> None:
+    # a new peak was reached during the example: it used (peak - resident
+    # before); no new peak: it stayed below the old one (not measurable, passes)
+    current, peak = before
+    after = _peak_kb()
+    assert after <= peak or after - current < MEMORY_LIMIT_KB
 FUZZ = settings(max_examples=40, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
@@ -77,7 +106,7 @@ def _located(exc: HybondError, file: str) -> None:
     lambda name: st.tuples(st.just(name), mutated(SOURCES[name]))))
 def test_mutated_models_load_lint_and_derive_or_fail_cleanly(case):
     name, text = case
-    t0 = time.process_time()
+    t0, m0 = time.process_time(), _memory_now()
     try:
         model = bondgraph.loads(text, file=name)
     except ModelError as exc:
@@ -90,12 +119,13 @@ def test_mutated_models_load_lint_and_derive_or_fail_cleanly(case):
             except HybondError as exc:
                 _located(exc, name)
     assert time.process_time() - t0 < CPU_LIMIT_S * max(1, len(text) / 2000)
+    _within_memory(m0)
 
 
 @FUZZ
 @given(mutated(SCENARIO))
 def test_mutated_scenarios_read_or_fail_cleanly(text):
-    t0 = time.process_time()
+    t0, m0 = time.process_time(), _memory_now()
     try:
         loads_scenario(text, base_dir=MODELS / "scenarios", file="s.yaml")
     except ModelError as exc:
@@ -103,6 +133,7 @@ def test_mutated_scenarios_read_or_fail_cleanly(text):
             assert p.location.file in ("s.yaml", str(MODELS / "dc_motor_pump_tank.yaml")), str(p)
             assert p.code, str(p)
     assert time.process_time() - t0 < CPU_LIMIT_S
+    _within_memory(m0)
 
 
 @settings(max_examples=15, deadline=None, derandomize=True,
@@ -111,10 +142,11 @@ def test_mutated_scenarios_read_or_fail_cleanly(text):
 def test_mutated_models_through_the_command_line(tmp_path_factory, text, command):
     path = tmp_path_factory.mktemp("fuzz") / "m.yaml"
     path.write_text(text, encoding="utf-8", errors="surrogatepass")
-    t0 = time.process_time()
+    t0, m0 = time.process_time(), _memory_now()
     code = main([command, str(path)])
     assert code in (0, 1, 2)
     assert time.process_time() - t0 < 5.0
+    _within_memory(m0)
 
 
 @FUZZ

@@ -223,6 +223,10 @@ def test_check_and_lint_over_the_corpus_exit_2_with_located_lines(tmp_path):
             assert line.startswith((str(HOSTILE), str(tmp_path))) or "checked" in line, line
         assert "m\\udcff.yaml" in out
         assert "x.yaml\\nfake.yaml" in out
+    # the peak resident memory of every child process so far (these two runs
+    # over the whole corpus included) stayed under 1 GB
+    import resource
+    assert resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss < 1024 * 1024  # kB
 
 
 def test_every_scenario_of_the_corpus_exits_2_in_process(capsys):
