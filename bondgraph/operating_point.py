@@ -255,14 +255,24 @@ def linearize(model: BondGraph, mode: str | None = None,
 
 def linearize_all_modes(model: BondGraph, u0: Sequence[float] | Mapping[str, float] | None = None,
                         x0: Mapping[str, Sequence[float] | Mapping[str, float]] | None = None,
-                        **kw) -> dict[str, StateSpaceModel]:
-    """:func:`linearize` of every mode, each at its own operating point.
+                        modes: Sequence[str] | None = None, **kw) -> dict[str, StateSpaceModel]:
+    """:func:`linearize` of every mode (or of ``modes``), each at its own operating point.
 
     ``x0`` maps mode names to states; a mode not in it is linearised at its
     equilibrium for ``u0`` (the per-mode models of an observer bank).
+
+    Notes
+    -----
+    Each model is linear in the deviations from its own operating point
+    (``ss.operating_point``): an observer bank built from them reads
+    ``u - u0`` and ``y - y0``. When the modes' operating points differ, the
+    deviations are taken about the point of the mode the plant is expected
+    in, and the other modes' residuals carry the offset between the points
+    (which is what tells the modes apart).
     """
     x0 = dict(x0 or {})
-    return {m: linearize(model, m, x0.get(m), u0, **kw) for m in model.modes}
+    names = list(model.modes) if modes is None else [model.resolve_mode(m) for m in modes]
+    return {m: linearize(model, m, x0.get(m), u0, **kw) for m in names}
 
 
 def _mat(M: np.ndarray) -> sympy.Matrix:

@@ -183,3 +183,37 @@ def test_fault_scenarios(name):
         assert set(tr.flow_mode[after]) == {"default[v1=on]"} and tr.x[-1, 0] < 20.0
     else:
         assert tr.x[-1, 0] > 40.0 and tr.x[-1, 0] < Hmax
+
+
+def test_linearised_modes_feed_an_observer_bank(model):
+    # linearize_all_modes -> ObserverBank on deviations about the default
+    # mode's operating point, run on the nonlinear simulation: the default
+    # mode explains the data, a 1 cm bias on h1 fires r(default, h1)
+    from bondgraph.faults import SensorBias
+    from diagnosis import ObserverBank
+
+    x, u, _, _, _, _ = default_linear_model(25.0)
+    u0 = {"u1": u[0], "u2": u[1], "u3": 0.0}
+    lin = bondgraph.linearize_all_modes(model, u0, states="coenergy",
+                                        modes=["default", "leak_T1", "clog_13"])
+    assert set(lin) == {"default", "leak_T1", "clog_13"}
+    op = lin["default"].operating_point
+    np.testing.assert_allclose(op.x, x, rtol=1e-9)
+    dt = 0.5
+    u1 = lambda t: u[0] * (1.0 + 0.05 * np.sin(0.1 * t))  # noqa: E731
+    tr = bondgraph.simulate(model, 120.0, dt, x0=dict(zip(op.states, op.x)), mode0="default",
+                            inputs={"u1": u1, "u2": u[1], "u3": 0.0},
+                            faults=[SensorBias("h1", start=80.0, offset=1.0)])
+    assert set(tr.mode) == {"default"}
+    bank = ObserverBank(lin, dt=dt)
+    du = tr.u - op.u
+    dy = tr.y_measured[:, [tr.output_names.index(o) for o in bank.output_names]] - \
+        op.y[[list(op.outputs).index(o) for o in bank.output_names]]
+    R = np.abs(bank.residuals(tr.t, du, dy))            # (N, M, m)
+    quiet = (tr.t > 20.0) & (tr.t < 80.0)
+    i, j = bank.mode_names.index("default"), bank.output_names.index("h1")
+    per_mode = R[quiet].mean(axis=(0, 2))
+    assert int(np.argmin(per_mode)) == i and per_mode[i] < 0.1 * min(
+        v for k, v in enumerate(per_mode) if k != i)
+    after = tr.t > 85.0
+    assert R[after, i, j].max() > 10 * R[quiet, i, j].max()
