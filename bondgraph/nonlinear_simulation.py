@@ -20,6 +20,13 @@ Conventions
   relation is an event function. At an event the relation takes its new side
   and the guards of the mode are evaluated; the first transition (file order)
   whose guard holds is taken. Energy variables are continuous across a switch.
+  When the switch changes which storage elements are states (a clutch
+  engaging puts an inertia in derivative causality), the state is carried by
+  the rule of :mod:`bondgraph.reinit`, as in the linear simulator: a storage
+  element that becomes a state takes its constrained value, one that stops
+  being a state shares its momentum/charge by an impulsive equalisation. The
+  rule needs constant storage values; with a storage law, a switch that adds
+  states is refused.
 
 Notes
 -----
@@ -296,7 +303,7 @@ class NonlinearSimulator:
                 truths = sys_.truths(sys_.h(t, sys_.cf.g(t, x, applied(t))))
                 target = sys_.first_holding(truths)
                 if target is not None:
-                    q, x = self._switch(events, t, q, target, x, fm)
+                    q, x = self._switch(events, t, q, target, x, fm, applied(t))
                     truths = None
                     continue
             # write the sample at t if t is on the grid
@@ -324,7 +331,7 @@ class NonlinearSimulator:
                 truths[j] = not truths[j]
                 target = sys_.first_holding(truths)
                 if target is not None:
-                    q, x = self._switch(events, t, q, target, x, fm)
+                    q, x = self._switch(events, t, q, target, x, fm, applied(t))
                     truths = None
             if progress is not None:
                 progress(min(t / end, 1.0) if end > 0 else 1.0)
@@ -406,7 +413,20 @@ class NonlinearSimulator:
             x_end = sol2.y[:, -1]
         return t1, ts, xs, None, np.asarray(x_end, dtype=float)
 
-    def _switch(self, events, t, q, target, x, fm_old):
+    def _storage_map(self):
+        """:class:`~bondgraph.reinit.StorageMap` when every storage element has a
+        constant value (its metric), else None (cached)."""
+        if not hasattr(self, "_storage"):
+            from .reinit import StorageMap
+
+            pvals = self.model.parameter_values(self.parameters)
+            linear = all(e.law is None and e.value is not None and not
+                         (e.value.free_symbols - set(pvals))
+                         for e in self.model.storage_elements)
+            self._storage = StorageMap(self.model, pvals) if linear else None
+        return self._storage
+
+    def _switch(self, events, t, q, target, x, fm_old, u=None):
         events.append((float(t), q, target))
         n = len(events)
         if n >= self.zeno_count and t - events[n - self.zeno_count][0] <= self.zeno_window:
@@ -418,13 +438,23 @@ class NonlinearSimulator:
             raise SimulationError(f"more than max_events = {self.max_events} switches")
         old = self.system(fm_old).eqs
         new = self.system(self._flow_mode(target, t)).eqs
+        storage = self._storage_map()
+        if storage is not None and (list(old.state_elements) != list(new.state_elements)
+                                    or old.state_kind != new.state_kind):
+            # the state set changes: energy variables carried as in the linear
+            # simulator (bondgraph.reinit): states that appear take their
+            # constrained values, an impulsive equalisation keeps momentum/charge
+            uu = np.zeros(len(old.inputs)) if u is None else np.asarray(u, dtype=float)
+            return target, storage.carry(np.asarray(x, dtype=float), old, new, uu)
         if list(old.state_elements) != list(new.state_elements):
             missing = sorted(set(new.state_elements) - set(old.state_elements))
             if missing:
                 raise SimulationError(
                     f"switching from {q!r} to {target!r} at t = {t:.9g} s makes "
-                    f"{', '.join(missing)} states that were not: the nonlinear simulator "
-                    f"carries states by element and cannot initialise them yet")
+                    f"{', '.join(missing)} states that were not, and a storage element with "
+                    f"a law (or a modulated value) leaves their initial values undefined "
+                    f"(hint: give the storage elements constant values, or a mode where "
+                    f"they stay states)")
             x = np.array([x[old.state_elements.index(e)] for e in new.state_elements])
         return target, np.array(x, dtype=float)
 

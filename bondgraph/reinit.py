@@ -32,9 +32,12 @@ Notes
 storage element's co-energy given (``e_C = q/C``, ``f_I = p/I``), the linear
 equations of the bond graph in the bond efforts and flows, ``G w = H z + J u``,
 are consistent iff ``N^T (H z + J u) = 0`` for a basis ``N`` of the left null
-space of ``G``. Modulated sources are left free (no equation), which may make
-the constraint set larger than the true one; switched systems with modulated
-sources in a derivative-causality loop are not supported by this rule.
+space of ``G``. Modulated sources, resistors with a nonlinear ``law:`` and
+modulated two-ports (MTF, MGY) are left free (no equation), which may make the
+constraint set larger than the true one; switched systems with modulated
+sources in a derivative-causality loop are not supported by this rule. Storage
+elements need constant values (``W``): the nonlinear simulator uses this map
+only when no storage element has a law.
 """
 from __future__ import annotations
 
@@ -89,7 +92,12 @@ def storage_constraints(model: BondGraph, off: frozenset[str], values: Mapping,
         rows_u.append(u or {})
 
     def val(el) -> float:
-        return float(model.element_value(el.name).xreplace(values))
+        if el.law is not None:
+            raise _NotConstant(el.name)
+        try:
+            return float(model.element_value(el.name).xreplace(values))
+        except TypeError:  # modulated (reads states, outputs or signals)
+            raise _NotConstant(el.name) from None
 
     ctx = _RowContext(E, F, eq, val, six, uix, off)
     for el in model.elements.values():
@@ -99,7 +107,12 @@ def storage_constraints(model: BondGraph, off: frozenset[str], values: Mapping,
         # The element's law as linear rows, from its declaration.
         rows = element_type(el.type).constraints
         if rows is not None:
-            rows(ctx, el, bs)
+            try:
+                rows(ctx, el, bs)
+            except _NotConstant:
+                # a nonlinear law or a modulated two-port: left free, as a
+                # modulated source (its relation is not a linear row)
+                continue
     ne = len(rows_w)
     G = np.zeros((ne, 2 * len(bonds)))
     H = np.zeros((ne, len(storage)))
@@ -126,6 +139,10 @@ def storage_constraints(model: BondGraph, off: frozenset[str], values: Mapping,
         KL = Vk[:r]
         K, L = KL[:, :len(storage)], KL[:, len(storage):]
     return K, L
+
+
+class _NotConstant(Exception):
+    """An element whose relation is not a constant-coefficient row."""
 
 
 class _RowContext:
