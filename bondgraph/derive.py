@@ -161,6 +161,10 @@ def _derive(model: BondGraph, mode: str, causality: CausalityResult, states: str
         arows = rows
     else:
         arows = explicit
+    shift = None
+    if not descriptor and any(key[0] == "du" for row in explicit for key in row):
+        arows, shift = _shift_states(explicit, n, p)
+        names = [f"{nm}~" for nm in names]
     for k, row in enumerate(arows):
         _refuse_input_derivatives(row, f"the state equation of {names[k]}", eqs, du_origin,
                                   model.elements[eqs.states[k]])
@@ -173,7 +177,7 @@ def _derive(model: BondGraph, mode: str, causality: CausalityResult, states: str
             else:
                 lc_add(y, {key: c})
         _refuse_input_derivatives(y, f"output {o!r}", eqs, du_origin, model.elements[o])
-        ys.append(y)
+        ys.append(_unshift(y, shift, p) if shift is not None else y)
 
     A, B = _matrices(arows, n, p)
     C, D = _matrices(ys, n, p)
@@ -182,8 +186,10 @@ def _derive(model: BondGraph, mode: str, causality: CausalityResult, states: str
         if sub:
             A, B, C, D = (_expand(M, sub) for M in (A, B, C, D))
             E = _expand(E, sub) if E is not None else None
+            shift = _expand(shift, sub) if shift is not None else None
     A, B, C, D = (_tidy(M) for M in (A, B, C, D))
     E = _tidy(E) if E is not None else None
+    shift = _tidy(shift) if shift is not None else None
     # Source values stay expressions over the parameters (input_exprs) so that
     # an override of a parameter reaches the input; input_values are the
     # file's numbers, for display.
@@ -200,7 +206,45 @@ def _derive(model: BondGraph, mode: str, causality: CausalityResult, states: str
                            outputs=list(outputs), mode=mode, state_kind=states,
                            state_elements=list(eqs.states), parameters=dict(mode_parameters),
                            input_values=input_values, E=E, model_name=model.name,
-                           derivative_elements=list(eqs.derivative), input_exprs=input_exprs)
+                           derivative_elements=list(eqs.derivative), input_exprs=input_exprs,
+                           shift=shift)
+
+
+def _shift_states(rows: list[dict], n: int, p: int) -> tuple[list[dict], sympy.Matrix]:
+    """``x~ = x - S u`` for explicit rows ``x' = A0 x + B0 u + S u'``.
+
+    Returns the rows of ``x~' = A0 x~ + (A0 S + B0) u`` (over ``x~``, in the
+    same ``("x", i)`` keys) and ``S``. ``S`` is constant: the rows are linear
+    with coefficients over the parameters.
+    """
+    S = sympy.zeros(n, p)
+    for k, row in enumerate(rows):
+        for (kind, j), c in row.items():
+            if kind == "du":
+                S[k, j] = c
+    out = []
+    for row in rows:
+        new: dict = {key: c for key, c in row.items() if key[0] != "du"}
+        _add_shift(new, row, S, p)
+        out.append(new)
+    return out, S
+
+
+def _add_shift(acc: dict, row: Mapping, S: sympy.Matrix, p: int) -> None:
+    """``acc += (row's x part) S u``: the ``u`` terms of ``x = x~ + S u``."""
+    for (kind, i), c in list(row.items()):
+        if kind != "x":
+            continue
+        for j in range(p):
+            if S[i, j] != 0:
+                lc_add(acc, {("u", j): S[i, j]}, c)
+
+
+def _unshift(y: dict, S: sympy.Matrix, p: int) -> dict:
+    """An output row over ``x`` rewritten over ``x~ = x - S u``."""
+    new = dict(y)
+    _add_shift(new, y, S, p)
+    return new
 
 
 def derive_all_modes(model: BondGraph, **kw) -> dict[str, StateSpaceModel]:

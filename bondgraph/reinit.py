@@ -44,6 +44,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 import numpy as np
+import sympy
 
 from .elements import element_type
 from .model import BondGraph
@@ -193,10 +194,21 @@ class StorageMap:
             (off.discard if state == "on" else off.add)(j)
         return frozenset(off)
 
+    def _shift(self, ss: StateSpaceModel) -> np.ndarray | None:
+        """Numeric ``S`` of shifted states ``x~ = x - S u`` (None: not shifted)."""
+        S = getattr(ss, "shift", None)
+        if S is None:
+            return None
+        return np.array([[float(sympy.sympify(S[i, j]).xreplace(self.values))
+                          for j in range(S.shape[1])] for i in range(S.shape[0])], dtype=float)
+
     def energy(self, x: np.ndarray, ss: StateSpaceModel, u: np.ndarray) -> np.ndarray:
         """All storage energy variables from the states ``x`` of ``ss`` (and ``u``)."""
         z = np.zeros(len(self.storage))
         ix = self._ix(ss)
+        S = self._shift(ss)
+        if S is not None:  # shifted states: the physical ones are x~ + S u
+            x = np.asarray(x, dtype=float) + S @ np.asarray(u, dtype=float)
         z[ix] = self._scale(ss) * x
         dep = [i for i in range(len(self.storage)) if i not in ix]
         if dep:
@@ -209,7 +221,8 @@ class StorageMap:
     def carry(self, x: np.ndarray, old: StateSpaceModel, new: StateSpaceModel,
               u: np.ndarray) -> np.ndarray:
         """State of mode ``new`` right after switching from ``old`` in state ``x``."""
-        if list(old.state_elements) == list(new.state_elements) and old.state_kind == new.state_kind:
+        if list(old.state_elements) == list(new.state_elements) and \
+                old.state_kind == new.state_kind and list(old.states) == list(new.states):
             return np.array(x, dtype=float, copy=True)
         z = self.energy(x, old, u)
         if set(new.state_elements) != set(old.state_elements):
@@ -218,7 +231,9 @@ class StorageMap:
                 Winv = np.diag(self.k)
                 r = K @ z + L @ u
                 z = z - Winv @ K.T @ np.linalg.pinv(K @ Winv @ K.T) @ r
-        return z[self._ix(new)] / self._scale(new)
+        x_new = z[self._ix(new)] / self._scale(new)
+        S = self._shift(new)
+        return x_new - S @ np.asarray(u, dtype=float) if S is not None else x_new
 
     def completion(self, ss: StateSpaceModel, union: Sequence[str]) -> tuple[np.ndarray, np.ndarray] | None:
         """Linear maps ``(Mx, Mu)``: union-state values ``= Mx x + Mu u`` in mode ``ss``.

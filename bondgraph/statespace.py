@@ -57,6 +57,13 @@ class StateSpaceModel:
     operating_point : bondgraph.operating_point.OperatingPoint or None
         For a linearised nonlinear model (:func:`bondgraph.linearize`): the
         point ``(x0, u0, y0, f(x0, u0))``; the matrices act on deviations from it.
+    shift : sympy.Matrix or None
+        ``S`` (n, p) when the states are shifted, ``x~ = x - S u`` (named
+        ``<state>~``): the derivation needed ``u'`` in ``x' = A0 x + B0 u + S u'``
+        (a storage element in derivative causality driven by a source through
+        the junction structure), and the shifted states make the model proper:
+        ``x~' = A0 x~ + (A0 S + B0) u``, ``y = C0 x~ + (C0 S + D0) u``. The
+        physical (energy or co-energy) state is ``x~ + S u``. None otherwise.
     """
 
     A: sympy.Matrix
@@ -76,6 +83,7 @@ class StateSpaceModel:
     derivative_elements: list[str] = field(default_factory=list)
     input_exprs: dict[str, sympy.Expr] = field(default_factory=dict)
     operating_point: Any = None
+    shift: sympy.Matrix | None = None
 
     # -- numeric ----------------------------------------------------------
     def parameter_values(self, values: Mapping[str, float] | None = None

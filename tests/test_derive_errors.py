@@ -76,13 +76,15 @@ def test_output_needing_an_input_derivative_is_located():
 
 def test_state_equation_needing_an_input_derivative():
     # A second circuit driven by a source modulated by the source current iU
-    # (= C dU/dt + iL): the state equation of L2 would need dU/dt.
+    # (= C dU/dt + iL): the state equation of L2 needs dU/dt, which the state
+    # shift p_L2~ = p_L2 - K C U removes (tests/test_state_shift.py); the
+    # output iU itself still needs dU/dt and stays an error.
     text = (FIXTURES / "source_on_capacitor.yaml").read_text()
     text = text.replace("parameters:\n", "parameters:\n  K: {value: 2}\n  L2: {value: 1}\n")
     text = text.replace("elements:\n", "elements:\n  V2: {type: MSe, value: K*iU}\n"
                                        "  s2: {type: '1'}\n  L2: {type: I, value: L2}\n")
     text += "  - V2 -> s2\n  - s2 -> L2\n"
-    with pytest.raises(DerivationError, match=r"state equation of p_L2 depends on the time "
+    with pytest.raises(DerivationError, match=r"output 'iU' depends on the time "
                                               r"derivative of input 'U'"):
         bondgraph.derive_state_space(bondgraph.loads(text))
 
