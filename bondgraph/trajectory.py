@@ -32,8 +32,9 @@ class Trajectory:
         value its constraint gives.
     u : ndarray, shape (n, nu)
         Inputs applied at each sample (after actuator faults), columns
-        :attr:`input_names`. Inputs are held constant between break points
-        (zero-order hold of array/function inputs on the grid).
+        :attr:`input_names`. Array inputs and step profiles are held between
+        samples; functions of time are integrated between them (see
+        :mod:`bondgraph.simulation`).
     u_nominal : ndarray, shape (n, nu)
         The inputs before actuator faults.
     y : ndarray, shape (n, ny)
