@@ -29,6 +29,7 @@ import argparse
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -39,6 +40,7 @@ import bondgraph  # noqa: E402
 from bondgraph.faults import (ActuatorBias, SensorBias, SensorDrift, SensorStuck,  # noqa: E402
                               SwitchStuck)
 from diagnosis import ObserverBank, fault_signatures, thresholds_from_data  # noqa: E402
+from diagnosis.campaign.execute import _physical_modes  # noqa: E402
 from diagnosis.robust import RobustDiagnoser  # noqa: E402
 
 PLANTS = {
@@ -150,7 +152,9 @@ def main(argv=None):
             except Exception as exc:  # noqa: BLE001 - a drawn plant that cannot be simulated
                 print(f"  run {run}: not simulated ({exc})")
                 continue
-            phys = np.asarray(tr.flow_mode)
+            # a stuck switch's configuration ("on[sw=off]") is the declared mode with
+            # the same open junctions (as the campaigns score it)
+            phys = np.asarray(_physical_modes(SimpleNamespace(model=m), tr.flow_mode), dtype=object)
             for me in methods:
                 st = stats[me]
                 c0 = time.process_time()
@@ -177,8 +181,10 @@ def main(argv=None):
                     st["fa"][0] += det_t is not None
                     continue
                 cls = type(faults[0]).__name__
-                bc = st["byclass"].setdefault(cls, [0, 0, 0])     # runs, missed, isolated
+                bc = st["byclass"].setdefault(cls, [0, 0, 0, 0, 0])  # runs, missed, isolated, mode
                 bc[0] += 1
+                bc[3] += int(ok.sum())
+                bc[4] += ok.size
                 if det_t is not None and det_t < onset - 1e-9 and not label.startswith("switch"):
                     st["early"] += 1
                 st["missed"][1] += 1
@@ -211,7 +217,7 @@ def main(argv=None):
                    if e.size else "-")
             print(f"  {me:8} {fa:>13} {st['early']:>6} {mi:>10} {iso:>10} {mo:>11} {est:>26} "
                   f"{st['n'] / max(st['cpu'], 1e-9):>14,.0f}")
-            per = ", ".join(f"{k} {v[1]}/{v[0]} missed, {v[2]} isolated"
+            per = ", ".join(f"{k} {v[1]}/{v[0]} missed, {v[2]} isolated, mode {100 * v[3] / max(v[4], 1):.1f} %"
                             for k, v in sorted(st["byclass"].items()))
             print(f"           by class: {per}")
         print(f"  robust on the noise-free record: {quiet_rate:,.0f} samples/s (same run)")

@@ -77,7 +77,7 @@ from bondgraph.expressions import lambdify_numpy
 
 from .bank import _hold_last
 from .discretize import discretize
-from .robust_kernels import MISSED, NO_MODE, modal, modal_run, track_modes
+from .robust_kernels import MISSED, NO_MODE, modal, modal_run, spread, track_modes
 from .robust_options import RobustOptions
 
 __all__ = ["RobustDiagnoser", "RobustOptions", "RobustError", "relative_tolerances",
@@ -134,6 +134,22 @@ class _ModeFilter:
             if np.any(dA) or np.any(dB) or np.any(dC) or np.any(dD) or (delta and np.any(du)):
                 self.sens.append((k, delta, dA, dB, dC, dD, du, v0))
         self.noise = noise_std
+
+    def without_output(self, j):
+        return _without(self, j)
+
+
+def _without(f, j):
+    """A copy of a :class:`_ModeFilter` that does not read output ``j``."""
+    import copy
+
+    g = copy.copy(f)
+    g.C, g.D = np.delete(f.C, j, 0), np.delete(f.D, j, 0)
+    g.m = f.m - 1
+    g.noise = np.delete(np.asarray(f.noise), j) if np.ndim(f.noise) else f.noise
+    g.sens = [(k, dl, dA, dB, np.delete(dC, j, 0), np.delete(dD, j, 0), du, v0)
+              for (k, dl, dA, dB, dC, dD, du, v0) in f.sens]
+    return g
 
 
 def _abcd(ss, params):
@@ -261,8 +277,10 @@ class _DFilter:
         if not self.bnames:
             return np.zeros((N, self.m))
         v = np.hstack([xs, u, np.ones((N, 1))])
-        rs = modal_run(self.md, self.Phi, self.bG, self.C, self.bJ, v)
-        return np.einsum("kpj,p->kj", np.abs(rs), self.bdelta)
+        if self.md is None:
+            rs = modal_run(None, self.Phi, self.bG, self.C, self.bJ, v)
+            return np.abs(rs).transpose(0, 2, 1) @ self.bdelta
+        return spread(self.md, self.bG, self.C, self.bJ, self.bdelta, v)
 
     def sensor_response(self, j, sig):
         L = sig.shape[0]
@@ -443,9 +461,9 @@ class RobustDiagnoser:
             states.append(xs)
             U[:, i] = opts.margin * df.bound(xs, u)
         # false-alarm control: per-sample level from alpha over the record
-        from scipy.stats import norm
+        from scipy.special import ndtri
 
-        c = float(norm.isf(opts.alpha / (2.0 * max(N, 1))))
+        c = float(-ndtri(opts.alpha / (2.0 * max(N, 1))))
         bound = U + c * sig[None]
         z = np.abs(nu) / bound
         tau_f = 1.0 / self.rho
@@ -458,13 +476,13 @@ class RobustDiagnoser:
         csamp = zc.sum(axis=2)
         cost = np.cumsum(csamp, axis=0)
         cost = cost - np.vstack([np.zeros((W, M)), cost[:-W]])
-        self._csamp = csamp
         expl = np.abs(nu) <= bound        # (N, M, m) output explained by mode i
-        self._u, self._y, self._nu = u, y, nu
-        est, switches, dfaults = self._modes(t, cost, expl, states, W, missed, m, settle)
+        nomode = (~expl).sum(axis=2).min(axis=1) > m / 2
+        ypred = y[:, None, :] - nu        # each mode's one-step prediction of y
+        est, switches, dfaults = self._modes(t, csamp, cost, nomode, ypred, W, missed, m, settle)
         est, switches = _drop_blips(t, est, switches, self._by_guard, settle + W)
         # detection on the active mode
-        act = np.array([-1 if e is None else e for e in est])
+        act = np.asarray(est)
         alarms = np.zeros((N, m), dtype=bool)
         cus = np.zeros((N, m))
         kappa = 0.8 + opts.kappa
@@ -533,8 +551,17 @@ class RobustDiagnoser:
             best = candidates[-1][1][0] if candidates and candidates[-1][1] else None
             if best and best.startswith("sensor:"):
                 isolated = [(float(t[kd]), best.split(":", 1)[1])]
+                # the faulty sensor also misleads the mode tracking (its costs, the
+                # guards that read it): from the onset on, track the modes with
+                # filters that do not read it
+                jf = self.output_names.index(best.split(":", 1)[1])
+                redo = self._without_sensor(t, u, y, w, dt, jf, k0, csamp, ypred, W, missed,
+                                            settle, nomode, zc, est)
+                if redo is not None:
+                    est, switches, dfaults = redo
+                    act = np.asarray(est)
             del a
-        mode_estimate = [None if e is None else self.mode_names[e] for e in est]
+        mode_estimate = np.array(list(self.mode_names) + [None], dtype=object)[act].tolist()
         M_ = len(self.mode_names)
         res = DiagnosisResult(
             t=t, residuals=nu, thresholds=np.nanmax(bound, axis=0), signatures=~expl,
@@ -638,7 +665,79 @@ class RobustDiagnoser:
             self._cache["guards"] = out
         return self._cache["guards"]
 
-    def _modes(self, t, cost, expl, states, W, missed, m, settle):
+    def _reduced_banks(self, dt, j):
+        """Filters of every mode that do not read output ``j`` and their noise std,
+        or None when the other outputs leave a mode undetectable."""
+        key = ("without", round(dt, 15), j)
+        if key not in self._cache:
+            try:
+                fl = [_DFilter(f.without_output(j), dt, self.rho) for f in self.filters]
+            except (RobustError, ValueError, np.linalg.LinAlgError):
+                fl = None
+            if fl is not None and any(np.max(np.abs(np.linalg.eigvals(d.Phi)), initial=0.0) >= 1.0
+                                      for d in fl):
+                fl = None          # an unobservable unstable part: no such filter
+            sig = None
+            if fl is not None:
+                keep = [c for c in range(len(self.output_names)) if c != j]
+                p, mr = len(self.input_names), len(keep)
+                L = int(min(20000, max(4000, 40 / (self.rho * dt))))
+                v = np.random.default_rng(7).standard_normal((L, mr)) * self.noise_std[keep]
+                wv = np.hstack([np.zeros((L, p)), v, np.zeros((L, 1))])
+                sig = np.array([d.innovations(wv)[L // 10:].std(axis=0) for d in fl])
+            self._cache[key] = (fl, sig)
+        return self._cache[key]
+
+    def _without_sensor(self, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, nomode,
+                        zfull, first_est):
+        """Mode tracking again, from ``k0`` on without output ``j`` (see run)."""
+        fl, sig = self._reduced_banks(dt, j)
+        if fl is None:
+            return None
+        N, m = y.shape
+        keep = [c for c in range(m) if c != j]
+        p = u.shape[1]
+        wr = np.hstack([w[:, :p], y[:, keep], np.ones((N, 1))])
+        ranges = np.ptp(y[:, keep], axis=0)
+        sig = np.maximum(sig, 1e-6 * np.where(ranges > 0, ranges, 1.0)[None])
+        from scipy.special import ndtri
+
+        c = float(-ndtri(self.options.alpha / (2.0 * max(N, 1))))
+        cr, cf, yp, nm = csamp.copy(), csamp.copy(), ypred.copy(), nomode.copy()
+        bad = np.zeros((N, len(fl)))
+        for i, d in enumerate(fl):
+            nur, xs = d.run(wr, d.x0(u[0], y[0, keep]))
+            Ur = self.options.margin * d.bound(xs, u)
+            # costs over the other outputs (scaled to the same number of outputs):
+            # from the filters that do not read the sensor, and the full filters'
+            # costs without its term
+            cr[k0:, i] = np.minimum((nur[k0:] / (sig[i] + Ur[k0:])) ** 2, 25.0).sum(axis=1) \
+                * m / max(1, m - 1)
+            cf[k0:, i] = (csamp[k0:, i] - zfull[k0:, i, j]) * m / max(1, m - 1)
+            f = self.filters[i]
+            # guards reading the faulty sensor read its estimate from the others
+            yp[k0:, i, j] = xs[k0:] @ f.C[j] + u[k0:] @ f.D[j]
+            expl_i = np.abs(nur) <= Ur + c * sig[i]
+            bad[:, i] = (~expl_i).sum(axis=1)
+        nm[k0:] = bad[k0:].min(axis=1) > (m - 1) / 2
+        # of the mode sequences these costs give (and the first pass's), keep the
+        # one the data the fault does not touch explain best: the least reduced-
+        # filter cost from the onset on (a likelihood comparison)
+        best, score = None, np.inf
+        for cs in (cr, cf):
+            cost = np.cumsum(cs, axis=0)
+            cost = cost - np.vstack([np.zeros((W, cs.shape[1])), cost[:-W]])
+            est, switches, dfaults = self._modes(t, cs, cost, nm, yp, W, missed, m, settle)
+            est, switches = _drop_blips(t, est, switches, self._by_guard, settle + W)
+            e = np.asarray(est)[k0:]
+            sc = float(np.where(e >= 0, cr[k0:][np.arange(e.size), np.maximum(e, 0)], 25.0 * m).sum())
+            if sc < score:
+                best, score = (est, switches, dfaults), sc
+        e = np.asarray(first_est)[k0:]
+        sc = float(np.where(e >= 0, cr[k0:][np.arange(e.size), np.maximum(e, 0)], 25.0 * m).sum())
+        return None if sc <= score else best
+
+    def _modes(self, t, csamp, cost, nomode, ypred, W, missed, m, settle):
         from .result import DiscreteFault, Switch
 
         N, M = cost.shape
@@ -660,12 +759,11 @@ class RobustDiagnoser:
         # that caused it)
         gtrue = np.zeros((len(gl), N), dtype=bool)
         for r, (src, _, fn) in enumerate(gl):
-            yp = self._y - self._nu[:, src]
+            yp = ypred[:, src]
             gtrue[r] = np.broadcast_to(np.asarray(fn(yp.T), dtype=bool), (N,))
         gsrc = np.array([g[0] for g in gl], dtype=np.int64)
         gtgt = np.array([g[1] for g in gl], dtype=np.int64)
         best = np.argmin(cost, axis=1)
-        nomode = (~expl).sum(axis=2).min(axis=1) > m / 2
         # "no mode explains the data" must outlast the decision of a switch that
         # would explain it (window, then the new filter's settling)
         est_i, sw, dfl = track_modes(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a, W,
@@ -680,7 +778,7 @@ class RobustDiagnoser:
             k, k0, s_, g_, byg = (int(v) for v in row)
             if not byg:
                 lo = max(prev, k - 2 * W)
-                d = self._csamp[lo:k + 1, s_] - self._csamp[lo:k + 1, g_]
+                d = csamp[lo:k + 1, s_] - csamp[lo:k + 1, g_]
                 tail = np.cumsum(d[::-1])[::-1]         # sum_{j..k} d
                 k0 = lo + int(np.argmax(tail))
                 row[1] = k0
@@ -705,8 +803,7 @@ class RobustDiagnoser:
                                              f"{names[s_]} -> {names[g_]} is not a "
                                              f"transition of the automaton"))
         dfaults.sort(key=lambda d: d.time)
-        est = [None if e < 0 else int(e) for e in est_i]
-        return est, switches, dfaults
+        return est_i, switches, dfaults
 
     # -- isolation --------------------------------------------------------------
     def _isolate(self, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
@@ -875,16 +972,17 @@ def _drop_blips(t, est, switches, by_guard, span):
     estimate keeps the first mode; detection is not paused there)."""
     keep, k = [], 0
     idx = [int(np.searchsorted(t, s.time)) for s in switches]
-    est = list(est)
+    on = [int(np.searchsorted(t, s.onset)) for s in switches]
+    est = np.array(est)
     while k < len(switches):
         s1 = switches[k]
         if k + 1 < len(switches):
             s2 = switches[k + 1]
             if s2.target == s1.source and idx[k + 1] - idx[k] <= span \
                     and not by_guard[k] and not by_guard[k + 1]:
-                a = est[idx[k] - 1] if idx[k] > 0 else est[idx[k]]
-                for j in range(idx[k], idx[k + 1]):
-                    est[j] = a
+                k0 = min(on[k], idx[k])
+                a = est[k0 - 1] if k0 > 0 else est[k0]
+                est[k0:idx[k + 1]] = a
                 k += 2
                 continue
         keep.append(s1)

@@ -214,3 +214,62 @@ def track_modes(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a0, W, missed, s
     except ImportError:       # numba missing: the plain loop
         fn = _track
     return fn(*args)
+
+
+def _spread(lam, Z, Dt, HV, delta, out):
+    # out[k, j] = sum_p delta_p |Dt[k, p, j] + sum_l HV[j, l] z_pl[k]|,
+    # z_pl[k+1] = lam_l z_pl[k] + Z[k, p, l], z = 0 at k = 0
+    N, P, n = Z.shape
+    r = HV.shape[0]
+    z = np.zeros((P, n))
+    for k in range(N):
+        for j in range(r):
+            acc = 0.0
+            for p in range(P):
+                s = Dt[k, p, j]
+                for ll in range(n):
+                    s += HV[j, ll] * z[p, ll]
+                acc += delta[p] * abs(s)
+            out[k, j] = acc
+        for p in range(P):
+            for ll in range(n):
+                z[p, ll] = lam[ll] * z[p, ll] + Z[k, p, ll]
+
+
+_spread_compiled = None
+
+
+def spread(md, G, H, J, delta, w):
+    """``sum_p delta_p |out_p|`` (N, r) of :func:`modal_run`'s systems, from rest.
+
+    The first-order spread of a batch of sensitivities: fused in one compiled
+    pass (no (N, P, r) temporaries) when numba is available and the shared
+    state matrix has real eigenvalues; :func:`modal_run` otherwise.
+    """
+    global _spread_compiled
+    P, n, q = G.shape
+    fast = md is not None and n > 0 and not np.iscomplexobj(md[0])
+    if fast:
+        try:
+            from bondgraph import compiled
+
+            fast = compiled.enabled()
+            if fast and _spread_compiled is None:
+                import numba
+
+                _spread_compiled = numba.njit(cache=True, nogil=True)(_spread)
+        except ImportError:
+            fast = False
+    if not fast:
+        Phi = None if md is None else (md[1] * md[0]) @ md[2]
+        out = modal_run(md, Phi if Phi is not None else np.eye(n), G, H, J, w)
+        return np.abs(out).transpose(0, 2, 1) @ np.asarray(delta, float)
+    lam, V, Vi = md
+    N, r = w.shape[0], H.shape[0]
+    Gm = np.einsum("ln,pnq->qpl", Vi, G).reshape(q, P * n)
+    Z = np.ascontiguousarray((w @ Gm).reshape(N, P, n))
+    Dt = np.ascontiguousarray((w @ J.transpose(2, 0, 1).reshape(q, P * r)).reshape(N, P, r))
+    out = np.empty((N, r))
+    _spread_compiled(np.ascontiguousarray(lam, float), Z, Dt, np.ascontiguousarray(H @ V),
+                     np.ascontiguousarray(delta, float), out)
+    return out
