@@ -157,15 +157,22 @@ def run_diagnose(args) -> int:
     if args.report:  # refused before the work, not after it
         check_report_directory(args.report, inputs, REPORT_FILES)
     cli_loc = Location("<command line>")
+    # a method whose options come from the scenario (robust) checks its own names
+    from .methods import get_method
+    from .pipeline import resolve_settings
+
+    ocls = get_method(args.method or resolve_settings(sc).method).options
+    own = getattr(ocls, "option_names", None)
     options = {}
     for text in args.option:
         try:
-            name, value = parse_option(text)
+            name, value = parse_option(text, own() if own else None)
         except OptionError as exc:
             raise ModelError(Problem(str(exc), cli_loc, "e.g. --option lookback=0.05", "D006")) \
                 from None
         options[name] = value
-    options = options_from_mapping(options, cli_loc)
+    if not own:
+        options = options_from_mapping(options, cli_loc)
     show = not args.quiet and (args.progress or sys.stderr.isatty())
     name = sc.name or args.scenario
     run = diagnose_scenario(

@@ -180,17 +180,21 @@ class Options:
         return {n: getattr(self, n) for n in self.names()}
 
 
-def parse_option(text: str) -> tuple[str, float]:
-    """``"lookback=2e-6"`` -> ``("lookback", 2e-06)`` (numbers only, no evaluation)."""
+def parse_option(text: str, names=None) -> tuple[str, float]:
+    """``"lookback=2e-6"`` -> ``("lookback", 2e-06)`` (numbers only, no evaluation).
+
+    ``names``: the option names of the method (default :class:`Options`'s).
+    """
     if "=" not in text:
         raise OptionError(f"option {short_repr(text)}: expected name=value (e.g. lookback=0.05)")
     name, val = (s.strip() for s in text.split("=", 1))
-    if name not in Options.names():
+    known = list(Options.names() if names is None else names)
+    if name not in known:
         import difflib
 
-        close = difflib.get_close_matches(name, Options.names(), n=1)
+        close = difflib.get_close_matches(name, known, n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise OptionError(f"unknown option {short_repr(name)}{hint}; options are {', '.join(Options.names())}")
+        raise OptionError(f"unknown option {short_repr(name)}{hint}; options are {', '.join(known)}")
     try:
         v = float(val)
     except ValueError:

@@ -62,6 +62,13 @@ class RobustOptions:
     uses_thresholds = False
 
     @classmethod
+    def option_names(cls) -> list[str]:
+        """The fields ``--option k=v`` may set (numbers)."""
+        from dataclasses import fields
+
+        return sorted(f.name for f in fields(cls) if f.name not in ("models", "noise", "parameters"))
+
+    @classmethod
     def from_scenario(cls, scenario, models: Mapping, options: Mapping | None = None
                       ) -> "RobustOptions":
         """The options ``hybond diagnose --method robust`` uses for a scenario.
@@ -77,9 +84,7 @@ class RobustOptions:
         ValueError
             For an option that is not a field (one-line reason).
         """
-        from dataclasses import fields
-
-        names = {f.name for f in fields(cls)} - {"models", "noise", "parameters"}
+        names = set(cls.option_names())
         given = dict(options or {})
         bad = sorted(k for k in given if k not in names)
         if bad:
