@@ -180,14 +180,29 @@ def _zoh(A, B, dt):
     return Ad, Bd
 
 
-def _dgain(Ad, C, rho, dt, mode):
-    """Predictor gain ``L`` placing ``Ad - L C`` at ``exp(-rho (1 + 0.1 k) dt)``."""
+def _dgain(Ad, C, rho, dt, mode, partial=False):
+    """Predictor gain ``L`` placing ``Ad - L C`` at ``exp(-rho (1 + 0.1 k) dt)``.
+
+    ``partial``: when the pair is not observable, place the observable part
+    only and leave the unobservable one open loop (``L`` zero on it; its
+    estimate is then a model prediction, meant for short horizons).
+    """
     import control
 
     n = Ad.shape[0]
     if n == 0:
         return np.zeros((0, C.shape[0]))
     poles = [math.exp(-rho * (1.0 + 0.1 * k) * dt) for k in range(n)]
+    if partial:
+        O = np.vstack([C @ np.linalg.matrix_power(Ad, k) for k in range(n)])
+        _, sv, Vt = np.linalg.svd(O)
+        r = int(np.sum(sv > 1e-9 * max(sv[0], 1e-300))) if sv.size else 0
+        if 0 < r < n:
+            T = Vt                       # rows: observable directions first
+            Az, Cz = T @ Ad @ T.T, C @ T.T
+            L1 = np.asarray(control.place(Az[:r, :r].T, Cz[:, :r].T, poles[:r])).T
+            Lz = np.vstack([L1, np.zeros((n - r, C.shape[0]))])
+            return T.T @ Lz
     try:
         return np.asarray(control.place(Ad.T, C.T, poles)).T
     except Exception:   # noqa: BLE001 - python-control raises several kinds
@@ -212,13 +227,13 @@ class _DFilter:
     and runs by modal first-order filters (:func:`diagnosis.robust_kernels.modal_run`).
     """
 
-    def __init__(self, f, dt, rho):
+    def __init__(self, f, dt, rho, partial=False):
         self.f = f
         n, p, m = f.n, f.p, f.m
         self.n, self.p, self.m = n, p, m
         Ad, Bd = _zoh(f.A, f.B, dt)
         self.Ad, self.Bd, self.C, self.D = Ad, Bd, f.C, f.D
-        L = self.L = _dgain(Ad, f.C, rho, dt, f.name)
+        L = self.L = _dgain(Ad, f.C, rho, dt, f.name, partial)
         self.Phi = Ad - L @ f.C
         self.md = modal(self.Phi)
         q = p + m + 1
@@ -556,7 +571,7 @@ class RobustDiagnoser:
                 # filters that do not read it
                 jf = self.output_names.index(best.split(":", 1)[1])
                 redo = self._without_sensor(t, u, y, w, dt, jf, k0, csamp, ypred, W, missed,
-                                            settle, nomode, zc, est)
+                                            settle, nomode, zc, est, states)
                 if redo is not None:
                     est, switches, dfaults = redo
                     act = np.asarray(est)
@@ -671,11 +686,12 @@ class RobustDiagnoser:
         key = ("without", round(dt, 15), j)
         if key not in self._cache:
             try:
-                fl = [_DFilter(f.without_output(j), dt, self.rho) for f in self.filters]
+                fl = [_DFilter(f.without_output(j), dt, self.rho, partial=True)
+                      for f in self.filters]
             except (RobustError, ValueError, np.linalg.LinAlgError):
                 fl = None
-            if fl is not None and any(np.max(np.abs(np.linalg.eigvals(d.Phi)), initial=0.0) >= 1.0
-                                      for d in fl):
+            if fl is not None and any(np.max(np.abs(np.linalg.eigvals(d.Phi)), initial=0.0)
+                                      > 1.0 + 1e-9 for d in fl):
                 fl = None          # an unobservable unstable part: no such filter
             sig = None
             if fl is not None:
@@ -689,7 +705,7 @@ class RobustDiagnoser:
         return self._cache[key]
 
     def _without_sensor(self, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, nomode,
-                        zfull, first_est):
+                        zfull, first_est, states):
         """Mode tracking again, from ``k0`` on without output ``j`` (see run)."""
         fl, sig = self._reduced_banks(dt, j)
         if fl is None:
@@ -706,8 +722,13 @@ class RobustDiagnoser:
         cr, cf, yp, nm = csamp.copy(), csamp.copy(), ypred.copy(), nomode.copy()
         bad = np.zeros((N, len(fl)))
         for i, d in enumerate(fl):
-            nur, xs = d.run(wr, d.x0(u[0], y[0, keep]))
-            Ur = self.options.margin * d.bound(xs, u)
+            # from the onset, at the full filter's estimate there (a part the other
+            # outputs do not observe runs open loop from it)
+            nur = np.zeros((N, m - 1))
+            xs = np.zeros((N, d.n))
+            nur[k0:], xs[k0:] = d.run(wr[k0:], states[i][k0])
+            Ur = np.zeros_like(nur)
+            Ur[k0:] = self.options.margin * d.bound(xs[k0:], u[k0:])
             # costs over the other outputs (scaled to the same number of outputs):
             # from the filters that do not read the sensor, and the full filters'
             # costs without its term
