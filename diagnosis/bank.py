@@ -19,14 +19,19 @@ import numpy as np
 
 from bondgraph.errors import HybondError
 
-from .discretize import HOLDS, discretize
+from .discretize import HOLDS
 from .handover import HandoverMap
 from .lti import BlockBank
 from .observers import check_poles, default_pole_speed
-from .schemes import SCHEMES, Observer, build_observer, dc_sensitivity, isolates, reached, reads_of
+from .schemes import (SCHEMES, Observer, bias_visibility, build_observer, dc_sensitivity,
+                      isolates, reached, reads_of, residual_noise)
 from .thresholds import as_thresholds
 
-__all__ = ["ObserverBank", "BankError", "ModeModel"]
+__all__ = ["ObserverBank", "BankError", "ModeModel", "TIMES", "shortest_dwell"]
+
+#: Time domains of the observers: continuous (integrating the interpolated
+#: samples, the paper's) or discrete (on the exact zero-order-hold model).
+TIMES = ("continuous", "discrete")
 
 
 class BankError(HybondError):
@@ -89,10 +94,25 @@ class ObserverBank:
     scheme : {"dos", "gos", "auto"}
         Which outputs observer ``O_ij`` reads (:mod:`diagnosis.schemes`):
         ``y_j`` only (the paper's DOS), every output but ``y_j`` (GOS), or
-        per mode the first of DOS, GOS that isolates every single sensor bias
-        there. ``scheme_of[i]`` records what mode ``i`` uses.
+        per mode the one whose steady-state signature of every single sensor
+        bias stands out most against the residual noise (see Notes).
+        ``scheme_of[i]`` records what mode ``i`` uses, ``scheme_reason[i]``
+        why.
     dt : float, optional
-        Sample period the bank will run at (s): bounds the default poles.
+        Sample period the bank will run at (s): bounds the default poles;
+        needed by ``time="discrete"``.
+    time : {"continuous", "discrete"}
+        Time domain of the observers (see Notes). ``"continuous"`` (the
+        paper's observers, integrating the samples interpolated by ``hold``);
+        ``"discrete"``: observers designed on the exact zero-order-hold
+        discretisation at ``dt`` (inputs piecewise constant between samples,
+        ``y`` read at the samples), with no residual transient at an input
+        step. Poles are given in continuous time (rad/s) in both cases.
+    min_dwell : float, optional
+        Shortest time (s) the system stays in a mode (e.g.
+        :func:`shortest_dwell` of a learning run): the default poles are made
+        fast enough to settle within a quarter of it where the sampling
+        allows (:func:`~diagnosis.observers.default_pole_speed`).
     noise : sequence of float, optional
         Measurement noise standard deviation per output: GOS residual weights
         ``1 / sigma`` and, with ``process_noise``, the full-output observers'
@@ -118,8 +138,10 @@ class ObserverBank:
         Kept for compatibility and no longer needed (either value gives the
         same bank): an unobservable ``(A_i, C_ij)`` gets an observer of its
         observable part, and every ``(mode, output)`` pair has a residual.
-    hold : {"foh", "zoh"}
-        Inter-sample model of ``u`` and ``y`` for the exact discretisation.
+    hold : {"foh", "zoh"}, optional
+        Inter-sample model of ``u`` and ``y`` for the exact discretisation of
+        continuous-time observers (default ``"foh"``); a discrete-time bank
+        is ``"zoh"`` by construction.
     thresholds : optional
         Default thresholds for :meth:`run` (see :func:`diagnosis.as_thresholds`).
 
@@ -146,11 +168,45 @@ class ObserverBank:
     **Default poles** (``poles=None``): ``r`` distinct real poles
     ``-w0 (1 + 0.5 k / (r - 1))`` with ``w0 = 2 rho``, ``rho`` the largest
     eigenvalue modulus of every mode matrix (the fastest natural dynamics),
-    clipped to ``[1e-3, 0.1] * pi / dt`` when ``dt`` is given
+    raised to ``20 / min_dwell`` when ``min_dwell`` is given (time constant
+    5 % of the shortest dwell: settled within a quarter of it), clipped to
+    ``[1e-3, 0.1] * pi / dt`` when ``dt`` is given
     (:func:`~diagnosis.observers.default_pole_speed`). ``pole_speed`` holds
     ``w0`` (rad/s), ``pole_rule`` the rule as a sentence, and
     ``time_constant`` the slowest observer time constant ``1 / min |Re p|``
     over the bank, the time scale the decision defaults derive from.
+
+    **Discrete time** (``time="discrete"``): each (reduced) observer is the
+    one-step predictor on the exact ZOH model ``Ad = e^{A dt}``, ``Bd =
+    int_0^dt e^{A s} ds B``::
+
+        xhat[k+1] = Ad xhat[k] + Bd u[k] + L (y[k] - C xhat[k] - D u[k])
+        r[k]      = y[k] - C xhat[k] - D u[k]
+
+    with ``eig(Ad - L C) = exp(p dt)`` for the continuous poles ``p`` (so
+    ``time_constant`` is the same as in continuous time), placed on the
+    delta form ``(Ad - I)/dt`` for accuracy at fast sampling; the trackers'
+    Kalman gains come from ``control.dlqe``. Stacked, this is the same
+    :class:`~diagnosis.lti.BlockBank` with ``Gb = 0``; the observer states
+    at sample ``k`` are predictions from the samples before ``k``, so a
+    hand-over at ``k`` carries no measurement of the new mode. Exact for
+    inputs that are constant between samples (commanded steps): a
+    fault-free, noise-free record gives residuals at rounding level at every
+    input step, where the continuous observers reading a ramp between two
+    samples make a transient. A mode switch between two samples still makes
+    a one-sample transient (the switching instant is not sampled).
+
+    **Scheme ``auto``**: per mode, DOS and GOS are built; a scheme is scored
+    by the weakest sensor's steady-state visibility, ``min_f || dc_sensitivity[i,
+    :, f] sigma_f / sigma_r[i, :] ||`` (:func:`~diagnosis.schemes.bias_visibility`:
+    the residual shift, in residual noise sigmas, of a one-sigma sustained
+    bias; ``sigma_r`` the residuals' noise from ``noise``, 1 per output
+    without it; needs ``dt``). Schemes that isolate every single sensor bias
+    structurally come first; GOS replaces DOS only when it is
+    ``AUTO_MARGIN`` times more visible (DOS absorbs a sustained bias into
+    the estimate of a state the sensor alone measures: a level read by its
+    own sensor). ``visibility[i]`` holds the chosen scheme's score per
+    sensor. Without ``dt``: the first structurally isolating scheme.
 
     **Full-output observers** (``tracker(mode)``): one per mode, reading every
     output, for state estimation and mode tracking; ``tracker_algorithm[i]``
@@ -180,10 +236,21 @@ class ObserverBank:
 
     def __init__(self, models, poles=None, automaton=None, *, scheme: str = "dos",
                  dt: float | None = None, noise=None, process_noise=None, completions=None,
-                 jumps=None,
-                 unobservable: str = "error", hold: str = "foh", thresholds=None):
+                 jumps=None, time: str = "continuous", min_dwell: float | None = None,
+                 unobservable: str = "error", hold: str | None = None, thresholds=None):
         if unobservable not in ("error", "drop"):
             raise BankError(f"unobservable must be 'error' or 'drop', got {unobservable!r}")
+        if time not in TIMES:
+            raise BankError(f"time must be one of {', '.join(TIMES)}, got {time!r}")
+        if time == "discrete":
+            if dt is None or not (np.isfinite(dt) and dt > 0):
+                raise BankError("time='discrete' needs the sample period: pass dt= (s)")
+            if hold not in (None, "zoh"):
+                raise BankError(f"a discrete-time bank reads the inputs as piecewise constant "
+                                f"between samples (zero-order hold); hold={hold!r} is for "
+                                f"time='continuous'")
+            hold = "zoh"
+        hold = "foh" if hold is None else hold
         if hold not in HOLDS:
             raise BankError(f"hold must be one of {HOLDS}, got {hold!r}")
         if scheme not in SCHEMES:
@@ -212,6 +279,8 @@ class ObserverBank:
         self.output_names = first.outputs
         self.automaton = automaton
         self.hold = hold
+        self.time = time
+        self.dt = None if dt is None else float(dt)
         self.scheme = scheme
         self.thresholds = (None if thresholds is None else
                            as_thresholds(thresholds, self.mode_names, self.output_names))
@@ -258,8 +327,10 @@ class ObserverBank:
                               np.broadcast_to(np.asarray(process_noise, float), (nU,)).copy())
         # default poles: one speed for the whole bank
         self.pole_speed: float | None
+        self.min_dwell = None if min_dwell is None else float(min_dwell)
         if poles is None:
-            self.pole_speed, self.pole_rule = default_pole_speed([mm.A for mm in self.models], dt)
+            self.pole_speed, self.pole_rule = default_pole_speed(
+                [mm.A for mm in self.models], dt, self.min_dwell)
         else:
             self.pole_speed, self.pole_rule = None, "given"
         weights = None if self.noise is None else 1.0 / np.where(self.noise > 0, self.noise, 1.0)
@@ -268,16 +339,19 @@ class ObserverBank:
         self.scheme_of: list[str] = []
         self.isolating: list[bool] = []
         built: dict[tuple[int, int], Observer] = {}
+        self.visibility = np.full((M, m), np.nan)
+        self.scheme_reason: list[str] = []
+        sigma = self.noise if self.noise is not None else np.ones(m)
         for i, mm in enumerate(self.models):
-            sch, obs, ok = self._scheme_observers(i, mm, "dos" if scheme == "auto" else scheme,
-                                                  poles, weights)
-            if scheme == "auto" and not ok:
-                alt = self._scheme_observers(i, mm, "gos", poles, weights)
-                if alt[2]:
-                    sch, obs, ok = alt
-                # neither isolates every sustained bias: keep the paper's scheme
+            cands = [scheme] if scheme != "auto" else ["dos", "gos"]
+            built_i = [self._scheme_observers(i, mm, c, poles, weights, sigma) for c in cands]
+            k = 0 if scheme != "auto" else _pick_scheme(built_i, dt is not None)
+            sch, obs, ok, vis = built_i[k]
             self.scheme_of.append(sch)
             self.isolating.append(ok)
+            self.visibility[i] = vis
+            if scheme == "auto":
+                self.scheme_reason.append(_reason(built_i, k, dt is not None))
             for j, ob in obs.items():
                 built[i, j] = ob
                 self.monitored[i, j] = True
@@ -306,10 +380,15 @@ class ObserverBank:
         self._handover: dict[int, HandoverMap] = {}
         self._blocks: dict[float, BlockBank] = {}
 
-    def _scheme_observers(self, i, mm, sch, poles, weights):
-        """``(scheme, {j: Observer}, isolates)`` of mode ``i`` under scheme ``sch``."""
+    def _scheme_observers(self, i, mm, sch, poles, weights, sigma):
+        """``(scheme, {j: Observer}, isolates, visibility)`` of mode ``i`` under scheme ``sch``.
+
+        ``visibility`` ``(m,)``: :func:`~diagnosis.schemes.bias_visibility` of
+        a one-sigma bias on each sensor (NaN without a sample period).
+        """
         p, m = self.n_inputs, self.n_outputs
         obs = {}
+        ddt = self.dt if self.time == "discrete" else None
         for j in range(m):
             R = reads_of(sch, j, m)
             if poles is None:
@@ -317,11 +396,16 @@ class ObserverBank:
             else:
                 P = check_poles(self._poles_for(poles, i, j),
                                 what=f"mode {mm.name!r}, output {self.output_names[j]!r}")
-            obs[j] = build_observer(mm, i, j, R, P, weights, None, self.output_names)
+            obs[j] = build_observer(mm, i, j, R, P, weights, None, self.output_names, dt=ddt)
         S = np.zeros((m, m))
         for j, ob in obs.items():
             S[j] = dc_sensitivity(ob, p, m)
-        return sch, obs, isolates(S)
+        vis = np.full(m, np.nan)
+        if self.dt is not None:
+            sig_r = np.array([residual_noise(obs[j], sigma, p, self.dt, self.hold)
+                              for j in range(m)])
+            vis = bias_visibility(S, sig_r, sigma)
+        return sch, obs, isolates(S), vis
 
     # -- coordinates -----------------------------------------------------
     def projection(self, mode, j) -> tuple[np.ndarray, np.ndarray]:
@@ -425,7 +509,8 @@ class ObserverBank:
         return L[:, 0].copy() if L.shape[1] == 1 else L
 
     def observer_matrices(self, mode, j) -> tuple[np.ndarray, np.ndarray]:
-        """``(F, G)`` of observer O_ij in its own coordinates: ``z' = F z + G [u; y]``."""
+        """``(F, G)`` of observer O_ij in its own coordinates: ``z' = F z + G [u; y]``
+        (``time="continuous"``), or ``z[k+1] = F z[k] + G [u[k]; y[k]]`` (``"discrete"``)."""
         ob = self.observer(mode, j)
         return ob.F.copy(), ob.G.copy()
 
@@ -453,10 +538,12 @@ class ObserverBank:
                 P = self.pole_speed
             elif isinstance(self._poles_arg, Mapping):
                 P = self.pole_speed if self.pole_speed is not None else default_pole_speed(
-                    [m_.A for m_ in self.models], self._dt)[0]
+                    [m_.A for m_ in self.models], self._dt, self.min_dwell)[0]
             else:
                 P = check_poles(self._poles_arg, what=f"mode {mm.name!r}, full-output observer")
-            ob = self._trackers[i] = build_observer(mm, i, -1, R, P, None, kal, self.output_names)
+            ob = self._trackers[i] = build_observer(
+                mm, i, -1, R, P, None, kal, self.output_names,
+                dt=self.dt if self.time == "discrete" else None)
         return ob
 
     @property
@@ -486,7 +573,7 @@ class ObserverBank:
             Phi, Ga, Gb = (np.zeros((1, r, r)), np.zeros((1, r, w.shape[1])),
                            np.zeros((1, r, w.shape[1])))
             if ob.order:
-                Phi[0], Ga[0], Gb[0] = discretize(ob.F, ob.G, dt, self.hold)
+                Phi[0], Ga[0], Gb[0] = self._discrete(ob, dt)
             B = BlockBank(Phi, Ga, Gb, np.zeros((1, r)), np.zeros((1, w.shape[1])))
             z0 = np.zeros((1, r))
             z0[0, :ob.order] = ob.part.W @ (self._select[i] @ x0)
@@ -501,6 +588,14 @@ class ObserverBank:
             xs = np.where(seen[None], x, np.nan)
             states[:, i, cols] = xs
         return states, innov
+
+    def _discrete(self, ob: Observer, dt: float):
+        try:
+            return ob.discrete(dt, self.hold)
+        except ValueError:
+            raise BankError(f"the bank's observers are designed in discrete time for dt = "
+                            f"{self.dt:.6g} s; the data are sampled every {dt:.6g} s (build the "
+                            f"bank with dt={dt:.6g}, or time='continuous')") from None
 
     def blocks(self, dt: float) -> BlockBank:
         """The stacked discrete observers for sample period ``dt`` (cached).
@@ -518,7 +613,7 @@ class ObserverBank:
                 r = ob.order
                 orders.append(r)
                 if r:
-                    Phi[o, :r, :r], Ga[o, :r], Gb[o, :r] = discretize(ob.F, ob.G, dt, self.hold)
+                    Phi[o, :r, :r], Ga[o, :r], Gb[o, :r] = self._discrete(ob, dt)
                     h[o, :r] = ob.h
                 jv[o] = ob.jv
             self._blocks[key] = BlockBank(Phi, Ga, Gb, h, jv, orders=orders)
@@ -658,6 +753,64 @@ class ObserverBank:
         except UnknownMethodError as exc:
             raise BankError(str(exc)) from None
         return Stream(self, float(dt), self._thresholds(thresholds), method, t0, x0, mode0, options)
+
+
+#: ``scheme="auto"`` leaves DOS (the paper's scheme) for GOS only when GOS keeps
+#: the weakest sensor bias this many times more visible.
+AUTO_MARGIN = 1.5
+
+
+def _pick_scheme(built, have_noise_model: bool) -> int:
+    """Index of the scheme ``auto`` takes among ``built`` (DOS first, then GOS).
+
+    The schemes that isolate every single sensor bias structurally come
+    first; among them (or among all when none does) the one whose weakest
+    sensor bias keeps the largest steady-state visibility against the
+    residual noise; DOS on ties. Without a sample period (no noise model of
+    the residuals) the first structurally isolating scheme, else DOS.
+    """
+    iso = [k for k, b in enumerate(built) if b[2]]
+    if not have_noise_model:
+        return iso[0] if iso else 0
+    pool = iso or list(range(len(built)))
+    score = [float(np.min(built[k][3])) for k in pool]
+    best = max(range(len(pool)), key=lambda q: (score[q], -pool[q]))
+    # DOS (the paper's) unless the other keeps a clearly better signature
+    if pool[best] != 0 and 0 in pool and score[best] <= AUTO_MARGIN * score[pool.index(0)]:
+        return 0
+    return pool[best]
+
+
+def _reason(built, k: int, have_noise_model: bool) -> str:
+    """Why ``auto`` took ``built[k]``, one sentence."""
+    parts = []
+    for sch, _, ok, vis in built:
+        v = ("" if not have_noise_model else
+             f", weakest 1-sigma bias {np.min(vis):.3g} residual sigmas")
+        parts.append(f"{sch}: {'isolates' if ok else 'does not isolate'}{v}")
+    return f"{built[k][0]} ({'; '.join(parts)})"
+
+
+def shortest_dwell(t, modes) -> float | None:
+    """Shortest time spent in one mode between two switches of a record (s).
+
+    ``modes`` is the mode at each sample (names or indices, e.g. a
+    simulated run's ``flow_mode``). The first and last stays are censored by
+    the record's ends and count only when no complete stay exists. None
+    when the record never switches. For
+    ``ObserverBank(..., min_dwell=...)`` from a learning run.
+    """
+    t = np.asarray(t, float).reshape(-1)
+    modes = np.asarray(modes)
+    if t.size < 2:
+        return None
+    ks = np.flatnonzero(modes[1:] != modes[:-1]) + 1
+    if ks.size == 0:
+        return None
+    edges = np.concatenate([[0], ks, [t.size - 1]])
+    stays = np.diff(t[edges])
+    inner = stays[1:-1]
+    return float(inner.min() if inner.size else stays.max())
 
 
 def _per_output(v, m: int, what: str) -> np.ndarray:

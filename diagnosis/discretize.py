@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import expm
 
-__all__ = ["discretize", "HOLDS"]
+__all__ = ["discretize", "process_noise_covariance", "HOLDS"]
 
 HOLDS = ("foh", "zoh")
 
@@ -53,3 +53,29 @@ def discretize(F: np.ndarray, G: np.ndarray, dt: float, hold: str = "foh"
     E = expm(M)
     Phi, G1, G2 = E[:n, :n], E[:n, n:n + q], E[:n, n + q:]
     return Phi, G1 - G2, G2
+
+
+def process_noise_covariance(F: np.ndarray, Q: np.ndarray, dt: float) -> np.ndarray:
+    """Covariance ``Qd`` over one sample of a continuous white disturbance of intensity ``Q``.
+
+    ``x' = F x + w`` with ``E[w(t) w(s)^T] = Q delta(t - s)`` gives
+    ``x[k+1] = Phi x[k] + w_k`` with ``Qd = E[w_k w_k^T] = int_0^dt e^{F s} Q
+    e^{F^T s} ds``.
+
+    Notes
+    -----
+    Van Loan's construction: with ``M = [[-F, Q], [0, F^T]] dt``, ``expm(M) =
+    [[., E12], [0, E22]]`` and ``Qd = E22^T E12``.
+
+    References
+    ----------
+    C. F. Van Loan, "Computing integrals involving the matrix exponential",
+    IEEE TAC 23(3), 1978.
+    """
+    F = np.atleast_2d(np.asarray(F, dtype=float))
+    n = F.shape[0]
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n], M[:n, n:], M[n:, n:] = -F * dt, np.asarray(Q, float) * dt, F.T * dt
+    E = expm(M)
+    Qd = E[n:, n:].T @ E[:n, n:]
+    return 0.5 * (Qd + Qd.T)

@@ -223,6 +223,10 @@ def select_poles(poles, r: int) -> np.ndarray:
 
 #: Default observer speed: this multiple of the fastest mode eigenvalue modulus ...
 SPEED_FACTOR = 2.0
+#: ... at least so fast that the observer time constant is this fraction of the
+#: shortest dwell in a mode (5 time constants, a 1 % settling, within a
+#: quarter of the dwell) when the dwell is known ...
+DWELL_FRACTION = 0.05
 #: ... at most this fraction of the Nyquist rate ``pi / dt`` ...
 NYQUIST_FRACTION = 0.1
 #: ... and at least this fraction of it (a model whose modes are all much
@@ -230,20 +234,29 @@ NYQUIST_FRACTION = 0.1
 NYQUIST_FLOOR = 1e-3
 
 
-def default_pole_speed(As, dt: float | None = None) -> tuple[float, str]:
+def default_pole_speed(As, dt: float | None = None, min_dwell: float | None = None
+                       ) -> tuple[float, str]:
     """Speed ``w0`` (rad/s) of the default observer poles, and the rule as a sentence.
 
     ``w0 = SPEED_FACTOR * rho`` with ``rho`` the largest eigenvalue modulus of
-    every mode matrix in ``As`` (the fastest natural dynamics of the system),
+    every mode matrix in ``As`` (the fastest natural dynamics of the system);
+    raised to ``1 / (DWELL_FRACTION * min_dwell)`` when the shortest dwell
+    in a mode ``min_dwell`` (s) is given, so that the observers settle
+    within a quarter of every dwell (a fast switching system: a buck
+    converter switching every 70 us whose natural dynamics take 100 us);
     clipped to ``[NYQUIST_FLOOR, NYQUIST_FRACTION] * pi / dt`` when the
-    sample period ``dt`` is known. One speed for the whole bank, so that the
-    observers of different modes are compared at the same bandwidth.
+    sample period ``dt`` is known (the sampling bounds the bandwidth: when the
+    cap binds, the dwell cannot be met and the rule says so). One speed for
+    the whole bank, so that the observers of different modes are compared at
+    the same bandwidth. With default poles the slowest observer time
+    constant is ``1 / w0`` (:func:`default_poles`).
 
     Raises
     ------
     PolePlacementError
-        When every mode matrix is zero and no sample period is given (no
-        time scale at all).
+        When every mode matrix is zero and neither a sample period nor a
+        dwell is given (no time scale at all), or ``min_dwell`` is not a
+        positive number.
     """
     rho = 0.0
     for A in As:
@@ -252,12 +265,26 @@ def default_pole_speed(As, dt: float | None = None) -> tuple[float, str]:
             rho = max(rho, float(np.max(np.abs(np.linalg.eigvals(A)))))
     w = SPEED_FACTOR * rho
     parts = [f"{SPEED_FACTOR:g} x the fastest mode eigenvalue modulus {rho:.4g} rad/s"]
+    dwell_bound = False
+    if min_dwell is not None:
+        if not (np.isfinite(min_dwell) and min_dwell > 0):
+            raise PolePlacementError(f"min_dwell must be a positive time (s), got {min_dwell!r}")
+        wd = 1.0 / (DWELL_FRACTION * float(min_dwell))
+        if wd > w:
+            w, dwell_bound = wd, True
+            parts.append(f"raised to 1/({DWELL_FRACTION:g} x the shortest dwell "
+                         f"{min_dwell:.4g} s) = {wd:.4g} rad/s (settles within a quarter "
+                         f"of every dwell)")
+        else:
+            parts.append(f"settles within a quarter of the shortest dwell {min_dwell:.4g} s")
     if dt is not None and dt > 0:
         nyq = np.pi / dt
         lo, hi = NYQUIST_FLOOR * nyq, NYQUIST_FRACTION * nyq
         if w > hi:
             w = hi
-            parts.append(f"capped at {NYQUIST_FRACTION:g} x the Nyquist rate pi/dt = {nyq:.4g} rad/s")
+            parts.append(f"capped at {NYQUIST_FRACTION:g} x the Nyquist rate pi/dt = {nyq:.4g} rad/s"
+                         + (" (the sampling is too slow to settle within the dwell)"
+                            if dwell_bound else ""))
         elif w < lo:
             w = lo
             parts.append(f"raised to {NYQUIST_FLOOR:g} x the Nyquist rate pi/dt = {nyq:.4g} rad/s")
@@ -284,7 +311,8 @@ def default_poles(w0: float, r: int) -> np.ndarray:
 
 
 def output_gain(A: np.ndarray, C: np.ndarray, poles=None, *, kalman=None,
-                mode: str = "?", output: str = "?") -> tuple[np.ndarray, str]:
+                mode: str = "?", output: str = "?", discrete: bool = False
+                ) -> tuple[np.ndarray, str]:
     """Gain ``L`` (``(n, q)``) of an observer reading the ``q`` rows of ``C``, and its algorithm.
 
     Parameters
@@ -299,6 +327,12 @@ def output_gain(A: np.ndarray, C: np.ndarray, poles=None, *, kalman=None,
         Process noise covariance ``(n, n)`` (on ``x'``) and measurement noise
         covariance ``(q, q)``: the steady-state Kalman gain
         (``control.lqe``) instead of pole placement.
+    discrete : bool
+        With ``kalman``: ``A`` is a discrete transition matrix and ``Qn`` the
+        process noise covariance over one sample; the gain is the
+        steady-state Kalman predictor gain (``control.dlqe``). Pole
+        placement is the same in both time domains (``poles`` in the plane
+        of ``A``).
 
     Returns
     -------
@@ -321,8 +355,9 @@ def output_gain(A: np.ndarray, C: np.ndarray, poles=None, *, kalman=None,
     q = C.shape[0]
     if kalman is not None:
         Qn, Rn = kalman
-        L = np.asarray(control.lqe(A, np.eye(n), C, np.asarray(Qn, float),
-                                   np.asarray(Rn, float))[0], dtype=float).reshape(n, q)
+        lqe = control.dlqe if discrete else control.lqe
+        L = np.asarray(lqe(A, np.eye(n), C, np.asarray(Qn, float),
+                           np.asarray(Rn, float))[0], dtype=float).reshape(n, q)
         return L, "kalman"
     if q == 1:
         L, alg = _siso_gain(A, C, poles, mode=mode, output=output, check_observable=False)

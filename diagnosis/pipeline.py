@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -122,7 +123,7 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     model = scenario.model
     models = {m: bondgraph.derive_state_space(model, m, states=scenario.states)
               for m in model.modes}
-    kw = {}
+    kw: dict[str, Any] = {}
     # the paper's method keeps the paper's scheme (DOS); hybond's own methods
     # default to "auto" (per mode the scheme that isolates single sensor faults)
     scheme = st.scheme if st.scheme is not None else ("dos" if dm.name == "paper" else "auto")

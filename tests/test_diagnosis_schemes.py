@@ -106,8 +106,17 @@ def test_reduced_orders_and_unreached_outputs():
 
 
 def test_auto_records_what_isolates_single_sensor_faults():
-    paper, _, _ = _bank("paper", "auto")
-    assert paper.scheme_of == ["dos", "dos"] and paper.isolating == [True, True]
+    # paper, starter: DOS isolates structurally, but each single-output
+    # observer absorbs a sustained bias of its own sensor (dc gain
+    # prod(eig A) / prod(poles), ~1e-4 with poles twice the fastest mode):
+    # auto takes GOS, whose residuals keep the bias, and says why
+    for plant in ("paper", "starter"):
+        auto, _, _ = _bank(plant, "auto")
+        dos, _, _ = _bank(plant, "dos")
+        assert set(auto.scheme_of) == {"gos"} and all(auto.isolating)
+        assert np.all(np.abs(np.diagonal(dos.dc_sensitivity, axis1=1, axis2=2)).min(axis=1) < 1e-3)
+        assert np.all(auto.visibility.min(axis=1) > 10 * dos.visibility.min(axis=1))
+        assert all(r.startswith("gos (dos: isolates") for r in auto.scheme_reason)
     # three sensors of one integrated position: a sustained bias on one of them
     # is absorbed by its own observer's integrator (DOS), the other two see it
     red, _, _ = _bank("redundant", "auto")
@@ -119,8 +128,10 @@ def test_auto_records_what_isolates_single_sensor_faults():
     assert sig.tolist() == [[False, True, True], [True, False, True], [True, True, False]]
     # tanks, closed valve: tank 1 is a lone integrator, nothing isolates a
     # sustained bias on h1 there; auto keeps the paper's scheme and says so
+    # (open valve: GOS, 9x more visible than DOS)
     tanks, _, _ = _bank("tanks", "auto")
-    assert tanks.scheme_of == ["dos", "dos"] and tanks.isolating == [True, False]
+    assert tanks.scheme_of == ["gos", "dos"] and tanks.isolating == [True, False]
+    assert tanks.scheme_reason[1].startswith("dos (dos: does not isolate")
 
 
 def test_gain_algorithm_is_recorded():
