@@ -82,8 +82,13 @@ def register_observer_bg(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--mode", help="mode of the observer (default: the initial mode)")
     p.add_argument("--output", required=True, help="output: 0-based index or detector name")
     _accept_negative_lists(p)
-    p.add_argument("--poles", required=True, metavar="P1,P2,...",
-                   help="observer poles, e.g. --poles -70+1j,-70-1j,-70")
+    p.add_argument("--poles", metavar="P1,P2,...",
+                   help="observer poles, e.g. --poles -70+1j,-70-1j,-70 (default: the bank's "
+                        "default poles, 2 x the fastest mode eigenvalue modulus of the model; "
+                        "the rule is printed)")
+    p.add_argument("--dt", type=float, metavar="SECONDS",
+                   help="sample period the observer will run at: bounds the default poles "
+                        "to [0.001, 0.1] x pi/dt, as hybond diagnose does")
     p.add_argument("-o", "--out", metavar="YAML", help="output file (default: stdout)")
     p.add_argument("--force", action="store_true",
                    help="replace OUT if it exists (never allowed for the input model)")
@@ -253,16 +258,34 @@ def run_observer_bg(args) -> int:
     else:
         raise ModelError(Problem(f"unknown output {out!r}; outputs are {', '.join(ss.outputs)}",
                                  Location(args.model), code="D010"))
-    from .observers import check_poles
+    from .observers import check_poles, default_pole_speed
+    from .observers import default_poles as rule_poles
 
-    poles = parse_poles(args.poles, Location("<command line>"))
-    check_poles(poles, what=f"--poles of observer-bg (mode {mode}, output {ss.outputs[j]})")
+    if args.dt is not None and not (np.isfinite(args.dt) and args.dt > 0):
+        raise ModelError(Problem(f"--dt must be a positive sample period (s), got {args.dt}",
+                                 Location("<command line>"), code="D010"))
+    if args.poles:
+        poles = parse_poles(args.poles, Location("<command line>"))
+        check_poles(poles, what=f"--poles of observer-bg (mode {mode}, output {ss.outputs[j]})")
+        rule = "given"
+    else:
+        # the observer bank's rule: one speed from every mode's dynamics
+        mats = [bondgraph.derive_state_space(model, m_, states="coenergy").to_numpy()[0]
+                for m_ in model.modes]
+        w0, rule = default_pole_speed(mats, args.dt)
+        poles = rule_poles(w0, A.shape[0])
+        rule = (f"default poles {', '.join(f'{p.real:.6g}' for p in poles)} rad/s: "
+                f"w0 = {w0:.6g} rad/s ({rule})")
     L = observer_gain(A, C[j], poles, mode=mode, output=ss.outputs[j])
     text = observer_model_text(model, mode, j, L)
     if args.out:
         write_text(args.out, text, [args.model])
         print(f"observer of mode {mode}, output {ss.outputs[j]}: L = "
               f"[{', '.join(f'{v:.6g}' for v in L)}] -> {args.out}")
+        if rule != "given":
+            print(rule)
     else:
         sys.stdout.write(text)
+        if rule != "given":
+            print(rule, file=sys.stderr)
     return 0

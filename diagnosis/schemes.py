@@ -300,10 +300,8 @@ def residual_noise(ob: Observer, sigma: np.ndarray, p: int, dt: float, hold: str
     Gb + jv) w[k]`` with ``zeta[k]`` independent of ``w[k]``, so ``var r = h P
     h^T + (h Gb + jv) S (h Gb + jv)^T`` with ``P`` the solution of the
     discrete Lyapunov equation ``P = Phi P Phi^T + (Phi Gb + Ga) S (.)^T``
-    and ``S = diag(0, sigma^2)``.
+    and ``S = diag(0, sigma^2)``, solved by doubling (:func:`_stein`).
     """
-    from scipy.linalg import solve_discrete_lyapunov
-
     q = ob.G.shape[1]
     Sw = np.zeros(q)
     Sw[p:] = np.asarray(sigma, float) ** 2
@@ -312,7 +310,7 @@ def residual_noise(ob: Observer, sigma: np.ndarray, p: int, dt: float, hold: str
     Phi, Ga, Gb = ob.discrete(dt, hold)
     Gt = Phi @ Gb + Ga
     jt = ob.h @ Gb + ob.jv
-    P = solve_discrete_lyapunov(Phi, (Gt * Sw[None]) @ Gt.T)
+    P = _stein(Phi, (Gt * Sw[None]) @ Gt.T)
     return float(np.sqrt(max(ob.h @ P @ ob.h + jt ** 2 @ Sw, 0.0)))
 
 
@@ -332,3 +330,21 @@ def bias_visibility(S: np.ndarray, sig_r: np.ndarray, sigma: np.ndarray) -> np.n
     ratio = np.asarray(S, float) * np.asarray(sigma, float)[None, :] / np.maximum(
         np.asarray(sig_r, float)[:, None], np.finfo(float).tiny)
     return np.sqrt(np.sum(ratio ** 2, axis=0))
+
+
+def _stein(Phi: np.ndarray, Q: np.ndarray, max_doublings: int = 64) -> np.ndarray:
+    """``P = sum_k Phi^k Q Phi^kT`` (``P = Phi P Phi^T + Q``, ``Phi`` stable) by doubling.
+
+    Smith's doubling ``P <- P + A P A^T, A <- A A`` needs ``log2`` of the
+    slowest time constant in samples steps and keeps full accuracy when the
+    eigenvalues of ``Phi`` are close to 1 (fast sampling), where the
+    Kronecker solve of ``scipy.linalg.solve_discrete_lyapunov`` is
+    ill-conditioned.
+    """
+    P, A = np.array(Q, float), np.array(Phi, float)
+    for _ in range(max_doublings):
+        P = P + A @ P @ A.T
+        A = A @ A
+        if not np.abs(A).max() > 1e-17:
+            break
+    return 0.5 * (P + P.T)

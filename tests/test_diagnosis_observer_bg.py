@@ -106,3 +106,29 @@ def test_file_round_trip_and_errors(paper, tmp_path):
         observer_model_text(model, "open", 0, [1.0, 2.0])
     with pytest.raises(Exception, match="unknown output"):
         observer_model_text(model, "open", "pressure", [1.0, 2.0, 3.0])
+
+
+@pytest.mark.parametrize("name,output,dt", [("dc_motor_pump_tank.yaml", "l", None),
+                                            ("dc_motor_starter.yaml", "w", 1e-3)])
+def test_observer_bg_default_poles_are_the_banks(name, output, dt, tmp_path, capsys):
+    # without --poles: the bank's default-pole rule over every mode, stated
+    from pathlib import Path
+
+    from bondgraph.cli import main
+    from diagnosis.observers import default_pole_speed, default_poles
+
+    path = Path(__file__).resolve().parents[1] / "models" / name
+    out = tmp_path / "obs.yaml"
+    args = ["observer-bg", str(path), "--output", output, "-o", str(out)]
+    assert main(args + (["--dt", str(dt)] if dt else [])) == 0
+    text = capsys.readouterr().out
+    assert "default poles" in text and "fastest mode eigenvalue" in text
+    model = bondgraph.load(str(path))
+    mode = model.resolve_mode(None)
+    mats = [bondgraph.derive_state_space(model, m, states="coenergy").to_numpy()[0]
+            for m in model.modes]
+    w0, _ = default_pole_speed(mats, dt)
+    og = bondgraph.load(str(out))
+    F = bondgraph.derive_state_space(og, mode, states="coenergy").to_numpy()[0]
+    want = default_poles(w0, F.shape[0])
+    np.testing.assert_allclose(np.sort(np.linalg.eigvals(F).real), np.sort(want.real), rtol=1e-6)
