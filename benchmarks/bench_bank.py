@@ -17,7 +17,12 @@ Cases, all in the same run:
      (``for each observer: for each sample: x = Phi x + ...``), both timed on
      a prefix and reported per sample.
 
-2. A 10-mode x 10-output bank (100 observers, 6 states, random stable
+2. The same paper bank in discrete time (``time="discrete"``, the exact ZOH
+   predictor) against the continuous one on the same record: residuals
+   (kernel and numpy paths) and the default method, same-run ratios; and
+   the construction cost of a default-pole ``scheme="auto"`` bank.
+
+3. A 10-mode x 10-output bank (100 observers, 6 states, random stable
    modes) over 10^5 samples: vectorised against the per-observer loop.
 
 Prints samples per second and the speed-up ratios, and checks that the
@@ -174,6 +179,54 @@ def paper_case(n_samples: int, loop_samples: int, repeat: int) -> bool:
     print(f"target >= 1e6 samples/s on one core for the free-running paper bank: "
           f"{'met' if cps >= 1e6 else 'NOT met'} ({cps:,.0f} per CPU second, "
           f"{N / t_res:,.0f} per wall second)\n")
+    ok &= time_domains_case(models, model.automaton, t, u, y, repeat)
+    return ok
+
+
+def time_domains_case(models, automaton, t, u, y, repeat: int) -> bool:
+    """The same paper bank in continuous and discrete time (``time="discrete"``), same run.
+
+    Also the construction of the bank (default poles, ``scheme="auto"``: both
+    schemes built and scored, the residual noise model solved) against the
+    paper's (given poles, DOS).
+    """
+    from bondgraph import compiled
+
+    dt = float(t[1] - t[0])
+    N = len(t)
+    print(f"## Time domains: the paper bank, continuous (FOH) vs discrete (ZOH predictor), "
+          f"{N} samples\n")
+    banks = {"continuous": ObserverBank(models, POLES, automaton),
+             "discrete": ObserverBank(models, POLES, automaton, dt=dt, time="discrete")}
+    rows, sps = [], {}
+    for name, b in banks.items():
+        tr_, _ = _best(lambda: b.residuals(t, u, y), repeat)
+        sps[name, "res"] = N / CPU["last"]
+        with compiled.use_kernels(False):
+            tm_, _ = _best(lambda: b.residuals(t, u, y), repeat)
+        sps[name, "modal"] = N / CPU["last"]
+        td_, _ = _best(lambda: b.run(t, u, y, TABLE4), repeat)
+        sps[name, "run"] = N / CPU["last"]
+    build = {}
+    for name, fn in (("paper (given poles, dos)", lambda: ObserverBank(models, POLES, automaton)),
+                     ("default poles, auto, discrete", lambda: ObserverBank(
+                         models, None, automaton, dt=dt, time="discrete", scheme="auto"))):
+        tb, _ = _best(fn, repeat)
+        build[name] = CPU["last"]
+    print("| evaluation | continuous samples/s (CPU) | discrete samples/s (CPU) | discrete / continuous |")
+    print("|---|---:|---:|---:|")
+    for key, label in (("res", "bank.residuals (compiled kernel when enabled)"),
+                       ("modal", "bank.residuals (numpy modal path)"),
+                       ("run", "bank.run() (default method)")):
+        c, d = sps["continuous", key], sps["discrete", key]
+        print(f"| {label} | {c:,.0f} | {d:,.0f} | {d / c:.2f} |")
+    print()
+    for name, cpu in build.items():
+        print(f"bank construction, {name}: {1e3 * cpu:.1f} ms CPU")
+    ratio = sps["discrete", "res"] / sps["continuous", "res"]
+    ok = ratio > 0.7
+    print(f"discrete free-running bank at {ratio:.2f} x the continuous one "
+          f"({'ok' if ok else 'REGRESSION'}: >= 0.7 expected, same arrays with Gb = 0)\n")
     return ok
 
 

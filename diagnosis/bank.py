@@ -449,6 +449,24 @@ class ObserverBank:
                 self._complete, self._unknown, a, self.n_pad, self._jumps.get(a))
         return H(X)
 
+    def sensors_matching(self, fired, mode) -> list[int]:
+        """Sensors whose single-bias signature in ``mode`` is exactly the residuals ``fired``.
+
+        ``fired`` ``(m,)`` bool: which residual slots ``j`` of ``mode`` are
+        above threshold. Sensor ``f``'s signature is the set of monitored
+        residuals that read it (``reads[i, :, f]``): ``{f}`` under DOS (the
+        paper's Table 2 column), every slot but ``f`` under GOS. Returns the
+        matching sensor indices (empty: no single sensor bias explains the
+        pattern). Decision rules read a GOS mode through this, never as
+        "slot j fired -> sensor j".
+        """
+        i = self._mode_index(mode)
+        fired = np.asarray(fired, dtype=bool).reshape(self.n_outputs)
+        mon = self.monitored[i]
+        sig = self.reads[i] & mon[:, None]                      # (slot j, sensor f)
+        return [f for f in range(self.n_outputs)
+                if sig[:, f].any() and np.array_equal(sig[:, f], fired & mon)]
+
     def state_estimate(self, X: np.ndarray, mode) -> np.ndarray:
         """Union-state estimate ``(..., n_U)`` from the observers of ``mode`` (least squares)."""
         i = self._mode_index(mode)

@@ -240,3 +240,20 @@ def test_switched_run_with_reduced_observers_and_handover(plant):
         rb = bank.run(t, u, yb, thresholds=T, mode0=modes[0], options=opts)
         assert rb.isolated and rb.isolated[0][1] == bank.output_names[f], (f, rb.isolated)
         assert rb.isolated[0][0] - t[k0] <= 10 * tau
+
+
+@pytest.mark.parametrize("plant", ["paper", "starter", "redundant"])
+def test_sensors_matching_reads_each_scheme(plant):
+    # DOS: slot f fired alone -> sensor f; GOS: every slot but f -> sensor f
+    for scheme in ("dos", "gos"):
+        bank, _, _ = _bank(plant, scheme)
+        m = bank.n_outputs
+        for i in range(bank.n_modes):
+            for f in range(m):
+                fired = bank.reads[i, :, f] & bank.monitored[i]
+                if not fired.any():
+                    continue
+                assert f in bank.sensors_matching(fired, i)
+                want = np.arange(m) == f if scheme == "dos" else np.arange(m) != f
+                np.testing.assert_array_equal(fired, want & bank.monitored[i])
+        assert bank.sensors_matching(np.zeros(m, bool), 0) == []
