@@ -124,9 +124,13 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     models = {m: bondgraph.derive_state_space(model, m, states=scenario.states)
               for m in model.modes}
     kw: dict[str, Any] = {}
-    # the paper's method keeps the paper's scheme (DOS); hybond's own methods
-    # default to "auto" (per mode the scheme that isolates single sensor faults)
-    scheme = st.scheme if st.scheme is not None else ("dos" if dm.name == "paper" else "auto")
+    # the paper's method keeps the paper's scheme (DOS). hybond's own methods
+    # keep DOS too until the rewind method reads GOS signatures
+    # (bank.sensors_matching): "auto" now takes GOS where DOS absorbs a
+    # sustained bias, and "slot j fired -> sensor j" misreads a GOS mode. The
+    # former structural "auto" picked DOS on every bundled system, so this is
+    # the same bank there. --scheme auto selects it.
+    scheme = st.scheme if st.scheme is not None else "dos"
     kw["scheme"] = scheme
     if st.unobservable is not None:
         kw["unobservable"] = st.unobservable
