@@ -273,7 +273,7 @@ def run_observer_bg(args) -> int:
         mats = [bondgraph.derive_state_space(model, m_, states="coenergy").to_numpy()[0]
                 for m_ in model.modes]
         w0, rule = default_pole_speed(mats, args.dt)
-        poles = rule_poles(w0, A.shape[0])
+        poles = [complex(p) for p in rule_poles(w0, A.shape[0])]
         rule = (f"default poles {', '.join(f'{p.real:.6g}' for p in poles)} rad/s: "
                 f"w0 = {w0:.6g} rad/s ({rule})")
     L = observer_gain(A, C[j], poles, mode=mode, output=ss.outputs[j])
