@@ -197,3 +197,33 @@ def test_residual_noise_matches_monte_carlo(plant, time):
     for j in range(C.shape[0]):
         want = residual_noise(bank.observer(mode, j), sigma, B.shape[1], dt, bank.hold)
         assert np.std(r[:, j]) == pytest.approx(want, rel=0.08)
+
+
+@pytest.mark.parametrize("plant", ["paper", "starter"])
+def test_discrete_handover_applies_the_jump_map(plant):
+    # a switch a -> b at a sample that re-initialises the state x_b = J x_a
+    # (a clutch engaging): the hand-over applies J, and b's discrete
+    # observers continue with residuals at rounding level
+    models, dt = PLANTS[plant]
+    a, b = sorted(models)[:2]
+    A, B, C, D = _mats(models, a)
+    n = A.shape[0]
+    J = np.eye(n) + 0.3 * np.random.default_rng(8).normal(size=(n, n))
+    N, ks = 160, 90
+    u = _steps(N, B.shape[1], seed=9, every=25)
+    x0 = np.random.default_rng(10).normal(size=n)
+    ya = _zoh_run(models, [a] * ks, dt, u[:ks], x0)
+    sa = control.c2d(control.ss(*_mats(models, a)), dt, "zoh")
+    x = x0.copy()
+    for k in range(ks):
+        x = sa.A @ x + sa.B @ u[k]
+    yb = _zoh_run(models, [b] * (N - ks), dt, u[ks:], J @ x)
+    y = np.vstack([ya, yb])
+    bank = ObserverBank(models, dt=dt, time="discrete", jumps={(a, b): J})
+    ia, ib = bank.mode_names.index(a), bank.mode_names.index(b)
+    _, _, w, _ = bank.prepare(np.arange(N) * dt, u, y)
+    blocks = bank.blocks(dt)
+    _, x_last = blocks.run(bank.initial_states(x0), w[:ks])
+    X = bank.handover(blocks.step(x_last, w[ks - 1], w[ks]), a)
+    r2, _ = blocks.run(X, w[ks:])
+    assert np.abs(bank.to_grid(r2)[:, ib]).max() < 1e-9 * np.abs(y).max()
