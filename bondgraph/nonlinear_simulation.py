@@ -346,6 +346,7 @@ class NonlinearSimulator:
             c = [union.index(n) for n in s.eqs.states]
             for r in rows:
                 Y[r] = s.cf.g(grid[r], X[r, c], U[r])
+            self._complete(X, U, rows, c, s.eqs, union)
         Ym = add_noise(Y, self.outputs, noise, np.random.default_rng(seed)) if noise else Y
         Ym = apply_sensor_faults(grid, Ym, self.outputs, self.faults)
         return Trajectory(t=grid, x=X, u=U, u_nominal=U_nom, y=Y, y_measured=Ym,
@@ -412,6 +413,18 @@ class NonlinearSimulator:
                                                  rtol=self.rtol, atol=self.atol, **kw)
             x_end = sol2.y[:, -1]
         return t1, ts, xs, None, np.asarray(x_end, dtype=float)
+
+    def _complete(self, X, U, rows, cols, eqs, union) -> None:
+        """Union columns that are not states of the flow mode of ``rows``: the
+        value their constraint gives (derivative causality), as in the linear
+        simulator; left NaN without a storage map."""
+        missing = [j for j in range(len(union)) if j not in cols]
+        storage = self._storage_map() if missing and rows.size else None
+        comp = storage.completion(eqs, union) if storage is not None else None
+        if comp is None:
+            return
+        Mx, Mu = comp
+        X[np.ix_(rows, missing)] = X[np.ix_(rows, cols)] @ Mx[missing].T + U[rows] @ Mu[missing].T
 
     def _storage_map(self):
         """:class:`~bondgraph.reinit.StorageMap` when every storage element has a

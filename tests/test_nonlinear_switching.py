@@ -26,6 +26,9 @@ def test_state_set_changes_are_carried_as_in_the_linear_simulator():
     assert [(m, n) for _, m, n in b.events] == [("open", "engaged"), ("engaged", "open")]
     np.testing.assert_allclose([e[0] for e in b.events], [e[0] for e in a.events], atol=1e-6)
     assert a.state_names == b.state_names
+    # J2's column while engaged holds its constrained value in both simulators
+    assert not np.isnan(b.x).any()
+    assert (np.abs(a.x - b.x).max(axis=0) / np.abs(a.x).max(axis=0)).max() < 1e-6
     scale = np.abs(a.y).max(axis=0)
     assert (np.abs(a.y - b.y).max(axis=0) / scale).max() < 1e-6
     # right after engaging, the shared speed is the momentum-weighted one
