@@ -22,7 +22,7 @@ pytest.importorskip("numba")
 PAPER = Path(__file__).resolve().parents[1] / "models" / "dc_motor_pump_tank.yaml"
 
 
-def random_bank(rng, No, n, q, foh, orders):
+def random_bank(rng, No, n, q, foh, orders, unread=None):
     Phi = np.zeros((No, n, n))
     for o in range(No):
         r = orders[o]
@@ -35,7 +35,12 @@ def random_bank(rng, No, n, q, foh, orders):
     for o in range(No):  # padding states: no dynamics, no input, no output weight
         Ga[o, orders[o]:] = Gb[o, orders[o]:] = 0.0
         h[o, orders[o]:] = 0.0
-    return BlockBank(Phi, Ga, Gb, h, rng.normal(size=(No, q)), orders=orders)
+    j = rng.normal(size=(No, q))
+    if unread is not None:  # input columns a block does not read (an observer of y_j)
+        for M in (Ga, Gb):
+            M[unread[:, None, :].repeat(n, axis=1)] = 0.0
+        j[unread] = 0.0
+    return BlockBank(Phi, Ga, Gb, h, j, orders=orders)
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -44,7 +49,8 @@ def random_bank(rng, No, n, q, foh, orders):
 def test_random_banks_equal_the_reference(No, n, q, foh, seed, data):
     rng = np.random.default_rng(seed)
     orders = [data.draw(st.integers(0, n)) for _ in range(No)]
-    bank = random_bank(rng, No, n, q, foh, orders)
+    unread = rng.random((No, q)) < data.draw(st.sampled_from([0.0, 0.5]))
+    bank = random_bank(rng, No, n, q, foh, orders, unread)
     N = data.draw(st.integers(1, 400))
     w = rng.normal(size=(N, q))
     x0 = rng.normal(size=(No, n))
@@ -91,3 +97,18 @@ def test_states_requested_use_the_reference_path():
     assert xs.shape == (50, 2, 3)
     r_ref, _ = bank.run_direct(np.zeros((2, 3)), w)
     np.testing.assert_allclose(r, r_ref, rtol=1e-9, atol=1e-12)
+
+
+def test_non_finite_inputs_spread_as_in_the_reference():
+    # A block that does not read a column still gets NaN from it in the
+    # reference (0 * NaN); the kernel keeps that on records with NaN or inf.
+    rng = np.random.default_rng(3)
+    unread = np.array([[False, True], [True, False]])
+    bank = random_bank(rng, 2, 2, 2, True, [2, 2], unread)
+    w = rng.normal(size=(30, 2))
+    w[10, 1] = np.nan
+    r_ref, x_ref = bank.run_direct(np.zeros((2, 2)), w)
+    with compiled.use_kernels(True):
+        r_k, x_k = bank.run(np.zeros((2, 2)), w)
+    np.testing.assert_array_equal(np.isnan(r_k), np.isnan(r_ref))
+    np.testing.assert_allclose(r_k[:10], r_ref[:10], rtol=1e-9, atol=1e-12)
