@@ -112,3 +112,18 @@ def test_non_finite_inputs_spread_as_in_the_reference():
         r_k, x_k = bank.run(np.zeros((2, 2)), w)
     np.testing.assert_array_equal(np.isnan(r_k), np.isnan(r_ref))
     np.testing.assert_allclose(r_k[:10], r_ref[:10], rtol=1e-9, atol=1e-12)
+
+
+def test_specialised_kernel_equals_the_generic_one(monkeypatch):
+    from diagnosis import kernels
+
+    rng = np.random.default_rng(5)
+    unread = np.array([[False, True, False], [True, False, False]])
+    bank = random_bank(rng, 2, 3, 3, True, [3, 2], unread)
+    w = rng.normal(size=(200, 3))
+    with compiled.use_kernels(True):
+        r_g, x_g = bank.run(np.zeros((2, 3)), w)
+        monkeypatch.setattr(kernels, "SPECIALISE_FROM", 0)
+        r_s, x_s = bank.run(np.zeros((2, 3)), w)
+    np.testing.assert_array_equal(r_s, r_g)  # the same sums, term for term
+    np.testing.assert_array_equal(x_s, x_g)
