@@ -126,6 +126,9 @@ def paper_case(n_samples: int, loop_samples: int, repeat: int) -> bool:
     kernel = "compiled kernel" if compiled.enabled() else "numba not installed: numpy path"
     t_res, R = _best(lambda: bank.residuals(t, u, y), repeat)
     rows.append((f"bank.residuals (free-running, {kernel})", N / t_res, N / CPU["last"]))
+    t_blk, _ = _best(lambda: blocks.run(X0, w), repeat)
+    rows.append((f"BlockBank.run on the stacked [u, y] ({kernel} alone)", N / t_blk,
+                 N / CPU["last"]))
     with compiled.use_kernels(False):
         t_mod, R_mod = _best(lambda: bank.residuals(t, u, y), repeat)
     rows.append(("bank.residuals (free-running, numpy modal path)", N / t_mod, N / CPU["last"]))
@@ -176,9 +179,11 @@ def paper_case(n_samples: int, loop_samples: int, repeat: int) -> bool:
     ok &= same
     print(f"largest |vectorised - loop| residual difference: {err:.2e} ({'ok' if ok else 'WRONG'})")
     cps = rows[0][2]
-    print(f"target >= 1e6 samples/s on one core for the free-running paper bank: "
-          f"{'met' if cps >= 1e6 else 'NOT met'} ({cps:,.0f} per CPU second, "
-          f"{N / t_res:,.0f} per wall second)\n")
+    for bound, issue in ((1e6, "first bank target"), (1e7, "issue 13")):
+        print(f"target ({issue}) >= {bound:,.0f} samples/s on one core for the free-running "
+              f"paper bank: {'met' if cps >= bound else 'NOT met'} ({cps:,.0f} per CPU second, "
+              f"{N / t_res:,.0f} per wall second)")
+    print()
     ok &= time_domains_case(models, model.automaton, t, u, y, repeat)
     return ok
 
