@@ -227,3 +227,26 @@ def test_discrete_handover_applies_the_jump_map(plant):
     X = bank.handover(blocks.step(x_last, w[ks - 1], w[ks]), a)
     r2, _ = blocks.run(X, w[ks:])
     assert np.abs(bank.to_grid(r2)[:, ib]).max() < 1e-9 * np.abs(y).max()
+
+
+@pytest.mark.parametrize("plant", ["paper", "tanks"])
+def test_discrete_bank_kernel_equals_numpy_paths(plant):
+    # the compiled free-running kernel, the modal numpy path and the plain
+    # recursion agree on a discrete bank (Gb = 0)
+    from bondgraph import compiled
+
+    models, dt = PLANTS[plant]
+    bank = ObserverBank(models, dt=dt, time="discrete", scheme="gos")
+    rng = np.random.default_rng(11)
+    N = 500
+    u = _steps(N, bank.n_inputs, seed=12)
+    y = rng.normal(size=(N, bank.n_outputs))
+    t = np.arange(N) * dt
+    r_k = bank.residuals(t, u, y)
+    with compiled.use_kernels(False):
+        r_m = bank.residuals(t, u, y)
+    _, _, w, _ = bank.prepare(t, u, y)
+    r_d, _ = bank.blocks(dt).run_direct(bank.initial_states(), w)
+    scale = np.nanmax(np.abs(r_m))
+    np.testing.assert_allclose(r_k, r_m, atol=1e-9 * scale)
+    np.testing.assert_allclose(bank.to_grid(r_d), r_m, atol=1e-9 * scale)
