@@ -92,6 +92,26 @@ _RULE = {"free": _FREE, "one_at": _ONE_AT, "one_away": _ONE_AWAY, "equal": _EQUA
 class _Scap:
     """The mutable state of one assignment, over integer element/bond indices."""
 
+    def resistor_order(self) -> list[int]:
+        """Resistors in the order step (3) gives them their preferred causality.
+
+        Those whose law cannot be solved for the other causality go first: when
+        the graph leaves one choice to two resistors (two R on a junction fed
+        by a source), the one that has no inverse keeps the causality its law
+        is written for and the invertible one takes the other, so that C301 is
+        avoided wherever the graph allows. Model order otherwise.
+        """
+        res = [n for n, sp in enumerate(self.spec) if sp.preferred == "resistance"]
+        els = list(self.model.elements.values())
+        if not any(els[n].law is not None for n in res):
+            return res
+        from .laws import solve_law   # sympy: only models with laws pay for it
+
+        def stuck(n: int) -> bool:
+            law = els[n].law
+            return law is not None and solve_law(law, "e" if law.output == "f" else "f") is None
+        return sorted(res, key=lambda n: not stuck(n))
+
     def __init__(self, model: BondGraph, off: frozenset[str]):
         self.model = model
         self.names = list(model.elements)
@@ -218,14 +238,14 @@ class _Scap:
                 b = inc[n][0]
                 self.assign(b, n if sp.preferred_at else self.other(b, n))
                 self.propagate()
-        # (3) resistors left open: resistance causality (e = R f).
-        for n, sp in enumerate(spec):
-            if sp.preferred == "resistance":
-                for b in inc[n]:
-                    if st[b] < 0:
-                        self.assign(b, n if self.pref_at[n] else self.other(b, n))
-                        self.arbitrary.append(b)
-                        self.propagate()
+        # (3) resistors left open: resistance causality (e = R f), or the one
+        # their law is written for.
+        for n in self.resistor_order():
+            for b in inc[n]:
+                if st[b] < 0:
+                    self.assign(b, n if self.pref_at[n] else self.other(b, n))
+                    self.arbitrary.append(b)
+                    self.propagate()
         # (4) whatever is left (loops of the junction structure).
         for b in range(len(st)):
             if st[b] < 0 and not self.detector[b] and self.tail[b] != self.head[b]:
