@@ -40,11 +40,17 @@ class Nominal:
         Per profile, input name -> ``max |u|``.
     switches : list of list of float
         Per profile, the times of the automaton's switches.
+    detectable : dict
+        ``(profile, noise level)`` -> candidate label -> the minimal
+        detectable step size the campaign's robust diagnoser reports on a
+        fault-free nominal run (signal units); empty when no class draws
+        magnitudes ``relative_to: detectable``.
     """
 
     output_range: list
     input_peak: list
     switches: list
+    detectable: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -71,6 +77,15 @@ class RunDraw:
     state: str | None = None
     faults: list = field(default_factory=list)
     component: tuple | None = None   # (parameter, plant value after the onset)
+    true_size: float | None = None   # what a size estimate is compared with (see fault_size)
+    detectable_size: float | None = None  # minimal detectable size of the class, same unit
+
+    @property
+    def size_ratio(self) -> float | None:
+        """``|true_size| / detectable_size`` (None without a reported size)."""
+        if self.true_size is None or not self.detectable_size:
+            return None
+        return abs(self.true_size) / self.detectable_size
 
     def row(self) -> dict:
         """The draws as a flat, JSON-ready row."""
@@ -82,7 +97,9 @@ class RunDraw:
                 "noise_seed": str(self.noise_seed), "fault_class": self.fault_class,
                 "kind": self.kind, "target": self.target, "label": self.label,
                 "magnitude": self.magnitude, "relative_to": self.relative_to, "value": self.value,
-                "onset": self.onset, "end": self.end, "state": self.state}
+                "onset": self.onset, "end": self.end, "state": self.state,
+                "true_size": self.true_size, "detectable_size": self.detectable_size,
+                "size_ratio": self.size_ratio}
 
 
 def run_seed_sequence(seed: int, run: int) -> np.random.SeedSequence:
@@ -130,10 +147,11 @@ def draw_run(campaign: Campaign, run: int, nominal: Nominal) -> RunDraw:
     mismatch = float(c.mismatch_levels[int(rng.integers(len(c.mismatch_levels)))])
     pvals = {name: float(p.value) for name, p in c.model.parameters.items()}
     params = {}
-    for name, tol in c.tolerances.items():
+    for name, (lo, hi) in c.tolerances.items():
         u = float(rng.uniform(-1.0, 1.0))
-        if mismatch > 0 and tol > 0:
-            params[name] = pvals[name] * (1.0 + mismatch * tol * u)
+        if mismatch > 0 and hi > lo:
+            # u in [-1, 1] onto the relative interval [lo, hi] (symmetric: u * width)
+            params[name] = pvals[name] * (1.0 + mismatch * (lo + 0.5 * (u + 1.0) * (hi - lo)))
     std = noise_std(c, level, profile, nominal)
     d = RunDraw(run=run, t_end=t_end, input=profile, noise=level, noise_std=std,
                 mismatch=mismatch, parameters=params, noise_seed=0)
@@ -168,9 +186,16 @@ def _draw_fault(rng, d: RunDraw, fc: FaultClass, c: Campaign, nominal: Nominal, 
         onset, end, state
     sgn = -1.0 if negative else 1.0
     mag = cast(float, m)  # drawn above for every kind that reads it
+    # the reported minimal detectable size of this label (when the campaign computed them)
+    det = nominal.detectable.get((d.input, d.noise), {}).get(d.label)
+    if fc.relative_to == "detectable" and det is None:
+        raise KeyError(f"no minimal detectable size for {d.label}")
     if fc.target == "output":
+        rng_o = nominal.output_range[d.input].get(target, 1.0) or 1.0
         scale = {"absolute": 1.0, "signal": nominal.output_range[d.input].get(target, 1.0),
-                 "noise": d.noise_std.get(target, 0.0)}[fc.relative_to]
+                 "noise": d.noise_std.get(target, 0.0), "detectable": det}[fc.relative_to]
+        if fc.relative_to == "detectable" and fc.kind == "gain":
+            scale = det / rng_o   # a gain error of g on a signal of range R moves it by g R
         cls = {"bias": SensorBias, "drift": SensorDrift, "gain": SensorGain, "stuck": SensorStuck,
                "dropout": SensorDropout}[fc.kind]
         kw: dict = {}
@@ -178,22 +203,38 @@ def _draw_fault(rng, d: RunDraw, fc: FaultClass, c: Campaign, nominal: Nominal, 
             d.value = sgn * mag * scale
             kw = {"offset": d.value} if fc.kind == "bias" else {"rate": d.value}
         elif fc.kind == "gain":
-            d.value = 1.0 + sgn * mag
+            d.value = 1.0 + sgn * mag * (scale if fc.relative_to == "detectable" else 1.0)
             kw = {"factor": d.value}
         d.faults = [cls(target, start=onset, end=end, **kw)]
+        if fc.kind in ("bias", "drift"):
+            d.true_size = d.value
+        elif fc.kind == "gain":
+            d.true_size = d.value - 1.0
+        if det is not None:
+            d.detectable_size = det if fc.kind != "gain" else det / rng_o
     elif fc.target == "input":
+        peak = nominal.input_peak[d.input].get(target, 1.0) or 1.0
         if fc.kind == "bias":
-            scale = {"absolute": 1.0, "signal": nominal.input_peak[d.input].get(target, 1.0)}[fc.relative_to]
+            scale = {"absolute": 1.0, "signal": nominal.input_peak[d.input].get(target, 1.0),
+                     "detectable": det}[fc.relative_to]
             d.value = sgn * mag * scale
             d.faults = [ActuatorBias(target, start=onset, end=end, offset=d.value)]
+            d.true_size = d.value
+            d.detectable_size = det
         else:
-            d.value = 1.0 + sgn * mag
+            g = det / peak if fc.relative_to == "detectable" else 1.0
+            d.value = 1.0 + sgn * mag * g
             d.faults = [ActuatorGain(target, start=onset, end=end, factor=d.value)]
+            d.true_size = d.value - 1.0
+            d.detectable_size = None if det is None else det / peak
     elif fc.target == "parameter":
         base = d.parameters.get(target, pvals[target])
         d.value = base * (1.0 + sgn * mag) if fc.relative_to == "nominal" else base + sgn * mag
         d.component = (target, d.value)
         d.end = None  # a component fault persists (a worn part does not heal)
+        # size = relative change from the nominal value (what the observers assume)
+        d.true_size = (d.value - pvals[target]) / pvals[target] if pvals[target] else None
+        d.detectable_size = det
     else:
         d.faults = [SwitchStuck(target, start=onset, end=end, state=cast(str, state))]
 

@@ -31,8 +31,9 @@ import numpy as np
 from bondgraph.faults import SensorFault, add_noise, apply_sensor_faults
 
 from .draws import Nominal, RunDraw, draw_run, noise_std
+from .isolability import Isolability, isolability
 from .metrics import Truth, Verdict, first_indication, score_run
-from .spec import Campaign, Diagnoser, Shifted, Steps
+from .spec import DETECTABLE_METHOD, Campaign, Diagnoser, Shifted, Steps
 
 __all__ = ["Prepared", "prepare", "execute_run", "simulate_run", "diagnosed"]
 
@@ -53,6 +54,7 @@ class Prepared:
     output_names: list
     thresholds: dict = field(default_factory=dict)   # diagnoser -> [per noise level (M, m)]
     poles: dict = field(default_factory=dict)        # diagnoser -> list of complex
+    isolability: Isolability | None = None           # label groups of the signature matrix
 
     @property
     def key(self) -> str:
@@ -60,9 +62,44 @@ class Prepared:
 
 
 def _models(c: Campaign):
-    import bondgraph
+    """The nominal models of every mode (symbolic; derived once per process)."""
+    got = _DERIVED.get(("models", c.digest()))
+    if got is None:
+        d = _derive_fn(c)
+        got = {m: d(c.model, m, states=c.states) for m in c.model.modes}
+        _DERIVED[("models", c.digest())] = got
+    return got
 
-    return {m: bondgraph.derive_state_space(c.model, m, states=c.states) for m in c.model.modes}
+
+#: Per process: derived models, keyed by campaign digest (a campaign's runs share them).
+_DERIVED: dict = {}
+
+
+def _derive_fn(c: Campaign):
+    """``derive_state_space`` memoised per flow mode (its set of off junctions).
+
+    The symbolic model of a mode does not depend on parameter values (the
+    simulator substitutes them), so every run of the campaign, whatever its
+    perturbed parameters, derives each flow mode once per process.
+    """
+    key = ("derive", c.digest())
+    fn = _DERIVED.get(key)
+    if fn is None:
+        from bondgraph.derive import derive_state_space
+
+        memo: dict = {}
+
+        def fn(model, mode, states="coenergy"):
+            k = (tuple(sorted(model.modes[mode].off)), mode, states)
+            ss = memo.get(k)
+            if ss is None:
+                ss = memo[k] = derive_state_space(model, mode, states=states)
+            return ss
+
+        if len(_DERIVED) > 16:
+            _DERIVED.clear()
+        _DERIVED[key] = fn
+    return fn
 
 
 def _bank(c: Campaign, d: Diagnoser, models, poles):
@@ -75,7 +112,8 @@ def _bank(c: Campaign, d: Diagnoser, models, poles):
 def _simulator(c: Campaign, parameters, faults):
     from bondgraph.simulation import Simulator
 
-    return Simulator(c.model, c.dt, states=c.states, parameters=parameters or None, faults=faults)
+    return Simulator(c.model, c.dt, states=c.states, parameters=parameters or None, faults=faults,
+                     derive=_derive_fn(c))
 
 
 def _nominal(c: Campaign) -> Nominal:
@@ -103,6 +141,10 @@ def prepare(c: Campaign, progress=None) -> Prepared:
     for d in c.diagnosers:
         poles = list(d.poles) if d.poles is not None else None
         p.poles[d.name] = poles
+        if not uses_thresholds(d.method):
+            # the method bounds its residuals itself: no thresholds to learn or give
+            p.thresholds[d.name] = [np.ones((len(mode_names), len(outputs))) for _ in c.noise]
+            continue
         if d.thresholds is not None:
             th = d.thresholds
             if isinstance(th, dict) and "*" in th:
@@ -117,7 +159,83 @@ def prepare(c: Campaign, progress=None) -> Prepared:
             if progress:
                 progress(f"thresholds of {d.name} learnt")
         p.thresholds[d.name] = learnt[key]
+    robust = [d for d in c.diagnosers if d.method == DETECTABLE_METHOD]
+    if robust:
+        nominal.detectable = _detectable(c, robust[0], models, nominal)
+        if progress:
+            progress(f"minimal detectable sizes of {robust[0].name} computed")
+    p.isolability = _isolability(c)
     return p
+
+
+def _isolability(c: Campaign):
+    """The signature matrix's label groups (None when the model has none to give)."""
+    from bondgraph.errors import HybondError
+
+    try:
+        return isolability(c.model)
+    except (HybondError, ValueError, np.linalg.LinAlgError):
+        return None
+
+
+def uses_thresholds(method: str) -> bool:
+    """Whether a decision method decides on the bank's thresholds ``T``.
+
+    A method registered with ``uses_thresholds = False`` on its options class,
+    or the robust method (its bounds follow from tolerances and noise), does
+    not: nothing is learnt for it and a threshold scale (ROC) would not
+    change its decisions.
+    """
+    from diagnosis.methods import get_method
+
+    m = get_method(method)
+    if m.name == DETECTABLE_METHOD:
+        return False
+    return bool(getattr(m.options, "uses_thresholds", True))
+
+
+def _robust_options(c: Campaign, d: Diagnoser, models, std: dict):
+    """The options of a robust diagnoser: the campaign's symbolic models and the run's noise.
+
+    ``models`` and ``noise`` are filled in unless the diagnoser gives them
+    (they cannot be written in a campaign file); ``tolerance`` is the
+    diagnoser's, else each parameter's declared interval.
+    """
+    from diagnosis.methods import get_method
+
+    cls = get_method(d.method).options
+    kw = dict(d.options)
+    names = {f.name for f in __import__("dataclasses").fields(cls)}
+    if "models" in names and "models" not in kw:
+        kw["models"] = models
+    if "noise" in names and "noise" not in kw:
+        kw["noise"] = dict(std)
+    return cls(**kw)
+
+
+def _detectable(c: Campaign, d: Diagnoser, models, nominal: Nominal) -> dict:
+    """``(profile, level)`` -> label -> minimal detectable size, from fault-free nominal runs.
+
+    The robust diagnoser ``d`` runs on the nominal plant with the noise of the
+    level (learning seed) and reports, per sensor and actuator, the smallest
+    step it detects (:meth:`~diagnosis.robust.RobustDiagnoser.minimal_detectable`).
+    """
+    from diagnosis.robust import RobustDiagnoser
+
+    out: dict = {}
+    for prof in range(len(c.inputs)):
+        for level in range(len(c.noise)):
+            std = noise_std(c, level, prof, nominal)
+            opts = _robust_options(c, d, models, std)
+            rd = RobustDiagnoser(models, c.model.automaton, noise=opts.noise,
+                                 tolerance=opts.tolerance, options=opts)
+            ss = np.random.SeedSequence(c.seed, spawn_key=(2, level, prof))
+            tr = _simulator(c, None, None).run(c.t_end[1], x0=c.x0, mode0=c.mode0,
+                                               inputs=c.inputs[prof] or None, noise=std or None,
+                                               seed=int(ss.generate_state(1, np.uint64)[0]))
+            res = rd.run(tr.t, tr.u_nominal, tr.y_measured)
+            out[(prof, level)] = {k: float(v) for k, v in rd.minimal_detectable(res).items()}
+    return out
 
 
 def _learn(c: Campaign, bank, nominal: Nominal, level: int, learn: dict) -> np.ndarray:
@@ -191,25 +309,40 @@ def _banks(p: Prepared) -> dict:
     return got
 
 
+def _run_options(p: Prepared, d: Diagnoser, std: dict):
+    """The diagnoser's options for a run (cached: the robust method caches its filters
+    per options' models/noise, so equal options must be the same objects)."""
+    key = (p.key, "options", d.name, tuple(sorted(std.items())))
+    got = _CACHE.get(key)
+    if got is None:
+        if d.method == DETECTABLE_METHOD:
+            got = _robust_options(p.campaign, d, _models(p.campaign), std)
+        else:
+            got = _options(d)
+        _CACHE[key] = got
+    return got
+
+
 def _physical_modes(c: Campaign, flow_mode) -> list:
     """Flow-mode names mapped to the declared mode with the same off junctions."""
     declared = {tuple(sorted(m.off)): name for name, m in c.model.modes.items()}
-    cache: dict = {}
-    out = []
-    for fm in flow_mode:
+    # one mapping per distinct name (a run has a handful), applied to the whole array
+    names, inv = np.unique(np.asarray([str(x) for x in flow_mode] if not isinstance(
+        flow_mode, np.ndarray) else flow_mode.astype(str)), return_inverse=True)
+    mapped = []
+    for fm in names:
         fm = str(fm)
-        if fm not in cache:
-            if fm in c.model.modes:
-                cache[fm] = fm
-            else:  # "<mode>[<junction>=on|off]" added by the simulator for a stuck switch
-                base, _, forced = fm.partition("[")
-                off = set(c.model.modes[base].off) if base in c.model.modes else set()
-                for item in forced.rstrip("]").split(","):
-                    j, _, st = item.partition("=")
-                    (off.add if st == "off" else off.discard)(j)
-                cache[fm] = declared.get(tuple(sorted(off)), fm)
-        out.append(cache[fm])
-    return out
+        if fm in c.model.modes:
+            mapped.append(fm)
+            continue
+        # "<mode>[<junction>=on|off]" added by the simulator for a stuck switch
+        base, _, forced = fm.partition("[")
+        off = set(c.model.modes[base].off) if base in c.model.modes else set()
+        for item in forced.rstrip("]").split(","):
+            j, _, st = item.partition("=")
+            (off.add if st == "off" else off.discard)(j)
+        mapped.append(declared.get(tuple(sorted(off)), fm))
+    return np.asarray(mapped, dtype=object)[inv.ravel()].tolist()
 
 
 def simulate_run(c: Campaign, d: RunDraw):
@@ -218,7 +351,7 @@ def simulate_run(c: Campaign, d: RunDraw):
     if d.component is None:
         tr = _simulator(c, d.parameters, d.faults).run(d.t_end, x0=c.x0, mode0=c.mode0,
                                                       inputs=prof or None)
-        t, u, y, fm = tr.t, tr.u_nominal, tr.y, list(tr.flow_mode)
+        t, u, y, fm = tr.t, tr.u_nominal, tr.y, np.asarray(tr.flow_mode)
         names = tr.output_names
     else:
         name, value = d.component
@@ -235,7 +368,7 @@ def simulate_run(c: Campaign, d: RunDraw):
         t = np.arange(len(a.t) - 1 + len(b.t)) * c.dt  # the simulator's own grid, k dt
         u = np.vstack([a.u_nominal[:-1], b.u_nominal])
         y = np.vstack([a.y[:-1], b.y])
-        fm = list(a.flow_mode[:-1]) + list(b.flow_mode)
+        fm = np.concatenate([np.asarray(a.flow_mode)[:-1], np.asarray(b.flow_mode)])
         names = a.output_names
     rng = np.random.default_rng(d.noise_seed)
     ym = add_noise(y, names, d.noise_std, rng) if d.noise_std else y
@@ -247,12 +380,49 @@ def diagnosed(result, switch_label: str) -> Verdict:
     """A :class:`~diagnosis.campaign.metrics.Verdict` from a ``DiagnosisResult``.
 
     Isolated outputs are the candidates ``sensor:<output>``; a discrete fault
-    (automaton/residual disagreement) is ``switch_label``.
+    (automaton/residual disagreement) is ``switch_label``. A method that
+    isolates among fault classes (``result.candidates``: the robust method)
+    names ``result.diagnosed`` (its final best candidate: ``sensor:<o>``,
+    ``actuator:<u>``, ``component:<parameter>``) from the first time it led
+    the candidate set and kept the lead to the end; its isolated outputs are
+    that same candidate and are not read again.
     """
-    named = [(float(t), f"sensor:{o}") for t, o in result.isolated]
-    named += [(float(df.time), switch_label) for df in result.discrete_faults]
+    named = [(float(df.time), switch_label) for df in result.discrete_faults]
+    cands = list(getattr(result, "candidates", None) or [])
+    best = getattr(result, "diagnosed", None) if cands else None
+    if best is not None:
+        since = cands[-1][0]
+        for tk, labels in reversed(cands):
+            if not labels or labels[0] != best:
+                break
+            since = tk
+        named.append((float(since), best))
+    else:
+        named += [(float(t), f"sensor:{o}") for t, o in result.isolated]
     return Verdict(np.asarray(result.alarms, dtype=bool), sorted(named, key=lambda p: p[0]),
                    result.mode_estimate)
+
+
+def _estimate(result, d: RunDraw) -> dict:
+    """The fault-size estimate of the true candidate against the injected size.
+
+    ``estimate`` is the last estimate of ``result.estimates`` for the run's
+    true label (bias and drift in signal units, gain and parameter faults as
+    relative changes, as :attr:`RunDraw.true_size`); ``estimate_error`` is
+    ``|estimate - true| / |true|``. NaN when the diagnoser estimated nothing,
+    estimated another candidate, or the fault has no size (stuck, dropout,
+    a switch).
+    """
+    out = {"estimate": np.nan, "estimate_error": np.nan}
+    if d.label is None:
+        return out
+    for e in reversed(list(getattr(result, "estimates", None) or [])):
+        if e.get("candidate") == d.label and e.get("kind") != "stuck":
+            out["estimate"] = float(e.get("size", np.nan))
+            if d.true_size:
+                out["estimate_error"] = abs(out["estimate"] - d.true_size) / abs(d.true_size)
+            break
+    return out
 
 
 def _options(d: Diagnoser):
@@ -261,6 +431,19 @@ def _options(d: Diagnoser):
     from diagnosis.methods import get_method
 
     return cast(Any, get_method(d.method).options)(**d.options)  # options given: it has a class
+
+
+def _group_scores(iso, label, s: dict) -> dict:
+    """``isolable`` (the truth is isolable per the signature matrix) and
+    ``isolated_group`` (the first named candidate is in the truth's group:
+    for an isolable truth, the truth itself)."""
+    if label is None:
+        return {"isolable": False, "isolated_group": False}
+    first = s["first_named"]
+    if iso is None:
+        return {"isolable": True, "isolated_group": bool(s["isolated_first"])}
+    ok = (not s["alarm_before_onset"]) and first != "none" and iso.same_group(first, label)
+    return {"isolable": iso.isolable(label), "isolated_group": bool(ok)}
 
 
 def execute_run(p: Prepared, run: int) -> dict:
@@ -294,22 +477,29 @@ def execute_run(p: Prepared, run: int) -> dict:
     sw = c.model.switches
     switch_label = f"switch:{sw[0]}" if len(sw) == 1 else "switch"
     results, indications = [], []
+    iso = p.isolability
     for dg in c.diagnosers:
         bank, T = banks[dg.name], p.thresholds[dg.name][d.noise]
         a, ac = time.perf_counter(), time.process_time()
         x0 = observer_x0(c, bank)
-        res = bank.run(t, u, y, T, method=dg.method, mode0=c.mode0, x0=x0, options=_options(dg))
-        s = score_run(truth, diagnosed(res, switch_label))
+        opts = _run_options(p, dg, d.noise_std)
+        res = bank.run(t, u, y, T, method=dg.method, mode0=c.mode0, x0=x0, options=opts)
+        v = diagnosed(res, switch_label)
+        s = score_run(truth, v)
         s["seconds"], s["cpu_seconds"] = time.perf_counter() - a, time.process_time() - ac
+        s |= _estimate(res, d)
+        s |= _group_scores(iso, d.label, s)
         s["named"] = json.dumps(s["named"])
         s["reid_times"] = json.dumps(s["reid_times"])
         roc = c.roc_scales if c.roc_runs is None or run < c.roc_runs else []
+        if dg.roc is False or (dg.roc is None and not uses_thresholds(dg.method)):
+            roc = []
         for scale in roc:
             if scale == 1.0:
                 ind = s["indication"]
             else:
                 r2 = bank.run(t, u, y, T * scale, method=dg.method, mode0=c.mode0, x0=x0,
-                              options=_options(dg))
+                              options=opts)
                 ind = first_indication(t, r2.alarms, diagnosed(r2, switch_label).named)
             indications.append((dg.name, scale, np.nan if ind is None else float(ind)))
         s["roc_cpu_seconds"] = time.process_time() - ac - s["cpu_seconds"]

@@ -49,6 +49,14 @@ output, a discrete fault), whichever is earlier.
   alarm"), DXC's count of changes of the diagnosis.
 * **Mode changes**: changes of the mode estimate, beside the number of
   physical switches.
+* **Isolation, right group** (``isolated_group``): the first named
+  candidate is in the group of faults the signature matrix cannot tell
+  apart from the true one (:mod:`~diagnosis.campaign.isolability`; for an
+  isolable truth, the truth itself); ``isolable`` records whether the truth
+  is isolable.
+* **Size estimate** (``estimate``, ``estimate_error``): the diagnoser's
+  estimate of the true candidate's size (``DiagnosisResult.estimates``)
+  against the injected size, relative error.
 
 Aggregates (per diagnoser and group): rates are fractions of the runs of the
 right kind (false-alarm rate over fault-free runs, missed / detected /
@@ -239,7 +247,9 @@ SUMMARY_COLUMNS = ["runs", "fault_free", "false_alarm_rate", "fp_time_mean", "fa
                    "detection_delay_median", "detection_delay_p95", "isolation_delay_median",
                    "isolation_delay_p95", "isolation_first", "isolation_exact",
                    "classification_errors_mean", "mode_accuracy", "reid_median", "reid_p95",
-                   "reid_missed_rate", "flips_mean"]
+                   "reid_missed_rate", "flips_mean", "isolation_group", "detectable_runs",
+                   "missed_detectable_rate", "estimated_rate", "estimate_error_median",
+                   "estimate_within_10"]
 
 
 def _pct(values, q: float) -> float:
@@ -276,7 +286,42 @@ def _summary_row(g) -> dict:
         "reid_median": _pct(reid, 50), "reid_p95": _pct(reid, 95),
         "reid_missed_rate": (float(g["reid_missed"].sum()) / n_sw) if n_sw else np.nan,
         "flips_mean": float(g["flips"].mean()),
+        "isolation_group": _rate(fy["isolated_group"]) if "isolated_group" in fy else np.nan,
+        **_detectable_scores(fy),
     }
+
+
+def _detectable_scores(fy) -> dict:
+    """Missed detections at or above the minimal detectable size, and size estimates.
+
+    ``detectable_runs``: faulty runs whose size is at least the minimal
+    detectable size the campaign's robust diagnoser reported
+    (``size_ratio >= 1``), plus the runs of classes without a size (stuck,
+    dropout, switch: every such run counts); ``missed_detectable_rate``: the
+    missed share of those. ``estimated_rate``: faulty runs with a size whose
+    true candidate got a size estimate; ``estimate_error_median`` (relative);
+    ``estimate_within_10``: share of bias and component runs of at least
+    twice the minimal detectable size (all bias/component runs when no size
+    was reported) whose estimate is within 10 % of the injected size.
+    """
+    out = {"detectable_runs": 0, "missed_detectable_rate": np.nan, "estimated_rate": np.nan,
+           "estimate_error_median": np.nan, "estimate_within_10": np.nan}
+    if not len(fy) or "size_ratio" not in fy:
+        return out
+    ratio = fy["size_ratio"].astype(float)
+    sized = fy["true_size"].notna() if "true_size" in fy else ratio.notna()
+    above = (ratio >= 1.0) | (~sized & ratio.isna())
+    out["detectable_runs"] = int(above.sum())
+    out["missed_detectable_rate"] = _rate(fy.loc[above, "missed"])
+    if "estimate_error" in fy:
+        err = fy["estimate_error"].astype(float)
+        out["estimated_rate"] = _rate(err[sized].notna())
+        out["estimate_error_median"] = _pct(err, 50)
+        kind = fy["kind"].astype(str)
+        big = kind.isin(["bias", "component"]) & ((ratio >= 2.0) | (sized & ratio.isna()))
+        if big.any():
+            out["estimate_within_10"] = float((err[big] <= 0.1).mean())
+    return out
 
 
 def summarize(df, by: str | Sequence[str] | None = None):

@@ -135,7 +135,7 @@ def _pool(prepared, todo, sink, workers: int) -> None:
         # interrupted (Ctrl-C, SIGTERM): stop the workers now, not after their current run;
         # the runs already stored are complete (one transaction each)
         ex.shutdown(wait=False, cancel_futures=True)
-        for proc in list(getattr(ex, "_processes", {}).values()):
+        for proc in list((getattr(ex, "_processes", None) or {}).values()):
             proc.terminate()
         raise
     ex.shutdown(wait=True)

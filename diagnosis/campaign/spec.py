@@ -50,17 +50,22 @@ TOP_KEYS = ("format", "name", "description", "model", "runs", "seed", "t_end", "
 FAULT_KEYS = ("fault_free", "onset", "duration", "classes")
 CLASS_KEYS = ("name", "kind", "output", "input", "parameter", "switch", "magnitude", "sign",
               "onset", "duration", "state", "weight")
-DIAGNOSER_KEYS = ("name", "method", "poles", "thresholds", "learn", "options", "bank")
+DIAGNOSER_KEYS = ("name", "method", "poles", "thresholds", "learn", "options", "bank", "roc")
 METRIC_KEYS = ("roc_scales", "roc_runs", "magnitude_bins", "pod_target")
 #: target key -> kind -> (magnitude required, allowed ``relative_to``)
 KINDS: dict[str, dict[str, tuple[bool, tuple[str, ...]]]] = {
-    "output": {"bias": (True, ("absolute", "signal", "noise")),
-               "drift": (True, ("absolute", "signal", "noise")),
-               "gain": (True, ("absolute",)), "stuck": (False, ()), "dropout": (False, ())},
-    "input": {"bias": (True, ("absolute", "signal")), "gain": (True, ("absolute",))},
+    "output": {"bias": (True, ("absolute", "signal", "noise", "detectable")),
+               "drift": (True, ("absolute", "signal", "noise", "detectable")),
+               "gain": (True, ("absolute", "detectable")), "stuck": (False, ()),
+               "dropout": (False, ())},
+    "input": {"bias": (True, ("absolute", "signal", "detectable")),
+              "gain": (True, ("absolute", "detectable"))},
     "parameter": {"component": (True, ("nominal", "absolute"))},
     "switch": {"stuck": (False, ())},
 }
+#: The method whose minimal detectable sizes ``relative_to: detectable`` reads
+#: (:meth:`diagnosis.robust.RobustDiagnoser.minimal_detectable`).
+DETECTABLE_METHOD = "robust"
 _TARGET_WORD = {"output": "sensor", "input": "actuator", "parameter": "component",
                 "switch": "switch"}
 
@@ -141,7 +146,13 @@ class FaultClass:
     nominal range of the output, or of the input's largest nominal value;
     per second for a drift), ``noise`` (multiples of the run's noise
     standard deviation on that output; per second for a drift), ``nominal``
-    (relative change of the parameter: ``p (1 +- m)``).
+    (relative change of the parameter: ``p (1 +- m)``), ``detectable``
+    (multiples of the minimal detectable size the campaign's robust
+    diagnoser reports for that sensor or actuator,
+    :meth:`diagnosis.robust.RobustDiagnoser.minimal_detectable`, on a
+    fault-free run of the same noise level: a bias ``m S``, a drift ``m S``
+    per second, a gain ``1 +- m S / range`` with ``range`` the output's
+    nominal range or the input's largest nominal value).
     """
 
     name: str
@@ -167,6 +178,9 @@ class Diagnoser:
 
     ``thresholds`` is None when learnt (``learn`` then holds ``factor``,
     ``rule``, ``runs``); ``poles`` None: the default poles of the package.
+    ``roc`` False: no ROC reruns for this diagnoser (None: rerun when the
+    method decides on the bank's thresholds; the robust method sets its
+    own bounds, a threshold scale would not change it).
     """
 
     name: str
@@ -176,6 +190,7 @@ class Diagnoser:
     learn: dict = field(default_factory=lambda: {"factor": 1.5, "rule": "max", "runs": 1})
     options: dict = field(default_factory=dict)
     bank: dict = field(default_factory=dict)
+    roc: bool | None = None
 
 
 @dataclass(eq=False)
@@ -196,7 +211,7 @@ class Campaign:
     x0: dict | None = None
     inputs: list[dict] = field(default_factory=lambda: [{}])
     noise: list[Any] = field(default_factory=lambda: [{}])
-    tolerances: dict[str, float] = field(default_factory=dict)
+    tolerances: dict[str, tuple[float, float]] = field(default_factory=dict)
     mismatch_levels: list[float] = field(default_factory=lambda: [0.0])
     fault_free: float = 0.0
     onset: Window | None = None
@@ -406,6 +421,12 @@ class _Reader(_ScenarioReader):
             c["tolerances"], c["mismatch_levels"] = self.mismatch(doc, model)
             self.fault_section(doc, model, c)
             c["diagnosers"] = self.diagnosers(doc, model, top)
+            if (any(fc.relative_to == "detectable" for fc in c["classes"])
+                    and not any(d.method == DETECTABLE_METHOD for d in c["diagnosers"])):
+                self.problem("magnitudes relative_to: detectable need a diagnoser with method "
+                             f"{DETECTABLE_METHOD!r} (it reports the minimal detectable sizes)",
+                             doc.value_location("faults"), "C013",
+                             f"add {{name: robust, method: {DETECTABLE_METHOD}}} to diagnosers")
         metrics = self.metrics(doc)
         if self.problems:
             raise CampaignError(sorted(self.problems, key=lambda p: (
@@ -500,16 +521,29 @@ class _Reader(_ScenarioReader):
                          "C012", "mismatch: {tolerances: {Ra: 0.02}, levels: [0, 1]}")
             return {}, [0.0]
         self.keys(raw, ("tolerances", "levels"), "mismatch")
-        tol = {}
+        tol: dict[str, tuple[float, float]] = {}
         t = raw.get("tolerances")
-        if not isinstance(t, YamlMap) or not t:
+        base = [p for p, par in model.parameters.items() if not getattr(par, "derived", False)]
+        hint = "tolerances: {Ra: 0.02, La: 0.02}, {'*': 0.05} or declared"
+        if t == "declared":
+            # the intervals of the model file (``tolerance:`` per parameter), relative
+            for p in base:
+                iv, v = model.parameters[p].tolerance, float(model.parameters[p].value)
+                if iv is not None and v != 0 and iv[1] > iv[0]:
+                    tol[p] = ((iv[0] - v) / abs(v), (iv[1] - v) / abs(v))
+            if not tol:
+                self.problem("tolerances: declared, but the model declares no parameter "
+                             "tolerance", raw.value_location("tolerances"), "C013",
+                             "add 'tolerance: 5%' to parameters of the model, or give them here")
+        elif not isinstance(t, YamlMap) or not t:
             self.problem("mismatch needs 'tolerances': parameter -> relative half-width",
                          raw.value_location("tolerances") if "tolerances" in raw else raw.location,
-                         "C010" if t is None else "C012", "tolerances: {Ra: 0.02, La: 0.02}")
+                         "C010" if t is None else "C012", hint)
         else:
             free = [p for p, par in model.parameters.items()]
+            widths: dict[str, float] = {}
             for key in t:
-                if key not in model.parameters:
+                if key != "*" and key not in model.parameters:
                     self.problem(f"unknown parameter {key!r}", t.key_location(key), "C020",
                                  _suggest(key, free) or f"parameters are: {', '.join(free)}")
                     continue
@@ -518,7 +552,16 @@ class _Reader(_ScenarioReader):
                     self.problem(f"tolerance of {key} must be below 1 (a relative half-width), "
                                  f"got {v:g}", t.value_location(key), "C013", "0.02 is +-2 %")
                 elif v is not None:
-                    tol[key] = v
+                    widths[key] = v
+            # '*': every base (not derived) parameter, in file order; named ones override
+            if "*" in widths:
+                for p in base:
+                    if float(model.parameters[p].value) != 0:
+                        tol[p] = (-widths["*"], widths["*"])
+            for key, v in widths.items():
+                if key != "*":
+                    tol[key] = (-v, v)
+            tol = {p: tol[p] for p in free if p in tol}
         levels = [1.0]
         if "levels" in raw:
             seq = self.seq(raw, "levels", "mismatch levels", "levels: [0, 0.5, 1]")
@@ -731,9 +774,15 @@ class _Reader(_ScenarioReader):
             # (the allowed names come from the diagnosis API itself, imported only when used)
             options = self.kwargs(item, "options", lambda: _option_names(st.method), "options")
             bank = self.kwargs(item, "bank", _bank_names, "bank")
+            roc = item.get("roc")
+            if roc is not None and not isinstance(roc, bool):
+                self.problem(f"roc must be true or false, got {_kind(roc)}", item.value_location("roc"),
+                             "C012")
+                roc = None
             out.append(Diagnoser(name=name, method=st.method,
                                  poles=None if st.poles is None else tuple(st.poles),
-                                 thresholds=st.thresholds, learn=learn, options=options, bank=bank))
+                                 thresholds=st.thresholds, learn=learn, options=options, bank=bank,
+                                 roc=roc))
         return out
 
     def learn(self, item: YamlMap) -> dict:
@@ -861,7 +910,8 @@ def campaign_schema() -> dict:
         {"type": "object", "properties": {"near_switch": {"type": "number", "minimum": 0}},
          "required": ["near_switch"], "additionalProperties": False}]}
     magnitude = {"oneOf": [pair, {"type": "object", "properties": {
-        "range": pair, "relative_to": {"enum": ["absolute", "signal", "noise", "nominal"]}},
+        "range": pair, "relative_to": {"enum": ["absolute", "signal", "noise", "nominal",
+                                             "detectable"]}},
         "required": ["range"], "additionalProperties": False}]}
     cls = {"type": "object", "properties": {
         "name": {"type": "string"}, "kind": {"enum": ["bias", "drift", "gain", "stuck", "dropout",
@@ -879,7 +929,7 @@ def campaign_schema() -> dict:
         "learn": {"type": "object", "properties": {"factor": num, "rule": {"enum": ["max", "sigma"]},
                                                     "runs": {"type": "integer", "minimum": 1}},
                   "additionalProperties": False},
-        "options": {"type": "object"}, "bank": {"type": "object"}},
+        "options": {"type": "object"}, "bank": {"type": "object"}, "roc": {"type": "boolean"}},
         "required": ["name"], "additionalProperties": False}
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -903,8 +953,9 @@ def campaign_schema() -> dict:
             "noise": {"type": "array", "minItems": 1, "items": {
                 "type": "object", "additionalProperties": {"type": "number", "minimum": 0}}},
             "mismatch": {"type": "object", "properties": {
-                "tolerances": {"type": "object", "additionalProperties": {"type": "number",
-                                                                         "minimum": 0, "maximum": 1}},
+                "tolerances": {"oneOf": [{"const": "declared"}, {
+                    "type": "object", "additionalProperties": {"type": "number", "minimum": 0,
+                                                               "maximum": 1}}]},
                 "levels": {"type": "array", "items": {"type": "number", "minimum": 0, "maximum": 1}}},
                 "required": ["tolerances"], "additionalProperties": False},
             "faults": {"type": "object", "properties": {

@@ -9,7 +9,10 @@ which runs are done and runs the others. Parquet files are written whole
 (appending means new files, and a file being written when the process dies
 is lost or corrupt) and need pyarrow, a new dependency; the stored tables
 are small (a few hundred bytes per run), and a DataFrame is one
-``read_sql`` away (:func:`open_results`).
+``read_sql`` away (:func:`open_results`). A commit per run costs ~0.3 ms
+(WAL, ``synchronous=NORMAL``: no fsync per commit), 0.1 % of a 10 s run of
+the paper's system; batching several runs per transaction would save that
+and lose the guarantee that a kill loses no finished run, so it is not done.
 
 Tables
 ------
@@ -173,7 +176,7 @@ class CampaignResults:
             db.close()
         order = json.loads(self.meta.get("diagnosers", "[]"))
         bool_cols = ["faulty", "false_positive", "alarm_before_onset", "detected", "missed",
-                     "isolated_first", "isolated_exact"]
+                     "isolated_first", "isolated_exact", "isolable", "isolated_group"]
         if len(res):
             for c in bool_cols:
                 if c in res:
