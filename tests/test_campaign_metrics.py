@@ -183,3 +183,66 @@ def test_roc_points():
     r = roc(ind, runs).set_index("scale")
     assert r.loc[1.0, "false_alarm_rate"] == 0.5 and r.loc[1.0, "detection_rate"] == 0.5
     assert r.loc[2.0, "false_alarm_rate"] == 0.0 and r.loc[2.0, "detection_rate"] == 0.5
+
+
+def test_verdict_of_a_method_with_candidates_names_the_final_best_from_when_it_led():
+    from types import SimpleNamespace
+
+    from diagnosis.campaign.execute import diagnosed
+
+    res = SimpleNamespace(alarms=alarms_from(400), isolated=[(4.0, "y0")], discrete_faults=[],
+                          mode_estimate=MODES,
+                          candidates=[(4.0, ["sensor:y0", "actuator:u"]), (4.5, ["actuator:u"]),
+                                      (5.0, ["actuator:u", "component:R"])])
+    res.diagnosed = res.candidates[-1][1][0]
+    v = diagnosed(res, "switch:valve")
+    assert v.named == [(4.5, "actuator:u")]          # led from 4.5 s on; sensor:y0 not named
+    s = score_run(Truth(T, MODES, "actuator:u", 3.95), v)
+    assert s["isolated_first"] and s["isolation_delay"] == pytest.approx(0.55)
+    res.candidates, res.diagnosed = [], None           # a sensor-only method: isolated outputs
+    assert diagnosed(res, "switch:valve").named == [(4.0, "sensor:y0")]
+
+
+def test_right_group_and_isolable_from_hand_made_signature_groups():
+    from diagnosis.campaign.execute import _group_scores
+    from diagnosis.campaign.isolability import Isolability
+
+    iso = Isolability(signature_names={"component:R": ["component:Rh"], "component:rho":
+                                       ["component:pump", "component:Rh"],
+                                       "sensor:l": ["sensor:l"]},
+                      groups={"component:Rh": ["component:Rh", "switch:valve"],
+                              "switch:valve": ["component:Rh", "switch:valve"]},
+                      isolable_faults=["sensor:l"])
+    assert iso.isolable("sensor:l") and not iso.isolable("component:R")
+    assert iso.same_group("switch:valve", "component:R") and iso.same_group("component:rho",
+                                                                            "component:R")
+    assert not iso.same_group("sensor:l", "component:R")
+    base = {"first_named": "switch:valve", "alarm_before_onset": False, "isolated_first": False}
+    assert _group_scores(iso, "component:R", base) == {"isolable": False, "isolated_group": True}
+    early = base | {"alarm_before_onset": True}
+    assert _group_scores(iso, "component:R", early)["isolated_group"] is False
+
+
+def test_missed_above_the_minimal_detectable_size_and_estimate_errors():
+    rows = []
+    # (kind, true size, ratio to the detectable size, missed, estimate error)
+    for kind, size, ratio, missed, err in [("bias", 1.0, 0.5, True, np.nan),
+                                           ("bias", 2.0, 1.0, False, 0.05),
+                                           ("bias", 4.0, 2.0, False, 0.2),
+                                           ("bias", 6.0, 3.0, True, np.nan),
+                                           ("stuck", np.nan, np.nan, False, np.nan),
+                                           ("component", -0.3, np.nan, False, 0.02)]:
+        rows.append({"diagnoser": "d", "faulty": True, "false_positive": False,
+                     "fp_time": np.nan, "alarm_before_onset": False, "missed": missed,
+                     "detected": not missed, "detection_delay": np.nan,
+                     "isolation_delay": np.nan, "isolated_first": False,
+                     "isolated_exact": False, "isolated_group": False,
+                     "classification_errors": 0, "mode_accuracy": 1.0, "reid_times": [],
+                     "true_switches": 0, "reid_missed": 0, "flips": 0, "kind": kind,
+                     "true_size": size, "size_ratio": ratio, "estimate_error": err})
+    s = summarize(pd.DataFrame(rows)).loc["d"]
+    # at or above: ratios 1, 2, 3 and the two classes without a reported size
+    assert s["detectable_runs"] == 5 and s["missed_detectable_rate"] == pytest.approx(1 / 5)
+    assert s["estimated_rate"] == pytest.approx(3 / 5)
+    # bias >= 2x detectable: ratios 2 (0.2, out) and 3 (missed, NaN); component: 0.02 (in)
+    assert s["estimate_within_10"] == pytest.approx(1 / 3)

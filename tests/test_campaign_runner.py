@@ -208,3 +208,48 @@ def test_a_run_that_cannot_be_simulated_is_recorded_not_fatal(small, monkeypatch
     assert res.runs["error"].isna().tolist() == [True, False] and "Zeno" in res.runs["error"][1]
     assert sorted(set(res.results["run"])) == [0]
     assert "1 run(s) failed" in (tmp_path / "o" / "report.md").read_text()
+
+
+ROBUST = f"""format: hybond-campaign/1
+name: robust_small
+model: {PAPER}
+runs: 4
+seed: 5
+t_end: 1.0
+dt: 2.0e-3
+mode0: closed
+x0: {{e_tank: 1.45}}
+noise: [{{i: 0.02, omega: 0.2, l: 0.002}}]
+mismatch: {{tolerances: {{"*": 0.02}}}}
+faults:
+  fault_free: 0.0
+  onset: {{uniform: [0.3, 0.6]}}
+  classes:
+    - {{kind: bias, output: "*", magnitude: {{range: [2, 3], relative_to: detectable}}}}
+    - {{kind: component, parameter: Ra, magnitude: {{range: [0.3, 0.4], relative_to: nominal}}}}
+diagnosers:
+  - {{name: robust, method: robust, options: {{tolerance: 0.02}}}}
+  - {{name: paper, method: paper, poles: ["-70+1j", "-70-1j", -70], thresholds: {{i: 0.1, omega: 0.5, l: 0.03}}}}
+metrics: {{roc_scales: [1, 2]}}
+"""
+
+
+def test_robust_diagnoser_sizes_relative_to_its_minimal_detectable_size(tmp_path):
+    c = load_campaign(_write(tmp_path, "robust", ROBUST))
+    res = run_campaign(c, tmp_path / "out", progress=False, report=False)
+    sizes = json.loads(res.meta["prepared"])["detectable"]["0,0"]
+    assert set(sizes) == {"sensor:i", "sensor:omega", "sensor:l", "actuator:U"}
+    assert all(v > 0 for v in sizes.values())
+    runs = res.runs.set_index("run")
+    for _, r in runs.iterrows():
+        if r["kind"] == "bias":   # the drawn multiple of the size the robust method reported
+            assert r["detectable_size"] == pytest.approx(sizes[r["label"]])
+            assert r["size_ratio"] == pytest.approx(r["magnitude"]) and 2 <= r["magnitude"] <= 3
+        else:                     # a component: relative change from nominal (Ra = 4 ohm)
+            assert r["true_size"] == pytest.approx(r["value"] / 4.0 - 1.0)
+    rob = res.results[res.results["diagnoser"] == "robust"]
+    assert {"estimate", "estimate_error", "isolable", "isolated_group"} <= set(rob.columns)
+    # no ROC reruns for a method that sets its own bounds; the paper's rules have them
+    assert set(res.indications["diagnoser"]) == {"paper"}
+    s = res.summary()
+    assert "missed_detectable_rate" in s.columns and s.loc["robust", "detectable_runs"] >= 1

@@ -144,3 +144,25 @@ def test_diagnoser_settings_are_checked():
     assert d.thresholds == 0.1 and d.bank == {"hold": "zoh"} and d.options == {"persistence": 5}
     ps = problems(BASE + "  - {name: hybond, method: paper}\n")
     assert "two diagnosers are named 'hybond'" in ps[0].message
+
+
+def test_tolerances_for_every_parameter_declared_and_detectable_magnitudes():
+    c = loads_campaign(BASE + """mismatch: {tolerances: {"*": 0.05, Ra: 0.01}}
+""", file="c.yaml")
+    assert c.tolerances["Ra"] == (-0.01, 0.01) and c.tolerances["J"] == (-0.05, 0.05)
+    assert "Rh" not in c.tolerances             # derived: it follows its base parameters
+    ps = problems(BASE + "mismatch: {tolerances: declared}\n")
+    assert ps[0].code == "C013" and "declares no parameter tolerance" in ps[0].message
+    faults = """faults:
+  onset: {uniform: [0.5, 1.5]}
+  classes: [{kind: bias, output: i, magnitude: {range: [1, 2], relative_to: detectable}}]
+"""
+    ps = problems(BASE + faults)
+    assert ps[0].code == "C013" and "method 'robust'" in ps[0].message
+    c = loads_campaign(BASE.replace("{name: hybond, method: default}",
+                                    "{name: r, method: robust, options: {tolerance: 0.05}}")
+                       + faults, file="c.yaml")
+    assert c.classes[0].relative_to == "detectable" and c.diagnosers[0].options == {"tolerance": 0.05}
+    assert c.diagnosers[0].roc is None
+    ps = problems(BASE.replace("{name: hybond, method: default}", "{name: h, roc: 3}"))
+    assert ps[0].code == "C012" and "roc must be true or false" in ps[0].message

@@ -296,8 +296,9 @@ def _detectable_scores(fy) -> dict:
 
     ``detectable_runs``: faulty runs whose size is at least the minimal
     detectable size the campaign's robust diagnoser reported
-    (``size_ratio >= 1``), plus the runs of classes without a size (stuck,
-    dropout, switch: every such run counts); ``missed_detectable_rate``: the
+    (``size_ratio >= 1``), plus the runs without a ratio (stuck, dropout,
+    switch, and classes the diagnoser reports no size for: every such run
+    counts); ``missed_detectable_rate``: the
     missed share of those. ``estimated_rate``: faulty runs with a size whose
     true candidate got a size estimate; ``estimate_error_median`` (relative);
     ``estimate_within_10``: share of bias and component runs of at least
@@ -310,7 +311,7 @@ def _detectable_scores(fy) -> dict:
         return out
     ratio = fy["size_ratio"].astype(float)
     sized = fy["true_size"].notna() if "true_size" in fy else ratio.notna()
-    above = (ratio >= 1.0) | (~sized & ratio.isna())
+    above = (ratio >= 1.0) | ratio.isna()
     out["detectable_runs"] = int(above.sum())
     out["missed_detectable_rate"] = _rate(fy.loc[above, "missed"])
     if "estimate_error" in fy:
@@ -318,7 +319,7 @@ def _detectable_scores(fy) -> dict:
         out["estimated_rate"] = _rate(err[sized].notna())
         out["estimate_error_median"] = _pct(err, 50)
         kind = fy["kind"].astype(str)
-        big = kind.isin(["bias", "component"]) & ((ratio >= 2.0) | (sized & ratio.isna()))
+        big = kind.isin(["bias", "component"]) & sized & ((ratio >= 2.0) | ratio.isna())
         if big.any():
             out["estimate_within_10"] = float((err[big] <= 0.1).mean())
     return out

@@ -266,4 +266,8 @@ def _prepared_json(p) -> str:
         "thresholds": {d: [T.tolist() for T in Ts] for d, Ts in p.thresholds.items()},
         "poles": {d: None if v is None else [str(x) for x in v] for d, v in p.poles.items()},
         "modes": p.mode_names, "outputs": p.output_names,
-        "output_range": p.nominal.output_range, "switches": p.nominal.switches})
+        "output_range": p.nominal.output_range, "switches": p.nominal.switches,
+        "detectable": {f"{prof},{lv}": sizes for (prof, lv), sizes in p.nominal.detectable.items()},
+        "isolable": None if p.isolability is None else p.isolability.isolable_faults,
+        "groups": None if p.isolability is None else sorted(
+            {tuple(g) for g in p.isolability.groups.values()})})
