@@ -209,7 +209,7 @@ def _draw_fault(rng, d: RunDraw, fc: FaultClass, c: Campaign, nominal: Nominal, 
         if fc.kind in ("bias", "drift"):
             d.true_size = d.value
         elif fc.kind == "gain":
-            d.true_size = d.value - 1.0
+            d.true_size = kw["factor"] - 1.0
         if det is not None:
             d.detectable_size = det if fc.kind != "gain" else det / rng_o
     elif fc.target == "input":

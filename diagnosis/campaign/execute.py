@@ -203,9 +203,12 @@ def _robust_options(c: Campaign, d: Diagnoser, models, std: dict):
     """
     from diagnosis.methods import get_method
 
+    import dataclasses
+
     cls = get_method(d.method).options
+    assert cls is not None, "the robust method has options"
     kw = dict(d.options)
-    names = {f.name for f in __import__("dataclasses").fields(cls)}
+    names = {f.name for f in dataclasses.fields(cls)}
     if "models" in names and "models" not in kw:
         kw["models"] = models
     if "noise" in names and "noise" not in kw:

@@ -33,6 +33,18 @@ TABLE_COLUMNS = [
     ("reid_median", "re-id med (s)", "s"), ("flips_mean", "flips", "f"),
 ]
 
+#: Columns of the robustness table (issue 11's criteria), per fault class.
+ROBUST_COLUMNS = [
+    ("runs", "runs", "d"), ("false_alarm_rate", "false alarms", "%"),
+    ("alarm_before_onset_rate", "alarm before onset", "%"), ("missed_rate", "missed", "%"),
+    ("detectable_runs", "runs >= detectable", "d"),
+    ("missed_detectable_rate", "missed >= detectable", "%"),
+    ("isolation_first", "isolated (first)", "%"), ("isolation_group", "right group", "%"),
+    ("mode_accuracy", "mode acc.", "%"), ("estimated_rate", "size estimated", "%"),
+    ("estimate_error_median", "size error med", "%"),
+    ("estimate_within_10", "size within 10 %", "%"),
+]
+
 
 def _fmt(v, how: str) -> str:
     if v is None or (isinstance(v, float) and math.isnan(v)):
@@ -65,6 +77,8 @@ def markdown_tables(results) -> dict[str, str]:
     for by in ("fault_class", "noise", "mismatch"):
         if by in df and df[by].nunique() > 1:
             out[by] = _table(results.summary(by))
+    if "size_ratio" in df and ("isolated_group" in df or "estimate_error" in df):
+        out["robustness"] = _table(results.summary(["fault_class", "isolable"]), ROBUST_COLUMNS)
     return out
 
 
@@ -228,6 +242,21 @@ def write_report(results, out) -> Path:
     for key, title in titles.items():
         if key in tabs:
             lines += [f"## {title}", "", tabs[key], ""]
+    if "robustness" in tabs:
+        lines += ["## Missed detections at or above the minimal detectable size, isolation "
+                  "against the signature matrix, size estimates", "",
+                  "`isolable`: the signature matrix isolates the class (else `right group` is the "
+                  "criterion); `runs >= detectable`: runs whose size is at least the minimal "
+                  "detectable size the robust diagnoser reports (runs of classes without a size "
+                  "all count); size errors are relative to the injected size.", "",
+                  tabs["robustness"], ""]
+        prep_d = json.loads(meta.get("prepared", "{}")).get("detectable") or {}
+        if prep_d:
+            lines += ["Minimal detectable sizes reported (input profile, noise level: label "
+                      "size, signal units):", ""]
+            for key, sizes in prep_d.items():
+                lines.append(f"* {key}: " + ", ".join(f"{k} {v:.4g}" for k, v in sizes.items()))
+            lines.append("")
     if has_det:
         small = smallest_detectable(detection_curve(df, bins=bins), target)
         lines += [f"## Smallest detectable fault (detection probability >= {100 * target:g} % "

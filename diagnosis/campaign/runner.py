@@ -262,8 +262,12 @@ def run_campaign(campaign: Campaign, out: str | os.PathLike, *, workers: int = 1
 
 
 def _prepared_json(p) -> str:
+    from .execute import uses_thresholds
+
+    method = {d.name: d.method for d in p.campaign.diagnosers}
     return json.dumps({
-        "thresholds": {d: [T.tolist() for T in Ts] for d, Ts in p.thresholds.items()},
+        "thresholds": {d: [T.tolist() for T in Ts] for d, Ts in p.thresholds.items()
+                       if uses_thresholds(method[d])},
         "poles": {d: None if v is None else [str(x) for x in v] for d, v in p.poles.items()},
         "modes": p.mode_names, "outputs": p.output_names,
         "output_range": p.nominal.output_range, "switches": p.nominal.switches,

@@ -547,20 +547,20 @@ class _Reader(_ScenarioReader):
                     self.problem(f"unknown parameter {key!r}", t.key_location(key), "C020",
                                  _suggest(key, free) or f"parameters are: {', '.join(free)}")
                     continue
-                v = self.number(t, key, "tolerances", nonneg=True)
-                if v is not None and v >= 1:
+                w = self.number(t, key, "tolerances", nonneg=True)
+                if w is not None and w >= 1:
                     self.problem(f"tolerance of {key} must be below 1 (a relative half-width), "
-                                 f"got {v:g}", t.value_location(key), "C013", "0.02 is +-2 %")
-                elif v is not None:
-                    widths[key] = v
+                                 f"got {w:g}", t.value_location(key), "C013", "0.02 is +-2 %")
+                elif w is not None:
+                    widths[key] = w
             # '*': every base (not derived) parameter, in file order; named ones override
             if "*" in widths:
                 for p in base:
                     if float(model.parameters[p].value) != 0:
                         tol[p] = (-widths["*"], widths["*"])
-            for key, v in widths.items():
+            for key, w in widths.items():
                 if key != "*":
-                    tol[key] = (-v, v)
+                    tol[key] = (-w, w)
             tol = {p: tol[p] for p in free if p in tol}
         levels = [1.0]
         if "levels" in raw:

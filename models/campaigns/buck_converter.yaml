@@ -32,6 +32,7 @@ faults:
     - {kind: stuck, switch: sw, state: [on, off], onset: {near_switch: 1.0e-4}}
 diagnosers:
   - {name: paper, method: paper, learn: {factor: 1.5, rule: max}}
-  - {name: hybond, method: default, learn: {factor: 1.5, rule: max}}
+  - {name: robust, method: robust, options: {tolerance: 0.1}}   # covers the mismatch tolerances
+  - {name: hybond, method: default, learn: {factor: 1.5, rule: max}, roc: false}
 metrics:
   roc_scales: [0.5, 1, 2, 4]

@@ -1,5 +1,8 @@
 # Monte Carlo evaluation of the paper's system (Abboudi & Belmajdoub, JESA 2021):
-# the paper's decision rules and hybond's default method on the same runs.
+# the paper's decision rules, hybond's robust method and hybond's rewind method
+# on the same runs. ROC reruns (thresholds x scale) for the paper's rules only:
+# the robust method sets its own bounds, and rewind's reruns would cost 3 more
+# decision passes per run (see docs/evaluation.md, throughput).
 # Run it:  hybond campaign models/campaigns/paper.yaml --workers 2 --out campaign-paper
 format: hybond-campaign/1
 name: paper
@@ -41,9 +44,13 @@ diagnosers:
     method: paper
     poles: ["-70+1j", "-70-1j", -70]
     learn: {factor: 1.5, rule: max}             # per noise level, from fault-free nominal runs
+  - name: robust
+    method: robust
+    options: {tolerance: 0.02}                  # covers the mismatch tolerances below
   - name: hybond
     method: default
     learn: {factor: 1.5, rule: max}
+    roc: false
 metrics:
   roc_scales: [0.5, 1, 2, 4]
   magnitude_bins: 5

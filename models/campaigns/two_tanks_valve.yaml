@@ -33,6 +33,7 @@ faults:
     - {kind: stuck, switch: valve, state: [on, off], onset: {near_switch: 5}}
 diagnosers:
   - {name: paper, method: paper, learn: {factor: 1.5, rule: max}}
-  - {name: hybond, method: default, learn: {factor: 1.5, rule: max}}
+  - {name: robust, method: robust, options: {tolerance: 0.02}}   # covers the mismatch tolerances
+  - {name: hybond, method: default, learn: {factor: 1.5, rule: max}, roc: false}
 metrics:
   roc_scales: [0.5, 1, 2, 4]
