@@ -76,8 +76,8 @@ def main(argv=None) -> int:
     print(f"wall {wall:.1f} s (target {TARGET_S:.0f} s: ratio {wall / TARGET_S:.2f}), "
           f"{n / wall:.2f} runs/s; load average {load0[0]:.1f} before, {load1[0]:.1f} after")
     print()
-    print("| part | CPU s per run, mean | p95 | total CPU s |")
-    print("|---|---:|---:|---:|")
+    print("| part | CPU s per run, mean | p95 | total CPU s | runs/s per core |")
+    print("|---|---:|---:|---:|---:|")
     total = float(runs["sim_cpu_seconds"].sum())
     rows = [("simulation", runs["sim_cpu_seconds"].to_numpy())]
     for d in c.diagnosers:
@@ -86,9 +86,25 @@ def main(argv=None) -> int:
         if c.roc_scales:
             rows.append((f"{d.name} ROC reruns", g["roc_cpu_seconds"].to_numpy()))
     for name, v in rows:
-        print(f"| {name} | {v.mean():.3f} | {np.percentile(v, 95):.3f} | {v.sum():.1f} |")
+        print(f"| {name} | {v.mean():.3f} | {np.percentile(v, 95):.3f} | {v.sum():.1f} | "
+              f"{1.0 / max(v.mean(), 1e-9):.1f} |")
         total += v.sum() if name != "simulation" else 0.0
-    print(f"| all | {total / n:.3f} | | {total:.1f} |")
+    if "run_cpu_seconds" in runs:
+        whole = runs["run_cpu_seconds"].to_numpy(dtype=float)
+        print(f"| drawing, scoring (rest of a run) | {(whole.sum() - total) / n:.3f} | | "
+              f"{whole.sum() - total:.1f} | |")
+        total = float(whole.sum())
+    print(f"| all | {total / n:.3f} | | {total:.1f} | {n / max(total, 1e-9):.2f} |")
+    if runs["noise"].nunique() > 1:
+        print()
+        print("| diagnoser | " + " | ".join(f"CPU s/run, noise level {lv}" for lv in
+                                           sorted(runs["noise"].unique())) + " |")
+        print("|---|" + "---:|" * runs["noise"].nunique())
+        for d in c.diagnosers:
+            g = df[df["diagnoser"] == d.name]
+            print(f"| {d.name} | " + " | ".join(
+                f"{g[g['noise'] == lv]['cpu_seconds'].mean():.3f}"
+                for lv in sorted(runs["noise"].unique())) + " |")
     print()
     print(f"parallel speed-up sum(CPU)/wall = {total / wall:.2f} on {args.workers} workers "
           f"(preparation and the parent's store writes included in wall)")

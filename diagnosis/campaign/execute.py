@@ -508,5 +508,6 @@ def execute_run(p: Prepared, run: int) -> dict:
         s["roc_cpu_seconds"] = time.process_time() - ac - s["cpu_seconds"]
         results.append({"diagnoser": dg.name} | s)
     row = d.row() | {"samples": len(t), "true_switches": results[0]["true_switches"] if results else 0,
-                     "error": None, "sim_seconds": sim_s, "sim_cpu_seconds": sim_cpu}
+                     "error": None, "sim_seconds": sim_s, "sim_cpu_seconds": sim_cpu,
+                     "run_cpu_seconds": time.process_time() - c0}
     return {"run": row, "results": results, "indications": indications}

@@ -150,9 +150,18 @@ def _eps(t: np.ndarray) -> float:
     return 1e-9 * dt
 
 
+def _names(seq) -> np.ndarray:
+    """Mode names as an object array of str (None kept): one conversion per distinct value."""
+    arr = np.empty(len(seq), dtype=object)
+    arr[:] = list(seq)
+    if arr.size and not all(v is None or type(v) is str for v in set(arr.tolist())):
+        arr[:] = [None if v is None else str(v) for v in arr]
+    return arr
+
+
 def _mode_scores(t: np.ndarray, true_mode: Sequence, est: Sequence, onset: float | None) -> dict:
-    true_arr = np.asarray([str(m) for m in true_mode], dtype=object)
-    est_arr = np.asarray([None if m is None else str(m) for m in est], dtype=object)
+    true_arr = _names(true_mode)
+    est_arr = _names(est)
     N = len(true_arr)
     if len(est_arr) != N:
         raise ValueError(f"{len(est_arr)} mode estimates for {N} samples")

@@ -43,7 +43,8 @@ __all__ = ["Store", "StoreError", "open_results", "CampaignResults", "STORE_NAME
 STORE_NAME = "results.sqlite"
 STORE_FORMAT = "hybond-campaign-store/1"
 #: Columns that hold wall-clock times (differ between runs of the same campaign).
-TIMING_COLUMNS = ("sim_seconds", "sim_cpu_seconds", "seconds", "cpu_seconds", "roc_cpu_seconds")
+TIMING_COLUMNS = ("sim_seconds", "sim_cpu_seconds", "seconds", "cpu_seconds", "roc_cpu_seconds",
+                  "run_cpu_seconds")
 
 from bondgraph.errors import HybondError  # noqa: E402
 
@@ -184,7 +185,8 @@ class CampaignResults:
             res["reid_times"] = res["reid_times"].map(json.loads)
             res["named"] = res["named"].map(json.loads)
             draws = self.runs.drop(columns=[c for c in ("sim_seconds", "sim_cpu_seconds",
-                                                        "true_switches") if c in self.runs])
+                                                        "run_cpu_seconds", "true_switches")
+                                            if c in self.runs])
             res = res.merge(draws, on="run", how="left", suffixes=("", "_run"))
             if order:
                 res["_o"] = res["diagnoser"].map({d: k for k, d in enumerate(order)})
