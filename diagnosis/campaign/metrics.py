@@ -323,7 +323,8 @@ def _detectable_scores(fy) -> dict:
     above = (ratio >= 1.0) | ratio.isna()
     out["detectable_runs"] = int(above.sum())
     out["missed_detectable_rate"] = _rate(fy.loc[above, "missed"])
-    if "estimate_error" in fy:
+    if "estimate_error" in fy and fy["estimate_error"].notna().any():
+        # (a diagnoser that never estimates a size gets no estimate figures at all)
         err = fy["estimate_error"].astype(float)
         out["estimated_rate"] = _rate(err[sized].notna())
         out["estimate_error_median"] = _pct(err, 50)

@@ -36,5 +36,4 @@ diagnosers:
   - {name: robust, method: robust, options: {tolerance: 0.05}}   # the bound covers the drawn plants
   - {name: paper-learnt, method: paper, learn: {factor: 1.5, rule: max}}
 metrics:
-  roc_scales: [0.5, 1, 2, 4]
-  magnitude_bins: 4
+  magnitude_bins: 4                         # no ROC reruns: issue 11's figures need none
