@@ -164,5 +164,8 @@ def test_tolerances_for_every_parameter_declared_and_detectable_magnitudes():
                        + faults, file="c.yaml")
     assert c.classes[0].relative_to == "detectable" and c.diagnosers[0].options == {"tolerance": 0.05}
     assert c.diagnosers[0].roc is None
+    ps = problems(BASE.replace("{name: hybond, method: default}", "{name: r, method: robust}")
+                  + faults.replace("{kind: bias, output: i,", "{kind: component, parameter: Ra,"))
+    assert ps[0].code == "C013" and "sign: positive" in ps[0].hint
     ps = problems(BASE.replace("{name: hybond, method: default}", "{name: h, roc: 3}"))
     assert ps[0].code == "C012" and "roc must be true or false" in ps[0].message

@@ -187,7 +187,10 @@ def _draw_fault(rng, d: RunDraw, fc: FaultClass, c: Campaign, nominal: Nominal, 
     sgn = -1.0 if negative else 1.0
     mag = cast(float, m)  # drawn above for every kind that reads it
     # the reported minimal detectable size of this label (when the campaign computed them)
-    det = nominal.detectable.get((d.input, d.noise), {}).get(d.label)
+    sizes = nominal.detectable.get((d.input, d.noise), {})
+    det = sizes.get(d.label)
+    if fc.kind == "drift" and f"{d.label}/drift" in sizes:
+        det = sizes[f"{d.label}/drift"]      # the reported drift rate
     if fc.relative_to == "detectable" and det is None:
         raise KeyError(f"no minimal detectable size for {d.label}")
     if fc.target == "output":
@@ -229,7 +232,10 @@ def _draw_fault(rng, d: RunDraw, fc: FaultClass, c: Campaign, nominal: Nominal, 
             d.detectable_size = None if det is None else det / peak
     elif fc.target == "parameter":
         base = d.parameters.get(target, pvals[target])
-        d.value = base * (1.0 + sgn * mag) if fc.relative_to == "nominal" else base + sgn * mag
+        if fc.relative_to == "detectable":   # m reported relative steps from nominal
+            d.value = base + sgn * mag * cast(float, det) * pvals[target]
+        else:
+            d.value = base * (1.0 + sgn * mag) if fc.relative_to == "nominal" else base + sgn * mag
         d.component = (target, d.value)
         d.end = None  # a component fault persists (a worn part does not heal)
         # size = relative change from the nominal value (what the observers assume)

@@ -60,7 +60,7 @@ KINDS: dict[str, dict[str, tuple[bool, tuple[str, ...]]]] = {
                "dropout": (False, ())},
     "input": {"bias": (True, ("absolute", "signal", "detectable")),
               "gain": (True, ("absolute", "detectable"))},
-    "parameter": {"component": (True, ("nominal", "absolute"))},
+    "parameter": {"component": (True, ("nominal", "absolute", "detectable"))},
     "switch": {"stuck": (False, ())},
 }
 #: The method whose minimal detectable sizes ``relative_to: detectable`` reads
@@ -148,11 +148,13 @@ class FaultClass:
     standard deviation on that output; per second for a drift), ``nominal``
     (relative change of the parameter: ``p (1 +- m)``), ``detectable``
     (multiples of the minimal detectable size the campaign's robust
-    diagnoser reports for that sensor or actuator,
+    diagnoser reports for that sensor, actuator or parameter,
     :meth:`diagnosis.robust.RobustDiagnoser.minimal_detectable`, on a
-    fault-free run of the same noise level: a bias ``m S``, a drift ``m S``
-    per second, a gain ``1 +- m S / range`` with ``range`` the output's
-    nominal range or the input's largest nominal value).
+    fault-free run of the same noise level: a bias ``m S``, a drift ``m S_d``
+    with ``S_d`` its reported drift rate (``m S`` per second when it reports
+    none), a gain ``1 +- m S / range`` with ``range`` the output's nominal
+    range or the input's largest nominal value, a component ``p + m S
+    p_nominal`` with ``S`` the reported relative step).
     """
 
     name: str
@@ -702,6 +704,10 @@ class _Reader(_ScenarioReader):
             name = None
         if not names:
             return None
+        if tk == "parameter" and rel == "detectable" and sign != "positive":
+            self.problem("a component change in multiples of the minimal detectable step may exceed "
+                         "100 % downwards", m.value_location("magnitude"), "C013",
+                         "add 'sign: positive' (a clogged pipe, a worn bearing: the value grows)")
         if (tk == "parameter" and rel == "nominal" and mag is not None and mag[1] >= 1
                 and sign != "positive"):
             self.problem(f"a relative change of {mag[1]:g} downwards makes the parameter zero or "

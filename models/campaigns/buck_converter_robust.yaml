@@ -1,7 +1,8 @@
 # Issue 11's evaluation of the hysteretic buck converter: every plant parameter drawn within
 # +-5 % while the observers keep the nominal model, the scenario's sensor noise
 # (models/scenarios/buck_noise.yaml), every fault class; sensor and actuator fault sizes
-# in multiples of the minimal detectable size hybond's robust method reports.
+# and component changes in multiples of the minimal detectable size hybond's robust method
+# reports.
 # hybond's robust method and the paper's rules (learnt thresholds) on the same runs.
 # Run it:  hybond campaign models/campaigns/buck_converter_robust.yaml --workers 2 --out campaign-buck_converter-robust
 format: hybond-campaign/1
@@ -30,7 +31,7 @@ faults:
     - {kind: gain, output: "*", magnitude: {range: [0.5, 4], relative_to: detectable}}
     - {kind: stuck, output: "*"}
     - {kind: bias, input: Vs, magnitude: {range: [0.5, 4], relative_to: detectable}}
-    - {kind: component, parameter: [R, RL], magnitude: {range: [0.1, 0.9], relative_to: nominal}}
+    - {kind: component, parameter: [R, RL], magnitude: {range: [0.5, 4], relative_to: detectable}, sign: positive}
     - {kind: stuck, switch: sw, state: [on, off], onset: {near_switch: 1.0e-4}}
 diagnosers:
   - {name: robust, method: robust, options: {tolerance: 0.05}}   # the bound covers the drawn plants

@@ -1,7 +1,8 @@
 # Issue 11's evaluation of the dc motor starter (3 modes, 4 outputs): every plant parameter drawn within
 # +-5 % while the observers keep the nominal model, the scenario's sensor noise
 # (models/scenarios/starter_noise.yaml), every fault class; sensor and actuator fault sizes
-# in multiples of the minimal detectable size hybond's robust method reports.
+# and component changes in multiples of the minimal detectable size hybond's robust method
+# reports.
 # hybond's robust method and the paper's rules (learnt thresholds) on the same runs.
 # Run it:  hybond campaign models/campaigns/dc_motor_starter_robust.yaml --workers 2 --out campaign-dc_motor_starter-robust
 format: hybond-campaign/1
@@ -30,7 +31,7 @@ faults:
     - {kind: gain, output: "*", magnitude: {range: [0.5, 4], relative_to: detectable}}
     - {kind: stuck, output: "*"}
     - {kind: bias, input: U, magnitude: {range: [0.5, 4], relative_to: detectable}}
-    - {kind: component, parameter: [R1, R2, Ra, b], magnitude: {range: [0.1, 0.9], relative_to: nominal}}
+    - {kind: component, parameter: [R1, R2, Ra, b], magnitude: {range: [0.5, 4], relative_to: detectable}, sign: positive}
     - {kind: stuck, switch: [byp1, byp2], state: [on, off], onset: {near_switch: 0.2}}
 diagnosers:
   - {name: robust, method: robust, options: {tolerance: 0.05}}   # the bound covers the drawn plants

@@ -1,7 +1,8 @@
 # Issue 11's evaluation of the drivetrain with a centrifugal clutch: every plant parameter drawn within
 # +-5 % while the observers keep the nominal model, the scenario's sensor noise
 # (models/scenarios/drivetrain_noise.yaml), every fault class; sensor and actuator fault sizes
-# in multiples of the minimal detectable size hybond's robust method reports.
+# and component changes in multiples of the minimal detectable size hybond's robust method
+# reports.
 # hybond's robust method and the paper's rules (learnt thresholds) on the same runs.
 # Run it:  hybond campaign models/campaigns/drivetrain_clutch_robust.yaml --workers 2 --out campaign-drivetrain_clutch-robust
 format: hybond-campaign/1
@@ -30,7 +31,7 @@ faults:
     - {kind: gain, output: "*", magnitude: {range: [0.5, 4], relative_to: detectable}}
     - {kind: stuck, output: "*"}
     - {kind: bias, input: V, magnitude: {range: [0.5, 4], relative_to: detectable}}
-    - {kind: component, parameter: [Ra, b1, b2], magnitude: {range: [0.1, 0.9], relative_to: nominal}}
+    - {kind: component, parameter: [Ra, b1, b2], magnitude: {range: [0.5, 4], relative_to: detectable}, sign: positive}
     - {kind: stuck, switch: clutch, state: [on, off], onset: {near_switch: 0.1}}
 diagnosers:
   - {name: robust, method: robust, options: {tolerance: 0.05}}   # the bound covers the drawn plants

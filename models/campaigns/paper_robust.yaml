@@ -1,8 +1,8 @@
 # Issue 11's evaluation of the paper's system (Abboudi & Belmajdoub, JESA 2021):
 # every plant parameter drawn within +-5 % while the observers keep the nominal
 # model, the scenario's sensor noise (models/scenarios/paper_noise.yaml), every
-# fault class; sensor and actuator fault sizes in multiples of the minimal
-# detectable size hybond's robust method reports. hybond's robust method and
+# fault class; sensor, actuator and component fault sizes in multiples of the
+# minimal detectable size hybond's robust method reports. hybond's robust method and
 # the paper's rules (learnt thresholds) on the same runs.
 # Run it:  hybond campaign models/campaigns/paper_robust.yaml --workers 2 --out campaign-paper-robust
 format: hybond-campaign/1
@@ -32,7 +32,7 @@ faults:
     - {kind: stuck, output: "*"}
     - {kind: bias, input: U, magnitude: {range: [0.5, 4], relative_to: detectable}}
     - {kind: gain, input: U, magnitude: {range: [0.5, 4], relative_to: detectable}}
-    - {kind: component, parameter: [Ra, f, R], magnitude: {range: [0.1, 0.5], relative_to: nominal}}
+    - {kind: component, parameter: [Ra, f, R], magnitude: {range: [0.5, 4], relative_to: detectable}, sign: positive}
     - {kind: stuck, switch: valve, state: [on, off], onset: {near_switch: 0.3}}
 diagnosers:
   - name: robust

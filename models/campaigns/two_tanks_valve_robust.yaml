@@ -1,7 +1,8 @@
 # Issue 11's evaluation of the two tanks with a switched valve: every plant parameter drawn within
 # +-5 % while the observers keep the nominal model, the scenario's sensor noise
 # (models/scenarios/two_tanks_noise.yaml), every fault class; sensor and actuator fault sizes
-# in multiples of the minimal detectable size hybond's robust method reports.
+# and component changes in multiples of the minimal detectable size hybond's robust method
+# reports.
 # hybond's robust method and the paper's rules (learnt thresholds) on the same runs.
 # Run it:  hybond campaign models/campaigns/two_tanks_valve_robust.yaml --workers 2 --out campaign-two_tanks_valve-robust
 format: hybond-campaign/1
@@ -31,7 +32,7 @@ faults:
     - {kind: gain, output: "*", magnitude: {range: [0.5, 4], relative_to: detectable}}
     - {kind: stuck, output: "*"}
     - {kind: gain, input: Q1, magnitude: {range: [0.5, 4], relative_to: detectable}, sign: negative}
-    - {kind: component, parameter: [R1, R2, R13], magnitude: {range: [0.1, 0.9], relative_to: nominal}}
+    - {kind: component, parameter: [R1, R2, R13], magnitude: {range: [0.5, 4], relative_to: detectable}, sign: positive}
     - {kind: stuck, switch: valve, state: [on, off], onset: {near_switch: 5}}
 diagnosers:
   - {name: robust, method: robust, options: {tolerance: 0.05}}   # the bound covers the drawn plants
