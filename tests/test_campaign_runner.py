@@ -49,6 +49,7 @@ faults:
 diagnosers:
   - {{name: paper, method: paper, poles: ["-70+1j", "-70-1j", -70], thresholds: {{i: 0.03, omega: 0.1, l: 0.03}}}}
   - {{name: hybond, method: default}}
+  - {{name: robust, method: robust, options: {{tolerance: 0.01}}}}
 metrics: {{roc_scales: [1, 2]}}
 """
 
@@ -71,11 +72,12 @@ def _same(a, b):
 
 def test_results_shape_and_report(small):
     path, tmp, res = small
-    assert len(res.runs) == 5 and len(res.results) == 10
-    assert list(res.results["diagnoser"][:2]) == ["paper", "hybond"]
+    assert len(res.runs) == 5 and len(res.results) == 15
+    assert list(res.results["diagnoser"][:3]) == ["paper", "hybond", "robust"]
     assert set(res.indications["scale"]) == {1.0, 2.0}
+    assert set(res.indications["diagnoser"]) == {"paper", "hybond"}   # robust: its own bounds
     s = res.summary()
-    assert set(s.index) == {"paper", "hybond"}
+    assert set(s.index) == {"paper", "hybond", "robust"}
     md = (tmp / "w1" / "report.md").read_text()
     assert "## Overall" in md and "| hybond |" in md and "confusion.png" in md
     for png in ("confusion.png", "roc.png", "delays.png"):
@@ -238,7 +240,8 @@ def test_robust_diagnoser_sizes_relative_to_its_minimal_detectable_size(tmp_path
     c = load_campaign(_write(tmp_path, "robust", ROBUST))
     res = run_campaign(c, tmp_path / "out", progress=False, report=False)
     sizes = json.loads(res.meta["prepared"])["detectable"]["0,0"]
-    assert set(sizes) == {"sensor:i", "sensor:omega", "sensor:l", "actuator:U"}
+    assert {"sensor:i", "sensor:omega", "sensor:l", "actuator:U", "sensor:l/drift",
+            "component:Ra"} <= set(sizes)
     assert all(v > 0 for v in sizes.values())
     runs = res.runs.set_index("run")
     for _, r in runs.iterrows():
