@@ -16,7 +16,7 @@ from .options import Options
 from .result import DiagnosisResult, build_result
 from .rewind import RewindCore
 
-__all__ = ["run_rewind", "CHUNK"]
+__all__ = ["run_rewind", "windowed", "CHUNK"]
 
 #: Longest chunk of samples filtered in one pass.
 CHUNK = 8192
@@ -81,9 +81,12 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         r_all[k:e_chunk] = r
         cache.update(start=k, end=e_chunk, X=xs)
         z = bank.to_grid(r) / T[None]
-        if missing is not None:
-            # a missing sample is explained by no mode
-            z[missing[k:e_chunk][:, None, :] & bank.monitored[None]] = np.inf
+        zw = windowed(core, r_all, k_reset, k, e_chunk) if core.Nw else None
+        if missing is not None and missing[k:e_chunk].any():
+            # a missing sample is explained by no mode (every residual reading it)
+            gone = np.einsum("lf,ijf->lij", missing[k:e_chunk].astype(np.int8),
+                             core.reads.astype(np.int8)) > 0
+            z[gone] = np.inf
         s, L = 0, e_chunk - k
         nxt = e_chunk
         # the whole chunk first: it is sized to end shortly after the next
@@ -94,7 +97,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             # that a burst of decisions does not rescan the whole chunk each time
             e_h = min(L, s + h)
             e = core.fast_forward(k + s, z[s:e_h], clear[k + s:k + e_h], alarms[k + s:k + e_h],
-                                  est[k + s:k + e_h])
+                                  est[k + s:k + e_h], None if zw is None else zw[s:e_h])
             if e is None:
                 s = e_h
                 h *= 2
@@ -103,7 +106,8 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             s += e
             kk = k + s
             a_before = core.a
-            alarms[kk], est[kk], new = core.decide(kk, t, z[s], clear[kk], window)
+            alarms[kk], est[kk], new = core.decide(kk, t, z[s], clear[kk], window,
+                                                   None if zw is None else zw[s])
             if new is not None:
                 nxt = kk + 1
                 seg_len[a_before] = nxt - k_reset
@@ -129,3 +133,25 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     return build_result(bank, t, R, T, alarms, est, label, sig,
                         events=(sorted(core.isolated), list(core.switches), list(core.faults)))
 
+
+def windowed(core, r_all: np.ndarray, k_seg: int, k: int, e: int) -> np.ndarray:
+    """``|moving mean| / Tw`` of the residual rows ``k .. e - 1``, ``(e - k, M, m)``.
+
+    The mean is over the last ``core.Nw`` samples, all at or after ``k_seg``
+    (the last reset: a window never mixes the observers before and after a
+    switch); NaN where fewer samples are available or the active mode's
+    settling time since the reset has not passed. One cumulative sum per
+    chunk: O(1) per sample.
+    """
+    Nw = core.Nw
+    lo = max(k_seg, k - Nw + 1)
+    seg = r_all[lo:e]
+    c = np.zeros((seg.shape[0] + 1, seg.shape[1]))
+    np.cumsum(seg, axis=0, out=c[1:])
+    rows = np.arange(k, e)
+    first = rows - Nw + 1
+    valid = (first >= k_seg) & (rows - k_seg >= core.window_start()) & (rows >= core.start_settle)
+    mean = (c[rows + 1 - lo] - c[np.maximum(first - lo, 0)]) / Nw
+    zw = np.abs(core.bank.to_grid(mean)) / core.Tw[None]
+    zw[~valid] = np.nan
+    return zw

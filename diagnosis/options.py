@@ -26,7 +26,17 @@ option             default                      why
                                                 same fraction of ``tau`` at any sample rate
 ``learn_margin``   ``7 tau``                    threshold learning leaves out this long after the
                                                 start (the observers' initial transient)
+``window``         ``2 tau``                    the windowed sensor test: moving mean of each
+                                                residual over this long (at least 4 samples), so a
+                                                bias that the per-sample threshold (noise peaks)
+                                                hides shows once the noise is averaged out; the
+                                                observers' errors are correlated over ~``tau``
 =================  ===========================  ==================================================
+
+With the shortest dwell of the learning run (``derive(..., dwell=...)``,
+a fast switching system) ``dwell`` and ``window`` are also kept within half
+of it and ``periodic`` within it: a switch test that waits longer than a
+mode lasts, or a window longer than a stay, sees nothing.
 
 The other options are dimensionless (fractions of a threshold, cost ratios)
 or per sample (``smoothing`` filters white measurement noise, which is white
@@ -51,7 +61,11 @@ LOOKBACK_TAU = 3.5
 SETTLE_TAU = 7.0
 PERSISTENCE_TAU = 0.2
 #: Options derived from the system when not given.
-DERIVED = ("lookback", "dwell", "periodic", "missed_after", "persistence", "learn_margin")
+WINDOW_TAU = 2.0
+DERIVED = ("lookback", "dwell", "periodic", "missed_after", "persistence", "learn_margin",
+           "window")
+#: Fields that are not settable numbers (set by the pipeline).
+_INTERNAL = ("derivation", "window_thresholds", "window_settle")
 
 
 class OptionError(ValueError):
@@ -98,6 +112,16 @@ class Options:
     learn_margin : float or None
         Threshold learning (``hybond diagnose`` without thresholds) leaves out
         this many seconds after the start of the record.
+    window : float or None
+        Length (s) of the moving mean of the windowed sensor test.
+    window_thresholds : (M, m) array or None
+        Thresholds of the windowed statistic (learnt with the per-sample ones
+        from a fault-free run, :func:`diagnosis.pipeline.learn_thresholds`);
+        None: no windowed test.
+    window_settle : (M,) array or None
+        Seconds after a switch into each mode before the windowed test runs
+        there: the margin the learning left out after the switches (the
+        windowed thresholds know nothing of the observers' transient).
     derivation : dict
         After :meth:`derive`: option name -> how its value was obtained.
     """
@@ -114,11 +138,14 @@ class Options:
     periodic: float | None = None
     dwell: float | None = None
     learn_margin: float | None = None
+    window: float | None = None
+    window_thresholds: object = field(default=None, compare=False, repr=False)
+    window_settle: object = field(default=None, compare=False, repr=False)
     derivation: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self):
         for f in fields(self):
-            if f.name == "derivation":
+            if f.name in _INTERNAL:
                 continue
             v = getattr(self, f.name)
             if v is None:
@@ -137,13 +164,16 @@ class Options:
     @classmethod
     def names(cls) -> list[str]:
         """Names of the settable options."""
-        return [f.name for f in fields(cls) if f.name != "derivation"]
+        return [f.name for f in fields(cls) if f.name not in _INTERNAL]
 
-    def derive(self, tau: float, dt: float) -> "Options":
+    def derive(self, tau: float, dt: float, dwell: float | None = None) -> "Options":
         """These options with every None filled from ``tau`` (s) and ``dt`` (s).
 
         ``tau`` is the slowest observer time constant (``bank.time_constant``);
         without one (no observer has dynamics) ``tau`` is taken as ``dt``.
+        ``dwell`` (s, optional): the shortest stay in a mode seen in a
+        fault-free run; the search dwell and the window stay within half of
+        it, the periodic test within it.
         ``derivation`` says, per option, what was given or how it was derived.
         """
         how = dict(self.derivation)
@@ -170,6 +200,16 @@ class Options:
         for name in ("periodic", "missed_after", "learn_margin"):
             if getattr(self, name) is None:
                 vals[name], how[name] = SETTLE_TAU * tau, f"{SETTLE_TAU:g} tau ({tau_s})"
+        if self.window is None:
+            vals["window"] = max(WINDOW_TAU * tau, 4 * dt)
+            how["window"] = f"max({WINDOW_TAU:g} tau, 4 samples) ({tau_s})"
+        if dwell is not None and dwell > 0:
+            # a fast switching system: nothing may wait longer than a stay
+            for name, cap in (("dwell", dwell / 2), ("window", dwell / 2), ("periodic", dwell)):
+                if name in vals and vals[name] > cap:
+                    vals[name] = max(cap, dt if name != "window" else 4 * dt)
+                    how[name] += f", kept within {'half ' if cap < dwell else ''}the shortest " \
+                                 f"dwell of the learning run ({dwell:.4g} s)"
         if self.persistence is None:
             vals["persistence"] = max(3, math.ceil(PERSISTENCE_TAU * tau / dt - 1e-9))
             how["persistence"] = f"max(3, ceil({PERSISTENCE_TAU:g} tau / dt)) samples"
@@ -178,6 +218,12 @@ class Options:
     def as_dict(self) -> dict:
         """Option name -> value (None where still to be derived)."""
         return {n: getattr(self, n) for n in self.names()}
+
+    def with_window_thresholds(self, Tw, settle=None) -> "Options":
+        """These options with the windowed test's thresholds ``Tw`` (M, m) and
+        settling times ``settle`` (M,) (s)."""
+        return replace(self, window_thresholds=Tw, window_settle=settle,
+                       derivation=dict(self.derivation))
 
 
 def parse_option(text: str, names=None) -> tuple[str, float]:

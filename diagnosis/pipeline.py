@@ -26,8 +26,9 @@ if TYPE_CHECKING:
     from .bank import ObserverBank
     from .result import DiagnosisResult
 
-__all__ = ["diagnose_scenario", "learn_thresholds", "initial_state", "initial_estimate",
-           "residuals_with_handover", "DiagnosisRun", "resolve_settings"]
+__all__ = ["diagnose_scenario", "learn_thresholds", "learning_run", "initial_state",
+           "initial_estimate", "residuals_with_handover", "shortest_dwell", "windowed_means",
+           "DiagnosisRun", "resolve_settings"]
 
 
 @dataclass
@@ -116,6 +117,8 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     from .options import OptionError, Options
     from .thresholds import as_thresholds
 
+    from .bank import ModeModel
+
     st = resolve_settings(scenario, poles=poles, thresholds=thresholds, method=method,
                           options=options, scheme=scheme, unobservable=unobservable, learn=learn)
     where = scenario.diagnosis_location or Location(scenario.source or "<scenario>")
@@ -123,14 +126,25 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     model = scenario.model
     models = {m: bondgraph.derive_state_space(model, m, states=scenario.states)
               for m in model.modes}
-    kw: dict[str, Any] = {}
-    # the paper's method keeps the paper's scheme (DOS). hybond's own methods
-    # keep DOS too until the rewind method reads GOS signatures
-    # (bank.sensors_matching): "auto" now takes GOS where DOS absorbs a
-    # sustained bias, and "slot j fired -> sensor j" misreads a GOS mode. The
-    # former structural "auto" picked DOS on every bundled system, so this is
-    # the same bank there. --scheme auto selects it.
-    scheme = st.scheme if st.scheme is not None else "dos"
+    values = dict(scenario.parameters or {})
+    # the observers use the scenario's parameter values, as the plant does
+    # (a scenario that overrides a parameter is not a model mismatch)
+    numeric = {m: ModeModel(m, *ss.to_numpy(values or None), ss.states, ss.inputs, ss.outputs)
+               for m, ss in models.items()}
+    tick = (lambda phase: (lambda f: progress(phase, f))) if progress else (lambda phase: None)
+    # the fault-free learning run first: its shortest dwell bounds the
+    # method's time constants (a fast switching system)
+    lrun = (learning_run(scenario, progress=tick("learn"))
+            if st.thresholds is None and getattr(dm.options, "from_scenario", None) is None
+            else None)
+    dwell = None
+    if lrun is not None:
+        lmodes = lrun.flow_mode if getattr(lrun, "flow_mode", None) is not None else lrun.mode
+        dwell = shortest_dwell(lrun.t, lmodes)
+    kw = {}
+    # the paper's method keeps the paper's scheme (DOS); hybond's own methods
+    # default to "auto" (per mode the scheme that isolates single sensor faults)
+    scheme = st.scheme if st.scheme is not None else ("dos" if dm.name == "paper" else "auto")
     kw["scheme"] = scheme
     if st.unobservable is not None:
         kw["unobservable"] = st.unobservable
@@ -139,9 +153,9 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     # a storage element in derivative causality is handed over at its
     # constrained value (the bond graph's state completions), and the state
     # jumps at a switch as the simulator carries it (jump maps)
-    bank = ObserverBank(models, st.poles or None, model.automaton, dt=scenario.dt,
-                        completions=state_completions(model, models),
-                        jumps=state_jumps(model, models), **kw)
+    bank = ObserverBank(numeric, st.poles or None, model.automaton, dt=scenario.dt,
+                        completions=state_completions(model, models, values or None),
+                        jumps=state_jumps(model, models, values or None), **kw)
     tau = float(bank.time_constant)
     # a method whose options come from the scenario itself (robust: noise,
     # tolerances; no learnt thresholds) builds them there
@@ -151,18 +165,23 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
             mopts = own(scenario, models, st.options)
             opts = Options().derive(tau, scenario.dt)
         else:
-            opts = mopts = Options(**st.options).derive(tau, scenario.dt)
+            opts = mopts = Options(**st.options).derive(tau, scenario.dt, dwell=dwell)
     except (OptionError, ValueError) as exc:
         raise ModelError(Problem(str(exc), where, code="D006")) from None
-    tick = (lambda phase: (lambda f: progress(phase, f))) if progress else (lambda phase: None)
     tr = scenario.run(progress=tick("simulate"))
     learning = None
     if own is not None and not getattr(mopts, "uses_thresholds", True):
         T = np.ones((len(bank.mode_names), len(bank.output_names)))   # placeholder
         source = "not used (bounds from the tolerances and the noise)"
     elif st.thresholds is None:
+        nw = (max(1, int(round(opts.window / scenario.dt)))
+              if dm.options is Options and opts.window else None)
         T, learning = learn_thresholds(bank, scenario, margin=opts.learn_margin,
-                                       progress=tick("learn"), **st.learn)
+                                       run=lrun, window=nw, **st.learn)
+        if nw:
+            settle = [learning["margin"].get(m, opts.learn_margin) for m in bank.mode_names]
+            opts = opts.with_window_thresholds(np.asarray(learning.pop("window_thresholds")),
+                                               np.asarray(settle, float))
         source = "learnt from a fault-free run"
     else:
         th = st.thresholds
@@ -197,6 +216,10 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     if dm.options is Options:
         info["options"] = {k: v for k, v in opts.as_dict().items()}
         info["derivation"] = dict(opts.derivation)
+        if opts.window_thresholds is not None:
+            info["window_thresholds"] = np.asarray(opts.window_thresholds).tolist()
+    if dwell is not None:
+        info["shortest_dwell"] = dwell
     if learning is not None:
         info["learning"] = learning
     run = DiagnosisRun(res, tr, bank, st, info)
@@ -218,8 +241,13 @@ def initial_state(bank, scenario, u0, y0) -> np.ndarray:
 
 def residuals_with_handover(bank, t, u, y, modes, x0=None) -> np.ndarray:
     """Residuals ``(N, M, m)`` of the bank with the observers handed over at
-    the known switches of ``modes`` (``bank.handover`` from the mode left,
-    as the rewind method does at a switch it finds), for threshold learning.
+    the known switches of ``modes``, for threshold learning.
+
+    At a switch ``a -> b`` at sample ``s`` the observers are handed over as
+    the rewind method does at a switch it finds: ``b``'s restart from ``a``'s
+    prior estimate at ``s`` (the step into ``s`` with ``y[s]`` held at
+    ``y[s-1]``, :meth:`~diagnosis.switch_test.SwitchTest.prior`), every
+    other mode's from ``b``'s.
     """
     t, dt, w, _ = bank.prepare(t, u, y)
     B = bank.blocks(dt)
@@ -233,8 +261,18 @@ def residuals_with_handover(bank, t, u, y, modes, x0=None) -> np.ndarray:
         r, x_last = B.run(X, w[k0:ks])[:2]
         out[k0:ks] = r
         if ks < N:
-            a = int(idx[ks - 1])
-            X = B.step(bank.handover(x_last, a) if a >= 0 else x_last, w[ks - 1], w[ks])
+            a, b = int(idx[ks - 1]), int(idx[ks])
+            held = w[ks].copy()
+            held[bank.n_inputs:] = w[ks - 1, bank.n_inputs:]
+            prior = B.step(x_last, w[ks - 1], held)
+            X = B.step(x_last, w[ks - 1], w[ks])
+            if a >= 0 and b >= 0:
+                X_b = bank.handover(prior, a)
+                ob = bank.index[b][bank.index[b] >= 0]
+                X[ob] = X_b[ob]
+                X = bank.handover(X, b)
+            elif a >= 0:
+                X = bank.handover(prior, a)
         k0 = ks
     return bank.to_grid(out)
 
@@ -267,8 +305,49 @@ def initial_estimate(bank, mode, u0, y0) -> np.ndarray:
 MIN_LEARN_SAMPLES = 20
 
 
+def learning_run(scenario, progress=None):
+    """The fault-free run thresholds are learnt from: ``scenario`` without its
+    faults, same noise, seed + 1 (a record the diagnosis never sees)."""
+    from bondgraph import simulate
+
+    seed = None if scenario.seed is None else scenario.seed + 1
+    return simulate(scenario.model, scenario.t_end, scenario.dt, x0=scenario.x0,
+                    mode0=scenario.mode0, inputs=scenario.inputs or None, faults=None,
+                    noise=scenario.noise or None, seed=seed, states=scenario.states,
+                    parameters=scenario.parameters or None, progress=progress)
+
+
+def shortest_dwell(t, modes) -> float | None:
+    """Shortest complete stay in a mode between two switches of ``modes`` (s); None without two switches."""
+    modes = np.asarray(modes)
+    ch = np.flatnonzero(modes[1:] != modes[:-1]) + 1
+    if ch.size < 2:
+        return None
+    t = np.asarray(t, float)
+    return float(np.min(np.diff(t[ch])))
+
+
+def windowed_means(R: np.ndarray, window: int, resets) -> np.ndarray:
+    """Moving means of ``R`` ``(N, ...)`` over ``window`` samples, restarted at
+    each sample of ``resets``; NaN where fewer than ``window`` samples since
+    the last restart (the statistic of the rewind method's windowed test)."""
+    N = R.shape[0]
+    out = np.full(R.shape, np.nan)
+    bounds = [0, *sorted(int(x) for x in resets if 0 < x < N), N]
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        if b - a < window:
+            continue
+        c = np.zeros((b - a + 1,) + R.shape[1:])
+        np.cumsum(np.nan_to_num(R[a:b]), axis=0, out=c[1:])
+        out[a + window - 1:b] = (c[window:] - c[:-window]) / window
+    mask = np.isnan(R)
+    out[mask] = np.nan
+    return out
+
+
 def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
-                     margin: float | None = None, progress=None, floor_fraction: float = 0.002):
+                     margin: float | None = None, progress=None, floor_fraction: float = 0.002,
+                     run=None, window: int | None = None):
     """Thresholds from a fault-free run of ``scenario`` (same noise, another seed).
 
     Rule: for observer O_ij, ``factor * max |r_ij|`` (or mean + 3 sigma,
@@ -282,6 +361,15 @@ def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
     after its switches); a mode never visited takes, per output, the largest
     threshold of the visited modes.
 
+    With ``window`` (samples), the thresholds of the rewind method's
+    windowed test are learnt by the same rule on the moving means of the
+    same residuals (restarted at each switch, as the method restarts them):
+    ``info["window_thresholds"]`` (M, m), inf for a mode whose stays are
+    shorter than the window (no windowed test there).
+
+    ``run``: the fault-free trajectory (:func:`learning_run`), simulated here
+    when not given.
+
     Returns
     -------
     T : (M, m) array
@@ -293,17 +381,11 @@ def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
     ModelError
         The run is too short to learn from (with a hint).
     """
-    from bondgraph import simulate
-
     from .thresholds import thresholds_from_data
 
     tau = float(bank.time_constant) or scenario.dt
     margin = 7.0 * tau if margin is None else float(margin)
-    seed = None if scenario.seed is None else scenario.seed + 1
-    tr = simulate(scenario.model, scenario.t_end, scenario.dt, x0=scenario.x0,
-                  mode0=scenario.mode0, inputs=scenario.inputs or None, faults=None,
-                  noise=scenario.noise or None, seed=seed, states=scenario.states,
-                  parameters=scenario.parameters or None, progress=progress)
+    tr = learning_run(scenario, progress) if run is None else run
     t = tr.t
     after_start = t >= t[0] + margin
     if after_start.sum() < MIN_LEARN_SAMPLES:
@@ -320,7 +402,12 @@ def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
     # method hands them over at the switches it finds
     R = residuals_with_handover(bank, t, tr.u, tr.y_measured, modes, x0)
     switch_times = [ev[0] for ev in tr.events]
+    RW = None
+    if window:
+        resets = np.flatnonzero(modes[1:] != modes[:-1]) + 1
+        RW = windowed_means(R, int(window), resets)
     T = np.full((bank.n_modes, bank.n_outputs), np.nan)
+    TW = np.full((bank.n_modes, bank.n_outputs), np.inf)
     used, counts, notes = {}, {}, []
     for i, name in enumerate(bank.mode_names):
         in_mode = (modes == name) & after_start
@@ -342,6 +429,14 @@ def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
                          f"after each switch")
         used[name], counts[name] = mk, int(mask.sum())
         T[i] = thresholds_from_data(R[:, [i], :], mask=mask, factor=factor, rule=rule)[0]
+        if RW is not None:
+            wm = mask & np.isfinite(RW[:, i]).all(axis=1)
+            if wm.sum() >= MIN_LEARN_SAMPLES:
+                TW[i] = thresholds_from_data(RW[:, [i], :], mask=wm, factor=factor,
+                                             rule=rule)[0]
+            else:
+                notes.append(f"mode {name}: stays shorter than the window ({window} samples): "
+                             f"no windowed test there")
     if np.isnan(T).all():
         raise ModelError(Problem("cannot learn thresholds: no mode of the bank occurs in the "
                                  "fault-free run", Location(scenario.source or "<scenario>"),
@@ -355,5 +450,11 @@ def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
     T = np.maximum(T, floor_fraction * np.where(rng > 0, rng, 1.0))
     # an output that is not monitored in a mode keeps a positive finite T
     T = np.where(np.isfinite(T) & (T > 0), T, 1.0)
-    return T, {"margin": used, "samples": counts, "rule": rule, "factor": factor,
-               "notes": notes}
+    info = {"margin": used, "samples": counts, "rule": rule, "factor": factor, "notes": notes}
+    if RW is not None:
+        # floor as for T, scaled like a mean of the window (never zero)
+        TW = np.where(np.isfinite(TW), np.maximum(TW, floor_fraction / np.sqrt(window) *
+                                                  np.where(rng > 0, rng, 1.0)), TW)
+        info["window_thresholds"] = TW
+        info["window"] = int(window)
+    return T, info

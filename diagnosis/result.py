@@ -21,6 +21,9 @@ class Switch:
     onset: float
     source: str | None
     target: str
+    #: taken on the automaton's word (its guard held) rather than on the
+    #: residuals' evidence: its onset is not dated by the residuals
+    by_prior: bool = False
 
 
 @dataclass(frozen=True)
@@ -52,7 +55,15 @@ class DiagnosisResult:
         First time each output was declared faulty, in time order.
     mode_estimate : list of (str or None)
         Estimated active mode per sample; None where undecided (the paper's
-        "fault mode").
+        "fault mode"). A method that dates the switches it finds (``onset``
+        of :class:`Switch`, the rewind method's estimated switching instant)
+        gives the samples from the onset to the decision the mode it
+        switched to: the mode the method concludes the system was in at each
+        sample, once the record is diagnosed.
+    mode_estimate_causal : list of (str or None)
+        The estimate as decided at each sample, with the data up to it (what
+        a streaming diagnoser shows live); equal to ``mode_estimate`` for
+        methods that do not date their switches.
     mode_votes : (N, m) int array
         Per-output mode signature (the paper's Figure 16): index of the mode
         whose residual is the smallest for output ``j``; -1 where the output
@@ -93,6 +104,7 @@ class DiagnosisResult:
     discrete_faults: list = field(default_factory=list)
     candidates: list = field(default_factory=list)
     estimates: list = field(default_factory=list)
+    mode_estimate_causal: list = field(default_factory=list)
 
     @property
     def diagnosed(self) -> str | None:
@@ -105,12 +117,15 @@ class DiagnosisResult:
     def isolated_outputs(self) -> list[str]:
         return [name for _, name in self.isolated]
 
-    def mode_accuracy(self, true_modes) -> float:
-        """Fraction of samples whose estimated mode equals ``true_modes``."""
+    def mode_accuracy(self, true_modes, causal: bool = False) -> float:
+        """Fraction of samples whose estimated mode equals ``true_modes``
+        (``causal``: the estimate as decided at each sample)."""
         true_modes = list(true_modes)
-        if len(true_modes) != len(self.mode_estimate):
-            raise ValueError(f"{len(true_modes)} true modes for {len(self.mode_estimate)} samples")
-        ok = sum(1 for a, b in zip(self.mode_estimate, true_modes) if a == str(b))
+        est = self.mode_estimate_causal if causal and self.mode_estimate_causal else \
+            self.mode_estimate
+        if len(true_modes) != len(est):
+            raise ValueError(f"{len(true_modes)} true modes for {len(est)} samples")
+        ok = sum(1 for a, b in zip(est, true_modes) if a == str(b))
         return ok / max(1, len(true_modes))
 
     def detection_delay(self, output: str, start: float) -> float | None:
@@ -266,12 +281,33 @@ def build_result(bank, t, R, T, alarms, est, method: str, sig=None, votes=None,
         events = (first_times(t, table2_match(sig, bank.monitored), bank.output_names),
                   _estimate_switches(t, est, names), [])
     isolated, switches, faults = events
+    lookup = np.array(list(names) + [None], dtype=object)
+    causal = lookup[est].tolist()
+    dated = _dated(t, est, switches, names)
     return DiagnosisResult(
         t=t, residuals=R, thresholds=T, signatures=sig, alarms=alarms, isolated=list(isolated),
-        mode_estimate=np.array(list(names) + [None], dtype=object)[est].tolist(),
+        mode_estimate=causal if dated is None else lookup[dated].tolist(),
+        mode_estimate_causal=causal,
         mode_votes=paper_mode_votes(R) if votes is None else votes, mode_names=list(names),
         output_names=list(bank.output_names), monitored=bank.monitored.copy(), method=method,
         switches=list(switches), discrete_faults=list(faults))
+
+
+def _dated(t, est, switches, names):
+    """``est`` with each switch's samples from its onset to its decision given
+    its target mode (None when no switch is dated earlier than its decision)."""
+    moved = [sw for sw in switches if sw.onset < sw.time and sw.source is not None
+             and not getattr(sw, "by_prior", False)]
+    if not moved:
+        return None
+    out = np.array(est, copy=True)
+    for sw in moved:
+        k0 = int(np.searchsorted(t, sw.onset - 1e-12 * max(1.0, abs(sw.onset))))
+        k1 = int(np.searchsorted(t, sw.time - 1e-12 * max(1.0, abs(sw.time))))
+        src, dst = names.index(sw.source), names.index(sw.target)
+        seg = out[k0:k1]
+        seg[seg == src] = dst           # only what the decision then revised
+    return out
 
 
 def _estimate_switches(t, est, names) -> list:

@@ -84,6 +84,9 @@ __all__ = ["RewindCore", "GUARD_TEST_EVERY", "GUARD_HOLD", "TEST_AGES", "excursi
 
 #: While a guard nearly holds, the switch test runs on every n-th sample only.
 GUARD_TEST_EVERY = 4
+#: Least steady-state sensitivity (residual per unit bias) of a residual to
+#: a sensor bias it reads for the windowed test to run on it.
+WINDOW_DC_MIN = 0.05
 #: Consecutive samples a guard must hold on the measured outputs before its
 #: switch is taken on the automaton's word (noise debouncing).
 GUARD_HOLD = 3
@@ -182,6 +185,37 @@ class RewindCore:
         self.a = None if mode0 is None else bank._mode_index(mode0)
         self.cnt = np.zeros(self.m, dtype=int)
         self.latched = np.zeros(self.m, dtype=bool)
+        #: residual slot (i, j) reads sensor f (a bias on f moves it): DOS
+        #: slot j reads y_j, GOS every output but y_j
+        self.reads = np.asarray(bank.reads, dtype=bool) & bank.monitored[:, :, None]
+        self._readers = self.reads.any(axis=1)                       # (M, m): mode i reads f
+        self._reads_f = self.reads.astype(np.float32)
+        # modes whose slot j reads y_j only (DOS): the first half is the slot itself
+        self._dos = [bool(np.array_equal(self.reads[i], np.diag(np.diag(self.reads[i]))))
+                     for i in range(self.M)]
+        self._usable_cache: dict = {}
+        self._others_cache: dict = {}
+        #: windowed sensor test: moving mean of each residual over ``Nw``
+        #: samples since the last reset, normalised by ``Tw`` (learnt on the
+        #: same statistic); off when no window thresholds are given
+        Tw = opts.window_thresholds
+        self.Tw = None if Tw is None else np.asarray(Tw, dtype=float).reshape(self.M, self.m)
+        if self.Tw is not None:
+            # only residuals that keep a steady-state signature of some sensor
+            # bias they read: an observer that absorbs its sensor's bias
+            # (DOS on a redundant output) shows nothing but model mismatch
+            # in its mean (bank.dc_sensitivity)
+            dc = np.nan_to_num(np.abs(np.asarray(bank.dc_sensitivity, float)) * self.reads)
+            self.Tw = np.where(dc.max(axis=2) >= WINDOW_DC_MIN, self.Tw, np.inf)
+        self.Nw = max(1, int(round(opts.window / dt))) if self.Tw is not None else 0
+        ws = opts.window_settle
+        #: samples after a reset into each mode before the windowed test runs
+        self.settle = (np.zeros(self.M, dtype=int) if ws is None else
+                       np.round(np.broadcast_to(np.asarray(ws, float), (self.M,)) / dt
+                                ).astype(int))
+        #: nor before the learning's start margin (the thresholds were learnt after it)
+        self.start_settle = (int(round((opts.learn_margin or 0.0) / dt))
+                             if self.Tw is not None else 0)
         self.hrun = np.zeros(self.m, dtype=int)
         self.ema = np.zeros(self.m)
         self.runs = np.zeros(self.n_tr, dtype=int)
@@ -238,6 +272,78 @@ class RewindCore:
             self._ages = np.array([a in ages for a in range(self.H + 2)])
         return self._ages[np.minimum(hrun, self.H + 1)]
 
+    def window_start(self) -> int:
+        """Samples after the last reset before the windowed statistic is used
+        (a full window, and the active mode's settling time)."""
+        s = self.settle[self.a] if self.a is not None else int(self.settle.max(initial=0))
+        return max(self.Nw - 1, int(s))
+
+    def usable(self) -> np.ndarray:
+        """``(M, m)`` residual slots that read no latched sensor (the healthy residuals)."""
+        key = self.latched.tobytes()
+        u = self._usable_cache.get(key)
+        if u is None:
+            u = ~(self.reads & self.latched[None, None, :]).any(axis=2) & self.bank.monitored
+            u.flags.writeable = False
+            self._usable_cache[key] = u
+        return u
+
+    def suspect(self, fire: np.ndarray) -> np.ndarray:
+        """Sensors suspect at each row, ``(L, m)``, from the residual slots out of band ``fire`` ``(L, M, m)``.
+
+        Sensor ``f`` is suspect when **no mode explains the residuals that
+        read it** (in every mode some residual reading ``f`` is out of its
+        band; a mode without such a residual does not object) **and some mode
+        explains every other residual** (no residual of that mode that reads
+        neither ``f`` nor a sensor already faulty is out of band). Under DOS
+        (slot ``j`` reads ``y_j``) the first half is Table 2's column ``j``,
+        ``min_i z_ij > 1``; the second keeps a disagreement of every output
+        (an undetected switch, a wrong mode) from being a sensor fault. Under
+        GOS (slot ``j`` reads every output but ``y_j``) a bias on ``f``
+        moves the slots ``j != f``: the same rule reads it through
+        ``bank.reads``.
+        """
+        L = fire.shape[0]
+        out = np.zeros((L, self.m), dtype=bool)
+        if not fire.any():
+            return out
+        rd, M = self._reads_f, self.M
+        # first half, mode by mode (an m x m product each; DOS: the slot itself)
+        e = []
+        E = np.ones((L, self.m), dtype=bool)
+        for i in range(M):
+            fi = fire[:, i, :]
+            ei = fi.copy() if self._dos[i] else (fi.astype(np.float32) @ rd[i]) > 0
+            e.append(ei)
+            E &= ei | ~self._readers[i][None]
+        rows = np.flatnonzero(_any_rows(E))
+        if rows.size == 0:
+            return out
+        other = self._others()                                  # (M, m, m) float32
+        ok = np.zeros((rows.size, self.m), dtype=bool)
+        for i in range(M):
+            ci = (fire[rows, i, :].astype(np.float32) @ other[i]) > 0
+            ok |= e[i][rows] & ~ci
+        out[rows] = E[rows] & ok
+        return out
+
+    def _others(self) -> np.ndarray:
+        """``(M, m, m)`` float: usable slot ``j`` of mode ``i`` does not read sensor ``f``."""
+        key = self.latched.tobytes()
+        o = self._others_cache.get(key)
+        if o is None:
+            o = ((~self.reads) & self.usable()[:, :, None]).astype(np.float32)
+            self._others_cache[key] = o
+        return o
+
+    def fire_rows(self, z: np.ndarray, zw) -> np.ndarray:
+        """Residual slots out of band: ``z > 1`` or (windowed) ``zw > 1``; NaN never fires."""
+        with np.errstate(invalid="ignore"):
+            f = z > 1.0
+            if zw is not None:
+                f |= zw > 1.0
+        return f
+
     def estimate(self) -> int:
         if self.a is None or self.latched.sum() > self.m / 2:
             return -1
@@ -251,22 +357,24 @@ class RewindCore:
         return lfilter([al], [1.0, -(1.0 - al)], x, axis=0, zi=((1.0 - al) * self.ema)[None])[0]
 
     def fast_forward(self, k0: int, r: np.ndarray, clear: np.ndarray, alarms_out: np.ndarray,
-                     est_out: np.ndarray) -> int | None:
+                     est_out: np.ndarray, zw: np.ndarray | None = None) -> int | None:
         """Apply the rules to rows of the normalised residuals ``r`` (signed,
         ``(L, M, m)``, first row = sample ``k0``) that need no decision; return
-        the offset of the first row that does (None if none)."""
+        the offset of the first row that does (None if none). ``zw``: the
+        windowed statistic of the same rows (NaN where the window is not
+        full), or None."""
         z = np.abs(r)
         L = z.shape[0]
         P = self.opts.persistence
-        with np.errstate(invalid="ignore"):
-            raw = _nanmin_modes(z) > 1.0                               # (L, m)
+        fire = self.fire_rows(z, zw)
+        raw = self.suspect(fire) if fire.any() else np.zeros((L, self.m), dtype=bool)
         cnt = _runlength(raw, self.cnt)
         alarm = cnt >= P
         cand = [L]
         new = alarm & ~self.latched[None]
         if new.any():
             cand.append(int(np.flatnonzero(_any_rows(new))[0]))
-        healthy = ~self.latched
+        healthy = self.usable()
         hi = eruns = None
         if self.a is None:
             ok = self._consistent(z, healthy)
@@ -277,7 +385,7 @@ class RewindCore:
             with np.errstate(invalid="ignore"):
                 hi = np.abs(ema) > self.opts.trigger
             hrun = _runlength(hi, self.hrun)
-            trig = _any_rows(hi & self._age_ok(hrun) & healthy[None])
+            trig = _any_rows(hi & self._age_ok(hrun) & healthy[self.a][None])
             ks = np.arange(k0, k0 + L)
             if self.n_tr:
                 nt, fa = self.n_tr, self._from_a()[None]
@@ -293,7 +401,7 @@ class RewindCore:
                 trig |= ((ks - self.last_reset) % self.P == self.P - 1)
             if trig.any() and self.rows is not None:
                 prior = prior_rows if self.n_tr else np.zeros(L, dtype=bool)
-                trig &= self._may_switch(ks, healthy, prior)
+                trig &= self._may_switch(ks, healthy[self.a], prior)
             if trig.any():
                 cand.append(int(np.flatnonzero(trig)[0]))
         from_a = self._from_a()
@@ -355,16 +463,16 @@ class RewindCore:
         return ok & ((stay > bound - 1e-9 * (1.0 + c[-1])) | prior)
 
     def _consistent(self, z: np.ndarray, healthy: np.ndarray) -> np.ndarray:
-        """Rows where exactly one mode explains every healthy output within ``trigger``."""
+        """Rows where exactly one mode explains every healthy residual (``healthy`` (M, m)) within ``trigger``."""
         kap = self.opts.trigger
         mon = self.bank.monitored
-        use = healthy[None, :] & mon                                   # (M, m)
+        use = healthy & mon                                            # (M, m)
         with np.errstate(invalid="ignore"):
             explains = np.all((z <= kap) | ~use[None], axis=2) & use.any(axis=1)[None]
         return explains.sum(axis=1) == 1
 
     # -- per-sample decision ------------------------------------------------
-    def decide(self, k: int, t: np.ndarray, rn: np.ndarray, clear, window):
+    def decide(self, k: int, t: np.ndarray, rn: np.ndarray, clear, window, zw=None):
         """All rules at sample ``k``; returns ``(alarm_row, estimate, new_states or None)``.
 
         ``clear`` is the guard row of sample ``k`` (see :meth:`guard_rows`).
@@ -381,32 +489,62 @@ class RewindCore:
         o = self.opts
         bank = self.bank
         z = np.abs(rn)
-        zmin = z.min(axis=0)            # NaN propagates: then the general rule
-        if not self._all_monitored or np.isnan(zmin).any():
-            with np.errstate(invalid="ignore"):
-                zmin = _nanmin(z[None], axis=1)[0]
-        raw = (zmin > 1.0).tolist()
+        fire = self.fire_rows(z[None], None if zw is None else zw[None])
+        raw = (self.suspect(fire)[0] if fire.any() else np.zeros(self.m, dtype=bool)).tolist()
         P = o.persistence
         assert P is not None  # derived in __init__
         cnt = [c + 1 if r else 0 for c, r in zip(self.cnt.tolist(), raw)]
         alarm_l = [c >= P for c in cnt]
         latched = self.latched.tolist()
-        for j in range(self.m):
-            if alarm_l[j] and not latched[j]:
-                self.isolated.append((float(t[k]), bank.output_names[j]))
-                latched[j] = True
-        self.cnt = np.array(cnt, dtype=int)
-        self.latched = np.array(latched, dtype=bool)
-        alarm = np.array(alarm_l, dtype=bool)
-        healthy = ~self.latched
         nt = self.n_tr
         clear = clear.tolist() if isinstance(clear, np.ndarray) else list(clear)
         new_states = None
+        tested = False
+        fresh = [j for j in range(self.m) if alarm_l[j] and not latched[j]]
+        if fresh and np.isinf(z).any():
+            # a missing sample: no switch explains it, it is the sensor's
+            gone = (np.isinf(z)[:, :, None] & self.reads).any(axis=(0, 1))
+            for j in [j for j in fresh if gone[j]]:
+                self.isolated.append((float(t[k]), bank.output_names[j]))
+                latched[j] = True
+                fresh.remove(j)
+        if fresh and self.a is not None:
+            # a switch that explains the excursion is no sensor fault: test it
+            # before latching (outputs jump between two samples at a switch
+            # and no running observer explains them until it is accepted)
+            tested = True
+            new_states = self._hypothesis(k, t, self.usable(), window, ())
+            if new_states is not None:
+                for j in fresh:                 # the new mode explains this sample
+                    cnt[j], alarm_l[j] = 0, False
+                fresh = []
+            elif self.switch_test.explains:
+                # a hypothesis explains the sample but has not won yet: wait,
+                # at most a window (the delay stays within a few tau)
+                for j in list(fresh):
+                    if cnt[j] < P + self.H:
+                        alarm_l[j] = False
+                        fresh.remove(j)
+        for j in fresh:
+            self.isolated.append((float(t[k]), bank.output_names[j]))
+            latched[j] = True
+        self.cnt = np.array(cnt, dtype=int)
+        self.latched = np.array(latched, dtype=bool)
+        alarm = np.array(alarm_l, dtype=bool)
+        healthy = self.usable()
+        if new_states is not None:
+            if nt:
+                near, exact = clear[nt:2 * nt], clear[2 * nt:]
+                self.veto = np.array([v and x for v, x in zip(self.veto.tolist(), near)], bool)
+                self.eruns = np.array([e + 1 if x else 0 for e, x in
+                                       zip(self.eruns.tolist(), exact)], dtype=int)
+                self._count_guards(k, t, clear)
+            return alarm, self.estimate(), new_states
         if self.a is None:
             ok = self._consistent(z[None], healthy)[0]
             if ok:
                 kap = o.trigger
-                use = healthy[None, :] & bank.monitored
+                use = healthy & bank.monitored
                 with np.errstate(invalid="ignore"):
                     b = int(np.flatnonzero(np.all((z <= kap) | ~use, axis=1)
                                            & use.any(axis=1))[0])
@@ -423,7 +561,8 @@ class RewindCore:
             hi = [abs(e) > kap for e in ema]
             hrun = [h + 1 if x else 0 for h, x in zip(self.hrun.tolist(), hi)]
             ages, top = self._age_list(), self.H + 1
-            test = any(x and ages[min(h, top)] and not lt for x, h, lt in zip(hi, hrun, latched))
+            ok_a = healthy[self.a].tolist()
+            test = any(x and ages[min(h, top)] and u for x, h, u in zip(hi, hrun, ok_a))
             self.ema = np.array(ema)
             self.hrun = np.array(hrun, dtype=int)
             guard_now = []
@@ -442,22 +581,27 @@ class RewindCore:
                     test = True
             if self.P and (k - self.last_reset) % self.P == self.P - 1:
                 test = True
-            if test:
+            if test and not (tested and not guard_now):
                 new_states = self._hypothesis(k, t, healthy, window, guard_now)
         if nt:
-            from_a = self._from_a().tolist()
-            runs = [r + 1 if (c and f) else 0
-                    for r, c, f in zip(self.runs.tolist(), clear[:nt], from_a)]
-            self.runs = np.array(runs, dtype=int)
-            for n in range(nt):
-                if runs[n] == self.W and from_a[n]:
-                    src, dst = self._guards.edges[n]
-                    self.faults.append(DiscreteFault(
-                        float(t[k]), "missed-switch",
-                        f"guard '{self._guards.texts[n]}' of {bank.mode_names[src]} -> "
-                        f"{bank.mode_names[dst]} has held for {o.missed_after:g} s but the "
-                        f"residuals still show mode {bank.mode_names[src]} (switch stuck?)"))
+            self._count_guards(k, t, clear)
         return alarm, self.estimate(), new_states
+
+    def _count_guards(self, k, t, clear) -> None:
+        """Missed-switch counters of the guards leaving the active mode (end of :meth:`decide`)."""
+        bank, o, nt = self.bank, self.opts, self.n_tr
+        from_a = self._from_a().tolist()
+        runs = [r + 1 if (c and f) else 0
+                for r, c, f in zip(self.runs.tolist(), clear[:nt], from_a)]
+        self.runs = np.array(runs, dtype=int)
+        for n in range(nt):
+            if runs[n] == self.W and from_a[n]:
+                src, dst = self._guards.edges[n]
+                self.faults.append(DiscreteFault(
+                    float(t[k]), "missed-switch",
+                    f"guard '{self._guards.texts[n]}' of {bank.mode_names[src]} -> "
+                    f"{bank.mode_names[dst]} has held for {o.missed_after:g} s but the "
+                    f"residuals still show mode {bank.mode_names[src]} (switch stuck?)"))
 
     def _age_list(self) -> list:
         if getattr(self, "_ages_l", None) is None:
@@ -484,13 +628,14 @@ class RewindCore:
 
         Returns the new observer states at ``k`` when a switch is accepted, else None.
         """
+        self.switch_test.explains = False
         k0 = max(k - self.H, self.last_reset)
         if k - k0 < self.dwell:
             # dwell: half a window of evidence since the last switch, or
             # noise on a few samples could pass for a switch
             return None
         oa = self.bank.index[self.a]
-        use = healthy & (oa >= 0)
+        use = healthy[self.a] & (oa >= 0)
         if not use.any():
             return None
         Xw, ww = window(k0, k)
@@ -512,7 +657,7 @@ class RewindCore:
         self.prior_edge = (a, b) if by_prior else None
         X = self._handover(X, b)
         self.switches.append(Switch(float(t[k]), float(t[k0 + s]), bank.mode_names[a],
-                                    bank.mode_names[b]))
+                                    bank.mode_names[b], bool(by_prior)))
         if self.guards is not None and not revert:
             self._check_automaton(a, b, k, t, ww)
         self._enter(b, k)

@@ -36,11 +36,38 @@ class RewindStepper:
         self.core = RewindCore(bank, dt, T, options or Options(), mode0, reference=reference)
         self.history = self.core.H
         self._p = bank.n_inputs
+        # the windowed test: the last Nw residual rows since the last reset
+        # and their running sum (O(1) per sample)
+        self._rows: deque = deque()
+        self._sum = None
+        self._since = 0                 # samples since the last reset, this one included
+
 
     def step(self, k, times, r, z, sig, X, w, window):
         core = self.core
         clear = core.guard_row(w[self._p:].tolist())
-        return core.decide(k, times, z, clear, window)
+        zw = None
+        if core.Nw:
+            rr = np.nan_to_num(np.asarray(r, float), nan=0.0)
+            self._rows.append(rr)
+            self._sum = rr.copy() if self._sum is None else self._sum + rr
+            self._since += 1
+            if len(self._rows) > core.Nw:
+                self._sum -= self._rows.popleft()
+            if (len(self._rows) == core.Nw and self._since - 1 >= core.window_start()
+                    and k >= core.start_settle):
+                if k % core.Nw == 0:        # no drift of the running sum
+                    self._sum = np.sum(self._rows, axis=0)
+                zw = np.abs(self._sum / core.Nw) / core.Tw
+                zw[~core.bank.monitored] = np.nan
+            else:
+                zw = np.full(r.shape, np.nan)
+        out = core.decide(k, times, z, clear, window, zw)
+        if out[2] is not None:
+            self._rows.clear()          # the window restarts with the observers
+            self._sum = None
+            self._since = 0
+        return out
 
     def events(self):
         c = self.core
@@ -106,7 +133,8 @@ class Stream:
         z = r / self.T
         sig = np.abs(r) > self.T
         if any_missing:
-            gone = missing[None, :] & bank.monitored
+            # every residual reading a missing sensor (DOS: its own slot)
+            gone = (bank.reads & missing[None, None, :]).any(axis=2) & bank.monitored
             z[gone] = np.inf
             sig |= gone
         self._S.append(sig)

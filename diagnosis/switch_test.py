@@ -1,10 +1,24 @@
 """The switch-hypothesis test of the rewind method, and its reference rerun.
 
 Hypothesis "the system switched from the active mode ``a`` to mode ``b`` at
-sample ``s`` of the window": the observers of ``b`` restart at ``s`` from the
-state estimated by ``a`` (the physical state is continuous across a switch).
-Its cost is the sum of squared normalised residuals of the healthy outputs
-over the window, ``a``'s before ``s`` and ``b``'s from ``s`` on. The best
+sample ``s`` of the window" (somewhere in ``(t[s-1], t[s]]``): the observers
+of ``b`` restart at ``s`` from ``a``'s *prior* estimate there, the state
+``a``'s observers reach at ``s`` from the samples up to ``s - 1`` only,
+mapped by the bank's hand-over (continuity, or the model's jump map). Its
+cost is the sum of squared normalised residuals of the healthy outputs over
+the window, ``a``'s before ``s`` and ``b``'s from ``s`` on.
+
+Why the prior: an observer step ``x[s] = Phi x[s-1] + Ga w[s-1] + Gb w[s]``
+with a first-order hold (``Gb != 0``) already reads ``y[s]``, a sample of
+mode ``b``. When the outputs jump at a switch (per-mode ``C_i``/``D_i``, or
+a state jump such as a clutch engaging) ``a``'s estimate at ``s`` is off by
+``Gb`` times the jump, and a ``b`` restarted from it cannot explain the data;
+restarting ``b`` one sample earlier is no better (its own step over ``(s-1,
+s]`` then reads ``y[s-1]`` of mode ``a``). The prior replaces ``y[s]`` by
+``y[s-1]`` in that one step (:meth:`SwitchTest.prior`): what it leaves is
+``Gb (y[s] - y[s-1])`` of a continuous output, of order ``|L| dt^2 |dy/dt| / 2``.
+For a predictor-form observer (``Gb`` = 0 on ``y``) the prior is the state
+itself. The best
 hypothesis is accepted when ``b`` explains the current sample and the cost is
 below ``gain`` times the cost of staying in ``a`` and lower by ``evidence``,
 or lower by ``strong_evidence`` whatever the ratio (noise), or when the
@@ -52,6 +66,10 @@ class SwitchTest:
         self._lag_cache: dict = {}
         self._hp_cache: np.ndarray | None = None
         self._pw_cache: np.ndarray | None = None
+        self._gby: np.ndarray | bool | None = None
+        #: after a call: some hypothesis explains the last sample (every used
+        #: residual within its threshold) at a lower cost than staying, won or not
+        self.explains = False
 
     def __call__(self, a: int, ja: np.ndarray, Xw: np.ndarray, ww: np.ndarray, guard_now=()):
         """The best accepted hypothesis and the observer states at the window's end.
@@ -61,6 +79,7 @@ class SwitchTest:
         ``[u, y]`` of the window, ``guard_now`` the modes whose guard from
         ``a`` holds now. Returns ``((cost, b, s, by_prior), X)`` or None.
         """
+        self.explains = False
         if self.reference:
             return self.rerun(a, ja, Xw, ww, guard_now)
         return self.superposition(a, ja, Xw, ww, guard_now)
@@ -94,7 +113,8 @@ class SwitchTest:
         prefix = np.concatenate([[0.0], np.cumsum(za2)])
         hp = self._hp()
         Dc, valid, ar = self._lags(L)
-        Xh = bank.handover(Xw, a)             # every other mode restarted from a's estimate
+        Xp = self.prior(Xw, ww)
+        Xh = bank.handover(Xp, a)             # every other mode restarted from a's estimate
         best = None
         for b in range(self.M):
             ob = bank.index[b]
@@ -115,7 +135,7 @@ class SwitchTest:
         sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
         obs = bank.index[b, sel]
         X[obs] += np.einsum("onm,om->on", self._powers()[obs, L - 1 - s],
-                            bank.handover(Xw[s], a)[obs] - Xw[s, obs])
+                            Xh[s, obs] - Xw[s, obs])
         return best, X
 
     # -- reference -----------------------------------------------------------
@@ -145,7 +165,7 @@ class SwitchTest:
         Dg = D - 1                                          # tau - 1 - l, as D[l, tau] - 1
         Dgc = np.clip(Dg, 0, None)
         gmask = Dg[:-1] >= 0
-        Xh = bank.handover(Xw, a)             # every other mode restarted from a's estimate
+        Xh = bank.handover(self.prior(Xw, ww), a)     # b restarted from a's prior estimate
         best = None
         for b in range(self.M):
             ob = bank.index[b]
@@ -172,7 +192,7 @@ class SwitchTest:
         X = Xw[-1].copy()
         sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
         obs = bank.index[b, sel]
-        C = bank.handover(Xw[s], a)[obs]
+        C = Xh[s, obs]
         for tau_ in range(s + 1, L):
             C = (np.einsum("onm,om->on", B.Phi[obs], C) + B.Ga[obs] @ ww[tau_ - 1]
                  + B.Gb[obs] @ ww[tau_])
@@ -180,6 +200,23 @@ class SwitchTest:
         return best, X
 
     # -- shared by both paths -------------------------------------------------
+    def prior(self, Xw: np.ndarray, ww: np.ndarray) -> np.ndarray:
+        """Observer states at each sample of the window before they read that sample's ``y``.
+
+        ``Xw[s] - Gb_y (y[s] - y[s-1])``: the step into ``s`` with ``y[s]``
+        held at ``y[s-1]`` (the first row is kept as it is). Equal to ``Xw``
+        for observers whose step does not read the new sample (``Gb`` = 0).
+        """
+        B, p = self.blocks, self.bank.n_inputs
+        if self._gby is None:
+            g = B.Gb[:, :, p:]
+            self._gby = g if np.any(g) else False
+        if self._gby is False or Xw.shape[0] < 2:
+            return Xw
+        Xp = Xw.copy()
+        Xp[1:] -= np.einsum("onm,lm->lon", self._gby, np.diff(ww[:, p:], axis=0))
+        return Xp
+
     def better(self, best, b: int, cost: np.ndarray, stay: float, zlast: np.ndarray, guard_now):
         """``best`` or the hypothesis "switch to mode b at the argmin of ``cost``" if it wins.
 
@@ -189,6 +226,8 @@ class SwitchTest:
         o = self.opts
         s = int(np.argmin(cost))
         gain = stay - cost[s]
+        if gain > 0 and zlast[s] <= 1.0:
+            self.explains = True
         fast = cost[s] < o.gain * stay and gain > o.evidence
         # the automaton's guard holds on the measured outputs right now:
         # take its switch unless the residuals argue against it

@@ -39,10 +39,16 @@ class Run:
     thresholds: np.ndarray
     tau: float                  # slowest observer time constant 1 / min |Re p|, s
     info: dict = field(default_factory=dict)
+    cpu: float = 0.0            # CPU seconds of the diagnosis (learning + run), simulation included
 
     @property
     def physical_accuracy(self) -> float:
         return self.result.mode_accuracy(self.trajectory.flow_mode)
+
+    @property
+    def causal_accuracy(self) -> float:
+        """As decided at each sample (switches not dated back to their onset)."""
+        return self.result.mode_accuracy(self.trajectory.flow_mode, causal=True)
 
     @property
     def alarms(self) -> list:
@@ -65,9 +71,12 @@ def diagnose(scenario: str | Path) -> Run:
     sc = load_scenario(path)
     fn = getattr(diagnosis, "diagnose_scenario", None)
     if fn is not None:              # the CLI's own pipeline, when the engine exposes it
+        import time
+
+        c0 = time.process_time()
         res, tr, info = fn(sc, poles=None, thresholds=None)
         return Run(path.stem, res, tr, list(info["poles"]), np.asarray(info["thresholds"]),
-                   float(info["time_constant"]), info)
+                   float(info["time_constant"]), info, time.process_time() - c0)
     return _mirror_cli(sc, path.stem)
 
 
@@ -106,7 +115,8 @@ def fault_free_numbers(system: str) -> dict:
     a = diagnose(SYSTEMS[system][0])
     return {"system": system, "samples": len(a.trajectory.t),
             "switches": len(a.trajectory.events), "tau": a.tau, "poles": a.poles,
-            "false_alarms": a.alarms, "accuracy": a.physical_accuracy}
+            "false_alarms": a.alarms, "accuracy": a.physical_accuracy,
+            "causal_accuracy": a.causal_accuracy, "cpu": a.cpu}
 
 
 def bias_numbers(system: str) -> dict:
@@ -114,12 +124,13 @@ def bias_numbers(system: str) -> dict:
     _, biased, output = SYSTEMS[system]
     b = diagnose(biased)
     start = _bias_start(biased)
+    cpu_b = b.cpu
     delay = b.result.detection_delay(output, start)
     return {"system": system, "output": output, "start": start, "tau": b.tau,
             "bias_accuracy": b.physical_accuracy,
             "delay": delay, "delay_taus": None if delay is None else delay / b.tau,
             "wrong_outputs": [n for t, n in b.result.isolated if n != output],
-            "bias_alarms_before": [x for x in b.alarms if x[0] < start]}
+            "bias_alarms_before": [x for x in b.alarms if x[0] < start], "cpu_bias": cpu_b}
 
 
 def acceptance(system: str) -> dict:
@@ -148,12 +159,13 @@ if __name__ == "__main__":  # pragma: no cover - the report table
 
     names = sys.argv[1:] or list(SYSTEMS)
     print("| system | samples | switches | tau_obs (s) | alarms fault-free | mode acc. fault-free "
-          "| mode acc. biased | isolation delay (s) | delay / tau | other outputs |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "(causal) | mode acc. biased | isolation delay (s) | delay / tau | other outputs "
+          "| CPU s per run (fault-free, biased) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for n in names:
-        t0 = time.process_time()
         d = acceptance(n)
         print(f"| {n} | {d['samples']} | {d['switches']} | {_fmt(d['tau'])} | "
-              f"{len(d['false_alarms'])} {d['false_alarms'][:3]} | {100 * d['accuracy']:.2f} % | "
+              f"{len(d['false_alarms'])} {d['false_alarms'][:3]} | {100 * d['accuracy']:.2f} % "
+              f"({100 * d['causal_accuracy']:.2f} %) | "
               f"{100 * d['bias_accuracy']:.2f} % | {_fmt(d['delay'])} | {_fmt(d['delay_taus'])} | "
-              f"{d['wrong_outputs'][:3]} |  ({time.process_time() - t0:.1f} s CPU)", flush=True)
+              f"{d['wrong_outputs'][:3]} | {d['cpu']:.2f}, {d['cpu_bias']:.2f} |", flush=True)

@@ -98,7 +98,7 @@ def test_stream_gives_the_offline_numbers(setup, method):
         r, alarm, mode = s.step(tr.u[k], tr.y_measured[k])
         if k in (0, 3430, 4001):
             np.testing.assert_allclose(r, off.residuals[k], rtol=1e-9, atol=1e-9)
-            assert mode == off.mode_estimate[k]
+            assert mode == off.mode_estimate_causal[k]   # live: as decided
     on = s.result()
     np.testing.assert_allclose(on.residuals, off.residuals, rtol=1e-8, atol=1e-8)
     np.testing.assert_array_equal(on.alarms, off.alarms)

@@ -187,9 +187,12 @@ def test_paper_majority_with_an_even_number_of_outputs(m):
 
 
 # -- hand-over at a switch, on switching plants ---------------------------------------
+@pytest.mark.parametrize("same_output_map", [True, False], ids=["one C, D", "C, D per mode"])
 @pytest.mark.parametrize("plant", ["3 modes, 2 outputs, D", "2 modes, 3 outputs", "3 modes, 4 outputs, D"])
-def test_every_observer_restarts_from_the_new_mode_at_a_switch(plant):
-    modes = _plant(*PLANTS[plant], same_output_map=True)
+def test_every_observer_restarts_from_the_new_mode_at_a_switch(plant, same_output_map):
+    # per-mode C and D: the outputs jump at each switch; the hypothesis "b
+    # from s" must restart b from a's estimate before it read y[s] (the prior)
+    modes = _plant(*PLANTS[plant], same_output_map=same_output_map)
     names = list(modes)
     bank = _bank(modes)
     sched = [(0.0, names[0]), (0.6, names[1]), (1.2, names[-1]), (1.8, names[0])]
@@ -211,3 +214,17 @@ def test_every_observer_restarts_from_the_new_mode_at_a_switch(plant):
     res = s.result()
     assert res.isolated == []
     assert res.mode_accuracy(true) > 0.97
+    # the switching instants are found to the sample
+    onsets = [sw.onset for sw in res.switches]
+    want = [t[k + 1] for k in range(len(t) - 1) if true[k] != true[k + 1]]
+    np.testing.assert_allclose(onsets, want, atol=1.5e-3)
+    # the offline path and its reference (every test rerun) agree with the stream
+    from diagnosis.offline import run_rewind
+
+    tt, dt, w, miss = bank.prepare(t, u, y)
+    for ref in (False, True):
+        off = run_rewind(bank, tt, dt, w, miss, T, x0=np.array([0.4, -0.2]), mode0=names[0],
+                         reference=ref)
+        assert [(x.time, x.target) for x in off.switches] == \
+            [(x.time, x.target) for x in res.switches]
+        assert off.isolated == []
