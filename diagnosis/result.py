@@ -149,7 +149,8 @@ class DiagnosisResult:
         (``Trajectory.mode``). They differ under a discrete fault (a valve
         stuck closed while the automaton opens it). ``mode_accuracy`` is
         against the physical mode; ``mode_accuracy_physical`` and
-        ``mode_accuracy_commanded`` name both.
+        ``mode_accuracy_commanded`` name both; ``mode_accuracy_causal`` is
+        the physical one of ``mode_estimate_causal``.
         """
         out = {
             "method": self.method,
@@ -176,6 +177,8 @@ class DiagnosisResult:
         if true_modes is not None:
             out["mode_accuracy"] = self.mode_accuracy(true_modes)
             out["mode_accuracy_physical"] = out["mode_accuracy"]
+            # as decided sample by sample (switches not dated back to their onset)
+            out["mode_accuracy_causal"] = self.mode_accuracy(true_modes, causal=True)
         if commanded_modes is not None:
             out["mode_accuracy_commanded"] = self.mode_accuracy(commanded_modes)
         return out
