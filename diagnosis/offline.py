@@ -59,7 +59,10 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         # states of the current chunk, computed once per chunk on first use
         s0 = max(s for s in starts if s <= k0)
         if cache.get("start") != s0 or cache["end"] <= k1:
-            end = min(N, max(k1 + 1, s0 + 1024))
+            # ahead of k1 too: no reset happens before the next decision, so
+            # these states stay valid until then (cache.clear() at a reset);
+            # computing only up to k1 would rerun the segment at every test
+            end = min(N, max(k1 + 1, s0 + 1024) + 2048)
             cache.update(start=s0, end=end, X=B.run(starts[s0], w[s0:end], return_states=True)[2])
         return cache["X"][k0 - s0:k1 - s0 + 1], w[k0:k1 + 1]
 

@@ -65,7 +65,7 @@ WINDOW_TAU = 2.0
 DERIVED = ("lookback", "dwell", "periodic", "missed_after", "persistence", "learn_margin",
            "window")
 #: Fields that are not settable numbers (set by the pipeline).
-_INTERNAL = ("derivation", "window_thresholds", "window_settle")
+_INTERNAL = ("derivation", "window_thresholds", "window_settle", "stay_bound")
 
 
 class OptionError(ValueError):
@@ -122,6 +122,13 @@ class Options:
         Seconds after a switch into each mode before the windowed test runs
         there: the margin the learning left out after the switches (the
         windowed thresholds know nothing of the observers' transient).
+    stay_bound : (M,) array or None
+        Per mode, the largest cost of staying (sum of squared normalised
+        residuals over a switch-search window) in a fault-free run: a window
+        whose cost of staying is no larger is explained by the active mode as
+        well as fault-free data ever is, and no switch test runs there
+        unless the automaton's guard holds (the switch test's trigger in
+        noise). Learnt with the thresholds; None: no such bound.
     derivation : dict
         After :meth:`derive`: option name -> how its value was obtained.
     """
@@ -141,6 +148,7 @@ class Options:
     window: float | None = None
     window_thresholds: object = field(default=None, compare=False, repr=False)
     window_settle: object = field(default=None, compare=False, repr=False)
+    stay_bound: object = field(default=None, compare=False, repr=False)
     derivation: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self):
@@ -224,6 +232,10 @@ class Options:
         settling times ``settle`` (M,) (s)."""
         return replace(self, window_thresholds=Tw, window_settle=settle,
                        derivation=dict(self.derivation))
+
+    def with_stay_bound(self, bound) -> "Options":
+        """These options with the learnt per-mode bound of the cost of staying."""
+        return replace(self, stay_bound=bound, derivation=dict(self.derivation))
 
 
 def parse_option(text: str, names=None) -> tuple[str, float]:

@@ -176,8 +176,12 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     elif st.thresholds is None:
         nw = (max(1, int(round(opts.window / scenario.dt)))
               if dm.options is Options and opts.window else None)
+        H = (max(2, int(round(opts.lookback / scenario.dt)))
+             if dm.options is Options and opts.lookback else None)
         T, learning = learn_thresholds(bank, scenario, margin=opts.learn_margin,
-                                       run=lrun, window=nw, **st.learn)
+                                       run=lrun, window=nw, stay_window=H, **st.learn)
+        if "stay_bound" in learning:
+            opts = opts.with_stay_bound(np.asarray(learning.pop("stay_bound")))
         if nw:
             settle = [learning["margin"].get(m, opts.learn_margin) for m in bank.mode_names]
             opts = opts.with_window_thresholds(np.asarray(learning.pop("window_thresholds")),
@@ -347,7 +351,7 @@ def windowed_means(R: np.ndarray, window: int, resets) -> np.ndarray:
 
 def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
                      margin: float | None = None, progress=None, floor_fraction: float = 0.002,
-                     run=None, window: int | None = None):
+                     run=None, window: int | None = None, stay_window: int | None = None):
     """Thresholds from a fault-free run of ``scenario`` (same noise, another seed).
 
     Rule: for observer O_ij, ``factor * max |r_ij|`` (or mean + 3 sigma,
@@ -369,6 +373,12 @@ def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
 
     ``run``: the fault-free trajectory (:func:`learning_run`), simulated here
     when not given.
+
+    With ``stay_window`` (samples, the switch search's ``H``): per mode,
+    the largest sum of squared normalised residuals over ``H + 1``
+    consecutive samples of that mode (``info["stay_bound"]``): the cost of
+    staying that fault-free data reach, below which the rewind method does
+    not test a switch (:attr:`diagnosis.Options.stay_bound`).
 
     Returns
     -------
@@ -451,6 +461,17 @@ def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
     # an output that is not monitored in a mode keeps a positive finite T
     T = np.where(np.isfinite(T) & (T > 0), T, 1.0)
     info = {"margin": used, "samples": counts, "rule": rule, "factor": factor, "notes": notes}
+    if stay_window:
+        resets = np.flatnonzero(modes[1:] != modes[:-1]) + 1
+        bound = np.zeros(bank.n_modes)
+        for i, name in enumerate(bank.mode_names):
+            z2 = np.nansum((R[:, i, :] / T[i]) ** 2, axis=1)[:, None]
+            Lw = int(stay_window) + 1
+            cs = windowed_means(z2, Lw, resets)[:, 0] * Lw
+            sel = (modes == name) & after_start & np.isfinite(cs)
+            if sel.any():
+                bound[i] = float(np.max(cs[sel]))
+        info["stay_bound"] = bound
     if RW is not None:
         # floor as for T, scaled like a mean of the window (never zero)
         TW = np.where(np.isfinite(TW), np.maximum(TW, floor_fraction / np.sqrt(window) *

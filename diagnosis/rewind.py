@@ -447,7 +447,7 @@ class RewindCore:
         o, H = self.opts, self.H
         start = np.maximum(ks - H, self.last_reset)
         ok = (ks - start) >= self.dwell
-        bound = min(o.evidence, o.strong_evidence)
+        bound = self.switch_test.bound(self.a)
         oa = self.bank.index[self.a]
         use = healthy & (oa >= 0)
         if bound < 0:

@@ -107,8 +107,9 @@ class SwitchTest:
         R = np.einsum("lon,on->lo", Xw, B.h) + ww @ B.j.T                # (L, N_o)
         za2 = ((R[:, oa_j] / self.T[a, ja]) ** 2).sum(axis=1)
         stay = za2.sum()
-        if not guard_now and stay <= min(o.evidence, o.strong_evidence):
-            # every cost is >= 0: no hypothesis can gain more than ``stay``
+        if not guard_now and stay <= self.bound(a):
+            # every cost is >= 0: no hypothesis can gain more than ``stay``;
+            # or ``a`` explains the window as well as fault-free data do
             return None
         prefix = np.concatenate([[0.0], np.cumsum(za2)])
         hp = self._hp()
@@ -156,6 +157,9 @@ class SwitchTest:
         ra = np.einsum("lon,on->lo", Xw[:, oa[ja]], B.h[oa[ja]]) + ww @ B.j[oa[ja]].T
         za2 = ((ra / self.T[a, ja]) ** 2).sum(axis=1)
         stay = za2.sum()
+        if not guard_now and stay > min(self.opts.evidence, self.opts.strong_evidence) \
+                and stay <= self.bound(a):
+            return None             # as superposition: a explains it as fault-free data do
         prefix = np.concatenate([[0.0], np.cumsum(za2)])
         hp = self._hp()
         tau = np.arange(L)
@@ -200,6 +204,15 @@ class SwitchTest:
         return best, X
 
     # -- shared by both paths -------------------------------------------------
+    def bound(self, a: int) -> float:
+        """Cost of staying in ``a`` at or below which no switch is tested (no guard prior)."""
+        o = self.opts
+        b = min(o.evidence, o.strong_evidence)
+        sb = o.stay_bound
+        if sb is not None:
+            b = max(b, float(np.asarray(sb, float).reshape(-1)[a]))
+        return b
+
     def prior(self, Xw: np.ndarray, ww: np.ndarray) -> np.ndarray:
         """Observer states at each sample of the window before they read that sample's ``y``.
 
