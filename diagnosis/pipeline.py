@@ -129,8 +129,11 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     values = dict(scenario.parameters or {})
     # the observers use the scenario's parameter values, as the plant does
     # (a scenario that overrides a parameter is not a model mismatch)
-    numeric = {m: ModeModel(m, *ss.to_numpy(values or None), ss.states, ss.inputs, ss.outputs)
-               for m, ss in models.items()}
+    numeric = {}
+    for m, ss in models.items():
+        A, B, C, D = ss.to_numpy(values or None)
+        numeric[m] = ModeModel(m, A, B, C, D, states=ss.states, inputs=ss.inputs,
+                               outputs=ss.outputs)
     tick = (lambda phase: (lambda f: progress(phase, f))) if progress else (lambda phase: None)
     # the fault-free learning run first: its shortest dwell bounds the
     # method's time constants (a fast switching system)
@@ -472,7 +475,7 @@ def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
             if sel.any():
                 bound[i] = float(np.max(cs[sel]))
         info["stay_bound"] = bound
-    if RW is not None:
+    if RW is not None and window:
         # floor as for T, scaled like a mean of the window (never zero)
         TW = np.where(np.isfinite(TW), np.maximum(TW, floor_fraction / np.sqrt(window) *
                                                   np.where(rng > 0, rng, 1.0)), TW)

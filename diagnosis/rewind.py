@@ -447,6 +447,7 @@ class RewindCore:
         o, H = self.opts, self.H
         start = np.maximum(ks - H, self.last_reset)
         ok = (ks - start) >= self.dwell
+        assert self.a is not None  # a switch test needs an active mode
         bound = self.switch_test.bound(self.a)
         oa = self.bank.index[self.a]
         use = healthy & (oa >= 0)
