@@ -151,6 +151,10 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     kw["scheme"] = scheme
     if st.unobservable is not None:
         kw["unobservable"] = st.unobservable
+    if scenario.noise:
+        # measurement noise per output: GOS residuals weigh each sensor by 1/sigma
+        outs = models[next(iter(models))].outputs
+        kw["noise"] = [float(scenario.noise.get(o, 0.0)) for o in outs]
     from .completion import state_completions, state_jumps
 
     # a storage element in derivative causality is handed over at its

@@ -308,6 +308,8 @@ class RewindCore:
         if not fire.any():
             return out
         rd, M = self._reads_f, self.M
+        # a slot reading a sensor already faulty is evidence of nothing else
+        fire = fire & self.usable()[None]
         # first half, mode by mode (an m x m product each; DOS: the slot itself)
         e = []
         E = np.ones((L, self.m), dtype=bool)
@@ -526,6 +528,8 @@ class RewindCore:
                     if cnt[j] < P + self.H:
                         alarm_l[j] = False
                         fresh.remove(j)
+        if len(fresh) > 1 and self.a is not None:
+            fresh = self._likeliest(fresh, fire[0])
         for j in fresh:
             self.isolated.append((float(t[k]), bank.output_names[j]))
             latched[j] = True
@@ -587,6 +591,30 @@ class RewindCore:
         if nt:
             self._count_guards(k, t, clear)
         return alarm, self.estimate(), new_states
+
+    def _likeliest(self, fresh: list, fire: np.ndarray) -> list:
+        """Of several sensors suspect at once, the one whose bias explains the fired slots best.
+
+        Sensors whose biases move the same residuals (under GOS two sensors
+        read by the same slots) are told apart by size: a bias of one noise
+        sigma on sensor ``f`` moves slot ``j`` of the active mode by
+        ``|dc_sensitivity[a, j, f]| sigma_f``; the sensor that moves the
+        fired slots most (relative to their thresholds) needs the smallest,
+        most plausible bias (the single-fault assumption).
+        """
+        a = self.a
+        dc = np.nan_to_num(np.abs(np.asarray(self.bank.dc_sensitivity, float)[a]))   # (m, m)
+        noise = getattr(self.bank, "noise", None)
+        sig = np.ones(self.m) if noise is None else np.where(np.asarray(noise) > 0, noise, 1.0)
+        fired = fire[a] & self.usable()[a]
+        if not fired.any():
+            return fresh
+        score = [float(np.sum(dc[fired, f] * sig[f] / self.T[a, fired])) for f in fresh]
+        best = max(score)
+        if best <= 0:
+            return fresh
+        # the others stay suspect and latch later if the residuals still say so
+        return [f for f, s in zip(fresh, score) if s >= 0.5 * best]
 
     def _count_guards(self, k, t, clear) -> None:
         """Missed-switch counters of the guards leaving the active mode (end of :meth:`decide`)."""
