@@ -11,8 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -144,7 +143,7 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     if lrun is not None:
         lmodes = lrun.flow_mode if getattr(lrun, "flow_mode", None) is not None else lrun.mode
         dwell = shortest_dwell(lrun.t, lmodes)
-    kw = {}
+    kw: dict[str, Any] = {}
     # the paper's method keeps the paper's scheme (DOS); hybond's own methods
     # default to "auto" (per mode the scheme that isolates single sensor faults)
     scheme = st.scheme if st.scheme is not None else ("dos" if dm.name == "paper" else "auto")
