@@ -60,6 +60,10 @@ class DiagnosisResult:
         gives the samples from the onset to the decision the mode it
         switched to: the mode the method concludes the system was in at each
         sample, once the record is diagnosed.
+    reached : (M, m) bool array or None
+        False where no state and no input reaches output ``j`` in mode ``i``
+        (a flow through a closed valve): the residual there is the
+        measurement itself (``ObserverBank.reached``).
     mode_estimate_causal : list of (str or None)
         The estimate as decided at each sample, with the data up to it (what
         a streaming diagnoser shows live); equal to ``mode_estimate`` for
@@ -105,6 +109,7 @@ class DiagnosisResult:
     candidates: list = field(default_factory=list)
     estimates: list = field(default_factory=list)
     mode_estimate_causal: list = field(default_factory=list)
+    reached: np.ndarray | None = None
 
     @property
     def diagnosed(self) -> str | None:
@@ -170,6 +175,9 @@ class DiagnosisResult:
             "not_monitored": [f"{self.mode_names[i]}/{self.output_names[j]}"
                               for i, j in zip(*np.nonzero(~self.monitored))],
         }
+        if self.reached is not None:
+            out["not_reached"] = [f"{self.mode_names[i]}/{self.output_names[j]}"
+                                  for i, j in zip(*np.nonzero(~np.asarray(self.reached)))]
         if self.candidates:
             out["candidates"] = [{"time": float(t), "candidates": list(c)}
                                  for t, c in self.candidates]
@@ -240,6 +248,10 @@ class DiagnosisResult:
             lines.append("  no faulty output")
         if d["not_monitored"]:
             lines.append(f"  cannot be monitored: {', '.join(d['not_monitored'])}")
+        for i, j in zip(*np.nonzero(~np.asarray(self.reached))) if self.reached is not None \
+                else ():
+            lines.append(f"  output {self.output_names[j]} not reached in mode "
+                         f"{self.mode_names[i]} (residual = measurement)")
         lines.append(f"  {len(self.switches)} mode switch(es) found, undecided on "
                      f"{100 * d['undecided_fraction']:.2f} % of samples")
         phys, cmd = d.get("mode_accuracy_physical"), d.get("mode_accuracy_commanded")
@@ -291,6 +303,7 @@ def build_result(bank, t, R, T, alarms, est, method: str, sig=None, votes=None,
         t=t, residuals=R, thresholds=T, signatures=sig, alarms=alarms, isolated=list(isolated),
         mode_estimate=causal if dated is None else lookup[dated].tolist(),
         mode_estimate_causal=causal,
+        reached=None if getattr(bank, "reached", None) is None else np.asarray(bank.reached).copy(),
         mode_votes=paper_mode_votes(R) if votes is None else votes, mode_names=list(names),
         output_names=list(bank.output_names), monitored=bank.monitored.copy(), method=method,
         switches=list(switches), discrete_faults=list(faults))

@@ -228,3 +228,18 @@ def test_every_observer_restarts_from_the_new_mode_at_a_switch(plant, same_outpu
         assert [(x.time, x.target) for x in off.switches] == \
             [(x.time, x.target) for x in res.switches]
         assert off.isolated == []
+
+
+def test_summary_names_an_output_no_state_reaches():
+    # a flow sensor behind a closed valve: C row zero in that mode
+    modes = _plant(2, 3, False, 7)
+    A, B, C, D = modes["m1"]
+    C = C.copy()
+    C[2] = 0.0
+    modes["m1"] = (A, B, C, D)
+    bank = _bank(modes)
+    assert bank.reached.tolist() == [[True, True, True], [True, True, False]]
+    t, u, y, true = _simulate(modes, [(0.0, "m0")], 0.3, 1e-3)
+    res = bank.run(t, u, y, np.full((2, 3), 1e-2), x0=np.array([0.4, -0.2]), mode0="m0")
+    assert "output y3 not reached in mode m1 (residual = measurement)" in res.summary(true)
+    assert res.to_dict(true)["not_reached"] == ["m1/y3"]
