@@ -159,6 +159,12 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     # a storage element in derivative causality is handed over at its
     # constrained value (the bond graph's state completions), and the state
     # jumps at a switch as the simulator carries it (jump maps)
+    # hybond's methods run discrete-time observers on the exact ZOH model (no
+    # residual transient at an input step); the paper's keep its continuous
+    # observers (its reproduction). min_dwell (dwell-aware default poles) is
+    # not passed: with this decision side it loses the two tanks' bias and the
+    # buck converter's switches (docs/diagnosis.md)
+    kw["time"] = "continuous" if dm.name == "paper" else "discrete"
     bank = ObserverBank(numeric, st.poles or None, model.automaton, dt=scenario.dt,
                         completions=state_completions(model, models, values or None),
                         jumps=state_jumps(model, models, values or None), **kw)
