@@ -144,9 +144,12 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
         lmodes = lrun.flow_mode if getattr(lrun, "flow_mode", None) is not None else lrun.mode
         dwell = shortest_dwell(lrun.t, lmodes)
     kw: dict[str, Any] = {}
-    # the paper's method keeps the paper's scheme (DOS); hybond's own methods
-    # default to "auto" (per mode the scheme that isolates single sensor faults)
-    scheme = st.scheme if st.scheme is not None else ("dos" if dm.name == "paper" else "auto")
+    # DOS by default, for every method. "auto" (GOS where DOS absorbs a
+    # sustained bias; the rewind reads it through bank.reads) does better in
+    # noise (paper mode 99.78 %, starter without alarm) but with thresholds
+    # learnt on noise-free data it alarms i and l at the paper's open ->
+    # closed switch: --scheme auto selects it (docs/models.md, "Acceptance")
+    scheme = st.scheme if st.scheme is not None else "dos"
     kw["scheme"] = scheme
     if st.unobservable is not None:
         kw["unobservable"] = st.unobservable
