@@ -209,6 +209,12 @@ class _Walker:
             if isinstance(node.op, ast.Pow):
                 if in_guard:
                     raise _NotLight  # x**2 >= 0 is decided by sympy
+                base = node.left
+                while isinstance(base, ast.UnaryOp) and isinstance(base.op, ast.UAdd):
+                    base = base.operand
+                if isinstance(base, ast.Constant) and not isinstance(base.value, bool) \
+                        and base.value == 1:
+                    raise _NotLight  # sympy folds 1**a to 1: the name is no longer read
                 e = node.right
                 if isinstance(e, ast.UnaryOp) and isinstance(e.op, (ast.USub, ast.UAdd)):
                     e = e.operand

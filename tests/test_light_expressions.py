@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 import sympy
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import bondgraph
@@ -85,6 +85,8 @@ def _outcome(fn):
 
 @settings(max_examples=150, deadline=None)
 @given(_exprs)
+@example("(1 ** a)")  # sympy folds 1**a to 1: the light walk must hand it to the full parser
+@example("+1 ** a")
 def test_light_parse_equals_full_parse(text):
     light = parse_light(text, _NAMES)
     full = _outcome(lambda: parse_expression(text, _NAMES))
