@@ -202,16 +202,13 @@ class NonlinearSimulator:
         return name
 
     def _union(self) -> list[str]:
-        order = {e.name: i for i, e in enumerate(self.model.storage_elements)}
-        names: dict[str, int] = {}
-        for mode in self.model.modes:
-            try:
-                eqs = self.system(mode).eqs
-            except HybondError:
-                continue
-            for s, el in zip(eqs.states, eqs.state_elements):
-                names.setdefault(s, order.get(el, len(order)))
-        return sorted(names, key=lambda s: names[s])
+        from .reinit import state_union
+
+        def states_of(mode: str):
+            eqs = self.system(mode).eqs
+            return eqs.states, eqs.state_elements
+
+        return state_union(self.model, states_of)
 
     # -- inputs -------------------------------------------------------------------
     def _input_function(self, inputs: Mapping | None, grid: np.ndarray, u0: np.ndarray):

@@ -41,12 +41,13 @@ only when no storage element has a law.
 """
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 import sympy
 
 from .elements import element_type
+from .errors import HybondError
 from .model import BondGraph
 from .statespace import StateSpaceModel
 
@@ -262,3 +263,24 @@ class StorageMap:
             scale = 1.0 if prefix in ("p", "q") else 1.0 / self.k[i]
             Mx[r], Mu[r] = scale * Mz_x[i], scale * Mz_u[i]
         return Mx, Mu
+
+
+def state_union(model: BondGraph,
+                states_of: Callable[[str], tuple[Sequence[str], Sequence[str]]]) -> list[str]:
+    """States of every declared mode, in storage-element file order.
+
+    ``states_of(mode)`` gives a mode's ``(states, state_elements)``; a mode it
+    cannot derive (:class:`HybondError`) adds no column: it fails when (if) it
+    is entered, with its own message. Shared by the linear and the nonlinear
+    simulator so both name the union's columns alike.
+    """
+    order = {e.name: i for i, e in enumerate(model.storage_elements)}
+    names: dict[str, int] = {}
+    for mode in model.modes:
+        try:
+            states, elements = states_of(mode)
+        except HybondError:
+            continue
+        for s, el in zip(states, elements):
+            names.setdefault(s, order.get(el, len(order)))
+    return sorted(names, key=lambda s: names[s])

@@ -66,7 +66,7 @@ from .flow import CHUNK, LinearFlow
 from .guards import CompiledGuards
 from .limits import MAX_SAMPLES
 from .model import BondGraph, Mode
-from .reinit import StorageMap
+from .reinit import StorageMap, state_union
 from .smooth_inputs import NODES, is_piecewise_constant, node_gains, poly_propagator
 from .statespace import StateSpaceModel
 from .trajectory import Trajectory
@@ -474,18 +474,11 @@ class Simulator:
 
     def _state_union(self) -> list[str]:
         """States of every declared mode, in storage-element file order."""
-        order = {e.name: i for i, e in enumerate(self.model.storage_elements)}
-        names: dict[str, int] = {}
-        for m in self.model.modes:
-            try:
-                ss = self.system(m).ss
-            except HybondError:
-                # A declared mode that cannot be derived fails when (if) it is
-                # entered, with its own message; it adds no column.
-                continue
-            for s, el in zip(ss.states, ss.state_elements):
-                names.setdefault(s, order.get(el, len(order)))
-        return sorted(names, key=lambda s: names[s])
+        def states_of(m: str):
+            ss = self.system(m).ss
+            return ss.states, ss.state_elements
+
+        return state_union(self.model, states_of)
 
     def _switch(self, events: list, t: float, q: str, target: str) -> str:
         events.append((float(t), q, target))
