@@ -384,6 +384,10 @@ class _Builder:
         order = _definition_order(entries)
         if order is None:
             return self.evaluate_cyclic(entries)
+        return self._evaluate_in(order, entries)
+
+    def _evaluate_in(self, order, entries: Mapping[str, tuple]) -> dict[str, float]:
+        """Values of the parameters in ``order`` (each after those it reads)."""
         values: dict[str, float] = {}
         for name in order:
             expr, *_rest, loc = entries[name]
@@ -416,16 +420,8 @@ class _Builder:
             shown = " -> ".join([cycle[0], *reversed(cycle[1:]), cycle[0]])
             self.problem(f"circular parameter definition: {shown}", entries[first][3], "M104",
                          "define one of these parameters by a number")
-        values: dict[str, float] = {}
         acyclic = deps.subgraph(n for n in deps if n not in cyclic)
-        for name in nx.topological_sort(acyclic):
-            expr, *_rest, loc = entries[name]
-            if expr is None or not names_of(expr) <= values.keys():
-                continue  # already reported, or depends on something broken
-            v = self.value_of(expr, values, f"parameter {name!r}", loc)
-            if v is not None:
-                values[name] = v
-        return values
+        return self._evaluate_in(nx.topological_sort(acyclic), entries)
 
     def value_of(self, expr: Any, values: Mapping[str, float], what: str,
                  loc: Location) -> float | None:
