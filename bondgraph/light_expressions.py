@@ -187,20 +187,13 @@ class _Walker:
             self.seen.add(n)
             return True
         if isinstance(node, ast.Constant):
-            v = node.value
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
+            self._literal(node)  # a finite plain number, else the full parser decides
+            if node.value == 0:
                 raise _NotLight
             if not in_guard:
                 self.numbers += 1
                 if self.numbers > 1:
                     raise _NotLight
-            if v == 0 or (isinstance(v, float) and not math.isfinite(v)):
-                raise _NotLight
-            try:
-                if not math.isfinite(float(v)) or abs(float(v)) > 1e300:
-                    raise _NotLight
-            except OverflowError:
-                raise _NotLight from None
             return False
         if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
             return self.arith(node.operand, depth + 1, in_guard)
