@@ -19,10 +19,13 @@ Notes
 Inversion is attempted only where it is well defined and cheap:
 
 * ``y = c*sign(v)*abs(v)**a`` (orifices, power laws; odd and monotone) gives
-  ``v = sign(y/c)*abs(y/c)**(1/a)``;
-* otherwise, when the expression is algebraic in ``v`` (polynomials, powers,
-  ``exp``, ``log``) and has no conditional parts, ``sympy.solve`` must find
-  exactly one solution, which must satisfy the law back at a sample point.
+  ``v = sign(y/c)*abs(y/c)**(1/a)``, and ``y = c*v**k`` with k odd likewise
+  ``v = sign(y/c)*abs(y/c)**(1/k)`` (real on both signs of y);
+* otherwise, when the expression has no conditional parts (and is at most a
+  cubic if it is a polynomial in ``v``), ``sympy.solve`` must find exactly one
+  real solution, which must satisfy the law back at a sample point. sympy's
+  own check of the roots is switched off: on a cubic with float coefficients
+  (``f = 0.5*e + 1.0*e**3``) it simplified for hours.
 
 A law that is not invertible for the causality it gets is reported by
 :func:`law_diagnostics` (lint code C301) naming the element, and SCAP prefers
@@ -96,8 +99,17 @@ def _invert(output: str, expr: sympy.Expr, var: str) -> sympy.Expr | None:
         return sympy.sign(y / c) * sympy.Abs(y / c) ** (1 / a)
     if any(expr.has(f) for f in _CONDITIONAL) or expr.has(sympy.sin) or expr.has(sympy.cos):
         return None
+    mono = _odd_monomial(expr, v)
+    if mono is not None:
+        c, k = mono
+        return sympy.sign(y / c) * sympy.Abs(y / c) ** sympy.Rational(1, k)
+    if not _cheaply_invertible(expr, v):
+        return None
     try:
-        sols = sympy.solve(sympy.Eq(y, expr), v, dict=False)
+        # check=False: sympy's own check simplifies every root and can run for
+        # hours on a cubic with float coefficients; the root is checked back
+        # at a point below instead.
+        sols = sympy.solve(sympy.Eq(y, expr), v, dict=False, check=False, simplify=False)
     except (NotImplementedError, ValueError, TypeError):
         return None
     sols = [s for s in sols if not s.has(sympy.I)]
@@ -116,6 +128,28 @@ def _invert(output: str, expr: sympy.Expr, var: str) -> sympy.Expr | None:
     if abs(vv.imag) > 1e-12 or abs(back - 1.5) > 1e-9:
         return None
     return sol
+
+
+def _odd_monomial(expr: sympy.Expr, v: sympy.Symbol) -> tuple[sympy.Expr, int] | None:
+    """``(c, k)`` when ``expr == c*v**k`` with k odd and at least 3 (real inverse on all of R)."""
+    if not expr.is_polynomial(v):
+        return None
+    terms = sympy.Poly(expr, v).terms()
+    if len(terms) != 1 or terms[0][0][0] < 3 or terms[0][0][0] % 2 == 0:
+        return None
+    return terms[0][1], terms[0][0][0]
+
+
+def _cheaply_invertible(expr: sympy.Expr, v: sympy.Symbol) -> bool:
+    """Whether ``y = expr`` is worth handing to ``sympy.solve`` for ``v``.
+
+    A polynomial in ``v`` up to degree three (a monotone cubic damper has one
+    real root, in Cardano's form); a quartic's closed-form roots run to pages
+    and are never a single real branch. Any other expression is tried.
+    """
+    if expr.is_polynomial(v):
+        return sympy.degree(expr, v) <= 3
+    return True
 
 
 def _odd_power(expr: sympy.Expr, v: sympy.Symbol) -> tuple[sympy.Expr, sympy.Expr] | None:

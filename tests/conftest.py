@@ -5,8 +5,17 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+# Property tests draw the same examples on every run and every machine, so that
+# CI tests exactly what was tested here (a random draw once found a law whose
+# symbolic inversion ran for hours, on CI only). `HYPOTHESIS_PROFILE=explore`
+# draws fresh examples for a hunting run.
+settings.register_profile("deterministic", derandomize=True, database=None)
+settings.register_profile("explore")
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = ROOT / "models"

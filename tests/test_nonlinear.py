@@ -113,6 +113,29 @@ bonds: [P -> j, j -> Ro, j -> p]
         assert 0.5 * math.copysign(1, y) * math.sqrt(abs(y)) == pytest.approx(u, rel=1e-12)
 
 
+@pytest.mark.parametrize("law, inverse", [
+    ("f = 2*e**3", lambda f: math.copysign(abs(f / 2) ** (1 / 3), f)),
+    ("f = 3*e", lambda f: f / 3),
+    ("f = 2*exp(e)", lambda f: math.log(f / 2)),
+    # A monotone cubic with float coefficients: sympy's own root check ran for hours.
+    ("f = 0.5*e + 1.0*e**3", lambda f: float(np.real_if_close(
+        [r for r in np.roots([1.0, 0.0, 0.5, -f]) if abs(r.imag) < 1e-9][0]))),
+    ("f = e**4 + e", None),          # a quartic: not solved symbolically
+    ("f = 2*e**2", None),            # two real branches
+])
+def test_law_inversion(law, inverse):
+    from bondgraph.laws import solve_law
+    m = bondgraph.loads("format: hybond/1\nname: m\nelements:\n  j: {type: \"0\"}\n"
+                        f"  X: {{type: R, law: \"{law}\"}}\nbonds: [j -> X]\n")
+    sol = solve_law(m.elements["X"].law, "e")
+    if inverse is None:
+        assert sol is None
+        return
+    (f,) = sol.free_symbols
+    for fv in (0.7, 1.9) + ((-0.8,) if "exp" not in law else ()):
+        assert float(sol.subs(f, fv)) == pytest.approx(inverse(fv), rel=1e-12)
+
+
 def test_non_invertible_law_is_a_lint_error_naming_the_element():
     m = bondgraph.loads("""format: hybond/1
 name: c301
