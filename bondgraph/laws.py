@@ -103,31 +103,92 @@ def _invert(output: str, expr: sympy.Expr, var: str) -> sympy.Expr | None:
     if mono is not None:
         c, k = mono
         return sympy.sign(y / c) * sympy.Abs(y / c) ** sympy.Rational(1, k)
-    if not _cheaply_invertible(expr, v):
-        return None
-    try:
-        # check=False: sympy's own check simplifies every root and can run for
-        # hours on a cubic with float coefficients; the root is checked back
-        # at a point below instead.
-        sols = sympy.solve(sympy.Eq(y, expr), v, dict=False, check=False, simplify=False)
-    except (NotImplementedError, ValueError, TypeError):
-        return None
-    sols = [s for s in sols if not s.has(sympy.I)]
-    if len(sols) != 1:
-        return None
-    sol = sols[0]
-    # Check back at a point (solve may return a branch that is not one).
-    point = {s: sympy.Rational(7, 5) + i / 10 for i, s in
+    sol = _unwind(expr, y, v) if _occurrences(expr, v) == 1 else None
+    if sol is None:
+        if not _cheaply_invertible(expr, v):
+            return None
+        try:
+            # check=False: sympy's own check simplifies every root and can run
+            # for hours on a cubic with float coefficients; the root is checked
+            # back at sample points below instead.
+            sols = sympy.solve(sympy.Eq(y, expr), v, dict=False, check=False, simplify=False)
+        except (NotImplementedError, ValueError, TypeError):
+            return None
+        sols = [s for s in sols if not s.has(sympy.I)]
+        if len(sols) != 1:
+            return None
+        sol = sols[0]
+    return sol if _inverts(expr, sol, y, v) else None
+
+
+def _inverts(expr: sympy.Expr, sol: sympy.Expr, y: sympy.Symbol, v: sympy.Symbol) -> bool:
+    """Whether ``sol(expr(v0)) == v0`` at sample points (a branch that is one).
+
+    The points are taken on the law's side (``v0`` = 0.7 and -0.6, parameters
+    1.4, 1.5...), so they lie in the law's range whatever it is; a point where
+    the law itself is not real (``sqrt``, ``log``) is skipped, but 0.7 must work.
+    """
+    point = {s: sympy.Rational(7, 5) + sympy.Rational(i, 10) for i, s in
              enumerate(sorted(expr.free_symbols - {v}, key=str))}
-    point[y] = sympy.Rational(3, 2)
-    try:
-        vv = complex(sol.xreplace(point).evalf())
-        back = complex(expr.xreplace({**point, v: vv}).evalf())
-    except (TypeError, ValueError):
-        return None
-    if abs(vv.imag) > 1e-12 or abs(back - 1.5) > 1e-9:
-        return None
-    return sol
+    for v0 in (sympy.Rational(7, 10), sympy.Rational(-3, 5)):
+        try:
+            y0 = complex(expr.xreplace({**point, v: v0}).evalf())
+            if abs(y0.imag) > 1e-12 or y0.real != y0.real or abs(y0.real) == float("inf"):
+                if v0 > 0:
+                    return False
+                continue
+            back = complex(sol.xreplace({**point, y: sympy.Float(y0.real, 30)}).evalf(30))
+        except (TypeError, ValueError, ZeroDivisionError):
+            return False
+        if abs(back - float(v0)) > 1e-9:
+            return False
+    return True
+
+
+def _occurrences(expr: sympy.Expr, v: sympy.Symbol) -> int:
+    return sum(1 for a in sympy.preorder_traversal(expr) if a == v)
+
+
+#: Inverses of the one-to-one functions a law may apply to its variable.
+_INVERSES = {sympy.exp: sympy.log, sympy.log: sympy.exp, sympy.sinh: sympy.asinh,
+             sympy.asinh: sympy.sinh, sympy.tanh: sympy.atanh, sympy.atanh: sympy.tanh,
+             sympy.atan: sympy.tan}
+
+
+def _unwind(expr: sympy.Expr, y: sympy.Expr, v: sympy.Symbol) -> sympy.Expr | None:
+    """Invert ``y = expr`` for ``v`` occurring once, peeling one operation at a time.
+
+    Direct and instantaneous where ``sympy.solve`` rewrites ``tanh`` into
+    exponentials and took seconds; None for a non one-to-one step (an even
+    power, ``cosh``) so that the caller refuses or tries ``solve``.
+    """
+    target = y
+    while expr != v:
+        if expr.is_Add or expr.is_Mul:
+            rest, dep = expr.as_independent(v, as_Add=expr.is_Add)
+            if dep == expr:
+                return None
+            target = target - rest if expr.is_Add else target / rest
+            expr = dep
+        elif expr.is_Pow:
+            base, ex = expr.args
+            if ex.has(v):
+                if base.has(v) or not base.is_positive:
+                    return None
+                target, expr = sympy.log(target) / sympy.log(base), ex
+            elif ex.is_Integer and ex % 2 == 1:
+                target, expr = sympy.sign(target) * sympy.Abs(target) ** (1 / ex), base
+            elif ex == -1:
+                target, expr = 1 / target, base
+            elif (1 / ex).is_Integer and 1 / ex > 0:
+                target, expr = target ** (1 / ex), base
+            else:
+                return None
+        elif expr.func in _INVERSES and len(expr.args) == 1:
+            target, expr = _INVERSES[expr.func](target), expr.args[0]
+        else:
+            return None
+    return target
 
 
 def _odd_monomial(expr: sympy.Expr, v: sympy.Symbol) -> tuple[sympy.Expr, int] | None:

@@ -117,6 +117,9 @@ bonds: [P -> j, j -> Ro, j -> p]
     ("f = 2*e**3", lambda f: math.copysign(abs(f / 2) ** (1 / 3), f)),
     ("f = 3*e", lambda f: f / 3),
     ("f = 2*exp(e)", lambda f: math.log(f / 2)),
+    ("f = 0.3*tanh(1.7*e)", lambda f: math.atanh(f / 0.3) / 1.7),  # was seconds in sympy.solve
+    ("f = sinh(e) + 1", lambda f: math.asinh(f - 1)),
+    ("f = 2*sqrt(e) + 1", lambda f: ((f - 1) / 2) ** 2),
     # A monotone cubic with float coefficients: sympy's own root check ran for hours.
     ("f = 0.5*e + 1.0*e**3", lambda f: float(np.real_if_close(
         [r for r in np.roots([1.0, 0.0, 0.5, -f]) if abs(r.imag) < 1e-9][0]))),
@@ -132,7 +135,7 @@ def test_law_inversion(law, inverse):
         assert sol is None
         return
     (f,) = sol.free_symbols
-    for fv in (0.7, 1.9) + ((-0.8,) if "exp" not in law else ()):
+    for fv in (0.2, 0.25) if "tanh" in law else (1.7, 1.9) + ((-0.8,) if "exp" not in law and "sqrt" not in law else ()):
         assert float(sol.subs(f, fv)) == pytest.approx(inverse(fv), rel=1e-12)
 
 
