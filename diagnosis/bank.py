@@ -21,7 +21,7 @@ from bondgraph.errors import HybondError
 
 from .discretize import HOLDS
 from .handover import HandoverMap
-from .lti import BlockBank
+from .lti import BlockBank, _kernels_enabled
 from .observers import check_poles, default_pole_speed
 from .schemes import (SCHEMES, Observer, bias_visibility, build_observer, dc_sensitivity,
                       isolates, reached, reads_of, residual_noise)
@@ -646,15 +646,25 @@ class ObserverBank:
         the first) and flagged in ``missing`` ``(N, m)``: the decision rules
         treat a missing sample as one no mode explains.
         """
+        t, dt, u, y, missing = self._checked(t, u, y)
+        return t, dt, np.hstack([u, y]), missing
+
+    def _checked(self, t, u, y):
+        """:meth:`prepare` without the stacking: ``(t, dt, u, y, missing)``."""
         t = np.asarray(t, dtype=float).reshape(-1)
         N = t.size
         if N < 2:
             raise BankError(f"need at least 2 samples, got {N}")
-        dts = np.diff(t)
-        dt = float(np.median(dts))
-        if not dt > 0 or np.max(np.abs(dts - dt)) > 1e-6 * dt + 1e-12:
+        if _kernels_enabled():
+            from .kernels import uniform_step  # one pass, no full-size diff (same numbers)
+            dt, lo, hi = uniform_step(t)
+        else:
+            dts = np.diff(t)
+            dt, lo, hi = float(np.median(dts)), float(dts.min()), float(dts.max())
+        # max |step - dt| is at the smallest or the largest step (rounding is monotone)
+        if not dt > 0 or max(abs(hi - dt), abs(lo - dt)) > 1e-6 * dt + 1e-12:
             raise BankError("samples must be uniformly spaced in time (resample first); "
-                            f"steps range from {dts.min():.3g} to {dts.max():.3g} s")
+                            f"steps range from {lo:.3g} to {hi:.3g} s")
         u = np.asarray(u, dtype=float)
         p, m = self.n_inputs, self.n_outputs
         if u.ndim <= 1 and u.size == p:
@@ -675,7 +685,7 @@ class ObserverBank:
         missing = np.isnan(y)
         if missing.any():
             y = _hold_last(y, missing)
-        return t, dt, np.hstack([u, y]), missing
+        return t, dt, u, y, missing
 
     def initial_states(self, x0=None) -> np.ndarray:
         """Stacked, padded initial observer states ``(N_o, n_pad)``.
@@ -707,8 +717,13 @@ class ObserverBank:
 
     def residuals(self, t, u, y, x0=None) -> np.ndarray:
         """Residuals ``(N, M, m)`` of the free-running bank (no resets: the paper's bank)."""
-        t, dt, w, _ = self.prepare(t, u, y)
-        r, _ = self.blocks(dt).run(self.initial_states(x0), w)
+        t, dt, u, y, _ = self._checked(t, u, y)
+        blocks, X0 = self.blocks(dt), self.initial_states(x0)
+        if _kernels_enabled():
+            from .kernels import run_split  # reads u and y in place: no stacked copy
+            r, _ = run_split(blocks, X0, u, y)
+        else:
+            r, _ = blocks.run(X0, np.hstack([u, y]))
         return self.to_grid(r)
 
     def _thresholds(self, thresholds) -> np.ndarray:

@@ -124,6 +124,44 @@ def test_specialised_kernel_equals_the_generic_one(monkeypatch):
     with compiled.use_kernels(True):
         r_g, x_g = bank.run(np.zeros((2, 3)), w)
         monkeypatch.setattr(kernels, "SPECIALISE_FROM", 0)
+        monkeypatch.setattr(kernels, "GENERATE_UP_TO", 0)  # the loop, not the generated code
         r_s, x_s = bank.run(np.zeros((2, 3)), w)
     np.testing.assert_array_equal(r_s, r_g)  # the same sums, term for term
     np.testing.assert_array_equal(x_s, x_g)
+
+
+def test_generated_kernel_equals_the_reference(monkeypatch, tmp_path):
+    # The straight-line kernel generated for a bank's structure (shifted
+    # state z = x - Gb w), on the stacked record and on u, y read in place.
+    from diagnosis import kernels
+
+    monkeypatch.setenv("HYBOND_KERNEL_DIR", str(tmp_path))
+    monkeypatch.setattr(kernels, "SPECIALISE_FROM", 0)
+    rng = np.random.default_rng(7)
+    unread = np.array([[False, True, False], [True, False, False]])
+    bank = random_bank(rng, 2, 3, 3, True, [3, 2], unread)
+    w = rng.normal(size=(300, 3))
+    x0 = rng.normal(size=(2, 3))
+    x0[1, 2] = 0.0
+    r_ref, x_ref = bank.run_direct(x0, w)
+    with compiled.use_kernels(True):
+        r_k, x_k = bank.run(x0, w)
+    r_s, x_s = kernels.run_split(bank, x0, w[:, :1], w[:, 1:])
+    assert list(tmp_path.glob("_hybond_bank_*.py"))  # the generated source was used
+    scale = np.abs(r_ref).max()
+    for r, x in ((r_k, x_k), (r_s, x_s)):
+        assert np.abs(r - r_ref).max() <= 1e-9 * scale
+        np.testing.assert_allclose(x, x_ref, rtol=1e-9, atol=1e-9 * np.abs(x_ref).max())
+
+
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(2, 3000), dt=st.sampled_from([1e-3, 1e-5, 0.1, 3.7e-4]),
+       t0=st.sampled_from([0.0, 12.5, -3.0, 1e4]), jitter=st.booleans())
+def test_uniform_step_equals_numpys_median(n, dt, t0, jitter):
+    from diagnosis.kernels import uniform_step
+
+    t = t0 + np.arange(n) * dt
+    if jitter:  # more distinct steps than the table holds: numpy's route
+        t = t + np.random.default_rng(n).uniform(0, 1e-3 * dt, n)
+    dts = np.diff(t)
+    assert uniform_step(t) == (float(np.median(dts)), float(dts.min()), float(dts.max()))
