@@ -32,6 +32,10 @@ __all__ = ["plan", "run", "Plan", "MAX_RELATIONS"]
 MAX_RELATIONS = 12
 _TABLE_BYTES = 64 << 20   # above this the kernel runs the plain recursion instead of the tables
 _PAUSE = 1 << 18          # samples between progress reports
+#: Runs at least this long use the scan generated for the system's size
+#: (bondgraph.flow_kernel_gen: the same numbers, ~1.7x faster; compiled once per
+#: size and installation, which costs more than a short run).
+GENERATE_FROM = 200_000
 
 
 class Plan:
@@ -145,8 +149,12 @@ def run(sim, pl: Plan, N: int, U_nom: np.ndarray, x: np.ndarray, q0: str, progre
     x = np.array(x, dtype=float)
     window = sim.zeno_window
     g_stop = N + 1 if progress is None else _PAUSE
+    kern = fk.run  # the generic kernel; long runs take the generated scan
+    if N >= GENERATE_FROM and pl.use_tab:
+        from .flow_kernel_gen import driver
+        kern = driver(n, u.shape[0], Y.shape[1]) or fk.run
     while True:
-        status, ev_t, ev_a, ev_b = fk.run(
+        status, ev_t, ev_a, ev_b = kern(
             N, sim.dt, u, x, pl.index[q0], a["P"], a["G"], pl.use_tab, CHUNK, a["Phi"], a["Gam"],
             a["pkind"], a["Maug"], a["lam"], a["V"], a["Vinv"], a["nrel"], a["ops"], a["Hx"],
             a["Hu"], a["hb"], a["Sx"], a["Su"], a["tgt"], a["C"], a["D"], X, qi, Y, ev_t, ev_a, ev_b, st,

@@ -195,3 +195,42 @@ def test_large_system_uses_the_recursion_and_equals_the_reference(monkeypatch):
 def test_model_without_automaton(paper):
     still = dataclasses.replace(paper, automaton=None)
     assert_same(*both(still, 5.0, 1e-3))
+
+
+def test_generated_scan_equals_the_loop_bit_for_bit(paper, monkeypatch, tmp_path):
+    # bondgraph.flow_kernel_gen writes the kernel's per-sample scan out for one
+    # system size; run both scans on the same chunk of the paper's system (the
+    # driver of the generated module is flow_kernel.run's own source).
+    import importlib.util
+
+    from bondgraph import flow_kernel as fk, flow_kernel_gen as gen
+
+    monkeypatch.setenv("HYBOND_KERNEL_DIR", str(tmp_path))
+    sim = Simulator(paper, 1e-3)
+    pl = compiled_run.plan(sim)
+    a = pl.arrays
+    n, p, m = a["Phi"].shape[1], a["Gam"].shape[2], a["C"].shape[1]
+    src = gen._source(n, p, m)
+    path = tmp_path / "scan_test.py"
+    path.write_text(src)
+    spec = importlib.util.spec_from_file_location("_hybond_scan_test", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    x0c = np.array([0.3, 20.0, 1.0])[:n]
+    u = np.ones(p) * 1.5
+    R = max(a["Hx"].shape[2], 1)
+    for q in range(len(pl.names)):
+        out = []
+        for scan in (fk._scan_tab, mod._scan_tab):
+            X, Y = np.zeros((600, n)), np.zeros((600, m))
+            qi = np.zeros(600, np.int32)
+            HB, DB = np.zeros((2, R)), np.zeros((2, R))
+            X[0] = x0c
+            res = scan(q, x0c, u, 0, 1, 512, 1e-3, X, qi, Y, a["C"], a["D"], a["P"], a["G"],
+                       a["nrel"], a["ops"], a["Hx"], a["Hu"], a["hb"], a["Sx"], a["Su"],
+                       a["tgt"], HB, DB)
+            out.append((res, X, Y, qi, HB, DB))
+        (r0, *arr0), (r1, *arr1) = out
+        assert r0 == r1
+        for A0, A1 in zip(arr0, arr1):
+            np.testing.assert_array_equal(A0, A1)
