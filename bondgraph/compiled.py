@@ -26,10 +26,13 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import sys
 from contextlib import contextmanager
 from collections.abc import Iterator
+from pathlib import Path
+from types import ModuleType
 
-__all__ = ["available", "enabled", "use_kernels"]
+__all__ = ["available", "enabled", "use_kernels", "kernel_dir", "import_generated"]
 
 _OFF = {"0", "off", "false", "no", "reference"}
 _override: bool | None = None
@@ -77,3 +80,45 @@ def use_kernels(flag: bool | None):
     previous = _override
     _override = flag
     return _restoring(previous)
+
+
+def kernel_dir() -> Path:
+    """Where generated kernel sources, and numba's cache of them, are kept:
+    ``HYBOND_KERNEL_DIR``, else ``$XDG_CACHE_HOME/hybond/kernels`` (``~/.cache``)."""
+    env = os.environ.get("HYBOND_KERNEL_DIR")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "hybond" / "kernels"
+
+
+def import_generated(prefix: str, source: str) -> ModuleType | None:
+    """Import generated kernel ``source`` from a file of :func:`kernel_dir`.
+
+    The file is named by a hash of the source and written once (whole, then
+    renamed: a concurrent process never reads half of it), so that numba's
+    ``cache=True`` finds the machine code of an earlier process. Returns None
+    when the directory cannot be written: the caller runs its generic kernel.
+    """
+    import hashlib
+    import tempfile
+
+    name = f"{prefix}_{hashlib.sha256(source.encode()).hexdigest()[:20]}"
+    try:
+        d = kernel_dir()
+        d.mkdir(parents=True, exist_ok=True)
+        path = d / f"{name}.py"
+        if not path.exists() or path.read_text() != source:
+            fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
+            with os.fdopen(fd, "w") as f:
+                f.write(source)
+            os.replace(tmp, path)
+        spec = importlib.util.spec_from_file_location(name, path)
+        if spec is None or spec.loader is None:
+            return None
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod  # numba's cache names a function by its module
+        spec.loader.exec_module(mod)
+    except OSError:
+        return None
+    return mod

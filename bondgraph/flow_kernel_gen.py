@@ -21,27 +21,14 @@ directory cannot be written the generic kernel runs.
 from __future__ import annotations
 
 import functools
-import hashlib
-import importlib.util
 import inspect
-import os
-import sys
-import tempfile
-from pathlib import Path
 
-__all__ = ["driver", "kernel_dir"]
+from .compiled import import_generated
+
+__all__ = ["driver"]
 
 #: Largest system (states, inputs, outputs) given a generated scan.
 MAX_SIZE = 12
-
-
-def kernel_dir() -> Path:
-    """Where generated kernel sources (and numba's cache of them) live."""
-    env = os.environ.get("HYBOND_KERNEL_DIR")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "hybond" / "kernels"
 
 
 def _scan_source(n: int, p: int, m: int) -> str:
@@ -111,24 +98,5 @@ def driver(n: int, p: int, m: int):
     or None (too large, or the kernel directory cannot be written)."""
     if max(n, p, m) > MAX_SIZE:
         return None
-    src = _source(n, p, m)
-    key = hashlib.sha256(src.encode()).hexdigest()[:20]
-    name = f"_hybond_flow_{key}"
-    try:
-        d = kernel_dir()
-        d.mkdir(parents=True, exist_ok=True)
-        path = d / f"{name}.py"
-        if not path.exists() or path.read_text() != src:
-            fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
-            with os.fdopen(fd, "w") as f:
-                f.write(src)
-            os.replace(tmp, path)  # whole or nothing for a concurrent reader
-        spec = importlib.util.spec_from_file_location(name, path)
-        if spec is None or spec.loader is None:
-            return None
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[name] = mod  # numba's cache names the functions by their module
-        spec.loader.exec_module(mod)
-    except OSError:
-        return None
-    return mod.run
+    mod = import_generated("_hybond_flow", _source(n, p, m))
+    return None if mod is None else mod.run

@@ -44,15 +44,11 @@ modal path to its rounding (tests/test_bank_kernel.py). Used when
 from __future__ import annotations
 
 import functools
-import hashlib
-import importlib.util
-import os
-import sys
-import tempfile
-from pathlib import Path
 
 import numba
 import numpy as np
+
+from bondgraph.compiled import import_generated
 
 __all__ = ["run", "run_split", "uniform_step"]
 
@@ -234,39 +230,11 @@ def _source(orders, used, p: int) -> str:
     return "\n".join(L) + "\n"
 
 
-def _kernel_dir() -> Path:
-    env = os.environ.get("HYBOND_KERNEL_DIR")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "hybond" / "kernels"
-
-
 @functools.lru_cache(maxsize=32)
 def _generated(orders, used, p: int):
     """The generated kernel for this structure, or None where its source cannot be written."""
-    src = _source(orders, used, p)
-    key = hashlib.sha256(src.encode()).hexdigest()[:20]
-    name = f"_hybond_bank_{key}"
-    try:
-        d = _kernel_dir()
-        d.mkdir(parents=True, exist_ok=True)
-        path = d / f"{name}.py"
-        if not path.exists() or path.read_text() != src:
-            # written whole then renamed: a concurrent process never reads half a file
-            fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
-            with os.fdopen(fd, "w") as f:
-                f.write(src)
-            os.replace(tmp, path)
-        spec = importlib.util.spec_from_file_location(name, path)
-        if spec is None or spec.loader is None:
-            return None
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[name] = mod  # numba's cache names the function by its module
-        spec.loader.exec_module(mod)
-    except OSError:
-        return None
-    return mod.recursion
+    mod = import_generated("_hybond_bank", _source(orders, used, p))
+    return None if mod is None else mod.recursion
 
 
 def _run_generated(bank, x0, u, y):
