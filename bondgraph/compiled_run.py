@@ -33,7 +33,7 @@ MAX_RELATIONS = 12
 _TABLE_BYTES = 64 << 20   # above this the kernel runs the plain recursion instead of the tables
 _PAUSE = 1 << 18          # samples between progress reports
 #: Runs at least this long use the scan generated for the system's size
-#: (bondgraph.flow_kernel_gen: the same numbers, ~1.7x faster; compiled once per
+#: (bondgraph.flow_kernel_gen: the same numbers, ~2.5x faster; compiled once per
 #: size and installation, which costs more than a short run).
 GENERATE_FROM = 200_000
 
@@ -152,7 +152,7 @@ def run(sim, pl: Plan, N: int, U_nom: np.ndarray, x: np.ndarray, q0: str, progre
     kern = fk.run  # the generic kernel; long runs take the generated scan
     if N >= GENERATE_FROM and pl.use_tab:
         from .flow_kernel_gen import driver
-        kern = driver(n, u.shape[0], Y.shape[1]) or fk.run
+        kern = driver(n, u.shape[0], Y.shape[1], a["Hx"].shape[2]) or fk.run
     while True:
         status, ev_t, ev_a, ev_b = kern(
             N, sim.dt, u, x, pl.index[q0], a["P"], a["G"], pl.use_tab, CHUNK, a["Phi"], a["Gam"],

@@ -202,6 +202,7 @@ def test_generated_scan_equals_the_loop_bit_for_bit(paper, monkeypatch, tmp_path
     # system size; run both scans on the same chunk of the paper's system (the
     # driver of the generated module is flow_kernel.run's own source).
     import importlib.util
+    import itertools
 
     from bondgraph import flow_kernel as fk, flow_kernel_gen as gen
 
@@ -210,16 +211,19 @@ def test_generated_scan_equals_the_loop_bit_for_bit(paper, monkeypatch, tmp_path
     pl = compiled_run.plan(sim)
     a = pl.arrays
     n, p, m = a["Phi"].shape[1], a["Gam"].shape[2], a["C"].shape[1]
-    src = gen._source(n, p, m)
+    src = gen._source(n, p, m, a["Hx"].shape[2])
     path = tmp_path / "scan_test.py"
     path.write_text(src)
     spec = importlib.util.spec_from_file_location("_hybond_scan_test", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    x0c = np.array([0.3, 20.0, 1.0])[:n]
-    u = np.ones(p) * 1.5
+    u = np.ones(p) * 12.0
     R = max(a["Hx"].shape[2], 1)
-    for q in range(len(pl.names)):
+    kinds = set()
+    # states [f_La, f_J, e_tank]: mid-range level, and next to each guard (1.5, 0.8)
+    for q, x0c in itertools.product(range(len(pl.names)), (np.array([12.0, 20.0, 1.0]),
+                                                           np.array([12.0, 20.0, 1.4999]),
+                                                           np.array([12.0, 20.0, 0.8001]))):
         out = []
         for scan in (fk._scan_tab, mod._scan_tab):
             X, Y = np.zeros((600, n)), np.zeros((600, m))
@@ -232,5 +236,7 @@ def test_generated_scan_equals_the_loop_bit_for_bit(paper, monkeypatch, tmp_path
             out.append((res, X, Y, qi, HB, DB))
         (r0, *arr0), (r1, *arr1) = out
         assert r0 == r1
+        kinds.add(r0[0])
         for A0, A1 in zip(arr0, arr1):
             np.testing.assert_array_equal(A0, A1)
+    assert {fk.SCAN_END, fk.SCAN_HOLD} <= kinds, kinds  # a chunk without and one with a switch
