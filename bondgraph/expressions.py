@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import ast
 import difflib
+import functools
 import math
 from collections.abc import Callable, Collection, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
@@ -99,6 +100,17 @@ FUNCTIONS: dict[str, Any] = _SympyTable(_FUNCTION_NAMES, lambda: {
 #: Whitelisted functions of several arguments, name -> (sympy function, min, max arguments).
 MULTI_FUNCTIONS: dict[str, Any] = _SympyTable(_MULTI_NAMES, lambda: {
     "min": (sympy.Min, 2, None), "max": (sympy.Max, 2, None), "atan2": (sympy.atan2, 2, 2)})
+
+
+@functools.lru_cache(maxsize=4096)
+def _lattice(fn, args):
+    # sympy's Min/Max compare every pair of arguments on construction
+    # (assumption queries, factor_terms: ~7 ms for max(h1, h0)) and, unlike
+    # most sympy constructors, do not cache it; the result depends only on
+    # the arguments, so it is built once per distinct call.
+    return fn(*args)
+
+
 #: Whitelisted constants.
 CONSTANTS: dict[str, Any] = _SympyTable(("pi",), lambda: {"pi": sympy.pi})
 #: Names a model may not use for its own parameters, elements, signals...
@@ -388,7 +400,8 @@ class _Parser:
             if len(args) < lo or (hi is not None and len(args) > hi):
                 want = f"exactly {lo}" if hi == lo else f"at least {lo}"
                 raise _Refused(f"{fname}() takes {want} arguments", off)
-            return fn(*(self._arith(a, depth + 1) for a in args))
+            parts = tuple(self._arith(a, depth + 1) for a in args)
+            return _lattice(fn, parts) if fname in ("min", "max") else fn(*parts)
         if fname == "where":
             if len(args) != 3:
                 raise _Refused("where() takes three arguments: where(condition, a, b)", off)
