@@ -35,7 +35,7 @@ _PAUSE = 1 << 18          # samples between progress reports
 #: Runs at least this long use the scan generated for the system's size
 #: (bondgraph.flow_kernel_gen: the same numbers, ~2.5x faster; compiled once per
 #: size and installation, which costs more than a short run).
-GENERATE_FROM = 200_000
+GENERATE_FROM = 500_000
 
 
 class Plan:
