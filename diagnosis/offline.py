@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .decision import sensor_signatures
+from .isolation import chunk_estimates
 from .options import Options
 from .result import DiagnosisResult, build_result
 from .rewind import RewindCore
@@ -50,6 +51,10 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     alarms = np.zeros((N, bank.n_outputs), dtype=bool)
     est = np.full(N, -1, dtype=int)
     clear = core.guard_rows(w[:, bank.n_inputs:])
+    nt = core.n_tr
+    # the parity test's windows hold no sample where a guard is within its
+    # tolerance band (relaxed true, tightened false: a switch may be under way)
+    quiet = ~(clear[:, nt:2 * nt] & ~clear[:, :nt]).any(axis=1) if nt else None
     starts = {0: bank.initial_states(x0)}          # sample -> states there (segment starts)
     k = 0
 
@@ -85,6 +90,12 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         cache.update(start=k, end=e_chunk, X=xs)
         z = bank.to_grid(r) / T[None]
         zw = windowed(core, r_all, k_reset, k, e_chunk) if core.Nw else None
+        # (the active mode is constant over what this chunk's rules consume:
+        # a reset ends the chunk)
+        zb = (chunk_estimates(core.parity, w, k_reset, k, e_chunk, bank.n_inputs, quiet,
+                              active=core.a)
+              if core.parity is not None and core.a is not None else None)
+        pcache: dict = {}
         if missing is not None and missing[k:e_chunk].any():
             # a missing sample is explained by no mode (every residual reading it)
             gone = np.einsum("lf,ijf->lij", missing[k:e_chunk].astype(np.int8),
@@ -100,7 +111,8 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             # that a burst of decisions does not rescan the whole chunk each time
             e_h = min(L, s + h)
             e = core.fast_forward(k + s, z[s:e_h], clear[k + s:k + e_h], alarms[k + s:k + e_h],
-                                  est[k + s:k + e_h], None if zw is None else zw[s:e_h])
+                                  est[k + s:k + e_h], None if zw is None else zw[s:e_h],
+                                  None if zb is None else _named(core, zb, pcache)[s:e_h])
             if e is None:
                 s = e_h
                 h *= 2
@@ -110,7 +122,9 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             kk = k + s
             a_before = core.a
             alarms[kk], est[kk], new = core.decide(kk, t, z[s], clear[kk], window,
-                                                   None if zw is None else zw[s])
+                                                   None if zw is None else zw[s],
+                                                   None if zb is None else
+                                                   _named(core, zb, pcache)[s])
             if new is not None:
                 nxt = kk + 1
                 seg_len[a_before] = nxt - k_reset
@@ -135,6 +149,16 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         sig |= missing[:, None, :] & bank.monitored[None]
     return build_result(bank, t, R, T, alarms, est, label, sig,
                         events=(sorted(core.isolated), list(core.switches), list(core.faults)))
+
+
+def _named(core, zb: np.ndarray, cache: dict) -> np.ndarray:
+    """The parity test's named sensors over the chunk (:meth:`RewindCore.parity_fire`),
+    evaluated once per chunk and set of faulty sensors (all it depends on)."""
+    key = core.latched.tobytes()
+    if key not in cache:
+        cache.clear()
+        cache[key] = core.parity_fire(zb)
+    return cache[key]
 
 
 def windowed(core, r_all: np.ndarray, k_seg: int, k: int, e: int) -> np.ndarray:

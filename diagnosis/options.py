@@ -65,7 +65,7 @@ WINDOW_TAU = 2.0
 DERIVED = ("lookback", "dwell", "periodic", "missed_after", "persistence", "learn_margin",
            "window")
 #: Fields that are not settable numbers (set by the pipeline).
-_INTERNAL = ("derivation", "window_thresholds", "window_settle", "stay_bound")
+_INTERNAL = ("derivation", "window_thresholds", "window_settle", "stay_bound", "parity")
 
 
 class OptionError(ValueError):
@@ -149,6 +149,8 @@ class Options:
     window_thresholds: object = field(default=None, compare=False, repr=False)
     window_settle: object = field(default=None, compare=False, repr=False)
     stay_bound: object = field(default=None, compare=False, repr=False)
+    #: the learnt parity bias test (diagnosis.isolation.ParityTest), or None
+    parity: object = field(default=None, compare=False, repr=False)
     derivation: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self):
@@ -232,6 +234,10 @@ class Options:
         settling times ``settle`` (M,) (s)."""
         return replace(self, window_thresholds=Tw, window_settle=settle,
                        derivation=dict(self.derivation))
+
+    def with_parity(self, test) -> "Options":
+        """These options with a learnt parity bias test (:class:`~diagnosis.isolation.ParityTest`)."""
+        return replace(self, parity=test, derivation=dict(self.derivation))
 
     def with_stay_bound(self, bound) -> "Options":
         """These options with the learnt per-mode bound of the cost of staying."""

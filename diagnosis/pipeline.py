@@ -201,6 +201,16 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
             settle = [learning["margin"].get(m, opts.learn_margin) for m in bank.mode_names]
             opts = opts.with_window_thresholds(np.asarray(learning.pop("window_thresholds")),
                                                np.asarray(settle, float))
+            # the parity bias test over 2 windows (a jump no mode explains:
+            # a bias every observer absorbs, diagnosis.isolation)
+            from .isolation import parity_from_run
+
+            lr = lrun if lrun is not None else learning_run(scenario)
+            lm = lr.flow_mode if getattr(lr, "flow_mode", None) is not None else lr.mode
+            pt = parity_from_run(bank, scenario.dt, nw, lr.u, lr.y_measured, lm,
+                                 guard_tolerance=opts.guard_tolerance)
+            if pt is not None:
+                opts = opts.with_parity(pt)
         source = "learnt from a fault-free run"
     else:
         th = st.thresholds

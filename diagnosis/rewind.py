@@ -76,6 +76,8 @@ import numpy as np
 from scipy.signal import lfilter
 
 from .guards import GuardSet
+from .isolation import ParityTest
+from .isolation import named as parity_named
 from .options import Options
 from .result import DiscreteFault, Switch
 from .switch_test import SwitchTest
@@ -208,6 +210,16 @@ class RewindCore:
             dc = np.nan_to_num(np.abs(np.asarray(bank.dc_sensitivity, float)) * self.reads)
             self.Tw = np.where(dc.max(axis=2) >= WINDOW_DC_MIN, self.Tw, np.inf)
         self.Nw = max(1, int(round(opts.window / dt))) if self.Tw is not None else 0
+        #: the parity bias test (diagnosis.isolation): a sensor whose jump no
+        #: mode explains; off without a learnt test for this sample period
+        pt = opts.parity
+        self.parity: ParityTest | None = (
+            pt if isinstance(pt, ParityTest) and pt.thresholds is not None
+            and abs(pt.dt - dt) <= 1e-6 * dt else None)
+        #: sensors the parity test has named since the last reset: they stay
+        #: suspect (its window passes the jump in a few samples, while the
+        #: latch may wait for a switch hypothesis to be ruled out)
+        self.pmem = np.zeros(self.m, dtype=bool)
         ws = opts.window_settle
         #: samples after a reset into each mode before the windowed test runs
         self.settle = (np.zeros(self.M, dtype=int) if ws is None else
@@ -338,6 +350,15 @@ class RewindCore:
             self._others_cache[key] = o
         return o
 
+    def parity_fire(self, zb: np.ndarray) -> np.ndarray:
+        """``(L, m)`` sensors the parity test names from the bias estimates ``zb`` ``(L, M, m)``."""
+        if self.parity is None or self.a is None or self.latched.any():
+            # once a sensor is faulty its bias is in every later window, on
+            # every direction it is not orthogonal to: the test names the
+            # first faulty sensor only (the residual rules go on)
+            return np.zeros((zb.shape[0], self.m), dtype=bool)
+        return parity_named(self.parity, zb, self.a, self.latched)
+
     def fire_rows(self, z: np.ndarray, zw) -> np.ndarray:
         """Residual slots out of band: ``z > 1`` or (windowed) ``zw > 1``; NaN never fires."""
         with np.errstate(invalid="ignore"):
@@ -359,17 +380,24 @@ class RewindCore:
         return lfilter([al], [1.0, -(1.0 - al)], x, axis=0, zi=((1.0 - al) * self.ema)[None])[0]
 
     def fast_forward(self, k0: int, r: np.ndarray, clear: np.ndarray, alarms_out: np.ndarray,
-                     est_out: np.ndarray, zw: np.ndarray | None = None) -> int | None:
+                     est_out: np.ndarray, zw: np.ndarray | None = None,
+                     pf: np.ndarray | None = None) -> int | None:
         """Apply the rules to rows of the normalised residuals ``r`` (signed,
         ``(L, M, m)``, first row = sample ``k0``) that need no decision; return
         the offset of the first row that does (None if none). ``zw``: the
         windowed statistic of the same rows (NaN where the window is not
-        full), or None."""
+        full), or None; ``pf`` the sensors the parity test names at those
+        rows ``(L, m)`` (:meth:`parity_fire`), or None."""
         z = np.abs(r)
         L = z.shape[0]
         P = self.opts.persistence
         fire = self.fire_rows(z, zw)
         raw = self.suspect(fire) if fire.any() else np.zeros((L, self.m), dtype=bool)
+        pm = None
+        if pf is not None:
+            if pf.any() or self.pmem.any():
+                pm = np.logical_or.accumulate(pf, axis=0) | self.pmem[None]
+                raw |= pm
         cnt = _runlength(raw, self.cnt)
         alarm = cnt >= P
         cand = [L]
@@ -419,6 +447,8 @@ class RewindCore:
             alarms_out[:e] = alarm[:e]
             est_out[:e] = self.estimate()
             self.cnt = cnt[e - 1].copy()
+            if pm is not None:
+                self.pmem = pm[e - 1].copy()
             if hi is not None:
                 self.hrun = hrun[e - 1].copy()
                 self.ema = ema[e - 1].copy()
@@ -475,7 +505,7 @@ class RewindCore:
         return explains.sum(axis=1) == 1
 
     # -- per-sample decision ------------------------------------------------
-    def decide(self, k: int, t: np.ndarray, rn: np.ndarray, clear, window, zw=None):
+    def decide(self, k: int, t: np.ndarray, rn: np.ndarray, clear, window, zw=None, pf=None):
         """All rules at sample ``k``; returns ``(alarm_row, estimate, new_states or None)``.
 
         ``clear`` is the guard row of sample ``k`` (see :meth:`guard_rows`).
@@ -494,6 +524,9 @@ class RewindCore:
         z = np.abs(rn)
         fire = self.fire_rows(z[None], None if zw is None else zw[None])
         raw = (self.suspect(fire)[0] if fire.any() else np.zeros(self.m, dtype=bool)).tolist()
+        if pf is not None:
+            self.pmem = self.pmem | np.asarray(pf, dtype=bool)
+            raw = [r or bool(x) for r, x in zip(raw, self.pmem.tolist())]
         P = o.persistence
         assert P is not None  # derived in __init__
         cnt = [c + 1 if r else 0 for c, r in zip(self.cnt.tolist(), raw)]
@@ -640,6 +673,7 @@ class RewindCore:
 
     def _enter(self, b: int, k: int) -> None:
         self.a = b
+        self.pmem = np.zeros(self.m, dtype=bool)
         self.hrun[:] = 0
         self.ema[:] = 0.0
         self.runs[:] = 0

@@ -41,6 +41,11 @@ class RewindStepper:
         self._rows: deque = deque()
         self._sum = None
         self._since = 0                 # samples since the last reset, this one included
+        # the parity test: the last N rows of [u, y] since the last reset, and
+        # the samples since a guard last nearly held
+        self._w: deque = deque(maxlen=max(1, self.core.parity.length)
+                               if self.core.parity is not None else 1)
+        self._quiet = 0
 
 
     def step(self, k, times, r, z, sig, X, w, window):
@@ -62,11 +67,25 @@ class RewindStepper:
                 zw[~core.bank.monitored] = np.nan
             else:
                 zw = np.full(r.shape, np.nan)
-        out = core.decide(k, times, z, clear, window, zw)
+        zb = None
+        pt = core.parity
+        if pt is not None:
+            self._w.append(np.asarray(w, float))
+            nt = core.n_tr
+            band = nt and any(n and not c for n, c in zip(clear[nt:2 * nt], clear[:nt]))
+            self._quiet = 0 if band else self._quiet + 1
+            zb = np.full((core.M, core.m), np.nan)
+            if len(self._w) == pt.length and self._quiet >= pt.length:
+                W = np.array(self._w)
+                for i in range(core.M):
+                    zb[i] = pt.estimates(W, i, self._p)[0]
+        out = core.decide(k, times, z, clear, window, zw,
+                          None if zb is None else core.parity_fire(zb[None])[0])
         if out[2] is not None:
             self._rows.clear()          # the window restarts with the observers
             self._sum = None
             self._since = 0
+            self._w.clear()
         return out
 
     def events(self):
