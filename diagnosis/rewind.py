@@ -561,6 +561,10 @@ class RewindCore:
                     if cnt[j] < P + self.H:
                         alarm_l[j] = False
                         fresh.remove(j)
+        if len(fresh) > 1 and self.pmem[fresh].any():
+            # several sensors at once (GOS: two biases that move the same
+            # residuals): the parity test's direction fit says which jumped
+            fresh = [j for j in fresh if self.pmem[j]]
         if len(fresh) > 1 and self.a is not None:
             fresh = self._likeliest(fresh, fire[0])
         for j in fresh:
