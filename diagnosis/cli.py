@@ -211,6 +211,9 @@ def run_diagnose(args) -> int:
                                          "persistence"))
             print(f"  {info['method_name']} method, observer time constant tau = "
                   f"{info['time_constant']:.4g} s: {timing}")
+        if "parity" in info:
+            print(f"  parity bias test over windows of {info['parity']['window_samples']} "
+                  f"samples (a jump no mode explains; thresholds learnt)")
         for note in info.get("learning", {}).get("notes", []):
             print(f"  thresholds: {note}")
         print(res.summary(tr.flow_mode, tr.mode))

@@ -247,6 +247,12 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
         info["derivation"] = dict(opts.derivation)
         if opts.window_thresholds is not None:
             info["window_thresholds"] = np.asarray(opts.window_thresholds).tolist()
+        from .isolation import ParityTest
+
+        if isinstance(opts.parity, ParityTest):
+            # the parity bias test (diagnosis.isolation): window and learnt bias thresholds
+            info["parity"] = {"window_samples": int(opts.parity.length),
+                              "thresholds": np.asarray(opts.parity.thresholds).tolist()}
     if dwell is not None:
         info["shortest_dwell"] = dwell
     if learning is not None:
