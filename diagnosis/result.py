@@ -33,6 +33,9 @@ class DiscreteFault:
     time: float
     kind: str          # "unexpected-switch" or "missed-switch"
     message: str
+    #: the fault candidate this disagreement names (``"switch:<junction>"``), when the
+    #: method knows which junction's state is at odds with the automaton
+    candidate: str | None = None
 
 
 @dataclass(eq=False)

@@ -77,7 +77,7 @@ from bondgraph.expressions import lambdify_numpy
 
 from .bank import _hold_last
 from .discretize import discretize
-from .robust_kernels import MISSED, NO_MODE, modal, modal_run, spread, track_modes
+from .robust_kernels import GUARDLESS, MISSED, NO_MODE, modal, modal_run, spread, track_modes
 from .robust_options import RobustOptions
 
 __all__ = ["RobustDiagnoser", "RobustOptions", "RobustError", "relative_tolerances",
@@ -118,6 +118,7 @@ class _ModeFilter:
         n, p, m = A.shape[0], B.shape[1], C.shape[0]
         self.n, self.p, self.m = n, p, m
         self.u0 = _inputs(ss, params)
+        self.states = list(getattr(ss, "states", None) or [])
         # sensitivities to each base parameter (those with a tolerance enter the bound)
         self.sens = []
         names = [k for k, pp in getattr(ss, "parameters", {}).items() if not pp.derived]
@@ -429,8 +430,15 @@ class RobustDiagnoser:
         return sig, tau
 
     # -- run ------------------------------------------------------------------
-    def run(self, t, u, y):
-        """Diagnose a record: returns a :class:`~diagnosis.result.DiagnosisResult`."""
+    def run(self, t, u, y, *, x0: Mapping[str, float] | None = None, mode0: str | None = None):
+        """Diagnose a record: returns a :class:`~diagnosis.result.DiagnosisResult`.
+
+        ``x0`` (state name -> value, the models' state names) is the plant's
+        known initial state: every mode's filter starts there (a mode whose
+        states it does not all name starts from the least-squares estimate of
+        the first sample). ``mode0`` is the known initial mode (default the
+        automaton's initial mode).
+        """
         from .result import DiagnosisResult, DiscreteFault, Switch
 
         t = np.asarray(t, float).reshape(-1)
@@ -472,7 +480,7 @@ class RobustDiagnoser:
         U = np.zeros((N, M, m))
         states = []
         for i, df in enumerate(banks):
-            nu[:, i], xs = df.run(w, df.x0(u[0], y[0]))
+            nu[:, i], xs = df.run(w, self._start(df, x0, u[0], y[0]))
             states.append(xs)
             U[:, i] = opts.margin * df.bound(xs, u)
         # false-alarm control: per-sample level from alpha over the record
@@ -494,8 +502,26 @@ class RobustDiagnoser:
         expl = np.abs(nu) <= bound        # (N, M, m) output explained by mode i
         nomode = (~expl).sum(axis=2).min(axis=1) > m / 2
         ypred = y[:, None, :] - nu        # each mode's one-step prediction of y
+        if mode0 is not None and mode0 not in self.mode_names:
+            raise RobustError(f"mode0 {mode0!r} is not a mode ({', '.join(self.mode_names)})")
+        self._mode0 = mode0
+        self._guard_bound = bound
         est, switches, dfaults = self._modes(t, csamp, cost, nomode, ypred, W, missed, m, settle)
         est, switches = _drop_blips(t, est, switches, self._by_guard, settle + W)
+        # a switch the residuals found while its guard did not hold is a switch fault
+        # or a continuous fault the new mode's filter happens to absorb (a level
+        # sensor's bias): the one that explains the data after it better stands; for
+        # a fault, the residuals may not switch there and the modes are tracked again
+        hold = np.zeros(N, dtype=bool)
+        for k0s, k, a_, b_, nxt in self._guardless:
+            lo, hi = k0s + settle, min(nxt, N - 2 * W)
+            if hi - lo >= W and self._switch_or_fault(t, u, y, nu, sig, U, states, dt, k0s, lo,
+                                                       hi, a_, b_, tau):
+                hold[max(0, k0s - 2 * W):hi] = True
+        if hold.any():
+            est, switches, dfaults = self._modes(t, csamp, cost, nomode, ypred, W, missed, m,
+                                                 settle, hold=hold)
+            est, switches = _drop_blips(t, est, switches, self._by_guard, settle + W)
         # detection on the active mode
         act = np.asarray(est)
         alarms = np.zeros((N, m), dtype=bool)
@@ -587,9 +613,20 @@ class RobustDiagnoser:
             discrete_faults=dfaults)
         res.candidates = candidates
         res.estimates = [estimate] if estimate else []
-        res.bounds = bound
-        res._robust_states, res._robust_u = states, u
+        # the method's own extras (bounds; what minimal_detectable reads back)
+        for name, val in (("bounds", bound), ("_robust_states", states), ("_robust_u", u),
+                          ("_robust_y", y)):
+            setattr(res, name, val)
         return res
+
+    @staticmethod
+    def _start(df, x0, u0, y0):
+        """A filter's initial state: the known ``x0`` where it names every state of
+        the mode, else the least-squares estimate from the first sample."""
+        names = df.f.states
+        if x0 and names and all(s in x0 for s in names):
+            return np.array([float(x0[s]) for s in names])
+        return df.x0(u0, y0)
 
     def minimal_detectable(self, result, *, worst_mode: bool = True) -> dict:
         """Smallest fault per class this method detects, from a fault-free result.
@@ -616,6 +653,8 @@ class RobustDiagnoser:
         dict
             ``"sensor:<o>"`` (bias, output units), ``"sensor:<o>/drift"``
             (rate, output units per second, detected within a quarter of the
+            record), ``"sensor:<o>/gain"`` (relative gain error: the bias size
+            over the reading's median magnitude in the second half of the
             record), ``"actuator:<u>"`` (bias, input units) and
             ``"component:<p>"`` (relative step of the parameter, along the
             record's own state trajectory).
@@ -641,11 +680,16 @@ class RobustDiagnoser:
 
         banks = self._banks(dt)
         ramp = np.arange(max(10, N // 4)) * dt
+        yrec = getattr(result, "_robust_y", None)
         for j, o in enumerate(self.output_names):
             out[f"sensor:{o}"] = float(pick(_min_ratio(B[i], seen(df.sensor_response(j, np.ones(L))))
                                             for i, df in enumerate(banks)))
             out[f"sensor:{o}/drift"] = float(pick(_min_ratio(B[i], seen(df.sensor_response(j, ramp)))
                                                   for i, df in enumerate(banks)))
+            # a gain g moves the reading by g y: detectable where |y| is typical of the
+            # record (its median magnitude over the second half), not at its peak
+            ymag = float(np.median(np.abs(yrec[N // 2:, j]))) if yrec is not None else 0.0
+            out[f"sensor:{o}/gain"] = (out[f"sensor:{o}"] / ymag) if ymag > 0 else float("inf")
         for q, u in enumerate(self.input_names):
             out[f"actuator:{u}"] = float(pick(_min_ratio(B[i], seen(df.actuator_response(q, np.ones(L))))
                                               for i, df in enumerate(banks)))
@@ -758,13 +802,15 @@ class RobustDiagnoser:
         sc = float(np.where(e >= 0, cr[k0:][np.arange(e.size), np.maximum(e, 0)], 25.0 * m).sum())
         return None if sc <= score else best
 
-    def _modes(self, t, csamp, cost, nomode, ypred, W, missed, m, settle):
+    def _modes(self, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None):
         from .result import DiscreteFault, Switch
 
         N, M = cost.shape
         names = self.mode_names
         aut = self.automaton
-        a = names.index(aut.initial) if aut is not None and aut.initial in names else None
+        mode0 = getattr(self, "_mode0", None)
+        a = names.index(mode0) if mode0 is not None else (
+            names.index(aut.initial) if aut is not None and aut.initial in names else None)
         if a is None:
             a = int(np.argmin(cost[min(N - 1, W)]))
         allowed = np.ones((M, M), dtype=bool)
@@ -785,11 +831,28 @@ class RobustDiagnoser:
         gsrc = np.array([g[0] for g in gl], dtype=np.int64)
         gtgt = np.array([g[1] for g in gl], dtype=np.int64)
         best = np.argmin(cost, axis=1)
+        # a switch the residuals find is decided up to 2 W + settle after the guard
+        # that caused it held (the guard reads noisy predictions: it may hold a
+        # little later too): a guard "near" sample k held in [k - 2 W - settle, k + W]
+        # ... and the guard reads a prediction that is only known within the
+        # fault-free bound: it counts as held where it holds for an output moved to
+        # either edge of its bound (a level that just touches a threshold)
+        loose = gtrue.copy()
+        bnd = getattr(self, "_guard_bound", None)
+        if bnd is not None and len(gl):
+            for r, (src, _, fn) in enumerate(gl):
+                yp = ypred[:, src]
+                for j in range(yp.shape[1]):
+                    for sgn in (-1.0, 1.0):
+                        yq = yp.copy()
+                        yq[:, j] += sgn * bnd[:, src, j]
+                        loose[r] |= np.broadcast_to(np.asarray(fn(yq.T), dtype=bool), (N,))
+        near = _dilate(loose, 2 * W + settle, W)
         # "no mode explains the data" must outlast the decision of a switch that
         # would explain it (window, then the new filter's settling)
         est_i, sw, dfl = track_modes(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a, W,
                                      missed, settle, margin, gp=max(1, self.options.persistence),
-                                     NW=2 * W + settle)
+                                     NW=2 * W + settle, near=near, hold=hold)
         # offline, the estimate is backdated to each switch's onset: the guard's
         # first sample, or for a switch the residuals found, the change point of
         # the two modes' cost difference (Page's estimate: the start of the
@@ -810,7 +873,16 @@ class RobustDiagnoser:
                     for k, k0, s_, g_, _ in sw]
         self._by_guard = [bool(b) for *_, b in sw]
         dfaults = []
+        self._guardless = []        # (onset, k, source, target, next switch)
+        ks = [int(r[0]) for r in sw]
         for k, kind, s_, g_ in dfl:
+            if kind == GUARDLESS and k in ks:
+                i = ks.index(k)
+                if i + 1 < len(sw) and int(sw[i + 1][3]) == s_ and not sw[i + 1][4] \
+                        and ks[i + 1] - k <= settle + W:
+                    continue        # a blip the residuals undid (see _drop_blips)
+                self._guardless.append((int(sw[i][1]), k, int(s_), int(g_),
+                                        ks[i + 1] if i + 1 < len(sw) else N))
             if kind == NO_MODE:
                 dfaults.append(DiscreteFault(float(t[k]), "no-mode",
                                              "no mode explains the data (more than half of the "
@@ -818,13 +890,78 @@ class RobustDiagnoser:
             elif kind == MISSED:
                 dfaults.append(DiscreteFault(float(t[k]), "missed-switch",
                                              f"the guard {names[s_]} -> {names[g_]} holds but "
-                                             f"the residuals stay in {names[s_]} (switch stuck?)"))
+                                             f"the residuals stay in {names[s_]} (switch stuck?)",
+                                             self._switch_label(s_, g_)))
+            elif kind == GUARDLESS:
+                dfaults.append(DiscreteFault(float(t[k]), "unexpected-switch",
+                                             f"{names[s_]} -> {names[g_]} without its guard "
+                                             f"holding (switch stuck or failed?)",
+                                             self._switch_label(s_, g_)))
             else:
                 dfaults.append(DiscreteFault(float(t[k]), "unexpected-switch",
                                              f"{names[s_]} -> {names[g_]} is not a "
-                                             f"transition of the automaton"))
+                                             f"transition of the automaton",
+                                             self._switch_label(s_, g_)))
         dfaults.sort(key=lambda d: d.time)
         return est_i, switches, dfaults
+
+    def _responses(self, df, t, u, y, xs):
+        """Innovation response of each hypothesis through filter ``df``, from rest at
+        the first sample (unit size: signal units, relative gain or parameter change)."""
+        L = t.shape[0]
+        tt = t - t[0]
+        resp = {}
+        for (label, kind, target) in self.hyp:
+            if kind in ("bias", "drift", "gain") and label.startswith("sensor:"):
+                j = self.output_names.index(target)
+                sgn = {"bias": np.ones(L), "drift": tt, "gain": y[:, j]}[kind]
+                resp[(label, kind)] = df.sensor_response(j, sgn)
+            elif label.startswith("actuator:"):
+                q = self.input_names.index(target)
+                sgn = np.ones(L) if kind == "bias" else u[:, q]
+                resp[(label, kind)] = df.actuator_response(q, sgn)
+            elif kind == "parameter":
+                if target not in df.sens:
+                    continue
+                # per unit relative change of the parameter
+                resp[(label, kind)] = df.param_response(target, xs, u) * df.sens[target][3]
+        return resp
+
+    def _switch_or_fault(self, t, u, y, nu, sig, U, states, dt, k0, lo, hi, a, b, tau):
+        """Whether a switch ``a -> b`` the residuals found at ``k0`` while its guard did
+        not hold is better explained as a fault in mode ``a``: the best single-fault
+        fit on ``a``'s innovations against ``b``'s innovations, both over
+        ``[lo, hi)`` (after the new filter's settling), a chi-square margin for the
+        fitted size (the GLR test of the two hypotheses)."""
+        df = self._banks(dt)[a]
+        wa = 1.0 / (sig[a][None] + U[k0:hi, a]) ** 2
+        wb = 1.0 / (sig[b][None] + U[lo:hi, b]) ** 2
+        Jsw = float(np.sum(nu[lo:hi, b] ** 2 * wb))
+        resp = self._responses(df, t[k0:hi], u[k0:hi], y[k0:hi], states[a][k0:hi])
+        v = nu[k0:hi, a]
+        r0 = lo - k0
+        vv, ww = v[r0:], wa[r0:]
+        best = float(np.sum(vv * vv * ww))
+        for r in resp.values():
+            ph = r[r0:]
+            den = float(np.sum(ph * ph * ww))
+            if den <= 1e-300:
+                continue
+            num = float(np.sum(ph * vv * ww))
+            best = min(best, float(np.sum(vv * vv * ww)) - num * num / den)
+        chi = 6.63 * float(np.mean(tau[a]))
+        return best + chi < Jsw
+
+    def _switch_label(self, s_, g_):
+        """``"switch:<junction>"`` for a disagreement between modes ``s_`` and ``g_``:
+        the first junction whose state differs between them (None when the modes'
+        junctions are not known, ``options.off``)."""
+        off = self.options.off
+        if not off:
+            return None
+        a, b = (list(off.get(self.mode_names[i], ())) for i in (s_, g_))
+        diff = [j for j in a + b if (j in a) != (j in b)]
+        return f"switch:{diff[0]}" if diff else None
 
     # -- isolation --------------------------------------------------------------
     def _isolate(self, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
@@ -846,62 +983,66 @@ class RobustDiagnoser:
         nb = max(0, min(k0 - b0, int(round(10.0 / (self.rho * dt)))))   # 10 time constants
         base = nu[k0 - nb:k0, a].mean(axis=0) if nb >= 5 else np.zeros(m)
         ν = nu[k0:N, a] - base
-        wgt = 1.0 / (sig[a] ** 2)
-        # responses: unit signals through the active mode's filter, from rest at k0
-        tt = t[k0:] - t[k0]
-        xs = states[a][k0:N]
-        resp = {}
-        for (label, kind, target) in self.hyp:
-            if kind in ("bias", "drift", "gain") and label.startswith("sensor:"):
-                j = self.output_names.index(target)
-                sgn = {"bias": np.ones(L), "drift": tt, "gain": y[k0:, j]}[kind]
-                resp[(label, kind)] = df.sensor_response(j, sgn)
-            elif label.startswith("actuator:"):
-                q = self.input_names.index(target)
-                sgn = np.ones(L) if kind == "bias" else u[k0:, q]
-                resp[(label, kind)] = df.actuator_response(q, sgn)
-            elif kind == "parameter":
-                if target not in df.sens:
-                    continue
-                # per unit relative change of the parameter
-                resp[(label, kind)] = df.param_response(target, xs, u[k0:]) * df.sens[target][3]
+        # weights: the fault-free spread of the innovations, noise plus what the
+        # tolerances leave (a fit by noise alone reads the mismatch as evidence)
+        wgt = 1.0 / (sig[a][None] + Ua[k0:N]) ** 2
+        resp = self._responses(df, t[k0:N], u[k0:N], y[k0:N], states[a][k0:N])
         # GLR fit over growing windows: candidates over time
         marks = sorted({kd - k0 + 1} | {int(x) for x in np.geomspace(max(2, kd - k0 + 1), L, 8)})
         candidates = []
         est = None
+        keys = list(resp)
+        if not keys:
+            return candidates, est
+        # every window at once: running sums over time of <phi, phi>, <phi, nu>, <nu, nu>
+        # (weighted); the least-squares size d = num / den, cost J = S_nn - num d
+        Rs = np.stack([resp[k_] for k_ in keys])                    # (H, L, m)
+        cden = np.cumsum((Rs * Rs * wgt).sum(axis=2), axis=1)
+        cnum = np.cumsum((Rs * ν[None] * wgt).sum(axis=2), axis=1)
+        cvv = np.cumsum((ν * ν * wgt).sum(axis=1))
+        tc = float(np.mean(tau[a]))
+        chi = 6.63 * tc
+        pref = {"bias": 0, "parameter": 0, "drift": 1, "gain": 2}
         for Lk in marks:
-            fits = []
-            for key, r in resp.items():
-                phi = r[:Lk]
-                den = float(np.sum(phi * phi * wgt))
-                if den <= 1e-300:
-                    continue
-                d = float(np.sum(phi * ν[:Lk] * wgt)) / den
-                J = float(np.sum((ν[:Lk] - d * phi) ** 2 * wgt))
-                fits.append((J, key, d, den))
-            if not fits:
+            den, num = cden[:, Lk - 1], cnum[:, Lk - 1]
+            valid = np.flatnonzero(den > 1e-300)
+            if not valid.size:
                 continue
-            fits.sort(key=lambda x: x[0])
-            tc = float(np.mean(tau[a]))
-            Jmin = fits[0][0]
-            chi = 6.63 * tc
+            dd = num[valid] / den[valid]
+            JJ = cvv[Lk - 1] - num[valid] * dd
+            order = np.argsort(JJ, kind="stable")
+            Jmin = float(JJ[order[0]])
             labels = []
-            for J, key, _, _ in fits:
-                if J <= Jmin + chi and key[0] not in labels:
-                    labels.append(key[0])
+            for o_ in order:
+                if JJ[o_] > Jmin + chi:
+                    break
+                lab = keys[valid[o_]][0]
+                if lab not in labels:
+                    labels.append(lab)
             for j in stuck:
                 lab = f"sensor:{self.output_names[j]}"
                 labels = [lab] + [x for x in labels if x != lab]
             candidates.append((float(t[min(N - 1, k0 + Lk - 1)]), labels))
-            if Lk >= L:
-                break
             # of the best label's kinds that fit as well, the simplest: a bias before
             # a drift before a gain (a gain on a steady signal is a bias)
-            pref = {"bias": 0, "parameter": 0, "drift": 1, "gain": 2}
-            same = [f_ for f_ in fits if f_[1][0] == fits[0][1][0] and f_[0] <= Jmin + chi]
-            J, key, d, den = min(same, key=lambda f_: (pref.get(f_[1][1], 3), f_[0]))
-            std = math.sqrt(tc / den)
-            bias = float(np.sum(np.abs(resp[key][:Lk]) * Ua[k0:k0 + Lk] * wgt)) / den
+            top = keys[valid[order[0]]][0]
+            same = [o_ for o_ in order if keys[valid[o_]][0] == top and JJ[o_] <= Jmin + chi]
+            o_ = min(same, key=lambda i_: (pref.get(keys[valid[i_]][1], 3), JJ[i_]))
+            # a kind that fits better only through a response nearly collinear with a
+            # simpler kind's (a gain on a reading that barely moves is a bias) is not
+            # told apart from it by the data: the simpler kind is the estimate
+            for i_ in sorted(range(len(valid)), key=lambda i_: pref.get(keys[valid[i_]][1], 3)):
+                kk = keys[valid[i_]]
+                if kk[0] != top or pref.get(kk[1], 3) >= pref.get(keys[valid[o_]][1], 3):
+                    continue
+                ra, rb = resp[kk][:Lk], resp[keys[valid[o_]]][:Lk]
+                cab = float(np.sum(ra * rb * wgt[:Lk]))
+                if cab * cab >= 0.95 * float(den[valid[i_]]) * float(den[valid[o_]]):
+                    o_ = i_
+                    break
+            key, d, dn = keys[valid[o_]], float(dd[o_]), float(den[valid[o_]])
+            std = math.sqrt(tc / dn)
+            bias = float(np.sum(np.abs(resp[key][:Lk]) * Ua[k0:k0 + Lk] * wgt[:Lk])) / dn
             est = {"candidate": key[0], "kind": key[1], "size": d, "std": std,
                    "uncertainty_bound": bias, "onset": float(t[k0]),
                    "unit": "relative change" if key[1] in ("gain", "parameter") else "signal units"}
@@ -910,10 +1051,12 @@ class RobustDiagnoser:
                 jj = self.output_names.index(key_target(key, self.hyp))
                 est["equivalent_bias"] = d * float(np.mean(y[k0:k0 + Lk, jj]))
             if key[1] == "parameter":
-                p0 = f.sens[[s[0] for s in f.sens].index(key_target(key, self.hyp))]
+                p0 = f.sens[[s_[0] for s_ in f.sens].index(key_target(key, self.hyp))]
                 est["parameter"] = p0[0]
                 est["nominal"] = p0[7]
                 est["absolute"] = d * p0[7]
+            if Lk >= L:
+                break
         if stuck and est is not None:
             j = stuck[0]
             est = {"candidate": f"sensor:{self.output_names[j]}", "kind": "stuck",
@@ -943,7 +1086,11 @@ def run_robust(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     p = bank.n_inputs
     y = np.array(w[:, p:], dtype=float)
     y[missing] = np.nan
-    res = cache[key].run(t, w[:, :p], y)
+    x0d = None
+    if x0 is not None:
+        x0d = dict(zip(bank.state_names, np.asarray(x0, float).reshape(-1)))
+    m0 = mode0 if mode0 is None or isinstance(mode0, str) else bank.mode_names[int(mode0)]
+    res = cache[key].run(t, w[:, :p], y, x0=x0d, mode0=m0)
     res.method = label
     return res
 
@@ -1009,6 +1156,18 @@ def _drop_blips(t, est, switches, by_guard, span):
         keep.append(s1)
         k += 1
     return est, keep
+
+
+def _dilate(b: np.ndarray, before: int, after: int) -> np.ndarray:
+    """``out[r, k]``: ``b[r, j]`` for some ``j`` in ``[k - before, k + after]``."""
+    R, N = b.shape
+    if N == 0:
+        return b.copy()
+    c = np.concatenate([np.zeros((R, 1), np.int64), np.cumsum(b, axis=1)], axis=1)
+    k = np.arange(N)
+    hi = np.minimum(N, k + after + 1)
+    lo = np.maximum(0, k - before)
+    return (c[:, hi] - c[:, lo]) > 0
 
 
 def _runlength(b: np.ndarray) -> np.ndarray:

@@ -16,9 +16,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import lfilter
 
-__all__ = ["modal", "modal_run", "track_modes", "NO_MODE", "MISSED", "UNEXPECTED"]
+__all__ = ["modal", "modal_run", "track_modes", "NO_MODE", "MISSED", "UNEXPECTED", "GUARDLESS"]
 
-NO_MODE, MISSED, UNEXPECTED = 0, 1, 2
+NO_MODE, MISSED, UNEXPECTED, GUARDLESS = 0, 1, 2, 3
 
 
 def modal(Phi: np.ndarray):
@@ -80,13 +80,14 @@ def modal_run(md, Phi, G, H, J, w, x0=None):
     return out + (acc.real if np.iscomplexobj(acc) else acc)
 
 
-def _track(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a0, W, missed, settle, margin,
-           gp, NW):
+def _track(cost, best, nomode, gsrc, gtgt, gtrue, near, hold, allowed, a0, W, missed, settle,
+           margin, gp, NW):
     N, M = cost.shape
     T = gsrc.shape[0]
     est = np.empty(N, np.int64)
     held = np.zeros(T, np.int64)
     veto = np.zeros(T, np.bool_)
+    stuck = np.zeros(T, np.bool_)            # guard ignored: its junction is stuck
     reported = np.zeros(T, np.bool_)
     sw = np.zeros((N, 5), np.int64)          # k, k0, source, target, by_guard
     df = np.zeros((N, 4), np.int64)          # k, kind, source, target
@@ -125,7 +126,7 @@ def _track(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a0, W, missed, settle
             b = best[k]
             target = -1
             byg = 0
-            if gb >= 0 and not veto[gbi]:
+            if gb >= 0 and not veto[gbi] and not stuck[gbi]:
                 # the automaton's guard holds: follow it (the target's filter has run
                 # in the wrong mode, its cost is no evidence yet)
                 target = gb
@@ -134,7 +135,7 @@ def _track(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a0, W, missed, settle
                 # a guard out of a has started to hold: wait for it rather than
                 # jump to a mode the automaton does not reach from a
                 target = -1
-            elif b != a and cost[k, b] < cost[k, a] - margin:
+            elif b != a and cost[k, b] < cost[k, a] - margin and not hold[k]:
                 target = b
                 if not allowed[a, b]:
                     # the best allowed target, when it explains the data as well
@@ -164,6 +165,24 @@ def _track(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a0, W, missed, settle
                     df[ndf, 2] = a
                     df[ndf, 3] = target
                     ndf += 1
+                elif byg == 0 and not (last_src == target and last_tgt == a and last_byg == 1):
+                    # an allowed switch the residuals found while its guard held
+                    # nowhere near: the plant switched on its own (a switch stuck
+                    # in the target's state, or failed); undoing a switch the guard
+                    # asked for is the missed switch (veto above), not this
+                    for tr in range(T):
+                        if gsrc[tr] == a and gtgt[tr] == target and not near[tr, k]:
+                            df[ndf, 0] = k
+                            df[ndf, 1] = 3
+                            df[ndf, 2] = a
+                            df[ndf, 3] = target
+                            ndf += 1
+                            # the way back is the same junction: its guard no longer
+                            # switches (the residuals still may)
+                            for tb in range(T):
+                                if gsrc[tb] == target and gtgt[tb] == a:
+                                    stuck[tb] = True
+                            break
                 k0 = k - (held[gbi] - 1 if byg == 1 else W)
                 if k0 < 0:
                     k0 = 0
@@ -174,6 +193,9 @@ def _track(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a0, W, missed, settle
                 sw[nsw, 4] = byg
                 nsw += 1
                 last_src, last_tgt, last_byg = a, target, byg
+                for tr in range(T):
+                    if gsrc[tr] == a:
+                        stuck[tr] = False      # left the mode: its guards count again
                 a = target
                 for tr in range(T):
                     held[tr] = 0
@@ -187,18 +209,25 @@ _compiled = None
 
 
 def track_modes(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a0, W, missed, settle, margin,
-                gp=1, NW=None):
+                gp=1, NW=None, near=None, hold=None):
     """Sequential mode tracking; returns ``(est (N,), switches (S, 5), faults (F, 4))``.
 
     A guard switches after holding ``gp`` samples; "no mode" is reported after
     ``NW`` samples (default ``W``). ``est[k]`` is the mode index (-1: no mode explains the data); a switch row
     is ``(k, k0, source, target, by_guard)``; a fault row ``(k, kind, source,
-    target)`` with kind :data:`NO_MODE`, :data:`MISSED` or :data:`UNEXPECTED`.
+    target)`` with kind :data:`NO_MODE`, :data:`MISSED`, :data:`UNEXPECTED` or
+    :data:`GUARDLESS` (an allowed switch the residuals found while its guard
+    was not ``near``: ``near[tr, k]`` says the guard of transition ``tr`` held
+    close enough to sample ``k`` to have caused it; default: always). Where
+    ``hold[k]``, the residuals alone do not switch (a fault explains them).
     """
     global _compiled
     args = (np.ascontiguousarray(cost, float), np.ascontiguousarray(best, np.int64),
             np.ascontiguousarray(nomode, np.bool_), np.ascontiguousarray(gsrc, np.int64),
             np.ascontiguousarray(gtgt, np.int64), np.ascontiguousarray(gtrue, np.bool_),
+            np.ascontiguousarray(np.ones_like(gtrue) if near is None else near, np.bool_),
+            np.ascontiguousarray(np.zeros(cost.shape[0], np.bool_) if hold is None else hold,
+                                 np.bool_),
             np.ascontiguousarray(allowed, np.bool_), int(a0), int(W), int(missed), int(settle),
             float(margin), int(gp), int(W if NW is None else NW))
     fn = _track

@@ -44,6 +44,10 @@ class RobustOptions:
         Relative tolerance on every base parameter (default: as declared).
     parameters : mapping of str to float, optional
         Parameter values of the plant model (a scenario's overrides).
+    off : mapping of mode to list of str, optional
+        The switched junctions each mode turns off (``model.modes[m].off``):
+        a discrete fault then names the junction whose state disagrees with
+        the automaton (``switch:<junction>``).
     """
 
     alpha: float = 0.01
@@ -57,6 +61,7 @@ class RobustOptions:
     noise: Mapping | None = None
     tolerance: float | None = None
     parameters: Mapping | None = None
+    off: Mapping | None = None
 
     #: the bounds follow from tolerances and noise: no learnt thresholds
     uses_thresholds = False
@@ -66,7 +71,7 @@ class RobustOptions:
         """The fields ``--option k=v`` may set (numbers)."""
         from dataclasses import fields
 
-        return sorted(f.name for f in fields(cls) if f.name not in ("models", "noise", "parameters"))
+        return sorted(f.name for f in fields(cls) if f.name not in ("models", "noise", "parameters", "off"))
 
     @classmethod
     def from_scenario(cls, scenario, models: Mapping, options: Mapping | None = None
@@ -90,5 +95,8 @@ class RobustOptions:
         if bad:
             raise ValueError(f"unknown option(s) of the robust method: {', '.join(bad)} "
                              f"(known: {', '.join(sorted(names))})")
+        model = getattr(scenario, "model", None)
+        modes = getattr(model, "modes", None) or {}
+        off = {m: list(getattr(md, "off", ()) or ()) for m, md in modes.items()} or None
         return cls(models=dict(models), noise=dict(scenario.noise or {}) or None,
-                   parameters=dict(scenario.parameters or {}) or None, **given)
+                   parameters=dict(scenario.parameters or {}) or None, off=off, **given)

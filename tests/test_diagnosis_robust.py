@@ -119,7 +119,7 @@ def test_minimal_detectable_sizes(name):
     best = D.minimal_detectable(r, worst_mode=False)
     outs, ins = D.output_names, D.input_names
     assert {f"sensor:{o}" for o in outs} | {f"sensor:{o}/drift" for o in outs} \
-        | {f"actuator:{u}" for u in ins} <= set(md)
+        | {f"sensor:{o}/gain" for o in outs} | {f"actuator:{u}" for u in ins} <= set(md)
     assert any(k.startswith("component:") for k in md)
     # at least the noise bound, finite for every sensor, and the worst mode never
     # below the best one
@@ -178,3 +178,46 @@ def test_mode_tracking_kernel_equals_plain_python(name):
     assert [(s.time, s.source, s.target) for s in r2.switches] == \
         [(s.time, s.source, s.target) for s in r.switches]
     assert (r2.alarms == r.alarms).all()
+
+
+# a switch stuck in the state the automaton would only reach later: the plant switches
+# while the guard is far from holding (the paper's valve opens below l = 1.5, the tanks'
+# valve below h1 = 0.40)
+@pytest.mark.parametrize("name, onset", [("dc_motor_pump_tank", 2.0), ("two_tanks_valve", 8.0)])
+def test_switch_stuck_on_names_its_junction(name, onset):
+    m, ss, noise, t_end, dt, x0, _ = setup(name)
+    off = {md: list(m.modes[md].off) for md in m.modes}
+    D = RobustDiagnoser(ss, m.automaton, noise=noise, tolerance=0.05,
+                        options=RobustOptions(off=off))
+    rng = np.random.default_rng(12)
+    tr = bondgraph.simulate(m, t_end, dt, x0=x0, noise=noise, seed=12, parameters=perturbed(m, rng),
+                            faults=[SwitchStuck("valve", onset, state="on")])
+    r = D.run(tr.t, tr.u_nominal, tr.y_measured)
+    named = [d for d in r.discrete_faults if d.candidate == "switch:valve"]
+    assert named and onset <= named[0].time < onset + 0.1 * t_end, r.discrete_faults
+    # the plant stays in the mode it switched to: the guard back is ignored
+    assert r.mode_accuracy(tr.flow_mode) >= 0.97
+    # fault-free, the same diagnoser names nothing
+    tr0 = bondgraph.simulate(m, t_end, dt, x0=x0, noise=noise, seed=12, parameters=perturbed(m, rng))
+    assert D.run(tr0.t, tr0.u_nominal, tr0.y_measured).discrete_faults == []
+
+
+@pytest.mark.parametrize("name", PLANTS)
+def test_known_initial_state_and_mode(name):
+    from diagnosis.robust import RobustError
+
+    m, ss, noise, t_end, dt, x0, D = setup(name)
+    tr, r, _ = run(name, [], 13)
+    first = tr.x[0]
+    x0d = {s: float(first[tr.state_names.index(s)]) for s in tr.state_names}
+    r2 = D.run(tr.t, tr.u_nominal, tr.y_measured, x0=x0d, mode0=m.automaton.initial)
+    assert not r2.alarms.any() and r2.mode_estimate[0] == m.automaton.initial
+    # every filter starts at the given state: the first innovation is the noise alone
+    sig = np.asarray([noise[o] for o in D.output_names])
+    assert np.all(np.abs(r2.residuals[0]) <= 5 * sig + 1e-12)
+    other = next(md for md in m.modes if md != m.automaton.initial)
+    # told the wrong initial mode, the tracker starts there and leaves it
+    r3 = D.run(tr.t, tr.u_nominal, tr.y_measured, mode0=other)
+    assert r3.switches and r3.switches[0].source == other
+    with pytest.raises(RobustError, match="mode0"):
+        D.run(tr.t, tr.u_nominal, tr.y_measured, mode0="nowhere")

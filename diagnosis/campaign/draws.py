@@ -197,8 +197,11 @@ def _draw_fault(rng, d: RunDraw, fc: FaultClass, c: Campaign, nominal: Nominal, 
         rng_o = nominal.output_range[d.input].get(target, 1.0) or 1.0
         scale = {"absolute": 1.0, "signal": nominal.output_range[d.input].get(target, 1.0),
                  "noise": d.noise_std.get(target, 0.0), "detectable": det}[fc.relative_to]
+        gdet = sizes.get(f"{d.label}/gain") if fc.kind == "gain" else None
         if fc.relative_to == "detectable" and fc.kind == "gain":
-            scale = det / rng_o   # a gain error of g on a signal of range R moves it by g R
+            # the reported gain size (a gain error g moves a reading y by g y), else
+            # a gain error of g on a signal of range R moves it by g R
+            scale = gdet if gdet is not None and np.isfinite(gdet) else det / rng_o
         cls = {"bias": SensorBias, "drift": SensorDrift, "gain": SensorGain, "stuck": SensorStuck,
                "dropout": SensorDropout}[fc.kind]
         kw: dict = {}
@@ -214,7 +217,8 @@ def _draw_fault(rng, d: RunDraw, fc: FaultClass, c: Campaign, nominal: Nominal, 
         elif fc.kind == "gain":
             d.true_size = kw["factor"] - 1.0
         if det is not None:
-            d.detectable_size = det if fc.kind != "gain" else det / rng_o
+            d.detectable_size = det if fc.kind != "gain" else (
+                gdet if gdet is not None and np.isfinite(gdet) else det / rng_o)
     elif fc.target == "input":
         peak = nominal.input_peak[d.input].get(target, 1.0) or 1.0
         if fc.kind == "bias":

@@ -213,6 +213,8 @@ def _robust_options(c: Campaign, d: Diagnoser, models, std: dict):
         kw["models"] = models
     if "noise" in names and "noise" not in kw:
         kw["noise"] = dict(std)
+    if "off" in names and "off" not in kw:
+        kw["off"] = {m: list(md.off) for m, md in c.model.modes.items()}
     return cls(**kw)
 
 
@@ -236,7 +238,11 @@ def _detectable(c: Campaign, d: Diagnoser, models, nominal: Nominal) -> dict:
             tr = _simulator(c, None, None).run(c.t_end[1], x0=c.x0, mode0=c.mode0,
                                                inputs=c.inputs[prof] or None, noise=std or None,
                                                seed=int(ss.generate_state(1, np.uint64)[0]))
-            res = rd.run(tr.t, tr.u_nominal, tr.y_measured)
+            # told the initial state and mode, as every run's diagnoser is (observer_x0)
+            x0 = None
+            if c.x0:
+                x0 = {s: float(c.x0.get(s, 0.0)) for ss in models.values() for s in ss.states}
+            res = rd.run(tr.t, tr.u_nominal, tr.y_measured, x0=x0, mode0=c.mode0)
             out[(prof, level)] = {k: float(v) for k, v in rd.minimal_detectable(res).items()}
     return out
 
@@ -390,7 +396,8 @@ def diagnosed(result, switch_label: str) -> Verdict:
     the candidate set and kept the lead to the end; its isolated outputs are
     that same candidate and are not read again.
     """
-    named = [(float(df.time), switch_label) for df in result.discrete_faults]
+    named = [(float(df.time), getattr(df, "candidate", None) or switch_label)
+             for df in result.discrete_faults]
     cands = list(getattr(result, "candidates", None) or [])
     best = getattr(result, "diagnosed", None) if cands else None
     if best is not None:
