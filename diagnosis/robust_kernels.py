@@ -112,6 +112,9 @@ def _track(cost, best, nomode, gsrc, gtgt, gtrue, near, hold, allowed, a0, W, mi
         gbi = -1
         pending = False
         for tr in range(T):
+            if gsrc[tr] == a and near[tr, k]:
+                pending = True       # a guard out of a is about to hold, within noise
+        for tr in range(T):
             if gsrc[tr] == a:
                 if gtrue[tr, k]:
                     pending = True
@@ -132,8 +135,9 @@ def _track(cost, best, nomode, gsrc, gtgt, gtrue, near, hold, allowed, a0, W, mi
                 target = gb
                 byg = 1
             elif b != a and not allowed[a, b] and pending:
-                # a guard out of a has started to hold: wait for it rather than
-                # jump to a mode the automaton does not reach from a
+                # a guard out of a has started to hold (or is within noise of it):
+                # wait for it rather than jump to a mode the automaton does not
+                # reach from a
                 target = -1
             elif b != a and cost[k, b] < cost[k, a] - margin and not hold[k]:
                 target = b
