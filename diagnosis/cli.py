@@ -62,7 +62,8 @@ def register_diagnose(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--scheme", choices=SCHEMES, help="observer scheme (default: the scenario's, "
                                                      "else dos)")
     p.add_argument("--unobservable", choices=("error", "drop"),
-                   help="an output no observer can be built for: stop, or drop it")
+                   help="kept for compatibility, no effect: an unobservable pair always gets an "
+                        "observer of its observable part (docs/diagnosis.md)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--check", action="store_true", help="exit 1 when a fault is found")
     bar = p.add_mutually_exclusive_group()
