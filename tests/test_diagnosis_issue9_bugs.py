@@ -5,7 +5,8 @@ each on two bundled systems (short runs: every test well under 2 s).
   the residuals (fed the applied input it is invisible by construction);
 * 5b: under a discrete fault the mode accuracy is reported against the
   physical mode and against the commanded one, both named;
-* 5e: a scenario diagnosis reports its progress, phase by phase.
+* 5e: a scenario diagnosis reports its progress, phase by phase;
+* 5d: benchmarks/seeds.py (figures over many seeds) runs and summarises right.
 """
 from __future__ import annotations
 
@@ -89,3 +90,33 @@ def test_scenario_diagnosis_reports_progress(name, override):
     assert set(seen) == {"learn", "simulate", "diagnose"}, seen
     for phase, fr in seen.items():
         assert fr == sorted(fr) and 0.0 <= fr[0] and fr[-1] == pytest.approx(1.0), (phase, fr)
+
+
+# 5d: figures over many seeds (benchmarks/seeds.py, what the docs quote): a
+# row is the diagnosis of its seed, the summary's median / worst those of the rows
+def _seeds_module():
+    import importlib.util
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "seeds.py"
+    spec = importlib.util.spec_from_file_location("_hybond_seeds", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("name, override", [("two_tanks_noise", {"t_end": 60}),
+                                            ("drivetrain_noise", {"t_end": 1.5})])
+def test_figures_over_seeds_replace_the_seed_and_summarise(name, override):
+    seeds = _seeds_module()
+    sc = _scenario(name, **override)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        rows = [seeds.one(sc, s, "rewind") for s in (0, 1)]
+    assert [r["seed"] for r in rows] == [0, 1]
+    again = _diagnose(_scenario(name, **override, seed=1))
+    assert rows[1]["physical"] == pytest.approx(again.result.mode_accuracy(again.trajectory.flow_mode))
+    acc = [r["physical"] for r in rows]
+    s = seeds.summarise(rows)
+    assert s["runs"] == 2 and s["mode_physical_worst"] == min(acc)
+    assert s["mode_physical_median"] == pytest.approx(sum(acc) / 2)
+    assert s["mode_physical_worst_seed"] == int(acc.index(min(acc)))
