@@ -25,6 +25,23 @@ or lower by ``strong_evidence`` whatever the ratio (noise), or when the
 automaton's guard into ``b`` holds and the residuals do not argue against it
 (cost higher by at most ``evidence``).
 
+**Between two samples.** A state-triggered switch happens inside an
+interval ``(t[s-1], t[s]]``; the sample ``s`` mixes both modes. For the best
+``s`` of each mode ``b`` (and its neighbours, and the sample where the
+automaton's guard into ``b`` started to hold) the test also weighs the
+hypotheses "switched at ``t[s] - delta``" on a grid of ``delta`` inside the
+interval, ``b`` restarted by the mixed-mode step (``a``'s prediction
+propagated back by ``delta`` in ``a``, forward in ``b``,
+:mod:`diagnosis.straddle`), by the same cost: a local likelihood of the
+switching instant between the two modes' predictions. The accepted switch's
+``onset`` is that instant (:attr:`SwitchTest.delta` before ``t[s]``).
+
+**Taken on the guard's word.** When the automaton's guard into ``b`` holds
+(on the active mode's predicted outputs, :mod:`diagnosis.guards`) and the
+residuals alone do not decide, the switch is placed at the sample where
+that guard started to hold, not at the least cost over the window (in noise
+that minimum can sit anywhere).
+
 Two evaluations give the same numbers up to rounding:
 
 * :meth:`SwitchTest.superposition` (the fast path): the bank is LTI over the
@@ -37,6 +54,8 @@ Two evaluations give the same numbers up to rounding:
 from __future__ import annotations
 
 import numpy as np
+
+from .straddle import StraddleMaps
 
 __all__ = ["SwitchTest"]
 
@@ -59,9 +78,18 @@ class SwitchTest:
         Evaluate every hypothesis by rerunning the observers (tests only).
     """
 
-    def __init__(self, bank, blocks, T, opts, H: int, *, reference: bool = False):
+    def __init__(self, bank, blocks, T, opts, H: int, *, reference: bool = False,
+                 dt: float | None = None):
         self.bank, self.blocks, self.T, self.opts, self.H = bank, blocks, T, opts, H
         self.reference = reference
+        #: the switching instant inside the straddled sample interval
+        #: (:mod:`diagnosis.straddle`): discrete-time banks only
+        self.straddle = (StraddleMaps(bank, dt) if dt is not None
+                         and getattr(bank, "time", None) == "discrete" else None)
+        #: after an accepted hypothesis: how long before its sample ``s`` the
+        #: switch happened (s, 0 <= delta <= dt), and the restart correction
+        self.delta = 0.0
+        self._corr: dict = {}
         self.M, self.m = bank.n_modes, bank.n_outputs
         self._lag_cache: dict = {}
         self._hp_cache: np.ndarray | None = None
@@ -80,9 +108,17 @@ class SwitchTest:
         ``a`` holds now. Returns ``((cost, b, s, by_prior), X)`` or None.
         """
         self.explains = False
+        self._corr = {}
+        self.delta = 0.0
         if self.reference:
-            return self.rerun(a, ja, Xw, ww, guard_now)
-        return self.superposition(a, ja, Xw, ww, guard_now)
+            found = self.rerun(a, ja, Xw, ww, guard_now)
+        else:
+            found = self.superposition(a, ja, Xw, ww, guard_now)
+        if found is not None:
+            _, b, s, _ = found[0]
+            c = self._corr.get(b, {}).get(s)
+            self.delta = 0.0 if c is None else c[0]
+        return found
 
     # -- fast path ---------------------------------------------------------
     def superposition(self, a, ja, Xw, ww, guard_now=()):
@@ -128,7 +164,9 @@ class SwitchTest:
             zb2 = (rb / self.T[b, ja][:, None, None]) ** 2
             zb2 *= valid
             cost = prefix[:L] + zb2.sum(axis=(0, 2))
-            best = self.better(best, b, cost, stay, zb2[:, :, -1].max(axis=0), guard_now)
+            zlast = zb2[:, :, -1].max(axis=0)
+            cost, zlast = self.between(a, b, ja, rb, cost, zlast, prefix, Xp, ww, guard_now)
+            best = self.better(best, b, cost, stay, zlast, guard_now)
         if best is None:
             return None
         _, b, s, _ = best
@@ -136,7 +174,7 @@ class SwitchTest:
         sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
         obs = bank.index[b, sel]
         X[obs] += np.einsum("onm,om->on", self._powers()[obs, L - 1 - s],
-                            Xh[s, obs] - Xw[s, obs])
+                            Xh[s, obs] - Xw[s, obs] + self.correction(b, s, obs))
         return best, X
 
     # -- reference -----------------------------------------------------------
@@ -189,6 +227,7 @@ class SwitchTest:
             zb2 = np.where(valid[None], (rb / self.T[b, ja][:, None, None]) ** 2, 0.0)
             cost = prefix[:L] + zb2.sum(axis=(0, 2))
             zlast = zb2[:, :, -1].max(axis=0)
+            cost, zlast = self.between(a, b, ja, rb, cost, zlast, prefix, Xh, ww, guard_now)
             best = self.better(best, b, cost, stay, zlast, guard_now)
         if best is None:
             return None
@@ -196,7 +235,7 @@ class SwitchTest:
         X = Xw[-1].copy()
         sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
         obs = bank.index[b, sel]
-        C = Xh[s, obs]
+        C = Xh[s, obs] + self.correction(b, s, obs)
         for tau_ in range(s + 1, L):
             C = (np.einsum("onm,om->on", B.Phi[obs], C) + B.Ga[obs] @ ww[tau_ - 1]
                  + B.Gb[obs] @ ww[tau_])
@@ -204,6 +243,58 @@ class SwitchTest:
         return best, X
 
     # -- shared by both paths -------------------------------------------------
+    def between(self, a, b, ja, rb, cost, zlast, prefix, Xp, ww, guard_now=()):
+        """``cost`` and ``zlast`` with the switching instant refined inside the straddled interval.
+
+        For the best sample ``s*`` of mode ``b`` and its neighbours ``s``,
+        the hypotheses "switched at ``t_s - delta``" for ``delta`` on the
+        grid of :class:`~diagnosis.straddle.StraddleMaps` (the restart of
+        ``b``'s observers corrected by the mixed-mode step): where one costs
+        less than the plain restart at ``s``, ``cost[s]`` and ``zlast[s]``
+        take its values and ``(s, delta, correction)`` is kept for ``b``
+        (:meth:`correction`). ``rb`` ``(o, s, tau)``: the residuals of
+        ``b``'s used observers restarted at each ``s`` (zero before it);
+        ``Xp`` the window's states ``a``'s observers' rows of which are
+        ``a``'s prior estimate.
+        """
+        if self.straddle is None:
+            return cost, zlast
+        L = cost.shape[0]
+        if L < 2:
+            return cost, zlast
+        bank, p = self.bank, self.bank.n_inputs
+        ob_j = bank.index[b][ja]
+        hpw = self._hp()
+        s0 = int(np.argmin(cost))
+        around = {s0 - 1, s0, s0 + 1}
+        sc = _crossing(guard_now, b, L)
+        if sc is not None:
+            around.add(sc)
+        cost, zlast = cost.copy(), zlast.copy()
+        found: dict = {}
+        for s in sorted(around):
+            if s < 1 or s >= L:
+                continue
+            D = self.straddle.corrections(a, b, Xp[s], ww[s - 1, :p])     # (g, N_o, n)
+            n_ = L - s
+            extra = np.einsum("odn,gon->god", hpw[ob_j, :n_], D[:, ob_j])  # (g, o, d)
+            r = rb[:, s, s:][None] + extra
+            z2 = (r / self.T[b, ja][None, :, None]) ** 2
+            c = prefix[s] + z2.sum(axis=(1, 2))
+            g = int(np.argmin(c))
+            if c[g] < cost[s]:
+                cost[s], zlast[s] = c[g], float(z2[g, :, -1].max())
+                found[s] = (float(self.straddle.deltas[g]), D[g])
+        self._corr[b] = found
+        return cost, zlast
+
+    def correction(self, b: int, s: int, obs) -> np.ndarray | float:
+        """Restart correction of observers ``obs`` (of ``b``) for the refined hypothesis at ``s`` (or 0)."""
+        c = self._corr.get(b, {}).get(s)
+        if c is None:
+            return 0.0
+        return c[1][obs]
+
     def bound(self, a: int) -> float:
         """Cost of staying in ``a`` at or below which no switch is tested (no guard prior)."""
         o = self.opts
@@ -242,10 +333,17 @@ class SwitchTest:
         if gain > 0 and zlast[s] <= 1.0:
             self.explains = True
         fast = cost[s] < o.gain * stay and gain > o.evidence
-        # the automaton's guard holds on the measured outputs right now:
+        # the automaton's guard holds on the predicted outputs right now:
         # take its switch unless the residuals argue against it
-        prior = b in guard_now and gain > -o.evidence
         strong = fast or gain > o.strong_evidence
+        if not strong and b in guard_now:
+            # the switch is dated where the guard's prediction crossed
+            # (diagnosis.guards), not where noise puts the least cost
+            sc = _crossing(guard_now, b, cost.shape[0])
+            if sc is not None:
+                s = sc
+                gain = stay - cost[s]
+        prior = b in guard_now and gain > -o.evidence
         if (strong or prior) and zlast[s] <= 1.0 and (best is None or cost[s] < best[0]):
             return (cost[s], b, s, not strong)
         return best
@@ -282,3 +380,14 @@ class SwitchTest:
                 out[:, d] = np.matmul(B.Phi, out[:, d - 1])
             self._pw_cache = out
         return self._pw_cache
+
+
+def _crossing(guard_now, b: int, L: int) -> int | None:
+    """Window sample where the guard into ``b`` started to hold (``guard_now``
+    maps a mode to it, or to None), if inside a window of ``L`` samples."""
+    if not isinstance(guard_now, dict):
+        return None
+    sc = guard_now.get(b)
+    if sc is None or not 0 <= sc < L:
+        return None
+    return int(sc)
