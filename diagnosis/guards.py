@@ -1,9 +1,21 @@
-"""The automaton's guards evaluated on measured outputs, vectorised.
+"""The automaton's guards evaluated on the outputs, vectorised.
 
 Used by the default decision method as a prior: a switch the residuals
 report is plausible only when the automaton allows it and its guard was
 (nearly) true around that time; a guard that is clearly true for long while
 the residuals keep the old mode points at a discrete fault (a stuck switch).
+
+What the guards read (:func:`predicted_outputs`): the active mode's
+one-step *prediction* of each output where an observer of that mode reads
+that output alone (DOS: ``yhat_j = y_j - r_aj``, the innovation's
+complement), else the measurement. A noisy output hovering at a guard
+crosses it many times before the state does (a level with 5 mm of noise
+"crosses" 1.5 m some 50 ms early); the prediction ``C xhat[k|k-1] + D u``
+carries the measurement noise only through the observer's gain, filtered
+by its dynamics, and is unbiased while the active mode is right, so its
+first crossing estimates the state's. After a switch the old mode's
+prediction no longer follows the plant, but the guard has done its job by
+then (the switch test takes over).
 """
 from __future__ import annotations
 
@@ -17,7 +29,38 @@ import sympy
 from bondgraph.expressions import lambdify_numpy
 from bondgraph.model import Automaton, symbol
 
-__all__ = ["GuardSet", "relax"]
+__all__ = ["GuardSet", "relax", "predicted_outputs", "prediction_slots"]
+
+
+def prediction_slots(reads: np.ndarray, monitored: np.ndarray, order: np.ndarray) -> np.ndarray:
+    """``(M, m)`` bool: residual ``(i, j)`` is the innovation of ``y_j`` alone.
+
+    True where observer ``O_ij`` reads exactly output ``j`` (DOS) and has
+    dynamics (order > 0): its residual is ``y_j - yhat_j`` in the output's
+    unit, so ``y_j - r_ij`` is mode ``i``'s one-step prediction of ``y_j``.
+    """
+    M, m = monitored.shape
+    eye = np.eye(m, dtype=bool)
+    own = np.all(np.asarray(reads, bool) == eye[None], axis=2)
+    return own & np.asarray(monitored, bool) & (np.asarray(order) > 0)
+
+
+def predicted_outputs(Y: np.ndarray, R: np.ndarray, slots: np.ndarray, mode) -> np.ndarray:
+    """Outputs the guards read: mode ``mode``'s one-step predictions where it has them.
+
+    ``Y`` ``(L, m)`` measured outputs, ``R`` ``(L, M, m)`` raw residuals of
+    the same rows, ``slots`` from :func:`prediction_slots`; ``mode`` the
+    active mode's index (None: the measurements). A residual that is not
+    finite (a missing sample) leaves the measurement.
+    """
+    if mode is None:
+        return Y
+    use = slots[mode]
+    if not use.any():
+        return Y
+    r = R[:, mode, :]
+    ok = use[None] & np.isfinite(r)
+    return np.where(ok, Y - np.where(ok, r, 0.0), Y)
 
 
 def relax(expr: sympy.Basic, tol: float) -> sympy.Basic:

@@ -50,11 +50,14 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     core.rows = lambda k0, k1: r_all[k0:k1]
     alarms = np.zeros((N, bank.n_outputs), dtype=bool)
     est = np.full(N, -1, dtype=int)
-    clear = core.guard_rows(w[:, bank.n_inputs:])
-    nt = core.n_tr
     # the parity test's windows hold no sample where a guard is within its
-    # tolerance band (relaxed true, tightened false: a switch may be under way)
-    quiet = ~(clear[:, nt:2 * nt] & ~clear[:, :nt]).any(axis=1) if nt else None
+    # tolerance band (relaxed true, tightened false: a switch may be under way),
+    # on the measured outputs over the whole record; the rules' guard rows are
+    # computed per chunk from the active mode's predictions (below)
+    nt = core.n_tr
+    clear_all = core.guard_rows(w[:, bank.n_inputs:]) if nt else None
+    quiet = (~(clear_all[:, nt:2 * nt] & ~clear_all[:, :nt]).any(axis=1)
+             if clear_all is not None else None)
     starts = {0: bank.initial_states(x0)}          # sample -> states there (segment starts)
     k = 0
 
@@ -88,7 +91,11 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         r, x_last, xs = B.run(X, w[k:e_chunk], return_states=True)
         r_all[k:e_chunk] = r
         cache.update(start=k, end=e_chunk, X=xs)
-        z = bank.to_grid(r) / T[None]
+        Rg = bank.to_grid(r)
+        z = Rg / T[None]
+        # the guards read the active mode's predictions (constant over the
+        # chunk: a switch ends it)
+        clear = core.guard_rows(core.guard_outputs(w[k:e_chunk, bank.n_inputs:], Rg))
         zw = windowed(core, r_all, k_reset, k, e_chunk) if core.Nw else None
         # (the active mode is constant over what this chunk's rules consume:
         # a reset ends the chunk)
@@ -110,7 +117,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             # look ahead over a horizon that doubles while nothing happens, so
             # that a burst of decisions does not rescan the whole chunk each time
             e_h = min(L, s + h)
-            e = core.fast_forward(k + s, z[s:e_h], clear[k + s:k + e_h], alarms[k + s:k + e_h],
+            e = core.fast_forward(k + s, z[s:e_h], clear[s:e_h], alarms[k + s:k + e_h],
                                   est[k + s:k + e_h], None if zw is None else zw[s:e_h],
                                   None if zb is None else _named(core, zb, pcache)[s:e_h])
             if e is None:
@@ -121,7 +128,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             s += e
             kk = k + s
             a_before = core.a
-            alarms[kk], est[kk], new = core.decide(kk, t, z[s], clear[kk], window,
+            alarms[kk], est[kk], new = core.decide(kk, t, z[s], clear[s], window,
                                                    None if zw is None else zw[s],
                                                    None if zb is None else
                                                    _named(core, zb, pcache)[s])

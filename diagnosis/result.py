@@ -22,7 +22,9 @@ class Switch:
     source: str | None
     target: str
     #: taken on the automaton's word (its guard held) rather than on the
-    #: residuals' evidence: its onset is not dated by the residuals
+    #: residuals' evidence: its onset is where the guard started to hold on
+    #: the active mode's predicted outputs (diagnosis.guards), not dated by
+    #: the residuals
     by_prior: bool = False
 
 
@@ -315,8 +317,7 @@ def build_result(bank, t, R, T, alarms, est, method: str, sig=None, votes=None,
 def _dated(t, est, switches, names):
     """``est`` with each switch's samples from its onset to its decision given
     its target mode (None when no switch is dated earlier than its decision)."""
-    moved = [sw for sw in switches if sw.onset < sw.time and sw.source is not None
-             and not getattr(sw, "by_prior", False)]
+    moved = [sw for sw in switches if sw.onset < sw.time and sw.source is not None]
     if not moved:
         return None
     out = np.array(est, copy=True)

@@ -75,7 +75,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.signal import lfilter
 
-from .guards import GuardSet
+from .guards import GuardSet, predicted_outputs, prediction_slots
 from .isolation import ParityTest
 from .isolation import named as parity_named
 from .options import Options
@@ -177,7 +177,8 @@ class RewindCore:
         self.P = int(round(opts.periodic / dt)) if opts.periodic > 0 else 0
         #: dwell: a switch test needs this many samples since the last reset
         self.dwell = min(self.H, int(opts.dwell / dt + 1e-9))
-        self.switch_test = SwitchTest(bank, self.blocks, T, opts, self.H, reference=reference)
+        self.switch_test = SwitchTest(bank, self.blocks, T, opts, self.H, reference=reference,
+                                      dt=dt)
         self.guards: GuardSet | None = (GuardSet.from_automaton(bank.automaton, bank.mode_names, bank.output_names,
                                                opts.guard_tolerance)
                        if bank.automaton is not None else None)
@@ -191,6 +192,9 @@ class RewindCore:
         #: slot j reads y_j, GOS every output but y_j
         self.reads = np.asarray(bank.reads, dtype=bool) & bank.monitored[:, :, None]
         self._readers = self.reads.any(axis=1)                       # (M, m): mode i reads f
+        #: residual slots whose complement is the mode's prediction of the
+        #: output (the guards read predictions, diagnosis.guards)
+        self._pred_slots = prediction_slots(self.reads, bank.monitored, bank.order)
         self._reads_f = self.reads.astype(np.float32)
         # modes whose slot j reads y_j only (DOS): the first half is the slot itself
         self._dos = [bool(np.array_equal(self.reads[i], np.diag(np.diag(self.reads[i]))))
@@ -261,6 +265,12 @@ class RewindCore:
             return np.zeros((Y.shape[0], 0), dtype=bool)
         g = self._guards
         return np.column_stack([f(Y) for f in g.clear + g.near + g.exact])
+
+    def guard_outputs(self, Y: np.ndarray, R: np.ndarray) -> np.ndarray:
+        """What the guards read at rows ``Y`` ``(L, m)`` with raw residuals ``R``
+        ``(L, M, m)``: the active mode's one-step predictions where it has them
+        (:func:`diagnosis.guards.predicted_outputs`)."""
+        return predicted_outputs(Y, R, self._pred_slots, self.a)
 
     def guard_row(self, y) -> tuple:
         """:meth:`guard_rows` of one sample ``y`` (a list of floats), as a tuple of bools."""
@@ -607,7 +617,7 @@ class RewindCore:
             test = any(x and ages[min(h, top)] and u for x, h, u in zip(hi, hrun, ok_a))
             self.ema = np.array(ema)
             self.hrun = np.array(hrun, dtype=int)
-            guard_now = []
+            guard_now: dict = {}
             if nt:
                 near, exact = clear[nt:2 * nt], clear[2 * nt:]
                 veto = [v and x for v, x in zip(self.veto.tolist(), near)]
@@ -617,8 +627,12 @@ class RewindCore:
                 fa = [f and not v for f, v in zip(self._from_a().tolist(), veto)]
                 if k % GUARD_TEST_EVERY == 0 and any(x and f for x, f in zip(near, fa)):
                     test = True
-                guard_now = [self._guards.edges[n][1] for n in range(nt)
-                             if eruns[n] >= GUARD_HOLD and fa[n]]
+                # target mode -> the sample where its guard started to hold
+                # (the switch is dated there when taken on the guard's word)
+                for n in range(nt):
+                    if eruns[n] >= GUARD_HOLD and fa[n]:
+                        b_ = self._guards.edges[n][1]
+                        guard_now[b_] = max(guard_now.get(b_, -1), k - eruns[n] + 1)
                 if guard_now:
                     test = True
             if self.P and (k - self.last_reset) % self.P == self.P - 1:
@@ -706,6 +720,9 @@ class RewindCore:
         if not use.any():
             return None
         Xw, ww = window(k0, k)
+        if isinstance(guard_now, dict):
+            # crossing samples as window offsets
+            guard_now = {b: kc - k0 for b, kc in guard_now.items()}
         found = self.switch_test(self.a, np.flatnonzero(use), Xw, ww, guard_now)
         if found is None:
             return None
@@ -723,7 +740,9 @@ class RewindCore:
             self.veto[self._guards.allowed(b, a)] = True
         self.prior_edge = (a, b) if by_prior else None
         X = self._handover(X, b)
-        self.switches.append(Switch(float(t[k]), float(t[k0 + s]), bank.mode_names[a],
+        # onset: the refined instant inside the straddled interval (t[s] - delta)
+        onset = float(t[k0 + s]) - float(self.switch_test.delta)
+        self.switches.append(Switch(float(t[k]), onset, bank.mode_names[a],
                                     bank.mode_names[b], bool(by_prior)))
         if self.guards is not None and not revert:
             self._check_automaton(a, b, k, t, ww)

@@ -50,7 +50,9 @@ class RewindStepper:
 
     def step(self, k, times, r, z, sig, X, w, window):
         core = self.core
-        clear = core.guard_row(w[self._p:].tolist())
+        # the guards read the active mode's predictions (diagnosis.guards)
+        clear = core.guard_row(core.guard_outputs(np.asarray(w[self._p:])[None],
+                                                  np.asarray(r, float)[None])[0].tolist())
         zw = None
         if core.Nw:
             rr = np.nan_to_num(np.asarray(r, float), nan=0.0)
@@ -72,7 +74,9 @@ class RewindStepper:
         if pt is not None:
             self._w.append(np.asarray(w, float))
             nt = core.n_tr
-            band = nt and any(n and not c for n, c in zip(clear[nt:2 * nt], clear[:nt]))
+            # on the measured outputs, as the offline driver's 'quiet'
+            cm = core.guard_row(list(w[self._p:])) if nt else ()
+            band = nt and any(n and not c for n, c in zip(cm[nt:2 * nt], cm[:nt]))
             self._quiet = 0 if band else self._quiet + 1
             zb = np.full((core.M, core.m), np.nan)
             if len(self._w) == pt.length and self._quiet >= pt.length:
