@@ -46,9 +46,12 @@ def test_bundled_paper_scenarios_carry_the_paper_settings(capsys):
     assert d["poles"] == ["(-70+1j)", "(-70-1j)", "(-70+0j)"]
     assert [x["output"] for x in d["isolated"]] == ["i"]
     assert d["isolated"][0]["time"] == pytest.approx(4.002, abs=1e-9)
-    # switches dated at their onset (the rewind's estimate); 0.9967 as decided live
-    assert d["mode_accuracy"] == pytest.approx(0.9997, abs=5e-5)
-    assert d["mode_accuracy_causal"] == pytest.approx(0.9967, abs=5e-5)
+    # switches dated at their onset (the rewind's estimate, refined inside the
+    # straddled interval: 0.9997 when restarted at the sample); 0.9985 as
+    # decided live (0.9967 before the refinement: the right restart explains
+    # the new mode's samples sooner)
+    assert d["mode_accuracy"] == pytest.approx(0.9999, abs=5e-5)
+    assert d["mode_accuracy_causal"] == pytest.approx(0.9985, abs=5e-5)
 
 
 def test_diagnose_learns_thresholds_json(tmp_path, capsys):
