@@ -282,7 +282,13 @@ def residuals_with_handover(bank, t, u, y, modes, x0=None) -> np.ndarray:
     the rewind method does at a switch it finds: ``b``'s restart from ``a``'s
     prior estimate at ``s`` (the step into ``s`` with ``y[s]`` held at
     ``y[s-1]``, :meth:`~diagnosis.switch_test.SwitchTest.prior`), every
-    other mode's from ``b``'s.
+    other mode's from ``b``'s. The restart is at the sample, not at the
+    instant inside the interval before it that the method estimates
+    (:mod:`diagnosis.straddle`): the thresholds then cover a restart error
+    of up to one sample interval, a bound on the method's own error when it
+    finds the right sample (learning at the true instant gives thresholds
+    the method's estimate cannot meet: a false alarm on the buck
+    converter's v).
     """
     t, dt, w, _ = bank.prepare(t, u, y)
     B = bank.blocks(dt)
