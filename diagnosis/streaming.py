@@ -75,7 +75,7 @@ class RewindStepper:
             self._w.append(np.asarray(w, float))
             nt = core.n_tr
             # on the measured outputs, as the offline driver's 'quiet'
-            cm = core.guard_row(list(w[self._p:])) if nt else ()
+            cm = core.guard_row(np.asarray(w[self._p:], float).tolist()) if nt else ()
             band = nt and any(n and not c for n, c in zip(cm[nt:2 * nt], cm[:nt]))
             self._quiet = 0 if band else self._quiet + 1
             zb = np.full((core.M, core.m), np.nan)

@@ -25,11 +25,11 @@ from _diag_systems import SYSTEMS, bias_numbers, fault_free_numbers
 
 ALL = ("no_alarm", "mode", "bias")
 CHECKS = {
-    "dc_motor_pump_tank": ("no_alarm", "bias"),
+    "dc_motor_pump_tank": ("no_alarm", "mode", "bias"),
     "two_tanks_valve": ("no_alarm", "mode", "bias"),
     "drivetrain_clutch": ("no_alarm", "mode", "bias"),
-    "buck_converter": ("mode", "bias"),
-    "dc_motor_starter": ("mode", "bias"),
+    "buck_converter": ("no_alarm", "mode", "bias"),
+    "dc_motor_starter": ("no_alarm", "mode", "bias"),
 }
 CASES = [(s, c) for s in SYSTEMS for c in CHECKS.get(s, ())]
 
