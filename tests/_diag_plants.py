@@ -92,3 +92,15 @@ def smooth_input(N, p, dt, seed=0, scale=1.0):
             u[:, c] += scale * rng.normal() * np.sin(2 * np.pi * f * t + rng.uniform(0, 6))
         u[:, c] += scale * rng.normal()
     return t, u
+
+
+def plant_matrices(models, mode):
+    """``(A, B, C, D)`` of ``mode`` as float arrays, D zeros when the model has none."""
+    A, B, C, D = (None if x is None else np.asarray(x, float) for x in models[mode])
+    return A, B, C, np.zeros((C.shape[0], B.shape[1])) if D is None else D
+
+
+def step_inputs(N, p, seed, every=40):
+    """Random input steps held for ``every`` samples (ZOH-exact for discrete observers)."""
+    rng = np.random.default_rng(seed)
+    return np.repeat(rng.normal(scale=3.0, size=(N // every + 1, p)), every, axis=0)[:N]

@@ -11,13 +11,10 @@ from diagnosis.observers import default_pole_speed, select_poles
 from diagnosis.schemes import residual_noise
 
 from _diag_plants import PLANTS
+from _diag_plants import plant_matrices as _mats
+from _diag_plants import step_inputs as _steps
 
 PLANT_NAMES = sorted(PLANTS)
-
-
-def _mats(models, mode):
-    A, B, C, D = (None if x is None else np.asarray(x, float) for x in models[mode])
-    return A, B, C, np.zeros((C.shape[0], B.shape[1])) if D is None else D
 
 
 def _zoh_run(models, modes, dt, u, x0):
@@ -31,11 +28,6 @@ def _zoh_run(models, modes, dt, u, x0):
         Y.append(s.C @ x + s.D @ u[k])
         x = s.A @ x + s.B @ u[k]
     return np.array(Y)
-
-
-def _steps(N, p, seed, every=40):
-    rng = np.random.default_rng(seed)
-    return np.repeat(rng.normal(scale=3.0, size=(N // every + 1, p)), every, axis=0)[:N]
 
 
 @pytest.mark.parametrize("plant", PLANT_NAMES)

@@ -16,13 +16,10 @@ from diagnosis.offline import run_rewind
 from diagnosis.straddle import StraddleMaps
 
 from _diag_plants import PLANTS
+from _diag_plants import plant_matrices as _mats
+from _diag_plants import step_inputs as _steps
 
 SWITCHED = sorted(p for p, (models, _) in PLANTS.items() if len(models) > 1)
-
-
-def _mats(models, mode):
-    A, B, C, D = (None if x is None else np.asarray(x, float) for x in models[mode])
-    return A, B, C, np.zeros((C.shape[0], B.shape[1])) if D is None else D
 
 
 def _c2d(models, mode, h):
@@ -44,11 +41,6 @@ def _straddled(models, a, b, dt, u, x0, ks, delta):
         else:
             x = s.A @ x + s.B @ u[k]
     return np.array(Y)
-
-
-def _steps(N, p, seed, every=40):
-    rng = np.random.default_rng(seed)
-    return np.repeat(rng.normal(scale=3.0, size=(N // every + 1, p)), every, axis=0)[:N]
 
 
 @pytest.mark.parametrize("plant", SWITCHED)
