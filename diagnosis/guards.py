@@ -87,6 +87,11 @@ def _tolerance(expr: sympy.Basic, rel_tol: float) -> float:
     return rel_tol * scale
 
 
+#: GuardSet.from_automaton's sets: key -> (automaton, set); the automaton is
+#: kept so that its id cannot be reused by another one while the entry lives.
+_BUILT: dict = {}
+
+
 @dataclass
 class GuardSet:
     """Transitions ``(source, target)`` with near / clear truth functions of y.
@@ -112,6 +117,22 @@ class GuardSet:
     @classmethod
     def from_automaton(cls, automaton: Automaton, mode_names: Sequence[str],
                        output_names: Sequence[str], rel_tol: float = 0.02) -> "GuardSet":
+        # Built once per automaton and naming: lambdifying the guards costs
+        # ~0.1 s, as much as diagnosing a 10 s run, and a campaign asks for the
+        # same set on every run. The set is read-only once built.
+        key = (id(automaton), tuple(mode_names), tuple(output_names), float(rel_tol))
+        hit = _BUILT.get(key)
+        if hit is not None and hit[0] is automaton:
+            return hit[1]
+        gs = cls._build(automaton, mode_names, output_names, rel_tol)
+        if len(_BUILT) >= 64:
+            _BUILT.clear()
+        _BUILT[key] = (automaton, gs)
+        return gs
+
+    @classmethod
+    def _build(cls, automaton: Automaton, mode_names: Sequence[str],
+               output_names: Sequence[str], rel_tol: float) -> "GuardSet":
         syms = [symbol(n) for n in output_names]
         edges, texts, near, clear, exact = [], [], [], [], []
         for tr in automaton.transitions:
