@@ -65,7 +65,8 @@ WINDOW_TAU = 2.0
 DERIVED = ("lookback", "dwell", "periodic", "missed_after", "persistence", "learn_margin",
            "window")
 #: Fields that are not settable numbers (set by the pipeline).
-_INTERNAL = ("derivation", "window_thresholds", "window_settle", "stay_bound", "parity")
+_INTERNAL = ("derivation", "window_thresholds", "window_settle", "stay_bound", "parity",
+             "contradiction")
 
 
 class OptionError(ValueError):
@@ -129,6 +130,13 @@ class Options:
         well as fault-free data ever is, and no switch test runs there
         unless the automaton's guard holds (the switch test's trigger in
         noise). Learnt with the thresholds; None: no such bound.
+    contradiction : (M, M) array or None
+        ``[a, b]``: the largest CUSUM of ``sum_j (z_aj^2 - z_bj^2)`` (the
+        evidence for mode ``b`` against the active mode ``a``, normalised
+        residuals) that fault-free data of mode ``a`` reach, times the
+        learning factor; a larger one switches ``a -> b`` on the data's word
+        (the estimate the data contradict, :class:`diagnosis.rewind.RewindCore`).
+        Learnt with the thresholds; None (given thresholds): no such test.
     derivation : dict
         After :meth:`derive`: option name -> how its value was obtained.
     """
@@ -151,6 +159,7 @@ class Options:
     stay_bound: object = field(default=None, compare=False, repr=False)
     #: the learnt parity bias test (diagnosis.isolation.ParityTest), or None
     parity: object = field(default=None, compare=False, repr=False)
+    contradiction: object = field(default=None, compare=False, repr=False)
     derivation: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self):
@@ -238,6 +247,10 @@ class Options:
     def with_parity(self, test) -> "Options":
         """These options with a learnt parity bias test (:class:`~diagnosis.isolation.ParityTest`)."""
         return replace(self, parity=test, derivation=dict(self.derivation))
+
+    def with_contradiction(self, bound) -> "Options":
+        """These options with the learnt ``(M, M)`` CUSUM bounds of the contradiction test."""
+        return replace(self, contradiction=bound, derivation=dict(self.derivation))
 
     def with_stay_bound(self, bound) -> "Options":
         """These options with the learnt per-mode bound of the cost of staying."""

@@ -197,6 +197,8 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
                                        run=lrun, window=nw, stay_window=H, **st.learn)
         if "stay_bound" in learning:
             opts = opts.with_stay_bound(np.asarray(learning.pop("stay_bound")))
+        if "contradiction" in learning:
+            opts = opts.with_contradiction(learning.pop("contradiction"))
         if nw:
             settle = [learning["margin"].get(m, opts.learn_margin) for m in bank.mode_names]
             opts = opts.with_window_thresholds(np.asarray(learning.pop("window_thresholds")),
@@ -415,7 +417,9 @@ def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
     the largest sum of squared normalised residuals over ``H + 1``
     consecutive samples of that mode (``info["stay_bound"]``): the cost of
     staying that fault-free data reach, below which the rewind method does
-    not test a switch (:attr:`diagnosis.Options.stay_bound`).
+    not test a switch (:attr:`diagnosis.Options.stay_bound`); and the
+    contradiction test's noise scales and CUSUM bounds
+    (``info["contradiction"]``, :func:`diagnosis.contradiction.learn_bounds`).
 
     Returns
     -------
@@ -509,6 +513,12 @@ def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
             if sel.any():
                 bound[i] = float(np.max(cs[sel]))
         info["stay_bound"] = bound
+        # the contradiction test's CUSUM bounds (diagnosis.contradiction)
+        from .contradiction import learn_bounds
+
+        info["contradiction"] = learn_bounds(
+            R, T, modes, bank.mode_names, np.asarray(bank.monitored, bool),
+            int(round(margin / scenario.dt)), factor)
     if RW is not None and window:
         # floor as for T, scaled like a mean of the window (never zero)
         TW = np.where(np.isfinite(TW), np.maximum(TW, floor_fraction / np.sqrt(window) *

@@ -41,7 +41,16 @@ Per sample ``k``, with ``z_ij = |r_ij| / T_ij`` (normalised residuals):
    holding clearly (tightened by the same tolerance) for ``missed_after``
    seconds without a switch is reported as ``missed-switch`` (e.g. a valve
    stuck closed).
-4. **Mode estimate**: the active mode, None before the first decision (no
+4. **Contradiction** (with learnt bounds, :mod:`diagnosis.contradiction`):
+   per other mode ``b`` reachable from ``a`` in the automaton, a CUSUM of
+   the evidence for ``b`` against ``a`` (squared residuals over their
+   fault-free rms, every mode's observers on the same data); beyond the
+   bound learnt on fault-free data of ``a``, once a guard ``a -> b`` has
+   nearly held since the last reset, ``b`` explaining the sample and no
+   sensor suspect, the estimate switches to ``b`` (a switch the window test
+   and the guards missed: a grazing crossing in noise), dated at the
+   CUSUM's last zero or where that guard last started to nearly hold.
+5. **Mode estimate**: the active mode, None before the first decision (no
    automaton, no ``mode0``: the first sample where exactly one mode explains
    every healthy output within ``trigger``) and when more than half of the
    outputs are declared faulty (the paper's assumption).
@@ -75,6 +84,8 @@ from collections.abc import Callable
 import numpy as np
 from scipy.signal import lfilter
 
+from .contradiction import cusum as _cusum
+from .contradiction import increments as _increments
 from .guards import GuardSet, predicted_outputs, prediction_slots
 from .isolation import ParityTest
 from .isolation import named as parity_named
@@ -234,6 +245,24 @@ class RewindCore:
                              if self.Tw is not None else 0)
         self.hrun = np.zeros(self.m, dtype=int)
         self.ema = np.zeros(self.m)
+        #: the contradiction test (diagnosis.contradiction): CUSUM of the
+        #: evidence for each mode b against the active one, from the learnt
+        #: bounds (floored at ``evidence``); off without them
+        hc: dict | None = opts.contradiction if isinstance(opts.contradiction, dict) else None
+        self.hc = (None if hc is None else
+                   np.maximum(np.asarray(hc["bound"], float).reshape(self.M, self.M),
+                              opts.evidence))
+        self.cscale = (None if hc is None else
+                       np.asarray(hc["scale"], float).reshape(self.M, self.m))
+        self.cD = np.zeros(self.M)          # running sum per b
+        self.cmin = np.zeros(self.M)        # its running minimum
+        self.czero = np.zeros(self.M, dtype=int)   # last sample where S_b was 0
+        #: start of the last run of samples where a guard a -> b nearly held
+        #: (-1: none since the reset), and whether it held at the last sample
+        self.cnear = np.full(self.M, -1, dtype=int)
+        self.cnlast = np.zeros(self.M, dtype=bool)
+        #: the CUSUM starts this long after a reset (the learning's margin)
+        self.cmargin = int(round((opts.learn_margin or 0.0) / dt))
         self.runs = np.zeros(self.n_tr, dtype=int)
         # a switch taken on the automaton's word and then undone by the
         # residuals vetoes that word until its guard stops nearly holding
@@ -444,6 +473,11 @@ class RewindCore:
                 trig &= self._may_switch(ks, healthy[self.a], prior)
             if trig.any():
                 cand.append(int(np.flatnonzero(trig)[0]))
+        con = None
+        if self.a is not None and self.hc is not None:
+            con, chit = self._contra(k0, r, clear, healthy)
+            if chit.any():
+                cand.append(int(np.flatnonzero(chit)[0]))
         from_a = self._from_a()
         runs = None
         if self.n_tr:
@@ -459,6 +493,8 @@ class RewindCore:
             self.cnt = cnt[e - 1].copy()
             if pm is not None:
                 self.pmem = pm[e - 1].copy()
+            if con is not None:
+                self._contra_keep(con, e - 1)
             if hi is not None:
                 self.hrun = hrun[e - 1].copy()
                 self.ema = ema[e - 1].copy()
@@ -469,6 +505,117 @@ class RewindCore:
                 # a run length at row e - 1 depends on rows 0 .. e - 1 only
                 self.eruns = eruns[e - 1].copy()
         return None if e == L else e
+
+    # -- contradiction test (diagnosis.contradiction) ----------------------
+    def _contra_pairs(self) -> list:
+        """Modes ``b`` the contradiction test weighs against the active mode:
+        a learnt bound, and a transition ``a -> b`` in the automaton (if any)."""
+        a = self.a
+        assert a is not None and self.hc is not None
+        out = []
+        for b in range(self.M):
+            if b == a or not np.isfinite(self.hc[a, b]):
+                continue
+            if self.guards is not None and not self._guards.allowed(a, b):
+                continue
+            out.append(b)
+        return out
+
+    def _contra(self, k0: int, z: np.ndarray, clear, healthy: np.ndarray):
+        """CUSUM rows of the contradiction test over normalised rows ``z`` ``(L, M, m)`` from sample ``k0``.
+
+        Returns ``(state, hit)``: per mode ``b`` the running sum, minimum,
+        last zero and guard-near flag of each row, and the rows ``(L,)``
+        where some ``b`` exceeds its bound while a guard ``a -> b`` has
+        nearly held since the last reset (or there is no automaton).
+        """
+        a = self.a
+        assert a is not None and self.hc is not None and self.cscale is not None
+        L = z.shape[0]
+        ks = np.arange(k0, k0 + L)
+        live = (ks - self.last_reset) >= self.cmargin
+        hit = np.zeros(L, dtype=bool)
+        state = {}
+        for b in self._contra_pairs():
+            use = healthy[a] & healthy[b]
+            if not use.any():
+                continue
+            x = _increments(z, a, b, use, self.cscale)
+            x[~live] = 0.0
+            D, mn = _cusum(x, float(self.cD[b]), float(self.cmin[b]))
+            S = D - mn
+            lz = np.maximum(np.maximum.accumulate(np.where(S <= 0.0, ks, -1)), self.czero[b])
+            if self.n_tr:
+                nt = self.n_tr
+                ns = self._guards.allowed(a, b)
+                near = clear[:, nt:2 * nt][:, ns].any(axis=1)
+                prev = np.concatenate([[bool(self.cnlast[b])], near[:-1]])
+                nr = np.maximum(np.maximum.accumulate(np.where(near & ~prev, ks, -1)),
+                                self.cnear[b])
+            else:
+                near = np.ones(L, dtype=bool)
+                nr = np.full(L, max(int(self.cnear[b]), self.last_reset))
+            state[b] = (D, mn, lz, nr, near)
+            hit |= (S > self.hc[a, b]) & (nr >= 0) & live
+        return state, hit
+
+    def _contra_keep(self, state: dict, row: int) -> None:
+        """Carry the CUSUM state of row ``row`` (:meth:`_contra`)."""
+        for b, (D, mn, lz, nr, near) in state.items():
+            self.cD[b], self.cmin[b] = D[row], mn[row]
+            self.czero[b], self.cnear[b], self.cnlast[b] = lz[row], nr[row], near[row]
+
+    def _contra_reset(self, k: int) -> None:
+        self.cD[:] = 0.0
+        self.cmin[:] = 0.0
+        self.czero[:] = k
+        self.cnear[:] = -1
+        self.cnlast[:] = False
+
+    def _contra_decide(self, k, t, rn, clear, window, healthy):
+        """The contradiction test at sample ``k`` (after the other rules found no switch).
+
+        Switches to the mode ``b`` of largest ``S / bound`` beyond its bound
+        when ``b`` explains the sample (every healthy residual within its
+        threshold) and no sensor is suspect; dated at the CUSUM's last zero
+        or, later, where the guard into ``b`` last started to nearly hold.
+        Returns the new observer states or None.
+        """
+        z = rn[None]
+        cl = np.asarray(clear, dtype=bool)[None]
+        state, hit = self._contra(k, z, cl, healthy)
+        self._contra_keep(state, 0)
+        if not hit[0] or self.cnt.any():
+            return None
+        a = self.a
+        assert a is not None and self.hc is not None
+        best, score = None, 0.0
+        for b, (D, mn, lz, nr, _) in state.items():
+            S = float(D[0] - mn[0])
+            use = healthy[b]
+            with np.errstate(invalid="ignore"):
+                explains = bool(np.all(np.abs(rn[b][use]) <= 1.0))
+            if S > self.hc[a, b] and nr[0] >= 0 and explains and S / self.hc[a, b] > score:
+                best, score = b, S / self.hc[a, b]
+        if best is None:
+            return None
+        b = best
+        bank = self.bank
+        revert = self.guards is not None and self.prior_edge == (b, a)
+        if revert:
+            # undoing a switch taken on the automaton's word: veto its guard
+            self.veto[self._guards.allowed(b, a)] = True
+        self.prior_edge = None
+        X = window(k, k)[0][-1].copy()
+        X = self._handover(X, b)            # b's observers have run on these data
+        # dated at the CUSUM's last zero, or later where the guard into b
+        # last started to nearly hold (a grazing crossing is inside that run;
+        # the CUSUM's zero wanders early when the modes differ little)
+        onset = float(t[min(max(int(self.czero[b]) + 1, int(self.cnear[b])), k)])
+        self.switches.append(Switch(float(t[k]), onset, bank.mode_names[a],
+                                    bank.mode_names[b], False))
+        self._enter(b, k)
+        return X
 
     def _may_switch(self, ks: np.ndarray, healthy: np.ndarray, prior: np.ndarray) -> np.ndarray:
         """Rows ``ks`` where the switch test could accept a switch (a necessary condition).
@@ -580,6 +727,9 @@ class RewindCore:
         for j in fresh:
             self.isolated.append((float(t[k]), bank.output_names[j]))
             latched[j] = True
+        if fresh and self.hc is not None:
+            # the evidence so far read the sensor now faulty: start over
+            self._contra_reset(k)
         self.cnt = np.array(cnt, dtype=int)
         self.latched = np.array(latched, dtype=bool)
         alarm = np.array(alarm_l, dtype=bool)
@@ -639,6 +789,8 @@ class RewindCore:
                 test = True
             if test and not (tested and not guard_now):
                 new_states = self._hypothesis(k, t, healthy, window, guard_now)
+            if new_states is None and self.hc is not None:
+                new_states = self._contra_decide(k, t, rn, clear, window, healthy)
         if nt:
             self._count_guards(k, t, clear)
         return alarm, self.estimate(), new_states
@@ -696,6 +848,7 @@ class RewindCore:
         self.ema[:] = 0.0
         self.runs[:] = 0
         self.last_reset = k + 1
+        self._contra_reset(k + 1)
 
     def _handover(self, X: np.ndarray, b: int) -> np.ndarray:
         """Observer states after entering mode ``b``: every other mode's

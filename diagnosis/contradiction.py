@@ -1,0 +1,119 @@
+"""The contradiction test of the rewind method: an active mode the data keep contradicting.
+
+The switch test (:mod:`diagnosis.switch_test`) weighs a switch over one
+search window (a few observer time constants). A switch the test and the
+guards both miss -- a state-triggered switch at a *grazing* crossing, where
+the guarded output only touches its threshold and turns back, so that
+neither the measured nor the predicted output holds the guard for more than
+a sample or two in noise -- leaves the estimate in the old mode for good: a
+window then holds too little evidence against it (the modes differ by less
+than the noise per sample), and every later window starts from the old
+mode's state, which the observers keep close to the data.
+
+The bank runs the observers of every mode on the same data, each restarted
+at the last switch. Their residuals give, per sample, the evidence for mode
+``b`` against the active mode ``a``:
+
+    x_ab[k] = sum_j (q_aj[k]^2 - q_bj[k]^2),   q_ij = r_ij / sigma_ij
+
+over the healthy outputs both modes monitor, ``sigma_ij`` the fault-free
+rms of residual ``r_ij`` in its own mode (learnt): on data of mode ``a``,
+``q_a`` is at its fault-free level and ``q_b`` carries the modes' mismatch
+on top of the noise, so ``E[x_ab] <= 0``; on data of ``b`` the opposite (the
+log-variance term of a gaussian likelihood ratio is left out on purpose: a
+mode with quieter observers would win on noise alone). Its
+CUSUM (Page's test), ``S[k] = max(0, S[k-1] + x_ab[k])``, grows without
+bound while ``b`` explains the data better than ``a``, and stays small on
+fault-free data of ``a``, whatever the window. The bound is learnt with the
+thresholds: the largest ``S`` of the fault-free run in each mode ``a`` (the
+handed-over residuals of :func:`diagnosis.pipeline.residuals_with_handover`),
+times the learning factor. Above it the active mode is contradicted by the
+data; the switch is dated at the CUSUM's last zero (its change-point
+estimate).
+
+Notes
+-----
+``S`` is evaluated as ``D[k] - min(m0, min_{j<=k} D[j])`` with ``D`` the
+running sum (``D[k] = D[k-1] + x[k]``): the same additions, in the same order,
+whether over a chunk of rows (offline) or one row at a time (streaming).
+Residuals are correlated in time, so the bound is learnt, not taken from the
+chi-square law. Limits: modes whose residuals differ by much less than the
+noise need long stays to be told apart (the delay grows as the inverse of
+the mean of ``x``); the learning run must visit the mode.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["increments", "cusum", "learn_bounds"]
+
+
+def increments(z: np.ndarray, a: int, b: int, use: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """``x_ab`` of rows ``z`` ``(L, M, m)`` (residuals over thresholds) over the outputs ``use`` ``(m,)``.
+
+    ``scale`` ``(M, m)``: ``T / sigma`` (so that ``z * scale = r / sigma``).
+    Non-finite rows (a missing sample) count 0: no evidence either way.
+    """
+    za = z[:, a, :][:, use] * scale[a, use]
+    zb = z[:, b, :][:, use] * scale[b, use]
+    x = (za * za - zb * zb).sum(axis=1)
+    x[~np.isfinite(x)] = 0.0
+    return x
+
+
+def cusum(x: np.ndarray, d0: float, m0: float) -> tuple[np.ndarray, np.ndarray]:
+    """Running sum ``D`` (from ``d0``) and running minimum (from ``m0``) of increments ``x``.
+
+    ``S = D - min`` is the CUSUM (0 at the start when ``d0 == m0``).
+    """
+    D = np.cumsum(np.concatenate([[d0], x]))[1:]
+    mn = np.minimum.accumulate(np.concatenate([[m0], D]))[1:]
+    return D, mn
+
+
+def learn_bounds(R: np.ndarray, T: np.ndarray, modes: np.ndarray, names,
+                 monitored: np.ndarray, margin: int, factor: float) -> dict:
+    """The test's learnt constants from a fault-free run.
+
+    ``R`` ``(N, M, m)`` residuals of observers handed over at the run's true
+    switches, ``T`` the thresholds, ``modes`` the physical mode per sample,
+    ``margin`` samples left out after the start and after each switch (the
+    observers' transient; the method starts its CUSUM as late).
+
+    Returns ``{"scale": (M, m) T / sigma, "bound": (M, M)}``: ``sigma_ij`` the
+    rms of ``r_ij`` over the samples of mode ``i``; ``bound[a, b]`` ``factor``
+    times the largest CUSUM ``S_ab`` on the data of mode ``a``; inf where a
+    mode of the pair never stays longer than the margin (no test there) and
+    on the diagonal.
+    """
+    M = len(names)
+    N = R.shape[0]
+    idx = np.array([list(names).index(str(m)) if str(m) in names else -1 for m in modes])
+    cuts = [0, *(np.flatnonzero(idx[1:] != idx[:-1]) + 1).tolist(), N]
+    segs = [(int(idx[k0]), k0 + margin, k1) for k0, k1 in zip(cuts[:-1], cuts[1:])
+            if idx[k0] >= 0 and k0 + margin < k1]
+    sig = np.full(R.shape[1:], np.nan)
+    for i in range(M):
+        rows = [R[s:e, i] for a, s, e in segs if a == i]
+        if rows:
+            with np.errstate(invalid="ignore"):
+                sig[i] = np.sqrt(np.nanmean(np.concatenate(rows) ** 2, axis=0))
+    ok = np.isfinite(sig) & (sig > 0)
+    scale = np.where(ok, T / np.where(ok, sig, 1.0), np.nan)
+    out = np.full((M, M), -np.inf)
+    z = R / T[None]
+    for a, s, e in segs:
+        for b in range(M):
+            use = monitored[a] & monitored[b] & ok[a] & ok[b]
+            if b == a or not use.any():
+                continue
+            D, mn = cusum(increments(z[s:e], a, b, use, scale), 0.0, 0.0)
+            out[a, b] = max(out[a, b], float(np.max(D - mn)))
+    for a in range(M):
+        for b in range(M):
+            if not (ok[a] & ok[b] & monitored[a] & monitored[b]).any() or \
+                    not any(sa == b for sa, _, _ in segs):
+                out[a, b] = -np.inf       # b never seen: its noise level is unknown
+    out = np.where(np.isfinite(out), factor * np.maximum(out, 0.0), np.inf)
+    np.fill_diagonal(out, np.inf)
+    return {"scale": np.nan_to_num(scale, nan=1.0), "bound": out}
