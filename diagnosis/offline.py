@@ -54,8 +54,10 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     # tolerance band (relaxed true, tightened false: a switch may be under way),
     # on the measured outputs over the whole record; the rules' guard rows are
     # computed per chunk from the active mode's predictions (below)
+    # (only the parity test reads it: without it, no whole-record evaluation)
     nt = core.n_tr
-    clear_all = core.guard_rows(w[:, bank.n_inputs:]) if nt else None
+    clear_all = (core.guard_rows(w[:, bank.n_inputs:])
+                 if nt and core.parity is not None else None)
     quiet = (~(clear_all[:, nt:2 * nt] & ~clear_all[:, :nt]).any(axis=1)
              if clear_all is not None else None)
     starts = {0: bank.initial_states(x0)}          # sample -> states there (segment starts)
