@@ -9,7 +9,12 @@ change residuals by rounding only, no decision.
 """
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
+
 import numpy as np
+
+from bondgraph import compiled
 
 from .decision import sensor_signatures
 from .isolation import chunk_estimates
@@ -48,6 +53,18 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     No = len(bank.pairs)
     r_all = np.empty((N, No))
     core.rows = lambda k0, k1: r_all[k0:k1]
+    # compiled per-sample rules and observer recursion (diagnosis.rewind_kernels)
+    # when kernels are enabled; the numpy path is the reference
+    run_states: Callable[..., tuple]
+    fast_forward: Callable[..., int | None]
+    if compiled.enabled() and not reference:
+        from . import rewind_kernels as rk
+
+        run_states = functools.partial(rk.run_states, B)
+        fast_forward = functools.partial(rk.fast_forward, core, rows=r_all)
+    else:
+        run_states = functools.partial(B.run, return_states=True)
+        fast_forward = core.fast_forward
     alarms = np.zeros((N, bank.n_outputs), dtype=bool)
     est = np.full(N, -1, dtype=int)
     # the parity test's windows hold no sample where a guard is within its
@@ -73,7 +90,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             # these states stay valid until then (cache.clear() at a reset);
             # computing only up to k1 would rerun the segment at every test
             end = min(N, max(k1 + 1, s0 + 1024) + 2048)
-            cache.update(start=s0, end=end, X=B.run(starts[s0], w[s0:end], return_states=True)[2])
+            cache.update(start=s0, end=end, X=run_states(starts[s0], w[s0:end])[2])
         return cache["X"][k0 - s0:k1 - s0 + 1], w[k0:k1 + 1]
 
     seg = 0                          # chunks since the last reset
@@ -90,7 +107,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         e_chunk = min(N, k + min(CHUNK, first << seg))
         seg += 1
         X = starts[k]
-        r, x_last, xs = B.run(X, w[k:e_chunk], return_states=True)
+        r, x_last, xs = run_states(X, w[k:e_chunk])
         r_all[k:e_chunk] = r
         cache.update(start=k, end=e_chunk, X=xs)
         Rg = bank.to_grid(r)
@@ -119,7 +136,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             # look ahead over a horizon that doubles while nothing happens, so
             # that a burst of decisions does not rescan the whole chunk each time
             e_h = min(L, s + h)
-            e = core.fast_forward(k + s, z[s:e_h], clear[s:e_h], alarms[k + s:k + e_h],
+            e = fast_forward(k + s, z[s:e_h], clear[s:e_h], alarms[k + s:k + e_h],
                                   est[k + s:k + e_h], None if zw is None else zw[s:e_h],
                                   None if zb is None else _named(core, zb, pcache)[s:e_h])
             if e is None:

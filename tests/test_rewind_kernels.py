@@ -1,0 +1,225 @@
+"""The rewind method's compiled fast path equals its numpy reference path.
+
+``diagnosis.rewind_kernels`` (the per-sample rules and the observers'
+recursion, compiled) must decide exactly what the numpy path decides
+(``bondgraph.compiled.use_kernels(False)``): the same mode estimates
+(dated and causal), alarms, isolations, switches and discrete faults, and
+residuals equal to rounding. Checked rule by rule on random decision states
+(the kernel's ``fast_forward`` against ``RewindCore.fast_forward``), on
+bundled scenarios of three systems through the CLI's pipeline, on the
+paper's bank with the paper's thresholds, and on random switched systems.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+pytest.importorskip("numba")
+
+from bondgraph import compiled  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+POLES = [-70 + 1j, -70 - 1j, -70]
+TABLE4 = [[0.03, 0.1, 0.03], [0.03, 0.1, 0.03]]
+
+
+def assert_same(ref, fast):
+    """Identical decisions; residuals to rounding."""
+    assert fast.mode_estimate == ref.mode_estimate
+    assert fast.mode_estimate_causal == ref.mode_estimate_causal
+    assert np.array_equal(fast.alarms, ref.alarms)
+    assert fast.isolated == ref.isolated
+    assert fast.switches == ref.switches
+    assert fast.discrete_faults == ref.discrete_faults
+    assert np.array_equal(fast.signatures, ref.signatures)
+    R0, R1 = np.asarray(ref.residuals), np.asarray(fast.residuals)
+    ok = np.isfinite(R0)
+    assert np.array_equal(ok, np.isfinite(R1))
+    scale = max(1.0, float(np.abs(R0[ok]).max(initial=0.0)))
+    assert float(np.abs(R1[ok] - R0[ok]).max(initial=0.0)) <= 1e-9 * scale
+
+
+def both_paths(run, *args, **kwargs):
+    with compiled.use_kernels(False):
+        ref = run(*args, **kwargs)
+    with compiled.use_kernels(True):
+        fast = run(*args, **kwargs)
+    assert_same(ref, fast)
+    return ref
+
+
+@pytest.fixture(scope="module")
+def paper():
+    import bondgraph as bg
+    from diagnosis import ObserverBank
+
+    model = bg.load(str(ROOT / "models" / "dc_motor_pump_tank.yaml"))
+    models = {m: bg.derive_state_space(model, m, states="coenergy") for m in model.modes}
+    return model, ObserverBank(models, POLES, model.automaton)
+
+
+# -- rule by rule ---------------------------------------------------------------
+def _random_core(bank, rng, dt=1e-3):
+    """A RewindCore of ``bank`` in a random decision state, with every optional rule on."""
+    from diagnosis.options import Options
+    from diagnosis.rewind import RewindCore
+
+    M, m = bank.n_modes, bank.n_outputs
+    bound = rng.uniform(0.5, 30.0, size=(M, M))
+    if rng.random() < 0.3:
+        bound[rng.integers(M), rng.integers(M)] = np.inf
+    opts = Options(contradiction={"bound": bound, "scale": rng.uniform(0.3, 3.0, size=(M, m))},
+                   stay_bound=list(rng.uniform(0.0, 2.0, size=M)),
+                   persistence=int(rng.integers(1, 5)), periodic=float(rng.choice([0.0, 0.05])))
+    core = RewindCore(bank, dt, np.asarray(TABLE4), opts, None if rng.random() < 0.2 else 0)
+    if core.a is not None:
+        core.a = int(rng.integers(M))
+    core.latched = rng.random(m) < 0.2
+    core.cnt = rng.integers(0, 4, size=m)
+    core.pmem = rng.random(m) < 0.2
+    core.hrun = rng.integers(0, core.H + 3, size=m)
+    core.ema = rng.normal(scale=0.3, size=m)
+    nt = core.n_tr
+    core.eruns = rng.integers(0, 4, size=nt)
+    core.runs = rng.integers(0, core.W + 2, size=nt)
+    core.veto = rng.random(nt) < 0.3
+    core.cD = rng.normal(size=M)
+    core.cmin = np.minimum(core.cD, rng.normal(size=M))
+    core.cnear = rng.integers(-1, 50, size=M)
+    core.cnlast = rng.random(M) < 0.5
+    core.last_reset = int(rng.integers(0, 300))
+    core.czero = np.full(M, core.last_reset)
+    return core
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31 - 1), L=st.integers(1, 300), scale=st.sampled_from([0.3, 1.0, 3.0]))
+def test_kernel_rules_equal_fast_forward(paper, seed, L, scale):
+    """Random residual rows, guard rows, windowed statistics, parity names and states:
+    the first decision row, the alarms and every counter the rules carry are equal."""
+    from diagnosis import rewind_kernels as rk
+
+    _, bank = paper
+    rng = np.random.default_rng(seed)
+    core = _random_core(bank, rng)
+    M, m, nt = core.M, core.m, core.n_tr
+    N = core.last_reset + 400 + L
+    raw = rng.normal(scale=0.05 * scale, size=(N, len(bank.pairs)))
+    k0 = core.last_reset + int(rng.integers(0, 400))
+    r = rng.normal(scale=scale, size=(L, M, m)) * (rng.random((L, 1, 1)) < 0.5)
+    if rng.random() < 0.2:
+        r[rng.integers(L), rng.integers(M), rng.integers(m)] = np.nan
+    # guard rows in runs (clear implies near; exact in between)
+    near = np.repeat(rng.random((L // 7 + 1, nt)) < 0.4, 7, axis=0)[:L]
+    exact = near & (rng.random((L, nt)) < 0.8)
+    clear = np.hstack([exact & (rng.random((L, nt)) < 0.8), near, exact])
+    zw = (rng.uniform(0, 1.3, size=(L, M, m)) if rng.random() < 0.5 else None)
+    if zw is not None:
+        zw[rng.random(zw.shape) < 0.3] = np.nan
+    pf = (rng.random((L, m)) < 0.01) if rng.random() < 0.5 else None
+    outs = []
+    for fn in ("numpy", "kernel"):
+        c = copy.deepcopy(core)
+        c.rows = lambda a, b: raw[a:b]
+        al = np.zeros((L, m), dtype=bool)
+        es = np.full(L, -7)
+        if fn == "numpy":
+            e = c.fast_forward(k0, r.copy(), clear, al, es, zw, pf)
+        else:
+            e = rk.fast_forward(c, k0, r.copy(), clear, al, es, zw, pf, rows=raw)
+        outs.append((e, al, es, c))
+    (e0, a0, s0, c0), (e1, a1, s1, c1) = outs
+    assert e1 == e0
+    assert np.array_equal(a1, a0) and np.array_equal(s1, s0)
+    for name in ("cnt", "pmem", "hrun", "ema", "eruns", "runs", "cD", "cmin", "czero",
+                 "cnear", "cnlast"):
+        assert np.array_equal(np.asarray(getattr(c1, name)), np.asarray(getattr(c0, name))), name
+
+
+# -- whole runs ---------------------------------------------------------------
+def test_paper_bank_with_the_papers_thresholds(paper):
+    """The benchmark's configuration (bench_bank.py), 40 s with ~20 switches."""
+    import bondgraph as bg
+
+    model, bank = paper
+    tr = bg.simulate(model, 40.0, 1e-3)
+    ref = both_paths(bank.run, tr.t, tr.u, tr.y_measured, TABLE4)
+    assert len(ref.switches) >= 15
+
+
+@pytest.mark.parametrize("name,t_end", [("paper_noise_bias_l", 7.0), ("drivetrain_bias_w2", None),
+                                        ("buck_noise", 1.2e-3)])
+def test_bundled_scenarios(monkeypatch, name, t_end):
+    """The CLI's pipeline (learnt thresholds, parity and contradiction tests, noise):
+    every rewind run of the diagnosis decided identically by both paths."""
+    import diagnosis
+    import diagnosis.offline as offline
+    from bondgraph.scenario import load_scenario
+
+    orig = offline.run_rewind
+    calls = []
+
+    def checked(*args, **kwargs):
+        calls.append(1)
+        return both_paths(orig, *args, **kwargs)
+
+    monkeypatch.setattr(offline, "run_rewind", checked)
+    sc = load_scenario(ROOT / "models" / "scenarios" / f"{name}.yaml")
+    if t_end is not None:
+        sc = dataclasses.replace(sc, t_end=t_end)
+    run = diagnosis.diagnose_scenario(sc)
+    assert calls
+    assert run.result.switches or run.result.isolated
+
+
+@st.composite
+def switched_systems(draw):
+    n = draw(st.integers(1, 3))
+    m = draw(st.integers(1, 3))
+    p = draw(st.integers(1, 2))
+    seed = draw(st.integers(0, 2**31 - 1))
+    rng = np.random.default_rng(seed)
+    models = {}
+    for name in ("a", "b"):
+        A = -np.diag(rng.uniform(0.5, 3.0, size=n)) + 0.5 * rng.normal(size=(n, n))
+        A -= max(0.0, np.linalg.eigvals(A).real.max() + 0.3) * np.eye(n)
+        models[name] = (A, rng.normal(size=(n, p)), rng.normal(size=(m, n)),
+                        np.zeros((m, p)) if rng.random() < 0.5 else rng.normal(size=(m, p)))
+    return models, seed, draw(st.booleans()), draw(st.booleans())
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(sys_=switched_systems())
+def test_random_switched_systems(sys_):
+    """Random 2-mode systems switching every 0.25-0.6 s, with noise or a sensor bias."""
+    from _diag_plants import simulate, smooth_input
+
+    from diagnosis import ObserverBank
+
+    models, seed, noisy, biased = sys_
+    rng = np.random.default_rng(seed)
+    dt, N = 1e-2, 600
+    t, u = smooth_input(N, models["a"][1].shape[1], dt, seed=seed)
+    modes, k = [], 0
+    while len(modes) < N:
+        modes += [("a", "b")[k % 2]] * int(rng.integers(25, 60))
+        k += 1
+    modes = modes[:N]
+    y, _ = simulate(models, modes, t, u, np.zeros(models["a"][0].shape[0]))
+    if noisy:
+        y = y + rng.normal(scale=0.01 * (1 + np.abs(y).std(axis=0)), size=y.shape)
+    if biased:
+        j = int(rng.integers(y.shape[1]))
+        y[N // 2:, j] += 0.5 * (1 + np.abs(y[:, j]).std())
+    bank = ObserverBank(models, [-8.0, -9.0, -10.0][:models["a"][0].shape[0]], dt=dt,
+                        time="discrete")
+    with compiled.use_kernels(False):
+        R = bank.residuals(t, u, y)
+    T = 1.5 * np.nanmax(np.abs(R[: N // 2]), axis=0) + 1e-3
+    both_paths(bank.run, t, u, y, T, mode0="a")
