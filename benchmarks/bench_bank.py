@@ -9,7 +9,9 @@ Cases, all in the same run:
    * ``bank.residuals`` -- the free-running bank, modal coordinates +
      ``scipy.signal.lfilter`` (what the paper's method evaluates);
    * ``bank.run(method="paper")`` and ``bank.run()`` (default method:
-     segments between resets, rewind tests at the switches), the default
+     segments between resets, rewind tests at the switches; its per-sample
+     rules compiled, :mod:`diagnosis.rewind_kernels`, against the numpy
+     reference path in the same run, decisions compared), the default
      method's straightforward path (every triggered test rerun, on a prefix)
      and its streaming evaluation (``bank.stream()``, per sample);
    * the stacked recursion one sample at a time (``BlockBank.run_direct``,
@@ -22,7 +24,11 @@ Cases, all in the same run:
    (kernel and numpy paths) and the default method, same-run ratios; and
    the construction cost of a default-pole ``scheme="auto"`` bank.
 
-3. A 10-mode x 10-output bank (100 observers, 6 states, random stable
+3. Noisy bundled scenarios through ``hybond diagnose``'s pipeline (learnt
+   thresholds, parity and contradiction tests): the rewind run, compiled
+   rules against the numpy path, same run, decisions compared.
+
+4. A 10-mode x 10-output bank (100 observers, 6 states, random stable
    modes) over 10^5 samples: vectorised against the per-observer loop.
 
 Prints samples per second and the speed-up ratios, and checks that the
@@ -134,8 +140,16 @@ def paper_case(n_samples: int, loop_samples: int, repeat: int) -> bool:
     rows.append(("bank.residuals (free-running, numpy modal path)", N / t_mod, N / CPU["last"]))
     t_pap, _ = _best(lambda: bank.run(t, u, y, TABLE4, method="paper"), repeat)
     rows.append(('bank.run(method="paper")', N / t_pap, N / CPU["last"]))
+    # compiled code is loaded (or compiled, once per installation) on first use
+    bank.run(t[:5000], u[:5000], y[:5000], TABLE4)
     t_def, res = _best(lambda: bank.run(t, u, y, TABLE4), repeat)
-    rows.append(("bank.run() (default method)", N / t_def, N / CPU["last"]))
+    rows.append((f"bank.run() (default method, {'compiled rules' if compiled.enabled() else kernel})",
+                 N / t_def, N / CPU["last"]))
+    def_cps = N / CPU["last"]
+    with compiled.use_kernels(False):
+        t_dref, res_ref = _best(lambda: bank.run(t, u, y, TABLE4), repeat)
+    rows.append(("bank.run() (default method, numpy reference path)", N / t_dref, N / CPU["last"]))
+    dref_cps = N / CPU["last"]
     Mr = min(REF_SAMPLES, N)
     t_ref, ref = _best(lambda: _reference_run(bank, t[:Mr], u[:Mr], y[:Mr]), 1)
     rows.append((f"default method, straightforward path ({Mr} samples)", Mr / t_ref,
@@ -177,14 +191,71 @@ def paper_case(n_samples: int, loop_samples: int, repeat: int) -> bool:
     print(f"fast default = straightforward path and stream = offline (modes, switches, "
           f"isolation): {'ok' if same else 'WRONG'}")
     ok &= same
+    same_k = _same_decisions(res, res_ref)
+    print(f"default method, compiled rules vs numpy reference path: x{def_cps / dref_cps:.2f} "
+          f"(CPU), decisions (modes, alarms, switches, isolation, discrete faults) "
+          f"{'identical' if same_k else 'DIFFERENT'}")
+    ok &= same_k
     print(f"largest |vectorised - loop| residual difference: {err:.2e} ({'ok' if ok else 'WRONG'})")
     cps = rows[0][2]
     for bound, issue in ((1e6, "first bank target"), (1e7, "issue 13")):
         print(f"target ({issue}) >= {bound:,.0f} samples/s on one core for the free-running "
               f"paper bank: {'met' if cps >= bound else 'NOT met'} ({cps:,.0f} per CPU second, "
               f"{N / t_res:,.0f} per wall second)")
+    print(f"target (issue 13) >= 5,000,000 samples/s for hybond's own decision method "
+          f"(bank.run() default): {'met' if def_cps >= 5e6 else 'NOT met'} ({def_cps:,.0f} per CPU "
+          f"second, {N / t_def:,.0f} per wall second)")
     print()
     ok &= time_domains_case(models, model.automaton, t, u, y, repeat)
+    return ok
+
+
+def _same_decisions(a, b) -> bool:
+    return (a.mode_estimate == b.mode_estimate and a.mode_estimate_causal == b.mode_estimate_causal
+            and np.array_equal(a.alarms, b.alarms) and a.isolated == b.isolated
+            and a.switches == b.switches and a.discrete_faults == b.discrete_faults)
+
+
+def noisy_case(names, repeat: int) -> bool:
+    """hybond's pipeline on noisy bundled scenarios (learnt thresholds, parity and
+    contradiction tests): the rewind run of each, compiled rules vs the numpy path."""
+    import diagnosis
+    import diagnosis.offline as offline
+    from bondgraph import compiled
+    from bondgraph.scenario import load_scenario
+
+    print("## Noisy scenarios: the rewind run of `hybond diagnose` (learnt thresholds), "
+          "compiled rules vs numpy reference path\n")
+    print("| scenario | samples | switches | compiled samples/s (CPU) | numpy samples/s (CPU) "
+          "| ratio | decisions |")
+    print("|---|---:|---:|---:|---:|---:|---|")
+    ok = True
+    orig = offline.run_rewind
+    for name in names:
+        got = []
+
+        def grab(*args, **kwargs):
+            got.append((args, kwargs))
+            return orig(*args, **kwargs)
+
+        offline.run_rewind = grab
+        try:
+            sc = load_scenario(ROOT / "models" / "scenarios" / f"{name}.yaml")
+            diagnosis.diagnose_scenario(sc)
+        finally:
+            offline.run_rewind = orig
+        args, kwargs = got[-1]
+        n = args[1].size
+        cps, out = {}, {}
+        for flag in (True, False):
+            with compiled.use_kernels(flag):
+                _, out[flag] = _best(lambda: orig(*args, **kwargs), max(repeat, 2))
+            cps[flag] = n / CPU["last"]
+        same = _same_decisions(out[True], out[False])
+        ok &= same
+        print(f"| {name} | {n} | {len(out[True].switches)} | {cps[True]:,.0f} | {cps[False]:,.0f} "
+              f"| {cps[True] / cps[False]:.2f} | {'identical' if same else 'DIFFERENT'} |")
+    print()
     return ok
 
 
@@ -278,6 +349,8 @@ def main(argv=None) -> int:
     n = 100_000 if a.quick else 1_000_000
     rep = 1 if a.quick else a.repeat
     ok = paper_case(n, 20_000, rep)
+    ok &= noisy_case(["paper_noise"] if a.quick else
+                     ["paper_noise", "drivetrain_noise", "buck_noise"], rep)
     ok &= big_case(20_000 if a.quick else 100_000, 2_000, rep)
     return 0 if ok else 1
 

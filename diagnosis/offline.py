@@ -57,10 +57,11 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     # when kernels are enabled; the numpy path is the reference
     run_states: Callable[..., tuple]
     fast_forward: Callable[..., int | None]
-    if compiled.enabled() and not reference:
+    compiled_rules = compiled.enabled() and not reference
+    if compiled_rules:
         from . import rewind_kernels as rk
 
-        run_states = functools.partial(rk.run_states, B)
+        run_states = functools.partial(rk.run_states, B, generated=N >= rk.GENERATE_FROM)
         fast_forward = functools.partial(rk.fast_forward, core, rows=r_all)
     else:
         run_states = functools.partial(B.run, return_states=True)
@@ -143,7 +144,8 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
                 s = e_h
                 h *= 2
                 continue
-            h = 1024
+            # (the compiled rules stop at the first decision row themselves)
+            h = 1024 if not compiled_rules else L
             s += e
             kk = k + s
             a_before = core.a

@@ -23,6 +23,7 @@ from hypothesis import strategies as st
 pytest.importorskip("numba")
 
 from bondgraph import compiled  # noqa: E402
+from test_bank_kernel import random_bank  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 POLES = [-70 + 1j, -70 - 1j, -70]
@@ -140,6 +141,45 @@ def test_kernel_rules_equal_fast_forward(paper, seed, L, scale):
     for name in ("cnt", "pmem", "hrun", "ema", "eruns", "runs", "cD", "cmin", "czero",
                  "cnear", "cnlast"):
         assert np.array_equal(np.asarray(getattr(c1, name)), np.asarray(getattr(c0, name))), name
+
+
+def _states_case(rng, No, n, q, foh, orders, unread, N, generated: bool):
+    from diagnosis import rewind_kernels as rk
+
+    bank = random_bank(rng, No, n, q, foh, orders, unread)
+    w = rng.normal(size=(N, q))
+    x0 = rng.normal(size=(No, n))
+    for o in range(No):
+        x0[o, orders[o]:] = 0.0
+    r_ref, x_ref, xs_ref = bank.run_direct(x0, w, return_states=True)
+    if not generated:
+        bank._rk_generated = None           # the compiled loop instead of generated code
+    r, x, xs = rk.run_states(bank, x0, w, generated=True)
+    assert (getattr(bank, "_rk_generated", None) is not None) == generated
+    scale = max(np.abs(r_ref).max(), 1e-300)
+    assert np.abs(r - r_ref).max() <= 1e-9 * scale
+    xscale = max(np.abs(xs_ref).max(), 1.0)
+    assert np.abs(xs - xs_ref).max() <= 1e-9 * xscale
+    assert np.abs(x - x_ref).max() <= 1e-9 * xscale
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(No=st.integers(1, 4), n=st.integers(1, 3), q=st.integers(1, 3), foh=st.booleans(),
+       seed=st.integers(0, 2**31 - 1), data=st.data())
+def test_recursion_with_states_equals_the_reference(No, n, q, foh, seed, data):
+    """The compiled loop with states (padding orders, unread inputs) against the plain recursion."""
+    rng = np.random.default_rng(seed)
+    orders = [data.draw(st.integers(0, n)) for _ in range(No)]
+    unread = rng.random((No, q)) < data.draw(st.sampled_from([0.0, 0.5]))
+    _states_case(rng, No, n, q, foh, orders, unread, data.draw(st.integers(1, 300)), False)
+
+
+def test_generated_recursion_with_states_equals_the_reference():
+    """Straight-line code generated for one bank structure (full, reduced and
+    empty blocks, unread inputs; compiled once, then cached)."""
+    rng = np.random.default_rng(3)
+    unread = np.array([[False, True, False], [True, False, False], [False, False, True]])
+    _states_case(rng, 3, 3, 3, True, [3, 1, 0], unread, 257, True)
 
 
 # -- whole runs ---------------------------------------------------------------
