@@ -50,6 +50,9 @@ __all__ = ["StraddleMaps", "STEPS"]
 #: Grid of the switching instant inside the straddled interval (fractions of dt).
 STEPS = 8
 
+#: StraddleMaps._ef's results by matrices and grid (bounded; cleared when full)
+_EF: dict = {}
+
 
 class StraddleMaps:
     """Restart corrections of a switch ``a -> b`` at ``t_s - delta``, on a grid of ``delta``.
@@ -97,6 +100,14 @@ class StraddleMaps:
     def _ef(self, a: int, b: int, J: np.ndarray, deltas) -> tuple[np.ndarray, np.ndarray]:
         """``E(delta)``, ``F(delta)`` (module notes) for each ``delta`` of ``deltas``."""
         ma, mb = self.bank.models[a], self.bank.models[b]
+        # 4 matrix exponentials per delta (~0.2 s a run of the paper's
+        # system): kept across runs of the same matrices (a campaign builds a
+        # new bank per run), the same numbers
+        key = tuple(np.ascontiguousarray(x, dtype=float).tobytes() + repr(np.shape(x)).encode()
+                    for x in (ma.A, ma.B, mb.A, mb.B, J, np.asarray(deltas, float)))
+        hit = _EF.get(key)
+        if hit is not None:
+            return hit[0].copy(), hit[1].copy()
         E = np.zeros((len(deltas), mb.A.shape[0], ma.A.shape[0]))
         F = np.zeros((len(deltas), mb.A.shape[0], ma.B.shape[1]))
         for g, d in enumerate(deltas):
@@ -106,6 +117,9 @@ class StraddleMaps:
             fwd, gfwd, _ = discretize(mb.A, mb.B, float(d), "zoh")
             E[g] = fwd @ J @ back - J
             F[g] = gfwd - fwd @ J @ gback
+        if len(_EF) >= 256:
+            _EF.clear()
+        _EF[key] = (E.copy(), F.copy())
         return E, F
 
     def corrections(self, a: int, b: int, Xs: np.ndarray, u: np.ndarray,

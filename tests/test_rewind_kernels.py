@@ -263,3 +263,28 @@ def test_random_switched_systems(sys_):
         R = bank.residuals(t, u, y)
     T = 1.5 * np.nanmax(np.abs(R[: N // 2]), axis=0) + 1e-3
     both_paths(bank.run, t, u, y, T, mode0="a")
+
+
+def test_straddle_maps_are_kept_across_runs(monkeypatch):
+    """A second bank of the same matrices reuses the restart corrections (no
+    matrix exponential), with the same numbers; other matrices get their own."""
+    import diagnosis.straddle as sd
+    from _diag_plants import tanks
+
+    from diagnosis import ObserverBank
+
+    def bank(k=0.3):
+        m = tanks()
+        A = np.array(m["open"][0]) * (k / 0.3)
+        return ObserverBank({"open": (A,) + m["open"][1:], "closed": m["closed"]},
+                            [-2.0, -2.5], dt=0.1, time="discrete")
+
+    sd._EF.clear()
+    first = sd.StraddleMaps(bank(), 0.1).corrections(0, 1, np.ones((6, 2)), np.ones(1))
+    calls = []
+    real = sd.discretize
+    monkeypatch.setattr(sd, "discretize", lambda *a, **k: calls.append(1) or real(*a, **k))
+    again = sd.StraddleMaps(bank(), 0.1).corrections(0, 1, np.ones((6, 2)), np.ones(1))
+    assert not calls and np.array_equal(first, again)
+    other = sd.StraddleMaps(bank(0.4), 0.1).corrections(0, 1, np.ones((6, 2)), np.ones(1))
+    assert calls and not np.array_equal(first, other)
