@@ -38,6 +38,7 @@ differ from the reference by rounding (~1e-12 relative).
 from __future__ import annotations
 
 import functools
+from typing import Any
 
 import numba
 import numpy as np
@@ -160,7 +161,7 @@ def run_states(blocks, x0: np.ndarray, w: np.ndarray, generated: bool = False):
     No, n = h.shape
     x0 = np.ascontiguousarray(np.broadcast_to(np.asarray(x0, float), (No, n)))
     r = np.empty((N, No))
-    gen = getattr(blocks, "_rk_generated", False) if generated else None
+    gen: Any = getattr(blocks, "_rk_generated", False) if generated else None
     if gen is False:
         orders, used = _structure(blocks)
         live = sum(k * (k + 2 * len(us) + 1) + len(us) for k, us in zip(orders, used))
