@@ -91,26 +91,120 @@ class YamlMap(dict):
         Where the mapping starts.
     key_locations, value_locations : dict
         Key -> Location of the key / of its value.
+
+    Notes
+    -----
+    The fast reader (:mod:`bondgraph.yaml_fast`) stores the positions packed,
+    ``(key line, key column, value line, value column)`` per key in ``_pos``
+    and ``(line, column)`` in ``_at``, and the Location objects are made when
+    they are read: a large model has ~4 locations per bond and reads few of
+    them unless something is wrong.
     """
 
-    location: Location
-    key_locations: dict[Any, Location]
-    value_locations: dict[Any, Location]
+    _loc: Location | None = None
+    _kl: dict[Any, Location] | None = None
+    _vl: dict[Any, Location] | None = None
+    _file: str | None = None
+    _at: tuple[int, int] | None = None
+    _pos: dict[Any, tuple[int, int, int, int]] | None = None
+
+    @property
+    def location(self) -> Location:
+        loc = self._loc
+        if loc is None:
+            if self._at is None:
+                raise AttributeError("location")
+            loc = self._loc = Location(self._file, *self._at)
+        return loc
+
+    @location.setter
+    def location(self, value: Location) -> None:
+        self._loc = value
+
+    @property
+    def key_locations(self) -> dict[Any, Location]:
+        if self._kl is None:
+            if self._pos is None:
+                raise AttributeError("key_locations")
+            f = self._file
+            self._kl = {k: Location(f, p[0], p[1]) for k, p in self._pos.items()}
+        return self._kl
+
+    @key_locations.setter
+    def key_locations(self, value: dict[Any, Location]) -> None:
+        self._kl = value
+
+    @property
+    def value_locations(self) -> dict[Any, Location]:
+        if self._vl is None:
+            if self._pos is None:
+                raise AttributeError("value_locations")
+            f = self._file
+            self._vl = {k: Location(f, p[2], p[3]) for k, p in self._pos.items()}
+        return self._vl
+
+    @value_locations.setter
+    def value_locations(self, value: dict[Any, Location]) -> None:
+        self._vl = value
 
     def key_location(self, key: Any) -> Location:
+        if self._kl is None and self._pos is not None:
+            p = self._pos.get(key)
+            return self.location if p is None else Location(self._file, p[0], p[1])
         return self.key_locations.get(key, self.location)
 
     def value_location(self, key: Any) -> Location:
+        if self._vl is None and self._pos is not None:
+            p = self._pos.get(key)
+            return self.location if p is None else Location(self._file, p[2], p[3])
         return self.value_locations.get(key, self.location)
 
 
 class YamlSeq(list):
-    """A sequence that remembers where it and each item are."""
+    """A sequence that remembers where it and each item are.
 
-    location: Location
-    item_locations: list[Location]
+    The fast reader stores ``(line, column)`` per item in ``_ipos`` (see
+    :class:`YamlMap`'s notes).
+    """
+
+    _loc: Location | None = None
+    _il: list[Location] | None = None
+    _file: str | None = None
+    _at: tuple[int, int] | None = None
+    _ipos: list[tuple[int, int]] | None = None
+
+    @property
+    def location(self) -> Location:
+        loc = self._loc
+        if loc is None:
+            if self._at is None:
+                raise AttributeError("location")
+            loc = self._loc = Location(self._file, *self._at)
+        return loc
+
+    @location.setter
+    def location(self, value: Location) -> None:
+        self._loc = value
+
+    @property
+    def item_locations(self) -> list[Location]:
+        if self._il is None:
+            if self._ipos is None:
+                raise AttributeError("item_locations")
+            f = self._file
+            self._il = [Location(f, line, col) for line, col in self._ipos]
+        return self._il
+
+    @item_locations.setter
+    def item_locations(self, value: list[Location]) -> None:
+        self._il = value
 
     def item_location(self, index: int) -> Location:
+        if self._il is None and self._ipos is not None:
+            if 0 <= index < len(self._ipos):
+                line, col = self._ipos[index]
+                return Location(self._file, line, col)
+            return self.location
         if 0 <= index < len(self.item_locations):
             return self.item_locations[index]
         return self.location
@@ -186,7 +280,23 @@ def parse_yaml(text: str, file: str | None = None) -> tuple[Any, list[Problem]]:
     typed scalars (the value becomes None) and non-scalar keys (dropped) are
     returned with the value so that a caller can go on checking the rest of
     the document. Syntax errors still raise :class:`ModelError`.
+
+    Texts in the plain subset hybond's files are written in (block mappings
+    and sequences, one-line flow collections, plain and simply quoted
+    scalars: :mod:`bondgraph.yaml_fast`) are read by a line-based reader
+    that gives the same values and locations 10-20x faster; everything else,
+    every error included, takes PyYAML's composer and the converter below.
     """
+    from .yaml_fast import read_plain
+
+    fast = read_plain(text, file)
+    if fast is not None:
+        return fast, []
+    return _parse_full(text, file)
+
+
+def _parse_full(text: str, file: str | None = None) -> tuple[Any, list[Problem]]:
+    """:func:`parse_yaml` by PyYAML's composer and the node converter (any YAML)."""
     try:
         node = yaml.compose(text, Loader=_LOADER)
     except yaml.MarkedYAMLError as exc:

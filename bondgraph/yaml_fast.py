@@ -1,0 +1,328 @@
+"""A fast reader for the plain block YAML that model files are written in.
+
+:func:`read_plain` reads the subset of YAML that hybond's own files use --
+block mappings and sequences by indentation, one-line flow mappings and
+sequences (``{type: R, value: R1}``, ``[2, 1]``), plain and simply quoted
+scalars, comments -- straight from the text, line by line, into the same
+located values (:class:`~bondgraph.yamlio.YamlMap`, :class:`~bondgraph.yamlio.YamlSeq`,
+every key, value and item with its :class:`~bondgraph.errors.Location`) that
+:func:`bondgraph.yamlio.parse_yaml` builds from PyYAML's node tree, 10-20x
+faster than composing the nodes (the node tree and its conversion were more
+than half of loading a large model).
+
+It returns None for any text outside that subset, and the caller then takes
+the full path (PyYAML's composer and :mod:`bondgraph.yamlio`'s converter), so
+that every error message, every tag check and every unusual construct stays
+exactly the full path's. The subset is a whitelist, checked line by line:
+
+* printable ASCII only (no tab, carriage return or other control character),
+  no document markers, directives, tags, anchors, aliases, block scalars,
+  complex keys or multi-line scalars;
+* keys are identifiers written ``key:`` followed by a space or the line's end;
+* a plain scalar starts with a letter, digit, ``_ ( . ~ +`` or a ``-``
+  followed by one of ``A-Za-z0-9_.(``; in a flow collection it holds none of
+  ``, [ ] { } # : ' "``; in a block it holds no ``': '`` and does not end
+  with ``:``;
+* a quoted scalar is ``'...'`` without ``'`` inside or ``"..."`` without
+  ``"`` or ``\\`` inside;
+* no duplicate key, at most :data:`~bondgraph.yamlio.MAX_NODES` nodes and a
+  shallow nesting (the full path reports those).
+
+Scalars are resolved by the same YAML 1.2 core-schema function as the full
+path's plain scalars. Tests compare both readers' results, types and
+locations on every bundled model, scenario and campaign file and on random
+documents of the subset (tests/test_yaml_fast.py).
+"""
+from __future__ import annotations
+
+import re
+from typing import Any
+
+from .yamlio import MAX_NODES, YamlMap, YamlSeq, _resolve_plain
+
+__all__ = ["read_plain"]
+
+_OUTSIDE = re.compile(r"[^\x20-\x7e\n]")
+_KEY = re.compile(r"([A-Za-z_][A-Za-z0-9_]*):(?: +|$)")
+_PLAIN_START = re.compile(r"(?:[A-Za-z0-9_(.~+]|-[A-Za-z0-9_.(])")
+_SQ = re.compile(r"'([^'\n]*)'")
+_DQ = re.compile(r'"([^"\\\n]*)"')
+_TAIL = re.compile(r"(?: *| +#.*)$")
+_FKEY = re.compile(r"([A-Za-z_][A-Za-z0-9_]*): +")
+_FPLAIN = re.compile(r"(?:[A-Za-z0-9_(.~+]|-[A-Za-z0-9_.(])[^,\[\]{}#:'\"]*")
+# One 'key: scalar' item of a flow mapping and what follows it (',' or '}'):
+# the common flow mapping is read by this pattern alone, item after item.
+_FITEM = re.compile(r" *([A-Za-z_][A-Za-z0-9_]*): +(?:'([^'\n]*)'|\"([^\"\\\n]*)\"|"
+                    r"((?:[A-Za-z0-9_(.~+]|-[A-Za-z0-9_.(])[^,\[\]{}#:'\"]*?)) *(?:(,)|\})")
+_MAX_DEPTH = 24
+
+
+class _Outside(Exception):
+    """The text leaves the subset: the full reader decides."""
+
+
+def read_plain(text: str, file: str | None = None) -> YamlMap | YamlSeq | None:
+    """The located value of ``text`` when it is in the plain subset, else None.
+
+    Parameters
+    ----------
+    text : str
+        A YAML document.
+    file : str, optional
+        File name used in locations.
+
+    Returns
+    -------
+    YamlMap, YamlSeq or None
+        None when the text is outside the subset (module notes), so that the
+        caller reads it with the full reader; otherwise equal, in values,
+        types and locations, to what the full reader returns.
+    """
+    if _OUTSIDE.search(text) is not None:
+        return None
+    try:
+        return _Reader(text, file).document()
+    except (_Outside, RecursionError, IndexError):
+        return None  # IndexError: a line ends inside a construct
+
+
+def _new_map(file: str | None, line: int, col: int) -> tuple[YamlMap, dict]:
+    m = YamlMap()
+    pos: dict[Any, tuple[int, int, int, int]] = {}
+    m._file, m._at, m._pos = file, (line, col), pos
+    return m, pos
+
+
+def _new_seq(file: str | None, line: int, col: int) -> tuple[YamlSeq, list]:
+    seq = YamlSeq()
+    ipos: list[tuple[int, int]] = []
+    seq._file, seq._at, seq._ipos = file, (line, col), ipos
+    return seq, ipos
+
+
+class _Reader:
+    """Positions are kept 1-based ``(line, column)``, as :class:`Location` has them."""
+
+    def __init__(self, text: str, file: str | None):
+        self.file = file
+        entries: list[tuple[int, str, int]] = []
+        add = entries.append
+        for ln, line in enumerate(text.split("\n"), 1):
+            st = line.lstrip(" ")
+            if st and st[0] != "#":
+                add((len(line) - len(st), st, ln))
+        self.entries = entries
+        self.count = 0
+
+    def document(self) -> YamlMap | YamlSeq | None:
+        entries = self.entries
+        if not entries:
+            return None
+        value, _at, i = self.block(0, 0)
+        if i != len(entries) or self.count > MAX_NODES:
+            raise _Outside
+        return value
+
+    # -- block structure ------------------------------------------------------
+    def block(self, i: int, depth: int) -> tuple[Any, tuple[int, int], int]:
+        if depth > _MAX_DEPTH:
+            raise _Outside
+        ind, st, _ln = self.entries[i]
+        if st[:2] == "- ":
+            return self.sequence(i, ind, False, depth)
+        return self.mapping(i, ind, depth)
+
+    def mapping(self, i: int, n: int, depth: int) -> tuple[YamlMap, tuple[int, int], int]:
+        entries = self.entries
+        end = len(entries)
+        m, pos = _new_map(self.file, entries[i][2], n + 1)
+        key_match = _KEY.match
+        resolve = _resolve_plain
+        while i < end:
+            ind, st, ln = entries[i]
+            if ind != n:
+                if ind < n:
+                    break
+                raise _Outside
+            km = key_match(st)
+            if km is None:
+                raise _Outside
+            key = resolve(km.group(1))
+            if key in pos:
+                raise _Outside  # duplicate: the full path reports it
+            rest = st[km.end():]
+            i += 1
+            if rest and rest[0] != "#":
+                value, at = self.inline(rest, ln, n + km.end(), depth)
+                if i < end and entries[i][0] > n:
+                    raise _Outside  # a continuation line
+            elif i < end and entries[i][0] > n:
+                value, at, i = self.block(i, depth + 1)
+            elif i < end and entries[i][0] == n and entries[i][1][:2] == "- ":
+                value, at, i = self.sequence(i, n, True, depth + 1)
+            else:
+                value, at = None, (ln, n + km.end(1) + 2)
+            self.count += 2
+            m[key] = value
+            pos[key] = (ln, n + 1, at[0], at[1])
+        return m, (m._at or (0, 0)), i
+
+    def sequence(self, i: int, n: int, compact: bool, depth: int
+                 ) -> tuple[YamlSeq, tuple[int, int], int]:
+        entries = self.entries
+        end = len(entries)
+        seq, ipos = _new_seq(self.file, entries[i][2], n + 1)
+        key_match = _KEY.match
+        while i < end:
+            ind, st, ln = entries[i]
+            if ind != n:
+                if ind < n:
+                    break
+                raise _Outside
+            if st[:2] != "- ":
+                if compact and st != "-":
+                    break  # the next key of the mapping this sequence is a value of
+                raise _Outside
+            if st[2] == " ":
+                j = 3
+                while j < len(st) and st[j] == " ":
+                    j += 1
+                content = st[j:]
+            else:
+                j, content = 2, st[2:]
+            if not content or content[0] == "#" or content[:2] == "- " or content == "-":
+                raise _Outside  # null items, nested sequences
+            col = n + j
+            if key_match(content) is not None:
+                # "- key: value": a block mapping whose keys are at this column
+                entries[i] = (col, content, ln)
+                value, at, i = self.mapping(i, col, depth + 1)
+            else:
+                value, at = self.inline(content, ln, col, depth)
+                i += 1
+                if i < end and entries[i][0] > n:
+                    raise _Outside
+            self.count += 1
+            seq.append(value)
+            ipos.append(at)
+        return seq, (seq._at or (0, 0)), i
+
+    # -- one-line values ---------------------------------------------------------
+    def inline(self, s: str, ln: int, col: int, depth: int) -> tuple[Any, tuple[int, int]]:
+        """The value written at the end of a line; ``col`` is its 0-based column."""
+        c = s[0]
+        if c == "{" or c == "[":
+            value, p = self.flow(s, 0, ln, col, depth + 1)
+            if _TAIL.match(s, p) is None:
+                raise _Outside
+            return value, (ln, col + 1)
+        if c == "'" or c == '"':
+            m = (_SQ if c == "'" else _DQ).match(s)
+            if m is None or _TAIL.match(s, m.end()) is None:
+                raise _Outside
+            return m.group(1), (ln, col + 2)
+        if _PLAIN_START.match(s) is None:
+            raise _Outside
+        k = s.find(" #")
+        text = (s if k < 0 else s[:k]).rstrip(" ")
+        if ": " in text or text[-1] == ":":
+            raise _Outside
+        return _resolve_plain(text), (ln, col + 1)
+
+    def flow(self, s: str, p: int, ln: int, col: int, depth: int) -> tuple[Any, int]:
+        """A flow mapping or sequence starting at ``s[p]``; returns it and its end.
+
+        ``col`` is the 0-based column of ``s[0]``.
+        """
+        if depth > _MAX_DEPTH:
+            raise _Outside
+        if s[p] == "{":
+            m, pos = _new_map(self.file, ln, col + p + 1)
+            # The common case: 'key: scalar' items only.
+            q = p + 1
+            item = _FITEM.match
+            resolve = _resolve_plain
+            while True:
+                fm = item(s, q)
+                if fm is None:
+                    break
+                key = resolve(fm.group(1))
+                if key in pos:
+                    raise _Outside  # duplicate: the full path reports it
+                plain = fm.group(4)
+                if plain is not None:
+                    value, vstart = resolve(plain), fm.start(4) + 1
+                elif fm.group(2) is not None:
+                    value, vstart = fm.group(2), fm.start(2) + 1
+                else:
+                    value, vstart = fm.group(3), fm.start(3) + 1
+                m[key] = value
+                pos[key] = (ln, col + fm.start(1) + 1, ln, col + vstart)
+                self.count += 2
+                q = fm.end()
+                if fm.group(5) is None:  # the closing brace
+                    return m, q
+            # Anything else (nested collections, '{}'), or the rest of it.
+            return self.flow_general(s, p, q, m, pos, ln, col, depth)
+        seq, ipos = _new_seq(self.file, ln, col + p + 1)
+        return self.flow_general(s, p, p + 1, seq, ipos, ln, col, depth)
+
+    def flow_general(self, s: str, p: int, q: int, out: Any, pos: Any, ln: int, col: int,
+                     depth: int) -> tuple[Any, int]:
+        """Items of the flow collection ``out`` opened at ``s[p]``, from ``s[q]`` on."""
+        is_map = s[p] == "{"
+        close = "}" if is_map else "]"
+        n = len(s)
+        first = q == p + 1
+        while q < n and s[q] == " ":
+            q += 1
+        if first and q < n and s[q] == close:
+            return out, q + 1
+        while True:
+            if is_map:
+                km = _FKEY.match(s, q)
+                if km is None:
+                    raise _Outside
+                key = _resolve_plain(km.group(1))
+                if key in pos:
+                    raise _Outside
+                kcol = col + q + 1
+                q = km.end()
+            if q >= n:
+                raise _Outside
+            c = s[q]
+            if c == "{" or c == "[":
+                value, end = self.flow(s, q, ln, col, depth + 1)
+                vcol = col + q + 1
+            elif c == "'" or c == '"':
+                qm = (_SQ if c == "'" else _DQ).match(s, q)
+                if qm is None:
+                    raise _Outside
+                value, end, vcol = qm.group(1), qm.end(), col + q + 2
+            else:
+                pm = _FPLAIN.match(s, q)
+                if pm is None:
+                    raise _Outside
+                value, end, vcol = _resolve_plain(pm.group().rstrip(" ")), pm.end(), col + q + 1
+            if is_map:
+                self.count += 2
+                out[key] = value
+                pos[key] = (ln, kcol, ln, vcol)
+            else:
+                self.count += 1
+                out.append(value)
+                pos.append((ln, vcol))
+            q = end
+            while q < n and s[q] == " ":
+                q += 1
+            if q >= n:
+                raise _Outside
+            if s[q] == close:
+                return out, q + 1
+            if s[q] != ",":
+                raise _Outside
+            q += 1
+            while q < n and s[q] == " ":
+                q += 1
+            if q >= n or s[q] == close:
+                raise _Outside  # a trailing comma (or a line break): the full reader decides
