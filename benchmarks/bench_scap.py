@@ -46,14 +46,14 @@ import time
 from pathlib import Path
 
 from bondgraph import BondGraph, Element, assign_causality
-from bondgraph.model import make_bonds
+from bondgraph.model import make_bonds, make_elements
 
 __all__ = ["chain", "ladder", "r_ladder", "FAMILIES", "measure", "anchor_ladder",
            "crosscheck_models", "main"]
 
 
 def _build(elements: list[tuple[str, str]], pairs: list[tuple[str, str]]) -> BondGraph:
-    return BondGraph("bench", [Element(n, t) for n, t in elements], make_bonds(pairs))
+    return BondGraph("bench", make_elements(elements), make_bonds(pairs))
 
 
 def chain(n_elements: int) -> BondGraph:

@@ -56,6 +56,7 @@ W. Borutzky, *Bond Graph Methodology*, Springer, 2010, ch. 2 and 6.
 from __future__ import annotations
 
 import gc
+from operator import attrgetter
 
 from .causal_paths import CausalGraph
 from .causality_result import AlgebraicLoop, CausalityResult, Diagnostic
@@ -85,6 +86,8 @@ CODES: dict[str, tuple[str, str]] = {
 # Constraint kinds of an element over its (non-detector) bonds, from the
 # causality rule of its type (bondgraph.elements).
 _FREE, _ONE_AT, _ONE_AWAY, _EQUAL, _ALL_AT, _ALL_AWAY = range(6)
+_TAIL, _HEAD, _TYPE, _LAW = (attrgetter("tail"), attrgetter("head"), attrgetter("type"),
+                             attrgetter("law"))
 _RULE = {"free": _FREE, "one_at": _ONE_AT, "one_away": _ONE_AWAY, "equal": _EQUAL,
          "all_at": _ALL_AT, "all_away": _ALL_AWAY}
 
@@ -115,42 +118,51 @@ class _Scap:
     def __init__(self, model: BondGraph, off: frozenset[str]):
         self.model = model
         self.names = list(model.elements)
-        index = {n: i for i, n in enumerate(self.names)}
-        types = [e.type for e in model.elements.values()]
+        # Per-element arrays built by map() over per-type tables: on 10^6
+        # elements the Python-level comprehensions were a third of SCAP.
+        index = dict(zip(self.names, range(len(self.names))))
+        els = list(model.elements.values())
+        types = list(map(_TYPE, els))
         self.types = types
         specs = {t: element_type(t) for t in set(types)}
-        self.spec = [specs[t] for t in types]
+        self.spec = list(map(specs.__getitem__, types))
         # Per element: 1 one-port, 2 two-port, 3 junction, 0 anything else.
-        self.port = [{"one": 1, "in_out": 2, "many": 3}.get(sp.ports, 0) for sp in self.spec]
+        port_of = {t: {"one": 1, "in_out": 2, "many": 3}.get(sp.ports, 0)
+                   for t, sp in specs.items()}
+        self.port = list(map(port_of.__getitem__, types))
         # The preferred stroke: the type's, or the one a resistor's law is
         # written for ('f = ...': conductance causality, stroke at the R), so
         # that the law need not be inverted where the graph leaves the choice.
-        self.pref_at = [sp.preferred_at if (e.law is None or sp.storage is not None)
-                        else e.law.output == "f"
-                        for sp, e in zip(self.spec, model.elements.values())]
+        pref_of = {t: sp.preferred_at for t, sp in specs.items()}
+        self.pref_at = list(map(pref_of.__getitem__, types))
+        for i, law in enumerate(map(_LAW, els)):
+            if law is not None and self.spec[i].storage is None:
+                self.pref_at[i] = law.output == "f"
         nb = len(model.bonds)
-        self.tail = [index[b.tail] for b in model.bonds]
-        self.head = [index[b.head] for b in model.bonds]
-        is_det = [sp.ports == "detector" for sp in self.spec]
+        self.tail = list(map(index.__getitem__, map(_TAIL, model.bonds)))
+        self.head = list(map(index.__getitem__, map(_HEAD, model.bonds)))
+        det_of = {t: sp.ports == "detector" for t, sp in specs.items()}
+        is_det = list(map(det_of.__getitem__, types))
         self.is_det = is_det
         self.detector = [is_det[t] or is_det[h] for t, h in zip(self.tail, self.head)]
-        self.inc: list[list[int]] = [[] for _ in self.names]
-        for b in range(nb):
-            t, h = self.tail[b], self.head[b]
-            if self.detector[b] or t == h:
+        inc: list[list[int]] = [[] for _ in self.names]
+        self.inc = inc
+        for b, (t, h, d) in enumerate(zip(self.tail, self.head, self.detector)):
+            if d or t == h:
                 continue
-            self.inc[t].append(b)
-            self.inc[h].append(b)
+            inc[t].append(b)
+            inc[h].append(b)
         self.off = [False] * len(self.names)
-        rule = []
-        for i, name in enumerate(self.names):
-            sp = self.spec[i]
-            if name in off and sp.off_causality is not None:
+        rule_of = {t: _RULE[sp.causality] for t, sp in specs.items()}
+        rule = list(map(rule_of.__getitem__, types))
+        for name in off:
+            i = index.get(name, -1)
+            oc = self.spec[i].off_causality if i >= 0 else None
+            if oc is not None:
                 self.off[i] = True
-                rule.append(_RULE[sp.off_causality])
-            else:
-                rule.append(_RULE[sp.causality])
+                rule[i] = _RULE[oc]
         self.rule = rule
+        self.active = [r == _ONE_AT or r == _ONE_AWAY or r == _EQUAL for r in rule]
         self.st = [-1] * nb          # element index at the stroke end, -1 open
         self.n_at = [0] * len(self.names)
         self.n_away = [0] * len(self.names)
@@ -166,8 +178,12 @@ class _Scap:
         away = self.other(b, at)
         self.n_at[at] += 1
         self.n_away[away] += 1
-        self.work.append(at)
-        self.work.append(away)
+        # Only constrained elements propagate; propagate() skips the others,
+        # so leaving them off the stack changes nothing but the time.
+        if self.active[at]:
+            self.work.append(at)
+        if self.active[away]:
+            self.work.append(away)
 
     def through_two_ports(self, b: int, n: int) -> None:
         """Carry the causality of fixed bond ``b`` (from ``n``) through a TF/GY chain.
@@ -188,12 +204,17 @@ class _Scap:
             b, x = nxt, self.other(nxt, x)
 
     def propagate(self) -> None:
+        # assign() and other() written out: this loop is most of SCAP's time
+        # on a large model, and the calls were half of it. Same order of
+        # work as assign() (stroke end first, then the other end).
         work, inc, st, rule = self.work, self.inc, self.st, self.rule
-        n_at, n_away = self.n_at, self.n_away
+        tail, head = self.tail, self.head
+        n_at, n_away, active = self.n_at, self.n_away, self.active
+        push, pop = work.append, work.pop
         while work:
-            n = work.pop()
+            n = pop()
             r = rule[n]
-            if r == _FREE or r == _ALL_AT or r == _ALL_AWAY:
+            if r == _FREE or r >= _ALL_AT:  # _ALL_AT, _ALL_AWAY: fixed by step (1)
                 continue
             bonds = inc[n]
             k = len(bonds)
@@ -203,19 +224,44 @@ class _Scap:
             if r == _EQUAL:
                 if k == 2 and n_open == 1:
                     b = bonds[0] if st[bonds[0]] < 0 else bonds[1]
-                    self.assign(b, n if n_at[n] else self.other(b, n))
+                    o = head[b] if tail[b] == n else tail[b]
+                    at, away = (n, o) if n_at[n] else (o, n)
+                    st[b] = at
+                    n_at[at] += 1
+                    n_away[away] += 1
+                    if active[at]:
+                        push(at)
+                    if active[away]:
+                        push(away)
                 continue
             # Exactly one bond with the literal: "at n" (0-junction, TF) or
             # "away from n" (1-junction).
             lit = n_at[n] if r == _ONE_AT else n_away[n]
             if lit >= 1:
+                # every open bond takes the other causality
                 for b in bonds:
                     if st[b] < 0:
-                        self.assign(b, self.other(b, n) if r == _ONE_AT else n)
+                        o = head[b] if tail[b] == n else tail[b]
+                        at, away = (o, n) if r == _ONE_AT else (n, o)
+                        st[b] = at
+                        n_at[at] += 1
+                        n_away[away] += 1
+                        if active[at]:
+                            push(at)
+                        if active[away]:
+                            push(away)
             elif n_open == 1:
                 for b in bonds:
                     if st[b] < 0:
-                        self.assign(b, n if r == _ONE_AT else self.other(b, n))
+                        o = head[b] if tail[b] == n else tail[b]
+                        at, away = (n, o) if r == _ONE_AT else (o, n)
+                        st[b] = at
+                        n_at[at] += 1
+                        n_away[away] += 1
+                        if active[at]:
+                            push(at)
+                        if active[away]:
+                            push(away)
                         break
 
     def run(self) -> None:
@@ -233,11 +279,13 @@ class _Scap:
                         self.through_two_ports(b, n)
         self.propagate()
         # (2) storage, preferred integral causality, one at a time.
+        integral = {id(sp) for sp in spec if sp.preferred == "integral"}
         for n, sp in enumerate(spec):
-            if sp.preferred == "integral" and len(inc[n]) == 1 and st[inc[n][0]] < 0:
+            if id(sp) in integral and len(inc[n]) == 1 and st[inc[n][0]] < 0:
                 b = inc[n][0]
                 self.assign(b, n if sp.preferred_at else self.other(b, n))
-                self.propagate()
+                if self.work:
+                    self.propagate()
         # (3) resistors left open: resistance causality (e = R f), or the one
         # their law is written for.
         for n in self.resistor_order():
