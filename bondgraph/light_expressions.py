@@ -137,8 +137,12 @@ def parse_light(text: Any, names: Collection[str] | None, *, guard: bool = False
         # The commonest value, a parameter's name: no tree to walk.
         if source in _RESERVED or source not in names or keyword.iskeyword(source):
             return None
-        return LightExpr(source, frozenset((source,)), None, ast.Name(id=source),
-                         _full_parse(text, names, guard, location, kind))
+        # The full parser gives symbol(source) for an allowed name that is no
+        # constant (pi is reserved): built directly, it costs 1/20 of the parse
+        # (a third of deriving a 10^4-stage ladder went to these parses).
+        return light_name(source)
+    if callable(location):  # the loader's lazily made location
+        location = location()
     try:
         tree = ast.parse(source, mode="eval").body
     except (SyntaxError, ValueError, RecursionError, MemoryError, OverflowError):

@@ -148,8 +148,9 @@ class _Builder:
         self.broken: set[str] = set()
         self.no_elements = False
 
-    def problem(self, message: str, loc: Location, code: str, hint: str | None = None) -> None:
-        self.problems.append(Problem(message, loc, hint=hint, code=code))
+    def problem(self, message: str, loc: Location | _Where, code: str,
+                hint: str | None = None) -> None:
+        self.problems.append(Problem(message, _at(loc), hint=hint, code=code))
 
     def expr_problems(self, exc: ModelError) -> None:
         self.problems.extend(exc.problems)
@@ -179,6 +180,15 @@ class _Builder:
             return None
         return value
 
+    def opt_text(self, m: YamlMap, key: str, what: str) -> str | None:
+        """:meth:`text` of ``m[key]``; the location is made only for a problem."""
+        value = m.get(key)
+        if value is None or value is INVALID:
+            return None
+        if isinstance(value, str):
+            return value
+        return self.text(value, m.value_location(key), what)
+
     def name_key(self, key: Any, loc: Location, what: str) -> str | None:
         if isinstance(key, str):
             return key
@@ -199,8 +209,7 @@ class _Builder:
         self.keys(doc, TOP_KEYS, "the model")
         self.format(doc, top)
         name = self.model_name(doc, top)
-        description = self.text(doc.get("description"), doc.value_location("description"),
-                                "description")
+        description = self.opt_text(doc, "description", "description")
         parameters = self.parameters(doc)
         signals = self.signals(doc)
         elements_doc = self.mapping(doc.get("elements"), doc.value_location("elements"),
@@ -271,13 +280,12 @@ class _Builder:
             name = self.name_key(key, kloc, "parameter")
             if name is None:
                 continue
-            vloc = section.value_location(key)
+            vloc: Location | _Where = _Where(section, key)
             unit = description = None
             if isinstance(raw, YamlMap):
                 self.keys(raw, PARAMETER_KEYS, f"parameter {name!r}")
-                unit = self.text(raw.get("unit"), raw.value_location("unit"), "unit")
-                description = self.text(raw.get("description"),
-                                        raw.value_location("description"), "description")
+                unit = self.opt_text(raw, "unit", "unit")
+                description = self.opt_text(raw, "description", "description")
                 if "tolerance" in raw:
                     tolerances[name] = (raw["tolerance"], raw.value_location("tolerance"))
                 if "value" not in raw:
@@ -285,7 +293,7 @@ class _Builder:
                                  "add 'value:' with a number or an expression")
                     entries[name] = (None, unit, description, kloc)
                     continue
-                raw, vloc = raw["value"], raw.value_location("value")
+                raw, vloc = raw["value"], _Where(raw, "value")
             expr = self.number_or_expr(raw, vloc, names, "parameter", f"parameter {name!r}")
             entries[name] = (expr, unit, description, kloc)
         values = self.evaluate(entries)
@@ -355,7 +363,7 @@ class _Builder:
             return None
         return value - dev, value + dev
 
-    def number_or_expr(self, raw: Any, loc: Location, names: Collection[str] | None,
+    def number_or_expr(self, raw: Any, loc: Location | _Where, names: Collection[str] | None,
                        kind: str, what: str) -> Any:
         if raw is INVALID:
             return None  # the YAML layer reported it
@@ -375,7 +383,7 @@ class _Builder:
         if light is not None:
             return light
         try:
-            return parse_expression(raw, names, location=loc, kind=kind)
+            return parse_expression(raw, names, location=_at(loc), kind=kind)
         except ModelError as exc:
             self.expr_problems(exc)
             return None
@@ -424,7 +432,7 @@ class _Builder:
         return self._evaluate_in(nx.topological_sort(acyclic), entries)
 
     def value_of(self, expr: Any, values: Mapping[str, float], what: str,
-                 loc: Location) -> float | None:
+                 loc: Location | _Where) -> float | None:
         """The float value of ``expr``, or None after reporting why there is none."""
         try:
             v = float_of(expr, values)
@@ -469,9 +477,8 @@ class _Builder:
             unit = description = None
             if entry is not None:
                 self.keys(entry, SIGNAL_KEYS, f"signal {name!r}")
-                unit = self.text(entry.get("unit"), entry.value_location("unit"), "unit")
-                description = self.text(entry.get("description"),
-                                        entry.value_location("description"), "description")
+                unit = self.opt_text(entry, "unit", "unit")
+                description = self.opt_text(entry, "description", "description")
             out[name] = Signal(name, unit, description, kloc)
         return out
 
@@ -521,8 +528,7 @@ class _Builder:
                     n += 1
                 value = Parameter(pname, light_name(pname), raw_field(value, "expr"),
                                   raw_field(value, "value"),
-                                  unit=self.text(entry.get("unit"), entry.value_location("unit"),
-                                                 "unit"),
+                                  unit=self.opt_text(entry, "unit", "unit"),
                                   implicit=True, location=value.location)
                 implicit.append(value)
                 taken.add(pname)
@@ -540,11 +546,8 @@ class _Builder:
                 if law is None:
                     bad_value = True
             element = Element(name, etype, value, switch=switch, law=law,
-                              unit=self.text(entry.get("unit"), entry.value_location("unit"),
-                                             "unit"),
-                              description=self.text(entry.get("description"),
-                                                    entry.value_location("description"),
-                                                    "description"),
+                              unit=self.opt_text(entry, "unit", "unit"),
+                              description=self.opt_text(entry, "description", "description"),
                               pos=pos, location=kloc)
             if bad_value:
                 self.skip.add(id(element))
@@ -557,7 +560,7 @@ class _Builder:
         """``(value, already_reported)``; value is an expr, None or a Parameter stub."""
         if "value" not in entry:
             return None, False
-        raw, vloc = entry["value"], entry.value_location("value")
+        raw, vloc = entry["value"], _Where(entry, "value")
         if not is_known(etype):
             return None, True  # the unknown type is reported by validate
         spec = element_type(etype)
@@ -580,7 +583,7 @@ class _Builder:
             if v is None:
                 return None, True
         if spec.parametric and not free:
-            return Parameter(name, light_name(name), expr, v, location=vloc), False
+            return Parameter(name, light_name(name), expr, v, location=vloc()), False
         return expr, False
 
     def law(self, name: str, etype: str, entry: YamlMap, names) -> Law | None:
@@ -739,8 +742,7 @@ class _Builder:
                     self.problem(f"mode {name!r}: 'off' must be a list of junctions, got "
                                  f"{_kind(raw)}", entry.value_location("off"), "M014",
                                  "write 'off: [valve]'")
-                description = self.text(entry.get("description"),
-                                        entry.value_location("description"), "description")
+                description = self.opt_text(entry, "description", "description")
                 mode_params = self.mode_parameters(name, entry, parameters)
             else:
                 mode_params = {}
@@ -840,6 +842,26 @@ class _Builder:
         if skip:
             self.skip.add(id(t.guard))
         return t
+
+
+class _Where:
+    """Where ``m[key]`` is, made into a Location when first asked (most never are)."""
+
+    __slots__ = ("m", "key", "loc")
+
+    def __init__(self, m: YamlMap, key: Any):
+        self.m, self.key = m, key
+        self.loc: Location | None = None
+
+    def __call__(self) -> Location:
+        loc = self.loc
+        if loc is None:
+            loc = self.loc = self.m.value_location(self.key)
+        return loc
+
+
+def _at(loc: Location | _Where) -> Location:
+    return loc() if isinstance(loc, _Where) else loc
 
 
 _EMPTY = YamlMap()

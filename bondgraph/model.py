@@ -69,7 +69,20 @@ DEFAULT_MODE = "default"
 
 def symbol(name: str) -> sympy.Symbol:
     """The sympy symbol hybond uses for a parameter, output or signal name."""
-    return sympy.Symbol(name, real=True)
+    # Memoized: sympy's own cache holds 1000 entries, so on a model with more
+    # names every Symbol(name, real=True) was built anew (~30 us each, a
+    # sixth of deriving a 10^4-stage ladder). Same object for the same name,
+    # as sympy's cache gives for the names it still holds.
+    s = _SYMBOLS.get(name)
+    if s is None:
+        if len(_SYMBOLS) >= _MAX_SYMBOLS:
+            _SYMBOLS.clear()
+        s = _SYMBOLS[name] = sympy.Symbol(name, real=True)
+    return s
+
+
+_SYMBOLS: dict[str, Any] = {}
+_MAX_SYMBOLS = 1 << 20
 
 
 #: Name of time in expressions (sources, laws, guards).
