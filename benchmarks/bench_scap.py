@@ -46,7 +46,13 @@ import time
 from pathlib import Path
 
 from bondgraph import BondGraph, Element, assign_causality
-from bondgraph.model import make_bonds, make_elements
+from bondgraph.model import make_bonds
+
+try:
+    from bondgraph.model import make_elements
+except ImportError:  # an older hybond (same-script runs from an old checkout)
+    def make_elements(pairs):
+        return [Element(n, t) for n, t in pairs]
 
 __all__ = ["chain", "ladder", "r_ladder", "FAMILIES", "measure", "anchor_ladder",
            "crosscheck_models", "main"]
