@@ -79,7 +79,8 @@ def expansion_map(model: BondGraph) -> dict[sympy.Symbol, sympy.Expr]:
 
 def derive_state_space(model: BondGraph, mode: str | None = None, states: str = "energy",
                        expand_parameters: bool = False, descriptor: bool = False, *,
-                       causality: CausalityResult | None = None) -> StateSpaceModel:
+                       causality: CausalityResult | None = None,
+                       shared: bool | None = None) -> StateSpaceModel:
     """Derive the symbolic state space of one mode.
 
     Parameters
@@ -104,6 +105,16 @@ def derive_state_space(model: BondGraph, mode: str | None = None, states: str = 
     causality : CausalityResult, optional
         A causality already assigned for ``mode``; computed with
         :func:`bondgraph.assign_causality` when omitted.
+    shared : bool, optional
+        How algebraic and signal loops are solved. None (default): loops of
+        more than :data:`~bondgraph.shared_elimination.SHARED_MIN_UNKNOWNS`
+        unknowns in shared form, the others nested as before; True: every
+        loop in shared form; False: none. In shared form the matrices are
+        small expressions over named auxiliaries ``_w<k>`` whose ordered
+        definitions are :attr:`StateSpaceModel.aux` (exact; expanded on
+        request by :meth:`StateSpaceModel.expand_aux`): a meshed network's
+        entries, ratios of spanning-tree polynomials, would not fit in memory
+        written out. See :mod:`bondgraph.shared_elimination`.
 
     Returns
     -------
@@ -133,24 +144,26 @@ def derive_state_space(model: BondGraph, mode: str | None = None, states: str = 
         from .scap import assign_causality
         causality = assign_causality(model, mode)
     _check_causality(model, causality, mode)
+    from .shared_elimination import SHARED_MIN_UNKNOWNS, SharedPool
+    pool = SharedPool({None: SHARED_MIN_UNKNOWNS, True: 0, False: None}[shared])
     with _gc_paused():
-        return _derive(model, mode, causality, states, expand_parameters, descriptor)
+        return _derive(model, mode, causality, states, expand_parameters, descriptor, pool)
 
 
 def _derive(model: BondGraph, mode: str, causality: CausalityResult, states: str,
-            expand_parameters: bool, descriptor: bool) -> StateSpaceModel:
+            expand_parameters: bool, descriptor: bool, pool) -> StateSpaceModel:
     eqs = causal_equations(model, causality, states)
     n, p = len(eqs.states), len(eqs.inputs)
     outputs = eqs.outputs
     # Every variable, not only those the states and outputs read: a singular
     # loop in an unobserved part still makes the model ill-posed.
-    values = evaluate(eqs, list(eqs.defs))
+    values = evaluate(eqs, list(eqs.defs), pool=pool)
     rows = [values[("xdot", k)] for k in range(n)]
     youts = [values[("y", o)] for o in outputs]
     du_origin = _input_derivative_origins(eqs, values)
     names = state_names(model, eqs.states, states)
 
-    explicit = _reduce(rows, n, eqs, model)
+    explicit = _reduce(rows, n, eqs, model, pool)
     E = None
     if descriptor:
         E = sympy.eye(n)
@@ -190,6 +203,11 @@ def _derive(model: BondGraph, mode: str, causality: CausalityResult, states: str
     A, B, C, D = (_tidy(M) for M in (A, B, C, D))
     E = _tidy(E) if E is not None else None
     shift = _tidy(shift) if shift is not None else None
+    aux = _auxiliaries(pool, [A, B, C, D, E, shift])
+    if expand_parameters and aux:
+        sub = expansion_map(model)
+        aux = [(w, body.xreplace(sub) if body.free_symbols & sub.keys() else body)
+               for w, body in aux]
     # Source values stay expressions over the parameters (input_exprs) so that
     # an override of a parameter reaches the input; input_values are the
     # file's numbers, for display.
@@ -207,7 +225,19 @@ def _derive(model: BondGraph, mode: str, causality: CausalityResult, states: str
                            state_elements=list(eqs.states), parameters=dict(mode_parameters),
                            input_values=input_values, E=E, model_name=model.name,
                            derivative_elements=list(eqs.derivative), input_exprs=input_exprs,
-                           shift=shift)
+                           shift=shift, aux=aux)
+
+
+def _auxiliaries(pool, matrices: list) -> list:
+    """The ordered definitions of the auxiliaries the matrices read (shared-form loops)."""
+    if pool is None or not pool._aux_of_symbol:
+        return []
+    used = set()
+    for M in matrices:
+        if M is not None:
+            for v in M.todok().values():
+                used |= {s for s in v.free_symbols if pool.is_aux(s)}
+    return pool.definitions(used)
 
 
 def _shift_states(rows: list[dict], n: int, p: int) -> tuple[list[dict], sympy.Matrix]:
@@ -325,7 +355,7 @@ def _refuse_input_derivatives(row: Mapping, what: str, eqs, origins: Mapping, el
         f"resistance between them, or measure another variable)")
 
 
-def _reduce(rows: list[dict], n: int, eqs, model: BondGraph) -> list[dict]:
+def _reduce(rows: list[dict], n: int, eqs, model: BondGraph, pool=None) -> list[dict]:
     """Eliminate the state derivatives that appear on the right-hand sides."""
     coupled = sorted({i for row in rows for kind, i in row if kind == "dx"})
     if not coupled:
@@ -333,7 +363,7 @@ def _reduce(rows: list[dict], n: int, eqs, model: BondGraph) -> list[dict]:
     # Every dx referenced is in `coupled`, so these rows form a closed system.
     keys = [("dx", k) for k in coupled]
     try:
-        solved = solve_linear({("dx", k): rows[k] for k in coupled}, keys)
+        solved = solve_linear({("dx", k): rows[k] for k in coupled}, keys, pool=pool)
     except SingularSystem:
         raise DerivationError(
             f"the storage elements in derivative causality ({', '.join(eqs.derivative)}) make the "

@@ -123,7 +123,7 @@ def entries_small(matrices: Iterable, most: int = MAX_TYPESET_NODES) -> bool:
 def statespace_latex(ss) -> str:
     """``$$\\begin{aligned} ... \\end{aligned}$$`` of a StateSpaceModel, bounded."""
     mats = [getattr(ss, n) for n in ss._matrix_names()]
-    if len(ss.states) > 30 or not entries_small(mats):
+    if len(ss.states) > 30 or len(getattr(ss, "aux", ())) > 30 or not entries_small(mats):
         return (r"$$\text{" + _tex_text(f"state space of {ss.model_name}, mode {ss.mode}: "
                                         f"{len(ss.states)} states, {len(ss.inputs)} inputs, "
                                         f"{len(ss.outputs)} outputs (too large to typeset; "

@@ -293,8 +293,12 @@ class LawContext:
 # evaluation in causal order
 
 
-def evaluate(eqs: CausalEquations, wanted: Iterable[tuple]) -> dict[tuple, dict]:
+def evaluate(eqs: CausalEquations, wanted: Iterable[tuple], *, pool=None) -> dict[tuple, dict]:
     """Evaluate the variables ``wanted`` (and what they need) as combinations of terminals.
+
+    ``pool`` (a :class:`~bondgraph.shared_elimination.SharedPool`) solves the
+    large loops in shared form (see :func:`solve_linear`): a loop variable
+    that nothing outside its loop reads then has no value in the result.
 
     Returns
     -------
@@ -349,8 +353,9 @@ def evaluate(eqs: CausalEquations, wanted: Iterable[tuple]) -> dict[tuple, dict]
             values[v] = _evaluate_one(defs[v], values)
         else:
             inside = set(group)
-            read = [v for v in group if any(w not in inside for w in g.successors(v))]
-            values.update(_solve_loop(eqs, group, values, read))
+            read = [v for v in group if v[0] in ("xdot", "y")
+                    or any(w not in inside for w in g.successors(v))]
+            values.update(_solve_loop(eqs, group, values, read, pool))
     return values
 
 
@@ -386,7 +391,7 @@ def _time_derivative(a: Mapping, element: str) -> dict:
 
 
 def _solve_loop(eqs: CausalEquations, group: list, values: Mapping,
-                read: Iterable = ()) -> dict[tuple, dict]:
+                read: Iterable = (), pool=None) -> dict[tuple, dict]:
     """Solve the linear equations of one strongly connected set of variables.
 
     ``read`` are the loop variables that variables outside the loop read:
@@ -416,7 +421,7 @@ def _solve_loop(eqs: CausalEquations, group: list, values: Mapping,
                 lc_add(row, values[k], c)
         rows[v] = row
     try:
-        return solve_linear(rows, group, read)
+        return solve_linear(rows, group, read, pool=pool)
     except SingularSystem:
         kind = "signal loop" if is_signal else "algebraic loop"
         raise DerivationError(

@@ -44,7 +44,7 @@ class SingularSystem(ArithmeticError):
     """The linear system of a loop does not determine its unknowns."""
 
 
-def solve_linear(rows: dict, unknowns: list, targets: Iterable = ()) -> dict:
+def solve_linear(rows: dict, unknowns: list, targets: Iterable = (), *, pool=None) -> dict:
     """Solve ``v = sum(c_vk k)`` for the ``unknowns`` v, symbolically.
 
     Parameters
@@ -59,6 +59,13 @@ def solve_linear(rows: dict, unknowns: list, targets: Iterable = ()) -> dict:
         gets its own elimination, with itself pivoted last, so that its
         expression is compact (a ladder's input resistance as a continued
         fraction rather than nested back substitutions). Same values.
+    pool : bondgraph.shared_elimination.SharedPool, optional
+        The auxiliaries of the derivation. A loop it :meth:`~SharedPool.wants`
+        is solved in shared form (:func:`~bondgraph.shared_elimination.shared_solve`):
+        the coefficients are then expressions over named auxiliaries, and
+        only the ``targets`` (all unknowns when none is given) are solved
+        for: the other unknowns are absent from the result. Its modular shadow is used by every solve, so that
+        an auxiliary of an earlier loop is proved with its true value.
 
     Returns
     -------
@@ -88,6 +95,11 @@ def solve_linear(rows: dict, unknowns: list, targets: Iterable = ()) -> dict:
     with pivoting when a diagonal pivot vanishes, which also proves
     singularity exactly.
     """
+    use_shared = pool is not None and pool.wants(len(unknowns))
+    if use_shared:
+        # The callers' order can follow set iteration (salted string hashes):
+        # the shared form's pivot ties, hence its auxiliaries, must not.
+        unknowns = sorted(unknowns, key=str)
     index = {v: i for i, v in enumerate(unknowns)}
     n = len(unknowns)
     others = sorted({k for row in rows.values() for k in row if k not in index}, key=str)
@@ -104,11 +116,25 @@ def solve_linear(rows: dict, unknowns: list, targets: Iterable = ()) -> dict:
     for out in entries.values():
         for j in [j for j, c in out.items() if c == 0]:
             del out[j]
-    try:
-        sol = _nested_solve(entries, n, [index[t] for t in targets])
-    except _Undecided:
-        sol = _exact_solve(entries, n, len(others))
-    result: dict = {v: {} for v in unknowns}
+    sol = None
+    if use_shared:
+        from .shared_elimination import shared_solve
+        try:
+            sol = shared_solve(entries, n, pool, [index[t] for t in targets] or range(n))
+            unknowns_out = [unknowns[i] for i in sol]
+        except _Undecided:
+            sol = None
+    if sol is None:
+        unknowns_out = unknowns
+        shadow = pool.shadow if pool is not None else None
+        try:
+            sol = _nested_solve(entries, n, [index[t] for t in targets], shadow)
+        except _Undecided:
+            if pool is not None:   # auxiliaries of earlier loops are not free symbols
+                entries = {i: {j: pool.expand(c) for j, c in r.items()}
+                           for i, r in entries.items()}
+            sol = _exact_solve(entries, n, len(others))
+    result: dict = {v: {} for v in unknowns_out}
     for i, r in sol.items():
         v = unknowns[i]
         for j, c in r.items():
@@ -218,7 +244,8 @@ def _stable_hash(name: str) -> int:
     return h
 
 
-def _nested_solve(entries: dict[int, dict], n: int, targets: Iterable[int] = ()) -> dict[int, dict]:
+def _nested_solve(entries: dict[int, dict], n: int, targets: Iterable[int] = (),
+                  shadow: _Shadow | None = None) -> dict[int, dict]:
     """Sparse Gaussian elimination over unexpanded sympy expressions.
 
     Entries are built as ``a - f*v`` and ``v/p`` without cancelling, so a
@@ -246,7 +273,7 @@ def _nested_solve(entries: dict[int, dict], n: int, targets: Iterable[int] = ())
     chain from one end, each new pivot nesting the previous one once, which
     is the continued fraction.
     """
-    shadow = _Shadow()
+    shadow = shadow if shadow is not None else _Shadow()
     rows, vals, order = _eliminate(entries, n, shadow)
     sol: dict[int, dict] = {}
     sval: dict[int, dict] = {}

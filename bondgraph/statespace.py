@@ -64,6 +64,15 @@ class StateSpaceModel:
         the junction structure), and the shifted states make the model proper:
         ``x~' = A0 x~ + (A0 S + B0) u``, ``y = C0 x~ + (C0 S + D0) u``. The
         physical (energy or co-energy) state is ``x~ + S u``. None otherwise.
+    aux : list of (sympy.Symbol, sympy.Expr)
+        Ordered definitions of the auxiliary symbols ``_w<k>`` (sympy
+        ``Dummy``) that the matrices read when a large loop was solved in
+        shared form (:mod:`bondgraph.shared_elimination`); each definition
+        reads parameters and earlier auxiliaries. Empty otherwise. The
+        matrices are exact with these definitions; :meth:`expand_aux` writes
+        them out (small systems only: the expanded entries of a meshed
+        network are astronomically large). Numeric evaluation reads them
+        in order (:meth:`to_numpy`).
     """
 
     A: sympy.Matrix
@@ -84,12 +93,60 @@ class StateSpaceModel:
     input_exprs: dict[str, sympy.Expr] = field(default_factory=dict)
     operating_point: Any = None
     shift: sympy.Matrix | None = None
+    aux: list[tuple[sympy.Symbol, sympy.Expr]] = field(default_factory=list)
 
     # -- numeric ----------------------------------------------------------
     def parameter_values(self, values: Mapping[str, float] | None = None
                          ) -> dict[sympy.Symbol, float]:
         """Symbol -> number, with ``values`` (parameter name -> number) overriding."""
         return resolve_parameter_values(self.parameters, values)
+
+    def _numeric_subs(self, values: Mapping[str, float] | None) -> dict:
+        """Parameter values, and the auxiliaries' values computed from them in order."""
+        subs: dict = dict(self.parameter_values(values))
+        if self.aux:
+            memo: dict = {}
+            for w, body in self.aux:
+                try:
+                    subs[w] = _float_sum(body, subs, memo)
+                except KeyError:
+                    missing = body.free_symbols - subs.keys()
+                    raise ParameterError(f"auxiliary {w} = {_short_expr(body)} has no value for "
+                                         f"{', '.join(sorted(map(str, missing)))}") from None
+                except (ZeroDivisionError, OverflowError, ValueError):
+                    subs[w] = math.nan
+                except _Unsupported:
+                    subs[w] = _float_sympy(body, subs)
+                if not math.isfinite(subs[w]):
+                    raise ParameterError(f"auxiliary {w} = {_short_expr(body)} is not a finite "
+                                         f"number with these parameter values")
+        return subs
+
+    def expand_aux(self) -> StateSpaceModel:
+        """A copy whose matrices are written over the parameters only (no auxiliaries).
+
+        Exact; the expanded entries are nested, not cancelled. Their size can
+        grow exponentially with the loops that were solved in shared form
+        (the entries of an r x r resistive grid are ratios of spanning-tree
+        polynomials): meant for small systems.
+        """
+        if not self.aux:
+            return self
+        from dataclasses import replace
+
+        from .shared_elimination import expansion_map
+        full = expansion_map(self.aux)
+
+        def ex(M):
+            if M is None:
+                return None
+            out = M.copy()
+            for (i, j), v in M.todok().items():
+                if v.free_symbols & full.keys():
+                    out[i, j] = v.xreplace(full)
+            return out
+        return replace(self, A=ex(self.A), B=ex(self.B), C=ex(self.C), D=ex(self.D),
+                       E=ex(self.E), shift=ex(self.shift), aux=[])
 
     def to_numpy(self, values: Mapping[str, float] | None = None
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -106,7 +163,7 @@ class StateSpaceModel:
             If an entry still holds a symbol with no value, or is not finite
             (a parameter that a law divides by is 0), or ``E`` is singular.
         """
-        subs = self.parameter_values(values)
+        subs = self._numeric_subs(values)
         A, B, C, D = (_numeric(M, subs) for M in (self.A, self.B, self.C, self.D))
         if self.E is not None:
             E = _numeric(self.E, subs)
@@ -120,7 +177,7 @@ class StateSpaceModel:
     def descriptor_numpy(self, values: Mapping[str, float] | None = None
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(E, A, B, C, D)`` of ``E x' = A x + B u`` as stored (``E = I`` when not set)."""
-        subs = self.parameter_values(values)
+        subs = self._numeric_subs(values)
         n = self.A.shape[0]
         E = _numeric(self.E, subs) if self.E is not None else np.eye(n)
         A, B, C, D = (_numeric(M, subs) for M in (self.A, self.B, self.C, self.D))
@@ -179,10 +236,12 @@ class StateSpaceModel:
         derivations. Computed exactly over the field of rational functions
         in ``s`` and the parameters (``DomainMatrix``), so entries come out
         cancelled; the cost still grows fast with the order: meant for small
-        models.
+        models. Auxiliaries (:attr:`aux`) are expanded first.
         """
         from sympy.polys.matrices import DomainMatrix
 
+        if self.aux:
+            return self.expand_aux().transfer_function(s)
         s = s or sympy.Symbol("s")
         n = self.A.shape[0]
         if n == 0:
@@ -224,6 +283,8 @@ class StateSpaceModel:
         lines = [rf"x = {vec(self.states)},\quad u = {vec(self.inputs)},\quad y = {vec(self.outputs)}"]
         for name in self._matrix_names():
             lines.append(rf"{name} = {sympy.latex(getattr(self, name))}")
+        for w, body in self.aux:
+            lines.append(rf"{sympy.latex(w)} = {sympy.latex(body)}")
         if environment is None:
             return "\n".join(lines)
         body = " \\\\\n".join(line.replace(" = ", " &= ", 1) for line in lines)
@@ -238,9 +299,15 @@ class StateSpaceModel:
         silently changes nothing. Use ``A.subs(ss.symbols["R1"], 1)``.
         """
         found: dict[str, sympy.Symbol] = {}
+        aux = {w for w, _ in self.aux}
         for M in (self.A, self.B, self.C, self.D) + ((self.E,) if self.E is not None else ()):
             for s in M.free_symbols:
-                found[s.name] = s
+                if s not in aux:
+                    found[s.name] = s
+        for _, body in self.aux:
+            for s in body.free_symbols:
+                if s not in aux:
+                    found[s.name] = s
         for name, p in self.parameters.items():
             found.setdefault(name, p.symbol)
         return dict(sorted(found.items()))
@@ -266,7 +333,20 @@ class StateSpaceModel:
             out.append(f"  {name} ({M.shape[0]}x{M.shape[1]}):")
             for r in range(M.shape[0]):
                 out.append("    [" + ", ".join(str(M[r, c]) for c in range(M.shape[1])) + "]")
+        out += aux_lines(self.aux)
         return "\n".join(out)
+
+
+def aux_lines(aux: list, most: int | None = None) -> list[str]:
+    """``where`` lines of the auxiliary definitions (at most ``most`` of them)."""
+    if not aux:
+        return []
+    out = [f"  where ({len(aux)} auxiliaries, each read after its definition):"]
+    for w, body in aux[:most]:
+        out.append(f"    {w} = {body}")
+    if most is not None and len(aux) > most:
+        out.append(f"    ... {len(aux) - most} more auxiliaries (--format json writes every one)")
+    return out
 
 
 def _numeric(M: sympy.Matrix, subs: Mapping[sympy.Symbol, float]) -> np.ndarray:
@@ -358,6 +438,34 @@ def _float_dag(expr: sympy.Expr, subs: Mapping[sympy.Symbol, float], memo: dict)
         memo[id(e)] = (e, val)
         stack.pop()
     return memo[id(expr)][1]
+
+
+def _float_sum(body: sympy.Expr, subs: Mapping[sympy.Symbol, float], memo: dict) -> float:
+    """Float value of an auxiliary's definition: a sum of products of symbols.
+
+    The shape :mod:`bondgraph.shared_elimination` writes (``c*a*b + d/e``);
+    anything else goes to :func:`_float_dag`. Tens of thousands of these make
+    one meshed network, so the common shape skips the general walk.
+    """
+    terms = body.args if body.is_Add else (body,)
+    total = 0.0
+    for t in terms:
+        factors = t.args if t.is_Mul else (t,)
+        v = 1.0
+        for f in factors:
+            if f.is_Symbol:
+                v *= subs[f]
+            elif f.is_Number:
+                v *= float(f)
+            elif f.is_Pow and f.exp is _MINUS_ONE and f.base.is_Symbol:
+                v /= subs[f.base]
+            else:
+                v *= _float_dag(f, subs, memo)
+        total += v
+    return total
+
+
+_MINUS_ONE = sympy.S.NegativeOne
 
 
 def _float_sympy(v: sympy.Expr, subs: Mapping[sympy.Symbol, float]) -> float:

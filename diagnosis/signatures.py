@@ -283,6 +283,8 @@ def _ss_candidates(ss) -> list[FaultCandidate]:
         for s in ss.values():
             for M in (s.A, s.B, s.C, s.D):
                 used |= {x.name for x in M.free_symbols}
+            for _, body in getattr(s, "aux", ()):   # large loops in shared form
+                used |= {x.name for x in body.free_symbols}
         out += [FaultCandidate("component", p, p) for p in first.parameters if p in used]
     return out
 

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import sympy
 
-from ..statespace import StateSpaceModel
+from ..statespace import StateSpaceModel, aux_lines
 from ..limits import safe_text
 from ._common import EXIT_INVALID, EXIT_OK, add_format_option, dump_json, load_model
 
@@ -106,6 +106,8 @@ def to_json(ss: StateSpaceModel) -> dict[str, Any]:
     if ss.E is not None:
         out["E"] = mats["E"].tolist()
         out["symbolic"]["E"] = _strings(ss.E)
+    if ss.aux:   # large loops in shared form: the auxiliaries the entries read, in order
+        out["symbolic"]["aux"] = [[str(w), str(body)] for w, body in ss.aux]
     return out
 
 
@@ -176,6 +178,7 @@ def _symbolic_text(ss: StateSpaceModel) -> str:
         out.append("  descriptor form: E x' = A x + B u")
     for n, M in mats.items():
         out += _sparse_lines(n, M, *axes[n])
+    out += aux_lines(ss.aux, MAX_ENTRIES)
     return "\n".join(out)
 
 
@@ -209,6 +212,10 @@ def _latex(ss: StateSpaceModel, numeric: bool) -> str:
                 lines.append(f"{n}_{{{i + 1},{j + 1}}} &= {tex} \\\\")
             if len(entries) > MAX_ENTRIES:
                 lines.append(f"% ... {len(entries) - MAX_ENTRIES} more nonzero entries of {n}")
+        for w, body in ss.aux[:MAX_ENTRIES]:
+            lines.append(f"{sympy.latex(w)} &= {sympy.latex(body)} \\\\")
+        if len(ss.aux) > MAX_ENTRIES:
+            lines.append(f"% ... {len(ss.aux) - MAX_ENTRIES} more auxiliaries")
         lines.append("\\end{align*}")
         return "\n".join(lines)
     if not numeric:
