@@ -76,6 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     for n in sizes:
         t, ss = run(n)
         nodes = ", ".join(str(_nodes(M[0, 0])) for M in (ss.A, ss.B, ss.C, ss.D)) if n <= 50 else "-"
+        if ss.aux:   # the loop solved in shared form: entries over named auxiliaries
+            nodes += f" (over {len(ss.aux)} auxiliaries)"
 
         growth = ""
         if prev is not None and n != prev[0]:

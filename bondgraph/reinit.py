@@ -200,7 +200,14 @@ class StorageMap:
         S = getattr(ss, "shift", None)
         if S is None:
             return None
-        return np.array([[float(sympy.sympify(S[i, j]).xreplace(self.values))
+        values = self.values
+        if getattr(ss, "aux", None):   # a large loop in shared form: its auxiliaries' values
+            from .statespace import _float_sum
+            values = dict(values)
+            memo: dict = {}
+            for w, body in ss.aux:
+                values[w] = _float_sum(body, values, memo)
+        return np.array([[float(sympy.sympify(S[i, j]).xreplace(values))
                           for j in range(S.shape[1])] for i in range(S.shape[0])], dtype=float)
 
     def energy(self, x: np.ndarray, ss: StateSpaceModel, u: np.ndarray) -> np.ndarray:
