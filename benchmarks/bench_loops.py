@@ -72,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     sizes = [int(a) for a in args] or [5, 10, 20, 50, 100, 200]
     print(f"{'N':>5} {'seconds':>9} {'growth':>7}  tree nodes of A, B, C, D")
+    run(2)   # warm-up: the first derivation imports sympy (lazily) and fills its caches
     prev = None
     for n in sizes:
         t, ss = run(n)
