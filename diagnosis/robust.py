@@ -77,7 +77,8 @@ from bondgraph.expressions import lambdify_numpy
 
 from .bank import _hold_last
 from .discretize import discretize
-from .robust_kernels import GUARDLESS, MISSED, NO_MODE, modal, modal_run, spread, track_modes
+from .robust_kernels import (GUARDLESS, MISSED, NO_MODE, evidence_blocks, modal, modal_run,
+                             signed_spread, spread, track_modes)
 from .robust_options import RobustOptions
 
 __all__ = ["RobustDiagnoser", "RobustOptions", "RobustError", "relative_tolerances",
@@ -287,6 +288,32 @@ class _DFilter:
     def innovations(self, w):
         return self.run(w)[0]
 
+    def sensitivities(self, xs, u):
+        """``delta_k s_k`` (N, P, m): the innovation's sensitivity to each uncertain
+        parameter, scaled by its tolerance half-width (signed; ``bnames`` order)."""
+        N = xs.shape[0]
+        if not self.bnames:
+            return np.zeros((N, 0, self.m))
+        v = np.hstack([xs, u, np.ones((N, 1))])
+        return signed_spread(self.md, self.Phi, self.bG, self.C, self.bJ, self.bdelta, v)
+
+    def evidence(self, xs, u, nu, weights, valid, blk):
+        """``(bound (N, m), (E, g, G) running sums per block)`` in one compiled pass
+        (:func:`diagnosis.robust_kernels.evidence_blocks`), or None without numba."""
+        N = xs.shape[0]
+        if not self.bnames:
+            return None
+        v = np.hstack([xs, u, np.ones((N, 1))])
+        got = evidence_blocks(self.md, self.bG, self.C, self.bJ, self.bdelta, v, nu, weights,
+                              valid, blk)
+        if got is None:
+            return None
+        bound, E, g, G = got
+        P = g.shape[1]
+        return bound, (np.concatenate([[0.0], np.cumsum(E)]),
+                       np.concatenate([np.zeros((1, P)), np.cumsum(g, axis=0)]),
+                       np.concatenate([np.zeros((1, P, P)), np.cumsum(G, axis=0)]))
+
     def bound(self, xs, u):
         """``sum_k |delta_k| |s_k|`` (N, m): first-order innovation spread of the tolerances."""
         N = xs.shape[0]
@@ -478,19 +505,37 @@ class RobustDiagnoser:
         sig = np.maximum(sig, floor[None])
         nu = np.empty((N, M, m))
         U = np.zeros((N, M, m))
-        states = []
+        tau_f = 1.0 / self.rho
+        W = max(5, int(round((opts.window or 3 * tau_f) / dt)))
+        # the windowed mode evidence (see _verified) sums over blocks of a quarter
+        # cost window; its per-block sums come with the bound in one pass
+        blk = max(1, W // 4)
+        evid = opts.prior > 0 and M > 1
+        valid = ~missing.any(axis=1)
+        states, sums = [], []
         for i, df in enumerate(banks):
             nu[:, i], xs = df.run(w, self._start(df, x0, u[0], y[0]))
             states.append(xs)
-            U[:, i] = opts.margin * df.bound(xs, u)
+            wi = 1.0 / (sig[i] ** 2 * tau[i])
+            got = df.evidence(xs, u, nu[:, i], wi, valid, blk) if evid else None
+            if got is None:
+                Si = df.sensitivities(xs, u)
+                U[:, i] = opts.margin * np.abs(Si).sum(axis=1)
+                if evid:
+                    from .robust_evidence import evidence_sums
+
+                    sums.append(evidence_sums(nu[:, i], Si, wi, valid, blk))
+            else:
+                Ui, sm = got
+                U[:, i] = opts.margin * Ui
+                sums.append(sm)
+        self._blk = blk
         # false-alarm control: per-sample level from alpha over the record
         from scipy.special import ndtri
 
         c = float(-ndtri(opts.alpha / (2.0 * max(N, 1))))
         bound = U + c * sig[None]
         z = np.abs(nu) / bound
-        tau_f = 1.0 / self.rho
-        W = max(5, int(round((opts.window or 3 * tau_f) / dt)))
         settle = max(1, int(round((opts.settle or 5 * tau_f) / dt)))
         missed = max(W, int(round((opts.missed_after or 20 * tau_f) / dt)))
         # mode costs: windowed, capped per output
@@ -506,6 +551,7 @@ class RobustDiagnoser:
             raise RobustError(f"mode0 {mode0!r} is not a mode ({', '.join(self.mode_names)})")
         self._mode0 = mode0
         self._guard_bound = bound
+        self._t = t
         est, switches, dfaults = self._modes(t, csamp, cost, nomode, ypred, W, missed, m, settle)
         est, switches = _drop_blips(t, est, switches, self._by_guard, settle + W)
         # a switch the residuals found while its guard did not hold is a switch fault
@@ -522,6 +568,13 @@ class RobustDiagnoser:
             est, switches, dfaults = self._modes(t, csamp, cost, nomode, ypred, W, missed, m,
                                                  settle, hold=hold)
             est, switches = _drop_blips(t, est, switches, self._by_guard, settle + W)
+        # the segments of the mode estimate checked by the windowed evidence of every
+        # mode (tolerances as nuisance): a switch the data say did not happen (stuck),
+        # or one the tracker missed
+        if evid:
+            est, switches, dfaults = self._verified(
+                t, u, y, nu, sig, U, tau, sums, states, dt, W, settle, missed, m, csamp, cost,
+                nomode, ypred, hold, est, switches, dfaults)
         # detection on the active mode
         act = np.asarray(est)
         alarms = np.zeros((N, m), dtype=bool)
@@ -802,7 +855,8 @@ class RobustDiagnoser:
         sc = float(np.where(e >= 0, cr[k0:][np.arange(e.size), np.maximum(e, 0)], 25.0 * m).sum())
         return None if sc <= score else best
 
-    def _modes(self, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None):
+    def _modes(self, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None,
+               force=None, block=None):
         from .result import DiscreteFault, Switch
 
         N, M = cost.shape
@@ -848,11 +902,25 @@ class RobustDiagnoser:
                         yq[:, j] += sgn * bnd[:, src, j]
                         loose[r] |= np.broadcast_to(np.asarray(fn(yq.T), dtype=bool), (N,))
         near = _dilate(loose, 2 * W + settle, W)
+        # ... and held beyond doubt where it holds for every output moved to either
+        # edge of its bound (a stuck switch is reported only against such a guard)
+        strict = gtrue.copy()
+        if bnd is not None and len(gl):
+            for r, (src, _, fn) in enumerate(gl):
+                yp = ypred[:, src]
+                for j in range(yp.shape[1]):
+                    for sgn in (-1.0, 1.0):
+                        yq = yp.copy()
+                        yq[:, j] += sgn * bnd[:, src, j]
+                        strict[r] &= np.broadcast_to(np.asarray(fn(yq.T), dtype=bool), (N,))
+        self._strict = strict
         # "no mode explains the data" must outlast the decision of a switch that
         # would explain it (window, then the new filter's settling)
         est_i, sw, dfl = track_modes(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a, W,
                                      missed, settle, margin, gp=max(1, self.options.persistence),
-                                     NW=2 * W + settle, near=near, hold=hold)
+                                     NW=2 * W + settle, near=near, hold=hold, force=force,
+                                     block=block)
+        self._near = near
         # offline, the estimate is backdated to each switch's onset: the guard's
         # first sample, or for a switch the residuals found, the change point of
         # the two modes' cost difference (Page's estimate: the start of the
@@ -860,7 +928,7 @@ class RobustDiagnoser:
         prev = 0
         for row in sw:
             k, k0, s_, g_, byg = (int(v) for v in row)
-            if not byg:
+            if byg == 0:
                 lo = max(prev, k - 2 * W)
                 d = csamp[lo:k + 1, s_] - csamp[lo:k + 1, g_]
                 tail = np.cumsum(d[::-1])[::-1]         # sum_{j..k} d
@@ -904,6 +972,201 @@ class RobustDiagnoser:
                                              self._switch_label(s_, g_)))
         dfaults.sort(key=lambda d: d.time)
         return est_i, switches, dfaults
+
+    def _verified(self, t, u, y, nu, sig, U, tau, sums, states, dt, W, settle, missed, m,
+                  csamp, cost, nomode, ypred, hold, est, switches, dfaults):
+        """The mode estimate checked segment by segment by the windowed evidence.
+
+        For each segment of the estimate (mode ``a``, after its filter's
+        settling), windows of ``4 W, 8 W, ...`` samples (half-overlapping): the
+        evidence ``J`` of every mode (:func:`diagnosis.robust_evidence.window_cost`,
+        the tolerances as nuisance). When some mode ``b`` explains a window
+        better than ``a`` by a log-likelihood ratio above ``log(N / alpha)``
+        (the first such window in time), and no single continuous fault on
+        ``a`` explains it as well (the same evidence with the fault's response
+        as an extra, free column, plus its chi-square price), the estimate is
+        corrected and tracked again: if the change is at the segment's start
+        and the segment began with a switch from ``b``, that switch did not
+        happen (its guard is ignored while the plant stays in ``b``: a switch
+        stuck, ``missed-switch``); otherwise the plant switched to ``b`` at
+        the change point (the window start maximising the ratio) — a switch
+        the tracker missed, or, when no guard ``a -> b`` held near it, one the
+        automaton did not command (``unexpected-switch``).
+        """
+        from .result import DiscreteFault
+
+        N, M = nu.shape[0], nu.shape[1]
+        prior = float(self.options.prior)
+        h = math.log(max(N, 2) / self.options.alpha)
+        gl = self._guard_functions()
+        force = np.full(N, -1, np.int64)
+        block = np.zeros((len(gl), N), dtype=bool)
+        hold = np.zeros(N, dtype=bool) if hold is None else hold.copy()
+        extra: list = []
+        pending: list = []
+        checked_from = 0
+        names = self.mode_names
+        for _ in range(8):
+            fix = self._first_contradiction(sums, est, switches, W, settle, h, prior, N,
+                                            checked_from)
+            if fix is None:
+                break
+            kind, a, b, k_c, w1, k_sw = fix
+            checked_from = k_c
+            if self._fault_explains(t, u, y, nu, sig, tau, states, dt, a, b, k_c, w1,
+                                    prior, sums):
+                checked_from = w1
+                continue
+            label = self._switch_label(a, b)
+            if kind == "stuck":
+                # the plant stayed in b: the switch b -> a into this segment did not happen
+                trs = [r for r, g in enumerate(gl) if g[0] == b and g[1] == a]
+                if trs and k_sw is not None:
+                    for r in trs:
+                        block[r, max(0, k_sw - 2 * W - settle):k_sw + 1] = True
+                    pending.append((trs, k_sw, w1, b, a, label))
+                else:
+                    hold[max(0, k_c - 2 * W - settle):w1] = True
+            else:
+                force[k_c] = b
+                trs = [r for r, g in enumerate(gl) if g[0] == a and g[1] == b]
+                near = getattr(self, "_near", None)
+                guarded = bool(trs) and near is not None and any(bool(near[r, k_c]) for r in trs)
+                if not guarded:
+                    extra.append(DiscreteFault(float(t[w1 - 1]), "unexpected-switch",
+                                               f"{names[a]} -> {names[b]} without its guard "
+                                               f"holding (switch stuck or failed?)", label))
+            est, switches, dfaults = self._modes(t, csamp, cost, nomode, ypred, W, missed, m,
+                                                 settle, hold=hold, force=force, block=block)
+            est, switches = _drop_blips(t, est, switches, self._by_guard, settle + W)
+        # a switch found not to happen is reported stuck once its guard held beyond
+        # doubt (every output at either edge of its bound) while the data stayed in
+        # the source mode (a guard that only grazed its threshold on a noisy
+        # prediction switched too early: the plant switches later, no fault)
+        e = np.asarray(est)
+        strict = getattr(self, "_strict", None)
+        for trs, k_sw, w1, b, a, label in pending:
+            stay = np.flatnonzero(e[k_sw:] != b)
+            k_end = k_sw + (int(stay[0]) if stay.size else N - k_sw)
+            if strict is None or k_end <= k_sw:
+                continue
+            held = np.zeros(k_end - k_sw, dtype=bool)
+            for r in trs:
+                held |= strict[r, k_sw:k_end]
+            run_ = _runlength(held[:, None])[:, 0]
+            ok = np.flatnonzero(run_ >= max(1, self.options.persistence))
+            if ok.size:
+                kd = max(w1 - 1, k_sw + int(ok[0]))
+                if kd < k_end:
+                    extra.append(DiscreteFault(float(t[kd]), "missed-switch",
+                                               f"the guard {names[b]} -> {names[a]} held but the "
+                                               f"data stay in {names[b]} (switch stuck?)", label))
+        if extra:
+            dfaults = sorted(list(dfaults) + extra, key=lambda d: d.time)
+        return est, switches, dfaults
+
+    @staticmethod
+    def _segments(est):
+        e = np.asarray(est)
+        cut = np.flatnonzero(np.diff(e) != 0) + 1
+        starts = np.concatenate([[0], cut])
+        ends = np.concatenate([cut, [e.size]])
+        return [(int(s0), int(s1), int(e[s0])) for s0, s1 in zip(starts, ends)]
+
+    def _first_contradiction(self, sums, est, switches, W, settle, h, prior, N, since):
+        """The earliest window where another mode beats the estimate's (see _verified):
+        ``(kind, a, b, change point, window end, switch sample)`` or None."""
+        from .robust_evidence import window_cost
+
+        M = len(sums)
+        blk = self._blk
+        nbk = sums[0][0].size - 1                        # whole blocks
+
+        def cost(i, k0, k1):                              # block indices
+            return window_cost(sums[i], k0, k1, prior)
+
+        segs = self._segments(est)
+        for idx, (s0, s1, a) in enumerate(segs):
+            if a < 0 or s1 <= since:
+                continue
+            lo = -(-max(s0 + settle, since) // blk)      # first whole block
+            hi = min(s1 // blk, nbk)
+            Lb = max(2, -(-4 * W // blk))
+            found = None
+            while Lb <= hi - lo:
+                st = np.arange(lo, hi - Lb + 1, max(1, Lb // 2))
+                Ja = cost(a, st, st + Lb)
+                D = np.full((M, st.size), -np.inf)
+                for b in range(M):
+                    if b != a:
+                        D[b] = 0.5 * (Ja - cost(b, st, st + Lb))
+                hit = np.flatnonzero(D.max(axis=0) > h)
+                if hit.size:
+                    j = int(hit[0])
+                    w1 = int(st[j] + Lb)
+                    if found is None or w1 < found[1]:
+                        found = (int(np.argmax(D[:, j])), w1)
+                Lb *= 2
+            if found is None:
+                continue
+            b, w1b = found
+            # the change point: the window start (to w1) with the largest ratio
+            s0b = -(-s0 // blk)
+            cand = np.arange(s0b, max(s0b + 1, w1b - max(2, -(-4 * W // blk)) + 1))
+            end = np.full(cand.size, w1b)
+            r = 0.5 * (cost(a, cand, end) - cost(b, cand, end))
+            k_c = int(cand[int(np.argmax(r))]) * blk
+            w1 = w1b * blk
+            prev = segs[idx - 1][2] if idx > 0 else -1
+            k_sw = None
+            for sw in switches:
+                if abs(int(np.searchsorted(self._t, sw.time)) - s0) <= 2 * W + settle + 1 \
+                        or abs(int(np.searchsorted(self._t, sw.onset)) - s0) <= 1:
+                    k_sw = int(np.searchsorted(self._t, sw.time))
+            kind = "stuck" if (idx > 0 and prev == b and k_c <= s0 + settle + 2 * W) else "switch"
+            if kind == "stuck" and k_sw is None:
+                k_sw = s0
+            return (kind, a, b, k_c if kind == "switch" else s0, min(w1, N), k_sw)
+        return None
+
+    def _fault_explains(self, t, u, y, nu, sig, tau, states, dt, a, b, k0, k1, prior,
+                        sums):
+        """Whether one continuous fault on mode ``a`` (a free extra column of the
+        evidence, priced by a chi-square margin) explains ``[k0, k1)`` as well as
+        mode ``b``."""
+        from .robust_evidence import window_cost
+
+        blk = self._blk
+        Jb = float(window_cost(sums[b], [k0 // blk], [k1 // blk], prior)[0])
+        k0, k1 = (k0 // blk) * blk, (k1 // blk) * blk
+        df = self._banks(dt)[a]
+        sw = np.sqrt(1.0 / (sig[a] ** 2 * tau[a]))
+        v = (nu[k0:k1, a] * sw).reshape(-1)                        # (L m,)
+        # the sensitivities over the window (from rest at the record's start)
+        Sw = df.sensitivities(states[a][:k1], u[:k1])[k0:k1]
+        Sa = (Sw * sw[None, None]).transpose(1, 0, 2).reshape(-1, v.size)   # (P, L m)
+        P = Sa.shape[0]
+        resp = self._responses(df, t[k0:k1], u[k0:k1], y[k0:k1], states[a][k0:k1])
+        if not resp:
+            return False
+        F = np.stack([r_ * sw[None] for r_ in resp.values()]).reshape(len(resp), -1)  # (H, L m)
+        A0 = Sa @ Sa.T + np.eye(P) / prior ** 2
+        g0 = Sa @ v
+        E = float(v @ v)
+        # each hypothesis: the nuisance block plus the fault column, by the Schur
+        # complement of the nuisance block (one factorisation for all)
+        SF = (F @ Sa.T).T                                          # (P, H)
+        X = np.linalg.solve(A0, np.column_stack([g0, SF]))         # (P, 1 + H)
+        base = E - float(g0 @ X[:, 0])
+        pp = np.einsum("hk,hk->h", F, F) - np.einsum("ph,ph->h", SF, X[:, 1:])
+        pv = F @ v - SF.T @ X[:, 0]
+        ok = pp > 1e-12 * np.maximum(1.0, np.einsum("hk,hk->h", F, F))
+        if not ok.any():
+            return False
+        _, ld = np.linalg.slogdet(A0)
+        best = base - float(np.max(pv[ok] ** 2 / pp[ok])) + ld + P * math.log(prior ** 2)
+        chi = 6.63
+        return best + chi < Jb
 
     def _responses(self, df, t, u, y, xs):
         """Innovation response of each hypothesis through filter ``df``, from rest at

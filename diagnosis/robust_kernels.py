@@ -16,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import lfilter
 
-__all__ = ["modal", "modal_run", "track_modes", "NO_MODE", "MISSED", "UNEXPECTED", "GUARDLESS"]
+__all__ = ["modal", "modal_run", "track_modes", "spread", "signed_spread", "NO_MODE", "MISSED",
+           "UNEXPECTED", "GUARDLESS"]
 
 NO_MODE, MISSED, UNEXPECTED, GUARDLESS = 0, 1, 2, 3
 
@@ -80,8 +81,8 @@ def modal_run(md, Phi, G, H, J, w, x0=None):
     return out + (acc.real if np.iscomplexobj(acc) else acc)
 
 
-def _track(cost, best, nomode, gsrc, gtgt, gtrue, near, hold, allowed, a0, W, missed, settle,
-           margin, gp, NW):
+def _track(cost, best, nomode, gsrc, gtgt, gtrue, near, hold, force, block, allowed, a0, W,
+           missed, settle, margin, gp, NW):
     N, M = cost.shape
     T = gsrc.shape[0]
     est = np.empty(N, np.int64)
@@ -112,6 +113,9 @@ def _track(cost, best, nomode, gsrc, gtgt, gtrue, near, hold, allowed, a0, W, mi
         gbi = -1
         pending = False
         for tr in range(T):
+            if block[tr, k] and gsrc[tr] == a:
+                stuck[tr] = True     # the windowed test found the plant stayed: stuck
+        for tr in range(T):
             if gsrc[tr] == a and near[tr, k]:
                 pending = True       # a guard out of a is about to hold, within noise
         for tr in range(T):
@@ -125,7 +129,23 @@ def _track(cost, best, nomode, gsrc, gtgt, gtrue, near, hold, allowed, a0, W, mi
                 else:
                     held[tr] = 0
                     veto[tr] = False
-        if k >= dwell_until and k >= W:
+        if force[k] >= 0 and force[k] != a:
+            # the windowed likelihood test placed a switch here (see diagnosis.robust)
+            sw[nsw, 0] = k
+            sw[nsw, 1] = k
+            sw[nsw, 2] = a
+            sw[nsw, 3] = force[k]
+            sw[nsw, 4] = 2
+            nsw += 1
+            last_src, last_tgt, last_byg = a, force[k], 2
+            for tr in range(T):
+                if gsrc[tr] == a:
+                    stuck[tr] = False
+            a = force[k]
+            for tr in range(T):
+                held[tr] = 0
+            dwell_until = k + settle
+        elif k >= dwell_until and k >= W:
             b = best[k]
             target = -1
             byg = 0
@@ -213,7 +233,7 @@ _compiled = None
 
 
 def track_modes(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a0, W, missed, settle, margin,
-                gp=1, NW=None, near=None, hold=None):
+                gp=1, NW=None, near=None, hold=None, force=None, block=None):
     """Sequential mode tracking; returns ``(est (N,), switches (S, 5), faults (F, 4))``.
 
     A guard switches after holding ``gp`` samples; "no mode" is reported after
@@ -224,6 +244,10 @@ def track_modes(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a0, W, missed, s
     was not ``near``: ``near[tr, k]`` says the guard of transition ``tr`` held
     close enough to sample ``k`` to have caused it; default: always). Where
     ``hold[k]``, the residuals alone do not switch (a fault explains them).
+    ``force[k] >= 0`` switches to that mode at sample ``k`` (a switch row with
+    ``by_guard`` 2: placed by the windowed likelihood test); ``block[tr, k]``
+    ignores the guard of transition ``tr`` from sample ``k`` while the tracker
+    stays in its source mode (the switch was found stuck).
     """
     global _compiled
     args = (np.ascontiguousarray(cost, float), np.ascontiguousarray(best, np.int64),
@@ -231,6 +255,10 @@ def track_modes(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a0, W, missed, s
             np.ascontiguousarray(gtgt, np.int64), np.ascontiguousarray(gtrue, np.bool_),
             np.ascontiguousarray(np.ones_like(gtrue) if near is None else near, np.bool_),
             np.ascontiguousarray(np.zeros(cost.shape[0], np.bool_) if hold is None else hold,
+                                 np.bool_),
+            np.ascontiguousarray(np.full(cost.shape[0], -1, np.int64) if force is None else force,
+                                 np.int64),
+            np.ascontiguousarray(np.zeros(gtrue.shape, np.bool_) if block is None else block,
                                  np.bool_),
             np.ascontiguousarray(allowed, np.bool_), int(a0), int(W), int(missed), int(settle),
             float(margin), int(gp), int(W if NW is None else NW))
@@ -306,3 +334,133 @@ def spread(md, G, H, J, delta, w):
     _spread_compiled(np.ascontiguousarray(lam, float), Z, Dt, np.ascontiguousarray(H @ V),
                      np.ascontiguousarray(delta, float), out)
     return out
+
+
+def _signed(lam, Z, Dt, HV, delta, out):
+    # out[k, p, j] = delta_p (Dt[k, p, j] + sum_l HV[j, l] z_pl[k]), z as in _spread
+    N, P, n = Z.shape
+    r = HV.shape[0]
+    z = np.zeros((P, n))
+    for k in range(N):
+        for p in range(P):
+            for j in range(r):
+                s = Dt[k, p, j]
+                for ll in range(n):
+                    s += HV[j, ll] * z[p, ll]
+                out[k, p, j] = delta[p] * s
+            for ll in range(n):
+                z[p, ll] = lam[ll] * z[p, ll] + Z[k, p, ll]
+
+
+_signed_compiled = None
+
+
+def signed_spread(md, Phi, G, H, J, delta, w):
+    """``delta_p out_p`` (N, P, r) of :func:`modal_run`'s systems from rest (signed).
+
+    One compiled pass when numba is available and ``Phi``'s eigenvalues are
+    real; :func:`modal_run` (the reference) otherwise.
+    """
+    global _signed_compiled
+    P, n, q = G.shape
+    delta = np.asarray(delta, float)
+    fast = md is not None and n > 0 and not np.iscomplexobj(md[0])
+    if fast:
+        try:
+            from bondgraph import compiled
+
+            fast = compiled.enabled()
+            if fast and _signed_compiled is None:
+                import numba
+
+                _signed_compiled = numba.njit(cache=True, nogil=True)(_signed)
+        except ImportError:
+            fast = False
+    if not fast:
+        return modal_run(md, Phi, G, H, J, w) * delta[None, :, None]
+    lam, V, Vi = md
+    N, r = w.shape[0], H.shape[0]
+    Gm = np.einsum("ln,pnq->qpl", Vi, G).reshape(q, P * n)
+    Z = np.ascontiguousarray((w @ Gm).reshape(N, P, n))
+    Dt = np.ascontiguousarray((w @ J.transpose(2, 0, 1).reshape(q, P * r)).reshape(N, P, r))
+    out = np.empty((N, P, r))
+    _signed_compiled(np.ascontiguousarray(lam, float), Z, Dt, np.ascontiguousarray(H @ V),
+                     delta, out)
+    return out
+
+
+def _evidence(lam, Z, Dt, HV, delta, nu, sw, valid, blk, bound, E, g, G):
+    # per sample: s_p = delta_p (Dt[k, p] + HV z_p[k]) (m,), bound[k] = sum_p |s_p|;
+    # per block of blk samples: E += |sw nu|^2, g_p += <sw s_p, sw nu>,
+    # G_pq += <sw s_p, sw s_q> (only valid samples)
+    N, P, n = Z.shape
+    r = HV.shape[0]
+    z = np.zeros((P, n))
+    s = np.zeros((P, r))
+    for k in range(N):
+        for j in range(r):
+            bound[k, j] = 0.0
+        for p in range(P):
+            for j in range(r):
+                acc = Dt[k, p, j]
+                for ll in range(n):
+                    acc += HV[j, ll] * z[p, ll]
+                acc *= delta[p]
+                s[p, j] = acc
+                bound[k, j] += abs(acc)
+            for ll in range(n):
+                z[p, ll] = lam[ll] * z[p, ll] + Z[k, p, ll]
+        i = k // blk
+        if valid[k] and i < E.shape[0]:
+            for j in range(r):
+                x = sw[j] * nu[k, j]
+                E[i] += x * x
+                for p in range(P):
+                    sp = sw[j] * s[p, j]
+                    g[i, p] += sp * x
+                    for q in range(p + 1):
+                        G[i, p, q] += sp * sw[j] * s[q, j]
+    for i in range(E.shape[0]):
+        for p in range(P):
+            for q in range(p):
+                G[i, q, p] = G[i, p, q]
+
+
+_evidence_compiled = None
+
+
+def evidence_blocks(md, G_, H, J, delta, w, nu, weights, valid, blk):
+    """Bound ``sum_p |delta_p out_p|`` (N, r) and the per-block evidence sums
+    ``(E (nb,), g (nb, P), G (nb, P, P))`` of :func:`diagnosis.robust_evidence`, in one
+    compiled pass (no (N, P, r) array); None when numba or real eigenvalues are
+    missing (callers then use :func:`signed_spread` and ``evidence_sums``)."""
+    global _evidence_compiled
+    P, n, q = G_.shape
+    if md is None or n == 0 or np.iscomplexobj(md[0]):
+        return None
+    try:
+        from bondgraph import compiled
+
+        if not compiled.enabled():
+            return None
+        if _evidence_compiled is None:
+            import numba
+
+            _evidence_compiled = numba.njit(cache=True, nogil=True)(_evidence)
+    except ImportError:
+        return None
+    lam, V, Vi = md
+    N, r = w.shape[0], H.shape[0]
+    Gm = np.einsum("ln,pnq->qpl", Vi, G_).reshape(q, P * n)
+    Z = np.ascontiguousarray((w @ Gm).reshape(N, P, n))
+    Dt = np.ascontiguousarray((w @ J.transpose(2, 0, 1).reshape(q, P * r)).reshape(N, P, r))
+    nb = N // max(1, int(blk))
+    bound = np.empty((N, r))
+    E = np.zeros(nb)
+    g = np.zeros((nb, P))
+    GG = np.zeros((nb, P, P))
+    _evidence_compiled(np.ascontiguousarray(lam, float), Z, Dt, np.ascontiguousarray(H @ V),
+                       np.asarray(delta, float), np.ascontiguousarray(nu, float),
+                       np.sqrt(np.asarray(weights, float)), np.ascontiguousarray(valid, np.bool_),
+                       int(max(1, blk)), bound, E, g, GG)
+    return bound, E, g, GG

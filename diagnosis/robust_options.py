@@ -34,6 +34,11 @@ class RobustOptions:
         switch; default 20 filter time constants.
     margin : float
         Bound factor on the first-order uncertainty term (higher-order terms).
+    prior : float
+        Prior standard deviation of each uncertain parameter, in tolerance
+        half-widths, of the windowed mode evidence that checks the mode
+        estimate (a stuck switch, a switch the tracker missed;
+        :mod:`diagnosis.robust_evidence`); 0 turns that check off.
     models : mapping of mode to bondgraph.StateSpaceModel, optional
         Symbolic models for the parameter sensitivities, when the method runs
         through :meth:`ObserverBank.run` (the bank keeps numbers only);
@@ -57,6 +62,7 @@ class RobustOptions:
     settle: float | None = None
     missed_after: float | None = None
     margin: float = 1.2
+    prior: float = 1.0
     models: Mapping | None = None
     noise: Mapping | None = None
     tolerance: float | None = None
