@@ -221,3 +221,70 @@ def test_known_initial_state_and_mode(name):
     assert r3.switches and r3.switches[0].source == other
     with pytest.raises(RobustError, match="mode0"):
         D.run(tr.t, tr.u_nominal, tr.y_measured, mode0="nowhere")
+
+
+def test_window_evidence_is_the_regularised_fit():
+    """window_cost = min_theta |x - S theta|^2 + |theta|^2 / s^2 + log det(I + s^2 G), per
+    block-aligned window; the compiled one-pass sums equal the numpy reference."""
+    from diagnosis.robust_evidence import evidence_sums, window_cost
+    from diagnosis.robust_kernels import evidence_blocks, modal
+
+    rng = np.random.default_rng(3)
+    N, P, m, blk, s = 60, 3, 2, 4, 0.7
+    nu, S, w = rng.standard_normal((N, m)), rng.standard_normal((N, P, m)), rng.uniform(1, 2, m)
+    sums = evidence_sums(nu, S, w, None, blk)
+    k0, k1 = 2, 11                                   # blocks: samples [8, 44)
+    x = (nu[8:44] * np.sqrt(w)).reshape(-1)
+    A = (S[8:44] * np.sqrt(w)).transpose(0, 2, 1).reshape(-1, P)
+    th = np.linalg.solve(A.T @ A + np.eye(P) / s**2, A.T @ x)
+    ref = np.sum((x - A @ th) ** 2) + th @ th / s**2 + np.linalg.slogdet(np.eye(P) + s**2 * A.T @ A)[1]
+    assert np.isclose(window_cost(sums, [k0], [k1], s)[0], ref)
+    # the one-pass kernel (bound + sums) against modal_run + evidence_sums
+    n, q = 2, 3
+    Phi = np.diag([0.9, 0.5])
+    Gs, H, J = rng.standard_normal((P, n, q)), rng.standard_normal((m, n)), rng.standard_normal((P, m, q))
+    delta, v = rng.uniform(0.1, 1, P), rng.standard_normal((N, q))
+    got = evidence_blocks(modal(Phi), Gs, H, J, delta, v, nu, w, np.ones(N, bool), blk)
+    if got is None:
+        pytest.skip("numba not installed")
+    from diagnosis.robust_kernels import modal_run
+
+    Sref = modal_run(modal(Phi), Phi, Gs, H, J, v) * delta[None, :, None]
+    bound, E, g, G = got
+    assert np.allclose(bound, np.abs(Sref).sum(axis=1))
+    ref_sums = evidence_sums(nu, Sref, w, None, blk)
+    assert np.allclose(np.cumsum(E), ref_sums[0][1:]) and np.allclose(np.cumsum(g, 0), ref_sums[1][1:])
+    assert np.allclose(np.cumsum(G, 0), ref_sums[2][1:])
+
+
+# a switch stuck in the state it has, so that the plant misses the switch its guard
+# commands later; at the scenarios' full noise (the fast filters absorb the slow model
+# error the wrong mode leaves: only the windowed evidence tells the modes apart)
+@pytest.mark.parametrize("name, scen, onset, state", [
+    ("dc_motor_pump_tank", "paper_noise", 1.0, "off"),
+    ("dc_motor_pump_tank", "paper_noise", 1.0, "on"),
+    ("two_tanks_valve", "two_tanks_noise", 5.0, "off")])
+def test_stuck_switch_found_by_the_windowed_evidence(name, scen, onset, state):
+    from bondgraph.scenario import load_scenario
+
+    sc = load_scenario(MODELS / "scenarios" / f"{scen}.yaml")
+    m = sc.model
+    _, ss, *_ = setup(name)
+    off = {md: list(m.modes[md].off) for md in m.modes}
+    D = RobustDiagnoser(ss, m.automaton, noise=sc.noise, tolerance=0.05,
+                        options=RobustOptions(off=off))
+    rng = np.random.default_rng(2)
+    par = perturbed(m, rng)
+    tr = bondgraph.simulate(m, sc.t_end, sc.dt, x0=sc.x0, noise=sc.noise, seed=2, parameters=par,
+                            faults=[SwitchStuck("valve", onset, state=state)])
+    x0 = {s: float(tr.x[0, tr.state_names.index(s)]) for s in tr.state_names}
+    r = D.run(tr.t, tr.u_nominal, tr.y_measured, x0=x0, mode0=m.automaton.initial)
+    named = [d for d in r.discrete_faults if d.candidate == "switch:valve"]
+    assert named and named[0].time >= onset, r.discrete_faults
+    assert r.mode_accuracy(tr.flow_mode) >= 0.99
+    if state == "off":
+        # fault-free, the same plant and noise: no discrete fault, the modes right
+        tr0 = bondgraph.simulate(m, sc.t_end, sc.dt, x0=sc.x0, noise=sc.noise, seed=2, parameters=par)
+        r0 = D.run(tr0.t, tr0.u_nominal, tr0.y_measured, x0=x0, mode0=m.automaton.initial)
+        assert r0.discrete_faults == [] and not r0.alarms.any()
+        assert r0.mode_accuracy(tr0.flow_mode) >= 0.99
