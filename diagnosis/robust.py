@@ -249,6 +249,7 @@ class _DFilter:
         # sensitivities, driven by v = [xhat; u; 1]: discrete derivatives of the
         # discretisation along each parameter's direction (central differences)
         self.sens = {}
+        self.raw = {}          # raw discrete derivatives (dAd, dBd, dC, dD, du, value)
         for (k, delta, dA, dB, dC, dD, du, v0) in f.sens:
             eps = 1e-6 * max(1.0, float(np.abs(f.A).max(initial=0.0)) * dt) / max(
                 float(np.abs(dA).max(initial=0.0)) * dt + float(np.abs(dB).max(initial=0.0)) * dt,
@@ -259,6 +260,7 @@ class _DFilter:
                 dAd, dBd = (hp[0] - lp[0]) / (2 * eps), (hp[1] - lp[1]) / (2 * eps)
             else:
                 dAd, dBd = np.zeros_like(Ad), np.zeros_like(Bd)
+            self.raw[k] = (dAd, dBd, dC, dD, du, v0)
             G2 = np.hstack([dAd - L @ dC, dBd - L @ dD, (self.BL @ du).reshape(-1, 1)])
             J2 = np.hstack([dC, dD, (f.D @ du).reshape(-1, 1)])
             self.sens[k] = (delta, G2, J2, v0)
@@ -667,8 +669,9 @@ class RobustDiagnoser:
         res.candidates = candidates
         res.estimates = [estimate] if estimate else []
         # the method's own extras (bounds; what minimal_detectable reads back)
+        detector = {"ok": ok, "est": np.asarray(act)}
         for name, val in (("bounds", bound), ("_robust_states", states), ("_robust_u", u),
-                          ("_robust_y", y)):
+                          ("_robust_y", y), ("_robust_detector", detector)):
             setattr(res, name, val)
         return res
 
@@ -681,85 +684,50 @@ class RobustDiagnoser:
             return np.array([float(x0[s]) for s in names])
         return df.x0(u0, y0)
 
-    def minimal_detectable(self, result, *, worst_mode: bool = True) -> dict:
+    def minimal_detectable(self, result, *, worst_mode: bool = True, onsets=None,
+                           coverage: float = 0.95, labels=None, n_onsets: int = 20) -> dict:
         """Smallest fault per class this method detects, from a fault-free result.
 
-        For each class and mode: the fault-free bound (median over the second
-        half of the record) against the innovation response of a unit fault
-        (over half the record) as the detector reads it: the largest over
-        time of the smallest ``|nu_j|`` over ``persistence`` consecutive
-        samples, at the output that shows it best. The full-output filters
-        absorb most of a constant sensor bias into their state, so a sensor
-        step is mostly seen at its onset.
+        For each class, onsets spread over ``onsets``: the smallest size the
+        3-sample rule detects at each onset, exactly (the faulty innovations
+        are the fault-free ones plus the size times the filters' response to
+        the fault, moved against it by the mismatch a plant within its
+        tolerances typically leaves), and the ``coverage`` quantile over the
+        onsets (:mod:`diagnosis.robust_detectable`). A fault of at least the
+        reported size is detected for that share of onsets; the CUSUM, which
+        detects smaller persistent faults, is not credited.
 
         Parameters
         ----------
         result : DiagnosisResult
             Of this diagnoser on a fault-free record.
         worst_mode : bool
-            True (default): the size detectable whichever mode is active at
-            the onset (largest over the modes where the class shows at all);
-            False: in the mode that reveals the class best.
+            True (default): the coverage quantile over onsets (whatever the
+            mode at the onset); False: the onset that reveals the class best.
+        onsets : (float, float), optional
+            Onset range, s (default 10 % to 80 % of the record).
+        coverage : float
+            Share of onsets detected at the reported size (default 0.95).
+        labels : collection of str, optional
+            Only these classes (default every sensor, actuator and parameter).
+        n_onsets : int
+            Onsets evenly spread over the range (the coverage quantile is over them).
 
         Returns
         -------
         dict
             ``"sensor:<o>"`` (bias, output units), ``"sensor:<o>/drift"``
-            (rate, output units per second, detected within a quarter of the
-            record), ``"sensor:<o>/gain"`` (relative gain error: the bias size
-            over the reading's median magnitude in the second half of the
-            record), ``"actuator:<u>"`` (bias, input units) and
-            ``"component:<p>"`` (relative step of the parameter, along the
-            record's own state trajectory).
+            (rate, output units per second, detected by the record's end),
+            ``"sensor:<o>/gain"`` (relative gain error), ``"actuator:<u>"``
+            (bias, input units), ``"actuator:<u>/gain"`` (relative gain) and
+            ``"component:<p>"`` (relative step of the parameter, either sign
+            it can take). ``inf`` where fewer than ``coverage`` of the onsets
+            are detected at any size.
         """
-        N = len(result.t)
-        dt = float(np.median(np.diff(result.t)))
-        B = np.median(result.bounds[N // 2:], axis=0)          # (M, m)
-        L = max(10, N // 2)
-        P = max(1, self.options.persistence)
-        out = {}
+        from .robust_detectable import detectable_sizes
 
-        def pick(sizes):
-            # a mode where the class does not show at all (inf) is not counted: it is
-            # found once the plant is in a mode that reveals it
-            sizes = [x for x in sizes if np.isfinite(x)] or [np.inf]
-            return max(sizes) if worst_mode else min(sizes)
-
-        def seen(r):
-            a = np.abs(r)
-            if P > 1:
-                a = np.min(np.stack([a[k:len(a) - P + 1 + k] for k in range(P)]), axis=0)
-            return a.max(axis=0)
-
-        banks = self._banks(dt)
-        ramp = np.arange(max(10, N // 4)) * dt
-        yrec = getattr(result, "_robust_y", None)
-        for j, o in enumerate(self.output_names):
-            out[f"sensor:{o}"] = float(pick(_min_ratio(B[i], seen(df.sensor_response(j, np.ones(L))))
-                                            for i, df in enumerate(banks)))
-            out[f"sensor:{o}/drift"] = float(pick(_min_ratio(B[i], seen(df.sensor_response(j, ramp)))
-                                                  for i, df in enumerate(banks)))
-            # a gain g moves the reading by g y: detectable where |y| is typical of the
-            # record (its median magnitude over the second half), not at its peak
-            ymag = float(np.median(np.abs(yrec[N // 2:, j]))) if yrec is not None else 0.0
-            out[f"sensor:{o}/gain"] = (out[f"sensor:{o}"] / ymag) if ymag > 0 else float("inf")
-        for q, u in enumerate(self.input_names):
-            out[f"actuator:{u}"] = float(pick(_min_ratio(B[i], seen(df.actuator_response(q, np.ones(L))))
-                                              for i, df in enumerate(banks)))
-        states = getattr(result, "_robust_states", None)
-        if states is not None:
-            uu = result._robust_u[N // 2:]
-            for label, kind, target in self.hyp:
-                if kind != "parameter":
-                    continue
-                sizes = []
-                for i, df in enumerate(banks):
-                    if target in df.sens:
-                        r = df.param_response(target, states[i][N // 2:], uu) * df.sens[target][3]
-                        sizes.append(_min_ratio(B[i], seen(r)))
-                if sizes:
-                    out[label] = float(pick(sizes))
-        return out
+        return detectable_sizes(self, result, onsets=onsets, coverage=coverage,
+                                worst=worst_mode, labels=labels, n_onsets=n_onsets)
 
     # -- modes ----------------------------------------------------------------
     def _guard_functions(self):
@@ -1388,13 +1356,6 @@ def _lundberg(kappa: float) -> float:
 
     hi = 2.0 * kappa + 2.0
     return float(brentq(f, 1e-6 + 1e-3, hi)) if f(1e-3) < 0 else float(brentq(f, 1e-2, hi))
-
-
-def _min_ratio(bound, gain) -> float:
-    g = np.abs(np.asarray(gain, float))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = np.where(g > 1e-12, bound / g, np.inf)
-    return float(np.min(r))
 
 
 def _drop_blips(t, est, switches, by_guard, span):

@@ -240,8 +240,9 @@ def test_robust_diagnoser_sizes_relative_to_its_minimal_detectable_size(tmp_path
     c = load_campaign(_write(tmp_path, "robust", ROBUST))
     res = run_campaign(c, tmp_path / "out", progress=False, report=False)
     sizes = json.loads(res.meta["prepared"])["detectable"]["0,0"]
-    assert {"sensor:i", "sensor:omega", "sensor:l", "actuator:U", "sensor:l/drift",
-            "component:Ra"} <= set(sizes)
+    # the classes the campaign draws (sizes for its own onset range), not the others
+    assert {"sensor:i", "sensor:omega", "sensor:l", "sensor:l/drift", "component:Ra"} <= set(sizes)
+    assert "actuator:U" not in sizes
     assert all(v > 0 for v in sizes.values())
     runs = res.runs.set_index("run")
     for _, r in runs.iterrows():

@@ -115,12 +115,14 @@ def test_registered_and_noise_from_data():
 @pytest.mark.parametrize("name", PLANTS)
 def test_minimal_detectable_sizes(name):
     tr, r, D = run(name, [], 8)
-    md = D.minimal_detectable(r)
-    best = D.minimal_detectable(r, worst_mode=False)
     outs, ins = D.output_names, D.input_names
+    comp = next(h[0] for h in D.hyp if h[1] == "parameter")
+    labels = {f"sensor:{o}" for o in outs} | {f"actuator:{u}" for u in ins} | {comp}
+    md = D.minimal_detectable(r, labels=labels, n_onsets=8)
+    best = D.minimal_detectable(r, worst_mode=False, labels=labels, n_onsets=8)
     assert {f"sensor:{o}" for o in outs} | {f"sensor:{o}/drift" for o in outs} \
-        | {f"sensor:{o}/gain" for o in outs} | {f"actuator:{u}" for u in ins} <= set(md)
-    assert any(k.startswith("component:") for k in md)
+        | {f"sensor:{o}/gain" for o in outs} | {f"actuator:{u}" for u in ins} \
+        | {f"actuator:{u}/gain" for u in ins} | {comp} == set(md)
     # at least the noise bound, finite for every sensor, and the worst mode never
     # below the best one
     sig = D.filters[0].noise
@@ -128,6 +130,13 @@ def test_minimal_detectable_sizes(name):
         assert np.isfinite(md[f"sensor:{o}"]) and md[f"sensor:{o}"] >= 3 * sig[j]
         assert np.isfinite(md[f"sensor:{o}/drift"])
     assert all(md[k] >= best[k] for k in md)
+    # by construction: a bias of the reported size, at an onset in the range, is detected
+    m, *_ = setup(name)
+    j = len(outs) - 1
+    onset = float(tr.t[0] + 0.5 * (tr.t[-1] - tr.t[0]))
+    trf, rf, _ = run(name, [SensorBias(outs[j], onset, offset=1.02 * md[f"sensor:{outs[j]}"])], 8)
+    hit = np.flatnonzero(rf.alarms.any(axis=1))
+    assert hit.size and trf.t[hit[0]] >= onset
 
 
 @pytest.mark.parametrize("scenario, faulty", [("two_tanks_noise", None), ("buck_bias_v", "v")])

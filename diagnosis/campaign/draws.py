@@ -187,7 +187,12 @@ def _draw_fault(rng, d: RunDraw, fc: FaultClass, c: Campaign, nominal: Nominal, 
     sgn = -1.0 if negative else 1.0
     mag = cast(float, m)  # drawn above for every kind that reads it
     # the reported minimal detectable size of this label (when the campaign computed them)
-    sizes = nominal.detectable.get((d.input, d.noise), {})
+    raw = nominal.detectable.get((d.input, d.noise), {})
+    # a class no size detects at the reported coverage (inf) is drawn relative to the
+    # size of the onset that reveals it best ("<label>@best"); its runs are then never
+    # counted at or above the detectable size (detectable_size inf, ratio 0)
+    sizes: dict = {k: (raw.get(f"{k}@best", v) if not np.isfinite(v) else v)
+             for k, v in raw.items() if not k.endswith("@best")}
     det = sizes.get(d.label)
     if fc.kind == "drift" and f"{d.label}/drift" in sizes:
         det = sizes[f"{d.label}/drift"]      # the reported drift rate
@@ -229,11 +234,13 @@ def _draw_fault(rng, d: RunDraw, fc: FaultClass, c: Campaign, nominal: Nominal, 
             d.true_size = d.value
             d.detectable_size = det
         else:
-            g = det / peak if fc.relative_to == "detectable" else 1.0
+            # the reported gain size, else the bias size over the input's peak
+            gdet = sizes.get(f"{d.label}/gain", None if det is None else det / peak)
+            g = gdet if fc.relative_to == "detectable" else 1.0
             d.value = 1.0 + sgn * mag * g
             d.faults = [ActuatorGain(target, start=onset, end=end, factor=d.value)]
             d.true_size = d.value - 1.0
-            d.detectable_size = None if det is None else det / peak
+            d.detectable_size = gdet
     elif fc.target == "parameter":
         base = d.parameters.get(target, pvals[target])
         if fc.relative_to == "detectable":   # m reported relative steps from nominal
@@ -247,6 +254,11 @@ def _draw_fault(rng, d: RunDraw, fc: FaultClass, c: Campaign, nominal: Nominal, 
         d.detectable_size = det
     else:
         d.faults = [SwitchStuck(target, start=onset, end=end, state=cast(str, state))]
+    key = d.label + {"drift": "/drift", "gain": "/gain"}.get(fc.kind, "")
+    if key not in raw:
+        key = d.label
+    if d.detectable_size is not None and key in raw and not np.isfinite(raw[key]):
+        d.detectable_size = float("inf")
 
 
 def faults_of(d: RunDraw) -> list[Fault]:

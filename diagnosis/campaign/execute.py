@@ -243,7 +243,21 @@ def _detectable(c: Campaign, d: Diagnoser, models, nominal: Nominal) -> dict:
             if c.x0:
                 x0 = {s: float(c.x0.get(s, 0.0)) for ss in models.values() for s in ss.states}
             res = rd.run(tr.t, tr.u_nominal, tr.y_measured, x0=x0, mode0=c.mode0)
-            out[(prof, level)] = {k: float(v) for k, v in rd.minimal_detectable(res).items()}
+            # the campaign's own onset range and classes: the sizes hold for the runs drawn
+            t_end = c.t_end[1]
+            w = c.onset
+            onsets = (w.lo(t_end, c.dt), w.hi(t_end, c.dt)) if w is not None and \
+                w.near_switch is None and w.lo is not None and w.hi is not None else None
+            labels = {f"{fc.label_prefix}:{n}" for fc in c.classes for n in fc.names}
+            sizes = rd.minimal_detectable(res, onsets=onsets, labels=labels)
+            # where no size reaches the coverage (inf), the best onset's size scales
+            # the draws (such runs are never counted as at or above detectable)
+            best = {k: v for k, v in rd.minimal_detectable(
+                res, onsets=onsets, worst_mode=False,
+                labels={k for k, v in sizes.items() if not np.isfinite(v)}).items()} \
+                if any(not np.isfinite(v) for v in sizes.values()) else {}
+            out[(prof, level)] = {k: float(v) for k, v in sizes.items()} | {
+                f"{k}@best": float(v) for k, v in best.items()}
     return out
 
 
