@@ -16,7 +16,7 @@ duration, the stuck state; last the seed of the measurement noise.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 
@@ -191,7 +191,7 @@ def _draw_fault(rng, d: RunDraw, fc: FaultClass, c: Campaign, nominal: Nominal, 
     # a class no size detects at the reported coverage (inf) is drawn relative to the
     # size of the onset that reveals it best ("<label>@best"); its runs are then never
     # counted at or above the detectable size (detectable_size inf, ratio 0)
-    sizes: dict = {k: (raw.get(f"{k}@best", v) if not np.isfinite(v) else v)
+    sizes: Any = {k: (raw.get(f"{k}@best", v) if not np.isfinite(v) else v)
              for k, v in raw.items() if not k.endswith("@best")}
     det = sizes.get(d.label)
     if fc.kind == "drift" and f"{d.label}/drift" in sizes:
