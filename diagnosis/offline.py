@@ -172,10 +172,14 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             del starts[sk]
         k = nxt
     R = bank.to_grid(r_all)
-    sig = sensor_signatures(R, T)
+    votes = None
+    if compiled_rules:
+        sig, votes = rk.signatures_votes(R, T)
+    else:
+        sig = sensor_signatures(R, T)
     if missing is not None:
         sig |= missing[:, None, :] & bank.monitored[None]
-    return build_result(bank, t, R, T, alarms, est, label, sig,
+    return build_result(bank, t, R, T, alarms, est, label, sig, votes=votes,
                         events=(sorted(core.isolated), list(core.switches), list(core.faults)))
 
 

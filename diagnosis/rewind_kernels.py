@@ -492,3 +492,32 @@ def fast_forward(core, k0: int, r: np.ndarray, clear: np.ndarray, alarms_out: np
         if a >= 0:
             core.hrun, core.ema = hrun, ema
     return None if e == L else e
+
+
+@numba.njit(cache=True, nogil=True)
+def _signatures_votes(R, T, sig, votes):  # pragma: no cover - compiled
+    # diagnosis.decision.sensor_signatures and paper_mode_votes in one pass:
+    # S = r > T or r < -T; the vote is the first mode of least |r| (NaN never votes)
+    N, M, m = R.shape
+    for k in range(N):
+        for j in range(m):
+            best = np.inf
+            v = -1
+            for i in range(M):
+                x = R[k, i, j]
+                t = T[i, j]
+                sig[k, i, j] = x > t or x < -t
+                a = abs(x)
+                if a < best:
+                    best = a
+                    v = i
+            votes[k, j] = v
+
+
+def signatures_votes(R: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(sensor_signatures(R, T), paper_mode_votes(R))`` of :mod:`diagnosis.decision`, compiled."""
+    R = np.ascontiguousarray(R, dtype=float)
+    sig = np.empty(R.shape, dtype=np.bool_)
+    votes = np.empty((R.shape[0], R.shape[2]), dtype=np.intp)
+    _signatures_votes(R, np.ascontiguousarray(T, dtype=float), sig, votes)
+    return sig, votes

@@ -39,6 +39,7 @@ def assert_same(ref, fast):
     assert fast.switches == ref.switches
     assert fast.discrete_faults == ref.discrete_faults
     assert np.array_equal(fast.signatures, ref.signatures)
+    assert np.array_equal(fast.mode_votes, ref.mode_votes)
     R0, R1 = np.asarray(ref.residuals), np.asarray(fast.residuals)
     ok = np.isfinite(R0)
     assert np.array_equal(ok, np.isfinite(R1))
@@ -263,6 +264,22 @@ def test_random_switched_systems(sys_):
         R = bank.residuals(t, u, y)
     T = 1.5 * np.nanmax(np.abs(R[: N // 2]), axis=0) + 1e-3
     both_paths(bank.run, t, u, y, T, mode0="a")
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), M=st.integers(1, 3), m=st.integers(1, 3))
+def test_signatures_and_votes_equal_the_reference(seed, M, m):
+    """Ties, NaN (missing observers) and exact threshold values included."""
+    from diagnosis import rewind_kernels as rk
+    from diagnosis.decision import paper_mode_votes, sensor_signatures
+
+    rng = np.random.default_rng(seed)
+    R = np.round(rng.normal(size=(200, M, m)), 1)
+    R[rng.random(R.shape) < 0.1] = np.nan
+    T = np.round(rng.uniform(0, 1, size=(M, m)), 1)
+    sig, votes = rk.signatures_votes(R, T)
+    assert np.array_equal(sig, sensor_signatures(R, T))
+    assert np.array_equal(votes, paper_mode_votes(R))
 
 
 def test_straddle_maps_are_kept_across_runs(monkeypatch):
