@@ -39,12 +39,16 @@ def assert_same(ref, fast):
     assert fast.switches == ref.switches
     assert fast.discrete_faults == ref.discrete_faults
     assert np.array_equal(fast.signatures, ref.signatures)
-    assert np.array_equal(fast.mode_votes, ref.mode_votes)
     R0, R1 = np.asarray(ref.residuals), np.asarray(fast.residuals)
     ok = np.isfinite(R0)
     assert np.array_equal(ok, np.isfinite(R1))
     scale = max(1.0, float(np.abs(R0[ok]).max(initial=0.0)))
     assert float(np.abs(R1[ok] - R0[ok]).max(initial=0.0)) <= 1e-9 * scale
+    # the paper's votes (least |r| per output) wherever no two modes tie to
+    # rounding (identical observers at a reset tie exactly in one path only)
+    a = np.sort(np.abs(np.where(np.isfinite(R0), R0, np.inf)), axis=1)
+    clear = (a[:, 1] - a[:, 0] > 1e-9 * scale) if a.shape[1] > 1 else np.ones(a[:, 0].shape, bool)
+    assert np.array_equal(np.asarray(fast.mode_votes)[clear], np.asarray(ref.mode_votes)[clear])
 
 
 def both_paths(run, *args, **kwargs):
