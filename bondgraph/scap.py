@@ -56,6 +56,7 @@ W. Borutzky, *Bond Graph Methodology*, Springer, 2010, ch. 2 and 6.
 from __future__ import annotations
 
 import gc
+from itertools import compress
 from operator import attrgetter
 
 from .causal_paths import CausalGraph
@@ -88,6 +89,7 @@ CODES: dict[str, tuple[str, str]] = {
 _FREE, _ONE_AT, _ONE_AWAY, _EQUAL, _ALL_AT, _ALL_AWAY = range(6)
 _TAIL, _HEAD, _TYPE, _LAW = (attrgetter("tail"), attrgetter("head"), attrgetter("type"),
                              attrgetter("law"))
+_NAME, _STORAGE = attrgetter("name"), attrgetter("storage")
 _RULE = {"free": _FREE, "one_at": _ONE_AT, "one_away": _ONE_AWAY, "equal": _EQUAL,
          "all_at": _ALL_AT, "all_away": _ALL_AWAY}
 
@@ -279,13 +281,28 @@ class _Scap:
                         self.through_two_ports(b, n)
         self.propagate()
         # (2) storage, preferred integral causality, one at a time.
-        integral = {id(sp) for sp in spec if sp.preferred == "integral"}
-        for n, sp in enumerate(spec):
-            if id(sp) in integral and len(inc[n]) == 1 and st[inc[n][0]] < 0:
-                b = inc[n][0]
-                self.assign(b, n if sp.preferred_at else self.other(b, n))
-                if self.work:
-                    self.propagate()
+        # assign() written out, and propagate() called only when the stroke
+        # reached a constrained element (a storage element on a junction).
+        tail, head, n_at, n_away = self.tail, self.head, self.n_at, self.n_away
+        active, work, propagate = self.active, self.work, self.propagate
+        for n in [n for n, sp in enumerate(spec) if sp.preferred == "integral"]:
+            bonds = inc[n]
+            if len(bonds) != 1:
+                continue
+            b = bonds[0]
+            if st[b] >= 0:
+                continue
+            o = head[b] if tail[b] == n else tail[b]
+            at, away = (n, o) if spec[n].preferred_at else (o, n)
+            st[b] = at
+            n_at[at] += 1
+            n_away[away] += 1
+            if active[at]:
+                work.append(at)
+            if active[away]:
+                work.append(away)
+            if work:
+                propagate()
         # (3) resistors left open: resistance causality (e = R f), or the one
         # their law is written for.
         for n in self.resistor_order():
@@ -360,19 +377,24 @@ def _assign(model: BondGraph, name: str, off: frozenset[str]) -> CausalityResult
     s = _Scap(model, off)
     s.run()
     names = s.names
-    strokes: dict[str, str] = {}
-    for b, bond in enumerate(model.bonds):
-        if s.st[b] >= 0:
-            strokes[bond.name] = names[s.st[b]]
+    strokes: dict[str, str]
+    if min(s.st, default=0) >= 0:  # every bond has its stroke (no detector bonds)
+        strokes = dict(zip(map(_NAME, model.bonds), map(names.__getitem__, s.st)))
+    else:
+        strokes = {}
+        for b, bond in enumerate(model.bonds):
+            if s.st[b] >= 0:
+                strokes[bond.name] = names[s.st[b]]
     _detector_strokes(model, s, strokes)
     states: list[int] = []
     derivative: list[int] = []
-    for n, sp in enumerate(s.spec):
-        if sp.storage is not None and len(s.inc[n]) == 1 and s.st[s.inc[n][0]] >= 0:
-            integral = (s.st[s.inc[n][0]] == n) == sp.storage.integral_at
+    for n in compress(range(len(s.spec)), map(_STORAGE, s.spec)):
+        storage = s.spec[n].storage
+        if storage is not None and len(s.inc[n]) == 1 and s.st[s.inc[n][0]] >= 0:
+            integral = (s.st[s.inc[n][0]] == n) == storage.integral_at
             (states if integral else derivative).append(n)
     diagnostics = _check(s)
-    if any(e.law is not None for e in model.elements.values()):
+    if any(map(_LAW, model.elements.values())):
         from .laws import law_diagnostics
         diagnostics += law_diagnostics(model, strokes, [names[n] for n in states],
                                        [names[n] for n in derivative], name)
@@ -394,6 +416,8 @@ def _assign(model: BondGraph, name: str, off: frozenset[str]) -> CausalityResult
 
 
 def _detector_strokes(model: BondGraph, s: _Scap, strokes: dict[str, str]) -> None:
+    if True not in s.detector:
+        return
     for b, bond in enumerate(model.bonds):
         if not s.detector[b]:
             continue
