@@ -1054,7 +1054,10 @@ class RobustDiagnoser:
             return window_cost(sums[i], k0, k1, prior)
 
         segs = self._segments(est)
+        chat = self._chatter(segs, cost, settle + 4 * W, blk, h, since, nbk)
         for idx, (s0, s1, a) in enumerate(segs):
+            if chat is not None and s0 >= chat[3]:
+                break                                     # the chattering span comes first
             if a < 0 or s1 <= since:
                 continue
             lo = -(-max(s0 + settle, since) // blk)      # first whole block
@@ -1095,6 +1098,40 @@ class RobustDiagnoser:
             if kind == "stuck" and k_sw is None:
                 k_sw = s0
             return (kind, a, b, k_c if kind == "switch" else s0, min(w1, N), k_sw)
+        if chat is not None:
+            loser, winner, w1, k_span, k_sw = chat
+            # the fault alternative is fitted from the span's start (a fault's onset
+            # there started the flipping)
+            return ("stuck", loser, winner, k_span, min(w1, N), k_sw)
+        return None
+
+    def _chatter(self, segs, cost, short, blk, h, since, nbk):
+        """A run of segments each shorter than the check window that alternate
+        between two modes (the tracker flipping between a guard and the residuals,
+        as when a stuck clutch keeps its guard and the other mode's guard back
+        holding): the mode the evidence prefers over the run, when decisively
+        ``(loser, winner, window end, first switch into the loser, its sample)``."""
+        i = 0
+        while i < len(segs):
+            j = i
+            while j < len(segs) and segs[j][1] - segs[j][0] < short and segs[j][1] > since:
+                j += 1
+            # flipping: at least two round trips (a switch and the tracker's own
+            # correction of it is one short segment or two, not this)
+            if j - i >= 4:
+                modes = {segs[r][2] for r in range(i, j)}
+                s0, s1 = segs[i][0], segs[j - 1][1]
+                if len(modes) == 2 and -1 not in modes:
+                    a_, b_ = sorted(modes)
+                    lo, hi = -(-s0 // blk), min(s1 // blk, nbk)
+                    if hi - lo >= 4:
+                        st, en = np.array([lo]), np.array([hi])
+                        D = 0.5 * (cost(a_, st, en) - cost(b_, st, en))[0]
+                        if abs(D) > h:
+                            winner, loser = (b_, a_) if D > 0 else (a_, b_)
+                            first = next(r for r in range(i, j) if segs[r][2] == loser)
+                            return (loser, winner, hi * blk, s0, segs[first][0])
+            i = max(j, i + 1)
         return None
 
     def _fault_explains(self, t, u, y, nu, sig, tau, states, dt, a, b, k0, k1, prior,

@@ -297,3 +297,28 @@ def test_stuck_switch_found_by_the_windowed_evidence(name, scen, onset, state):
         r0 = D.run(tr0.t, tr0.u_nominal, tr0.y_measured, x0=x0, mode0=m.automaton.initial)
         assert r0.discrete_faults == [] and not r0.alarms.any()
         assert r0.mode_accuracy(tr0.flow_mode) >= 0.99
+
+
+def test_stuck_clutch_ends_the_trackers_flipping():
+    """A clutch stuck open when its guard commands engaging: the guard in and the guard
+    back out both hold, the tracker flips every settling time; the windowed evidence over
+    the flipping keeps the mode the data prefer and names the clutch (the drivetrain,
+    its bundled noisy scenario)."""
+    from bondgraph.scenario import load_scenario
+
+    sc = load_scenario(MODELS / "scenarios" / "drivetrain_noise.yaml")
+    m = sc.model
+    ss = {md: bondgraph.derive_state_space(m, md, states="coenergy") for md in m.modes}
+    off = {md: list(m.modes[md].off) for md in m.modes}
+    D = RobustDiagnoser(ss, m.automaton, noise=sc.noise, tolerance=0.05,
+                        options=RobustOptions(off=off))
+    par = perturbed(m, np.random.default_rng(4))
+    t_end = min(sc.t_end, 2.0)                       # its first engaging and opening
+    tr0 = bondgraph.simulate(m, t_end, sc.dt, x0=sc.x0, parameters=par)
+    onset = float(tr0.events[0][0]) - 0.01           # just before it would engage
+    tr = bondgraph.simulate(m, t_end, sc.dt, x0=sc.x0, noise=sc.noise, seed=4, parameters=par,
+                            faults=[SwitchStuck("clutch", onset, state="off")])
+    r = D.run(tr.t, tr.u_nominal, tr.y_measured, mode0=m.automaton.initial)
+    named = [d for d in r.discrete_faults if d.candidate == "switch:clutch"]
+    assert named and named[0].time >= onset, r.discrete_faults
+    assert r.mode_accuracy(tr.flow_mode) >= 0.99
