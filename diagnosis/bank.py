@@ -734,7 +734,7 @@ class ObserverBank:
             return self.thresholds
         return as_thresholds(thresholds, self.mode_names, self.output_names)
 
-    def run(self, t, u, y, thresholds=None, method: str = "default", *, x0=None, mode0=None,
+    def run(self, t, u, y, thresholds=None, method: str | None = None, *, x0=None, mode0=None,
             options=None):
         """Diagnose a record: residuals, signatures, isolated outputs, modes.
 
@@ -748,11 +748,12 @@ class ObserverBank:
             Measured outputs (``bank.output_names`` order).
         thresholds : optional
             ``T_ij``, see :func:`diagnosis.as_thresholds`; default the bank's.
-        method : str
+        method : str, optional
             A registered decision method (:mod:`diagnosis.methods`):
-            ``"rewind"`` (hybond's own, also ``"default"``, see
-            :mod:`diagnosis.rewind`) or ``"paper"`` (the reference paper's
-            rules on the free-running bank).
+            ``"rewind"`` (hybond's own and the default; ``"default"`` and
+            None name it, see :mod:`diagnosis.rewind`) or ``"paper"`` (the
+            reference paper's rules on the free-running bank). The result's
+            ``method`` is the canonical name (never ``"default"``).
         x0 : (n,) array, optional
             Initial observer state (zeros).
         mode0 : str, optional
@@ -772,20 +773,21 @@ class ObserverBank:
             raise BankError(str(exc)) from None
         T = self._thresholds(thresholds)
         t, dt, w, missing = self.prepare(t, u, y)
+        # results, summaries and figures name the method for what it is
         return dm.run(self, t, dt, w, missing, T, x0=x0, mode0=mode0, options=options,
-                      label=method)
+                      label=dm.name)
 
-    def stream(self, dt: float, thresholds=None, method: str = "default", *, t0: float = 0.0,
+    def stream(self, dt: float, thresholds=None, method: str | None = None, *, t0: float = 0.0,
                x0=None, mode0=None, options=None):
         """A streaming diagnoser: ``s.step(u_k, y_k)`` per sample, same numbers as :meth:`run`."""
         from .methods import UnknownMethodError, get_method
         from .streaming import Stream
 
         try:
-            get_method(method)
+            name = get_method(method).name
         except UnknownMethodError as exc:
             raise BankError(str(exc)) from None
-        return Stream(self, float(dt), self._thresholds(thresholds), method, t0, x0, mode0, options)
+        return Stream(self, float(dt), self._thresholds(thresholds), name, t0, x0, mode0, options)
 
 
 #: ``scheme="auto"`` leaves DOS (the paper's scheme) for GOS only when GOS keeps

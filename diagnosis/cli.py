@@ -48,8 +48,8 @@ def register_diagnose(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("scenario", metavar="SCENARIO", help="scenario file (YAML)")
     p.add_argument("--report", metavar="DIR", help="write Figures 14-17 (PNG) and summary.json")
     p.add_argument("--method", choices=method_choices(),
-                   help=f"decision method (default: the scenario's, else 'default' = "
-                        f"{default_method_name()!r})")
+                   help=f"decision method (default: the scenario's, else "
+                        f"{default_method_name()!r}; 'default' is an alias of it)")
     p.add_argument("--poles", metavar="P1,P2,...",
                    help="observer poles for every observer, e.g. --poles -70+1j,-70-1j,-70; "
                         "default: derived from the modes' eigenvalues and the sample period")

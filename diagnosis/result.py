@@ -13,7 +13,7 @@ class Switch:
     """A mode change found by the residuals.
 
     ``time`` is when it was declared (causal), ``onset`` the estimated
-    switching instant (the rewind of the default method; equal to ``time``
+    switching instant (the rewind of the rewind method; equal to ``time``
     for the paper's rule).
     """
 

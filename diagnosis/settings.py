@@ -6,7 +6,7 @@ locations, by :mod:`bondgraph.scenario`)::
     diagnosis:
       poles: [-70+1j, -70-1j, -70]      # or strings "-70+1j"
       thresholds: {i: 0.03, omega: 0.1, l: 0.03}   # or one number, or mode -> {output: T}
-      method: default                    # rewind (= default) or paper
+      method: rewind                     # rewind (hybond's own, the default) or paper
       learn: {factor: 1.5, rule: max}    # when thresholds are absent
       options: {lookback: 2.0e-6}        # the method's tuning (default: derived from the system)
       scheme: dos                        # observer scheme (dos, gos, auto)
@@ -37,7 +37,9 @@ class Settings:
 
     poles: list | None = None
     thresholds: object = None
-    method: str = "default"
+    #: a registered method name; "rewind" is hybond's own and the default
+    #: ("default" is still accepted and names it)
+    method: str = "rewind"
     learn: dict = field(default_factory=lambda: {"factor": 1.5, "rule": "max"})
     options: dict = field(default_factory=dict)
     scheme: str | None = None

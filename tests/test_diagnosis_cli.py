@@ -59,7 +59,8 @@ def test_diagnose_learns_thresholds_json(tmp_path, capsys):
     code = main(["diagnose", scen, "--json", "--poles=-70+1j,-70-1j,-70", "--check"])
     d = json.loads(capsys.readouterr().out)
     assert code == 0
-    assert d["method"] == "default" and d["thresholds_source"] == "learnt from a fault-free run"
+    # the method is named for what it does (issue 9, item 4), never "default"
+    assert d["method"] == "rewind" and d["thresholds_source"] == "learnt from a fault-free run"
     assert d["isolated"] == [] and d["mode_accuracy"] >= 0.99
     # the paper's rules with the same tight thresholds blame the level sensor
     # right after a switch (both level observers leave their bands at once)

@@ -27,6 +27,27 @@ def test_builtins_and_the_default_alias():
         get_method("magic")
 
 
+def test_results_name_the_method_for_what_it_is_never_default():
+    # issue 9, item 4: "default" is accepted (old scenario files) but every
+    # user-visible output (result, summary, JSON, figures) says "rewind"
+    bank = _bank()
+    t = np.arange(100) * 1e-2
+    u = np.ones((100, 1))
+    y = np.column_stack([0.5 * (1 - np.exp(-2 * t)), 0.25 * (1 - np.exp(-2 * t)) + 0.2])
+    for asked in (None, "default", "rewind"):
+        res = bank.run(t, u, y, 0.05, method=asked, mode0="a")
+        assert res.method == "rewind"
+        assert "(rewind)" in res.summary() and "default" not in res.summary()
+        assert res.to_dict()["method"] == "rewind"
+        s = bank.stream(1e-2, 0.05, method=asked, mode0="a")
+        for k in range(5):
+            s.step(u[k], y[k])
+        assert s.result().method == "rewind"
+    from diagnosis.settings import Settings
+
+    assert Settings().method == "rewind"
+
+
 def test_a_registered_method_runs_offline_and_streaming():
     calls = []
 
@@ -47,7 +68,8 @@ def test_a_registered_method_runs_offline_and_streaming():
         y = np.column_stack([0.5 * (1 - np.exp(-2 * t)), 0.25 * (1 - np.exp(-2 * t)) + 0.2])
         res = bank.run(t, u, y, 0.05, method="cp")
         ref = bank.run(t, u, y, 0.05, method="paper")
-        assert calls == ["cp"] and res.method == "cp"
+        # an alias runs the method, and the result names it canonically
+        assert calls == ["copy-of-paper"] and res.method == "copy-of-paper"
         np.testing.assert_array_equal(res.alarms, ref.alarms)
         s = bank.stream(1e-2, 0.05, method="copy-of-paper")
         for k in range(200):
