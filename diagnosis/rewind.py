@@ -717,10 +717,19 @@ class RewindCore:
                 for j in fresh:                 # the new mode explains this sample
                     cnt[j], alarm_l[j] = 0, False
                 fresh = []
-            elif self.switch_test.explains:
-                # a hypothesis explains the sample but has not won yet: wait,
+            else:
+                # a hypothesis explains the sample but has not won yet, or a
+                # guard out of the active mode nearly holds and the sample
+                # itself is out of band (a switch may be under way whose
+                # restart the test cannot place yet; a windowed mean is
+                # restarted at switches and is not such a transient): wait,
                 # at most a window (the delay stays within a few tau)
+                near = self._leaving_near(clear)
+                jump = (self.suspect(self.fire_rows(z[None], None))[0] if near
+                        else np.zeros(self.m, dtype=bool))
                 for j in list(fresh):
+                    if not (self.switch_test.explains or jump[j]):
+                        continue
                     if cnt[j] < P + self.H:
                         alarm_l[j] = False
                         fresh.remove(j)
@@ -800,6 +809,13 @@ class RewindCore:
         if nt:
             self._count_guards(k, t, clear)
         return alarm, self.estimate(), new_states
+
+    def _leaving_near(self, clear: list) -> bool:
+        """A guard out of the active mode nearly holds at this sample (``clear``: :meth:`guard_rows`'s row)."""
+        nt = self.n_tr
+        if not nt or self.a is None:
+            return False
+        return any(x and f for x, f in zip(clear[nt:2 * nt], self._from_a().tolist()))
 
     def _likeliest(self, fresh: list, fire: np.ndarray) -> list:
         """Of several sensors suspect at once, the one whose bias explains the fired slots best.

@@ -58,9 +58,14 @@ class Run:
 def diagnose(scenario: str | Path) -> Run:
     """``hybond diagnose SCENARIO`` with its defaults, in process.
 
-    Poles and thresholds the scenario's ``diagnosis:`` may give (the paper's
-    scenarios carry the paper's) are ignored: the acceptance is on the
-    defaults (default poles, thresholds learnt from a fault-free run).
+    ``poles=None, thresholds=None`` *keep* what the scenario's
+    ``diagnosis:`` gives (``resolve_settings`` skips None): of the
+    acceptance scenarios only ``paper_noise.yaml`` gives something, the
+    paper's poles (-70 +- 1j, -70), so the paper's fault-free figures here
+    are at those poles, not at the default rule's (145 rad/s; its bias
+    scenario is at the default rule). ``benchmarks/diag_seeds.py`` drops them
+    and measures every system at the true defaults over many seeds
+    (docs/models.md, "Acceptance").
     """
     import diagnosis
     from bondgraph.scenario import load_scenario
