@@ -82,7 +82,28 @@ class _Invalid:
 INVALID = _Invalid()
 
 
-class YamlMap(dict):
+class _Located:
+    """Where a mapping or sequence starts, made on first read (see YamlMap's notes)."""
+
+    _loc: Location | None = None
+    _file: str | None = None
+    _at: tuple[int, int] | None = None
+
+    @property
+    def location(self) -> Location:
+        loc = self._loc
+        if loc is None:
+            if self._at is None:
+                raise AttributeError("location")
+            loc = self._loc = Location(self._file, *self._at)
+        return loc
+
+    @location.setter
+    def location(self, value: Location) -> None:
+        self._loc = value
+
+
+class YamlMap(_Located, dict):
     """A mapping that remembers where it, its keys and its values are.
 
     Attributes
@@ -101,33 +122,25 @@ class YamlMap(dict):
     them unless something is wrong.
     """
 
-    _loc: Location | None = None
     _kl: dict[Any, Location] | None = None
     _vl: dict[Any, Location] | None = None
-    _file: str | None = None
-    _at: tuple[int, int] | None = None
     _pos: dict[Any, tuple[int, int, int, int]] | None = None
 
-    @property
-    def location(self) -> Location:
-        loc = self._loc
-        if loc is None:
-            if self._at is None:
-                raise AttributeError("location")
-            loc = self._loc = Location(self._file, *self._at)
-        return loc
+    def _unpacked(self, i: int, what: str) -> dict[Any, Location]:
+        if self._pos is None:
+            raise AttributeError(what)
+        f = self._file
+        return {k: Location(f, p[i], p[i + 1]) for k, p in self._pos.items()}
 
-    @location.setter
-    def location(self, value: Location) -> None:
-        self._loc = value
+    def _one(self, key: Any, i: int) -> Location:
+        assert self._pos is not None
+        p = self._pos.get(key)
+        return self.location if p is None else Location(self._file, p[i], p[i + 1])
 
     @property
     def key_locations(self) -> dict[Any, Location]:
         if self._kl is None:
-            if self._pos is None:
-                raise AttributeError("key_locations")
-            f = self._file
-            self._kl = {k: Location(f, p[0], p[1]) for k, p in self._pos.items()}
+            self._kl = self._unpacked(0, "key_locations")
         return self._kl
 
     @key_locations.setter
@@ -137,10 +150,7 @@ class YamlMap(dict):
     @property
     def value_locations(self) -> dict[Any, Location]:
         if self._vl is None:
-            if self._pos is None:
-                raise AttributeError("value_locations")
-            f = self._file
-            self._vl = {k: Location(f, p[2], p[3]) for k, p in self._pos.items()}
+            self._vl = self._unpacked(2, "value_locations")
         return self._vl
 
     @value_locations.setter
@@ -149,42 +159,24 @@ class YamlMap(dict):
 
     def key_location(self, key: Any) -> Location:
         if self._kl is None and self._pos is not None:
-            p = self._pos.get(key)
-            return self.location if p is None else Location(self._file, p[0], p[1])
+            return self._one(key, 0)
         return self.key_locations.get(key, self.location)
 
     def value_location(self, key: Any) -> Location:
         if self._vl is None and self._pos is not None:
-            p = self._pos.get(key)
-            return self.location if p is None else Location(self._file, p[2], p[3])
+            return self._one(key, 2)
         return self.value_locations.get(key, self.location)
 
 
-class YamlSeq(list):
+class YamlSeq(_Located, list):
     """A sequence that remembers where it and each item are.
 
     The fast reader stores ``(line, column)`` per item in ``_ipos`` (see
     :class:`YamlMap`'s notes).
     """
 
-    _loc: Location | None = None
     _il: list[Location] | None = None
-    _file: str | None = None
-    _at: tuple[int, int] | None = None
     _ipos: list[tuple[int, int]] | None = None
-
-    @property
-    def location(self) -> Location:
-        loc = self._loc
-        if loc is None:
-            if self._at is None:
-                raise AttributeError("location")
-            loc = self._loc = Location(self._file, *self._at)
-        return loc
-
-    @location.setter
-    def location(self, value: Location) -> None:
-        self._loc = value
 
     @property
     def item_locations(self) -> list[Location]:
