@@ -229,7 +229,23 @@ def _track(cost, best, nomode, gsrc, gtgt, gtrue, near, hold, force, block, allo
     return est, sw[:nsw].copy(), df[:ndf].copy()
 
 
-_compiled = None
+_JITTED: dict = {}
+
+
+def _jit(fn):
+    """``fn`` compiled by numba (once, disk-cached) when kernels are enabled, else None."""
+    try:
+        from bondgraph import compiled
+
+        if not compiled.enabled():
+            return None
+        if fn not in _JITTED:
+            import numba
+
+            _JITTED[fn] = numba.njit(cache=True, nogil=True)(fn)
+    except ImportError:       # numba missing: the plain loop / numpy path
+        return None
+    return _JITTED[fn]
 
 
 def track_modes(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a0, W, missed, settle, margin,
@@ -249,7 +265,6 @@ def track_modes(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a0, W, missed, s
     ignores the guard of transition ``tr`` from sample ``k`` while the tracker
     stays in its source mode (the switch was found stuck).
     """
-    global _compiled
     args = (np.ascontiguousarray(cost, float), np.ascontiguousarray(best, np.int64),
             np.ascontiguousarray(nomode, np.bool_), np.ascontiguousarray(gsrc, np.int64),
             np.ascontiguousarray(gtgt, np.int64), np.ascontiguousarray(gtrue, np.bool_),
@@ -262,19 +277,7 @@ def track_modes(cost, best, nomode, gsrc, gtgt, gtrue, allowed, a0, W, missed, s
                                  np.bool_),
             np.ascontiguousarray(allowed, np.bool_), int(a0), int(W), int(missed), int(settle),
             float(margin), int(gp), int(W if NW is None else NW))
-    fn = _track
-    try:
-        from bondgraph import compiled
-
-        if compiled.enabled():
-            if _compiled is None:
-                import numba
-
-                _compiled = numba.njit(cache=True, nogil=True)(_track)
-            fn = _compiled
-    except ImportError:       # numba missing: the plain loop
-        fn = _track
-    return fn(*args)
+    return (_jit(_track) or _track)(*args)
 
 
 def _spread(lam, Z, Dt, HV, delta, out):
@@ -297,9 +300,6 @@ def _spread(lam, Z, Dt, HV, delta, out):
                 z[p, ll] = lam[ll] * z[p, ll] + Z[k, p, ll]
 
 
-_spread_compiled = None
-
-
 def spread(md, G, H, J, delta, w):
     """``sum_p delta_p |out_p|`` (N, r) of :func:`modal_run`'s systems, from rest.
 
@@ -307,21 +307,11 @@ def spread(md, G, H, J, delta, w):
     pass (no (N, P, r) temporaries) when numba is available and the shared
     state matrix has real eigenvalues; :func:`modal_run` otherwise.
     """
-    global _spread_compiled
     P, n, q = G.shape
-    fast = md is not None and n > 0 and not np.iscomplexobj(md[0])
-    if fast:
-        try:
-            from bondgraph import compiled
-
-            fast = compiled.enabled()
-            if fast and _spread_compiled is None:
-                import numba
-
-                _spread_compiled = numba.njit(cache=True, nogil=True)(_spread)
-        except ImportError:
-            fast = False
-    if not fast:
+    kernel = None
+    if md is not None and n > 0 and not np.iscomplexobj(md[0]):
+        kernel = _jit(_spread)
+    if kernel is None:
         Phi = None if md is None else (md[1] * md[0]) @ md[2]
         out = modal_run(md, Phi if Phi is not None else np.eye(n), G, H, J, w)
         return np.abs(out).transpose(0, 2, 1) @ np.asarray(delta, float)
@@ -331,7 +321,7 @@ def spread(md, G, H, J, delta, w):
     Z = np.ascontiguousarray((w @ Gm).reshape(N, P, n))
     Dt = np.ascontiguousarray((w @ J.transpose(2, 0, 1).reshape(q, P * r)).reshape(N, P, r))
     out = np.empty((N, r))
-    _spread_compiled(np.ascontiguousarray(lam, float), Z, Dt, np.ascontiguousarray(H @ V),
+    kernel(np.ascontiguousarray(lam, float), Z, Dt, np.ascontiguousarray(H @ V),
                      np.ascontiguousarray(delta, float), out)
     return out
 
@@ -352,31 +342,18 @@ def _signed(lam, Z, Dt, HV, delta, out):
                 z[p, ll] = lam[ll] * z[p, ll] + Z[k, p, ll]
 
 
-_signed_compiled = None
-
-
 def signed_spread(md, Phi, G, H, J, delta, w):
     """``delta_p out_p`` (N, P, r) of :func:`modal_run`'s systems from rest (signed).
 
     One compiled pass when numba is available and ``Phi``'s eigenvalues are
     real; :func:`modal_run` (the reference) otherwise.
     """
-    global _signed_compiled
     P, n, q = G.shape
     delta = np.asarray(delta, float)
-    fast = md is not None and n > 0 and not np.iscomplexobj(md[0])
-    if fast:
-        try:
-            from bondgraph import compiled
-
-            fast = compiled.enabled()
-            if fast and _signed_compiled is None:
-                import numba
-
-                _signed_compiled = numba.njit(cache=True, nogil=True)(_signed)
-        except ImportError:
-            fast = False
-    if not fast:
+    kernel = None
+    if md is not None and n > 0 and not np.iscomplexobj(md[0]):
+        kernel = _jit(_signed)
+    if kernel is None:
         return modal_run(md, Phi, G, H, J, w) * delta[None, :, None]
     lam, V, Vi = md
     N, r = w.shape[0], H.shape[0]
@@ -384,7 +361,7 @@ def signed_spread(md, Phi, G, H, J, delta, w):
     Z = np.ascontiguousarray((w @ Gm).reshape(N, P, n))
     Dt = np.ascontiguousarray((w @ J.transpose(2, 0, 1).reshape(q, P * r)).reshape(N, P, r))
     out = np.empty((N, P, r))
-    _signed_compiled(np.ascontiguousarray(lam, float), Z, Dt, np.ascontiguousarray(H @ V),
+    kernel(np.ascontiguousarray(lam, float), Z, Dt, np.ascontiguousarray(H @ V),
                      delta, out)
     return out
 
@@ -426,28 +403,16 @@ def _evidence(lam, Z, Dt, HV, delta, nu, sw, valid, blk, bound, E, g, G):
                 G[i, q, p] = G[i, p, q]
 
 
-_evidence_compiled = None
-
-
 def evidence_blocks(md, G_, H, J, delta, w, nu, weights, valid, blk):
     """Bound ``sum_p |delta_p out_p|`` (N, r) and the per-block evidence sums
     ``(E (nb,), g (nb, P), G (nb, P, P))`` of :func:`diagnosis.robust_evidence`, in one
     compiled pass (no (N, P, r) array); None when numba or real eigenvalues are
     missing (callers then use :func:`signed_spread` and ``evidence_sums``)."""
-    global _evidence_compiled
     P, n, q = G_.shape
     if md is None or n == 0 or np.iscomplexobj(md[0]):
         return None
-    try:
-        from bondgraph import compiled
-
-        if not compiled.enabled():
-            return None
-        if _evidence_compiled is None:
-            import numba
-
-            _evidence_compiled = numba.njit(cache=True, nogil=True)(_evidence)
-    except ImportError:
+    kernel = _jit(_evidence)
+    if kernel is None:
         return None
     lam, V, Vi = md
     N, r = w.shape[0], H.shape[0]
@@ -459,7 +424,7 @@ def evidence_blocks(md, G_, H, J, delta, w, nu, weights, valid, blk):
     E = np.zeros(nb)
     g = np.zeros((nb, P))
     GG = np.zeros((nb, P, P))
-    _evidence_compiled(np.ascontiguousarray(lam, float), Z, Dt, np.ascontiguousarray(H @ V),
+    kernel(np.ascontiguousarray(lam, float), Z, Dt, np.ascontiguousarray(H @ V),
                        np.asarray(delta, float), np.ascontiguousarray(nu, float),
                        np.sqrt(np.asarray(weights, float)), np.ascontiguousarray(valid, np.bool_),
                        int(max(1, blk)), bound, E, g, GG)
