@@ -46,7 +46,7 @@ import numpy as np
 from .contradiction import increments as _increments
 from .rewind import GUARD_HOLD, GUARD_TEST_EVERY
 
-__all__ = ["run_states", "fast_forward"]
+__all__ = ["run_states", "fast_forward", "restart_costs"]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -521,3 +521,55 @@ def signatures_votes(R: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarr
     votes = np.empty((R.shape[0], R.shape[2]), dtype=np.intp)
     _signatures_votes(R, np.ascontiguousarray(T, dtype=float), sig, votes)
     return sig, votes
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _restart_costs(R, hp, obj, Tb, starts, dlt, base, cost, zlast):  # pragma: no cover
+    # cost[i] = base[i] + sum_{o, tau >= s} ((R[tau, ob] + hp[ob, tau - s] . dlt[i, o]) / Tb[o])^2
+    # with s = starts[i], ob = obj[o]; zlast[i] = max_o of the tau = L - 1 term
+    # (NaN propagates as numpy's sum and max do)
+    L = R.shape[0]
+    n = hp.shape[2]
+    for i in range(starts.shape[0]):
+        s = starts[i]
+        c = 0.0
+        zl = 0.0
+        for o in range(obj.shape[0]):
+            ob = obj[o]
+            t_ = Tb[o]
+            for tau in range(s, L):
+                q = R[tau, ob]
+                for l in range(n):
+                    q += hp[ob, tau - s, l] * dlt[i, o, l]
+                x = q / t_
+                v = x * x
+                c += v
+                if tau == L - 1 and zl == zl and not v <= zl:
+                    zl = v          # larger, or NaN (kept from then on)
+        cost[i] = base[i] + c
+        zlast[i] = zl
+
+
+def restart_costs(R: np.ndarray, hp: np.ndarray, obj: np.ndarray, Tb: np.ndarray,
+                  starts: np.ndarray, dlt: np.ndarray, base: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Costs of restarting observers ``obj`` at samples ``starts`` with state changes ``dlt``.
+
+    The switch test's sums (:meth:`diagnosis.switch_test.SwitchTest.superposition`
+    and its straddle refinement) without the ``(o, s, tau)`` arrays:
+    ``R`` ``(L, N_o)`` the running observers' raw residuals over the window,
+    ``hp`` ``(N_o, >= L, n)`` the powers ``h Phi^d``, ``Tb`` ``(o,)`` the
+    thresholds of the used outputs, ``dlt`` ``(S, o, n)`` what is added to
+    each used observer's state at ``starts[i]`` (hypothesis ``i``), ``base``
+    ``(S,)`` the cost before it (``a``'s prefix). Returns ``(cost, zlast)``
+    ``(S,)``: ``base`` plus the sum of squared normalised residuals from the
+    start on, and the largest squared normalised residual at the last sample.
+    """
+    S = starts.shape[0]
+    cost = np.empty(S)
+    zlast = np.empty(S)
+    _restart_costs(np.ascontiguousarray(R, dtype=float), hp, np.ascontiguousarray(obj, np.int64),
+                   np.ascontiguousarray(Tb, dtype=float), np.ascontiguousarray(starts, np.int64),
+                   np.ascontiguousarray(dlt, dtype=float), np.ascontiguousarray(base, float),
+                   cost, zlast)
+    return cost, zlast

@@ -122,6 +122,32 @@ class StraddleMaps:
         _EF[key] = (E.copy(), F.copy())
         return E, F
 
+    def corrections_at(self, a: int, b: int, Xs: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """:meth:`corrections` on the grid at several samples at once: ``Xs``
+        ``(k, N_o, n_pad)``, ``U`` ``(k, p)``; returns ``(k, G, N_o, n_pad)``
+        (the same products, batched: the switch test weighs a few samples
+        around its best one)."""
+        src, orders, Pa, J, E, F, tgt, Wt = self._maps(a, b)
+        out = np.zeros((Xs.shape[0], E.shape[0]) + Xs.shape[1:])
+        if not src or not tgt:
+            return out
+        gather = self._gather(a, b, src, orders)
+        xa = Xs[:, gather[0], gather[1]] @ Pa.T                          # (k, n_a)
+        D = np.einsum("gij,kj->kgi", E, xa) + (np.asarray(U, float) @ F.transpose(0, 2, 1)
+                                               ).transpose(1, 0, 2)     # (k, G, n_b)
+        for o, W in zip(tgt, Wt):
+            out[:, :, o, :W.shape[0]] = D @ W.T
+        return out
+
+    def _gather(self, a: int, b: int, src, orders):
+        key = ("gather", a, b)
+        g = self._cache.get(key)
+        if g is None:
+            g = self._cache[key] = (np.array([o for o, r in zip(src, orders) for _ in range(r)],
+                                             dtype=np.intp),
+                                    np.array([i for r in orders for i in range(r)], dtype=np.intp))
+        return g
+
     def corrections(self, a: int, b: int, Xs: np.ndarray, u: np.ndarray,
                     deltas=None) -> np.ndarray:
         """``(G, N_o, n_pad)``: what to add to the restarted states at ``s`` per ``delta``.

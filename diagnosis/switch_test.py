@@ -55,6 +55,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from bondgraph import compiled
+
 from .straddle import StraddleMaps
 
 __all__ = ["SwitchTest"]
@@ -95,6 +97,7 @@ class SwitchTest:
         self._hp_cache: np.ndarray | None = None
         self._pw_cache: np.ndarray | None = None
         self._gby: np.ndarray | bool | None = None
+        self._target_cache: dict = {}
         #: after a call: some hypothesis explains the last sample (every used
         #: residual within its threshold) at a lower cost than staying, won or not
         self.explains = False
@@ -136,6 +139,8 @@ class SwitchTest:
         convolution of :meth:`rerun` (same numbers up to rounding) is not
         needed.
         """
+        if compiled.enabled():
+            return self._compiled(a, ja, Xw, ww, guard_now)
         o, bank, B = self.opts, self.bank, self.blocks
         oa = bank.index[a]
         L = Xw.shape[0]
@@ -169,13 +174,96 @@ class SwitchTest:
             best = self.better(best, b, cost, stay, zlast, guard_now)
         if best is None:
             return None
+        return best, self._restarted(best, a, Xw, Xh)
+
+    def _restarted(self, best, a, Xw, Xh) -> np.ndarray:
+        """Observer states at the window's end after the switch ``best`` (superposition)."""
+        bank = self.bank
         _, b, s, _ = best
+        L = Xw.shape[0]
+        oa = bank.index[a]
         X = Xw[-1].copy()
         sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
         obs = bank.index[b, sel]
         X[obs] += np.einsum("onm,om->on", self._powers()[obs, L - 1 - s],
                             Xh[s, obs] - Xw[s, obs] + self.correction(b, s, obs))
-        return best, X
+        return X
+
+    # -- compiled fast path ----------------------------------------------------
+    def _compiled(self, a, ja, Xw, ww, guard_now=()):
+        """:meth:`superposition` with its sums compiled (:func:`diagnosis.rewind_kernels.restart_costs`).
+
+        The same hypotheses, costs (to rounding) and acceptance rules; no
+        ``(o, s, tau)`` array, and the straddle refinement of the few samples
+        around each mode's best one in one batch (:meth:`StraddleMaps.corrections_at`).
+        """
+        from . import rewind_kernels as rk
+
+        bank, B = self.bank, self.blocks
+        L = Xw.shape[0]
+        R = np.einsum("lon,on->lo", Xw, B.h) + ww @ B.j.T                # (L, N_o)
+        targets, oa_j, Ta = self._targets(a, ja)
+        za2 = ((R[:, oa_j] / Ta) ** 2).sum(axis=1)
+        stay = za2.sum()
+        if not guard_now and stay <= self.bound(a):
+            return None
+        prefix = np.concatenate([[0.0], np.cumsum(za2)])
+        hp = self._hp()
+        Xp = self.prior(Xw, ww)
+        Xh = bank.handover(Xp, a)
+        starts = np.arange(L)
+        best = None
+        for b, ob_j, Tb in targets:
+            dl = Xh[:, ob_j] - Xw[:, ob_j]                                  # (s, o, n)
+            cost, zlast = rk.restart_costs(R, hp, ob_j, Tb, starts, dl, prefix[:L])
+            if self.straddle is not None and L >= 2:
+                self._between_compiled(rk, a, b, ob_j, Tb, R, dl, hp, cost, zlast, prefix, Xp,
+                                       ww, guard_now)
+            best = self.better(best, b, cost, stay, zlast, guard_now)
+        if best is None:
+            return None
+        return best, self._restarted(best, a, Xw, Xh)
+
+    def _between_compiled(self, rk, a, b, ob_j, Tb, R, dl, hp, cost, zlast, prefix, Xp, ww,
+                          guard_now) -> None:
+        """:meth:`between` (in place on ``cost``, ``zlast``) with compiled sums, the samples batched."""
+        assert self.straddle is not None
+        L = cost.shape[0]
+        s0 = int(np.argmin(cost))
+        around = {s0 - 1, s0, s0 + 1}
+        sc = _crossing(guard_now, b, L)
+        if sc is not None:
+            around.add(sc)
+        ss = [s for s in sorted(around) if 1 <= s < L]
+        found: dict = {}
+        self._corr[b] = found
+        if not ss:
+            return
+        sa = np.array(ss)
+        p = self.bank.n_inputs
+        D = self.straddle.corrections_at(a, b, Xp[sa], ww[sa - 1, :p])      # (k, G, N_o, n)
+        k, G = D.shape[:2]
+        dlt = (dl[sa][:, None] + D[:, :, ob_j]).reshape((k * G,) + dl.shape[1:])
+        c, zl = rk.restart_costs(R, hp, ob_j, Tb, np.repeat(sa, G), dlt, np.repeat(prefix[sa], G))
+        c, zl = c.reshape(k, G), zl.reshape(k, G)
+        gs = c.argmin(axis=1)
+        for i, s in enumerate(ss):
+            g = int(gs[i])
+            if c[i, g] < cost[s]:
+                cost[s], zlast[s] = c[i, g], float(zl[i, g])
+                found[s] = (float(self.straddle.deltas[g]), D[i, g])
+
+    def _targets(self, a: int, ja: np.ndarray):
+        """``([(b, ob_j, T_b)], oa_j, T_a)`` of the used outputs ``ja`` (cached per ``a``, ``ja``)."""
+        key = (a, ja.tobytes())
+        c = self._target_cache.get(key)
+        if c is None:
+            idx = self.bank.index
+            out = [(b, np.ascontiguousarray(idx[b][ja], dtype=np.int64),
+                    np.ascontiguousarray(self.T[b, ja], dtype=float))
+                   for b in range(self.M) if b != a and not np.any(idx[b][ja] < 0)]
+            c = self._target_cache[key] = (out, idx[a][ja], np.asarray(self.T[a, ja], float))
+        return c
 
     # -- reference -----------------------------------------------------------
     def rerun(self, a, ja, Xw, ww, guard_now=()):

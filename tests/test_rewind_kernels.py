@@ -309,3 +309,88 @@ def test_straddle_maps_are_kept_across_runs(monkeypatch):
     assert not calls and np.array_equal(first, again)
     other = sd.StraddleMaps(bank(0.4), 0.1).corrections(0, 1, np.ones((6, 2)), np.ones(1))
     assert calls and not np.array_equal(first, other)
+
+
+# -- the switch test's compiled sums ------------------------------------------
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(sys_=switched_systems(), at=st.integers(-6, 20), prior=st.booleans())
+def test_compiled_switch_test_equals_superposition(sys_, at, prior):
+    """SwitchTest with compiled sums (restart_costs, batched straddle corrections)
+    against its numpy superposition: same hypothesis, costs and states to rounding."""
+    _compare_switch_tests(sys_, at, prior)
+
+
+def test_compiled_switch_test_accepts_the_same_switch():
+    # a plain switch a -> b 8 samples into the window is accepted by both paths
+    rng = np.random.default_rng(5)
+    A = np.array([[-1.0, 0.4], [-0.3, -2.0]])
+    models = {"a": (A, rng.normal(size=(2, 1)), np.eye(2), np.zeros((2, 1))),
+              "b": (A - 1.5 * np.eye(2), rng.normal(size=(2, 1)), np.eye(2), np.zeros((2, 1)))}
+    assert _compare_switch_tests((models, 5, False, False), 8, False)
+    assert _compare_switch_tests((models, 5, True, False), 8, True)
+
+
+def _compare_switch_tests(sys_, at, prior) -> bool:
+    """Both paths of the switch test on a record switching a -> b at sample 80; True if one was accepted."""
+    from _diag_plants import simulate, smooth_input
+
+    from diagnosis import ObserverBank
+    from diagnosis.options import Options
+    from diagnosis.rewind import RewindCore
+
+    models, seed, noisy, _ = sys_
+    rng = np.random.default_rng(seed)
+    dt, N, ks = 1e-2, 120, 80
+    t, u = smooth_input(N, models["a"][1].shape[1], dt, seed=seed)
+    y, _ = simulate(models, ["a"] * ks + ["b"] * (N - ks), t, u, np.zeros(models["a"][0].shape[0]))
+    if noisy:
+        y = y + rng.normal(scale=0.01 * (1 + np.abs(y).std(axis=0)), size=y.shape)
+    bank = ObserverBank(models, [-8.0, -9.0, -10.0][:models["a"][0].shape[0]], dt=dt,
+                        time="discrete")
+    T = np.full((2, y.shape[1]), 0.05 * (1 + np.abs(y).std()))
+    core = RewindCore(bank, dt, T, Options(), "a")
+    test = core.switch_test
+    assert test.straddle is not None          # the refinement is exercised too
+    _, tt, w, _ = bank.prepare(t, u, y)
+    _, _, xs = core.blocks.run(bank.initial_states(), w, return_states=True)
+    k = ks + max(at, -core.H // 2)
+    k0 = max(0, k - core.H)
+    ja = np.flatnonzero(bank.index[0] >= 0)
+    guard = {1: min(max(ks - k0 + int(rng.integers(-2, 3)), 0), k - k0)} if prior else {}
+    out = {}
+    for flag in (False, True):
+        with compiled.use_kernels(flag):
+            found = test(0, ja, xs[k0:k + 1], w[k0:k + 1], guard)
+            out[flag] = (found, test.delta, test.explains)
+    (f0, d0, e0), (f1, d1, e1) = out[False], out[True]
+    assert (f0 is None) == (f1 is None) and e0 == e1
+    if f0 is not None:
+        (c0, b0, s0, p0), X0 = f0
+        (c1, b1, s1, p1), X1 = f1
+        assert (b0, s0, p0, d0) == (b1, s1, p1, d1)
+        assert abs(c1 - c0) <= 1e-9 * (1.0 + abs(c0))
+        assert np.allclose(X1, X0, rtol=1e-9, atol=1e-9 * (1.0 + np.abs(X0).max()))
+    return f0 is not None
+
+
+def test_batched_straddle_corrections_equal_one_at_a_time():
+    """StraddleMaps.corrections_at (several samples) = corrections per sample."""
+    from _diag_plants import PLANTS
+
+    from diagnosis import ObserverBank
+    from diagnosis.straddle import StraddleMaps
+
+    for plant in ("starter", "paper"):
+        models, dt = PLANTS[plant]
+        bank = ObserverBank(models, dt=dt, time="discrete", scheme="dos")
+        sm = StraddleMaps(bank, dt)
+        rng = np.random.default_rng(1)
+        X = rng.normal(size=(4,) + bank.initial_states().shape)
+        U = rng.normal(size=(4, bank.n_inputs))
+        for a in range(bank.n_modes):
+            for b in range(bank.n_modes):
+                if a == b:
+                    continue
+                got = sm.corrections_at(a, b, X, U)
+                want = np.stack([sm.corrections(a, b, X[i], U[i]) for i in range(4)])
+                assert np.abs(want).max() > 0 and np.allclose(got, want, rtol=1e-12, atol=1e-14)
