@@ -295,10 +295,11 @@ class RewindCore:
         g = self._guards
         if g.row is not None and Y.ndim == 2:
             # the 3 n_tr guards in one call (the same expressions, elementwise)
-            L = Y.shape[0]
             cols = g.row([Y[:, c] for c in range(Y.shape[1])])
-            return np.column_stack([np.broadcast_to(np.asarray(c, dtype=bool), (L,))
-                                    for c in cols])
+            out = np.empty((Y.shape[0], len(cols)), dtype=bool)
+            for i, c in enumerate(cols):
+                out[:, i] = c           # a constant guard broadcasts
+            return out
         return np.column_stack([f(Y) for f in g.clear + g.near + g.exact])
 
     def guard_outputs(self, Y: np.ndarray, R: np.ndarray) -> np.ndarray:

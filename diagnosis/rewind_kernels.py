@@ -46,7 +46,7 @@ import numpy as np
 from .contradiction import increments as _increments
 from .rewind import GUARD_HOLD, GUARD_TEST_EVERY
 
-__all__ = ["run_states", "fast_forward", "restart_costs"]
+__all__ = ["run_states", "fast_forward", "restart_costs", "window_rows"]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -377,6 +377,10 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
 
 
 _NO_B = np.zeros((0, 0, 0), dtype=np.bool_)
+# placeholders of the optional arrays (never written by the kernel)
+_NO_ZW = np.zeros((1, 1, 1))
+_NO_PF = np.zeros((1, 1), dtype=np.bool_)
+_NO_ROWS = np.zeros((1, 1))
 _NO_F = np.zeros((0, 0))
 
 
@@ -453,9 +457,9 @@ def fast_forward(core, k0: int, r: np.ndarray, clear: np.ndarray, alarms_out: np
     if clear.shape[1] == 0:
         clear = np.zeros((L, 0), dtype=np.bool_)
     has_zw = zw is not None
-    zwa = np.ascontiguousarray(zw, dtype=float) if has_zw else np.zeros((1, 1, 1))
+    zwa = np.ascontiguousarray(zw, dtype=float) if has_zw else _NO_ZW
     has_pf = pf is not None
-    pfa = np.ascontiguousarray(pf, dtype=np.bool_) if has_pf else np.zeros((1, 1), np.bool_)
+    pfa = np.ascontiguousarray(pf, dtype=np.bool_) if has_pf else _NO_PF
     a = c["a"]
     pairs = c["pairs"]
     if a >= 0 and pairs:
@@ -465,15 +469,16 @@ def fast_forward(core, k0: int, r: np.ndarray, clear: np.ndarray, alarms_out: np
     else:
         cx = np.zeros((0, L))
     may = rows is not None
-    rows_all = np.zeros((1, 1)) if rows is None else rows
+    rows_all = _NO_ROWS if rows is None else rows
     alarms_k = np.empty((L, core.m), dtype=np.bool_)
+    # the kernel writes these only when it commits a row, as the reference
+    # assigns them (row e - 1's values, nothing for e = 0): updated in place
     cnt = np.ascontiguousarray(core.cnt, dtype=np.int64)
-    pmem = np.ascontiguousarray(core.pmem, dtype=np.bool_).copy()
-    hrun = np.ascontiguousarray(core.hrun, dtype=np.int64).copy()
-    ema = np.ascontiguousarray(core.ema, dtype=float).copy()
-    eruns = np.ascontiguousarray(core.eruns, dtype=np.int64).copy()
-    runs = np.ascontiguousarray(core.runs, dtype=np.int64).copy()
-    cnt = cnt.copy()
+    pmem = np.ascontiguousarray(core.pmem, dtype=np.bool_)
+    hrun = np.ascontiguousarray(core.hrun, dtype=np.int64)
+    ema = np.ascontiguousarray(core.ema, dtype=float)
+    eruns = np.ascontiguousarray(core.eruns, dtype=np.int64)
+    runs = np.ascontiguousarray(core.runs, dtype=np.int64)
     e = _rules(k0, r, clear, zwa, has_zw, pfa, has_pf, rows_all, alarms_k,
                cnt, pmem, hrun, ema, eruns, runs,
                np.ascontiguousarray(core.latched, dtype=np.bool_), c["healthy"], s["reads"],
@@ -524,8 +529,47 @@ def signatures_votes(R: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def _window_rows(Xw, ww, h, j, oa, Ta, R, prefix):  # pragma: no cover
+    # R = the running observers' raw residuals (einsum(Xw, h) + ww j^T);
+    # prefix = cumulative sum of a's squared normalised used residuals
+    L, No, n = Xw.shape
+    q = ww.shape[1]
+    c = 0.0
+    prefix[0] = 0.0
+    for k in range(L):
+        for o in range(No):
+            s = 0.0
+            for l in range(n):
+                s += Xw[k, o, l] * h[o, l]
+            u = 0.0
+            for c_ in range(q):
+                u += ww[k, c_] * j[o, c_]
+            R[k, o] = s + u
+        z = 0.0
+        for i in range(oa.shape[0]):
+            x = R[k, oa[i]] / Ta[i]
+            z += x * x
+        c += z
+        prefix[k + 1] = c
+
+
+def window_rows(Xw: np.ndarray, ww: np.ndarray, h: np.ndarray, j: np.ndarray, oa: np.ndarray,
+                Ta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(R, prefix)`` of a switch-test window: the observers' raw residuals
+    ``(L, N_o)`` (states ``Xw`` ``(L, N_o, n)``, inputs ``ww`` ``(L, q)``, the bank's
+    ``h``, ``j``) and the cumulative cost of staying in the active mode ``(L + 1,)``
+    (observers ``oa`` of the used outputs, thresholds ``Ta``)."""
+    L, No = Xw.shape[:2]
+    R = np.empty((L, No))
+    prefix = np.empty(L + 1)
+    _window_rows(np.ascontiguousarray(Xw, dtype=float), np.ascontiguousarray(ww, dtype=float),
+                 h, j, oa, Ta, R, prefix)
+    return R, prefix
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _restart_costs(R, hp, obj, Tb, starts, dlt, base, cost, zlast):  # pragma: no cover
-    # cost[i] = base[i] + sum_{o, tau >= s} ((R[tau, ob] + hp[ob, tau - s] . dlt[i, o]) / Tb[o])^2
+    # cost[i] = base[i] + sum_{o, tau >= s} ((R[tau, ob] + hp[ob, tau - s] . dlt[i, ob]) / Tb[o])^2
     # with s = starts[i], ob = obj[o]; zlast[i] = max_o of the tau = L - 1 term
     # (NaN propagates as numpy's sum and max do)
     L = R.shape[0]
@@ -540,7 +584,7 @@ def _restart_costs(R, hp, obj, Tb, starts, dlt, base, cost, zlast):  # pragma: n
             for tau in range(s, L):
                 q = R[tau, ob]
                 for l in range(n):
-                    q += hp[ob, tau - s, l] * dlt[i, o, l]
+                    q += hp[ob, tau - s, l] * dlt[i, ob, l]
                 x = q / t_
                 v = x * x
                 c += v
@@ -559,17 +603,17 @@ def restart_costs(R: np.ndarray, hp: np.ndarray, obj: np.ndarray, Tb: np.ndarray
     and its straddle refinement) without the ``(o, s, tau)`` arrays:
     ``R`` ``(L, N_o)`` the running observers' raw residuals over the window,
     ``hp`` ``(N_o, >= L, n)`` the powers ``h Phi^d``, ``Tb`` ``(o,)`` the
-    thresholds of the used outputs, ``dlt`` ``(S, o, n)`` what is added to
-    each used observer's state at ``starts[i]`` (hypothesis ``i``), ``base``
-    ``(S,)`` the cost before it (``a``'s prefix). Returns ``(cost, zlast)``
-    ``(S,)``: ``base`` plus the sum of squared normalised residuals from the
-    start on, and the largest squared normalised residual at the last sample.
+    thresholds of the used outputs, ``dlt`` ``(S, N_o, n)`` what is added to
+    the observers' states at ``starts[i]`` (hypothesis ``i``; rows of
+    observers not in ``obj`` are not read), ``base`` ``(S,)`` the cost before
+    it (``a``'s prefix). Returns ``(cost, zlast)`` ``(S,)``: ``base`` plus the
+    sum of squared normalised residuals from the start on, and the largest
+    squared normalised residual at the last sample.
     """
     S = starts.shape[0]
     cost = np.empty(S)
     zlast = np.empty(S)
-    _restart_costs(np.ascontiguousarray(R, dtype=float), hp, np.ascontiguousarray(obj, np.int64),
-                   np.ascontiguousarray(Tb, dtype=float), np.ascontiguousarray(starts, np.int64),
+    _restart_costs(R, hp, obj, Tb, np.ascontiguousarray(starts, np.int64),
                    np.ascontiguousarray(dlt, dtype=float), np.ascontiguousarray(base, float),
                    cost, zlast)
     return cost, zlast

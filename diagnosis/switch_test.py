@@ -199,22 +199,20 @@ class SwitchTest:
         """
         from . import rewind_kernels as rk
 
-        bank, B = self.bank, self.blocks
+        bank = self.bank
         L = Xw.shape[0]
-        R = np.einsum("lon,on->lo", Xw, B.h) + ww @ B.j.T                # (L, N_o)
-        targets, oa_j, Ta = self._targets(a, ja)
-        za2 = ((R[:, oa_j] / Ta) ** 2).sum(axis=1)
-        stay = za2.sum()
+        targets, oa_j, Ta, h, j = self._targets(a, ja)
+        R, prefix = rk.window_rows(Xw, ww, h, j, oa_j, Ta)              # (L, N_o), (L + 1,)
+        stay = prefix[-1]
         if not guard_now and stay <= self.bound(a):
             return None
-        prefix = np.concatenate([[0.0], np.cumsum(za2)])
         hp = self._hp()
         Xp = self.prior(Xw, ww)
         Xh = bank.handover(Xp, a)
+        dl = Xh - Xw                                                       # (s, N_o, n)
         starts = np.arange(L)
         best = None
         for b, ob_j, Tb in targets:
-            dl = Xh[:, ob_j] - Xw[:, ob_j]                                  # (s, o, n)
             cost, zlast = rk.restart_costs(R, hp, ob_j, Tb, starts, dl, prefix[:L])
             if self.straddle is not None and L >= 2:
                 self._between_compiled(rk, a, b, ob_j, Tb, R, dl, hp, cost, zlast, prefix, Xp,
@@ -243,7 +241,7 @@ class SwitchTest:
         p = self.bank.n_inputs
         D = self.straddle.corrections_at(a, b, Xp[sa], ww[sa - 1, :p])      # (k, G, N_o, n)
         k, G = D.shape[:2]
-        dlt = (dl[sa][:, None] + D[:, :, ob_j]).reshape((k * G,) + dl.shape[1:])
+        dlt = (dl[sa][:, None] + D).reshape((k * G,) + dl.shape[1:])
         c, zl = rk.restart_costs(R, hp, ob_j, Tb, np.repeat(sa, G), dlt, np.repeat(prefix[sa], G))
         c, zl = c.reshape(k, G), zl.reshape(k, G)
         gs = c.argmin(axis=1)
@@ -254,7 +252,7 @@ class SwitchTest:
                 found[s] = (float(self.straddle.deltas[g]), D[i, g])
 
     def _targets(self, a: int, ja: np.ndarray):
-        """``([(b, ob_j, T_b)], oa_j, T_a)`` of the used outputs ``ja`` (cached per ``a``, ``ja``)."""
+        """``([(b, ob_j, T_b)], oa_j, T_a, h, j)`` of the used outputs ``ja`` (cached per ``a``, ``ja``)."""
         key = (a, ja.tobytes())
         c = self._target_cache.get(key)
         if c is None:
@@ -262,7 +260,11 @@ class SwitchTest:
             out = [(b, np.ascontiguousarray(idx[b][ja], dtype=np.int64),
                     np.ascontiguousarray(self.T[b, ja], dtype=float))
                    for b in range(self.M) if b != a and not np.any(idx[b][ja] < 0)]
-            c = self._target_cache[key] = (out, idx[a][ja], np.asarray(self.T[a, ja], float))
+            B = self.blocks
+            c = self._target_cache[key] = (
+                out, np.ascontiguousarray(idx[a][ja], dtype=np.int64),
+                np.ascontiguousarray(self.T[a, ja], dtype=float),
+                np.ascontiguousarray(B.h, dtype=float), np.ascontiguousarray(B.j, dtype=float))
         return c
 
     # -- reference -----------------------------------------------------------
