@@ -10,7 +10,8 @@ Cases, all in the same run:
      ``scipy.signal.lfilter`` (what the paper's method evaluates);
    * ``bank.run(method="paper")`` and ``bank.run()`` (default method:
      segments between resets, rewind tests at the switches; its per-sample
-     rules compiled, :mod:`diagnosis.rewind_kernels`, against the numpy
+     rules and its switch test's sums compiled, :mod:`diagnosis.rewind_kernels`,
+     against the numpy
      reference path in the same run, decisions compared), the default
      method's straightforward path (every triggered test rerun, on a prefix)
      and its streaming evaluation (``bank.stream()``, per sample);

@@ -10,7 +10,11 @@ with :func:`run_states` (the observers' recursion with their states, the
 chunk's filter) it is what :func:`diagnosis.offline.run_rewind` runs when
 compiled kernels are enabled (:func:`bondgraph.compiled.enabled`); the
 decisions themselves (:meth:`RewindCore.decide`: switch hypotheses, parity,
-isolation, rewinds) stay in Python, shared with the streaming path.
+isolation, rewinds) stay in Python, shared with the streaming path, except
+the switch test's sums: :func:`window_rows` (the window's residuals and the
+cost of staying) and :func:`restart_costs` (the cost of every restart
+hypothesis), which :class:`~diagnosis.switch_test.SwitchTest` calls with
+kernels on (its numpy superposition is the reference).
 
 The numpy path is the reference: ``bondgraph.compiled.use_kernels(False)``
 (or ``HYBOND_KERNELS=0``) selects it, and
