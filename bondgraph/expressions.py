@@ -186,7 +186,7 @@ def parse_expression(text: str, names: Collection[str] | None = None, *,
         Syntax errors, refused constructs, unknown names (all of them) and
         numeric overflow, each located at its column.
     """
-    return _Parser(text, names, location, kind).parse(guard=False)
+    return _memo_parse(text, names, location, kind, False)
 
 
 def parse_guard(text: str, names: Collection[str] | None = None, *,
@@ -198,7 +198,36 @@ def parse_guard(text: str, names: Collection[str] | None = None, *,
     is a ``Relational``, ``And``, ``Or`` or ``Not``; a guard that is constant
     (``1 < 2``) or not a condition at all (``l + 1``) is refused.
     """
-    return _Parser(text, names, location, kind).parse(guard=True)
+    return _memo_parse(text, names, location, kind, True)
+
+
+#: Successful parses by (text, guard): the expression and the names it reads.
+#: sympy builds a law like ``K13*Beta*sign(e)*sqrt(abs(e))`` in ~1 ms (its
+#: constructors flatten and ask assumptions); model files repeat their laws and
+#: guards (every tank's outflow, every valve), and a lint run over many files
+#: repeats whole models. The result depends on the text alone -- names become
+#: the memoized :func:`bondgraph.model.symbol`, sympy expressions are immutable
+#: -- and ``names``, ``location`` and ``kind`` only shape errors, so a hit whose
+#: names are all allowed returns the stored expression, and anything else
+#: parses again (and reports exactly what a first parse reports).
+_MEMO: dict[tuple[str, bool], tuple[Any, frozenset[str]]] = {}
+_MEMO_SIZE = 4096
+
+
+def _memo_parse(text, names, location, kind, guard: bool):
+    key = (text, guard) if isinstance(text, str) else None
+    hit = _MEMO.get(key) if key is not None else None
+    if hit is not None:
+        out, used = hit
+        if names is None or used.issubset(names):
+            return out
+    parser = _Parser(text, names, location, kind)
+    out = parser.parse(guard=guard)
+    if key is not None:
+        if len(_MEMO) >= _MEMO_SIZE:
+            del _MEMO[next(iter(_MEMO))]
+        _MEMO[key] = (out, frozenset(parser.used))
+    return out
 
 
 class _Parser:
@@ -209,6 +238,7 @@ class _Parser:
         self.location = location or Location()
         self.kind = kind
         self.problems: list[Problem] = []
+        self.used: set[str] = set()   # the names read (their check is per call)
 
     # -- locations ----------------------------------------------------------
     def _at(self, offset: int) -> Location:
@@ -343,6 +373,7 @@ class _Parser:
         if name in FUNCTIONS or name in MULTI_FUNCTIONS or name in CONDITIONALS:
             raise _Refused(f"function {name!r} used without an argument", off,
                            f"write {name}(...)")
+        self.used.add(name)
         if self.names is not None and name not in self.names:
             close = closest(name, self.names)
             if close:

@@ -105,8 +105,15 @@ class _Scap:
         by a source), the one that has no inverse keeps the causality its law
         is written for and the invertible one takes the other, so that C301 is
         avoided wherever the graph allows. Model order otherwise.
+
+        Only resistors with a bond still open when step (3) starts are listed:
+        strokes are never taken back, so a resistor closed by then is a no-op
+        wherever the order puts it, and its law need not be inverted (sympy's
+        ``solve`` of a law with no closed-form inverse took a second).
         """
-        res = [n for n, sp in enumerate(self.spec) if sp.preferred == "resistance"]
+        st, inc = self.st, self.inc
+        res = [n for n, sp in enumerate(self.spec) if sp.preferred == "resistance"
+               and any(st[b] < 0 for b in inc[n])]
         els = list(self.model.elements.values())
         if not any(els[n].law is not None for n in res):
             return res

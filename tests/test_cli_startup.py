@@ -59,3 +59,38 @@ def test_command_help_is_the_full_parser(argv, capsys):
     with pytest.raises(SystemExit):
         main(argv)
     assert "--format" in capsys.readouterr().out
+
+
+def test_plugin_scan_equals_importlib_metadata(tmp_path, monkeypatch):
+    """The entry-point scan of the CLI finds what importlib.metadata finds, in its
+    order, first distribution of a name winning (a shadowed copy later on the path)."""
+    from importlib.metadata import entry_points
+
+    from bondgraph.cli.plugins import command_entry_points
+
+    def pairs(eps):
+        return [(e.name, e.value) for e in eps]
+
+    assert pairs(command_entry_points()) == pairs(entry_points(group="hybond.commands"))
+    for folder, dist, value in [("a", "Extra_Tool-1.0.dist-info", "extra.cli:reg"),
+                                ("b", "extra.tool-2.0.dist-info", "shadowed.cli:reg"),
+                                ("b", "other-0.1.egg-info", "other.cli:reg")]:
+        d = tmp_path / folder / dist
+        d.mkdir(parents=True)
+        (d / "entry_points.txt").write_text(
+            "# comment\n[console_scripts]\nx = y:z\n\n[hybond.commands]\n"
+            f"{dist[:5].lower()} = {value}\n")
+    monkeypatch.syspath_prepend(str(tmp_path / "b"))
+    monkeypatch.syspath_prepend(str(tmp_path / "a"))
+    got = pairs(command_entry_points())
+    assert got == pairs(entry_points(group="hybond.commands"))
+    assert ("extra", "extra.cli:reg") in got and ("extra", "shadowed.cli:reg") not in got
+    assert ("other", "other.cli:reg") in got
+
+
+def test_help_does_not_import_importlib_metadata():
+    code = ("import contextlib, io\nfrom bondgraph.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    try:\n        main(['--help'])\n    except SystemExit:\n        pass\n"
+            "import sys\nassert 'importlib.metadata' not in sys.modules, 'imported'")
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -185,3 +185,22 @@ def test_random_expressions_agree_with_float_arithmetic(tv):
     e = parse_expression(text, names={"a", "b"})
     got = evaluate_float(e, {"a": 1.7, "b": 0.6})
     assert got == pytest.approx(value, rel=1e-9, abs=1e-9)
+
+
+def test_memoized_parse_still_checks_names_and_reports_the_same_errors():
+    """A text parsed once is returned from the memo only where its names are allowed;
+    elsewhere the error is the first parse's, at the caller's location."""
+    text = "K13*Beta*sign(e)*sqrt(abs(e)) + q_memo_probe"
+    first = parse_expression(text, {"K13", "Beta", "e", "q_memo_probe"})
+    assert parse_expression(text, {"K13", "Beta", "e", "q_memo_probe", "x"}) is first
+    assert parse_expression(text) is first
+    loc = Location("m.yaml", 7, 11)
+    with pytest.raises(ModelError) as exc:
+        parse_expression(text, {"K13", "Beta", "e"}, location=loc, kind="parameter")
+    (p,) = exc.value.problems
+    assert (p.code, p.location, p.message) == ("M051", Location("m.yaml", 7, 11 + text.index("q_memo")),
+                                               "unknown parameter 'q_memo_probe'")
+    g = parse_guard("h_memo_probe >= 2", {"h_memo_probe"})
+    assert parse_guard("h_memo_probe >= 2", {"h_memo_probe"}) is g
+    with pytest.raises(ModelError):
+        parse_guard("h_memo_probe >= 2", {"h"})

@@ -18,11 +18,11 @@ import signal
 import sys
 import threading
 import traceback
-from importlib.metadata import entry_points
 
 from ..errors import HybondError, ModelError
 from ..limits import safe_text
 from ._common import print_problems
+from .plugins import command_entry_points
 
 __all__ = ["main", "build_parser", "EXIT_OK", "EXIT_FINDINGS", "EXIT_INVALID",
            "EXIT_INTERRUPTED", "EXIT_TERMINATED"]
@@ -64,7 +64,7 @@ def build_parser(command: str | None = None, *, lazy: bool = False) -> argparse.
     from .. import __version__
     parser.add_argument("--version", action="version", version=f"hybond {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    eps = sorted(entry_points(group="hybond.commands"),
+    eps = sorted(command_entry_points(),
                  key=lambda ep: (_ORDER.index(ep.name) if ep.name in _ORDER else 99, ep.name))
     for ep in eps:
         if lazy and ep.name != command and ep.name in SUMMARIES:
