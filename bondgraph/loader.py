@@ -32,7 +32,7 @@ from .elements import element_type, is_known, type_names
 from .light_expressions import (LightExpr, float_of, is_number, light_name, light_number, names_of,
                                 parse_light, to_sympy)
 from .model import (Automaton, Bond, BondGraph, DeferredValue, Element, Guard, Law, Mode,
-                    Parameter, Signal, Transition, port_symbol, raw_field, symbol)
+                    Parameter, Signal, Transition, new_bond, port_symbol, raw_field, symbol)
 from .validation import check_model, check_name, sort_problems
 from .limits import closest, read_source, short_repr, suggestion_budget
 from .yamlio import INVALID, YamlMap, YamlSeq, parse_yaml
@@ -682,7 +682,7 @@ class _Builder:
                 for end in (tail, head):
                     self.broken.add(end)  # its port count would only repeat this
                 continue
-            out.append(Bond(name, tail, head, i, iloc))
+            out.append(new_bond(name, tail, head, i, iloc))
         return out
 
     def bond_item(self, item: Any, loc: Location) -> tuple[str | None, str, str] | None:

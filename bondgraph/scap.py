@@ -56,8 +56,9 @@ W. Borutzky, *Bond Graph Methodology*, Springer, 2010, ch. 2 and 6.
 from __future__ import annotations
 
 import gc
+from collections import deque
 from itertools import compress
-from operator import attrgetter
+from operator import attrgetter, eq
 
 from .causal_paths import CausalGraph
 from .causality_result import AlgebraicLoop, CausalityResult, Diagnostic
@@ -111,12 +112,12 @@ class _Scap:
         wherever the order puts it, and its law need not be inverted (sympy's
         ``solve`` of a law with no closed-form inverse took a second).
         """
-        st, inc = self.st, self.inc
-        res = [n for n, sp in enumerate(self.spec) if sp.preferred == "resistance"
-               and any(st[b] < 0 for b in inc[n])]
+        res = [n for n, sp in enumerate(self.spec) if sp.preferred == "resistance"]
         els = list(self.model.elements.values())
         if not any(els[n].law is not None for n in res):
             return res
+        st, inc = self.st, self.inc
+        res = [n for n in res if any(st[b] < 0 for b in inc[n])]
         from .laws import solve_law   # sympy: only models with laws pay for it
 
         def stuck(n: int) -> bool:
@@ -156,11 +157,20 @@ class _Scap:
         self.detector = [is_det[t] or is_det[h] for t, h in zip(self.tail, self.head)]
         inc: list[list[int]] = [[] for _ in self.names]
         self.inc = inc
-        for b, (t, h, d) in enumerate(zip(self.tail, self.head, self.detector)):
-            if d or t == h:
-                continue
-            inc[t].append(b)
-            inc[h].append(b)
+        if True in self.detector or any(map(eq, self.tail, self.head)):
+            for b, (t, h, d) in enumerate(zip(self.tail, self.head, self.detector)):
+                if d or t == h:
+                    continue
+                inc[t].append(b)
+                inc[h].append(b)
+        else:
+            # The same lists built in C (map over list.append), tails then
+            # heads, then each list sorted back into bond order: the Python
+            # loop was a third of building the arrays on 10^6 bonds.
+            bonds = list(range(nb))  # one int object per bond, shared by both ends
+            deque(map(list.append, map(inc.__getitem__, self.tail), bonds), 0)
+            deque(map(list.append, map(inc.__getitem__, self.head), bonds), 0)
+            deque(map(list.sort, inc), 0)
         self.off = [False] * len(self.names)
         rule_of = {t: _RULE[sp.causality] for t, sp in specs.items()}
         rule = list(map(rule_of.__getitem__, types))
