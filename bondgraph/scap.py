@@ -405,10 +405,11 @@ def _assign(model: BondGraph, name: str, off: frozenset[str]) -> CausalityResult
     _detector_strokes(model, s, strokes)
     states: list[int] = []
     derivative: list[int] = []
-    for n in compress(range(len(s.spec)), map(_STORAGE, s.spec)):
-        storage = s.spec[n].storage
-        if storage is not None and len(s.inc[n]) == 1 and s.st[s.inc[n][0]] >= 0:
-            integral = (s.st[s.inc[n][0]] == n) == storage.integral_at
+    spec, inc, st = s.spec, s.inc, s.st
+    for n in compress(range(len(spec)), map(_STORAGE, spec)):
+        bonds = inc[n]
+        if len(bonds) == 1 and st[bonds[0]] >= 0:
+            integral = (st[bonds[0]] == n) == spec[n].storage.integral_at  # type: ignore[union-attr]
             (states if integral else derivative).append(n)
     diagnostics = _check(s)
     if any(map(_LAW, model.elements.values())):
