@@ -72,13 +72,17 @@ def cusum(x: np.ndarray, d0: float, m0: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def learn_bounds(R: np.ndarray, T: np.ndarray, modes: np.ndarray, names,
-                 monitored: np.ndarray, margin: int, factor: float) -> dict:
+                 monitored: np.ndarray, margin: int, factor: float,
+                 switch_margin: int | None = None) -> dict:
     """The test's learnt constants from a fault-free run.
 
     ``R`` ``(N, M, m)`` residuals of observers handed over at the run's true
     switches, ``T`` the thresholds, ``modes`` the physical mode per sample,
-    ``margin`` samples left out after the start and after each switch (the
-    observers' transient; the method starts its CUSUM as late).
+    ``margin`` samples left out after the start and ``switch_margin``
+    (default ``margin``) after each switch (the observers' transient; the
+    method starts its CUSUM as late). Free-running trackers
+    (:mod:`diagnosis.mode_evidence`) are not restarted at a switch: their
+    transient after one is part of what the method sees, ``switch_margin=0``.
 
     Returns ``{"scale": (M, m) T / sigma, "bound": (M, M)}``: ``sigma_ij`` the
     rms of ``r_ij`` over the samples of mode ``i``; ``bound[a, b]`` ``factor``
@@ -90,8 +94,9 @@ def learn_bounds(R: np.ndarray, T: np.ndarray, modes: np.ndarray, names,
     N = R.shape[0]
     idx = np.array([list(names).index(str(m)) if str(m) in names else -1 for m in modes])
     cuts = [0, *(np.flatnonzero(idx[1:] != idx[:-1]) + 1).tolist(), N]
-    segs = [(int(idx[k0]), k0 + margin, k1) for k0, k1 in zip(cuts[:-1], cuts[1:])
-            if idx[k0] >= 0 and k0 + margin < k1]
+    sm = margin if switch_margin is None else int(switch_margin)
+    segs = [(int(idx[k0]), max(k0 + sm, margin), k1) for k0, k1 in zip(cuts[:-1], cuts[1:])
+            if idx[k0] >= 0 and max(k0 + sm, margin) < k1]
     sig = np.full(R.shape[1:], np.nan)
     for i in range(M):
         rows = [R[s:e, i] for a, s, e in segs if a == i]

@@ -53,6 +53,12 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     No = len(bank.pairs)
     r_all = np.empty((N, No))
     core.rows = lambda k0, k1: r_all[k0:k1]
+    if core.evidence is not None:
+        # the contradiction test's full-output observers run free: once per record
+        E = core.evidence.rows(w)
+        if missing is not None:
+            E[missing.any(axis=1)] = np.nan       # no evidence from a missing sample
+        core.ev_rows = lambda k0, k1: E[k0:k1]
     # compiled per-sample rules and observer recursion (diagnosis.rewind_kernels)
     # when kernels are enabled; the numpy path is the reference
     run_states: Callable[..., tuple]

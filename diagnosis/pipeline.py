@@ -516,9 +516,18 @@ def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
         # the contradiction test's CUSUM bounds (diagnosis.contradiction)
         from .contradiction import learn_bounds
 
-        info["contradiction"] = learn_bounds(
-            R, T, modes, bank.mode_names, np.asarray(bank.monitored, bool),
-            int(round(margin / scenario.dt)), factor)
+        # its evidence: every mode's full-output observer, run free on the
+        # learning data (diagnosis.mode_evidence: the single-output residuals
+        # of a fast bank can carry no mode information); not restarted at
+        # the switches, so no margin after them
+        from .mode_evidence import ModeEvidence
+
+        _, _, wl, _ = bank.prepare(t, tr.u, tr.y_measured)
+        E = ModeEvidence(bank, scenario.dt).rows(wl)
+        ones = np.ones((bank.n_modes, bank.n_outputs))
+        info["contradiction"] = dict(learn_bounds(
+            E, ones, modes, bank.mode_names, ones.astype(bool),
+            int(round(margin / scenario.dt)), factor, switch_margin=0), evidence="trackers")
     if RW is not None and window:
         # floor as for T, scaled like a mean of the window (never zero)
         TW = np.where(np.isfinite(TW), np.maximum(TW, floor_fraction / np.sqrt(window) *

@@ -43,13 +43,17 @@ Per sample ``k``, with ``z_ij = |r_ij| / T_ij`` (normalised residuals):
    stuck closed).
 4. **Contradiction** (with learnt bounds, :mod:`diagnosis.contradiction`):
    per other mode ``b`` reachable from ``a`` in the automaton, a CUSUM of
-   the evidence for ``b`` against ``a`` (squared residuals over their
-   fault-free rms, every mode's observers on the same data); beyond the
-   bound learnt on fault-free data of ``a``, once a guard ``a -> b`` has
-   nearly held since the last reset, ``b`` explaining the sample and no
-   sensor suspect, the estimate switches to ``b`` (a switch the window test
-   and the guards missed: a grazing crossing in noise), dated at the
-   CUSUM's last zero or where that guard last started to nearly hold.
+   the evidence for ``b`` against ``a``: squared innovations over their
+   fault-free rms of one full-output observer per mode, run free on the
+   data (:mod:`diagnosis.mode_evidence`; single-output residuals can carry
+   no mode information: they absorb the mismatch); beyond the bound learnt
+   on fault-free data of ``a``, once a guard ``a -> b`` has nearly held
+   since the last reset (or ``a`` was entered from ``b`` on the automaton's
+   word alone), ``b`` explaining the sample and no sensor suspect or
+   faulty, the estimate switches to ``b`` (a switch the window test and the
+   guards missed: a grazing crossing in noise; or a guard taken too early
+   on a noisy prediction), dated at the CUSUM's last zero or where that
+   guard last started to nearly hold.
 5. **Mode estimate**: the active mode, None before the first decision (no
    automaton, no ``mode0``: the first sample where exactly one mode explains
    every healthy output within ``trigger``) and when more than half of the
@@ -263,6 +267,19 @@ class RewindCore:
         self.cnlast = np.zeros(self.M, dtype=bool)
         #: the CUSUM starts this long after a reset (the learning's margin)
         self.cmargin = int(round((opts.learn_margin or 0.0) / dt))
+        #: its evidence from free-running full-output observers, one per mode
+        #: (diagnosis.mode_evidence), when the bounds were learnt on them:
+        #: ``ev_rows(k0, k1)`` gives their innovations at samples k0 .. k1 - 1
+        #: (set by the offline / streaming driver); they are never reset, so
+        #: the CUSUM runs from a reset on, after the start margin only
+        self.evidence = None
+        self.ev_rows: Callable[[int, int], np.ndarray] | None = None
+        self.cstart = 0
+        if hc is not None and hc.get("evidence") == "trackers":
+            from .mode_evidence import ModeEvidence
+
+            self.evidence = ModeEvidence(bank, dt)
+            self.cstart, self.cmargin = self.cmargin, 0
         self.runs = np.zeros(self.n_tr, dtype=int)
         # a switch taken on the automaton's word and then undone by the
         # residuals vetoes that word until its guard stops nearly holding
@@ -519,7 +536,9 @@ class RewindCore:
         a learnt bound, and a transition ``a -> b`` in the automaton (if any)."""
         a = self.a
         assert a is not None and self.hc is not None
-        out = []
+        out: list = []
+        if self.evidence is not None and self.latched.any():
+            return out          # a faulty sensor biases every full-output observer
         for b in range(self.M):
             if b == a or not np.isfinite(self.hc[a, b]):
                 continue
@@ -547,7 +566,7 @@ class RewindCore:
             use = healthy[a] & healthy[b]
             if not use.any():
                 continue
-            x = _increments(z, a, b, use, self.cscale)
+            x = self._contra_increments(k0, z, b, use)
             x[~live] = 0.0
             D, mn = _cusum(x, float(self.cD[b]), float(self.cmin[b]))
             S = D - mn
@@ -565,6 +584,26 @@ class RewindCore:
             state[b] = (D, mn, lz, nr, near)
             hit |= (S > self.hc[a, b]) & (nr >= 0) & live
         return state, hit
+
+    def _contra_increments(self, k0: int, z: np.ndarray, b: int, use: np.ndarray) -> np.ndarray:
+        """Evidence for ``b`` against the active mode at rows ``z`` ``(L, M, m)`` from sample ``k0``.
+
+        From the full-output observers' innovations when the test has them
+        (every output; none before the start margin), else from the
+        residual rows ``z`` over the outputs ``use``
+        (:func:`diagnosis.contradiction.increments`).
+        """
+        a = self.a
+        assert a is not None and self.cscale is not None
+        if self.evidence is None:
+            return _increments(z, a, b, use, self.cscale)
+        assert self.ev_rows is not None  # set by the driver
+        L = z.shape[0]
+        x = _increments(self.ev_rows(k0, k0 + L), a, b, np.ones(self.m, dtype=bool),
+                        self.cscale)
+        if k0 < self.cstart:
+            x[:max(0, min(L, self.cstart - k0))] = 0.0
+        return x
 
     def _contra_keep(self, state: dict, row: int) -> None:
         """Carry the CUSUM state of row ``row`` (:meth:`_contra`)."""
@@ -923,6 +962,10 @@ class RewindCore:
         if self.guards is not None and not revert:
             self._check_automaton(a, b, k, t, ww)
         self._enter(b, k)
+        if by_prior and self.evidence is not None:
+            # taken on the automaton's word: the trackers' evidence may undo
+            # it without a guard back to ``a`` (the contradiction test)
+            self.cnear[a] = k + 1
         return X
 
     def _check_automaton(self, a, b, k, t, ww):

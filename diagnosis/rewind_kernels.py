@@ -47,7 +47,6 @@ from typing import Any
 import numba
 import numpy as np
 
-from .contradiction import increments as _increments
 from .rewind import GUARD_HOLD, GUARD_TEST_EVERY
 
 __all__ = ["run_states", "fast_forward", "restart_costs", "window_rows"]
@@ -469,7 +468,7 @@ def fast_forward(core, k0: int, r: np.ndarray, clear: np.ndarray, alarms_out: np
     if a >= 0 and pairs:
         cx = np.empty((len(pairs), L))
         for i, (b, use) in enumerate(pairs):
-            cx[i] = _increments(r, a, b, use, core.cscale)
+            cx[i] = core._contra_increments(k0, r, b, use)
     else:
         cx = np.zeros((0, L))
     may = rows is not None

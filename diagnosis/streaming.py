@@ -83,6 +83,12 @@ class RewindStepper:
                 W = np.array(self._w)
                 for i in range(core.M):
                     zb[i] = pt.estimates(W, i, self._p)[0]
+        if core.evidence is not None:
+            # the contradiction test's full-output observers, one step
+            e = core.evidence.step(w)
+            if np.isinf(z).any():
+                e = np.full_like(e, np.nan)       # a missing sample: no evidence
+            core.ev_rows = lambda k0, k1, e=e: e[None]
         out = core.decide(k, times, z, clear, window, zw,
                           None if zb is None else core.parity_fire(zb[None])[0])
         if out[2] is not None:

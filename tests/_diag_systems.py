@@ -9,6 +9,7 @@ scenario's noise; the estimated mode is compared with the *physical* mode
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -58,14 +59,12 @@ class Run:
 def diagnose(scenario: str | Path) -> Run:
     """``hybond diagnose SCENARIO`` with its defaults, in process.
 
-    ``poles=None, thresholds=None`` *keep* what the scenario's
-    ``diagnosis:`` gives (``resolve_settings`` skips None): of the
-    acceptance scenarios only ``paper_noise.yaml`` gives something, the
-    paper's poles (-70 +- 1j, -70), so the paper's fault-free figures here
-    are at those poles, not at the default rule's (145 rad/s; its bias
-    scenario is at the default rule). ``benchmarks/diag_seeds.py`` drops them
-    and measures every system at the true defaults over many seeds
-    (docs/models.md, "Acceptance").
+    At the **true defaults**: a ``poles:`` or ``thresholds:`` the
+    scenario's ``diagnosis:`` gives is dropped (``poles=None`` alone would
+    keep it: ``resolve_settings`` skips None), so ``paper_noise.yaml`` runs
+    at the default pole rule (145 rad/s), not at the paper's -70 it carries
+    for the reproduction. The scenario's own seed; ``benchmarks/diag_seeds.py``
+    measures the same over many seeds (docs/models.md, "Acceptance").
     """
     import diagnosis
     from bondgraph.scenario import load_scenario
@@ -74,6 +73,8 @@ def diagnose(scenario: str | Path) -> Run:
     if not path.suffix:
         path = SCEN / f"{scenario}.yaml"
     sc = load_scenario(path)
+    sc = dataclasses.replace(sc, diagnosis={k: v for k, v in (sc.diagnosis or {}).items()
+                                            if k not in ("poles", "thresholds")})
     fn = getattr(diagnosis, "diagnose_scenario", None)
     if fn is not None:              # the CLI's own pipeline, when the engine exposes it
         import time

@@ -2,7 +2,11 @@
 
 paper_noise seed 14 is the grazing case of issue 9: the tank level only
 touches the valve's 0.8 m guard, no guard run of GUARD_HOLD samples, the
-estimate stayed "open" to the end (55.4 % of samples right). Two plants:
+estimate stayed "open" to the end (55.4 % of samples right). At the default
+poles (145 rad/s) the single-output residuals of both modes are nearly
+equal there; the test reads the full-output observers' innovations
+(diagnosis.mode_evidence) and also undoes a switch the automaton's guard
+took too early. Runs at the default poles. Two plants:
 the paper's (same numbers offline and streaming where the test switches)
 and the drivetrain (bounds learnt in both directions, nothing changed).
 """
@@ -28,7 +32,10 @@ def _run(monkeypatch, name, seed, **change):
         return orig(self, t, u, y, T, **kw)
 
     monkeypatch.setattr(ObserverBank, "run", run)
-    sc = dataclasses.replace(load_scenario(SC / name), seed=seed, **change)
+    sc = load_scenario(SC / name)
+    # at the default poles (the paper's -70 the scenario carries is dropped)
+    diag = {k: v for k, v in (sc.diagnosis or {}).items() if k != "poles"}
+    sc = dataclasses.replace(sc, seed=seed, diagnosis=diag, **change)
     return diagnose_scenario(sc, method="rewind"), seen
 
 
