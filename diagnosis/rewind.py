@@ -280,6 +280,8 @@ class RewindCore:
 
             self.evidence = ModeEvidence(bank, dt)
             self.cstart, self.cmargin = self.cmargin, 0
+        #: samples from a switch to the trackers' expected change of sign (ln 2 tau)
+        self.ev_lag = int(round(np.log(2.0) * float(bank.time_constant) / dt))
         self.runs = np.zeros(self.n_tr, dtype=int)
         # a switch taken on the automaton's word and then undone by the
         # residuals vetoes that word until its guard stops nearly holding
@@ -657,7 +659,14 @@ class RewindCore:
         # dated at the CUSUM's last zero, or later where the guard into b
         # last started to nearly hold (a grazing crossing is inside that run;
         # the CUSUM's zero wanders early when the modes differ little)
-        onset = float(t[min(max(int(self.czero[b]) + 1, int(self.cnear[b])), k)])
+        z0 = int(self.czero[b]) + 1
+        if self.evidence is not None:
+            # the free-running trackers: after a switch the new mode's
+            # tracker sheds its old error as the old mode's builds up, each
+            # ~ exp(-t / tau); the expected evidence changes sign (the
+            # CUSUM's zero) when they are equal, ln 2 tau after the switch
+            z0 = max(z0 - self.ev_lag, self.last_reset)
+        onset = float(t[min(max(z0, int(self.cnear[b])), k)])
         self.switches.append(Switch(float(t[k]), onset, bank.mode_names[a],
                                     bank.mode_names[b], False))
         self._enter(b, k)
