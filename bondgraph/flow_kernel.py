@@ -34,6 +34,10 @@ DONE, PAUSED, ZENO, MAX_EVENTS, NO_ROOT = 0, 1, 2, 3, 4
 _CHUNK_FIRST = 256
 _SNAP = 1e-9
 _TAYLOR = 24
+# Integer arguments as int64 scalars, not Python ints: numba types a literal
+# argument as its own type (Literal[int](0)) and compiles the callee once more
+# for each literal it is called with (compile time, not speed).
+_I0, _I1, _I100, _I200 = np.int64(0), np.int64(1), np.int64(100), np.int64(200)
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 # Small helpers of the per-sample loop are inlined: a call passes every array
@@ -113,7 +117,7 @@ def _out_row(q, X, r, u, C, D, Y):
 
 @_inline
 def _mask_row(q, HB, slot, nrel, ops):
-    m = 0
+    m = np.int64(0)
     for r in range(nrel[q]):
         if _true(ops[q, r], HB[slot, r]):
             m |= 1 << r
@@ -122,7 +126,7 @@ def _mask_row(q, HB, slot, nrel, ops):
 
 @_jit
 def _mask(q, h, nrel, ops):
-    m = 0
+    m = np.int64(0)
     for r in range(nrel[q]):
         if _true(ops[q, r], h[r]):
             m |= 1 << r
@@ -251,14 +255,14 @@ def _locate(q, xa, u, h, ma, mb, nrel, ops, Hx, Hu, hb, Sx, Su, tgt, pkind, Maug
     for j in range(R):
         if ((ma >> j) & 1) == ((mb >> j) & 1):
             continue
-        fa = _rel_at(0.0, 0, j, q, u, nrel, Hx, Hu, hb, Sx, Su, pkind, lam, V, T, W, xs, hv)
-        fb = _rel_at(h, 0, j, q, u, nrel, Hx, Hu, hb, Sx, Su, pkind, lam, V, T, W, xs, hv)
+        fa = _rel_at(0.0, _I0, j, q, u, nrel, Hx, Hu, hb, Sx, Su, pkind, lam, V, T, W, xs, hv)
+        fb = _rel_at(h, _I0, j, q, u, nrel, Hx, Hu, hb, Sx, Su, pkind, lam, V, T, W, xs, hv)
         if fa == 0.0:
             tau = 0.0
         elif fa * fb > 0.0:
             tau = h
         else:
-            tau, ok = _brentq(0.0, h, 1e-14 * max(h, 1e-300), 8.9e-16, 200, 0, j, q, u, nrel,
+            tau, ok = _brentq(0.0, h, 1e-14 * max(h, 1e-300), 8.9e-16, _I200, _I0, j, q, u, nrel,
                               Hx, Hu, hb, Sx, Su, pkind, lam, V, T, W, xs, hv)
             if not ok:
                 return 0.0, -1, False
@@ -307,17 +311,17 @@ def _graze_at(q, xa, u, dt, ha, da, db, ma, mb, nrel, ops, Hx, Hu, hb, Sx, Su, t
         if not setup:
             _prop_setup(q, xa, u, pkind, Maug, lam, Vinv, T, W)
             setup = True
-        t_ext, ok = _brentq(0.0, dt, 1e-14 * dt, 8.9e-16, 100, 1, j, q, u, nrel, Hx, Hu, hb, Sx,
+        t_ext, ok = _brentq(0.0, dt, 1e-14 * dt, 8.9e-16, _I100, _I1, j, q, u, nrel, Hx, Hu, hb, Sx,
                             Su, pkind, lam, V, T, W, xs, hv)
         if not ok:
             return 0.0, -1, False, False
-        h_ext = _rel_at(t_ext, 0, j, q, u, nrel, Hx, Hu, hb, Sx, Su, pkind, lam, V, T, W, xs, hv)
+        h_ext = _rel_at(t_ext, _I0, j, q, u, nrel, Hx, Hu, hb, Sx, Su, pkind, lam, V, T, W, xs, hv)
         if (h_ext < 0.0) if up else (h_ext > 0.0):
             continue
-        h0 = _rel_at(0.0, 0, j, q, u, nrel, Hx, Hu, hb, Sx, Su, pkind, lam, V, T, W, xs, hv)
+        h0 = _rel_at(0.0, _I0, j, q, u, nrel, Hx, Hu, hb, Sx, Su, pkind, lam, V, T, W, xs, hv)
         if h0 * h_ext < 0.0:
-            tau, ok = _brentq(0.0, t_ext, 1e-14 * dt, 8.9e-16, 100, 0, j, q, u, nrel, Hx, Hu, hb,
-                              Sx, Su, pkind, lam, V, T, W, xs, hv)
+            tau, ok = _brentq(0.0, t_ext, 1e-14 * dt, 8.9e-16, _I100, _I0, j, q, u, nrel, Hx, Hu,
+                              hb, Sx, Su, pkind, lam, V, T, W, xs, hv)
             if not ok:
                 return 0.0, -1, False, False
         else:
@@ -486,7 +490,7 @@ def run(N, dt, u, x, q, P, G, use_tab, chunk, Phi, Gam, pkind, Maug, lam, V, Vin
                     k = k0 + done
                     for i in range(n):
                         x0c[i] = x[i]
-                    j0 = 1
+                    j0 = np.int64(1)
                     while j0 <= mc:
                         if use_tab:
                             kind, jj = _scan_tab(q, x0c, u, k, j0, mc, dt, X, qi, Y, C, D, P, G,
@@ -560,7 +564,8 @@ def run(N, dt, u, x, q, P, G, use_tab, chunk, Phi, Gam, pkind, Maug, lam, V, Vin
         if nev >= ev_t.shape[0]:
             size = 2 * ev_t.shape[0]
             ev_t2, ev_a2, ev_b2 = np.empty(size), np.empty(size, np.int32), np.empty(size, np.int32)
-            ev_t2[:nev], ev_a2[:nev], ev_b2[:nev] = ev_t[:nev], ev_a[:nev], ev_b[:nev]
+            for i in range(nev):
+                ev_t2[i], ev_a2[i], ev_b2[i] = ev_t[i], ev_a[i], ev_b[i]
             ev_t, ev_a, ev_b = ev_t2, ev_a2, ev_b2
         ev_t[nev], ev_a[nev], ev_b[nev] = tev, q, target
         nev += 1

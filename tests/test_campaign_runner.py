@@ -105,7 +105,9 @@ def test_kill_midway_then_resume_gives_the_same_results(small):
            "--no-report", "--quiet"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     db = out / "results.sqlite"
-    deadline = time.monotonic() + 240
+    # Wall-clock bound, generous: on a loaded machine the subprocess takes
+    # minutes to import, compile and store its first two runs.
+    deadline = time.monotonic() + 480
     n = 0
     while time.monotonic() < deadline and proc.poll() is None:
         if db.exists():
@@ -120,6 +122,7 @@ def test_kill_midway_then_resume_gives_the_same_results(small):
     assert proc.poll() is None, proc.stderr.read().decode()
     proc.send_signal(signal.SIGKILL)          # no clean-up: as a crash or a killed job
     proc.wait()
+    assert n >= 2, "the campaign stored fewer than 2 runs in 480 s"
     with sqlite3.connect(db) as con:
         stored = con.execute("SELECT count(*) FROM runs").fetchone()[0]
     assert 2 <= stored < 5
