@@ -26,4 +26,8 @@ def test_readme_has_the_two_setup_commands():
     text = (ROOT / "README.md").read_text()
     assert "hybond diagnose models/scenarios/paper_bias_y1.yaml" in text
     assert 'pip install -e ".[test]" && python -m pytest' in text
+    # CI runs the README's test command, options included.
+    command = text.split('pip install -e ".[test]" && ', 1)[1].split("\n", 1)[0].strip()
+    assert command.startswith("python -m pytest")
+    assert command in (ROOT / ".ci" / "run").read_text().splitlines()
     assert os.path.exists(ROOT / "models" / "scenarios" / "paper_bias_y1.yaml")
