@@ -260,3 +260,57 @@ def test_robust_diagnoser_sizes_relative_to_its_minimal_detectable_size(tmp_path
     assert set(res.indications["diagnoser"]) == {"paper"}
     s = res.summary()
     assert "missed_detectable_rate" in s.columns and s.loc["robust", "detectable_runs"] >= 1
+
+
+STUCK = """format: hybond-campaign/1
+name: stuck_{name}
+model: {model}
+runs: 1
+seed: 3
+t_end: {t_end}
+dt: {dt}
+mode0: closed
+x0: {x0}
+faults:
+  fault_free: 0
+  onset: {{uniform: [0.1, 0.2]}}
+  classes:
+    - {{kind: stuck, switch: valve}}
+diagnosers:
+  - {{name: paper, method: paper, thresholds: 1.0}}
+"""
+
+
+@pytest.mark.parametrize("name, model, t_end, dt, x0", [
+    ("paper", PAPER, 1.2, 2.0e-3, "{e_tank: 1.45}"),
+    ("tanks", ROOT / "models" / "two_tanks_valve.yaml", 60.0, 0.1, "{e_T1: 0.35, e_T2: 0.0}")])
+def test_a_stuck_switch_that_never_acts_is_below_detectable(name, model, t_end, dt, x0,
+                                                            tmp_path):
+    """A valve stuck closed before the automaton opens it changes the plant (counted
+    like any fault); stuck in its last state once the automaton holds it there to
+    the end, it changes nothing: the run is recorded with a size ratio of 0 (not a
+    detectable miss)."""
+    from dataclasses import replace
+
+    from bondgraph.faults import SwitchStuck
+
+    c = load_campaign(_write(tmp_path, name, STUCK.format(name=name, model=model, t_end=t_end,
+                                                           dt=dt, x0=x0)))
+    p = prepare(c)
+    d0 = draw_run(c, 0, p.nominal)
+    d0.faults = []
+    _, _, _, modes = simulate_run(c, d0)
+    assert "open" in modes                        # the fault-free valve opens
+    last = modes[-1]                              # the valve's last state, held from k_last
+    k_last = max(k for k in range(len(modes)) if k == 0 or modes[k - 1] != last)
+    assert 0 < k_last < len(modes) - 10
+    early = replace(d0, faults=[SwitchStuck("valve", start=0.0, state="off")],
+                    label="switch:valve", kind="stuck", state="off", onset=0.0)
+    st = "on" if last == "open" else "off"
+    late = replace(d0, faults=[SwitchStuck("valve", start=(k_last + 5) * dt, state=st)],
+                   label="switch:valve", kind="stuck", state=st, onset=(k_last + 5) * dt)
+    simulate_run(c, early)
+    simulate_run(c, late)
+    assert early.manifested is True and early.row()["size_ratio"] is None
+    assert late.manifested is False and late.row()["size_ratio"] == 0.0
+    assert d0.manifested is None

@@ -79,10 +79,20 @@ class RunDraw:
     component: tuple | None = None   # (parameter, plant value after the onset)
     true_size: float | None = None   # what a size estimate is compared with (see fault_size)
     detectable_size: float | None = None  # minimal detectable size of the class, same unit
+    # a stuck switch: whether the plant's switch state ever differed from the commanded
+    # one within the record (set by the simulation; None before it or for other faults)
+    manifested: bool | None = None
 
     @property
     def size_ratio(self) -> float | None:
-        """``|true_size| / detectable_size`` (None without a reported size)."""
+        """``|true_size| / detectable_size`` (None without a reported size).
+
+        A stuck switch the automaton never commanded out of its stuck state
+        within the record changed nothing in the plant: its ratio is 0 (below
+        any detectable size), so it is not counted among the detectable misses.
+        """
+        if self.manifested is False:
+            return 0.0
         if self.true_size is None or not self.detectable_size:
             return None
         return abs(self.true_size) / self.detectable_size

@@ -28,7 +28,7 @@ from typing import Any, cast
 
 import numpy as np
 
-from bondgraph.faults import SensorFault, add_noise, apply_sensor_faults
+from bondgraph.faults import SensorFault, SwitchStuck, add_noise, apply_sensor_faults
 
 from .draws import Nominal, RunDraw, draw_run, noise_std
 from .isolability import Isolability, isolability
@@ -376,6 +376,10 @@ def simulate_run(c: Campaign, d: RunDraw):
                                                       inputs=prof or None)
         t, u, y, fm = tr.t, tr.u_nominal, tr.y, np.asarray(tr.flow_mode)
         names = tr.output_names
+        if any(isinstance(f, SwitchStuck) for f in d.faults):
+            # a switch stuck in the state the automaton commands all along changes
+            # nothing: recorded, so that such a run is not scored as a detectable miss
+            d.manifested = bool(np.any(np.asarray(tr.mode).astype(str) != fm.astype(str)))
     else:
         name, value = d.component
         k = max(1, int(np.ceil(cast(float, d.onset) / c.dt - 1e-9)))
