@@ -113,7 +113,14 @@ def _pool(prepared, todo, sink, workers: int) -> None:
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-    # forkserver/spawn: workers start clean (no inherited BLAS threads or locks)
+    # forkserver/spawn: workers start clean (no inherited BLAS threads or locks). Each
+    # worker is one process per core: a BLAS thread pool per worker only oversubscribes
+    # the cores (the method's small matrix products ran 6-90x slower on a loaded box with
+    # two BLAS threads), so workers get one BLAS thread unless the user set it.
+    blas = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    saved = {k: os.environ.get(k) for k in blas}
+    for k in blas:
+        os.environ.setdefault(k, "1")
     ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
                              initargs=(prepared,))
@@ -138,6 +145,12 @@ def _pool(prepared, todo, sink, workers: int) -> None:
         for proc in list((getattr(ex, "_processes", None) or {}).values()):
             proc.terminate()
         raise
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     ex.shutdown(wait=True)
 
 
