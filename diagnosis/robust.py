@@ -561,10 +561,22 @@ class RobustDiagnoser:
         # sensor's bias): the one that explains the data after it better stands; for
         # a fault, the residuals may not switch there and the modes are tracked again
         hold = np.zeros(N, dtype=bool)
+        gl = self._guard_functions()
         for k0s, k, a_, b_, nxt in self._guardless:
             lo, hi = k0s + settle, min(nxt, N - 2 * W)
-            if hi - lo >= W and self._switch_or_fault(t, u, y, nu, sig, U, states, dt, k0s, lo,
-                                                       hi, a_, b_, tau):
+            # the fault hypothesis keeps the plant in a only until a guard out of a
+            # (nearly) holds: the automaton would switch there, fault or not
+            outs = [r for r, g in enumerate(gl) if g[0] == a_]
+            if outs and hi > lo:
+                lh = np.flatnonzero(self._loose[outs, lo:hi].any(axis=0))
+                if lh.size:
+                    hi = lo + int(lh[0])
+            if hi - lo >= W and (
+                    self._switch_or_fault(t, u, y, nu, sig, U, states, dt, k0s, lo, hi, a_, b_,
+                                          tau)
+                    or (evid and hi - lo >= 4 * W and self._fault_explains(
+                        t, u, y, nu, sig, tau, states, dt, a_, b_, lo, hi,
+                        float(opts.prior), sums))):
                 hold[max(0, k0s - 2 * W):hi] = True
         if hold.any():
             est, switches, dfaults = self._modes(t, csamp, cost, nomode, ypred, W, missed, m,
@@ -651,8 +663,12 @@ class RobustDiagnoser:
                 # guards that read it): from the onset on, track the modes with
                 # filters that do not read it
                 jf = self.output_names.index(best.split(":", 1)[1])
-                redo = self._without_sensor(t, u, y, w, dt, jf, k0, csamp, ypred, W, missed,
-                                            settle, nomode, zc, est, states)
+                # switches the residuals found without their guard just before the
+                # detection may be the fault's first effect (the new mode's filter
+                # absorbed it, delaying the alarm): the re-tracking starts before them
+                kr = self._unguarded_before(t, switches, k0)
+                redo = self._without_sensor(t, u, y, w, dt, jf, kr, csamp, ypred, W, missed,
+                                            settle, nomode, zc, est, states, switches, dfaults)
                 if redo is not None:
                     est, switches, dfaults = redo
                     act = np.asarray(est)
@@ -769,8 +785,29 @@ class RobustDiagnoser:
             self._cache[key] = (fl, sig)
         return self._cache[key]
 
+    def _unguarded_before(self, t, switches, k0):
+        """The onset of the earliest switch of the unbroken run of switches before
+        ``k0`` that no guard backs (back to the last guarded one), else ``k0``.
+        A guard backs a switch when it held on the source mode's nominal prediction
+        near it (a guard that holds only within the fault-free bound of the
+        prediction lets the tracker switch, but is no evidence the switch was real)."""
+        gl = self._guard_functions()
+        near = getattr(self, "_near_nominal", None)
+        names = self.mode_names
+        kr = k0
+        for s in reversed(switches):
+            ko, k = int(np.searchsorted(t, s.onset)), int(np.searchsorted(t, s.time))
+            if ko >= k0:
+                continue
+            a, b = names.index(s.source), names.index(s.target)
+            rows = [r for r, g in enumerate(gl) if g[0] == a and g[1] == b]
+            if near is None or any(bool(near[r, min(k, near.shape[1] - 1)]) for r in rows):
+                break
+            kr = ko
+        return kr
+
     def _without_sensor(self, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, nomode,
-                        zfull, first_est, states):
+                        zfull, first_est, states, first_switches=(), first_dfaults=()):
         """Mode tracking again, from ``k0`` on without output ``j`` (see run)."""
         fl, sig = self._reduced_banks(dt, j)
         if fl is None:
@@ -786,42 +823,71 @@ class RobustDiagnoser:
         c = float(-ndtri(self.options.alpha / (2.0 * max(N, 1))))
         cr, cf, yp, nm = csamp.copy(), csamp.copy(), ypred.copy(), nomode.copy()
         bad = np.zeros((N, len(fl)))
+        # the reduced filters start where the full ones had not yet seen the fault:
+        # the onset estimate may be a few samples late, and the full filter moves
+        # towards a faulty reading within its time constant (a level stuck above a
+        # guard's threshold would otherwise be carried into the open-loop estimate)
+        ks = max(0, k0 - settle)
         for i, d in enumerate(fl):
-            # from the onset, at the full filter's estimate there (a part the other
-            # outputs do not observe runs open loop from it)
+            # from there, at the full filter's estimate (a part the other outputs do
+            # not observe runs open loop from it)
             nur = np.zeros((N, m - 1))
             xs = np.zeros((N, d.n))
-            nur[k0:], xs[k0:] = d.run(wr[k0:], states[i][k0])
+            nur[ks:], xs[ks:] = d.run(wr[ks:], states[i][ks])
             Ur = np.zeros_like(nur)
-            Ur[k0:] = self.options.margin * d.bound(xs[k0:], u[k0:])
+            Ur[ks:] = self.options.margin * d.bound(xs[ks:], u[ks:])
             # costs over the other outputs (scaled to the same number of outputs):
             # from the filters that do not read the sensor, and the full filters'
             # costs without its term
-            cr[k0:, i] = np.minimum((nur[k0:] / (sig[i] + Ur[k0:])) ** 2, 25.0).sum(axis=1) \
+            cr[ks:, i] = np.minimum((nur[ks:] / (sig[i] + Ur[ks:])) ** 2, 25.0).sum(axis=1) \
                 * m / max(1, m - 1)
-            cf[k0:, i] = (csamp[k0:, i] - zfull[k0:, i, j]) * m / max(1, m - 1)
+            cf[ks:, i] = (csamp[ks:, i] - zfull[ks:, i, j]) * m / max(1, m - 1)
             f = self.filters[i]
             # guards reading the faulty sensor read its estimate from the others
-            yp[k0:, i, j] = xs[k0:] @ f.C[j] + u[k0:] @ f.D[j]
+            yp[ks:, i, j] = xs[ks:] @ f.C[j] + u[ks:] @ f.D[j]
             expl_i = np.abs(nur) <= Ur + c * sig[i]
             bad[:, i] = (~expl_i).sum(axis=1)
-        nm[k0:] = bad[k0:].min(axis=1) > (m - 1) / 2
+        nm[ks:] = bad[ks:].min(axis=1) > (m - 1) / 2
+
+        def score(est):
+            e = np.asarray(est)[ks:]
+            return np.where(e >= 0, cr[ks:][np.arange(e.size), np.maximum(e, 0)], 25.0 * m)
+
         # of the mode sequences these costs give (and the first pass's), keep the
         # one the data the fault does not touch explain best: the least reduced-
         # filter cost from the onset on (a likelihood comparison)
-        best, score = None, np.inf
+        best, sbest = None, None
         for cs in (cr, cf):
             cost = np.cumsum(cs, axis=0)
             cost = cost - np.vstack([np.zeros((W, cs.shape[1])), cost[:-W]])
             est, switches, dfaults = self._modes(t, cs, cost, nm, yp, W, missed, m, settle)
             est, switches = _drop_blips(t, est, switches, self._by_guard, settle + W)
-            e = np.asarray(est)[k0:]
-            sc = float(np.where(e >= 0, cr[k0:][np.arange(e.size), np.maximum(e, 0)], 25.0 * m).sum())
-            if sc < score:
-                best, score = (est, switches, dfaults), sc
-        e = np.asarray(first_est)[k0:]
-        sc = float(np.where(e >= 0, cr[k0:][np.arange(e.size), np.maximum(e, 0)], 25.0 * m).sum())
-        return None if sc <= score else best
+            sc = score(est)
+            if sbest is None or sc.sum() < sbest.sum():
+                best, sbest = (est, switches, dfaults), sc
+        # the first pass read the faulty sensor (its guards too): it stands only when
+        # the other outputs prefer it significantly (a chi-square margin over the
+        # samples where the two sequences differ); where they cannot tell the modes
+        # apart, the sequence whose guards read the sensor-free estimate is the one
+        # the automaton supports
+        # before the re-tracking's start the first pass stands (its windowed
+        # evidence corrections included): the result is spliced there
+        est_r, sw_r, df_r = best
+        est_r = np.concatenate([np.asarray(first_est)[:ks], np.asarray(est_r)[ks:]])
+        ts = float(t[ks])
+        best = (est_r.tolist(),
+                [s_ for s_ in first_switches if s_.time < ts] + [s_ for s_ in sw_r
+                                                                 if s_.time >= ts],
+                sorted([d_ for d_ in first_dfaults if d_.time < ts]
+                       + [d_ for d_ in df_r if d_.time >= ts], key=lambda d_: d_.time))
+        sbest = score(est_r)
+        s1 = score(first_est)
+        diff = np.asarray(first_est)[ks:] != est_r[ks:]
+        nd = int(diff.sum())
+        if nd == 0:
+            return None
+        gain = float(sbest[diff].sum() - s1[diff].sum())
+        return None if gain > 3.0 * math.sqrt(2.0 * nd * max(1, m - 1)) else best
 
     def _modes(self, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None,
                force=None, block=None):
@@ -870,6 +936,8 @@ class RobustDiagnoser:
                         yq[:, j] += sgn * bnd[:, src, j]
                         loose[r] |= np.broadcast_to(np.asarray(fn(yq.T), dtype=bool), (N,))
         near = _dilate(loose, 2 * W + settle, W)
+        self._loose = loose
+        self._near_nominal = _dilate(gtrue, 2 * W + settle, W)
         # ... and held beyond doubt where it holds for every output moved to either
         # edge of its bound (a stuck switch is reported only against such a guard)
         strict = gtrue.copy()
