@@ -1,7 +1,7 @@
 """A fast reader for the plain block YAML that model files are written in.
 
 :func:`read_plain` reads the subset of YAML that hybond's own files use --
-block mappings and sequences by indentation, one-line flow mappings and
+block mappings and sequences by indentation, flow mappings and
 sequences (``{type: R, value: R1}``, ``[2, 1]``), plain and simply quoted
 scalars, comments -- straight from the text, line by line, into the same
 located values (:class:`~bondgraph.yamlio.YamlMap`, :class:`~bondgraph.yamlio.YamlSeq`,
@@ -23,6 +23,10 @@ exactly the full path's. The subset is a whitelist, checked line by line:
   followed by one of ``A-Za-z0-9_.(``; in a flow collection it holds none of
   ``, [ ] { } # : ' "``; in a block it holds no ``': '`` and does not end
   with ``:``;
+* a flow collection may span lines when each break follows ``,``, ``{`` or
+  ``[``, the continuation lines are indented more than its key, and the
+  lines before the last hold no quote or ``#`` (so that no break falls
+  inside a scalar, where YAML would fold it);
 * a quoted scalar is ``'...'`` without ``'`` inside or ``"..."`` without
   ``"`` or ``\\`` inside;
 * no duplicate key, at most :data:`~bondgraph.yamlio.MAX_NODES` nodes and a
@@ -36,6 +40,7 @@ documents of the subset (tests/test_yaml_fast.py).
 from __future__ import annotations
 
 import re
+from bisect import bisect_right
 from typing import Any
 
 from .yamlio import MAX_NODES, YamlMap, YamlSeq, _resolve_plain
@@ -84,6 +89,25 @@ def read_plain(text: str, file: str | None = None) -> YamlMap | YamlSeq | None:
         return _Reader(text, file).document()
     except (_Outside, RecursionError, IndexError):
         return None  # IndexError: a line ends inside a construct
+
+
+def _relocate(value: Any, where: Any) -> None:
+    """Map the line-0 positions of a joined flow collection back to their lines."""
+    if isinstance(value, YamlMap):
+        at, pos = value._at, value._pos
+        assert at is not None and pos is not None  # made by this reader
+        value._at = where(at[1])
+        for k, (_kl, kc, _vl, vc) in pos.items():
+            pos[k] = (*where(kc), *where(vc))
+        for v in value.values():
+            _relocate(v, where)
+    elif isinstance(value, YamlSeq):
+        sat, ipos = value._at, value._ipos
+        assert sat is not None and ipos is not None
+        value._at = where(sat[1])
+        ipos[:] = [where(c) for _l, c in ipos]
+        for v in value:
+            _relocate(v, where)
 
 
 def _new_map(file: str | None, line: int, col: int) -> tuple[YamlMap, dict]:
@@ -153,9 +177,11 @@ class _Reader:
             rest = st[km.end():]
             i += 1
             if rest and rest[0] != "#":
-                value, at = self.inline(rest, ln, n + km.end(), depth)
                 if i < end and entries[i][0] > n:
-                    raise _Outside  # a continuation line
+                    # continuation lines: only a flow collection broken after commas
+                    value, at, i = self.flow_lines(rest, ln, n + km.end(), i, n, depth)
+                else:
+                    value, at = self.inline(rest, ln, n + km.end(), depth)
             elif i < end and entries[i][0] > n:
                 value, at, i = self.block(i, depth + 1)
             elif i < end and entries[i][0] == n and entries[i][1][:2] == "- ":
@@ -198,14 +224,60 @@ class _Reader:
                 entries[i] = (col, content, ln)
                 value, at, i = self.mapping(i, col, depth + 1)
             else:
-                value, at = self.inline(content, ln, col, depth)
                 i += 1
                 if i < end and entries[i][0] > n:
-                    raise _Outside
+                    value, at, i = self.flow_lines(content, ln, col, i, n, depth)
+                else:
+                    value, at = self.inline(content, ln, col, depth)
             self.count += 1
             seq.append(value)
             ipos.append(at)
         return seq, (seq._at or (0, 0)), i
+
+    def flow_lines(self, s: str, ln: int, col: int, i: int, n: int, depth: int
+                   ) -> tuple[Any, tuple[int, int], int]:
+        """A flow collection starting at ``s`` (line ``ln``, 0-based column ``col``)
+        and continued on the entries from ``i`` on that are indented more than ``n``.
+
+        Only breaks after ``,``, ``{`` or ``[`` are read here, and the lines
+        before the last may hold no quote or ``#``: a break is then always
+        between two items, where YAML reads it as a space, never inside a
+        scalar (where it would fold). The lines are joined with one space,
+        parsed as one line, and every position is mapped back to its line.
+        Returns the value, its position and the index of the next entry.
+        """
+        if s[0] != "{" and s[0] != "[":
+            raise _Outside
+        entries = self.entries
+        end = len(entries)
+        parts = [s]
+        starts = [(0, ln, col)]       # (offset in the joined text, line, 0-based column)
+        width = len(s)
+        while i < end and entries[i][0] > n:
+            ind, st, lnk = entries[i]
+            last = parts[-1].rstrip(" ")
+            if not last or last[-1] not in ",{[" or "#" in last or "'" in last or '"' in last:
+                raise _Outside
+            width += 1
+            starts.append((width, lnk, ind))
+            parts.append(st)
+            width += len(st)
+            i += 1
+        joined = " ".join(parts)
+        # Parsed as if on a line 0 at column 0: every column is then offset + 1.
+        value, p = self.flow(joined, 0, 0, 0, depth + 1)
+        if _TAIL.match(joined, p) is None:
+            raise _Outside
+        offsets = [o for o, _l, _c in starts]
+
+        def where(c: int) -> tuple[int, int]:
+            q = c - 1
+            k = bisect_right(offsets, q) - 1
+            o, line, c0 = starts[k]
+            return line, c0 + (q - o) + 1
+
+        _relocate(value, where)
+        return value, (ln, col + 1), i
 
     # -- one-line values ---------------------------------------------------------
     def inline(self, s: str, ln: int, col: int, depth: int) -> tuple[Any, tuple[int, int]]:

@@ -68,8 +68,8 @@ def test_bundled_files_read_the_same_and_models_take_the_fast_path():
     fast = [f for f in FILES if check_same(f.read_text(encoding="utf-8", errors="replace"),
                                            str(f))]
     models = [f for f in ROOT.glob("models/*.yaml")]
-    # All bundled models but sim3tanks (multi-line flow mappings) are in the subset.
-    assert len([f for f in fast if f in models]) >= len(models) - 1
+    # Every bundled model is in the subset (sim3tanks' flow mappings span lines).
+    assert len([f for f in fast if f in models]) == len(models)
     assert len(fast) >= 60
 
 
@@ -85,6 +85,13 @@ def test_the_ladder_benchmark_file_reads_the_same(output):
     "x: 0x1F\ny: 1e3\nz: .inf\nw: true\nv: null\nu: on\nt: 1:30\ns: -L1/R1\nr: a#b\n",
     "top:\n\n  # comment\n  k: v   \n",
     "a: {b: c d  , e: 'f'}  # trailing\n",
+    "a: {b: 1,\n  c: 2}\n",
+    "m:\n  leak: {off: [va, vb, v2], parameters: {K1: 0.2},\n"
+    "          description: \"fault f8: (x = 0.2)\"}\n  n: 1\n",
+    "- {a: 1,\n   b: [x,\n     y]}\n- z\n",
+    "a: [\n  1, 2,\n  3]\nb: c\n",
+    "a: {\n  b: {c: d},\n  e: 'f # g'}  # tail\n",
+    "x:\n  - [1,\n     2]\n  - 3\n",
 ])
 def test_handwritten_subset_documents(text):
     assert check_same(text, "h.yaml")
@@ -97,7 +104,10 @@ def test_handwritten_subset_documents(text):
     "a: &x 1\nb: *x\n",                  # anchors and aliases
     "a: |\n  text\n",                    # block scalars
     "a: b\n  c\n",                       # multi-line plain scalar
-    "a: {b: 1,\n  c: 2}\n",              # multi-line flow
+    "a: {b: 'x,\n  y'}\n",               # multi-line flow: a break inside a scalar,
+    "a: {b: 1,  # c\n  d: 2}\n",         # a comment inside,
+    "a: {b: c\n  d}\n",                  # a break not after a comma,
+    "a: {b: 1,\nc: 2}\n",                # a continuation not indented
     "a: {b: 1,}\n",                      # trailing comma
     "a:\tb\n", "a: b\r\n", "a: caf\u00e9\n",
     "--- \na: 1\n", "%YAML 1.2\n---\na: 1\n",
@@ -139,11 +149,15 @@ def _documents(draw):
     lines = []
     for _ in range(draw(st.integers(1, 6))):
         key = draw(_name)
-        kind = draw(st.sampled_from(["scalar", "flow", "map", "seq", "compact", "null", "items"]))
+        kind = draw(st.sampled_from(["scalar", "flow", "map", "seq", "compact", "null", "items",
+                                     "flow_lines"]))
         if kind == "scalar":
             lines.append(f"{key}: {draw(_scalar)}")
         elif kind == "flow":
             lines.append(f"{key}: {draw(_flow(1))}" + draw(st.sampled_from(["", "  # c"])))
+        elif kind == "flow_lines":  # a flow collection broken after its commas
+            pad = " " * draw(st.integers(1, 6))
+            lines.append(f"{key}: {draw(_flow(1))}".replace(", ", ",\n" + pad))
         elif kind == "null":
             lines.append(f"{key}:")
         elif kind == "map":
