@@ -552,7 +552,14 @@ class BondGraph:
 
     # -- ordered views the derivation relies on ---------------------------
     def elements_of_category(self, category: str) -> list[Element]:
-        return [e for e in self.elements.values() if e.category == category]
+        # By the category's type names: the same elements as testing
+        # e.category (a registry look-up per element, called several times
+        # per model by validation and the outputs).
+        types = names_in(category)
+        try:
+            return [e for e in self.elements.values() if e.type in types]
+        except TypeError:  # an unhashable type (a programmatic model's mistake)
+            return [e for e in self.elements.values() if e.category == category]
 
     @property
     def storage_elements(self) -> list[Element]:
