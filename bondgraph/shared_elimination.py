@@ -52,7 +52,7 @@ References
 from __future__ import annotations
 
 import heapq
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from fractions import Fraction
 
 import sympy
@@ -442,20 +442,8 @@ def shared_solve(entries: Mapping[int, Mapping[int, sympy.Expr]], n: int, pool: 
         order.append(p)
 
     # Rows the readers need: back substitution reads the U rows, forward the L rows.
-    back: set[int] = set()
-    stack = list(read)
-    while stack:
-        p = stack.pop()
-        if p not in back:
-            back.add(p)
-            stack.extend(urow[p])
-    fwd: set[int] = set()
-    stack = list(back)
-    while stack:
-        p = stack.pop()
-        if p not in fwd:
-            fwd.add(p)
-            stack.extend(lcol.get(p, ()))
+    back = _reach(read, lambda p: urow[p])
+    fwd = _reach(back, lambda p: lcol.get(p, ()))
     # forward: yn_i = inv_i (r_i - sum_p l_ip yn_p), one auxiliary per entry
     yn: dict[int, dict[int, Value]] = {}
     for i in order:
@@ -500,3 +488,15 @@ def _mulk(a: tuple[int, ...], b: tuple[int, ...]) -> tuple[int, ...]:
     if not b:
         return a
     return tuple(sorted(a + b))
+
+
+def _reach(start: Iterable[int], succ: Callable[[int], Iterable[int]]) -> set[int]:
+    """Every index reachable from ``start`` through ``succ`` (``start`` included)."""
+    seen: set[int] = set()
+    stack = list(start)
+    while stack:
+        p = stack.pop()
+        if p not in seen:
+            seen.add(p)
+            stack.extend(succ(p))
+    return seen

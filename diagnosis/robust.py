@@ -77,6 +77,7 @@ from bondgraph.expressions import lambdify_numpy
 
 from .bank import _hold_last
 from .discretize import discretize
+from .robust_detectable import _segments
 from .robust_kernels import (GUARDLESS, MISSED, NO_MODE, evidence_blocks, modal, modal_run,
                              signed_spread, spread, track_modes)
 from .robust_options import RobustOptions
@@ -925,7 +926,10 @@ class RobustDiagnoser:
         # ... and the guard reads a prediction that is only known within the
         # fault-free bound: it counts as held where it holds for an output moved to
         # either edge of its bound (a level that just touches a threshold)
-        loose = gtrue.copy()
+        # ... and held beyond doubt where it holds for every output moved to either
+        # edge of its bound (a stuck switch is reported only against such a guard);
+        # both from one evaluation of each guard per moved output
+        loose, strict = gtrue.copy(), gtrue.copy()
         bnd = getattr(self, "_guard_bound", None)
         if bnd is not None and len(gl):
             for r, (src, _, fn) in enumerate(gl):
@@ -934,21 +938,12 @@ class RobustDiagnoser:
                     for sgn in (-1.0, 1.0):
                         yq = yp.copy()
                         yq[:, j] += sgn * bnd[:, src, j]
-                        loose[r] |= np.broadcast_to(np.asarray(fn(yq.T), dtype=bool), (N,))
+                        held = np.broadcast_to(np.asarray(fn(yq.T), dtype=bool), (N,))
+                        loose[r] |= held
+                        strict[r] &= held
         near = _dilate(loose, 2 * W + settle, W)
         self._loose = loose
         self._near_nominal = _dilate(gtrue, 2 * W + settle, W)
-        # ... and held beyond doubt where it holds for every output moved to either
-        # edge of its bound (a stuck switch is reported only against such a guard)
-        strict = gtrue.copy()
-        if bnd is not None and len(gl):
-            for r, (src, _, fn) in enumerate(gl):
-                yp = ypred[:, src]
-                for j in range(yp.shape[1]):
-                    for sgn in (-1.0, 1.0):
-                        yq = yp.copy()
-                        yq[:, j] += sgn * bnd[:, src, j]
-                        strict[r] &= np.broadcast_to(np.asarray(fn(yq.T), dtype=bool), (N,))
         self._strict = strict
         # "no mode explains the data" must outlast the decision of a switch that
         # would explain it (window, then the new filter's settling)
@@ -1101,14 +1096,6 @@ class RobustDiagnoser:
             dfaults = sorted(list(dfaults) + extra, key=lambda d: d.time)
         return est, switches, dfaults
 
-    @staticmethod
-    def _segments(est):
-        e = np.asarray(est)
-        cut = np.flatnonzero(np.diff(e) != 0) + 1
-        starts = np.concatenate([[0], cut])
-        ends = np.concatenate([cut, [e.size]])
-        return [(int(s0), int(s1), int(e[s0])) for s0, s1 in zip(starts, ends)]
-
     def _first_contradiction(self, sums, est, switches, W, settle, h, prior, N, since):
         """The earliest window where another mode beats the estimate's (see _verified):
         ``(kind, a, b, change point, window end, switch sample)`` or None."""
@@ -1121,7 +1108,7 @@ class RobustDiagnoser:
         def cost(i, k0, k1):                              # block indices
             return window_cost(sums[i], k0, k1, prior)
 
-        segs = self._segments(est)
+        segs = _segments(est)
         chat = self._chatter(segs, cost, settle + 4 * W, blk, h, since, nbk)
         for idx, (s0, s1, a) in enumerate(segs):
             if chat is not None and s0 >= chat[3]:
