@@ -457,12 +457,7 @@ def shared_solve(entries: Mapping[int, Mapping[int, sympy.Expr]], n: int, pool: 
             g = pool.combine([(-ic * f[0], _mulk(ik, f[1]))])
             for k, v in yn[p].items():
                 acc.setdefault(k, []).append((g[0] * v[0], _mulk(g[1], v[1])))
-        out = {}
-        for k, terms in acc.items():
-            val = pool.combine(terms)
-            if val[0]:
-                out[k] = val
-        yn[i] = out
+        yn[i] = _combined(pool, acc)
     # back: v_p = yn_p - sum_j u_pj v_j
     sol: dict[int, dict[int, Value]] = {}
     for p in reversed(order):
@@ -472,12 +467,7 @@ def shared_solve(entries: Mapping[int, Mapping[int, sympy.Expr]], n: int, pool: 
         for j, u in urow[p].items():
             for k, v in sol[j].items():
                 acc.setdefault(k, []).append((-u[0] * v[0], _mulk(u[1], v[1])))
-        out = {}
-        for k, terms in acc.items():
-            val = pool.combine(terms)
-            if val[0]:
-                out[k] = val
-        sol[p] = out
+        sol[p] = _combined(pool, acc)
     return {i: {k: pool.to_sympy(v) for k, v in sol[i].items()} for i in set(read)}
 
 
@@ -500,3 +490,13 @@ def _reach(start: Iterable[int], succ: Callable[[int], Iterable[int]]) -> set[in
             seen.add(p)
             stack.extend(succ(p))
     return seen
+
+
+def _combined(pool: SharedPool, acc: Mapping[int, list[Value]]) -> dict[int, Value]:
+    """``acc``'s term lists summed by ``pool``, the entries that vanish dropped."""
+    out = {}
+    for k, terms in acc.items():
+        val = pool.combine(terms)
+        if val[0]:
+            out[k] = val
+    return out
