@@ -114,14 +114,22 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         e_chunk = min(N, k + min(CHUNK, first << seg))
         seg += 1
         X = starts[k]
-        r, x_last, xs = run_states(X, w[k:e_chunk])
-        r_all[k:e_chunk] = r
+        if compiled_rules:
+            r, x_last, xs = run_states(X, w[k:e_chunk], out=r_all[k:e_chunk])
+        else:
+            r, x_last, xs = run_states(X, w[k:e_chunk])
+            r_all[k:e_chunk] = r
         cache.update(start=k, end=e_chunk, X=xs)
-        Rg = bank.to_grid(r)
-        z = Rg / T[None]
         # the guards read the active mode's predictions (constant over the
-        # chunk: a switch ends it)
-        clear = core.guard_rows(core.guard_outputs(w[k:e_chunk, bank.n_inputs:], Rg))
+        # chunk: a switch ends it); compiled with the normalised rows when
+        # the guards are plain comparisons (the same numbers)
+        zc = rk.chunk_rows(core, r, w[k:e_chunk, bank.n_inputs:]) if compiled_rules else None
+        if zc is not None:
+            z, clear = zc
+        else:
+            Rg = bank.to_grid(r)
+            z = Rg / T[None]
+            clear = core.guard_rows(core.guard_outputs(w[k:e_chunk, bank.n_inputs:], Rg))
         zw = windowed(core, r_all, k_reset, k, e_chunk) if core.Nw else None
         # (the active mode is constant over what this chunk's rules consume:
         # a reset ends the chunk)
@@ -183,7 +191,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         sig, votes = rk.signatures_votes(R, T)
     else:
         sig = sensor_signatures(R, T)
-    if missing is not None:
+    if missing is not None and missing.any():
         sig |= missing[:, None, :] & bank.monitored[None]
     return build_result(bank, t, R, T, alarms, est, label, sig, votes=votes,
                         events=(sorted(core.isolated), list(core.switches), list(core.faults)))

@@ -14,7 +14,11 @@ isolation, rewinds) stay in Python, shared with the streaming path, except
 the switch test's sums: :func:`window_rows` (the window's residuals and the
 cost of staying) and :func:`restart_costs` (the cost of every restart
 hypothesis), which :class:`~diagnosis.switch_test.SwitchTest` calls with
-kernels on (its numpy superposition is the reference).
+kernels on (its numpy superposition is the reference), and
+:func:`chunk_rows`: a chunk's normalised residual rows and its guard rows on
+the active mode's predictions in one pass, for guards that are single
+comparisons of ``c y + b`` sides (:func:`guard_program`; the lambdified
+guards are the reference and run for any other guard).
 
 The numpy path is the reference: ``bondgraph.compiled.use_kernels(False)``
 (or ``HYBOND_KERNELS=0``) selects it, and
@@ -49,7 +53,7 @@ import numpy as np
 
 from .rewind import GUARD_HOLD, GUARD_TEST_EVERY
 
-__all__ = ["run_states", "fast_forward", "restart_costs", "window_rows"]
+__all__ = ["run_states", "fast_forward", "restart_costs", "window_rows", "chunk_rows"]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -144,8 +148,12 @@ def _generated(orders, used):
 GENERATE_FROM = 200_000
 
 
-def run_states(blocks, x0: np.ndarray, w: np.ndarray, generated: bool = False):
+def run_states(blocks, x0: np.ndarray, w: np.ndarray, generated: bool = False,
+               out: np.ndarray | None = None):
     """``(r, x_last, states)`` of ``blocks.run(x0, w, return_states=True)``, compiled.
+
+    ``out`` (C-contiguous ``(N, N_o)``, optional) receives the residuals
+    ``r`` (returned): the offline driver passes its record's rows, no copy.
 
     With ``generated`` (the offline driver sets it on records of at least
     :data:`GENERATE_FROM` samples) a small bank (at most
@@ -159,11 +167,15 @@ def run_states(blocks, x0: np.ndarray, w: np.ndarray, generated: bool = False):
     w = np.ascontiguousarray(w, dtype=float)
     N = w.shape[0]
     if N == 0 or not np.isfinite(w).all():
-        return blocks.run(x0, w, return_states=True)
+        ref = blocks.run(x0, w, return_states=True)
+        if out is None:
+            return ref
+        out[...] = ref[0]
+        return (out,) + tuple(ref[1:])
     Phi, Ga, Gb, h, jv, cols, ncol = _compacted(blocks)
     No, n = h.shape
     x0 = np.ascontiguousarray(np.broadcast_to(np.asarray(x0, float), (No, n)))
-    r = np.empty((N, No))
+    r = np.empty((N, No)) if out is None else out
     gen: Any = getattr(blocks, "_rk_generated", False) if generated else None
     if gen is False:
         orders, used = _structure(blocks)
@@ -220,9 +232,25 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
     cz_n = np.zeros(nc, dtype=np.int64)
     cn_n = np.zeros(nc, dtype=np.int64)
     cl_n = np.zeros(nc, dtype=np.bool_)
+    # phases of the guard test (kk % every) and of the periodic test
+    # ((kk - last_reset) % Pper), counted instead of divided per row
+    ph_e = k0 % every
+    ph_p = (k0 - last_reset) % Pper if Pper > 0 else 0
+    # squared normalised used residuals of a per row (the cost of staying),
+    # computed once per row: rows k0 - H .. k0 + L - 1
+    q2 = np.zeros(L + H)
+    have = np.zeros(L + H, dtype=np.bool_)
     for k in range(L):
         kk = k0 + k
         cand = False
+        if k:
+            ph_e += 1
+            if ph_e == every:
+                ph_e = 0
+            if Pper > 0:
+                ph_p += 1
+                if ph_p == Pper:
+                    ph_p = 0
         # -- suspect sensors (RewindCore.suspect) ----------------------------
         anyfire = False
         for i in range(M):
@@ -309,14 +337,14 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
             if nt:
                 for n in range(nt):
                     near = clear[k, nt + n]
-                    if near and fa[n] and kk % every == 0:
+                    if near and fa[n] and ph_e == 0:
                         trig = True
                     if eruns_n[n] >= hold and fa[n] and not veto[n]:
                         prior = True
                     if veto[n] and not near:
                         cand = True
                 trig = trig or prior
-            if Pper > 0 and (kk - last_reset) % Pper == Pper - 1:
+            if Pper > 0 and ph_p == Pper - 1:
                 trig = True
             if trig and may:
                 # RewindCore._may_switch: dwell, and the cost of staying in a
@@ -328,10 +356,16 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
                     else:
                         stay = 0.0
                         for row in range(start, kk + 1):
-                            for j in range(m):
-                                if use_a[j]:
-                                    q = rows_all[row, oa[j]] / Ta[j]
-                                    stay += q * q
+                            i_ = row - (k0 - H)
+                            if not have[i_]:
+                                v2 = 0.0
+                                for j in range(m):
+                                    if use_a[j]:
+                                        q = rows_all[row, oa[j]] / Ta[j]
+                                        v2 += q * q
+                                q2[i_] = v2
+                                have[i_] = True
+                            stay += q2[i_]
                         ok = ok and (stay > bound - margin * (1.0 + stay) or prior)
                 trig = ok
             if trig:
@@ -473,7 +507,11 @@ def fast_forward(core, k0: int, r: np.ndarray, clear: np.ndarray, alarms_out: np
         cx = np.zeros((0, L))
     may = rows is not None
     rows_all = _NO_ROWS if rows is None else rows
-    alarms_k = np.empty((L, core.m), dtype=np.bool_)
+    # the kernel writes the rows it commits (row e - 1 at most), as the
+    # reference assigns ``alarms_out[:e]``: straight into the record's rows
+    direct = (alarms_out.dtype == np.bool_ and alarms_out.flags.c_contiguous
+              and alarms_out.shape == (L, core.m))
+    alarms_k = alarms_out if direct else np.empty((L, core.m), dtype=np.bool_)
     # the kernel writes these only when it commits a row, as the reference
     # assigns them (row e - 1's values, nothing for e = 0): updated in place
     cnt = np.ascontiguousarray(core.cnt, dtype=np.int64)
@@ -494,7 +532,8 @@ def fast_forward(core, k0: int, r: np.ndarray, clear: np.ndarray, alarms_out: np
                c["cb"], cx, c["hcb"], c["ns"], core.cD, core.cmin, core.czero, core.cnear,
                core.cnlast, int(core.cmargin))
     if e > 0:
-        alarms_out[:e] = alarms_k[:e]
+        if not direct:
+            alarms_out[:e] = alarms_k[:e]
         est_out[:e] = core.estimate()
         core.cnt, core.pmem, core.eruns, core.runs = cnt, pmem, eruns, runs
         if a >= 0:
@@ -620,3 +659,171 @@ def restart_costs(R: np.ndarray, hp: np.ndarray, obj: np.ndarray, Tb: np.ndarray
                    np.ascontiguousarray(dlt, dtype=float), np.ascontiguousarray(base, float),
                    cost, zlast)
     return cost, zlast
+
+
+# -- the chunk's normalised rows and guard rows ------------------------------
+#: comparison codes of the compiled guards (a constant guard: 4 true, 5 false)
+_GE, _GT, _LE, _LT, _TRUE, _FALSE = range(6)
+
+
+def _printed(c) -> float:
+    """The float a sympy number ``c`` becomes in the lambdified guard
+    (:func:`bondgraph.expressions.lambdify_numpy` prints a Float with 15
+    significant digits, which Python parses back: not always ``float(c)``)."""
+    import sympy
+    from sympy.printing.numpy import NumPyPrinter
+
+    if isinstance(c, sympy.Integer):
+        return float(int(c))
+    if isinstance(c, sympy.Rational):
+        return int(c.p) / int(c.q)          # printed as (p/q): Python's true division
+    if isinstance(c, sympy.Float):
+        return float(NumPyPrinter().doprint(c))
+    raise TypeError(c)
+
+
+def _affine_side(e, index: dict) -> tuple[int, float, float] | None:
+    """``(output, coefficient, constant)`` of a guard side ``c y + b`` (output -1:
+    a constant), or None when the side is not of that form."""
+    import sympy
+
+    if e.is_Number:
+        return -1, 0.0, _printed(e)
+    terms = e.as_coefficients_dict()
+    j, c, b = -1, 0.0, 0.0
+    for term, coef in terms.items():
+        if not coef.is_Number:
+            return None
+        if term == 1:
+            b = _printed(coef)
+        elif isinstance(term, sympy.Symbol) and term in index and j < 0:
+            j, c = index[term], _printed(coef)
+        else:
+            return None             # a product, a power, a second output: numpy path
+    if j < 0:
+        return None
+    return j, c, b
+
+
+def guard_program(guards, output_names) -> tuple | None:
+    """The guards' ``clear + near + exact`` rows as compiled comparisons, or None.
+
+    Each guard must be a single comparison of two sides of the form ``c y + b``
+    (one output ``y``, numbers ``c``, ``b``: every bundled automaton) or a
+    constant; the sides are evaluated as the lambdified guard evaluates them
+    (``c * y + b``: a product, then a sum; a single output term is exact in
+    either order), so the rows are bit-identical. Anything else (``And``,
+    products of outputs, equalities) returns None: the numpy guards run.
+    Cached on the (read-only) guard set per naming.
+    """
+    import sympy
+
+    from bondgraph.model import symbol
+
+    key = tuple(output_names)
+    cache = guards.__dict__.setdefault("_rk_programs", {})
+    if key in cache:
+        return cache[key]
+    index = {symbol(n): j for j, n in enumerate(output_names)}
+    ops = {sympy.GreaterThan: _GE, sympy.StrictGreaterThan: _GT, sympy.LessThan: _LE,
+           sympy.StrictLessThan: _LT}
+    exprs = [f.expr for f in guards.clear + guards.near + guards.exact]
+    G = len(exprs)
+    gj = np.full((G, 2), -1, dtype=np.int64)
+    gc = np.zeros((G, 2))
+    gb = np.zeros((G, 2))
+    op = np.zeros(G, dtype=np.int64)
+    prog: tuple | None = (gj, gc, gb, op)
+    for g, e in enumerate(exprs):
+        if e is sympy.true or e is sympy.false:
+            op[g] = _TRUE if e is sympy.true else _FALSE
+            continue
+        code = ops.get(type(e))
+        sides = ([_affine_side(e.lhs, index), _affine_side(e.rhs, index)]
+                 if code is not None else [None])
+        if code is None or any(sd is None for sd in sides):
+            prog = None
+            break
+        op[g] = code
+        for q, sd in enumerate(sides):
+            assert sd is not None
+            gj[g, q], gc[g, q], gb[g, q] = sd
+    cache[key] = prog
+    return prog
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _chunk_rows(r, Y, idx, T, a, pred, gj, gc, gb, op, z, clear):  # pragma: no cover
+    # z = to_grid(r) / T; the guards' rows on predicted_outputs(Y, to_grid(r), slots, a)
+    L = r.shape[0]
+    M, m = idx.shape
+    G = op.shape[0]
+    yp = np.empty(m)
+    for k in range(L):
+        for i in range(M):
+            for j in range(m):
+                o = idx[i, j]
+                if o >= 0:
+                    z[k, i, j] = r[k, o] / T[i, j]
+                else:
+                    z[k, i, j] = np.nan
+        for j in range(m):
+            v = Y[k, j]
+            if a >= 0 and pred[j]:
+                o = idx[a, j]
+                if o >= 0:
+                    x = r[k, o]
+                    if np.isfinite(x):
+                        v = v - x
+            yp[j] = v
+        for g in range(G):
+            c = op[g]
+            if c == 4:
+                clear[k, g] = True
+                continue
+            if c == 5:
+                clear[k, g] = False
+                continue
+            j0 = gj[g, 0]
+            s0 = gc[g, 0] * yp[j0] + gb[g, 0] if j0 >= 0 else gb[g, 0]
+            j1 = gj[g, 1]
+            s1 = gc[g, 1] * yp[j1] + gb[g, 1] if j1 >= 0 else gb[g, 1]
+            if c == 0:
+                clear[k, g] = s0 >= s1
+            elif c == 1:
+                clear[k, g] = s0 > s1
+            elif c == 2:
+                clear[k, g] = s0 <= s1
+            else:
+                clear[k, g] = s0 < s1
+
+
+def chunk_rows(core, r: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(z, clear)`` of a chunk, compiled: the normalised residuals
+    ``bank.to_grid(r) / T`` ``(L, M, m)`` and the guard rows
+    ``core.guard_rows(core.guard_outputs(Y, bank.to_grid(r)))`` ``(L, 3 n_tr)``
+    (raw residuals ``r`` ``(L, N_o)``, measured outputs ``Y`` ``(L, m)``).
+    None when a guard is not a compiled comparison (:func:`guard_program`).
+    """
+    bank = core.bank
+    st = core.__dict__.get("_rk_chunk")
+    if st is None:
+        if core.n_tr:
+            prog = guard_program(core.guards, bank.output_names)
+        else:
+            prog = (np.zeros((0, 2), np.int64), np.zeros((0, 2)), np.zeros((0, 2)),
+                    np.zeros(0, np.int64))
+        st = core._rk_chunk = (None if prog is None else
+                               (prog, np.ascontiguousarray(bank.index, dtype=np.int64),
+                                np.ascontiguousarray(core.T, dtype=float),
+                                np.ascontiguousarray(core._pred_slots, dtype=np.bool_)))
+    if st is None:
+        return None
+    (gj, gc, gb, op), idx, T, slots = st
+    L = r.shape[0]
+    a = -1 if core.a is None else int(core.a)
+    z = np.empty((L,) + idx.shape)
+    clear = np.empty((L, op.shape[0]), dtype=np.bool_)
+    _chunk_rows(np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(Y, dtype=float),
+                idx, T, a, slots[max(a, 0)], gj, gc, gb, op, z, clear)
+    return z, clear

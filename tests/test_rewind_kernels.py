@@ -394,3 +394,55 @@ def test_batched_straddle_corrections_equal_one_at_a_time():
                 got = sm.corrections_at(a, b, X, U)
                 want = np.stack([sm.corrections(a, b, X[i], U[i]) for i in range(4)])
                 assert np.abs(want).max() > 0 and np.allclose(got, want, rtol=1e-12, atol=1e-14)
+
+
+_AFFINE = ["y1 >= 0.1 + 0.2", "0.7 * y2 + 0.1 <= 0.35", "-y1 < -0.25", "y2 / 3 > 0.1",
+           "2.5 * y1 - 0.3 >= 0.45", "y2 < 1"]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_chunk_rows_equal_the_numpy_guards(seed):
+    """Normalised rows and guard rows (tightened, relaxed, as written) of the
+    active mode's predictions, bit for bit: random single-comparison guards
+    (decimal constants whose printed form is not their float, rationals,
+    negated outputs), rows placed exactly on the guards' constants, NaN
+    residuals (the measurement is read); a guard that is not a single
+    comparison of ``c y + b`` sides (two outputs, a product, ``and``) leaves
+    the numpy path."""
+    from bondgraph.expressions import parse_guard
+    from bondgraph.model import Automaton, Guard, Transition
+    from diagnosis import ObserverBank
+    from diagnosis import rewind_kernels as rk
+    from diagnosis.options import Options
+    from diagnosis.rewind import RewindCore
+
+    rng = np.random.default_rng(seed)
+    models = {}
+    for name in ("a", "b"):
+        A = -np.diag(rng.uniform(1.0, 3.0, size=2))
+        models[name] = (A, rng.normal(size=(2, 1)), rng.normal(size=(2, 2)), np.zeros((2, 1)))
+    texts = list(rng.choice(_AFFINE, size=3, replace=False))
+    edges = [("a", "b"), ("b", "a"), ("a", "b")]
+    auto = Automaton("a", tuple(Transition(s, d, Guard(g, parse_guard(g, ["y1", "y2"])))
+                                for (s, d), g in zip(edges, texts)))
+    bank = ObserverBank(models, [-8.0, -9.0], dt=1e-2, time="discrete", automaton=auto,
+                        scheme=("dos" if seed % 2 else "gos"))
+    T = rng.uniform(0.05, 0.5, size=(2, 2))
+    core = RewindCore(bank, 1e-2, T, Options(), "a")
+    L = 400
+    consts = np.array([0.3, 0.29, 0.31, 0.25, 0.24, 0.26, 0.26 / 0.7, 0.3 / 2.5, 0.74 / 2.5, 1.0,
+                       0.99, 0.27])
+    Y = rng.choice(np.concatenate([consts, rng.normal(scale=0.5, size=12)]), size=(L, 2))
+    r = np.where(rng.random((L, len(bank.pairs))) < 0.5, 0.0,
+                 rng.normal(scale=0.1, size=(L, len(bank.pairs))))
+    r[rng.random(r.shape) < 0.05] = np.nan
+    for a in (None, 0, 1):
+        core.a = a
+        z, clear = rk.chunk_rows(core, r, Y)
+        R = bank.to_grid(r)
+        assert np.array_equal(z, R / T[None], equal_nan=True)
+        assert np.array_equal(clear, core.guard_rows(core.guard_outputs(Y, R)))
+    for text in ("y1 * y2 >= 1", "y1 >= 0.5 and y2 < 2", "y1 <= y2 * 0.5 + 0.05"):
+        other = Automaton("a", (Transition("a", "b", Guard(text, parse_guard(text, ["y1", "y2"]))),))
+        bank2 = ObserverBank(models, [-8.0, -9.0], dt=1e-2, time="discrete", automaton=other)
+        assert rk.chunk_rows(RewindCore(bank2, 1e-2, T, Options(), "a"), r, Y) is None
