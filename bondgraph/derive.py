@@ -38,6 +38,8 @@ from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 
 import sympy
+from sympy import EXRAW, QQ, ZZ
+from sympy.polys.matrices import DomainMatrix
 
 from .causality_result import CausalityResult
 from .elements import element_type
@@ -384,18 +386,50 @@ def _reduce(rows: list[dict], n: int, eqs, model: BondGraph, pool=None) -> list[
 
 
 def _matrices(rows: list[dict], n: int, p: int) -> tuple[sympy.Matrix, sympy.Matrix]:
-    X, U = sympy.zeros(len(rows), n), sympy.zeros(len(rows), p)
+    X: dict[int, dict] = {}
+    U: dict[int, dict] = {}
     for r, row in enumerate(rows):
         for (kind, i), c in row.items():
             if kind == "x":
-                X[r, i] = c
+                X.setdefault(r, {})[i] = c
             elif kind == "u":
-                U[r, i] = c
+                U.setdefault(r, {})[i] = c
             elif kind == "dx":  # descriptor rows: E holds these
                 continue
             else:  # pragma: no cover - removed or refused before
                 raise AssertionError(f"unexpected terminal {kind}")
-    return X, U
+    return _matrix(X, len(rows), n), _matrix(U, len(rows), p)
+
+
+def _matrix(entries: dict[int, dict], rows: int, cols: int) -> sympy.Matrix:
+    """The matrix ``zeros(rows, cols)`` with ``M[i, j] = entries[i][j]`` set entry by entry.
+
+    Built in one go from its sparse rows (sympy's per-entry ``__setitem__``
+    costs ~20 us, a tenth of deriving a large ladder), in the domain the
+    entry-by-entry assignment ends in: ZZ for integers only, QQ for rationals,
+    EXRAW otherwise.
+    """
+    dod: dict[int, dict] = {}
+    integer = rational = True
+    for i, row in entries.items():
+        kept = {}
+        for j, c in row.items():
+            if c == 0:  # setting a zero stores nothing
+                continue
+            kept[j] = c
+            if integer and not c.is_Integer:
+                integer = False
+                rational = rational and c.is_Rational
+            elif rational and not c.is_Rational:
+                rational = False
+        if kept:
+            dod[i] = kept
+    rep = DomainMatrix(dod, (rows, cols), EXRAW)
+    if integer:
+        rep = rep.convert_to(ZZ)
+    elif rational:
+        rep = rep.convert_to(QQ)
+    return rep.to_Matrix()
 
 
 _TIDY_MAX_OPS = 60

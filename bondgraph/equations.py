@@ -314,7 +314,12 @@ def evaluate(eqs: CausalEquations, wanted: Iterable[tuple], *, pool=None) -> dic
         second time derivative.
     """
     defs = eqs.defs
-    g = nx.DiGraph()
+    wanted = list(wanted)
+    # The dependency graph as plain successor lists, nodes in first-seen order:
+    # the same graph, walked in the same order, as the networkx DiGraph below
+    # (which a large model's 10^5 variables made a third of the derivation).
+    succ: dict[tuple, list] = {}
+    indegree: dict[tuple, int] = {}
     stack = list(wanted)
     seen = set(stack)
     while stack:
@@ -322,6 +327,62 @@ def evaluate(eqs: CausalEquations, wanted: Iterable[tuple], *, pool=None) -> dic
         d = defs.get(v)
         if d is None:
             raise DerivationError(_undefined(v))
+        if v not in succ:
+            succ[v] = []
+            indegree[v] = 0
+        n_in = 0
+        for k in d.terms:
+            if k[0] in _TERMINALS:
+                continue
+            s = succ.get(k)
+            if s is None:
+                succ[k] = s = []
+                indegree[k] = 0
+            s.append(v)
+            n_in += 1
+            if k not in seen:
+                seen.add(k)
+                stack.append(k)
+        indegree[v] += n_in
+    # Most models have no loop: a plain topological order (networkx's: Kahn's
+    # generations, each in node order) is much cheaper than the condensation.
+    order = _topological_order(succ, indegree)
+    if order is not None:
+        values: dict[tuple, dict] = {}
+        for v in order:
+            values[v] = _evaluate_one(defs[v], values)
+        return values
+    return _evaluate_with_loops(eqs, wanted, pool)
+
+
+def _topological_order(succ: Mapping, indegree: dict) -> list | None:
+    """``networkx.topological_sort``'s order of the graph, or None if it has a cycle."""
+    remaining = {v: d for v, d in indegree.items() if d > 0}
+    zero = [v for v, d in indegree.items() if d == 0]
+    order: list = []
+    while zero:
+        generation, zero = zero, []
+        for v in generation:
+            for child in succ[v]:
+                left = remaining[child] - 1
+                if left:
+                    remaining[child] = left
+                else:
+                    zero.append(child)
+                    del remaining[child]
+        order += generation
+    return None if remaining else order
+
+
+def _evaluate_with_loops(eqs: CausalEquations, wanted: list, pool) -> dict[tuple, dict]:
+    """:func:`evaluate` over the condensation of the dependency graph (loops solved alone)."""
+    defs = eqs.defs
+    g = nx.DiGraph()
+    stack = list(wanted)
+    seen = set(stack)
+    while stack:
+        v = stack.pop()
+        d = defs[v]
         g.add_node(v)
         for k in d.terms:
             if k[0] in _TERMINALS:
@@ -331,16 +392,6 @@ def evaluate(eqs: CausalEquations, wanted: Iterable[tuple], *, pool=None) -> dic
                 seen.add(k)
                 stack.append(k)
     values: dict[tuple, dict] = {}
-    try:
-        # Most models have no loop: a plain topological order is much cheaper
-        # than the condensation.
-        order = list(nx.topological_sort(g))
-    except nx.NetworkXUnfeasible:
-        order = None
-    if order is not None:
-        for v in order:
-            values[v] = _evaluate_one(defs[v], values)
-        return values
     cond = nx.condensation(g)
     members = cond.graph["mapping"]
     groups: dict[int, list] = {}
@@ -372,7 +423,16 @@ def _evaluate_one(d: Definition, values: Mapping) -> dict:
     out: dict = {}
     for k, c in d.terms.items():
         if k[0] in _TERMINALS:
-            lc_add(out, {k: c})
+            # lc_add(out, {k: c}) without the one-entry dict
+            old = out.get(k)
+            if old is None:
+                out[k] = c
+            else:
+                new = old + c
+                if new == 0:
+                    del out[k]
+                else:
+                    out[k] = new
         else:
             lc_add(out, values[k], c)
     return out

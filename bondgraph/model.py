@@ -77,8 +77,14 @@ def symbol(name: str) -> sympy.Symbol:
     if s is None:
         if len(_SYMBOLS) >= _MAX_SYMBOLS:
             _SYMBOLS.clear()
-        s = _SYMBOLS[name] = sympy.Symbol(name, real=True)
+        global _real_symbol
+        if _real_symbol is None:
+            from .fast_sympy import real_symbol as _real_symbol
+        s = _SYMBOLS[name] = _real_symbol(name)
     return s
+
+
+_real_symbol: Callable[[str], Any] | None = None  # fast_sympy.real_symbol, imported with sympy
 
 
 _SYMBOLS: dict[str, Any] = {}
@@ -788,6 +794,13 @@ def resolve_parameter_values(parameters: Mapping[str, Parameter],
     while pending:
         rest = []
         for p in pending:
+            raw = p.__dict__.get("_raw_expr")
+            if type(raw) is LightExpr and raw.number is not None and math.isfinite(raw.number) \
+                    and p.name not in overrides:
+                # A plain number from the file: float(Integer(n)) / float(Float(x)) is the
+                # number itself, without building the sympy form.
+                values[p.symbol] = raw.number
+                continue
             if p.name in overrides:
                 values[p.symbol] = _finite_value(p, overrides[p.name], overridden=True)
             elif p.expr.free_symbols <= values.keys():
