@@ -18,6 +18,8 @@ import sympy
 from sympy.polys.matrices import DomainMatrix
 from sympy.polys.matrices.exceptions import DMNonInvertibleMatrixError
 
+from .fast_sympy import product
+
 __all__ = ["SingularSystem", "solve_linear"]
 
 _ZERO, _ONE, _MINUS_ONE = sympy.S.Zero, sympy.S.One, sympy.S.NegativeOne
@@ -37,7 +39,7 @@ def _times(c: sympy.Expr, v: sympy.Expr) -> sympy.Expr:
         return c
     if v is _MINUS_ONE:
         return -c
-    return c * v
+    return product(c, v)
 
 
 class SingularSystem(ArithmeticError):
