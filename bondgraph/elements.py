@@ -324,7 +324,7 @@ def _resistor_law(ctx, el, bonds) -> None:
     e, f, s = ("e", b.name), ("f", b.name), _sign(b, el)
     r = parameter_value(el, ctx.params)
     if ctx.stroke(b, el):   # R receives effort: f = e / R, signed
-        ctx.define(f, {e: _ls._times(s, _ls._ONE / nonzero(el, r, "conductance causality f = e/R"))}, el)
+        ctx.define(f, {e: _ls._times(s, _ls._reciprocal(nonzero(el, r, "conductance causality f = e/R")))}, el)
     else:
         ctx.define(e, {f: _ls._times(s, r)}, el)
 
@@ -344,11 +344,11 @@ def _storage_law(ctx, el, bonds) -> None:
         k = ctx.state_index[el.name]
         x, xdot = ("x", k), ("xdot", k)
         if cap:     # e = q / C, dq/dt = inward flow
-            ctx.define(e, {x: _ls._ONE / nonzero(el, v, "e = q/C") if energy else _ls._ONE}, el)
-            ctx.define(xdot, {f: s if energy else _ls._times(s, _ls._ONE / nonzero(el, v, "de/dt = f/C"))}, el)
+            ctx.define(e, {x: _ls._reciprocal(nonzero(el, v, "e = q/C")) if energy else _ls._ONE}, el)
+            ctx.define(xdot, {f: s if energy else _ls._times(s, _ls._reciprocal(nonzero(el, v, "de/dt = f/C")))}, el)
         else:       # f_in = p / I, dp/dt = e
-            ctx.define(f, {x: _ls._times(s, _ls._ONE / nonzero(el, v, "f = p/I")) if energy else s}, el)
-            ctx.define(xdot, {e: _ls._ONE if energy else _ls._ONE / nonzero(el, v, "df/dt = e/I")}, el)
+            ctx.define(f, {x: _ls._times(s, _ls._reciprocal(nonzero(el, v, "f = p/I"))) if energy else s}, el)
+            ctx.define(xdot, {e: _ls._ONE if energy else _ls._reciprocal(nonzero(el, v, "df/dt = e/I"))}, el)
     elif el.name in ctx.derivative:
         # Derivative causality: the imposed co-energy variable fixes the
         # energy variable, whose derivative is the element's output.
@@ -399,7 +399,7 @@ def _tf_law(ctx, el, bonds) -> None:
     si, so = ctx.stroke(bi, el), ctx.stroke(bo, el)
     # e_in = m e_out, f_out = m f_in
     if si and not so:
-        inv = _ls._ONE / nonzero(el, m, "e_out = e_in/m")
+        inv = _ls._reciprocal(nonzero(el, m, "e_out = e_in/m"))
         ctx.define(eo, {ei: inv}, el)
         ctx.define(fi, {fo: inv}, el)
     elif so and not si:
@@ -418,7 +418,7 @@ def _gy_law(ctx, el, bonds) -> None:
     si, so = ctx.stroke(bi, el), ctx.stroke(bo, el)
     # e_in = r f_out, e_out = r f_in
     if si and so:
-        inv = _ls._ONE / nonzero(el, m, "f = e/r")
+        inv = _ls._reciprocal(nonzero(el, m, "f = e/r"))
         ctx.define(fi, {eo: inv}, el)
         ctx.define(fo, {ei: inv}, el)
     elif not si and not so:

@@ -32,7 +32,7 @@ from typing import Any
 import sympy
 from sympy.core.expr import Expr
 
-__all__ = ["real_symbol", "product"]
+__all__ = ["real_symbol", "product", "reciprocal"]
 
 _Symbol, _Dummy, _Pow, _Mul = sympy.Symbol, sympy.Dummy, sympy.Pow, sympy.Mul
 _Integer, _Rational = sympy.Integer, sympy.Rational
@@ -43,6 +43,8 @@ _BASES = (_Symbol, _Dummy)
 _assumptions: tuple | None = None   # (kb, orig, assumptions0) of real=True, once checked
 _symbol_ok: bool | None = None
 _product_ok: bool | None = None
+_reciprocal_ok: bool | None = None
+_MINUS_ONE = sympy.S.NegativeOne
 
 
 def _made_symbol(name: str) -> Any:
@@ -60,7 +62,7 @@ def _same(a: Any, b: Any) -> bool:
 def _check_symbol() -> bool:
     global _assumptions
     try:
-        kb, orig, a0 = _Symbol._canonical_assumptions(real=True)  # type: ignore[attr-defined]
+        kb, orig, a0 = _Symbol._canonical_assumptions(real=True)
         _assumptions = (kb, orig, tuple(sorted(a0.items())))
         a, b = _made_symbol("_hybond_check"), _Symbol("_hybond_check", real=True)
         return (_same(a, b) and a._assumptions0 == b._assumptions0
@@ -150,3 +152,33 @@ def product(a: Any, b: Any) -> Any:
     if _product_ok:
         return _product(a, b)
     return a * b
+
+
+def _reciprocal(v: Any) -> Any:
+    if type(v) in _BASES and v.is_commutative:
+        # Pow.__new__(v, -1) on a symbol: none of its simplifications applies
+        # (Symbol._eval_power gives None), so it is Expr.__new__ + commutativity.
+        obj = Expr.__new__(_Pow, v, _MINUS_ONE)
+        obj.is_commutative = True
+        return obj
+    return _ONE / v
+
+
+def _check_reciprocal() -> bool:
+    try:
+        cases = [_Symbol("_hb_x", real=True), _Dummy("_hb_w"), _Symbol("_hb_y"),
+                 _Symbol("_hb_p", positive=True), _Symbol("_hb_n", nonzero=True)]
+        return all(_same(_reciprocal(x), _ONE / x) and _reciprocal(x).is_commutative
+                   for x in cases)
+    except Exception:
+        return False
+
+
+def reciprocal(v: Any) -> Any:
+    """``1 / v`` for a sympy expression; a symbol's without sympy's general constructors."""
+    global _reciprocal_ok
+    if _reciprocal_ok is None:
+        _reciprocal_ok = _check_reciprocal()
+    if _reciprocal_ok:
+        return _reciprocal(v)
+    return _ONE / v

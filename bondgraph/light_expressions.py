@@ -109,11 +109,18 @@ def light_number(value: int | float) -> LightExpr:
 def light_name(name: str) -> LightExpr:
     """A name, as :func:`bondgraph.model.symbol` of it."""
     def make():
-        from .model import symbol
-
-        return symbol(name)
+        return _symbol(name)
 
     return LightExpr(name, frozenset((name,)), None, ast.Name(id=name), make)
+
+
+def _symbol(name: str) -> Any:
+    # bondgraph.model.symbol, bound on first use: an import statement per
+    # call cost more than the memoized symbol itself (a large model makes
+    # one per parameter and element value).
+    global _symbol
+    from .model import symbol as _symbol
+    return _symbol(name)
 
 
 class _NotLight(Exception):

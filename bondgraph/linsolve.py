@@ -19,6 +19,7 @@ from sympy.polys.matrices import DomainMatrix
 from sympy.polys.matrices.exceptions import DMNonInvertibleMatrixError
 
 from .fast_sympy import product
+from .fast_sympy import reciprocal as _reciprocal  # noqa: F401  (the element laws' 1/v)
 
 __all__ = ["SingularSystem", "solve_linear"]
 

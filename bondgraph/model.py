@@ -77,14 +77,16 @@ def symbol(name: str) -> sympy.Symbol:
     if s is None:
         if len(_SYMBOLS) >= _MAX_SYMBOLS:
             _SYMBOLS.clear()
-        global _real_symbol
-        if _real_symbol is None:
-            from .fast_sympy import real_symbol as _real_symbol
         s = _SYMBOLS[name] = _real_symbol(name)
     return s
 
 
-_real_symbol: Callable[[str], Any] | None = None  # fast_sympy.real_symbol, imported with sympy
+def _real_symbol(name: str) -> Any:
+    # fast_sympy.real_symbol (sympy's Symbol(name, real=True), built directly),
+    # bound on first use: importing it imports sympy.
+    global _real_symbol
+    from .fast_sympy import real_symbol as _real_symbol
+    return _real_symbol(name)
 
 
 _SYMBOLS: dict[str, Any] = {}

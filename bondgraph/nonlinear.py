@@ -67,7 +67,7 @@ def nonlinear_elements(model: BondGraph) -> list[str]:
     time, or is not linear in the outputs and signals it reads (or has a
     constant part besides them, for sources).
     """
-    params = {p.symbol for p in model.parameters.values()}
+    params = None  # made when a value reads a name: a large linear model's values mostly don't
     out = []
     for el in model.elements.values():
         if el.law is not None:
@@ -77,6 +77,10 @@ def nonlinear_elements(model: BondGraph) -> list[str]:
         if not spec.linear_if_parametric or el.value is None:
             continue
         v = el.value
+        if not v.free_symbols:
+            continue
+        if params is None:
+            params = {p.symbol for p in model.parameters.values()}
         read = v.free_symbols - params
         if not read:
             continue
