@@ -98,6 +98,8 @@ class SwitchTest:
         self._pw_cache: np.ndarray | None = None
         self._gby: np.ndarray | bool | None = None
         self._target_cache: dict = {}
+        self._obs_cache: dict = {}
+        self._rk = None             # diagnosis.rewind_kernels, imported on first compiled use
         #: after a call: some hypothesis explains the last sample (every used
         #: residual within its threshold) at a lower cost than staying, won or not
         self.explains = False
@@ -178,16 +180,23 @@ class SwitchTest:
 
     def _restarted(self, best, a, Xw, Xh) -> np.ndarray:
         """Observer states at the window's end after the switch ``best`` (superposition)."""
-        bank = self.bank
         _, b, s, _ = best
         L = Xw.shape[0]
-        oa = bank.index[a]
         X = Xw[-1].copy()
-        sel = [j for j in range(self.m) if oa[j] >= 0 and bank.index[b, j] >= 0]
-        obs = bank.index[b, sel]
+        obs = self._shared_obs(a, b)
         X[obs] += np.einsum("onm,om->on", self._powers()[obs, L - 1 - s],
                             Xh[s, obs] - Xw[s, obs] + self.correction(b, s, obs))
         return X
+
+    def _shared_obs(self, a: int, b: int) -> np.ndarray:
+        """Observers of ``b`` at the outputs both ``a`` and ``b`` observe (cached)."""
+        key = (a, b)
+        obs = self._obs_cache.get(key)
+        if obs is None:
+            idx = self.bank.index
+            sel = [j for j in range(self.m) if idx[a, j] >= 0 and idx[b, j] >= 0]
+            obs = self._obs_cache[key] = idx[b, sel]
+        return obs
 
     # -- compiled fast path ----------------------------------------------------
     def _compiled(self, a, ja, Xw, ww, guard_now=()):
@@ -197,8 +206,11 @@ class SwitchTest:
         ``(o, s, tau)`` array, and the straddle refinement of the few samples
         around each mode's best one in one batch (:meth:`StraddleMaps.corrections_at`).
         """
-        from . import rewind_kernels as rk
+        rk = self._rk
+        if rk is None:
+            from . import rewind_kernels as rk
 
+            self._rk = rk
         bank = self.bank
         L = Xw.shape[0]
         targets, oa_j, Ta, h, j = self._targets(a, ja)

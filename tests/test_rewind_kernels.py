@@ -328,9 +328,12 @@ def test_compiled_switch_test_accepts_the_same_switch():
               "b": (A - 1.5 * np.eye(2), rng.normal(size=(2, 1)), np.eye(2), np.zeros((2, 1)))}
     assert _compare_switch_tests((models, 5, False, False), 8, False)
     assert _compare_switch_tests((models, 5, True, False), 8, True)
+    # continuous-time observers (no straddle refinement): the same one-pass kernel
+    assert _compare_switch_tests((models, 5, False, False), 8, False, time="continuous")
+    assert _compare_switch_tests((models, 5, True, False), 8, True, time="continuous")
 
 
-def _compare_switch_tests(sys_, at, prior) -> bool:
+def _compare_switch_tests(sys_, at, prior, time="discrete") -> bool:
     """Both paths of the switch test on a record switching a -> b at sample 80; True if one was accepted."""
     from _diag_plants import simulate, smooth_input
 
@@ -345,12 +348,14 @@ def _compare_switch_tests(sys_, at, prior) -> bool:
     y, _ = simulate(models, ["a"] * ks + ["b"] * (N - ks), t, u, np.zeros(models["a"][0].shape[0]))
     if noisy:
         y = y + rng.normal(scale=0.01 * (1 + np.abs(y).std(axis=0)), size=y.shape)
-    bank = ObserverBank(models, [-8.0, -9.0, -10.0][:models["a"][0].shape[0]], dt=dt,
-                        time="discrete")
+    poles = [-8.0, -9.0, -10.0][:models["a"][0].shape[0]]
+    bank = (ObserverBank(models, poles, dt=dt, time="discrete") if time == "discrete"
+            else ObserverBank(models, poles))
     T = np.full((2, y.shape[1]), 0.05 * (1 + np.abs(y).std()))
     core = RewindCore(bank, dt, T, Options(), "a")
     test = core.switch_test
-    assert test.straddle is not None          # the refinement is exercised too
+    # the refinement is exercised too (discrete time)
+    assert (test.straddle is not None) == (time == "discrete")
     _, tt, w, _ = bank.prepare(t, u, y)
     _, _, xs = core.blocks.run(bank.initial_states(), w, return_states=True)
     k = ks + max(at, -core.H // 2)
