@@ -483,8 +483,16 @@ def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
         if RW is not None:
             wm = mask & np.isfinite(RW[:, i]).all(axis=1)
             if wm.sum() >= MIN_LEARN_SAMPLES:
+                # in measurement noise the moving mean is near normal, and one
+                # run holds about one independent value of it per stay: its
+                # maximum is a poor tail estimate; the bound holds a
+                # false-alarm rate over a run as long as this one (every
+                # sample, every output). Without noise the run repeats
+                # itself: its maximum is the tail
                 TW[i] = thresholds_from_data(RW[:, [i], :], mask=wm, factor=factor,
-                                             rule=rule)[0]
+                                             rule="rate" if rule == "max" and scenario.noise
+                                             else rule,
+                                             tests=t.size * bank.n_outputs)[0]
             else:
                 notes.append(f"mode {name}: stays shorter than the window ({window} samples): "
                              f"no windowed test there")
