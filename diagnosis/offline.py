@@ -16,6 +16,7 @@ import numpy as np
 
 from bondgraph import compiled
 
+from .carried import fold_carried
 from .decision import sensor_signatures
 from .isolation import chunk_estimates
 from .options import Options
@@ -131,6 +132,14 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             z = Rg / T[None]
             clear = core.guard_rows(core.guard_outputs(w[k:e_chunk, bank.n_inputs:], Rg))
         zw = windowed(core, r_all, k_reset, k, e_chunk) if core.Nw else None
+        # the carried CUSUM (diagnosis.carried) from its committed state, on
+        # the active mode's residuals (constant over what the rules consume)
+        cs = core.carried
+        Gc = np.zeros((0, 2, bank.n_outputs))
+        if cs is not None:
+            Gc = cs.rows(Rg[:, core.a if core.a is not None else 0], core.a, k)
+            zw = fold_carried(zw, cs.ratio(Gc), bank.monitored)
+        c_done = k                  # this chunk's CUSUM rows committed: k .. c_done - 1
         # (the active mode is constant over what this chunk's rules consume:
         # a reset ends the chunk)
         zb = (chunk_estimates(core.parity, w, k_reset, k, e_chunk, bank.n_inputs, quiet,
@@ -163,6 +172,10 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             s += e
             kk = k + s
             a_before = core.a
+            if cs is not None:
+                # rows up to this one are consumed (a switch rewinds from here)
+                cs.commit(c_done, Gc[c_done - k:kk + 1 - k])
+                c_done = kk + 1
             alarms[kk], est[kk], new = core.decide(kk, t, z[s], clear[s], window,
                                                    None if zw is None else zw[s],
                                                    None if zb is None else
@@ -178,6 +191,8 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
                     cache.clear()
                 break
             s += 1
+        if cs is not None and c_done < nxt:
+            cs.commit(c_done, Gc[c_done - k:nxt - k])
         if nxt == e_chunk and e_chunk < N:
             starts[e_chunk] = B.step(x_last, w[e_chunk - 1], w[e_chunk])
         # a window reaches back H samples at most: older segment starts are dead

@@ -66,7 +66,7 @@ DERIVED = ("lookback", "dwell", "periodic", "missed_after", "persistence", "lear
            "window")
 #: Fields that are not settable numbers (set by the pipeline).
 _INTERNAL = ("derivation", "window_thresholds", "window_settle", "stay_bound", "parity",
-             "contradiction")
+             "contradiction", "carried")
 
 
 class OptionError(ValueError):
@@ -137,6 +137,9 @@ class Options:
         learning factor; a larger one switches ``a -> b`` on the data's word
         (the estimate the data contradict, :class:`diagnosis.rewind.RewindCore`).
         Learnt with the thresholds; None (given thresholds): no such test.
+    carried : CarriedCusum or None
+        The learnt sequential test of each output's residual mean carried
+        across switches (:mod:`diagnosis.carried`); None: no such test.
     derivation : dict
         After :meth:`derive`: option name -> how its value was obtained.
     """
@@ -160,6 +163,7 @@ class Options:
     #: the learnt parity bias test (diagnosis.isolation.ParityTest), or None
     parity: object = field(default=None, compare=False, repr=False)
     contradiction: object = field(default=None, compare=False, repr=False)
+    carried: object = field(default=None, compare=False, repr=False)
     derivation: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self):
@@ -251,6 +255,10 @@ class Options:
     def with_contradiction(self, bound) -> "Options":
         """These options with the learnt ``(M, M)`` CUSUM bounds of the contradiction test."""
         return replace(self, contradiction=bound, derivation=dict(self.derivation))
+
+    def with_carried(self, test) -> "Options":
+        """These options with a learnt carried CUSUM test (:class:`~diagnosis.carried.CarriedCusum`)."""
+        return replace(self, carried=test, derivation=dict(self.derivation))
 
     def with_stay_bound(self, bound) -> "Options":
         """These options with the learnt per-mode bound of the cost of staying."""

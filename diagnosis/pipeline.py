@@ -199,6 +199,8 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
             opts = opts.with_stay_bound(np.asarray(learning.pop("stay_bound")))
         if "contradiction" in learning:
             opts = opts.with_contradiction(learning.pop("contradiction"))
+        if "carried" in learning:
+            opts = opts.with_carried(learning.pop("carried"))
         if nw:
             settle = [learning["margin"].get(m, opts.learn_margin) for m in bank.mode_names]
             opts = opts.with_window_thresholds(np.asarray(learning.pop("window_thresholds")),
@@ -213,6 +215,14 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
                                  guard_tolerance=opts.guard_tolerance)
             if pt is not None:
                 opts = opts.with_parity(pt)
+            if scenario.noise:
+                # the windowed test's mean carried across switches
+                # (diagnosis.carried), learnt on the method's own fault-free
+                # record; in noise only (without noise the run repeats itself
+                # and the windowed test's maximum rule holds)
+                ct = carried_from_method(bank, scenario, lr, T, opts)
+                if ct is not None:
+                    opts = opts.with_carried(ct)
         source = "learnt from a fault-free run"
     else:
         th = st.thresholds
@@ -255,6 +265,13 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
             # the parity bias test (diagnosis.isolation): window and learnt bias thresholds
             info["parity"] = {"window_samples": int(opts.parity.length),
                               "thresholds": np.asarray(opts.parity.thresholds).tolist()}
+        from .carried import CarriedCusum
+
+        if isinstance(opts.carried, CarriedCusum):
+            # the carried CUSUM (diagnosis.carried): per output its bound, per
+            # slot its reference (sd of the residual)
+            info["carried"] = {"bounds": opts.carried.bound.tolist(),
+                               "reference_sd": opts.carried.nu.tolist()}
     if dwell is not None:
         info["shortest_dwell"] = dwell
     if learning is not None:
@@ -262,6 +279,39 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
     run = DiagnosisRun(res, tr, bank, st, info)
     run.scenario_faults = list(scenario.faults)
     return run
+
+
+def carried_from_method(bank, scenario, run, T, opts):
+    """The carried CUSUM test (:mod:`diagnosis.carried`) learnt on the rewind
+    method's own diagnosis of the fault-free run ``run`` with thresholds ``T``
+    and options ``opts`` (everything else learnt): the residuals it reads are
+    the method's, restarted where the method found the switches (their
+    restart errors are part of the fault-free statistic), and the active mode
+    is the one it decided at each sample. The samples from each switch's
+    onset to its acceptance are left out (the test rewinds them), and the
+    start margin. None without a windowed test.
+    """
+    from .carried import learn_carried, steady_slots
+    from .rewind import WINDOW_DC_MIN
+
+    if opts.window_thresholds is None or not opts.window:
+        return None
+    dt = scenario.dt
+    u = run.u_nominal if getattr(run, "u_nominal", None) is not None else run.u
+    res = bank.run(run.t, u, run.y_measured, T, method="rewind", mode0=scenario.mode0,
+                   options=opts, x0=initial_state(bank, scenario, u[0], run.y_measured[0]))
+    names = list(bank.mode_names)
+    est = np.array([names.index(x) if x in names else -1 for x in res.mode_estimate_causal])
+    t = np.asarray(res.t, float)
+    valid = t >= t[0] + float(opts.learn_margin or 0.0)
+    for sw in res.switches:
+        k1 = int(np.searchsorted(t, sw.time + 0.5 * dt))
+        k0 = int(np.searchsorted(t, sw.onset - 1e-6 * dt))
+        valid[k0:k1] = False
+    Tw = np.asarray(opts.window_thresholds, float)
+    shift = np.where(steady_slots(bank, WINDOW_DC_MIN), Tw, np.inf)
+    return learn_carried(np.asarray(res.residuals, float), est, valid, shift, thresholds=T,
+                         start=int(round(float(opts.learn_margin or 0.0) / dt)))
 
 
 def initial_state(bank, scenario, u0, y0) -> np.ndarray:

@@ -88,6 +88,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.signal import lfilter
 
+from .carried import CarriedCusum, CarriedState
 from .contradiction import cusum as _cusum
 from .contradiction import increments as _increments
 from .guards import GuardSet, predicted_outputs, prediction_slots
@@ -229,6 +230,14 @@ class RewindCore:
             dc = np.nan_to_num(np.abs(np.asarray(bank.dc_sensitivity, float)) * self.reads)
             self.Tw = np.where(dc.max(axis=2) >= WINDOW_DC_MIN, self.Tw, np.inf)
         self.Nw = max(1, int(round(opts.window / dt))) if self.Tw is not None else 0
+        #: the carried CUSUM of each output's residual mean (diagnosis.carried):
+        #: the drivers fold its statistic into the windowed one; rewound to a
+        #: switch's onset when one is accepted (the samples since were read
+        #: in the old mode); off without a learnt test
+        ct = opts.carried
+        self.carried: CarriedState | None = (
+            CarriedState(ct, self.H + 1) if isinstance(ct, CarriedCusum)
+            and ct.bound.shape == (self.m,) else None)
         #: the parity bias test (diagnosis.isolation): a sensor whose jump no
         #: mode explains; off without a learnt test for this sample period
         pt = opts.parity
@@ -667,9 +676,10 @@ class RewindCore:
             # CUSUM's zero) when they are equal, ln 2 tau after the switch
             z0 = max(z0 - self.ev_lag, self.last_reset)
         onset = float(t[min(max(z0, int(self.cnear[b])), k)])
+        ko = min(max(z0, int(self.cnear[b])), k)
         self.switches.append(Switch(float(t[k]), onset, bank.mode_names[a],
                                     bank.mode_names[b], False))
-        self._enter(b, k)
+        self._enter(b, k, ko)
         return X
 
     def _may_switch(self, ks: np.ndarray, healthy: np.ndarray, prior: np.ndarray) -> np.ndarray:
@@ -761,7 +771,7 @@ class RewindCore:
             # before latching (outputs jump between two samples at a switch
             # and no running observer explains them until it is accepted)
             tested = True
-            new_states = self._hypothesis(k, t, self.usable(), window, ())
+            new_states = self._hypothesis(k, t, self._switch_healthy(self.usable()), window, ())
             if new_states is not None:
                 for j in fresh:                 # the new mode explains this sample
                     cnt[j], alarm_l[j] = 0, False
@@ -852,12 +862,26 @@ class RewindCore:
             if self.P and (k - self.last_reset) % self.P == self.P - 1:
                 test = True
             if test and not (tested and not guard_now):
-                new_states = self._hypothesis(k, t, healthy, window, guard_now)
+                new_states = self._hypothesis(k, t, self._switch_healthy(healthy), window,
+                                              guard_now)
             if new_states is None and self.hc is not None:
                 new_states = self._contra_decide(k, t, rn, clear, window, healthy)
         if nt:
             self._count_guards(k, t, clear)
         return alarm, self.estimate(), new_states
+
+    def _switch_healthy(self, healthy: np.ndarray) -> np.ndarray:
+        """The slots the switch test weighs: ``healthy`` without the outputs whose
+        carried CUSUM is beyond its bound (:mod:`diagnosis.carried`): a residual
+        a sensor test flags is no evidence of a switch (a sensor bias's jump
+        would be read as one, as a faulty sensor's would)."""
+        cs = self.carried
+        if cs is None:
+            return healthy
+        flagged = cs.g.max(axis=0) > cs.test.bound
+        if not flagged.any():
+            return healthy
+        return healthy & ~flagged[None, :]
 
     def _leaving_near(self, clear: list) -> bool:
         """A guard out of the active mode nearly holds at this sample (``clear``: :meth:`guard_rows`'s row)."""
@@ -912,7 +936,10 @@ class RewindCore:
             self._ages_l = [a in ages for a in range(self.H + 2)]
         return self._ages_l
 
-    def _enter(self, b: int, k: int) -> None:
+    def _enter(self, b: int, k: int, onset: int | None = None) -> None:
+        """Make ``b`` the active mode after sample ``k`` (a switch dated at sample ``onset``)."""
+        if self.carried is not None and onset is not None:
+            self.carried.rewind(onset)
         self.a = b
         self.pmem = np.zeros(self.m, dtype=bool)
         self.hrun[:] = 0
@@ -970,7 +997,7 @@ class RewindCore:
                                     bank.mode_names[b], bool(by_prior)))
         if self.guards is not None and not revert:
             self._check_automaton(a, b, k, t, ww)
-        self._enter(b, k)
+        self._enter(b, k, k0 + s)
         if by_prior and self.evidence is not None:
             # taken on the automaton's word: the trackers' evidence may undo
             # it without a guard back to ``a`` (the contradiction test)

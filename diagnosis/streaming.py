@@ -12,6 +12,7 @@ from collections import deque
 
 import numpy as np
 
+from .carried import fold_carried
 from .methods import get_method
 from .options import Options
 from .result import DiagnosisResult, build_result
@@ -69,6 +70,14 @@ class RewindStepper:
                 zw[~core.bank.monitored] = np.nan
             else:
                 zw = np.full(r.shape, np.nan)
+        cs = core.carried
+        if cs is not None:
+            # the carried CUSUM (diagnosis.carried), one row, as offline
+            ra = np.asarray(r, float)[core.a if core.a is not None else 0][None]
+            G = cs.rows(ra, core.a, k)
+            cs.commit(k, G)
+            zw = fold_carried(zw if zw is None else zw[None], cs.ratio(G),
+                              core.bank.monitored)[0]
         zb = None
         pt = core.parity
         if pt is not None:

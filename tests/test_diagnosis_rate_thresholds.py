@@ -81,3 +81,5 @@ def test_fault_free_run_raises_no_windowed_alarm(name, seed, t_end):
     assert run.result.mode_accuracy(run.trajectory.flow_mode) >= 0.99
     Tw = np.asarray(run.info["window_thresholds"])
     assert np.all(Tw > 0)
+    # in noise the carried CUSUM (diagnosis.carried) runs too, and stays quiet
+    assert "carried" in run.info
