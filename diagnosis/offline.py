@@ -137,7 +137,8 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         cs = core.carried
         Gc = np.zeros((0, 2, bank.n_outputs))
         if cs is not None:
-            Gc = cs.rows(Rg[:, core.a if core.a is not None else 0], core.a, k)
+            Rc = bank.to_grid(r) if zc is not None else Rg
+            Gc = cs.rows(Rc[:, core.a if core.a is not None else 0], core.a, k)
             zw = fold_carried(zw, cs.ratio(Gc), bank.monitored)
         c_done = k                  # this chunk's CUSUM rows committed: k .. c_done - 1
         # (the active mode is constant over what this chunk's rules consume:
