@@ -121,7 +121,7 @@ def _buck(name, seed, **kw):
 
 def test_buck_v_bias_named_across_switches_offline_and_streaming():
     """buck_bias_v's 5-sigma v bias (seed 1: missed on the old code, its jump
-    taken for a switch), on a shortened record (onset at 1.5 ms, 0.7 ms
+    taken for a switch), on a shortened record (onset at 1.3 ms, 0.55 ms
     after the start margin): named by the carried test within 10 tau, the
     same by the streaming path. (Fault-free buck and two tanks runs:
     tests/test_diagnosis_rate_thresholds.py.)"""
@@ -138,14 +138,14 @@ def test_buck_v_bias_named_across_switches_offline_and_streaming():
     ObserverBank.run = spy
     try:
         sc = load_scenario(SCEN / "buck_bias_v.yaml")
-        run = _buck("buck_bias_v", 1, t_end=2.2e-3,
-                    faults=[dataclasses.replace(sc.faults[0], start=1.5e-3)])
+        run = _buck("buck_bias_v", 1, t_end=1.9e-3,
+                    faults=[dataclasses.replace(sc.faults[0], start=1.3e-3)])
     finally:
         ObserverBank.run = run_
     tau = run.info["time_constant"]
     assert [n for _, n in run.result.isolated] == ["v"]
     assert "carried" in run.info and np.all(np.isfinite(run.info["carried"]["bounds"]))
-    assert 1.5e-3 <= run.result.isolated[0][0] <= 1.5e-3 + 10 * tau
+    assert 1.3e-3 <= run.result.isolated[0][0] <= 1.3e-3 + 10 * tau
     # the streaming path reads the same test: the same decision
     t, u, y, T = seen["args"][:4]
     kw = seen["kw"]
