@@ -3,8 +3,8 @@
 Unit checks of the recursion, the rewind and the tail bound on synthetic
 data; on two plants (the buck converter: stays shorter than the windowed
 test's window plus its settling, whose v bias the restarted window misses;
-the starter: 3 modes, 4 outputs, D != 0, offline = stream) the learnt test
-raises no alarm on fault-free data and names the biased sensor.
+the two tanks: an h2 bias absorbed while the valve is closed, offline =
+stream) the learnt test names the biased sensor in time.
 """
 import dataclasses
 import warnings
@@ -119,34 +119,49 @@ def _buck(name, seed, **kw):
         return diagnose_scenario(dataclasses.replace(sc, seed=seed, diagnosis=diag, **kw))
 
 
-def test_buck_v_bias_named_across_switches_offline_and_streaming():
-    """buck_bias_v's 5-sigma v bias (seed 1: missed on the old code, its jump
-    taken for a switch), on a shortened record (onset at 1.3 ms, 0.55 ms
-    after the start margin): named by the carried test within 10 tau, the
-    same by the streaming path. (Fault-free buck and two tanks runs:
-    tests/test_diagnosis_rate_thresholds.py.)"""
+def _spied(name, seed, **kw):
+    """``_buck(name, seed, **kw)`` and the arguments of its diagnosis's ``bank.run``."""
     from diagnosis.bank import ObserverBank
 
     seen = {}
     run_ = ObserverBank.run
 
-    def spy(self, *a, **kw):
-        res = run_(self, *a, **kw)
-        seen.update(args=a, kw=kw)              # the last call: the diagnosis itself
+    def spy(self, *a, **k):
+        res = run_(self, *a, **k)
+        seen.update(args=a, kw=k)               # the last call: the diagnosis itself
         return res
 
     ObserverBank.run = spy
     try:
-        sc = load_scenario(SCEN / "buck_bias_v.yaml")
-        run = _buck("buck_bias_v", 1, t_end=1.9e-3,
-                    faults=[dataclasses.replace(sc.faults[0], start=1.3e-3)])
+        run = _buck(name, seed, **kw)
     finally:
         ObserverBank.run = run_
+    return run, seen
+
+
+def test_buck_v_bias_named_across_switches():
+    """buck_bias_v's 5-sigma v bias (seed 1: missed on the old code, its jump
+    taken for a switch), on a shortened record (onset at 1.3 ms, 0.55 ms
+    after the start margin): named by the carried test within 10 tau.
+    (Fault-free buck and two tanks runs: tests/test_diagnosis_rate_thresholds.py.)"""
+    sc = load_scenario(SCEN / "buck_bias_v.yaml")
+    run = _buck("buck_bias_v", 1, t_end=1.9e-3,
+                faults=[dataclasses.replace(sc.faults[0], start=1.3e-3)])
     tau = run.info["time_constant"]
     assert [n for _, n in run.result.isolated] == ["v"]
     assert "carried" in run.info and np.all(np.isfinite(run.info["carried"]["bounds"]))
     assert 1.3e-3 <= run.result.isolated[0][0] <= 1.3e-3 + 10 * tau
-    # the streaming path reads the same test: the same decision
+
+
+def test_two_tanks_h2_bias_named_in_time_offline_and_streaming():
+    """two_tanks_bias_h2, seed 0 (20.6 tau late on the old code: the parity
+    test needs a full window after the last switch): the carried test names
+    h2 within 10 tau; the streaming path reads the same test and decides the
+    same."""
+    run, seen = _spied("two_tanks_bias_h2", 0)
+    tau = run.info["time_constant"]
+    assert [n for _, n in run.result.isolated] == ["h2"]
+    assert 60.0 <= run.result.isolated[0][0] <= 60.0 + 10 * tau
     t, u, y, T = seen["args"][:4]
     kw = seen["kw"]
     st = run.bank.stream(t[1] - t[0], T, mode0=kw["mode0"], options=kw["options"],
@@ -154,6 +169,5 @@ def test_buck_v_bias_named_across_switches_offline_and_streaming():
     for k in range(t.size):
         st.step(u[k], y[k])
     on = st.result()
-    assert [n for _, n in on.isolated] == ["v"]
+    assert [n for _, n in on.isolated] == ["h2"]
     np.testing.assert_allclose(on.isolated[0][0], run.result.isolated[0][0])
-
