@@ -465,8 +465,18 @@ def _atom(v: sympy.Expr) -> bool:
 
 
 def _is_monomial(v: sympy.Expr) -> bool:
-    # Cheaper than v.has(Add) on the thousands of entries of a large model.
-    return _atom(v) or (v.is_Mul and all(_atom(a) for a in v.args))
+    # Cheaper than v.has(Add) on the thousands of entries of a large model;
+    # _atom written out over the factors (a generator per entry cost more
+    # than the test).
+    if _atom(v):
+        return True
+    if not v.is_Mul:
+        return False
+    for a in v.args:
+        if not (a.is_Symbol or a.is_Number
+                or (a.is_Pow and a.args[0].is_Symbol and a.args[1].is_Number)):
+            return False
+    return True
 
 
 def _expand(M: sympy.Matrix, sub: Mapping) -> sympy.Matrix:

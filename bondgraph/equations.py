@@ -78,6 +78,18 @@ def lc_scale(c: sympy.Expr, a: Mapping) -> dict:
 
 def lc_add(acc: dict, a: Mapping, c: sympy.Expr = _ONE) -> dict:
     """``acc += c * a`` in place (zeros dropped); returns ``acc``."""
+    if c is _ONE:  # the commonest coefficient: no product to take
+        for k, v in a.items():
+            old = acc.get(k)
+            if old is None:
+                acc[k] = v
+            else:
+                new = old + v
+                if new == 0:
+                    del acc[k]
+                else:
+                    acc[k] = new
+        return acc
     for k, v in a.items():
         term = _times(c, v)
         old = acc.get(k)
@@ -92,7 +104,7 @@ def lc_add(acc: dict, a: Mapping, c: sympy.Expr = _ONE) -> dict:
     return acc
 
 
-@dataclass
+@dataclass(slots=True)
 class Definition:
     """How one variable is computed.
 
@@ -213,8 +225,8 @@ def causal_equations(model: BondGraph, causality: CausalityResult,
     state_index = {n: k for k, n in enumerate(causality.states)}
     derivative = set(causality.derivative)
     els = model.elements
-    detector_bond = {b.name for b in model.bonds
-                     if els[b.tail].is_detector or els[b.head].is_detector}
+    detectors = set(model.outputs)  # by type names: a category look-up per bond end was slow
+    detector_bond = {b.name for b in model.bonds if b.tail in detectors or b.head in detectors}
     strokes = dict(causality.strokes)
     # Off junctions impose their zero whatever the strokes say.
     for j in off:

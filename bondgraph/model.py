@@ -594,7 +594,7 @@ class BondGraph:
     @property
     def input_sources(self) -> list[Element]:
         """Sources that are inputs u: Se, Sf and unmodulated MSe/MSf, file order."""
-        return [e for e in self.elements.values() if e.is_source and not self.is_modulated(e)]
+        return [e for e in self.elements_of_category("source") if not self.is_modulated(e)]
 
     @property
     def inputs(self) -> list[str]:
