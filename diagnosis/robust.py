@@ -469,7 +469,7 @@ class RobustDiagnoser:
         the first sample). ``mode0`` is the known initial mode (default the
         automaton's initial mode).
         """
-        from .result import DiagnosisResult, DiscreteFault, Switch
+        from .result import DiagnosisResult
 
         t = np.asarray(t, float).reshape(-1)
         N = t.size
@@ -500,6 +500,142 @@ class RobustDiagnoser:
                 self.noise_std = est
                 self._cache = {k: v for k, v in self._cache.items()
                                if not (isinstance(k, tuple) and k[0] == "noise")}
+        (w, banks, sig, tau, nu, U, states, bound, z, W, settle, missed, zc, csamp, nomode,
+         ypred, expl, est, switches, dfaults) = self._track(t, u, y, missing, x0, mode0, dt)
+        # detection on the active mode
+        act = np.asarray(est)
+        alarms = np.zeros((N, m), dtype=bool)
+        cus = np.zeros((N, m))
+        kappa = 0.8 + opts.kappa
+        hcus = math.log(max(N, 2) / opts.alpha) / _lundberg(kappa)
+        quiet = np.ones(N, dtype=bool)
+        quiet[:settle] = False
+        # the last 2 W samples are undecided: a switch there would be decided after
+        # the record ends (offline detection latency)
+        quiet[max(0, N - 2 * W):] = False
+        for s in switches:
+            # from the window the switch was decided on to the filters' settling
+            # (a switch the residuals found was decided up to 2 W after it happened:
+            # the excursion before the decision is the switch's, not a fault's)
+            k, k0s = int(np.searchsorted(t, s.time)), int(np.searchsorted(t, s.onset))
+            quiet[max(0, min(k0s, k - 2 * W) - W):k + settle] = False
+        ia = np.where(act >= 0, act, 0)
+        Ua = U[np.arange(N), ia]
+        taua = tau[ia]
+        # an output is suspect when no mode explains it (a late switch decision
+        # cannot raise an alarm: the new mode's filter explains the output)
+        za = np.nanmin(z, axis=1)
+        exc = np.nanmin((np.abs(nu) - U) / sig[None], axis=1)
+        ok = quiet & (act >= 0)
+        hj = hcus * taua
+        over = (za > 1.0) & ok[:, None]
+        runl = _runlength(over)
+        # CUSUM g_k = max(0, g_{k-1} + x_k), restarted at every sample not ok:
+        # g = S - running min of S within each ok segment (Lindley)
+        x = np.where(ok[:, None], exc - kappa, 0.0)
+        seg = np.cumsum(~ok)
+        S = np.cumsum(x, axis=0)
+        g = np.empty_like(S)
+        for sid in np.unique(seg[ok]) if ok.any() else []:
+            idx = np.flatnonzero(ok & (seg == sid))
+            Ss = S[idx] - (S[idx[0] - 1] if idx[0] > 0 else 0.0)
+            g[idx] = Ss - np.minimum(np.minimum.accumulate(Ss, axis=0), 0.0)
+        g[~ok] = 0.0
+        cus = g
+        if self.noise_std.any():
+            same = np.vstack([np.zeros((1, m), bool), y[1:] == y[:-1]]) & (self.noise_std > 0)
+            fro = _runlength(same & ok[:, None])
+        else:
+            fro = np.zeros((N, m), int)
+        trig = (runl >= opts.persistence) | (g > hj) | (fro >= opts.persistence)
+        first = np.where(trig.any(axis=0), np.argmax(trig, axis=0), -1)
+        zero_idx = np.where((g == 0) | ~ok[:, None], np.arange(N)[:, None], 0)
+        last0 = np.maximum.accumulate(zero_idx, axis=0)
+        onset = np.full(m, -1)
+        frozen = np.zeros(m, int)
+        for j in range(m):
+            k = first[j]
+            if k >= 0:
+                alarms[k:, j] = True
+                start_run = k - runl[k, j] + 1 if runl[k, j] else k
+                onset[j] = min(last0[k, j] + 1, start_run)
+                frozen[j] = fro[k, j]
+        # isolation and estimation
+        candidates, estimate, isolated = [], None, []
+        if (first >= 0).any():
+            kd = int(first[first >= 0].min())
+            k0 = int(onset[first >= 0].min())
+            a = int(ia[kd])
+            stuck = [j for j in range(m) if frozen[j] >= opts.persistence]
+            # the fault may have started before the detector's onset: inside a pause
+            # around a switch, or before switches the tracker took because of it (a
+            # biased level crossing a guard): the GLR's onset and mode, searched back
+            k0, ia_i = self._onset_search(t, u, y, nu, sig, tau, U, ia, states, k0, kd, W,
+                                          settle, switches, banks, ok)
+            Ui = U[np.arange(N), ia_i]
+            candidates, estimate = self._isolate(t, u, y, nu, sig, tau, Ui, ia_i, states, k0,
+                                                 kd, dt, stuck)
+            best = candidates[-1][1][0] if candidates and candidates[-1][1] else None
+            if best and best.startswith("sensor:"):
+                isolated = [(float(t[kd]), best.split(":", 1)[1])]
+                # the faulty sensor also misleads the mode tracking (its costs, the
+                # guards that read it): from the onset on, track the modes with
+                # filters that do not read it
+                jf = self.output_names.index(best.split(":", 1)[1])
+                # switches the residuals found without their guard just before the
+                # detection may be the fault's first effect (the new mode's filter
+                # absorbed it, delaying the alarm): the re-tracking starts before them
+                kr = min(k0, self._unguarded_before(t, switches, k0))
+                redo = None
+                accommodated = False
+                if estimate is not None and estimate["candidate"] == best \
+                        and estimate["kind"] in ("bias", "drift", "gain"):
+                    # a sensor whose fault is estimated: the modes are tracked again on
+                    # its corrected reading (fault accommodation), which the guards that
+                    # read it can trust far more than its estimate from the other outputs
+                    redo = self._accommodated(t, u, y, missing, x0, mode0, dt, jf, estimate,
+                                              kr, settle, est, switches, dfaults)
+                    accommodated = redo is not None
+                if redo is None:
+                    redo = self._without_sensor(t, u, y, w, dt, jf, kr, csamp, ypred, W,
+                                                missed, settle, nomode, zc, est, states,
+                                                switches, dfaults)
+                if redo is not None:
+                    est, switches, dfaults = redo
+                    act = np.asarray(est)
+                    if accommodated:
+                        # the fit again on the modes the corrected reading gives (the
+                        # first fit's window ran on modes the faulty reading misled)
+                        ia2 = np.where(act >= 0, act, 0)
+                        c2, e2 = self._isolate(t, u, y, nu, sig, tau, U[np.arange(N), ia2],
+                                               ia2, states, k0, kd, dt, stuck)
+                        if c2 and c2[-1][1] and c2[-1][1][0] == best and e2 is not None \
+                                and e2["candidate"] == best:
+                            candidates, estimate = c2, e2
+            del a
+        mode_estimate = np.array(list(self.mode_names) + [None], dtype=object)[act].tolist()
+        M_ = len(self.mode_names)
+        res = DiagnosisResult(
+            t=t, residuals=nu, thresholds=np.nanmax(bound, axis=0), signatures=~expl,
+            alarms=alarms, isolated=isolated, mode_estimate=mode_estimate,
+            mode_votes=np.argmin(np.abs(nu), axis=1).astype(np.intp),
+            mode_names=list(self.mode_names), output_names=list(self.output_names),
+            monitored=np.ones((M_, m), dtype=bool), method="robust", switches=switches,
+            discrete_faults=dfaults)
+        res.candidates = candidates
+        res.estimates = [estimate] if estimate else []
+        # the method's own extras (bounds; what minimal_detectable reads back)
+        detector = {"ok": ok, "est": np.asarray(act)}
+        for name, val in (("bounds", bound), ("_robust_states", states), ("_robust_u", u),
+                          ("_robust_y", y), ("_robust_detector", detector)):
+            setattr(res, name, val)
+        return res
+
+    def _track(self, t, u, y, missing, x0, mode0, dt):
+        """Filters, bounds and the mode tracking of a record (``run``'s first part;
+        run again on a record whose faulty sensor is corrected, see ``_accommodated``)."""
+        N, M, m = t.size, len(self.filters), y.shape[1]
+        opts = self.options
         w = np.hstack([u, y, np.ones((N, 1))])
         banks = self._banks(dt)
         sig, tau = self._noise_stats(dt)
@@ -590,107 +726,8 @@ class RobustDiagnoser:
             est, switches, dfaults = self._verified(
                 t, u, y, nu, sig, U, tau, sums, states, dt, W, settle, missed, m, csamp, cost,
                 nomode, ypred, hold, est, switches, dfaults)
-        # detection on the active mode
-        act = np.asarray(est)
-        alarms = np.zeros((N, m), dtype=bool)
-        cus = np.zeros((N, m))
-        kappa = 0.8 + opts.kappa
-        hcus = math.log(max(N, 2) / opts.alpha) / _lundberg(kappa)
-        quiet = np.ones(N, dtype=bool)
-        quiet[:settle] = False
-        # the last 2 W samples are undecided: a switch there would be decided after
-        # the record ends (offline detection latency)
-        quiet[max(0, N - 2 * W):] = False
-        for s in switches:
-            # from the window the switch was decided on to the filters' settling
-            # (a switch the residuals found was decided up to 2 W after it happened:
-            # the excursion before the decision is the switch's, not a fault's)
-            k, k0s = int(np.searchsorted(t, s.time)), int(np.searchsorted(t, s.onset))
-            quiet[max(0, min(k0s, k - 2 * W) - W):k + settle] = False
-        ia = np.where(act >= 0, act, 0)
-        Ua = U[np.arange(N), ia]
-        taua = tau[ia]
-        # an output is suspect when no mode explains it (a late switch decision
-        # cannot raise an alarm: the new mode's filter explains the output)
-        za = np.nanmin(z, axis=1)
-        exc = np.nanmin((np.abs(nu) - U) / sig[None], axis=1)
-        ok = quiet & (act >= 0)
-        hj = hcus * taua
-        over = (za > 1.0) & ok[:, None]
-        runl = _runlength(over)
-        # CUSUM g_k = max(0, g_{k-1} + x_k), restarted at every sample not ok:
-        # g = S - running min of S within each ok segment (Lindley)
-        x = np.where(ok[:, None], exc - kappa, 0.0)
-        seg = np.cumsum(~ok)
-        S = np.cumsum(x, axis=0)
-        g = np.empty_like(S)
-        for sid in np.unique(seg[ok]) if ok.any() else []:
-            idx = np.flatnonzero(ok & (seg == sid))
-            Ss = S[idx] - (S[idx[0] - 1] if idx[0] > 0 else 0.0)
-            g[idx] = Ss - np.minimum(np.minimum.accumulate(Ss, axis=0), 0.0)
-        g[~ok] = 0.0
-        cus = g
-        if self.noise_std.any():
-            same = np.vstack([np.zeros((1, m), bool), y[1:] == y[:-1]]) & (self.noise_std > 0)
-            fro = _runlength(same & ok[:, None])
-        else:
-            fro = np.zeros((N, m), int)
-        trig = (runl >= opts.persistence) | (g > hj) | (fro >= opts.persistence)
-        first = np.where(trig.any(axis=0), np.argmax(trig, axis=0), -1)
-        zero_idx = np.where((g == 0) | ~ok[:, None], np.arange(N)[:, None], 0)
-        last0 = np.maximum.accumulate(zero_idx, axis=0)
-        onset = np.full(m, -1)
-        frozen = np.zeros(m, int)
-        for j in range(m):
-            k = first[j]
-            if k >= 0:
-                alarms[k:, j] = True
-                start_run = k - runl[k, j] + 1 if runl[k, j] else k
-                onset[j] = min(last0[k, j] + 1, start_run)
-                frozen[j] = fro[k, j]
-        # isolation and estimation
-        candidates, estimate, isolated = [], None, []
-        if (first >= 0).any():
-            kd = int(first[first >= 0].min())
-            k0 = int(onset[first >= 0].min())
-            a = int(ia[kd])
-            stuck = [j for j in range(m) if frozen[j] >= opts.persistence]
-            candidates, estimate = self._isolate(t, u, y, nu, sig, tau, Ua, ia, states, k0, kd,
-                                                 dt, stuck)
-            best = candidates[-1][1][0] if candidates and candidates[-1][1] else None
-            if best and best.startswith("sensor:"):
-                isolated = [(float(t[kd]), best.split(":", 1)[1])]
-                # the faulty sensor also misleads the mode tracking (its costs, the
-                # guards that read it): from the onset on, track the modes with
-                # filters that do not read it
-                jf = self.output_names.index(best.split(":", 1)[1])
-                # switches the residuals found without their guard just before the
-                # detection may be the fault's first effect (the new mode's filter
-                # absorbed it, delaying the alarm): the re-tracking starts before them
-                kr = self._unguarded_before(t, switches, k0)
-                redo = self._without_sensor(t, u, y, w, dt, jf, kr, csamp, ypred, W, missed,
-                                            settle, nomode, zc, est, states, switches, dfaults)
-                if redo is not None:
-                    est, switches, dfaults = redo
-                    act = np.asarray(est)
-            del a
-        mode_estimate = np.array(list(self.mode_names) + [None], dtype=object)[act].tolist()
-        M_ = len(self.mode_names)
-        res = DiagnosisResult(
-            t=t, residuals=nu, thresholds=np.nanmax(bound, axis=0), signatures=~expl,
-            alarms=alarms, isolated=isolated, mode_estimate=mode_estimate,
-            mode_votes=np.argmin(np.abs(nu), axis=1).astype(np.intp),
-            mode_names=list(self.mode_names), output_names=list(self.output_names),
-            monitored=np.ones((M_, m), dtype=bool), method="robust", switches=switches,
-            discrete_faults=dfaults)
-        res.candidates = candidates
-        res.estimates = [estimate] if estimate else []
-        # the method's own extras (bounds; what minimal_detectable reads back)
-        detector = {"ok": ok, "est": np.asarray(act)}
-        for name, val in (("bounds", bound), ("_robust_states", states), ("_robust_u", u),
-                          ("_robust_y", y), ("_robust_detector", detector)):
-            setattr(res, name, val)
-        return res
+        return (w, banks, sig, tau, nu, U, states, bound, z, W, settle, missed, zc, csamp,
+                nomode, ypred, expl, est, switches, dfaults)
 
     @staticmethod
     def _start(df, x0, u0, y0):
@@ -806,6 +843,36 @@ class RobustDiagnoser:
                 break
             kr = ko
         return kr
+
+    def _accommodated(self, t, u, y, missing, x0, mode0, dt, j, e, kr, settle, first_est,
+                      first_switches, first_dfaults):
+        """Mode tracking again on the record with output ``j``'s estimated fault ``e``
+        removed from its onset on (a bias subtracted, a drift's ramp, a gain divided
+        out), spliced to the first pass a settling time before the re-tracking's start
+        ``kr`` (or the estimate's onset if earlier); None when nothing changes."""
+        k1 = int(np.searchsorted(t, e["onset"]))
+        d = float(e["size"])
+        if not math.isfinite(d) or (e["kind"] == "gain" and d >= 1.0):
+            return None
+        y2 = y.copy()
+        if e["kind"] == "bias":
+            y2[k1:, j] -= d
+        elif e["kind"] == "drift":
+            y2[k1:, j] -= d * (t[k1:] - t[k1])
+        else:
+            # the gain hypothesis adds d times the reading: y_true = (1 - d) y
+            y2[k1:, j] *= 1.0 - d
+        *_, est2, sw2, df2 = self._track(t, u, y2, missing, x0, mode0, dt)
+        ks = max(0, min(kr, k1) - settle)
+        ts = float(t[ks])
+        est_r = np.concatenate([np.asarray(first_est)[:ks], np.asarray(est2)[ks:]])
+        if np.array_equal(est_r, np.asarray(first_est)) and len(df2) == len(first_dfaults):
+            return None
+        return (est_r.tolist(),
+                [s_ for s_ in first_switches if s_.time < ts] + [s_ for s_ in sw2
+                                                                 if s_.time >= ts],
+                sorted([d_ for d_ in first_dfaults if d_.time < ts]
+                       + [d_ for d_ in df2 if d_.time >= ts], key=lambda d_: d_.time))
 
     def _without_sensor(self, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, nomode,
                         zfull, first_est, states, first_switches=(), first_dfaults=()):
@@ -1228,13 +1295,18 @@ class RobustDiagnoser:
         chi = 6.63
         return best + chi < Jb
 
-    def _responses(self, df, t, u, y, xs):
+    def _responses(self, df, t, u, y, xs, skip=(), sensors_only=False, only=None):
         """Innovation response of each hypothesis through filter ``df``, from rest at
-        the first sample (unit size: signal units, relative gain or parameter change)."""
+        the first sample (unit size: signal units, relative gain or parameter change);
+        without the ``(label, kind)`` in ``skip``, only the sensors' with
+        ``sensors_only``, only ``only`` if given (see ``_onset_search``)."""
         L = t.shape[0]
         tt = t - t[0]
         resp = {}
         for (label, kind, target) in self.hyp:
+            if (label, kind) in skip or (sensors_only and not label.startswith("sensor:")) \
+                    or (only is not None and (label, kind) != only):
+                continue
             if kind in ("bias", "drift", "gain") and label.startswith("sensor:"):
                 j = self.output_names.index(target)
                 sgn = {"bias": np.ones(L), "drift": tt, "gain": y[:, j]}[kind]
@@ -1287,6 +1359,112 @@ class RobustDiagnoser:
         return f"switch:{diff[0]}" if diff else None
 
     # -- isolation --------------------------------------------------------------
+    def _onset_search(self, t, u, y, nu, sig, tau, U, ia, states, k0, kd, W, settle,
+                      switches, banks, ok):
+        """The fault's onset and the plant's mode from it, ``(k0, ia)`` for the GLR.
+
+        The detector's onset (the CUSUM's last zero) cannot lie inside a pause of the
+        detection around a switch, and a fault the tracker took for a switch (a level
+        sensor's bias that makes its guard hold, or that another mode's filter absorbs)
+        starts before that switch, while the plant stayed in the mode before it. When
+        the ``H = 2 (2 W + settle)`` samples before the detector's onset hold a pause
+        or an estimated switch, over onsets ``k`` there (every ``W`` samples and at
+        every estimated switch's onset) and every mode ``a`` the estimate visits from
+        there to the detection, the hypothesis "a single fault from ``k`` with the
+        plant in ``a``" is scored over the samples up to ``H`` after the detection (or
+        the end of the detection's segment) by the weighted least-squares cost of the
+        best fault hypothesis (the isolation's responses and weights) plus the
+        estimate's own cost before ``k``: a likelihood over the same samples for every
+        hypothesis. Where ``a`` denies an estimated switch only sensor faults compete:
+        a sensor fault can make the tracker switch while the plant did not (its guard
+        read the faulty reading, or another mode's filter absorbed it); a switch an
+        actuator or parameter fault caused is real, and a parameter step on the wrong
+        mode would mimic the right one (a valve's resistance rising is the valve
+        closing). The detector's onset on the estimate's mode stands unless another
+        one is better by the isolation's chi-square margin. Returns the onset and the
+        mode sequence with ``ia[k:end] = a`` (``end`` the end of the detection's
+        segment).
+        """
+        N = ia.shape[0]
+        a0 = int(ia[kd])
+        nxt = np.flatnonzero(ia[kd:] != a0)
+        Ne = kd + (int(nxt[0]) if nxt.size else N - kd)
+        H = 2 * (2 * W + settle)
+        kb = max(0, k0 - H)
+        Ns = min(Ne, kd + H)
+        if kb >= k0 or Ns - k0 < 2 or (ok[kb:k0].all() and (ia[kb:kd + 1] == a0).all()):
+            return k0, ia
+        cand = set(range(kb, k0, max(1, W))) | {k0}
+        for s in switches:
+            ko = int(np.searchsorted(t, s.onset))
+            if kb <= ko <= kd:
+                cand.add(min(ko, k0))
+        seg = np.arange(kb, Ns)
+        ie = ia[kb:Ns]
+        we = 1.0 / (sig[ie] + U[seg, ie]) ** 2
+        ce = np.concatenate([[0.0], np.cumsum((nu[seg, ie] ** 2 * we).sum(axis=1))])
+        L = Ns - kb
+        one, tt = np.ones(L), t[kb:Ns] - t[kb]
+        shifts: dict = {}
+
+        def score(k, a, only=None):
+            """(cost, best hypothesis) of a fault from ``k`` with the plant in ``a``."""
+            df = banks[a]
+            if a not in shifts:
+                # responses to faults that do not depend on the signals (a filter
+                # from rest is time-invariant): computed once from kb, shifted
+                sh = {}
+                for h in self.hyp:
+                    if h[0].startswith("sensor:") and h[1] in ("bias", "drift"):
+                        j = self.output_names.index(h[2])
+                        sh[h[:2]] = df.sensor_response(j, one if h[1] == "bias" else tt)
+                    elif h[0].startswith("actuator:") and h[1] == "bias":
+                        sh[h[:2]] = df.actuator_response(self.input_names.index(h[2]), one)
+                shifts[a] = sh
+            sh = shifts[a]
+            o = k - kb
+            v = nu[k:Ns, a]
+            w = 1.0 / (sig[a][None] + U[k:Ns, a]) ** 2
+            vw = v * w
+            alter = bool((ia[k:kd + 1] != a).any())
+            rs = {h: r[:L - o] for h, r in sh.items()
+                  if (not alter or h[0].startswith("sensor:")) and (only is None or h == only)}
+            if only is None or only not in sh:
+                rs.update(self._responses(df, t[k:Ns], u[k:Ns], y[k:Ns], states[a][k:Ns],
+                                          skip=set(sh), sensors_only=alter, only=only))
+            red, key = 0.0, None
+            for h, r in rs.items():
+                if only is not None and h != only:
+                    continue
+                den = float(np.sum(r * r * w))
+                if den > 1e-300:
+                    x = float(np.sum(r * vw)) ** 2 / den
+                    if x > red:
+                        red, key = x, h
+            return float(ce[o]) + float(np.sum(v * vw)) - red, key
+
+        best, J0 = None, None
+        for a in sorted({int(x) for x in ia[kb:kd + 1]}):
+            for k in sorted(cand):
+                J, key = score(k, a)
+                if best is None or J < best[0]:
+                    best = (J, k, a, key)
+                if k == k0 and a == a0:
+                    J0 = J
+        chi = 6.63 * float(np.mean(tau[a0]))
+        if best is None or J0 is None or best[0] + chi >= J0 or best[3] is None:
+            return k0, ia
+        # the grid is W samples apart: the onset to the sample, on the best hypothesis
+        _, k, a, key = best
+        for k_ in range(max(kb, k - W + 1), min(kd, k + W)):
+            J, _ = score(k_, a, only=key)
+            if J < best[0]:
+                best = (J, k_, a, key)
+        _, k, a, _ = best
+        out = ia.copy()
+        out[k:Ne] = a
+        return k, out
+
     def _isolate(self, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
         m = y.shape[1]
         a = int(ia[kd])
