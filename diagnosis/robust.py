@@ -40,7 +40,12 @@ The method (``RobustDiagnoser``, method name ``"robust"``), per mode ``i``:
    its cost ``J_h``. The candidates are the hypotheses within a chi-square
    margin of the best; they are recorded over time and shrink as evidence
    grows. The estimate of the best has a standard deviation from the noise
-   (correlation-inflated) and a bound from the uncertain parameters.
+   (correlation-inflated) and a bound from the uncertain parameters. The onset
+   is searched back through detection pauses and through switches a sensor
+   fault made the tracker take (the GLR over the onset and the plant's mode,
+   ``_onset_search``); after a sensor is isolated with a size, the modes are
+   tracked again on its corrected reading and the fault fitted again on them
+   (fault accommodation, ``_accommodated``).
 
 Notes
 -----
