@@ -599,7 +599,7 @@ class RobustDiagnoser:
                     # its corrected reading (fault accommodation), which the guards that
                     # read it can trust far more than its estimate from the other outputs
                     redo = self._accommodated(t, u, y, missing, x0, mode0, dt, jf, estimate,
-                                              kr, settle, est, switches, dfaults)
+                                              kr, settle, est, switches, dfaults, kd)
                     accommodated = redo is not None
                 if redo is None:
                     redo = self._without_sensor(t, u, y, w, dt, jf, kr, csamp, ypred, W,
@@ -850,11 +850,15 @@ class RobustDiagnoser:
         return kr
 
     def _accommodated(self, t, u, y, missing, x0, mode0, dt, j, e, kr, settle, first_est,
-                      first_switches, first_dfaults):
+                      first_switches, first_dfaults, kd):
         """Mode tracking again on the record with output ``j``'s estimated fault ``e``
         removed from its onset on (a bias subtracted, a drift's ramp, a gain divided
         out), spliced to the first pass a settling time before the re-tracking's start
-        ``kr`` (or the estimate's onset if earlier); None when nothing changes."""
+        ``kr`` (or the estimate's onset if earlier); None when nothing changes or the
+        corrected reading is not consistent. Discrete faults: the first pass's before
+        the splice; the new pass's only from the detection ``kd`` on (before it, a
+        reading corrected from an onset estimated a few samples early is wrong there,
+        and a discrete fault it raised would be an alarm before the fault)."""
         k1 = int(np.searchsorted(t, e["onset"]))
         d = float(e["size"])
         if not math.isfinite(d) or (e["kind"] == "gain" and d >= 1.0):
@@ -867,7 +871,23 @@ class RobustDiagnoser:
         else:
             # the gain hypothesis adds d times the reading: y_true = (1 - d) y
             y2[k1:, j] *= 1.0 - d
-        *_, est2, sw2, df2 = self._track(t, u, y2, missing, x0, mode0, dt)
+        tr = self._track(t, u, y2, missing, x0, mode0, dt)
+        expl2, (est2, sw2, df2), W = tr[16], tr[17:], tr[9]
+        # the corrected reading must be consistent: output j explained by the active
+        # mode away from switches (the detector's pauses) after the onset's settling;
+        # a wrong kind or size (a bias fitted to a gain on a short window) or a fault
+        # that is not this sensor's leaves it unexplained, and the modes are then
+        # tracked without the sensor instead
+        N = t.size
+        e2 = np.asarray(est2)
+        quiet = np.zeros(N, dtype=bool)
+        quiet[min(N, k1 + settle):max(0, N - 2 * W)] = True
+        for s_ in sw2:
+            k_, k0s = int(np.searchsorted(t, s_.time)), int(np.searchsorted(t, s_.onset))
+            quiet[max(0, min(k0s, k_ - 2 * W) - W):k_ + settle] = False
+        idx = np.flatnonzero(quiet & (e2 >= 0))
+        if idx.size and float(np.mean(~expl2[idx, e2[idx], j])) > 0.01:
+            return None
         ks = max(0, min(kr, k1) - settle)
         ts = float(t[ks])
         est_r = np.concatenate([np.asarray(first_est)[:ks], np.asarray(est2)[ks:]])
@@ -877,7 +897,8 @@ class RobustDiagnoser:
                 [s_ for s_ in first_switches if s_.time < ts] + [s_ for s_ in sw2
                                                                  if s_.time >= ts],
                 sorted([d_ for d_ in first_dfaults if d_.time < ts]
-                       + [d_ for d_ in df2 if d_.time >= ts], key=lambda d_: d_.time))
+                       + [d_ for d_ in df2 if d_.time >= max(ts, float(t[kd]))],
+                       key=lambda d_: d_.time))
 
     def _without_sensor(self, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, nomode,
                         zfull, first_est, states, first_switches=(), first_dfaults=()):
