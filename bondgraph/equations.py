@@ -78,20 +78,9 @@ def lc_scale(c: sympy.Expr, a: Mapping) -> dict:
 
 def lc_add(acc: dict, a: Mapping, c: sympy.Expr = _ONE) -> dict:
     """``acc += c * a`` in place (zeros dropped); returns ``acc``."""
-    if c is _ONE:  # the commonest coefficient: no product to take
-        for k, v in a.items():
-            old = acc.get(k)
-            if old is None:
-                acc[k] = v
-            else:
-                new = old + v
-                if new == 0:
-                    del acc[k]
-                else:
-                    acc[k] = new
-        return acc
-    for k, v in a.items():
-        term = _times(c, v)
+    # the commonest coefficient is 1: its terms are a's own, no product to take
+    terms = a.items() if c is _ONE else ((k, _times(c, v)) for k, v in a.items())
+    for k, term in terms:
         old = acc.get(k)
         if old is None:
             acc[k] = term
