@@ -75,6 +75,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .contradiction import cusum
+
 __all__ = ["CarriedCusum", "CarriedState", "learn_carried", "cusum_rows", "tail_bound",
            "steady_slots", "fold_carried", "POT_QUANTILE"]
 #: Excursion peaks above this quantile are fitted (peaks over threshold).
@@ -142,8 +144,8 @@ def cusum_rows(x: np.ndarray, g0: np.ndarray, nu) -> np.ndarray:
     L, m = x.shape
     out = np.empty((L, 2, m))
     for side, d in enumerate((x - nu, -x - nu)):
-        C = np.cumsum(d, axis=0)
-        out[:, side] = C - np.minimum(-g0[side][None], np.minimum.accumulate(C, axis=0))
+        C, mn = cusum(d, 0.0, -g0[side])
+        out[:, side] = C - mn
     return out
 
 

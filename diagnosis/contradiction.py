@@ -61,13 +61,21 @@ def increments(z: np.ndarray, a: int, b: int, use: np.ndarray, scale: np.ndarray
     return x
 
 
-def cusum(x: np.ndarray, d0: float, m0: float) -> tuple[np.ndarray, np.ndarray]:
-    """Running sum ``D`` (from ``d0``) and running minimum (from ``m0``) of increments ``x``.
+def cusum(x: np.ndarray, d0, m0) -> tuple[np.ndarray, np.ndarray]:
+    """Running sum ``D`` (from ``d0``) and running minimum (from ``m0``) of increments ``x``
+    along axis 0.
 
-    ``S = D - min`` is the CUSUM (0 at the start when ``d0 == m0``).
+    ``S = D - min`` is the one-sided CUSUM (0 at the start when ``d0 == m0``):
+    Page's recursion ``S_k = max(0, S_{k-1} + x_k)`` in closed form.
+    ``x`` is ``(L,)`` or ``(L, ...)``; ``d0`` and ``m0`` are scalars or
+    broadcast to ``x.shape[1:]`` (one state per column).
     """
-    D = np.cumsum(np.concatenate([[d0], x]))[1:]
-    mn = np.minimum.accumulate(np.concatenate([[m0], D]))[1:]
+    x = np.asarray(x, dtype=float)
+    tail = x.shape[1:]
+    d = np.broadcast_to(np.asarray(d0, dtype=float), tail)[None]
+    m = np.broadcast_to(np.asarray(m0, dtype=float), tail)[None]
+    D = np.cumsum(np.concatenate([d, x]), axis=0)[1:]
+    mn = np.minimum.accumulate(np.concatenate([m, D]), axis=0)[1:]
     return D, mn
 
 

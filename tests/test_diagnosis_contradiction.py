@@ -107,3 +107,15 @@ def test_drivetrain_bounds_learnt_both_ways(monkeypatch):
     assert np.all(np.asarray(hc["scale"]) > 0)
     res, tr = run.result, run.trajectory
     assert res.mode_accuracy(tr.flow_mode) >= 0.99 and not res.isolated
+
+
+def test_cusum_columns_equal_one_column_at_a_time():
+    # carried.cusum_rows runs this CUSUM on (L, 2, m) columns with one state each
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(120, 3))
+    d0, m0 = rng.normal(size=3), -np.abs(rng.normal(size=3))
+    D, mn = cusum(x, d0, m0)
+    for j in range(3):
+        Dj, mj = cusum(x[:, j], d0[j], m0[j])
+        np.testing.assert_array_equal(D[:, j], Dj)
+        np.testing.assert_array_equal(mn[:, j], mj)
