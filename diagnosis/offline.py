@@ -123,21 +123,29 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         cache.update(start=k, end=e_chunk, X=xs)
         # the guards read the active mode's predictions (constant over the
         # chunk: a switch ends it); compiled with the normalised rows when
-        # the guards are plain comparisons (the same numbers)
-        zc = rk.chunk_rows(core, r, w[k:e_chunk, bank.n_inputs:]) if compiled_rules else None
-        if zc is not None:
+        # the guards are plain comparisons (the same numbers): computed row by
+        # row inside the compiled rules (never stored) unless a sample is
+        # missing (its rows are changed below)
+        Yc = w[k:e_chunk, bank.n_inputs:]
+        fused = (compiled_rules and rk.fused_rows(core)
+                 and (missing is None or not missing[k:e_chunk].any()))
+        zc = rk.chunk_rows(core, r, Yc) if compiled_rules and not fused else None
+        if fused:
+            Yc = np.ascontiguousarray(Yc)
+            row_out = (np.empty((core.M, core.m)), np.empty(3 * nt, dtype=bool))
+        elif zc is not None:
             z, clear = zc
         else:
             Rg = bank.to_grid(r)
             z = Rg / T[None]
-            clear = core.guard_rows(core.guard_outputs(w[k:e_chunk, bank.n_inputs:], Rg))
+            clear = core.guard_rows(core.guard_outputs(Yc, Rg))
         zw = windowed(core, r_all, k_reset, k, e_chunk) if core.Nw else None
         # the carried CUSUM (diagnosis.carried) from its committed state, on
         # the active mode's residuals (constant over what the rules consume)
         cs = core.carried
         Gc = np.zeros((0, 2, bank.n_outputs))
         if cs is not None:
-            Rc = bank.to_grid(r) if zc is not None else Rg
+            Rc = bank.to_grid(r) if compiled_rules else Rg
             Gc = cs.rows(Rc[:, core.a if core.a is not None else 0], core.a, k)
             zw = fold_carried(zw, cs.ratio(Gc), bank.monitored)
         c_done = k                  # this chunk's CUSUM rows committed: k .. c_done - 1
@@ -147,7 +155,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
                               active=core.a)
               if core.parity is not None and core.a is not None else None)
         pcache: dict = {}
-        if missing is not None and missing[k:e_chunk].any():
+        if not fused and missing is not None and missing[k:e_chunk].any():
             # a missing sample is explained by no mode (every residual reading it)
             gone = np.einsum("lf,ijf->lij", missing[k:e_chunk].astype(np.int8),
                              core.reads.astype(np.int8)) > 0
@@ -161,9 +169,15 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             # look ahead over a horizon that doubles while nothing happens, so
             # that a burst of decisions does not rescan the whole chunk each time
             e_h = min(L, s + h)
-            e = fast_forward(k + s, z[s:e_h], clear[s:e_h], alarms[k + s:k + e_h],
-                                  est[k + s:k + e_h], None if zw is None else zw[s:e_h],
-                                  None if zb is None else _named(core, zb, pcache)[s:e_h])
+            zw_h = None if zw is None else zw[s:e_h]
+            pf_h = None if zb is None else _named(core, zb, pcache)[s:e_h]
+            if fused:
+                e = rk.fast_forward(core, k + s, None, None, alarms[k + s:k + e_h],
+                                    est[k + s:k + e_h], zw_h, pf_h, rows=r_all, raw=r[s:e_h],
+                                    Y=Yc[s:e_h], row_out=row_out)
+            else:
+                e = fast_forward(k + s, z[s:e_h], clear[s:e_h], alarms[k + s:k + e_h],
+                                 est[k + s:k + e_h], zw_h, pf_h)
             if e is None:
                 s = e_h
                 h *= 2
@@ -177,7 +191,8 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
                 # rows up to this one are consumed (a switch rewinds from here)
                 cs.commit(c_done, Gc[c_done - k:kk + 1 - k])
                 c_done = kk + 1
-            alarms[kk], est[kk], new = core.decide(kk, t, z[s], clear[s], window,
+            z_s, clear_s = row_out if fused else (z[s], clear[s])
+            alarms[kk], est[kk], new = core.decide(kk, t, z_s, clear_s, window,
                                                    None if zw is None else zw[s],
                                                    None if zb is None else
                                                    _named(core, zb, pcache)[s])

@@ -18,7 +18,11 @@ kernels on (its numpy superposition is the reference), and
 :func:`chunk_rows`: a chunk's normalised residual rows and its guard rows on
 the active mode's predictions in one pass, for guards that are single
 comparisons of ``c y + b`` sides (:func:`guard_program`; the lambdified
-guards are the reference and run for any other guard).
+guards are the reference and run for any other guard). The offline driver
+does not store those rows: :func:`fast_forward` given the raw residual rows
+and the measurements (``raw=``, ``Y=``) computes each row's normalised
+residuals and guard row inside the rules' pass (:func:`_row`, the numbers of
+:func:`chunk_rows`) and hands only the decision row back.
 
 The numpy path is the reference: ``bondgraph.compiled.use_kernels(False)``
 (or ``HYBOND_KERNELS=0``) selects it, and
@@ -204,6 +208,7 @@ def _dense(blocks):
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
+           fused, rr, Y, idx, T, pred, gj, gc, gb, op, zk, ck,
            cnt, pmem, hrun, ema, eruns, runs,
            latched, healthy, reads, readers, dos, others,
            a, P, trigger, al, omal, ages, H, nt, fa, veto, every, hold, Pper, last_reset, W,
@@ -214,8 +219,15 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
     Returns that row's offset (``L`` if none); the state arrays (``cnt`` ...
     ``runs``, the contradiction's ``cD`` ... ``cnlast``) are left at the
     last row before it, ``alarms_out`` written for the rows before it.
+
+    ``fused``: the normalised rows ``r`` and guard rows ``clear`` are not
+    given but computed row by row from the raw residuals ``rr`` ``(L, N_o)``
+    and the measured outputs ``Y`` ``(L, m)`` as :func:`_chunk_rows` computes
+    them (:func:`_row`, the same numbers), never stored; ``zk``, ``ck`` hold
+    the current row's (on return: the decision row's, for ``decide``).
     """
-    L, M, m = r.shape
+    L = rr.shape[0] if fused else r.shape[0]
+    M, m = zk.shape
     fire = np.zeros((M, m), dtype=np.bool_)
     e_i = np.zeros((M, m), dtype=np.bool_)
     raw = np.zeros(m, dtype=np.bool_)
@@ -240,9 +252,18 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
     # computed once per row: rows k0 - H .. k0 + L - 1
     q2 = np.zeros(L + H)
     have = np.zeros(L + H, dtype=np.bool_)
+    yp = np.empty(m)
     for k in range(L):
         kk = k0 + k
         cand = False
+        if fused:
+            _row(rr, Y, k, idx, T, a, pred, gj, gc, gb, op, zk, yp, ck)
+        else:
+            for i in range(M):
+                for j in range(m):
+                    zk[i, j] = r[k, i, j]
+            for g in range(ck.shape[0]):
+                ck[g] = clear[k, g]
         if k:
             ph_e += 1
             if ph_e == every:
@@ -255,7 +276,7 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
         anyfire = False
         for i in range(M):
             for j in range(m):
-                v = abs(r[k, i, j])
+                v = abs(zk[i, j])
                 f = v > 1.0
                 if has_zw and zw[k, i, j] > 1.0:
                     f = True
@@ -303,8 +324,8 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
                 cand = True
         # -- guards' counters (every mode) -----------------------------------
         for n in range(nt):
-            eruns_n[n] = eruns[n] + 1 if clear[k, 2 * nt + n] else 0
-            runs_n[n] = runs[n] + 1 if (clear[k, n] and fa[n]) else 0
+            eruns_n[n] = eruns[n] + 1 if ck[2 * nt + n] else 0
+            runs_n[n] = runs[n] + 1 if (ck[n] and fa[n]) else 0
             if fa[n] and runs_n[n] == W:
                 cand = True
         if a < 0:
@@ -316,7 +337,7 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
                 for j in range(m):
                     if healthy[i, j]:
                         anyuse = True
-                        if not (abs(r[k, i, j]) <= trigger):
+                        if not (abs(zk[i, j]) <= trigger):
                             allx = False
                 if anyuse and allx:
                     count += 1
@@ -325,7 +346,7 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
         else:
             trig = False
             for j in range(m):
-                x = r[k, a, j]
+                x = zk[a, j]
                 if not np.isfinite(x):
                     x = 0.0
                 ema_n[j] = omal * ema[j] + al * x
@@ -336,7 +357,7 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
             prior = False
             if nt:
                 for n in range(nt):
-                    near = clear[k, nt + n]
+                    near = ck[nt + n]
                     if near and fa[n] and ph_e == 0:
                         trig = True
                     if eruns_n[n] >= hold and fa[n] and not veto[n]:
@@ -382,7 +403,7 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
                 if nt:
                     nb = False
                     for n in range(nt):
-                        if ns[c, n] and clear[k, nt + n]:
+                        if ns[c, n] and ck[nt + n]:
                             nb = True
                     nr = max(cnear[b], kk) if (nb and not cnlast[b]) else cnear[b]
                 else:
@@ -419,6 +440,9 @@ _NO_ZW = np.zeros((1, 1, 1))
 _NO_PF = np.zeros((1, 1), dtype=np.bool_)
 _NO_ROWS = np.zeros((1, 1))
 _NO_F = np.zeros((0, 0))
+# the guard program and grid of the fused rows, unused without them
+_NO_PROG = (np.zeros((0, 2), np.int64), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, np.int64),
+            np.zeros((1, 1), np.int64), np.ones((1, 1)), np.zeros(1, np.bool_))
 
 
 def _constants(core) -> dict:
@@ -474,37 +498,77 @@ def _statics(core) -> dict:
     return s
 
 
-def fast_forward(core, k0: int, r: np.ndarray, clear: np.ndarray, alarms_out: np.ndarray,
-                 est_out: np.ndarray, zw: np.ndarray | None = None,
-                 pf: np.ndarray | None = None, *, rows: np.ndarray | None = None) -> int | None:
+def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
+                 alarms_out: np.ndarray, est_out: np.ndarray, zw: np.ndarray | None = None,
+                 pf: np.ndarray | None = None, *, rows: np.ndarray | None = None,
+                 raw: np.ndarray | None = None, Y: np.ndarray | None = None,
+                 row_out: tuple[np.ndarray, np.ndarray] | None = None) -> int | None:
     """:meth:`RewindCore.fast_forward` (same arguments, result and state updates), compiled.
 
     ``rows`` are the raw residual rows of the record ``(N, N_o)`` (what
     ``core.rows`` reads, for the switch test's necessary condition); without
     them that condition is not applied, as in the reference without ``core.rows``.
+
+    With ``r`` and ``clear`` None the kernel computes each normalised row and
+    guard row itself from the raw residual rows ``raw`` ``(L, N_o)`` and the
+    measured outputs ``Y`` ``(L, m)`` (as :func:`chunk_rows`, the same
+    numbers; :func:`fused_rows` says whether it can), never storing them:
+    one pass over the rows. ``row_out = (z, clear)`` ``((M, m), (3 n_tr,))``
+    receives the rows of the returned row (the one :meth:`RewindCore.decide`
+    then reads).
     """
     o = core.opts
-    L = r.shape[0]
+    fused = r is None
+    L = raw.shape[0] if fused else r.shape[0]      # type: ignore[union-attr]
     if L == 0:
         return None
     c = _constants(core)
     s = _statics(core)
-    r = np.ascontiguousarray(r, dtype=float)
-    clear = np.ascontiguousarray(clear, dtype=np.bool_)
-    if clear.shape[1] == 0:
-        clear = np.zeros((L, 0), dtype=np.bool_)
+    st = _chunk_state(core) if fused else None
+    a = c["a"]
+    pairs = c["pairs"]
+    need_cx = a >= 0 and bool(pairs)
+    if fused and (st is None or need_cx):
+        # the contradiction test's increments read the normalised rows ahead
+        assert raw is not None and Y is not None
+        zc = chunk_rows(core, raw, Y)
+        if zc is None:
+            raise ValueError("fast_forward: the guards are not compiled comparisons "
+                             "(fused_rows(core) is False): pass r and clear")
+        (r, clear), fused = zc, False
+    if fused:
+        assert st is not None and raw is not None and Y is not None
+        (gj, gc, gb, op), idx, T, slots = st
+        rr = np.ascontiguousarray(raw, dtype=float)
+        Yc = np.ascontiguousarray(Y, dtype=float)
+        pred = slots[max(a, 0)]
+        r, clear = _NO_ZW, _NO_PF
+        M, m = idx.shape
+        G = op.shape[0]
+    else:
+        assert r is not None and clear is not None
+        r = np.ascontiguousarray(r, dtype=float)
+        clear = np.ascontiguousarray(clear, dtype=np.bool_)
+        if clear.shape[1] == 0:
+            clear = np.zeros((L, 0), dtype=np.bool_)
+        rr, Yc = _NO_F, _NO_F
+        gj, gc, gb, op, idx, T, pred = _NO_PROG
+        M, m = r.shape[1:]
+        G = clear.shape[1]
+    if row_out is not None and row_out[0].shape == (M, m) and row_out[1].shape == (G,):
+        zk, ck = row_out
+    else:
+        zk, ck = np.empty((M, m)), np.empty(G, dtype=np.bool_)
     has_zw = zw is not None
     zwa = np.ascontiguousarray(zw, dtype=float) if has_zw else _NO_ZW
     has_pf = pf is not None
     pfa = np.ascontiguousarray(pf, dtype=np.bool_) if has_pf else _NO_PF
-    a = c["a"]
-    pairs = c["pairs"]
-    if a >= 0 and pairs:
+    if need_cx:
         cx = np.empty((len(pairs), L))
         for i, (b, use) in enumerate(pairs):
             cx[i] = core._contra_increments(k0, r, b, use)
     else:
-        cx = np.zeros((0, L))
+        cx = _NO_F
     may = rows is not None
     rows_all = _NO_ROWS if rows is None else rows
     # the kernel writes the rows it commits (row e - 1 at most), as the
@@ -521,6 +585,7 @@ def fast_forward(core, k0: int, r: np.ndarray, clear: np.ndarray, alarms_out: np
     eruns = np.ascontiguousarray(core.eruns, dtype=np.int64)
     runs = np.ascontiguousarray(core.runs, dtype=np.int64)
     e = _rules(k0, r, clear, zwa, has_zw, pfa, has_pf, rows_all, alarms_k,
+               fused, rr, Yc, idx, T, pred, gj, gc, gb, op, zk, ck,
                cnt, pmem, hrun, ema, eruns, runs,
                np.ascontiguousarray(core.latched, dtype=np.bool_), c["healthy"], s["reads"],
                s["readers"], s["dos"], c["others"],
@@ -531,6 +596,9 @@ def fast_forward(core, k0: int, r: np.ndarray, clear: np.ndarray, alarms_out: np
                may, int(core.dwell), c["bound"], c["oa"], c["Ta"], c["use_a"], 1e-6,
                c["cb"], cx, c["hcb"], c["ns"], core.cD, core.cmin, core.czero, core.cnear,
                core.cnlast, int(core.cmargin))
+    if row_out is not None and zk is not row_out[0] and e < L:
+        row_out[0][...] = zk
+        row_out[1][...] = ck
     if e > 0:
         if not direct:
             alarms_out[:e] = alarms_k[:e]
@@ -753,61 +821,61 @@ def guard_program(guards, output_names) -> tuple | None:
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def _row(r, Y, k, idx, T, a, pred, gj, gc, gb, op, zk, yp, ck):  # pragma: no cover
+    # row k of to_grid(r) / T into zk (M, m); the guards' row on
+    # predicted_outputs(Y, to_grid(r), slots, a) into ck (G,) (yp: scratch (m,))
+    M, m = idx.shape
+    for i in range(M):
+        for j in range(m):
+            o = idx[i, j]
+            if o >= 0:
+                zk[i, j] = r[k, o] / T[i, j]
+            else:
+                zk[i, j] = np.nan
+    for j in range(m):
+        v = Y[k, j]
+        if a >= 0 and pred[j]:
+            o = idx[a, j]
+            if o >= 0:
+                x = r[k, o]
+                if np.isfinite(x):
+                    v = v - x
+        yp[j] = v
+    for g in range(op.shape[0]):
+        c = op[g]
+        if c == 4:
+            ck[g] = True
+            continue
+        if c == 5:
+            ck[g] = False
+            continue
+        j0 = gj[g, 0]
+        s0 = gc[g, 0] * yp[j0] + gb[g, 0] if j0 >= 0 else gb[g, 0]
+        j1 = gj[g, 1]
+        s1 = gc[g, 1] * yp[j1] + gb[g, 1] if j1 >= 0 else gb[g, 1]
+        if c == 0:
+            ck[g] = s0 >= s1
+        elif c == 1:
+            ck[g] = s0 > s1
+        elif c == 2:
+            ck[g] = s0 <= s1
+        else:
+            ck[g] = s0 < s1
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _chunk_rows(r, Y, idx, T, a, pred, gj, gc, gb, op, z, clear):  # pragma: no cover
     # z = to_grid(r) / T; the guards' rows on predicted_outputs(Y, to_grid(r), slots, a)
-    L = r.shape[0]
-    M, m = idx.shape
-    G = op.shape[0]
-    yp = np.empty(m)
-    for k in range(L):
-        for i in range(M):
-            for j in range(m):
-                o = idx[i, j]
-                if o >= 0:
-                    z[k, i, j] = r[k, o] / T[i, j]
-                else:
-                    z[k, i, j] = np.nan
-        for j in range(m):
-            v = Y[k, j]
-            if a >= 0 and pred[j]:
-                o = idx[a, j]
-                if o >= 0:
-                    x = r[k, o]
-                    if np.isfinite(x):
-                        v = v - x
-            yp[j] = v
-        for g in range(G):
-            c = op[g]
-            if c == 4:
-                clear[k, g] = True
-                continue
-            if c == 5:
-                clear[k, g] = False
-                continue
-            j0 = gj[g, 0]
-            s0 = gc[g, 0] * yp[j0] + gb[g, 0] if j0 >= 0 else gb[g, 0]
-            j1 = gj[g, 1]
-            s1 = gc[g, 1] * yp[j1] + gb[g, 1] if j1 >= 0 else gb[g, 1]
-            if c == 0:
-                clear[k, g] = s0 >= s1
-            elif c == 1:
-                clear[k, g] = s0 > s1
-            elif c == 2:
-                clear[k, g] = s0 <= s1
-            else:
-                clear[k, g] = s0 < s1
+    yp = np.empty(idx.shape[1])
+    for k in range(r.shape[0]):
+        _row(r, Y, k, idx, T, a, pred, gj, gc, gb, op, z[k], yp, clear[k])
 
 
-def chunk_rows(core, r: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(z, clear)`` of a chunk, compiled: the normalised residuals
-    ``bank.to_grid(r) / T`` ``(L, M, m)`` and the guard rows
-    ``core.guard_rows(core.guard_outputs(Y, bank.to_grid(r)))`` ``(L, 3 n_tr)``
-    (raw residuals ``r`` ``(L, N_o)``, measured outputs ``Y`` ``(L, m)``).
-    None when a guard is not a compiled comparison (:func:`guard_program`).
-    """
-    bank = core.bank
-    st = core.__dict__.get("_rk_chunk")
-    if st is None:
+def _chunk_state(core):
+    """``((gj, gc, gb, op), idx, T, slots)`` of :func:`chunk_rows` (cached on ``core``), or None."""
+    st = core.__dict__.get("_rk_chunk", False)
+    if st is False:
+        bank = core.bank
         if core.n_tr:
             prog = guard_program(core.guards, bank.output_names)
         else:
@@ -817,6 +885,23 @@ def chunk_rows(core, r: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarr
                                (prog, np.ascontiguousarray(bank.index, dtype=np.int64),
                                 np.ascontiguousarray(core.T, dtype=float),
                                 np.ascontiguousarray(core._pred_slots, dtype=np.bool_)))
+    return st
+
+
+def fused_rows(core) -> bool:
+    """Whether :func:`fast_forward` can compute the rows itself (``raw=``, ``Y=``):
+    the guards are compiled comparisons (:func:`guard_program`)."""
+    return _chunk_state(core) is not None
+
+
+def chunk_rows(core, r: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(z, clear)`` of a chunk, compiled: the normalised residuals
+    ``bank.to_grid(r) / T`` ``(L, M, m)`` and the guard rows
+    ``core.guard_rows(core.guard_outputs(Y, bank.to_grid(r)))`` ``(L, 3 n_tr)``
+    (raw residuals ``r`` ``(L, N_o)``, measured outputs ``Y`` ``(L, m)``).
+    None when a guard is not a compiled comparison (:func:`guard_program`).
+    """
+    st = _chunk_state(core)
     if st is None:
         return None
     (gj, gc, gb, op), idx, T, slots = st

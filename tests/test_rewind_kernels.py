@@ -71,8 +71,9 @@ def paper():
 
 
 # -- rule by rule ---------------------------------------------------------------
-def _random_core(bank, rng, dt=1e-3):
-    """A RewindCore of ``bank`` in a random decision state, with every optional rule on."""
+def _random_core(bank, rng, dt=1e-3, T=None):
+    """A RewindCore of ``bank`` in a random decision state, with every optional rule on
+    (thresholds ``T``, default Table 4)."""
     from diagnosis.options import Options
     from diagnosis.rewind import RewindCore
 
@@ -83,7 +84,8 @@ def _random_core(bank, rng, dt=1e-3):
     opts = Options(contradiction={"bound": bound, "scale": rng.uniform(0.3, 3.0, size=(M, m))},
                    stay_bound=list(rng.uniform(0.0, 2.0, size=M)),
                    persistence=int(rng.integers(1, 5)), periodic=float(rng.choice([0.0, 0.05])))
-    core = RewindCore(bank, dt, np.asarray(TABLE4), opts, None if rng.random() < 0.2 else 0)
+    core = RewindCore(bank, dt, np.asarray(TABLE4) if T is None else T, opts,
+                      None if rng.random() < 0.2 else 0)
     if core.a is not None:
         core.a = int(rng.integers(M))
     core.latched = rng.random(m) < 0.2
@@ -405,6 +407,80 @@ _AFFINE = ["y1 >= 0.1 + 0.2", "0.7 * y2 + 0.1 <= 0.35", "-y1 < -0.25", "y2 / 3 >
            "2.5 * y1 - 0.3 >= 0.45", "y2 < 1"]
 
 
+def _affine_bank(rng, seed):
+    """A random 2-mode, 2-output bank whose three guards are random single comparisons."""
+    from bondgraph.expressions import parse_guard
+    from bondgraph.model import Automaton, Guard, Transition
+    from diagnosis import ObserverBank
+
+    models = {}
+    for name in ("a", "b"):
+        A = -np.diag(rng.uniform(1.0, 3.0, size=2))
+        models[name] = (A, rng.normal(size=(2, 1)), rng.normal(size=(2, 2)), np.zeros((2, 1)))
+    texts = list(rng.choice(_AFFINE, size=3, replace=False))
+    edges = [("a", "b"), ("b", "a"), ("a", "b")]
+    auto = Automaton("a", tuple(Transition(s, d, Guard(g, parse_guard(g, ["y1", "y2"])))
+                                for (s, d), g in zip(edges, texts)))
+    bank = ObserverBank(models, [-8.0, -9.0], dt=1e-2, time="discrete", automaton=auto,
+                        scheme=("dos" if seed % 2 else "gos"))
+    return bank, models
+
+
+@pytest.mark.parametrize("plant", ["paper", "affine"])
+def test_fused_rows_equal_the_stored_rows(paper, plant):
+    """The rules computing each normalised row and guard row themselves from
+    the raw residuals and the measurements (``fast_forward(raw=, Y=)``, the
+    offline path) stop at the same row with the same alarms, estimates and
+    counters as the rules on :func:`chunk_rows`'s stored rows, and hand that
+    row to the decision: random decision states, residual scales and guards
+    (both exact and rounding-close), on two plants."""
+    from diagnosis import rewind_kernels as rk
+
+    banks = ([paper[1]] if plant == "paper" else
+             [_affine_bank(np.random.default_rng(seed), seed)[0] for seed in range(4)])
+    stops = 0
+    for seed in range(24):
+        rng = np.random.default_rng(1000 + seed)
+        bank = banks[seed % len(banks)]
+        core = (_random_core(bank, rng) if plant == "paper" else
+                _random_core(bank, rng, dt=1e-2, T=rng.uniform(0.05, 0.5, size=(2, 2))))
+        core.hc = None                    # the contradiction test reads stored rows
+        assert rk.fused_rows(core)
+        L = int(rng.integers(1, 300))
+        scale = float(rng.choice([0.003, 0.03, 0.1]))
+        N = core.last_reset + 400 + L
+        raw = rng.normal(scale=scale, size=(N, len(bank.pairs)))
+        raw[rng.random(raw.shape) < 0.01] = np.nan
+        k0 = core.last_reset + int(rng.integers(0, 400))
+        rr = np.ascontiguousarray(raw[k0:k0 + L])
+        Y = rng.choice(np.concatenate([[0.3, 0.25, 0.26 / 0.7, 1.0, 0.0, 3.0],
+                                       rng.normal(scale=2.0, size=6)]), size=(L, bank.n_outputs))
+        zw = rng.uniform(0, 1.3, size=(L, core.M, core.m)) if seed % 3 == 0 else None
+        outs = []
+        for fused in (False, True):
+            c = copy.deepcopy(core)
+            al = np.zeros((L, c.m), dtype=bool)
+            es = np.full(L, -7)
+            buf = (np.full((c.M, c.m), -1.0), np.zeros(3 * c.n_tr, dtype=bool))
+            z, clear = rk.chunk_rows(c, rr, Y)
+            if fused:
+                e = rk.fast_forward(c, k0, None, None, al, es, zw, rows=raw, raw=rr, Y=Y,
+                                    row_out=buf)
+            else:
+                e = rk.fast_forward(c, k0, z, clear, al, es, zw, rows=raw)
+            outs.append((e, al, es, c, buf, z, clear))
+        (e0, a0, s0, c0, _, z, clear), (e1, a1, s1, c1, buf, _, _) = outs
+        assert e1 == e0
+        assert np.array_equal(a1, a0) and np.array_equal(s1, s0)
+        for name in ("cnt", "pmem", "hrun", "ema", "eruns", "runs"):
+            assert np.array_equal(np.asarray(getattr(c1, name)), np.asarray(getattr(c0, name)))
+        if e1 is not None:
+            stops += 1
+            assert np.array_equal(buf[0], z[e1], equal_nan=True)
+            assert np.array_equal(buf[1], clear[e1])
+    assert stops > 0                      # the decision row handed over was checked
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_compiled_chunk_rows_equal_the_numpy_guards(seed):
     """Normalised rows and guard rows (tightened, relaxed, as written) of the
@@ -422,16 +498,7 @@ def test_compiled_chunk_rows_equal_the_numpy_guards(seed):
     from diagnosis.rewind import RewindCore
 
     rng = np.random.default_rng(seed)
-    models = {}
-    for name in ("a", "b"):
-        A = -np.diag(rng.uniform(1.0, 3.0, size=2))
-        models[name] = (A, rng.normal(size=(2, 1)), rng.normal(size=(2, 2)), np.zeros((2, 1)))
-    texts = list(rng.choice(_AFFINE, size=3, replace=False))
-    edges = [("a", "b"), ("b", "a"), ("a", "b")]
-    auto = Automaton("a", tuple(Transition(s, d, Guard(g, parse_guard(g, ["y1", "y2"])))
-                                for (s, d), g in zip(edges, texts)))
-    bank = ObserverBank(models, [-8.0, -9.0], dt=1e-2, time="discrete", automaton=auto,
-                        scheme=("dos" if seed % 2 else "gos"))
+    bank, models = _affine_bank(rng, seed)
     T = rng.uniform(0.05, 0.5, size=(2, 2))
     core = RewindCore(bank, 1e-2, T, Options(), "a")
     L = 400
