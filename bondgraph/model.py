@@ -108,7 +108,7 @@ def __getattr__(name: str):
 
 _NO_DEFAULT = object()
 _NOWHERE = Location()
-_TAIL, _HEAD = attrgetter("tail"), attrgetter("head")
+_TAIL, _HEAD, _NAME = attrgetter("tail"), attrgetter("head"), attrgetter("name")
 
 
 class _SympyField:
@@ -498,7 +498,8 @@ class BondGraph:
 
     def __post_init__(self) -> None:
         if isinstance(self.elements, (list, tuple)):
-            self.elements = {e.name: e for e in self.elements}
+            els = self.elements
+            self.elements = dict(zip(map(_NAME, els), els))
         if isinstance(self.parameters, (list, tuple)):
             self.parameters = {p.name: p for p in self.parameters}
         if isinstance(self.signals, (list, tuple)):
@@ -509,14 +510,38 @@ class BondGraph:
             self.modes = {DEFAULT_MODE: Mode(DEFAULT_MODE)}
         self.bonds = list(self.bonds)
         names = self.elements
-        # One pass in C (map/all) instead of a set of every end: the check is a
-        # third of building a 10^6-bond model otherwise.
-        if not (all(map(names.__contains__, map(_TAIL, self.bonds)))
-                and all(map(names.__contains__, map(_HEAD, self.bonds)))):
+        # The ends checked by looking up their element positions, which SCAP
+        # (and anything else over integer indices) reads back from
+        # _element_ends: on 10^6 bonds each pass over them is ~0.5 s of dict
+        # look-ups, so there is one.
+        try:
+            self._set_ends()
+        except KeyError:
             raise ModelError([Problem(f"bond {b.name!r} names unknown element {end!r}",
                                       b.location)
                               for b in self.bonds for end in (b.tail, b.head)
-                              if end not in names])
+                              if end not in names]) from None
+
+    def _set_ends(self) -> tuple[list[int], list[int]]:
+        # A copy has the table of `elements` (no hashing, no resizing); then
+        # each value set to the position: ~2x dict(zip(names, range(n))).
+        index: dict[str, Any] = self.elements.copy()
+        index.update(zip(self.elements, range(len(self.elements))))
+        get = index.__getitem__
+        ends = (list(map(get, map(_TAIL, self.bonds))), list(map(get, map(_HEAD, self.bonds))))
+        # Kept without the index (~40 MB on 10^6 elements).
+        self.__dict__["_ends"] = (self.bonds, len(self.bonds), self.elements,
+                                  len(self.elements), ends)
+        return ends
+
+    def _element_ends(self) -> tuple[list[int], list[int]]:
+        """``(tail, head)``: the positions in :attr:`elements` of every bond's tail
+        and head (read-only; recomputed if the bonds or elements were replaced)."""
+        c = self.__dict__.get("_ends")
+        if (c is None or c[0] is not self.bonds or c[1] != len(self.bonds)
+                or c[2] is not self.elements or c[3] != len(self.elements)):
+            return self._set_ends()
+        return c[4]
 
     @cached_property
     def graph(self) -> nx.DiGraph:

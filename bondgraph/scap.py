@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import gc
 from collections import deque
+from collections.abc import Iterator
 from itertools import compress
 from operator import attrgetter, eq
 
@@ -91,6 +92,11 @@ _FREE, _ONE_AT, _ONE_AWAY, _EQUAL, _ALL_AT, _ALL_AWAY = range(6)
 _TAIL, _HEAD, _TYPE, _LAW = (attrgetter("tail"), attrgetter("head"), attrgetter("type"),
                              attrgetter("law"))
 _NAME, _STORAGE = attrgetter("name"), attrgetter("storage")
+#: Rules whose elements propagate (the others are free or fixed by step 1).
+_ACTIVE = {_FREE: False, _ONE_AT: True, _ONE_AWAY: True, _EQUAL: True, _ALL_AT: False,
+           _ALL_AWAY: False}
+_FIXED = {_FREE: False, _ONE_AT: False, _ONE_AWAY: False, _EQUAL: False, _ALL_AT: True,
+          _ALL_AWAY: True}
 _RULE = {"free": _FREE, "one_at": _ONE_AT, "one_away": _ONE_AWAY, "equal": _EQUAL,
          "all_at": _ALL_AT, "all_away": _ALL_AWAY}
 
@@ -130,7 +136,7 @@ class _Scap:
         self.names = list(model.elements)
         # Per-element arrays built by map() over per-type tables: on 10^6
         # elements the Python-level comprehensions were a third of SCAP.
-        index = dict(zip(self.names, range(len(self.names))))
+        self.tail, self.head = model._element_ends()
         els = list(model.elements.values())
         types = list(map(_TYPE, els))
         self.types = types
@@ -145,16 +151,18 @@ class _Scap:
         # that the law need not be inverted where the graph leaves the choice.
         pref_of = {t: sp.preferred_at for t, sp in specs.items()}
         self.pref_at = list(map(pref_of.__getitem__, types))
-        for i, law in enumerate(map(_LAW, els)):
-            if law is not None and self.spec[i].storage is None:
-                self.pref_at[i] = law.output == "f"
+        if any(map(_LAW, els)):
+            for i, law in enumerate(map(_LAW, els)):
+                if law is not None and self.spec[i].storage is None:
+                    self.pref_at[i] = law.output == "f"
         nb = len(model.bonds)
-        self.tail = list(map(index.__getitem__, map(_TAIL, model.bonds)))
-        self.head = list(map(index.__getitem__, map(_HEAD, model.bonds)))
         det_of = {t: sp.ports == "detector" for t, sp in specs.items()}
-        is_det = list(map(det_of.__getitem__, types))
+        if True in det_of.values():
+            is_det = list(map(det_of.__getitem__, types))
+            self.detector = [is_det[t] or is_det[h] for t, h in zip(self.tail, self.head)]
+        else:
+            is_det, self.detector = [False] * len(els), [False] * nb
         self.is_det = is_det
-        self.detector = [is_det[t] or is_det[h] for t, h in zip(self.tail, self.head)]
         inc: list[list[int]] = [[] for _ in self.names]
         self.inc = inc
         if True in self.detector or any(map(eq, self.tail, self.head)):
@@ -174,6 +182,7 @@ class _Scap:
         self.off = [False] * len(self.names)
         rule_of = {t: _RULE[sp.causality] for t, sp in specs.items()}
         rule = list(map(rule_of.__getitem__, types))
+        index = dict(zip(self.names, range(len(self.names)))) if off else {}
         for name in off:
             i = index.get(name, -1)
             oc = self.spec[i].off_causality if i >= 0 else None
@@ -181,7 +190,7 @@ class _Scap:
                 self.off[i] = True
                 rule[i] = _RULE[oc]
         self.rule = rule
-        self.active = [r == _ONE_AT or r == _ONE_AWAY or r == _EQUAL for r in rule]
+        self.active = list(map(_ACTIVE.__getitem__, rule))
         self.st = [-1] * nb          # element index at the stroke end, -1 open
         self.n_at = [0] * len(self.names)
         self.n_away = [0] * len(self.names)
@@ -222,19 +231,50 @@ class _Scap:
             self.assign(nxt, x if at_x else self.other(nxt, x))
             b, x = nxt, self.other(nxt, x)
 
-    def propagate(self) -> None:
+    def propagate(self, storage: Iterator[int] | None = None) -> None:
+        """Propagate the strokes on the work list until it is empty.
+
+        With ``storage`` (step 2), each time it is empty the next storage
+        element of ``storage`` whose bond is still open gets its preferred
+        (integral) causality, until ``storage`` is exhausted: the same work as
+        assigning them one at a time and propagating after each, without a
+        call per storage element (a third of SCAP on a 10^6-bond ladder).
+        """
         # assign() and other() written out: this loop is most of SCAP's time
         # on a large model, and the calls were half of it. Same order of
-        # work as assign() (stroke end first, then the other end).
+        # work as assign() (stroke end first, then the other end). Only
+        # constrained elements (_ONE_AT, _ONE_AWAY, _EQUAL) are ever pushed.
         work, inc, st, rule = self.work, self.inc, self.st, self.rule
         tail, head = self.tail, self.head
         n_at, n_away, active = self.n_at, self.n_away, self.active
         push, pop = work.append, work.pop
-        while work:
+        spec = self.spec
+        while True:
+            if not work:
+                if storage is None:
+                    return
+                for n in storage:
+                    bonds = inc[n]
+                    if len(bonds) != 1:
+                        continue
+                    b = bonds[0]
+                    if st[b] >= 0:
+                        continue
+                    o = head[b] if tail[b] == n else tail[b]
+                    at, away = (n, o) if spec[n].preferred_at else (o, n)
+                    st[b] = at
+                    n_at[at] += 1
+                    n_away[away] += 1
+                    if active[at]:
+                        push(at)
+                    if active[away]:
+                        push(away)
+                    if work:
+                        break
+                else:
+                    return
             n = pop()
             r = rule[n]
-            if r == _FREE or r >= _ALL_AT:  # _ALL_AT, _ALL_AWAY: fixed by step (1)
-                continue
             bonds = inc[n]
             k = len(bonds)
             n_open = k - n_at[n] - n_away[n]
@@ -284,42 +324,24 @@ class _Scap:
                         break
 
     def run(self) -> None:
-        inc, st, spec = self.inc, self.st, self.spec
+        inc, st = self.inc, self.st
         # Every constrained element is visited once even if none of its bonds
         # is ever assigned from outside (a 0-junction with a lone I).
-        self.work.extend(n for n, r in enumerate(self.rule) if r in (_ONE_AT, _ONE_AWAY, _EQUAL))
+        every = range(len(self.rule))
+        self.work.extend(compress(every, self.active))
         # (1) sources and off junctions, all before propagating, so that two
         # sources fighting over a junction both show up at that junction.
-        for n, r in enumerate(self.rule):
-            if r == _ALL_AT or r == _ALL_AWAY:
-                for b in inc[n]:
-                    if st[b] < 0:
-                        self.assign(b, n if r == _ALL_AT else self.other(b, n))
-                        self.through_two_ports(b, n)
+        for n in compress(every, map(_FIXED.__getitem__, self.rule)):
+            r = self.rule[n]
+            for b in inc[n]:
+                if st[b] < 0:
+                    self.assign(b, n if r == _ALL_AT else self.other(b, n))
+                    self.through_two_ports(b, n)
         self.propagate()
-        # (2) storage, preferred integral causality, one at a time.
-        # assign() written out, and propagate() called only when the stroke
-        # reached a constrained element (a storage element on a junction).
-        tail, head, n_at, n_away = self.tail, self.head, self.n_at, self.n_away
-        active, work, propagate = self.active, self.work, self.propagate
-        for n in [n for n, sp in enumerate(spec) if sp.preferred == "integral"]:
-            bonds = inc[n]
-            if len(bonds) != 1:
-                continue
-            b = bonds[0]
-            if st[b] >= 0:
-                continue
-            o = head[b] if tail[b] == n else tail[b]
-            at, away = (n, o) if spec[n].preferred_at else (o, n)
-            st[b] = at
-            n_at[at] += 1
-            n_away[away] += 1
-            if active[at]:
-                work.append(at)
-            if active[away]:
-                work.append(away)
-            if work:
-                propagate()
+        # (2) storage, preferred integral causality, one at a time, each
+        # propagated before the next (propagate() takes them in turn).
+        integral_of = {t: element_type(t).preferred == "integral" for t in set(self.types)}
+        self.propagate(compress(every, map(integral_of.__getitem__, self.types)))
         # (3) resistors left open: resistance causality (e = R f), or the one
         # their law is written for.
         for n in self.resistor_order():
@@ -329,7 +351,9 @@ class _Scap:
                     self.arbitrary.append(b)
                     self.propagate()
         # (4) whatever is left (loops of the junction structure).
-        for b in range(len(st)):
+        # Candidates listed once (a stroke is never taken back), checked again
+        # at their turn.
+        for b in list(compress(range(len(st)), map((-1).__eq__, st))):
             if st[b] < 0 and not self.detector[b] and self.tail[b] != self.head[b]:
                 self.assign(b, self.head[b])
                 self.arbitrary.append(b)
@@ -408,9 +432,11 @@ def _assign(model: BondGraph, name: str, off: frozenset[str]) -> CausalityResult
     spec, inc, st = s.spec, s.inc, s.st
     for n in compress(range(len(spec)), map(_STORAGE, spec)):
         bonds = inc[n]
-        if len(bonds) == 1 and st[bonds[0]] >= 0:
-            integral = (st[bonds[0]] == n) == spec[n].storage.integral_at  # type: ignore[union-attr]
-            (states if integral else derivative).append(n)
+        if len(bonds) == 1:
+            at = st[bonds[0]]
+            if at >= 0:
+                integral = (at == n) == spec[n].storage.integral_at  # type: ignore[union-attr]
+                (states if integral else derivative).append(n)
     diagnostics = _check(s)
     if any(map(_LAW, model.elements.values())):
         from .laws import law_diagnostics

@@ -72,3 +72,20 @@ def test_stage_functions_are_not_shadowed_by_their_modules():
     for name in ("simulate", "validate", "assign_causality", "derive_state_space", "load", "loads"):
         fn = getattr(bondgraph, name)
         assert callable(fn) and fn.__name__ == name, name
+
+
+def test_causality_follows_bonds_replaced_after_construction():
+    # SCAP reads the bond ends the constructor looked up; a bond list replaced
+    # afterwards (or elements added) is looked up again, not read stale.
+    from bondgraph import assign_causality
+
+    els = [Element("U", "Se"), Element("j", "1"), Element("R1", "R"), Element("C1", "C")]
+    m = BondGraph("t", elements=els, bonds=make_bonds([("U", "j"), ("j", "R1")]))
+    assert assign_causality(m).strokes == {"b1": "j", "b2": "R1"}
+    m.bonds = make_bonds([("U", "j"), ("j", "C1")])
+    r = assign_causality(m)
+    assert r.strokes == {"b1": "j", "b2": "C1"} and r.derivative == ["C1"]
+    m.elements["C2"] = Element("C2", "C")
+    m.bonds = make_bonds([("U", "j"), ("j", "C1"), ("j", "R1"), ("C2", "j")])
+    fresh = BondGraph("t", elements=[*els, m.elements["C2"]], bonds=m.bonds)
+    assert assign_causality(m).strokes == assign_causality(fresh).strokes
