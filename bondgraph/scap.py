@@ -118,7 +118,10 @@ class _Scap:
         wherever the order puts it, and its law need not be inverted (sympy's
         ``solve`` of a law with no closed-form inverse took a second).
         """
-        res = [n for n, sp in enumerate(self.spec) if sp.preferred == "resistance"]
+        resistance = {t: element_type(t).preferred == "resistance" for t in set(self.types)}
+        res = list(compress(range(len(self.types)), map(resistance.__getitem__, self.types)))
+        if not self.has_law:
+            return res
         els = list(self.model.elements.values())
         if not any(els[n].law is not None for n in res):
             return res
@@ -151,7 +154,8 @@ class _Scap:
         # that the law need not be inverted where the graph leaves the choice.
         pref_of = {t: sp.preferred_at for t, sp in specs.items()}
         self.pref_at = list(map(pref_of.__getitem__, types))
-        if any(map(_LAW, els)):
+        self.has_law = any(map(_LAW, els))
+        if self.has_law:
             for i, law in enumerate(map(_LAW, els)):
                 if law is not None and self.spec[i].storage is None:
                     self.pref_at[i] = law.output == "f"
@@ -438,7 +442,7 @@ def _assign(model: BondGraph, name: str, off: frozenset[str]) -> CausalityResult
                 integral = (at == n) == spec[n].storage.integral_at  # type: ignore[union-attr]
                 (states if integral else derivative).append(n)
     diagnostics = _check(s)
-    if any(map(_LAW, model.elements.values())):
+    if s.has_law:
         from .laws import law_diagnostics
         diagnostics += law_diagnostics(model, strokes, [names[n] for n in states],
                                        [names[n] for n in derivative], name)
