@@ -919,7 +919,10 @@ def _bond_text(text: str) -> tuple[str, str] | None:
     if len(parts) != 2:
         return None
     tail, head = parts[0].strip(), parts[1].strip()
-    if not tail or not head or any(ch.isspace() for ch in tail + head):
+    # split() cuts at the characters isspace() tests (C, not a generator per
+    # character: a tenth of reading a bond list), so a name without any is
+    # its own only part.
+    if not tail or not head or (tail + head).split() != [tail + head]:
         return None
     return tail, head
 

@@ -783,8 +783,27 @@ _BOND_NOWHERE = Bond.__dataclass_fields__["location"].default
 
 def make_elements(pairs: Iterable[tuple[str, str]]) -> list[Element]:
     """Elements from ``(name, type)`` pairs, without values (for programmatic models)."""
+    # Element(n, t), its __dict__ filled here as Element.__init__ fills it
+    # (same keys, same order, so the instances keep sharing their keys; the
+    # call was ~1/5 of it).
+    new, nowhere = object.__new__, _NOWHERE
+    out: list[Element] = []
+    add = out.append
     with _gc_paused():
-        return [Element(n, t) for n, t in pairs]
+        for n, t in pairs:
+            e = new(Element)
+            d = e.__dict__
+            d["name"] = n
+            d["type"] = t
+            d["_raw_value"] = None
+            d["switch"] = False
+            d["law"] = None
+            d["unit"] = None
+            d["description"] = None
+            d["pos"] = None
+            d["location"] = nowhere
+            add(e)
+    return out
 
 
 @contextmanager

@@ -89,3 +89,14 @@ def test_causality_follows_bonds_replaced_after_construction():
     m.bonds = make_bonds([("U", "j"), ("j", "C1"), ("j", "R1"), ("C2", "j")])
     fresh = BondGraph("t", elements=[*els, m.elements["C2"]], bonds=m.bonds)
     assert assign_causality(m).strokes == assign_causality(fresh).strokes
+
+
+def test_make_elements_builds_what_element_builds():
+    # make_elements fills __dict__ itself: same fields, same order (so the
+    # instances share their keys, as Element's do), same values.
+    from bondgraph.model import make_elements
+
+    made = make_elements([("U", "Se"), ("j", "1"), ("C1", "C")] * 30)
+    for e, ref in zip(made, [Element(n, t) for n, t in [("U", "Se"), ("j", "1"), ("C1", "C")] * 30]):
+        assert list(vars(e).items()) == list(vars(ref).items())
+        assert repr(e) == repr(ref)
