@@ -1418,13 +1418,34 @@ class RobustDiagnoser:
         H = 2 * (2 * W + settle)
         kb = max(0, k0 - H)
         Ns = min(Ne, kd + H)
-        if kb >= k0 or Ns - k0 < 2 or (ok[kb:k0].all() and (ia[kb:kd + 1] == a0).all()):
+        if Ns - k0 < 2:
             return k0, ia
-        cand = set(range(kb, k0, max(1, W))) | {k0}
-        for s in switches:
-            ko = int(np.searchsorted(t, s.onset))
-            if kb <= ko <= kd:
-                cand.add(min(ko, k0))
+        plain = kb >= k0 or (ok[kb:k0].all() and (ia[kb:kd + 1] == a0).all())
+        cand = {k0} if plain else set(range(kb, k0, max(1, W))) | {k0}
+        if not plain:
+            for s in switches:
+                ko = int(np.searchsorted(t, s.onset))
+                if kb <= ko <= kd:
+                    cand.add(min(ko, k0))
+        # a drift's excess reaches the detector's bound only after the ramp has grown
+        # to it: its last CUSUM zero is late by the time the ramp takes to get there,
+        # however long (a slow drift, hundreds of samples). Drift onsets are searched
+        # back along the estimate's mode segment, on a grid doubling from W, with the
+        # drift hypotheses only (the other kinds step at their onset, and the detector
+        # dates a step to within a few samples)
+        prev = np.flatnonzero(ia[:k0] != a0)
+        s0 = int(prev[-1]) + 1 if prev.size else 0
+        ramp = set()
+        g = W
+        while k0 - g > s0:
+            ramp.add(k0 - g)
+            g *= 2
+        if k0 - s0 > W:
+            ramp.add(s0)
+        ramp -= cand
+        if plain and not ramp:
+            return k0, ia
+        kb = min([kb] + sorted(ramp))
         seg = np.arange(kb, Ns)
         ie = ia[kb:Ns]
         we = 1.0 / (sig[ie] + U[seg, ie]) ** 2
@@ -1433,8 +1454,9 @@ class RobustDiagnoser:
         one, tt = np.ones(L), t[kb:Ns] - t[kb]
         shifts: dict = {}
 
-        def score(k, a, only=None):
-            """(cost, best hypothesis) of a fault from ``k`` with the plant in ``a``."""
+        def score(k, a, only=None, drifts=False):
+            """(cost, best hypothesis) of a fault from ``k`` with the plant in ``a``
+            (sensor drifts only with ``drifts``)."""
             df = banks[a]
             if a not in shifts:
                 # responses to faults that do not depend on the signals (a filter
@@ -1454,8 +1476,9 @@ class RobustDiagnoser:
             vw = v * w
             alter = bool((ia[k:kd + 1] != a).any())
             rs = {h: r[:L - o] for h, r in sh.items()
-                  if (not alter or h[0].startswith("sensor:")) and (only is None or h == only)}
-            if only is None or only not in sh:
+                  if (not alter or h[0].startswith("sensor:")) and (only is None or h == only)
+                  and (not drifts or h[1] == "drift")}
+            if not drifts and (only is None or only not in sh):
                 rs.update(self._responses(df, t[k:Ns], u[k:Ns], y[k:Ns], states[a][k:Ns],
                                           skip=set(sh), sensors_only=alter, only=only))
             red, key = 0.0, None
@@ -1477,15 +1500,33 @@ class RobustDiagnoser:
                     best = (J, k, a, key)
                 if k == k0 and a == a0:
                     J0 = J
+        for k in sorted(ramp):
+            J, key = score(k, a0, drifts=True)
+            if key is not None and (best is None or J < best[0]):
+                best = (J, k, a0, key)
         chi = 6.63 * float(np.mean(tau[a0]))
         if best is None or J0 is None or best[0] + chi >= J0 or best[3] is None:
             return k0, ia
-        # the grid is W samples apart: the onset to the sample, on the best hypothesis
         _, k, a, key = best
-        for k_ in range(max(kb, k - W + 1), min(kd, k + W)):
-            J, _ = score(k_, a, only=key)
-            if J < best[0]:
-                best = (J, k_, a, key)
+        if k in ramp:
+            # a doubling grid: the onset by halving steps around the best point
+            grid = sorted(ramp | {k0})
+            i = grid.index(k)
+            step = max(1, (grid[i + 1] - grid[i - 1] if i > 0 else grid[i + 1] - k) // 4)
+            while step >= 1:
+                for k_ in (k - step, k + step):
+                    if s0 <= k_ < kd:
+                        J, _ = score(k_, a, only=key)
+                        if J < best[0]:
+                            best = (J, k_, a, key)
+                k = best[1]
+                step //= 2
+        else:
+            # the grid is W samples apart: the onset to the sample, on the best hypothesis
+            for k_ in range(max(kb, k - W + 1), min(kd, k + W)):
+                J, _ = score(k_, a, only=key)
+                if J < best[0]:
+                    best = (J, k_, a, key)
         _, k, a, _ = best
         out = ia.copy()
         out[k:Ne] = a
