@@ -576,7 +576,7 @@ class RobustDiagnoser:
             # around a switch, or before switches the tracker took because of it (a
             # biased level crossing a guard): the GLR's onset and mode, searched back
             k0, ia_i = self._onset_search(t, u, y, nu, sig, tau, U, ia, states, k0, kd, W,
-                                          settle, switches, banks, ok)
+                                          settle, switches, banks, ok, ramps=not stuck)
             Ui = U[np.arange(N), ia_i]
             candidates, estimate = self._isolate(t, u, y, nu, sig, tau, Ui, ia_i, states, k0,
                                                  kd, dt, stuck)
@@ -854,8 +854,9 @@ class RobustDiagnoser:
         """Mode tracking again on the record with output ``j``'s estimated fault ``e``
         removed from its onset on (a bias subtracted, a drift's ramp, a gain divided
         out), spliced to the first pass a settling time before the re-tracking's start
-        ``kr`` (or the estimate's onset if earlier); None when nothing changes or the
-        corrected reading is not consistent. Discrete faults: the first pass's before
+        ``kr`` (or the estimate's onset if earlier); None when the
+        corrected reading is not consistent (the first pass when it is and nothing
+        changes). Discrete faults: the first pass's before
         the splice; the new pass's only from the detection ``kd`` on (before it, a
         reading corrected from an onset estimated a few samples early is wrong there,
         and a discrete fault it raised would be an alarm before the fault)."""
@@ -892,7 +893,11 @@ class RobustDiagnoser:
         ts = float(t[ks])
         est_r = np.concatenate([np.asarray(first_est)[:ks], np.asarray(est2)[ks:]])
         if np.array_equal(est_r, np.asarray(first_est)) and len(df2) == len(first_dfaults):
-            return None
+            # consistent and the same modes: the first pass stands (the guards on the
+            # corrected reading agree with it; the modes tracked without the sensor,
+            # whose guards read its far rougher estimate from the other outputs, would
+            # only be worse)
+            return (list(first_est), list(first_switches), list(first_dfaults))
         return (est_r.tolist(),
                 [s_ for s_ in first_switches if s_.time < ts] + [s_ for s_ in sw2
                                                                  if s_.time >= ts],
@@ -1386,7 +1391,7 @@ class RobustDiagnoser:
 
     # -- isolation --------------------------------------------------------------
     def _onset_search(self, t, u, y, nu, sig, tau, U, ia, states, k0, kd, W, settle,
-                      switches, banks, ok):
+                      switches, banks, ok, ramps=True):
         """The fault's onset and the plant's mode from it, ``(k0, ia)`` for the GLR.
 
         The detector's onset (the CUSUM's last zero) cannot lie inside a pause of the
@@ -1435,12 +1440,13 @@ class RobustDiagnoser:
         # dates a step to within a few samples)
         prev = np.flatnonzero(ia[:k0] != a0)
         s0 = int(prev[-1]) + 1 if prev.size else 0
+        # (not for a frozen reading: the detector dates it to the sample)
         ramp = set()
         g = W
-        while k0 - g > s0:
+        while ramps and k0 - g > s0:
             ramp.add(k0 - g)
             g *= 2
-        if k0 - s0 > W:
+        if ramps and k0 - s0 > W:
             ramp.add(s0)
         ramp -= cand
         if plain and not ramp:
