@@ -575,11 +575,23 @@ class RobustDiagnoser:
             # the fault may have started before the detector's onset: inside a pause
             # around a switch, or before switches the tracker took because of it (a
             # biased level crossing a guard): the GLR's onset and mode, searched back
+            kdet = k0
             k0, ia_i = self._onset_search(t, u, y, nu, sig, tau, U, ia, states, k0, kd, W,
                                           settle, switches, banks, ok, ramps=not stuck)
+            ramp, self._ramp = self._ramp, None
             Ui = U[np.arange(N), ia_i]
             candidates, estimate = self._isolate(t, u, y, nu, sig, tau, Ui, ia_i, states, k0,
                                                  kd, dt, stuck)
+            if ramp is not None and (estimate is None or (estimate["candidate"],
+                                                          estimate["kind"]) != ramp):
+                # an onset chosen for a drift stands only when the fit from it is that
+                # drift (a step fitted from before its onset is a worse step, and the
+                # fit would then name whatever else absorbs the ramp it needs)
+                k0, ia_i = self._onset_search(t, u, y, nu, sig, tau, U, ia, states, kdet, kd,
+                                              W, settle, switches, banks, ok, ramps=False)
+                Ui = U[np.arange(N), ia_i]
+                candidates, estimate = self._isolate(t, u, y, nu, sig, tau, Ui, ia_i, states,
+                                                     k0, kd, dt, stuck)
             best = candidates[-1][1][0] if candidates and candidates[-1][1] else None
             if best and best.startswith("sensor:"):
                 isolated = [(float(t[kd]), best.split(":", 1)[1])]
@@ -1416,6 +1428,7 @@ class RobustDiagnoser:
         mode sequence with ``ia[k:end] = a`` (``end`` the end of the detection's
         segment).
         """
+        self._ramp = None          # the drift hypothesis an onset was chosen for
         N = ia.shape[0]
         a0 = int(ia[kd])
         nxt = np.flatnonzero(ia[kd:] != a0)
@@ -1514,6 +1527,7 @@ class RobustDiagnoser:
         if best is None or J0 is None or best[0] + chi >= J0 or best[3] is None:
             return k0, ia
         _, k, a, key = best
+        self._ramp = key if k in ramp else None
         if k in ramp:
             # a doubling grid: the onset by halving steps around the best point
             grid = sorted(ramp | {k0})
