@@ -402,6 +402,7 @@ class RobustDiagnoser:
         self.tolerances = tol
         self.components = dict(components or {})   # parameter -> candidate label
         self.hyp = self._hypotheses(faults)
+        self._ramp: tuple | None = None     # see _onset_search
         self._cache: dict = {}
 
     # -- hypotheses ----------------------------------------------------------
