@@ -614,6 +614,16 @@ class RobustDiagnoser:
                     redo = self._accommodated(t, u, y, missing, x0, mode0, dt, jf, estimate,
                                               kr, settle, est, switches, dfaults, kd)
                     accommodated = redo is not None
+                    if accommodated and redo[0] == list(est):
+                        # the corrected reading's guards agree with the first pass: the
+                        # modes tracked without the sensor replace it only where the
+                        # other outputs prefer them significantly (their guards read the
+                        # sensor's far rougher estimate from the other outputs)
+                        alt = self._without_sensor(t, u, y, w, dt, jf, kr, csamp, ypred, W,
+                                                   missed, settle, nomode, zc, est, states,
+                                                   switches, dfaults, prefer_first=True)
+                        if alt is not None:
+                            redo, accommodated = alt, False
                 if redo is None:
                     redo = self._without_sensor(t, u, y, w, dt, jf, kr, csamp, ypred, W,
                                                 missed, settle, nomode, zc, est, states,
@@ -919,8 +929,11 @@ class RobustDiagnoser:
                        key=lambda d_: d_.time))
 
     def _without_sensor(self, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, nomode,
-                        zfull, first_est, states, first_switches=(), first_dfaults=()):
-        """Mode tracking again, from ``k0`` on without output ``j`` (see run)."""
+                        zfull, first_est, states, first_switches=(), first_dfaults=(),
+                        prefer_first=False):
+        """Mode tracking again, from ``k0`` on without output ``j`` (see run);
+        ``prefer_first``: the first pass stands unless the other outputs prefer the new
+        sequence significantly (else: unless they prefer the first pass)."""
         fl, sig = self._reduced_banks(dt, j)
         if fl is None:
             return None
@@ -999,7 +1012,10 @@ class RobustDiagnoser:
         if nd == 0:
             return None
         gain = float(sbest[diff].sum() - s1[diff].sum())
-        return None if gain > 3.0 * math.sqrt(2.0 * nd * max(1, m - 1)) else best
+        margin = 3.0 * math.sqrt(2.0 * nd * max(1, m - 1))
+        if prefer_first:
+            return best if gain < -margin else None
+        return None if gain > margin else best
 
     def _modes(self, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None,
                force=None, block=None):
