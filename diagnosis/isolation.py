@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
+from scipy import fft as _fft
 from scipy.signal import oaconvolve
 
 from .discretize import discretize
@@ -65,6 +66,10 @@ __all__ = ["ParityTest", "learn_parity", "isolate_rows", "named", "chunk_estimat
 
 #: Longest half window (samples): the Toeplitz matrices grow as its square.
 MAX_HALF = 400
+
+#: Whether :func:`chunk_estimates` honours a ``memo`` (whole-record estimates per
+#: mode, sliced per chunk). False gives the per-chunk reference (tests, benchmarks).
+WHOLE_RECORD = True
 
 
 @dataclass
@@ -96,6 +101,8 @@ class ParityTest:
     dt: float
     thresholds: np.ndarray | None = field(default=None, repr=False)
     noise_energy: np.ndarray | None = field(default=None, repr=False)
+    #: the weights' spectra per (mode, FFT length), for :meth:`record_estimates`
+    _spectra: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def length(self) -> int:
@@ -165,12 +172,51 @@ class ParityTest:
                 out += oaconvolve(w[:, c][:, None], k[::-1], mode="valid", axes=0)
         return out
 
+    def record_estimates(self, w: np.ndarray, mode: int, p: int) -> np.ndarray:
+        """:meth:`estimates` of a whole record, by overlap-save FFT blocks.
+
+        The same windows and weights as :meth:`estimates` (equal to rounding):
+        every channel's correlation summed in the frequency domain, the
+        weights' spectra computed once per mode and kept (they do not depend
+        on the data); blocks of a fixed FFT length, so that memory stays
+        bounded on long records. Records shorter than ``4 N`` take
+        :meth:`estimates` itself.
+        """
+        N = self.length
+        L, q = w.shape
+        m = self.wy.shape[3]
+        if L < 4 * N:
+            return self.estimates(w, mode, p)
+        # one block for a record up to 16384 samples (or 8 N), else blocks of that length
+        nfft = _fft.next_fast_len(min(max(8 * N, 16384), L), real=True)
+        Kf = self._spectra.get((mode, nfft))
+        if Kf is None:
+            if len(self._spectra) > 32:                     # many record lengths: bounded
+                self._spectra.clear()
+            K = np.concatenate([self.wu[mode].transpose(1, 0, 2),
+                                self.wy[mode].transpose(1, 0, 2)])[:q]   # (q, N, m)
+            # correlation = product with the conjugate spectrum (no wrap-around
+            # reaches the valid rows: a block holds nfft >= N + its rows - 1 samples)
+            Kf = self._spectra[(mode, nfft)] = np.conj(_fft.rfft(K, nfft, axis=1)).transpose(1, 0, 2)
+        R = L - N + 1
+        Lb = nfft - N + 1                                   # valid output rows per block
+        out = np.empty((R, m))
+        for r0 in range(0, R, Lb):
+            Wf = _fft.rfft(w[r0:r0 + nfft], nfft, axis=0)   # (nf, q), zero-padded at the end
+            S = np.matmul(Wf[:, None, :], Kf)[:, 0, :]      # (nf, m): sum over channels
+            n_out = min(Lb, R - r0)
+            out[r0:r0 + n_out] = _fft.irfft(S, nfft, axis=0)[:n_out]
+        return out
+
     def rows(self, w: np.ndarray, k_seg: int, k: int, e: int, mode: int | None, p: int,
-             start: int = 0) -> np.ndarray:
+             start: int = 0, memo: dict | None = None) -> np.ndarray:
         """Bias estimates decided at samples ``k .. e - 1`` ``(e - k, m)``, NaN where
         the window would reach before ``k_seg`` (the last reset) or ``start``.
 
-        ``w`` is the whole record ``(N_samples, p + m)``.
+        ``w`` is the whole record ``(N_samples, p + m)``. With ``memo`` (a dict
+        kept for that record), each mode's estimates are computed once over
+        the whole record (:meth:`estimates`, on first use) and sliced: the
+        same windows, rounded as one long correlation instead of one per call.
         """
         m = self.wy.shape[3]
         out = np.full((e - k, m), np.nan)
@@ -180,7 +226,15 @@ class ParityTest:
         lo = max(k_seg, start, k - N + 1)
         if e - lo < N:
             return out
-        b = self.estimates(w[lo:e], mode, p)                   # windows ending lo+N-1 .. e-1
+        if memo is None:
+            b = self.estimates(w[lo:e], mode, p)               # windows ending lo+N-1 .. e-1
+        else:
+            full = memo.get(mode)
+            if full is None:
+                # one correlation over the record: per call, the FFT set-up of
+                # every channel dominated (chunks are a few windows long)
+                full = memo[mode] = self.record_estimates(w, mode, p)
+            b = full[lo:e - N + 1]                             # row r: window w[r : r + N]
         out[lo + N - 1 - k:] = b
         return out
 
@@ -312,11 +366,13 @@ def named(test: ParityTest, zb: np.ndarray, active: int, excluded: np.ndarray) -
 
 
 def chunk_estimates(test: ParityTest, w: np.ndarray, k_seg: int, k: int, e: int, p: int,
-                    quiet: np.ndarray | None = None, active: int | None = None) -> np.ndarray:
+                    quiet: np.ndarray | None = None, active: int | None = None,
+                    memo: dict | None = None) -> np.ndarray:
     """Bias estimates of every mode decided at samples ``k .. e - 1``, ``(e - k, M, m)``.
 
     With ``active``, the other modes only where the active mode's estimate
-    passes a threshold (NaN elsewhere: what :func:`named` reads).
+    passes a threshold (NaN elsewhere: what :func:`named` reads). ``memo``:
+    see :meth:`ParityTest.rows` (one dict per record ``w``).
 
     NaN where the window reaches before the last reset ``k_seg`` or holds a
     sample where ``quiet`` ``(N_samples,)`` is False (a guard of the
@@ -324,13 +380,15 @@ def chunk_estimates(test: ParityTest, w: np.ndarray, k_seg: int, k: int, e: int,
     is uncertain).
     """
     M, m = test.energy.shape
+    if not WHOLE_RECORD:
+        memo = None
     if active is None:
-        out = np.stack([test.rows(w, k_seg, k, e, i, p) for i in range(M)], axis=1)
+        out = np.stack([test.rows(w, k_seg, k, e, i, p, memo=memo) for i in range(M)], axis=1)
     else:
         # the other modes are read only where the active mode names a sensor
         # (:func:`named`): evaluated on the rows where one passes its threshold
         out = np.full((e - k, M, m), np.nan)
-        out[:, active] = test.rows(w, k_seg, k, e, active, p)
+        out[:, active] = test.rows(w, k_seg, k, e, active, p, memo=memo)
         _mask_guard_bands(out, test.length, quiet, w.shape[0], k, e)
         assert test.thresholds is not None
         with np.errstate(invalid="ignore"):
@@ -339,7 +397,7 @@ def chunk_estimates(test: ParityTest, w: np.ndarray, k_seg: int, k: int, e: int,
             r0, r1 = int(need[0]), int(need[-1]) + 1      # one pass over the span
             for i in range(M):
                 if i != active:
-                    out[r0:r1, i] = test.rows(w, k_seg, k + r0, k + r1, i, p)
+                    out[r0:r1, i] = test.rows(w, k_seg, k + r0, k + r1, i, p, memo=memo)
         return out
     _mask_guard_bands(out, test.length, quiet, w.shape[0], k, e)
     return out

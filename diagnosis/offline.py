@@ -101,6 +101,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             cache.update(start=s0, end=end, X=run_states(starts[s0], w[s0:end])[2])
         return cache["X"][k0 - s0:k1 - s0 + 1], w[k0:k1 + 1]
 
+    pmemo: dict = {}                 # the parity test's whole-record estimates per mode
     seg = 0                          # chunks since the last reset
     k_reset = 0                      # first sample of the current segment
     # samples from a reset into a mode to the next switch, the last time:
@@ -152,7 +153,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         # (the active mode is constant over what this chunk's rules consume:
         # a reset ends the chunk)
         zb = (chunk_estimates(core.parity, w, k_reset, k, e_chunk, bank.n_inputs, quiet,
-                              active=core.a)
+                              active=core.a, memo=pmemo)
               if core.parity is not None and core.a is not None else None)
         pcache: dict = {}
         if not fused and missing is not None and missing[k:e_chunk].any():

@@ -173,3 +173,58 @@ def test_window_matrices_are_the_sampled_response(hold):
             x = Phi @ x + Ga @ u[k - 1] + Gb @ u[k]
         Y.append(C @ x + D @ u[k])
     np.testing.assert_allclose(O @ x0 + Tu @ u.reshape(-1), np.concatenate(Y), atol=1e-12)
+
+
+# -- the whole-record estimates (speed: one correlation per mode and record) -----------
+@pytest.mark.parametrize("M, N, m, p, L", [(2, 40, 3, 1, 1000), (1, 8, 2, 2, 20000),
+                                           (2, 6, 1, 0, 30), (3, 12, 2, 1, 47)])
+def test_record_estimates_equal_the_windowed_estimates(M, N, m, p, L):
+    """Overlap-save FFT blocks (one block, several blocks, the short-record path)
+    give every window's estimate of the direct windowed sum."""
+    rng = np.random.default_rng(N + L)
+    test = ParityTest(rng.standard_normal((M, N, m, m)), rng.standard_normal((M, N, p, m)),
+                      np.ones((M, m)), N // 2, 0.1)
+    w = rng.standard_normal((L, p + m))
+    from numpy.lib.stride_tricks import sliding_window_view
+    W = sliding_window_view(w, N, axis=0)                        # (L - N + 1, q, N)
+    for i in range(M):
+        ref = (np.einsum("lcs,scf->lf", W[:, p:], test.wy[i])
+               + np.einsum("lcs,scf->lf", W[:, :p], test.wu[i]))
+        got = test.record_estimates(w, i, p)
+        assert got.shape == ref.shape
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("plant", sorted(PLANTS))
+def test_the_memo_gives_the_per_chunk_estimates_and_decisions(plant, monkeypatch):
+    """chunk_estimates with a record's memo = without it (to rounding, same NaN rows,
+    any segment start and active mode), and the rewind decides the same either way."""
+    import diagnosis.isolation as iso
+
+    models, dt, mode, f, s, sc = PLANTS[plant]
+    m = next(iter(models.values()))[2].shape[0]
+    bank = ObserverBank(models, [-4.0 / (10 * dt), -5.0 / (10 * dt)], dt=dt, noise=[s] * m)
+    N = 1500
+    t, u, y = _data(models, dt, mode, N, s, seed=1, scale=sc)
+    test = parity_from_run(bank, dt, 10, u, y, [mode] * N)
+    _, u3, y3 = _data(models, dt, mode, N, s, seed=2, bias=(f, 900, 6 * s), scale=sc)
+    w = np.hstack([u3, y3])
+    quiet = np.ones(N, bool)
+    quiet[300:310] = False
+    memo: dict = {}
+    for k_seg, k, e, active in [(0, 0, N, None), (100, 120, 700, 0), (0, 800, 1200, 1),
+                                (850, 860, N, 0)]:
+        a = chunk_estimates(test, w, k_seg, k, e, bank.n_inputs, quiet, active=active)
+        b = chunk_estimates(test, w, k_seg, k, e, bank.n_inputs, quiet, active=active, memo=memo)
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+        np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-12 * np.nanmax(np.abs(a)))
+    T = np.abs(bank.residuals(t, u, y)).max(axis=0) * 1.5
+    T = np.where(T > 0, T, 1.0)
+    opts = Options().with_parity(test)
+    out = {}
+    for whole in (True, False):
+        monkeypatch.setattr(iso, "WHOLE_RECORD", whole)
+        out[whole] = bank.run(t, u3, y3, T, mode0=mode, options=opts)
+    assert out[True].isolated == out[False].isolated and out[True].isolated
+    assert out[True].mode_estimate == out[False].mode_estimate
+    np.testing.assert_array_equal(out[True].alarms, out[False].alarms)
