@@ -36,6 +36,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from bondgraph import compiled
+
 __all__ = ["evidence_sums", "window_cost"]
 
 
@@ -90,10 +92,28 @@ def window_cost(sums, k0, k1, prior: float = 1.0) -> np.ndarray:
     E, g, G = sums
     k0 = np.asarray(k0, np.int64).reshape(-1)
     k1 = np.asarray(k1, np.int64).reshape(-1)
-    e = E[k1] - E[k0]
     P = g.shape[1]
     if P == 0:
-        return e
+        return E[k1] - E[k0]
+    if compiled.enabled():
+        from .robust_kernels import window_costs
+
+        # the same J by a Cholesky factorisation per window, compiled (a few
+        # microseconds per window against numpy's batched LU set-up per call)
+        J = window_costs(sums, k0, k1, prior * prior)
+        if J is not None:
+            bad = np.isnan(J)
+            if bad.any():
+                J[bad] = _window_cost_lu(sums, k0[bad], k1[bad], prior)
+            return J
+    return _window_cost_lu(sums, k0, k1, prior)
+
+
+def _window_cost_lu(sums, k0, k1, prior):
+    # the numpy reference: batched LU solve and log-determinant
+    E, g, G = sums
+    e = E[k1] - E[k0]
+    P = g.shape[1]
     gg = g[k1] - g[k0]
     GG = G[k1] - G[k0]
     s2 = prior * prior

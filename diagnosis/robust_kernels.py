@@ -10,14 +10,17 @@
   loop over samples compiled by numba when it is installed (``hybond[fast]``)
   and kernels are enabled (:func:`bondgraph.compiled.enabled`); the same
   function runs as plain Python otherwise.
+* :func:`window_costs` is :func:`diagnosis.robust_evidence.window_cost`'s
+  per-window solve and log-determinant (a Cholesky factorisation of each
+  window's small regularised Gram matrix), compiled when kernels are enabled.
 """
 from __future__ import annotations
 
 import numpy as np
 from scipy.signal import lfilter
 
-__all__ = ["modal", "modal_run", "track_modes", "spread", "signed_spread", "NO_MODE", "MISSED",
-           "UNEXPECTED", "GUARDLESS"]
+__all__ = ["modal", "modal_run", "track_modes", "spread", "signed_spread", "window_costs",
+           "NO_MODE", "MISSED", "UNEXPECTED", "GUARDLESS"]
 
 NO_MODE, MISSED, UNEXPECTED, GUARDLESS = 0, 1, 2, 3
 
@@ -429,3 +432,65 @@ def evidence_blocks(md, G_, H, J, delta, w, nu, weights, valid, blk):
                        np.sqrt(np.asarray(weights, float)), np.ascontiguousarray(valid, np.bool_),
                        int(max(1, blk)), bound, E, g, GG)
     return bound, E, g, GG
+
+
+def _window_cost(E, g, G, k0, k1, s2, out):
+    # per window: A = G[k1] - G[k0] + I / s2 (SPD), b = g[k1] - g[k0]; Cholesky
+    # A = L L': fit = |L^-1 b|^2, log det A = 2 sum log L_ii. NaN where the
+    # factorisation fails (rounding made A indefinite: the caller's LU path)
+    nw = k0.size
+    P = g.shape[1]
+    A = np.empty((P, P))
+    b = np.empty(P)
+    c = P * np.log(s2)
+    for w in range(nw):
+        i0 = k0[w]
+        i1 = k1[w]
+        for i in range(P):
+            b[i] = g[i1, i] - g[i0, i]
+            for j in range(i + 1):
+                A[i, j] = G[i1, i, j] - G[i0, i, j]
+            A[i, i] += 1.0 / s2
+        ld = 0.0
+        ok = True
+        for j in range(P):
+            d = A[j, j]
+            for k in range(j):
+                d -= A[j, k] * A[j, k]
+            if not d > 0.0:
+                ok = False
+                break
+            d = np.sqrt(d)
+            A[j, j] = d
+            ld += 2.0 * np.log(d)
+            for i in range(j + 1, P):
+                x = A[i, j]
+                for k in range(j):
+                    x -= A[i, k] * A[j, k]
+                A[i, j] = x / d
+        if not ok:
+            out[w] = np.nan
+            continue
+        fit = 0.0
+        for i in range(P):
+            x = b[i]
+            for k in range(i):
+                x -= A[i, k] * b[k]
+            b[i] = x / A[i, i]
+            fit += b[i] * b[i]
+        out[w] = (E[i1] - E[i0]) - fit + ld + c
+
+
+def window_costs(sums, k0: np.ndarray, k1: np.ndarray, s2: float) -> np.ndarray | None:
+    """The evidence ``J`` of windows ``[k0, k1)`` (int64 block indices) from the running
+    sums ``(E, g, G)``, compiled (NaN where a window's matrix is not numerically
+    positive definite); None when kernels are off or numba is missing."""
+    kernel = _jit(_window_cost)
+    if kernel is None:
+        return None
+    E, g, G = sums
+    out = np.empty(k0.size)
+    kernel(np.ascontiguousarray(E, float), np.ascontiguousarray(g, float),
+           np.ascontiguousarray(G, float), np.ascontiguousarray(k0, np.int64),
+           np.ascontiguousarray(k1, np.int64), float(s2), out)
+    return out

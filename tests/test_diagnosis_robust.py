@@ -248,6 +248,19 @@ def test_window_evidence_is_the_regularised_fit():
     th = np.linalg.solve(A.T @ A + np.eye(P) / s**2, A.T @ x)
     ref = np.sum((x - A @ th) ** 2) + th @ th / s**2 + np.linalg.slogdet(np.eye(P) + s**2 * A.T @ A)[1]
     assert np.isclose(window_cost(sums, [k0], [k1], s)[0], ref)
+    # the compiled per-window Cholesky (kernels on) against the numpy LU reference,
+    # many windows, one parameter to several
+    from bondgraph import compiled
+
+    for Pn in (1, 3, 6):
+        Sn = 20 * rng.standard_normal((N, Pn, m))
+        sn = evidence_sums(nu, Sn, w, None, blk)
+        a0 = np.arange(0, 12)
+        a1 = np.minimum(a0 + 1 + a0 % 4, N // blk)
+        fast = window_cost(sn, a0, a1, s)
+        with compiled.use_kernels(False):
+            slow = window_cost(sn, a0, a1, s)
+        np.testing.assert_allclose(fast, slow, rtol=1e-9, atol=1e-9 * np.abs(slow).max())
     # the one-pass kernel (bound + sums) against modal_run + evidence_sums
     n, q = 2, 3
     Phi = np.diag([0.9, 0.5])
