@@ -83,7 +83,7 @@ from bondgraph.expressions import lambdify_numpy
 from .bank import _hold_last
 from .discretize import discretize
 from .robust_detectable import _segments
-from .robust_kernels import (GUARDLESS, MISSED, NO_MODE, evidence_blocks, modal, modal_run,
+from .robust_kernels import (GUARDLESS, MISSED, NO_MODE, evidence_running, modal, modal_run,
                              signed_spread, spread, track_modes)
 from .robust_options import RobustOptions
 
@@ -307,20 +307,14 @@ class _DFilter:
 
     def evidence(self, xs, u, nu, weights, valid, blk):
         """``(bound (N, m), (E, g, G) running sums per block)`` in one compiled pass
-        (:func:`diagnosis.robust_kernels.evidence_blocks`), or None without numba."""
+        (:func:`diagnosis.robust_kernels.evidence_running`), or None without numba."""
         N = xs.shape[0]
         if not self.bnames:
             return None
         v = np.hstack([xs, u, np.ones((N, 1))])
-        got = evidence_blocks(self.md, self.bG, self.C, self.bJ, self.bdelta, v, nu, weights,
-                              valid, blk)
-        if got is None:
-            return None
-        bound, E, g, G = got
-        P = g.shape[1]
-        return bound, (np.concatenate([[0.0], np.cumsum(E)]),
-                       np.concatenate([np.zeros((1, P)), np.cumsum(g, axis=0)]),
-                       np.concatenate([np.zeros((1, P, P)), np.cumsum(G, axis=0)]))
+        # evidence_blocks + np.cumsum of its blocks, in the kernel (the same numbers)
+        return evidence_running(self.md, self.bG, self.C, self.bJ, self.bdelta, v, nu, weights,
+                                valid, blk)
 
     def bound(self, xs, u):
         """``sum_k |delta_k| |s_k|`` (N, m): first-order innovation spread of the tolerances."""

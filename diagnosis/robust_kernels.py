@@ -20,6 +20,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 __all__ = ["modal", "modal_run", "track_modes", "spread", "signed_spread", "window_costs",
+           "evidence_blocks", "evidence_running",
            "NO_MODE", "MISSED", "UNEXPECTED", "GUARDLESS"]
 
 NO_MODE, MISSED, UNEXPECTED, GUARDLESS = 0, 1, 2, 3
@@ -74,7 +75,17 @@ def modal_run(md, Phi, G, H, J, w, x0=None):
     Z = (w @ Gm).reshape(N, P, n)                             # drive of each coordinate
     z0 = None if x0 is None else Vi @ np.asarray(x0, float)
     kk = np.arange(N)
-    for ell in range(n):
+    kernel = None if np.iscomplexobj(lam) else _jit(_delayed_first_order)
+    if kernel is not None:
+        # every coordinate's recursion in one compiled pass, in place: the
+        # operations of lfilter's direct form below, so the same numbers
+        Z = np.ascontiguousarray(Z)
+        kernel(np.ascontiguousarray(lam, float), Z)
+        if z0 is not None:
+            for ell in range(n):
+                if z0[ell] != 0:
+                    Z[:, :, ell] = Z[:, :, ell] + (z0[ell] * lam[ell] ** kk)[:, None]
+    for ell in range(n if kernel is None else 0):
         # z[k+1] = lam z[k] + drive[k]: a one-sample delayed first-order filter
         z = lfilter([0.0, 1.0], [1.0, -lam[ell]], Z[:, :, ell], axis=0)
         if z0 is not None and z0[ell] != 0:
@@ -82,6 +93,19 @@ def modal_run(md, Phi, G, H, J, w, x0=None):
         Z[:, :, ell] = z
     acc = (Z.reshape(N * P, n) @ (H @ V).T).reshape(N, P, r)   # one product, not N*P
     return out + (acc.real if np.iscomplexobj(acc) else acc)
+
+
+def _delayed_first_order(lam, Z):
+    # in place, per column (p, l): y[0] = 0, y[k] = x[k-1] + lam_l y[k-1] -- what
+    # lfilter([0, 1], [1, -lam_l]) computes (its state update 1 x - (-lam) y)
+    N, P, n = Z.shape
+    y = np.zeros((P, n))
+    for k in range(N):
+        for p in range(P):
+            for ll in range(n):
+                x = Z[k, p, ll]
+                Z[k, p, ll] = y[p, ll]
+                y[p, ll] = x + lam[ll] * y[p, ll]
 
 
 def _track(cost, best, nomode, gsrc, gtgt, gtrue, near, hold, force, block, allowed, a0, W,
@@ -404,6 +428,82 @@ def _evidence(lam, Z, Dt, HV, delta, nu, sw, valid, blk, bound, E, g, G):
         for p in range(P):
             for q in range(p):
                 G[i, q, p] = G[i, p, q]
+
+
+def _evidence_running(lam, Z, Dt, HV, delta, nu, sw, valid, blk, bound, E, g, G):
+    # _evidence with the running sums written directly: E[i + 1] = E[i] + (block i's
+    # sum), the same for g and G (what np.cumsum of _evidence's blocks gives, in the
+    # same order of operations); E, g, G have nb + 1 rows, row 0 zero
+    N, P, n = Z.shape
+    r = HV.shape[0]
+    nb = E.shape[0] - 1
+    z = np.zeros((P, n))
+    s = np.zeros((P, r))
+    eb = 0.0
+    gb = np.zeros(P)
+    Gb = np.zeros((P, P))
+    for k in range(N):
+        for j in range(r):
+            bound[k, j] = 0.0
+        for p in range(P):
+            for j in range(r):
+                acc = Dt[k, p, j]
+                for ll in range(n):
+                    acc += HV[j, ll] * z[p, ll]
+                acc *= delta[p]
+                s[p, j] = acc
+                bound[k, j] += abs(acc)
+            for ll in range(n):
+                z[p, ll] = lam[ll] * z[p, ll] + Z[k, p, ll]
+        i = k // blk
+        if i < nb:
+            if valid[k]:
+                for j in range(r):
+                    x = sw[j] * nu[k, j]
+                    eb += x * x
+                    for p in range(P):
+                        sp = sw[j] * s[p, j]
+                        gb[p] += sp * x
+                        for q in range(p + 1):
+                            Gb[p, q] += sp * sw[j] * s[q, j]
+            if (k + 1) % blk == 0:              # block i complete
+                E[i + 1] = E[i] + eb
+                eb = 0.0
+                for p in range(P):
+                    g[i + 1, p] = g[i, p] + gb[p]
+                    gb[p] = 0.0
+                    for q in range(p + 1):
+                        G[i + 1, p, q] = G[i, p, q] + Gb[p, q]
+                        G[i + 1, q, p] = G[i + 1, p, q]
+                        Gb[p, q] = 0.0
+
+
+def evidence_running(md, G_, H, J, delta, w, nu, weights, valid, blk):
+    """Bound ``(N, r)`` and the running sums ``(E, g, G)`` (``nb + 1`` rows, row 0 zero:
+    :func:`diagnosis.robust_evidence.evidence_sums`' layout) in one compiled pass:
+    the numbers of :func:`evidence_blocks` followed by ``np.cumsum`` of its blocks,
+    without the per-block arrays. None where :func:`evidence_blocks` is None."""
+    P, n, q = G_.shape
+    if md is None or n == 0 or np.iscomplexobj(md[0]):
+        return None
+    kernel = _jit(_evidence_running)
+    if kernel is None:
+        return None
+    lam, V, Vi = md
+    N, r = w.shape[0], H.shape[0]
+    Gm = np.einsum("ln,pnq->qpl", Vi, G_).reshape(q, P * n)
+    Z = np.ascontiguousarray((w @ Gm).reshape(N, P, n))
+    Dt = np.ascontiguousarray((w @ J.transpose(2, 0, 1).reshape(q, P * r)).reshape(N, P, r))
+    nb = N // max(1, int(blk))
+    bound = np.empty((N, r))
+    E = np.zeros(nb + 1)
+    g = np.zeros((nb + 1, P))
+    GG = np.zeros((nb + 1, P, P))
+    kernel(np.ascontiguousarray(lam, float), Z, Dt, np.ascontiguousarray(H @ V),
+           np.asarray(delta, float), np.ascontiguousarray(nu, float),
+           np.sqrt(np.asarray(weights, float)), np.ascontiguousarray(valid, np.bool_),
+           int(max(1, blk)), bound, E, g, GG)
+    return bound, (E, g, GG)
 
 
 def evidence_blocks(md, G_, H, J, delta, w, nu, weights, valid, blk):

@@ -169,8 +169,16 @@ def test_modal_run_equals_the_recursion():
         G, H = rng.standard_normal((P, n, q)), rng.standard_normal((r, n))
         J, w, x0 = rng.standard_normal((P, r, q)), rng.standard_normal((200, q)), rng.standard_normal(n)
         ref = modal_run(None, Phi, G, H, J, w, x0)
-        np.testing.assert_allclose(modal_run(modal(Phi), Phi, G, H, J, w, x0), ref,
-                                   rtol=1e-9, atol=1e-9)
+        got = modal_run(modal(Phi), Phi, G, H, J, w, x0)
+        np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-9)
+        # the compiled modal recursion (kernels on) does lfilter's operations (the
+        # numpy path): the same numbers, from rest and from x0
+        from bondgraph import compiled
+
+        rest = modal_run(modal(Phi), Phi, G, H, J, w)
+        with compiled.use_kernels(False):
+            np.testing.assert_array_equal(modal_run(modal(Phi), Phi, G, H, J, w, x0), got)
+            np.testing.assert_array_equal(modal_run(modal(Phi), Phi, G, H, J, w), rest)
 
 
 @pytest.mark.parametrize("name", PLANTS)
@@ -277,6 +285,19 @@ def test_window_evidence_is_the_regularised_fit():
     ref_sums = evidence_sums(nu, Sref, w, None, blk)
     assert np.allclose(np.cumsum(E), ref_sums[0][1:]) and np.allclose(np.cumsum(g, 0), ref_sums[1][1:])
     assert np.allclose(np.cumsum(G, 0), ref_sums[2][1:])
+    # the running-sum kernel = the block kernel + np.cumsum, bit for bit (an invalid
+    # sample, a last partial block)
+    from diagnosis.robust_kernels import evidence_running
+
+    valid = np.ones(N - 2, bool)
+    valid[5] = False
+    b1, E1, g1, G1 = evidence_blocks(modal(Phi), Gs, H, J, delta, v[:-2], nu[:-2], w, valid, blk)
+    b2, (E2, g2, G2) = evidence_running(modal(Phi), Gs, H, J, delta, v[:-2], nu[:-2], w, valid,
+                                        blk)
+    np.testing.assert_array_equal(b1, b2)
+    np.testing.assert_array_equal(E2, np.concatenate([[0.0], np.cumsum(E1)]))
+    np.testing.assert_array_equal(g2, np.concatenate([np.zeros((1, P)), np.cumsum(g1, 0)]))
+    np.testing.assert_array_equal(G2, np.concatenate([np.zeros((1, P, P)), np.cumsum(G1, 0)]))
 
 
 # a switch stuck in the state it has, so that the plant misses the switch its guard
