@@ -11,9 +11,18 @@ thread:
    False``), alternating, best of ``--repeat``; decisions compared (exit
    status 1 when they differ).
 
+2. **The robust method** (:class:`diagnosis.robust.RobustDiagnoser`, the
+   campaigns' ``method: robust``) on each bundled ``*_noise`` scenario's
+   plant with 5 % tolerances: one record with the scenario's noise and a
+   sensor bias on the first output from mid-record, twice the minimal
+   detectable size the method reports (the isolation runs), one
+   fault-free noisy record, and the same plant's noise-free record (the
+   issue's "same-run ratio to noise-free"); compiled kernels against the numpy
+   path (``compiled.use_kernels(False)``), decisions compared.
+
 Run::
 
-    python benchmarks/bench_noise.py [--scenarios paper_noise,...] [--repeat 3]
+    python benchmarks/bench_noise.py [--scenarios paper_noise,...] [--repeat 3] [--only rewind|robust]
 """
 from __future__ import annotations
 
@@ -31,7 +40,7 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-__all__ = ["rewind_case", "main"]
+__all__ = ["rewind_case", "robust_case", "main"]
 
 SCENARIOS = ["paper_noise", "two_tanks_noise", "drivetrain_noise", "buck_noise", "starter_noise"]
 
@@ -88,12 +97,76 @@ def rewind_case(names, repeat: int) -> bool:
     return ok
 
 
+def robust_case(names, repeat: int) -> bool:
+    """The robust method in noise (faulty and fault-free) and without noise, kernels vs numpy."""
+    import bondgraph
+    from bondgraph import compiled
+    from bondgraph.faults import SensorBias
+    from bondgraph.scenario import load_scenario
+    from diagnosis.robust import RobustDiagnoser
+
+    print("## The robust method: in noise against noise-free, compiled kernels against the "
+          "numpy path\n")
+    print("| scenario | samples | record | diagnosed | kernels (CPU) | samples/s | numpy path (CPU) "
+          "| ratio | decisions | ratio to noise-free (kernels) |")
+    print("|---|---:|---|---|---:|---:|---:|---:|---|---:|")
+    for name in names:
+        sc = load_scenario(ROOT / "models" / "scenarios" / f"{name}.yaml")
+        m = sc.model
+        ss = {md: bondgraph.derive_state_space(m, md, states=sc.states) for md in m.modes}
+        D = RobustDiagnoser(ss, m.automaton, noise=sc.noise, tolerance=0.05,
+                            parameters=sc.parameters or None)
+        sim = dict(x0=sc.x0, mode0=sc.mode0, inputs=sc.inputs or None,
+                   parameters=sc.parameters or None)
+        o = m.outputs[0]
+        quiet = bondgraph.simulate(m, sc.t_end, sc.dt, noise=sc.noise, seed=3, **sim)
+        # twice the minimal detectable bias the method reports for that sensor
+        sizes = D.minimal_detectable(D.run(quiet.t, quiet.u_nominal, quiet.y_measured))
+        bias = 2.0 * float(sizes[f"sensor:{o}"])
+        recs = {
+            "noise + bias": bondgraph.simulate(m, sc.t_end, sc.dt, noise=sc.noise, seed=3,
+                                               faults=[SensorBias(o, 0.5 * sc.t_end, offset=bias)],
+                                               **sim),
+            "noise": quiet,
+            "noise-free": bondgraph.simulate(m, sc.t_end, sc.dt, **sim),
+        }
+        res, cps = {}, {}
+        for label, tr in recs.items():
+            ym = tr.y_measured if label != "noise-free" else tr.y
+            for flag in (True, False):
+                with compiled.use_kernels(flag):
+                    D.run(tr.t, tr.u_nominal, ym)            # warm: filters, compilation
+                    best = np.inf
+                    for _ in range(max(1, repeat)):
+                        c0 = time.process_time()
+                        res[label, flag] = D.run(tr.t, tr.u_nominal, ym)
+                        best = min(best, time.process_time() - c0)
+                cps[label, flag] = tr.t.size / best
+        for label, tr in recs.items():
+            a, b = res[label, True], res[label, False]
+            same = (a.diagnosed == b.diagnosed and a.isolated == b.isolated and np.array_equal(a.alarms, b.alarms)
+                    and list(map(str, a.mode_estimate)) == list(map(str, b.mode_estimate)))
+            k, npy = cps[label, True], cps[label, False]
+            print(f"| {name} | {tr.t.size} | {label} | {a.diagnosed or '-'} "
+                  f"| {1e3 * tr.t.size / k:.0f} ms | {k:,.0f} "
+                  f"| {1e3 * tr.t.size / npy:.0f} ms | {k / npy:.2f} "
+                  f"| {'identical' if same else 'different'} "
+                  f"| {k / cps['noise-free', True]:.2f} |", flush=True)
+    print()
+    return True
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenarios", default=",".join(SCENARIOS))
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--only", choices=["rewind", "robust"], default=None)
     a = ap.parse_args(argv)
-    ok = rewind_case(a.scenarios.split(","), a.repeat)
+    ok = True
+    if a.only in (None, "rewind"):
+        ok &= rewind_case(a.scenarios.split(","), a.repeat)
+    if a.only in (None, "robust"):
+        ok &= robust_case(a.scenarios.split(","), a.repeat)
     return 0 if ok else 1
 
 
