@@ -1034,37 +1034,23 @@ class RobustDiagnoser:
         # y[k] - nu_s[k] (filtered, and computed before sample k is seen: a state
         # jump at the switch, such as a clutch engaging, cannot hide the crossing
         # that caused it)
-        gtrue = np.zeros((len(gl), N), dtype=bool)
-        for r, (src, _, fn) in enumerate(gl):
-            yp = ypred[:, src]
-            gtrue[r] = np.broadcast_to(np.asarray(fn(yp.T), dtype=bool), (N,))
         gsrc = np.array([g[0] for g in gl], dtype=np.int64)
         gtgt = np.array([g[1] for g in gl], dtype=np.int64)
         best = np.argmin(cost, axis=1)
-        # a switch the residuals find is decided up to 2 W + settle after the guard
-        # that caused it held (the guard reads noisy predictions: it may hold a
-        # little later too): a guard "near" sample k held in [k - 2 W - settle, k + W]
-        # ... and the guard reads a prediction that is only known within the
-        # fault-free bound: it counts as held where it holds for an output moved to
-        # either edge of its bound (a level that just touches a threshold)
-        # ... and held beyond doubt where it holds for every output moved to either
-        # edge of its bound (a stuck switch is reported only against such a guard);
-        # both from one evaluation of each guard per moved output
-        loose, strict = gtrue.copy(), gtrue.copy()
+        # the guard rows depend on the predictions and bounds only: computed once per
+        # record, the same for every re-tracking of it (hold/force/block differ)
         bnd = getattr(self, "_guard_bound", None)
-        if bnd is not None and len(gl):
-            for r, (src, _, fn) in enumerate(gl):
-                yp = ypred[:, src]
-                for j in range(yp.shape[1]):
-                    for sgn in (-1.0, 1.0):
-                        yq = yp.copy()
-                        yq[:, j] += sgn * bnd[:, src, j]
-                        held = np.broadcast_to(np.asarray(fn(yq.T), dtype=bool), (N,))
-                        loose[r] |= held
-                        strict[r] &= held
-        near = _dilate(loose, 2 * W + settle, W)
+        memo = getattr(self, "_guard_memo", None)
+        if memo is not None and memo[0] is ypred and memo[1] is bnd and memo[2] is gl \
+                and memo[3] == (W, settle):
+            gtrue, loose, strict, near, near_nominal = memo[4]
+        else:
+            gtrue, loose, strict, near, near_nominal = self._guard_rows(gl, ypred, bnd, N, W,
+                                                                        settle)
+            self._guard_memo = (ypred, bnd, gl, (W, settle),
+                                (gtrue, loose, strict, near, near_nominal))
         self._loose = loose
-        self._near_nominal = _dilate(gtrue, 2 * W + settle, W)
+        self._near_nominal = near_nominal
         self._strict = strict
         # "no mode explains the data" must outlast the decision of a switch that
         # would explain it (window, then the new filter's settling)
@@ -1124,6 +1110,37 @@ class RobustDiagnoser:
                                              self._switch_label(s_, g_)))
         dfaults.sort(key=lambda d: d.time)
         return est_i, switches, dfaults
+
+    @staticmethod
+    def _guard_rows(gl, ypred, bnd, N, W, settle):
+        """:meth:`_modes`' guard rows ``(gtrue, loose, strict, near, near_nominal)``
+        from the modes' one-step predictions ``ypred`` and bounds ``bnd``."""
+        gtrue = np.zeros((len(gl), N), dtype=bool)
+        for r, (src, _, fn) in enumerate(gl):
+            yp = ypred[:, src]
+            gtrue[r] = np.broadcast_to(np.asarray(fn(yp.T), dtype=bool), (N,))
+        # a switch the residuals find is decided up to 2 W + settle after the guard
+        # that caused it held (the guard reads noisy predictions: it may hold a
+        # little later too): a guard "near" sample k held in [k - 2 W - settle, k + W]
+        # ... and the guard reads a prediction that is only known within the
+        # fault-free bound: it counts as held where it holds for an output moved to
+        # either edge of its bound (a level that just touches a threshold)
+        # ... and held beyond doubt where it holds for every output moved to either
+        # edge of its bound (a stuck switch is reported only against such a guard);
+        # both from one evaluation of each guard per moved output
+        loose, strict = gtrue.copy(), gtrue.copy()
+        if bnd is not None and len(gl):
+            for r, (src, _, fn) in enumerate(gl):
+                yp = ypred[:, src]
+                for j in range(yp.shape[1]):
+                    for sgn in (-1.0, 1.0):
+                        yq = yp.copy()
+                        yq[:, j] += sgn * bnd[:, src, j]
+                        held = np.broadcast_to(np.asarray(fn(yq.T), dtype=bool), (N,))
+                        loose[r] |= held
+                        strict[r] &= held
+        near = _dilate(loose, 2 * W + settle, W)
+        return gtrue, loose, strict, near, _dilate(gtrue, 2 * W + settle, W)
 
     def _verified(self, t, u, y, nu, sig, U, tau, sums, states, dt, W, settle, missed, m,
                   csamp, cost, nomode, ypred, hold, est, switches, dfaults):
