@@ -312,7 +312,7 @@ class _DFilter:
         if not self.bnames:
             return None
         v = np.hstack([xs, u, np.ones((N, 1))])
-        # evidence_blocks + np.cumsum of its blocks, in the kernel (the same numbers)
+        # the bound and evidence_sums' running sums in one compiled pass
         return evidence_running(self.md, self.bG, self.C, self.bJ, self.bdelta, v, nu, weights,
                                 valid, blk)
 

@@ -20,7 +20,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 __all__ = ["modal", "modal_run", "track_modes", "spread", "signed_spread", "window_costs",
-           "evidence_blocks", "evidence_running",
+           "evidence_running",
            "NO_MODE", "MISSED", "UNEXPECTED", "GUARDLESS"]
 
 NO_MODE, MISSED, UNEXPECTED, GUARDLESS = 0, 1, 2, 3
@@ -393,47 +393,12 @@ def signed_spread(md, Phi, G, H, J, delta, w):
     return out
 
 
-def _evidence(lam, Z, Dt, HV, delta, nu, sw, valid, blk, bound, E, g, G):
-    # per sample: s_p = delta_p (Dt[k, p] + HV z_p[k]) (m,), bound[k] = sum_p |s_p|;
-    # per block of blk samples: E += |sw nu|^2, g_p += <sw s_p, sw nu>,
-    # G_pq += <sw s_p, sw s_q> (only valid samples)
-    N, P, n = Z.shape
-    r = HV.shape[0]
-    z = np.zeros((P, n))
-    s = np.zeros((P, r))
-    for k in range(N):
-        for j in range(r):
-            bound[k, j] = 0.0
-        for p in range(P):
-            for j in range(r):
-                acc = Dt[k, p, j]
-                for ll in range(n):
-                    acc += HV[j, ll] * z[p, ll]
-                acc *= delta[p]
-                s[p, j] = acc
-                bound[k, j] += abs(acc)
-            for ll in range(n):
-                z[p, ll] = lam[ll] * z[p, ll] + Z[k, p, ll]
-        i = k // blk
-        if valid[k] and i < E.shape[0]:
-            for j in range(r):
-                x = sw[j] * nu[k, j]
-                E[i] += x * x
-                for p in range(P):
-                    sp = sw[j] * s[p, j]
-                    g[i, p] += sp * x
-                    for q in range(p + 1):
-                        G[i, p, q] += sp * sw[j] * s[q, j]
-    for i in range(E.shape[0]):
-        for p in range(P):
-            for q in range(p):
-                G[i, q, p] = G[i, p, q]
-
-
 def _evidence_running(lam, Z, Dt, HV, delta, nu, sw, valid, blk, bound, E, g, G):
-    # _evidence with the running sums written directly: E[i + 1] = E[i] + (block i's
-    # sum), the same for g and G (what np.cumsum of _evidence's blocks gives, in the
-    # same order of operations); E, g, G have nb + 1 rows, row 0 zero
+    # per sample: s_p = delta_p (Dt[k, p] + HV z_p[k]) (m,), bound[k] = sum_p |s_p|;
+    # per block i of blk samples (valid samples only): E[i + 1] = E[i] + |sw nu|^2,
+    # g_p[i + 1] = g_p[i] + <sw s_p, sw nu>, G_pq[i + 1] = G_pq[i] + <sw s_p, sw s_q>
+    # (evidence_sums' running sums, accumulated block by block); E, g, G have
+    # nb + 1 rows, row 0 zero
     N, P, n = Z.shape
     r = HV.shape[0]
     nb = E.shape[0] - 1
@@ -481,8 +446,8 @@ def _evidence_running(lam, Z, Dt, HV, delta, nu, sw, valid, blk, bound, E, g, G)
 def evidence_running(md, G_, H, J, delta, w, nu, weights, valid, blk):
     """Bound ``(N, r)`` and the running sums ``(E, g, G)`` (``nb + 1`` rows, row 0 zero:
     :func:`diagnosis.robust_evidence.evidence_sums`' layout) in one compiled pass:
-    the numbers of :func:`evidence_blocks` followed by ``np.cumsum`` of its blocks,
-    without the per-block arrays. None where :func:`evidence_blocks` is None."""
+    no ``(N, P, r)`` sensitivity array. None when numba or real eigenvalues are
+    missing (callers then use :func:`signed_spread` and ``evidence_sums``)."""
     P, n, q = G_.shape
     if md is None or n == 0 or np.iscomplexobj(md[0]):
         return None
@@ -504,34 +469,6 @@ def evidence_running(md, G_, H, J, delta, w, nu, weights, valid, blk):
            np.sqrt(np.asarray(weights, float)), np.ascontiguousarray(valid, np.bool_),
            int(max(1, blk)), bound, E, g, GG)
     return bound, (E, g, GG)
-
-
-def evidence_blocks(md, G_, H, J, delta, w, nu, weights, valid, blk):
-    """Bound ``sum_p |delta_p out_p|`` (N, r) and the per-block evidence sums
-    ``(E (nb,), g (nb, P), G (nb, P, P))`` of :func:`diagnosis.robust_evidence`, in one
-    compiled pass (no (N, P, r) array); None when numba or real eigenvalues are
-    missing (callers then use :func:`signed_spread` and ``evidence_sums``)."""
-    P, n, q = G_.shape
-    if md is None or n == 0 or np.iscomplexobj(md[0]):
-        return None
-    kernel = _jit(_evidence)
-    if kernel is None:
-        return None
-    lam, V, Vi = md
-    N, r = w.shape[0], H.shape[0]
-    Gm = np.einsum("ln,pnq->qpl", Vi, G_).reshape(q, P * n)
-    Z = np.ascontiguousarray((w @ Gm).reshape(N, P, n))
-    Dt = np.ascontiguousarray((w @ J.transpose(2, 0, 1).reshape(q, P * r)).reshape(N, P, r))
-    nb = N // max(1, int(blk))
-    bound = np.empty((N, r))
-    E = np.zeros(nb)
-    g = np.zeros((nb, P))
-    GG = np.zeros((nb, P, P))
-    kernel(np.ascontiguousarray(lam, float), Z, Dt, np.ascontiguousarray(H @ V),
-                       np.asarray(delta, float), np.ascontiguousarray(nu, float),
-                       np.sqrt(np.asarray(weights, float)), np.ascontiguousarray(valid, np.bool_),
-                       int(max(1, blk)), bound, E, g, GG)
-    return bound, E, g, GG
 
 
 def _window_cost(E, g, G, k0, k1, s2, out):

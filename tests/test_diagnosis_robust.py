@@ -244,7 +244,7 @@ def test_window_evidence_is_the_regularised_fit():
     """window_cost = min_theta |x - S theta|^2 + |theta|^2 / s^2 + log det(I + s^2 G), per
     block-aligned window; the compiled one-pass sums equal the numpy reference."""
     from diagnosis.robust_evidence import evidence_sums, window_cost
-    from diagnosis.robust_kernels import evidence_blocks, modal
+    from diagnosis.robust_kernels import modal
 
     rng = np.random.default_rng(3)
     N, P, m, blk, s = 60, 3, 2, 4, 0.7
@@ -269,35 +269,24 @@ def test_window_evidence_is_the_regularised_fit():
         with compiled.use_kernels(False):
             slow = window_cost(sn, a0, a1, s)
         np.testing.assert_allclose(fast, slow, rtol=1e-9, atol=1e-9 * np.abs(slow).max())
-    # the one-pass kernel (bound + sums) against modal_run + evidence_sums
+    # the one-pass kernel (bound + running sums) against modal_run + evidence_sums,
+    # with an invalid sample and a last partial block
+    from diagnosis.robust_kernels import evidence_running, modal_run
+
     n, q = 2, 3
     Phi = np.diag([0.9, 0.5])
     Gs, H, J = rng.standard_normal((P, n, q)), rng.standard_normal((m, n)), rng.standard_normal((P, m, q))
     delta, v = rng.uniform(0.1, 1, P), rng.standard_normal((N, q))
-    got = evidence_blocks(modal(Phi), Gs, H, J, delta, v, nu, w, np.ones(N, bool), blk)
-    if got is None:
-        pytest.skip("numba not installed")
-    from diagnosis.robust_kernels import modal_run
-
-    Sref = modal_run(modal(Phi), Phi, Gs, H, J, v) * delta[None, :, None]
-    bound, E, g, G = got
-    assert np.allclose(bound, np.abs(Sref).sum(axis=1))
-    ref_sums = evidence_sums(nu, Sref, w, None, blk)
-    assert np.allclose(np.cumsum(E), ref_sums[0][1:]) and np.allclose(np.cumsum(g, 0), ref_sums[1][1:])
-    assert np.allclose(np.cumsum(G, 0), ref_sums[2][1:])
-    # the running-sum kernel = the block kernel + np.cumsum, bit for bit (an invalid
-    # sample, a last partial block)
-    from diagnosis.robust_kernels import evidence_running
-
     valid = np.ones(N - 2, bool)
     valid[5] = False
-    b1, E1, g1, G1 = evidence_blocks(modal(Phi), Gs, H, J, delta, v[:-2], nu[:-2], w, valid, blk)
-    b2, (E2, g2, G2) = evidence_running(modal(Phi), Gs, H, J, delta, v[:-2], nu[:-2], w, valid,
-                                        blk)
-    np.testing.assert_array_equal(b1, b2)
-    np.testing.assert_array_equal(E2, np.concatenate([[0.0], np.cumsum(E1)]))
-    np.testing.assert_array_equal(g2, np.concatenate([np.zeros((1, P)), np.cumsum(g1, 0)]))
-    np.testing.assert_array_equal(G2, np.concatenate([np.zeros((1, P, P)), np.cumsum(G1, 0)]))
+    got = evidence_running(modal(Phi), Gs, H, J, delta, v[:-2], nu[:-2], w, valid, blk)
+    if got is None:
+        pytest.skip("numba not installed")
+    Sref = modal_run(modal(Phi), Phi, Gs, H, J, v[:-2]) * delta[None, :, None]
+    bound, sums_k = got
+    np.testing.assert_allclose(bound, np.abs(Sref).sum(axis=1), rtol=1e-12, atol=1e-12)
+    for a_k, a_ref in zip(sums_k, evidence_sums(nu[:-2], Sref, w, valid, blk)):
+        np.testing.assert_allclose(a_k, a_ref, rtol=1e-10, atol=1e-10)
 
 
 # a switch stuck in the state it has, so that the plant misses the switch its guard
