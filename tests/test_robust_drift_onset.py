@@ -11,27 +11,11 @@ estimates its rate.
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-import bondgraph
+from _robust_runs import faulty_run
 from bondgraph.faults import SensorDrift
-from bondgraph.scenario import load_scenario
-from diagnosis.robust import RobustDiagnoser
-
-MODELS = Path(__file__).resolve().parent.parent / "models"
-_CACHE: dict = {}
-
-
-def _setup(scenario):
-    if scenario not in _CACHE:
-        sc = load_scenario(MODELS / "scenarios" / f"{scenario}.yaml")
-        m = sc.model
-        ss = {md: bondgraph.derive_state_space(m, md, states="coenergy") for md in m.modes}
-        _CACHE[scenario] = (sc, RobustDiagnoser(ss, m.automaton, noise=sc.noise, tolerance=0.05))
-    return _CACHE[scenario]
 
 
 # (scenario, output, onset, rate, seed): detected 0.6 s (paper, level -1 m/s) and
@@ -42,15 +26,7 @@ CASES = [("paper_noise", "l", 4.7, -1.0, 1), ("paper_noise", "l", 4.7, -1.0, 4),
 
 @pytest.mark.parametrize("scenario, output, onset, rate, seed", CASES)
 def test_slow_drift_isolated_with_its_rate(scenario, output, onset, rate, seed):
-    sc, D = _setup(scenario)
-    m = sc.model
-    rng = np.random.default_rng(seed)
-    par = {k: p.value * (1 + rng.uniform(-0.05, 0.05)) for k, p in m.parameters.items()
-           if not p.derived}
-    tr = bondgraph.simulate(m, sc.t_end, sc.dt, x0=sc.x0, faults=[SensorDrift(output, onset,
-                            rate=rate)], noise=sc.noise, seed=seed, parameters=par,
-                            mode0=sc.mode0)
-    r = D.run(tr.t, tr.u_nominal, tr.y_measured, x0=sc.x0, mode0=sc.mode0)
+    sc, tr, r = faulty_run(scenario, SensorDrift(output, onset, rate=rate), seed)
     assert not r.alarms[tr.t < onset].any()
     first = tr.t[np.argmax(r.alarms.any(axis=1))]
     assert first > onset + 0.5            # detected late: the case this is about

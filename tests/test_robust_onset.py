@@ -10,28 +10,11 @@ corrected reading (fault accommodation) and the fault fitted again on them.
 """
 from __future__ import annotations
 
-from pathlib import Path
-
-import numpy as np
 import pytest
 
-import bondgraph
+from _robust_runs import faulty_run
 from bondgraph.faults import SensorBias
-from bondgraph.scenario import load_scenario
 from diagnosis.campaign.execute import diagnosed
-from diagnosis.robust import RobustDiagnoser
-
-MODELS = Path(__file__).resolve().parent.parent / "models"
-_CACHE: dict = {}
-
-
-def _setup(scenario):
-    if scenario not in _CACHE:
-        sc = load_scenario(MODELS / "scenarios" / f"{scenario}.yaml")
-        m = sc.model
-        ss = {md: bondgraph.derive_state_space(m, md, states="coenergy") for md in m.modes}
-        _CACHE[scenario] = (sc, RobustDiagnoser(ss, m.automaton, noise=sc.noise, tolerance=0.05))
-    return _CACHE[scenario]
 
 
 # (scenario, guarded output, onset, bias, seed): the faulty reading crosses the guard
@@ -43,15 +26,7 @@ CASES = [("two_tanks_noise", "h1", 30.0, 0.3, 3), ("buck_noise", "iL", 3.0e-3, 0
 
 @pytest.mark.parametrize("scenario, output, onset, size, seed", CASES)
 def test_bias_on_a_guarded_sensor_isolated_with_its_onset(scenario, output, onset, size, seed):
-    sc, D = _setup(scenario)
-    m = sc.model
-    rng = np.random.default_rng(seed)
-    par = {k: p.value * (1 + rng.uniform(-0.05, 0.05)) for k, p in m.parameters.items()
-           if not p.derived}
-    tr = bondgraph.simulate(m, sc.t_end, sc.dt, x0=sc.x0, faults=[SensorBias(output, onset,
-                            offset=size)], noise=sc.noise, seed=seed, parameters=par,
-                            mode0=sc.mode0)
-    r = D.run(tr.t, tr.u_nominal, tr.y_measured, x0=sc.x0, mode0=sc.mode0)
+    sc, tr, r = faulty_run(scenario, SensorBias(output, onset, offset=size), seed)
     assert not r.alarms[tr.t < onset].any()
     label = f"sensor:{output}"
     assert r.diagnosed == label, r.candidates[-1]

@@ -1,0 +1,40 @@
+"""One faulty run of a bundled noisy scenario for the robust method's tests.
+
+Shared by ``tests/test_robust_onset.py`` and ``tests/test_robust_drift_onset.py``:
+the plant's base parameters drawn within +-5 % (the tolerance the diagnoser is
+given), the scenario's noise, one fault; the diagnoser keeps the nominal model.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+import bondgraph
+from bondgraph.scenario import load_scenario
+from diagnosis.robust import RobustDiagnoser
+
+MODELS = Path(__file__).resolve().parent.parent / "models"
+_CACHE: dict = {}
+
+
+def setup(scenario: str):
+    """``(scenario, RobustDiagnoser)`` of ``models/scenarios/<scenario>.yaml`` (cached)."""
+    if scenario not in _CACHE:
+        sc = load_scenario(MODELS / "scenarios" / f"{scenario}.yaml")
+        m = sc.model
+        ss = {md: bondgraph.derive_state_space(m, md, states="coenergy") for md in m.modes}
+        _CACHE[scenario] = (sc, RobustDiagnoser(ss, m.automaton, noise=sc.noise, tolerance=0.05))
+    return _CACHE[scenario]
+
+
+def faulty_run(scenario: str, fault, seed: int):
+    """``(scenario, trajectory, result)``: ``fault`` on a plant off nominal (seed ``seed``)."""
+    sc, D = setup(scenario)
+    m = sc.model
+    rng = np.random.default_rng(seed)
+    par = {k: p.value * (1 + rng.uniform(-0.05, 0.05)) for k, p in m.parameters.items()
+           if not p.derived}
+    tr = bondgraph.simulate(m, sc.t_end, sc.dt, x0=sc.x0, faults=[fault], noise=sc.noise,
+                            seed=seed, parameters=par, mode0=sc.mode0)
+    return sc, tr, D.run(tr.t, tr.u_nominal, tr.y_measured, x0=sc.x0, mode0=sc.mode0)
