@@ -220,10 +220,8 @@ def _same_decisions(a, b) -> bool:
 def noisy_case(names, repeat: int) -> bool:
     """hybond's pipeline on noisy bundled scenarios (learnt thresholds, parity and
     contradiction tests): the rewind run of each, compiled rules vs the numpy path."""
-    import diagnosis
-    import diagnosis.offline as offline
     from bondgraph import compiled
-    from bondgraph.scenario import load_scenario
+    from rewind_capture import captured_rewind
 
     print("## Noisy scenarios: the rewind run of `hybond diagnose` (learnt thresholds), "
           "compiled rules vs numpy reference path\n")
@@ -231,21 +229,8 @@ def noisy_case(names, repeat: int) -> bool:
           "| ratio | decisions |")
     print("|---|---:|---:|---:|---:|---:|---|")
     ok = True
-    orig = offline.run_rewind
     for name in names:
-        got = []
-
-        def grab(*args, **kwargs):
-            got.append((args, kwargs))
-            return orig(*args, **kwargs)
-
-        offline.run_rewind = grab
-        try:
-            sc = load_scenario(ROOT / "models" / "scenarios" / f"{name}.yaml")
-            diagnosis.diagnose_scenario(sc)
-        finally:
-            offline.run_rewind = orig
-        args, kwargs = got[-1]
+        orig, args, kwargs = captured_rewind(name)
         n = args[1].size
         cps, out = {}, {}
         for flag in (True, False):

@@ -52,30 +52,16 @@ def _decisions(r):
 
 def rewind_case(names, repeat: int) -> bool:
     """The rewind run of each noisy scenario: whole-record parity estimates vs per chunk."""
-    import diagnosis
     import diagnosis.isolation as iso
-    import diagnosis.offline as offline
-    from bondgraph.scenario import load_scenario
+    from rewind_capture import captured_rewind
 
     print("## The rewind method in noise: the parity test's estimates per record vs per chunk\n")
     print("| scenario | samples | switches | per chunk (CPU) | per record (CPU) | samples/s | ratio "
           "| decisions |")
     print("|---|---:|---:|---:|---:|---:|---:|---|")
     ok = True
-    orig = offline.run_rewind
     for name in names:
-        got = []
-
-        def grab(*args, **kwargs):
-            got.append((args, kwargs))
-            return orig(*args, **kwargs)
-
-        offline.run_rewind = grab
-        try:
-            diagnosis.diagnose_scenario(load_scenario(ROOT / "models" / "scenarios" / f"{name}.yaml"))
-        finally:
-            offline.run_rewind = orig
-        args, kwargs = got[-1]                 # the diagnosis run (the others learn)
+        orig, args, kwargs = captured_rewind(name)
         n = args[1].size
         cpu: dict = {True: [], False: []}
         out = {}
