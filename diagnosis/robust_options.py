@@ -1,4 +1,4 @@
-"""Tuning of the robust decision method (:mod:`diagnosis.robust`), light to import.
+"""Tuning and the error of the robust decision method (:mod:`diagnosis.robust`), light to import.
 
 The method registry and the campaign specs read this class without paying for
 scipy.
@@ -8,7 +8,13 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-__all__ = ["RobustOptions"]
+from bondgraph.errors import HybondError
+
+__all__ = ["RobustOptions", "RobustError"]
+
+
+class RobustError(HybondError):
+    """Inputs the robust method cannot work with."""
 
 
 @dataclass

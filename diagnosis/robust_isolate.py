@@ -1,0 +1,268 @@
+"""Isolation and estimation of the robust method (:mod:`diagnosis.robust`): the
+fault's onset and the plant's mode from it (``onset_search``), then the GLR fit
+of every hypothesis over growing windows, the candidates over time and the
+estimate of the best (``isolate``).
+
+The functions take the :class:`~diagnosis.robust.RobustDiagnoser` as ``dg``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .robust_hypotheses import key_target, responses
+
+__all__ = ["onset_search", "isolate"]
+
+
+def onset_search(dg, t, u, y, nu, sig, tau, U, ia, states, k0, kd, W, settle,
+                  switches, banks, ok, ramps=True):
+    """The fault's onset and the plant's mode from it, ``(k0, ia)`` for the GLR.
+
+    The detector's onset (the CUSUM's last zero) cannot lie inside a pause of the
+    detection around a switch, and a fault the tracker took for a switch (a level
+    sensor's bias that makes its guard hold, or that another mode's filter absorbs)
+    starts before that switch, while the plant stayed in the mode before it. When
+    the ``H = 2 (2 W + settle)`` samples before the detector's onset hold a pause
+    or an estimated switch, over onsets ``k`` there (every ``W`` samples and at
+    every estimated switch's onset) and every mode ``a`` the estimate visits from
+    there to the detection, the hypothesis "a single fault from ``k`` with the
+    plant in ``a``" is scored over the samples up to ``H`` after the detection (or
+    the end of the detection's segment) by the weighted least-squares cost of the
+    best fault hypothesis (the isolation's responses and weights) plus the
+    estimate's own cost before ``k``: a likelihood over the same samples for every
+    hypothesis. Where ``a`` denies an estimated switch only sensor faults compete:
+    a sensor fault can make the tracker switch while the plant did not (its guard
+    read the faulty reading, or another mode's filter absorbed it); a switch an
+    actuator or parameter fault caused is real, and a parameter step on the wrong
+    mode would mimic the right one (a valve's resistance rising is the valve
+    closing). The detector's onset on the estimate's mode stands unless another
+    one is better by the isolation's chi-square margin. Returns the onset and the
+    mode sequence with ``ia[k:end] = a`` (``end`` the end of the detection's
+    segment).
+    """
+    dg._ramp = None          # the drift hypothesis an onset was chosen for
+    N = ia.shape[0]
+    a0 = int(ia[kd])
+    nxt = np.flatnonzero(ia[kd:] != a0)
+    Ne = kd + (int(nxt[0]) if nxt.size else N - kd)
+    H = 2 * (2 * W + settle)
+    kb = max(0, k0 - H)
+    Ns = min(Ne, kd + H)
+    if Ns - k0 < 2:
+        return k0, ia
+    plain = kb >= k0 or (ok[kb:k0].all() and (ia[kb:kd + 1] == a0).all())
+    cand = {k0} if plain else set(range(kb, k0, max(1, W))) | {k0}
+    if not plain:
+        for s in switches:
+            ko = int(np.searchsorted(t, s.onset))
+            if kb <= ko <= kd:
+                cand.add(min(ko, k0))
+    # a drift's excess reaches the detector's bound only after the ramp has grown
+    # to it: its last CUSUM zero is late by the time the ramp takes to get there,
+    # however long (a slow drift, hundreds of samples). Drift onsets are searched
+    # back along the estimate's mode segment, on a grid doubling from W, with the
+    # drift hypotheses only (the other kinds step at their onset, and the detector
+    # dates a step to within a few samples)
+    prev = np.flatnonzero(ia[:k0] != a0)
+    s0 = int(prev[-1]) + 1 if prev.size else 0
+    # (not for a frozen reading: the detector dates it to the sample)
+    ramp = set()
+    g = W
+    while ramps and k0 - g > s0:
+        ramp.add(k0 - g)
+        g *= 2
+    if ramps and k0 - s0 > W:
+        ramp.add(s0)
+    ramp -= cand
+    if plain and not ramp:
+        return k0, ia
+    kb = min([kb] + sorted(ramp))
+    seg = np.arange(kb, Ns)
+    ie = ia[kb:Ns]
+    we = 1.0 / (sig[ie] + U[seg, ie]) ** 2
+    ce = np.concatenate([[0.0], np.cumsum((nu[seg, ie] ** 2 * we).sum(axis=1))])
+    L = Ns - kb
+    one, tt = np.ones(L), t[kb:Ns] - t[kb]
+    shifts: dict = {}
+
+    def score(k, a, only=None, drifts=False):
+        """(cost, best hypothesis) of a fault from ``k`` with the plant in ``a``
+        (sensor drifts only with ``drifts``)."""
+        df = banks[a]
+        if a not in shifts:
+            # responses to faults that do not depend on the signals (a filter
+            # from rest is time-invariant): computed once from kb, shifted
+            sh = {}
+            for h in dg.hyp:
+                if h[0].startswith("sensor:") and h[1] in ("bias", "drift"):
+                    j = dg.output_names.index(h[2])
+                    sh[h[:2]] = df.sensor_response(j, one if h[1] == "bias" else tt)
+                elif h[0].startswith("actuator:") and h[1] == "bias":
+                    sh[h[:2]] = df.actuator_response(dg.input_names.index(h[2]), one)
+            shifts[a] = sh
+        sh = shifts[a]
+        o = k - kb
+        v = nu[k:Ns, a]
+        w = 1.0 / (sig[a][None] + U[k:Ns, a]) ** 2
+        vw = v * w
+        alter = bool((ia[k:kd + 1] != a).any())
+        rs = {h: r[:L - o] for h, r in sh.items()
+              if (not alter or h[0].startswith("sensor:")) and (only is None or h == only)
+              and (not drifts or h[1] == "drift")}
+        if not drifts and (only is None or only not in sh):
+            rs.update(responses(dg, df, t[k:Ns], u[k:Ns], y[k:Ns], states[a][k:Ns],
+                                      skip=set(sh), sensors_only=alter, only=only))
+        red, key = 0.0, None
+        for h, r in rs.items():
+            if only is not None and h != only:
+                continue
+            den = float(np.sum(r * r * w))
+            if den > 1e-300:
+                x = float(np.sum(r * vw)) ** 2 / den
+                if x > red:
+                    red, key = x, h
+        return float(ce[o]) + float(np.sum(v * vw)) - red, key
+
+    best, J0 = None, None
+    for a in sorted({int(x) for x in ia[kb:kd + 1]}):
+        for k in sorted(cand):
+            J, key = score(k, a)
+            if best is None or J < best[0]:
+                best = (J, k, a, key)
+            if k == k0 and a == a0:
+                J0 = J
+    for k in sorted(ramp):
+        J, key = score(k, a0, drifts=True)
+        if key is not None and (best is None or J < best[0]):
+            best = (J, k, a0, key)
+    chi = 6.63 * float(np.mean(tau[a0]))
+    if best is None or J0 is None or best[0] + chi >= J0 or best[3] is None:
+        return k0, ia
+    _, k, a, key = best
+    dg._ramp = key if k in ramp else None
+    if k in ramp:
+        # a doubling grid: the onset by halving steps around the best point
+        grid = sorted(ramp | {k0})
+        i = grid.index(k)
+        step = max(1, (grid[i + 1] - grid[i - 1] if i > 0 else grid[i + 1] - k) // 4)
+        while step >= 1:
+            for k_ in (k - step, k + step):
+                if s0 <= k_ < kd:
+                    J, _ = score(k_, a, only=key)
+                    if J < best[0]:
+                        best = (J, k_, a, key)
+            k = best[1]
+            step //= 2
+    else:
+        # the grid is W samples apart: the onset to the sample, on the best hypothesis
+        for k_ in range(max(kb, k - W + 1), min(kd, k + W)):
+            J, _ = score(k_, a, only=key)
+            if J < best[0]:
+                best = (J, k_, a, key)
+    _, k, a, _ = best
+    out = ia.copy()
+    out[k:Ne] = a
+    return k, out
+
+
+def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
+    m = y.shape[1]
+    a = int(ia[kd])
+    f = dg.filters[a]
+    df = dg._banks(dt)[a]
+    # the hypotheses' responses hold while mode a is active: the window ends at
+    # the next estimated switch (the filter of another mode responds otherwise)
+    nxt = np.flatnonzero(ia[kd:] != a)
+    N = kd + (int(nxt[0]) if nxt.size else len(ia) - kd)
+    t, u, y, Ua = t[:N], u[:N], y[:N], Ua[:N]
+    L = N - k0
+    p = len(dg.input_names)
+    # the tolerances leave a slowly varying offset on the innovations: take the
+    # level just before the onset (same mode) as the baseline of the fit
+    pre = np.flatnonzero(ia[:k0] != a)
+    b0 = int(pre[-1]) + 1 if pre.size else 0
+    nb = max(0, min(k0 - b0, int(round(10.0 / (dg.rho * dt)))))   # 10 time constants
+    base = nu[k0 - nb:k0, a].mean(axis=0) if nb >= 5 else np.zeros(m)
+    ν = nu[k0:N, a] - base
+    # weights: the fault-free spread of the innovations, noise plus what the
+    # tolerances leave (a fit by noise alone reads the mismatch as evidence)
+    wgt = 1.0 / (sig[a][None] + Ua[k0:N]) ** 2
+    resp = responses(dg, df, t[k0:N], u[k0:N], y[k0:N], states[a][k0:N])
+    # GLR fit over growing windows: candidates over time
+    marks = sorted({kd - k0 + 1} | {int(x) for x in np.geomspace(max(2, kd - k0 + 1), L, 8)})
+    candidates = []
+    est = None
+    keys = list(resp)
+    if not keys:
+        return candidates, est
+    # every window at once: running sums over time of <phi, phi>, <phi, nu>, <nu, nu>
+    # (weighted); the least-squares size d = num / den, cost J = S_nn - num d
+    Rs = np.stack([resp[k_] for k_ in keys])                    # (H, L, m)
+    cden = np.cumsum((Rs * Rs * wgt).sum(axis=2), axis=1)
+    cnum = np.cumsum((Rs * ν[None] * wgt).sum(axis=2), axis=1)
+    cvv = np.cumsum((ν * ν * wgt).sum(axis=1))
+    tc = float(np.mean(tau[a]))
+    chi = 6.63 * tc
+    pref = {"bias": 0, "parameter": 0, "drift": 1, "gain": 2}
+    for Lk in marks:
+        den, num = cden[:, Lk - 1], cnum[:, Lk - 1]
+        valid = np.flatnonzero(den > 1e-300)
+        if not valid.size:
+            continue
+        dd = num[valid] / den[valid]
+        JJ = cvv[Lk - 1] - num[valid] * dd
+        order = np.argsort(JJ, kind="stable")
+        Jmin = float(JJ[order[0]])
+        labels = []
+        for o_ in order:
+            if JJ[o_] > Jmin + chi:
+                break
+            lab = keys[valid[o_]][0]
+            if lab not in labels:
+                labels.append(lab)
+        for j in stuck:
+            lab = f"sensor:{dg.output_names[j]}"
+            labels = [lab] + [x for x in labels if x != lab]
+        candidates.append((float(t[min(N - 1, k0 + Lk - 1)]), labels))
+        # of the best label's kinds that fit as well, the simplest: a bias before
+        # a drift before a gain (a gain on a steady signal is a bias)
+        top = keys[valid[order[0]]][0]
+        same = [o_ for o_ in order if keys[valid[o_]][0] == top and JJ[o_] <= Jmin + chi]
+        o_ = min(same, key=lambda i_: (pref.get(keys[valid[i_]][1], 3), JJ[i_]))
+        # a kind that fits better only through a response nearly collinear with a
+        # simpler kind's (a gain on a reading that barely moves is a bias) is not
+        # told apart from it by the data: the simpler kind is the estimate
+        for i_ in sorted(range(len(valid)), key=lambda i_: pref.get(keys[valid[i_]][1], 3)):
+            kk = keys[valid[i_]]
+            if kk[0] != top or pref.get(kk[1], 3) >= pref.get(keys[valid[o_]][1], 3):
+                continue
+            ra, rb = resp[kk][:Lk], resp[keys[valid[o_]]][:Lk]
+            cab = float(np.sum(ra * rb * wgt[:Lk]))
+            if cab * cab >= 0.95 * float(den[valid[i_]]) * float(den[valid[o_]]):
+                o_ = i_
+                break
+        key, d, dn = keys[valid[o_]], float(dd[o_]), float(den[valid[o_]])
+        std = math.sqrt(tc / dn)
+        bias = float(np.sum(np.abs(resp[key][:Lk]) * Ua[k0:k0 + Lk] * wgt[:Lk])) / dn
+        est = {"candidate": key[0], "kind": key[1], "size": d, "std": std,
+               "uncertainty_bound": bias, "onset": float(t[k0]),
+               "unit": "relative change" if key[1] in ("gain", "parameter") else "signal units"}
+        if key[1] == "gain" and key[0].startswith("sensor:"):
+            # a gain on a slowly varying signal is read as the bias it amounts to
+            jj = dg.output_names.index(key_target(key, dg.hyp))
+            est["equivalent_bias"] = d * float(np.mean(y[k0:k0 + Lk, jj]))
+        if key[1] == "parameter":
+            p0 = f.sens[[s_[0] for s_ in f.sens].index(key_target(key, dg.hyp))]
+            est["parameter"] = p0[0]
+            est["nominal"] = p0[7]
+            est["absolute"] = d * p0[7]
+        if Lk >= L:
+            break
+    if stuck and est is not None:
+        j = stuck[0]
+        est = {"candidate": f"sensor:{dg.output_names[j]}", "kind": "stuck",
+               "size": float(y[kd, j]), "std": 0.0, "uncertainty_bound": 0.0,
+               "onset": float(t[k0]), "unit": "reading"}
+    return candidates, est
