@@ -27,6 +27,9 @@ __all__ = ["run_rewind", "windowed", "CHUNK"]
 
 #: Longest chunk of samples filtered in one pass.
 CHUNK = 8192
+#: First look-ahead after a decision of the compiled rules when their wrapper
+#: prepares the rows of the horizon (doubles while nothing happens).
+AHEAD = 64
 
 
 def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
@@ -128,7 +131,9 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         # row inside the compiled rules (never stored) unless a sample is
         # missing (its rows are changed below)
         Yc = w[k:e_chunk, bank.n_inputs:]
-        fused = (compiled_rules and rk.fused_rows(core)
+        # (not with the contradiction test: its increments read the normalised
+        # rows ahead, so the rows are computed once per chunk instead)
+        fused = (compiled_rules and core.hc is None and rk.fused_rows(core)
                  and (missing is None or not missing[k:e_chunk].any()))
         zc = rk.chunk_rows(core, r, Yc) if compiled_rules and not fused else None
         if fused:
@@ -183,8 +188,12 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
                 s = e_h
                 h *= 2
                 continue
-            # (the compiled rules stop at the first decision row themselves)
-            h = 1024 if not compiled_rules else L
+            # (the compiled rules stop at the first decision row themselves:
+            # the whole rest of the chunk, unless their wrapper prepares the
+            # horizon's rows first (the contradiction test's increments), which
+            # costs O(horizon) per decision: then a short one, doubling while
+            # nothing happens (decisions every few samples, as a PWM converter's)
+            h = 1024 if not compiled_rules else (L if fused else AHEAD)
             s += e
             kk = k + s
             a_before = core.a

@@ -216,6 +216,7 @@ class RewindCore:
         self._dos = [bool(np.array_equal(self.reads[i], np.diag(np.diag(self.reads[i]))))
                      for i in range(self.M)]
         self._usable_cache: dict = {}
+        self._rowtab_cache: dict = {}
         self._others_cache: dict = {}
         #: windowed sensor test: moving mean of each residual over ``Nw``
         #: samples since the last reset, normalised by ``Tw`` (learnt on the
@@ -415,6 +416,44 @@ class RewindCore:
         out[rows] = E[rows] & ok
         return out
 
+    def _suspect_row(self, fire: np.ndarray) -> list:
+        """:meth:`suspect` of one row ``fire`` ``(M, m)``, as a list of bools.
+
+        The same rule on Python lists (the per-sample decision: with a few
+        modes and outputs the loops cost less than the array operations).
+        """
+        m = self.m
+        if not fire.any():
+            return [False] * m
+        key = self.latched.tobytes()
+        tabs = self._rowtab_cache.get(key)
+        if tabs is None:
+            tabs = self._rowtab_cache[key] = (
+                self.usable(), self.reads.tolist(), self._readers.tolist(),
+                (self._others() > 0).tolist())
+        use, rd, readers, other = tabs
+        fl = (fire & use).tolist()
+        e = []
+        E = [True] * m
+        for i, fi in enumerate(fl):
+            if self._dos[i]:
+                ei = fi
+            else:
+                ri = rd[i]
+                ei = [any(fi[j] and ri[j][f] for j in range(m)) for f in range(m)]
+            e.append(ei)
+            for f, (x, r) in enumerate(zip(ei, readers[i])):
+                if r and not x:
+                    E[f] = False
+        out = [False] * m
+        for f in range(m):
+            if E[f]:
+                for i, fi in enumerate(fl):
+                    if e[i][f] and not any(fi[j] and other[i][j][f] for j in range(m)):
+                        out[f] = True
+                        break
+        return out
+
     def _others(self) -> np.ndarray:
         """``(M, m, m)`` float: usable slot ``j`` of mode ``i`` does not read sensor ``f``."""
         key = self.latched.tobytes()
@@ -442,7 +481,8 @@ class RewindCore:
         return f
 
     def estimate(self) -> int:
-        if self.a is None or self.latched.sum() > self.m / 2:
+        # (count_nonzero: a reduction ufunc on a few booleans costs more)
+        if self.a is None or np.count_nonzero(self.latched) > self.m / 2:
             return -1
         return self.a
 
@@ -596,6 +636,45 @@ class RewindCore:
             hit |= (S > self.hc[a, b]) & (nr >= 0) & live
         return state, hit
 
+    def _contra_row(self, k: int, rn: np.ndarray, clear, healthy: np.ndarray):
+        """:meth:`_contra` of the one row ``rn`` ``(M, m)`` at sample ``k`` (the per-sample decision).
+
+        The same numbers (the increment by :meth:`_contra_increments`, the
+        CUSUM step and the run starts in scalars: a sum and a minimum of one
+        row); returns ``(state, hit)`` with each state entry a 1-row tuple as
+        :meth:`_contra` has it, ``hit`` a bool.
+        """
+        a = self.a
+        assert a is not None and self.hc is not None and self.cscale is not None
+        live = (k - self.last_reset) >= self.cmargin
+        hit = False
+        state = {}
+        nt = self.n_tr
+        if nt:
+            near_row = list(clear[nt:2 * nt])
+        z = None
+        for b in self._contra_pairs():
+            use = healthy[a] & healthy[b]
+            if not use.any():
+                continue
+            if z is None:
+                z = rn[None]
+            x = float(self._contra_increments(k, z, b, use)[0]) if live else 0.0
+            d0, m0 = float(self.cD[b]), float(self.cmin[b])
+            D = d0 + x
+            mn = D if not m0 <= D else m0          # np.minimum: NaN propagates
+            S = D - mn
+            lz = max(k if S <= 0.0 else -1, int(self.czero[b]))
+            if nt:
+                near = any(near_row[n] for n in self._guards.allowed(a, b))
+                nr = max(k if (near and not self.cnlast[b]) else -1, int(self.cnear[b]))
+            else:
+                near = True
+                nr = max(int(self.cnear[b]), self.last_reset)
+            state[b] = ((D,), (mn,), (lz,), (nr,), (near,))
+            hit = hit or (S > self.hc[a, b] and nr >= 0 and live)
+        return state, bool(hit)
+
     def _contra_increments(self, k0: int, z: np.ndarray, b: int, use: np.ndarray) -> np.ndarray:
         """Evidence for ``b`` against the active mode at rows ``z`` ``(L, M, m)`` from sample ``k0``.
 
@@ -638,11 +717,9 @@ class RewindCore:
         or, later, where the guard into ``b`` last started to nearly hold.
         Returns the new observer states or None.
         """
-        z = rn[None]
-        cl = np.asarray(clear, dtype=bool)[None]
-        state, hit = self._contra(k, z, cl, healthy)
+        state, hit = self._contra_row(k, rn, clear, healthy)
         self._contra_keep(state, 0)
-        if not hit[0] or self.cnt.any():
+        if not hit or self.cnt.any():
             return None
         a = self.a
         assert a is not None and self.hc is not None
@@ -745,7 +822,7 @@ class RewindCore:
         bank = self.bank
         z = np.abs(rn)
         fire = self.fire_rows(z[None], None if zw is None else zw[None])
-        raw = (self.suspect(fire)[0] if fire.any() else np.zeros(self.m, dtype=bool)).tolist()
+        raw = self._suspect_row(fire[0])
         if pf is not None:
             self.pmem = self.pmem | np.asarray(pf, dtype=bool)
             raw = [r or bool(x) for r, x in zip(raw, self.pmem.tolist())]
@@ -1019,5 +1096,3 @@ class RewindCore:
                 float(t[k]), "unexpected-switch",
                 f"residuals show a switch {names[a]} -> {names[b]} but its guard {texts} did "
                 f"not hold on the measured outputs"))
-
-

@@ -518,3 +518,43 @@ def test_compiled_chunk_rows_equal_the_numpy_guards(seed):
         other = Automaton("a", (Transition("a", "b", Guard(text, parse_guard(text, ["y1", "y2"]))),))
         bank2 = ObserverBank(models, [-8.0, -9.0], dt=1e-2, time="discrete", automaton=other)
         assert rk.chunk_rows(RewindCore(bank2, 1e-2, T, Options(), "a"), r, Y) is None
+
+
+@pytest.mark.parametrize("plant", ["paper", "affine"])
+def test_one_row_decision_helpers_equal_the_array_rules(paper, plant):
+    """The per-sample decision's one-row rules on Python scalars
+    (``RewindCore._suspect_row``, ``_contra_row``) equal the array rules they
+    stand for (``suspect``, ``_contra`` on a one-row chunk): random out-of-band
+    patterns, latched sensors, CUSUM states, start margins and guard rows, on
+    the paper's bank (DOS) and random 2-mode banks under DOS and GOS."""
+    banks = ([paper[1]] if plant == "paper" else
+             [_affine_bank(np.random.default_rng(seed), seed)[0] for seed in range(4)])
+    hits = suspects = 0
+    for seed in range(60):
+        rng = np.random.default_rng(2000 + seed)
+        bank = banks[seed % len(banks)]
+        core = (_random_core(bank, rng) if plant == "paper" else
+                _random_core(bank, rng, dt=1e-2, T=rng.uniform(0.05, 0.5, size=(2, 2))))
+        if core.a is None:
+            core.a = 0
+        M, m, nt = core.M, core.m, core.n_tr
+        fire = rng.random((M, m)) < rng.choice([0.2, 0.5, 0.8])
+        row = core._suspect_row(fire)
+        assert row == core.suspect(fire[None])[0].tolist()
+        suspects += any(row)
+        core.cmargin = int(rng.choice([0, 50]))
+        k = core.last_reset + int(rng.integers(0, 100))
+        rn = rng.normal(scale=float(rng.choice([0.3, 3.0, 30.0])), size=(M, m))
+        if seed % 5 == 0:
+            rn[rng.integers(M), rng.integers(m)] = np.inf
+        clear = (rng.random(3 * nt) < 0.5).tolist()
+        healthy = core.usable()
+        s0, h0 = core._contra(k, rn[None], np.asarray(clear, dtype=bool)[None], healthy)
+        s1, h1 = core._contra_row(k, rn, clear, healthy)
+        assert h1 == bool(h0[0])
+        assert list(s1) == list(s0)
+        for b in s0:
+            for x0, x1 in zip(s0[b], s1[b]):
+                assert x1[0] == x0[0] or (np.isnan(x0[0]) and np.isnan(x1[0]))
+        hits += h1
+    assert hits > 0 and suspects > 0           # both outcomes were checked
