@@ -216,7 +216,7 @@ def causal_equations(model: BondGraph, causality: CausalityResult,
     els = model.elements
     detectors = set(model.outputs)  # by type names: a category look-up per bond end was slow
     detector_bond = {b.name for b in model.bonds if b.tail in detectors or b.head in detectors}
-    strokes = dict(causality.strokes)
+    strokes = dict(causality.strokes.items())  # a Strokes too: its dict, in C
     # Off junctions impose their zero whatever the strokes say.
     for j in off:
         for b in model.bonds_of(j):

@@ -34,6 +34,7 @@ the graph allows.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from functools import lru_cache
 
 import sympy
@@ -234,7 +235,7 @@ def _odd_power(expr: sympy.Expr, v: sympy.Symbol) -> tuple[sympy.Expr, sympy.Exp
     return None
 
 
-def law_diagnostics(model: BondGraph, strokes: dict[str, str], states: list[str],
+def law_diagnostics(model: BondGraph, strokes: Mapping[str, str], states: list[str],
                     derivative: list[str], mode: str | None = None) -> list[Diagnostic]:
     """C301 for each element whose law cannot give what its causality needs.
 

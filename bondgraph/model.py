@@ -29,9 +29,11 @@ import gc
 import math
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import FrozenInstanceError, dataclass, field
 from functools import cached_property
-from operator import attrgetter
+from functools import partial
+from itertools import count, repeat
+from operator import attrgetter, itemgetter
 from typing import TYPE_CHECKING, Any
 
 from ._lazy import lazy_module
@@ -108,7 +110,17 @@ def __getattr__(name: str):
 
 _NO_DEFAULT = object()
 _NOWHERE = Location()
-_TAIL, _HEAD, _NAME = attrgetter("tail"), attrgetter("head"), attrgetter("name")
+# The fields of Bond / Element by position (C-level, for passes over 10^6).
+_NAME, _TAIL, _HEAD = itemgetter(0), itemgetter(1), itemgetter(2)
+_tuple_new = tuple.__new__
+
+
+def _frozen_setattr(self: Any, name: str, value: Any) -> None:
+    raise FrozenInstanceError(f"cannot assign to field {name!r}")
+
+
+def _frozen_delattr(self: Any, name: str) -> None:
+    raise FrozenInstanceError(f"cannot delete field {name!r}")
 
 
 class _SympyField:
@@ -170,7 +182,10 @@ class _ValueField(_SympyField):
 
 def raw_field(obj: Any, name: str) -> Any:
     """What a model object stores in field ``name``: a LightExpr, a sympy object, a number..."""
-    value = obj.__dict__.get("_raw_" + name, _NO_DEFAULT)
+    try:
+        value = obj.__dict__.get("_raw_" + name, _NO_DEFAULT)
+    except AttributeError:  # Element: a tuple of its fields, no __dict__
+        value = getattr(obj, "_raw_" + name, _NO_DEFAULT)
     if value is _NO_DEFAULT:
         return getattr(obj, name)
     if isinstance(value, DeferredValue):
@@ -268,8 +283,7 @@ class Parameter:
         return not is_number(raw_field(self, "expr"))
 
 
-@dataclass(frozen=True, eq=False, init=False)
-class Element:
+class Element(tuple):
     """A bond-graph element (node of :attr:`BondGraph.graph`).
 
     Attributes
@@ -286,33 +300,69 @@ class Element:
         Junctions only: can be turned off per mode.
     pos : tuple of float or None
         Optional drawing position hint ``(x, y)``.
+    unit, description : str or None
+    location : Location
+
+    Notes
+    -----
+    Immutable, compared and hashed by identity, like the frozen dataclass it
+    was. Stored as a tuple of its fields (in the order above, ``value`` as
+    given: a LightExpr stays light until ``value`` is read) so that
+    :func:`make_elements` builds 10^6 of them in one C-level pass, at 112
+    bytes each instead of 224 (an object with a ``__dict__``). Being a tuple
+    is an implementation detail: read the fields by name.
     """
 
-    name: str
-    type: str
-    value: sympy.Expr | None = _SympyField(None)
-    switch: bool = False
-    law: Law | None = None
-    unit: str | None = None
-    description: str | None = None
-    pos: tuple[float, float] | None = None
-    location: Location = Location()
+    __slots__ = ()
 
-    def __init__(self, name: str, type: str, value: Any = None, switch: bool = False,
-                 law: Law | None = None, unit: str | None = None,
-                 description: str | None = None, pos: tuple[float, float] | None = None,
-                 location: Location = _NOWHERE) -> None:
-        # As Parameter's: the same object as the generated __init__ makes.
-        d = self.__dict__
-        d["name"] = name
-        d["type"] = type
-        d["_raw_value"] = value
-        d["switch"] = switch
-        d["law"] = law
-        d["unit"] = unit
-        d["description"] = description
-        d["pos"] = pos
-        d["location"] = location
+    def __new__(cls, name: str, type: str, value: Any = None, switch: bool = False,
+                law: Law | None = None, unit: str | None = None,
+                description: str | None = None, pos: tuple[float, float] | None = None,
+                location: Location = _NOWHERE) -> Element:
+        return _tuple_new(cls, (name, type, value, switch, law, unit, description, pos,
+                                location))
+
+    if TYPE_CHECKING:
+        name: str
+        type: str
+        switch: bool
+        law: Law | None
+        unit: str | None
+        description: str | None
+        pos: tuple[float, float] | None
+        location: Location
+        _raw_value: Any
+    else:
+        name = property(itemgetter(0), doc="Element name.")
+        type = property(itemgetter(1), doc="Element type name.")
+        _raw_value = property(itemgetter(2), doc="The value as stored (LightExpr, sympy, None).")
+        switch = property(itemgetter(3), doc="Junctions only: can be turned off per mode.")
+        law = property(itemgetter(4), doc="Nonlinear constitutive law or None.")
+        unit = property(itemgetter(5))
+        description = property(itemgetter(6))
+        pos = property(itemgetter(7), doc="Drawing position hint or None.")
+        location = property(itemgetter(8))
+
+    @property
+    def value(self) -> sympy.Expr | None:
+        """The value as a sympy expression (built on first read from a light form)."""
+        v = self[2]
+        return v.sympy() if isinstance(v, LightExpr) else v
+
+    # Identity semantics of the dataclass (eq=False), not a tuple's.
+    __eq__ = object.__eq__
+    __ne__ = object.__ne__
+    __hash__ = object.__hash__
+
+    def __getnewargs__(self) -> tuple:
+        return tuple(self)
+
+    __setattr__ = _frozen_setattr
+    __delattr__ = _frozen_delattr
+
+    def __repr__(self) -> str:
+        return ("Element(" + ", ".join(f"{f}={getattr(self, f)!r}" for f in _ELEMENT_FIELDS)
+                + ")")
 
     @property
     def category(self) -> str | None:
@@ -341,28 +391,69 @@ class Element:
         return self.type if self.is_junction else f"{self.type}:{self.name}"
 
 
-@dataclass(frozen=True, eq=False, slots=True)
-class Bond:
+_ELEMENT_FIELDS = ("name", "type", "value", "switch", "law", "unit", "description", "pos",
+                   "location")
+
+
+class Bond(tuple):
     """A power bond from ``tail`` to ``head`` (positive power in that direction).
 
     ``index`` is the bond's 0-based position in the file; ``name`` is the name
     given in the file or ``b<index+1>``.
+
+    Notes
+    -----
+    Immutable, compared and hashed by identity, like the frozen dataclass it
+    was; stored as the tuple ``(name, tail, head, index, location)`` so that
+    :func:`make_bonds` builds 10^6 of them in one C-level pass (80 bytes
+    each, as the slotted dataclass). Read the fields by name.
     """
 
-    # Slots: 80 bytes a bond instead of 120 (a 10^6-bond model has 10^6 of them).
+    __slots__ = ()
 
-    name: str
-    tail: str
-    head: str
-    index: int
-    location: Location = Location()
+    def __new__(cls, name: str, tail: str, head: str, index: int,
+                location: Location = _NOWHERE) -> Bond:
+        return _tuple_new(cls, (name, tail, head, index, location))
+
+    if TYPE_CHECKING:
+        tail: str
+        head: str
+        index: int  # type: ignore[assignment]  # the field, over tuple.index
+        location: Location
+    else:
+        tail = property(itemgetter(1))
+        head = property(itemgetter(2))
+        index = property(itemgetter(3))
+        location = property(itemgetter(4))
+
+    @property
+    def name(self) -> str:
+        """The bond's name (``b<index+1>`` when made by :func:`make_bonds`)."""
+        # make_bonds stores None: 10^6 names made up front were ~0.5 s and
+        # 57 MB that checking a programmatic model never reads.
+        n = self[0]
+        return f"b{self[3] + 1}" if n is None else n
+
+    __eq__ = object.__eq__
+    __ne__ = object.__ne__
+    __hash__ = object.__hash__
+
+    def __getnewargs__(self) -> tuple:
+        return tuple(self)
+
+    __setattr__ = _frozen_setattr
+    __delattr__ = _frozen_delattr
+
+    def __repr__(self) -> str:
+        return (f"Bond(name={self.name!r}, tail={self[1]!r}, head={self[2]!r}, "
+                f"index={self[3]!r}, location={self[4]!r})")
 
     def other(self, element: str) -> str:
         """The element at the other end from ``element``."""
-        if element == self.tail:
-            return self.head
-        if element == self.head:
-            return self.tail
+        if element == self[1]:
+            return self[2]
+        if element == self[2]:
+            return self[1]
         raise KeyError(f"{element!r} is not an end of bond {self.name!r}")
 
 
@@ -743,67 +834,39 @@ class BondGraph:
 
 def make_bonds(pairs: Iterable[tuple[str, str]]) -> list[Bond]:
     """Bonds ``b1, b2, ...`` from ``(tail, head)`` pairs (for programmatic models)."""
-    new, loc = object.__new__, _BOND_NOWHERE
-    set_name, set_tail, set_head, set_index, set_loc = _BOND_SETTERS
-    out: list[Bond] = []
-    add = out.append
+    # Bond(f"b{i + 1}", t, h, i), each made by tuple.__new__ from a zip of the
+    # columns: the whole list in C-level passes (a Python loop over the
+    # object's fields was ~2 us a bond, most of building a 10^6-bond model).
+    # The name is stored as None and made from the index when read.
+    pairs = pairs if isinstance(pairs, list) else list(pairs)
     with _gc_paused():
-        for i, (t, h) in enumerate(pairs):
-            # Bond(f"b{i + 1}", t, h, i), with its slots filled directly: the
-            # frozen dataclass __init__ (object.__setattr__ per field) was 40 %
-            # of building a 10^6-bond model.
-            b = new(Bond)
-            set_name(b, f"b{i + 1}")
-            set_tail(b, t)
-            set_head(b, h)
-            set_index(b, i)
-            set_loc(b, loc)
-            add(b)
-    return out
+        rows = zip(repeat(None), map(_FIRST, pairs), map(_SECOND, pairs), count(),
+                   repeat(_NOWHERE))
+        return list(map(_NEW_BOND, rows))
 
 
 def new_bond(name: str, tail: str, head: str, index: int, location: Location) -> Bond:
-    """``Bond(name, tail, head, index, location)``, 1.7x faster (for loaders of large models)."""
-    b = object.__new__(Bond)
-    set_name, set_tail, set_head, set_index, set_loc = _BOND_SETTERS
-    set_name(b, name)
-    set_tail(b, tail)
-    set_head(b, head)
-    set_index(b, index)
-    set_loc(b, location)
-    return b
+    """``Bond(name, tail, head, index, location)`` without the keyword handling
+    (for loaders of large models)."""
+    return _tuple_new(Bond, (name, tail, head, index, location))
 
 
-#: The slot setters of Bond (member descriptors: they bypass the frozen
-#: __setattr__, as the dataclass __init__ does) and its default location.
-_BOND_SETTERS = tuple(getattr(Bond, f).__set__ for f in ("name", "tail", "head", "index",
-                                                          "location"))
-_BOND_NOWHERE = Bond.__dataclass_fields__["location"].default
+_FIRST, _SECOND = itemgetter(0), itemgetter(1)
+_NEW_BOND = partial(_tuple_new, Bond)
+_NEW_ELEMENT = partial(_tuple_new, Element)
+#: The fields of an Element made by make_elements after its name and type.
+_ELEMENT_DEFAULTS = (None, False, None, None, None, None, _NOWHERE)
 
 
 def make_elements(pairs: Iterable[tuple[str, str]]) -> list[Element]:
     """Elements from ``(name, type)`` pairs, without values (for programmatic models)."""
-    # Element(n, t), its __dict__ filled here as Element.__init__ fills it
-    # (same keys, same order, so the instances keep sharing their keys; the
-    # call was ~1/5 of it).
-    new, nowhere = object.__new__, _NOWHERE
-    out: list[Element] = []
-    add = out.append
+    # Element(n, t), each made by tuple.__new__ from a zip of the columns and
+    # the defaults, in C-level passes (as make_bonds).
+    pairs = pairs if isinstance(pairs, list) else list(pairs)
     with _gc_paused():
-        for n, t in pairs:
-            e = new(Element)
-            d = e.__dict__
-            d["name"] = n
-            d["type"] = t
-            d["_raw_value"] = None
-            d["switch"] = False
-            d["law"] = None
-            d["unit"] = None
-            d["description"] = None
-            d["pos"] = None
-            d["location"] = nowhere
-            add(e)
-    return out
+        rows = zip(map(_FIRST, pairs), map(_SECOND, pairs),
+                   *map(repeat, _ELEMENT_DEFAULTS))
+        return list(map(_NEW_ELEMENT, rows))
 
 
 @contextmanager

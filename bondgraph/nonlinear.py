@@ -208,7 +208,7 @@ class _NonlinearContext:
         els = model.elements
         self.detector_bond = {b.name for b in model.bonds
                               if els[b.tail].is_detector or els[b.head].is_detector}
-        strokes = dict(causality.strokes)
+        strokes = dict(causality.strokes.items())  # a Strokes too: its dict, in C
         for j in self.off:
             for b in model.bonds_of(j):
                 if b.name in self.detector_bond:

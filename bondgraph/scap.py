@@ -59,10 +59,10 @@ import gc
 from collections import deque
 from collections.abc import Iterator
 from itertools import compress
-from operator import attrgetter, eq
+from operator import and_, attrgetter, eq, gt, itemgetter
 
 from .causal_paths import CausalGraph
-from .causality_result import AlgebraicLoop, CausalityResult, Diagnostic
+from .causality_result import AlgebraicLoop, CausalityResult, Diagnostic, Strokes
 from .elements import element_type
 from .errors import Location
 from .model import BondGraph
@@ -92,6 +92,7 @@ _FREE, _ONE_AT, _ONE_AWAY, _EQUAL, _ALL_AT, _ALL_AWAY = range(6)
 _TAIL, _HEAD, _TYPE, _LAW = (attrgetter("tail"), attrgetter("head"), attrgetter("type"),
                              attrgetter("law"))
 _NAME, _STORAGE = attrgetter("name"), attrgetter("storage")
+_FIRST = itemgetter(0)
 #: Rules whose elements propagate (the others are free or fixed by step 1).
 _ACTIVE = {_FREE: False, _ONE_AT: True, _ONE_AWAY: True, _EQUAL: True, _ALL_AT: False,
            _ALL_AWAY: False}
@@ -422,25 +423,29 @@ def _assign(model: BondGraph, name: str, off: frozenset[str]) -> CausalityResult
     s = _Scap(model, off)
     s.run()
     names = s.names
-    strokes: dict[str, str]
-    if min(s.st, default=0) >= 0:  # every bond has its stroke (no detector bonds)
-        strokes = dict(zip(map(_NAME, model.bonds), map(names.__getitem__, s.st)))
-    else:
-        strokes = {}
-        for b, bond in enumerate(model.bonds):
-            if s.st[b] >= 0:
-                strokes[bond.name] = names[s.st[b]]
-    _detector_strokes(model, s, strokes)
+    strokes = _strokes(model, s)
     states: list[int] = []
     derivative: list[int] = []
     spec, inc, st = s.spec, s.inc, s.st
-    for n in compress(range(len(spec)), map(_STORAGE, spec)):
-        bonds = inc[n]
-        if len(bonds) == 1:
-            at = st[bonds[0]]
-            if at >= 0:
-                integral = (at == n) == spec[n].storage.integral_at  # type: ignore[union-attr]
-                (states if integral else derivative).append(n)
+    storage = list(compress(range(len(spec)), map(_STORAGE, spec)))
+    if storage:
+        # Per storage element with one bond whose stroke is set: integral when
+        # (stroke at it) == its type's integral_at. In C-level passes over the
+        # per-type flag (the loop was ~0.5 s on 10^6 elements).
+        integral_at = {t: element_type(t).storage.integral_at  # type: ignore[union-attr]
+                       for t in set(map(s.types.__getitem__, storage))}
+        first = map(_FIRST, map(inc.__getitem__, storage))
+        one = list(map((1).__eq__, map(len, map(inc.__getitem__, storage))))
+        if False in one:
+            at = [st[inc[n][0]] if k else -2 for n, k in zip(storage, one)]
+        else:
+            at = list(map(st.__getitem__, first))
+        want = map(integral_at.__getitem__, map(s.types.__getitem__, storage))
+        integral = list(map(eq, map(eq, at, storage), want))
+        closed = list(map((-1).__lt__, at))
+        states = list(compress(storage, map(and_, closed, integral)))
+        if False in integral:  # closed and not integral: gt on bools
+            derivative = list(compress(storage, map(gt, closed, integral)))
     diagnostics = _check(s)
     if s.has_law:
         from .laws import law_diagnostics
@@ -458,14 +463,35 @@ def _assign(model: BondGraph, name: str, off: frozenset[str]) -> CausalityResult
         for n in derivative:
             deps = graph.dependencies(s.inc[n][0], n)
             diagnostics.append(_derivative_diagnostic(s, n, deps))
-    return CausalityResult(mode=name, strokes=strokes, states=[names[n] for n in states],
+    return CausalityResult(mode=name, strokes=strokes, states=list(map(names.__getitem__, states)),
                            derivative=[names[n] for n in derivative],
                            algebraic_loops=loops, diagnostics=diagnostics, off=off)
 
 
-def _detector_strokes(model: BondGraph, s: _Scap, strokes: dict[str, str]) -> None:
+def _strokes(model: BondGraph, s: _Scap) -> Strokes:
+    """The strokes by name, as a :class:`Strokes` built from positions on first read.
+
+    The dict it builds: every bond with its stroke set, in bond order, then
+    the detector bonds (theirs are set here, not by the propagation).
+    """
+    det = _detector_strokes(model, s)
+    bonds, names, st = list(model.bonds), s.names, s.st
+    if min(st, default=0) >= 0:  # every bond has its stroke (so no detector bonds)
+        def make() -> dict[str, str]:
+            return dict(zip(map(_NAME, bonds), map(names.__getitem__, st)))
+        return Strokes(make, len(st))
+
+    def make_some() -> dict[str, str]:
+        out = {bond.name: names[at] for bond, at in zip(bonds, st) if at >= 0}
+        out.update(det)
+        return out
+    return Strokes(make_some, len(st) - st.count(-1) + len(det))
+
+
+def _detector_strokes(model: BondGraph, s: _Scap) -> dict[str, str]:
+    strokes: dict[str, str] = {}
     if True not in s.detector:
-        return
+        return strokes
     for b, bond in enumerate(model.bonds):
         if not s.detector[b]:
             continue
@@ -475,6 +501,7 @@ def _detector_strokes(model: BondGraph, s: _Scap, strokes: dict[str, str]) -> No
         # A De receives (reads) effort; a Df reads flow, so its far end
         # receives the (zero) effort of the activated bond.
         strokes[bond.name] = s.names[det] if s.spec[det].detector_at else s.names[other]
+    return strokes
 
 
 # -- diagnostics ----------------------------------------------------------

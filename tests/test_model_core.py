@@ -91,12 +91,32 @@ def test_causality_follows_bonds_replaced_after_construction():
     assert assign_causality(m).strokes == assign_causality(fresh).strokes
 
 
-def test_make_elements_builds_what_element_builds():
-    # make_elements fills __dict__ itself: same fields, same order (so the
-    # instances share their keys, as Element's do), same values.
-    from bondgraph.model import make_elements
+def test_make_elements_and_make_bonds_build_what_the_constructors_build():
+    # make_elements / make_bonds build their objects in C-level passes
+    # (tuple.__new__ over zipped columns): the same fields as Element(n, t) /
+    # Bond(f"b{i+1}", t, h, i), the same type, identity semantics, frozen.
+    import dataclasses
+    import pickle
 
-    made = make_elements([("U", "Se"), ("j", "1"), ("C1", "C")] * 30)
-    for e, ref in zip(made, [Element(n, t) for n, t in [("U", "Se"), ("j", "1"), ("C1", "C")] * 30]):
-        assert list(vars(e).items()) == list(vars(ref).items())
-        assert repr(e) == repr(ref)
+    from bondgraph.model import Bond, make_bonds, make_elements
+
+    pairs = [("U", "Se"), ("j", "1"), ("C1", "C")] * 30
+    made = make_elements(iter(pairs))
+    for e, ref in zip(made, [Element(n, t) for n, t in pairs], strict=True):
+        assert type(e) is Element and tuple(e) == tuple(ref) and repr(e) == repr(ref)
+        assert (e.name, e.type, e.value, e.switch, e.law, e.pos) == (ref.name, ref.type, None,
+                                                                    False, None, None)
+    ends = [("U", "j"), ("j", "C1")] * 20
+    bonds = make_bonds(iter(ends))
+    for i, (b, (t, h)) in enumerate(zip(bonds, ends, strict=True)):
+        ref = Bond(f"b{i + 1}", t, h, i)
+        assert type(b) is Bond and repr(b) == repr(ref) and b.name == f"b{i + 1}"
+        assert (b.tail, b.head, b.index, b.location) == (t, h, i, ref.location)
+        assert b != ref and b == b and len({b, ref}) == 2  # identity, as eq=False dataclasses
+    e = made[0]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        e.name = "V"  # type: ignore[misc]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        bonds[0].tail = "V"  # type: ignore[misc]
+    assert repr(pickle.loads(pickle.dumps(e))) == repr(e)
+    assert repr(pickle.loads(pickle.dumps(bonds[0]))) == repr(bonds[0])

@@ -307,3 +307,28 @@ def test_off_junctions_agreeing_on_a_zero_are_no_conflict():
     # ... but a source meeting an off junction's zero is shorted.
     m = bg("U:Se j:0 v:0s R1:R", "U>j j>v v>R1", modes={"off": ("v",)})
     assert [d.code for d in assign_causality(m).diagnostics] == ["C107"]
+
+
+def test_strokes_behave_as_the_dict_they_build():
+    # CausalityResult.strokes from assign_causality is a Strokes (a dict made
+    # on first read): a mapping equal to that dict, mutable, pickled and
+    # copied as a plain dict.
+    import pickle
+
+    from bondgraph.causality_result import Strokes
+
+    m = BondGraph("rc", [Element("U", "Se"), Element("j", "1"), Element("R1", "R"),
+                         Element("j0", "0"), Element("C1", "C"), Element("v", "De")],
+                  make_bonds([("U", "j"), ("j", "R1"), ("j", "j0"), ("j0", "C1"), ("j0", "v")]))
+    r = assign_causality(m)
+    want = {"b1": "j", "b2": "R1", "b3": "j", "b4": "j0", "b5": "v"}
+    assert isinstance(r.strokes, Strokes) and len(r.strokes) == 5
+    assert r.strokes == want and want == r.strokes and not r.strokes != want
+    assert repr(r.strokes) == repr(want) and list(r.strokes.items()) == list(want.items())
+    assert "b5" in r.strokes and r.strokes.get("b9") is None and r.strokes["b4"] == "j0"
+    assert type(r.strokes.copy()) is dict and pickle.loads(pickle.dumps(r.strokes)) == want
+    assert r.effort_setter("b1", m) == "U"
+    del r.strokes["b5"]
+    r.strokes["b1"] = "U"
+    assert len(r.strokes) == 4 and "b5" not in r.strokes
+    assert dict(r.strokes) == {"b1": "U", "b2": "R1", "b3": "j", "b4": "j0"}

@@ -183,3 +183,22 @@ def test_loops_only_after_arbitrary_choices(model):
     r = assign_causality(model, "m")
     assert bool(r.algebraic_loops) == bool(comps and s.arbitrary)
     assert len(r.algebraic_loops) <= len(comps)
+
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(networks(max_junctions=5, max_ports=3, loops=True))
+def test_strokes_view_is_the_dict_of_the_positions(model):
+    # assign_causality returns the strokes as a Strokes view built on first
+    # read: its length before the read is the dict's, the dict has one entry
+    # per bond with its stroke set, power bonds in bond order then detector
+    # bonds, each naming an end of its bond.
+    r = assign_causality(model, "m")
+    n = len(r.strokes)
+    d = r.strokes.copy()
+    assert type(d) is dict and n == len(d) == len(r.strokes) == len(model.bonds)
+    power = {b.name for b in power_bonds(model)}
+    order = [b.name for b in model.bonds if b.name in power] + \
+        [b.name for b in model.bonds if b.name not in power]
+    assert list(d) == order
+    assert all(d[b.name] in (b.tail, b.head) for b in model.bonds)
+    assert r.strokes == d and d == r.strokes and dict(r.strokes.items()) == d
