@@ -114,6 +114,18 @@ _NOWHERE = Location()
 _NAME, _TAIL, _HEAD = itemgetter(0), itemgetter(1), itemgetter(2)
 _tuple_new = tuple.__new__
 
+try:  # namedtuple's C-level field descriptor: ~2x faster to read than a property
+    from collections import _tuplegetter  # type: ignore[attr-defined]
+except ImportError:  # pragma: no cover  (another implementation)
+    _tuplegetter = None
+
+
+def _field(index: int, doc: str | None = None) -> Any:
+    """The descriptor of field ``index`` of a tuple subclass (Element, Bond)."""
+    if _tuplegetter is not None:
+        return _tuplegetter(index, doc)
+    return property(itemgetter(index), doc=doc)  # pragma: no cover
+
 
 def _frozen_setattr(self: Any, name: str, value: Any) -> None:
     raise FrozenInstanceError(f"cannot assign to field {name!r}")
@@ -333,15 +345,15 @@ class Element(tuple):
         location: Location
         _raw_value: Any
     else:
-        name = property(itemgetter(0), doc="Element name.")
-        type = property(itemgetter(1), doc="Element type name.")
-        _raw_value = property(itemgetter(2), doc="The value as stored (LightExpr, sympy, None).")
-        switch = property(itemgetter(3), doc="Junctions only: can be turned off per mode.")
-        law = property(itemgetter(4), doc="Nonlinear constitutive law or None.")
-        unit = property(itemgetter(5))
-        description = property(itemgetter(6))
-        pos = property(itemgetter(7), doc="Drawing position hint or None.")
-        location = property(itemgetter(8))
+        name = _field(0, "Element name.")
+        type = _field(1, "Element type name.")
+        _raw_value = _field(2, "The value as stored (LightExpr, sympy, None).")
+        switch = _field(3, "Junctions only: can be turned off per mode.")
+        law = _field(4, "Nonlinear constitutive law or None.")
+        unit = _field(5)
+        description = _field(6)
+        pos = _field(7, "Drawing position hint or None.")
+        location = _field(8)
 
     @property
     def value(self) -> sympy.Expr | None:
@@ -393,6 +405,9 @@ class Element(tuple):
 
 _ELEMENT_FIELDS = ("name", "type", "value", "switch", "law", "unit", "description", "pos",
                    "location")
+#: Field name -> C-level getter of that field of an Element (for passes over
+#: 10^6 elements; ``value`` gives the stored form, as :func:`raw_field`).
+ELEMENT_FIELD = {f: itemgetter(i) for i, f in enumerate(_ELEMENT_FIELDS)}
 
 
 class Bond(tuple):
@@ -416,23 +431,17 @@ class Bond(tuple):
         return _tuple_new(cls, (name, tail, head, index, location))
 
     if TYPE_CHECKING:
+        name: str
         tail: str
         head: str
         index: int  # type: ignore[assignment]  # the field, over tuple.index
         location: Location
     else:
-        tail = property(itemgetter(1))
-        head = property(itemgetter(2))
-        index = property(itemgetter(3))
-        location = property(itemgetter(4))
-
-    @property
-    def name(self) -> str:
-        """The bond's name (``b<index+1>`` when made by :func:`make_bonds`)."""
-        # make_bonds stores None: 10^6 names made up front were ~0.5 s and
-        # 57 MB that checking a programmatic model never reads.
-        n = self[0]
-        return f"b{self[3] + 1}" if n is None else n
+        name = _field(0)
+        tail = _field(1)
+        head = _field(2)
+        index = _field(3)
+        location = _field(4)
 
     __eq__ = object.__eq__
     __ne__ = object.__ne__
@@ -832,6 +841,22 @@ class BondGraph:
         return model_svg(self)
 
 
+class _NumberedBond(Bond):
+    """A :class:`Bond` of :func:`make_bonds`: its name ``b<index+1>`` made when read.
+
+    10^6 names made up front were ~0.5 s and 57 MB that checking a
+    programmatic model never reads; a loaded model's bonds store theirs.
+    """
+
+    __slots__ = ()
+
+    if not TYPE_CHECKING:
+        @property
+        def name(self) -> str:
+            n = self[0]
+            return f"b{self[3] + 1}" if n is None else n
+
+
 def make_bonds(pairs: Iterable[tuple[str, str]]) -> list[Bond]:
     """Bonds ``b1, b2, ...`` from ``(tail, head)`` pairs (for programmatic models)."""
     # Bond(f"b{i + 1}", t, h, i), each made by tuple.__new__ from a zip of the
@@ -852,7 +877,7 @@ def new_bond(name: str, tail: str, head: str, index: int, location: Location) ->
 
 
 _FIRST, _SECOND = itemgetter(0), itemgetter(1)
-_NEW_BOND = partial(_tuple_new, Bond)
+_NEW_BOND = partial(_tuple_new, _NumberedBond)
 _NEW_ELEMENT = partial(_tuple_new, Element)
 #: The fields of an Element made by make_elements after its name and type.
 _ELEMENT_DEFAULTS = (None, False, None, None, None, None, _NOWHERE)

@@ -65,7 +65,7 @@ from .causal_paths import CausalGraph
 from .causality_result import AlgebraicLoop, CausalityResult, Diagnostic, Strokes
 from .elements import element_type
 from .errors import Location
-from .model import BondGraph
+from .model import ELEMENT_FIELD, BondGraph
 
 __all__ = ["assign_causality", "CODES"]
 
@@ -89,8 +89,9 @@ CODES: dict[str, tuple[str, str]] = {
 # Constraint kinds of an element over its (non-detector) bonds, from the
 # causality rule of its type (bondgraph.elements).
 _FREE, _ONE_AT, _ONE_AWAY, _EQUAL, _ALL_AT, _ALL_AWAY = range(6)
-_TAIL, _HEAD, _TYPE, _LAW = (attrgetter("tail"), attrgetter("head"), attrgetter("type"),
-                             attrgetter("law"))
+# Element fields by position (Element is a tuple of its fields: C-level reads,
+# without the property call per element).
+_TYPE, _LAW = ELEMENT_FIELD["type"], ELEMENT_FIELD["law"]
 _NAME, _STORAGE = attrgetter("name"), attrgetter("storage")
 _FIRST = itemgetter(0)
 #: Rules whose elements propagate (the others are free or fixed by step 1).

@@ -110,7 +110,7 @@ def test_make_elements_and_make_bonds_build_what_the_constructors_build():
     bonds = make_bonds(iter(ends))
     for i, (b, (t, h)) in enumerate(zip(bonds, ends, strict=True)):
         ref = Bond(f"b{i + 1}", t, h, i)
-        assert type(b) is Bond and repr(b) == repr(ref) and b.name == f"b{i + 1}"
+        assert isinstance(b, Bond) and repr(b) == repr(ref) and b.name == f"b{i + 1}"
         assert (b.tail, b.head, b.index, b.location) == (t, h, i, ref.location)
         assert b != ref and b == b and len({b, ref}) == 2  # identity, as eq=False dataclasses
     e = made[0]
