@@ -9,7 +9,11 @@ thread:
    once per record and mode (:meth:`diagnosis.isolation.ParityTest.record_estimates`,
    the default) against the per-chunk reference (``isolation.WHOLE_RECORD =
    False``), alternating, best of ``--repeat``; decisions compared (exit
-   status 1 when they differ).
+   status 1 when they differ). Then the same scenario without its noise
+   (same plant, inputs and faults), timed the same way in the same run: the
+   issue's "same-run ratio to noise-free". ``--scale K`` makes every record
+   ``K`` times longer (the scenarios are 10^3-10^4 samples, where a run's
+   fixed costs weigh; ``--scale 100`` gives the paper's 10^6 samples).
 
 2. **The robust method** (:class:`diagnosis.robust.RobustDiagnoser`, the
    campaigns' ``method: robust``) on each bundled ``*_noise`` scenario's
@@ -23,6 +27,7 @@ thread:
 Run::
 
     python benchmarks/bench_noise.py [--scenarios paper_noise,...] [--repeat 3] [--only rewind|robust]
+                                     [--scale K]
 """
 from __future__ import annotations
 
@@ -50,18 +55,18 @@ def _decisions(r):
             list(map(str, r.mode_estimate)), np.asarray(r.alarms).tolist())
 
 
-def rewind_case(names, repeat: int) -> bool:
+def rewind_case(names, repeat: int, scale: float = 1.0) -> bool:
     """The rewind run of each noisy scenario: whole-record parity estimates vs per chunk."""
     import diagnosis.isolation as iso
     from rewind_capture import captured_rewind
 
     print("## The rewind method in noise: the parity test's estimates per record vs per chunk\n")
     print("| scenario | samples | switches | per chunk (CPU) | per record (CPU) | samples/s | ratio "
-          "| decisions |")
-    print("|---|---:|---:|---:|---:|---:|---:|---|")
+          "| decisions | noise-free (CPU) | noise-free samples/s | in noise / noise-free |")
+    print("|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|")
     ok = True
     for name in names:
-        orig, args, kwargs = captured_rewind(name)
+        orig, args, kwargs = captured_rewind(name, scale=scale)
         n = args[1].size
         cpu: dict = {True: [], False: []}
         out = {}
@@ -77,8 +82,17 @@ def rewind_case(names, repeat: int) -> bool:
         same = _decisions(out[True]) == _decisions(out[False])
         ok &= same
         a, b = min(cpu[False]), min(cpu[True])
+        orig0, args0, kwargs0 = captured_rewind(name, noise_free=True, scale=scale)
+        c_free = np.inf
+        for _ in range(max(1, repeat)):
+            c0 = time.process_time()
+            orig0(*args0, **kwargs0)
+            c_free = min(c_free, time.process_time() - c0)
+        n0 = args0[1].size
         print(f"| {name} | {n} | {len(out[True].switches)} | {1e3 * a:.0f} ms | {1e3 * b:.0f} ms "
-              f"| {n / b:,.0f} | {a / b:.2f} | {'identical' if same else 'DIFFERENT'} |", flush=True)
+              f"| {n / b:,.0f} | {a / b:.2f} | {'identical' if same else 'DIFFERENT'} "
+              f"| {1e3 * c_free:.0f} ms | {n0 / c_free:,.0f} | {(n / b) / (n0 / c_free):.2f} |",
+              flush=True)
     print()
     return ok
 
@@ -147,10 +161,12 @@ def main(argv=None) -> int:
     ap.add_argument("--scenarios", default=",".join(SCENARIOS))
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--only", choices=["rewind", "robust"], default=None)
+    ap.add_argument("--scale", type=float, default=1.0,
+                    help="rewind records this many times longer (t_end scaled)")
     a = ap.parse_args(argv)
     ok = True
     if a.only in (None, "rewind"):
-        ok &= rewind_case(a.scenarios.split(","), a.repeat)
+        ok &= rewind_case(a.scenarios.split(","), a.repeat, a.scale)
     if a.only in (None, "robust"):
         ok &= robust_case(a.scenarios.split(","), a.repeat)
     return 0 if ok else 1

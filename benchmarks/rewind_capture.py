@@ -8,14 +8,20 @@ learn the thresholds and tests).
 """
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def captured_rewind(name: str):
+def captured_rewind(name: str, noise_free: bool = False, scale: float = 1.0):
     """``(run_rewind, args, kwargs)`` of scenario ``models/scenarios/<name>.yaml``'s
-    diagnosis run; ``run_rewind`` is the original function (call it to time the run)."""
+    diagnosis run; ``run_rewind`` is the original function (call it to time the run).
+
+    ``noise_free``: the same scenario with its ``noise:`` removed (same plant,
+    inputs and faults; the pipeline then learns and diagnoses without noise).
+    ``scale``: the record ``scale`` times longer (``t_end`` scaled; faults keep
+    their times)."""
     import diagnosis
     import diagnosis.offline as offline
     from bondgraph.scenario import load_scenario
@@ -29,7 +35,12 @@ def captured_rewind(name: str):
 
     offline.run_rewind = grab
     try:
-        diagnosis.diagnose_scenario(load_scenario(ROOT / "models" / "scenarios" / f"{name}.yaml"))
+        sc = load_scenario(ROOT / "models" / "scenarios" / f"{name}.yaml")
+        if noise_free:
+            sc = dataclasses.replace(sc, noise={})
+        if scale != 1.0:
+            sc = dataclasses.replace(sc, t_end=sc.t_end * scale)
+        diagnosis.diagnose_scenario(sc)
     finally:
         offline.run_rewind = orig
     args, kwargs = got[-1]
