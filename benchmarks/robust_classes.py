@@ -5,7 +5,9 @@
 Reads ``DIR/results.sqlite`` of ``hybond campaign`` and prints, per system and
 overall: false alarms, alarms before onset, missed at or above the minimal
 detectable size, isolation (first named for isolable classes; right group for
-the others), mode right (pooled, and on fault-free runs), size within 10 % (bias
+the others), mode right (pooled, on fault-free runs, and over the samples in a
+declared configuration: a stuck switch can put the plant in one no declared
+mode has; per class also the share of samples in such a configuration), size within 10 % (bias
 and component runs >= 2x the minimal size), CPU samples/s; then per fault class
 (kind + target) the same counts, so the classes that dominate the misses show.
 ``--runs``: list the missed / mis-isolated runs (run, label, size ratio, named).
@@ -61,6 +63,9 @@ def headline(df) -> dict:
         "group_other": f"{int(oth['isolated_group'].sum())}/{len(oth)}",
         "mode": f"{100 * df['mode_accuracy'].mean():.2f}%",
         "mode_ff": f"{100 * ff['mode_accuracy'].mean():.2f}%" if len(ff) else "-",
+        # over the samples in a declared configuration (stores before session 9: "-")
+        "mode_decl": (f"{100 * df['mode_accuracy_declared'].astype(float).mean():.2f}%"
+                      if "mode_accuracy_declared" in df else "-"),
         "size10": f"{int((err[big] <= 0.1).sum())}/{int(big.sum())}",
         "ksps": f"{df['samples'].sum() / cpu / 1e3:.0f}" if cpu > 0 else "-",
     }
@@ -74,9 +79,12 @@ def per_class(df):
         ratio = g["size_ratio"].astype(float)
         above = (ratio >= 1.0) | ratio.isna()
         right = g["isolated_first"].where(g["isolable"].astype(bool), g["isolated_group"])
+        dec = (100 * g["mode_accuracy_declared"].astype(float).mean(),
+               100 * g["undeclared_fraction"].astype(float).mean()) \
+            if "mode_accuracy_declared" in g else (float("nan"), float("nan"))
         rows.append((c, len(g), int(g.loc[above, "missed"].sum()), int(above.sum()),
                      int(right.astype(bool).sum()), bool(g["isolable"].astype(bool).all()),
-                     100 * g["mode_accuracy"].mean(), int(g["alarm_before_onset"].sum())))
+                     100 * g["mode_accuracy"].mean(), int(g["alarm_before_onset"].sum())) + dec)
     return rows
 
 
@@ -90,10 +98,11 @@ def main(argv=None) -> int:
         df = load(d, a.diagnoser)
         h = headline(df)
         print(f"== {d.name}: " + "  ".join(f"{k} {v}" for k, v in h.items()))
-        print(f"   {'class':34s} runs  missed>=det  right  (isolable) mode%  early")
-        for c, n, mi, ab, ok, isol, mode, early in per_class(df):
+        print(f"   {'class':34s} runs  missed>=det  right  (isolable) mode%  early"
+              f"  mode%decl undecl%")
+        for c, n, mi, ab, ok, isol, mode, early, mdec, und in per_class(df):
             print(f"   {c:34s} {n:4d}  {mi:3d}/{ab:<4d}     {ok:3d}/{n:<3d} {'iso' if isol else 'grp'}"
-                  f"      {mode:6.2f} {early:3d}")
+                  f"      {mode:6.2f} {early:3d}     {mdec:6.2f}  {und:5.1f}")
         if a.runs:
             fy = df[df["faulty"].astype(bool)]
             for _, r in fy.iterrows():

@@ -246,3 +246,38 @@ def test_missed_above_the_minimal_detectable_size_and_estimate_errors():
     assert s["estimated_rate"] == pytest.approx(3 / 5)
     # bias >= 2x detectable: ratios 2 (0.2, out) and 3 (missed, NaN); component: 0.02 (in)
     assert s["estimate_within_10"] == pytest.approx(1 / 3)
+
+
+def test_modes_compared_as_switch_configurations():
+    # the true mode is the switch configuration: a stuck switch's mode named by the
+    # simulator ("<commanded>[<junction>=<state>]") is the declared mode with the same
+    # off junctions, or one canonical name when no declared mode has them (the buck's
+    # transistor stuck on while the diode conducts), whatever mode it was reached from
+    from types import SimpleNamespace
+
+    from bondgraph.loader import load
+    from diagnosis.campaign.execute import configuration_name
+
+    paper = SimpleNamespace(model=load("models/dc_motor_pump_tank.yaml"))
+    assert configuration_name(paper, "closed[valve=on]") == "open"
+    assert configuration_name(paper, "open[valve=off]") == "closed"
+    assert configuration_name(paper, "open") == "open"
+    assert configuration_name(paper, None) is None
+    buck = SimpleNamespace(model=load("models/buck_converter.yaml"))
+    both_on = configuration_name(buck, "off[sw=on]")
+    assert both_on == configuration_name(buck, "on[diode=on]") == "[diode=on,sw=on]"
+    assert configuration_name(buck, both_on) == both_on
+    assert configuration_name(buck, "on[sw=off]") == "[diode=off,sw=off]"
+    assert configuration_name(buck, "off[diode=off,sw=on]") == "on"
+    # scored: samples in a configuration no declared mode has count against an
+    # estimate limited to declared modes, and are reported apart
+    truth_modes = ["on"] * 600 + [both_on] * 400
+    est = ["on"] * 1000
+    s = score_run(Truth(T, truth_modes, "switch:sw", 6.0, declared=frozenset({"on", "off"})),
+                  Verdict(alarms_from(None), [(6.1, "switch:sw")], est))
+    assert s["mode_accuracy"] == pytest.approx(0.6)
+    assert s["mode_accuracy_declared"] == pytest.approx(1.0)
+    assert s["undeclared_fraction"] == pytest.approx(0.4)
+    s = score_run(Truth(T, truth_modes, "switch:sw", 6.0, declared=frozenset({"on", "off"})),
+                  Verdict(alarms_from(None), [(6.1, "switch:sw")], truth_modes))
+    assert s["mode_accuracy"] == pytest.approx(1.0)

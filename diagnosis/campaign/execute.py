@@ -346,26 +346,48 @@ def _run_options(p: Prepared, d: Diagnoser, std: dict):
     return got
 
 
-def _physical_modes(c: Campaign, flow_mode) -> list:
-    """Flow-mode names mapped to the declared mode with the same off junctions."""
-    declared = {tuple(sorted(m.off)): name for name, m in c.model.modes.items()}
+def configuration_name(c: Campaign, name: str) -> str:
+    """The name of the switch configuration a mode name denotes.
+
+    A declared mode's name stands for itself. ``"<mode>[<junction>=on|off,...]"``
+    (the simulator's name for a mode with stuck switches forced, or a diagnoser's
+    estimate of one) denotes ``<mode>``'s off junctions with those forced: it is
+    the declared mode with the same off junctions when there is one, else the
+    canonical ``"[<junction>=on|off,...]"`` over every switched junction (one
+    name per configuration, whatever mode it was reached from). Other names
+    (None, a diagnoser's own labels) are returned unchanged.
+    """
+    modes = c.model.modes
+    if name in modes or "[" not in str(name):
+        return name
+    base, _, forced = str(name).partition("[")
+    if base and base not in modes:
+        return name
+    off = set(modes[base].off) if base else set()
+    for item in forced.rstrip("]").split(","):
+        j, _, st = item.partition("=")
+        (off.add if st.strip() == "off" else off.discard)(j.strip())
+    for n, m in modes.items():
+        if set(m.off) == off:
+            return n
+    return "[" + ",".join(f"{j}={'off' if j in off else 'on'}"
+                          for j in sorted(c.model.switches)) + "]"
+
+
+def _configurations(c: Campaign, names) -> list:
+    """:func:`configuration_name` of every entry of a per-sample name sequence."""
+    arr = np.empty(len(names), dtype=object)
+    arr[:] = list(names)
     # one mapping per distinct name (a run has a handful), applied to the whole array
-    names, inv = np.unique(np.asarray([str(x) for x in flow_mode] if not isinstance(
-        flow_mode, np.ndarray) else flow_mode.astype(str)), return_inverse=True)
-    mapped = []
-    for fm in names:
-        fm = str(fm)
-        if fm in c.model.modes:
-            mapped.append(fm)
-            continue
-        # "<mode>[<junction>=on|off]" added by the simulator for a stuck switch
-        base, _, forced = fm.partition("[")
-        off = set(c.model.modes[base].off) if base in c.model.modes else set()
-        for item in forced.rstrip("]").split(","):
-            j, _, st = item.partition("=")
-            (off.add if st == "off" else off.discard)(j)
-        mapped.append(declared.get(tuple(sorted(off)), fm))
-    return np.asarray(mapped, dtype=object)[inv.ravel()].tolist()
+    keys = {v: configuration_name(c, v) for v in set(arr.tolist())}
+    return [keys[v] for v in arr.tolist()]
+
+
+def _physical_modes(c: Campaign, flow_mode) -> list:
+    """Flow-mode names mapped to their configuration (:func:`configuration_name`):
+    the declared mode with the same off junctions, else the canonical name of a
+    configuration no declared mode has (a stuck switch's)."""
+    return _configurations(c, [str(x) for x in flow_mode])
 
 
 def simulate_run(c: Campaign, d: RunDraw):
@@ -501,7 +523,7 @@ def execute_run(p: Prepared, run: int) -> dict:
                                   "sim_cpu_seconds": time.process_time() - c0},
                 "results": [], "indications": []}
     sim_s, sim_cpu = time.perf_counter() - t0, time.process_time() - c0
-    truth = Truth(t, phys, d.label, d.onset)
+    truth = Truth(t, phys, d.label, d.onset, declared=frozenset(c.model.modes))
     sw = c.model.switches
     switch_label = f"switch:{sw[0]}" if len(sw) == 1 else "switch"
     results, indications = [], []
@@ -513,6 +535,9 @@ def execute_run(p: Prepared, run: int) -> dict:
         opts = _run_options(p, dg, d.noise_std)
         res = bank.run(t, u, y, T, method=dg.method, mode0=c.mode0, x0=x0, options=opts)
         v = diagnosed(res, switch_label)
+        # the estimate compared as configurations too (a diagnoser naming a stuck
+        # switch's configuration by another mode's name is right)
+        v.mode_estimate = _configurations(c, v.mode_estimate)
         s = score_run(truth, v)
         s["seconds"], s["cpu_seconds"] = time.perf_counter() - a, time.process_time() - ac
         s |= _estimate(res, d)

@@ -39,8 +39,15 @@ output, a discrete fault), whichever is earlier.
   Kurtoglu's ``M_err``): a wrong extra candidate and a missing true one
   count one each.
 * **Mode accuracy**: fraction of samples whose estimated mode is the
-  *physical* mode (the one driving the dynamics: a stuck valve holds it;
-  an undecided estimate, None, is wrong). **Re-identification time** after
+  *physical* mode: the switch configuration driving the dynamics (a stuck
+  valve holds it; an undecided estimate, None, is wrong). Modes are compared
+  as configurations (:func:`diagnosis.campaign.execute.configuration_name`);
+  a stuck switch can put the plant in a configuration no declared mode has
+  (a buck converter's transistor stuck on while the diode conducts): such a
+  sample is right only for an estimate of that configuration.
+  ``mode_accuracy_declared`` is the accuracy over the samples in a declared
+  configuration and ``undeclared_fraction`` the share of the others
+  (``Truth.declared`` given; NaN / 0 otherwise). **Re-identification time** after
   each physical switch at sample ``s``: ``t[k] - t[s]`` for the first ``k >=
   s`` with a correct estimate, before the next physical switch; a switch
   never re-identified in that interval counts as *not re-identified*.
@@ -104,12 +111,16 @@ class Truth:
         a fault-free run.
     onset : float or None
         Fault onset ``t_f``, s.
+    declared : frozenset of str, optional
+        The declared modes' names: a ``mode`` entry outside it is a
+        configuration no declared mode has (a stuck switch's).
     """
 
     t: np.ndarray
     mode: Sequence
     label: str | None = None
     onset: float | None = None
+    declared: frozenset | None = None
 
 
 @dataclass
@@ -159,7 +170,8 @@ def _names(seq) -> np.ndarray:
     return arr
 
 
-def _mode_scores(t: np.ndarray, true_mode: Sequence, est: Sequence, onset: float | None) -> dict:
+def _mode_scores(t: np.ndarray, true_mode: Sequence, est: Sequence, onset: float | None,
+                 declared: frozenset | None = None) -> dict:
     true_arr = _names(true_mode)
     est_arr = _names(est)
     N = len(true_arr)
@@ -167,6 +179,15 @@ def _mode_scores(t: np.ndarray, true_mode: Sequence, est: Sequence, onset: float
         raise ValueError(f"{len(est_arr)} mode estimates for {N} samples")
     ok = est_arr == true_arr
     out: dict = {"mode_accuracy": float(ok.mean()) if N else np.nan}
+    if declared is not None and N:
+        names = set(true_arr.tolist())
+        keep = {v: v in declared for v in names}
+        dec = np.fromiter((keep[v] for v in true_arr.tolist()), dtype=bool, count=N)
+        out["mode_accuracy_declared"] = float(ok[dec].mean()) if dec.any() else np.nan
+        out["undeclared_fraction"] = float(1.0 - dec.mean())
+    else:
+        out["mode_accuracy_declared"] = out["mode_accuracy"]
+        out["undeclared_fraction"] = 0.0
     if onset is not None:
         pre = t < onset - _eps(t)
         out["mode_accuracy_prefault"] = float(ok[pre].mean()) if pre.any() else np.nan
@@ -202,7 +223,8 @@ def score_run(truth: Truth, verdict: Verdict) -> dict:
         ``detection_delay``, ``isolation_delay`` (s or NaN), ``first_named``,
         ``named`` (labels, time order), ``isolated_first``,
         ``isolated_exact``, ``classification_errors``, ``flips``,
-        ``mode_accuracy``, ``mode_accuracy_prefault``, ``true_switches``,
+        ``mode_accuracy``, ``mode_accuracy_prefault``, ``mode_accuracy_declared``,
+        ``undeclared_fraction``, ``true_switches``,
         ``reid_times`` (list), ``reid_missed``, ``reid_median``,
         ``reid_max``, ``mode_changes``. Booleans of the kind that does not
         apply (detection on a fault-free run...) are False, delays NaN.
@@ -245,7 +267,7 @@ def score_run(truth: Truth, verdict: Verdict) -> dict:
     out["classification_errors"] = len(set(labels) ^ truth_set)
     prev = np.vstack([np.zeros((1, alarms.shape[1]), dtype=bool), alarms[:-1]])
     out["flips"] = int(np.count_nonzero(np.any(alarms != prev, axis=1)))
-    out.update(_mode_scores(t, truth.mode, verdict.mode_estimate, truth.onset))
+    out.update(_mode_scores(t, truth.mode, verdict.mode_estimate, truth.onset, truth.declared))
     return out
 
 
