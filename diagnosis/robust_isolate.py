@@ -1,7 +1,8 @@
 """Isolation and estimation of the robust method (:mod:`diagnosis.robust`): the
 fault's onset and the plant's mode from it (``onset_search``), then the GLR fit
 of every hypothesis over growing windows, the candidates over time and the
-estimate of the best (``isolate``).
+estimate of the best (``isolate``); a parameter fault's size by the model itself
+rather than its first-order sensitivity (``refine_parameter``).
 
 The functions take the :class:`~diagnosis.robust.RobustDiagnoser` as ``dg``.
 """
@@ -11,9 +12,10 @@ import math
 
 import numpy as np
 
+from .robust_filters import DFilter, numeric_abcd, parameter_value
 from .robust_hypotheses import key_target, responses
 
-__all__ = ["onset_search", "isolate"]
+__all__ = ["onset_search", "isolate", "refine_parameter"]
 
 
 def onset_search(dg, t, u, y, nu, sig, tau, U, ia, states, k0, kd, W, settle,
@@ -169,6 +171,7 @@ def onset_search(dg, t, u, y, nu, sig, tau, U, ia, states, k0, kd, W, settle,
 
 def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
     m = y.shape[1]
+    dg._fit_len = 0            # the samples of the window the estimate is fitted on
     a = int(ia[kd])
     f = dg.filters[a]
     df = dg._banks(dt)[a]
@@ -206,6 +209,24 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
     tc = float(np.mean(tau[a]))
     chi = 6.63 * tc
     pref = {"bias": 0, "parameter": 0, "drift": 1, "gain": 2}
+    # the window grows while one single fault in mode a explains it: a fault the
+    # tracker took for a switch (or a switch it missed because of the fault) ends
+    # mode a's validity inside the window, and a longer window then fits whatever
+    # hypothesis absorbs the other mode's dynamics (a w2 gain for the engaged
+    # clutch the w1 fault hid). The window stops growing where its best cost rises
+    # faster than its own rate so far (at least the noise level, 1 per weighted
+    # output sample) allows, by a false-alarm level over the marks, AND the longer
+    # window is not explained at the noise level by any hypothesis (a wrong kind
+    # first, the right one on the longer window, still counts as explained), AND the
+    # hypothesis that leads there never led a shorter window: one that already
+    # explained the data best before the rise is the fault the rise reveals (a gain
+    # on a reading that starts to move), a new leader is the other mode's dynamics.
+    # Before the filters have settled the rate is the onset's transient: no test.
+    from scipy.special import ndtri
+
+    cfit = float(-ndtri(dg.options.alpha / len(marks)))
+    settle = max(1, int(round((dg.options.settle or 5.0 / dg.rho) / dt)))
+    prev, led = None, set()
     for Lk in marks:
         den, num = cden[:, Lk - 1], cnum[:, Lk - 1]
         valid = np.flatnonzero(den > 1e-300)
@@ -215,6 +236,16 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
         JJ = cvv[Lk - 1] - num[valid] * dd
         order = np.argsort(JJ, kind="stable")
         Jmin = float(JJ[order[0]])
+        if prev is not None and prev[1] >= settle:
+            rate = (Lk - prev[1]) * max(float(m), prev[0] / prev[1])
+            nl = float(Lk * m)
+            if Jmin - prev[0] > rate + cfit * math.sqrt(2.0 * tc * rate) + chi \
+                    and Jmin > nl + cfit * math.sqrt(2.0 * tc * nl) + chi \
+                    and keys[valid[order[0]]][0] not in led:
+                break
+        prev = (Jmin, Lk)
+        dg._fit_len = Lk
+        led.add(keys[valid[order[0]]][0])
         labels = []
         for o_ in order:
             if JJ[o_] > Jmin + chi:
@@ -260,9 +291,78 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
             est["absolute"] = d * p0[7]
         if Lk >= L:
             break
+    if est is not None and est["kind"] == "parameter":
+        Lf = max(dg._fit_len, 2)
+        got = refine_parameter(dg, a, key_target((est["candidate"], "parameter"), dg.hyp),
+                               est["size"], est["std"], tc, u[k0:k0 + Lf], y[k0:k0 + Lf],
+                               states[a][k0], base, wgt[:Lf], dt)
+        if got is not None:
+            est["linear_size"] = est["size"]
+            est["size"], est["std"] = got
+            est["absolute"] = est["size"] * est["nominal"]
     if stuck and est is not None:
         j = stuck[0]
         est = {"candidate": f"sensor:{dg.output_names[j]}", "kind": "stuck",
                "size": float(y[kd, j]), "std": 0.0, "uncertainty_bound": 0.0,
                "onset": float(t[k0]), "unit": "reading"}
     return candidates, est
+
+
+def refine_parameter(dg, a, name, d0, std, tc, u, y, x0, base, wgt, dt):
+    """A parameter fault's relative size by the model itself: ``(size, std)`` or None.
+
+    The GLR fit reads a parameter change through the innovations' first-order
+    sensitivity, which holds for small changes only: a load resistance R that enters
+    the equations as 1/R and doubles reads as a conductance change of -50 %, so the
+    fit gives d/(1 + d) (0.6 for +150 %), and the state the change drives away from
+    the nominal trajectory adds its own second-order terms. Here the size is the
+    ``d`` whose model (mode ``a``'s matrices with ``name`` at ``(1 + d)`` times its
+    nominal value, its own predictor gain) leaves the least weighted innovations
+    over the fit's window (``u``, ``y`` from the onset, the filter started at the
+    nominal filter's estimate ``x0`` there, the pre-onset baseline ``base`` removed,
+    weights ``wgt``: the GLR's own cost): a grid over multiples of the first-order
+    size ``d0`` (its sign), refined by bounded Brent between the best point's
+    neighbours. The std is the cost's curvature there (``J'' = 2 <phi, phi>_w``,
+    times the innovations' correlation time ``tc``). None when no ``d`` fits better
+    than ``d0`` (then the first-order estimate stands).
+    """
+    from scipy.optimize import minimize_scalar
+
+    if not math.isfinite(d0) or d0 == 0.0:
+        return None
+    import copy
+
+    f = dg.filters[a]
+    ss = dg._models[f.name]
+    v0 = float(parameter_value(ss, name, dg.params))
+    w = np.hstack([u, y, np.ones((u.shape[0], 1))])
+
+    def cost(d):
+        g = copy.copy(f)
+        A, B, C, D = (np.atleast_2d(np.asarray(M, float))
+                      for M in numeric_abcd(ss, {**dg.params, name: v0 * (1.0 + d)}))
+        g.A, g.B, g.C, g.D, g.sens = A, B, C, D, []
+        try:
+            df = DFilter(g, dt, dg.rho)
+        except Exception:   # noqa: BLE001 - no stable observer for that value
+            return math.inf
+        r = df.run(w, x0)[0] - base
+        return float(np.sum(r * r * wgt))
+
+    J0 = cost(d0)
+    # the parameter stays positive: d > -1
+    grid = sorted({max(-0.95, d0 * s_) for s_ in (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0)})
+    Js = [J0 if g_ == d0 else cost(g_) for g_ in grid]
+    i = int(np.argmin(Js))
+    lo, hi = grid[max(0, i - 1)], grid[min(len(grid) - 1, i + 1)]
+    best, Jb = grid[i], Js[i]
+    if hi > lo:
+        r = minimize_scalar(cost, bounds=(lo, hi), method="bounded",
+                            options={"xatol": max(1e-4 * abs(d0), 1e-9)})
+        if r.fun < Jb:
+            best, Jb = float(r.x), float(r.fun)
+    if not Jb < J0:
+        return None
+    h = max(1e-3 * abs(best), std)
+    c2 = (cost(best + h) - 2.0 * Jb + cost(best - h)) / (h * h)
+    return best, (math.sqrt(2.0 * tc / c2) if c2 > 0 else std)

@@ -38,3 +38,33 @@ def faulty_run(scenario: str, fault, seed: int):
     tr = bondgraph.simulate(m, sc.t_end, sc.dt, x0=sc.x0, faults=[fault], noise=sc.noise,
                             seed=seed, parameters=par, mode0=sc.mode0)
     return sc, tr, D.run(tr.t, tr.u_nominal, tr.y_measured, x0=sc.x0, mode0=sc.mode0)
+
+
+def campaign_run(system: str, *, parameters: dict, noise_seed: int, faults=(), component=None,
+                 onset=None, input: int = 0):
+    """``(physical modes, result)`` of one run of ``models/campaigns/<system>_robust.yaml``
+    rebuilt from its stored draw (the plant's ``parameters``, the noise seed, the faults
+    or a ``component`` ``(parameter, value)`` stepped at ``onset``), diagnosed by the
+    campaign's robust diagnoser exactly as ``hybond campaign`` does (no minimal
+    detectable sizes computed: the draw is given)."""
+    from diagnosis.campaign import execute as ex
+    from diagnosis.campaign.draws import RunDraw
+    from diagnosis.campaign.spec import load_campaign
+
+    key = ("campaign", system)
+    if key not in _CACHE:
+        c = load_campaign(MODELS / "campaigns" / f"{system}_robust.yaml")
+        models = ex._models(c)
+        dg = next(d for d in c.diagnosers if d.method == "robust")
+        _CACHE[key] = (c, dg, models, ex._bank(c, dg, models, None))
+    c, dg, models, bank = _CACHE[key]
+    std = dict(c.noise[0])
+    d = RunDraw(run=0, t_end=float(c.t_end[input]), input=input, noise=0, noise_std=std, mismatch=1.0,
+                parameters=dict(parameters), noise_seed=int(noise_seed), faults=list(faults),
+                component=component, onset=onset)
+    t, u, y, phys = ex.simulate_run(c, d)
+    opts = ex._robust_options(c, dg, models, std)
+    ones = np.ones((len(bank.mode_names), y.shape[1]))     # the method bounds itself
+    res = bank.run(t, u, y, ones, method="robust", mode0=c.mode0, x0=ex.observer_x0(c, bank),
+                   options=opts)
+    return phys, res
