@@ -189,6 +189,7 @@ class RobustDiagnoser:
         # bookkeeping (robust_modes: _guard_memo, _loose, _near, _by_guard, ...)
         self._ramp: tuple | None = None
         self._fit_len = 0          # samples of the last isolation's fit window
+        self._fit_cut = False      # ... and whether it stopped before its end
         self._cache: dict = {}
 
     # -- discrete-time filters ----------------------------------------------------
@@ -398,14 +399,13 @@ class RobustDiagnoser:
                         # the fit again on the modes the corrected reading gives (the
                         # first fit's window ran on modes the faulty reading misled)
                         ia2 = np.where(act >= 0, act, 0)
-                        fit1 = self._fit_len
                         c2, e2 = isolate(self, t, u, y, nu, sig, tau, U[np.arange(N), ia2],
                                                ia2, states, k0, kd, dt, stuck)
-                        # ... where the new modes explain at least as long a window
-                        # (a re-tracking that keeps a switch the fault caused ends the
-                        # fit's validity earlier: the first fit is then the better one)
+                        # ... unless no single fault explains the new modes' window to
+                        # its end (a re-tracking that keeps a switch the fault caused ends
+                        # the fit's validity early: the first fit is then the better one)
                         if c2 and c2[-1][1] and c2[-1][1][0] == best and e2 is not None \
-                                and e2["candidate"] == best and self._fit_len >= fit1:
+                                and e2["candidate"] == best and not self._fit_cut:
                             candidates, estimate = c2, e2
             del a
         mode_estimate = np.array(list(self.mode_names) + [None], dtype=object)[act].tolist()

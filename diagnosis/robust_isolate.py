@@ -172,6 +172,7 @@ def onset_search(dg, t, u, y, nu, sig, tau, U, ia, states, k0, kd, W, settle,
 def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
     m = y.shape[1]
     dg._fit_len = 0            # the samples of the window the estimate is fitted on
+    dg._fit_cut = False        # whether the fit window stopped before its end (below)
     a = int(ia[kd])
     f = dg.filters[a]
     df = dg._banks(dt)[a]
@@ -242,6 +243,7 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
             if Jmin - prev[0] > rate + cfit * math.sqrt(2.0 * tc * rate) + chi \
                     and Jmin > nl + cfit * math.sqrt(2.0 * tc * nl) + chi \
                     and keys[valid[order[0]]][0] not in led:
+                dg._fit_cut = True
                 break
         prev = (Jmin, Lk)
         dg._fit_len = Lk
