@@ -33,7 +33,7 @@ from dataclasses import FrozenInstanceError, dataclass, field
 from functools import cached_property
 from functools import partial
 from itertools import count, repeat
-from operator import attrgetter, itemgetter
+from operator import itemgetter
 from typing import TYPE_CHECKING, Any
 
 from ._lazy import lazy_module
@@ -127,12 +127,26 @@ def _field(index: int, doc: str | None = None) -> Any:
     return property(itemgetter(index), doc=doc)  # pragma: no cover
 
 
-def _frozen_setattr(self: Any, name: str, value: Any) -> None:
-    raise FrozenInstanceError(f"cannot assign to field {name!r}")
+class _Record(tuple):
+    """A tuple of fields with the semantics of a frozen ``eq=False`` dataclass:
+    compared and hashed by identity (not a tuple's value), assignment raises
+    ``FrozenInstanceError``, pickled by its fields. Base of :class:`Element` and
+    :class:`Bond`."""
 
+    __slots__ = ()
 
-def _frozen_delattr(self: Any, name: str) -> None:
-    raise FrozenInstanceError(f"cannot delete field {name!r}")
+    __eq__ = object.__eq__
+    __ne__ = object.__ne__
+    __hash__ = object.__hash__
+
+    def __getnewargs__(self) -> tuple:
+        return tuple(self)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise FrozenInstanceError(f"cannot assign to field {name!r}")
+
+    def __delattr__(self, name: str) -> None:
+        raise FrozenInstanceError(f"cannot delete field {name!r}")
 
 
 class _SympyField:
@@ -295,7 +309,7 @@ class Parameter:
         return not is_number(raw_field(self, "expr"))
 
 
-class Element(tuple):
+class Element(_Record):
     """A bond-graph element (node of :attr:`BondGraph.graph`).
 
     Attributes
@@ -361,17 +375,6 @@ class Element(tuple):
         v = self[2]
         return v.sympy() if isinstance(v, LightExpr) else v
 
-    # Identity semantics of the dataclass (eq=False), not a tuple's.
-    __eq__ = object.__eq__
-    __ne__ = object.__ne__
-    __hash__ = object.__hash__
-
-    def __getnewargs__(self) -> tuple:
-        return tuple(self)
-
-    __setattr__ = _frozen_setattr
-    __delattr__ = _frozen_delattr
-
     def __repr__(self) -> str:
         return ("Element(" + ", ".join(f"{f}={getattr(self, f)!r}" for f in _ELEMENT_FIELDS)
                 + ")")
@@ -410,7 +413,7 @@ _ELEMENT_FIELDS = ("name", "type", "value", "switch", "law", "unit", "descriptio
 ELEMENT_FIELD = {f: itemgetter(i) for i, f in enumerate(_ELEMENT_FIELDS)}
 
 
-class Bond(tuple):
+class Bond(_Record):
     """A power bond from ``tail`` to ``head`` (positive power in that direction).
 
     ``index`` is the bond's 0-based position in the file; ``name`` is the name
@@ -442,16 +445,6 @@ class Bond(tuple):
         head = _field(2)
         index = _field(3)
         location = _field(4)
-
-    __eq__ = object.__eq__
-    __ne__ = object.__ne__
-    __hash__ = object.__hash__
-
-    def __getnewargs__(self) -> tuple:
-        return tuple(self)
-
-    __setattr__ = _frozen_setattr
-    __delattr__ = _frozen_delattr
 
     def __repr__(self) -> str:
         return (f"Bond(name={self.name!r}, tail={self[1]!r}, head={self[2]!r}, "
