@@ -259,7 +259,7 @@ class RobustDiagnoser:
             self.filters = [ModeFilter(n, s, self.params, self._tol, self.noise_std, None,
                                         self.rho) for n, s in self._models.items()]
             self._cache = {}
-        M, m, p = len(self.filters), y.shape[1], u.shape[1]
+        m = y.shape[1]
         if not self.noise_given:
             # no noise levels given: estimate them from the record (median absolute
             # deviation of the first differences, robust to steps and switches)
@@ -275,7 +275,6 @@ class RobustDiagnoser:
         # detection on the active mode
         act = np.asarray(est)
         alarms = np.zeros((N, m), dtype=bool)
-        cus = np.zeros((N, m))
         kappa = 0.8 + opts.kappa
         hcus = math.log(max(N, 2) / opts.alpha) / _lundberg(kappa)
         quiet = np.ones(N, dtype=bool)
@@ -290,7 +289,6 @@ class RobustDiagnoser:
             k, k0s = int(np.searchsorted(t, s.time)), int(np.searchsorted(t, s.onset))
             quiet[max(0, min(k0s, k - 2 * W) - W):k + settle] = False
         ia = np.where(act >= 0, act, 0)
-        Ua = U[np.arange(N), ia]
         taua = tau[ia]
         # an output is suspect when no mode explains it (a late switch decision
         # cannot raise an alarm: the new mode's filter explains the output)
@@ -311,7 +309,6 @@ class RobustDiagnoser:
             Ss = S[idx] - (S[idx[0] - 1] if idx[0] > 0 else 0.0)
             g[idx] = Ss - np.minimum(np.minimum.accumulate(Ss, axis=0), 0.0)
         g[~ok] = 0.0
-        cus = g
         if self.noise_std.any():
             same = np.vstack([np.zeros((1, m), bool), y[1:] == y[:-1]]) & (self.noise_std > 0)
             fro = runlength(same & ok[:, None])
@@ -335,7 +332,6 @@ class RobustDiagnoser:
         if (first >= 0).any():
             kd = int(first[first >= 0].min())
             k0 = int(onset[first >= 0].min())
-            a = int(ia[kd])
             stuck = [j for j in range(m) if frozen[j] >= opts.persistence]
             # the fault may have started before the detector's onset: inside a pause
             # around a switch, or before switches the tracker took because of it (a
@@ -407,7 +403,6 @@ class RobustDiagnoser:
                         if c2 and c2[-1][1] and c2[-1][1][0] == best and e2 is not None \
                                 and e2["candidate"] == best and not self._fit_cut:
                             candidates, estimate = c2, e2
-            del a
         mode_estimate = np.array(list(self.mode_names) + [None], dtype=object)[act].tolist()
         M_ = len(self.mode_names)
         res = DiagnosisResult(

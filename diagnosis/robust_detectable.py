@@ -145,7 +145,7 @@ def detectable_sizes(D, result, *, onsets=None, coverage: float = 0.95, n_onsets
     lo, hi = onsets if onsets is not None else (t[0] + 0.1 * (t[-1] - t[0]),
                                                 t[0] + 0.8 * (t[-1] - t[0]))
     ks = np.unique(np.clip(np.searchsorted(t, np.linspace(lo, hi, n_onsets)), 1, N - P - 1))
-    p_, m = len(D.input_names), len(D.output_names)
+    p_ = len(D.input_names)
     open_md: dict = {}
 
     def sweep(resp_of, positive_only_above=None):

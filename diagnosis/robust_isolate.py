@@ -182,7 +182,6 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
     N = kd + (int(nxt[0]) if nxt.size else len(ia) - kd)
     t, u, y, Ua = t[:N], u[:N], y[:N], Ua[:N]
     L = N - k0
-    p = len(dg.input_names)
     # the tolerances leave a slowly varying offset on the innovations: take the
     # level just before the onset (same mode) as the baseline of the fit
     pre = np.flatnonzero(ia[:k0] != a)

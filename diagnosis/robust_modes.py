@@ -324,7 +324,7 @@ def verified(dg, t, u, y, nu, sig, U, tau, sums, states, dt, W, settle, missed, 
     """
     from .result import DiscreteFault
 
-    N, M = nu.shape[0], nu.shape[1]
+    N = nu.shape[0]
     prior = float(dg.options.prior)
     h = math.log(max(N, 2) / dg.options.alpha)
     gl = guard_functions(dg, )
