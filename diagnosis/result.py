@@ -1,9 +1,12 @@
 """The outcome of a diagnosis run: residuals, signatures, isolations, modes."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from .mode_estimate import ModeEstimate
 
 __all__ = ["DiagnosisResult", "Switch", "DiscreteFault", "build_result"]
 
@@ -58,9 +61,13 @@ class DiagnosisResult:
         Output ``j`` declared faulty at sample ``k`` by the method's rule.
     isolated : list of (float, str)
         First time each output was declared faulty, in time order.
-    mode_estimate : list of (str or None)
+    mode_estimate : sequence of (str or None)
         Estimated active mode per sample; None where undecided (the paper's
-        "fault mode"). A method that dates the switches it finds (``onset``
+        "fault mode"). :func:`build_result` (the paper's and the rewind
+        methods) stores a :class:`~diagnosis.mode_estimate.ModeEstimate`:
+        mode indices (``.indices``, -1 where undecided) and the names table,
+        read as the list of names (indexing, iteration, ``==``,
+        ``np.asarray``, ``.tolist()``), the names made on first read. A method that dates the switches it finds (``onset``
         of :class:`Switch`, the rewind method's estimated switching instant)
         gives the samples from the onset to the decision the mode it
         switched to: the mode the method concludes the system was in at each
@@ -69,7 +76,7 @@ class DiagnosisResult:
         False where no state and no input reaches output ``j`` in mode ``i``
         (a flow through a closed valve): the residual there is the
         measurement itself (``ObserverBank.reached``).
-    mode_estimate_causal : list of (str or None)
+    mode_estimate_causal : sequence of (str or None)
         The estimate as decided at each sample, with the data up to it (what
         a streaming diagnoser shows live); equal to ``mode_estimate`` for
         methods that do not date their switches.
@@ -103,7 +110,7 @@ class DiagnosisResult:
     signatures: np.ndarray
     alarms: np.ndarray
     isolated: list
-    mode_estimate: list
+    mode_estimate: Sequence
     mode_votes: np.ndarray
     mode_names: list
     output_names: list
@@ -113,7 +120,7 @@ class DiagnosisResult:
     discrete_faults: list = field(default_factory=list)
     candidates: list = field(default_factory=list)
     estimates: list = field(default_factory=list)
-    mode_estimate_causal: list = field(default_factory=list)
+    mode_estimate_causal: Sequence = field(default_factory=list)
     reached: np.ndarray | None = None
 
     @property
@@ -175,8 +182,7 @@ class DiagnosisResult:
                          for s in self.switches],
             "discrete_faults": [{"time": d.time, "kind": d.kind, "message": d.message}
                                 for d in self.discrete_faults],
-            "undecided_fraction": float(np.mean([m is None for m in self.mode_estimate]))
-            if self.mode_estimate else 0.0,
+            "undecided_fraction": _undecided(self.mode_estimate),
             "not_monitored": [f"{self.mode_names[i]}/{self.output_names[j]}"
                               for i, j in zip(*np.nonzero(~self.monitored))],
         }
@@ -301,17 +307,26 @@ def build_result(bank, t, R, T, alarms, est, method: str, sig=None, votes=None,
         events = (first_times(t, table2_match(sig, bank.monitored), bank.output_names),
                   _estimate_switches(t, est, names), [])
     isolated, switches, faults = events
-    lookup = np.array(list(names) + [None], dtype=object)
-    causal = lookup[est].tolist()
+    # index arrays + the names table: names made only when read (diagnosis.mode_estimate)
+    causal = ModeEstimate(est, names)
     dated = _dated(t, est, switches, names)
     return DiagnosisResult(
         t=t, residuals=R, thresholds=T, signatures=sig, alarms=alarms, isolated=list(isolated),
-        mode_estimate=causal if dated is None else lookup[dated].tolist(),
+        mode_estimate=causal if dated is None else ModeEstimate(dated, names),
         mode_estimate_causal=causal,
         reached=None if getattr(bank, "reached", None) is None else np.asarray(bank.reached).copy(),
         mode_votes=paper_mode_votes(R) if votes is None else votes, mode_names=list(names),
         output_names=list(bank.output_names), monitored=bank.monitored.copy(), method=method,
         switches=list(switches), discrete_faults=list(faults))
+
+
+def _undecided(est: Sequence) -> float:
+    """Fraction of samples of ``est`` with no mode (0 for an empty estimate)."""
+    if not len(est):
+        return 0.0
+    if isinstance(est, ModeEstimate):
+        return float(np.mean(est.indices < 0))
+    return float(np.mean([m is None for m in est]))
 
 
 def _dated(t, est, switches, names):
