@@ -77,8 +77,11 @@ class LightExpr:
         """
         if self.number is not None:
             return self.number
-        assert self._tree is not None
-        return _eval(self._tree, values)
+        tree = self._tree
+        if tree is _A_NAME:
+            return float(values[self.text])  # _eval of the Name it stands for
+        assert tree is not None
+        return _eval(tree, values)
 
     def __repr__(self) -> str:
         return f"LightExpr({self.text!r})"
@@ -106,12 +109,17 @@ def light_number(value: int | float) -> LightExpr:
     return LightExpr(repr(value), frozenset(), float(value), None, make)
 
 
+#: The tree of a light name: no ast.Name is made (a large model has ~2 names
+#: a stage), evaluate reads the name's value directly.
+_A_NAME: Any = object()
+
+
 def light_name(name: str) -> LightExpr:
     """A name, as :func:`bondgraph.model.symbol` of it."""
     def make():
         return _symbol(name)
 
-    return LightExpr(name, frozenset((name,)), None, ast.Name(id=name), make)
+    return LightExpr(name, frozenset((name,)), None, _A_NAME, make)
 
 
 def _symbol(name: str) -> Any:

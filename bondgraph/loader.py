@@ -19,6 +19,7 @@ Conventions
 from __future__ import annotations
 
 import gc
+import keyword
 import math
 import os
 import re
@@ -28,11 +29,15 @@ from typing import TYPE_CHECKING, Any
 from ._lazy import lazy_module
 from .errors import Location, ModelError, Problem
 from .expressions import parse_expression, parse_guard
+from .elements import _REGISTRY as _TYPES
 from .elements import element_type, is_known, type_names
+from .light_expressions import _MAX_LENGTH as _LIGHT_MAX_LENGTH
+from .light_expressions import _RESERVED as _LIGHT_RESERVED
 from .light_expressions import (LightExpr, float_of, is_number, light_name, light_number, names_of,
                                 parse_light, to_sympy)
 from .model import (Automaton, Bond, BondGraph, DeferredValue, Element, Guard, Law, Mode,
-                    Parameter, Signal, Transition, new_bond, port_symbol, raw_field, symbol)
+                    Parameter, Signal, Transition, new_bond, new_element, port_symbol, raw_field,
+                    symbol)
 from .validation import check_model, check_name, sort_problems
 from .limits import closest, read_source, short_repr, suggestion_budget
 from .yamlio import INVALID, YamlMap, YamlSeq, parse_yaml
@@ -56,8 +61,10 @@ FORMAT = "hybond/1"
 TOP_KEYS = ("format", "name", "description", "parameters", "signals", "elements",
             "bonds", "modes", "automaton")
 PARAMETER_KEYS = ("value", "unit", "description", "tolerance")
+_PARAMETER_KEYSET = frozenset(PARAMETER_KEYS)
 SIGNAL_KEYS = ("unit", "description")
 ELEMENT_KEYS = ("type", "value", "law", "switch", "unit", "description", "pos")
+_ELEMENT_KEYSET = frozenset(ELEMENT_KEYS)
 BOND_KEYS = ("from", "to", "name")
 MODE_KEYS = ("off", "parameters", "description")
 AUTOMATON_KEYS = ("initial", "transitions")
@@ -147,6 +154,7 @@ class _Builder:
         self.skip: set[int] = set()
         self.broken: set[str] = set()
         self.no_elements = False
+        self.light_names: frozenset[str] = frozenset()
 
     def problem(self, message: str, loc: Location | _Where, code: str,
                 hint: str | None = None) -> None:
@@ -222,8 +230,8 @@ class _Builder:
         self.no_elements = "elements" not in doc or (
             elements_doc is None and doc["elements"] is not None)
         outputs = [str(k) for k, v in (elements_doc or {}).items()
-                   if isinstance(v, Mapping) and isinstance(v.get("type"), str)
-                   and is_known(v["type"]) and element_type(v["type"]).category == "detector"]
+                   if isinstance(v, dict) and isinstance(t := v.get("type"), str)
+                   and (spec := _TYPES.get(t)) is not None and spec.category == "detector"]
         elements = self.elements(elements_doc if elements_doc is not None else _EMPTY,
                                  parameters, outputs, list(signals))
         bonds = self.bonds(doc, elements)
@@ -275,17 +283,22 @@ class _Builder:
         names = frozenset(k for k in section if isinstance(k, str))
         entries: dict[str, tuple[sympy.Expr | None, str | None, str | None, Location]] = {}
         tolerances: dict[str, tuple[Any, Location]] = {}
+        key_location = section.key_location
+        parameter_keys = _PARAMETER_KEYSET
         for key, raw in section.items():
-            kloc = section.key_location(key)
-            name = self.name_key(key, kloc, "parameter")
+            kloc = key_location(key)
+            name = key if isinstance(key, str) else self.name_key(key, kloc, "parameter")
             if name is None:
                 continue
             vloc: Location | _Where = _Where(section, key)
             unit = description = None
             if isinstance(raw, YamlMap):
-                self.keys(raw, PARAMETER_KEYS, f"parameter {name!r}")
-                unit = self.opt_text(raw, "unit", "unit")
-                description = self.opt_text(raw, "description", "description")
+                if not raw.keys() <= parameter_keys:
+                    self.keys(raw, PARAMETER_KEYS, f"parameter {name!r}")
+                if "unit" in raw:
+                    unit = self.opt_text(raw, "unit", "unit")
+                if "description" in raw:
+                    description = self.opt_text(raw, "description", "description")
                 if "tolerance" in raw:
                     tolerances[name] = (raw["tolerance"], raw.value_location("tolerance"))
                 if "value" not in raw:
@@ -300,8 +313,12 @@ class _Builder:
         out_ref: dict[str, Parameter] = {}
         tol = {n: self.tolerance(n, raw, loc, entries[n][0], values.get(n))
                for n, (raw, loc) in tolerances.items()}
+        stored = self.stored_value
         out = {n: Parameter(n, light_name(n), e if e is not None else light_number(math.nan),
-                             self.stored_value(n, e, values, out_ref),
+                             # a number's stored value is its value (stored_value's first case)
+                             values.get(n, math.nan)
+                             if e.__class__ is LightExpr and e.number is not None
+                             else stored(n, e, values, out_ref),
                              unit=u, description=d, location=loc, tolerance=tol.get(n))
                for n, (e, u, d, loc) in entries.items()}
         out_ref.update(out)
@@ -398,7 +415,13 @@ class _Builder:
         """Values of the parameters in ``order`` (each after those it reads)."""
         values: dict[str, float] = {}
         for name in order:
-            expr, *_rest, loc = entries[name]
+            entry = entries[name]
+            expr = entry[0]
+            if expr.__class__ is LightExpr and expr.number is not None:
+                # a plain number: finite (number_or_expr refused the others)
+                values[name] = expr.number
+                continue
+            loc = entry[-1]
             if expr is None or not names_of(expr) <= values.keys():
                 continue  # already reported, or depends on something broken
             v = self.value_of(expr, values, f"parameter {name!r}", loc)
@@ -493,18 +516,23 @@ class _Builder:
         # Outputs and signals are known names everywhere; validate says which
         # elements may read them (modulated sources only) with a better hint.
         known = frozenset([*pnames, *outputs, *signals, TIME_NAME])
+        self.light_names = _light_names(known)
         taken = set(known)
+        key_location = section.key_location
+        element_keys = _ELEMENT_KEYSET
         for key, entry in section.items():
-            kloc = section.key_location(key)
-            name = self.name_key(key, kloc, "element")
+            kloc = key_location(key)
+            name = key if isinstance(key, str) else self.name_key(key, kloc, "element")
             if name is None:
                 continue
-            entry = self.mapping(entry, section.value_location(key), f"element {name!r}",
-                                 null_ok=False)
-            if entry is None:
-                self.broken.add(name)
-                continue
-            self.keys(entry, ELEMENT_KEYS, f"element {name!r}")
+            if not isinstance(entry, YamlMap):  # the common case costs no location
+                entry = self.mapping(entry, section.value_location(key), f"element {name!r}",
+                                     null_ok=False)
+                if entry is None:
+                    self.broken.add(name)
+                    continue
+            if not entry.keys() <= element_keys:
+                self.keys(entry, ELEMENT_KEYS, f"element {name!r}")
             etype = entry.get("type")
             if isinstance(etype, int) and not isinstance(etype, bool) and etype in (0, 1):
                 etype = str(etype)
@@ -534,21 +562,24 @@ class _Builder:
                 taken.add(pname)
                 value = light_name(pname)
             switch = entry.get("switch", False)
-            if not isinstance(switch, bool):
+            if switch is not False and not isinstance(switch, bool):
                 self.problem(f"element {name!r}: switch must be true or false, got "
                              f"{short_repr(switch)}",
                              entry.value_location("switch"), "M014", "write 'switch: true'")
                 switch = False
-            pos = self.position(entry, name)
+            pos = self.position(entry, name) if "pos" in entry else None
             law = None
             if "law" in entry:
                 law = self.law(name, etype, entry, known)
                 if law is None:
                     bad_value = True
-            element = Element(name, etype, value, switch=switch, law=law,
-                              unit=self.opt_text(entry, "unit", "unit"),
-                              description=self.opt_text(entry, "description", "description"),
-                              pos=pos, location=kloc)
+            unit = entry.get("unit")
+            if unit is not None and type(unit) is not str:
+                unit = self.opt_text(entry, "unit", "unit")
+            description = entry.get("description")
+            if description is not None and type(description) is not str:
+                description = self.opt_text(entry, "description", "description")
+            element = new_element(name, etype, value, switch, law, unit, description, pos, kloc)
             if bad_value:
                 self.skip.add(id(element))
             out[name] = element
@@ -561,15 +592,19 @@ class _Builder:
         if "value" not in entry:
             return None, False
         raw, vloc = entry["value"], _Where(entry, "value")
-        if not is_known(etype):
+        spec = _TYPES.get(etype)  # a str (checked by the caller); None for an unknown type
+        if spec is None:
             return None, True  # the unknown type is reported by validate
-        spec = element_type(etype)
         if spec.value == "none":
             what = {"junction": "junction", "detector": "detector"}.get(spec.category,
                                                                        f"{etype} element")
             self.problem(f"element {name!r}: a {what} takes no value", vloc, "M203",
                          "remove 'value:'")
             return None, True
+        if raw.__class__ is str and raw in self.light_names:
+            # A known name (a parameter's, mostly): parse_light's own first
+            # case; as one name with a finite value or none, it needs no check.
+            return light_name(raw), False
         kind = ("parameter, output or signal" if {"outputs", "signals"} <= spec.reads
                 else "parameter")
         expr = self.number_or_expr(raw, vloc, names, kind, f"element {name!r}")
@@ -654,12 +689,28 @@ class _Builder:
                          "write one '- a -> b' line per bond")
             return []
         parsed: list[tuple[int, str | None, str, str, Location]] = []
+        item_location = raw.item_location
+        out: list[Bond] = []
+        # The commonest bond, 'a -> b' between two known elements: made here
+        # directly (bond_item's and the loop's checks below, written out).
+        easy = not self.no_elements
+        append = out.append
         for i, item in enumerate(raw):
-            iloc = raw.item_location(i)
+            iloc = item_location(i)
+            if easy and item.__class__ is str:
+                parts = item.split("->")
+                if len(parts) == 2:
+                    tail, head = parts[0].strip(), parts[1].strip()
+                    if (tail and head and tail in elements and head in elements
+                            and (tail + head).split() == [tail + head]):
+                        if parsed:  # keep the bonds in file order
+                            parsed.append((i, None, tail, head, iloc))
+                        else:
+                            append(new_bond(f"b{i + 1}", tail, head, i, iloc))
+                        continue
             ends = self.bond_item(item, iloc)
             if ends is not None:
                 parsed.append((i, *ends, iloc))
-        out: list[Bond] = []
         for i, name, tail, head, iloc in parsed:
             if name is None:  # duplicates and clashes are reported by validate
                 name = f"b{i + 1}"
@@ -876,8 +927,13 @@ def _definition_order(entries: Mapping[str, tuple]) -> list[str] | None:
     """
     users: dict[str, list[str]] = {n: [] for n in entries}
     waiting: dict[str, int] = {}
-    for name, (expr, *_rest) in entries.items():
-        used = [] if expr is None else [s for s in names_of(expr) if s in entries]
+    for name, entry in entries.items():
+        expr = entry[0]
+        read = () if expr is None else names_of(expr)
+        if not read:  # a number (most parameters)
+            waiting[name] = 0
+            continue
+        used = [s for s in read if s in entries]
         waiting[name] = len(used)
         for s in used:
             users[s].append(name)
@@ -891,6 +947,14 @@ def _definition_order(entries: Mapping[str, tuple]) -> list[str] | None:
             if not waiting[u]:
                 ready.append(u)
     return order if len(order) == len(entries) else None
+
+
+def _light_names(names: frozenset[str]) -> frozenset[str]:
+    """The names that parse_light reads as themselves (its first case), as a set."""
+    # parse_light's tests for its first case, on a name of the set itself
+    return frozenset(n for n in names
+                     if len(n) <= _LIGHT_MAX_LENGTH and n.isascii() and n.isidentifier()
+                     and n not in _LIGHT_RESERVED and not keyword.iskeyword(n))
 
 
 def _kind(value: Any) -> str:

@@ -208,10 +208,13 @@ class _ValueField(_SympyField):
 
 def raw_field(obj: Any, name: str) -> Any:
     """What a model object stores in field ``name``: a LightExpr, a sympy object, a number..."""
-    try:
-        value = obj.__dict__.get("_raw_" + name, _NO_DEFAULT)
-    except AttributeError:  # Element: a tuple of its fields, no __dict__
+    if isinstance(obj, _Record):  # Element, Bond: a tuple of fields, no __dict__
         value = getattr(obj, "_raw_" + name, _NO_DEFAULT)
+    else:
+        try:
+            value = obj.__dict__.get("_raw_" + name, _NO_DEFAULT)
+        except AttributeError:  # another object without a __dict__
+            value = getattr(obj, "_raw_" + name, _NO_DEFAULT)
     if value is _NO_DEFAULT:
         return getattr(obj, name)
     if isinstance(value, DeferredValue):
@@ -867,6 +870,14 @@ def new_bond(name: str, tail: str, head: str, index: int, location: Location) ->
     """``Bond(name, tail, head, index, location)`` without the keyword handling
     (for loaders of large models)."""
     return _tuple_new(Bond, (name, tail, head, index, location))
+
+
+def new_element(name: str, type: str, value: Any, switch: bool, law: Law | None,
+                unit: str | None, description: str | None, pos: tuple[float, float] | None,
+                location: Location) -> Element:
+    """``Element(...)`` of all its fields, without the keyword handling (for loaders)."""
+    return _tuple_new(Element, (name, type, value, switch, law, unit, description, pos,
+                                location))
 
 
 _FIRST, _SECOND = itemgetter(0), itemgetter(1)

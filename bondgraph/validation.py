@@ -30,12 +30,13 @@ import keyword
 import re
 from collections import Counter
 from collections.abc import Collection, Iterable
+from operator import attrgetter, ne
 from typing import Any
 
 from ._lazy import lazy_module
 from .errors import Location, Problem
 from .expressions import RESERVED_NAMES
-from .elements import element_type, is_known, type_names
+from .elements import _REGISTRY, element_type, is_known, type_names
 from .limits import closest, short_repr, suggestion_budget
 from .light_expressions import is_expression, names_of
 from .model import TIME_NAME, BondGraph, raw_field
@@ -96,6 +97,9 @@ CODES: dict[str, str] = {
 }
 
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_NOT_NAMES = frozenset(keyword.kwlist) | RESERVED_NAMES  # identifiers check_name refuses
+_NAME = attrgetter("name")
+_TAIL, _HEAD = attrgetter("tail"), attrgetter("head")
 
 
 def validate(model: BondGraph) -> list[Problem]:
@@ -166,6 +170,17 @@ def check_model(model: BondGraph, *, skip: Collection[int] = (),
     return out
 
 
+def _all_valid_names(items: Iterable[Any]) -> bool:
+    """True when every item's name passes :func:`check_name` (C-level passes, no Problem)."""
+    names = list(map(_NAME, items))
+    try:
+        if not all(map(_IDENT.fullmatch, names)):  # TypeError for a name that is no str
+            return False
+    except TypeError:
+        return False
+    return _NOT_NAMES.isdisjoint(names)
+
+
 def _names(model: BondGraph) -> list[Problem]:
     out = []
     for what, items in (("parameter", [p for p in model.parameters.values() if not p.implicit]),
@@ -173,6 +188,8 @@ def _names(model: BondGraph) -> list[Problem]:
                         ("signal", model.signals.values()),
                         ("mode", model.modes.values()),
                         ("bond", model.bonds)):
+        if _all_valid_names(items):
+            continue  # the loop below would find nothing
         for item in items:
             p = check_name(item.name, what, item.location)
             if p:
@@ -193,7 +210,8 @@ def _names(model: BondGraph) -> list[Problem]:
                                    code="M205", hint="'t' is the time in expressions; "
                                                      "rename it"))
     outputs = set(model.outputs)
-    sources = {e.name for e in model.elements.values() if e.is_source}
+    sources = ({e.name for e in model.elements.values() if e.is_source} if model.signals
+               else set())
     for s in model.signals.values():
         if s.name in params or s.name in outputs or s.name in sources:
             other = ("a parameter" if s.name in params else "an output" if s.name in outputs
@@ -205,7 +223,8 @@ def _names(model: BondGraph) -> list[Problem]:
 
 def _parameters(model: BondGraph, skip: Collection[int]) -> list[Problem]:
     out = []
-    known = model.parameters.keys()
+    # a set: 'frozenset - dict_keys' builds a set of the keys each time (quadratic)
+    known = frozenset(model.parameters)
     nodes: list[str] = []
     edges: list[tuple[str, str]] = []
     for p in model.parameters.values():
@@ -247,12 +266,12 @@ def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
     allowed_by: dict[Any, set] = {}
     for e in model.elements.values():
         loc = e.location
-        if not is_known(e.type):
+        spec = _spec(e.type)
+        if spec is None:
             hint = _close(e.type, type_names(), lower=True)
             out.append(Problem(f"unknown element type {e.type!r} for {e.name!r}", loc,
                                code="M201", hint=hint or "types: " + " ".join(type_names())))
             continue
-        spec = element_type(e.type)
         if e.switch and spec.category != "junction":
             out.append(Problem(f"element {e.name!r}: only junctions can be switched", loc,
                                code="M204", hint="put the switch on a 0 or 1 junction "
@@ -281,7 +300,10 @@ def _elements(model: BondGraph, skip: Collection[int]) -> list[Problem]:
         allowed = allowed_by.get(spec.reads)
         if allowed is None:
             allowed = allowed_by[spec.reads] = set().union(*(readable[r] for r in spec.reads))
-        for s in sorted(names_of(value) - allowed):
+        read = names_of(value)
+        if read <= allowed:
+            continue
+        for s in sorted(read - allowed):
             if s == TIME_NAME:
                 hint = "only modulated elements (MSe, MSf, MTF, MGY) and laws read the time t"
             elif spec.unmodulated_hint and s in exprs:
@@ -323,6 +345,14 @@ def _bonds(model: BondGraph, skip_elements: Collection[str]) -> list[Problem]:
     out = []
     elements = model.elements
     out += _bond_names(model.bonds)
+    bonds = model.bonds
+    tails, heads = list(map(_TAIL, bonds)), list(map(_HEAD, bonds))
+    if (elements.keys() >= set(tails) and elements.keys() >= set(heads)
+            and all(map(ne, tails, heads))
+            and len(set(map(frozenset, zip(tails, heads)))) == len(bonds)):
+        # No unknown end, self bond or duplicate (C-level passes): the loops
+        # below would report nothing and exclude no bond; count the ports.
+        return out + _port_counts(elements, bonds, tails, heads, skip_elements)
     pairs: dict[frozenset, str] = {}
     extra: set[int] = set()  # duplicate and self bonds: not counted as ports
     for b in model.bonds:
@@ -345,29 +375,38 @@ def _bonds(model: BondGraph, skip_elements: Collection[str]) -> list[Problem]:
             extra.add(id(b))
         else:
             pairs[key] = b.name
-    by_el: dict[str, list] = {n: [] for n in elements}
-    for b in model.bonds:
-        if id(b) in extra:
-            continue
-        for end in (b.tail, b.head):
-            if end in by_el:
-                by_el[end].append(b)
+    kept = [b for b in bonds if id(b) not in extra]
+    return out + _port_counts(elements, kept, list(map(_TAIL, kept)), list(map(_HEAD, kept)),
+                              skip_elements)
+
+
+def _port_counts(elements, bonds, tails: list, heads: list,
+                 skip_elements: Collection[str]) -> list[Problem]:
+    """Port-count problems of the elements, ``bonds`` those that count as ports
+    (duplicate and self bonds left out), ``tails``/``heads`` their ends."""
+    out = []
+    ins = Counter(heads)
+    count = Counter(tails)
+    count.update(heads)
+    first: dict[str, Any] | None = None  # detector -> its first bond (made when needed)
     for e in elements.values():
-        if e.name in skip_elements or not is_known(e.type):
+        if e.name in skip_elements:
             continue
-        bonds = by_el[e.name]
-        n = len(bonds)
-        ports = element_type(e.type).ports
+        spec = _spec(e.type)
+        if spec is None:
+            continue
+        n = count[e.name]
+        ports = spec.ports
         if ports == "one":
             if n != 1:
                 out.append(Problem(f"{e.type} element {e.name!r} has {n} bonds, needs "
                                    "exactly 1", e.location, code="M310",
                                    hint=_port_hint(n, "bond it to one junction")))
         elif ports == "in_out":
-            ins = sum(b.head == e.name for b in bonds)
-            outs = n - ins
-            if (ins, outs) != (1, 1):
-                out.append(Problem(f"{e.type} {e.name!r} has {ins} bond(s) in and {outs} out, "
+            n_in = ins[e.name]
+            outs = n - n_in
+            if (n_in, outs) != (1, 1):
+                out.append(Problem(f"{e.type} {e.name!r} has {n_in} bond(s) in and {outs} out, "
                                    "needs exactly one in and one out", e.location, code="M311",
                                    hint="write 'a -> {0}' and '{0} -> b'".format(e.name)))
         elif ports == "detector":
@@ -377,7 +416,13 @@ def _bonds(model: BondGraph, skip_elements: Collection[str]) -> list[Problem]:
                                    e.location, code="M310",
                                    hint=f"bond it from one {kind}-junction: 'j -> {e.name}'"))
                 continue
-            b = bonds[0]
+            if first is None:
+                first = {}
+                for b in bonds:
+                    for end in (b.tail, b.head):
+                        if end not in first:
+                            first[end] = b
+            b = first[e.name]
             src = elements.get(b.tail)
             if b.head != e.name or src is None or src.type != kind:
                 what = ("effort, so it sits on a 0-junction" if kind == "0"
@@ -391,7 +436,18 @@ def _bonds(model: BondGraph, skip_elements: Collection[str]) -> list[Problem]:
     return out
 
 
+def _spec(type_name: Any) -> Any:
+    """``element_type(type_name)`` when it is known, else None."""
+    return _REGISTRY.get(type_name) if isinstance(type_name, str) else None
+
+
 def _bond_names(bonds) -> list[Problem]:
+    names = list(map(_NAME, bonds))
+    try:
+        if len(set(names)) == len(names):
+            return []  # no name twice: no group below has two bonds
+    except TypeError:  # an unhashable name: the loop below says so as before
+        pass
     groups: dict[str, list] = {}
     for b in bonds:
         groups.setdefault(b.name, []).append(b)

@@ -60,6 +60,37 @@ _FPLAIN = re.compile(r"(?:[A-Za-z0-9_(.~+]|-[A-Za-z0-9_.(])[^,\[\]{}#:'\"]*")
 _FITEM = re.compile(r" *([A-Za-z_][A-Za-z0-9_]*): +(?:'([^'\n]*)'|\"([^\"\\\n]*)\"|"
                     r"((?:[A-Za-z0-9_(.~+]|-[A-Za-z0-9_.(])[^,\[\]{}#:'\"]*?)) *(?:(,)|\})")
 _MAX_DEPTH = 24
+# A whole block-mapping line 'key: {k: v, k: v, k: v}' (one to three 'key: scalar'
+# items, no comment inside, nothing or a comment after): the line shape of a
+# large model's parameters and elements, read by one match. Each item is
+# _FITEM's (same groups, same lazy plain scalar that ends at the first ',' or
+# '}' less its trailing spaces); any other line takes the general path.
+_ITEM = (r" *([A-Za-z_][A-Za-z0-9_]*): +(?:'([^'\n]*)'|\"([^\"\\\n]*)\"|"
+         r"((?:[A-Za-z0-9_(.~+]|-[A-Za-z0-9_.(])[^,\[\]{}#:'\"]*?)) *")
+_LINE_FLOW = re.compile(r"([A-Za-z_][A-Za-z0-9_]*): +\{" + _ITEM
+                        + r"(?:," + _ITEM + r"(?:," + _ITEM + r")?)?\}(?: *| +#.*)$")
+_NON_TEXT_START = frozenset("0123456789+-.~nNtTfF")  # yamlio._resolve_plain's
+# The identifiers (keys) that _resolve_plain does not return as text: null and
+# the booleans (numbers, .inf and .nan do not start with a letter or '_').
+_WORDS = frozenset(["null", "Null", "NULL", "true", "True", "TRUE", "false", "False", "FALSE"])
+# A block sequence item that is a plain scalar without ':', '#' (so no key, no
+# comment) on its own line: '- a -> b', a bond.
+_SEQ_PLAIN = re.compile(r"- +((?:[A-Za-z0-9_(.~+]|-[A-Za-z0-9_.(])[^:#]*?) *$")
+_DECIMAL = re.compile(r"[0-9]+\.[0-9]*")
+
+
+def _scalar(text: str) -> Any:
+    """``_resolve_plain(text)`` with the commonest numbers read without its regexes.
+
+    The reader's texts are printable ASCII (read_plain checks), so
+    ``isdigit`` is ``[0-9]+``: the core schema's decimal integer, and
+    ``digits.digits`` its float; anything else is left to ``_resolve_plain``.
+    """
+    if text.isdigit():
+        return int(text) if len(text) <= 4000 else text
+    if _DECIMAL.fullmatch(text) is not None:
+        return float(text)
+    return _resolve_plain(text)
 
 
 class _Outside(Exception):
@@ -129,12 +160,8 @@ class _Reader:
 
     def __init__(self, text: str, file: str | None):
         self.file = file
-        entries: list[tuple[int, str, int]] = []
-        add = entries.append
-        for ln, line in enumerate(text.split("\n"), 1):
-            st = line.lstrip(" ")
-            if st and st[0] != "#":
-                add((len(line) - len(st), st, ln))
+        entries = [(len(line) - len(st), st, ln) for ln, line in enumerate(text.split("\n"), 1)
+                   if (st := line.lstrip(" ")) and st[0] != "#"]
         self.entries = entries
         self.count = 0
 
@@ -161,13 +188,51 @@ class _Reader:
         end = len(entries)
         m, pos = _new_map(self.file, entries[i][2], n + 1)
         key_match = _KEY.match
+        line_match = _LINE_FLOW.match
         resolve = _resolve_plain
+        file = self.file
         while i < end:
             ind, st, ln = entries[i]
             if ind != n:
                 if ind < n:
                     break
                 raise _Outside
+            lm = line_match(st)
+            if lm is not None and (i + 1 == end or entries[i + 1][0] <= n):
+                # What the general path below gives for this line (key, the
+                # flow mapping by _FITEM item after item), in one match.
+                key = lm.group(1)
+                if key in _WORDS:
+                    key = resolve(key)
+                if key in pos:
+                    raise _Outside  # duplicate: the full path reports it
+                g = lm.groups()
+                start = lm.start
+                vcol = n + st.find("{") + 1     # the '{', 1-based: inline's col + 1
+                fm, fpos = _new_map(file, ln, vcol)
+                for b in (1, 5, 9):
+                    k = g[b]
+                    if k is None:
+                        break
+                    if k in _WORDS:
+                        k = resolve(k)
+                    if k in fpos:
+                        raise _Outside
+                    plain = g[b + 3]
+                    if plain is not None:
+                        fm[k] = plain if plain[0] not in _NON_TEXT_START else _scalar(plain)
+                        vs = start(b + 4)
+                    elif g[b + 1] is not None:
+                        fm[k], vs = g[b + 1], start(b + 2)
+                    else:
+                        fm[k], vs = g[b + 2], start(b + 3)
+                    fpos[k] = (ln, n + start(b + 1) + 1, ln, n + vs + 1)
+                    self.count += 2
+                self.count += 2
+                m[key] = fm
+                pos[key] = (ln, n + 1, ln, vcol)
+                i += 1
+                continue
             km = key_match(st)
             if km is None:
                 raise _Outside
@@ -199,12 +264,23 @@ class _Reader:
         end = len(entries)
         seq, ipos = _new_seq(self.file, entries[i][2], n + 1)
         key_match = _KEY.match
+        plain_match = _SEQ_PLAIN.match
         while i < end:
             ind, st, ln = entries[i]
             if ind != n:
                 if ind < n:
                     break
                 raise _Outside
+            pm = plain_match(st)
+            if pm is not None and (i + 1 == end or entries[i + 1][0] <= n):
+                # What the general path below gives for this line (no key, an
+                # inline plain scalar), in one match.
+                text = pm.group(1)
+                self.count += 1
+                seq.append(text if text[0] not in _NON_TEXT_START else _scalar(text))
+                ipos.append((ln, n + pm.start(1) + 1))
+                i += 1
+                continue
             if st[:2] != "- ":
                 if compact and st != "-":
                     break  # the next key of the mapping this sequence is a value of
