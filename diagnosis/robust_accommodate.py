@@ -10,9 +10,10 @@ import math
 
 import numpy as np
 
+from .robust_kernels import modal_run, spread
 from .robust_modes import drop_blips, modes, track
 
-__all__ = ["retrack_corrected", "retrack_without"]
+__all__ = ["retrack_corrected", "retrack_without", "estimate_spread", "switched_estimate"]
 
 
 def retrack_corrected(dg, t, u, y, missing, x0, mode0, dt, j, e, kr, settle, first_est,
@@ -92,6 +93,13 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
     c = float(-ndtri(dg.options.alpha / (2.0 * max(N, 1))))
     cr, cf, yp, nm = csamp.copy(), csamp.copy(), ypred.copy(), nomode.copy()
     bad = np.zeros((N, len(fl)))
+    # the guards reading the faulty sensor read its estimate from the other outputs:
+    # its uncertainty is the noise through the filter plus the tolerances' spread,
+    # far above the sensor's own bound (a level estimated from a motor's current and
+    # speed moves by a tenth of a metre from sample to sample): a guard on it holds
+    # only where it holds over that whole bound (modes(estimated=))
+    bj = np.zeros((N, len(fl)))
+    sj = _estimate_noise(dg, dt, j, fl)
     # the reduced filters start where the full ones had not yet seen the fault:
     # the onset estimate may be a few samples late, and the full filter moves
     # towards a faulty reading within its time constant (a level stuck above a
@@ -114,6 +122,7 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
         f = dg.filters[i]
         # guards reading the faulty sensor read its estimate from the others
         yp[ks:, i, j] = xs[ks:] @ f.C[j] + u[ks:] @ f.D[j]
+        bj[ks:, i] = dg.options.margin * estimate_spread(d, f, j, xs[ks:], u[ks:]) + c * sj[i]
         expl_i = np.abs(nur) <= Ur + c * sig[i]
         bad[:, i] = (~expl_i).sum(axis=1)
     nm[ks:] = bad[ks:].min(axis=1) > (m - 1) / 2
@@ -125,15 +134,35 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
     # of the mode sequences these costs give (and the first pass's), keep the
     # one the data the fault does not touch explain best: the least reduced-
     # filter cost from the onset on (a likelihood comparison)
-    best, sbest = None, None
+    best, sbest, cbest = None, None, csamp
     for cs in (cr, cf):
         cost = np.cumsum(cs, axis=0)
         cost = cost - np.vstack([np.zeros((W, cs.shape[1])), cost[:-W]])
-        est, switches, dfaults = modes(dg, t, cs, cost, nm, yp, W, missed, m, settle)
+        est, switches, dfaults = modes(dg, t, cs, cost, nm, yp, W, missed, m, settle,
+                                       estimated=(j, ks, bj))
         est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W)
         sc = score(est)
         if sbest is None or sc.sum() < sbest.sum():
-            best, sbest = (est, switches, dfaults), sc
+            best, sbest, cbest = (est, switches, dfaults), sc, cs
+    # each mode's filter runs free over the whole record: its estimate of the sensor
+    # is that of a plant that stayed in the mode all along (a tank's level run open
+    # loop through the other mode's periods drifts far off). Along the sequence just
+    # tracked, the filters handed over at each switch estimate it for the plant that
+    # switched: the guards read that estimate (with the active mode's bound) and the
+    # modes are tracked once more on the same costs
+    yj = switched_estimate(fl, dg.filters, wr, u, states, ks, best[0], j)
+    if yj is not None:
+        ea = np.maximum(np.asarray(best[0]), 0)
+        yp2 = yp.copy()
+        yp2[ks:, :, j] = yj[ks:, None]
+        bj2 = bj.copy()
+        bj2[ks:] = bj[np.arange(ks, N), ea[ks:]][:, None]
+        cost = np.cumsum(cbest, axis=0)
+        cost = cost - np.vstack([np.zeros((W, cbest.shape[1])), cost[:-W]])
+        est, switches, dfaults = modes(dg, t, cbest, cost, nm, yp2, W, missed, m, settle,
+                                       estimated=(j, ks, bj2))
+        est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W)
+        best = (est, switches, dfaults)
     # the first pass read the faulty sensor (its guards too): it stands only when
     # the other outputs prefer it significantly (a chi-square margin over the
     # samples where the two sequences differ); where they cannot tell the modes
@@ -160,3 +189,73 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
     if prefer_first:
         return best if gain < -margin else None
     return None if gain > margin else best
+
+
+def _estimate_noise(dg, dt, j, fl):
+    """Standard deviation (per mode) of the reduced filters' estimate of output ``j``
+    under the other outputs' sensor noise (the synthetic record of
+    ``RobustDiagnoser._reduced_banks``; cached per sample period and output)."""
+    key = ("without-estimate", round(dt, 15), j)
+    if key not in dg._cache:
+        keep = [c for c in range(len(dg.output_names)) if c != j]
+        p = len(dg.input_names)
+        L = int(min(20000, max(4000, 40 / (dg.rho * dt))))
+        v = np.random.default_rng(7).standard_normal((L, len(keep))) * dg.noise_std[keep]
+        wv = np.hstack([np.zeros((L, p)), v, np.zeros((L, 1))])
+        dg._cache[key] = np.array([float((d.run(wv)[1][L // 10:] @ f.C[j]).std())
+                                   for f, d in zip(dg.filters, fl)])
+    return dg._cache[key]
+
+
+def estimate_spread(d, f, j, xs, u):
+    """``sum_k |delta_k| |s_k|`` (N,): the tolerances' first-order spread on filter
+    ``d``'s estimate ``C_j xhat + D_j u`` of output ``j``, which ``d`` does not read.
+
+    ``s_k = C_j e_k + dC_kj xhat + dD_kj u + D_j du_k``, with ``e_k`` the state
+    error's sensitivity to parameter ``k`` by ``d``'s own recursion, from rest at the
+    first sample (``f`` is the full-output mode filter ``d`` was reduced from: its
+    rows ``j``).
+    """
+    N = xs.shape[0]
+    if not d.bnames:
+        return np.zeros(N)
+    rows = {k: (dC, dD, du) for (k, _, _, _, dC, dD, du, _) in f.sens}
+    J = np.array([np.concatenate([rows[k][0][j], rows[k][1][j], [float(f.D[j] @ rows[k][2])]])
+                  for k in d.bnames]).reshape(len(d.bnames), 1, -1)
+    v = np.hstack([xs, u, np.ones((N, 1))])
+    H = f.C[[j]]
+    if d.md is None:
+        rs = modal_run(None, d.Phi, d.bG, H, J, v)
+        return (np.abs(rs).transpose(0, 2, 1) @ d.bdelta)[:, 0]
+    return spread(d.md, d.bG, H, J, d.bdelta, v)[:, 0]
+
+
+def switched_estimate(fl, filters, wr, u, states, ks, est, j):
+    """Output ``j``'s estimate (N,; zero before ``ks``) by the reduced filters ``fl``
+    run along the mode sequence ``est`` from sample ``ks``, the state handed over at
+    each switch (the one-step prediction of the mode left); None when the modes do
+    not share one state vector (a hand-over would need a map between them).
+
+    ``wr`` is ``[u, y without j, 1]``; the run starts at the full filter's estimate
+    ``states[a][ks]`` of the mode ``a`` active there.
+    """
+    names = [tuple(f.states) for f in filters]
+    if len(set(names)) != 1 or not names[0]:
+        return None
+    N = wr.shape[0]
+    est = np.asarray(est)
+    yj = np.zeros(N)
+    a = int(est[ks]) if est[ks] >= 0 else 0
+    x = states[a][ks]
+    k = ks
+    while k < N:
+        a = int(est[k]) if est[k] >= 0 else a      # no mode explains: keep the last
+        nxt = np.flatnonzero(est[k + 1:] != est[k])
+        k1 = k + 1 + int(nxt[0]) if nxt.size else N
+        _, xs = fl[a].run(wr[k:min(N, k1 + 1)], x)
+        f = filters[a]
+        yj[k:k1] = xs[:k1 - k] @ f.C[j] + u[k:k1] @ f.D[j]
+        if k1 < N:
+            x = xs[k1 - k]
+        k = k1
+    return yj

@@ -171,7 +171,12 @@ def unguarded_before(dg, t, switches, k0):
 
 
 def modes(dg, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None,
-           force=None, block=None):
+           force=None, block=None, estimated=None):
+    """The mode sequence of a record by :func:`~diagnosis.robust_kernels.track_modes`:
+    ``(est, switches, discrete faults)``; ``estimated = (j, ks, bj)``: from sample
+    ``ks`` on, output ``j`` in ``ypred`` is an estimate from the other outputs (the
+    sensor is faulty), ``bj`` (N, modes) its bound, which the guards read in place
+    of the sensor's (a guard on it holds only where it holds over the bound)."""
     from .result import DiscreteFault, Switch
 
     N, M = cost.shape
@@ -199,13 +204,17 @@ def modes(dg, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None,
     # the guard rows depend on the predictions and bounds only: computed once per
     # record, the same for every re-tracking of it (hold/force/block differ)
     bnd = getattr(dg, "_guard_bound", None)
+    if estimated is not None and bnd is not None:
+        je, kse, bje = estimated
+        bnd = bnd.copy()
+        bnd[kse:, :, je] = bje[kse:]
     memo = getattr(dg, "_guard_memo", None)
     if memo is not None and memo[0] is ypred and memo[1] is bnd and memo[2] is gl \
             and memo[3] == (W, settle):
         gtrue, loose, strict, near, near_nominal = memo[4]
     else:
-        gtrue, loose, strict, near, near_nominal = guard_rows(gl, ypred, bnd, N, W,
-                                                                    settle)
+        gtrue, loose, strict, near, near_nominal = guard_rows(
+            gl, ypred, bnd, N, W, settle, None if estimated is None else estimated[:2])
         dg._guard_memo = (ypred, bnd, gl, (W, settle),
                             (gtrue, loose, strict, near, near_nominal))
     dg._loose = loose
@@ -271,9 +280,13 @@ def modes(dg, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None,
     return est_i, switches, dfaults
 
 
-def guard_rows(gl, ypred, bnd, N, W, settle):
-    """:meth:`_modes`' guard rows ``(gtrue, loose, strict, near, near_nominal)``
-    from the modes' one-step predictions ``ypred`` and bounds ``bnd``."""
+def guard_rows(gl, ypred, bnd, N, W, settle, sure=None):
+    """:func:`modes`' guard rows ``(gtrue, loose, strict, near, near_nominal)``
+    from the modes' one-step predictions ``ypred`` and bounds ``bnd``; ``sure = (j,
+    ks)``: output ``j`` is estimated, not measured, from sample ``ks`` on: there a
+    guard holds (``gtrue``) only where it holds with ``j`` at either edge of its
+    bound (an estimate crossing a threshold within its uncertainty is no evidence
+    the plant crossed it)."""
     gtrue = np.zeros((len(gl), N), dtype=bool)
     for r, (src, _, fn) in enumerate(gl):
         yp = ypred[:, src]
@@ -288,6 +301,7 @@ def guard_rows(gl, ypred, bnd, N, W, settle):
     # edge of its bound (a stuck switch is reported only against such a guard);
     # both from one evaluation of each guard per moved output
     loose, strict = gtrue.copy(), gtrue.copy()
+    both = gtrue.copy() if sure is not None else None
     if bnd is not None and len(gl):
         for r, (src, _, fn) in enumerate(gl):
             yp = ypred[:, src]
@@ -298,6 +312,10 @@ def guard_rows(gl, ypred, bnd, N, W, settle):
                     held = np.broadcast_to(np.asarray(fn(yq.T), dtype=bool), (N,))
                     loose[r] |= held
                     strict[r] &= held
+                    if both is not None and j == sure[0]:
+                        both[r] &= held
+    if both is not None:
+        gtrue[:, sure[1]:] = both[:, sure[1]:]
     near = dilate(loose, 2 * W + settle, W)
     return gtrue, loose, strict, near, dilate(gtrue, 2 * W + settle, W)
 
