@@ -127,6 +127,27 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
         bad[:, i] = (~expl_i).sum(axis=1)
     nm[ks:] = bad[ks:].min(axis=1) > (m - 1) / 2
 
+    # ... unless the guards on the point estimate are the only evidence and they
+    # read it well enough: where the other outputs tell apart the modes a guard on
+    # j separates (see _separable), the tracker finds the switches from their
+    # residuals (near a guard that holds within the bound), and a guard on the
+    # estimate's noise would only add switches that did not happen (the two tanks'
+    # h1 from h2). Where they cannot, the guards decide alone: on the point
+    # estimate when its bound b resolves the guards' band on j (2 b below the
+    # narrowest gap between a threshold and the one back, see _band: it crosses a
+    # threshold only within b of it, a timing error a fraction of the band, while a
+    # guard held over the bound never fires on a signal that turns at the
+    # threshold; a converter's current from its output voltage, b ~ 0.18 A in a
+    # 0.5 A hysteresis band), over the bound when it does not (the guard out of the
+    # band's top then holds loosely from theta_top - b on and the one out of its
+    # bottom up to theta_bottom + b, both at once: the point estimate crosses the
+    # thresholds on its own noise whatever the plant does; the paper's level from
+    # the pump's current and speed, b ~ 0.7 m in a 0.7 m band)
+    H = _band(dg, j)
+    sure = H is not None and N - ks > W and (
+        _separable(dg, j, cr, ks, W, m)
+        or 2.0 * float(np.median(bj[ks:], axis=0).max()) >= H)
+
     def score(est):
         e = np.asarray(est)[ks:]
         return np.where(e >= 0, cr[ks:][np.arange(e.size), np.maximum(e, 0)], 25.0 * m)
@@ -139,7 +160,7 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
         cost = np.cumsum(cs, axis=0)
         cost = cost - np.vstack([np.zeros((W, cs.shape[1])), cost[:-W]])
         est, switches, dfaults = modes(dg, t, cs, cost, nm, yp, W, missed, m, settle,
-                                       estimated=(j, ks, bj))
+                                       estimated=(j, ks, bj) if sure else None)
         est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W)
         sc = score(est)
         if sbest is None or sc.sum() < sbest.sum():
@@ -150,7 +171,7 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
     # tracked, the filters handed over at each switch estimate it for the plant that
     # switched: the guards read that estimate (with the active mode's bound) and the
     # modes are tracked once more on the same costs
-    yj = switched_estimate(fl, dg.filters, wr, u, states, ks, best[0], j)
+    yj = switched_estimate(fl, dg.filters, wr, u, states, ks, best[0], j) if sure else None
     if yj is not None:
         ea = np.maximum(np.asarray(best[0]), 0)
         yp2 = yp.copy()
@@ -189,6 +210,68 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
     if prefer_first:
         return best if gain < -margin else None
     return None if gain > margin else best
+
+
+def _separable(dg, j, cs, ks, W, m):
+    """Whether the per-sample mode costs ``cs`` (samples, modes) of the filters that
+    do not read output ``j`` tell apart, from sample ``ks`` on, the two modes of
+    every transition whose guard reads ``j``: each mode's ``W``-sample windowed cost
+    is below the other's by more than the switch margin of
+    :func:`~diagnosis.robust_modes.modes` somewhere (the residuals alone follow
+    the switches both ways; a fault that inflates one mode's costs parts them one
+    way only: a supply's bias read through a converter's voltage)."""
+    from bondgraph.model import symbol
+
+    names = dg.mode_names
+    yj = symbol(dg.output_names[j])
+    pairs = {(names.index(tr.source), names.index(tr.target))
+             for tr in getattr(dg.automaton, "transitions", None) or ()
+             if yj in tr.guard.expr.free_symbols and tr.source in names
+             and tr.target in names}
+    if not pairs or cs.shape[0] - ks <= W:
+        return False
+    c = np.cumsum(cs[ks:], axis=0)
+    cw = c[W:] - c[:-W]
+    margin = max(9.0, 3.0 * math.sqrt(2.0 * W * m))
+    return all(min(float(np.max(cw[:, a] - cw[:, b])), float(np.max(cw[:, b] - cw[:, a])))
+               > margin for a, b in pairs)
+
+
+def _band(dg, j):
+    """The narrowest band the automaton's guards leave on output ``j``: over the
+    pairs of transitions ``a -> b`` and ``b -> a`` whose guards each have a relation
+    linear in ``j`` alone (``y_j >= theta``), the least ``|theta_ab - theta_ba|``;
+    ``inf`` when no such pair exists (no guard back), 0 when a guard on ``j`` has no
+    such relation, None when no guard reads ``j`` (cached per output)."""
+    key = ("guard-band", j)
+    if key in dg._cache:
+        return dg._cache[key]
+    import sympy
+
+    from bondgraph.model import symbol
+
+    yj = symbol(dg.output_names[j])
+    th: dict = {}
+    for tr in getattr(dg.automaton, "transitions", None) or ():
+        if yj not in tr.guard.expr.free_symbols:
+            continue
+        vals = []
+        for rel in tr.guard.relations():
+            g = sympy.expand(rel.lhs - rel.rhs)
+            if g.free_symbols != {yj} or sympy.degree(g, yj) != 1:
+                continue
+            a = g.coeff(yj, 1)
+            vals.append(float(-(g - a * yj) / a))
+        th[(tr.source, tr.target)] = vals
+    H = math.inf if th else None
+    for (a, b), va in th.items():
+        if not va:
+            H = 0.0
+        for vb in th.get((b, a), ()):
+            for v in va:
+                H = min(H, abs(v - vb))
+    dg._cache[key] = H
+    return H
 
 
 def _estimate_noise(dg, dt, j, fl):
