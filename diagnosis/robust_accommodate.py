@@ -29,7 +29,7 @@ def retrack_corrected(dg, t, u, y, missing, x0, mode0, dt, j, e, kr, settle, fir
     and a discrete fault it raised would be an alarm before the fault)."""
     k1 = int(np.searchsorted(t, e["onset"]))
     d = float(e["size"])
-    if not math.isfinite(d) or (e["kind"] == "gain" and d >= 1.0):
+    if not math.isfinite(d) or (e["kind"] == "gain" and d <= -1.0):
         return None
     y2 = y.copy()
     if e["kind"] == "bias":
@@ -37,8 +37,9 @@ def retrack_corrected(dg, t, u, y, missing, x0, mode0, dt, j, e, kr, settle, fir
     elif e["kind"] == "drift":
         y2[k1:, j] -= d * (t[k1:] - t[k1])
     else:
-        # the gain hypothesis adds d times the reading: y_true = (1 - d) y
-        y2[k1:, j] *= 1.0 - d
+        # the reading is (1 + g) times the true signal (size11: the estimate is
+        # the gain g, no longer its share g / (1 + g) of the reading)
+        y2[k1:, j] /= 1.0 + d
     tr = track(dg, t, u, y2, missing, x0, mode0, dt)
     expl2, (est2, sw2, df2), W = tr[16], tr[17:], tr[9]
     # the corrected reading must be consistent: output j explained by the active

@@ -224,6 +224,15 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
     # Before the filters have settled the rate is the onset's transient: no test.
     from scipy.special import ndtri
 
+    def finite_gain(key, d, den):
+        """Whether a fitted kind is a fault of finite size: a sensor gain's fit reads
+        the fault as ``d'`` times the reading (``d' = g / (1 + g)``), and ``d'`` within
+        the GLR's margin of 1 says the reading carries no significant share of the true
+        signal (the gain is unbounded: a reading that is all fault, whatever mode the
+        filter is in, not a gain of the reading)."""
+        return not (key[1] == "gain" and key[0].startswith("sensor:")) \
+            or (1.0 - float(d)) ** 2 * float(den) > chi
+
     cfit = float(-ndtri(dg.options.alpha / len(marks)))
     settle = max(1, int(round((dg.options.settle or 5.0 / dg.rho) / dt)))
     prev, led = None, set()
@@ -258,33 +267,39 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
             lab = f"sensor:{dg.output_names[j]}"
             labels = [lab] + [x for x in labels if x != lab]
         candidates.append((float(t[min(N - 1, k0 + Lk - 1)]), labels))
-        # of the best label's kinds that fit as well, the simplest: a bias before
-        # a drift before a gain (a gain on a steady signal is a bias)
+        # of the best label's kinds that fit as well (within the GLR's chi-square
+        # margin: the data do not tell them apart), the simplest: a bias before a
+        # drift before a gain (a gain on a steady signal is a bias). A kind that
+        # fits better by more than the margin is the estimate, however collinear its
+        # response is with a simpler kind's: that is the likelihood ratio of the two
+        # over the window (a two-parameter fit would reject the simpler kind alone).
         top = keys[valid[order[0]]][0]
-        same = [o_ for o_ in order if keys[valid[o_]][0] == top and JJ[o_] <= Jmin + chi]
+        kinds = [o_ for o_ in order if keys[valid[o_]][0] == top]
+        fin = [o_ for o_ in kinds if finite_gain(keys[valid[o_]], dd[o_], den[valid[o_]])]
+        pool = fin or kinds
+        jt = float(JJ[pool[0]])
+        same = [o_ for o_ in pool if JJ[o_] <= jt + chi]
         o_ = min(same, key=lambda i_: (pref.get(keys[valid[i_]][1], 3), JJ[i_]))
-        # a kind that fits better only through a response nearly collinear with a
-        # simpler kind's (a gain on a reading that barely moves is a bias) is not
-        # told apart from it by the data: the simpler kind is the estimate
-        for i_ in sorted(range(len(valid)), key=lambda i_: pref.get(keys[valid[i_]][1], 3)):
-            kk = keys[valid[i_]]
-            if kk[0] != top or pref.get(kk[1], 3) >= pref.get(keys[valid[o_]][1], 3):
-                continue
-            ra, rb = resp[kk][:Lk], resp[keys[valid[o_]]][:Lk]
-            cab = float(np.sum(ra * rb * wgt[:Lk]))
-            if cab * cab >= 0.95 * float(den[valid[i_]]) * float(den[valid[o_]]):
-                o_ = i_
-                break
         key, d, dn = keys[valid[o_]], float(dd[o_]), float(den[valid[o_]])
         std = math.sqrt(tc / dn)
         bias = float(np.sum(np.abs(resp[key][:Lk]) * Ua[k0:k0 + Lk] * wgt[:Lk])) / dn
+        share = None
+        if key[1] == "gain" and key[0].startswith("sensor:"):
+            # the response is d' times the reading y = (1 + g) x (the true x is not
+            # known): d' = g / (1 + g), the gain g = d' / (1 - d'), its std and bound
+            # through dg/dd' = 1 / (1 - d')^2
+            share = d
+            jac = 1.0 / (1.0 - d) ** 2 if d != 1.0 else math.inf
+            d, std, bias = (d / (1.0 - d) if d != 1.0 else math.inf), std * jac, bias * jac
         est = {"candidate": key[0], "kind": key[1], "size": d, "std": std,
                "uncertainty_bound": bias, "onset": float(t[k0]),
                "unit": "relative change" if key[1] in ("gain", "parameter") else "signal units"}
         if key[1] == "gain" and key[0].startswith("sensor:"):
             # a gain on a slowly varying signal is read as the bias it amounts to
             jj = dg.output_names.index(key_target(key, dg.hyp))
-            est["equivalent_bias"] = d * float(np.mean(y[k0:k0 + Lk, jj]))
+            if share is not None:
+                est["equivalent_bias"] = share * float(np.mean(y[k0:k0 + Lk, jj]))
+                est["reading_share"] = share
         if key[1] == "parameter":
             p0 = f.sens[[s_[0] for s_ in f.sens].index(key_target(key, dg.hyp))]
             est["parameter"] = p0[0]
