@@ -370,6 +370,20 @@ def refine_parameter(dg, a, name, d0, std, tc, u, y, x0, base, wgt, dt):
     grid = sorted({max(-0.95, d0 * s_) for s_ in (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0)})
     Js = [J0 if g_ == d0 else cost(g_) for g_ in grid]
     i = int(np.argmin(Js))
+    # a best point at the grid's end does not bracket the minimum: the grid goes on,
+    # doubling away from zero above it, halving the way to -1 (a parameter near 0)
+    # below it, until the cost rises again (a resistance 30 times nominal reads as
+    # a first-order change of a few times nominal)
+    for _ in range(24):
+        if i == len(grid) - 1 and grid[-1] > 0:
+            grid.append(2.0 * grid[-1])
+            Js.append(cost(grid[-1]))
+        elif i == 0 and grid[0] < 0:
+            grid.insert(0, -1.0 + 0.5 * (1.0 + grid[0]))
+            Js.insert(0, cost(grid[0]))
+        else:
+            break
+        i = int(np.argmin(Js))
     lo, hi = grid[max(0, i - 1)], grid[min(len(grid) - 1, i + 1)]
     best, Jb = grid[i], Js[i]
     if hi > lo:
