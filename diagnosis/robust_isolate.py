@@ -196,7 +196,7 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
     # GLR fit over growing windows: candidates over time
     marks = sorted({kd - k0 + 1} | {int(x) for x in np.geomspace(max(2, kd - k0 + 1), L, 8)})
     candidates = []
-    est = None
+    est = est_ok = None
     keys = list(resp)
     if not keys:
         return candidates, est
@@ -232,6 +232,16 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
         filter is in, not a gain of the reading)."""
         return not (key[1] == "gain" and key[0].startswith("sensor:")) \
             or (1.0 - float(d)) ** 2 * float(den) > chi
+
+    # output j's weighted noise energy over the first L samples, per output
+    cnoise = np.cumsum(wgt * sig[a][None] ** 2, axis=0)
+
+    def noise_share(key, d, Lk):
+        """What a sensor gain fitted at ``d'`` takes from its own reading's noise."""
+        if not (key[1] == "gain" and key[0].startswith("sensor:")):
+            return 0.0
+        jj = dg.output_names.index(key_target(key, dg.hyp))
+        return float(d) * (2.0 - float(d)) * float(cnoise[Lk - 1, jj])
 
     cfit = float(-ndtri(dg.options.alpha / len(marks)))
     settle = max(1, int(round((dg.options.settle or 5.0 / dg.rho) / dt)))
@@ -277,10 +287,18 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
         kinds = [o_ for o_ in order if keys[valid[o_]][0] == top]
         fin = [o_ for o_ in kinds if finite_gain(keys[valid[o_]], dd[o_], den[valid[o_]])]
         pool = fin or kinds
-        jt = float(JJ[pool[0]])
-        same = [o_ for o_ in pool if JJ[o_] <= jt + chi]
+        # a sensor gain's regressor is the reading, noise and all: at its fit d' it
+        # cancels d' (2 - d') of output j's own noise energy E_j (its residual noise
+        # is (1 - d') times the reading's), which no other kind can. Its cost as the
+        # others' (expected noise energy under its own truth) adds that back
+        Jc = {o_: float(JJ[o_]) + noise_share(keys[valid[o_]], dd[o_], Lk) for o_ in pool}
+        pool = sorted(pool, key=lambda i_: Jc[i_])
+        jt = Jc[pool[0]]
+        same = [o_ for o_ in pool if Jc[o_] <= jt + chi]
         o_ = min(same, key=lambda i_: (pref.get(keys[valid[i_]][1], 3), JJ[i_]))
         key, d, dn = keys[valid[o_]], float(dd[o_]), float(den[valid[o_]])
+        nl = float(Lk * m)
+        explained = float(JJ[o_]) <= nl + cfit * math.sqrt(2.0 * tc * nl) + chi
         std = math.sqrt(tc / dn)
         bias = float(np.sum(np.abs(resp[key][:Lk]) * Ua[k0:k0 + Lk] * wgt[:Lk])) / dn
         share = None
@@ -305,8 +323,18 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
             est["parameter"] = p0[0]
             est["nominal"] = p0[7]
             est["absolute"] = d * p0[7]
+        if explained:
+            est_ok = est
         if Lk >= L:
             break
+    if est_ok is not None and est is not None and est is not est_ok \
+            and est["kind"] != "parameter" and est_ok["candidate"] == est["candidate"]:
+        # the size of the longest window its kind explains at the noise level: a
+        # longer one no fit explains holds what a single fault of the mode does not
+        # (the mode left, a switch missed), and the kind that absorbs the most of it
+        # is not the fault's (a sensor bias read as a sign-inverting gain). Not for a
+        # parameter: its first-order response misfits a large change by itself
+        est = est_ok
     if est is not None and est["kind"] == "parameter":
         Lf = max(dg._fit_len, 2)
         got = refine_parameter(dg, a, key_target((est["candidate"], "parameter"), dg.hyp),
