@@ -190,6 +190,7 @@ class RobustDiagnoser:
         self._ramp: tuple | None = None
         self._fit_len = 0          # samples of the last isolation's fit window
         self._fit_cut = False      # ... and whether it stopped before its end
+        self._fit_misfit = math.inf  # ... its cost over the noise level (<= 1: explained)
         self._cache: dict = {}
 
     # -- discrete-time filters ----------------------------------------------------
@@ -394,14 +395,18 @@ class RobustDiagnoser:
                     if accommodated:
                         # the fit again on the modes the corrected reading gives (the
                         # first fit's window ran on modes the faulty reading misled)
+                        first_misfit = self._fit_misfit
                         ia2 = np.where(act >= 0, act, 0)
                         c2, e2 = isolate(self, t, u, y, nu, sig, tau, U[np.arange(N), ia2],
                                                ia2, states, k0, kd, dt, stuck)
                         # ... unless no single fault explains the new modes' window to
                         # its end (a re-tracking that keeps a switch the fault caused ends
-                        # the fit's validity early: the first fit is then the better one)
+                        # the fit's validity early: the first fit is then the better one),
+                        # or the new estimate's window is further from the noise level than
+                        # the first one's (a corrected reading that left the fault's mode)
                         if c2 and c2[-1][1] and c2[-1][1][0] == best and e2 is not None \
-                                and e2["candidate"] == best and not self._fit_cut:
+                                and e2["candidate"] == best and not self._fit_cut \
+                                and self._fit_misfit <= max(1.0, first_misfit):
                             candidates, estimate = c2, e2
         mode_estimate = np.array(list(self.mode_names) + [None], dtype=object)[act].tolist()
         M_ = len(self.mode_names)

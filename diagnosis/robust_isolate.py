@@ -173,6 +173,7 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
     m = y.shape[1]
     dg._fit_len = 0            # the samples of the window the estimate is fitted on
     dg._fit_cut = False        # whether the fit window stopped before its end (below)
+    dg._fit_misfit = math.inf  # the estimate's cost over its window's noise level (<= 1: explained)
     a = int(ia[kd])
     f = dg.filters[a]
     df = dg._banks(dt)[a]
@@ -197,6 +198,7 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
     marks = sorted({kd - k0 + 1} | {int(x) for x in np.geomspace(max(2, kd - k0 + 1), L, 8)})
     candidates = []
     est = est_ok = None
+    est_misfit = ok_misfit = math.inf
     keys = list(resp)
     if not keys:
         return candidates, est
@@ -295,10 +297,17 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
         pool = sorted(pool, key=lambda i_: Jc[i_])
         jt = Jc[pool[0]]
         same = [o_ for o_ in pool if Jc[o_] <= jt + chi]
+        nl = float(Lk * m)
+        level = nl + cfit * math.sqrt(2.0 * tc * nl) + chi
+        same += [o_ for o_ in pool if Jc[o_] <= level and o_ not in same]
+        import os
+        if os.environ.get("SZ_DEBUG"):
+            print("  LK", Lk, top, [(keys[valid[o_]][1], round(float(JJ[o_]), 1), round(Jc.get(o_, -1), 1), round(float(dd[o_]), 4)) for o_ in kinds], "chi", round(chi, 1), "nl", Lk * m)
         o_ = min(same, key=lambda i_: (pref.get(keys[valid[i_]][1], 3), JJ[i_]))
         key, d, dn = keys[valid[o_]], float(dd[o_]), float(den[valid[o_]])
-        nl = float(Lk * m)
-        explained = float(JJ[o_]) <= nl + cfit * math.sqrt(2.0 * tc * nl) + chi
+        misfit = float(JJ[o_]) / level
+        explained = misfit <= 1.0
+        est_misfit = misfit
         std = math.sqrt(tc / dn)
         bias = float(np.sum(np.abs(resp[key][:Lk]) * Ua[k0:k0 + Lk] * wgt[:Lk])) / dn
         share = None
@@ -324,7 +333,7 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
             est["nominal"] = p0[7]
             est["absolute"] = d * p0[7]
         if explained:
-            est_ok = est
+            est_ok, ok_misfit = est, misfit
         if Lk >= L:
             break
     if est_ok is not None and est is not None and est is not est_ok \
@@ -334,7 +343,9 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
         # (the mode left, a switch missed), and the kind that absorbs the most of it
         # is not the fault's (a sensor bias read as a sign-inverting gain). Not for a
         # parameter: its first-order response misfits a large change by itself
-        est = est_ok
+        est, est_misfit = est_ok, ok_misfit
+    if est is not None:
+        dg._fit_misfit = est_misfit
     if est is not None and est["kind"] == "parameter":
         Lf = max(dg._fit_len, 2)
         got = refine_parameter(dg, a, key_target((est["candidate"], "parameter"), dg.hyp),

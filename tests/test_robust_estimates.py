@@ -1,0 +1,85 @@
+"""The robust method's fault-size estimates: the kind of a sensor fault and its size
+(campaign draws, 2 plants).
+
+Each case is one stored draw of the 1000-run campaigns (``models/campaigns/
+<system>_robust.yaml``, run number in the comment), rebuilt by
+``_robust_runs.campaign_run`` and diagnosed as ``hybond campaign`` does. All fail
+on session 9's code.
+
+- A sensor gain's fit reads the fault as ``d'`` times the reading, noise and all:
+  on a reading that is mostly the fault (a bias on a level or a speed near zero) a
+  ``d'`` near 1 cancels the sensor's own noise, which a bias cannot, and the gain
+  won by the noise it cancelled (a bias of 186 rad/s read as a gain of 1.0004; a
+  level bias of -2.66 m as a gain of 0.99). The gain's cost now adds back that
+  share of its reading's noise energy, and a ``d'`` within the margin of 1 is no
+  finite gain.
+- A sensor gain's size was reported as ``d' = g / (1 + g)``, its share of the
+  reading, not the gain ``g`` (an h1 gain of +551 % read as 0.85).
+- A large parameter change: the model-based size search stopped at 6 times the
+  first-order size (an armature resistance 33 times nominal read as 12 times).
+"""
+from __future__ import annotations
+
+import pytest
+
+from _robust_runs import campaign_run
+from bondgraph.faults import SensorBias, SensorGain
+
+DRIVETRAIN_220 = {"J1": 0.0019348015086128626, "J2": 0.0005230919403775015,
+                  "K": 0.05220908774179766, "La": 0.0020092588492943734,
+                  "Ra": 0.5191871009030921, "V0": 24.886266209185372,
+                  "b1": 0.00010451902010203083, "b2": 0.001975518726138422}
+DRIVETRAIN_33 = {"J1": 0.0019260237378245617, "J2": 0.0005241391443458615,
+                 "K": 0.05008006954033593, "La": 0.0019103261418856223,
+                 "Ra": 0.4894430593379021, "V0": 25.059849433927525,
+                 "b1": 9.583138732885436e-05, "b2": 0.00198682732675864}
+TANKS_193 = {"A1": 0.008035597271437366, "A2": 0.007928690411676887,
+             "Qp": 6.25497350098685e-05, "R1": 9509.8998206588, "R13": 1453.7536401404864,
+             "R2": 1536.904333440117}
+TANKS_610 = {"A1": 0.007464756360630857, "A2": 0.00797879806033705,
+             "Qp": 5.9986294012753276e-05, "R1": 9500.724132319121, "R13": 1515.8639555353711,
+             "R2": 1533.3163967969701}
+
+# (system, parameters, noise seed, fault, input profile, kind, true size)
+SENSOR = [
+    # run 220: w2 + 186 rad/s from 0.47 s, the load shaft at rest; session 9: gain 1.0004
+    ("drivetrain_clutch", DRIVETRAIN_220, 7246147332391898219,
+     SensorBias("w2", 0.470926044145056, offset=186.415739261535), 1, "bias",
+     186.415739261535),
+    # run 193: h1 - 2.66 m from 60.3 s; session 9: gain 0.99
+    ("two_tanks_valve", TANKS_193, 4597477651324248876,
+     SensorBias("h1", 60.2504724350629, offset=-2.65991608861877), 0, "bias",
+     -2.65991608861877),
+    # run 610: h1 reads 6.51 x from 77.3 s (gain +551 %); session 9: bias 1.6 m
+    ("two_tanks_valve", TANKS_610, 57558799108328447,
+     SensorGain("h1", 77.3428515016832, factor=6.50854475340319), 1, "gain",
+     5.50854475340319),
+]
+
+
+@pytest.mark.parametrize("system, par, seed, fault, profile, kind, size", SENSOR)
+def test_sensor_fault_kind_and_size(system, par, seed, fault, profile, kind, size):
+    phys, r = campaign_run(system, parameters=par, noise_seed=seed, faults=[fault],
+                           onset=fault.start, input=profile)
+    label = f"sensor:{fault.target}"
+    assert r.diagnosed == label
+    e = r.estimates[0]
+    assert (e["candidate"], e["kind"]) == (label, kind)
+    assert e["size"] == pytest.approx(size, rel=0.1)
+    assert 0 < e["std"] < 0.1 * abs(size)
+    if kind == "gain":
+        # the share of the reading the fit reads is kept beside the gain
+        assert e["reading_share"] == pytest.approx(size / (1 + size), rel=0.1)
+
+
+def test_parameter_size_search_goes_past_its_first_grid():
+    # run 33: Ra at 33 x nominal from 1.30 s; session 9 read 11.0 (the grid's end)
+    size = 31.9752786426621
+    phys, r = campaign_run("drivetrain_clutch", parameters=DRIVETRAIN_33,
+                           noise_seed=2628805901482503699, component=("Ra", 16.487639321331),
+                           onset=1.29784767455664, input=1)
+    e = r.estimates[0]
+    assert (e["candidate"], e["kind"]) == ("component:Ra", "parameter")
+    assert e["size"] == pytest.approx(size, rel=0.1)
+    assert e["linear_size"] < 6 * size / 10      # the first-order reading is far off
+    assert 0 < e["std"] < 0.1 * size
