@@ -56,6 +56,11 @@ def onset_search(dg, t, u, y, nu, sig, tau, U, ia, states, k0, kd, W, settle,
         return k0, ia
     plain = kb >= k0 or (ok[kb:k0].all() and (ia[kb:kd + 1] == a0).all())
     cand = {k0} if plain else set(range(kb, k0, max(1, W))) | {k0}
+    # the CUSUM's last zero dates a step early by the noise that kept the sum above
+    # zero before it (a sample or a few): the onset is also searched forward, up to
+    # the detection or W samples, every sample (the GLR's onset over the same samples)
+    fwd = set(range(k0 + 1, min(kd, k0 + W) + 1))
+    cand |= fwd
     if not plain:
         for s in switches:
             ko = int(np.searchsorted(t, s.onset))
@@ -78,7 +83,7 @@ def onset_search(dg, t, u, y, nu, sig, tau, U, ia, states, k0, kd, W, settle,
     if ramps and k0 - s0 > W:
         ramp.add(s0)
     ramp -= cand
-    if plain and not ramp:
+    if plain and not ramp and not fwd:
         return k0, ia
     kb = min([kb] + sorted(ramp))
     seg = np.arange(kb, Ns)
