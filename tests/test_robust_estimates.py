@@ -10,9 +10,11 @@ on session 9's code.
   on a reading that is mostly the fault (a bias on a level or a speed near zero) a
   ``d'`` near 1 cancels the sensor's own noise, which a bias cannot, and the gain
   won by the noise it cancelled (a bias of 186 rad/s read as a gain of 1.0004; a
-  level bias of -2.66 m as a gain of 0.99). The gain's cost now adds back that
+  level bias of 0.63 m as a gain of 0.96). The gain's cost now adds back that
   share of its reading's noise energy, and a ``d'`` within the margin of 1 is no
   finite gain.
+- The detector's onset (the CUSUM's last zero) is often a sample early for a
+  step; the onset is now also searched forward to the sample by the GLR.
 - A sensor gain's size was reported as ``d' = g / (1 + g)``, its share of the
   reading, not the gain ``g`` (an h1 gain of +551 % read as 0.85).
 - A large parameter change: the model-based size search stopped at 6 times the
@@ -33,9 +35,9 @@ DRIVETRAIN_33 = {"J1": 0.0019260237378245617, "J2": 0.0005241391443458615,
                  "K": 0.05008006954033593, "La": 0.0019103261418856223,
                  "Ra": 0.4894430593379021, "V0": 25.059849433927525,
                  "b1": 9.583138732885436e-05, "b2": 0.00198682732675864}
-TANKS_193 = {"A1": 0.008035597271437366, "A2": 0.007928690411676887,
-             "Qp": 6.25497350098685e-05, "R1": 9509.8998206588, "R13": 1453.7536401404864,
-             "R2": 1536.904333440117}
+TANKS_808 = {"A1": 0.007764078301554573, "A2": 0.008163173359604476,
+             "Qp": 6.187165237442803e-05, "R1": 10161.643403036873, "R13": 1542.2996768933153,
+             "R2": 1438.6284948538696}
 TANKS_610 = {"A1": 0.007464756360630857, "A2": 0.00797879806033705,
              "Qp": 5.9986294012753276e-05, "R1": 9500.724132319121, "R13": 1515.8639555353711,
              "R2": 1533.3163967969701}
@@ -46,10 +48,12 @@ SENSOR = [
     ("drivetrain_clutch", DRIVETRAIN_220, 7246147332391898219,
      SensorBias("w2", 0.470926044145056, offset=186.415739261535), 1, "bias",
      186.415739261535),
-    # run 193: h1 - 2.66 m from 60.3 s; session 9: gain 0.99
-    ("two_tanks_valve", TANKS_193, 4597477651324248876,
-     SensorBias("h1", 60.2504724350629, offset=-2.65991608861877), 0, "bias",
-     -2.65991608861877),
+    # run 808: h2 + 0.63 m from 32.12 s, the detector's onset one sample early;
+    # session 9: gain 0.96 (the noise it cancels), with the noise added back: a drift
+    # of 6.3 m/s (the one kind that fits a step one sample late)
+    ("two_tanks_valve", TANKS_808, 8299917500541507750,
+     SensorBias("h2", 32.1211241493626, offset=0.63151384346054), 0, "bias",
+     0.63151384346054),
     # run 610: h1 reads 6.51 x from 77.3 s (gain +551 %); session 9: bias 1.6 m
     ("two_tanks_valve", TANKS_610, 57558799108328447,
      SensorGain("h1", 77.3428515016832, factor=6.50854475340319), 1, "gain",
