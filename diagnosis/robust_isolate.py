@@ -302,12 +302,14 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
         pool = sorted(pool, key=lambda i_: Jc[i_])
         jt = Jc[pool[0]]
         same = [o_ for o_ in pool if Jc[o_] <= jt + chi]
+        # ... and every kind whose cost is the noise's alone (the weighted noise
+        # energy E over the window, by the false-alarm level): the data then hold no
+        # evidence for the more complex kind beyond what the tolerances leave
+        en = float(cnoise[Lk - 1].sum())
+        same += [o_ for o_ in pool if o_ not in same
+                 and Jc[o_] <= en + cfit * math.sqrt(2.0 * tc * en) + chi]
         nl = float(Lk * m)
         level = nl + cfit * math.sqrt(2.0 * tc * nl) + chi
-        same += [o_ for o_ in pool if Jc[o_] <= level and o_ not in same]
-        import os
-        if os.environ.get("SZ_DEBUG"):
-            print("  LK", Lk, top, [(keys[valid[o_]][1], round(float(JJ[o_]), 1), round(Jc.get(o_, -1), 1), round(float(dd[o_]), 4)) for o_ in kinds], "chi", round(chi, 1), "nl", Lk * m)
         o_ = min(same, key=lambda i_: (pref.get(keys[valid[i_]][1], 3), JJ[i_]))
         key, d, dn = keys[valid[o_]], float(dd[o_]), float(den[valid[o_]])
         misfit = float(JJ[o_]) / level
