@@ -259,16 +259,19 @@ def law_error(element: Element | None, message: str, hint: str | None = None) ->
 
 def parameter_value(el: Element, params: set) -> sympy.Expr:
     """The parameter expression of an element that needs one (checked)."""
-    if el.value is None:
+    value = el.value
+    if value is None:
         raise law_error(el, f"{el.type} element {el.name!r} has no value",
                         "give it a value or a parameter name")
-    extra = el.value.free_symbols - params
+    if value in params:
+        return value  # a parameter's symbol: its free symbols are itself
+    extra = value.free_symbols - params
     if extra:
         raise law_error(el, f"the value of {el.type} element {el.name!r} reads "
                             f"{', '.join(sorted(map(str, extra)))}, which are not parameters; only "
                             f"modulated sources (MSe, MSf) may depend on outputs or signals",
                         "make the value a parameter expression")
-    return el.value
+    return value
 
 
 def nonzero(el: Element, value: sympy.Expr, role: str) -> sympy.Expr:
@@ -382,13 +385,21 @@ def _junction_law(ctx, el, bonds) -> None:
                         "run 'hybond lint' on the model")
     (s,) = strong
     common, balance = ("e", "f") if effort_junction else ("f", "e")
-    sgn = {b.name: (_ls._ONE if b.head == el.name else _ls._MINUS_ONE) for b in bonds}
+    name = el.name
+    one = _ls._ONE
+    define = ctx.define
     for b in bonds:
         if b is not s:
-            ctx.define((common, b.name), {(common, s.name): _ls._ONE}, el)
-    # sum(sgn * var) = 0 solved for the strong bond's variable.
-    k = -sgn[s.name]
-    ctx.define((balance, s.name), {(balance, b.name): _ls._times(k, sgn[b.name])
+            define((common, b.name), {(common, s.name): one}, el)
+    # sum(sgn * var) = 0 solved for the strong bond's variable: the sign of
+    # b's term is -sgn(s) sgn(b), sgn = +1 for a bond into the junction
+    # (the singletons -1 and 1 that -sgn[s] * sgn[b] gives in sympy).
+    into_s = s.head == name
+    for b in bonds:  # as a sign table by bond name would: the last bond of s's name
+        if b.name == s.name:
+            into_s = b.head == name
+    ctx.define((balance, s.name), {(balance, b.name): (_ls._MINUS_ONE if (b.head == name) == into_s
+                                                       else one)
                                    for b in bonds if b is not s}, el)
 
 

@@ -229,17 +229,19 @@ def causal_equations(model: BondGraph, causality: CausalityResult,
 
     defs: dict[tuple, Definition] = {}
 
-    def define(var: tuple, terms: dict, el: Element, **kw) -> None:
-        new = Definition(terms, el.name, **kw)
-        old = defs.get(var)
-        if old is not None:
-            if old.zero_by_switch and new.zero_by_switch and not old.terms and not terms:
-                return
-            what = "effort" if var[0] == "e" else "flow"
-            raise _err(el, f"the {what} of bond {var[1]!r} is imposed by both {old.element!r} "
-                           f"and {el.name!r}: the causality is inconsistent",
-                       "run 'hybond lint' on the model to see the causal conflict")
-        defs[var] = new
+    def define(var: tuple, terms: dict, el: Element, derivative_of: tuple | None = None,
+               zero_by_switch: bool = False) -> None:
+        new = Definition(terms, el.name, derivative_of, zero_by_switch)
+        if var not in defs:
+            defs[var] = new
+            return
+        old = defs[var]
+        if old.zero_by_switch and new.zero_by_switch and not old.terms and not terms:
+            return
+        what = "effort" if var[0] == "e" else "flow"
+        raise _err(el, f"the {what} of bond {var[1]!r} is imposed by both {old.element!r} "
+                       f"and {el.name!r}: the causality is inconsistent",
+                   "run 'hybond lint' on the model to see the causal conflict")
 
     def stroke(b: Bond, el: Element) -> bool:
         """True when ``el`` receives the effort of ``b`` (stroke at ``el``)."""
@@ -252,12 +254,20 @@ def causal_equations(model: BondGraph, causality: CausalityResult,
 
     ctx = LawContext(model, params, inputs, energy, input_index, state_index, derivative,
                      causality.mode, frozenset(off), detector_bond, defs, stroke, define)
+    by_element = model._bonds_by_element
+    laws: dict[str, Callable] = {}
     for el in els.values():
-        if not is_known(el.type):  # pragma: no cover - the loader rejects unknown types
-            raise _err(el, f"unknown element type {el.type!r}")
-        bonds = [b for b in model.bonds_of(el.name) if b.name not in detector_bond]
+        law = laws.get(el.type)
+        if law is None:
+            if not is_known(el.type):  # pragma: no cover - the loader rejects unknown types
+                raise _err(el, f"unknown element type {el.type!r}")
+            law = laws[el.type] = element_type(el.type).law
+        if detector_bond:
+            bonds = [b for b in by_element[el.name] if b.name not in detector_bond]
+        else:
+            bonds = list(by_element[el.name])  # a copy, as the filter made
         # The constitutive law of the element's type, for the causality it got.
-        element_type(el.type).law(ctx, el, bonds)
+        law(ctx, el, bonds)
     return CausalEquations(defs, list(causality.states), inputs, model.outputs,
                            list(causality.derivative))
 
@@ -316,6 +326,19 @@ def evaluate(eqs: CausalEquations, wanted: Iterable[tuple], *, pool=None) -> dic
     """
     defs = eqs.defs
     wanted = list(wanted)
+    order = _depth_first_order(defs, wanted)
+    if order is not None:
+        # Each value is a function of its definition and of the values it
+        # reads: any order that puts a variable after those gives the values
+        # of the topological order below. An error (a second derivative) is
+        # left to that path, so that the same one is raised first.
+        values: dict[tuple, dict] = {}
+        try:
+            for v in order:
+                values[v] = _evaluate_one(defs[v], values)
+            return values
+        except DerivationError:
+            pass
     # The dependency graph as plain successor lists, nodes in first-seen order:
     # the same graph, walked in the same order, as the networkx DiGraph below
     # (which a large model's 10^5 variables made a third of the derivation).
@@ -349,11 +372,51 @@ def evaluate(eqs: CausalEquations, wanted: Iterable[tuple], *, pool=None) -> dic
     # generations, each in node order) is much cheaper than the condensation.
     order = _topological_order(succ, indegree)
     if order is not None:
-        values: dict[tuple, dict] = {}
+        values = {}
         for v in order:
             values[v] = _evaluate_one(defs[v], values)
         return values
     return _evaluate_with_loops(eqs, wanted, pool)
+
+
+def _depth_first_order(defs: Mapping, wanted: list) -> list | None:
+    """The variables ``wanted`` and those they read, each after those it reads.
+
+    A depth-first post-order: no graph is built (the successor lists and
+    Kahn's generations below cost a third of evaluating a large ladder).
+    None on a loop or an undefined variable, which the graph path reports.
+    """
+    done: set = set()
+    order: list = []
+    terminals = _TERMINALS
+    for w in wanted:
+        if w in done:
+            continue
+        stack = [w]
+        open_: set = set()  # expanded, waiting for what they read
+        while stack:
+            v = stack[-1]
+            if v in done:
+                stack.pop()
+                continue
+            d = defs.get(v)
+            if d is None:
+                return None
+            pending = False
+            for k in d.terms:
+                if k[0] not in terminals and k not in done:
+                    if k in open_:
+                        return None  # a loop
+                    stack.append(k)
+                    pending = True
+            if pending:
+                open_.add(v)
+                continue
+            done.add(v)
+            order.append(v)
+            open_.discard(v)
+            stack.pop()
+    return order
 
 
 def _topological_order(succ: Mapping, indegree: dict) -> list | None:
@@ -423,6 +486,12 @@ def _evaluate_one(d: Definition, values: Mapping) -> dict:
         return lc_scale(c, _time_derivative(values[d.derivative_of], d.element))
     out: dict = {}
     for k, c in d.terms.items():
+        if not out and k[0] not in _TERMINALS:
+            # lc_add into nothing: every term is new (a junction's common
+            # variable, most definitions, is one such term with c = 1)
+            a = values[k]
+            out = dict(a) if c is _ONE else {key: _times(c, v) for key, v in a.items()}
+            continue
         if k[0] in _TERMINALS:
             # lc_add(out, {k: c}) without the one-entry dict
             old = out.get(k)
