@@ -336,10 +336,16 @@ def _dated(t, est, switches, names):
     if not moved:
         return None
     out = np.array(est, copy=True)
-    for sw in moved:
-        k0 = int(np.searchsorted(t, sw.onset - 1e-12 * max(1.0, abs(sw.onset))))
-        k1 = int(np.searchsorted(t, sw.time - 1e-12 * max(1.0, abs(sw.time))))
-        src, dst = names.index(sw.source), names.index(sw.target)
+    # every switch's sample range at once (the same floats as one by one)
+    on = np.array([sw.onset for sw in moved], dtype=float)
+    at = np.array([sw.time for sw in moved], dtype=float)
+    k0s = np.searchsorted(t, on - 1e-12 * np.maximum(1.0, np.abs(on))).tolist()
+    k1s = np.searchsorted(t, at - 1e-12 * np.maximum(1.0, np.abs(at))).tolist()
+    pos = {n: i for i, n in reversed(list(enumerate(names)))}     # first index, as .index
+    for sw, k0, k1 in zip(moved, k0s, k1s):
+        if k1 <= k0:
+            continue
+        src, dst = pos[sw.source], pos[sw.target]
         seg = out[k0:k1]
         seg[seg == src] = dst           # only what the decision then revised
     return out

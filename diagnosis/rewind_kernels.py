@@ -57,7 +57,8 @@ import numpy as np
 
 from .rewind import GUARD_HOLD, GUARD_TEST_EVERY
 
-__all__ = ["run_states", "fast_forward", "restart_costs", "window_rows", "chunk_rows"]
+__all__ = ["run_states", "fast_forward", "restart_costs", "window_rows", "chunk_rows",
+           "switch_window", "handover_program", "restarted_state"]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -727,6 +728,162 @@ def restart_costs(R: np.ndarray, hp: np.ndarray, obj: np.ndarray, Tb: np.ndarray
                    np.ascontiguousarray(dlt, dtype=float), np.ascontiguousarray(base, float),
                    cost, zlast)
     return cost, zlast
+
+
+# -- the switch test of a bank without straddle maps, in one call -------------
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _switch_window(Xw, ww, h, j, oa, Ta, bound, always, gby, has_gby, p, src, gO, gR, gT,
+                   tS, tC, tK, hp, tob, tTb, R, prefix, Xp, Xh, dl, starts, cost,
+                   zlast):  # pragma: no cover
+    # SwitchTest._compiled's sums for every target mode in one call: the
+    # window's rows and the cost of staying (_window_rows), the prior states
+    # (SwitchTest.prior), the hand-over of the prior (HandoverMap.__call__:
+    # pure copies src, then the general rows gO (gR rows each) as the sum of
+    # their terms gT[g] .. gT[g + 1] - 1, source tS, tC columns of tK, in
+    # the map's order), and each target's restart costs (_restart_costs).
+    # Returns the cost of staying; nothing more is computed when it is at
+    # or below ``bound`` and not ``always`` (the caller returns no switch).
+    _window_rows(Xw, ww, h, j, oa, Ta, R, prefix)
+    L, No, n = Xw.shape
+    stay = prefix[L]
+    if not always and stay <= bound:
+        return stay
+    for l in range(L):
+        for o in range(No):
+            for i in range(n):
+                Xp[l, o, i] = Xw[l, o, i]
+    if has_gby and L >= 2:
+        my = gby.shape[2]
+        for l in range(1, L):
+            for o in range(No):
+                for i in range(n):
+                    v = 0.0
+                    for c in range(my):
+                        v += gby[o, i, c] * (ww[l, p + c] - ww[l - 1, p + c])
+                    Xp[l, o, i] -= v
+    for l in range(L):
+        for o in range(No):
+            so = src[o]
+            for i in range(n):
+                Xh[l, o, i] = Xp[l, so, i]
+        for g in range(gO.shape[0]):
+            o = gO[g]
+            ro = gR[g]
+            for i in range(n):
+                Xh[l, o, i] = 0.0
+            for t in range(gT[g], gT[g + 1]):
+                s_ = tS[t]
+                for i in range(ro):
+                    v = 0.0
+                    for c in range(tC[t]):
+                        v += Xp[l, s_, c] * tK[t, i, c]
+                    Xh[l, o, i] += v
+        for o in range(No):
+            for i in range(n):
+                dl[l, o, i] = Xh[l, o, i] - Xw[l, o, i]
+    for b in range(tob.shape[0]):
+        _restart_costs(R, hp, tob[b], tTb[b], starts, dl, prefix[:L], cost[b], zlast[b])
+    return stay
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _restarted_state(X, Pw, obs, d, dls):  # pragma: no cover
+    # X[obs] += Phi_obs^d (dls[obs]): SwitchTest._restarted without a
+    # straddle correction (the free response of the restart's state change)
+    n = X.shape[1]
+    for k in range(obs.shape[0]):
+        o = obs[k]
+        for i in range(n):
+            v = 0.0
+            for l in range(n):
+                v += Pw[o, d, i, l] * dls[o, l]
+            X[o, i] += v
+
+
+def restarted_state(Xlast: np.ndarray, powers: np.ndarray, obs: np.ndarray, d: int,
+                    dls: np.ndarray) -> np.ndarray:
+    """``Xlast`` (copied) with observers ``obs`` moved by ``Phi^d dls``: the states at
+    the window's end after a restart whose state change at its start is ``dls``
+    ``(N_o, n)`` (``powers`` ``(N_o, >d, n, n)``, :meth:`SwitchTest._powers`)."""
+    X = np.array(Xlast, dtype=float, order="C")
+    _restarted_state(X, powers, np.ascontiguousarray(obs, dtype=np.int64), int(d),
+                     np.ascontiguousarray(dls, dtype=float))
+    return X
+
+
+def handover_program(hmap, n_pad: int) -> tuple | None:
+    """A :class:`diagnosis.handover.HandoverMap` as the arrays :func:`switch_window` reads.
+
+    ``(src, gO, gR, gT, tS, tC, tK)``: the pure copies, then per general
+    target observer its rows and its terms (source observer, columns, matrix
+    padded to ``(n_pad, n_pad)``) in the map's order. None for a map of
+    another shape.
+    """
+    src = getattr(hmap, "src", None)
+    general = getattr(hmap, "general", None)
+    if src is None or general is None:
+        return None
+    gO, gR, gT, tS, tC, tK = [], [], [0], [], [], []
+    for o, terms in general:
+        ro = terms[0][1].shape[0] if terms else 0
+        if ro > n_pad:
+            return None
+        gO.append(o)
+        gR.append(ro)
+        for s_, K in terms:
+            if K.shape[0] != ro or K.shape[1] > n_pad:
+                return None
+            P = np.zeros((n_pad, n_pad))
+            P[:ro, :K.shape[1]] = K
+            tS.append(s_)
+            tC.append(K.shape[1])
+            tK.append(P)
+        gT.append(len(tS))
+    i64 = np.int64
+    return (np.ascontiguousarray(src, dtype=i64), np.array(gO, dtype=i64), np.array(gR, dtype=i64),
+            np.array(gT, dtype=i64), np.array(tS, dtype=i64), np.array(tC, dtype=i64),
+            np.ascontiguousarray(np.array(tK, dtype=float).reshape(len(tK), n_pad, n_pad)))
+
+
+def switch_window(Xw: np.ndarray, ww: np.ndarray, h: np.ndarray, j: np.ndarray, oa: np.ndarray,
+                  Ta: np.ndarray, bound: float, always: bool, gby: np.ndarray | None, p: int,
+                  program: tuple, hp: np.ndarray, tob: np.ndarray, tTb: np.ndarray):
+    """The switch test's sums for every target mode of a bank without straddle maps, one call.
+
+    As :func:`window_rows`, then (unless the cost of staying is at or below
+    ``bound`` and not ``always``) the prior states (``gby`` ``(N_o, n, m)``
+    the observers' ``Gb`` on ``y``, None when zero; ``p`` inputs), their
+    hand-over (``program``, :func:`handover_program`) and
+    :func:`restart_costs` from every start for each target (``tob``
+    ``(B, o)`` its observers of the used outputs, ``tTb`` ``(B, o)`` their
+    thresholds). Returns ``(stay, Xh, cost, zlast)``: ``Xh`` ``(L, N_o, n)``
+    the handed-over prior states, ``cost``/``zlast`` ``(B, L)``; ``Xh``,
+    ``cost`` and ``zlast`` are None when nothing beyond the stay cost was
+    computed.
+    """
+    Xw = np.ascontiguousarray(Xw, dtype=float)
+    ww = np.ascontiguousarray(ww, dtype=float)
+    L, No, n = Xw.shape
+    B = tob.shape[0]
+    R = np.empty((L, No))
+    prefix = np.empty(L + 1)
+    Xp = np.empty((L, No, n))
+    Xh = np.empty((L, No, n))
+    dl = np.empty((L, No, n))
+    cost = np.empty((B, L))
+    zlast = np.empty((B, L))
+    src, gO, gR, gT, tS, tC, tK = program
+    has_gby = gby is not None
+    stay = _switch_window(Xw, ww, h, j, oa, Ta, float(bound), bool(always),
+                          gby if has_gby else _NO_GBY, has_gby, int(p), src, gO, gR, gT,
+                          tS, tC, tK, hp, tob, tTb, R, prefix, Xp, Xh, dl,
+                          np.arange(L, dtype=np.int64), cost, zlast)
+    if not always and stay <= bound:
+        return stay, None, None, None
+    return stay, Xh, cost, zlast, dl
+
+
+_NO_GBY = np.zeros((1, 1, 1))
 
 
 # -- the chunk's normalised rows and guard rows ------------------------------

@@ -214,6 +214,25 @@ class SwitchTest:
         bank = self.bank
         L = Xw.shape[0]
         targets, oa_j, Ta, h, j = self._targets(a, ja)
+        if self.straddle is None:
+            one = self._one_call(rk, a, ja)
+            if one is not None:
+                # every sum of the test in one compiled call (same numbers to rounding)
+                tob, tTb, program, gby = one
+                stay, Xh, costs, zlasts, dl = rk.switch_window(
+                    Xw, ww, h, j, oa_j, Ta, self.bound(a), bool(guard_now), gby,
+                    bank.n_inputs, program, self._hp(), tob, tTb)
+                if Xh is None:
+                    return None
+                best = None
+                for i, (b, _, _) in enumerate(targets):
+                    best = self.better(best, b, costs[i], stay, zlasts[i], guard_now)
+                if best is None:
+                    return None
+                # (no straddle: no restart correction) as _restarted, compiled
+                s_ = best[2]
+                return best, rk.restarted_state(Xw[-1], self._powers(), self._shared_obs(a, best[1]),
+                                                L - 1 - s_, dl[s_])
         R, prefix = rk.window_rows(Xw, ww, h, j, oa_j, Ta)              # (L, N_o), (L + 1,)
         stay = prefix[-1]
         if not guard_now and stay <= self.bound(a):
@@ -233,6 +252,36 @@ class SwitchTest:
         if best is None:
             return None
         return best, self._restarted(best, a, Xw, Xh)
+
+    def _one_call(self, rk, a: int, ja: np.ndarray):
+        """``(tob, tTb, program, gby)`` of :func:`diagnosis.rewind_kernels.switch_window`
+        for ``a`` and the used outputs ``ja`` (cached), None when the bank's
+        hand-over is not a :class:`~diagnosis.handover.HandoverMap`."""
+        key = ("one", a, ja.tobytes())
+        c = self._target_cache.get(key, False)
+        if c is not False:
+            return c
+        targets = self._targets(a, ja)[0]
+        B = self.blocks
+        n = B.n
+        if self._gby is None:
+            self.prior(np.zeros((1, B.n_blocks, n)), np.zeros((1, B.Gb.shape[2])))
+        gby = None if self._gby is False else np.ascontiguousarray(self._gby, dtype=float)
+        bank = self.bank
+        bank.handover(np.zeros((1, B.n_blocks, n)), a)          # builds the map
+        hmap = getattr(bank, "_handover", {}).get(a)
+        program = None if hmap is None else rk.handover_program(hmap, n)
+        if program is None:
+            c = None
+        else:
+            o = len(ja)
+            tob = np.ascontiguousarray(np.array([t[1] for t in targets], dtype=np.int64)
+                                       .reshape(len(targets), o))
+            tTb = np.ascontiguousarray(np.array([t[2] for t in targets], dtype=float)
+                                       .reshape(len(targets), o))
+            c = (tob, tTb, program, gby)
+        self._target_cache[key] = c
+        return c
 
     def _between_compiled(self, rk, a, b, ob_j, Tb, R, dl, hp, cost, zlast, prefix, Xp, ww,
                           guard_now) -> None:

@@ -322,6 +322,15 @@ def test_compiled_switch_test_equals_superposition(sys_, at, prior):
     _compare_switch_tests(sys_, at, prior)
 
 
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(sys_=switched_systems(), at=st.integers(-6, 20), prior=st.booleans())
+def test_one_call_switch_test_equals_superposition(sys_, at, prior):
+    """Continuous-time observers (no straddle maps): the switch test's sums,
+    prior, hand-over and restarted states in one compiled call
+    (rewind_kernels.switch_window, restarted_state) against the numpy superposition."""
+    _compare_switch_tests(sys_, at, prior, time="continuous")
+
+
 def test_compiled_switch_test_accepts_the_same_switch():
     # a plain switch a -> b 8 samples into the window is accepted by both paths
     rng = np.random.default_rng(5)
