@@ -879,7 +879,7 @@ def switch_window(Xw: np.ndarray, ww: np.ndarray, h: np.ndarray, j: np.ndarray, 
                           tS, tC, tK, hp, tob, tTb, R, prefix, Xp, Xh, dl,
                           np.arange(L, dtype=np.int64), cost, zlast)
     if not always and stay <= bound:
-        return stay, None, None, None
+        return stay, None, None, None, None
     return stay, Xh, cost, zlast, dl
 
 
