@@ -14,7 +14,10 @@ isolation, rewinds) stay in Python, shared with the streaming path, except
 the switch test's sums: :func:`window_rows` (the window's residuals and the
 cost of staying) and :func:`restart_costs` (the cost of every restart
 hypothesis), which :class:`~diagnosis.switch_test.SwitchTest` calls with
-kernels on (its numpy superposition is the reference), and
+kernels on (its numpy superposition is the reference); for a bank without
+straddle maps (continuous time) :func:`switch_window` does those sums, the
+prior states and their hand-over (:func:`handover_program`) for every
+target mode in one call, and :func:`restarted_state` the accepted restart; and
 :func:`chunk_rows`: a chunk's normalised residual rows and its guard rows on
 the active mode's predictions in one pass, for guards that are single
 comparisons of ``c y + b`` sides (:func:`guard_program`; the lambdified
