@@ -12,8 +12,11 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # Property tests draw the same examples on every run and every machine, so that
 # CI tests exactly what was tested here (a random draw once found a law whose
 # symbolic inversion ran for hours, on CI only). `HYPOTHESIS_PROFILE=explore`
-# draws fresh examples for a hunting run.
-settings.register_profile("deterministic", derandomize=True, database=None)
+# draws fresh examples for a hunting run. No per-example deadline: tests check
+# correctness, not time (benchmarks measure), and hypothesis's 200 ms default
+# fails examples at random on a loaded machine (a sympy product took 767 ms at
+# load 15); pytest-timeout still bounds a whole test.
+settings.register_profile("deterministic", derandomize=True, database=None, deadline=None)
 settings.register_profile("explore")
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))
 
