@@ -40,7 +40,7 @@ from ._lazy import lazy_module
 from .elements import BUILTIN_TYPES, element_type, is_known, names_in
 from .errors import Location, ModelError, ParameterError, Problem, with_location
 
-from .light_expressions import LightExpr, is_number, light_name, names_of
+from .light_expressions import LightExpr, is_number, names_of
 
 if TYPE_CHECKING:
     import networkx as nx

@@ -36,7 +36,7 @@ from typing import Any
 from ._lazy import lazy_module
 from .errors import Location, Problem
 from .expressions import RESERVED_NAMES
-from .elements import _REGISTRY, element_type, is_known, type_names
+from .elements import _REGISTRY, element_type, type_names
 from .limits import closest, short_repr, suggestion_budget
 from .light_expressions import is_expression, names_of
 from .model import TIME_NAME, BondGraph, raw_field

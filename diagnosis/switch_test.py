@@ -143,7 +143,7 @@ class SwitchTest:
         """
         if compiled.enabled():
             return self._compiled(a, ja, Xw, ww, guard_now)
-        o, bank, B = self.opts, self.bank, self.blocks
+        bank, B = self.bank, self.blocks
         oa = bank.index[a]
         L = Xw.shape[0]
         oa_j = oa[ja]
