@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from .robust_kernels import modal_run, spread
-from .robust_modes import drop_blips, modes, track
+from .robust_modes import drop_blips, modes, switch_margin, track, windowed
 
 __all__ = ["retrack_corrected", "retrack_without", "estimate_spread", "switched_estimate"]
 
@@ -158,9 +158,7 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
     # filter cost from the onset on (a likelihood comparison)
     best, sbest, cbest = None, None, csamp
     for cs in (cr, cf):
-        cost = np.cumsum(cs, axis=0)
-        cost = cost - np.vstack([np.zeros((W, cs.shape[1])), cost[:-W]])
-        est, switches, dfaults = modes(dg, t, cs, cost, nm, yp, W, missed, m, settle,
+        est, switches, dfaults = modes(dg, t, cs, windowed(cs, W), nm, yp, W, missed, m, settle,
                                        estimated=(j, ks, bj) if sure else None)
         est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W)
         sc = score(est)
@@ -179,9 +177,7 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
         yp2[ks:, :, j] = yj[ks:, None]
         bj2 = bj.copy()
         bj2[ks:] = bj[np.arange(ks, N), ea[ks:]][:, None]
-        cost = np.cumsum(cbest, axis=0)
-        cost = cost - np.vstack([np.zeros((W, cbest.shape[1])), cost[:-W]])
-        est, switches, dfaults = modes(dg, t, cbest, cost, nm, yp2, W, missed, m, settle,
+        est, switches, dfaults = modes(dg, t, cbest, windowed(cbest, W), nm, yp2, W, missed, m, settle,
                                        estimated=(j, ks, bj2))
         est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W)
         best = (est, switches, dfaults)
@@ -233,7 +229,7 @@ def _separable(dg, j, cs, ks, W, m):
         return False
     c = np.cumsum(cs[ks:], axis=0)
     cw = c[W:] - c[:-W]
-    margin = max(9.0, 3.0 * math.sqrt(2.0 * W * m))
+    margin = switch_margin(W, m)
     return all(min(float(np.max(cw[:, a] - cw[:, b])), float(np.max(cw[:, b] - cw[:, a])))
                > margin for a, b in pairs)
 

@@ -237,7 +237,7 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
         the GLR's margin of 1 says the reading carries no significant share of the true
         signal (the gain is unbounded: a reading that is all fault, whatever mode the
         filter is in, not a gain of the reading)."""
-        return not (key[1] == "gain" and key[0].startswith("sensor:")) \
+        return not _sensor_gain(key) \
             or (1.0 - float(d)) ** 2 * float(den) > chi
 
     # output j's weighted noise energy over the first L samples, per output
@@ -245,7 +245,7 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
 
     def noise_share(key, d, Lk):
         """What a sensor gain fitted at ``d'`` takes from its own reading's noise."""
-        if not (key[1] == "gain" and key[0].startswith("sensor:")):
+        if not _sensor_gain(key):
             return 0.0
         jj = dg.output_names.index(key_target(key, dg.hyp))
         return float(d) * (2.0 - float(d)) * float(cnoise[Lk - 1, jj])
@@ -318,7 +318,7 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
         std = math.sqrt(tc / dn)
         bias = float(np.sum(np.abs(resp[key][:Lk]) * Ua[k0:k0 + Lk] * wgt[:Lk])) / dn
         share = None
-        if key[1] == "gain" and key[0].startswith("sensor:"):
+        if _sensor_gain(key):
             # the response is d' times the reading y = (1 + g) x (the true x is not
             # known): d' = g / (1 + g), the gain g = d' / (1 - d'), its std and bound
             # through dg/dd' = 1 / (1 - d')^2
@@ -328,7 +328,7 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
         est = {"candidate": key[0], "kind": key[1], "size": d, "std": std,
                "uncertainty_bound": bias, "onset": float(t[k0]),
                "unit": "relative change" if key[1] in ("gain", "parameter") else "signal units"}
-        if key[1] == "gain" and key[0].startswith("sensor:"):
+        if _sensor_gain(key):
             # a gain on a slowly varying signal is read as the bias it amounts to
             jj = dg.output_names.index(key_target(key, dg.hyp))
             if share is not None:
@@ -442,3 +442,9 @@ def refine_parameter(dg, a, name, d0, std, tc, u, y, x0, base, wgt, dt):
     h = max(1e-3 * abs(best), std)
     c2 = (cost(best + h) - 2.0 * Jb + cost(best - h)) / (h * h)
     return best, (math.sqrt(2.0 * tc / c2) if c2 > 0 else std)
+
+
+def _sensor_gain(key) -> bool:
+    """Whether hypothesis ``key`` is a sensor gain, whose fit reads ``d'`` times
+    the reading (``d' = g / (1 + g)``) rather than the size itself."""
+    return key[1] == "gain" and key[0].startswith("sensor:")

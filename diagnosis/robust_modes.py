@@ -28,7 +28,7 @@ from .robust_hypotheses import responses
 from .robust_kernels import GUARDLESS, MISSED, NO_MODE, track_modes
 from .robust_options import RobustError
 
-__all__ = ["track", "modes", "guard_functions", "guard_rows", "unguarded_before", "verified",
+__all__ = ["track", "modes", "windowed", "switch_margin", "guard_functions", "guard_rows", "unguarded_before", "verified",
            "switch_label", "drop_blips", "dilate", "runlength"]
 
 
@@ -83,8 +83,7 @@ def track(dg, t, u, y, missing, x0, mode0, dt):
     zc = np.minimum((nu / (sig[None] + U)) ** 2, 25.0)
     zc[missing[:, None, :].repeat(M, 1)] = 25.0
     csamp = zc.sum(axis=2)
-    cost = np.cumsum(csamp, axis=0)
-    cost = cost - np.vstack([np.zeros((W, M)), cost[:-W]])
+    cost = windowed(csamp, W)
     expl = np.abs(nu) <= bound        # (N, M, m) output explained by mode i
     nomode = (~expl).sum(axis=2).min(axis=1) > m / 2
     ypred = y[:, None, :] - nu        # each mode's one-step prediction of y
@@ -100,7 +99,7 @@ def track(dg, t, u, y, missing, x0, mode0, dt):
     # sensor's bias): the one that explains the data after it better stands; for
     # a fault, the residuals may not switch there and the modes are tracked again
     hold = np.zeros(N, dtype=bool)
-    gl = guard_functions(dg, )
+    gl = guard_functions(dg)
     for k0s, k, a_, b_, nxt in dg._guardless:
         lo, hi = k0s + settle, min(nxt, N - 2 * W)
         # the fault hypothesis keeps the plant in a only until a guard out of a
@@ -132,7 +131,7 @@ def track(dg, t, u, y, missing, x0, mode0, dt):
             nomode, ypred, expl, est, switches, dfaults)
 
 
-def guard_functions(dg, ):
+def guard_functions(dg):
     """Compiled guards ``[(source, target, fn(y.T) -> bool)]`` (built once)."""
     if "guards" not in dg._cache:
         from bondgraph.model import symbol
@@ -154,7 +153,7 @@ def unguarded_before(dg, t, switches, k0):
     A guard backs a switch when it held on the source mode's nominal prediction
     near it (a guard that holds only within the fault-free bound of the
     prediction lets the tracker switch, but is no evidence the switch was real)."""
-    gl = guard_functions(dg, )
+    gl = guard_functions(dg)
     near = getattr(dg, "_near_nominal", None)
     names = dg.mode_names
     kr = k0
@@ -188,12 +187,12 @@ def modes(dg, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None,
     if a is None:
         a = int(np.argmin(cost[min(N - 1, W)]))
     allowed = np.ones((M, M), dtype=bool)
-    gl = guard_functions(dg, )
+    gl = guard_functions(dg)
     if aut is not None:
         allowed[:] = False
         for src, tgt, _ in gl:
             allowed[src, tgt] = True
-    margin = max(9.0, 3.0 * math.sqrt(2.0 * W * m))
+    margin = switch_margin(W, m)
     # a guard out of mode s reads s's one-step prediction of the outputs,
     # y[k] - nu_s[k] (filtered, and computed before sample k is seen: a state
     # jump at the switch, such as a clutch engaging, cannot hide the crossing
@@ -345,7 +344,7 @@ def verified(dg, t, u, y, nu, sig, U, tau, sums, states, dt, W, settle, missed, 
     N = nu.shape[0]
     prior = float(dg.options.prior)
     h = math.log(max(N, 2) / dg.options.alpha)
-    gl = guard_functions(dg, )
+    gl = guard_functions(dg)
     force = np.full(N, -1, np.int64)
     block = np.zeros((len(gl), N), dtype=bool)
     hold = np.zeros(N, dtype=bool) if hold is None else hold.copy()
@@ -608,6 +607,20 @@ def drop_blips(t, est, switches, by_guard, span):
         keep.append(s1)
         k += 1
     return est, keep
+
+
+def windowed(cs: np.ndarray, W: int) -> np.ndarray:
+    """Trailing ``W``-sample sums of the per-sample mode costs ``cs`` (samples,
+    modes); the first ``W`` rows sum the samples there are."""
+    c = np.cumsum(cs, axis=0)
+    return c - np.vstack([np.zeros((W, cs.shape[1])), c[:-W]])
+
+
+def switch_margin(W: int, m: int) -> float:
+    """The lead in ``W``-sample windowed cost over ``m`` outputs a mode needs over
+    another to be told from it (:func:`modes`' switch margin: three standard
+    deviations of the difference of two chi-square sums, at least 9)."""
+    return max(9.0, 3.0 * math.sqrt(2.0 * W * m))
 
 
 def dilate(b: np.ndarray, before: int, after: int) -> np.ndarray:
