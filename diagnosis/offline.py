@@ -52,6 +52,8 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         run, each by rerunning the observers.
     """
     core = RewindCore(bank, dt, T, options or Options(), mode0, reference=reference)
+    if missing is not None and not missing.any():
+        missing = None              # (the same: no sample is missing; checked once)
     B = core.blocks
     N = t.size
     No = len(bank.pairs)
@@ -67,15 +69,21 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     # when kernels are enabled; the numpy path is the reference
     run_states: Callable[..., tuple]
     fast_forward: Callable[..., int | None]
+    step: Callable[..., np.ndarray]
     compiled_rules = compiled.enabled() and not reference
     if compiled_rules:
         from . import rewind_kernels as rk
 
-        run_states = functools.partial(rk.run_states, B, generated=N >= rk.GENERATE_FROM)
+        run_states = functools.partial(rk.run_states, B, generated=N >= rk.GENERATE_FROM,
+                                       finite=bool(np.isfinite(w).all()))
         fast_forward = functools.partial(rk.fast_forward, core, rows=r_all)
+        step = functools.partial(rk.step_states, B)
+        fusable = rk.fused_rows(core)
     else:
         run_states = functools.partial(B.run, return_states=True)
         fast_forward = core.fast_forward
+        step = B.step
+        fusable = False
     alarms = np.zeros((N, bank.n_outputs), dtype=bool)
     est = np.full(N, -1, dtype=int)
     # the parity test's windows hold no sample where a guard is within its
@@ -133,7 +141,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         Yc = w[k:e_chunk, bank.n_inputs:]
         # (not with the contradiction test: its increments read the normalised
         # rows ahead, so the rows are computed once per chunk instead)
-        fused = (compiled_rules and core.hc is None and rk.fused_rows(core)
+        fused = (fusable and core.hc is None
                  and (missing is None or not missing[k:e_chunk].any()))
         zc = rk.chunk_rows(core, r, Yc) if compiled_rules and not fused else None
         if fused:
@@ -213,14 +221,14 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
                 seg = 0
                 if nxt < N:
                     starts = {sk: v for sk, v in starts.items() if sk < nxt}
-                    starts[nxt] = B.step(new, w[kk], w[nxt])
+                    starts[nxt] = step(new, w[kk], w[nxt])
                     cache.clear()
                 break
             s += 1
         if cs is not None and c_done < nxt:
             cs.commit(c_done, Gc[c_done - k:nxt - k])
         if nxt == e_chunk and e_chunk < N:
-            starts[e_chunk] = B.step(x_last, w[e_chunk - 1], w[e_chunk])
+            starts[e_chunk] = step(x_last, w[e_chunk - 1], w[e_chunk])
         # a window reaches back H samples at most: older segment starts are dead
         old = [sk for sk in starts if sk <= nxt - core.H]
         for sk in old[:-1]:

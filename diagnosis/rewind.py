@@ -88,6 +88,8 @@ from collections.abc import Callable
 import numpy as np
 from scipy.signal import lfilter
 
+from bondgraph import compiled
+
 from .carried import CarriedCusum, CarriedState
 from .contradiction import cusum as _cusum
 from .contradiction import increments as _increments
@@ -416,23 +418,26 @@ class RewindCore:
         out[rows] = E[rows] & ok
         return out
 
-    def _suspect_row(self, fire: np.ndarray) -> list:
-        """:meth:`suspect` of one row ``fire`` ``(M, m)``, as a list of bools.
+    def _suspect_row(self, fire) -> list:
+        """:meth:`suspect` of one row ``fire`` ``(M, m)`` (an array or nested
+        lists of bools), as a list of bools.
 
         The same rule on Python lists (the per-sample decision: with a few
         modes and outputs the loops cost less than the array operations).
         """
         m = self.m
-        if not fire.any():
+        if isinstance(fire, np.ndarray):
+            fire = fire.tolist()
+        if not any(map(any, fire)):
             return [False] * m
         key = self.latched.tobytes()
         tabs = self._rowtab_cache.get(key)
         if tabs is None:
             tabs = self._rowtab_cache[key] = (
-                self.usable(), self.reads.tolist(), self._readers.tolist(),
+                self.usable().tolist(), self.reads.tolist(), self._readers.tolist(),
                 (self._others() > 0).tolist())
         use, rd, readers, other = tabs
-        fl = (fire & use).tolist()
+        fl = [[f and u for f, u in zip(fi, ui)] for fi, ui in zip(fire, use)]
         e = []
         E = [True] * m
         for i, fi in enumerate(fl):
@@ -481,8 +486,8 @@ class RewindCore:
         return f
 
     def estimate(self) -> int:
-        # (count_nonzero: a reduction ufunc on a few booleans costs more)
-        if self.a is None or np.count_nonzero(self.latched) > self.m / 2:
+        # (a sum over the list: a numpy reduction on a few booleans costs more)
+        if self.a is None or sum(self.latched.tolist()) > self.m / 2:
             return -1
         return self.a
 
@@ -821,8 +826,13 @@ class RewindCore:
         o = self.opts
         bank = self.bank
         z = np.abs(rn)
-        fire = self.fire_rows(z[None], None if zw is None else zw[None])
-        raw = self._suspect_row(fire[0])
+        # fire_rows of the one row, on Python floats (NaN never fires)
+        if zw is None:
+            fire_l = [[x > 1.0 for x in row] for row in z.tolist()]
+        else:
+            fire_l = [[x > 1.0 or v > 1.0 for x, v in zip(row, wrow)]
+                      for row, wrow in zip(z.tolist(), np.asarray(zw).tolist())]
+        raw = self._suspect_row(fire_l)
         if pf is not None:
             self.pmem = self.pmem | np.asarray(pf, dtype=bool)
             raw = [r or bool(x) for r, x in zip(raw, self.pmem.tolist())]
@@ -874,7 +884,7 @@ class RewindCore:
             # residuals): the parity test's direction fit says which jumped
             fresh = [j for j in fresh if self.pmem[j]]
         if len(fresh) > 1 and self.a is not None:
-            fresh = self._likeliest(fresh, fire[0])
+            fresh = self._likeliest(fresh, np.array(fire_l, dtype=bool))
         for j in fresh:
             self.isolated.append((float(t[k]), bank.output_names[j]))
             latched[j] = True
@@ -1090,7 +1100,15 @@ class RewindCore:
                 f"residuals show a switch {names[a]} -> {names[b]} that the automaton does not have"))
             return
         Y = ww[:, self.p:]
-        if not any(self.guards.near[n](Y).any() for n in allowed):
+        held = None
+        if compiled.enabled() and not self.reference:
+            from . import rewind_kernels
+
+            # the relaxed guards ("near": after the clear rows) as compiled comparisons
+            held = rewind_kernels.guards_hold(self, Y, [self.n_tr + n for n in allowed])
+        if held is None:
+            held = any(self.guards.near[n](Y).any() for n in allowed)
+        if not held:
             texts = " or ".join(f"'{self.guards.texts[n]}'" for n in allowed)
             self.faults.append(DiscreteFault(
                 float(t[k]), "unexpected-switch",

@@ -60,8 +60,8 @@ import numpy as np
 
 from .rewind import GUARD_HOLD, GUARD_TEST_EVERY
 
-__all__ = ["run_states", "fast_forward", "restart_costs", "window_rows", "chunk_rows",
-           "switch_window", "handover_program", "restarted_state"]
+__all__ = ["run_states", "step_states", "fast_forward", "restart_costs", "window_rows", "chunk_rows",
+           "switch_window", "handover_program", "restarted_state", "guards_hold"]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -92,6 +92,31 @@ def _recursion_states(Phi, Ga, Gb, h, jv, cols, ncol, x0, w, r, xs):  # pragma: 
                     s += Phi[o, i, l] * x[o, l]
                 xn[o, i] = s
         x, xn = xn, x
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _step(Phi, Ga, Gb, cols, ncol, x, wp, wn, xn):  # pragma: no cover
+    # one step of _recursion_states: xn = Phi x + Ga wp + Gb wn (compacted columns)
+    No, n = x.shape
+    for o in range(No):
+        for i in range(n):
+            s = 0.0
+            for c in range(ncol[o]):
+                cc = cols[o, c]
+                s += Ga[o, i, c] * wp[cc] + Gb[o, i, c] * wn[cc]
+            for l in range(n):
+                s += Phi[o, i, l] * x[o, l]
+            xn[o, i] = s
+
+
+def step_states(blocks, x: np.ndarray, w_prev: np.ndarray, w_now: np.ndarray) -> np.ndarray:
+    """:meth:`~diagnosis.lti.BlockBank.step` compiled (the recursion's step of
+    :func:`run_states`; equal to rounding): the states at the next sample."""
+    Phi, Ga, Gb, h, jv, cols, ncol = _compacted(blocks)
+    xn = np.empty(h.shape)
+    _step(Phi, Ga, Gb, cols, ncol, np.ascontiguousarray(x, dtype=float),
+          np.ascontiguousarray(w_prev, dtype=float), np.ascontiguousarray(w_now, dtype=float), xn)
+    return xn
 
 
 def _compacted(blocks):
@@ -157,7 +182,7 @@ GENERATE_FROM = 200_000
 
 
 def run_states(blocks, x0: np.ndarray, w: np.ndarray, generated: bool = False,
-               out: np.ndarray | None = None):
+               out: np.ndarray | None = None, finite: bool = False):
     """``(r, x_last, states)`` of ``blocks.run(x0, w, return_states=True)``, compiled.
 
     ``out`` (C-contiguous ``(N, N_o)``, optional) receives the residuals
@@ -168,13 +193,13 @@ def run_states(blocks, x0: np.ndarray, w: np.ndarray, generated: bool = False,
     :data:`diagnosis.kernels.GENERATE_UP_TO` live coefficients) runs
     straight-line code generated for its structure (as the free-running
     kernel, :mod:`diagnosis.kernels`), else the compiled loop. Records with
-    a non-finite input take the reference path (NaN spreads as there).
+    a non-finite input take the reference path (NaN spreads as there);
+    ``finite`` says the caller has checked that ``w`` is finite (the offline
+    driver checks its record once, not each chunk).
     """
-    from .kernels import GENERATE_UP_TO, _structure
-
     w = np.ascontiguousarray(w, dtype=float)
     N = w.shape[0]
-    if N == 0 or not np.isfinite(w).all():
+    if N == 0 or not (finite or np.isfinite(w).all()):
         ref = blocks.run(x0, w, return_states=True)
         if out is None:
             return ref
@@ -182,10 +207,14 @@ def run_states(blocks, x0: np.ndarray, w: np.ndarray, generated: bool = False,
         return (out,) + tuple(ref[1:])
     Phi, Ga, Gb, h, jv, cols, ncol = _compacted(blocks)
     No, n = h.shape
-    x0 = np.ascontiguousarray(np.broadcast_to(np.asarray(x0, float), (No, n)))
+    if not (isinstance(x0, np.ndarray) and x0.shape == (No, n) and x0.dtype == np.float64
+            and x0.flags.c_contiguous):
+        x0 = np.ascontiguousarray(np.broadcast_to(np.asarray(x0, float), (No, n)))
     r = np.empty((N, No)) if out is None else out
     gen: Any = getattr(blocks, "_rk_generated", False) if generated else None
     if gen is False:
+        from .kernels import GENERATE_UP_TO, _structure
+
         orders, used = _structure(blocks)
         live = sum(k * (k + 2 * len(us) + 1) + len(us) for k, us in zip(orders, used))
         gen = _generated(orders, used) if live <= GENERATE_UP_TO else None
@@ -1029,6 +1058,48 @@ def _chunk_rows(r, Y, idx, T, a, pred, gj, gc, gb, op, z, clear):  # pragma: no 
     yp = np.empty(idx.shape[1])
     for k in range(r.shape[0]):
         _row(r, Y, k, idx, T, a, pred, gj, gc, gb, op, z[k], yp, clear[k])
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _guards_any(Y, gj, gc, gb, op, sel):  # pragma: no cover
+    # any guard row sel[q] (of clear + near + exact) true at some row of Y
+    # (the measured outputs), each evaluated as _row evaluates it
+    for k in range(Y.shape[0]):
+        for q in range(sel.shape[0]):
+            g = sel[q]
+            c = op[g]
+            if c == 4:
+                return True
+            if c == 5:
+                continue
+            j0 = gj[g, 0]
+            s0 = gc[g, 0] * Y[k, j0] + gb[g, 0] if j0 >= 0 else gb[g, 0]
+            j1 = gj[g, 1]
+            s1 = gc[g, 1] * Y[k, j1] + gb[g, 1] if j1 >= 0 else gb[g, 1]
+            if c == 0:
+                hold = s0 >= s1
+            elif c == 1:
+                hold = s0 > s1
+            elif c == 2:
+                hold = s0 <= s1
+            else:
+                hold = s0 < s1
+            if hold:
+                return True
+    return False
+
+
+def guards_hold(core, Y: np.ndarray, rows) -> bool | None:
+    """Whether any of the guard rows ``rows`` (indices into the guards'
+    ``clear + near + exact``) holds at some row of the measured outputs ``Y``
+    ``(L, m)``, compiled (the lambdified guards' numbers, :func:`guard_program`);
+    None when the guards are not compiled comparisons."""
+    st = _chunk_state(core)
+    if st is None:
+        return None
+    gj, gc, gb, op = st[0]
+    return bool(_guards_any(np.ascontiguousarray(Y, dtype=float), gj, gc, gb, op,
+                            np.asarray(rows, dtype=np.int64)))
 
 
 def _chunk_state(core):

@@ -168,6 +168,11 @@ def _states_case(rng, No, n, q, foh, orders, unread, N, generated: bool):
     xscale = max(np.abs(xs_ref).max(), 1.0)
     assert np.abs(xs - xs_ref).max() <= 1e-9 * xscale
     assert np.abs(x - x_ref).max() <= 1e-9 * xscale
+    # one step (the offline driver's step past a chunk's end or a reset)
+    if N >= 2:
+        x1 = rk.step_states(bank, xs_ref[-2], w[-2], w[-1])
+        assert np.abs(x1 - bank.step(xs_ref[-2], w[-2], w[-1])).max() <= 1e-12 * xscale
+        assert np.abs(x1 - xs_ref[-1]).max() <= 1e-9 * xscale
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -523,10 +528,22 @@ def test_compiled_chunk_rows_equal_the_numpy_guards(seed):
         R = bank.to_grid(r)
         assert np.array_equal(z, R / T[None], equal_nan=True)
         assert np.array_equal(clear, core.guard_rows(core.guard_outputs(Y, R)))
+    # the relaxed guards on the measured outputs of a window (_check_automaton)
+    nt = core.n_tr
+    held = checks = 0
+    for lo in range(0, L, 23):
+        Yw = Y[lo:lo + int(rng.choice([1, 2, 40]))]
+        for sel in [[n] for n in range(nt)] + [list(range(nt))]:
+            ref = any(bool(core.guards.near[n](Yw).any()) for n in sel)
+            assert rk.guards_hold(core, Yw, [nt + n for n in sel]) is ref
+            held += ref
+            checks += 1
+    assert 0 < held < checks              # both outcomes were checked
     for text in ("y1 * y2 >= 1", "y1 >= 0.5 and y2 < 2", "y1 <= y2 * 0.5 + 0.05"):
         other = Automaton("a", (Transition("a", "b", Guard(text, parse_guard(text, ["y1", "y2"]))),))
         bank2 = ObserverBank(models, [-8.0, -9.0], dt=1e-2, time="discrete", automaton=other)
         assert rk.chunk_rows(RewindCore(bank2, 1e-2, T, Options(), "a"), r, Y) is None
+        assert rk.guards_hold(RewindCore(bank2, 1e-2, T, Options(), "a"), Y, [1]) is None
 
 
 @pytest.mark.parametrize("plant", ["paper", "affine"])
@@ -550,6 +567,7 @@ def test_one_row_decision_helpers_equal_the_array_rules(paper, plant):
         fire = rng.random((M, m)) < rng.choice([0.2, 0.5, 0.8])
         row = core._suspect_row(fire)
         assert row == core.suspect(fire[None])[0].tolist()
+        assert core._suspect_row(fire.tolist()) == row        # the decision's nested lists
         suspects += any(row)
         core.cmargin = int(rng.choice([0, 50]))
         k = core.last_reset + int(rng.integers(0, 100))
