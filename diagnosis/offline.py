@@ -79,11 +79,14 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         fast_forward = functools.partial(rk.fast_forward, core, rows=r_all)
         step = functools.partial(rk.step_states, B)
         fusable = rk.fused_rows(core)
+        # the measured outputs, contiguous once (the fused rules read them per chunk)
+        Y_all = np.ascontiguousarray(w[:, bank.n_inputs:]) if fusable else None
     else:
         run_states = functools.partial(B.run, return_states=True)
         fast_forward = core.fast_forward
         step = B.step
         fusable = False
+        Y_all = None
     alarms = np.zeros((N, bank.n_outputs), dtype=bool)
     est = np.full(N, -1, dtype=int)
     # the parity test's windows hold no sample where a guard is within its
@@ -145,7 +148,8 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
                  and (missing is None or not missing[k:e_chunk].any()))
         zc = rk.chunk_rows(core, r, Yc) if compiled_rules and not fused else None
         if fused:
-            Yc = np.ascontiguousarray(Yc)
+            assert Y_all is not None          # made with fusable
+            Yc = Y_all[k:e_chunk]
             row_out = (np.empty((core.M, core.m)), np.empty(3 * nt, dtype=bool))
         elif zc is not None:
             z, clear = zc

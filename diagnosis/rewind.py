@@ -83,6 +83,7 @@ The offline driver is :mod:`diagnosis.offline`, the streaming one
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -219,6 +220,7 @@ class RewindCore:
                      for i in range(self.M)]
         self._usable_cache: dict = {}
         self._rowtab_cache: dict = {}
+        self._ja_cache: dict = {}
         self._others_cache: dict = {}
         #: windowed sensor test: moving mean of each residual over ``Nw``
         #: samples since the last reset, normalised by ``Tw`` (learnt on the
@@ -917,10 +919,9 @@ class RewindCore:
                 self._enter(b, k)
         else:
             al, kap = o.smoothing, o.trigger
-            ra = rn[self.a]
-            if not np.isfinite(ra).all():
-                ra = np.nan_to_num(ra, posinf=0.0, neginf=0.0)
-            ema = [al * x + (1.0 - al) * e for x, e in zip(ra.tolist(), self.ema.tolist())]
+            # (non-finite as 0, nan_to_num(posinf=0, neginf=0)'s numbers, on Python floats)
+            ra = [x if math.isfinite(x) else 0.0 for x in rn[self.a].tolist()]
+            ema = [al * x + (1.0 - al) * e for x, e in zip(ra, self.ema.tolist())]
             hi = [abs(e) > kap for e in ema]
             hrun = [h + 1 if x else 0 for h, x in zip(self.hrun.tolist(), hi)]
             ages, top = self._age_list(), self.H + 1
@@ -1053,15 +1054,20 @@ class RewindCore:
             # dwell: half a window of evidence since the last switch, or
             # noise on a few samples could pass for a switch
             return None
-        oa = self.bank.index[self.a]
-        use = healthy[self.a] & (oa >= 0)
-        if not use.any():
+        key = (self.a, healthy.tobytes())
+        ja = self._ja_cache.get(key)
+        if ja is None:
+            # the outputs the test weighs: healthy and observed in the active mode
+            use = healthy[self.a] & (self.bank.index[self.a] >= 0)
+            ja = self._ja_cache[key] = np.flatnonzero(use)
+            ja.flags.writeable = False
+        if not ja.size:
             return None
         Xw, ww = window(k0, k)
         if isinstance(guard_now, dict):
             # crossing samples as window offsets
             guard_now = {b: kc - k0 for b, kc in guard_now.items()}
-        found = self.switch_test(self.a, np.flatnonzero(use), Xw, ww, guard_now)
+        found = self.switch_test(self.a, ja, Xw, ww, guard_now)
         if found is None:
             return None
         best, X = found
