@@ -97,11 +97,14 @@ class DiagnosisResult:
         ``"switch:<junction>"``; it shrinks as evidence accumulates. Empty
         for the sensor-only methods.
     estimates : list of dict
-        Estimated fault of the isolated candidate: ``candidate``, ``kind``
-        (bias, drift, gain, parameter, stuck), ``size`` (signal units, or a
-        relative change for gain and parameter faults), ``std``,
+        Estimated fault of the isolated candidate first: ``candidate``,
+        ``kind`` (bias, drift, gain, parameter, stuck), ``size`` (signal
+        units, or a relative change for gain and parameter faults), ``std``,
         ``uncertainty_bound`` (what the parameter tolerances could add),
-        ``onset`` (s).
+        ``onset`` (s). Then, with ``alternative: True``, the size of every
+        other candidate of the final set under its own hypothesis (the
+        candidates the data cannot tell apart: which one is the fault is not
+        known, its size if it is that one is).
     """
 
     t: np.ndarray
@@ -282,7 +285,8 @@ class DiagnosisResult:
             lines.append(f"  candidates at t = {t0:.4g} s: {', '.join(c0) or 'none'}; at "
                          f"t = {t1:.4g} s: {', '.join(c1) or 'none'}")
         for e in self.estimates:
-            lines.append(f"  estimate: {e['candidate']} {e['kind']} {e['size']:.4g} "
+            lines.append(f"  {'or, if it is' if e.get('alternative') else 'estimate:'} "
+                         f"{e['candidate']} {e['kind']} {e['size']:.4g} "
                          f"+- {2 * e['std']:.2g} (2 sigma; tolerances up to "
                          f"{e['uncertainty_bound']:.2g}) from t = {e['onset']:.4g} s")
         return "\n".join(lines)

@@ -418,7 +418,10 @@ class RobustDiagnoser:
             monitored=np.ones((M_, m), dtype=bool), method="robust", switches=switches,
             discrete_faults=dfaults)
         res.candidates = candidates
-        res.estimates = [estimate] if estimate else []
+        res.estimates = []
+        if estimate:
+            alts = estimate.pop("alternatives", [])
+            res.estimates = [estimate] + [dict(e, alternative=True) for e in alts]
         # the method's own extras (bounds; what minimal_detectable reads back)
         detector = {"ok": ok, "est": np.asarray(act)}
         for name, val in (("bounds", bound), ("_robust_states", states), ("_robust_u", u),

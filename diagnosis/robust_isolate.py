@@ -250,6 +250,63 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
         jj = dg.output_names.index(key_target(key, dg.hyp))
         return float(d) * (2.0 - float(d)) * float(cnoise[Lk - 1, jj])
 
+    def estimate_of(lab, Lk, dd, JJ, den, valid, order):
+        """The estimate of label ``lab`` over the first ``Lk`` samples and its misfit
+        (its cost over the window's noise level, <= 1: explained)."""
+        # of the best label's kinds that fit as well (within the GLR's chi-square
+        # margin: the data do not tell them apart), the simplest: a bias before a
+        # drift before a gain (a gain on a steady signal is a bias). A kind that
+        # fits better by more than the margin is the estimate, however collinear its
+        # response is with a simpler kind's: that is the likelihood ratio of the two
+        # over the window (a two-parameter fit would reject the simpler kind alone).
+        kinds = [o_ for o_ in order if keys[valid[o_]][0] == lab]
+        fin = [o_ for o_ in kinds if finite_gain(keys[valid[o_]], dd[o_], den[valid[o_]])]
+        pool = fin or kinds
+        # a sensor gain's regressor is the reading, noise and all: at its fit d' it
+        # cancels d' (2 - d') of output j's own noise energy E_j (its residual noise
+        # is (1 - d') times the reading's), which no other kind can. Its cost as the
+        # others' (expected noise energy under its own truth) adds that back
+        Jc = {o_: float(JJ[o_]) + noise_share(keys[valid[o_]], dd[o_], Lk) for o_ in pool}
+        pool = sorted(pool, key=lambda i_: Jc[i_])
+        jt = Jc[pool[0]]
+        same = [o_ for o_ in pool if Jc[o_] <= jt + chi]
+        # ... and every kind whose cost is the noise's alone (the weighted noise
+        # energy E over the window, by the false-alarm level): the data then hold no
+        # evidence for the more complex kind beyond what the tolerances leave
+        en = float(cnoise[Lk - 1].sum())
+        same += [o_ for o_ in pool if o_ not in same
+                 and Jc[o_] <= en + cfit * math.sqrt(2.0 * tc * en) + chi]
+        nl = float(Lk * m)
+        level = nl + cfit * math.sqrt(2.0 * tc * nl) + chi
+        o_ = min(same, key=lambda i_: (pref.get(keys[valid[i_]][1], 3), JJ[i_]))
+        key, d, dn = keys[valid[o_]], float(dd[o_]), float(den[valid[o_]])
+        misfit = float(JJ[o_]) / level
+        std = math.sqrt(tc / dn)
+        bias = float(np.sum(np.abs(resp[key][:Lk]) * Ua[k0:k0 + Lk] * wgt[:Lk])) / dn
+        share = None
+        if _sensor_gain(key):
+            # the response is d' times the reading y = (1 + g) x (the true x is not
+            # known): d' = g / (1 + g), the gain g = d' / (1 - d'), its std and bound
+            # through dg/dd' = 1 / (1 - d')^2
+            share = d
+            jac = 1.0 / (1.0 - d) ** 2 if d != 1.0 else math.inf
+            d, std, bias = (d / (1.0 - d) if d != 1.0 else math.inf), std * jac, bias * jac
+        est = {"candidate": key[0], "kind": key[1], "size": d, "std": std,
+               "uncertainty_bound": bias, "onset": float(t[k0]),
+               "unit": "relative change" if key[1] in ("gain", "parameter") else "signal units"}
+        if _sensor_gain(key):
+            # a gain on a slowly varying signal is read as the bias it amounts to
+            jj = dg.output_names.index(key_target(key, dg.hyp))
+            if share is not None:
+                est["equivalent_bias"] = share * float(np.mean(y[k0:k0 + Lk, jj]))
+                est["reading_share"] = share
+        if key[1] == "parameter":
+            p0 = f.sens[[s_[0] for s_ in f.sens].index(key_target(key, dg.hyp))]
+            est["parameter"] = p0[0]
+            est["nominal"] = p0[7]
+            est["absolute"] = d * p0[7]
+        return est, misfit
+
     cfit = float(-ndtri(dg.options.alpha / len(marks)))
     settle = max(1, int(round((dg.options.settle or 5.0 / dg.rho) / dt)))
     prev, led = None, set()
@@ -284,61 +341,11 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
             lab = f"sensor:{dg.output_names[j]}"
             labels = [lab] + [x for x in labels if x != lab]
         candidates.append((float(t[min(N - 1, k0 + Lk - 1)]), labels))
-        # of the best label's kinds that fit as well (within the GLR's chi-square
-        # margin: the data do not tell them apart), the simplest: a bias before a
-        # drift before a gain (a gain on a steady signal is a bias). A kind that
-        # fits better by more than the margin is the estimate, however collinear its
-        # response is with a simpler kind's: that is the likelihood ratio of the two
-        # over the window (a two-parameter fit would reject the simpler kind alone).
         top = keys[valid[order[0]]][0]
-        kinds = [o_ for o_ in order if keys[valid[o_]][0] == top]
-        fin = [o_ for o_ in kinds if finite_gain(keys[valid[o_]], dd[o_], den[valid[o_]])]
-        pool = fin or kinds
-        # a sensor gain's regressor is the reading, noise and all: at its fit d' it
-        # cancels d' (2 - d') of output j's own noise energy E_j (its residual noise
-        # is (1 - d') times the reading's), which no other kind can. Its cost as the
-        # others' (expected noise energy under its own truth) adds that back
-        Jc = {o_: float(JJ[o_]) + noise_share(keys[valid[o_]], dd[o_], Lk) for o_ in pool}
-        pool = sorted(pool, key=lambda i_: Jc[i_])
-        jt = Jc[pool[0]]
-        same = [o_ for o_ in pool if Jc[o_] <= jt + chi]
-        # ... and every kind whose cost is the noise's alone (the weighted noise
-        # energy E over the window, by the false-alarm level): the data then hold no
-        # evidence for the more complex kind beyond what the tolerances leave
-        en = float(cnoise[Lk - 1].sum())
-        same += [o_ for o_ in pool if o_ not in same
-                 and Jc[o_] <= en + cfit * math.sqrt(2.0 * tc * en) + chi]
-        nl = float(Lk * m)
-        level = nl + cfit * math.sqrt(2.0 * tc * nl) + chi
-        o_ = min(same, key=lambda i_: (pref.get(keys[valid[i_]][1], 3), JJ[i_]))
-        key, d, dn = keys[valid[o_]], float(dd[o_]), float(den[valid[o_]])
-        misfit = float(JJ[o_]) / level
+        est, misfit = estimate_of(top, Lk, dd, JJ, den, valid, order)
         explained = misfit <= 1.0
         est_misfit = misfit
-        std = math.sqrt(tc / dn)
-        bias = float(np.sum(np.abs(resp[key][:Lk]) * Ua[k0:k0 + Lk] * wgt[:Lk])) / dn
-        share = None
-        if _sensor_gain(key):
-            # the response is d' times the reading y = (1 + g) x (the true x is not
-            # known): d' = g / (1 + g), the gain g = d' / (1 - d'), its std and bound
-            # through dg/dd' = 1 / (1 - d')^2
-            share = d
-            jac = 1.0 / (1.0 - d) ** 2 if d != 1.0 else math.inf
-            d, std, bias = (d / (1.0 - d) if d != 1.0 else math.inf), std * jac, bias * jac
-        est = {"candidate": key[0], "kind": key[1], "size": d, "std": std,
-               "uncertainty_bound": bias, "onset": float(t[k0]),
-               "unit": "relative change" if key[1] in ("gain", "parameter") else "signal units"}
-        if _sensor_gain(key):
-            # a gain on a slowly varying signal is read as the bias it amounts to
-            jj = dg.output_names.index(key_target(key, dg.hyp))
-            if share is not None:
-                est["equivalent_bias"] = share * float(np.mean(y[k0:k0 + Lk, jj]))
-                est["reading_share"] = share
-        if key[1] == "parameter":
-            p0 = f.sens[[s_[0] for s_ in f.sens].index(key_target(key, dg.hyp))]
-            est["parameter"] = p0[0]
-            est["nominal"] = p0[7]
-            est["absolute"] = d * p0[7]
+        win = (labels, Lk, dd, JJ, den, valid, order)
         if explained:
             est_ok, ok_misfit = est, misfit
         if Lk >= L:
@@ -353,20 +360,36 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
         est, est_misfit = est_ok, ok_misfit
     if est is not None:
         dg._fit_misfit = est_misfit
-    if est is not None and est["kind"] == "parameter":
-        Lf = max(dg._fit_len, 2)
-        got = refine_parameter(dg, a, key_target((est["candidate"], "parameter"), dg.hyp),
-                               est["size"], est["std"], tc, u[k0:k0 + Lf], y[k0:k0 + Lf],
+    Lf = max(dg._fit_len, 2)
+
+    def refined(e):
+        if e["kind"] != "parameter":
+            return e
+        got = refine_parameter(dg, a, key_target((e["candidate"], "parameter"), dg.hyp),
+                               e["size"], e["std"], tc, u[k0:k0 + Lf], y[k0:k0 + Lf],
                                states[a][k0], base, wgt[:Lf], dt)
         if got is not None:
-            est["linear_size"] = est["size"]
-            est["size"], est["std"] = got
-            est["absolute"] = est["size"] * est["nominal"]
+            e["linear_size"] = e["size"]
+            e["size"], e["std"] = got
+            e["absolute"] = e["size"] * e["nominal"]
+        return e
+
+    if est is not None:
+        est = refined(est)
     if stuck and est is not None:
         j = stuck[0]
         est = {"candidate": f"sensor:{dg.output_names[j]}", "kind": "stuck",
                "size": float(y[kd, j]), "std": 0.0, "uncertainty_bound": 0.0,
                "onset": float(t[k0]), "unit": "reading"}
+    elif est is not None:
+        # the other candidates the final window cannot tell from the best (within the
+        # GLR's chi-square margin: a group the signature matrix calls non-isolable,
+        # or evidence still too short) get their own size under their own hypothesis,
+        # on the same window: which of them is the fault the data do not say, how
+        # large it is if it is that one they do
+        labels, Lw, dd, JJ, den, valid, order = win
+        est["alternatives"] = [refined(estimate_of(lab, Lw, dd, JJ, den, valid, order)[0])
+                               for lab in labels if lab != est["candidate"]]
     return candidates, est
 
 

@@ -1,5 +1,5 @@
 """The robust method's fault-size estimates: the kind of a sensor fault and its size
-(campaign draws, 2 plants).
+(campaign draws, 2-3 plants).
 
 Each case is one stored draw of the 1000-run campaigns (``models/campaigns/
 <system>_robust.yaml``, run number in the comment), rebuilt by
@@ -19,6 +19,10 @@ on session 9's code.
   reading, not the gain ``g`` (an h1 gain of +551 % read as 0.85).
 - A large parameter change: the model-based size search stopped at 6 times the
   first-order size (an armature resistance 33 times nominal read as 12 times).
+- Only the best candidate had a size: for a group the data cannot split (the
+  paper's supply bias and armature resistance) the other members had none. Every
+  candidate of the final set now gets its size under its own hypothesis, and a
+  campaign counts it only where the first named is in the truth's group.
 """
 from __future__ import annotations
 
@@ -87,3 +91,63 @@ def test_parameter_size_search_goes_past_its_first_grid():
     assert e["size"] == pytest.approx(size, rel=0.1)
     assert e["linear_size"] < 6 * size / 10      # the first-order reading is far off
     assert 0 < e["std"] < 0.1 * size
+
+
+PAPER_88 = {"Cy": 1.6046938901723049e-06, "J": 4.216331803788378e-05, "La": 0.05241094789444947,
+            "R": 10128.468880208655, "Ra": 3.9818458399780434, "S": 0.9922277034706135,
+            "Ua": 49.328434569771176, "f": 0.00024718696752979867, "g": 9.460130606143732,
+            "k": 0.002030192299397455, "rho": 1009.2753435488863}
+DRIVETRAIN_75 = {"J1": 0.0019412255100180057, "J2": 0.0004878672671285484,
+                 "K": 0.05039504705600977, "La": 0.0020580854039415684,
+                 "Ra": 0.5107956927728742, "V0": 23.999839277243623,
+                 "b1": 0.00010277687535164456, "b2": 0.001939278303409159}
+
+
+def _alternative(r, label):
+    return next(e for e in r.estimates if e["candidate"] == label)
+
+
+def test_every_candidate_the_data_cannot_tell_apart_gets_its_own_size():
+    # run 88: U - 13.0 V from 6.51 s; the supply's bias and the armature resistance
+    # are one group of the paper's signature matrix, the fit names Ra first
+    from bondgraph.faults import ActuatorBias
+
+    phys, r = campaign_run("paper", parameters=PAPER_88, noise_seed=5649273307913006238,
+                           faults=[ActuatorBias("U", 6.512807, offset=-12.993021)],
+                           onset=6.512807, input=1)
+    first = r.estimates[0]
+    assert first["candidate"] == r.candidates[-1][1][0] == "component:Ra"
+    assert not first.get("alternative")
+    e = _alternative(r, "actuator:U")
+    assert e["alternative"] and e["kind"] == "bias"
+    assert e["size"] == pytest.approx(-12.993021, rel=0.1)
+    # one estimate per candidate of the final set, the named one first
+    assert [x["candidate"] for x in r.estimates] == r.candidates[-1][1]
+
+
+def test_a_parameter_alternative_is_sized_by_the_model():
+    # run 75: b2 at 93 x nominal from 2.76 s on the drivetrain; J2 named first
+    phys, r = campaign_run("drivetrain_clutch", parameters=DRIVETRAIN_75,
+                           noise_seed=8622814659020944298, component=("b2", 0.186763),
+                           onset=2.755515, input=1)
+    assert r.estimates[0]["candidate"] == "component:J2"
+    e = _alternative(r, "component:b2")
+    assert e["kind"] == "parameter" and "linear_size" in e
+    assert e["size"] == pytest.approx(92.381595, rel=0.2)
+    assert e["linear_size"] < 0.75 * e["size"]   # the first-order reading is far off
+
+
+def test_a_campaign_counts_an_alternative_size_only_for_the_right_group():
+    from types import SimpleNamespace
+
+    from diagnosis.campaign.execute import _estimate
+
+    res = SimpleNamespace(estimates=[
+        {"candidate": "component:Ra", "kind": "parameter", "size": 0.5},
+        {"candidate": "actuator:U", "kind": "bias", "size": -12.0, "alternative": True}])
+    d = SimpleNamespace(label="actuator:U", true_size=-13.0)
+    got = _estimate(res, d, in_group=True)
+    assert got["estimate"] == -12.0 and got["estimate_error"] == pytest.approx(1 / 13)
+    assert _estimate(res, d, in_group=False)["estimate"] != _estimate(res, d, in_group=False)["estimate"]
+    d.label = "component:Ra"
+    assert _estimate(res, d, in_group=False)["estimate"] == 0.5

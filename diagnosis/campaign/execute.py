@@ -453,7 +453,7 @@ def diagnosed(result, switch_label: str) -> Verdict:
                    result.mode_estimate)
 
 
-def _estimate(result, d: RunDraw) -> dict:
+def _estimate(result, d: RunDraw, in_group: bool = False) -> dict:
     """The fault-size estimate of the true candidate against the injected size.
 
     ``estimate`` is the last estimate of ``result.estimates`` for the run's
@@ -461,12 +461,17 @@ def _estimate(result, d: RunDraw) -> dict:
     relative changes, as :attr:`RunDraw.true_size`); ``estimate_error`` is
     ``|estimate - true| / |true|``. NaN when the diagnoser estimated nothing,
     estimated another candidate, or the fault has no size (stuck, dropout,
-    a switch).
+    a switch). An ``alternative`` estimate (another candidate of the final
+    set under its own hypothesis) counts only when ``in_group``: the first
+    named candidate is in the truth's group of the signature matrix, so that
+    the truth's size is one of the sizes the diagnoser offers for what it named.
     """
     out = {"estimate": np.nan, "estimate_error": np.nan}
     if d.label is None:
         return out
     for e in reversed(list(getattr(result, "estimates", None) or [])):
+        if e.get("alternative") and not in_group:
+            continue
         if e.get("candidate") == d.label and e.get("kind") != "stuck":
             out["estimate"] = float(e.get("size", np.nan))
             if d.true_size:
@@ -540,8 +545,8 @@ def execute_run(p: Prepared, run: int) -> dict:
         v.mode_estimate = _configurations(c, v.mode_estimate)
         s = score_run(truth, v)
         s["seconds"], s["cpu_seconds"] = time.perf_counter() - a, time.process_time() - ac
-        s |= _estimate(res, d)
         s |= _group_scores(iso, d.label, s)
+        s |= _estimate(res, d, in_group=s["isolated_group"])
         s["named"] = json.dumps(s["named"])
         s["reid_times"] = json.dumps(s["reid_times"])
         roc = c.roc_scales if c.roc_runs is None or run < c.roc_runs else []
