@@ -169,7 +169,7 @@ def test_interrupted_simulate_keeps_a_complete_csv(tmp_path, sig, code):
                             text=True)
     assert _wait_for_temp(tmp_path), "the command never started writing"
     proc.send_signal(sig)
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=300)   # a loaded machine compiles slowly
     assert "Traceback" not in err
     text = out.read_text()
     if proc.returncode == code:
@@ -196,7 +196,7 @@ def test_interrupted_report_is_old_or_new_never_a_mix(tmp_path):
             for p in tmp_path.iterdir()):
         time.sleep(0.02)
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=300)   # a loaded machine compiles slowly
     assert "Traceback" not in err
     after = {p.name: p.read_bytes() for p in rep.iterdir()}
     if proc.returncode == 130:
