@@ -139,6 +139,30 @@ class StraddleMaps:
             out[:, :, o, :W.shape[0]] = D @ W.T
         return out
 
+    def kernel_maps(self, a: int, b: int):
+        """The maps of :meth:`corrections_at` as contiguous arrays for
+        :func:`diagnosis.straddle_kernels.straddle_costs` (cached): ``(g0, g1,
+        Pa^T, E, F, tgt, orders, W)`` with ``W`` ``(len(tgt), r_max, n_b)`` the
+        target observers' projections, zero-padded; None when ``a`` or ``b`` has
+        no observer with states (every correction is zero)."""
+        key = ("kernel", a, b)
+        if key in self._cache:
+            return self._cache[key]
+        src, orders, Pa, J, E, F, tgt, Wt = self._maps(a, b)
+        out = None
+        if src and tgt:
+            g0, g1 = self._gather(a, b, src, orders)
+            rmax = max(W.shape[0] for W in Wt)
+            Wp = np.zeros((len(tgt), rmax, E.shape[1]))
+            for i, W in enumerate(Wt):
+                Wp[i, :W.shape[0]] = W
+            c = np.ascontiguousarray
+            out = (c(g0, dtype=np.int64), c(g1, dtype=np.int64), c(Pa.T, dtype=float),
+                   c(E, dtype=float), c(F, dtype=float), c(np.asarray(tgt), dtype=np.int64),
+                   c([W.shape[0] for W in Wt], dtype=np.int64), Wp)
+        self._cache[key] = out
+        return out
+
     def _gather(self, a: int, b: int, src, orders):
         key = ("gather", a, b)
         g = self._cache.get(key)

@@ -53,6 +53,8 @@ Two evaluations give the same numbers up to rounding:
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from bondgraph import compiled
@@ -100,6 +102,7 @@ class SwitchTest:
         self._target_cache: dict = {}
         self._obs_cache: dict = {}
         self._rk = None             # diagnosis.rewind_kernels, imported on first compiled use
+        self._sk: Any = None        # diagnosis.straddle_kernels, likewise
         #: after a call: some hypothesis explains the last sample (every used
         #: residual within its threshold) at a lower cost than staying, won or not
         self.explains = False
@@ -204,7 +207,8 @@ class SwitchTest:
 
         The same hypotheses, costs (to rounding) and acceptance rules; no
         ``(o, s, tau)`` array, and the straddle refinement of the few samples
-        around each mode's best one in one batch (:meth:`StraddleMaps.corrections_at`).
+        around each mode's best one in one compiled call per mode
+        (:func:`diagnosis.straddle_kernels.straddle_costs`).
         """
         rk = self._rk
         if rk is None:
@@ -298,14 +302,19 @@ class SwitchTest:
         self._corr[b] = found
         if not ss:
             return
+        maps = self.straddle.kernel_maps(a, b)
+        if maps is None:
+            return          # every correction is zero: no refined hypothesis costs less
+        sk = self._sk
+        if sk is None:
+            from . import straddle_kernels as sk
+
+            self._sk = sk
         sa = np.array(ss)
         p = self.bank.n_inputs
-        D = self.straddle.corrections_at(a, b, Xp[sa], ww[sa - 1, :p])      # (k, G, N_o, n)
-        k, G = D.shape[:2]
-        dlt = (dl[sa][:, None] + D).reshape((k * G,) + dl.shape[1:])
-        c, zl = rk.restart_costs(R, hp, ob_j, Tb, np.repeat(sa, G), dlt, np.repeat(prefix[sa], G))
-        c, zl = c.reshape(k, G), zl.reshape(k, G)
-        gs = c.argmin(axis=1)
+        # corrections (k, G, N_o, n), costs and each sample's best delta in one call
+        D, c, zl, gs = sk.straddle_costs(R, hp, ob_j, Tb, sa, dl, prefix, Xp, ww[sa - 1, :p],
+                                         maps)
         for i, s in enumerate(ss):
             g = int(gs[i])
             if c[i, g] < cost[s]:

@@ -208,3 +208,46 @@ def test_a_switch_is_dated_where_the_predicted_guard_holds(case):
     assert err <= 2 * dt or err < early / 2, (err / dt, early / dt)
     assert res.isolated == []
 
+
+
+@pytest.mark.parametrize("plant", SWITCHED)
+def test_compiled_straddle_costs_equal_the_batched_corrections(plant):
+    """diagnosis.straddle_kernels.straddle_costs (the switch test's refinement in one call)
+    against StraddleMaps.corrections_at and rewind_kernels.restart_costs on the same window:
+    the same corrections, costs, last-sample maxima and best delta per sample."""
+    from diagnosis import rewind_kernels as rk
+    from diagnosis import straddle_kernels as sk
+
+    models, dt = PLANTS[plant]
+    for scheme in ("dos", "gos"):
+        bank = ObserverBank(models, dt=dt, time="discrete", scheme=scheme)
+        sm = StraddleMaps(bank, dt)
+        rng = np.random.default_rng(len(plant))
+        L, No, n = 12, *bank.initial_states().shape
+        Xp = rng.normal(size=(L, No, n))
+        dl = rng.normal(size=(L, No, n))
+        R = rng.normal(size=(L, No))
+        hp = rng.normal(size=(No, L + 2, n))
+        prefix = np.concatenate([[0.0], np.cumsum(rng.uniform(size=L))])
+        U = rng.normal(size=(L, bank.n_inputs))
+        sa = np.array([1, 5, 6, L - 1])
+        for a in range(bank.n_modes):
+            for b in range(bank.n_modes):
+                ob = bank.index[b]
+                if a == b or np.any(ob < 0):
+                    continue
+                Tb = rng.uniform(0.5, 2.0, size=ob.size)
+                maps = sm.kernel_maps(a, b)
+                assert maps is not None
+                D, c, zl, best = sk.straddle_costs(R, hp, ob, Tb, sa, dl, prefix, Xp, U[sa - 1],
+                                                   maps)
+                want = sm.corrections_at(a, b, Xp[sa], U[sa - 1])
+                assert np.abs(want).max() > 0
+                assert np.allclose(D, want, rtol=1e-12, atol=1e-14 * np.abs(want).max())
+                k, G = want.shape[:2]
+                dlt = (dl[sa][:, None] + want).reshape((k * G,) + dl.shape[1:])
+                c0, z0 = rk.restart_costs(R, hp, ob, Tb, np.repeat(sa, G), dlt,
+                                          np.repeat(prefix[sa], G))
+                assert np.allclose(c, c0.reshape(k, G), rtol=1e-12)
+                assert np.allclose(zl, z0.reshape(k, G), rtol=1e-12)
+                assert np.array_equal(best, c0.reshape(k, G).argmin(axis=1))
