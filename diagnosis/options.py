@@ -65,8 +65,8 @@ WINDOW_TAU = 2.0
 DERIVED = ("lookback", "dwell", "periodic", "missed_after", "persistence", "learn_margin",
            "window")
 #: Fields that are not settable numbers (set by the pipeline).
-_INTERNAL = ("derivation", "window_thresholds", "window_settle", "stay_bound", "parity",
-             "contradiction", "carried")
+_INTERNAL = ("derivation", "window_thresholds", "window_settle", "stay_bound", "test_bound",
+             "parity", "contradiction", "carried")
 
 
 class OptionError(ValueError):
@@ -130,6 +130,16 @@ class Options:
         well as fault-free data ever is, and no switch test runs there
         unless the automaton's guard holds (the switch test's trigger in
         noise). Learnt with the thresholds; None: no such bound.
+    test_bound : (M,) array or None
+        Per mode, the largest cost of staying over the switch test's own
+        window (from the last switch or ``lookback`` back,
+        :func:`diagnosis.pipeline.stay_bounds`) in a fault-free run (at least
+        ``stay_bound``: it also covers the windows of stays shorter than the
+        lookback). A test the trigger fires (the smoothed residual, the
+        guards' nearness, the periodic test) runs only above it unless the
+        automaton's guard holds: measurement noise alone then fires it
+        rarely. The test at a fresh alarm (a switch that would explain it) is
+        not gated by it. Learnt with the thresholds; None: no such gate.
     contradiction : (M, M) array or None
         ``[a, b]``: the largest CUSUM of ``sum_j (z_aj^2 - z_bj^2)`` (the
         evidence for mode ``b`` against the active mode ``a``, normalised
@@ -160,6 +170,7 @@ class Options:
     window_thresholds: object = field(default=None, compare=False, repr=False)
     window_settle: object = field(default=None, compare=False, repr=False)
     stay_bound: object = field(default=None, compare=False, repr=False)
+    test_bound: object = field(default=None, compare=False, repr=False)
     #: the learnt parity bias test (diagnosis.isolation.ParityTest), or None
     parity: object = field(default=None, compare=False, repr=False)
     contradiction: object = field(default=None, compare=False, repr=False)
@@ -263,6 +274,10 @@ class Options:
     def with_stay_bound(self, bound) -> "Options":
         """These options with the learnt per-mode bound of the cost of staying."""
         return replace(self, stay_bound=bound, derivation=dict(self.derivation))
+
+    def with_test_bound(self, bound) -> "Options":
+        """These options with the learnt per-mode gate of the triggered switch tests."""
+        return replace(self, test_bound=bound, derivation=dict(self.derivation))
 
 
 def parse_option(text: str, names=None) -> tuple[str, float]:

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
     from .bank import ObserverBank
     from .result import DiagnosisResult
 
-__all__ = ["diagnose_scenario", "learn_thresholds", "learning_run", "initial_state",
+__all__ = ["diagnose_scenario", "learn_thresholds", "stay_bounds", "learning_run", "initial_state",
            "initial_estimate", "residuals_with_handover", "shortest_dwell", "windowed_means",
            "DiagnosisRun", "resolve_settings"]
 
@@ -197,6 +197,8 @@ def diagnose_scenario(scenario, *, poles=None, thresholds=None, method: str | No
                                        run=lrun, window=nw, stay_window=H, **st.learn)
         if "stay_bound" in learning:
             opts = opts.with_stay_bound(np.asarray(learning.pop("stay_bound")))
+        if "test_bound" in learning:
+            opts = opts.with_test_bound(np.asarray(learning.pop("test_bound")))
         if "contradiction" in learning:
             opts = opts.with_contradiction(learning.pop("contradiction"))
         if "carried" in learning:
@@ -438,6 +440,44 @@ def windowed_means(R: np.ndarray, window: int, resets) -> np.ndarray:
     return out
 
 
+def stay_bounds(R: np.ndarray, T: np.ndarray, modes, names, H: int, resets,
+                use: np.ndarray) -> np.ndarray:
+    """Per mode, the largest cost of staying the switch test computes on fault-free data.
+
+    The rewind method's switch test at sample ``k`` weighs the window from
+    the last switch or ``H`` samples back, ``max(k - H, reset) .. k``
+    (:meth:`diagnosis.rewind.RewindCore._hypothesis`); its cost of staying
+    in the active mode ``i`` is the sum of the squared normalised residuals
+    ``(R[:, i, :] / T[i])^2`` over that window. Here the same window at
+    every sample ``k`` of a fault-free run where ``i`` is the physical mode
+    (``modes[k] == names[i]`` and ``use[k]``), ``reset`` the last of the
+    run's switches ``resets`` (first samples of a new mode) at or before
+    ``k``: a window ends at a switch's first sample at the earliest, as the
+    method's does after a switch it accepts. Where the stays are longer than
+    ``H`` this is the largest cost over ``H + 1`` consecutive samples of the
+    mode (every shorter window lies in one of those); where they are shorter
+    (a PWM converter switching every few tens of samples) it is the largest
+    over the windows the stays allow, which the method's own windows, also
+    ending at its switches, do not outgrow on fault-free data. 0 for a mode
+    the run never visits.
+    """
+    N = R.shape[0]
+    idx = np.arange(N)
+    last = np.zeros(N, dtype=np.int64)
+    rs = np.asarray([int(x) for x in resets if 0 < x < N], dtype=np.int64)
+    last[rs] = rs
+    np.maximum.accumulate(last, out=last)
+    start = np.maximum(idx - int(H), last)
+    bound = np.zeros(len(names))
+    for i, name in enumerate(names):
+        z2 = np.nansum((R[:, i, :] / T[i]) ** 2, axis=1)
+        c = np.concatenate([[0.0], np.cumsum(z2)])
+        sel = (np.asarray(modes) == name) & use
+        if sel.any():
+            bound[i] = float(np.max((c[idx + 1] - c[start])[sel]))
+    return bound
+
+
 def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
                      margin: float | None = None, progress=None, floor_fraction: float = 0.002,
                      run=None, window: int | None = None, stay_window: int | None = None):
@@ -467,7 +507,10 @@ def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
     the largest sum of squared normalised residuals over ``H + 1``
     consecutive samples of that mode (``info["stay_bound"]``): the cost of
     staying that fault-free data reach, below which the rewind method does
-    not test a switch (:attr:`diagnosis.Options.stay_bound`); and the
+    not test a switch (:attr:`diagnosis.Options.stay_bound`); the largest
+    cost of staying over the switch test's own window (from the last switch
+    or ``H`` samples back, :func:`stay_bounds`; ``info["test_bound"]``,
+    :attr:`diagnosis.Options.test_bound`); and the
     contradiction test's noise scales and CUSUM bounds
     (``info["contradiction"]``, :func:`diagnosis.contradiction.learn_bounds`).
 
@@ -571,6 +614,11 @@ def learn_thresholds(bank, scenario, factor: float = 1.5, rule: str = "max", *,
             if sel.any():
                 bound[i] = float(np.max(cs[sel]))
         info["stay_bound"] = bound
+        # the same cost over the switch test's own window (from the last switch
+        # or H samples back): the gate of the tests the trigger fires, which a
+        # mode whose stays are shorter than H + 1 samples also gets
+        info["test_bound"] = stay_bounds(R, T, modes, bank.mode_names, int(stay_window), resets,
+                                         after_start)
         # the contradiction test's CUSUM bounds (diagnosis.contradiction)
         from .contradiction import learn_bounds
 

@@ -786,7 +786,7 @@ class RewindCore:
         start = np.maximum(ks - H, self.last_reset)
         ok = (ks - start) >= self.dwell
         assert self.a is not None  # a switch test needs an active mode
-        bound = self.switch_test.bound(self.a)
+        bound = self.switch_test.bound(self.a, gate=True)
         oa = self.bank.index[self.a]
         use = healthy & (oa >= 0)
         if bound < 0:
@@ -951,7 +951,7 @@ class RewindCore:
                 test = True
             if test and not (tested and not guard_now):
                 new_states = self._hypothesis(k, t, self._switch_healthy(healthy), window,
-                                              guard_now)
+                                              guard_now, gate=True)
             if new_states is None and self.hc is not None:
                 new_states = self._contra_decide(k, t, rn, clear, window, healthy)
         if nt:
@@ -1043,17 +1043,21 @@ class RewindCore:
         # projections between observers of any order and state set (bank.handover)
         return self.bank.handover(X, b)
 
-    def _hypothesis(self, k, t, healthy, window, guard_now=()):
+    def _hypothesis(self, k, t, healthy, window, guard_now=(), gate: bool = False):
         """The switch test at sample ``k`` (:class:`~diagnosis.switch_test.SwitchTest`).
 
+        ``gate``: the trigger fired it (the learnt ``test_bound`` applies,
+        :meth:`SwitchTest.bound`), not a fresh alarm.
         Returns the new observer states at ``k`` when a switch is accepted, else None.
         """
         self.switch_test.explains = False
+        self.switch_test.gate = gate
         k0 = max(k - self.H, self.last_reset)
         if k - k0 < self.dwell:
             # dwell: half a window of evidence since the last switch, or
             # noise on a few samples could pass for a switch
             return None
+        assert self.a is not None   # a switch test needs an active mode
         key = (self.a, healthy.tobytes())
         ja = self._ja_cache.get(key)
         if ja is None:

@@ -494,7 +494,7 @@ def _constants(core) -> dict:
         c["oa"] = np.ascontiguousarray(np.maximum(oa, 0))
         c["use_a"] = np.ascontiguousarray(healthy[a] & (oa >= 0))
         c["Ta"] = np.ascontiguousarray(np.asarray(core.T[a], dtype=float))
-        c["bound"] = float(core.switch_test.bound(a))
+        c["bound"] = float(core.switch_test.bound(a, gate=True))   # the trigger's rows
         pairs = []
         if core.hc is not None:
             for b in core._contra_pairs():

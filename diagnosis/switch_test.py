@@ -103,6 +103,9 @@ class SwitchTest:
         self._obs_cache: dict = {}
         self._rk = None             # diagnosis.rewind_kernels, imported on first compiled use
         self._sk: Any = None        # diagnosis.straddle_kernels, likewise
+        #: the test under way was fired by the trigger (not by a fresh alarm):
+        #: :meth:`bound` includes ``test_bound`` (set by the rewind core)
+        self.gate = False
         #: after a call: some hypothesis explains the last sample (every used
         #: residual within its threshold) at a lower cost than staying, won or not
         self.explains = False
@@ -455,13 +458,19 @@ class SwitchTest:
             return 0.0
         return c[1][obs]
 
-    def bound(self, a: int) -> float:
-        """Cost of staying in ``a`` at or below which no switch is tested (no guard prior)."""
+    def bound(self, a: int, gate: bool | None = None) -> float:
+        """Cost of staying in ``a`` at or below which no switch is tested (no guard prior).
+
+        ``gate`` (default :attr:`gate`): a test the trigger fired, which
+        ``test_bound`` also gates (:class:`~diagnosis.options.Options`)."""
         o = self.opts
         b = min(o.evidence, o.strong_evidence)
         sb = o.stay_bound
         if sb is not None:
             b = max(b, float(np.asarray(sb, float).reshape(-1)[a]))
+        tb = o.test_bound
+        if (self.gate if gate is None else gate) and tb is not None:
+            b = max(b, float(np.asarray(tb, float).reshape(-1)[a]))
         return b
 
     def prior(self, Xw: np.ndarray, ww: np.ndarray) -> np.ndarray:
