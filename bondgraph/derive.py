@@ -414,7 +414,9 @@ def _matrix(entries: dict[int, dict], rows: int, cols: int) -> sympy.Matrix:
     for i, row in entries.items():
         kept = {}
         for j, c in row.items():
-            if c == 0:  # setting a zero stores nothing
+            # setting a zero stores nothing (a Mul, Pow or Symbol is never 0:
+            # sympy's == against 0, which sympifies, left out for them)
+            if type(c) not in _NEVER_ZERO and c == 0:
                 continue
             kept[j] = c
             if integer and not c.is_Integer:
@@ -431,6 +433,8 @@ def _matrix(entries: dict[int, dict], rows: int, cols: int) -> sympy.Matrix:
         rep = rep.convert_to(QQ)
     return rep.to_Matrix()
 
+
+_NEVER_ZERO = frozenset((sympy.Mul, sympy.Pow, sympy.Symbol))
 
 _TIDY_MAX_OPS = 60
 

@@ -376,7 +376,12 @@ def _junction_law(ctx, el, bonds) -> None:
     # 0-junction: the one bond that imposes the common effort has its stroke
     # at the junction; 1-junction: the one that imposes the common flow has it
     # at the other end.
-    strong = [b for b in bonds if ctx.stroke(b, el) == effort_junction]
+    name = el.name
+    strokes = ctx.strokes
+    try:  # ctx.stroke(b, el) of each bond, read directly
+        strong = [b for b in bonds if (strokes[b.name] == name) == effort_junction]
+    except KeyError:  # a bond without a stroke: ctx.stroke says which
+        strong = [b for b in bonds if ctx.stroke(b, el) == effort_junction]
     if len(strong) != 1:
         what = "effort" if effort_junction else "flow"
         names = ", ".join(b.name for b in strong) or "none"
@@ -385,12 +390,12 @@ def _junction_law(ctx, el, bonds) -> None:
                         "run 'hybond lint' on the model")
     (s,) = strong
     common, balance = ("e", "f") if effort_junction else ("f", "e")
-    name = el.name
     one = _ls._ONE
     define = ctx.define
+    shared = (common, s.name)
     for b in bonds:
         if b is not s:
-            define((common, b.name), {(common, s.name): one}, el)
+            define((common, b.name), {shared: one}, el)
     # sum(sgn * var) = 0 solved for the strong bond's variable: the sign of
     # b's term is -sgn(s) sgn(b), sgn = +1 for a bond into the junction
     # (the singletons -1 and 1 that -sgn[s] * sgn[b] gives in sympy).

@@ -231,11 +231,11 @@ def causal_equations(model: BondGraph, causality: CausalityResult,
 
     def define(var: tuple, terms: dict, el: Element, derivative_of: tuple | None = None,
                zero_by_switch: bool = False) -> None:
+        old = defs.get(var)
         new = Definition(terms, el.name, derivative_of, zero_by_switch)
-        if var not in defs:
+        if old is None:
             defs[var] = new
             return
-        old = defs[var]
         if old.zero_by_switch and new.zero_by_switch and not old.terms and not terms:
             return
         what = "effort" if var[0] == "e" else "flow"
@@ -253,7 +253,8 @@ def causal_equations(model: BondGraph, causality: CausalityResult,
                        "run 'hybond lint' to see why causality could not be assigned") from None
 
     ctx = LawContext(model, params, inputs, energy, input_index, state_index, derivative,
-                     causality.mode, frozenset(off), detector_bond, defs, stroke, define)
+                     causality.mode, frozenset(off), detector_bond, defs, stroke, define,
+                     strokes)
     by_element = model._bonds_by_element
     laws: dict[str, Callable] = {}
     for el in els.values():
@@ -279,6 +280,8 @@ class LawContext:
     ``stroke(b, el)`` is True when ``el`` receives the effort of bond ``b``;
     ``define(var, terms, el, derivative_of=None, zero_by_switch=False)``
     records the definition of one variable (refusing a second one).
+    ``strokes`` is what ``stroke`` reads, bond name -> the element that
+    receives its effort (a bond without one is absent: ``stroke`` says so).
     """
 
     model: BondGraph
@@ -294,6 +297,7 @@ class LawContext:
     defs: dict
     stroke: Callable[[Bond, Element], bool]
     define: Callable[..., None]
+    strokes: Mapping[str, str] = field(default_factory=dict)
 
     def modulated_terms(self, el: Element) -> dict:
         """Linear combination of a modulated source's value over outputs and signals."""
@@ -326,19 +330,14 @@ def evaluate(eqs: CausalEquations, wanted: Iterable[tuple], *, pool=None) -> dic
     """
     defs = eqs.defs
     wanted = list(wanted)
-    order = _depth_first_order(defs, wanted)
-    if order is not None:
-        # Each value is a function of its definition and of the values it
-        # reads: any order that puts a variable after those gives the values
-        # of the topological order below. An error (a second derivative) is
-        # left to that path, so that the same one is raised first.
-        values: dict[tuple, dict] = {}
-        try:
-            for v in order:
-                values[v] = _evaluate_one(defs[v], values)
-            return values
-        except DerivationError:
-            pass
+    # Each value is a function of its definition and of the values it reads:
+    # any order that puts a variable after those gives the values of the
+    # topological order below. A loop, an undefined variable or an error (a
+    # second derivative) is left to that path, so that the same one is raised
+    # first.
+    values = _depth_first_values(defs, wanted)
+    if values is not None:
+        return values
     # The dependency graph as plain successor lists, nodes in first-seen order:
     # the same graph, walked in the same order, as the networkx DiGraph below
     # (which a large model's 10^5 variables made a third of the derivation).
@@ -379,44 +378,48 @@ def evaluate(eqs: CausalEquations, wanted: Iterable[tuple], *, pool=None) -> dic
     return _evaluate_with_loops(eqs, wanted, pool)
 
 
-def _depth_first_order(defs: Mapping, wanted: list) -> list | None:
-    """The variables ``wanted`` and those they read, each after those it reads.
+def _depth_first_values(defs: Mapping, wanted: list) -> dict | None:
+    """The values of ``wanted`` and of those they read, by a depth-first walk.
 
-    A depth-first post-order: no graph is built (the successor lists and
-    Kahn's generations below cost a third of evaluating a large ladder).
-    None on a loop or an undefined variable, which the graph path reports.
+    Each variable is evaluated when the walk finishes it (post-order: after
+    those it reads), so no graph and no order list is built (the successor
+    lists and Kahn's generations of the graph path cost a third of evaluating
+    a large ladder). None on a loop, an undefined variable or a
+    :class:`DerivationError` of an evaluation, which the graph path reports.
     """
-    done: set = set()
-    order: list = []
+    values: dict = {}
     terminals = _TERMINALS
-    for w in wanted:
-        if w in done:
-            continue
-        stack = [w]
-        open_: set = set()  # expanded, waiting for what they read
-        while stack:
-            v = stack[-1]
-            if v in done:
+    evaluate_one = _evaluate_one
+    try:
+        for w in wanted:
+            if w in values:
+                continue
+            stack = [w]
+            open_: set = set()  # expanded, waiting for what they read
+            while stack:
+                v = stack[-1]
+                if v in values:
+                    stack.pop()
+                    continue
+                d = defs.get(v)
+                if d is None:
+                    return None
+                pending = False
+                for k in d.terms:
+                    if k[0] not in terminals and k not in values:
+                        if k in open_:
+                            return None  # a loop
+                        stack.append(k)
+                        pending = True
+                if pending:
+                    open_.add(v)
+                    continue
+                values[v] = evaluate_one(d, values)
+                open_.discard(v)
                 stack.pop()
-                continue
-            d = defs.get(v)
-            if d is None:
-                return None
-            pending = False
-            for k in d.terms:
-                if k[0] not in terminals and k not in done:
-                    if k in open_:
-                        return None  # a loop
-                    stack.append(k)
-                    pending = True
-            if pending:
-                open_.add(v)
-                continue
-            done.add(v)
-            order.append(v)
-            open_.discard(v)
-            stack.pop()
-    return order
+    except DerivationError:
+        return None
+    return values
 
 
 def _topological_order(succ: Mapping, indegree: dict) -> list | None:

@@ -6,6 +6,7 @@ Every message a user sees points at a place in a model file: ``file:line:col``,
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from .limits import MAX_SHOWN_PROBLEMS, safe_text
 
@@ -14,13 +15,24 @@ __all__ = ["Location", "Problem", "HybondError", "ModelError", "CausalityError",
            "with_location"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True, init=False)
 class Location:
     """A place in a source file (1-based line and column; None when unknown)."""
 
     file: str | None = None
     line: int | None = None
     column: int | None = None
+
+    # A large model has a location per parameter, element and bond (10^5 for
+    # the 10^4-stage ladder): the slots' own setters cost half of the
+    # generated frozen __init__'s object.__setattr__ calls, and slots keep
+    # no __dict__ (what the dataclass stays: frozen, compared and hashed by
+    # its fields).
+    def __init__(self, file: str | None = None, line: int | None = None,
+                 column: int | None = None) -> None:
+        _set_file(self, file)
+        _set_line(self, line)
+        _set_column(self, column)
 
     def __str__(self) -> str:
         parts = [safe_text(self.file) if self.file else "<string>"]
@@ -29,6 +41,12 @@ class Location:
             if self.column is not None:
                 parts.append(str(self.column))
         return ":".join(parts)
+
+
+# The slots' member descriptors' setters (the frozen class refuses setattr).
+_set_file: Any = vars(Location)["file"].__set__
+_set_line: Any = vars(Location)["line"].__set__
+_set_column: Any = vars(Location)["column"].__set__
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,8 @@ __all__ = ["real_symbol", "product", "reciprocal"]
 _Symbol, _Dummy, _Pow, _Mul = sympy.Symbol, sympy.Dummy, sympy.Pow, sympy.Mul
 _Integer, _Rational = sympy.Integer, sympy.Rational
 _ONE = sympy.S.One
-_SORT_KEY = cmp_to_key(sympy.Basic.compare)
+_COMPARE = sympy.Basic.compare
+_SORT_KEY = cmp_to_key(_COMPARE)
 _BASES = (_Symbol, _Dummy)
 
 _assumptions: tuple | None = None   # (kb, orig, assumptions0) of real=True, once checked
@@ -120,11 +121,20 @@ def _product(a: Any, b: Any) -> Any:
         return a * b
     ca, fa = ma
     cb, fb = mb
-    bases = {_base(f) for f in fa}
-    if any(_base(f) in bases for f in fb):
-        return a * b  # powers combine: sympy's flatten
-    coeff = ca * cb
-    factors = sorted(fa + fb, key=_SORT_KEY)
+    if len(fa) == 1 and len(fb) == 1:
+        # The commonest product (R * L**-1): the set test and the sort below
+        # for two factors, written out (sorted keeps x first unless y < x).
+        x, y = fa[0], fb[0]
+        if _base(x) == _base(y):
+            return a * b  # powers combine: sympy's flatten
+        factors = [y, x] if _COMPARE(y, x) < 0 else [x, y]
+    else:
+        bases = {_base(f) for f in fa}
+        if any(_base(f) in bases for f in fb):
+            return a * b  # powers combine: sympy's flatten
+        factors = sorted(fa + fb, key=_SORT_KEY)
+    # one coefficient is mostly 1: the other is the product's
+    coeff = cb if ca is _ONE else ca if cb is _ONE else ca * cb
     if coeff is not _ONE:
         factors.insert(0, coeff)
     if len(factors) == 1:

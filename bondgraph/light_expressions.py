@@ -55,7 +55,11 @@ class LightExpr:
     __slots__ = ("text", "names", "number", "_tree", "_make", "_sympy")
 
     def __init__(self, text: str, names: frozenset[str], number: float | None,
-                 tree: ast.AST | None, make: Callable[[], Any]):
+                 tree: ast.AST | None, make: Callable[[], Any] | int | float | None):
+        # ``make`` builds the sympy form; None stands for a name's
+        # ``symbol(text)`` and an int or float for that number's sympy form:
+        # a closure for each (a function and a cell) was two of the five
+        # objects a large model's 10^5 names and numbers cost.
         self.text, self.names, self.number = text, names, number
         self._tree, self._make, self._sympy = tree, make, None
 
@@ -66,7 +70,13 @@ class LightExpr:
     def sympy(self) -> Any:
         """The sympy expression (built once, by the full whitelist parser)."""
         if self._sympy is None:
-            self._sympy = self._make()
+            make = self._make
+            if make is None:
+                self._sympy = _symbol(self.text)
+            elif isinstance(make, (int, float)):
+                self._sympy = _number(make)
+            else:
+                self._sympy = make()
         return self._sympy
 
     def evaluate(self, values: Mapping[str, float]) -> float:
@@ -99,14 +109,18 @@ class LightExpr:
 
 def light_number(value: int | float) -> LightExpr:
     """A number, as the loader's ``sympy.Integer`` / ``sympy.Float`` of it."""
-    def make():
-        import sympy
+    return LightExpr(repr(value), _NO_NAMES, float(value), None, value)
 
-        if isinstance(value, float) and math.isnan(value):
-            return sympy.nan
-        return sympy.Integer(value) if isinstance(value, int) else sympy.Float(value)
 
-    return LightExpr(repr(value), frozenset(), float(value), None, make)
+_NO_NAMES: frozenset[str] = frozenset()
+
+
+def _number(value: int | float) -> Any:
+    import sympy
+
+    if isinstance(value, float) and math.isnan(value):
+        return sympy.nan
+    return sympy.Integer(value) if isinstance(value, int) else sympy.Float(value)
 
 
 #: The tree of a light name: no ast.Name is made (a large model has ~2 names
@@ -116,10 +130,7 @@ _A_NAME: Any = object()
 
 def light_name(name: str) -> LightExpr:
     """A name, as :func:`bondgraph.model.symbol` of it."""
-    def make():
-        return _symbol(name)
-
-    return LightExpr(name, frozenset((name,)), None, _A_NAME, make)
+    return LightExpr(name, frozenset((name,)), None, _A_NAME, None)
 
 
 def _symbol(name: str) -> Any:

@@ -65,11 +65,14 @@ _PARAMETER_KEYSET = frozenset(PARAMETER_KEYS)
 SIGNAL_KEYS = ("unit", "description")
 ELEMENT_KEYS = ("type", "value", "law", "switch", "unit", "description", "pos")
 _ELEMENT_KEYSET = frozenset(ELEMENT_KEYS)
+_TYPE_VALUE = frozenset(("type", "value"))
 BOND_KEYS = ("from", "to", "name")
 MODE_KEYS = ("off", "parameters", "description")
 AUTOMATON_KEYS = ("initial", "transitions")
 TRANSITION_KEYS = ("from", "to", "when")
 
+#: Integers number_or_expr reads as a light number (larger ones: sympy.Integer).
+_HUGE = 2 ** 1023
 _LAW_TEXT = re.compile(r"^(\s*)([A-Za-z_][A-Za-z0-9_]*)\s*=(?!=)(.*)$", re.S)
 #: The time symbol's name in expressions that may read it.
 TIME_NAME = "t"
@@ -155,6 +158,7 @@ class _Builder:
         self.broken: set[str] = set()
         self.no_elements = False
         self.light_names: frozenset[str] = frozenset()
+        self.parameter_symbols: dict[str, LightExpr] = {}
 
     def problem(self, message: str, loc: Location | _Where, code: str,
                 hint: str | None = None) -> None:
@@ -284,13 +288,20 @@ class _Builder:
         entries: dict[str, tuple[sympy.Expr | None, str | None, str | None, Location]] = {}
         tolerances: dict[str, tuple[Any, Location]] = {}
         key_location = section.key_location
+        # key_location's own first case (the fast reader's packed positions),
+        # written out: a method call and a look-up less per parameter.
+        packed = section._pos if section._kl is None else None
+        sfile = section._file
         parameter_keys = _PARAMETER_KEYSET
         for key, raw in section.items():
-            kloc = key_location(key)
+            at = None if packed is None else packed.get(key)
+            kloc = key_location(key) if at is None else Location(sfile, at[0], at[1])
             name = key if isinstance(key, str) else self.name_key(key, kloc, "parameter")
             if name is None:
                 continue
-            vloc: Location | _Where = _Where(section, key)
+            # Where the value is, (mapping, key): made into a _Where only for
+            # a value that is no plain number (the only ones that may need it).
+            vmap, vkey = section, key
             unit = description = None
             if isinstance(raw, YamlMap):
                 if not raw.keys() <= parameter_keys:
@@ -306,15 +317,23 @@ class _Builder:
                                  "add 'value:' with a number or an expression")
                     entries[name] = (None, unit, description, kloc)
                     continue
-                raw, vloc = raw["value"], _Where(raw, "value")
-            expr = self.number_or_expr(raw, vloc, names, "parameter", f"parameter {name!r}")
+                vmap, vkey = raw, "value"
+                raw = raw["value"]
+            cls = raw.__class__
+            if (cls is int and -_HUGE < raw < _HUGE) or (cls is float and math.isfinite(raw)):
+                expr = light_number(raw)  # number_or_expr's case of a plain number
+            else:
+                expr = self.number_or_expr(raw, _Where(vmap, vkey), names, "parameter",
+                                           f"parameter {name!r}")
             entries[name] = (expr, unit, description, kloc)
         values = self.evaluate(entries)
         out_ref: dict[str, Parameter] = {}
         tol = {n: self.tolerance(n, raw, loc, entries[n][0], values.get(n))
                for n, (raw, loc) in tolerances.items()}
         stored = self.stored_value
-        out = {n: Parameter(n, light_name(n), e if e is not None else light_number(math.nan),
+        # The name's light form, kept for the elements whose value is the name.
+        symbols = self.parameter_symbols = {n: light_name(n) for n in entries}
+        out = {n: Parameter(n, symbols[n], e if e is not None else light_number(math.nan),
                              # a number's stored value is its value (stored_value's first case)
                              values.get(n, math.nan)
                              if e.__class__ is LightExpr and e.number is not None
@@ -519,9 +538,12 @@ class _Builder:
         self.light_names = _light_names(known)
         taken = set(known)
         key_location = section.key_location
+        packed = section._pos if section._kl is None else None  # as in parameters()
+        sfile = section._file
         element_keys = _ELEMENT_KEYSET
         for key, entry in section.items():
-            kloc = key_location(key)
+            at = None if packed is None else packed.get(key)
+            kloc = key_location(key) if at is None else Location(sfile, at[0], at[1])
             name = key if isinstance(key, str) else self.name_key(key, kloc, "element")
             if name is None:
                 continue
@@ -531,9 +553,24 @@ class _Builder:
                 if entry is None:
                     self.broken.add(name)
                     continue
+            etype = entry.get("type")
+            if etype.__class__ is str and entry.keys() <= _TYPE_VALUE:
+                # The commonest entry, {type: T} or {type: T, value: v}: the
+                # general path below, with its checks of the other keys
+                # (all absent: each gives its default) left out.
+                value, bad_value = self.element_value(name, etype, entry, known, pvalues)
+                if value.__class__ is not Parameter:
+                    element = new_element(name, etype, value, False, None, None, None, None,
+                                          kloc)
+                    if bad_value:
+                        self.skip.add(id(element))
+                    out[name] = element
+                    continue
+                valued = (value, bad_value)  # an implicit parameter: the path below
+            else:
+                valued = None
             if not entry.keys() <= element_keys:
                 self.keys(entry, ELEMENT_KEYS, f"element {name!r}")
-            etype = entry.get("type")
             if isinstance(etype, int) and not isinstance(etype, bool) and etype in (0, 1):
                 etype = str(etype)
             if "type" not in entry:
@@ -547,7 +584,8 @@ class _Builder:
                              f"one of {' '.join(type_names())}")
                 self.broken.add(name)
                 continue
-            value, bad_value = self.element_value(name, etype, entry, known, pvalues)
+            value, bad_value = (valued if valued is not None
+                                else self.element_value(name, etype, entry, known, pvalues))
             if isinstance(value, Parameter):
                 pname = name
                 n = 1
@@ -604,7 +642,10 @@ class _Builder:
         if raw.__class__ is str and raw in self.light_names:
             # A known name (a parameter's, mostly): parse_light's own first
             # case; as one name with a finite value or none, it needs no check.
-            return light_name(raw), False
+            # A parameter's is its own symbol's light form (the same object:
+            # equal, and one sympy symbol either way).
+            shared = self.parameter_symbols.get(raw)
+            return (light_name(raw) if shared is None else shared), False
         kind = ("parameter, output or signal" if {"outputs", "signals"} <= spec.reads
                 else "parameter")
         expr = self.number_or_expr(raw, vloc, names, kind, f"element {name!r}")
@@ -690,13 +731,22 @@ class _Builder:
             return []
         parsed: list[tuple[int, str | None, str, str, Location]] = []
         item_location = raw.item_location
+        # item_location's own first case (the fast reader's packed positions).
+        packed = raw._ipos if raw._il is None else None
+        if packed is not None and len(packed) != len(raw):
+            packed = None
+        sfile = raw._file
         out: list[Bond] = []
         # The commonest bond, 'a -> b' between two known elements: made here
         # directly (bond_item's and the loop's checks below, written out).
         easy = not self.no_elements
         append = out.append
         for i, item in enumerate(raw):
-            iloc = item_location(i)
+            if packed is None:
+                iloc = item_location(i)
+            else:
+                at = packed[i]
+                iloc = Location(sfile, at[0], at[1])
             if easy and item.__class__ is str:
                 parts = item.split("->")
                 if len(parts) == 2:

@@ -45,7 +45,7 @@ from typing import Any
 
 from .yamlio import MAX_NODES, YamlMap, YamlSeq, _resolve_plain
 
-__all__ = ["read_plain"]
+__all__ = ["read_plain", "line_positions"]
 
 _OUTSIDE = re.compile(r"[^\x20-\x7e\n]")
 _KEY = re.compile(r"([A-Za-z_][A-Za-z0-9_]*):(?: +|$)")
@@ -91,6 +91,33 @@ def _scalar(text: str) -> Any:
     if _DECIMAL.fullmatch(text) is not None:
         return float(text)
     return _resolve_plain(text)
+
+
+def line_positions(st: str, ln: int, n: int) -> tuple[tuple[int, int], dict]:
+    """``(_at, _pos)`` of the flow mapping of a line the reader read by ``_LINE_FLOW``.
+
+    ``st`` is the line's text after its indentation ``n``, ``ln`` its number:
+    the positions the reader gives for the line, computed from the same match.
+    """
+    lm = _LINE_FLOW.match(st)
+    assert lm is not None  # the reader read this line by this pattern
+    g = lm.groups()
+    start = lm.start
+    pos: dict[Any, tuple[int, int, int, int]] = {}
+    for b in (1, 5, 9):
+        k = g[b]
+        if k is None:
+            break
+        if k in _WORDS:
+            k = _resolve_plain(k)
+        if g[b + 3] is not None:
+            vs = start(b + 4)
+        elif g[b + 1] is not None:
+            vs = start(b + 2)
+        else:
+            vs = start(b + 3)
+        pos[k] = (ln, n + start(b + 1) + 1, ln, n + vs + 1)
+    return (ln, n + st.find("{") + 1), pos
 
 
 class _Outside(Exception):
@@ -200,37 +227,35 @@ class _Reader:
             lm = line_match(st)
             if lm is not None and (i + 1 == end or entries[i + 1][0] <= n):
                 # What the general path below gives for this line (key, the
-                # flow mapping by _FITEM item after item), in one match.
+                # flow mapping by _FITEM item after item), in one match; the
+                # flow mapping's own positions are read from the line when
+                # first asked (line_positions: most never are).
                 key = lm.group(1)
                 if key in _WORDS:
                     key = resolve(key)
                 if key in pos:
                     raise _Outside  # duplicate: the full path reports it
                 g = lm.groups()
-                start = lm.start
-                vcol = n + st.find("{") + 1     # the '{', 1-based: inline's col + 1
-                fm, fpos = _new_map(file, ln, vcol)
+                fm = YamlMap()
+                fm._file, fm._line = file, (st, ln, n)
                 for b in (1, 5, 9):
                     k = g[b]
                     if k is None:
                         break
                     if k in _WORDS:
                         k = resolve(k)
-                    if k in fpos:
+                    if k in fm:
                         raise _Outside
                     plain = g[b + 3]
                     if plain is not None:
                         fm[k] = plain if plain[0] not in _NON_TEXT_START else _scalar(plain)
-                        vs = start(b + 4)
                     elif g[b + 1] is not None:
-                        fm[k], vs = g[b + 1], start(b + 2)
+                        fm[k] = g[b + 1]
                     else:
-                        fm[k], vs = g[b + 2], start(b + 3)
-                    fpos[k] = (ln, n + start(b + 1) + 1, ln, n + vs + 1)
-                    self.count += 2
-                self.count += 2
+                        fm[k] = g[b + 2]
+                self.count += 2 * len(fm) + 2
                 m[key] = fm
-                pos[key] = (ln, n + 1, ln, vcol)
+                pos[key] = (ln, n + 1, ln, n + st.find("{") + 1)  # the '{', 1-based
                 i += 1
                 continue
             km = key_match(st)

@@ -94,13 +94,18 @@ class _Located:
         loc = self._loc
         if loc is None:
             if self._at is None:
-                raise AttributeError("location")
+                self._unpack()
+                if self._at is None:
+                    raise AttributeError("location")
             loc = self._loc = Location(self._file, *self._at)
         return loc
 
     @location.setter
     def location(self, value: Location) -> None:
         self._loc = value
+
+    def _unpack(self) -> None:
+        """Fill ``_at`` (and a mapping's ``_pos``) from a line kept for later (YamlMap)."""
 
 
 class YamlMap(_Located, dict):
@@ -125,14 +130,30 @@ class YamlMap(_Located, dict):
     _kl: dict[Any, Location] | None = None
     _vl: dict[Any, Location] | None = None
     _pos: dict[Any, tuple[int, int, int, int]] | None = None
+    # A one-line flow mapping of the fast reader ('key: {k: v, ...}', most
+    # of a large model's entries) keeps its line, ``(text, line number,
+    # indentation)``, and its positions are read from it when first asked.
+    _line: tuple[str, int, int] | None = None
+
+    def _unpack(self) -> None:
+        line = self._line
+        if line is not None:
+            from .yaml_fast import line_positions
+
+            self._at, self._pos = line_positions(*line)
+            self._line = None
 
     def _unpacked(self, i: int, what: str) -> dict[Any, Location]:
         if self._pos is None:
-            raise AttributeError(what)
+            self._unpack()
+            if self._pos is None:
+                raise AttributeError(what)
         f = self._file
         return {k: Location(f, p[i], p[i + 1]) for k, p in self._pos.items()}
 
     def _one(self, key: Any, i: int) -> Location:
+        if self._pos is None:
+            self._unpack()
         assert self._pos is not None
         p = self._pos.get(key)
         return self.location if p is None else Location(self._file, p[i], p[i + 1])
@@ -158,12 +179,12 @@ class YamlMap(_Located, dict):
         self._vl = value
 
     def key_location(self, key: Any) -> Location:
-        if self._kl is None and self._pos is not None:
+        if self._kl is None and (self._pos is not None or self._line is not None):
             return self._one(key, 0)
         return self.key_locations.get(key, self.location)
 
     def value_location(self, key: Any) -> Location:
-        if self._vl is None and self._pos is not None:
+        if self._vl is None and (self._pos is not None or self._line is not None):
             return self._one(key, 2)
         return self.value_locations.get(key, self.location)
 
