@@ -711,28 +711,34 @@ def window_rows(Xw: np.ndarray, ww: np.ndarray, h: np.ndarray, j: np.ndarray, oa
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def _restart_sum(R, hp, obj, Tb, s, d, c, zl):  # pragma: no cover
+    # (c + sum_{o, tau >= s} ((R[tau, ob] + hp[ob, tau - s] . d[ob]) / Tb[o])^2, zl)
+    # with ob = obj[o], the sum taken in that order, zl raised to each tau = L - 1
+    # term that is larger or NaN (NaN propagates as numpy's sum and max do); shared
+    # with the straddle kernel (diagnosis/straddle_kernels.py)
+    L = R.shape[0]
+    n = hp.shape[2]
+    for o in range(obj.shape[0]):
+        ob = obj[o]
+        t_ = Tb[o]
+        for tau in range(s, L):
+            q = R[tau, ob]
+            for l in range(n):
+                q += hp[ob, tau - s, l] * d[ob, l]
+            x = q / t_
+            v = x * x
+            c += v
+            if tau == L - 1 and zl == zl and not v <= zl:
+                zl = v          # larger, or NaN (kept from then on)
+    return c, zl
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _restart_costs(R, hp, obj, Tb, starts, dlt, base, cost, zlast):  # pragma: no cover
     # cost[i] = base[i] + sum_{o, tau >= s} ((R[tau, ob] + hp[ob, tau - s] . dlt[i, ob]) / Tb[o])^2
     # with s = starts[i], ob = obj[o]; zlast[i] = max_o of the tau = L - 1 term
-    # (NaN propagates as numpy's sum and max do)
-    L = R.shape[0]
-    n = hp.shape[2]
     for i in range(starts.shape[0]):
-        s = starts[i]
-        c = 0.0
-        zl = 0.0
-        for o in range(obj.shape[0]):
-            ob = obj[o]
-            t_ = Tb[o]
-            for tau in range(s, L):
-                q = R[tau, ob]
-                for l in range(n):
-                    q += hp[ob, tau - s, l] * dlt[i, ob, l]
-                x = q / t_
-                v = x * x
-                c += v
-                if tau == L - 1 and zl == zl and not v <= zl:
-                    zl = v          # larger, or NaN (kept from then on)
+        c, zl = _restart_sum(R, hp, obj, Tb, starts[i], dlt[i], 0.0, 0.0)
         cost[i] = base[i] + c
         zlast[i] = zl
 

@@ -21,6 +21,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .rewind_kernels import _restart_sum
+
 __all__ = ["straddle_costs"]
 
 
@@ -30,7 +32,6 @@ def _straddle(R, hp, obj, Tb, sa, dl, prefix, Xp, U, g0, g1, PaT, E, F, tgt, tor
     # D[i, g] (N_o, n): the restart correction of hypothesis (sa[i], delta_g);
     # cost[i, g], zlast[i, g] as restart_costs with start sa[i] and states
     # dl[sa[i]] + D[i, g]; best[i] the first g of least cost (numpy's argmin)
-    L = R.shape[0]
     n = hp.shape[2]
     na = PaT.shape[1]
     nb = E.shape[1]
@@ -64,20 +65,7 @@ def _straddle(R, hp, obj, Tb, sa, dl, prefix, Xp, U, g0, g1, PaT, E, F, tgt, tor
             for o in range(dl.shape[1]):
                 for l in range(n):
                     dlt[o, l] = dl[s, o, l] + D[i, g, o, l]
-            c_ = 0.0
-            zl = 0.0
-            for oo in range(obj.shape[0]):
-                ob = obj[oo]
-                t_ = Tb[oo]
-                for tau in range(s, L):
-                    q_ = R[tau, ob]
-                    for l in range(n):
-                        q_ += hp[ob, tau - s, l] * dlt[ob, l]
-                    x = q_ / t_
-                    v = x * x
-                    c_ += v
-                    if tau == L - 1 and zl == zl and not v <= zl:
-                        zl = v          # larger, or NaN (kept from then on)
+            c_, zl = _restart_sum(R, hp, obj, Tb, s, dlt, 0.0, 0.0)
             cost[i, g] = prefix[s] + c_
             zlast[i, g] = zl
         b = 0
