@@ -782,7 +782,7 @@ class RewindCore:
         """
         if self.reference:
             return np.ones(ks.size, dtype=bool)
-        o, H = self.opts, self.H
+        H = self.H
         start = np.maximum(ks - H, self.last_reset)
         ok = (ks - start) >= self.dwell
         assert self.a is not None  # a switch test needs an active mode
