@@ -76,7 +76,10 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
 
         run_states = functools.partial(rk.run_states, B, generated=N >= rk.GENERATE_FROM,
                                        finite=bool(np.isfinite(w).all()))
-        fast_forward = functools.partial(rk.fast_forward, core, rows=r_all)
+        # decide's common rows applied by the compiled rules themselves
+        # (rewind_kernels.fast_forward(lite_out=)): not with the contradiction test
+        lite_out = np.zeros(core.M + 1, dtype=np.int64) if core.hc is None else None
+        fast_forward = functools.partial(rk.fast_forward, core, rows=r_all, lite_out=lite_out)
         step = functools.partial(rk.step_states, B)
         fusable = rk.fused_rows(core)
         # the measured outputs, contiguous once (the fused rules read them per chunk)
@@ -87,6 +90,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         step = B.step
         fusable = False
         Y_all = None
+        lite_out = None
     alarms = np.zeros((N, bank.n_outputs), dtype=bool)
     est = np.full(N, -1, dtype=int)
     # the parity test's windows hold no sample where a guard is within its
@@ -192,7 +196,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             if fused:
                 e = rk.fast_forward(core, k + s, None, None, alarms[k + s:k + e_h],
                                     est[k + s:k + e_h], zw_h, pf_h, rows=r_all, raw=r[s:e_h],
-                                    Y=Yc[s:e_h], row_out=row_out)
+                                    Y=Yc[s:e_h], row_out=row_out, lite_out=lite_out)
             else:
                 e = fast_forward(k + s, z[s:e_h], clear[s:e_h], alarms[k + s:k + e_h],
                                  est[k + s:k + e_h], zw_h, pf_h)
@@ -214,10 +218,15 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
                 cs.commit(c_done, Gc[c_done - k:kk + 1 - k])
                 c_done = kk + 1
             z_s, clear_s = row_out if fused else (z[s], clear[s])
-            alarms[kk], est[kk], new = core.decide(kk, t, z_s, clear_s, window,
-                                                   None if zw is None else zw[s],
-                                                   None if zb is None else
-                                                   _named(core, zb, pcache)[s])
+            if lite_out is not None and lite_out[0]:
+                # the rules are applied at this row (alarm row written): the switch test
+                gnow = {b: int(v) for b, v in enumerate(lite_out[1:].tolist()) if v >= 0}
+                est[kk], new = core.decide_test(kk, t, clear_s, window, gnow)
+            else:
+                alarms[kk], est[kk], new = core.decide(kk, t, z_s, clear_s, window,
+                                                       None if zw is None else zw[s],
+                                                       None if zb is None else
+                                                       _named(core, zb, pcache)[s])
             if new is not None:
                 nxt = kk + 1
                 seg_len[a_before] = nxt - k_reset

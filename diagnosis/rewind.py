@@ -958,6 +958,23 @@ class RewindCore:
             self._count_guards(k, t, clear)
         return alarm, self.estimate(), new_states
 
+    def decide_test(self, k: int, t: np.ndarray, clear, window, guard_now: dict):
+        """What is left of :meth:`decide` at a row whose rules have been applied
+        (by :func:`diagnosis.rewind_kernels.fast_forward` with ``lite_out``):
+        the switch test the trigger fired, ``guard_now`` mapping each target
+        mode whose guard holds to the sample where it started to (as
+        :meth:`decide` builds it). For a row with an active mode, no fresh
+        alarm, no missed switch and no contradiction test only; returns
+        ``(estimate, new_states or None)``.
+        """
+        new_states = self._hypothesis(k, t, self._switch_healthy(self.usable()), window,
+                                      guard_now, gate=True)
+        if new_states is not None and self.n_tr:
+            # the guards' counters of the mode entered (decide's last step;
+            # without a switch the rules have counted them already)
+            self._count_guards(k, t, clear)
+        return self.estimate(), new_states
+
     def _switch_healthy(self, healthy: np.ndarray) -> np.ndarray:
         """The slots the switch test weighs: ``healthy`` without the outputs whose
         carried CUSUM is beyond its bound (:mod:`diagnosis.carried`): a residual

@@ -246,7 +246,8 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
            latched, healthy, reads, readers, dos, others,
            a, P, trigger, al, omal, ages, H, nt, fa, veto, every, hold, Pper, last_reset, W,
            may, dwell, bound, oa, Ta, use_a, margin,
-           cb, cx, hcb, ns, cD, cmin, czero, cnear, cnlast, cmargin):  # pragma: no cover
+           cb, cx, hcb, ns, cD, cmin, czero, cnear, cnlast, cmargin,
+           lite, etgt, lite_out):  # pragma: no cover
     """Rows of :meth:`RewindCore.fast_forward` until the first that needs a decision.
 
     Returns that row's offset (``L`` if none); the state arrays (``cnt`` ...
@@ -258,6 +259,18 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
     and the measured outputs ``Y`` ``(L, m)`` as :func:`_chunk_rows` computes
     them (:func:`_row`, the same numbers), never stored; ``zk``, ``ck`` hold
     the current row's (on return: the decision row's, for ``decide``).
+
+    ``lite`` (no contradiction test: ``cb`` empty): at a row that needs a
+    decision, :meth:`RewindCore.decide`'s own rules are applied here when
+    the row is of the common kinds (an active mode, no fresh alarm, no
+    missed switch): the row is committed as ``decide`` commits it (the
+    guards' veto too, ``veto`` updated in place) and, when ``decide`` would
+    run no switch test there, the pass goes on; when it would,
+    ``lite_out[0]`` is set to 1, ``lite_out[1 + b]`` to the sample where the
+    guard into mode ``b`` started to hold (``guard_now``, -1: none;
+    ``etgt``: each guard's target mode) and that row's offset is returned:
+    what is left of ``decide`` there is :meth:`RewindCore.decide_test`. Any
+    other decision row is returned uncommitted (``lite_out[0]`` 0).
     """
     L = rr.shape[0] if fused else r.shape[0]
     M, m = zk.shape
@@ -286,6 +299,8 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
     q2 = np.zeros(L + H)
     have = np.zeros(L + H, dtype=np.bool_)
     yp = np.empty(m)
+    veto_n = veto.copy()
+    lite_out[0] = 0
     for k in range(L):
         kk = k0 + k
         cand = False
@@ -445,8 +460,34 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
                 cD_n[c], cmin_n[c], cz_n[c], cn_n[c], cl_n[c] = D, mn, lz, nr, nb
                 if S > hcb[c] and nr >= 0 and live:
                     cand = True
+        test = False
         if cand:
-            return k
+            if not lite or a < 0:
+                return k
+            # -- RewindCore.decide's rules at this row (its common kinds) ---------
+            for f in range(m):
+                if cnt_n[f] >= P and not latched[f]:
+                    return k            # a fresh alarm
+            for n in range(nt):
+                if fa[n] and runs_n[n] == W:
+                    return k            # a missed switch
+            for j in range(m):
+                if abs(ema_n[j]) > trigger and healthy[a, j] and ages[min(hrun_n[j], H + 1)]:
+                    test = True
+            for b in range(M):
+                lite_out[1 + b] = -1
+            for n in range(nt):
+                near = ck[nt + n]
+                veto_n[n] = veto[n] and near
+                fn = fa[n] and not veto_n[n]
+                if near and fn and ph_e == 0:
+                    test = True
+                if eruns_n[n] >= hold and fn:
+                    b = etgt[n]
+                    lite_out[1 + b] = max(lite_out[1 + b], kk - eruns_n[n] + 1)
+                    test = True
+            if Pper > 0 and ph_p == Pper - 1:
+                test = True
         # -- commit the row -------------------------------------------------
         for f in range(m):
             alarms_out[k, f] = cnt_n[f] >= P
@@ -456,6 +497,7 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
         for n in range(nt):
             eruns[n] = eruns_n[n]
             runs[n] = runs_n[n]
+            veto[n] = veto_n[n]         # (changed at a decision row only)
         if a >= 0:
             for j in range(m):
                 ema[j] = ema_n[j]
@@ -464,6 +506,9 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
                 b = cb[c]
                 cD[b], cmin[b], czero[b], cnear[b], cnlast[b] = (
                     cD_n[c], cmin_n[c], cz_n[c], cn_n[c], cl_n[c])
+        if test:
+            lite_out[0] = 1
+            return k
     return L
 
 
@@ -535,7 +580,8 @@ def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
                  alarms_out: np.ndarray, est_out: np.ndarray, zw: np.ndarray | None = None,
                  pf: np.ndarray | None = None, *, rows: np.ndarray | None = None,
                  raw: np.ndarray | None = None, Y: np.ndarray | None = None,
-                 row_out: tuple[np.ndarray, np.ndarray] | None = None) -> int | None:
+                 row_out: tuple[np.ndarray, np.ndarray] | None = None,
+                 lite_out: np.ndarray | None = None) -> int | None:
     """:meth:`RewindCore.fast_forward` (same arguments, result and state updates), compiled.
 
     ``rows`` are the raw residual rows of the record ``(N, N_o)`` (what
@@ -549,6 +595,13 @@ def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
     one pass over the rows. ``row_out = (z, clear)`` ``((M, m), (3 n_tr,))``
     receives the rows of the returned row (the one :meth:`RewindCore.decide`
     then reads).
+
+    ``lite_out`` (int64 ``(M + 1,)``, without the contradiction test; see
+    :func:`_rules`): the rows where :meth:`RewindCore.decide` would decide
+    nothing are applied here too, and a row where it would only run the
+    switch test is returned committed with ``lite_out[0] == 1`` (the caller
+    then runs :meth:`RewindCore.decide_test` there, not ``decide``); the
+    estimate of that row is left to the caller.
     """
     o = core.opts
     fused = r is None
@@ -617,6 +670,9 @@ def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
     ema = np.ascontiguousarray(core.ema, dtype=float)
     eruns = np.ascontiguousarray(core.eruns, dtype=np.int64)
     runs = np.ascontiguousarray(core.runs, dtype=np.int64)
+    veto = np.ascontiguousarray(core.veto, dtype=np.bool_)
+    lite = lite_out is not None and core.hc is None
+    lo: np.ndarray = lite_out if lite_out is not None and lite else _NO_LITE
     e = _rules(k0, r, clear, zwa, has_zw, pfa, has_pf, rows_all, alarms_k,
                fused, rr, Yc, idx, T, pred, gj, gc, gb, op, zk, ck,
                cnt, pmem, hrun, ema, eruns, runs,
@@ -624,22 +680,39 @@ def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
                s["readers"], s["dos"], c["others"],
                a, int(o.persistence), float(o.trigger), float(o.smoothing),
                float(1.0 - o.smoothing), s["ages"], int(core.H), int(core.n_tr), c["fa"],
-               np.ascontiguousarray(core.veto, dtype=np.bool_), GUARD_TEST_EVERY, GUARD_HOLD,
+               veto, GUARD_TEST_EVERY, GUARD_HOLD,
                int(core.P), int(core.last_reset), int(core.W),
                may, int(core.dwell), c["bound"], c["oa"], c["Ta"], c["use_a"], 1e-6,
                c["cb"], cx, c["hcb"], c["ns"], core.cD, core.cmin, core.czero, core.cnear,
-               core.cnlast, int(core.cmargin))
+               core.cnlast, int(core.cmargin), lite, _edge_targets(core), lo)
     if row_out is not None and zk is not row_out[0] and e < L:
         row_out[0][...] = zk
         row_out[1][...] = ck
-    if e > 0:
+    # rows committed: those before e, and e itself when it is a lite test row
+    done = e + 1 if lite and e < L and lo[0] == 1 else e
+    if not lite and lite_out is not None:
+        lite_out[0] = 0
+    if done > 0:
         if not direct:
-            alarms_out[:e] = alarms_k[:e]
+            alarms_out[:done] = alarms_k[:done]
         est_out[:e] = core.estimate()
         core.cnt, core.pmem, core.eruns, core.runs = cnt, pmem, eruns, runs
+        core.veto = veto
         if a >= 0:
             core.hrun, core.ema = hrun, ema
     return None if e == L else e
+
+
+_NO_LITE = np.zeros(1, dtype=np.int64)
+
+
+def _edge_targets(core) -> np.ndarray:
+    """Each guard's target mode, ``(n_tr,)`` int64 (cached on ``core``)."""
+    t = core.__dict__.get("_rk_etgt")
+    if t is None:
+        t = core._rk_etgt = np.array([e[1] for e in core.guards.edges] if core.n_tr else [],
+                                     dtype=np.int64)
+    return t
 
 
 @numba.njit(cache=True, nogil=True)

@@ -150,6 +150,102 @@ def test_kernel_rules_equal_fast_forward(paper, seed, L, scale):
         assert np.array_equal(np.asarray(getattr(c1, name)), np.asarray(getattr(c0, name))), name
 
 
+def _decided(core, k0, r, clear, zw, pf, raw, lite: bool):
+    """The offline driver's loop over rows ``r`` from sample ``k0``: the rules up to
+    each decision row, then ``decide`` there (``lite``: the compiled rules with
+    ``lite_out``, then ``decide_test`` at the rows they hand back). The switch
+    test is a stub that accepts a switch to the next mode on a fixed set of
+    samples (the same in both loops) and records each call."""
+    from diagnosis import rewind_kernels as rk
+    from diagnosis.result import Switch
+
+    L, M, m = r.shape
+    calls = []
+    c = copy.deepcopy(core)
+    c.rows = lambda a, b: raw[a:b]
+
+    def hypothesis(k, t, healthy, window, guard_now=(), gate=False):
+        calls.append((k, dict(guard_now) if isinstance(guard_now, dict) else guard_now,
+                      healthy.tobytes(), gate))
+        if k % 3 or k - c.last_reset < c.dwell:
+            return None
+        b = (c.a + 1) % M
+        c.switches.append(Switch(float(k), float(k), str(c.a), str(b)))
+        c._enter(b, k)
+        return np.zeros((1, 1))
+
+    c._hypothesis = hypothesis
+    al = np.zeros((L, m), dtype=bool)
+    es = np.full(L, -7)
+    lo = np.zeros(M + 1, dtype=np.int64)
+    t = np.arange(k0 + L, dtype=float)
+    s = 0
+    while s < L:
+        zw_s = None if zw is None else zw[s:]
+        pf_s = None if pf is None else pf[s:]
+        if lite:
+            e = rk.fast_forward(c, k0 + s, r[s:].copy(), clear[s:], al[s:], es[s:], zw_s, pf_s,
+                                rows=raw, lite_out=lo)
+        else:
+            e = c.fast_forward(k0 + s, r[s:].copy(), clear[s:], al[s:], es[s:], zw_s, pf_s)
+        if e is None:
+            break
+        s += e
+        k = k0 + s
+        if lite and lo[0]:
+            gnow = {b: int(v) for b, v in enumerate(lo[1:].tolist()) if v >= 0}
+            es[s], new = c.decide_test(k, t, clear[s], None, gnow)
+        else:
+            al[s], es[s], new = c.decide(k, t, r[s], clear[s], None,
+                                         None if zw is None else zw[s],
+                                         None if pf is None else pf[s])
+        s += 1
+    return calls, al, es, c
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31 - 1), L=st.integers(1, 400), scale=st.sampled_from([0.1, 0.3, 1.0]))
+def test_lite_rules_decide_as_decide(paper, seed, L, scale):
+    """The compiled rules applying decide's common rows themselves (``lite_out``)
+    and ``decide_test`` at the rows they hand back: the same switch tests (sample,
+    guard crossings, weighed slots), alarms, estimates, switches, isolations,
+    faults and carried counters as ``decide`` at every decision row, on random
+    decision states and rows of the paper's bank and of random affine-guard banks."""
+    rng = np.random.default_rng(seed)
+    if rng.random() < 0.3:
+        bank = _affine_bank(rng, seed)[0]
+        core = _random_core(bank, rng, dt=1e-2, T=rng.uniform(0.05, 0.5, size=(2, 2)))
+    else:
+        bank = paper[1]
+        core = _random_core(bank, rng)
+    core.hc = None                       # (lite rows: no contradiction test)
+    if rng.random() < 0.5:
+        core.P = int(rng.integers(5, 60))
+    M, m, nt = core.M, core.m, core.n_tr
+    N = core.last_reset + 400 + L
+    raw = rng.normal(scale=0.05 * scale, size=(N, len(bank.pairs)))
+    k0 = core.last_reset + int(rng.integers(0, 400))
+    r = rng.normal(scale=scale, size=(L, M, m)) * (rng.random((L, 1, 1)) < 0.5)
+    if rng.random() < 0.2:
+        r[rng.integers(L), rng.integers(M), rng.integers(m)] = np.nan
+    near = np.repeat(rng.random((L // 7 + 1, nt)) < 0.4, 7, axis=0)[:L]
+    exact = near & (rng.random((L, nt)) < 0.8)
+    clear = np.hstack([exact & (rng.random((L, nt)) < 0.8), near, exact])
+    zw = (rng.uniform(0, 1.3, size=(L, M, m)) if rng.random() < 0.3 else None)
+    if zw is not None:
+        zw[rng.random(zw.shape) < 0.3] = np.nan
+    pf = (rng.random((L, m)) < 0.01) if rng.random() < 0.3 else None
+    ref = _decided(core, k0, r, clear, zw, pf, raw, lite=False)
+    new = _decided(core, k0, r, clear, zw, pf, raw, lite=True)
+    assert new[0] == ref[0]
+    assert np.array_equal(new[1], ref[1]) and np.array_equal(new[2], ref[2])
+    c0, c1 = ref[3], new[3]
+    assert c1.switches == c0.switches and c1.isolated == c0.isolated
+    assert c1.faults == c0.faults and c1.a == c0.a and c1.last_reset == c0.last_reset
+    for name in ("cnt", "latched", "pmem", "hrun", "ema", "eruns", "runs", "veto"):
+        assert np.array_equal(np.asarray(getattr(c1, name)), np.asarray(getattr(c0, name))), name
+
+
 def _states_case(rng, No, n, q, foh, orders, unread, N, generated: bool):
     from diagnosis import rewind_kernels as rk
 
