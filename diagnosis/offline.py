@@ -79,7 +79,9 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         # decide's common rows applied by the compiled rules themselves
         # (rewind_kernels.fast_forward(lite_out=)): not with the contradiction test
         lite_out = np.zeros(core.M + 1, dtype=np.int64) if core.hc is None else None
-        fast_forward = functools.partial(rk.fast_forward, core, rows=r_all, lite_out=lite_out)
+        gen_rules = N >= rk.GENERATE_FROM        # the rules compiled for the bank's shape
+        fast_forward = functools.partial(rk.fast_forward, core, rows=r_all, lite_out=lite_out,
+                                         generated=gen_rules)
         step = functools.partial(rk.step_states, B)
         fusable = rk.fused_rows(core)
         # the measured outputs, contiguous once (the fused rules read them per chunk)
@@ -88,7 +90,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         run_states = functools.partial(B.run, return_states=True)
         fast_forward = core.fast_forward
         step = B.step
-        fusable = False
+        fusable = gen_rules = False
         Y_all = None
         lite_out = None
     alarms = np.zeros((N, bank.n_outputs), dtype=bool)
@@ -196,7 +198,8 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             if fused:
                 e = rk.fast_forward(core, k + s, None, None, alarms[k + s:k + e_h],
                                     est[k + s:k + e_h], zw_h, pf_h, rows=r_all, raw=r[s:e_h],
-                                    Y=Yc[s:e_h], row_out=row_out, lite_out=lite_out)
+                                    Y=Yc[s:e_h], row_out=row_out, lite_out=lite_out,
+                                    generated=gen_rules)
             else:
                 e = fast_forward(k + s, z[s:e_h], clear[s:e_h], alarms[k + s:k + e_h],
                                  est[k + s:k + e_h], zw_h, pf_h)

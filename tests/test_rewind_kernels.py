@@ -132,7 +132,8 @@ def test_kernel_rules_equal_fast_forward(paper, seed, L, scale):
         zw[rng.random(zw.shape) < 0.3] = np.nan
     pf = (rng.random((L, m)) < 0.01) if rng.random() < 0.5 else None
     outs = []
-    for fn in ("numpy", "kernel"):
+    # the compiled loop, and the rules compiled for the bank's shape (generated)
+    for fn in ("numpy", "kernel", "generated"):
         c = copy.deepcopy(core)
         c.rows = lambda a, b: raw[a:b]
         al = np.zeros((L, m), dtype=bool)
@@ -140,17 +141,20 @@ def test_kernel_rules_equal_fast_forward(paper, seed, L, scale):
         if fn == "numpy":
             e = c.fast_forward(k0, r.copy(), clear, al, es, zw, pf)
         else:
-            e = rk.fast_forward(c, k0, r.copy(), clear, al, es, zw, pf, rows=raw)
+            e = rk.fast_forward(c, k0, r.copy(), clear, al, es, zw, pf, rows=raw,
+                                generated=fn == "generated")
         outs.append((e, al, es, c))
-    (e0, a0, s0, c0), (e1, a1, s1, c1) = outs
-    assert e1 == e0
-    assert np.array_equal(a1, a0) and np.array_equal(s1, s0)
-    for name in ("cnt", "pmem", "hrun", "ema", "eruns", "runs", "cD", "cmin", "czero",
-                 "cnear", "cnlast"):
-        assert np.array_equal(np.asarray(getattr(c1, name)), np.asarray(getattr(c0, name))), name
+    (e0, a0, s0, c0) = outs[0]
+    for e1, a1, s1, c1 in outs[1:]:
+        assert e1 == e0
+        assert np.array_equal(a1, a0) and np.array_equal(s1, s0)
+        for name in ("cnt", "pmem", "hrun", "ema", "eruns", "runs", "cD", "cmin", "czero",
+                     "cnear", "cnlast"):
+            assert np.array_equal(np.asarray(getattr(c1, name)),
+                                  np.asarray(getattr(c0, name))), name
 
 
-def _decided(core, k0, r, clear, zw, pf, raw, lite: bool):
+def _decided(core, k0, r, clear, zw, pf, raw, lite: bool, generated: bool = False):
     """The offline driver's loop over rows ``r`` from sample ``k0``: the rules up to
     each decision row, then ``decide`` there (``lite``: the compiled rules with
     ``lite_out``, then ``decide_test`` at the rows they hand back). The switch
@@ -185,7 +189,7 @@ def _decided(core, k0, r, clear, zw, pf, raw, lite: bool):
         pf_s = None if pf is None else pf[s:]
         if lite:
             e = rk.fast_forward(c, k0 + s, r[s:].copy(), clear[s:], al[s:], es[s:], zw_s, pf_s,
-                                rows=raw, lite_out=lo)
+                                rows=raw, lite_out=lo, generated=generated)
         else:
             e = c.fast_forward(k0 + s, r[s:].copy(), clear[s:], al[s:], es[s:], zw_s, pf_s)
         if e is None:
@@ -236,7 +240,7 @@ def test_lite_rules_decide_as_decide(paper, seed, L, scale):
         zw[rng.random(zw.shape) < 0.3] = np.nan
     pf = (rng.random((L, m)) < 0.01) if rng.random() < 0.3 else None
     ref = _decided(core, k0, r, clear, zw, pf, raw, lite=False)
-    new = _decided(core, k0, r, clear, zw, pf, raw, lite=True)
+    new = _decided(core, k0, r, clear, zw, pf, raw, lite=True, generated=seed % 2 == 0)
     assert new[0] == ref[0]
     assert np.array_equal(new[1], ref[1]) and np.array_equal(new[2], ref[2])
     c0, c1 = ref[3], new[3]
@@ -244,6 +248,18 @@ def test_lite_rules_decide_as_decide(paper, seed, L, scale):
     assert c1.faults == c0.faults and c1.a == c0.a and c1.last_reset == c0.last_reset
     for name in ("cnt", "latched", "pmem", "hrun", "ema", "eruns", "runs", "veto"):
         assert np.array_equal(np.asarray(getattr(c1, name)), np.asarray(getattr(c0, name))), name
+
+
+def test_rules_are_generated_for_the_bank_shape():
+    """The shape-specialised rules exist (the tests above would pass on the loop
+    kernel if generation fell back): the kernel's own source, sizes as constants."""
+    from diagnosis import rewind_kernels as rk
+
+    for shape in ((2, 3, 2), (2, 2, 3), (1, 1, 0)):
+        src = rk._rules_source(*shape)
+        assert src is not None
+        assert f"_M = {shape[0]}" in src and f"_NT = {shape[2]}" in src and "nt = _NT" in src
+        assert rk._generated_rules(*shape) not in (None, rk._rules)
 
 
 def _states_case(rng, No, n, q, foh, orders, unread, N, generated: bool):
@@ -575,7 +591,7 @@ def test_fused_rows_equal_the_stored_rows(paper, plant):
             z, clear = rk.chunk_rows(c, rr, Y)
             if fused:
                 e = rk.fast_forward(c, k0, None, None, al, es, zw, rows=raw, raw=rr, Y=Y,
-                                    row_out=buf)
+                                    row_out=buf, generated=seed % 2 == 0)
             else:
                 e = rk.fast_forward(c, k0, z, clear, al, es, zw, rows=raw)
             outs.append((e, al, es, c, buf, z, clear))
