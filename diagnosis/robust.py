@@ -45,13 +45,16 @@ The method (``RobustDiagnoser``, method name ``"robust"``), per mode ``i``:
    fault made the tracker take (the GLR over the onset and the plant's mode,
    ``robust_isolate.onset_search``); after a sensor is isolated with a size, the modes are
    tracked again on its corrected reading and the fault fitted again on them
-   (fault accommodation, ``robust_accommodate.retrack_corrected``).
+   (fault accommodation, ``robust_accommodate.retrack_corrected``); after an
+   actuator is, on the input the plant received by its estimate
+   (``robust_accommodate.retrack_input``).
 
 Where each step lives: the filters in :mod:`diagnosis.robust_filters`, the
 hypotheses and their responses in :mod:`diagnosis.robust_hypotheses`, the
 mode tracking (4) in :mod:`diagnosis.robust_modes`, the onset search,
 isolation and estimation (5) in :mod:`diagnosis.robust_isolate`, the
-re-tracking after a sensor is isolated in :mod:`diagnosis.robust_accommodate`;
+re-tracking after a sensor or an actuator is isolated in
+:mod:`diagnosis.robust_accommodate`;
 this module holds the diagnoser, the detection (2, 3) and the run's order.
 
 Notes
@@ -85,7 +88,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from .bank import _hold_last
-from .robust_accommodate import retrack_corrected, retrack_without
+from .robust_accommodate import retrack_corrected, retrack_input, retrack_without
 from .robust_filters import DFilter, ModeFilter, numeric_abcd
 from .robust_hypotheses import hypotheses
 from .robust_isolate import isolate, onset_search
@@ -408,6 +411,24 @@ class RobustDiagnoser:
                                 and e2["candidate"] == best and not self._fit_cut \
                                 and self._fit_misfit <= max(1.0, first_misfit):
                             candidates, estimate = c2, e2
+            elif best and best.startswith("actuator:") and estimate is not None \
+                    and estimate["candidate"] == best and estimate["kind"] in ("bias", "gain"):
+                # an actuator fault misleads every mode's filter alike (they are given
+                # the commanded input): from its onset on, the modes are tracked again
+                # on the input the plant received by the estimate (fault accommodation)
+                q = self.input_names.index(best.split(":", 1)[1])
+                kr = min(k0, unguarded_before(self, t, switches, k0))
+                redo = retrack_input(self, t, u, y, missing, x0, mode0, dt, q, estimate, kr,
+                                     settle, est, switches, dfaults, kd)
+                if redo is not None:
+                    est, switches, dfaults, size = redo
+                    act = np.asarray(est)
+                    if size != estimate["size"]:
+                        # the size that makes the record consistent, fitted over the
+                        # whole record along the accommodated modes (the first fit
+                        # had one mode's window)
+                        estimate["window_size"] = estimate["size"]
+                        estimate["size"] = size
         mode_estimate = np.array(list(self.mode_names) + [None], dtype=object)[act].tolist()
         M_ = len(self.mode_names)
         res = DiagnosisResult(

@@ -1,6 +1,7 @@
 """Fault accommodation of the robust method: the modes tracked again after a
 sensor is isolated, on its corrected reading (``retrack_corrected``) or without it
-(``retrack_without``), spliced to the first pass before the fault.
+(``retrack_without``), or after an actuator is, on the input the plant received
+(``retrack_input``), spliced to the first pass before the fault.
 
 The functions take the :class:`~diagnosis.robust.RobustDiagnoser` as ``dg``.
 """
@@ -13,7 +14,7 @@ import numpy as np
 from .robust_kernels import modal_run, spread
 from .robust_modes import drop_blips, modes, switch_margin, track, windowed
 
-__all__ = ["retrack_corrected", "retrack_without", "estimate_spread", "switched_estimate"]
+__all__ = ["retrack_corrected", "retrack_input", "corrected_input", "retrack_without", "estimate_spread", "switched_estimate"]
 
 
 def retrack_corrected(dg, t, u, y, missing, x0, mode0, dt, j, e, kr, settle, first_est,
@@ -47,16 +48,89 @@ def retrack_corrected(dg, t, u, y, missing, x0, mode0, dt, j, e, kr, settle, fir
     # a wrong kind or size (a bias fitted to a gain on a short window) or a fault
     # that is not this sensor's leaves it unexplained, and the modes are then
     # tracked without the sensor instead
-    N = t.size
     e2 = np.asarray(est2)
-    quiet = np.zeros(N, dtype=bool)
-    quiet[min(N, k1 + settle):max(0, N - 2 * W)] = True
-    for s_ in sw2:
-        k_, k0s = int(np.searchsorted(t, s_.time)), int(np.searchsorted(t, s_.onset))
-        quiet[max(0, min(k0s, k_ - 2 * W) - W):k_ + settle] = False
-    idx = np.flatnonzero(quiet & (e2 >= 0))
+    idx = np.flatnonzero(_quiet(t, k1, settle, W, sw2) & (e2 >= 0))
     if idx.size and float(np.mean(~expl2[idx, e2[idx], j])) > 0.01:
         return None
+    return _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults,
+                   est2, sw2, df2)
+
+
+def retrack_input(dg, t, u, y, missing, x0, mode0, dt, q, e, kr, settle, first_est,
+                  first_switches, first_dfaults, kd, rounds=3):
+    """Mode tracking again on the input the plant received under input ``q``'s
+    estimated fault ``e`` (actuator accommodation: the filters, given the commanded
+    input, all miss the fault alike): ``(est, switches, discrete faults, size)``
+    spliced to the first pass as :func:`retrack_corrected` does, or None when no
+    size makes the record consistent.
+
+    Consistent: every output explained by the active mode on more than 99 % of
+    the quiet samples after the onset (an actuator fault reaches them all; a
+    sample no mode explains counts against). The estimate was fitted on one
+    mode's window: while a pass is not consistent, the size is fitted again over
+    the whole record from the onset along the modes that pass tracked, and the
+    record tracked again, up to ``rounds`` passes. Each mode's filter runs free,
+    so the remaining fault's innovation response on mode ``i`` is that filter's
+    response to the fault from the onset, whatever the modes before (the
+    weighted least-squares size of the GLR). ``size`` is the last size used. When
+    the first pass's modes are consistent with the corrected record as well, they
+    stand (with the new size)."""
+    k1 = int(np.searchsorted(t, e["onset"]))
+    kind, d = e["kind"], float(e["size"])
+    N = t.size
+    banks = dg._banks(dt)
+    for r in range(rounds):
+        if not math.isfinite(d) or (kind == "gain" and d <= -1.0):
+            return None
+        u2 = corrected_input(t, u, q, {"onset": e["onset"], "kind": kind, "size": d})
+        tr = track(dg, t, u2, y, missing, x0, mode0, dt)
+        sig, nu, U, W = tr[2], tr[4], tr[5], tr[9]
+        expl2, (est2, sw2, df2) = tr[16], tr[17:]
+        e2 = np.asarray(est2)
+        quiet = _quiet(t, k1, settle, W, sw2)
+        idx = np.flatnonzero(quiet)
+        if not idx.size:
+            return None
+        act = e2[idx]
+        bad = (act < 0) | ~expl2[idx, np.maximum(act, 0)].all(axis=1)
+        if float(np.mean(bad)) <= 0.01:
+            # consistent. The first pass's modes stand when they are consistent with
+            # the corrected record too (away from both passes' switches): they
+            # differ then only in switch timings, which the first pass's residuals
+            # found as well as the corrected pass's guards do
+            q1 = np.flatnonzero(quiet & _quiet(t, k1, settle, W, first_switches))
+            a1 = np.asarray(first_est)[q1]
+            bad1 = (a1 < 0) | ~expl2[q1, np.maximum(a1, 0)].all(axis=1)
+            if q1.size and float(np.mean(bad1)) <= 0.01:
+                # ... with the corrected pass's discrete faults from the detection on
+                # (the first pass's there are the fault's effect on the filters)
+                dfs = _splice(t, kr, k1, settle, kd, first_est, first_switches,
+                              first_dfaults, est2, sw2, df2)[2]
+                return list(first_est), list(first_switches), dfs, d
+            return _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults,
+                           est2, sw2, df2) + (d,)
+        if r + 1 == rounds:
+            return None
+        # the remaining fault: per mode, its filter's response to a unit fault of
+        # this kind from the onset; a gain's regressor is the commanded input (the
+        # plant received (1 + g) u, the pass assumed (1 + d) u: the rest is (g - d) u)
+        sgn = np.ones(N - k1) if kind == "bias" else u[k1:, q]
+        num = den = 0.0
+        for i in np.unique(act[act >= 0]):
+            ki = idx[act == i]
+            resp = banks[i].actuator_response(q, sgn)[ki - k1]
+            w = 1.0 / (sig[i][None] + U[ki, i]) ** 2
+            num += float(np.sum(resp * nu[ki, i] * w))
+            den += float(np.sum(resp * resp * w))
+        if den <= 1e-300:
+            return None
+        d += num / den
+    return None
+
+
+def _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults, est2, sw2, df2):
+    """A re-tracking's ``(est, switches, discrete faults)`` spliced to the first pass
+    (see :func:`retrack_corrected`)."""
     ks = max(0, min(kr, k1) - settle)
     ts = float(t[ks])
     est_r = np.concatenate([np.asarray(first_est)[:ks], np.asarray(est2)[ks:]])
@@ -72,6 +146,30 @@ def retrack_corrected(dg, t, u, y, missing, x0, mode0, dt, j, e, kr, settle, fir
             sorted([d_ for d_ in first_dfaults if d_.time < ts]
                    + [d_ for d_ in df2 if d_.time >= max(ts, float(t[kd]))],
                    key=lambda d_: d_.time))
+
+
+def _quiet(t, k1, settle, W, switches):
+    """Samples from ``k1``'s settling to the undecided tail, away from the switches
+    (the detector's pauses)."""
+    N = t.size
+    quiet = np.zeros(N, dtype=bool)
+    quiet[min(N, k1 + settle):max(0, N - 2 * W)] = True
+    for s_ in switches:
+        k_, k0s = int(np.searchsorted(t, s_.time)), int(np.searchsorted(t, s_.onset))
+        quiet[max(0, min(k0s, k_ - 2 * W) - W):k_ + settle] = False
+    return quiet
+
+
+def corrected_input(t, u, q, e):
+    """The input the plant received under input ``q``'s estimated fault ``e`` (a
+    copy of ``u``): the bias added, or times ``1 + g``, from the estimate's onset."""
+    k1 = int(np.searchsorted(t, e["onset"]))
+    u2 = np.array(u, dtype=float, copy=True)
+    if e["kind"] == "bias":
+        u2[k1:, q] += float(e["size"])
+    else:
+        u2[k1:, q] *= 1.0 + float(e["size"])
+    return u2
 
 
 def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, nomode,
