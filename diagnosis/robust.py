@@ -48,13 +48,19 @@ The method (``RobustDiagnoser``, method name ``"robust"``), per mode ``i``:
    (fault accommodation, ``robust_accommodate.retrack_corrected``); after an
    actuator is, on the input the plant received by its estimate
    (``robust_accommodate.retrack_input``).
+6. **Stuck switches**: after a switch disagreement no continuous fault explains,
+   the modes are tracked as the automaton's commanded mode with one junction
+   forced, each configuration's filter scoring the samples (a declared mode's, or
+   one derived from the bond graph for a configuration no mode declares), when
+   the data prefer it (``robust_stuck.forced_tracking``).
 
 Where each step lives: the filters in :mod:`diagnosis.robust_filters`, the
 hypotheses and their responses in :mod:`diagnosis.robust_hypotheses`, the
 mode tracking (4) in :mod:`diagnosis.robust_modes`, the onset search,
 isolation and estimation (5) in :mod:`diagnosis.robust_isolate`, the
 re-tracking after a sensor or an actuator is isolated in
-:mod:`diagnosis.robust_accommodate`;
+:mod:`diagnosis.robust_accommodate`, the stuck-switch configurations (6) in
+:mod:`diagnosis.robust_stuck`;
 this module holds the diagnoser, the detection (2, 3) and the run's order.
 
 Notes
@@ -94,6 +100,7 @@ from .robust_hypotheses import hypotheses
 from .robust_isolate import isolate, onset_search
 from .robust_modes import runlength, track, unguarded_before
 from .robust_options import RobustError, RobustOptions
+from .robust_stuck import forced_tracking
 
 __all__ = ["RobustDiagnoser", "RobustOptions", "RobustError", "relative_tolerances",
            "run_robust", "RobustStepper"]
@@ -276,6 +283,7 @@ class RobustDiagnoser:
                                if not (isinstance(k, tuple) and k[0] == "noise")}
         (w, banks, sig, tau, nu, U, states, bound, z, W, settle, missed, zc, csamp, nomode,
          ypred, expl, est, switches, dfaults) = track(self, t, u, y, missing, x0, mode0, dt)
+        est_first = np.asarray(est)
         # detection on the active mode
         act = np.asarray(est)
         alarms = np.zeros((N, m), dtype=bool)
@@ -333,6 +341,7 @@ class RobustDiagnoser:
                 frozen[j] = fro[k, j]
         # isolation and estimation
         candidates, estimate, isolated = [], None, []
+        best = None
         if (first >= 0).any():
             kd = int(first[first >= 0].min())
             k0 = int(onset[first >= 0].min())
@@ -430,6 +439,16 @@ class RobustDiagnoser:
                         estimate["window_size"] = estimate["size"]
                         estimate["size"] = size
         mode_estimate = np.array(list(self.mode_names) + [None], dtype=object)[act].tolist()
+        if dfaults and best is None and np.array_equal(np.asarray(est), est_first):
+            # a switch disagreement no continuous fault explains (under the single-
+            # fault hypothesis an isolated one is the fault, the disagreement its
+            # effect), with the first pass's modes: the plant may sit in the
+            # commanded mode with a junction stuck (a configuration of another mode,
+            # or of none the automaton declares)
+            got = forced_tracking(self, t, u, y, missing, x0, dt, est, switches, dfaults,
+                                  csamp, expl, W, settle, missed)
+            if got is not None:
+                mode_estimate, switches, dfaults = got
         M_ = len(self.mode_names)
         res = DiagnosisResult(
             t=t, residuals=nu, thresholds=np.nanmax(bound, axis=0), signatures=~expl,

@@ -59,6 +59,13 @@ class RobustOptions:
         The switched junctions each mode turns off (``model.modes[m].off``):
         a discrete fault then names the junction whose state disagrees with
         the automaton (``switch:<junction>``).
+    configurations : mapping of str to bondgraph.StateSpaceModel, optional
+        Derived models of the configurations one stuck junction gives that no
+        mode declares (:func:`diagnosis.robust_stuck.stuck_configurations`,
+        keyed by their canonical names ``"[<junction>=on|off,...]"``): after a
+        switch disagreement the modes are tracked under each stuck-switch
+        hypothesis with them (:func:`diagnosis.robust_stuck.forced_tracking`);
+        without them only the declared modes' configurations are considered.
     """
 
     alpha: float = 0.01
@@ -74,6 +81,7 @@ class RobustOptions:
     tolerance: float | None = None
     parameters: Mapping | None = None
     off: Mapping | None = None
+    configurations: Mapping | None = None
 
     #: the bounds follow from tolerances and noise: no learnt thresholds
     uses_thresholds = False
@@ -83,7 +91,8 @@ class RobustOptions:
         """The fields ``--option k=v`` may set (numbers)."""
         from dataclasses import fields
 
-        return sorted(f.name for f in fields(cls) if f.name not in ("models", "noise", "parameters", "off"))
+        return sorted(f.name for f in fields(cls) if f.name not in ("models", "noise", "parameters", "off",
+                                                                 "configurations"))
 
     @classmethod
     def from_scenario(cls, scenario, models: Mapping, options: Mapping | None = None
@@ -110,5 +119,13 @@ class RobustOptions:
         model = getattr(scenario, "model", None)
         modes = getattr(model, "modes", None) or {}
         off = {m: list(getattr(md, "off", ()) or ()) for m, md in modes.items()} or None
+        confs = None
+        if model is not None and getattr(model, "switches", None):
+            from .robust_stuck import stuck_configurations
+
+            first = next(iter(models.values()), None)
+            confs = stuck_configurations(model, states=getattr(first, "state_kind", "coenergy")
+                                         ) or None
         return cls(models=dict(models), noise=dict(scenario.noise or {}) or None,
-                   parameters=dict(scenario.parameters or {}) or None, off=off, **given)
+                   parameters=dict(scenario.parameters or {}) or None, off=off,
+                   configurations=confs, **given)

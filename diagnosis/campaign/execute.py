@@ -215,6 +215,15 @@ def _robust_options(c: Campaign, d: Diagnoser, models, std: dict):
         kw["noise"] = dict(std)
     if "off" in names and "off" not in kw:
         kw["off"] = {m: list(md.off) for m, md in c.model.modes.items()}
+    if "configurations" in names and "configurations" not in kw and c.model.switches:
+        # the configurations a stuck switch gives that no mode declares, derived
+        # once per process as the simulator derives them
+        from diagnosis.robust_stuck import stuck_configurations
+
+        key = ("configurations", c.digest())
+        if key not in _DERIVED:
+            _DERIVED[key] = stuck_configurations(c.model, _derive_fn(c), states=c.states)
+        kw["configurations"] = _DERIVED[key] or None
     return cls(**kw)
 
 
