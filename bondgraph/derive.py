@@ -342,9 +342,12 @@ def _refuse_nonlinear(model: BondGraph) -> None:
 
 
 def _refuse_input_derivatives(row: Mapping, what: str, eqs, origins: Mapping, element) -> None:
+    for kind, _j in row:
+        if kind == "du":
+            break
+    else:
+        return  # (the common case, a row per state, without a generator and a sort)
     used = sorted(j for kind, j in row if kind == "du")
-    if not used:
-        return
     parts = []
     for j in used:
         via = ", ".join(sorted(origins.get(j, ()))) or "a storage element in derivative causality"

@@ -392,10 +392,11 @@ def _junction_law(ctx, el, bonds) -> None:
     common, balance = ("e", "f") if effort_junction else ("f", "e")
     one = _ls._ONE
     define = ctx.define
-    shared = (common, s.name)
+    # The copies of the common variable share one terms dict (definitions are read only).
+    copy = {(common, s.name): one}
     for b in bonds:
         if b is not s:
-            define((common, b.name), {shared: one}, el)
+            define((common, b.name), copy, el)
     # sum(sgn * var) = 0 solved for the strong bond's variable: the sign of
     # b's term is -sgn(s) sgn(b), sgn = +1 for a bond into the junction
     # (the singletons -1 and 1 that -sgn[s] * sgn[b] gives in sympy).

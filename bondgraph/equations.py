@@ -319,7 +319,9 @@ def evaluate(eqs: CausalEquations, wanted: Iterable[tuple], *, pool=None) -> dic
     -------
     dict
         Variable key -> linear combination over terminal keys ``("x", k)``,
-        ``("u", j)``, ``("dx", k)``, ``("du", j)``.
+        ``("u", j)``, ``("dx", k)``, ``("du", j)``. A variable defined as a
+        copy of another (``v = 1 * w``) shares ``w``'s combination (the same
+        dict): read the combinations, do not change them in place.
 
     Raises
     ------
@@ -393,6 +395,17 @@ def _depth_first_values(defs: Mapping, wanted: list) -> dict | None:
     try:
         for w in wanted:
             if w in values:
+                continue
+            d = defs.get(w)
+            if d is None:
+                return None
+            # What w reads is known already (a third of a ladder's variables):
+            # evaluated here, without the walk's stack and set.
+            for k in d.terms:
+                if k not in values and k[0] not in terminals:
+                    break
+            else:
+                values[w] = evaluate_one(d, values)
                 continue
             stack = [w]
             open_: set = set()  # expanded, waiting for what they read
@@ -487,6 +500,14 @@ def _evaluate_one(d: Definition, values: Mapping) -> dict:
     if d.derivative_of is not None:
         c = d.terms[d.derivative_of]
         return lc_scale(c, _time_derivative(values[d.derivative_of], d.element))
+    terms = d.terms
+    if len(terms) == 1:
+        for k, c in terms.items():
+            if c is _ONE and k[0] not in _TERMINALS:
+                # A copy (a junction's common variable on another of its
+                # bonds, most of a large model's variables): the same
+                # combination, shared, not copied (evaluate's values are read only).
+                return values[k]
     out: dict = {}
     for k, c in d.terms.items():
         if not out and k[0] not in _TERMINALS:

@@ -32,7 +32,7 @@ from typing import Any
 import sympy
 from sympy.core.expr import Expr
 
-__all__ = ["real_symbol", "product", "reciprocal"]
+__all__ = ["real_symbol", "product", "reciprocal", "negative"]
 
 _Symbol, _Dummy, _Pow, _Mul = sympy.Symbol, sympy.Dummy, sympy.Pow, sympy.Mul
 _Integer, _Rational = sympy.Integer, sympy.Rational
@@ -45,6 +45,7 @@ _assumptions: tuple | None = None   # (kb, orig, assumptions0) of real=True, onc
 _symbol_ok: bool | None = None
 _product_ok: bool | None = None
 _reciprocal_ok: bool | None = None
+_negative_ok: bool | None = None
 _MINUS_ONE = sympy.S.NegativeOne
 
 
@@ -125,9 +126,13 @@ def _product(a: Any, b: Any) -> Any:
         # The commonest product (R * L**-1): the set test and the sort below
         # for two factors, written out (sorted keeps x first unless y < x).
         x, y = fa[0], fb[0]
-        if _base(x) == _base(y):
+        bx, by = _base(x), _base(y)
+        # Two plain symbols of different names are different (sympy's __eq__
+        # compares their names first); anything else by sympy's ==.
+        if not (type(bx) is _Symbol and type(by) is _Symbol and bx.name != by.name) \
+                and bx == by:
             return a * b  # powers combine: sympy's flatten
-        factors = [y, x] if _COMPARE(y, x) < 0 else [x, y]
+        factors = [y, x] if _order(y, x) < 0 else [x, y]
     else:
         bases = {_base(f) for f in fa}
         if any(_base(f) in bases for f in fb):
@@ -140,6 +145,24 @@ def _product(a: Any, b: Any) -> Any:
     if len(factors) == 1:
         return factors[0]
     return _Mul._from_args(tuple(factors), True)
+
+
+_CLASS_ORDER: dict[tuple[type, type], int] = {}
+
+
+def _order(y: Any, x: Any) -> int:
+    """``Basic.compare(y, x)``; for objects of two classes of different names, once per pair.
+
+    ``Basic.compare`` of such objects is the order of their classes' names
+    (``_cmp_name``: a search of sympy's class list), whatever the objects.
+    """
+    ty, tx = type(y), type(x)
+    if ty is tx or ty.__name__ == tx.__name__:
+        return _COMPARE(y, x)
+    c = _CLASS_ORDER.get((ty, tx))
+    if c is None:
+        c = _CLASS_ORDER[(ty, tx)] = _COMPARE(y, x)
+    return c
 
 
 def _check_product() -> bool:
@@ -182,6 +205,47 @@ def _check_reciprocal() -> bool:
                    for x in cases)
     except Exception:
         return False
+
+
+def _negative(v: Any) -> Any:
+    if type(v) is _Mul:
+        # Mul.__neg__'s own steps (the coefficient negated, or -1 put in
+        # front) without its as_coeff_mul, a cached method whose cache look-up
+        # hashes the product: most of the ~8 us a negated R/L took.
+        args = v.args
+        first = args[0]
+        if first.is_Rational:
+            c, rest = -first, args[1:]
+        elif first.is_Number:
+            return -v  # a float or an infinity: sympy's own steps
+        else:
+            c, rest = _MINUS_ONE, args
+        if rest[0].is_Number:
+            return -v
+        return _Mul._from_args(rest if c is _ONE else (c,) + rest, v.is_commutative)
+    return -v
+
+
+def _check_negative() -> bool:
+    try:
+        x, y = _Symbol("_hb_x", real=True), _Symbol("_hb_y", real=True)
+        w = _Dummy("_hb_w")
+        cases = [x * y, x / y, -x * y, _Rational(3, 2) * x, _Rational(-3, 2) * x / y,
+                 -x, 2 * w ** 3 * x, -1 / (x * y), x * (y + 1), sympy.Float(2.5) * x,
+                 sympy.Float(-2.5) * x * y, x, 1 / x, x + y]
+        return all(_same(_negative(v), -v) for v in cases)
+    except Exception:
+        return False
+
+
+def negative(v: Any) -> Any:
+    """``-v`` for a sympy expression; a product's without its cached coefficient split."""
+    global _negative_ok
+    if _negative_ok is None:
+        _negative_ok = _check_negative()
+    if _negative_ok:
+        return _negative(v)
+    return -v
 
 
 def reciprocal(v: Any) -> Any:

@@ -18,7 +18,7 @@ import sympy
 from sympy.polys.matrices import DomainMatrix
 from sympy.polys.matrices.exceptions import DMNonInvertibleMatrixError
 
-from .fast_sympy import product
+from .fast_sympy import negative, product
 from .fast_sympy import reciprocal as _reciprocal  # noqa: F401  (the element laws' 1/v)
 
 __all__ = ["SingularSystem", "solve_linear"]
@@ -35,11 +35,11 @@ def _times(c: sympy.Expr, v: sympy.Expr) -> sympy.Expr:
     if c is _ONE:
         return v
     if c is _MINUS_ONE:
-        return -v
+        return negative(v)
     if v is _ONE:
         return c
     if v is _MINUS_ONE:
-        return -c
+        return negative(c)
     return product(c, v)
 
 

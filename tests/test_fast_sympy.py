@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bondgraph import fast_sympy
-from bondgraph.fast_sympy import product, real_symbol
+from bondgraph.fast_sympy import negative, product, real_symbol
 
 _SYMS = [sympy.Symbol(n, real=True) for n in ("a", "b", "c", "R_1", "L_10", "L_2")]
 _SYMS += [sympy.Dummy("w1"), sympy.Dummy("w2"), sympy.Symbol("z")]
@@ -19,6 +19,7 @@ def _same(x, y) -> bool:
 def test_checks_pass_on_this_sympy():
     # Otherwise the fast paths are off and the tests below compare sympy with itself.
     assert fast_sympy._check_symbol() and fast_sympy._check_product()
+    assert fast_sympy._check_negative()
 
 
 def test_real_symbol_is_sympys_symbol():
@@ -47,3 +48,21 @@ term = st.one_of(monomial, monomial.map(lambda m: m + _SYMS[0]),
 def test_product_is_sympys_product(x, y):
     assert _same(product(x, y), x * y)
     assert _same(product(y, x), y * x)
+
+
+@settings(max_examples=100)
+@given(term)
+def test_negative_is_sympys_negation(x):
+    # monomials (the coefficient negated or -1 put in front), sums, floats,
+    # sqrt(2) times a monomial (a coefficient that is no Rational)
+    assert _same(negative(x), -x)
+    assert _same(negative(negative(x)), -(-x))
+
+
+def test_negative_of_products_of_fresh_symbols():
+    # the derivation's case: R/L and -1/(R*C) over symbols sympy has not seen,
+    # so that sympy's cached coefficient split holds nothing for them
+    for k in range(20):
+        r, l, c = (real_symbol(f"hb_neg_{n}_{k}") for n in "RLC")
+        for v in (product(r, 1 / l), -1 / (r * c), sympy.Rational(3, 2) * r * l, r ** 2 / c):
+            assert _same(negative(v), -v)
