@@ -293,6 +293,7 @@ class _Builder:
         packed = section._pos if section._kl is None else None
         sfile = section._file
         parameter_keys = _PARAMETER_KEYSET
+        numbers: dict[str, Any] = {}  # the values of the entries that are plain numbers
         for key, raw in section.items():
             at = None if packed is None else packed.get(key)
             kloc = key_location(key) if at is None else Location(sfile, at[0], at[1])
@@ -322,11 +323,18 @@ class _Builder:
             cls = raw.__class__
             if (cls is int and -_HUGE < raw < _HUGE) or (cls is float and math.isfinite(raw)):
                 expr = light_number(raw)  # number_or_expr's case of a plain number
+                if expr.__class__ is LightExpr and expr.number is not None:
+                    numbers[name] = expr.number  # _evaluate_in's value of it
             else:
                 expr = self.number_or_expr(raw, _Where(vmap, vkey), names, "parameter",
                                            f"parameter {name!r}")
             entries[name] = (expr, unit, description, kloc)
-        values = self.evaluate(entries)
+        if len(numbers) == len(entries):
+            # Numbers only (a large model's parameters, mostly): each value is
+            # its number, as evaluate gives it (without its dependency order).
+            values = numbers
+        else:
+            values = self.evaluate(entries)
         out_ref: dict[str, Parameter] = {}
         tol = {n: self.tolerance(n, raw, loc, entries[n][0], values.get(n))
                for n, (raw, loc) in tolerances.items()}
@@ -530,8 +538,14 @@ class _Builder:
         out: dict[str, Element] = {}
         implicit: list[Parameter] = []
         pnames = list(parameters)
-        pvalues = {p.name: v for p in parameters.values()
-                   if math.isfinite(v := raw_field(p, "value"))}
+        # raw_field(p, "value") of the loader's own parameters, read directly
+        pvalues = {}
+        for p in parameters.values():
+            v = p.__dict__["_raw_value"]
+            if v.__class__ is DeferredValue:
+                v = v.check
+            if math.isfinite(v):
+                pvalues[p.name] = v
         # Outputs and signals are known names everywhere; validate says which
         # elements may read them (modulated sources only) with a better hint.
         known = frozenset([*pnames, *outputs, *signals, TIME_NAME])

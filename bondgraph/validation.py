@@ -349,9 +349,13 @@ def _bonds(model: BondGraph, skip_elements: Collection[str]) -> list[Problem]:
     tails, heads = list(map(_TAIL, bonds)), list(map(_HEAD, bonds))
     if (elements.keys() >= set(tails) and elements.keys() >= set(heads)
             and all(map(ne, tails, heads))
-            and len(set(map(frozenset, zip(tails, heads)))) == len(bonds)):
+            and len(ordered := set(zip(tails, heads))) == len(bonds)
+            and ordered.isdisjoint(zip(heads, tails))):
         # No unknown end, self bond or duplicate (C-level passes): the loops
         # below would report nothing and exclude no bond; count the ports.
+        # (Without self bonds, two bonds join the same two elements when
+        # their (tail, head) pairs are equal or one is the other reversed:
+        # ordered pairs, cheaper than a frozenset per bond.)
         return out + _port_counts(elements, bonds, tails, heads, skip_elements)
     pairs: dict[frozenset, str] = {}
     extra: set[int] = set()  # duplicate and self bonds: not counted as ports

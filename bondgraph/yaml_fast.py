@@ -63,10 +63,12 @@ _MAX_DEPTH = 24
 # A whole block-mapping line 'key: {k: v, k: v, k: v}' (one to three 'key: scalar'
 # items, no comment inside, nothing or a comment after): the line shape of a
 # large model's parameters and elements, read by one match. Each item is
-# _FITEM's (same groups, same lazy plain scalar that ends at the first ',' or
-# '}' less its trailing spaces); any other line takes the general path.
+# _FITEM's (same groups, the same plain scalar: up to the first ',' or '}' less
+# its trailing spaces, here written greedy, ending at a non-space, which the
+# regex engine finds with less backtracking than the lazy form); any other line
+# takes the general path.
 _ITEM = (r" *([A-Za-z_][A-Za-z0-9_]*): +(?:'([^'\n]*)'|\"([^\"\\\n]*)\"|"
-         r"((?:[A-Za-z0-9_(.~+]|-[A-Za-z0-9_.(])[^,\[\]{}#:'\"]*?)) *")
+         r"((?:[A-Za-z0-9_(.~+]|-[A-Za-z0-9_.(])(?:[^,\[\]{}#:'\"]*[^,\[\]{}#:'\" ])?)) *")
 _LINE_FLOW = re.compile(r"([A-Za-z_][A-Za-z0-9_]*): +\{" + _ITEM
                         + r"(?:," + _ITEM + r"(?:," + _ITEM + r")?)?\}(?: *| +#.*)$")
 _NON_TEXT_START = frozenset("0123456789+-.~nNtTfF")  # yamlio._resolve_plain's
@@ -75,7 +77,8 @@ _NON_TEXT_START = frozenset("0123456789+-.~nNtTfF")  # yamlio._resolve_plain's
 _WORDS = frozenset(["null", "Null", "NULL", "true", "True", "TRUE", "false", "False", "FALSE"])
 # A block sequence item that is a plain scalar without ':', '#' (so no key, no
 # comment) on its own line: '- a -> b', a bond.
-_SEQ_PLAIN = re.compile(r"- +((?:[A-Za-z0-9_(.~+]|-[A-Za-z0-9_.(])[^:#]*?) *$")
+# (The scalar less its trailing spaces, written greedy, as _ITEM's.)
+_SEQ_PLAIN = re.compile(r"- +((?:[A-Za-z0-9_(.~+]|-[A-Za-z0-9_.(])(?:[^:#]*[^:# ])?) *$")
 _DECIMAL = re.compile(r"[0-9]+\.[0-9]*")
 
 
