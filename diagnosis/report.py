@@ -155,15 +155,22 @@ def plot_mode_signature(res: DiagnosisResult, path: Target) -> Target:
 
 def plot_modes(res: DiagnosisResult, path: Target,
                true_modes: Sequence[str] | None = None) -> Target:
-    """Figure 17: real and estimated modes (undecided drawn as a gap)."""
+    """Figure 17: real and estimated modes (undecided drawn as a gap).
+
+    A configuration no mode declares (a stuck switch's, ``"<mode>[<junction>=on|off]"``:
+    the simulator's physical mode, the robust method's estimate) gets a row of its own
+    above the declared modes."""
     plt = _plt()
     names = list(res.mode_names)
+    seen = [str(m) for m in res.mode_estimate if m is not None]
+    if true_modes is not None:
+        seen += [str(m) for m in true_modes]
+    names += sorted(set(seen) - set(names))
     fig, ax = plt.subplots(figsize=(9, 3))
     if true_modes is not None:
-        real = np.array([names.index(str(m)) + 1 if str(m) in names else np.nan
-                         for m in true_modes], float)
+        real = np.array([names.index(str(m)) + 1 for m in true_modes], float)
         ax.step(res.t, real, where="post", lw=2.5, color="tab:gray", alpha=0.6, label="physical")
-    est = np.array([names.index(m) + 1 if m is not None else np.nan
+    est = np.array([names.index(str(m)) + 1 if m is not None else np.nan
                     for m in res.mode_estimate], float)
     ax.step(res.t, est, where="post", lw=1.0, color="tab:blue", label="estimated")
     ax.set_yticks(range(1, len(names) + 1))

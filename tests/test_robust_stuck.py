@@ -111,3 +111,21 @@ def test_commanded_mode_with_the_junction_forced(system, par, seed, fault, profi
     assert float(np.mean(est[k:] == truth[k:])) >= 0.99
     named = [d.candidate for d in r.discrete_faults if d.candidate]
     assert named and named[0] == label
+
+
+def test_mode_plot_draws_undeclared_configurations(tmp_path):
+    """The report's mode figure gives a configuration no mode declares its own row (the
+    robust method names one for a stuck switch; it raised ValueError there)."""
+    from diagnosis.report import plot_modes
+    from diagnosis.result import DiagnosisResult
+
+    t = np.arange(6) * 0.1
+    est = ["on", "off", "on[sw=off]", "on[sw=off]", None, "on"]
+    truth = ["on", "off", "on[sw=off]", "on[sw=off]", "off[diode=on]", "on"]
+    res = DiagnosisResult(t=t, residuals=np.zeros((6, 2, 2)), thresholds=np.ones((2, 2)),
+                          signatures=np.zeros((6, 2, 2), bool), alarms=np.zeros((6, 2), bool),
+                          isolated=[], mode_estimate=est, mode_votes=np.zeros((6, 2), np.intp),
+                          mode_names=["on", "off"], output_names=["iL", "v"],
+                          monitored=np.ones((2, 2), bool), method="robust")
+    out = plot_modes(res, tmp_path / "modes.png", true_modes=truth)
+    assert Path(out).stat().st_size > 0
