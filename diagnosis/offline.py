@@ -77,8 +77,8 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         run_states = functools.partial(rk.run_states, B, generated=N >= rk.GENERATE_FROM,
                                        finite=bool(np.isfinite(w).all()))
         # decide's common rows applied by the compiled rules themselves
-        # (rewind_kernels.fast_forward(lite_out=)): not with the contradiction test
-        lite_out = np.zeros(core.M + 1, dtype=np.int64) if core.hc is None else None
+        # (rewind_kernels.fast_forward(lite_out=))
+        lite_out: np.ndarray | None = np.zeros(core.M + 1, dtype=np.int64)
         gen_rules = N >= rk.GENERATE_FROM        # the rules compiled for the bank's shape
         fast_forward = functools.partial(rk.fast_forward, core, rows=r_all, lite_out=lite_out,
                                          generated=gen_rules)

@@ -964,7 +964,9 @@ class RewindCore:
         the switch test the trigger fired, ``guard_now`` mapping each target
         mode whose guard holds to the sample where it started to (as
         :meth:`decide` builds it). For a row with an active mode, no fresh
-        alarm, no missed switch and no contradiction test only; returns
+        alarm, no missed switch and the contradiction test's CUSUM within its
+        bounds (the rules carried it: without a switch, :meth:`decide`'s
+        contradiction step would only have carried it too); returns
         ``(estimate, new_states or None)``.
         """
         new_states = self._hypothesis(k, t, self._switch_healthy(self.usable()), window,

@@ -260,10 +260,11 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
     them (:func:`_row`, the same numbers), never stored; ``zk``, ``ck`` hold
     the current row's (on return: the decision row's, for ``decide``).
 
-    ``lite`` (no contradiction test: ``cb`` empty): at a row that needs a
-    decision, :meth:`RewindCore.decide`'s own rules are applied here when
-    the row is of the common kinds (an active mode, no fresh alarm, no
-    missed switch): the row is committed as ``decide`` commits it (the
+    ``lite``: at a row that needs a decision, :meth:`RewindCore.decide`'s
+    own rules are applied here when the row is of the common kinds (an
+    active mode, no fresh alarm, no missed switch, the contradiction test's
+    CUSUM within its bounds: then ``decide``'s contradiction step only
+    carries the CUSUM, as committed here): the row is committed as ``decide`` commits it (the
     guards' veto too, ``veto`` updated in place) and, when ``decide`` would
     run no switch test there, the pass goes on; when it would,
     ``lite_out[0]`` is set to 1, ``lite_out[1 + b]`` to the sample where the
@@ -441,6 +442,7 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
                 cand = True
             # -- contradiction CUSUM (RewindCore._contra) -----------------------
             live = (kk - last_reset) >= cmargin
+            chit = False
             for c in range(nc):
                 b = cb[c]
                 x = cx[c, k] if live else 0.0
@@ -460,10 +462,11 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
                 cD_n[c], cmin_n[c], cz_n[c], cn_n[c], cl_n[c] = D, mn, lz, nr, nb
                 if S > hcb[c] and nr >= 0 and live:
                     cand = True
+                    chit = True
         test = False
         if cand:
-            if not lite or a < 0:
-                return k
+            if not lite or a < 0 or chit:
+                return k            # (chit: the contradiction test may switch)
             # -- RewindCore.decide's rules at this row (its common kinds) ---------
             for f in range(m):
                 if cnt_n[f] >= P and not latched[f]:
@@ -633,8 +636,7 @@ def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
     receives the rows of the returned row (the one :meth:`RewindCore.decide`
     then reads).
 
-    ``lite_out`` (int64 ``(M + 1,)``, without the contradiction test; see
-    :func:`_rules`): the rows where :meth:`RewindCore.decide` would decide
+    ``lite_out`` (int64 ``(M + 1,)``, see :func:`_rules`): the rows where :meth:`RewindCore.decide` would decide
     nothing are applied here too, and a row where it would only run the
     switch test is returned committed with ``lite_out[0] == 1`` (the caller
     then runs :meth:`RewindCore.decide_test` there, not ``decide``); the
@@ -713,7 +715,7 @@ def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
     eruns = np.ascontiguousarray(core.eruns, dtype=np.int64)
     runs = np.ascontiguousarray(core.runs, dtype=np.int64)
     veto = np.ascontiguousarray(core.veto, dtype=np.bool_)
-    lite = lite_out is not None and core.hc is None
+    lite = lite_out is not None
     lo: np.ndarray = lite_out if lite_out is not None and lite else _NO_LITE
     rules = _rules
     if generated:

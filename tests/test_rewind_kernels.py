@@ -179,6 +179,12 @@ def _decided(core, k0, r, clear, zw, pf, raw, lite: bool, generated: bool = Fals
         return np.zeros((1, 1))
 
     c._hypothesis = hypothesis
+    X0 = c.bank.initial_states()
+    q = c.p + m
+
+    def window(k0, k1):          # (the contradiction test's switch reads the last states)
+        return np.broadcast_to(X0, (k1 - k0 + 1,) + X0.shape).copy(), np.zeros((k1 - k0 + 1, q))
+
     al = np.zeros((L, m), dtype=bool)
     es = np.full(L, -7)
     lo = np.zeros(M + 1, dtype=np.int64)
@@ -198,9 +204,9 @@ def _decided(core, k0, r, clear, zw, pf, raw, lite: bool, generated: bool = Fals
         k = k0 + s
         if lite and lo[0]:
             gnow = {b: int(v) for b, v in enumerate(lo[1:].tolist()) if v >= 0}
-            es[s], new = c.decide_test(k, t, clear[s], None, gnow)
+            es[s], new = c.decide_test(k, t, clear[s], window, gnow)
         else:
-            al[s], es[s], new = c.decide(k, t, r[s], clear[s], None,
+            al[s], es[s], new = c.decide(k, t, r[s], clear[s], window,
                                          None if zw is None else zw[s],
                                          None if pf is None else pf[s])
         s += 1
@@ -222,7 +228,8 @@ def test_lite_rules_decide_as_decide(paper, seed, L, scale):
     else:
         bank = paper[1]
         core = _random_core(bank, rng)
-    core.hc = None                       # (lite rows: no contradiction test)
+    if rng.random() < 0.5:
+        core.hc = None                   # (and with the contradiction test on)
     if rng.random() < 0.5:
         core.P = int(rng.integers(5, 60))
     M, m, nt = core.M, core.m, core.n_tr
@@ -246,7 +253,8 @@ def test_lite_rules_decide_as_decide(paper, seed, L, scale):
     c0, c1 = ref[3], new[3]
     assert c1.switches == c0.switches and c1.isolated == c0.isolated
     assert c1.faults == c0.faults and c1.a == c0.a and c1.last_reset == c0.last_reset
-    for name in ("cnt", "latched", "pmem", "hrun", "ema", "eruns", "runs", "veto"):
+    for name in ("cnt", "latched", "pmem", "hrun", "ema", "eruns", "runs", "veto", "cD", "cmin",
+                 "czero", "cnear", "cnlast"):
         assert np.array_equal(np.asarray(getattr(c1, name)), np.asarray(getattr(c0, name))), name
 
 
