@@ -283,6 +283,11 @@ class RobustDiagnoser:
                                if not (isinstance(k, tuple) and k[0] == "noise")}
         (w, banks, sig, tau, nu, U, states, bound, z, W, settle, missed, zc, csamp, nomode,
          ypred, expl, est, switches, dfaults) = track(self, t, u, y, missing, x0, mode0, dt)
+        # a switch a guard asked for that the residuals undid at once did not happen
+        # (see _undone): neither it nor its undoing is kept, so neither pauses the
+        # detection nor ends a fit window
+        est, switches = _drop_undone(t, est, switches, W, z, self.mode_names,
+                                     max(1, opts.persistence))
         est_first = np.asarray(est)
         # detection on the active mode
         act = np.asarray(est)
@@ -581,6 +586,49 @@ class RobustStepper:
     def __init__(self, *args, **kwargs):
         raise RobustError("the robust method runs offline only (bank.run); stream with "
                           "method='rewind' or 'paper'")
+
+
+def _undone(t, switches, W: int, z, names, gp: int) -> set:
+    """Indices of the switches a guard asked for that the residuals undid from
+    within ``W`` samples of them (the undoing switch's estimated onset) while the
+    guard's crossing itself was no dynamics of the source mode (an output the
+    source mode's filter does not explain, ``z > 1``, within ``gp`` samples of the
+    guard's first sample: the reading jumped across the threshold), and of the
+    undoing switches. The plant did not switch there, so there is no switch's
+    excursion to excuse from detection: a level sensor's bias that makes its guard
+    hold on the reading is such a pair, and pausing the detection there hid the
+    step from it while the filters absorbed it. A real crossing is smooth on the
+    source mode's prediction; a stay shorter than ``W`` after it (a valve that
+    really closed for a second) is one the residuals cannot resolve, and keeps
+    its pause."""
+    out: set = set()
+    for i in range(len(switches) - 1):
+        a, b = switches[i], switches[i + 1]
+        if not (a.by_prior and not b.by_prior and b.target == a.source
+                and b.source == a.target):
+            continue
+        kg = int(np.searchsorted(t, a.onset))
+        if int(np.searchsorted(t, b.onset)) - int(np.searchsorted(t, a.time)) > W:
+            continue
+        src = names.index(a.source)
+        if np.any(z[max(0, kg - gp):kg + gp + 1, src] > 1.0):
+            out |= {i, i + 1}
+    return out
+
+
+def _drop_undone(t, est, switches, W: int, z, names, gp: int):
+    """``(est, switches)`` without the pairs :func:`_undone` finds: the estimate
+    keeps the source mode over the pair's stay."""
+    undone = _undone(t, switches, W, z, names, gp)
+    if not undone:
+        return est, switches
+    est = np.array(est)
+    for i in sorted(undone)[::2]:
+        k0 = int(np.searchsorted(t, switches[i].onset))
+        k1 = int(np.searchsorted(t, switches[i + 1].onset))
+        if k0 > 0:
+            est[k0:k1] = est[k0 - 1]
+    return est, [s for i, s in enumerate(switches) if i not in undone]
 
 
 def _lundberg(kappa: float) -> float:

@@ -242,8 +242,8 @@ def modes(dg, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None,
         k0 = max(k0, prev)
         est_i[k0:k] = g_
         prev = k
-    switches = [Switch(float(t[k]), float(t[k0]), names[s_], names[g_])
-                for k, k0, s_, g_, _ in sw]
+    switches = [Switch(float(t[k]), float(t[k0]), names[s_], names[g_], by_prior=byg == 1)
+                for k, k0, s_, g_, byg in sw]
     dg._by_guard = [bool(b) for *_, b in sw]
     dfaults = []
     dg._guardless = []        # (onset, k, source, target, next switch)
