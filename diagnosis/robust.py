@@ -611,7 +611,9 @@ def _undone(t, switches, W: int, z, names, gp: int) -> set:
         if int(np.searchsorted(t, b.onset)) - int(np.searchsorted(t, a.time)) > W:
             continue
         src = names.index(a.source)
-        if np.any(z[max(0, kg - gp):kg + gp + 1, src] > 1.0):
+        zs = z[:, src]
+        if np.any(zs[max(0, kg - gp):kg + 1] > 1.0) \
+                and not np.any(zs[max(0, kg - gp - W):max(0, kg - gp)] > 1.0):
             out |= {i, i + 1}
     return out
 
