@@ -591,16 +591,18 @@ class RobustStepper:
 def _undone(t, switches, W: int, z, names, gp: int) -> set:
     """Indices of the switches a guard asked for that the residuals undid from
     within ``W`` samples of them (the undoing switch's estimated onset) while the
-    guard's crossing itself was no dynamics of the source mode (an output the
-    source mode's filter does not explain, ``z > 1``, within ``gp`` samples of the
-    guard's first sample: the reading jumped across the threshold), and of the
-    undoing switches. The plant did not switch there, so there is no switch's
-    excursion to excuse from detection: a level sensor's bias that makes its guard
-    hold on the reading is such a pair, and pausing the detection there hid the
-    step from it while the filters absorbed it. A real crossing is smooth on the
-    source mode's prediction; a stay shorter than ``W`` after it (a valve that
-    really closed for a second) is one the residuals cannot resolve, and keeps
-    its pause."""
+    guard's crossing itself was a jump of the reading, not dynamics of the source
+    mode, and of the undoing switches. A jump: the source mode's filter explained
+    every output over the ``W`` samples before the guard's first sample ``kg``
+    (``z <= 1`` on ``[kg - gp - W, kg - gp)``: no fault under way), stopped
+    explaining one within ``gp`` samples before it (``z > 1`` on ``[kg - gp,
+    kg]``), and that excursion was the largest, not the start of one that grows
+    (``z`` at most as large over the ``gp`` samples after ``kg``: a step of the
+    reading decays at the filter's poles, a ramp or a real short stay in the target
+    mode grows). The plant did not switch there, so there is no switch's excursion
+    to excuse from detection: a level sensor's bias that makes its guard hold on
+    the reading is such a pair, and pausing the detection there hid the step from
+    it while the filters absorbed it."""
     out: set = set()
     for i in range(len(switches) - 1):
         a, b = switches[i], switches[i + 1]
@@ -610,10 +612,12 @@ def _undone(t, switches, W: int, z, names, gp: int) -> set:
         kg = int(np.searchsorted(t, a.onset))
         if int(np.searchsorted(t, b.onset)) - int(np.searchsorted(t, a.time)) > W:
             continue
-        src = names.index(a.source)
-        zs = z[:, src]
-        if np.any(zs[max(0, kg - gp):kg + 1] > 1.0) \
-                and not np.any(zs[max(0, kg - gp - W):max(0, kg - gp)] > 1.0):
+        zs = np.max(z[:, names.index(a.source)], axis=1)
+        before = zs[max(0, kg - gp - W):max(0, kg - gp)]
+        at = zs[max(0, kg - gp):kg + 1]
+        after = zs[kg + 1:kg + gp + 1]
+        if at.size and at.max() > 1.0 and not np.any(before > 1.0) \
+                and (not after.size or at.max() > after.max()):
             out |= {i, i + 1}
     return out
 
