@@ -98,7 +98,7 @@ from .robust_accommodate import retrack_corrected, retrack_input, retrack_withou
 from .robust_filters import DFilter, ModeFilter, numeric_abcd
 from .robust_hypotheses import hypotheses
 from .robust_isolate import isolate, onset_search
-from .robust_modes import runlength, track, unguarded_before
+from .robust_modes import guard_functions, runlength, track, unguarded_before
 from .robust_options import RobustError, RobustOptions
 from .robust_stuck import forced_tracking
 
@@ -287,7 +287,8 @@ class RobustDiagnoser:
         # (see _undone): neither it nor its undoing is kept, so neither pauses the
         # detection nor ends a fit window
         est, switches = _drop_undone(t, est, switches, W, z, self.mode_names,
-                                     max(1, opts.persistence))
+                                     max(1, opts.persistence), getattr(self, "_loose", None),
+                                     guard_functions(self))
         est_first = np.asarray(est)
         # detection on the active mode
         act = np.asarray(est)
@@ -588,7 +589,7 @@ class RobustStepper:
                           "method='rewind' or 'paper'")
 
 
-def _undone(t, switches, W: int, z, names, gp: int) -> set:
+def _undone(t, switches, W: int, z, names, gp: int, loose, gl) -> set:
     """Indices of the switches a guard asked for that the residuals undid from
     within ``W`` samples of them (the undoing switch's estimated onset) while the
     guard's crossing itself was a jump of the reading, not dynamics of the source
@@ -612,20 +613,31 @@ def _undone(t, switches, W: int, z, names, gp: int) -> set:
         kg = int(np.searchsorted(t, a.onset))
         if int(np.searchsorted(t, b.onset)) - int(np.searchsorted(t, a.time)) > W:
             continue
-        zs = np.max(z[:, names.index(a.source)], axis=1)
-        before = zs[max(0, kg - gp - W):max(0, kg - gp)]
-        at = zs[max(0, kg - gp):kg + 1]
+        src, tgt = names.index(a.source), names.index(a.target)
+        zs = np.max(z[:, src], axis=1)
+        lo = max(0, kg - gp)
+        before = zs[max(0, lo - W):lo]
+        at = zs[lo:kg + 1]
         after = zs[kg + 1:kg + gp + 1]
-        if at.size and at.max() > 1.0 and not np.any(before > 1.0) \
-                and (not after.size or at.max() > after.max()):
-            out |= {i, i + 1}
+        if not (at.size and at.max() > 1.0 and not np.any(before > 1.0)
+                and (not after.size or at.max() > after.max())):
+            continue
+        # ... and the reading jumped from clearly short of the guard: where the
+        # excursion starts, the source mode's prediction (made before that sample was
+        # seen) is not within its bound of the guard (a plant reaching its threshold,
+        # as a converter's current does at every switch, is there)
+        kb = lo + int(np.argmax(at > 1.0))
+        rows = [r for r, g in enumerate(gl) if g[0] == src and g[1] == tgt]
+        if loose is not None and any(bool(loose[r, kb]) for r in rows):
+            continue
+        out |= {i, i + 1}
     return out
 
 
-def _drop_undone(t, est, switches, W: int, z, names, gp: int):
+def _drop_undone(t, est, switches, W: int, z, names, gp: int, loose, gl):
     """``(est, switches)`` without the pairs :func:`_undone` finds: the estimate
     keeps the source mode over the pair's stay."""
-    undone = _undone(t, switches, W, z, names, gp)
+    undone = _undone(t, switches, W, z, names, gp, loose, gl)
     if not undone:
         return est, switches
     est = np.array(est)
