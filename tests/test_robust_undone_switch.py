@@ -15,8 +15,10 @@ seed, one fault.
   valve beside the sensor, its modes wrong after the fault.
 * A valve that really opens for a moment and then sticks closed gives the same pair
   of switches, but the closed filter's innovations grow after the crossing rather than
-  jump at it: that pair stays, and so does the detection's pause (no alarm before the
-  valve stuck).
+  jump at it; a converter's transistor that turns on at its current threshold and sticks
+  off a few samples later makes the off filter's innovations jump, but from a current
+  at its threshold, not clearly short of it. Those pairs stay, and so does the
+  detection's pause (no alarm before the switch stuck, the switch named).
 """
 from __future__ import annotations
 
@@ -38,6 +40,9 @@ PAPER_102 = {"Ua": 47.39959934048624, "Ra": 4.140467278474805, "La": 0.054196394
              "R": 9564.314719041604, "rho": 1011.7617281381714}
 TANKS_242 = {"A1": 0.007686468967294955, "A2": 0.008132721813352367, "R1": 9908.746793988017,
              "R13": 1524.2820915164505, "R2": 1510.5396289460941, "Qp": 6.075213761413814e-05}
+BUCK_52 = {"Vin": 11.700920037401037, "L": 0.0009859162966672727, "RL": 0.052181732600849476,
+           "C": 4.8779210763165995e-05, "R": 4.832333645156845, "Rs": 0.029044509796725654,
+           "Rd": 0.04752404494403203}
 TANKS_318 = {"A1": 0.0076068057125015884, "A2": 0.007591502184702375, "R1": 9776.319715369435,
              "R13": 1528.605161590207, "R2": 1568.0200778037918, "Qp": 5.931261049620103e-05}
 
@@ -77,13 +82,24 @@ def test_sensor_jump_across_a_guard_is_no_switch(system, par, seed, fault, profi
     assert float(np.mean(est == truth)) >= least
 
 
-def test_real_short_opening_keeps_its_pause():
-    # two tanks run 318: the valve opens at 18.1 s (its guard), sticks closed at 18.52 s
-    fault = SwitchStuck("valve", 18.5233861355359, state="off")
-    phys, r = campaign_run("two_tanks_valve", parameters=TANKS_318,
-                           noise_seed=5697017774205284378, faults=[fault], onset=fault.start,
-                           input=0)
+SWITCH = [
+    # two tanks run 318: the valve opens at 18.1 s (its guard), sticks closed at 18.52 s:
+    # the closed filter's innovations grow after the crossing
+    ("two_tanks_valve", TANKS_318, 5697017774205284378,
+     SwitchStuck("valve", 18.5233861355359, state="off"), 0, "switch:valve"),
+    # buck run 52: the transistor turns on as its current falls to 0.75 A and sticks off
+    # 5 us later; the off filter's innovations jump and decay as for a sensor's step,
+    # but the current reached its threshold (the prediction within its bound of it)
+    ("buck_converter", BUCK_52, 7382987297255613058,
+     SwitchStuck("sw", 0.0022047766351778585, state="off"), 0, "switch:sw"),
+]
+
+
+@pytest.mark.parametrize("system, par, seed, fault, profile, label", SWITCH)
+def test_real_short_switch_keeps_its_pause(system, par, seed, fault, profile, label):
+    phys, r = campaign_run(system, parameters=par, noise_seed=seed, faults=[fault],
+                           onset=fault.start, input=profile)
     k = int(np.searchsorted(r.t, fault.start))
     assert not np.asarray(r.alarms)[:k].any()
-    named = [n for _, n in diagnosed(r, "switch:valve").named]
-    assert named and named[0] == "switch:valve"
+    named = [n for _, n in diagnosed(r, label).named]
+    assert named and named[0] == label
