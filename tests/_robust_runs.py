@@ -68,3 +68,13 @@ def campaign_run(system: str, *, parameters: dict, noise_seed: int, faults=(), c
     res = bank.run(t, u, y, ones, method="robust", mode0=c.mode0, x0=ex.observer_x0(c, bank),
                    options=opts)
     return phys, res
+
+
+def mode_right_from(r, phys, start: float, estimate=None) -> float:
+    """The share of samples from ``start`` on whose mode estimate (``estimate``,
+    default ``r.mode_estimate``) names the plant's physical mode ``phys``."""
+    est = np.array([str(m) for m in (r.mode_estimate if estimate is None else estimate)],
+                   dtype=object)
+    truth = np.array([str(m) for m in phys], dtype=object)
+    k = int(np.searchsorted(r.t, start))
+    return float(np.mean(est[k:] == truth[k:]))

@@ -106,6 +106,28 @@ def _random_core(bank, rng, dt=1e-3, T=None):
     return core
 
 
+def _random_rows(core, bank, rng, L, scale, p_extra):
+    """Random rules input for ``L`` rows from ``core``'s state: the raw residual
+    rows, the first row ``k0``, residual rows (some all zero, maybe a NaN), guard
+    rows in runs (clear implies near; exact in between), and, each with
+    probability ``p_extra``, windowed statistics and parity faults."""
+    M, m, nt = core.M, core.m, core.n_tr
+    N = core.last_reset + 400 + L
+    raw = rng.normal(scale=0.05 * scale, size=(N, len(bank.pairs)))
+    k0 = core.last_reset + int(rng.integers(0, 400))
+    r = rng.normal(scale=scale, size=(L, M, m)) * (rng.random((L, 1, 1)) < 0.5)
+    if rng.random() < 0.2:
+        r[rng.integers(L), rng.integers(M), rng.integers(m)] = np.nan
+    near = np.repeat(rng.random((L // 7 + 1, nt)) < 0.4, 7, axis=0)[:L]
+    exact = near & (rng.random((L, nt)) < 0.8)
+    clear = np.hstack([exact & (rng.random((L, nt)) < 0.8), near, exact])
+    zw = (rng.uniform(0, 1.3, size=(L, M, m)) if rng.random() < p_extra else None)
+    if zw is not None:
+        zw[rng.random(zw.shape) < 0.3] = np.nan
+    pf = (rng.random((L, m)) < 0.01) if rng.random() < p_extra else None
+    return raw, k0, r, clear, zw, pf
+
+
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**31 - 1), L=st.integers(1, 300), scale=st.sampled_from([0.3, 1.0, 3.0]))
 def test_kernel_rules_equal_fast_forward(paper, seed, L, scale):
@@ -116,21 +138,8 @@ def test_kernel_rules_equal_fast_forward(paper, seed, L, scale):
     _, bank = paper
     rng = np.random.default_rng(seed)
     core = _random_core(bank, rng)
-    M, m, nt = core.M, core.m, core.n_tr
-    N = core.last_reset + 400 + L
-    raw = rng.normal(scale=0.05 * scale, size=(N, len(bank.pairs)))
-    k0 = core.last_reset + int(rng.integers(0, 400))
-    r = rng.normal(scale=scale, size=(L, M, m)) * (rng.random((L, 1, 1)) < 0.5)
-    if rng.random() < 0.2:
-        r[rng.integers(L), rng.integers(M), rng.integers(m)] = np.nan
-    # guard rows in runs (clear implies near; exact in between)
-    near = np.repeat(rng.random((L // 7 + 1, nt)) < 0.4, 7, axis=0)[:L]
-    exact = near & (rng.random((L, nt)) < 0.8)
-    clear = np.hstack([exact & (rng.random((L, nt)) < 0.8), near, exact])
-    zw = (rng.uniform(0, 1.3, size=(L, M, m)) if rng.random() < 0.5 else None)
-    if zw is not None:
-        zw[rng.random(zw.shape) < 0.3] = np.nan
-    pf = (rng.random((L, m)) < 0.01) if rng.random() < 0.5 else None
+    m = core.m
+    raw, k0, r, clear, zw, pf = _random_rows(core, bank, rng, L, scale, 0.5)
     outs = []
     # the compiled loop, and the rules compiled for the bank's shape (generated)
     for fn in ("numpy", "kernel", "generated"):
@@ -232,20 +241,7 @@ def test_lite_rules_decide_as_decide(paper, seed, L, scale):
         core.hc = None                   # (and with the contradiction test on)
     if rng.random() < 0.5:
         core.P = int(rng.integers(5, 60))
-    M, m, nt = core.M, core.m, core.n_tr
-    N = core.last_reset + 400 + L
-    raw = rng.normal(scale=0.05 * scale, size=(N, len(bank.pairs)))
-    k0 = core.last_reset + int(rng.integers(0, 400))
-    r = rng.normal(scale=scale, size=(L, M, m)) * (rng.random((L, 1, 1)) < 0.5)
-    if rng.random() < 0.2:
-        r[rng.integers(L), rng.integers(M), rng.integers(m)] = np.nan
-    near = np.repeat(rng.random((L // 7 + 1, nt)) < 0.4, 7, axis=0)[:L]
-    exact = near & (rng.random((L, nt)) < 0.8)
-    clear = np.hstack([exact & (rng.random((L, nt)) < 0.8), near, exact])
-    zw = (rng.uniform(0, 1.3, size=(L, M, m)) if rng.random() < 0.3 else None)
-    if zw is not None:
-        zw[rng.random(zw.shape) < 0.3] = np.nan
-    pf = (rng.random((L, m)) < 0.01) if rng.random() < 0.3 else None
+    raw, k0, r, clear, zw, pf = _random_rows(core, bank, rng, L, scale, 0.3)
     ref = _decided(core, k0, r, clear, zw, pf, raw, lite=False)
     new = _decided(core, k0, r, clear, zw, pf, raw, lite=True, generated=seed % 2 == 0)
     assert new[0] == ref[0]

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from _robust_runs import campaign_run
+from _robust_runs import campaign_run, mode_right_from
 from bondgraph.faults import ActuatorBias, ActuatorGain
 from diagnosis.robust_accommodate import corrected_input
 
@@ -54,10 +54,7 @@ def test_modes_tracked_on_the_input_the_plant_received(system, par, seed, fault,
     phys, r = campaign_run(system, parameters=par, noise_seed=seed, faults=[fault],
                            onset=fault.start, input=profile)
     assert r.diagnosed == label
-    est = np.array([str(m) for m in r.mode_estimate], dtype=object)
-    truth = np.array([str(m) for m in phys], dtype=object)
-    k = int(np.searchsorted(r.t, fault.start))
-    assert float(np.mean(est[k:] == truth[k:])) >= 0.99
+    assert mode_right_from(r, phys, fault.start) >= 0.99
     # no mode is reported missing after the fault (the filters explain the record)
     assert not [d for d in r.discrete_faults if d.kind == "no-mode"]
     e = r.estimates[0]

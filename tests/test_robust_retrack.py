@@ -27,10 +27,9 @@ bound read everywhere (session 9's unlanded branch ``mode11``).
 """
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
-from _robust_runs import campaign_run
+from _robust_runs import campaign_run, mode_right_from
 from bondgraph.faults import SensorDrift, SensorStuck
 
 PAPER_18 = {"Ua": 47.21187065292551, "Ra": 3.9357915146586726, "La": 0.054525743769407664,
@@ -68,7 +67,4 @@ def test_modes_tracked_without_the_faulty_sensor(system, par, seed, fault, profi
     phys, r = campaign_run(system, parameters=par, noise_seed=seed, faults=[fault],
                            onset=fault.start, input=profile)
     assert r.diagnosed == label
-    est = np.array([str(m) for m in r.mode_estimate], dtype=object)
-    truth = np.array([str(m) for m in phys], dtype=object)
-    k = int(np.searchsorted(r.t, fault.start))
-    assert float(np.mean(est[k:] == truth[k:])) >= least
+    assert mode_right_from(r, phys, fault.start) >= least

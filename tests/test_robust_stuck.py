@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 import bondgraph
-from _robust_runs import campaign_run
+from _robust_runs import campaign_run, mode_right_from
 from bondgraph.faults import SwitchStuck
 from diagnosis.robust_stuck import configuration_key, stuck_configurations
 
@@ -103,12 +103,11 @@ def test_commanded_mode_with_the_junction_forced(system, par, seed, fault, profi
     phys, r = campaign_run(system, parameters=par, noise_seed=seed, faults=[fault],
                            onset=fault.start, input=profile)
     c = load_campaign(MODELS / "campaigns" / f"{system}_robust.yaml")
-    est = np.array(_configurations(c, [str(x) for x in r.mode_estimate]), dtype=object)
-    truth = np.array(phys, dtype=object)
     k = int(np.searchsorted(r.t, fault.start))
     # the plant leaves the declared modes, the estimate follows it
-    assert any(x not in c.model.modes for x in truth[k:])
-    assert float(np.mean(est[k:] == truth[k:])) >= 0.99
+    assert any(str(x) not in c.model.modes for x in phys[k:])
+    est = _configurations(c, [str(x) for x in r.mode_estimate])
+    assert mode_right_from(r, phys, fault.start, estimate=est) >= 0.99
     named = [d.candidate for d in r.discrete_faults if d.candidate]
     assert named and named[0] == label
 
