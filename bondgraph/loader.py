@@ -323,8 +323,7 @@ class _Builder:
             cls = raw.__class__
             if (cls is int and -_HUGE < raw < _HUGE) or (cls is float and math.isfinite(raw)):
                 expr = light_number(raw)  # number_or_expr's case of a plain number
-                if expr.__class__ is LightExpr and expr.number is not None:
-                    numbers[name] = expr.number  # _evaluate_in's value of it
+                numbers[name] = expr.number  # _evaluate_in's value of it
             else:
                 expr = self.number_or_expr(raw, _Where(vmap, vkey), names, "parameter",
                                            f"parameter {name!r}")
@@ -420,7 +419,7 @@ class _Builder:
                 self.problem(f"{what}: value {raw} is not finite", loc, "M102",
                              "use a finite number")
                 return None
-            if isinstance(raw, int) and abs(raw) >= 2 ** 1023:
+            if isinstance(raw, int) and abs(raw) >= _HUGE:
                 return sympy.Integer(raw)  # no double: the full path says how it overflows
             return light_number(raw)
         light = parse_light(raw, names, location=loc, kind=kind)
