@@ -74,12 +74,13 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     if compiled_rules:
         from . import rewind_kernels as rk
 
-        run_states = functools.partial(rk.run_states, B, generated=N >= rk.GENERATE_FROM,
+        # the recursion and the rules compiled for the bank's shape on long records
+        gen_rules = N >= rk.GENERATE_FROM
+        run_states = functools.partial(rk.run_states, B, generated=gen_rules,
                                        finite=bool(np.isfinite(w).all()))
         # decide's common rows applied by the compiled rules themselves
         # (rewind_kernels.fast_forward(lite_out=))
         lite_out: np.ndarray | None = np.zeros(core.M + 1, dtype=np.int64)
-        gen_rules = N >= rk.GENERATE_FROM        # the rules compiled for the bank's shape
         fast_forward = functools.partial(rk.fast_forward, core, rows=r_all, lite_out=lite_out,
                                          generated=gen_rules)
         step = functools.partial(rk.step_states, B)

@@ -716,7 +716,7 @@ def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
     runs = np.ascontiguousarray(core.runs, dtype=np.int64)
     veto = np.ascontiguousarray(core.veto, dtype=np.bool_)
     lite = lite_out is not None
-    lo: np.ndarray = lite_out if lite_out is not None and lite else _NO_LITE
+    lo: np.ndarray = lite_out if lite else _NO_LITE
     rules = _rules
     if generated:
         rules = _generated_rules(M, m, int(core.n_tr)) or _rules
@@ -737,8 +737,6 @@ def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
         row_out[1][...] = ck
     # rows committed: those before e, and e itself when it is a lite test row
     done = e + 1 if lite and e < L and lo[0] == 1 else e
-    if not lite and lite_out is not None:
-        lite_out[0] = 0
     if done > 0:
         if not direct:
             alarms_out[:done] = alarms_k[:done]
@@ -831,13 +829,15 @@ def window_rows(Xw: np.ndarray, ww: np.ndarray, h: np.ndarray, j: np.ndarray, oa
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _restart_sum(R, hp, obj, Tb, s, d, c, zl):  # pragma: no cover
-    # (c + sum_{o, tau >= s} ((R[tau, ob] + hp[ob, tau - s] . d[ob]) / Tb[o])^2, zl)
-    # with ob = obj[o], the sum taken in that order, zl raised to each tau = L - 1
+def _restart_sum(R, hp, obj, Tb, s, d):  # pragma: no cover
+    # (sum_{o, tau >= s} ((R[tau, ob] + hp[ob, tau - s] . d[ob]) / Tb[o])^2, zl)
+    # with ob = obj[o], the sum taken in that order, zl (from 0) raised to each tau = L - 1
     # term that is larger or NaN (NaN propagates as numpy's sum and max do); shared
     # with the straddle kernel (diagnosis/straddle_kernels.py)
     L = R.shape[0]
     n = hp.shape[2]
+    c = 0.0
+    zl = 0.0
     for o in range(obj.shape[0]):
         ob = obj[o]
         t_ = Tb[o]
@@ -858,7 +858,7 @@ def _restart_costs(R, hp, obj, Tb, starts, dlt, base, cost, zlast):  # pragma: n
     # cost[i] = base[i] + sum_{o, tau >= s} ((R[tau, ob] + hp[ob, tau - s] . dlt[i, ob]) / Tb[o])^2
     # with s = starts[i], ob = obj[o]; zlast[i] = max_o of the tau = L - 1 term
     for i in range(starts.shape[0]):
-        c, zl = _restart_sum(R, hp, obj, Tb, starts[i], dlt[i], 0.0, 0.0)
+        c, zl = _restart_sum(R, hp, obj, Tb, starts[i], dlt[i])
         cost[i] = base[i] + c
         zlast[i] = zl
 

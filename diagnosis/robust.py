@@ -289,7 +289,6 @@ class RobustDiagnoser:
         est, switches = _drop_undone(t, est, switches, W, z, self.mode_names,
                                      max(1, opts.persistence), getattr(self, "_loose", None),
                                      guard_functions(self))
-        est_first = np.asarray(est)
         # detection on the active mode
         act = np.asarray(est)
         alarms = np.zeros((N, m), dtype=bool)
@@ -445,10 +444,10 @@ class RobustDiagnoser:
                         estimate["window_size"] = estimate["size"]
                         estimate["size"] = size
         mode_estimate = np.array(list(self.mode_names) + [None], dtype=object)[act].tolist()
-        if dfaults and best is None and np.array_equal(np.asarray(est), est_first):
+        if dfaults and best is None:
             # a switch disagreement no continuous fault explains (under the single-
             # fault hypothesis an isolated one is the fault, the disagreement its
-            # effect), with the first pass's modes: the plant may sit in the
+            # effect; with nothing isolated the first pass's modes stand): the plant may sit in the
             # commanded mode with a junction stuck (a configuration of another mode,
             # or of none the automaton declares)
             got = forced_tracking(self, t, u, y, missing, x0, dt, est, switches, dfaults,

@@ -101,14 +101,13 @@ def retrack_input(dg, t, u, y, missing, x0, mode0, dt, q, e, kr, settle, first_e
             q1 = np.flatnonzero(quiet & _quiet(t, k1, settle, W, first_switches))
             a1 = np.asarray(first_est)[q1]
             bad1 = (a1 < 0) | ~expl2[q1, np.maximum(a1, 0)].all(axis=1)
+            spliced = _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults,
+                              est2, sw2, df2)
             if q1.size and float(np.mean(bad1)) <= 0.01:
                 # ... with the corrected pass's discrete faults from the detection on
                 # (the first pass's there are the fault's effect on the filters)
-                dfs = _splice(t, kr, k1, settle, kd, first_est, first_switches,
-                              first_dfaults, est2, sw2, df2)[2]
-                return list(first_est), list(first_switches), dfs, d
-            return _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults,
-                           est2, sw2, df2) + (d,)
+                return list(first_est), list(first_switches), spliced[2], d
+            return spliced + (d,)
         if r + 1 == rounds:
             return None
         # the remaining fault: per mode, its filter's response to a unit fault of

@@ -32,7 +32,7 @@ import math
 import numpy as np
 
 from .robust_filters import DFilter, ModeFilter, start_state
-from .robust_modes import guard_functions, runlength
+from .robust_modes import guard_functions
 from .robust_options import RobustError
 
 __all__ = ["stuck_configurations", "configuration_key", "forced_tracking"]
@@ -100,32 +100,29 @@ def _extra_filters(dg, dt):
     key = ("stuck-configurations", round(dt, 15))
     if key not in dg._cache:
         got = {}
-        p = len(dg.input_names)
+        # innovation std under the sensor noise, as RobustDiagnoser._noise_stats
+        p, m = len(dg.input_names), len(dg.output_names)
+        L = int(min(20000, max(4000, 40 / (dg.rho * dt))))
+        v = np.random.default_rng(7).standard_normal((L, m)) * dg.noise_std
+        w = np.hstack([np.zeros((L, p)), v, np.zeros((L, 1))])
         for name, ss in (getattr(dg.options, "configurations", None) or {}).items():
+            if list(getattr(ss, "outputs", dg.output_names)) != dg.output_names:
+                continue
             try:
                 f = ModeFilter(name, ss, dg.params, dg._tol, dg.noise_std, None, dg.rho)
                 df = DFilter(f, dt, dg.rho)
             except (RobustError, ValueError, np.linalg.LinAlgError):
                 continue            # no stable observer of that configuration
-            if list(getattr(ss, "outputs", dg.output_names)) != dg.output_names:
-                continue
-            # innovation std under the sensor noise, as RobustDiagnoser._noise_stats
-            m = len(dg.output_names)
-            L = int(min(20000, max(4000, 40 / (dg.rho * dt))))
-            v = np.random.default_rng(7).standard_normal((L, m)) * dg.noise_std
-            w = np.hstack([np.zeros((L, p)), v, np.zeros((L, 1))])
             sig = df.innovations(w)[L // 10:].std(axis=0)
             got[_parse(name)] = (df, sig)
         dg._cache[key] = got
     return dg._cache[key]
 
 
-def _commanded(gl, G, gp, c0, ks, N):
+def _commanded(gl, G, c0, ks, N):
     """The automaton's commanded mode from sample ``ks`` (mode ``c0`` there) with
     its guards read on the measured outputs (``G[r]``: guard ``r`` holds), a guard
-    taken once it has held ``gp`` samples in a row: (N,) mode indices (-1 before
-    ``ks``)."""
-    RL = runlength(G.T).T if G.size else G
+    taken at the first sample it holds: (N,) mode indices (-1 before ``ks``)."""
     cmd = np.full(N, -1, dtype=np.int64)
     c, k = c0, ks
     while k < N:
@@ -133,7 +130,7 @@ def _commanded(gl, G, gp, c0, ks, N):
         for r, (src, dst, _) in enumerate(gl):
             if src != c:
                 continue
-            hit = np.flatnonzero(RL[r, k + 1:] >= gp)
+            hit = np.flatnonzero(G[r, k + 1:])
             if hit.size and k + 1 + int(hit[0]) < nxt:
                 nxt, tgt = k + 1 + int(hit[0]), dst
         cmd[k:nxt] = c
@@ -190,7 +187,7 @@ def forced_tracking(dg, t, u, y, missing, x0, dt, est, switches, dfaults, csamp,
     # plant's controller takes it (a guard that holds at a crossing holds for one
     # sample when the switch turns the signal back: no persistence can be asked;
     # the noise moves the crossing by its size over the signal's slope)
-    cmd = _commanded(gl, G, 1, int(est[k0]), k0, N)
+    cmd = _commanded(gl, G, int(est[k0]), k0, N)
     # per-sample costs of every configuration's filter: a declared mode's from the
     # first pass, the others' on the same terms (capped, noise plus tolerances)
     cfgs = list(offs)
@@ -199,10 +196,10 @@ def forced_tracking(dg, t, u, y, missing, x0, dt, est, switches, dfaults, csamp,
     from scipy.special import ndtri
 
     c = float(-ndtri(dg.options.alpha / (2.0 * max(N, 1))))
+    w = np.hstack([u, y, np.ones((N, 1))])
     for o, (df, sig) in extra.items():
         if o in cfgs:
             continue
-        w = np.hstack([u, y, np.ones((N, 1))])
         nu, xs = df.run(w, start_state(df, x0, u[0], y[0]))
         Ub = dg.options.margin * df.bound(xs, u)
         zc = np.minimum((nu / (np.maximum(sig, 1e-300)[None] + Ub)) ** 2, 25.0)

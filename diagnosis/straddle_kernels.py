@@ -65,7 +65,7 @@ def _straddle(R, hp, obj, Tb, sa, dl, prefix, Xp, U, g0, g1, PaT, E, F, tgt, tor
             for o in range(dl.shape[1]):
                 for l in range(n):
                     dlt[o, l] = dl[s, o, l] + D[i, g, o, l]
-            c_, zl = _restart_sum(R, hp, obj, Tb, s, dlt, 0.0, 0.0)
+            c_, zl = _restart_sum(R, hp, obj, Tb, s, dlt)
             cost[i, g] = prefix[s] + c_
             zlast[i, g] = zl
         b = 0

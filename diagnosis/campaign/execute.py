@@ -30,6 +30,7 @@ import numpy as np
 
 from bondgraph.faults import SensorFault, SwitchStuck, add_noise, apply_sensor_faults
 
+from ..robust_stuck import configuration_key
 from .draws import Nominal, RunDraw, draw_run, noise_std
 from .isolability import Isolability, isolability
 from .metrics import Truth, Verdict, first_indication, score_run
@@ -379,8 +380,7 @@ def configuration_name(c: Campaign, name: str) -> str:
     for n, m in modes.items():
         if set(m.off) == off:
             return n
-    return "[" + ",".join(f"{j}={'off' if j in off else 'on'}"
-                          for j in sorted(c.model.switches)) + "]"
+    return configuration_key(off, c.model.switches)
 
 
 def _configurations(c: Campaign, names) -> list:
