@@ -323,7 +323,9 @@ class _Builder:
             cls = raw.__class__
             if (cls is int and -_HUGE < raw < _HUGE) or (cls is float and math.isfinite(raw)):
                 expr = light_number(raw)  # number_or_expr's case of a plain number
-                numbers[name] = expr.number  # _evaluate_in's value of it
+                # (a LightExpr unless a caller swapped in the full parser's light_number)
+                if expr.__class__ is LightExpr and expr.number is not None:
+                    numbers[name] = expr.number  # _evaluate_in's value of it
             else:
                 expr = self.number_or_expr(raw, _Where(vmap, vkey), names, "parameter",
                                            f"parameter {name!r}")

@@ -716,7 +716,7 @@ def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
     runs = np.ascontiguousarray(core.runs, dtype=np.int64)
     veto = np.ascontiguousarray(core.veto, dtype=np.bool_)
     lite = lite_out is not None
-    lo: np.ndarray = lite_out if lite else _NO_LITE
+    lo: np.ndarray = lite_out if lite_out is not None else _NO_LITE
     rules = _rules
     if generated:
         rules = _generated_rules(M, m, int(core.n_tr)) or _rules
