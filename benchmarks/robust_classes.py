@@ -60,6 +60,10 @@ def headline(df) -> dict:
         "early": f"{int(fy['alarm_before_onset'].sum())}/{len(fy)}",
         "missed>=det": f"{int(fy.loc[above, 'missed'].sum())}/{int(above.sum())}",
         "iso_first": f"{int(iso['isolated_first'].sum())}/{len(iso)}",
+        # the same over the runs at or above the class's minimal detectable size: a fault
+        # below it cannot be expected to be detected, let alone isolated
+        "iso_first>=det": (f"{int(iso.loc[above[iso.index], 'isolated_first'].sum())}"
+                           f"/{int(above[iso.index].sum())}"),
         "group_other": f"{int(oth['isolated_group'].sum())}/{len(oth)}",
         "mode": f"{100 * df['mode_accuracy'].mean():.2f}%",
         "mode_ff": f"{100 * ff['mode_accuracy'].mean():.2f}%" if len(ff) else "-",
@@ -84,6 +88,7 @@ def per_class(df):
             if "mode_accuracy_declared" in g else (float("nan"), float("nan"))
         rows.append((c, len(g), int(g.loc[above, "missed"].sum()), int(above.sum()),
                      int(right.astype(bool).sum()), bool(g["isolable"].astype(bool).all()),
+                     int(right[above].astype(bool).sum()),
                      100 * g["mode_accuracy"].mean(), int(g["alarm_before_onset"].sum())) + dec)
     return rows
 
@@ -98,11 +103,11 @@ def main(argv=None) -> int:
         df = load(d, a.diagnoser)
         h = headline(df)
         print(f"== {d.name}: " + "  ".join(f"{k} {v}" for k, v in h.items()))
-        print(f"   {'class':34s} runs  missed>=det  right  (isolable) mode%  early"
+        print(f"   {'class':34s} runs  missed>=det  right  (isolable) right>=det mode%  early"
               f"  mode%decl undecl%")
-        for c, n, mi, ab, ok, isol, mode, early, mdec, und in per_class(df):
+        for c, n, mi, ab, ok, isol, okab, mode, early, mdec, und in per_class(df):
             print(f"   {c:34s} {n:4d}  {mi:3d}/{ab:<4d}     {ok:3d}/{n:<3d} {'iso' if isol else 'grp'}"
-                  f"      {mode:6.2f} {early:3d}     {mdec:6.2f}  {und:5.1f}")
+                  f"       {okab:3d}/{ab:<4d}  {mode:6.2f} {early:3d}     {mdec:6.2f}  {und:5.1f}")
         if a.runs:
             fy = df[df["faulty"].astype(bool)]
             for _, r in fy.iterrows():
