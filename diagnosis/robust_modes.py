@@ -93,7 +93,7 @@ def track(dg, t, u, y, missing, x0, mode0, dt):
     dg._guard_bound = bound
     dg._t = t
     est, switches, dfaults = modes(dg, t, csamp, cost, nomode, ypred, W, missed, m, settle)
-    est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W)
+    est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W, dg._asked_guardless)
     # a switch the residuals found while its guard did not hold is a switch fault
     # or a continuous fault the new mode's filter happens to absorb (a level
     # sensor's bias): the one that explains the data after it better stands; for
@@ -115,11 +115,16 @@ def track(dg, t, u, y, missing, x0, mode0, dt):
                 or (evid and hi - lo >= 4 * W and fault_explains(dg, 
                     t, u, y, nu, sig, tau, states, dt, a_, b_, lo, hi,
                     float(opts.prior), sums))):
-            hold[max(0, k0s - 2 * W):hi] = True
+            # the residuals may not switch out of a there, from the window the switch
+            # was decided on; not before the switch into a when that was a stay the
+            # automaton asked for (a real switch the residuals found, whose guard
+            # only grazed its threshold, is no part of the fault's)
+            k_in = _stay_into(dg, t, switches, k, a_, gl, settle + 4 * W, z, W)
+            hold[max(0, k0s - 2 * W, k_in + 1):hi] = True
     if hold.any():
         est, switches, dfaults = modes(dg, t, csamp, cost, nomode, ypred, W, missed, m,
                                              settle, hold=hold)
-        est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W)
+        est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W, dg._asked_guardless)
     # the segments of the mode estimate checked by the windowed evidence of every
     # mode (tolerances as nuisance): a switch the data say did not happen (stuck),
     # or one the tracker missed
@@ -129,6 +134,31 @@ def track(dg, t, u, y, missing, x0, mode0, dt):
             nomode, ypred, hold, est, switches, dfaults)
     return (w, banks, sig, tau, nu, U, states, bound, z, W, settle, missed, zc, csamp,
             nomode, ypred, expl, est, switches, dfaults)
+
+
+def _stay_into(dg, t, switches, k, a, gl, short, z, W):
+    """The decision sample of the last switch into mode ``a`` before sample ``k``
+    when the automaton asked for it (a guard of it near at its decision), it
+    ended a stay, not a chatter (the tracker had stayed in the source mode at
+    least ``short`` samples, the check window, as in :func:`chatter`), and no
+    fault was under way before it (no alarm of the source mode's filter: no
+    ``persistence`` samples in a row with an output unexplained, ``z > 1``, over
+    the ``W`` samples before its onset); else -1."""
+    prev = [s for s in switches if int(np.searchsorted(t, s.time)) < k]
+    if not prev or dg.mode_names.index(prev[-1].target) != a:
+        return -1
+    s_in = prev[-1]
+    ki = int(np.searchsorted(t, s_in.time))
+    k_from = int(np.searchsorted(t, prev[-2].time)) if len(prev) > 1 else 0
+    k_on = int(np.searchsorted(t, s_in.onset))
+    if k_on - k_from < short:
+        return -1             # the source mode's stay was short: part of a chatter
+    src = dg.mode_names.index(s_in.source)
+    out = (z[max(0, k_on - W):k_on, src] > 1.0).any(axis=1)
+    if out.size and int(runlength(out[:, None]).max()) >= max(1, dg.options.persistence):
+        return -1             # a fault was under way (an alarm): the switch may be its doing
+    rows = [r for r, g in enumerate(gl) if g[0] == src and g[1] == a]
+    return ki if any(bool(dg._near[r, ki]) for r in rows) else -1
 
 
 def guard_functions(dg):
@@ -245,6 +275,16 @@ def modes(dg, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None,
     switches = [Switch(float(t[k]), float(t[k0]), names[s_], names[g_], by_prior=byg == 1)
                 for k, k0, s_, g_, byg in sw]
     dg._by_guard = [bool(b) for *_, b in sw]
+    # per switch, for drop_blips: (the automaton asked for it: a guard of it held
+    # loosely between its onset, less the guard's persistence, and its decision;
+    # the residuals found it while no guard of it was near: GUARDLESS)
+    kgl = {int(k) for k, kind, _, _ in dfl if kind == GUARDLESS}
+    gpers = max(1, dg.options.persistence)
+    dg._asked_guardless = [
+        (any(bool(loose[r, max(0, int(k0) - gpers):int(k) + 1].any())
+             for r in range(len(gl)) if gl[r][0] == s_ and gl[r][1] == g_),
+         int(k) in kgl)
+        for k, k0, s_, g_, _ in sw]
     dfaults = []
     dg._guardless = []        # (onset, k, source, target, next switch)
     ks = [int(r[0]) for r in sw]
@@ -384,7 +424,7 @@ def verified(dg, t, u, y, nu, sig, U, tau, sums, states, dt, W, settle, missed, 
                                            f"holding (switch stuck or failed?)", label))
         est, switches, dfaults = modes(dg, t, csamp, cost, nomode, ypred, W, missed, m,
                                              settle, hold=hold, force=force, block=block)
-        est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W)
+        est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W, dg._asked_guardless)
     # a switch found not to happen is reported stuck once its guard held beyond
     # doubt (every output at either edge of its bound) while the data stayed in
     # the source mode (a guard that only grazed its threshold on a noisy
@@ -585,10 +625,17 @@ def switch_label(dg, s_, g_):
     return f"switch:{diff[0]}" if diff else None
 
 
-def drop_blips(t, est, switches, by_guard, span):
+def drop_blips(t, est, switches, by_guard, span, guardless=None):
     """A switch found by the residuals alone and undone by them within ``span``
     samples is not a switch: a fault's onset moved the residuals (the mode
-    estimate keeps the first mode; detection is not paused there)."""
+    estimate keeps the first mode; detection is not paused there).
+
+    ``guardless`` (per switch ``(asked, guardless)``, see :func:`modes`): a pair
+    whose first switch the automaton asked for (its guard held loosely from the
+    switch's onset to its decision) and whose undoing had no guard near is kept:
+    a real switch the plant made, then left without its guard (a switch stuck
+    right after it switched, or a fault the old mode's filter absorbs:
+    :func:`switch_or_fault` tells which)."""
     keep, k = [], 0
     idx = [int(np.searchsorted(t, s.time)) for s in switches]
     on = [int(np.searchsorted(t, s.onset)) for s in switches]
@@ -598,7 +645,9 @@ def drop_blips(t, est, switches, by_guard, span):
         if k + 1 < len(switches):
             s2 = switches[k + 1]
             if s2.target == s1.source and idx[k + 1] - idx[k] <= span \
-                    and not by_guard[k] and not by_guard[k + 1]:
+                    and not by_guard[k] and not by_guard[k + 1] \
+                    and not (guardless is not None and guardless[k][0]
+                             and guardless[k + 1][1]):
                 k0 = min(on[k], idx[k])
                 a = est[k0 - 1] if k0 > 0 else est[k0]
                 est[k0:idx[k + 1]] = a
