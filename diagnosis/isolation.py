@@ -62,7 +62,7 @@ from scipy.signal import oaconvolve
 from .discretize import discretize
 
 __all__ = ["ParityTest", "learn_parity", "isolate_rows", "named", "chunk_estimates",
-           "parity_from_run", "MAX_HALF"]
+           "RecordNamed", "parity_from_run", "MAX_HALF"]
 
 #: Longest half window (samples): the Toeplitz matrices grow as its square.
 MAX_HALF = 400
@@ -401,6 +401,108 @@ def chunk_estimates(test: ParityTest, w: np.ndarray, k_seg: int, k: int, e: int,
         return out
     _mask_guard_bands(out, test.length, quiet, w.shape[0], k, e)
     return out
+
+
+class RecordNamed:
+    """The sensors :func:`named` names from :func:`chunk_estimates` (with a
+    record's ``memo``), read per chunk without re-estimating or masking.
+
+    Every quantity :func:`named` reads at a row is a function of that row and
+    the active mode only: the whole-record estimates of each mode
+    (:meth:`ParityTest.record_estimates`), the guard-band mask (the window
+    ending at the row holds a sample where ``quiet`` is False: one pass over
+    the record here) and the thresholds; the segment start ``k_seg`` only
+    blanks the rows whose window reaches before it, and :func:`isolate_rows`
+    and the other modes' test work row by row. So :meth:`rows` gives the same
+    names from the same numbers, with the per-chunk work of
+    :func:`chunk_estimates` (a NaN array, the window slice, the guard-band
+    sums) gone; with compiled kernels the active mode's test is one compiled
+    pass over the chunk's rows (:func:`diagnosis.offline_kernels.named_rows`),
+    the same operations as :func:`isolate_rows`.
+
+    Parameters
+    ----------
+    test : ParityTest
+        With learnt thresholds.
+    w : (N_samples, p + m) array
+        The record.
+    p : int
+        Number of inputs (the first columns of ``w``).
+    quiet : (N_samples,) bool array or None
+        As for :func:`chunk_estimates`.
+    memo : dict
+        The record's whole-record estimates per mode (shared with
+        :func:`chunk_estimates`, filled on first use).
+    kernel : bool
+        Whether the active mode's test runs compiled.
+    """
+
+    def __init__(self, test: ParityTest, w: np.ndarray, p: int, quiet: np.ndarray | None,
+                 memo: dict, kernel: bool = False):
+        assert test.thresholds is not None and test.noise_energy is not None
+        self.test, self.w, self.p, self.memo = test, w, p, memo
+        n, N = w.shape[0], test.length
+        self.noisy = None
+        if quiet is not None:
+            # the window ending at row r (samples max(0, r - N + 1) .. r) holds
+            # a sample in a guard's band (_mask_guard_bands' rows)
+            bad = np.concatenate([[0], np.cumsum(~quiet[:n])])
+            rows = np.arange(n)
+            self.noisy = (bad[rows + 1] - bad[np.maximum(rows - N + 1, 0)]) > 0
+        self._kernel: tuple | None = None
+        if kernel:
+            from .offline_kernels import explained_rows, named_rows
+
+            self._kernel = (named_rows, explained_rows)
+        self._cand = np.isfinite(test.thresholds) & (test.energy > 0)
+        self._blind = test.energy == 0
+
+    def _full(self, mode: int) -> np.ndarray:
+        full = self.memo.get(mode)
+        if full is None:
+            full = self.memo[mode] = self.test.record_estimates(self.w, mode, self.p)
+        return full
+
+    def rows(self, k_seg: int, k: int, e: int, mode: int) -> np.ndarray:
+        """``(e - k, m)`` bool: what ``named(test, chunk_estimates(test, w, k_seg, k, e,
+        p, quiet, active=mode, memo=memo), mode, excluded)`` gives with no
+        sensor excluded (the offline driver asks only then)."""
+        test = self.test
+        T, E, nu = test.thresholds, test.energy, test.noise_energy
+        assert T is not None and nu is not None
+        N, m = test.length, E.shape[1]
+        out = np.zeros((e - k, m), dtype=bool)
+        # rows whose window reaches before the segment's start (or the
+        # record's) name nobody
+        k0 = max(k, k_seg + N - 1, N - 1)
+        if k0 >= e:
+            return out
+        full = self._full(mode)
+        if self._kernel is not None:
+            named_rows, explained_rows = self._kernel
+            if not named_rows(full, N, k, k0, e, self.noisy, T[mode], E[mode], nu[mode],
+                              self._cand[mode], out):
+                return out
+            # a sensor stays named only if no other mode explains its jump (named)
+            for i in range(E.shape[0]):
+                if i != mode and not explained_rows(self._full(i), N, k, k0, e, T[i],
+                                                    self._blind[i], out):
+                    break
+            return out
+        za = full[k0 - N + 1:e - N + 1].copy()
+        if self.noisy is not None:
+            za[self.noisy[k0:e]] = np.nan
+        with np.errstate(invalid="ignore"):
+            if not (np.abs(za) > T[mode][None]).any():
+                return out
+        out[k0 - k:] = isolate_rows(za, E[mode], T[mode], nu[mode])
+        hit = np.flatnonzero(out.any(axis=1))
+        for i in range(E.shape[0]):
+            if i != mode and hit.size:
+                zi = self._full(i)[k + hit - N + 1]
+                with np.errstate(invalid="ignore"):
+                    out[hit] &= (np.abs(zi) > T[i][None]) | (E[i] == 0)[None]
+        return out
 
 
 def _mask_guard_bands(out, N, quiet, n_samples, k, e) -> None:

@@ -18,7 +18,8 @@ from bondgraph import compiled
 
 from .carried import fold_carried
 from .decision import sensor_signatures
-from .isolation import chunk_estimates
+from . import isolation
+from .isolation import RecordNamed, chunk_estimates
 from .options import Options
 from .result import DiagnosisResult, build_result
 from .rewind import RewindCore
@@ -27,6 +28,13 @@ __all__ = ["run_rewind", "windowed", "CHUNK"]
 
 #: Longest chunk of samples filtered in one pass.
 CHUNK = 8192
+#: Whether the chunk's parity names are read from :class:`~diagnosis.isolation.RecordNamed`
+#: (the record's estimates and guard-band mask sliced, no per-chunk arrays)
+#: when the parity estimates are whole-record ones
+#: (:data:`diagnosis.isolation.WHOLE_RECORD`): the same names; False gives
+#: :func:`~diagnosis.isolation.chunk_estimates` and the test per chunk (the
+#: reference, tests).
+RECORD_NAMED = True
 #: First look-ahead after a decision of the compiled rules when their wrapper
 #: prepares the rows of the horizon (doubles while nothing happens).
 AHEAD = 64
@@ -123,6 +131,12 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         return cache["X"][k0 - s0:k1 - s0 + 1], w[k0:k1 + 1]
 
     pmemo: dict = {}                 # the parity test's whole-record estimates per mode
+    # ... and the names they give, read per chunk from the record's arrays
+    pnames = (RecordNamed(core.parity, w, bank.n_inputs, quiet, pmemo, kernel=compiled_rules)
+              if core.parity is not None and RECORD_NAMED and isolation.WHOLE_RECORD else None)
+    chunk_kernel = compiled_rules and (core.Nw or core.carried is not None)
+    if chunk_kernel:
+        from .offline_kernels import chunk_stats
     seg = 0                          # chunks since the last reset
     k_reset = 0                      # first sample of the current segment
     # samples from a reset into a mode to the next switch, the last time:
@@ -164,21 +178,25 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             Rg = bank.to_grid(r)
             z = Rg / T[None]
             clear = core.guard_rows(core.guard_outputs(Yc, Rg))
-        zw = windowed(core, r_all, k_reset, k, e_chunk) if core.Nw else None
         # the carried CUSUM (diagnosis.carried) from its committed state, on
         # the active mode's residuals (constant over what the rules consume)
         cs = core.carried
-        Gc = np.zeros((0, 2, bank.n_outputs))
-        if cs is not None:
-            Rc = bank.to_grid(r) if compiled_rules else Rg
-            Gc = cs.rows(Rc[:, core.a if core.a is not None else 0], core.a, k)
-            zw = fold_carried(zw, cs.ratio(Gc), bank.monitored)
+        if chunk_kernel:
+            # both in one compiled pass (diagnosis.offline_kernels: the same numbers)
+            zw, Gc = chunk_stats(core, r_all, k_reset, k, e_chunk)
+        else:
+            zw = windowed(core, r_all, k_reset, k, e_chunk) if core.Nw else None
+            Gc = np.zeros((0, 2, bank.n_outputs))
+            if cs is not None:
+                Rc = bank.to_grid(r) if compiled_rules else Rg
+                Gc = cs.rows(Rc[:, core.a if core.a is not None else 0], core.a, k)
+                zw = fold_carried(zw, cs.ratio(Gc), bank.monitored)
         c_done = k                  # this chunk's CUSUM rows committed: k .. c_done - 1
         # (the active mode is constant over what this chunk's rules consume:
         # a reset ends the chunk)
-        zb = (chunk_estimates(core.parity, w, k_reset, k, e_chunk, bank.n_inputs, quiet,
-                              active=core.a, memo=pmemo)
-              if core.parity is not None and core.a is not None else None)
+        zb: np.ndarray | _Lazy | None = None
+        if core.parity is not None and core.a is not None:
+            zb = _Lazy(core, w, k_reset, k, e_chunk, quiet, pmemo, pnames)
         pcache: dict = {}
         if not fused and missing is not None and missing[k:e_chunk].any():
             # a missing sample is explained by no mode (every residual reading it)
@@ -263,13 +281,48 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
                         events=(sorted(core.isolated), list(core.switches), list(core.faults)))
 
 
-def _named(core, zb: np.ndarray, cache: dict) -> np.ndarray:
+class _Lazy:
+    """A chunk's parity estimates (:func:`~diagnosis.isolation.chunk_estimates`
+    for the active mode at the chunk's start), computed only if read; with
+    ``names`` (:class:`~diagnosis.isolation.RecordNamed`) the names they give
+    are read from it instead, while that mode is active."""
+
+    __slots__ = ("core", "w", "k_seg", "k", "e", "quiet", "memo", "names", "a", "_zb")
+
+    def __init__(self, core, w, k_seg, k, e, quiet, memo, names) -> None:
+        self.core, self.w, self.k_seg, self.k, self.e = core, w, k_seg, k, e
+        self.quiet, self.memo, self.names, self.a = quiet, memo, names, core.a
+        self._zb: np.ndarray | None = None
+
+    def estimates(self) -> np.ndarray:
+        if self._zb is None:
+            c = self.core
+            self._zb = chunk_estimates(c.parity, self.w, self.k_seg, self.k, self.e,
+                                       c.bank.n_inputs, self.quiet, active=self.a,
+                                       memo=self.memo)
+        return self._zb
+
+    def fire(self) -> np.ndarray:
+        """:meth:`RewindCore.parity_fire` of the chunk's estimates."""
+        c = self.core
+        if c.parity is None or c.a is None or c.latched.any():
+            return np.zeros((self.e - self.k, c.m), dtype=bool)
+        if self.names is not None and c.a == self.a:
+            # (parity_fire with no sensor latched: nothing excluded)
+            return self.names.rows(self.k_seg, self.k, self.e, self.a)
+        return c.parity_fire(self.estimates())
+
+
+def _named(core, zb, cache: dict) -> np.ndarray:
     """The parity test's named sensors over the chunk (:meth:`RewindCore.parity_fire`),
-    evaluated once per chunk and set of faulty sensors (all it depends on)."""
+    evaluated once per chunk and set of faulty sensors (all it depends on).
+
+    ``zb``: the chunk's estimates (:func:`~diagnosis.isolation.chunk_estimates`)
+    or the driver's lazy stand-in for them."""
     key = core.latched.tobytes()
     if key not in cache:
         cache.clear()
-        cache[key] = core.parity_fire(zb)
+        cache[key] = zb.fire() if isinstance(zb, _Lazy) else core.parity_fire(zb)
     return cache[key]
 
 
