@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["increments", "cusum", "learn_bounds"]
+__all__ = ["increments", "cusum", "learn_bounds", "RecordIncrements"]
 
 
 def increments(z: np.ndarray, a: int, b: int, use: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -59,6 +59,38 @@ def increments(z: np.ndarray, a: int, b: int, use: np.ndarray, scale: np.ndarray
     x = (za * za - zb * zb).sum(axis=1)
     x[~np.isfinite(x)] = 0.0
     return x
+
+
+class RecordIncrements:
+    """:func:`increments` of a whole record's rows over every output, per pair of
+    modes ``(a, b)`` on first use, read by slices.
+
+    :func:`increments` works row by row (a row's number does not depend on the
+    rows around it), so a slice of the record's increments is the increments
+    of the slice: the offline driver reads each chunk's evidence from here
+    instead of recomputing it at every look-ahead (the full-output trackers'
+    innovations, :mod:`diagnosis.mode_evidence`, are computed once per record
+    too).
+
+    Parameters
+    ----------
+    z : (N, M, m) array
+        The record's rows.
+    scale : (M, m) array
+        As for :func:`increments`.
+    """
+
+    def __init__(self, z: np.ndarray, scale: np.ndarray):
+        self.z, self.scale = z, scale
+        self.use = np.ones(z.shape[2], dtype=bool)
+        self._x: dict = {}
+
+    def __call__(self, a: int, b: int, k0: int, k1: int) -> np.ndarray:
+        """``increments(z[k0:k1], a, b, every output, scale)`` (a copy)."""
+        x = self._x.get((a, b))
+        if x is None:
+            x = self._x[(a, b)] = increments(self.z, a, b, self.use, self.scale)
+        return x[k0:k1].copy()
 
 
 def cusum(x: np.ndarray, d0, m0) -> tuple[np.ndarray, np.ndarray]:

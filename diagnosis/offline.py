@@ -17,6 +17,7 @@ import numpy as np
 from bondgraph import compiled
 
 from .carried import fold_carried
+from .contradiction import RecordIncrements
 from .decision import sensor_signatures
 from . import isolation
 from .isolation import RecordNamed, chunk_estimates
@@ -28,13 +29,14 @@ __all__ = ["run_rewind", "windowed", "CHUNK"]
 
 #: Longest chunk of samples filtered in one pass.
 CHUNK = 8192
-#: Whether the chunk's parity names are read from :class:`~diagnosis.isolation.RecordNamed`
-#: (the record's estimates and guard-band mask sliced, no per-chunk arrays)
-#: when the parity estimates are whole-record ones
-#: (:data:`diagnosis.isolation.WHOLE_RECORD`): the same names; False gives
-#: :func:`~diagnosis.isolation.chunk_estimates` and the test per chunk (the
-#: reference, tests).
-RECORD_NAMED = True
+#: Whether the per-chunk reads of the parity test and the contradiction test
+#: come from whole-record arrays: the parity names from
+#: :class:`~diagnosis.isolation.RecordNamed` (the record's estimates and
+#: guard-band mask, when the estimates are whole-record ones,
+#: :data:`diagnosis.isolation.WHOLE_RECORD`), the trackers' increments from
+#: :class:`~diagnosis.contradiction.RecordIncrements`; the same numbers.
+#: False computes them per chunk (the reference, tests).
+RECORD_ONCE = True
 #: First look-ahead after a decision of the compiled rules when their wrapper
 #: prepares the rows of the horizon (doubles while nothing happens).
 AHEAD = 64
@@ -73,6 +75,9 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         if missing is not None:
             E[missing.any(axis=1)] = np.nan       # no evidence from a missing sample
         core.ev_rows = lambda k0, k1: E[k0:k1]
+        if RECORD_ONCE and core.cscale is not None:
+            # ... and so are their increments, per pair of modes on first use
+            core.ev_incr = RecordIncrements(E, core.cscale)
     # compiled per-sample rules and observer recursion (diagnosis.rewind_kernels)
     # when kernels are enabled; the numpy path is the reference
     run_states: Callable[..., tuple]
@@ -133,7 +138,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     pmemo: dict = {}                 # the parity test's whole-record estimates per mode
     # ... and the names they give, read per chunk from the record's arrays
     pnames = (RecordNamed(core.parity, w, bank.n_inputs, quiet, pmemo, kernel=compiled_rules)
-              if core.parity is not None and RECORD_NAMED and isolation.WHOLE_RECORD else None)
+              if core.parity is not None and RECORD_ONCE and isolation.WHOLE_RECORD else None)
     chunk_kernel = compiled_rules and (core.Nw or core.carried is not None)
     if chunk_kernel:
         from .offline_kernels import chunk_stats

@@ -288,6 +288,10 @@ class RewindCore:
         #: the CUSUM runs from a reset on, after the start margin only
         self.evidence = None
         self.ev_rows: Callable[[int, int], np.ndarray] | None = None
+        #: ``ev_incr(a, b, k0, k1)``: the increments of those rows
+        #: (:class:`diagnosis.contradiction.RecordIncrements`; the offline
+        #: driver's, the same numbers), else computed from ``ev_rows``
+        self.ev_incr: Callable[[int, int, int, int], np.ndarray] | None = None
         self.cstart = 0
         if hc is not None and hc.get("evidence") == "trackers":
             from .mode_evidence import ModeEvidence
@@ -694,10 +698,13 @@ class RewindCore:
         assert a is not None and self.cscale is not None
         if self.evidence is None:
             return _increments(z, a, b, use, self.cscale)
-        assert self.ev_rows is not None  # set by the driver
         L = z.shape[0]
-        x = _increments(self.ev_rows(k0, k0 + L), a, b, np.ones(self.m, dtype=bool),
-                        self.cscale)
+        if self.ev_incr is not None:
+            x = self.ev_incr(a, b, k0, k0 + L)
+        else:
+            assert self.ev_rows is not None  # set by the driver
+            x = _increments(self.ev_rows(k0, k0 + L), a, b, np.ones(self.m, dtype=bool),
+                            self.cscale)
         if k0 < self.cstart:
             x[:max(0, min(L, self.cstart - k0))] = 0.0
         return x

@@ -190,7 +190,7 @@ def test_bundled_noisy_runs_decide_as_the_reference(monkeypatch, name, t_end):
     monkeypatch.setattr(ok, "chunk_stats", counted)
     fast = diagnosis.diagnose_scenario(sc).result
     monkeypatch.setattr(ok, "chunk_stats", reference_stats)
-    monkeypatch.setattr(offline, "RECORD_NAMED", False)
+    monkeypatch.setattr(offline, "RECORD_ONCE", False)
     ref = diagnosis.diagnose_scenario(sc).result
     assert calls
     assert fast.mode_estimate == ref.mode_estimate
