@@ -108,7 +108,8 @@ def test_chunk_stats_equal_the_reference(seed, M, m, Nw, carried, full, act):
     if rng.random() < 0.3:
         r_all.flat[rng.integers(r_all.size, size=3)] = rng.choice([np.nan, np.inf, -np.inf, -0.0])
     k_seg, k, e = _chunk(rng, core, N)
-    zr, Gr = reference_stats(core, r_all, k_seg, k, e)
+    with np.errstate(invalid="ignore", over="ignore"):     # inf rows: NaN in both
+        zr, Gr = reference_stats(core, r_all, k_seg, k, e)
     zk, Gk = chunk_stats(core, np.ascontiguousarray(r_all), k_seg, k, e)
     _same(zr, zk)
     _same(Gr, Gk)
