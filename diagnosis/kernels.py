@@ -315,22 +315,34 @@ def run(bank, x0: np.ndarray, w: np.ndarray):
 def _step_counts(t, vals, counts):  # pragma: no cover - compiled
     # Distinct steps t[k+1] - t[k] with their counts (at most vals.size of
     # them): -1 when there are more, -2 on a NaN step.
+    # (the last two distinct steps seen are tried first: a grid's rounding
+    # alternates between a few)
     nd = 0
+    last = prev = -1
     for k in range(t.size - 1):
         d = t[k + 1] - t[k]
         if d != d:
             return -2
+        if last >= 0 and vals[last] == d:
+            counts[last] += 1
+            continue
+        if prev >= 0 and vals[prev] == d:
+            counts[prev] += 1
+            last, prev = prev, last
+            continue
         found = False
         for a in range(nd):
             if vals[a] == d:
                 counts[a] += 1
                 found = True
+                last, prev = a, last
                 break
         if not found:
             if nd == vals.size:
                 return -1
             vals[nd] = d
             counts[nd] = 1
+            last, prev = nd, last
             nd += 1
     return nd
 
