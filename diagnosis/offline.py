@@ -89,8 +89,9 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
 
         # the recursion and the rules compiled for the bank's shape on long records
         gen_rules = N >= rk.GENERATE_FROM
+        finite = rk.all_finite(w)
         run_states = functools.partial(rk.run_states, B, generated=gen_rules,
-                                       finite=bool(np.isfinite(w).all()))
+                                       finite=finite)
         # decide's common rows applied by the compiled rules themselves
         # (rewind_kernels.fast_forward(lite_out=))
         lite_out: np.ndarray | None = np.zeros(core.M + 1, dtype=np.int64)
@@ -98,6 +99,9 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
                                          generated=gen_rules)
         step = functools.partial(rk.step_states, B)
         fusable = rk.fused_rows(core)
+        from . import rewind_loop
+
+        loop_ok = fusable and rewind_loop.eligible(core, missing, finite)
         # the measured outputs, contiguous once (the fused rules read them per chunk)
         Y_all = np.ascontiguousarray(w[:, bank.n_inputs:]) if fusable else None
     else:
@@ -121,6 +125,17 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
              if clear_all is not None else None)
     starts = {0: bank.initial_states(x0)}          # sample -> states there (segment starts)
     k = 0
+    # the chunk loop's common path in one compiled call (diagnosis.rewind_loop):
+    # the same chunks, rules, switch tests and hand-overs; back here at a row
+    # that decide() decides, and the rest of that chunk runs below
+    loop = None
+    sv_todo: list = []              # chunks whose signatures and votes are left to compute
+    if compiled_rules and loop_ok:
+        assert Y_all is not None
+        sig_all = np.empty((N, core.M, core.m), dtype=np.bool_)
+        votes_all = np.empty((N, core.m), dtype=np.intp)
+        loop = rewind_loop.Loop(core, w, Y_all, r_all, alarms, est, sig_all, votes_all,
+                                generated=gen_rules)
 
     cache: dict = {}
 
@@ -150,18 +165,30 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     # boundaries change no decision)
     seg_len: dict = {}
     while k < N:
-        # short chunks right after a reset (decisions cluster around switches),
-        # doubling up to CHUNK while nothing happens
-        first = max(1024, seg_len.get(core.a, 0) + 128) if seg == 0 else 1024
-        e_chunk = min(N, k + min(CHUNK, first << seg))
-        seg += 1
-        X = starts[k]
-        if compiled_rules:
-            r, x_last, xs = run_states(X, w[k:e_chunk], out=r_all[k:e_chunk])
-        else:
-            r, x_last, xs = run_states(X, w[k:e_chunk])
-            r_all[k:e_chunk] = r
-        cache.update(start=k, end=e_chunk, X=xs)
+        pending = None              # a row of this chunk the compiled loop left to decide
+        if loop is not None and core.a is not None:
+            got = loop.run(t, k, seg, k_reset, seg_len, starts)
+            if got is not None:
+                cache.clear()
+                k, seg, k_reset, bail = got
+                if bail is None:
+                    break
+                pending, e_chunk, xs = bail
+                r, x_last = r_all[k:e_chunk], xs[-1].copy()
+                cache.update(start=k, end=e_chunk, X=xs)
+        if pending is None:
+            # short chunks right after a reset (decisions cluster around switches),
+            # doubling up to CHUNK while nothing happens
+            first = max(1024, seg_len.get(core.a, 0) + 128) if seg == 0 else 1024
+            e_chunk = min(N, k + min(CHUNK, first << seg))
+            seg += 1
+            X = starts[k]
+            if compiled_rules:
+                r, x_last, xs = run_states(X, w[k:e_chunk], out=r_all[k:e_chunk])
+            else:
+                r, x_last, xs = run_states(X, w[k:e_chunk])
+                r_all[k:e_chunk] = r
+            cache.update(start=k, end=e_chunk, X=xs)
         # the guards read the active mode's predictions (constant over the
         # chunk: a switch ends it); compiled with the normalised rows when
         # the guards are plain comparisons (the same numbers): computed row by
@@ -176,7 +203,8 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         if fused:
             assert Y_all is not None          # made with fusable
             Yc = Y_all[k:e_chunk]
-            row_out = (np.empty((core.M, core.m)), np.empty(3 * nt, dtype=bool))
+            row_out = ((loop.zk.copy(), loop.ck.copy()) if pending is not None and loop is not None
+                       else (np.empty((core.M, core.m)), np.empty(3 * nt, dtype=bool)))
         elif zc is not None:
             z, clear = zc
         else:
@@ -219,7 +247,12 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             e_h = min(L, s + h)
             zw_h = None if zw is None else zw[s:e_h]
             pf_h = None if zb is None else _named(core, zb, pcache)[s:e_h]
-            if fused:
+            if pending is not None:
+                # (the compiled loop's rules stopped here, its row uncommitted)
+                e, pending = pending, None
+                assert lite_out is not None
+                lite_out[0] = 0
+            elif fused:
                 e = rk.fast_forward(core, k + s, None, None, alarms[k + s:k + e_h],
                                     est[k + s:k + e_h], zw_h, pf_h, rows=r_all, raw=r[s:e_h],
                                     Y=Yc[s:e_h], row_out=row_out, lite_out=lite_out,
@@ -267,6 +300,8 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             s += 1
         if cs is not None and c_done < nxt:
             cs.commit(c_done, Gc[c_done - k:nxt - k])
+        if loop is not None:
+            sv_todo.append((k, nxt))
         if nxt == e_chunk and e_chunk < N:
             starts[e_chunk] = step(x_last, w[e_chunk - 1], w[e_chunk])
         # a window reaches back H samples at most: older segment starts are dead
@@ -276,7 +311,12 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         k = nxt
     R = bank.to_grid(r_all)
     votes = None
-    if compiled_rules:
+    if loop is not None:
+        # the compiled loop's chunks have theirs
+        sig, votes = sig_all, votes_all
+        for k0, k1 in sv_todo:
+            sig[k0:k1], votes[k0:k1] = rk.signatures_votes(R[k0:k1], T)
+    elif compiled_rules:
         sig, votes = rk.signatures_votes(R, T)
     else:
         sig = sensor_signatures(R, T)

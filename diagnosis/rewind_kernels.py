@@ -61,7 +61,7 @@ import numpy as np
 from .rewind import GUARD_HOLD, GUARD_TEST_EVERY
 
 __all__ = ["run_states", "step_states", "fast_forward", "restart_costs", "window_rows", "chunk_rows",
-           "switch_window", "handover_program", "restarted_state", "guards_hold"]
+           "switch_window", "handover_program", "restarted_state", "guards_hold", "all_finite"]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -758,6 +758,19 @@ def _edge_targets(core) -> np.ndarray:
         t = core._rk_etgt = np.array([e[1] for e in core.guards.edges] if core.n_tr else [],
                                      dtype=np.int64)
     return t
+
+
+@numba.njit(cache=True, nogil=True)
+def _all_finite(w):  # pragma: no cover - compiled
+    for v in w.flat:
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+def all_finite(w: np.ndarray) -> bool:
+    """``np.isfinite(w).all()`` in one pass, without the boolean temporary."""
+    return bool(_all_finite(np.ascontiguousarray(w, dtype=float)))
 
 
 @numba.njit(cache=True, nogil=True)
