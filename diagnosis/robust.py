@@ -313,7 +313,10 @@ class RobustDiagnoser:
         exc = np.nanmin((np.abs(nu) - U) / sig[None], axis=1)
         ok = quiet & (act >= 0)
         hj = hcus * taua
-        over = (za > 1.0) & ok[:, None]
+        # a reading's jump that every mode's filter fails to explain, right after a
+        # window every filter explained, is no switch's excursion: seen inside a pause
+        jok = _jump_open(z, W, max(1, opts.persistence), settle) & (act >= 0)[:, None]
+        over = (za > 1.0) & (ok[:, None] | jok)
         runl = runlength(over)
         # CUSUM g_k = max(0, g_{k-1} + x_k), restarted at every sample not ok:
         # g = S - running min of S within each ok segment (Lindley)
@@ -646,6 +649,63 @@ def _drop_undone(t, est, switches, W: int, z, names, gp: int, loose, gl):
         if k0 > 0:
             est[k0:k1] = est[k0 - 1]
     return est, [s for i, s in enumerate(switches) if i not in undone]
+
+
+def _jump_open(z, W: int, P: int, settle: int):
+    """Samples of a reading's jump that the detection sees inside a switch's pause.
+
+    Parameters
+    ----------
+    z : (N, M, m) array
+        ``|nu| / bound`` of every mode's filter (> 1: the mode does not explain it).
+    W, P, settle : int
+        Cost window, persistence and settling time, samples.
+
+    Returns
+    -------
+    (N, m) bool array
+        True on the ``P`` samples from ``k`` on output ``j`` when no mode's filter
+        explains ``j`` on any of them, every mode's filter explained every output
+        over the ``W`` samples before ``k``, and the excursion is largest at ``k``.
+
+    Notes
+    -----
+    The pause around a switch (from the window it was decided on to the new
+    filter's settling) excuses the excursion a switch makes. A real switch cannot
+    make this one: the filters run free in every mode, so the target mode's
+    filter, which explained the outputs before, keeps explaining them once the
+    plant follows its model (an output whose equation differs between the modes
+    is predicted by the target's own). Only the reading itself moving by more
+    than every filter's bound at once does, and a step of the reading enters the
+    innovation whole and decays at the filter's poles, where an actuator's or a
+    parameter's fault enters through the plant's dynamics and grows. A level
+    sensor's bias that made the tracker switch at its onset (its guard held on
+    the faulty reading, or another mode's costs won) was hidden by that switch's
+    pause, and by its end the filters had absorbed the step: the 3-sample rule
+    that the minimal detectable sizes are computed for (at the step, on the
+    fault-free record's open samples) now sees the step there too.
+    """
+    N, M, m = z.shape
+    out = np.zeros((N, m), dtype=bool)
+    if N <= settle + W + P:
+        return out
+    with np.errstate(invalid="ignore"):
+        allok = ~np.any(z > 1.0, axis=(1, 2))
+        none = np.all(z > 1.0, axis=1)                     # (N, m): no mode explains j
+    clean = runlength(allok[:, None])[:, 0]
+    before = np.zeros(N, dtype=bool)
+    before[1:] = clean[:-1] >= W
+    before[:settle] = False
+    runs = runlength(none[::-1])[::-1]                     # samples of no-mode ahead of k
+    starts = before[:, None] & (runs >= P)
+    za = np.nanmin(z, axis=1)
+    for k, j in zip(*np.nonzero(starts)):
+        # ... and the excursion is largest at its first sample: a step of the reading
+        # enters the innovation at once and decays at the filter's poles; what moves
+        # the plant (an actuator, a parameter) enters through its dynamics and grows
+        if za[k, j] >= np.max(za[k:k + P, j]):
+            out[k:k + P, j] = True
+    return out
 
 
 def _lundberg(kappa: float) -> float:
