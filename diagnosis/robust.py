@@ -203,6 +203,57 @@ class RobustDiagnoser:
         self._fit_misfit = math.inf  # ... its cost over the noise level (<= 1: explained)
         self._cache: dict = {}
 
+    def _continuous(self):
+        """(m,) bool: outputs no change of configuration can make jump.
+
+        Every mode and every stuck configuration (``options.configurations``) has
+        the same storage elements as states, and the output the same equation
+        (``C`` row on the states by name, ``D`` row) in all of them. A switch
+        between configurations with the same states keeps them
+        (:mod:`bondgraph.reinit`: energy variables are continuous), so such an
+        output moves only as the states do; a configuration that drops a state
+        (the buck's inductor with both switches off) or merges two (a clutch
+        engaging shares the inertias' momentum) re-initialises them at once."""
+        if "continuous" not in self._cache:
+            confs = list(self._models.values()) + list(
+                (getattr(self.options, "configurations", None) or {}).values())
+            rows = []
+            for ss in confs:
+                try:
+                    _, _, C, D = (np.atleast_2d(np.asarray(M, float))
+                                  for M in numeric_abcd(ss, self.params))
+                except (RobustError, ValueError, TypeError, KeyError):
+                    rows = None
+                    break
+                names = list(getattr(ss, "states", None) or [])
+                if len(names) != C.shape[1] or C.shape[0] != len(self.output_names):
+                    rows = None
+                    break
+                rows.append((dict(zip(names, C.T)), D))
+            m = len(self.output_names)
+            ok = np.zeros(m, dtype=bool)
+            if rows and len({frozenset(r) for r, _ in rows}) > 1:
+                rows = None                       # a switch may re-initialise the states
+            if rows:
+                allnames = sorted({n for r, _ in rows for n in r})
+                zero = np.zeros(m)
+                Cs = np.stack([np.column_stack([r.get(n, zero) for n in allnames])
+                               if allnames else np.zeros((m, 0)) for r, _ in rows])
+                Ds = [d for _, d in rows]
+                scale = np.maximum(np.abs(Cs).max(axis=(0, 2), initial=0.0), 1e-300)
+                sameC = np.all(np.abs(Cs - Cs[0]).max(axis=2, initial=0.0)
+                               <= 1e-9 * scale, axis=0)
+                sameD = np.ones(m, dtype=bool)
+                if all(d.shape == Ds[0].shape for d in Ds):
+                    for d in Ds[1:]:
+                        sameD &= np.all(np.abs(d - Ds[0]) <= 1e-9 * (np.abs(Ds[0]) + 1e-300),
+                                        axis=1) if d.size else True
+                else:
+                    sameD[:] = False
+                ok = sameC & sameD
+            self._cache["continuous"] = ok
+        return self._cache["continuous"]
+
     # -- discrete-time filters ----------------------------------------------------
     def _banks(self, dt):
         key = round(dt, 15)
@@ -315,7 +366,8 @@ class RobustDiagnoser:
         hj = hcus * taua
         # a reading's jump that every mode's filter fails to explain, right after a
         # window every filter explained, is no switch's excursion: seen inside a pause
-        jok = _jump_open(z, W, max(1, opts.persistence), settle) & (act >= 0)[:, None]
+        jok = _jump_open(z, W, max(1, opts.persistence), settle) & (act >= 0)[:, None] \
+            & self._continuous()[None]
         over = (za > 1.0) & (ok[:, None] | jok)
         runl = runlength(over)
         # CUSUM g_k = max(0, g_{k-1} + x_k), restarted at every sample not ok:
@@ -666,7 +718,9 @@ def _jump_open(z, W: int, P: int, settle: int):
     (N, m) bool array
         True on the ``P`` samples from ``k`` on output ``j`` when no mode's filter
         explains ``j`` on any of them, every mode's filter explained every output
-        over the ``W`` samples before ``k``, and the excursion is largest at ``k``.
+        over the ``W`` samples before ``k``, and the excursion is largest at ``k``
+        (the caller keeps the outputs no switch can make jump,
+        :meth:`RobustDiagnoser._continuous`).
 
     Notes
     -----

@@ -99,3 +99,33 @@ def test_jump_open_refuses_what_a_switch_or_dynamics_make(case):
         # fewer than P samples beyond every bound
         z[100:102, :, 2] = 4.0
     assert not _jump_open(z, W, P, settle).any()
+
+
+def _diagnoser(system):
+    from diagnosis.campaign import execute as ex
+    from diagnosis.campaign.spec import load_campaign
+    from diagnosis.robust import RobustDiagnoser
+
+    from _robust_runs import MODELS
+
+    c = load_campaign(MODELS / "campaigns" / f"{system}_robust.yaml")
+    models = ex._models(c)
+    dg = next(d for d in c.diagnosers if d.method == "robust")
+    opts = ex._robust_options(c, dg, models, dict(c.noise[0]))
+    return RobustDiagnoser(models, c.model.automaton, noise=opts.noise, tolerance=opts.tolerance,
+                           options=opts)
+
+
+@pytest.mark.parametrize("system, expected", [
+    # the valve changes no storage element's causality: the level is continuous
+    ("paper", [True, True, True]),
+    ("two_tanks_valve", [True, True]),
+    # the clutch engaged merges the two inertias (their momentum is shared at once)
+    ("drivetrain_clutch", [False, False, False]),
+    # with both switches off the inductor is no state (its current drops to zero)
+    ("buck_converter", [False, False]),
+    # the bypass switches change the terminal voltage's equation, not the states
+    ("dc_motor_starter", [True, True, True, False]),
+])
+def test_outputs_no_switch_can_make_jump(system, expected):
+    assert _diagnoser(system)._continuous().tolist() == expected
