@@ -62,15 +62,16 @@ def increments(z: np.ndarray, a: int, b: int, use: np.ndarray, scale: np.ndarray
 
 
 class RecordIncrements:
-    """:func:`increments` of a whole record's rows over every output, per pair of
-    modes ``(a, b)`` on first use, read by slices.
+    """:func:`increments` of a record's rows over every output, per pair of modes
+    ``(a, b)`` and block of :attr:`BLOCK` rows on first use, read by slices.
 
     :func:`increments` works row by row (a row's number does not depend on the
-    rows around it), so a slice of the record's increments is the increments
-    of the slice: the offline driver reads each chunk's evidence from here
+    rows around it), so a slice of a block's increments is the increments of
+    the slice: the offline driver reads each chunk's evidence from here
     instead of recomputing it at every look-ahead (the full-output trackers'
     innovations, :mod:`diagnosis.mode_evidence`, are computed once per record
-    too).
+    too). Blocks, not the whole record: a pair is read only while ``a`` is
+    the active mode.
 
     Parameters
     ----------
@@ -80,17 +81,30 @@ class RecordIncrements:
         As for :func:`increments`.
     """
 
+    #: rows per block
+    BLOCK = 8192
+
     def __init__(self, z: np.ndarray, scale: np.ndarray):
         self.z, self.scale = z, scale
         self.use = np.ones(z.shape[2], dtype=bool)
         self._x: dict = {}
 
+    def _block(self, a: int, b: int, i: int) -> np.ndarray:
+        x = self._x.get((a, b, i))
+        if x is None:
+            B = self.BLOCK
+            x = self._x[(a, b, i)] = increments(self.z[i * B:(i + 1) * B], a, b, self.use,
+                                                self.scale)
+        return x
+
     def __call__(self, a: int, b: int, k0: int, k1: int) -> np.ndarray:
         """``increments(z[k0:k1], a, b, every output, scale)`` (a copy)."""
-        x = self._x.get((a, b))
-        if x is None:
-            x = self._x[(a, b)] = increments(self.z, a, b, self.use, self.scale)
-        return x[k0:k1].copy()
+        B = self.BLOCK
+        i0, i1 = k0 // B, max(k0, k1 - 1) // B
+        if i0 == i1:
+            return self._block(a, b, i0)[k0 - i0 * B:k1 - i0 * B].copy()
+        x = np.concatenate([self._block(a, b, i) for i in range(i0, i1 + 1)])
+        return x[k0 - i0 * B:k1 - i0 * B]
 
 
 def cusum(x: np.ndarray, d0, m0) -> tuple[np.ndarray, np.ndarray]:

@@ -200,3 +200,20 @@ def test_bundled_noisy_runs_decide_as_the_reference(monkeypatch, name, t_end):
     assert fast.switches == ref.switches
     assert fast.discrete_faults == ref.discrete_faults
     assert np.array_equal(np.asarray(fast.residuals), np.asarray(ref.residuals), equal_nan=True)
+
+
+def test_record_increments_equal_the_increments_of_the_slice():
+    """Any slice, within a block or across blocks, empty included; NaN rows count 0."""
+    from diagnosis.contradiction import RecordIncrements, increments
+
+    rng = np.random.default_rng(0)
+    z = rng.normal(size=(3 * RecordIncrements.BLOCK + 17, 3, 2))
+    z[rng.integers(z.shape[0], size=20)] = np.nan
+    scale = rng.uniform(0.5, 2.0, (3, 2))
+    rec = RecordIncrements(z, scale)
+    for _ in range(200):
+        k0 = int(rng.integers(0, z.shape[0]))
+        k1 = int(rng.integers(k0, min(z.shape[0], k0 + 2 * RecordIncrements.BLOCK) + 1))
+        a, b = (int(v) for v in rng.choice(3, 2, replace=False))
+        np.testing.assert_array_equal(rec(a, b, k0, k1),
+                                      increments(z[k0:k1], a, b, np.ones(2, bool), scale))
