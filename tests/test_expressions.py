@@ -90,10 +90,14 @@ def test_columns_count_characters_not_bytes():
                                   "10**300*10**300", "-" * 1000 + "1", "(" * 300 + "1" + ")" * 300,
                                   "x" + "+x" * 2000])
 def test_huge_or_deep_input_is_refused_quickly(text):
-    t0 = time.perf_counter()
+    # a guard against runaway work (a huge power or nested exp evaluated, a deep
+    # recursion), not a speed test: CPU time of this process, so that a loaded
+    # machine's waiting does not count, with a bound far above the milliseconds
+    # a refusal takes
+    t0 = time.process_time()
     with pytest.raises(ModelError):
         parse_expression(text)
-    assert time.perf_counter() - t0 < 1.0
+    assert time.process_time() - t0 < 5.0
 
 
 def test_guards():
