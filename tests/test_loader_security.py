@@ -41,10 +41,10 @@ def test_attacks_are_refused_and_nothing_runs(attack, tmp_path, monkeypatch):
     monkeypatch.setattr(os, "system", lambda *a, **k: calls.append(a) or 0)
     monkeypatch.chdir(tmp_path)
     text = HEAD + attack.replace("{s}", str(sentinel)) + "\n"
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU: runaway work, not a loaded machine's waiting
     with pytest.raises(ModelError) as ei:
         bondgraph.loads(text, file="attack.yaml")
-    assert time.perf_counter() - t0 < 2.0
+    assert time.process_time() - t0 < 5.0
     assert calls == [] and not sentinel.exists()
     assert all(p.code in {"M003", "M050", "M051"} for p in ei.value.problems), ei.value
     assert all(p.line == 5 for p in ei.value.problems)

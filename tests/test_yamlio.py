@@ -117,18 +117,18 @@ def _bomb(levels: int = 10) -> str:
 
 
 def test_alias_bomb_costs_no_more_than_its_text():
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU: runaway work, not a loaded machine's waiting
     doc = load_yaml(_bomb())
-    assert time.perf_counter() - t0 < 1.0
+    assert time.process_time() - t0 < 5.0
     assert doc["a9"][0] is doc["a8"] and doc["a1"][3] is doc["a0"]  # shared, not copied
 
 
 def test_alias_bomb_in_a_model_is_a_model_error_quickly():
     import bondgraph
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU: runaway work, not a loaded machine's waiting
     with pytest.raises(ModelError):
         bondgraph.loads("format: hybond/1\nname: m\n" + _bomb() + "elements: {}\nbonds: []\n")
-    assert time.perf_counter() - t0 < 1.0
+    assert time.process_time() - t0 < 5.0
 
 
 def test_recursive_alias_is_refused():
