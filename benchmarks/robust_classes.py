@@ -5,8 +5,9 @@
 Reads ``DIR/results.sqlite`` of ``hybond campaign`` and prints, per system and
 overall: false alarms, alarms before onset, missed at or above the minimal
 detectable size, isolation (first named for isolable classes; right group for
-the others), mode right (pooled, on fault-free runs, and over the samples in a
-declared configuration: a stuck switch can put the plant in one no declared
+the others; also over the runs at or above the minimal detectable size:
+``iso_first>=det``, per class ``right>=det``), mode right (pooled, on fault-free
+runs, and over the samples in a declared configuration: a stuck switch can put the plant in one no declared
 mode has; per class also the share of samples in such a configuration), size within 10 % (bias
 and component runs >= 2x the minimal size), CPU samples/s; then per fault class
 (kind + target) the same counts, so the classes that dominate the misses show.

@@ -366,9 +366,13 @@ class RobustDiagnoser:
         hj = hcus * taua
         # a reading's jump that every mode's filter fails to explain, right after a
         # window every filter explained, is no switch's excursion: seen inside a pause
-        jok = _jump_open(z, W, max(1, opts.persistence), settle) & (act >= 0)[:, None] \
-            & self._continuous()[None]
-        over = (za > 1.0) & (ok[:, None] | jok)
+        cont = self._continuous()
+        if cont.any():
+            jok = _jump_open(z, W, max(1, opts.persistence), settle) & (act >= 0)[:, None] \
+                & cont[None]
+            over = (za > 1.0) & (ok[:, None] | jok)
+        else:
+            over = (za > 1.0) & ok[:, None]
         runl = runlength(over)
         # CUSUM g_k = max(0, g_{k-1} + x_k), restarted at every sample not ok:
         # g = S - running min of S within each ok segment (Lindley)

@@ -625,7 +625,7 @@ def switch_label(dg, s_, g_):
     return f"switch:{diff[0]}" if diff else None
 
 
-def drop_blips(t, est, switches, by_guard, span, guardless=None):
+def drop_blips(t, est, switches, by_guard, span, guardless):
     """A switch found by the residuals alone and undone by them within ``span``
     samples is not a switch: a fault's onset moved the residuals (the mode
     estimate keeps the first mode; detection is not paused there).
@@ -646,8 +646,7 @@ def drop_blips(t, est, switches, by_guard, span, guardless=None):
             s2 = switches[k + 1]
             if s2.target == s1.source and idx[k + 1] - idx[k] <= span \
                     and not by_guard[k] and not by_guard[k + 1] \
-                    and not (guardless is not None and guardless[k][0]
-                             and guardless[k + 1][1]):
+                    and not (guardless[k][0] and guardless[k + 1][1]):
                 k0 = min(on[k], idx[k])
                 a = est[k0 - 1] if k0 > 0 else est[k0]
                 est[k0:idx[k + 1]] = a
