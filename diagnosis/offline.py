@@ -134,8 +134,11 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         assert Y_all is not None
         sig_all = np.empty((N, core.M, core.m), dtype=np.bool_)
         votes_all = np.empty((N, core.m), dtype=np.intp)
-        loop = rewind_loop.Loop(core, w, Y_all, r_all, alarms, est, sig_all, votes_all,
-                                generated=gen_rules)
+        try:
+            loop = rewind_loop.Loop(core, w, Y_all, r_all, alarms, est, sig_all, votes_all,
+                                    generated=gen_rules)
+        except rewind_loop.LoopUnavailable:
+            loop = None
 
     cache: dict = {}
 

@@ -363,6 +363,10 @@ def eligible(core, missing, finite: bool) -> bool:
     return True
 
 
+class LoopUnavailable(RuntimeError):
+    """The compiled loop cannot run this record here (the caller runs the Python driver)."""
+
+
 class Loop:
     """:func:`_drive` over one record of :func:`diagnosis.offline.run_rewind`.
 
@@ -393,7 +397,9 @@ class Loop:
                 # as run_states(generated=True): the generated recursion
                 drive = _generated_drive(core.M, core.m, int(core.n_tr), orders, used)
                 if drive is None:
-                    raise RuntimeError("rewind_loop: the generated loop is not available")
+                    # (a read-only kernel directory, no source to generate from): the
+                    # Python driver runs the record, as it does without this module
+                    raise LoopUnavailable("the generated loop is not available")
                 padded = any(k < B.n for k in orders)
         self.drive: Any = drive or _drive
         self.padded = padded
@@ -559,7 +565,7 @@ class Loop:
                    c["bound"], c["jn"], c["oaj"], c["taj"], c["nb"], c["tb"], c["tob"], c["ttb"],
                    self.src, gO, gR, gT, tS, tC, tK,
                    rk._NO_GBY if gby is None else gby, gby is not None, self.hp, self.pw,
-                   self.obs, self.nobs, self.allow_idx, self.allow_n, nt > 0,
+                   self.obs, self.nobs, self.allow_idx, self.allow_n, core.guards is not None,
                    float(o.gain), float(o.evidence), float(o.strong_evidence), c["est_ok"],
                    self.zk, self.ck, self.lite, self.R, self.prefix, self.Xp, self.Xh, self.dl,
                    self.starts_ar, self.cost, self.zlast, self.Xn, self.Xo,

@@ -41,10 +41,12 @@ def three_ways(monkeypatch, run, *args, **kwargs):
     import diagnosis.rewind_loop as rl
 
     calls: list = []
+    ran: list = []
     orig = rl.Loop.run
 
     def counted(self, *a, **k):
         out = orig(self, *a, **k)
+        ran.append(out is not None)
         calls.append(out is not None and out[3] is not None)
         return out
 
@@ -60,6 +62,7 @@ def three_ways(monkeypatch, run, *args, **kwargs):
         ref = run(*args, **kwargs)
     _bitwise(slow, fast)
     assert_same(ref, fast)
+    assert any(ran), "the compiled loop never ran a chunk"
     return fast, calls
 
 
@@ -82,13 +85,16 @@ def _automaton(kind: str, outputs):
 
     if kind == "no_return":          # the switch back is none of the automaton's
         return Automaton("closed", (tr("closed", "open", "l >= 1.5"),))
+    if kind == "no_edges":           # an automaton without transitions: every switch unexpected
+        return Automaton("closed", ())
     if kind == "shifted":            # the guard into open never holds on the data
         return Automaton("closed", (tr("closed", "open", "l >= 1.9"),
                                     tr("open", "closed", "l <= 0.8")))
     raise ValueError(kind)
 
 
-@pytest.mark.parametrize("case", ["paper", "bias", "no_return", "shifted", "no_automaton"])
+@pytest.mark.parametrize("case", ["paper", "bias", "no_return", "shifted", "no_edges",
+                                  "no_automaton"])
 def test_loop_equals_the_python_driver_on_the_paper_plant(monkeypatch, plant, case):
     from diagnosis import ObserverBank
 
@@ -98,7 +104,7 @@ def test_loop_equals_the_python_driver_on_the_paper_plant(monkeypatch, plant, ca
     mode0 = None
     if case == "bias":
         y[12000:, 0] += 0.3
-    elif case in ("no_return", "shifted"):
+    elif case in ("no_return", "shifted", "no_edges"):
         auto = _automaton(case, models["open"].outputs)
     elif case == "no_automaton":
         auto, mode0 = None, "closed"
@@ -111,6 +117,8 @@ def test_loop_equals_the_python_driver_on_the_paper_plant(monkeypatch, plant, ca
         assert len(calls) >= 2
     if case in ("no_return", "shifted"):
         assert res.discrete_faults
+    if case == "no_edges":
+        assert len(res.discrete_faults) >= len(res.switches) >= 10
 
 
 def test_loop_generated_for_the_bank(monkeypatch, plant):
@@ -124,6 +132,24 @@ def test_loop_generated_for_the_bank(monkeypatch, plant):
     bank = ObserverBank(models, POLES, model.automaton)
     res, calls = three_ways(monkeypatch, bank.run, tr.t, tr.u, tr.y_measured, TABLE4)
     assert calls and len(res.switches) >= 10
+
+
+def test_python_driver_when_the_generated_loop_is_unavailable(monkeypatch, plant):
+    """No generated loop (a read-only kernel directory): the record runs on the
+    Python driver with the same decisions, not an error."""
+    import diagnosis.rewind_kernels as rk
+    import diagnosis.rewind_loop as rl
+    from diagnosis import ObserverBank
+
+    model, models, tr = plant
+    monkeypatch.setattr(rk, "GENERATE_FROM", 1000)
+    bank = ObserverBank(models, POLES, model.automaton)
+    with compiled.use_kernels(True):
+        want = bank.run(tr.t, tr.u, tr.y_measured, TABLE4)
+    monkeypatch.setattr(rl, "_generated_drive", lambda *a, **k: None)
+    with compiled.use_kernels(True):
+        got = bank.run(tr.t, tr.u, tr.y_measured, TABLE4)
+    _bitwise(want, got)
 
 
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow,
