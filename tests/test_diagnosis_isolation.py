@@ -195,20 +195,28 @@ def test_record_estimates_equal_the_windowed_estimates(M, N, m, p, L):
         np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
 
 
+def parity_case(plant, bias_seed, N=1500):
+    """A plant's bank, its parity test learnt on a fault-free run (seed 1), that
+    run ``(t, u, y)``, a record ``w = [u | y]`` with a bias of 6 noise sigmas on
+    the plant's sensor ``f`` from sample 900 (noise seed ``bias_seed``), and ``f``."""
+    models, dt, mode, f, s, sc = PLANTS[plant]
+    m = next(iter(models.values()))[2].shape[0]
+    bank = ObserverBank(models, [-4.0 / (10 * dt), -5.0 / (10 * dt)], dt=dt, noise=[s] * m)
+    t, u, y = _data(models, dt, mode, N, s, seed=1, scale=sc)
+    test = parity_from_run(bank, dt, 10, u, y, [mode] * N)
+    _, u3, y3 = _data(models, dt, mode, N, s, seed=bias_seed, bias=(f, 900, 6 * s), scale=sc)
+    return bank, test, (t, u, y), np.hstack([u3, y3]), f
+
+
 @pytest.mark.parametrize("plant", sorted(PLANTS))
 def test_the_memo_gives_the_per_chunk_estimates_and_decisions(plant, monkeypatch):
     """chunk_estimates with a record's memo = without it (to rounding, same NaN rows,
     any segment start and active mode), and the rewind decides the same either way."""
     import diagnosis.isolation as iso
 
-    models, dt, mode, f, s, sc = PLANTS[plant]
-    m = next(iter(models.values()))[2].shape[0]
-    bank = ObserverBank(models, [-4.0 / (10 * dt), -5.0 / (10 * dt)], dt=dt, noise=[s] * m)
-    N = 1500
-    t, u, y = _data(models, dt, mode, N, s, seed=1, scale=sc)
-    test = parity_from_run(bank, dt, 10, u, y, [mode] * N)
-    _, u3, y3 = _data(models, dt, mode, N, s, seed=2, bias=(f, 900, 6 * s), scale=sc)
-    w = np.hstack([u3, y3])
+    bank, test, (t, u, y), w, _ = parity_case(plant, 2)
+    N, mode = w.shape[0], PLANTS[plant][2]
+    u3, y3 = w[:, :bank.n_inputs], w[:, bank.n_inputs:]
     quiet = np.ones(N, bool)
     quiet[300:310] = False
     memo: dict = {}

@@ -29,7 +29,7 @@ pytest.importorskip("numba")
 
 from diagnosis.bank import ObserverBank  # noqa: E402
 from diagnosis.carried import CarriedCusum, CarriedState, fold_carried  # noqa: E402
-from diagnosis.isolation import RecordNamed, chunk_estimates, named, parity_from_run  # noqa: E402
+from diagnosis.isolation import RecordNamed, chunk_estimates, named  # noqa: E402
 from diagnosis.offline import windowed  # noqa: E402
 from diagnosis.offline_kernels import chunk_stats  # noqa: E402
 
@@ -117,15 +117,10 @@ def test_chunk_stats_equal_the_reference(seed, M, m, Nw, carried, full, act):
 
 # -- the parity test's names ---------------------------------------------------------------
 def _parity_case(plant, seed, blind):
-    from test_diagnosis_isolation import PLANTS, _data
+    from test_diagnosis_isolation import parity_case
 
-    models, dt, mode, f, s, sc = PLANTS[plant]
-    m = next(iter(models.values()))[2].shape[0]
-    bank = ObserverBank(models, [-4.0 / (10 * dt), -5.0 / (10 * dt)], dt=dt, noise=[s] * m)
-    N = 1500
-    t, u, y = _data(models, dt, mode, N, s, seed=1, scale=sc)
-    test = parity_from_run(bank, dt, 10, u, y, [mode] * N)
-    _, u3, y3 = _data(models, dt, mode, N, s, seed=seed, bias=(f, 900, 6 * s), scale=sc)
+    bank, test, _, w, f = parity_case(plant, seed)
+    N = w.shape[0]
     rng = np.random.default_rng(seed)
     # thresholds low enough that many windows name, in both modes; a sensor
     # one mode is blind to (its estimate left as it is: no candidate there)
@@ -137,7 +132,7 @@ def _parity_case(plant, seed, blind):
         test.energy[i, f], test.noise_energy[i, f] = 0.0, np.inf
     quiet = np.ones(N, bool)
     quiet[int(rng.integers(0, N - 20)):][:int(rng.integers(1, 30))] = False
-    return bank, test, np.hstack([u3, y3]), quiet
+    return bank, test, w, quiet
 
 
 @pytest.mark.parametrize("plant", ["tanks", "starter"])
