@@ -527,7 +527,10 @@ class RobustDiagnoser:
             alts = estimate.pop("alternatives", [])
             res.estimates = [estimate] + [dict(e, alternative=True) for e in alts]
         # the method's own extras (bounds; what minimal_detectable reads back)
-        detector = {"ok": ok, "est": np.asarray(act)}
+        # (and the mode test's cost scale, window and dwell: a stuck switch's
+        # detectability, robust_detectable.stuck_multiple)
+        detector = {"ok": ok, "est": np.asarray(act), "scale": sig[None] + U, "W": W,
+                    "settle": settle}
         for name, val in (("bounds", bound), ("_robust_states", states), ("_robust_u", u),
                           ("_robust_y", y), ("_robust_detector", detector)):
             setattr(res, name, val)

@@ -24,6 +24,31 @@ sizes are on the safe side. The reported size of a class is the
 middle of the record), for either sign of the fault (a parameter only
 where the step keeps it positive): a fault of at least that size is
 detected for that share of onsets.
+
+A stuck switch has no size: it changes the plant's configuration, and what
+it changes in the outputs depends on the scenario (when the automaton
+commands the switch out of its stuck state, and what the plant does then).
+The method sees it through its mode test, not through the 3-sample rule: the
+stuck configuration's filter explains the stuck plant, and the commanded
+mode's filter fails to, by a windowed cost lead the tracker weighs against
+its switch margin. Its detectability is judged per run on that footing
+(:func:`stuck_multiple`): the output change ``dy`` between the stuck and the
+fault-free trajectory of the same plant and inputs enters the commanded
+mode's filter linearly (the mode the fault-free plant is in), and its
+innovation response ``r``, normalised as the mode costs are (noise plus
+tolerance bound, capped per output), must add more than the switch margin
+``max(9, 3 sqrt(2 L m))`` (three standard deviations of the difference of
+two chi-square sums) to that mode's ``L``-sample cost, for the mode test's
+window ``L = W`` or a longer one ``W 2^i`` (the segment evidence that checks
+a mode estimate weighs whole segments: a small persistent effect shows over
+a long window), on ``persistence`` consecutive samples where the tracker may
+decide (``settle`` samples after a commanded switch: the commanded filter's
+own transient is no evidence). The smallest multiple ``s`` of the effect
+that does so says whether the run's stuck switch is detectable (``s <= 1``);
+``1 / s`` is its size ratio. The noise's own share of the cost is the same
+in both modes on average and does not count, and the method's missed-switch
+latency (the guard must hold ``missed_after``) is the method's, not the
+fault's: it is not required.
 """
 from __future__ import annotations
 
@@ -31,7 +56,7 @@ import numpy as np
 
 from .robust_kernels import modal, modal_run
 
-__all__ = ["detectable_sizes"]
+__all__ = ["detectable_sizes", "stuck_multiple"]
 
 
 def _segments(est):
@@ -200,3 +225,97 @@ def detectable_sizes(D, result, *, onsets=None, coverage: float = 0.95, n_onsets
                                            states, open_md))
         out[label] = sweep(resp_c, positive_only_above=1.0)
     return out
+
+
+def stuck_multiple(D, result, dy, k_f: int, commanded=None) -> float:
+    """Smallest multiple of a stuck switch's output effect the mode test tells apart.
+
+    Parameters
+    ----------
+    D : RobustDiagnoser
+    result : DiagnosisResult
+        Of ``D`` on the fault-free record of the run's plant, inputs and noise
+        (its cost scale, window and dwell are read back, and by default its
+        tracked modes).
+    dy : (N, m) array
+        Stuck minus fault-free output of the same plant (noise-free, on the
+        grid of ``result.t``).
+    k_f : int
+        Sample of the onset (windows ending before it are ignored).
+    commanded : (N,) array of int, optional
+        Per sample, the index of the mode the automaton commands (the fault-free
+        plant's mode); default the modes tracked on the fault-free record.
+
+    Returns
+    -------
+    float
+        The smallest ``s > 0`` such that ``s`` times the effect adds more than
+        :func:`~diagnosis.robust_modes.switch_margin` to the commanded mode's
+        cost over ``W 2^i`` samples on ``persistence`` consecutive samples from
+        ``k_f`` on (see the module); ``inf`` when no multiple does within the
+        record. The run's stuck switch is detectable when it is at most 1.
+    """
+    from .robust_modes import switch_margin, windowed
+
+    det = getattr(result, "_robust_detector", None)
+    if det is None or "scale" not in det:
+        raise ValueError("a stuck switch's detectability needs a result of this diagnoser")
+    t = np.asarray(result.t, float)
+    N = t.size
+    m = len(D.output_names)
+    dy = np.asarray(dy, float)
+    if dy.shape != (N, m):
+        raise ValueError(f"dy has shape {dy.shape}, expected {(N, m)}")
+    dt = float(np.median(np.diff(t)))
+    W, settle = int(det["W"]), int(det["settle"])
+    k_f = int(min(max(k_f, 0), N))
+    est = np.where(det["est"] >= 0, det["est"], 0).astype(int) if commanded is None else \
+        np.asarray(commanded, int)
+    if est.shape != (N,) or est.min() < 0 or est.max() >= len(D.mode_names):
+        raise ValueError("commanded must give a mode index per sample")
+    rows = np.arange(N)
+    p_ = len(D.input_names)
+    # the commanded mode's innovation response from the record's start (dy is 0
+    # before the onset up to the simulator's rounding): nu + r is the stuck record's
+    w = np.hstack([np.zeros((N, p_)), dy, np.zeros((N, 1))])
+    r = np.stack([df.innovations(w) for df in D._banks(dt)], axis=1)[rows, est]   # (N, m)
+    q = (r / np.asarray(det["scale"], float)[rows, est]) ** 2                      # cost per unit s^2
+    # samples where the tracker may decide: after the onset, settle after a switch
+    last = np.maximum.accumulate(np.where(np.r_[True, est[1:] != est[:-1]], rows, 0))
+    may = (rows >= k_f) & (rows - last >= settle) & (rows >= W)
+    P = max(1, D.options.persistence)
+    if may.sum() < P:
+        return float("inf")
+    # the mode test's window and the longer ones the segment evidence weighs (W 2^i
+    # samples), each against its own margin (three std of two chi-square sums)
+    lengths = [W << i for i in range(64) if W << i <= N]
+    margins = [switch_margin(L, m) for L in lengths]
+
+    def excess(s):
+        """Largest lead over its margin, held on P consecutive decision samples."""
+        qs = np.minimum(s * s * q, 25.0).sum(axis=1)[:, None]
+        best = -np.inf
+        for L, mg in zip(lengths, margins):
+            x = np.where(may, windowed(qs, L)[:, 0] - mg, -np.inf)
+            if P > 1:
+                from numpy.lib.stride_tricks import sliding_window_view
+
+                x = sliding_window_view(x, P).min(axis=-1)
+            best = max(best, float(x.max()))
+        return best
+
+    hi = 1.0
+    while excess(hi) <= 0.0:
+        hi *= 10.0
+        if hi > 1e12:
+            return float("inf")
+    lo = hi / 10.0
+    if hi == 1.0:
+        while excess(lo) > 0.0 and lo > 1e-12:
+            lo /= 10.0
+        if excess(lo) > 0.0:
+            return 0.0
+    for _ in range(40):                                 # excess(lo) <= 0 < excess(hi)
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if excess(mid) > 0.0 else (mid, hi)
+    return hi

@@ -314,3 +314,75 @@ def test_a_stuck_switch_that_never_acts_is_below_detectable(name, model, t_end, 
     assert early.manifested is True and early.row()["size_ratio"] is None
     assert late.manifested is False and late.row()["size_ratio"] == 0.0
     assert d0.manifested is None
+
+
+@pytest.mark.parametrize("name, model, t_end, dt, x0, noise", [
+    ("paper", PAPER, 2.0, 2.0e-3, "{e_tank: 1.45}", "{i: 0.002, omega: 0.02, l: 0.0005}"),
+    ("tanks", ROOT / "models" / "two_tanks_valve.yaml", 60.0, 0.1, "{e_T1: 0.35, e_T2: 0.0}",
+     "{h1: 0.001, h2: 0.001}")])
+def test_a_stuck_switch_is_detectable_when_its_effect_outlasts_the_mode_test(
+        name, model, t_end, dt, x0, noise, tmp_path):
+    """A stuck switch's detectability is derived from the model and the scenario: the
+    valve stuck closed through its first commanded opening changes the outputs by far
+    more than the robust diagnoser's mode test lets through (size ratio >= 1); stuck
+    for only a sample past the commanded opening, it changed the plant (manifested)
+    by less; in a record that ends two samples after the commanded opening, it
+    changed the plant but no decision could see it (ratio 0). The criterion's linear
+    decomposition is checked against the robust diagnoser run on the stuck record
+    itself: the commanded mode's cost on it leads by the switch margin (over the
+    mode test's window or a longer one, on `persistence` samples) exactly when the
+    multiple is at most 1."""
+    from dataclasses import replace
+
+    from bondgraph.faults import SwitchStuck
+    from diagnosis.campaign.execute import (_robust_x0, run_noise, stuck_detectability,
+                                            stuck_diagnoser, stuck_effect)
+    from diagnosis.robust_modes import switch_margin, windowed
+
+    text = STUCK.format(name=name, model=model, t_end=t_end, dt=dt, x0=x0).replace(
+        "  - {name: paper, method: paper, thresholds: 1.0}",
+        "  - {name: robust, method: robust, options: {tolerance: 0.02}}").replace(
+        "faults:", f"noise: [{noise}]\nfaults:")
+    c = load_campaign(_write(tmp_path, name, text))
+    p = prepare(c)
+    d0 = draw_run(c, 0, p.nominal)
+    d0.faults = []
+    _, _, _, modes = simulate_run(c, d0)
+    k1 = next(k for k in range(len(modes)) if modes[k] != modes[0])   # the first opening
+    assert modes[0] == "closed" and 10 < k1 < len(modes) - 50
+    long = replace(d0, faults=[SwitchStuck("valve", start=0.0, state="off")],
+                   label="switch:valve", kind="stuck", state="off", onset=0.0)
+    brief = replace(d0, faults=[SwitchStuck("valve", start=0.0, end=(k1 + 0.5) * dt,
+                                            state="off")],
+                    label="switch:valve", kind="stuck", state="off", onset=0.0)
+    late = replace(long, t_end=(k1 + 2) * dt)
+    rd = stuck_diagnoser(p, long)
+    for d in (long, brief, late):
+        simulate_run(c, d)
+        assert d.manifested is True
+        d.detectable_size = stuck_detectability(p, d)
+        # the stuck record's own commanded-mode cost, against the fault-free record's
+        t, u, y0, ys, names, cmd = stuck_effect(c, d)
+        x0_ = _robust_x0(c)
+        free = rd.run(t, u, run_noise(d, y0, names), x0=x0_, mode0=c.mode0)
+        det = free._robust_detector
+        W, scale = det["W"], det["scale"]
+        est = np.array([rd.mode_names.index(n) for n in cmd])   # the commanded modes
+        rows = np.arange(len(t))
+        nu_s = rd.run(t, u, run_noise(d, ys, names), x0=x0_, mode0=c.mode0).residuals[rows, est]
+        nu_0 = free.residuals[rows, est]
+        # the filters are linear: the stuck record's innovation is the fault-free one
+        # plus the commanded filter's response to the effect, exactly
+        q = np.minimum(((nu_s - nu_0) / scale[rows, est]) ** 2, 25.0).sum(axis=1)[:, None]
+        # where the tracker may decide: W samples in, settle after a commanded switch
+        sw = np.flatnonzero(np.diff(est) != 0) + 1
+        since = rows - np.array([max([0] + [k for k in sw if k <= j]) for j in rows])
+        may = (since >= det["settle"]) & (rows >= W)
+        P = rd.options.persistence
+        seen = False
+        for L in (W * 2 ** i for i in range(20) if W * 2 ** i <= len(t)):
+            over = may & (windowed(q, L)[:, 0] > switch_margin(L, len(names)))
+            seen |= bool((np.convolve(over, np.ones(P), "valid") == P).any())
+        assert seen == (d.size_ratio >= 1.0)
+    assert long.size_ratio >= 1.0 and 0.0 < brief.size_ratio < long.size_ratio
+    assert late.size_ratio == 0.0

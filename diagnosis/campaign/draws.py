@@ -78,7 +78,10 @@ class RunDraw:
     faults: list = field(default_factory=list)
     component: tuple | None = None   # (parameter, plant value after the onset)
     true_size: float | None = None   # what a size estimate is compared with (see fault_size)
-    detectable_size: float | None = None  # minimal detectable size of the class, same unit
+    # minimal detectable size of the class, same unit; for a stuck switch, the smallest
+    # multiple of the run's own output effect the robust diagnoser's 3-sample rule
+    # detects (diagnosis.robust_detectable.stuck_multiple; None without a robust diagnoser)
+    detectable_size: float | None = None
     # a stuck switch: whether the plant's switch state ever differed from the commanded
     # one within the record (set by the simulation; None before it or for other faults)
     manifested: bool | None = None
@@ -90,9 +93,17 @@ class RunDraw:
         A stuck switch the automaton never commanded out of its stuck state
         within the record changed nothing in the plant: its ratio is 0 (below
         any detectable size), so it is not counted among the detectable misses.
+        A stuck switch that did change the plant has the ratio ``1 / s``, ``s``
+        the smallest multiple of its effect on the outputs the robust
+        diagnoser's 3-sample rule sees (``detectable_size``): at least 1 when
+        the effect itself leaves the commanded mode's bound for the detector's
+        persistence; None (every such run counts) without a robust diagnoser.
         """
         if self.manifested is False:
             return 0.0
+        if self.manifested and self.detectable_size is not None:
+            s = float(self.detectable_size)
+            return float("inf") if s <= 0.0 else (1.0 / s if np.isfinite(s) else 0.0)
         if self.true_size is None or not self.detectable_size:
             return None
         return abs(self.true_size) / self.detectable_size

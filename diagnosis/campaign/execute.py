@@ -36,7 +36,8 @@ from .isolability import Isolability, isolability
 from .metrics import Truth, Verdict, first_indication, score_run
 from .spec import DETECTABLE_METHOD, Campaign, Diagnoser, Shifted, Steps
 
-__all__ = ["Prepared", "prepare", "execute_run", "simulate_run", "diagnosed"]
+__all__ = ["Prepared", "prepare", "execute_run", "simulate_run", "diagnosed", "stuck_effect",
+           "stuck_detectability", "stuck_diagnoser", "run_noise"]
 
 #: Observer time constants after the start and after each switch left out when learning
 #: thresholds (the transients of the free-running observers), at most a tenth of the run.
@@ -249,10 +250,7 @@ def _detectable(c: Campaign, d: Diagnoser, models, nominal: Nominal) -> dict:
                                                inputs=c.inputs[prof] or None, noise=std or None,
                                                seed=int(ss.generate_state(1, np.uint64)[0]))
             # told the initial state and mode, as every run's diagnoser is (observer_x0)
-            x0 = None
-            if c.x0:
-                x0 = {s: float(c.x0.get(s, 0.0)) for ss in models.values() for s in ss.states}
-            res = rd.run(tr.t, tr.u_nominal, tr.y_measured, x0=x0, mode0=c.mode0)
+            res = rd.run(tr.t, tr.u_nominal, tr.y_measured, x0=_robust_x0(c), mode0=c.mode0)
             # the campaign's own onset range and classes: the sizes hold for the runs drawn
             t_end = c.t_end[1]
             w = c.onset
@@ -428,10 +426,77 @@ def simulate_run(c: Campaign, d: RunDraw):
         y = np.vstack([a.y[:-1], b.y])
         fm = np.concatenate([np.asarray(a.flow_mode)[:-1], np.asarray(b.flow_mode)])
         names = a.output_names
-    rng = np.random.default_rng(d.noise_seed)
-    ym = add_noise(y, names, d.noise_std, rng) if d.noise_std else y
+    ym = run_noise(d, y, names)
     ym = apply_sensor_faults(t, ym, names, [f for f in d.faults if isinstance(f, SensorFault)])
     return t, u, ym, _physical_modes(c, fm)
+
+
+def stuck_effect(c: Campaign, d: RunDraw):
+    """``(t, u, y_free, y_stuck, output_names, modes_free)``: the noise-free outputs of a
+    stuck-switch run's plant without and with the stuck switch (same drawn parameters,
+    inputs and grid), and the fault-free plant's mode per sample (the commanded one)."""
+    prof = c.inputs[d.input]
+    free = _simulator(c, d.parameters, None).run(d.t_end, x0=c.x0, mode0=c.mode0,
+                                                 inputs=prof or None)
+    stuck = _simulator(c, d.parameters, d.faults).run(d.t_end, x0=c.x0, mode0=c.mode0,
+                                                      inputs=prof or None)
+    n = min(len(free.t), len(stuck.t))
+    return (free.t[:n], free.u_nominal[:n], free.y[:n], stuck.y[:n], list(free.output_names),
+            _physical_modes(c, np.asarray(free.flow_mode)[:n]))
+
+
+def stuck_detectability(p: Prepared, d: RunDraw) -> float | None:
+    """The smallest multiple of a stuck switch's output effect the campaign's robust
+    diagnoser detects in run ``d`` (:func:`diagnosis.robust_detectable.stuck_multiple`);
+    None without a robust diagnoser or for another fault.
+
+    The robust diagnoser runs on the run's fault-free record (the same plant,
+    inputs and measurement noise): its mode costs' scale (noise and tolerance
+    bound), window and dwell are what the stuck switch's effect is judged
+    against, on the filter of the mode the fault-free plant is in (the commanded one).
+    """
+    from diagnosis.robust_detectable import stuck_multiple
+
+    c = p.campaign
+    rd = stuck_diagnoser(p, d)
+    if rd is None or not any(isinstance(f, SwitchStuck) for f in d.faults):
+        return None
+    t, u, y0, ys, names, modes = stuck_effect(c, d)
+    res = rd.run(t, u, run_noise(d, y0, names), x0=_robust_x0(c), mode0=c.mode0)
+    k_f = max(1, int(np.ceil(cast(float, d.onset) / c.dt - 1e-9)))
+    idx = {n: i for i, n in enumerate(rd.mode_names)}
+    return stuck_multiple(rd, res, ys - y0, k_f, commanded=[idx[n] for n in modes])
+
+
+def stuck_diagnoser(p: Prepared, d: RunDraw):
+    """The campaign's (first) robust diagnoser for run ``d``'s noise level, as
+    :func:`_detectable` builds it (cached per process); None without one."""
+    from diagnosis.robust import RobustDiagnoser
+
+    c = p.campaign
+    robust = [g for g in c.diagnosers if g.method == DETECTABLE_METHOD]
+    if not robust:
+        return None
+    key = (p.key, "stuck-rd", robust[0].name, tuple(sorted(d.noise_std.items())))
+    rd = _CACHE.get(key)
+    if rd is None:
+        opts = _run_options(p, robust[0], d.noise_std)
+        rd = _CACHE[key] = RobustDiagnoser(_models(c), c.model.automaton, noise=opts.noise,
+                                           tolerance=opts.tolerance, options=opts)
+    return rd
+
+
+def run_noise(d: RunDraw, y, names):
+    """``y`` plus run ``d``'s measurement noise (the draw :func:`simulate_run` adds)."""
+    return add_noise(y, names, d.noise_std, np.random.default_rng(d.noise_seed)) \
+        if d.noise_std else y
+
+
+def _robust_x0(c: Campaign):
+    """The campaign's initial state as the robust diagnoser is told it (by state name)."""
+    if not c.x0:
+        return None
+    return {s: float(c.x0.get(s, 0.0)) for ss in _models(c).values() for s in ss.states}
 
 
 def diagnosed(result, switch_label: str) -> Verdict:
@@ -537,6 +602,9 @@ def execute_run(p: Prepared, run: int) -> dict:
                                   "sim_cpu_seconds": time.process_time() - c0},
                 "results": [], "indications": []}
     sim_s, sim_cpu = time.perf_counter() - t0, time.process_time() - c0
+    if d.manifested:
+        # a stuck switch that changed the plant: is its effect on the outputs detectable?
+        d.detectable_size = stuck_detectability(p, d)
     truth = Truth(t, phys, d.label, d.onset, declared=frozenset(c.model.modes))
     sw = c.model.switches
     switch_label = f"switch:{sw[0]}" if len(sw) == 1 else "switch"

@@ -210,6 +210,37 @@ def _delays_png(results, path: Path) -> None:
     plt.close(fig)
 
 
+def _stuck_lines(runs) -> list:
+    """Per stuck-switch class, how many runs count at or above the detectable size.
+
+    A stuck switch has no size: a run counts when its effect on the outputs
+    (stuck minus fault-free trajectory of the run's plant) adds more than the
+    robust mode test's switch margin to the commanded mode's cost over the
+    test's window or a longer one (size ratio >= 1,
+    :func:`diagnosis.robust_detectable.stuck_multiple`).
+    """
+    if "label" not in runs or "size_ratio" not in runs:
+        return []
+    st = runs[runs["label"].fillna("").astype(str).str.startswith("switch:")]
+    if not len(st):
+        return []
+    out = ["Stuck switches have no size: a run counts at or above the detectable size when the "
+           "switch changed the plant and its effect on the outputs (stuck minus fault-free "
+           "trajectory of the run's plant) adds more than the robust mode test's switch margin "
+           "to the commanded mode's cost over its window or a longer one, on `persistence` "
+           "samples (size ratio = 1 / the "
+           "smallest multiple of the effect that does; docs/robust-diagnosis.md, step 6):", ""]
+    for (label, state), g in st.groupby([st["label"], st["state"].fillna("-")], sort=True):
+        r = g["size_ratio"].astype(float)
+        never = int((r == 0).sum())
+        out.append(f"* {label} stuck {state}: {len(g)} runs, {never} that never changed the "
+                   f"plant or whose effect no multiple makes visible within the record "
+                   f"(ratio 0), {int((r >= 1).sum())} "
+                   f"detectable, {int(((r > 0) & (r < 1)).sum())} with an effect below the "
+                   f"margin, {int(r.isna().sum())} not judged (no robust diagnoser)")
+    return out + [""]
+
+
 def write_report(results, out) -> Path:
     """Write ``report.md`` and its PNG plots into directory ``out``; returns the Markdown path."""
     out = Path(out)
@@ -257,6 +288,7 @@ def write_report(results, out) -> Path:
             for key, sizes in prep_d.items():
                 lines.append(f"* {key}: " + ", ".join(f"{k} {v:.4g}" for k, v in sizes.items()))
             lines.append("")
+        lines += _stuck_lines(results.runs)
     if has_det:
         small = smallest_detectable(detection_curve(df, bins=bins), target)
         lines += [f"## Smallest detectable fault (detection probability >= {100 * target:g} % "
