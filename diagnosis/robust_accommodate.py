@@ -30,7 +30,9 @@ def retrack_corrected(dg, t, u, y, missing, x0, mode0, dt, j, e, kr, settle, fir
     and a discrete fault it raised would be an alarm before the fault)."""
     k1 = int(np.searchsorted(t, e["onset"]))
     d = float(e["size"])
-    if not math.isfinite(d) or (e["kind"] == "gain" and d <= -1.0):
+    # a gain below -1 is a reading of the opposite sign (a factor 1 + g < 0, which the
+    # campaigns draw): dividing it out is as sound as for any other factor but 0
+    if not math.isfinite(d) or (e["kind"] == "gain" and 1.0 + d == 0.0):
         return None
     y2 = y.copy()
     if e["kind"] == "bias":

@@ -15,7 +15,7 @@ import numpy as np
 from .robust_filters import DFilter, numeric_abcd, parameter_value
 from .robust_hypotheses import key_target, responses
 
-__all__ = ["onset_search", "isolate", "refine_parameter"]
+__all__ = ["onset_search", "isolate", "refine_parameter", "shifted_fit"]
 
 
 def onset_search(dg, t, u, y, nu, sig, tau, U, ia, states, k0, kd, W, settle,
@@ -140,16 +140,63 @@ def onset_search(dg, t, u, y, nu, sig, tau, U, ia, states, k0, kd, W, settle,
                 best = (J, k, a, key)
             if k == k0 and a == a0:
                 J0 = J
+    # a step's likelihood peaks at its onset sample, the more sharply the larger the
+    # step (an onset one sample off leaves the whole step on that sample's
+    # innovation, and a fault the size of a drivetrain's speed bias costs more there
+    # than a wrong mode over hundreds of samples): the grid above, W samples apart,
+    # can miss it by more than any other hypothesis's misfit. The step responses
+    # (sensor and actuator biases: they do not depend on the signals) are scored at
+    # every onset of the grid's span, all at once (a correlation of each response
+    # with the weighted innovations). Not a drift's: a ramp starts from zero, so an
+    # onset a few samples off costs it little, and the grid refined to the sample
+    # below finds it. The best of the scan is the best of many onsets (every sample
+    # of the span, correlated): it must beat the detector's onset by the chi-square
+    # level of the maximum over them (Bonferroni over the span's onsets), where the
+    # grid's best keeps the fit's margin
+    span = np.arange(min(cand), max(cand) + 1)
+    bs = None
+    for a in sorted({int(x) for x in ia[kb:kd + 1]}):
+        sh = shifts[a]
+        v = nu[kb:Ns, a]
+        w = 1.0 / (sig[a][None] + U[kb:Ns, a]) ** 2
+        vw = v * w
+        tail = np.concatenate([np.cumsum((v * vw).sum(axis=1)[::-1])[::-1], [0.0]])
+        os_ = span - kb
+        # whether mode a from k denies an estimated switch before the detection
+        alter = np.array([bool((ia[k:kd + 1] != a).any()) for k in span])
+        for h, r in sh.items():
+            sens = h[0].startswith("sensor:")
+            if h[1] != "bias" or (alter.all() and not sens):
+                continue
+            num, den = shifted_fit(vw, w, r)
+            nu_, de_ = num[os_], den[os_]
+            red = np.where(de_ > 1e-300, nu_ ** 2 / np.where(de_ > 1e-300, de_, 1.0), 0.0)
+            J = ce[os_] + tail[os_] - red
+            if not sens:
+                J = np.where(alter, np.inf, J)
+            i = int(np.argmin(J))
+            if bs is None or J[i] < bs[0]:
+                bs = (float(J[i]), int(span[i]), a, h)
+    drift = False        # whether the best is a drift from the doubling grid below
     for k in sorted(ramp):
         J, key = score(k, a0, drifts=True)
         if key is not None and (best is None or J < best[0]):
-            best = (J, k, a0, key)
-    chi = 6.63 * float(np.mean(tau[a0]))
-    if best is None or J0 is None or best[0] + chi >= J0 or best[3] is None:
+            best, drift = (J, k, a0, key), True
+    from scipy.special import ndtri
+
+    tc0 = float(np.mean(tau[a0]))
+    chi = 6.63 * tc0
+    chi_s = max(chi, tc0 * float(ndtri(0.005 / span.size)) ** 2)
+    if J0 is None:
+        return k0, ia
+    grid_ok = best is not None and best[3] is not None and best[0] + chi < J0
+    if bs is not None and bs[0] + chi_s < J0 and (not grid_ok or bs[0] < best[0]):
+        best, drift = bs, False
+    elif not grid_ok:
         return k0, ia
     _, k, a, key = best
-    dg._ramp = key if k in ramp else None
-    if k in ramp:
+    dg._ramp = key if drift else None
+    if drift:
         # a doubling grid: the onset by halving steps around the best point
         grid = sorted(ramp | {k0})
         i = grid.index(k)
@@ -172,6 +219,23 @@ def onset_search(dg, t, u, y, nu, sig, tau, U, ia, states, k0, kd, W, settle,
     out = ia.copy()
     out[k:Ne] = a
     return k, out
+
+
+def shifted_fit(vw, w, r):
+    """The least-squares sums of a response ``r`` (L, m) started at every offset:
+    ``(num, den)`` (L,), ``num[o] = sum_{i < L - o} sum_j r[i, j] vw[o + i, j]`` and
+    ``den[o] = sum_{i < L - o} sum_j r[i, j]^2 w[o + i, j]``, with ``vw`` the weighted
+    innovations ``nu w`` and ``w`` the weights over the same L samples: a fault whose
+    response from rest is ``r`` and that starts ``o`` samples in has the size
+    ``num / den`` and takes ``num^2 / den`` from the cost of the samples from there
+    (correlations, ``O(L^2 m)``)."""
+    L = r.shape[0]
+    num = np.zeros(L)
+    den = np.zeros(L)
+    for j in range(r.shape[1]):
+        num += np.correlate(vw[:, j], r[:, j], "full")[L - 1:]
+        den += np.correlate(w[:, j], r[:, j] ** 2, "full")[L - 1:]
+    return num, den
 
 
 def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
@@ -309,7 +373,7 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
 
     cfit = float(-ndtri(dg.options.alpha / len(marks)))
     settle = max(1, int(round((dg.options.settle or 5.0 / dg.rho) / dt)))
-    prev, led = None, set()
+    prev, led, was_fine = None, set(), False
     for Lk in marks:
         den, num = cden[:, Lk - 1], cnum[:, Lk - 1]
         valid = np.flatnonzero(den > 1e-300)
@@ -327,7 +391,16 @@ def isolate(dg, t, u, y, nu, sig, tau, Ua, ia, states, k0, kd, dt, stuck):
                     and keys[valid[order[0]]][0] not in led:
                 dg._fit_cut = True
                 break
-        prev = (Jmin, Lk)
+        # the rate so far is the last window's that a single fault explained at the
+        # noise level, once one has: a longer one that none explains (the plant
+        # switched, unseen) would license any rise after it (a drivetrain w1 gain's
+        # window at 1.5 M on 3 924 weighted samples let a w2 gain lead the next one
+        # at 2.5 M). Before any is explained (a large parameter change, which its
+        # first-order response misfits by itself) the rate is the window's own
+        fine = Jmin <= Lk * m + cfit * math.sqrt(2.0 * tc * Lk * m) + chi
+        if fine or not was_fine:
+            prev = (Jmin, Lk)
+        was_fine = was_fine or fine
         dg._fit_len = Lk
         led.add(keys[valid[order[0]]][0])
         labels = []

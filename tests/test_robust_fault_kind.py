@@ -1,0 +1,143 @@
+"""A sensor bias's onset in the robust method (diagnosis.robust_isolate.onset_search).
+
+``onset_search`` scored onsets on a grid W samples apart. A large step's likelihood
+peaks at its onset sample (one sample off leaves the whole step on that sample's
+innovation), so the best grid point was often a wrong mode, or a hypothesis that
+denied a real switch just after the fault; the fit then ran on the wrong mode and
+named a gain that absorbed the misfit (main a91fdd1: biases at 2-4x the minimal
+detectable size within 10 % drivetrain 162/203, buck 134/248, tanks 56/131). The
+step responses are now scored at every onset of the span, all at once
+(``shifted_fit``), the best of them against the detector's onset at the chi-square
+level of the maximum over the onsets scanned.
+
+Each case is one stored draw of the 1000-run campaigns
+(``models/campaigns/<system>_robust.yaml``, run number in the comment), rebuilt by
+``_robust_runs.campaign_run``. On main each was named a gain of the right sensor, the
+onset 37-68 samples early.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from _robust_runs import campaign_run, mode_right_from
+from bondgraph.faults import SensorBias, SensorGain
+
+DRIVETRAIN_838 = {"J1": 0.0020836586722000694, "J2": 0.0004921684157151879,
+                  "K": 0.05246220329434109, "La": 0.0019263032332133816,
+                  "Ra": 0.5218854860197106, "V0": 25.11871012858055,
+                  "b1": 9.936012149663796e-05, "b2": 0.0020087479948621046}
+BUCK_726 = {"C": 4.75879583011135e-05, "L": 0.001044823780745282, "R": 5.122398344303862,
+            "RL": 0.05174632953032097, "Rd": 0.04878915256711723, "Rs": 0.0314469565367819,
+            "Vin": 12.374670058950247}
+DRIVETRAIN_321 = {"J1": 0.002003617133541033, "J2": 0.0005097535465655985,
+                  "K": 0.04762560211007924, "La": 0.0019100086622003323,
+                  "Ra": 0.4781398277980841, "V0": 23.422053808487796,
+                  "b1": 9.905724668852751e-05, "b2": 0.00202091557932131}
+BUCK_653 = {"C": 4.626746322804985e-05, "L": 0.001036319933455172, "R": 5.245950827580758,
+            "RL": 0.04993417023106125, "Rd": 0.04752082891063722, "Rs": 0.030510397794422724,
+            "Vin": 11.535902057155962}
+
+# (system, parameters, noise seed, input profile, sensor, onset, bias)
+CASES = [
+    # run 838: w1 265 rad/s low; main took the onset 57 samples early in the other
+    # clutch mode and named a gain 0.85
+    ("drivetrain_clutch", DRIVETRAIN_838, 7936091030072466689, 0, "w1",
+     0.6672884582052419, -265.5439097874191),
+    # run 726: iL 1.28 A low; main's onset (68 samples early) denied the transistor's
+    # switch 20 samples after the fault and named a gain 1.77
+    ("buck_converter", BUCK_726, 7275452739800027570, 1, "iL",
+     0.0014639624439884303, -1.279181405595514),
+    # run 321: w2 215 rad/s low; main took the onset 37 samples early in the other
+    # clutch mode and named a gain 0.56
+    ("drivetrain_clutch", DRIVETRAIN_321, 8861653525231392367, 1, "w2",
+     0.9621955080957879, -214.5553067973513),
+    # run 653: v 8.1 V low; main took the onset 56 samples early in the other transistor mode
+    # and named a gain 3.32
+    ("buck_converter", BUCK_653, 2976088955941285974, 0, "v",
+     0.0034145348478580267, -8.134077760968815),
+]
+
+
+@pytest.mark.parametrize("system, par, seed, profile, sensor, onset, size", CASES)
+def test_sensor_bias_onset_kind_and_size(system, par, seed, profile, sensor, onset, size):
+    fault = SensorBias(sensor, onset, offset=size)
+    phys, r = campaign_run(system, parameters=par, noise_seed=seed, faults=[fault],
+                           onset=onset, input=profile)
+    label = f"sensor:{sensor}"
+    assert r.diagnosed == label
+    e = r.estimates[0]
+    assert e["candidate"] == label
+    assert e["kind"] == "bias"
+    assert abs(e["size"] - size) <= 0.1 * abs(size)
+    # the estimate's onset within two samples of the truth
+    dt = float(np.median(np.diff(r.t)))
+    assert abs(e["onset"] - onset) <= 2 * dt
+    # the modes tracked again on the reading corrected by the right kind (main,
+    # after the onset: 0.49-0.95)
+    assert mode_right_from(r, phys, onset) >= 0.93
+
+
+def test_shifted_fit_equals_the_fit_from_each_onset():
+    from diagnosis.robust_isolate import shifted_fit
+
+    rng = np.random.default_rng(3)
+    for L, m in ((1, 1), (7, 2), (40, 3)):
+        nu = rng.standard_normal((L, m))
+        w = rng.uniform(0.1, 2.0, (L, m))
+        r = rng.standard_normal((L, m))
+        num, den = shifted_fit(nu * w, w, r)
+        for o in range(L):
+            rr = r[:L - o]
+            np.testing.assert_allclose(num[o], np.sum(rr * nu[o:] * w[o:]), rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(den[o], np.sum(rr * rr * w[o:]), rtol=1e-12, atol=1e-12)
+
+
+DRIVETRAIN_191 = {"J1": 0.0019447310857715258, "J2": 0.00047786086603200656,
+                  "K": 0.048743056588322266, "La": 0.001916424558836723,
+                  "Ra": 0.4801459302039454, "V0": 24.96764331734054,
+                  "b1": 0.00010370856629032121, "b2": 0.002082757502142951}
+DRIVETRAIN_72 = {"J1": 0.0019013623691645704, "J2": 0.00048766563928212883,
+                 "K": 0.048343751919440146, "La": 0.002083618959588813,
+                 "Ra": 0.5057594312224722, "V0": 23.83561385508706,
+                 "b1": 0.00010231306303846202, "b2": 0.0020188128121793407}
+TANKS_354 = {"A1": 0.007971116238085234, "A2": 0.007654223882623751,
+             "Qp": 6.224126902113308e-05, "R1": 9691.429553217991,
+             "R13": 1560.2026713956227, "R2": 1430.2490214163872}
+BUCK_222 = {"C": 4.847208950119253e-05, "L": 0.0009553937320233858, "R": 5.234919888455223,
+            "RL": 0.0524184495831064, "Rd": 0.04925240726109305, "Rs": 0.028970810732713508,
+            "Vin": 11.573066082901436}
+
+# (system, parameters, noise seed, input profile, sensor, onset, factor)
+GAINS = [
+    # run 191: w1 read at -0.11 times; with the onset right, the fit window ran past
+    # an unseen clutch switch, and a window no fault explains (1.5 M on 3 924 weighted
+    # samples) set the rate that let a w2 gain lead the next one: w2 was named (main,
+    # onset 52 samples early: w1 named, the gain 1.25 for -1.11, mode right 0.63)
+    ("drivetrain_clutch", DRIVETRAIN_191, 7694034077556331978, 0, "w1",
+     0.8629773686857214, -0.11206036547881548),
+    # run 72: w2 read at -2.58 times: a gain of -3.58, whose corrected reading the
+    # accommodation refused (a gain <= -1); main sized it 15.6 (mode right 0.73)
+    ("drivetrain_clutch", DRIVETRAIN_72, 4691126561455318765, 1, "w2",
+     1.1206823451003902, -2.5770577174484925),
+    # run 354: h1 read at -3.23 times; main sized it 35.6
+    ("two_tanks_valve", TANKS_354, 7018478680263000583, 0, "h1",
+     56.20956993756712, -3.228370016007754),
+    # run 222: iL read at 0.068 times; main sized it -1.14 for -0.93 (mode right 0.82)
+    ("buck_converter", BUCK_222, 6447017313852176856, 0, "iL",
+     0.0033662000716292956, 0.06771380279905914),
+]
+
+
+@pytest.mark.parametrize("system, par, seed, profile, sensor, onset, factor", GAINS)
+def test_sensor_gain_kind_size_and_modes(system, par, seed, profile, sensor, onset, factor):
+    fault = SensorGain(sensor, onset, factor=factor)
+    phys, r = campaign_run(system, parameters=par, noise_seed=seed, faults=[fault],
+                           onset=onset, input=profile)
+    label = f"sensor:{sensor}"
+    assert r.diagnosed == label
+    e = r.estimates[0]
+    assert e["candidate"] == label and e["kind"] == "gain"
+    # the gain g of a reading (1 + g) x: factor - 1
+    assert abs(e["size"] - (factor - 1.0)) <= 0.1 * abs(factor - 1.0)
+    assert mode_right_from(r, phys, onset) >= 0.93
