@@ -101,7 +101,11 @@ class DiagnosisResult:
         ``kind`` (bias, drift, gain, parameter, stuck), ``size`` (signal
         units, or a relative change for gain and parameter faults), ``std``,
         ``uncertainty_bound`` (what the parameter tolerances could add),
-        ``onset`` (s). Then, with ``alternative: True``, the size of every
+        ``onset`` (s). An actuator's size refitted over the whole record
+        after its accommodation keeps the first fit's as ``window_size``,
+        ``window_std``, ``window_uncertainty_bound``; its ``std`` then counts
+        the tolerances (fitted with it as a nuisance) and its bound is 0.
+        Then, with ``alternative: True``, the size of every
         other candidate of the final set under its own hypothesis (the
         candidates the data cannot tell apart: which one is the fault is not
         known, its size if it is that one is).

@@ -494,14 +494,21 @@ class RobustDiagnoser:
                 redo = retrack_input(self, t, u, y, missing, x0, mode0, dt, q, estimate, kr,
                                      settle, est, switches, dfaults, kd)
                 if redo is not None:
-                    est, switches, dfaults, size = redo
+                    est, switches, dfaults, size, std = redo
                     act = np.asarray(est)
                     if size != estimate["size"]:
-                        # the size that makes the record consistent, fitted over the
-                        # whole record along the accommodated modes (the first fit
-                        # had one mode's window)
+                        # the size that makes the record consistent and leaves no
+                        # significant fault, fitted over the whole record along the
+                        # accommodated modes (the first fit had one mode's window),
+                        # and its standard error there
                         estimate["window_size"] = estimate["size"]
                         estimate["size"] = size
+                        if std is not None:
+                            # the record's fit has the tolerances in its model (their
+                            # nuisance share is in the standard error, no bound added)
+                            estimate["window_std"] = estimate["std"]
+                            estimate["window_uncertainty_bound"] = estimate["uncertainty_bound"]
+                            estimate["std"], estimate["uncertainty_bound"] = std, 0.0
         mode_estimate = np.array(list(self.mode_names) + [None], dtype=object)[act].tolist()
         if dfaults and best is None:
             # a switch disagreement no continuous fault explains (under the single-

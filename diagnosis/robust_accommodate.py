@@ -14,7 +14,7 @@ import numpy as np
 from .robust_kernels import modal_run, spread
 from .robust_modes import drop_blips, modes, switch_margin, track, windowed
 
-__all__ = ["retrack_corrected", "retrack_input", "corrected_input", "retrack_without", "estimate_spread", "switched_estimate"]
+__all__ = ["retrack_corrected", "retrack_input", "remaining_fault", "corrected_input", "retrack_without", "estimate_spread", "switched_estimate"]
 
 
 def retrack_corrected(dg, t, u, y, missing, x0, mode0, dt, j, e, kr, settle, first_est,
@@ -62,44 +62,47 @@ def retrack_input(dg, t, u, y, missing, x0, mode0, dt, q, e, kr, settle, first_e
                   first_switches, first_dfaults, kd, rounds=3):
     """Mode tracking again on the input the plant received under input ``q``'s
     estimated fault ``e`` (actuator accommodation: the filters, given the commanded
-    input, all miss the fault alike): ``(est, switches, discrete faults, size)``
+    input, all miss the fault alike): ``(est, switches, discrete faults, size, std)``
     spliced to the first pass as :func:`retrack_corrected` does, or None when no
     size makes the record consistent.
 
     Consistent: every output explained by the active mode on more than 99 % of
     the quiet samples after the onset (an actuator fault reaches them all; a
     sample no mode explains counts against). The estimate was fitted on one
-    mode's window: while a pass is not consistent, the size is fitted again over
-    the whole record from the onset along the modes that pass tracked, and the
-    record tracked again, up to ``rounds`` passes. Each mode's filter runs free,
-    so the remaining fault's innovation response on mode ``i`` is that filter's
-    response to the fault from the onset, whatever the modes before (the
-    weighted least-squares size of the GLR). ``size`` is the last size used. When
-    the first pass's modes are consistent with the corrected record as well, they
-    stand (with the new size)."""
+    mode's window: the fault left on a pass is fitted over the whole record along
+    the modes that pass tracked (:func:`remaining_fault`), and the record tracked
+    again with the size corrected by it, up to ``rounds`` passes, while the pass is
+    not consistent or what is left is significant (beyond its standard error at
+    the GLR's chi-square margin: a size 10 % off can leave every output inside its
+    per-sample bounds). ``size`` is the last size used, ``std`` the standard error
+    of the last fit over the record (None when the first size stood untested).
+    When the first pass's modes are consistent with the corrected record as well,
+    they stand (with the new size)."""
     k1 = int(np.searchsorted(t, e["onset"]))
     kind, d = e["kind"], float(e["size"])
-    N = t.size
+    kept = None          # the last consistent pass's result
+    std = None
     banks = dg._banks(dt)
     for r in range(rounds):
         if not math.isfinite(d) or (kind == "gain" and d <= -1.0):
-            return None
+            return kept
         u2 = corrected_input(t, u, q, {"onset": e["onset"], "kind": kind, "size": d})
         tr = track(dg, t, u2, y, missing, x0, mode0, dt)
-        sig, nu, U, W = tr[2], tr[4], tr[5], tr[9]
+        W = tr[9]
         expl2, (est2, sw2, df2) = tr[16], tr[17:]
         e2 = np.asarray(est2)
         quiet = _quiet(t, k1, settle, W, sw2)
         idx = np.flatnonzero(quiet)
         if not idx.size:
-            return None
+            return kept
         act = e2[idx]
         bad = (act < 0) | ~expl2[idx, np.maximum(act, 0)].all(axis=1)
-        if float(np.mean(bad)) <= 0.01:
-            # consistent. The first pass's modes stand when they are consistent with
-            # the corrected record too (away from both passes' switches): they
-            # differ then only in switch timings, which the first pass's residuals
-            # found as well as the corrected pass's guards do
+        consistent = float(np.mean(bad)) <= 0.01
+        if consistent:
+            # the first pass's modes stand when they are consistent with the
+            # corrected record too (away from both passes' switches): they differ
+            # then only in switch timings, which the first pass's residuals found as
+            # well as the corrected pass's guards do
             q1 = np.flatnonzero(quiet & _quiet(t, k1, settle, W, first_switches))
             a1 = np.asarray(first_est)[q1]
             bad1 = (a1 < 0) | ~expl2[q1, np.maximum(a1, 0)].all(axis=1)
@@ -108,25 +111,80 @@ def retrack_input(dg, t, u, y, missing, x0, mode0, dt, q, e, kr, settle, first_e
             if q1.size and float(np.mean(bad1)) <= 0.01:
                 # ... with the corrected pass's discrete faults from the detection on
                 # (the first pass's there are the fault's effect on the filters)
-                return list(first_est), list(first_switches), spliced[2], d
-            return spliced + (d,)
+                kept = (list(first_est), list(first_switches), spliced[2], d, std)
+            else:
+                kept = spliced + (d, std)
         if r + 1 == rounds:
-            return None
-        # the remaining fault: per mode, its filter's response to a unit fault of
-        # this kind from the onset; a gain's regressor is the commanded input (the
-        # plant received (1 + g) u, the pass assumed (1 + d) u: the rest is (g - d) u)
-        sgn = np.ones(N - k1) if kind == "bias" else u[k1:, q]
-        num = den = 0.0
-        for i in np.unique(act[act >= 0]):
-            ki = idx[act == i]
-            resp = banks[i].actuator_response(q, sgn)[ki - k1]
-            w = 1.0 / (sig[i][None] + U[ki, i]) ** 2
-            num += float(np.sum(resp * nu[ki, i] * w))
-            den += float(np.sum(resp * resp * w))
-        if den <= 1e-300:
-            return None
-        d += num / den
-    return None
+            return kept
+        # what is left of the fault on this pass, with its standard error
+        pre = np.flatnonzero(_quiet(t, 0, settle, W, sw2)[:k1])
+        # a gain's regressor is the commanded input (the plant received (1 + g) u,
+        # the pass assumed (1 + d) u: the rest is (g - d) u)
+        sgn = np.ones(t.size - k1) if kind == "bias" else u[k1:, q]
+        ii = np.concatenate([pre, idx])
+        got = remaining_fault(dg, dt, lambda i: banks[i].actuator_response(q, sgn), k1, ii,
+                              e2[ii], tr, u2)
+        if got is None:
+            return kept
+        step, se, red = got
+        if consistent and red <= 6.63:
+            return kept
+        d += step
+        std = se
+    return kept
+
+
+def remaining_fault(dg, dt, resp_of, k1, idx, act, tr, u2):
+    """The fault left on a pass tracked on a record corrected (input ``u2``) by an
+    estimate from sample ``k1``: ``(step, std, gain)``, its weighted least-squares
+    size over the samples ``idx`` along the pass's modes ``act`` (<0: none), that
+    size's standard error and the cost it takes off (chi-square, 1 degree of
+    freedom when no fault is left), or None when no sample responds.
+    ``resp_of(i)`` is mode ``i``'s filter's innovation response to a unit fault from
+    ``k1`` (the samples from ``k1`` on, rows, by outputs).
+
+    Each mode's filter runs free, so the remaining fault's innovation response on
+    mode ``i`` is that filter's response to the fault from the onset, whatever the
+    modes before (the GLR's). The plant's tolerances are fitted with it as a
+    nuisance (the windowed evidence's model, :mod:`diagnosis.robust_evidence`: the
+    innovations ``nu = r d + S theta + v``, ``theta`` the mismatch in tolerance
+    half-widths with the prior ``N(0, s^2)``, ``v`` the correlation-inflated noise),
+    and ``idx`` may hold samples before the onset (``r = 0`` there): they fix the
+    mismatch, which then no longer passes for the fault (a supply bias and the
+    supply's own tolerance act alike after the onset). The weights are the noise's
+    alone: the tolerances are in the model, not in the spread."""
+    sig, tau, nu, states = tr[2], tr[3], tr[4], tr[6]
+    banks = dg._banks(dt)
+    m = nu.shape[2]
+    modes_ = [int(i) for i in np.unique(act[act >= 0])]
+    names = sorted({n for i in modes_ for n in banks[i].bnames})
+    P = len(names)
+    a = c = 0.0
+    b, g, G = np.zeros(P), np.zeros(P), np.zeros((P, P))
+    for i in modes_:
+        ki = idx[act == i]
+        resp = np.zeros((ki.size, m))
+        post = ki >= k1
+        if post.any():
+            resp[post] = resp_of(i)[ki[post] - k1]
+        w = 1.0 / (sig[i] ** 2 * tau[i])
+        v = nu[ki, i]
+        a += float(np.sum(resp * resp * w))
+        c += float(np.sum(resp * v * w))
+        if P:
+            S = np.zeros((ki.size, P, m))
+            S[:, [names.index(n) for n in banks[i].bnames]] = \
+                banks[i].sensitivities(states[i], u2)[ki]
+            b += np.einsum("npm,nm,m->p", S, resp, w)
+            g += np.einsum("npm,nm,m->p", S, v, w)
+            G += np.einsum("npm,nqm,m->pq", S, S, w)
+    if P:
+        A = G + np.eye(P) / float(dg.options.prior) ** 2
+        c -= float(b @ np.linalg.solve(A, g))
+        a -= float(b @ np.linalg.solve(A, b))
+    if not a > 1e-300:
+        return None
+    return c / a, 1.0 / math.sqrt(a), c * c / a
 
 
 def _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults, est2, sw2, df2):

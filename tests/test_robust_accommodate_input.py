@@ -6,12 +6,16 @@ by two voltage sensors: "no mode" for the rest of the record) or the tracker fol
 mode whose error best absorbs the fault (the buck's transistor, the two tanks' valve).
 Once an actuator is isolated with a size, the modes are tracked again on the input the
 plant received by the estimate, the size fitted again over the whole record along the
-accommodated modes until every output is explained.
+accommodated modes until every output is explained and what is left of the fault is
+within its standard error (the tolerances fitted with it, fixed by the samples before
+the onset: ``remaining_fault``).
 
 Each case is one stored draw of the 1000-run campaigns (``models/campaigns/<system>_robust.yaml``,
 run number in the comment), rebuilt by ``_robust_runs.campaign_run``. On main before the
 accommodation (f7adcbb) their mode right after the onset was 0.00-0.74 and the starter's
-supply bias was sized 17.5 % off (the first fit's window is one mode's).
+supply bias was sized 17.5 % off (the first fit's window is one mode's). With the onset
+scanned at every sample (kind15) its first fit is 10.4 % off yet consistent: only the
+remaining fault's significance sends it to the record's fit (0.007 % off).
 """
 from __future__ import annotations
 
@@ -62,6 +66,9 @@ def test_modes_tracked_on_the_input_the_plant_received(system, par, seed, fault,
     if "window_size" in e:
         # refitted over the record: at least as close to the truth as the first fit
         assert abs(e["size"] - size) <= abs(e["window_size"] - size)
+        if isinstance(fault, ActuatorBias):
+            # ... and its standard error (the tolerances fitted with it) is honest
+            assert abs(e["size"] - size) <= 4 * e["std"]
     if system == "dc_motor_starter":
         assert abs(e["size"] - size) <= 0.1 * abs(size)
 
@@ -75,3 +82,83 @@ def test_corrected_input():
     g = corrected_input(t, u, 0, {"onset": 1.2, "kind": "gain", "size": 0.25})
     np.testing.assert_array_equal(g[:, 0], [2, 2, 2, 2.5, 2.5, 2.5])
     assert u[3, 0] == 2.0 and u[2, 1] == 2.0         # the commanded input is not changed
+
+
+class _Bank:
+    """A mode's filter as remaining_fault reads it: its uncertain parameters and their
+    innovation sensitivities (here a fixed array, whatever the states)."""
+
+    def __init__(self, bnames, S):
+        self.bnames, self._S = bnames, S
+
+    def sensitivities(self, xs, u):
+        return self._S
+
+
+class _Diagnoser:
+    def __init__(self, banks, prior):
+        self._b = banks
+        self.options = type("O", (), {"prior": prior})()
+
+    def _banks(self, dt):
+        return self._b
+
+
+def _augmented(nu, R, S, idx, act, sig, tau, names, bnames, prior):
+    """The reference: one least-squares solve of the stacked whitened system
+    ``[r S] [d; theta] = nu`` with the prior rows ``theta / s = 0``."""
+    rows, rhs = [], []
+    for k, i in zip(idx, act):
+        sw = 1.0 / (sig[i] * np.sqrt(tau[i]))
+        Sk = np.zeros((len(names), nu.shape[2]))
+        for p, n in enumerate(bnames[i]):
+            Sk[names.index(n)] = S[i][k, p]
+        rows.append(np.column_stack([R[i][k] * sw, (Sk * sw[None]).T]))
+        rhs.append(nu[k, i] * sw)
+    P = len(names)
+    A = np.vstack(rows + [np.column_stack([np.zeros(P), np.eye(P) / prior])])
+    b = np.concatenate(rhs + [np.zeros(P)])
+    x, *_ = np.linalg.lstsq(A, b, rcond=None)
+    cov = np.linalg.inv(A.T @ A)
+    return x[0], float(np.sqrt(cov[0, 0]))
+
+
+def test_remaining_fault_is_the_augmented_least_squares():
+    """remaining_fault's size and standard error are those of the joint fit of the
+    fault and the tolerances (two modes, each with its own uncertain parameters),
+    and samples before the onset fix a tolerance that acts as the fault does after
+    it (its standard error falls by far; without them it is the prior's)."""
+    from diagnosis.robust_accommodate import remaining_fault
+
+    rng = np.random.default_rng(3)
+    N, m, k1 = 400, 2, 150
+    bnames = [["a", "b"], ["b", "c"]]
+    names = ["a", "b", "c"]
+    S = [rng.standard_normal((N, 2, m)) for _ in range(2)]
+    R = [np.vstack([np.zeros((k1, m)), rng.standard_normal((N - k1, m))]) for _ in range(2)]
+    # parameter b acts exactly as the fault after the onset (a supply bias and the
+    # supply's tolerance)
+    S[0][k1:, 1] = R[0][k1:]
+    S[1][k1:, 0] = R[1][k1:]
+    sig = np.array([[0.5, 1.0], [0.8, 0.3]])
+    tau = np.array([[1.0, 2.0], [1.5, 1.0]])
+    act_all = (np.arange(N) // 37) % 2
+    theta = {"a": 0.4, "b": -0.7, "c": 0.2}
+    d = 2.5
+    nu = np.zeros((N, 2, m))
+    for i in range(2):
+        mis = sum(theta[n] * S[i][:, p] for p, n in enumerate(bnames[i]))
+        nu[:, i] = d * R[i] + mis + sig[i] * rng.standard_normal((N, m))
+    dg = _Diagnoser([_Bank(bnames[i], S[i]) for i in range(2)], prior=1.0)
+    tr = (None, None, sig, tau, nu, None, [None, None])
+    for idx in (np.arange(k1, N), np.arange(N)):
+        act = act_all[idx]
+        step, se, red = remaining_fault(dg, 1.0, lambda i: R[i][k1:], k1, idx, act, tr, None)
+        ref, ref_se = _augmented(nu, R, S, idx, act, sig, tau, names, bnames, 1.0)
+        assert step == pytest.approx(ref, rel=1e-9)
+        assert se == pytest.approx(ref_se, rel=1e-9)
+        assert red == pytest.approx(step * step / se / se, rel=1e-12)
+        if idx[0] == k1:
+            post_se = se
+    assert se < 0.1 * post_se
+    assert abs(step - d) < 4 * se
