@@ -15,15 +15,24 @@ sample's best ``delta``; the batched numpy path
 compiled switch test ran before) and :meth:`SwitchTest.between` (the numpy
 superposition, the reference of ``tests/test_rewind_kernels.py``) give the
 same numbers up to rounding (the same products summed in another order).
+
+:func:`switch_straddle` runs the whole switch test of such a bank (after the
+cost of staying, or with :func:`switch_straddle_copies` from the window's
+states when the hand-over is pure copies) in one call: every target's
+restart costs (four starts at a time, :func:`_restart_costs_all`), its
+refinement and :meth:`SwitchTest.better`, the same operations in the same
+order as the per-target calls, so the same bits (``tests/test_rewind_kernels.py``);
+in noise the test runs hundreds of times per record, and its Python
+calls cost more than its sums.
 """
 from __future__ import annotations
 
 import numba
 import numpy as np
 
-from .rewind_kernels import _restart_sum
+from .rewind_kernels import _restart_sum, _window_rows
 
-__all__ = ["straddle_costs"]
+__all__ = ["straddle_costs", "switch_straddle", "switch_straddle_copies", "pack_targets"]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -106,3 +115,366 @@ def straddle_costs(R: np.ndarray, hp: np.ndarray, obj: np.ndarray, Tb: np.ndarra
               np.ascontiguousarray(Xp, dtype=float), np.ascontiguousarray(U, dtype=float),
               g0, g1, PaT, E, F, tgt, torder, Wt, D, cost, zlast, best)
     return D, cost, zlast, best
+
+
+# -- the whole switch test of a bank with straddle maps, in one call -----------
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _four2(R, h, ob, t_, s, L, dl, c0, c1, c2, c3):  # pragma: no cover
+    # _restart_sum's terms of observer ob for the starts s .. s + 3 added
+    # to their running sums c0 .. c3 (states of 2 components written out);
+    # returns the sums and the four last-sample terms
+    a0, b0 = dl[s + 0, ob, 0], dl[s + 0, ob, 1]
+    a1, b1 = dl[s + 1, ob, 0], dl[s + 1, ob, 1]
+    a2, b2 = dl[s + 2, ob, 0], dl[s + 2, ob, 1]
+    a3, b3 = dl[s + 3, ob, 0], dl[s + 3, ob, 1]
+    # the first samples, where not every start has begun
+    x = (R[s, ob] + h[0, 0] * a0 + h[0, 1] * b0) / t_
+    c0 += x * x
+    x = (R[s + 1, ob] + h[1, 0] * a0 + h[1, 1] * b0) / t_
+    c0 += x * x
+    x = (R[s + 1, ob] + h[0, 0] * a1 + h[0, 1] * b1) / t_
+    c1 += x * x
+    x = (R[s + 2, ob] + h[2, 0] * a0 + h[2, 1] * b0) / t_
+    c0 += x * x
+    x = (R[s + 2, ob] + h[1, 0] * a1 + h[1, 1] * b1) / t_
+    c1 += x * x
+    x = (R[s + 2, ob] + h[0, 0] * a2 + h[0, 1] * b2) / t_
+    c2 += x * x
+    for tau in range(s + 3, L - 1):
+        k = tau - s
+        x0 = (R[tau, ob] + h[k, 0] * a0 + h[k, 1] * b0) / t_
+        x1 = (R[tau, ob] + h[k - 1, 0] * a1 + h[k - 1, 1] * b1) / t_
+        x2 = (R[tau, ob] + h[k - 2, 0] * a2 + h[k - 2, 1] * b2) / t_
+        x3 = (R[tau, ob] + h[k - 3, 0] * a3 + h[k - 3, 1] * b3) / t_
+        c0 += x0 * x0
+        c1 += x1 * x1
+        c2 += x2 * x2
+        c3 += x3 * x3
+    k = L - 1 - s
+    x0 = (R[L - 1, ob] + h[k, 0] * a0 + h[k, 1] * b0) / t_
+    x1 = (R[L - 1, ob] + h[k - 1, 0] * a1 + h[k - 1, 1] * b1) / t_
+    x2 = (R[L - 1, ob] + h[k - 2, 0] * a2 + h[k - 2, 1] * b2) / t_
+    x3 = (R[L - 1, ob] + h[k - 3, 0] * a3 + h[k - 3, 1] * b3) / t_
+    v0 = x0 * x0
+    v1 = x1 * x1
+    v2 = x2 * x2
+    v3 = x3 * x3
+    c0 += v0
+    c1 += v1
+    c2 += v2
+    c3 += v3
+    return c0, c1, c2, c3, v0, v1, v2, v3
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _restart_costs_all(R, hp, obj, Tb, dl, base, cost, zlast):  # pragma: no cover
+    # rewind_kernels._restart_costs from every start s = 0 .. L - 1 (state
+    # changes dl[s]): each start's sum is the same terms added in the same
+    # order (o, then tau), so the same numbers. With states of 2 components
+    # four starts at a time (_four2: independent chains that overlap, the
+    # components written out; the loop over them cost more than the sums);
+    # other orders and the starts left over by one _restart_sum each
+    L = R.shape[0]
+    s = L - L                       # (an int64, not the literal 0: one compiled _four2)
+    if hp.shape[2] == 2:
+        while s + 4 <= L:
+            c0 = c1 = c2 = c3 = 0.0
+            z0 = z1 = z2 = z3 = 0.0
+            for o in range(obj.shape[0]):
+                ob = obj[o]
+                c0, c1, c2, c3, v0, v1, v2, v3 = _four2(R, hp[ob], ob, Tb[o], s, L, dl,
+                                                        c0, c1, c2, c3)
+                # (as _restart_sum: the last sample's term if larger, or NaN kept from then on)
+                if z0 == z0 and not v0 <= z0:
+                    z0 = v0
+                if z1 == z1 and not v1 <= z1:
+                    z1 = v1
+                if z2 == z2 and not v2 <= z2:
+                    z2 = v2
+                if z3 == z3 and not v3 <= z3:
+                    z3 = v3
+            cost[s] = base[s] + c0
+            cost[s + 1] = base[s + 1] + c1
+            cost[s + 2] = base[s + 2] + c2
+            cost[s + 3] = base[s + 3] + c3
+            zlast[s] = z0
+            zlast[s + 1] = z1
+            zlast[s + 2] = z2
+            zlast[s + 3] = z3
+            s += 4
+    while s < L:
+        c, zl = _restart_sum(R, hp, obj, Tb, s, dl[s])
+        cost[s] = base[s] + c
+        zlast[s] = zl
+        s += 1
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _argmin(x, L):  # pragma: no cover
+    # numpy's argmin of x[:L]: the first least value; the first NaN wins
+    b = 0
+    mv = x[0]
+    if mv != mv:
+        return 0
+    for q in range(1, L):
+        v = x[q]
+        if v != v:
+            return q
+        if v < mv:
+            mv = v
+            b = q
+    return b
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _switch_straddle(rows, Xw, ww, h, j, oa, Ta, bound, always, src, R, prefix, Xh, dl, Xp, hp,
+                     tb, tob, tTb, dims, ibuf, fbuf, gin, gsc, gain, evidence, strong, cost, zlast,
+                     Dsel, info):  # pragma: no cover
+    # SwitchTest._compiled with straddle maps. With ``rows``: first the
+    # window's rows and the cost of staying (_window_rows, as window_rows),
+    # nothing more at or below ``bound`` unless ``always`` (info[0] = -1),
+    # then the hand-over of pure copies ``src`` and its state changes (as
+    # numpy's fancy indexing and difference; the prior Xp is Xw); without,
+    # R, prefix, dl are given. Then per target (in order) the restart costs
+    # from every start (_restart_costs), the straddle refinement of the
+    # samples around its best one (_between_compiled: _straddle with the
+    # target's maps, unpacked from dims/ibuf/fbuf), SwitchTest.better.
+    # info: found, target index, s, weak, explains, whether the best's
+    # sample was refined and its grid index, whose correction goes to Dsel
+    # (N_o, n). Returns the cost of staying.
+    L = R.shape[0]
+    No, n = dl.shape[1], dl.shape[2]
+    if rows:
+        _window_rows(Xw, ww, h, j, oa, Ta, R, prefix)
+    stay = prefix[L]
+    if rows:
+        if not always and stay <= bound:
+            info[0] = -1
+            return stay
+        for l in range(L):
+            for o in range(No):
+                so = src[o]
+                for i in range(n):
+                    Xh[l, o, i] = Xw[l, so, i]
+                    dl[l, o, i] = Xh[l, o, i] - Xw[l, o, i]
+    nT = tb.shape[0]
+    expl = False
+    bc = 0.0
+    bi = -1
+    bs = -1
+    bw = False
+    info[5] = 0
+    info[6] = 0
+    sa = np.empty(4, np.int64)
+    rs = np.empty(4, np.int64)
+    rg = np.empty(4, np.int64)
+    for i in range(nT):
+        b = tb[i]
+        _restart_costs_all(R, hp, tob[i], tTb[i], dl, prefix, cost[i], zlast[i])
+        k = 0
+        if L >= 2 and dims[i, 0] > 0:
+            # SwitchTest._between_compiled: the samples around the best one and
+            # the guard's crossing, sorted, unique, inside [1, L)
+            s0 = _argmin(cost[i], L)
+            nc = 4 if gin[b] and 0 <= gsc[b] < L else 3
+            for q in range(nc):
+                v = s0 - 1 + q if q < 3 else gsc[b]
+                if v < 1 or v >= L:
+                    continue
+                dup = False
+                for r in range(k):
+                    if sa[r] == v:
+                        dup = True
+                if dup:
+                    continue
+                r = k
+                while r > 0 and sa[r - 1] > v:
+                    sa[r] = sa[r - 1]
+                    r -= 1
+                sa[r] = v
+                k += 1
+        Dq = np.zeros((max(k, 1), 8 if k == 0 else dims[i, 2], No, n))
+        for q in range(4):
+            rs[q] = -1
+        if k > 0:
+            nr, na, G, nb = dims[i, 0], dims[i, 1], dims[i, 2], dims[i, 3]
+            pF, ntg, rmax, io, fo = dims[i, 4], dims[i, 5], dims[i, 6], dims[i, 7], dims[i, 8]
+            f1 = fo + nr * na
+            f2 = f1 + G * nb * na
+            f3 = f2 + G * nb * pF
+            U = np.empty((k, pF))              # the inputs held: u[s - 1]
+            for q in range(k):
+                for c_ in range(pF):
+                    U[q, c_] = ww[sa[q] - 1, c_]
+            c2 = np.empty((k, G))
+            z2 = np.empty((k, G))
+            gs = np.empty(k, np.int64)
+            _straddle(R, hp, tob[i], tTb[i], sa[:k], dl, prefix, Xp, U, ibuf[io:io + nr],
+                      ibuf[io + nr:io + 2 * nr], fbuf[fo:f1].reshape((nr, na)),
+                      fbuf[f1:f2].reshape((G, nb, na)), fbuf[f2:f3].reshape((G, nb, pF)),
+                      ibuf[io + 2 * nr:io + 2 * nr + ntg],
+                      ibuf[io + 2 * nr + ntg:io + 2 * nr + 2 * ntg],
+                      fbuf[f3:f3 + ntg * rmax * nb].reshape((ntg, rmax, nb)), Dq, c2, z2, gs)
+            for q in range(k):
+                g = gs[q]
+                s = sa[q]
+                if c2[q, g] < cost[i, s]:
+                    cost[i, s] = c2[q, g]
+                    zlast[i, s] = z2[q, g]
+                    rs[q] = s
+                    rg[q] = g
+        # SwitchTest.better
+        s = _argmin(cost[i], L)
+        gv = stay - cost[i, s]
+        if gv > 0 and zlast[i, s] <= 1.0:
+            expl = True
+        fast = cost[i, s] < gain * stay and gv > evidence
+        strong_ = fast or gv > strong
+        if not strong_ and gin[b] and 0 <= gsc[b] < L:
+            s = gsc[b]
+            gv = stay - cost[i, s]
+        prior = gin[b] and gv > -evidence
+        if (strong_ or prior) and zlast[i, s] <= 1.0 and (bi < 0 or cost[i, s] < bc):
+            bc, bi, bs, bw = cost[i, s], i, s, not strong_
+            # its refinement (correction), if its sample was refined
+            info[5] = 0
+            for q in range(k):
+                if rs[q] == s:
+                    info[5] = 1
+                    info[6] = rg[q]
+                    for o in range(No):
+                        for l in range(n):
+                            Dsel[o, l] = Dq[q, rg[q], o, l]
+    info[0] = 1 if bi >= 0 else 0
+    info[1] = bi
+    info[2] = bs
+    info[3] = 1 if bw else 0
+    info[4] = 1 if expl else 0
+    return stay
+
+
+def pack_targets(straddle, a: int, tb) -> tuple:
+    """The straddle maps of ``a``'s targets ``tb`` (:meth:`StraddleMaps.kernel_maps`)
+    packed for :func:`switch_straddle`: ``(dims, ibuf, fbuf)``, per target
+    ``dims[i] = (rows of a's gather (0: no maps), n_a, grid, n_b, inputs,
+    target observers, their largest order, int offset, float offset)``."""
+    dims = np.zeros((len(tb), 9), dtype=np.int64)
+    ints: list = []
+    floats: list = []
+    io = fo = 0
+    for i, b in enumerate(tb):
+        maps = straddle.kernel_maps(a, int(b))
+        if maps is None:
+            continue
+        g0, g1, PaT, E, F, tgt, tord, Wt = maps
+        dims[i] = (g0.size, PaT.shape[1], E.shape[0], E.shape[1], F.shape[2], tgt.size,
+                   Wt.shape[1], io, fo)
+        for x in (g0, g1, tgt, tord):
+            ints.append(np.asarray(x, dtype=np.int64).ravel())
+            io += x.size
+        for x in (PaT, E, F, Wt):
+            floats.append(np.asarray(x, dtype=float).ravel())
+            fo += x.size
+    ibuf = np.ascontiguousarray(np.concatenate(ints) if ints else np.zeros(0), dtype=np.int64)
+    fbuf = np.ascontiguousarray(np.concatenate(floats) if floats else np.zeros(0), dtype=float)
+    return dims, ibuf, fbuf
+
+
+def _guards(guard_now, M: int):
+    gin = np.zeros(M, dtype=np.bool_)
+    gsc = np.full(M, -1, dtype=np.int64)
+    if isinstance(guard_now, dict):
+        for b, sc in guard_now.items():
+            gin[b] = True
+            gsc[b] = sc if sc is not None else -1
+    return gin, gsc
+
+
+def _result(info, cost, tb, D):
+    found, bi, bs, bw, expl, refined, g = info.tolist()
+    if found <= 0:
+        return None, bool(expl), None
+    best = (cost[bi, bs], int(tb[bi]), bs, bool(bw))
+    return best, bool(expl), ((g, D) if refined else None)
+
+
+def switch_straddle(R, prefix, dl, Xp, ww, pack, guard_now, gain: float, evidence: float,
+                    strong: float):
+    """:meth:`SwitchTest._compiled`'s hypotheses for a bank with straddle maps, one call.
+
+    After the cost of staying (``prefix[-1]``) was found above the bound:
+    ``R`` ``(L, N_o)`` and ``prefix`` ``(L + 1,)`` of
+    :func:`diagnosis.rewind_kernels.window_rows`,
+    ``dl`` ``(L, N_o, n)`` the hand-over's state changes (handed-over prior
+    minus the running states), ``Xp`` the prior states, ``ww`` the window's
+    inputs ``[u, y]``, ``pack`` :meth:`SwitchTest._straddle_pack`'s arrays
+    (the powers ``h Phi^d`` among them), ``guard_now`` the target modes whose guard holds (mode -> window sample;
+    or an empty tuple), ``gain``, ``evidence``, ``strong`` the acceptance
+    options. The same operations in the same order as the per-target calls
+    (:func:`diagnosis.rewind_kernels.restart_costs`, :func:`straddle_costs`,
+    :meth:`SwitchTest.better`): the same numbers.
+
+    Returns ``(best, explains, refined)``: ``best = (cost, b, s, weak)`` or
+    None; whether some hypothesis explains the last sample at a lower cost
+    than staying; for the best, ``(grid index, correction (N_o, n))`` when
+    its sample was refined, else None.
+    """
+    c = np.ascontiguousarray
+    Xp = c(Xp, dtype=float)
+    return _call(False, Xp, c(ww, dtype=float), _NO2, _NO2, _NOI, _NO1, 0.0, True, _NOI,
+                 c(R, dtype=float), c(prefix, dtype=float), Xp, c(dl, dtype=float), Xp, pack,
+                 guard_now, gain, evidence, strong)[1]
+
+
+def switch_straddle_copies(Xw, ww, h, j, oa, Ta, bound: float, always: bool, pack, guard_now,
+                           gain: float, evidence: float, strong: float):
+    """:func:`switch_straddle` from the window's states ``Xw`` ``(L, N_o, n)``
+    and inputs ``ww``, for a bank whose observers do not read the new
+    sample (the prior is the states) and whose hand-over from the active
+    mode is pure copies (``pack[7]``, the source of each observer): the
+    window's rows (the bank's ``h``, ``j``; observers ``oa`` and thresholds
+    ``Ta`` of the used outputs, as :func:`diagnosis.rewind_kernels.window_rows`),
+    the cost of staying and the hand-over in the same call.
+
+    Returns ``(Xh, result)``: the handed-over states ``(L, N_o, n)`` and
+    :func:`switch_straddle`'s result; ``(None, None)`` when the cost of
+    staying is at or below ``bound`` and not ``always`` (nothing more computed).
+    """
+    L, No, n = Xw.shape
+    Xw = np.ascontiguousarray(Xw, dtype=float)
+    Xh = np.empty((L, No, n))
+    return _call(True, Xw, np.ascontiguousarray(ww, dtype=float), h, j, oa, Ta, float(bound),
+                 bool(always), pack[7], np.empty((L, No)), np.empty(L + 1), Xh,
+                 np.empty((L, No, n)), Xw, pack, guard_now, gain, evidence, strong)
+
+
+def _call(rows, Xw, ww, h, j, oa, Ta, bound, always, src, R, prefix, Xh, dl, Xp, pack, guard_now,
+          gain, evidence, strong):
+    tb, tob, tTb, dims, ibuf, fbuf, M, _, hp = pack
+    L = R.shape[0]
+    gin = np.zeros(M, dtype=np.bool_)
+    gsc = np.full(M, -1, dtype=np.int64)
+    if isinstance(guard_now, dict):
+        for b, sc in guard_now.items():
+            gin[b] = True
+            gsc[b] = sc if sc is not None else -1
+    nT = tb.shape[0]
+    cost = np.empty((nT, L))
+    zlast = np.empty((nT, L))
+    info = np.zeros(7, dtype=np.int64)
+    D = np.zeros(dl.shape[1:])
+    _switch_straddle(rows, Xw, ww, h, j, oa, Ta, bound, always, src, R, prefix, Xh, dl, Xp, hp,
+                     tb, tob, tTb, dims, ibuf, fbuf, gin, gsc, float(gain), float(evidence),
+                     float(strong), cost, zlast, D, info)
+    found, bi, bs, bw, expl, refined, g = info.tolist()
+    if found < 0:
+        return None, None
+    if not found:
+        return Xh, (None, bool(expl), None)
+    best = (cost[bi, bs], int(tb[bi]), bs, bool(bw))
+    return Xh, (best, bool(expl), ((g, D) if refined else None))
+
+
+_NO1 = np.zeros(0)
+_NO2 = np.zeros((0, 0))
+_NOI = np.zeros(0, dtype=np.int64)

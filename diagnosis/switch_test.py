@@ -61,7 +61,12 @@ from bondgraph import compiled
 
 from .straddle import StraddleMaps
 
-__all__ = ["SwitchTest"]
+__all__ = ["SwitchTest", "ONE_CALL_STRADDLE"]
+
+#: Whether the compiled switch test of a bank with straddle maps weighs every
+#: hypothesis in one call (:func:`diagnosis.straddle_kernels.switch_straddle`);
+#: False: one call per target mode and per refinement (the same numbers; tests).
+ONE_CALL_STRADDLE = True
 
 
 class SwitchTest:
@@ -211,7 +216,12 @@ class SwitchTest:
         The same hypotheses, costs (to rounding) and acceptance rules; no
         ``(o, s, tau)`` array, and the straddle refinement of the few samples
         around each mode's best one in one compiled call per mode
-        (:func:`diagnosis.straddle_kernels.straddle_costs`).
+        (:func:`diagnosis.straddle_kernels.straddle_costs`). With straddle
+        maps (discrete-time banks: the noisy scenarios' switch test) every
+        target's costs, refinement and acceptance in one compiled call
+        (:func:`diagnosis.straddle_kernels.switch_straddle`; with a hand-over
+        of pure copies the window's rows too), the same numbers to the bit
+        as those per-target calls (:data:`ONE_CALL_STRADDLE` False).
         """
         rk = self._rk
         if rk is None:
@@ -240,6 +250,18 @@ class SwitchTest:
                 s_ = best[2]
                 return best, rk.restarted_state(Xw[-1], self._powers(), self._shared_obs(a, best[1]),
                                                 L - 1 - s_, dl[s_])
+        pack = (self._straddle_pack(rk, a, ja) if self.straddle is not None and ONE_CALL_STRADDLE
+                else None)
+        if pack is not None and pack[7] is not None:
+            # ... and the window's rows, the cost of staying and the hand-over
+            # (pure copies, no prior correction) in the same call
+            o = self.opts
+            Xh, res = self._sk.switch_straddle_copies(
+                Xw, ww, h, j, oa_j, Ta, self.bound(a), bool(guard_now), pack, guard_now,
+                o.gain, o.evidence, o.strong_evidence)
+            if res is None:
+                return None
+            return self._taken(a, Xw, Xh, *res)
         R, prefix = rk.window_rows(Xw, ww, h, j, oa_j, Ta)              # (L, N_o), (L + 1,)
         stay = prefix[-1]
         if not guard_now and stay <= self.bound(a):
@@ -248,6 +270,12 @@ class SwitchTest:
         Xp = self.prior(Xw, ww)
         Xh = bank.handover(Xp, a)
         dl = Xh - Xw                                                       # (s, N_o, n)
+        if pack is not None:
+            # every target's costs, refinement and acceptance in one compiled
+            # call (the same operations in the same order)
+            o = self.opts
+            return self._taken(a, Xw, Xh, *self._sk.switch_straddle(
+                R, prefix, dl, Xp, ww, pack, guard_now, o.gain, o.evidence, o.strong_evidence))
         starts = np.arange(L)
         best = None
         for b, ob_j, Tb in targets:
@@ -259,6 +287,55 @@ class SwitchTest:
         if best is None:
             return None
         return best, self._restarted(best, a, Xw, Xh)
+
+    def _taken(self, a, Xw, Xh, best, explains, refined):
+        """The result of :func:`diagnosis.straddle_kernels.switch_straddle`
+        as :meth:`_compiled` returns it (its refinement kept for :meth:`correction`)."""
+        self.explains = explains
+        if best is None:
+            return None
+        assert self.straddle is not None
+        b, s = best[1], best[2]
+        self._corr = {b: {} if refined is None else
+                      {s: (float(self.straddle.deltas[refined[0]]), refined[1])}}
+        # (numpy's products, as the per-target path: the same states to the bit)
+        return best, self._restarted(best, a, Xw, Xh)
+
+    def _straddle_pack(self, rk, a: int, ja: np.ndarray) -> tuple:
+        """What :func:`diagnosis.straddle_kernels.switch_straddle` reads of the
+        targets of ``a`` with the used outputs ``ja`` (cached): their modes,
+        observers and thresholds, their straddle maps packed, the number of
+        modes; then the hand-over's sources when it is pure copies and the
+        observers do not read the new sample (else None), and the powers
+        ``h Phi^d`` (:func:`~diagnosis.straddle_kernels.switch_straddle_copies`)."""
+        key = ("straddle", a, ja.tobytes())
+        c = self._target_cache.get(key)
+        if c is not None:
+            return c
+        assert self.straddle is not None
+        if self._sk is None:
+            from . import straddle_kernels
+
+            self._sk = straddle_kernels
+        from .straddle_kernels import pack_targets
+
+        targets = self._targets(a, ja)[0]
+        o = len(ja)
+        tb = np.array([t[0] for t in targets], dtype=np.int64)
+        tob = np.ascontiguousarray(np.array([t[1] for t in targets], dtype=np.int64)
+                                   .reshape(len(targets), o))
+        tTb = np.ascontiguousarray(np.array([t[2] for t in targets], dtype=float)
+                                   .reshape(len(targets), o))
+        B = self.blocks
+        if self._gby is None:
+            self.prior(np.zeros((2, B.n_blocks, B.n)), np.zeros((2, B.Gb.shape[2])))
+        self.bank.handover(np.zeros((1, B.n_blocks, B.n)), a)          # builds the map
+        prog = rk.handover_program(getattr(self.bank, "_handover", {}).get(a), B.n)
+        src = (prog[0] if prog is not None and not prog[1].size and self._gby is False
+               else None)
+        c = self._target_cache[key] = (tb, tob, tTb, *pack_targets(self.straddle, a, tb.tolist()),
+                                       self.M, src, self._hp())
+        return c
 
     def _one_call(self, rk, a: int, ja: np.ndarray):
         """``(tob, tTb, program, gby)`` of :func:`diagnosis.rewind_kernels.switch_window`

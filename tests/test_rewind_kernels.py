@@ -499,6 +499,18 @@ def _compare_switch_tests(sys_, at, prior, time="discrete") -> bool:
         with compiled.use_kernels(flag):
             found = test(0, ja, xs[k0:k + 1], w[k0:k + 1], guard)
             out[flag] = (found, test.delta, test.explains)
+    if time == "discrete":
+        # the straddle path's one compiled call (straddle_kernels.switch_straddle)
+        # against its per-target calls: the same operations, so the same bits
+        import diagnosis.switch_test as stm
+
+        try:
+            stm.ONE_CALL_STRADDLE = False
+            with compiled.use_kernels(True):
+                found = test(0, ja, xs[k0:k + 1], w[k0:k + 1], guard)
+        finally:
+            stm.ONE_CALL_STRADDLE = True
+        _same_bits((found, test.delta, test.explains), out[True])
     (f0, d0, e0), (f1, d1, e1) = out[False], out[True]
     assert (f0 is None) == (f1 is None) and e0 == e1
     if f0 is not None:
@@ -508,6 +520,41 @@ def _compare_switch_tests(sys_, at, prior, time="discrete") -> bool:
         assert abs(c1 - c0) <= 1e-9 * (1.0 + abs(c0))
         assert np.allclose(X1, X0, rtol=1e-9, atol=1e-9 * (1.0 + np.abs(X0).max()))
     return f0 is not None
+
+
+def _same_bits(a, b) -> None:
+    (fa, da, ea), (fb, db, eb) = a, b
+    assert (fa is None) == (fb is None) and (da, ea) == (db, eb)
+    if fa is not None:
+        assert fa[0] == fb[0] and fa[1].tobytes() == fb[1].tobytes()
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), L=st.integers(1, 40), n=st.integers(1, 4),
+       o=st.integers(1, 3))
+def test_restart_costs_from_every_start_equal_one_start_at_a_time(seed, L, n, o):
+    """straddle_kernels._restart_costs_all (four starts at a time, 2 or 3 state
+    components written out) against rewind_kernels._restart_costs: the same
+    bits, NaN and inf included."""
+    from diagnosis import rewind_kernels as rk
+    from diagnosis import straddle_kernels as sk
+
+    rng = np.random.default_rng(seed)
+    No = 4
+    R = rng.normal(size=(L, No))
+    hp = rng.normal(size=(No, L + 2, n))
+    dl = rng.normal(size=(L, No, n))
+    if seed % 3 == 0:
+        R[rng.random(R.shape) < 0.05] = np.nan
+        dl[rng.random(dl.shape) < 0.03] = np.inf
+    obj = rng.integers(0, No, size=o).astype(np.int64)
+    Tb = rng.uniform(0.1, 2.0, size=o)
+    base = np.cumsum(rng.uniform(size=L + 1))
+    want = np.empty(L), np.empty(L)
+    got = np.empty(L), np.empty(L)
+    rk._restart_costs(R, hp, obj, Tb, np.arange(L), dl, base[:L], *want)
+    sk._restart_costs_all(R, hp, obj, Tb, dl, base, *got)
+    assert want[0].tobytes() == got[0].tobytes() and want[1].tobytes() == got[1].tobytes()
 
 
 def test_batched_straddle_corrections_equal_one_at_a_time():
