@@ -573,7 +573,9 @@ def _constants(core) -> dict:
     healthy = np.ascontiguousarray(core.usable())
     others = np.ascontiguousarray(core._others() > 0)
     a = -1 if core.a is None else int(core.a)
-    c = {"healthy": healthy, "others": others, "a": a, "fa": np.ascontiguousarray(core._from_a())}
+    # (fa writable, as the compiled loop's rows of it: one compile of the rules)
+    c = {"healthy": healthy, "others": others, "a": a,
+         "fa": np.array(core._from_a(), dtype=np.bool_)}
     if a >= 0:
         oa = np.asarray(core.bank.index[a], dtype=np.int64)
         c["oa"] = np.ascontiguousarray(np.maximum(oa, 0))
@@ -774,23 +776,30 @@ def all_finite(w: np.ndarray) -> bool:
 
 
 @numba.njit(cache=True, nogil=True)
+def _sv_row(Rk, T, sig_k, votes_k):  # pragma: no cover - compiled
+    # one row (M, m) of diagnosis.decision.sensor_signatures and paper_mode_votes:
+    # S = r > T or r < -T; the vote is the first mode of least |r| (NaN never votes);
+    # shared with the offline driver's compiled loop (diagnosis.rewind_loop)
+    M, m = Rk.shape
+    for j in range(m):
+        best = np.inf
+        v = -1
+        for i in range(M):
+            x = Rk[i, j]
+            t = T[i, j]
+            sig_k[i, j] = x > t or x < -t
+            a = abs(x)
+            if a < best:
+                best = a
+                v = i
+        votes_k[j] = v
+
+
+@numba.njit(cache=True, nogil=True)
 def _signatures_votes(R, T, sig, votes):  # pragma: no cover - compiled
-    # diagnosis.decision.sensor_signatures and paper_mode_votes in one pass:
-    # S = r > T or r < -T; the vote is the first mode of least |r| (NaN never votes)
-    N, M, m = R.shape
-    for k in range(N):
-        for j in range(m):
-            best = np.inf
-            v = -1
-            for i in range(M):
-                x = R[k, i, j]
-                t = T[i, j]
-                sig[k, i, j] = x > t or x < -t
-                a = abs(x)
-                if a < best:
-                    best = a
-                    v = i
-            votes[k, j] = v
+    # diagnosis.decision.sensor_signatures and paper_mode_votes in one pass
+    for k in range(R.shape[0]):
+        _sv_row(R[k], T, sig[k], votes[k])
 
 
 def signatures_votes(R: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -39,7 +39,7 @@ import numpy as np
 from . import rewind_kernels as rk
 from .result import DiscreteFault, Switch
 from .rewind_kernels import (_guards_any, _recursion_states, _restarted_state, _rules,
-                             _step, _switch_window)
+                             _step, _sv_row, _switch_window)
 
 __all__ = ["eligible", "Loop"]
 
@@ -50,6 +50,145 @@ def _rec(Phi, Ga, Gb, h, jv, cols, ncol, P, A, B, Hd, Jd, x0, w, r, xs):  # prag
     _recursion_states(Phi, Ga, Gb, h, jv, cols, ncol, x0, w, r, xs)
 
 
+@numba.njit(cache=True, nogil=True)
+def _copy_states(dst, src):  # pragma: no cover
+    # dst[...] = src, (N_o, n) states, element by element: a slice assignment
+    # from an array compiles numba's shape-mismatch message (string
+    # formatting), several seconds of the loop's first compile
+    for o in range(src.shape[0]):
+        for i in range(src.shape[1]):
+            dst[o, i] = src[o, i]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _switch_accept(kk, kw, a, pra, prb, nsw, nf, last_reset, Xw, w, Yall, p, h, j,
+                   jn, oaj_all, taj_all, bound_all, gby, has_gby, src_all, gO, gR, gT, tS, tC,
+                   tK, hp, nb_all, tb_all, tobf, ttbf, toff, R, prefix, Xp, Xh, dl, starts_ar,
+                   costf, zlastf, lite_out, gain, evidence, strong, Xn, Xo, pw, obs_all,
+                   nobs_all, has_guards, allow_idx, allow_n, veto, sw, fl, gj, gc, gb, op, nt,
+                   pmem, hrun, ema, runs, ck, fa_all, W):  # pragma: no cover
+    """RewindCore.decide_test's switch test at row ``kk`` (window ``kw .. kk``,
+    states ``Xw``) and, for an accepted hypothesis, ``_accept``, the automaton
+    check, ``_enter`` and the guards' counters of the mode entered.
+
+    Shared by :func:`_drive` and the loop generated for a bank (compiled once).
+    Returns ``(new, a, pra, prb, nsw, nf, last_reset)``; ``Xo`` holds the
+    handed-over states when ``new``.
+    """
+    new = kk < 0                    # (False, not a literal: one compile of the callees)
+    nj = jn[a]
+    Lw = kk - kw + 1
+    n_gn = 0
+    for b in range(lite_out.shape[0] - 1):
+        if lite_out[1 + b] >= 0:
+            n_gn += 1
+    always = n_gn > 0
+    nb = nb_all[a]
+    o0 = toff[a]
+    cost = costf[:nb * Lw].reshape((nb, Lw))
+    zlast = zlastf[:nb * Lw].reshape((nb, Lw))
+    stay = _switch_window(Xw, w[kw:kk + 1], h, j, oaj_all[a, :nj], taj_all[a, :nj],
+                          bound_all[a], always, gby, has_gby, p, src_all[a], gO, gR,
+                          gT, tS, tC, tK, hp, tobf[o0:o0 + nb * nj].reshape((nb, nj)),
+                          ttbf[o0:o0 + nb * nj].reshape((nb, nj)), R[:Lw], prefix[:Lw + 1],
+                          Xp[:Lw], Xh[:Lw], dl[:Lw], starts_ar[:Lw], cost, zlast)
+    if not (always or not stay <= bound_all[a]):
+        return new, a, pra, prb, nsw, nf, last_reset
+    # SwitchTest.better over the targets, in their order
+    bc = 0.0
+    bb = -1
+    bs = -1
+    bw = False
+    for i in range(nb):
+        b = tb_all[a, i]
+        sm = 0
+        mv = cost[i, 0]
+        if mv == mv:
+            for q in range(1, Lw):
+                v = cost[i, q]
+                if not v == v:
+                    sm = q
+                    break
+                if v < mv:
+                    mv = v
+                    sm = q
+        gv = stay - cost[i, sm]
+        fast = cost[i, sm] < gain * stay and gv > evidence
+        strong_ = fast or gv > strong
+        gn = lite_out[1 + b]
+        if not strong_ and gn >= 0:
+            sc = gn - kw
+            if 0 <= sc < Lw:
+                sm = sc
+                gv = stay - cost[i, sm]
+        prior = gn >= 0 and gv > -evidence
+        if ((strong_ or prior) and zlast[i, sm] <= 1.0
+                and (bb < 0 or cost[i, sm] < bc)):
+            bc, bb, bs, bw = cost[i, sm], b, sm, not strong_
+    if bb < 0:
+        return new, a, pra, prb, nsw, nf, last_reset
+    new = kk >= 0
+    b = bb
+    # SwitchTest: the restarted states at the window's end
+    _copy_states(Xn, Xw[Lw - 1])
+    _restarted_state(Xn, pw, obs_all[a, b, :nobs_all[a, b]], Lw - 1 - bs, dl[bs])
+    # RewindCore._accept
+    revert = has_guards and pra == b and prb == a
+    if revert:
+        for q in range(allow_n[b, a]):
+            veto[allow_idx[b, a, q]] = True
+    if bw:
+        pra, prb = a, b
+    else:
+        pra, prb = -2, -2
+    for o in range(Xn.shape[0]):         # the hand-over: pure copies
+        so = src_all[b, o]
+        for i in range(Xn.shape[1]):
+            Xo[o, i] = Xn[so, i]
+    sw[nsw, 0], sw[nsw, 1], sw[nsw, 2], sw[nsw, 3], sw[nsw, 4] = (
+        kk, kw + bs, a, b, 1 if bw else 0)
+    nsw += 1
+    if has_guards and not revert:
+        # RewindCore._check_automaton
+        if allow_n[a, b] == 0:
+            fl[nf, 0], fl[nf, 1], fl[nf, 2], fl[nf, 3] = kk, 1, a, b
+            nf += 1
+        else:
+            sel = allow_idx[a, b, :allow_n[a, b]] + nt
+            if not _guards_any(Yall[kw:kk + 1], gj, gc, gb, op, sel):
+                fl[nf, 0], fl[nf, 1], fl[nf, 2], fl[nf, 3] = kk, 2, a, b
+                nf += 1
+    # RewindCore._enter
+    a = b
+    for f in range(pmem.shape[0]):
+        pmem[f] = False
+        hrun[f] = 0
+        ema[f] = 0.0
+    for n in range(nt):
+        runs[n] = 0
+    last_reset = kk + 1
+    # decide_test: the guards' counters of the mode entered
+    for n in range(nt):
+        runs[n] = 1 if (ck[n] and fa_all[a, n]) else 0
+        if runs[n] == W and fa_all[a, n]:
+            fl[nf, 0], fl[nf, 1], fl[nf, 2], fl[nf, 3] = kk, 3, n, 0
+            nf += 1
+    return new, a, pra, prb, nsw, nf, last_reset
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _chunk_votes(r_all, idx, T, k0, k1, g, sig, votes):  # pragma: no cover
+    # rows k0 .. k1 - 1 of rewind_kernels.signatures_votes(to_grid(r_all), T),
+    # the grid read through idx (g: scratch (M, m)), with the same row kernel
+    M, m = idx.shape
+    for q in range(k0, k1):
+        for i in range(M):
+            for j_ in range(m):
+                o = idx[i, j_]
+                g[i, j_] = r_all[q, o] if o >= 0 else np.nan
+        _sv_row(g, T, sig[q], votes[q])
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _drive(N, w, p, Yall, r_all, alarms, est,
            Phi, Ga, Gb, h, jv, cols, ncol, D0, D1, D2, D3, D4, padded,
@@ -58,18 +197,28 @@ def _drive(N, w, p, Yall, r_all, alarms, est,
            healthy, reads, readers, dos, others, ages,
            H, nt, P, trigger, al, omal, every, hold, Pper, W, dwell, margin, chunk, first_min,
            idx, T, slots, gj, gc, gb, op, etgt, fa_all, oa_all, use_all, bound_all,
-           jn, oaj_all, taj_all, nb_all, tb_all, tob_all, ttb_all,
+           jn, oaj_all, taj_all, nb_all, tb_all, tobf, ttbf, toff,
            src_all, gO, gR, gT, tS, tC, tK, gby, has_gby, hp, pw, obs_all, nobs_all,
            allow_idx, allow_n, has_guards, gain, evidence, strong, est_ok,
-           zk, ck, lite_out, R, prefix, Xp, Xh, dl, starts_ar, cost, zlast, Xn, Xo,
+           zk, ck, lite_out, R, prefix, Xp, Xh, dl, starts_ar, costf, zlastf, Xn, Xo,
            sw, fl, no_zw, no_pf, no_f, cb, hcb, ns, cD, cmin, czero, cnear, cnlast,
-           sig, votes):  # pragma: no cover
+           sig, votes, g):  # pragma: no cover
     """run_rewind's chunk loop from chunk start ``ist[0]``; see :func:`drive`.
 
     ``ist``: k, seg, k_reset, a, last_reset, prior edge (a, b; -2 none),
     number of starts, switches and faults found, the bail-out row (-1: none)
     and its chunk's end, the window cache's start and end.
+
+    Only what the bank's generated code changes is here (the recursion
+    ``_rec``, the rules ``_rules``); the rest is in shared helpers
+    (:func:`_switch_accept`, :func:`_chunk_votes`), compiled once for this
+    function and the loop generated for a bank (:func:`_loop_source`).
     """
+    # flags and a zero that are not literals: the callees compile once, for
+    # the argument types the Python driver passes them too
+    on = ist.shape[0] > 0
+    off = not on
+    zero = ist.shape[0] - ist.shape[0]
     k = ist[0]
     seg = ist[1]
     k_reset = ist[2]
@@ -102,7 +251,7 @@ def _drive(N, w, p, Yall, r_all, alarms, est,
         L = e_chunk - k
         if padded:
             xs[:L] = 0.0
-            xs[0] = st_x[si]
+            _copy_states(xs[0], st_x[si])
         _rec(Phi, Ga, Gb, h, jv, cols, ncol, D0, D1, D2, D3, D4, st_x[si], w[k:e_chunk],
              r_all[k:e_chunk], xs[:L])
         nxt = e_chunk
@@ -110,13 +259,13 @@ def _drive(N, w, p, Yall, r_all, alarms, est,
         s = 0
         while s < L:
             k0 = k + s
-            e = _rules(k0, no_zw, no_pf, no_zw, False, no_pf, False, r_all, alarms[k0:e_chunk],
-                       True, r_all[k0:e_chunk], Yall[k0:e_chunk], idx, T, slots[a], gj, gc, gb,
+            e = _rules(k0, no_zw, no_pf, no_zw, off, no_pf, off, r_all, alarms[k0:e_chunk],
+                       on, r_all[k0:e_chunk], Yall[k0:e_chunk], idx, T, slots[a], gj, gc, gb,
                        op, zk, ck, cnt, pmem, hrun, ema, eruns, runs, latched, healthy, reads,
                        readers, dos, others, a, P, trigger, al, omal, ages, H, nt, fa_all[a],
-                       veto, every, hold, Pper, last_reset, W, True, dwell, bound_all[a],
+                       veto, every, hold, Pper, last_reset, W, on, dwell, bound_all[a],
                        oa_all[a], T[a], use_all[a], margin, cb, no_f, hcb, ns, cD, cmin, czero,
-                       cnear, cnlast, 0, True, etgt, lite_out)
+                       cnear, cnlast, zero, on, etgt, lite_out)
             for q in range(k0, k0 + e):
                 est[q] = e_v
             if e == L - s:
@@ -129,12 +278,10 @@ def _drive(N, w, p, Yall, r_all, alarms, est,
                 ist[10], ist[11], ist[12], ist[13] = kk - k, e_chunk, wc0, wc1
                 return
             # -- RewindCore.decide_test: the switch test (_hypothesis) ---------------
-            new = False
+            new = off
             ab = a
             kw = max(kk - H, last_reset)
-            nj = jn[a]
-            if kk - kw >= dwell and nj > 0:
-                Lw = kk - kw + 1
+            if kk - kw >= dwell and jn[a] > 0:
                 # the window's states (run_rewind's window(): from the latest start)
                 sq = -1
                 for q in range(n_st):
@@ -148,102 +295,19 @@ def _drive(N, w, p, Yall, r_all, alarms, est,
                         end = min(N, max(kk + 1, s0 + 1024) + 2048)
                         if padded:
                             xwin[:end - s0] = 0.0
-                            xwin[0] = st_x[sq]
+                            _copy_states(xwin[0], st_x[sq])
                         _rec(Phi, Ga, Gb, h, jv, cols, ncol, D0, D1, D2, D3, D4, st_x[sq],
                              w[s0:end], rwin[:end - s0], xwin[:end - s0])
                         wc0 = s0
                         wc1 = end
                     Xw = xwin[kw - s0:kk - s0 + 1]
-                always = False
-                for b in range(lite_out.shape[0] - 1):
-                    if lite_out[1 + b] >= 0:
-                        always = True
-                nb = nb_all[a]
-                stay = _switch_window(Xw, w[kw:kk + 1], D3, D4, oaj_all[a, :nj], taj_all[a, :nj],
-                                      bound_all[a], always, gby, has_gby, p, src_all[a], gO, gR,
-                                      gT, tS, tC, tK, hp, tob_all[a, :nb, :nj],
-                                      ttb_all[a, :nb, :nj], R[:Lw], prefix[:Lw + 1], Xp[:Lw],
-                                      Xh[:Lw], dl[:Lw], starts_ar[:Lw], cost[:nb, :Lw],
-                                      zlast[:nb, :Lw])
-                if always or not stay <= bound_all[a]:
-                    # SwitchTest.better over the targets, in their order
-                    bc = 0.0
-                    bb = -1
-                    bs = -1
-                    bw = False
-                    for i in range(nb):
-                        b = tb_all[a, i]
-                        sm = 0
-                        mv = cost[i, 0]
-                        if mv == mv:
-                            for q in range(1, Lw):
-                                v = cost[i, q]
-                                if not v == v:
-                                    sm = q
-                                    break
-                                if v < mv:
-                                    mv = v
-                                    sm = q
-                        gv = stay - cost[i, sm]
-                        fast = cost[i, sm] < gain * stay and gv > evidence
-                        strong_ = fast or gv > strong
-                        gn = lite_out[1 + b]
-                        if not strong_ and gn >= 0:
-                            sc = gn - kw
-                            if 0 <= sc < Lw:
-                                sm = sc
-                                gv = stay - cost[i, sm]
-                        prior = gn >= 0 and gv > -evidence
-                        if ((strong_ or prior) and zlast[i, sm] <= 1.0
-                                and (bb < 0 or cost[i, sm] < bc)):
-                            bc, bb, bs, bw = cost[i, sm], b, sm, not strong_
-                    if bb >= 0:
-                        new = True
-                        b = bb
-                        # SwitchTest: the restarted states at the window's end
-                        Xn[:] = Xw[Lw - 1]
-                        _restarted_state(Xn, pw, obs_all[a, b, :nobs_all[a, b]], Lw - 1 - bs,
-                                         dl[bs])
-                        # RewindCore._accept
-                        revert = has_guards and pra == b and prb == a
-                        if revert:
-                            for q in range(allow_n[b, a]):
-                                veto[allow_idx[b, a, q]] = True
-                        if bw:
-                            pra, prb = a, b
-                        else:
-                            pra, prb = -2, -2
-                        for o in range(Xn.shape[0]):         # the hand-over: pure copies
-                            Xo[o] = Xn[src_all[b, o]]
-                        sw[nsw, 0], sw[nsw, 1], sw[nsw, 2], sw[nsw, 3], sw[nsw, 4] = (
-                            kk, kw + bs, a, b, 1 if bw else 0)
-                        nsw += 1
-                        if has_guards and not revert:
-                            # RewindCore._check_automaton
-                            if allow_n[a, b] == 0:
-                                fl[nf, 0], fl[nf, 1], fl[nf, 2], fl[nf, 3] = kk, 1, a, b
-                                nf += 1
-                            else:
-                                sel = allow_idx[a, b, :allow_n[a, b]] + nt
-                                if not _guards_any(Yall[kw:kk + 1], gj, gc, gb, op, sel):
-                                    fl[nf, 0], fl[nf, 1], fl[nf, 2], fl[nf, 3] = kk, 2, a, b
-                                    nf += 1
-                        # RewindCore._enter
-                        ab = a
-                        a = b
-                        for f in range(pmem.shape[0]):
-                            pmem[f] = False
-                            hrun[f] = 0
-                            ema[f] = 0.0
-                        for n in range(nt):
-                            runs[n] = 0
-                        last_reset = kk + 1
-                        # decide_test: the guards' counters of the mode entered
-                        for n in range(nt):
-                            runs[n] = 1 if (ck[n] and fa_all[a, n]) else 0
-                            if runs[n] == W and fa_all[a, n]:
-                                fl[nf, 0], fl[nf, 1], fl[nf, 2], fl[nf, 3] = kk, 3, n, 0
-                                nf += 1
+                new, a, pra, prb, nsw, nf, last_reset = _switch_accept(
+                    kk, kw, a, pra, prb, nsw, nf, last_reset, Xw, w, Yall, p, D3, D4,
+                    jn, oaj_all, taj_all, bound_all, gby, has_gby, src_all, gO, gR, gT, tS, tC,
+                    tK, hp, nb_all, tb_all, tobf, ttbf, toff, R, prefix, Xp, Xh, dl, starts_ar,
+                    costf, zlastf, lite_out, gain, evidence, strong, Xn, Xo, pw, obs_all,
+                    nobs_all, has_guards, allow_idx, allow_n, veto, sw, fl, gj, gc, gb, op, nt,
+                    pmem, hrun, ema, runs, ck, fa_all, W)
             est[kk] = a if est_ok else -1
             if new:
                 e_v = a if est_ok else -1
@@ -263,20 +327,7 @@ def _drive(N, w, p, Yall, r_all, alarms, est,
             s = e + s + 1
         # this chunk's rows are final up to nxt: their signatures and the
         # paper's votes (rewind_kernels.signatures_votes), while in cache
-        for q in range(k, nxt):
-            for j in range(T.shape[1]):
-                best = np.inf
-                v = -1
-                for i in range(T.shape[0]):
-                    o = idx[i, j]
-                    x = r_all[q, o] if o >= 0 else np.nan
-                    t_ = T[i, j]
-                    sig[q, i, j] = x > t_ or x < -t_
-                    y_ = abs(x)
-                    if y_ < best:
-                        best = y_
-                        v = i
-                votes[q, j] = v
+        _chunk_votes(r_all, idx, T, k, nxt, g, sig, votes)
         if nxt == e_chunk and e_chunk < N:
             # (as run_rewind: the chunk's last state steps into the next chunk)
             q = n_st
@@ -294,7 +345,7 @@ def _drive(N, w, p, Yall, r_all, alarms, est,
         if last_old > 0:
             for q in range(last_old, n_st):
                 st_k[q - last_old] = st_k[q]
-                st_x[q - last_old] = st_x[q]
+                _copy_states(st_x[q - last_old], st_x[q])
             n_st -= last_old
         k = nxt
     ist[0], ist[1], ist[2], ist[3], ist[4] = k, seg, k_reset, a, last_reset
@@ -302,35 +353,49 @@ def _drive(N, w, p, Yall, r_all, alarms, est,
     ist[12], ist[13] = wc0, wc1
 
 
-_REC_GENERATED = '''
+_LOOP_HEAD = '''# Generated by diagnosis.rewind_loop (the chunk loop for one bank); safe to delete.
+# helpers {digest}
+import numba
+import numpy as np
+
+from diagnosis.rewind_kernels import _step
+from {loop} import _chunk_votes, _copy_states, _switch_accept
+from {rules} import _rules
+from {states} import recursion
+
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _rec(Phi, Ga, Gb, h, jv, cols, ncol, P, A, B, Hd, Jd, x0, w, r, xs):
     # the chunk's recursion with states (run_states' generated kernel)
     recursion(P, A, B, Hd, Jd, x0, w, r, xs)
+
+
 '''
 
 
-def _loop_source(M: int, m: int, nt: int, orders, used) -> str | None:
-    """:func:`_drive` with the rules and the recursion generated for one bank
-    (:func:`diagnosis.rewind_kernels._rules_source` and ``_states_source``):
-    the same functions the Python driver runs on such a bank, so the same
-    numbers. None when a source is not available."""
+def _loop_source(rules: str, states: str) -> str | None:
+    """:func:`_drive` for one bank: its own source calling the rules and the
+    recursion generated for the bank (the modules ``rules`` and ``states``, of
+    :func:`diagnosis.rewind_kernels._generated_rules` and ``_generated``: the
+    functions the Python driver runs on such a bank, so the same numbers and
+    the same compiled code) and the shared helpers of this module and
+    :mod:`diagnosis.rewind_kernels` (compiled once, not copied). The source
+    names the helpers' digest, so that numba's cache of the module (which
+    holds their machine code) is not used after they change. None when a
+    source is not available."""
+    import hashlib
     import inspect
+    import sys
     import textwrap
 
-    rules = rk._rules_source(M, m, nt)
-    if rules is None:
-        return None
     try:
-        parts = [textwrap.dedent(inspect.getsource(f.py_func)) for f in (
-            rk._step, rk._window_rows, rk._restart_sum, rk._restart_costs, rk._switch_window,
-            rk._restarted_state, rk._guards_any)]
         drive_src = textwrap.dedent(inspect.getsource(_drive.py_func))
+        digest = hashlib.sha256("\n".join(
+            inspect.getsource(m) for m in (rk, sys.modules[__name__])).encode()).hexdigest()
     except (OSError, TypeError):
         return None
-    rec = rk._states_source(orders, used)
-    return "\n\n".join([rules] + parts + [rec, _REC_GENERATED, drive_src])
+    head = _LOOP_HEAD.format(digest=digest[:20], loop=__name__, rules=rules, states=states)
+    return head + drive_src
 
 
 @functools.lru_cache(maxsize=16)
@@ -338,7 +403,11 @@ def _generated_drive(M: int, m: int, nt: int, orders, used):
     """The compiled :func:`_drive` for one bank (:func:`_loop_source`), or None."""
     from bondgraph.compiled import import_generated
 
-    src = _loop_source(M, m, nt, orders, used)
+    rules = rk._generated_rules(M, m, nt)
+    rec = rk._generated(orders, used)
+    if rules is None or rec is None:
+        return None
+    src = _loop_source(rules.py_func.__module__, rec.py_func.__module__)
     mod = None if src is None else import_generated("_hybond_rewind_loop", src)
     return None if mod is None else mod._drive
 
@@ -427,8 +496,9 @@ class Loop:
         self.Xh = np.empty((L, No, n))
         self.dl = np.empty((L, No, n))
         self.starts_ar = np.arange(L, dtype=np.int64)
-        self.cost = np.empty((M, L))
-        self.zlast = np.empty((M, L))
+        self.costf = np.empty(M * L)          # (each window's (targets, L) rows, C order)
+        self.zlastf = np.empty(M * L)
+        self.g = np.empty((M, m))
         self.Xn = np.empty((No, n))
         self.Xo = np.empty((No, n))
         st = core.switch_test
@@ -477,8 +547,11 @@ class Loop:
         taj = np.ones((M, m))
         nb = np.zeros(M, dtype=np.int64)
         tb = np.zeros((M, M), dtype=np.int64)
-        tob = np.zeros((M, M, m), dtype=np.int64)
-        ttb = np.ones((M, M, m))
+        # each mode's (targets, used outputs) blocks, flat (C-contiguous when
+        # reshaped in the loop: the Python driver's argument types)
+        tob: list = []
+        ttb: list = []
+        toff = np.zeros(M, dtype=np.int64)
         gby = None
         ok = True
         for a in range(M):
@@ -496,12 +569,15 @@ class Loop:
             nb[a] = len(targets)
             for i, (b, _, _) in enumerate(targets):
                 tb[a, i] = b
-            tob[a, :len(targets), :ja.size] = t_ob
-            ttb[a, :len(targets), :ja.size] = t_Tb
+            toff[a] = sum(x.size for x in tob)
+            tob.append(np.asarray(t_ob, dtype=np.int64).ravel())
+            ttb.append(np.asarray(t_Tb, dtype=float).ravel())
         if ok:
             c = {"healthy": healthy, "others": np.ascontiguousarray(core._others() > 0),
                  "oa": oa_all, "use": use_all, "bound": bound_all, "jn": jn, "oaj": oaj,
-                 "taj": taj, "nb": nb, "tb": tb, "tob": tob, "ttb": ttb,
+                 "taj": taj, "nb": nb, "tb": tb,
+                 "tobf": np.concatenate([np.zeros(0, np.int64)] + tob),
+                 "ttbf": np.concatenate([np.zeros(0)] + ttb), "toff": toff,
                  "gby": gby, "est_ok": not sum(core.latched.tolist()) > m / 2}
         else:
             c = None
@@ -562,16 +638,17 @@ class Loop:
                    rk.GUARD_HOLD, int(core.P), int(core.W), int(core.dwell), 1e-6,
                    self.chunk, 1024,
                    idx, T, slots, gj, gc, gb, op, self.etgt, self.fa, c["oa"], c["use"],
-                   c["bound"], c["jn"], c["oaj"], c["taj"], c["nb"], c["tb"], c["tob"], c["ttb"],
+                   c["bound"], c["jn"], c["oaj"], c["taj"], c["nb"], c["tb"], c["tobf"],
+                   c["ttbf"], c["toff"],
                    self.src, gO, gR, gT, tS, tC, tK,
                    rk._NO_GBY if gby is None else gby, gby is not None, self.hp, self.pw,
                    self.obs, self.nobs, self.allow_idx, self.allow_n, core.guards is not None,
                    float(o.gain), float(o.evidence), float(o.strong_evidence), c["est_ok"],
                    self.zk, self.ck, self.lite, self.R, self.prefix, self.Xp, self.Xh, self.dl,
-                   self.starts_ar, self.cost, self.zlast, self.Xn, self.Xo,
+                   self.starts_ar, self.costf, self.zlastf, self.Xn, self.Xo,
                    self.sw, self.fl, rk._NO_ZW, rk._NO_PF, no, np.zeros(0, np.int64), np.zeros(0),
                    np.zeros((0, nt), np.bool_), core.cD, core.cmin, core.czero, core.cnear,
-                   core.cnlast, self.sig, self.votes)
+                   core.cnlast, self.sig, self.votes, self.g)
         k, seg, k_reset, a, last_reset, pra, prb, n_st, nsw, nf, bs, be = ist[:12].tolist()
         if bs == -2:
             raise RuntimeError("rewind_loop: no segment start at a chunk")
