@@ -241,6 +241,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             z[gone] = np.inf
         s, L = 0, e_chunk - k
         nxt = e_chunk
+        reset = False               # a switch ended the chunk (its start is set)
         # the whole chunk first: it is sized to end shortly after the next
         # expected switch, so one pass of the rules usually reaches it
         h = max(1024, L)
@@ -291,6 +292,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
                                                        None if zb is None else
                                                        _named(core, zb, pcache)[s])
             if new is not None:
+                reset = True
                 nxt = kk + 1
                 seg_len[a_before] = nxt - k_reset
                 k_reset = nxt
@@ -305,7 +307,9 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
             cs.commit(c_done, Gc[c_done - k:nxt - k])
         if loop is not None:
             sv_todo.append((k, nxt))
-        if nxt == e_chunk and e_chunk < N:
+        if not reset and e_chunk < N:
+            # the chunk's last state steps into the next chunk (not after a
+            # switch on its last row: that start holds the hand-over)
             starts[e_chunk] = step(x_last, w[e_chunk - 1], w[e_chunk])
         # a window reaches back H samples at most: older segment starts are dead
         old = [sk for sk in starts if sk <= nxt - core.H]

@@ -255,6 +255,7 @@ def _drive(N, w, p, Yall, r_all, alarms, est,
         _rec(Phi, Ga, Gb, h, jv, cols, ncol, D0, D1, D2, D3, D4, st_x[si], w[k:e_chunk],
              r_all[k:e_chunk], xs[:L])
         nxt = e_chunk
+        reset = off                 # a switch ended the chunk (its start is set)
         e_v = a if est_ok else -1
         s = 0
         while s < L:
@@ -310,6 +311,7 @@ def _drive(N, w, p, Yall, r_all, alarms, est,
                     pmem, hrun, ema, runs, ck, fa_all, W)
             est[kk] = a if est_ok else -1
             if new:
+                reset = on
                 e_v = a if est_ok else -1
                 nxt = kk + 1
                 seg_len[ab] = nxt - k_reset
@@ -328,15 +330,12 @@ def _drive(N, w, p, Yall, r_all, alarms, est,
         # this chunk's rows are final up to nxt: their signatures and the
         # paper's votes (rewind_kernels.signatures_votes), while in cache
         _chunk_votes(r_all, idx, T, k, nxt, g, sig, votes)
-        if nxt == e_chunk and e_chunk < N:
-            # (as run_rewind: the chunk's last state steps into the next chunk)
-            q = n_st
-            if n_st > 0 and st_k[n_st - 1] == e_chunk:
-                q = n_st - 1
-            else:
-                n_st += 1
-            st_k[q] = e_chunk
-            _step(Phi, Ga, Gb, cols, ncol, xs[L - 1], w[e_chunk - 1], w[e_chunk], st_x[q])
+        if not reset and e_chunk < N:
+            # (as run_rewind: the chunk's last state steps into the next chunk,
+            # not after a switch on its last row: that start holds the hand-over)
+            st_k[n_st] = e_chunk
+            _step(Phi, Ga, Gb, cols, ncol, xs[L - 1], w[e_chunk - 1], w[e_chunk], st_x[n_st])
+            n_st += 1
         # a window reaches back H samples at most: older starts are dead
         last_old = -1
         for q in range(n_st):

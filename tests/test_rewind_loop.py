@@ -152,12 +152,9 @@ def test_python_driver_when_the_generated_loop_is_unavailable(monkeypatch, plant
     _bitwise(want, got)
 
 
-@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                 HealthCheck.function_scoped_fixture])
-@given(seed=st.integers(0, 2**31 - 1), biased=st.booleans())
-def test_loop_on_random_affine_banks(monkeypatch, seed, biased):
-    """Random continuous two-mode banks with random affine guards over a record
-    that switches at random samples (the guards may or may not agree: faults)."""
+def _affine_case(seed: int, biased: bool):
+    """A random continuous two-mode bank with random affine guards and a record
+    that switches at random samples: ``(bank, t, u, y, T)``."""
     from _diag_plants import simulate, smooth_input
 
     from bondgraph.expressions import parse_guard
@@ -188,5 +185,59 @@ def test_loop_on_random_affine_banks(monkeypatch, seed, biased):
     with compiled.use_kernels(False):
         R = bank.residuals(t, u, y)
     T = 1.5 * np.nanmax(np.abs(R[: N // 4]), axis=0) + 1e-3
+    return bank, t, u, y, T
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                 HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**31 - 1), biased=st.booleans())
+def test_loop_on_random_affine_banks(monkeypatch, seed, biased):
+    """Random continuous two-mode banks with random affine guards over a record
+    that switches at random samples (the guards may or may not agree: faults)."""
+    bank, t, u, y, T = _affine_case(seed, biased)
     res, calls = three_ways(monkeypatch, bank.run, t, u, y, T)
     assert calls
+
+
+@pytest.mark.parametrize("case", ["paper", "affine"])
+def test_a_switch_on_a_chunks_last_row_keeps_its_hand_over(monkeypatch, plant, case):
+    """A switch accepted on the last row of a chunk hands the observers over as
+    a switch anywhere else does: the next chunk starts from the handed-over
+    states, not from a step of the states before the switch. With chunks of
+    one sample every switch is on a chunk's last row; chunk boundaries change
+    no number (the chunk-end step is the recursion's own), so the record gives
+    the default chunks' result to the bit, with the compiled loop and with the
+    Python driver."""
+    import diagnosis.offline as off
+    import diagnosis.rewind_loop as rl
+    from diagnosis import ObserverBank
+
+    if case == "paper":
+        model, models, tr = plant
+        bank = ObserverBank(models, POLES, model.automaton)
+        n = 5000                # (its first two switches)
+        args = (tr.t[:n], tr.u[:n], tr.y_measured[:n], TABLE4)
+    else:
+        bank, t, u, y, T = _affine_case(3, False)
+        n = 1500
+        args = (t[:n], u[:n], y[:n], T)
+    ran: list = []
+    orig = rl.Loop.run
+
+    def counted(self, *a, **k):
+        out = orig(self, *a, **k)
+        ran.append(out is not None)
+        return out
+
+    with compiled.use_kernels(True):
+        want = bank.run(*args)
+        with monkeypatch.context() as mp:
+            mp.setattr(off, "CHUNK", 1)
+            mp.setattr(rl.Loop, "run", counted)
+            loop = bank.run(*args)
+            mp.setattr(rl, "eligible", lambda *a, **k: False)
+            driver = bank.run(*args)
+    assert any(ran), "the compiled loop never ran a chunk"
+    assert len(want.switches) >= 2
+    _bitwise(want, loop)
+    _bitwise(want, driver)
