@@ -227,7 +227,7 @@ def detectable_sizes(D, result, *, onsets=None, coverage: float = 0.95, n_onsets
     return out
 
 
-def stuck_multiple(D, result, dy, k_f: int, commanded=None) -> float:
+def stuck_multiple(D, result, dy, k_f: int, commanded=None, until: int | None = None) -> float:
     """Smallest multiple of a stuck switch's output effect the mode test tells apart.
 
     Parameters
@@ -245,6 +245,9 @@ def stuck_multiple(D, result, dy, k_f: int, commanded=None) -> float:
     commanded : (N,) array of int, optional
         Per sample, the index of the mode the automaton commands (the fault-free
         plant's mode); default the modes tracked on the fault-free record.
+    until : int, optional
+        Only decision samples before this one count (where ``commanded`` stops
+        being what the automaton commands on the stuck record).
 
     Returns
     -------
@@ -283,6 +286,8 @@ def stuck_multiple(D, result, dy, k_f: int, commanded=None) -> float:
     # samples where the tracker may decide: after the onset, settle after a switch
     last = np.maximum.accumulate(np.where(np.r_[True, est[1:] != est[:-1]], rows, 0))
     may = (rows >= k_f) & (rows - last >= settle) & (rows >= W)
+    if until is not None:
+        may &= rows < int(until)
     P = max(1, D.options.persistence)
     if may.sum() < P:
         return float("inf")

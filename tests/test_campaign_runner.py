@@ -362,7 +362,7 @@ def test_a_stuck_switch_is_detectable_when_its_effect_outlasts_the_mode_test(
         assert d.manifested is True
         d.detectable_size = stuck_detectability(p, d)
         # the stuck record's own commanded-mode cost, against the fault-free record's
-        t, u, y0, ys, names, cmd = stuck_effect(c, d)
+        t, u, y0, ys, names, cmd, cmd_stuck = stuck_effect(c, d)
         x0_ = _robust_x0(c)
         free = rd.run(t, u, run_noise(d, y0, names), x0=x0_, mode0=c.mode0)
         det = free._robust_detector
@@ -378,11 +378,25 @@ def test_a_stuck_switch_is_detectable_when_its_effect_outlasts_the_mode_test(
         sw = np.flatnonzero(np.diff(est) != 0) + 1
         since = rows - np.array([max([0] + [k for k in sw if k <= j]) for j in rows])
         may = (since >= det["settle"]) & (rows >= W)
+        # the comparison holds while the stuck run's automaton commands what the
+        # fault-free plant does; after the two part only the stuck record can tell
+        part = next((k for k in range(len(t)) if cmd_stuck[k] != cmd[k]), None)
+        if part is not None:
+            may &= rows < part
         P = rd.options.persistence
         seen = False
         for L in (W * 2 ** i for i in range(20) if W * 2 ** i <= len(t)):
             over = may & (windowed(q, L)[:, 0] > switch_margin(L, len(names)))
             seen |= bool((np.convolve(over, np.ones(P), "valid") == P).any())
-        assert seen == (d.size_ratio >= 1.0)
-    assert long.size_ratio >= 1.0 and 0.0 < brief.size_ratio < long.size_ratio
+        if d.size_ratio is None:          # not detectable before the parting: not judged
+            assert part is not None and not seen
+        else:
+            assert seen == (d.size_ratio >= 1.0)
+        # no decision sample before the onset's first window: nothing to judge
+        from diagnosis.robust_detectable import stuck_multiple
+        assert stuck_multiple(rd, free, ys - y0, 0, commanded=est, until=0) == float("inf")
+    # brief: below detectable, or (its small state change moved a later guard crossing
+    # by a sample, so the command sequences part) not judged after the parting
+    assert long.size_ratio >= 1.0
+    assert brief.size_ratio is None or 0.0 < brief.size_ratio < long.size_ratio
     assert late.size_ratio == 0.0

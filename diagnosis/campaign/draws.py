@@ -79,8 +79,9 @@ class RunDraw:
     component: tuple | None = None   # (parameter, plant value after the onset)
     true_size: float | None = None   # what a size estimate is compared with (see fault_size)
     # minimal detectable size of the class, same unit; for a stuck switch, the smallest
-    # multiple of the run's own output effect the robust diagnoser's 3-sample rule
-    # detects (diagnosis.robust_detectable.stuck_multiple; None without a robust diagnoser)
+    # multiple of the run's own output effect the robust diagnoser's mode test detects
+    # (diagnosis.robust_detectable.stuck_multiple; None without a robust diagnoser, or
+    # where the commanded modes part before the effect shows)
     detectable_size: float | None = None
     # a stuck switch: whether the plant's switch state ever differed from the commanded
     # one within the record (set by the simulation; None before it or for other faults)
@@ -95,9 +96,10 @@ class RunDraw:
         any detectable size), so it is not counted among the detectable misses.
         A stuck switch that did change the plant has the ratio ``1 / s``, ``s``
         the smallest multiple of its effect on the outputs the robust
-        diagnoser's 3-sample rule sees (``detectable_size``): at least 1 when
-        the effect itself leaves the commanded mode's bound for the detector's
-        persistence; None (every such run counts) without a robust diagnoser.
+        diagnoser's mode test tells from the commanded mode (``detectable_size``):
+        at least 1 when the effect itself does; None (the run counts) without a
+        robust diagnoser or where the stuck run's commanded modes part from the
+        fault-free plant's before the effect shows.
         """
         if self.manifested is False:
             return 0.0

@@ -432,9 +432,12 @@ def simulate_run(c: Campaign, d: RunDraw):
 
 
 def stuck_effect(c: Campaign, d: RunDraw):
-    """``(t, u, y_free, y_stuck, output_names, modes_free)``: the noise-free outputs of a
-    stuck-switch run's plant without and with the stuck switch (same drawn parameters,
-    inputs and grid), and the fault-free plant's mode per sample (the commanded one)."""
+    """``(t, u, y_free, y_stuck, output_names, modes_free, commanded_stuck)``: the
+    noise-free outputs of a stuck-switch run's plant without and with the stuck switch
+    (same drawn parameters, inputs and grid), the fault-free plant's mode per sample,
+    and the mode the automaton commands per sample on the stuck run (its guards see
+    the stuck plant's state: the two mode sequences part once that state has moved
+    across a guard the fault-free one does not cross, or the other way round)."""
     prof = c.inputs[d.input]
     free = _simulator(c, d.parameters, None).run(d.t_end, x0=c.x0, mode0=c.mode0,
                                                  inputs=prof or None)
@@ -442,7 +445,8 @@ def stuck_effect(c: Campaign, d: RunDraw):
                                                       inputs=prof or None)
     n = min(len(free.t), len(stuck.t))
     return (free.t[:n], free.u_nominal[:n], free.y[:n], stuck.y[:n], list(free.output_names),
-            _physical_modes(c, np.asarray(free.flow_mode)[:n]))
+            _physical_modes(c, np.asarray(free.flow_mode)[:n]),
+            _physical_modes(c, np.asarray(stuck.mode)[:n]))
 
 
 def stuck_detectability(p: Prepared, d: RunDraw) -> float | None:
@@ -454,6 +458,14 @@ def stuck_detectability(p: Prepared, d: RunDraw) -> float | None:
     inputs and measurement noise): its mode costs' scale (noise and tolerance
     bound), window and dwell are what the stuck switch's effect is judged
     against, on the filter of the mode the fault-free plant is in (the commanded one).
+
+    That is the mode the automaton commands only while the stuck run's commanded
+    sequence is the fault-free plant's: after the two part (the stuck plant's state
+    crossed a guard, or failed to), the comparison is no longer the one the mode
+    test faces, so only the samples before the parting are judged. A run not
+    detectable on them gets None (it counts as detectable, as without this
+    criterion): the criterion never moves a run below detectable on a comparison
+    it cannot make.
     """
     from diagnosis.robust_detectable import stuck_multiple
 
@@ -461,11 +473,13 @@ def stuck_detectability(p: Prepared, d: RunDraw) -> float | None:
     rd = stuck_diagnoser(p, d)
     if rd is None or not any(isinstance(f, SwitchStuck) for f in d.faults):
         return None
-    t, u, y0, ys, names, modes = stuck_effect(c, d)
+    t, u, y0, ys, names, modes, cmd = stuck_effect(c, d)
     res = rd.run(t, u, run_noise(d, y0, names), x0=_robust_x0(c), mode0=c.mode0)
     k_f = max(1, int(np.ceil(cast(float, d.onset) / c.dt - 1e-9)))
     idx = {n: i for i, n in enumerate(rd.mode_names)}
-    return stuck_multiple(rd, res, ys - y0, k_f, commanded=[idx[n] for n in modes])
+    part = next((k for k in range(k_f, len(modes)) if cmd[k] != modes[k]), None)
+    s = stuck_multiple(rd, res, ys - y0, k_f, commanded=[idx[n] for n in modes], until=part)
+    return None if part is not None and not s <= 1.0 else s
 
 
 def stuck_diagnoser(p: Prepared, d: RunDraw):
