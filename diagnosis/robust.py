@@ -95,6 +95,7 @@ import numpy as np
 
 from .bank import _hold_last
 from .robust_accommodate import retrack_corrected, retrack_input, retrack_without
+from .robust_component import component_tracking
 from .robust_filters import DFilter, ModeFilter, numeric_abcd
 from .robust_hypotheses import hypotheses
 from .robust_isolate import isolate, onset_search
@@ -516,9 +517,18 @@ class RobustDiagnoser:
             # effect; with nothing isolated the first pass's modes stand): the plant may sit in the
             # commanded mode with a junction stuck (a configuration of another mode,
             # or of none the automaton declares)
+            rival: list = []
             got = forced_tracking(self, t, u, y, missing, x0, dt, est, switches, dfaults,
-                                  csamp, expl, W, settle, missed)
-            if got is not None:
+                                  csamp, expl, W, settle, missed, costs=rival)
+            # ... or in the commanded mode on a model with one parameter changed (a
+            # winding resistance forty times nominal: no declared mode explains the
+            # record; a pipe clogged between two tanks: as a valve stuck closed, nearly)
+            comp = component_tracking(self, t, u, y, missing, dt, est, switches, dfaults,
+                                      csamp, sig, U, states, W, settle, missed,
+                                      rival=(got[0],) + rival[0] if got is not None else None)
+            if comp is not None:
+                mode_estimate, switches, dfaults, candidates, estimate = comp
+            elif got is not None:
                 mode_estimate, switches, dfaults = got
         M_ = len(self.mode_names)
         res = DiagnosisResult(

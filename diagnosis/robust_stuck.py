@@ -35,7 +35,7 @@ from .robust_filters import DFilter, ModeFilter, start_state
 from .robust_modes import guard_functions
 from .robust_options import RobustError
 
-__all__ = ["stuck_configurations", "configuration_key", "forced_tracking"]
+__all__ = ["stuck_configurations", "configuration_key", "forced_tracking", "commanded_since"]
 
 
 def configuration_key(off, switches) -> str:
@@ -140,8 +140,44 @@ def _commanded(gl, G, c0, ks, N):
     return cmd
 
 
+def commanded_since(dg, t, y, est, dfaults, W, settle, missed):
+    """Where a switch disagreement's hypotheses start, and the automaton's commanded
+    mode from there: ``(trig, kf, k0, cmd)`` or None (no automaton guards, no
+    missed or unexpected switch naming a junction, or no mode at ``k0``).
+
+    ``trig`` is the first such discrete fault of ``dfaults`` and ``kf`` its sample;
+    ``k0`` the start of the first pass's segment that holds the last sample before
+    the disagreement could have begun (a missed switch is reported once its guard
+    has held ``missed`` samples, a switch the residuals found up to ``2 W + settle``
+    after it: the commanded mode is known there, the first pass followed the
+    plant), or of one of the two segments before it (the first pass may have
+    followed the plant into the mode its data resemble already); ``cmd`` (N,) the
+    commanded mode from ``k0`` on, each guard read on the measured outputs and
+    taken at the first sample it holds, as the plant's controller takes it (a guard
+    that holds at a crossing holds for one sample when the switch turns the signal
+    back: no persistence can be asked; the noise moves the crossing by its size
+    over the signal's slope), -1 before ``k0``."""
+    gl = guard_functions(dg)
+    trig = next((d for d in dfaults if d.kind in ("missed-switch", "unexpected-switch")
+                 and (d.candidate or "").startswith("switch:")), None)
+    if not gl or trig is None:
+        return None
+    N = y.shape[0]
+    est = np.asarray(est)
+    kf = min(N - 1, int(np.searchsorted(t, trig.time)))
+    kb = max(0, kf - missed - 2 * W - settle)
+    cut = np.flatnonzero(est[1:kb + 1] != est[:kb]) + 1
+    k0 = int(cut[-3]) if cut.size >= 3 else 0
+    if est[k0] < 0:
+        return None
+    G = np.zeros((len(gl), N), dtype=bool)
+    for r, (_, _, fn) in enumerate(gl):
+        G[r] = np.broadcast_to(np.asarray(fn(y.T), dtype=bool), (N,))
+    return trig, kf, k0, _commanded(gl, G, int(est[k0]), k0, N)
+
+
 def forced_tracking(dg, t, u, y, missing, x0, dt, est, switches, dfaults, csamp, expl, W,
-                    settle, missed):
+                    settle, missed, costs=None):
     """The mode estimate under the best stuck-switch hypothesis after the first
     switch disagreement of ``dfaults`` (see the module docstring): ``(names,
     switches, discrete faults)`` with ``names`` (N,) mode or configuration names,
@@ -151,43 +187,25 @@ def forced_tracking(dg, t, u, y, missing, x0, dt, est, switches, dfaults, csamp,
     The hypothesis stands when its log-likelihood ratio against the first pass
     (half the difference of their costs) is above ``log(N / alpha)``, the level
     at which :func:`~diagnosis.robust_modes.verified` corrects the first pass.
+    ``costs``: a list that receives, when the hypothesis stands, ``(k0, cost)``: its
+    per-sample cost from the sample ``k0`` the hypotheses start at (the first
+    pass's before its onset), against which another hypothesis can be weighed.
     """
     from .result import DiscreteFault, Switch
 
     off_by = getattr(dg.options, "off", None)
-    gl = guard_functions(dg)
-    trig = next((d for d in dfaults if d.kind in ("missed-switch", "unexpected-switch")
-                 and (d.candidate or "").startswith("switch:")), None)
-    if not off_by or not gl or trig is None:
+    got = commanded_since(dg, t, y, est, dfaults, W, settle, missed)
+    if not off_by or got is None:
         return None
+    trig, kf, k0, cmd = got
     names = dg.mode_names
     if any(n not in off_by for n in names):
         return None
     N, m = y.shape
     est = np.asarray(est)
-    kf = min(N - 1, int(np.searchsorted(t, trig.time)))
-    # from the start of the first pass's segment that holds the last sample before
-    # the disagreement could have begun (a missed switch is reported once its guard
-    # has held ``missed`` samples, a switch the residuals found up to 2 W + settle
-    # after it): the commanded mode is known there (the first pass followed the plant)
-    kb = max(0, kf - missed - 2 * W - settle)
-    cut = np.flatnonzero(est[1:kb + 1] != est[:kb]) + 1
-    # ... or of one of the two segments before it (the first pass may have followed
-    # a stuck plant into the mode its data resemble already)
-    k0 = int(cut[-3]) if cut.size >= 3 else 0
-    if est[k0] < 0:
-        return None
     offs = [frozenset(off_by[n]) for n in names]
     extra = _extra_filters(dg, dt)
     junctions = sorted(set().union(*offs, *extra.keys()) | {trig.candidate.split(":", 1)[1]})
-    G = np.zeros((len(gl), N), dtype=bool)
-    for r, (_, _, fn) in enumerate(gl):
-        G[r] = np.broadcast_to(np.asarray(fn(y.T), dtype=bool), (N,))
-    # a guard is taken at the first sample it holds on the measured outputs, as the
-    # plant's controller takes it (a guard that holds at a crossing holds for one
-    # sample when the switch turns the signal back: no persistence can be asked;
-    # the noise moves the crossing by its size over the signal's slope)
-    cmd = _commanded(gl, G, int(est[k0]), k0, N)
     # per-sample costs of every configuration's filter: a declared mode's from the
     # first pass, the others' on the same terms (capped, noise plus tolerances)
     cfgs = list(offs)
@@ -259,6 +277,8 @@ def forced_tracking(dg, t, u, y, missing, x0, dt, est, switches, dfaults, csamp,
     # (robust_modes.verified)
     if -0.5 * gain <= math.log(max(N, 2) / dg.options.alpha):
         return None
+    if costs is not None:
+        costs.append((k0, ch))
     ks = k0 + i1
     cfg = [cfgs[i] for i in ci[i1:]]
     decl = {o: n for n, o in zip(names, offs)}
