@@ -52,7 +52,7 @@ def _changed_banks(dg, dt, name, f, bound=True):
     """Every mode's discrete filter on the model with parameter ``name`` at ``f``
     times its nominal value, or None when a mode has no stable observer there.
     ``bound``: with the tolerances' sensitivities at that value (the faulty
-    parameter's tolerance interval scaled with it); else none (the filter only)."""
+    parameter's nominal half-widths around it); else none (the filter only)."""
     import copy
 
     out = []
@@ -64,10 +64,14 @@ def _changed_banks(dg, dt, name, f, bound=True):
         par = {**dg.params, name: v0 * f}
         try:
             if bound:
+                # the changed part keeps its nominal tolerance's half-widths around the
+                # new value: scaled with the change, the bound would widen with the fault
+                # and its costs fall below a rival's on the same data (a starter's bypass
+                # stuck off, R1 left in, against R2 raised by R1 on the commanded modes)
                 tol = dict(dg._tol)
                 if name in tol:
                     lo, hi = tol[name]
-                    tol[name] = (lo * f, hi * f)
+                    tol[name] = (v0 * f - (v0 - lo), v0 * f + (hi - v0))
                 g = ModeFilter(mf.name, ss, par, tol, dg.noise_std, None, dg.rho)
             else:
                 g = copy.copy(mf)
