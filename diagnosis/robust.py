@@ -523,9 +523,9 @@ class RobustDiagnoser:
             # ... or in the commanded mode on a model with one parameter changed (a
             # winding resistance forty times nominal: no declared mode explains the
             # record; a pipe clogged between two tanks: as a valve stuck closed, nearly)
-            comp = component_tracking(self, t, u, y, missing, dt, est, switches, dfaults,
-                                      csamp, sig, U, states, W, settle, missed,
-                                      rival=(got[0],) + rival[0] if got is not None else None)
+            comp = None if got is not None else component_tracking(
+                self, t, u, y, missing, dt, est, switches, dfaults, csamp, sig, U, states, W,
+                settle, missed)
             if comp is not None:
                 mode_estimate, switches, dfaults, candidates, estimate = comp
             elif got is not None:
