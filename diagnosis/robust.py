@@ -517,9 +517,8 @@ class RobustDiagnoser:
             # effect; with nothing isolated the first pass's modes stand): the plant may sit in the
             # commanded mode with a junction stuck (a configuration of another mode,
             # or of none the automaton declares)
-            rival: list = []
             got = forced_tracking(self, t, u, y, missing, x0, dt, est, switches, dfaults,
-                                  csamp, expl, W, settle, missed, costs=rival)
+                                  csamp, expl, W, settle, missed)
             # ... or in the commanded mode on a model with one parameter changed (a
             # winding resistance forty times nominal: no declared mode explains the
             # record; a pipe clogged between two tanks: as a valve stuck closed, nearly)

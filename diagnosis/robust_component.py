@@ -95,19 +95,17 @@ def _noise_std(dg, dt, banks):
 
 
 def component_tracking(dg, t, u, y, missing, dt, est, switches, dfaults, csamp, sig, U,
-                       states, W, settle, missed, rival=None):
+                       states, W, settle, missed):
     """The best component hypothesis after the first switch disagreement of
     ``dfaults`` (see the module docstring): ``(names, switches, discrete faults,
     candidates, estimate)`` or None when none explains the record and beats the
-    first pass ``est`` (mode indices, -1: no mode), or ``rival``, by the margin.
+    first pass ``est`` (mode indices, -1: no mode) by the margin.
 
     ``csamp`` (N, modes) are the first pass's per-sample costs, ``sig`` its
     innovation std (modes, m) with the record's floor, ``U`` (N, modes, m) its
     tolerance bounds, ``states`` its filters' state estimates (the changed filters
-    start there at the hypotheses' start). ``rival``: ``(names, k0, cost)`` of a
-    stuck-switch hypothesis that stands (its mode names (N,), its per-sample cost
-    from ``k0``, :func:`~diagnosis.robust_stuck.forced_tracking`'s ``costs``): the
-    component hypothesis must beat it, not the first pass.
+    start there at the hypotheses' start). Called only when no stuck configuration
+    stands (:func:`~diagnosis.robust_stuck.forced_tracking`).
     """
     from scipy.optimize import minimize_scalar
     from scipy.special import ndtri
@@ -222,17 +220,12 @@ def component_tracking(dg, t, u, y, missing, dt, est, switches, dfaults, csamp, 
     out = [names[a] if a >= 0 else None for a in est[:ks]]
     out += [names[a] for a in cm[i1:]]
     hyp = np.concatenate([first[:i1], ch[i1:]])
-    # the log-likelihood ratio to the first pass (or the stuck switch that stands)
-    # over the samples where the two mode sequences differ, as a stuck switch's is
-    # judged (elsewhere a fitted parameter would only absorb what the tolerances
-    # leave), against the false-alarm level over the record plus the fitted size's
-    # price
-    if rival is None:
-        base_names = [names[a] if a >= 0 else None for a in est]
-        base = first
-    else:
-        base_names, kr, rc = rival
-        base = np.concatenate([first[:max(0, kr - k0)], rc[max(0, k0 - kr):]])[:L]
+    # the log-likelihood ratio to the first pass over the samples where the two mode
+    # sequences differ, as a stuck switch's is judged (elsewhere a fitted parameter
+    # would only absorb what the tolerances leave), against the false-alarm level
+    # over the record plus the fitted size's price
+    base_names = [names[a] if a >= 0 else None for a in est]
+    base = first
     diff = np.array([a != b for a, b in zip(out[k0:], base_names[k0:])])
     if not diff.any():
         return None

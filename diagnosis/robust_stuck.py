@@ -177,7 +177,7 @@ def commanded_since(dg, t, y, est, dfaults, W, settle, missed):
 
 
 def forced_tracking(dg, t, u, y, missing, x0, dt, est, switches, dfaults, csamp, expl, W,
-                    settle, missed, costs=None):
+                    settle, missed):
     """The mode estimate under the best stuck-switch hypothesis after the first
     switch disagreement of ``dfaults`` (see the module docstring): ``(names,
     switches, discrete faults)`` with ``names`` (N,) mode or configuration names,
@@ -187,9 +187,6 @@ def forced_tracking(dg, t, u, y, missing, x0, dt, est, switches, dfaults, csamp,
     The hypothesis stands when its log-likelihood ratio against the first pass
     (half the difference of their costs) is above ``log(N / alpha)``, the level
     at which :func:`~diagnosis.robust_modes.verified` corrects the first pass.
-    ``costs``: a list that receives, when the hypothesis stands, ``(k0, cost)``: its
-    per-sample cost from the sample ``k0`` the hypotheses start at (the first
-    pass's before its onset), against which another hypothesis can be weighed.
     """
     from .result import DiscreteFault, Switch
 
@@ -277,8 +274,6 @@ def forced_tracking(dg, t, u, y, missing, x0, dt, est, switches, dfaults, csamp,
     # (robust_modes.verified)
     if -0.5 * gain <= math.log(max(N, 2) / dg.options.alpha):
         return None
-    if costs is not None:
-        costs.append((k0, ch))
     ks = k0 + i1
     cfg = [cfgs[i] for i in ci[i1:]]
     decl = {o: n for n, o in zip(names, offs)}
