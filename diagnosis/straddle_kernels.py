@@ -452,12 +452,7 @@ def _call(rows, Xw, ww, h, j, oa, Ta, bound, always, src, R, prefix, Xh, dl, Xp,
           gain, evidence, strong):
     tb, tob, tTb, dims, ibuf, fbuf, M, _, hp = pack
     L = R.shape[0]
-    gin = np.zeros(M, dtype=np.bool_)
-    gsc = np.full(M, -1, dtype=np.int64)
-    if isinstance(guard_now, dict):
-        for b, sc in guard_now.items():
-            gin[b] = True
-            gsc[b] = sc if sc is not None else -1
+    gin, gsc = _guards(guard_now, M)
     nT = tb.shape[0]
     cost = np.empty((nT, L))
     zlast = np.empty((nT, L))
