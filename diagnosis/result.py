@@ -105,6 +105,8 @@ class DiagnosisResult:
         after its accommodation keeps the first fit's as ``window_size``,
         ``window_std``, ``window_uncertainty_bound``; its ``std`` then counts
         the tolerances (fitted with it as a nuisance) and its bound is 0.
+        An accommodated actuator's ``refit_converged`` says whether the size
+        left no significant fault over the record on the pass that returned it.
         Then, with ``alternative: True``, the size of every
         other candidate of the final set under its own hypothesis (the
         candidates the data cannot tell apart: which one is the fault is not

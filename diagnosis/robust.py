@@ -495,8 +495,11 @@ class RobustDiagnoser:
                 redo = retrack_input(self, t, u, y, missing, x0, mode0, dt, q, estimate, kr,
                                      settle, est, switches, dfaults, kd)
                 if redo is not None:
-                    est, switches, dfaults, size, std = redo
+                    est, switches, dfaults, size, std, converged = redo
                     act = np.asarray(est)
+                    if converged is not None:
+                        # whether the size left no significant fault over the record
+                        estimate["refit_converged"] = converged
                     if size != estimate["size"]:
                         # the size that makes the record consistent and leaves no
                         # significant fault, fitted over the whole record along the

@@ -62,7 +62,8 @@ def retrack_input(dg, t, u, y, missing, x0, mode0, dt, q, e, kr, settle, first_e
                   first_switches, first_dfaults, kd, rounds=3):
     """Mode tracking again on the input the plant received under input ``q``'s
     estimated fault ``e`` (actuator accommodation: the filters, given the commanded
-    input, all miss the fault alike): ``(est, switches, discrete faults, size, std)``
+    input, all miss the fault alike): ``(est, switches, discrete faults, size, std,
+    converged)``
     spliced to the first pass as :func:`retrack_corrected` does, or None when no
     size makes the record consistent.
 
@@ -77,14 +78,24 @@ def retrack_input(dg, t, u, y, missing, x0, mode0, dt, q, e, kr, settle, first_e
     per-sample bounds). ``size`` is the last size used, ``std`` the standard error
     of the last fit over the record (None when the first size stood untested).
     When the first pass's modes are consistent with the corrected record as well,
-    they stand (with the new size)."""
+    they stand (with the new size). A gain at or below -1 is accommodated like any
+    other: the plant received ``(1 + g) u``, which is zero or of the opposite sign
+    (the campaigns draw pump factors below 0); only a sensor's reading cannot be
+    divided by a zero factor (:func:`retrack_corrected`).
+
+    The returned tuple's last item, ``converged``, says whether the size returned
+    left no significant fault on the pass that returned it: False when that pass's
+    remainder was still beyond the chi-square margin (the last of the ``rounds``
+    corrected the size and its pass was consistent, but what it left is above
+    the margin too), None when the remainder was not fitted (no quiet sample or
+    no pass over the record)."""
     k1 = int(np.searchsorted(t, e["onset"]))
     kind, d = e["kind"], float(e["size"])
     kept = None          # the last consistent pass's result
     std = None
     banks = dg._banks(dt)
     for r in range(rounds):
-        if not math.isfinite(d) or (kind == "gain" and d <= -1.0):
+        if not math.isfinite(d):
             return kept
         u2 = corrected_input(t, u, q, {"onset": e["onset"], "kind": kind, "size": d})
         tr = track(dg, t, u2, y, missing, x0, mode0, dt)
@@ -111,12 +122,11 @@ def retrack_input(dg, t, u, y, missing, x0, mode0, dt, q, e, kr, settle, first_e
             if q1.size and float(np.mean(bad1)) <= 0.01:
                 # ... with the corrected pass's discrete faults from the detection on
                 # (the first pass's there are the fault's effect on the filters)
-                kept = (list(first_est), list(first_switches), spliced[2], d, std)
+                kept = (list(first_est), list(first_switches), spliced[2], d, std, None)
             else:
-                kept = spliced + (d, std)
-        if r + 1 == rounds:
-            return kept
-        # what is left of the fault on this pass, with its standard error
+                kept = spliced + (d, std, None)
+        # what is left of the fault on this pass, with its standard error (on the
+        # last pass too: whether the size it returns left a significant fault)
         pre = np.flatnonzero(_quiet(t, 0, settle, W, sw2)[:k1])
         # a gain's regressor is the commanded input (the plant received (1 + g) u,
         # the pass assumed (1 + d) u: the rest is (g - d) u)
@@ -127,7 +137,11 @@ def retrack_input(dg, t, u, y, missing, x0, mode0, dt, q, e, kr, settle, first_e
         if got is None:
             return kept
         step, se, red = got
-        if consistent and red <= 6.63:
+        if consistent:
+            kept = kept[:5] + (red <= 6.63,)
+            if red <= 6.63:
+                return kept
+        if r + 1 == rounds:
             return kept
         d += step
         std = se

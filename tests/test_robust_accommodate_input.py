@@ -8,7 +8,8 @@ Once an actuator is isolated with a size, the modes are tracked again on the inp
 plant received by the estimate, the size fitted again over the whole record along the
 accommodated modes until every output is explained and what is left of the fault is
 within its standard error (the tolerances fitted with it, fixed by the samples before
-the onset: ``remaining_fault``).
+the onset: ``remaining_fault``). A gain at or below -1 (the pump reversed) is
+accommodated like any other.
 
 Each case is one stored draw of the 1000-run campaigns (``models/campaigns/<system>_robust.yaml``,
 run number in the comment), rebuilt by ``_robust_runs.campaign_run``. On main before the
@@ -32,6 +33,8 @@ STARTER_295 = {"J": 0.01987531078445281, "K": 0.09588650456451314, "La": 0.00501
 BUCK_141 = {"C": 4.8944384880113136e-05, "L": 0.0009711864417595628, "R": 5.216013069445565,
             "RL": 0.052095862962855725, "Rd": 0.048568391590143783, "Rs": 0.02891632291023632,
             "Vin": 12.240627600975786}
+TANKS_544 = {"A1": 0.007813034416561788, "A2": 0.007989267718023033, "Qp": 6.285531589793251e-05,
+             "R1": 10096.377700576628, "R13": 1478.2966714607207, "R2": 1574.8328650291894}
 TANKS_31 = {"A1": 0.0079963731721213, "A2": 0.007605871708723048, "Qp": 6.162984463763848e-05,
             "R1": 9821.371189210437, "R13": 1510.24728623924, "R2": 1428.9726953270776}
 
@@ -49,6 +52,11 @@ CASES = [
     ("two_tanks_valve", TANKS_31, 1454360356885640211,
      ActuatorGain("Q1", 26.948353695263464, factor=-0.21777009536464842), 0, "actuator:Q1",
      -1.2177700953646484),
+    # run 544: the pump's factor -1.99 from 41.7 s, estimated as a gain below -1 (the
+    # pump reversed): refused before review1's M2, mode right from the onset 0.90
+    ("two_tanks_valve", TANKS_544, 3195901448010790941,
+     ActuatorGain("Q1", 41.6946039428775, factor=-1.99062939542806), 1, "actuator:Q1",
+     -2.99062939542806),
 ]
 
 
@@ -63,6 +71,9 @@ def test_modes_tracked_on_the_input_the_plant_received(system, par, seed, fault,
     assert not [d for d in r.discrete_faults if d.kind == "no-mode"]
     e = r.estimates[0]
     assert e["candidate"] == label
+    # accommodated, and the size returned left no significant fault over the record
+    # (tested on the pass that returned it, the last one included: review1's M3)
+    assert e["refit_converged"] is True
     if "window_size" in e:
         # refitted over the record: at least as close to the truth as the first fit
         assert abs(e["size"] - size) <= abs(e["window_size"] - size)
