@@ -102,6 +102,7 @@ class SwitchTest:
         self.M, self.m = bank.n_modes, bank.n_outputs
         self._lag_cache: dict = {}
         self._hp_cache: np.ndarray | None = None
+        self._gram_cache: np.ndarray | None = None
         self._pw_cache: np.ndarray | None = None
         self._gby: np.ndarray | bool | None = None
         self._target_cache: dict = {}
@@ -307,7 +308,8 @@ class SwitchTest:
         observers and thresholds, their straddle maps packed, the number of
         modes; then the hand-over's sources when it is pure copies and the
         observers do not read the new sample (else None), and the powers
-        ``h Phi^d`` (:func:`~diagnosis.straddle_kernels.switch_straddle_copies`)."""
+        ``h Phi^d``, the observers' ``Phi`` and the Gram sums of the powers
+        (:meth:`_gram`) (:func:`~diagnosis.straddle_kernels.switch_straddle_copies`)."""
         key = ("straddle", a, ja.tobytes())
         c = self._target_cache.get(key)
         if c is not None:
@@ -334,7 +336,8 @@ class SwitchTest:
         src = (prog[0] if prog is not None and not prog[1].size and self._gby is False
                else None)
         c = self._target_cache[key] = (tb, tob, tTb, *pack_targets(self.straddle, a, tb.tolist()),
-                                       self.M, src, self._hp())
+                                       self.M, src, self._hp(),
+                                       np.ascontiguousarray(B.Phi, dtype=float), self._gram())
         return c
 
     def _one_call(self, rk, a: int, ja: np.ndarray):
@@ -605,6 +608,16 @@ class SwitchTest:
                 v = np.einsum("on,onm->om", v, B.Phi)
             self._hp_cache = out
         return self._hp_cache
+
+    def _gram(self) -> np.ndarray:
+        """``G[o, m] = sum_{d < m} (h_o Phi_o^d)' (h_o Phi_o^d)`` for ``m = 0 .. H + 1``,
+        ``(N_o, H + 2, n, n)`` (cached): a restart's sum of squares in closed form
+        (:func:`diagnosis.straddle_kernels._quad_cost`)."""
+        if self._gram_cache is None:
+            from .straddle_kernels import gram
+
+            self._gram_cache = gram(self._hp())
+        return self._gram_cache
 
     def _lags(self, L: int):
         """``(tau - s)`` clipped at 0, the mask ``tau >= s`` and the column of ``s``, (L, L)."""

@@ -501,7 +501,8 @@ def _compare_switch_tests(sys_, at, prior, time="discrete") -> bool:
             out[flag] = (found, test.delta, test.explains)
     if time == "discrete":
         # the straddle path's one compiled call (straddle_kernels.switch_straddle)
-        # against its per-target calls: the same operations, so the same bits
+        # against its per-target calls (every term summed): the same decision,
+        # refinement and states to the bit, the cost to rounding (closed form)
         import diagnosis.switch_test as stm
 
         try:
@@ -510,7 +511,7 @@ def _compare_switch_tests(sys_, at, prior, time="discrete") -> bool:
                 found = test(0, ja, xs[k0:k + 1], w[k0:k + 1], guard)
         finally:
             stm.ONE_CALL_STRADDLE = True
-        _same_bits((found, test.delta, test.explains), out[True])
+        _same_decision((found, test.delta, test.explains), out[True])
     (f0, d0, e0), (f1, d1, e1) = out[False], out[True]
     assert (f0 is None) == (f1 is None) and e0 == e1
     if f0 is not None:
@@ -522,39 +523,94 @@ def _compare_switch_tests(sys_, at, prior, time="discrete") -> bool:
     return f0 is not None
 
 
-def _same_bits(a, b) -> None:
+def _same_decision(a, b) -> None:
     (fa, da, ea), (fb, db, eb) = a, b
     assert (fa is None) == (fb is None) and (da, ea) == (db, eb)
     if fa is not None:
-        assert fa[0] == fb[0] and fa[1].tobytes() == fb[1].tobytes()
+        assert fa[0][1:] == fb[0][1:] and fa[1].tobytes() == fb[1].tobytes()
+        assert abs(fa[0][0] - fb[0][0]) <= 1e-9 * (1.0 + abs(fa[0][0]))
 
 
 @settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 2**31 - 1), L=st.integers(1, 40), n=st.integers(1, 4),
-       o=st.integers(1, 3))
-def test_restart_costs_from_every_start_equal_one_start_at_a_time(seed, L, n, o):
-    """straddle_kernels._restart_costs_all (four starts at a time, 2 or 3 state
-    components written out) against rewind_kernels._restart_costs: the same
-    bits, NaN and inf included."""
+@given(seed=st.integers(0, 2**31 - 1), L=st.integers(1, 60), n=st.integers(1, 4),
+       o=st.integers(1, 3), scale=st.sampled_from([1e-3, 1.0, 1e3]))
+def test_closed_form_restart_costs_equal_the_sums(seed, L, n, o, scale):
+    """straddle_kernels._quad_cost from _suffix_sums and gram (a restart's sum
+    of squares in closed form) against rewind_kernels._restart_sum (every
+    term): the same cost to rounding from every start, with or without a
+    straddle-like correction of the state change; the last sample's term to the bit."""
     from diagnosis import rewind_kernels as rk
     from diagnosis import straddle_kernels as sk
 
     rng = np.random.default_rng(seed)
     No = 4
-    R = rng.normal(size=(L, No))
-    hp = rng.normal(size=(No, L + 2, n))
-    dl = rng.normal(size=(L, No, n))
-    if seed % 3 == 0:
-        R[rng.random(R.shape) < 0.05] = np.nan
-        dl[rng.random(dl.shape) < 0.03] = np.inf
+    # stable observers of any spectrum (complex pairs, non-normal), hp[d] = h Phi^d
+    Phi = np.empty((No, n, n))
+    for b in range(No):
+        A = rng.normal(size=(n, n))
+        Phi[b] = A * (rng.uniform(0.3, 0.999) / max(np.abs(np.linalg.eigvals(A)).max(), 1e-9))
+    hp = np.empty((No, L + 3, n))
+    v = rng.normal(size=(No, n))
+    for d in range(L + 3):
+        hp[:, d] = v
+        v = np.einsum("on,onm->om", v, Phi)
+    R = scale * rng.normal(size=(L, No))
+    dl = scale * rng.normal(size=(L, No, n)) * rng.uniform(0, 3, size=(L, 1, 1))
     obj = rng.integers(0, No, size=o).astype(np.int64)
+    Tb = rng.uniform(0.1, 2.0, size=o) * scale
+    G = sk.gram(hp)
+    S2, Wv = np.empty((L, o)), np.empty((L, o, n))
+    sk._suffix_sums(R, Phi, hp, obj, S2, Wv)
+    for s in range(L):
+        for d in (dl[s], dl[s] + 0.1 * scale * rng.normal(size=(No, n))):
+            want = rk._restart_sum(R, hp, obj, Tb, s, np.ascontiguousarray(d))
+            got = sk._quad_cost(R, hp, G, obj, Tb, s, np.ascontiguousarray(d), S2, Wv)
+            # rounding of the expanded square: relative to the terms' size
+            size = sum(float(np.sum((R[s:, ob] / t) ** 2) + np.sum((hp[ob, :L - s] @ d[ob] / t) ** 2))
+                       for ob, t in zip(obj, Tb))
+            assert abs(got[0] - want[0]) <= 1e-10 * (1.0 + size)
+            assert got[1] == want[1]
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), L=st.integers(1, 40), n=st.integers(1, 3),
+       bad=st.sampled_from([None, np.nan, np.inf, -np.inf]))
+def test_switch_tests_restart_costs_sum_every_term_on_a_non_finite_window(seed, L, n, bad):
+    """straddle_kernels._target_costs (the one compiled call's restart costs of a
+    target from every start) against rewind_kernels._restart_costs: the same
+    bits when a row or state change is not finite (every term summed: inf - inf
+    in the closed form), the same costs to rounding otherwise."""
+    from diagnosis import rewind_kernels as rk
+    from diagnosis import straddle_kernels as sk
+
+    rng = np.random.default_rng(seed)
+    No, o = 4, 2
+    Phi = 0.9 * np.broadcast_to(np.eye(n), (No, n, n)).copy() + 0.05 * rng.normal(size=(No, n, n))
+    hp = np.empty((No, L + 2, n))
+    v = rng.normal(size=(No, n))
+    for d in range(L + 2):
+        hp[:, d] = v
+        v = np.einsum("on,onm->om", v, Phi)
+    R = rng.normal(size=(L, No))
+    dl = rng.normal(size=(L, No, n))
+    if bad is not None:
+        (R if seed % 2 else dl)[(int(rng.integers(L)),) + ((int(rng.integers(No)),) if seed % 2
+                                                          else (int(rng.integers(No)), 0))] = bad
+    obj = rng.choice(No, size=o, replace=False).astype(np.int64)
     Tb = rng.uniform(0.1, 2.0, size=o)
     base = np.cumsum(rng.uniform(size=L + 1))
     want = np.empty(L), np.empty(L)
-    got = np.empty(L), np.empty(L)
     rk._restart_costs(R, hp, obj, Tb, np.arange(L), dl, base[:L], *want)
-    sk._restart_costs_all(R, hp, obj, Tb, dl, base, *got)
-    assert want[0].tobytes() == got[0].tobytes() and want[1].tobytes() == got[1].tobytes()
+    quad = sk._all_finite(R, dl)
+    assert quad == (bad is None)
+    got = np.empty(L), np.empty(L)
+    sk._target_costs(quad, R, Phi, hp, sk.gram(hp), obj, Tb, dl, base, *got, np.empty((L, o)),
+                     np.empty((L, o, n)))
+    if quad:
+        assert np.allclose(got[0], want[0], rtol=1e-12, atol=1e-12)
+        assert got[1].tobytes() == want[1].tobytes()
+    else:
+        assert got[0].tobytes() == want[0].tobytes() and got[1].tobytes() == want[1].tobytes()
 
 
 def test_batched_straddle_corrections_equal_one_at_a_time():
