@@ -29,6 +29,13 @@ __all__ = ["run_rewind", "windowed", "CHUNK"]
 
 #: Longest chunk of samples filtered in one pass.
 CHUNK = 8192
+#: Least length of the first chunk after a reset (it is sized on the last
+#: segment of the mode entered, ``+ 128``), and the length later chunks
+#: double from while nothing happens: short, since the rows of a chunk after
+#: the next switch are filtered for nothing (a PWM converter switches every
+#: ~170 samples). The compiled loop (:mod:`diagnosis.rewind_loop`) has the
+#: same schedule.
+FIRST = 256
 #: Whether the per-chunk reads of the parity test and the contradiction test
 #: come from whole-record arrays: the parity names from
 #: :class:`~diagnosis.isolation.RecordNamed` (the record's estimates and
@@ -182,7 +189,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         if pending is None:
             # short chunks right after a reset (decisions cluster around switches),
             # doubling up to CHUNK while nothing happens
-            first = max(1024, seg_len.get(core.a, 0) + 128) if seg == 0 else 1024
+            first = max(FIRST, seg_len.get(core.a, 0) + 128) if seg == 0 else FIRST
             e_chunk = min(N, k + min(CHUNK, first << seg))
             seg += 1
             X = starts[k]

@@ -472,9 +472,9 @@ class Loop:
         self.drive: Any = drive or _drive
         self.padded = padded
         H, No, n = core.H, B.n_blocks, B.n
-        from .offline import CHUNK
+        from .offline import CHUNK, FIRST
 
-        self.chunk = CHUNK
+        self.chunk, self.first = CHUNK, FIRST
         self.xs = np.empty((CHUNK, No, n))
         cap = H + 2 * CHUNK + 4096
         self.xwin = np.empty((cap, No, n))
@@ -635,7 +635,7 @@ class Loop:
                    int(core.H), int(nt), int(o.persistence), float(o.trigger),
                    float(o.smoothing), float(1.0 - o.smoothing), rk.GUARD_TEST_EVERY,
                    rk.GUARD_HOLD, int(core.P), int(core.W), int(core.dwell), 1e-6,
-                   self.chunk, 1024,
+                   self.chunk, self.first,
                    idx, T, slots, gj, gc, gb, op, self.etgt, self.fa, c["oa"], c["use"],
                    c["bound"], c["jn"], c["oaj"], c["taj"], c["nb"], c["tb"], c["tobf"],
                    c["ttbf"], c["toff"],
