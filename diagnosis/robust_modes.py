@@ -602,15 +602,47 @@ def switch_or_fault(dg, t, u, y, nu, sig, U, states, dt, k0, lo, hi, a, b, tau):
     r0 = lo - k0
     vv, ww = v[r0:], wa[r0:]
     best = float(np.sum(vv * vv * ww))
-    for r in resp.values():
+    for key, r in resp.items():
         ph = r[r0:]
         den = float(np.sum(ph * ph * ww))
         if den <= 1e-300:
             continue
         num = float(np.sum(ph * vv * ww))
+        if gain_unseen(dg, key, num / den, y[lo:hi]):
+            continue
         best = min(best, float(np.sum(vv * vv * ww)) - num * num / den)
     chi = 6.63 * float(np.mean(tau[a]))
     return best + chi < Jsw
+
+
+def gain_unseen(dg, key, c: float, y) -> bool:
+    """Whether a sensor-gain fit is no gain fault: its implied true signal is
+    below the sensor's noise.
+
+    A gain's response is the reading itself (reading ``= (1 + d) x + n``, the
+    fault's part ``d x = c (y - n)``, ``c = d / (1 + d)``), so the fit is also a
+    regression of the innovation on the reading's own noise. As ``c -> 1`` (a
+    gain without bound) it explains any excursion of that output, noise
+    included, by reading it as all fault: the implied true signal ``(1 - c) y``
+    vanishes. Where its RMS over the window is within the sensor's noise std
+    the gain is not identifiable from the true signal (no finite gain fault
+    of a sensor reading a plant signal there is seen) and the fit is the
+    sensor read as nothing: an output that moved for another reason, such as
+    a clutch's engagement making the driven inertia's speed jump. A gain of
+    a signal that stands clear of the noise (any gain sized from data the
+    sensor saw) keeps its fit. Used by :func:`switch_or_fault` (not by
+    :func:`fault_explains`, whose first window can be too short for a slow
+    fault's own fit: there such a gain stood in for a level drift under way,
+    docs/robust-diagnosis.md step 4).
+    """
+    if key[1] != "gain" or not key[0].startswith("sensor:"):
+        return False
+    sd = np.asarray(getattr(dg, "noise_std", ()), float).reshape(-1)
+    j = dg.output_names.index(key[0].split(":", 1)[1])
+    if j >= sd.size or sd[j] <= 0 or not np.isfinite(c):
+        return False
+    yj = np.asarray(y, float)[:, j]
+    return bool(abs(1.0 - c) * math.sqrt(float(np.mean(yj * yj))) <= sd[j])
 
 
 def switch_label(dg, s_, g_):
