@@ -444,13 +444,14 @@ class RobustDiagnoser:
                 kr = min(k0, unguarded_before(self, t, switches, k0))
                 redo = None
                 accommodated = False
+                first_pass = (est, switches, dfaults)
                 if estimate is not None and estimate["candidate"] == best \
                         and estimate["kind"] in ("bias", "drift", "gain"):
                     # a sensor whose fault is estimated: the modes are tracked again on
                     # its corrected reading (fault accommodation), which the guards that
                     # read it can trust far more than its estimate from the other outputs
                     redo = retrack_corrected(self, t, u, y, missing, x0, mode0, dt, jf, estimate,
-                                              kr, settle, est, switches, dfaults, kd)
+                                              kr, settle, *first_pass, kd)
                     accommodated = redo is not None
                     if accommodated and redo[0] == list(est):
                         # the corrected reading's guards agree with the first pass: the
@@ -472,19 +473,52 @@ class RobustDiagnoser:
                     if accommodated:
                         # the fit again on the modes the corrected reading gives (the
                         # first fit's window ran on modes the faulty reading misled)
-                        first_misfit = self._fit_misfit
-                        ia2 = np.where(act >= 0, act, 0)
-                        c2, e2 = isolate(self, t, u, y, nu, sig, tau, U[np.arange(N), ia2],
-                                               ia2, states, k0, kd, dt, stuck)
-                        # ... unless no single fault explains the new modes' window to
-                        # its end (a re-tracking that keeps a switch the fault caused ends
-                        # the fit's validity early: the first fit is then the better one),
-                        # or the new estimate's window is further from the noise level than
-                        # the first one's (a corrected reading that left the fault's mode)
-                        if c2 and c2[-1][1] and c2[-1][1][0] == best and e2 is not None \
-                                and e2["candidate"] == best and not self._fit_cut \
-                                and self._fit_misfit <= max(1.0, first_misfit):
+                        # ... and the modes tracked again on that fit when it is of
+                        # another kind than the one accommodated: the modes reported are
+                        # those of the reading the estimate corrects.
+                        # A bias and a gain on a reading that stays near one level (a
+                        # converter's current in its hysteresis band) are nearly the
+                        # same on a window shorter than one switching period; the
+                        # corrected reading's guards are not: a bias read as a gain
+                        # shrinks the band the guards see, and the tracker, reading it,
+                        # stays in one mode to the end
+                        fitted, tried, kept = estimate, [estimate], None
+                        for _ in range(3):
+                            first_misfit = self._fit_misfit
+                            ia2 = np.where(act >= 0, act, 0)
+                            c2, e2 = isolate(self, t, u, y, nu, sig, tau, U[np.arange(N), ia2],
+                                             ia2, states, k0, kd, dt, stuck)
+                            # ... unless no single fault explains the new modes' window to
+                            # its end (a re-tracking that keeps a switch the fault caused
+                            # ends the fit's validity early: the first fit is then the
+                            # better one), or the new estimate's window is further from the
+                            # noise level than the first one's (a corrected reading that
+                            # left the fault's mode)
+                            if not (c2 and c2[-1][1] and c2[-1][1][0] == best and e2 is not None
+                                    and e2["candidate"] == best and not self._fit_cut
+                                    and self._fit_misfit <= max(1.0, first_misfit)):
+                                break
                             candidates, estimate = c2, e2
+                            if kept is None:
+                                kept = (est, switches, dfaults, c2, e2)
+                            if not _differs(e2, fitted):
+                                break
+                            if any(not _differs(e2, f_) for f_ in tried):
+                                # the fits alternate between estimates already tracked (two
+                                # kinds the window cannot tell apart, each re-fitted as the
+                                # other on its own modes): no fixed point; the first
+                                # accommodation's modes and re-fit stand, as before
+                                est, switches, dfaults, candidates, estimate = kept
+                                act = np.asarray(est)
+                                break
+                            redo = retrack_corrected(self, t, u, y, missing, x0, mode0, dt, jf,
+                                                     e2, kr, settle, *first_pass, kd)
+                            if redo is None:
+                                break
+                            est, switches, dfaults = redo
+                            act = np.asarray(est)
+                            fitted = e2
+                            tried.append(e2)
             elif best and best.startswith("actuator:") and estimate is not None \
                     and estimate["candidate"] == best and estimate["kind"] in ("bias", "gain"):
                 # an actuator fault misleads every mode's filter alike (they are given
@@ -667,6 +701,15 @@ class RobustStepper:
     def __init__(self, *args, **kwargs):
         raise RobustError("the robust method runs offline only (bank.run); stream with "
                           "method='rewind' or 'paper'")
+
+
+def _differs(e, f) -> bool:
+    """Whether sensor estimate ``e`` is of another kind than ``f`` (a bias against a
+    gain, ...): its correction then moves the reading otherwise across the guards. A
+    size alone that moved is not tracked again: on a window shorter than the signal's
+    own variation a re-fitted size is no better supported than the first (a tanks' h2
+    gain of -9 re-fitted at -35 on the modes it gave, the truth a bias)."""
+    return e["kind"] != f["kind"]
 
 
 def _undone(t, switches, W: int, z, names, gp: int, loose, gl) -> set:

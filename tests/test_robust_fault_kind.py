@@ -14,6 +14,9 @@ Each case is one stored draw of the 1000-run campaigns
 (``models/campaigns/<system>_robust.yaml``, run number in the comment), rebuilt by
 ``_robust_runs.campaign_run``. On main each was named a gain of the right sensor, the
 onset 37-68 samples early.
+
+The last test (session 15): the modes tracked again on the reading the reported
+estimate corrects, when the re-fit after an accommodation differs from it.
 """
 from __future__ import annotations
 
@@ -141,3 +144,51 @@ def test_sensor_gain_kind_size_and_modes(system, par, seed, profile, sensor, ons
     # the gain g of a reading (1 + g) x: factor - 1
     assert abs(e["size"] - (factor - 1.0)) <= 0.1 * abs(factor - 1.0)
     assert mode_right_from(r, phys, onset) >= 0.93
+
+
+BUCK_360 = {"C": 4.6759992377538805e-05, "L": 0.0009802649736109744, "R": 4.761178467720473,
+            "RL": 0.05191679411649296, "Rd": 0.0516147334546172, "Rs": 0.028723793279759595,
+            "Vin": 11.653699532153967}
+DRIVETRAIN_548 = {"J1": 0.001949222966605958, "J2": 0.0004964983709704286,
+                  "K": 0.049823761354980685, "La": 0.0019360445477326264,
+                  "Ra": 0.5064576906000079, "V0": 23.477676636199075,
+                  "b1": 9.997260728332635e-05, "b2": 0.002055377896565848}
+
+REFIT_CASES = [
+    # system, plant, noise seed, fault, onset, profile, kind, true size
+    ("buck_converter", BUCK_360, 2464068347222893909,
+     lambda o: SensorBias("iL", start=o, offset=1.633719489250886), 0.0012839646308103394, 1,
+     "bias", 1.633719489250886),
+    ("drivetrain_clutch", DRIVETRAIN_548, 7587849293600000496,
+     lambda o: SensorGain("w1", start=o, factor=1.24247448784836), 0.404424034735734, 0,
+     "gain", 0.242474487848357),
+]
+
+
+@pytest.mark.parametrize("system, par, seed, fault, onset, profile, kind, size", REFIT_CASES)
+def test_modes_tracked_on_the_estimate_reported(system, par, seed, fault, onset, profile, kind,
+                                                size):
+    """After a sensor's accommodation the fault is fitted again on the modes its
+    corrected reading gives; when that fit differs from the estimate accommodated, the
+    modes are tracked again on it (``RobustDiagnoser.run``), so the modes reported are
+    those of the reading the reported estimate corrects.
+
+    Stored draws of the 1000-run campaigns (``models/campaigns/<system>_robust.yaml``),
+    rebuilt by ``_robust_runs.campaign_run``. On main (6dfcea4) the re-fit's estimate
+    was reported with the first estimate's modes:
+    - buck 360, an iL bias of +1.63 A, first fitted as a gain of +1.68 on a window
+      shorter than one switching period (the current stays in its 0.75-1.25 A band).
+      Dividing the reading by 2.68 squeezed the band under the turn-off threshold, and
+      the tracker stayed "on" to the end: mode right 0.58, with the re-fit's bias
+      reported;
+    - drivetrain 548, a w1 reading 1.24 times the speed, first fitted as a bias of
+      74 rad/s: mode right 0.56, with the re-fit's gain reported.
+    """
+    phys, r = campaign_run(system, parameters=par, noise_seed=seed, faults=[fault(onset)],
+                           onset=onset, input=profile)
+    label = f"sensor:{fault(onset).target}"
+    assert r.diagnosed == label
+    e = r.estimates[0]
+    assert e["candidate"] == label and e["kind"] == kind
+    assert abs(e["size"] - size) <= 0.1 * abs(size)
+    assert mode_right_from(r, phys, onset) >= 0.97
