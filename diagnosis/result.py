@@ -107,6 +107,9 @@ class DiagnosisResult:
         the tolerances (fitted with it as a nuisance) and its bound is 0.
         An accommodated actuator's ``refit_converged`` says whether the size
         left no significant fault over the record on the pass that returned it.
+        A parameter's size fitted over the record (``source: "record fit"``,
+        :func:`diagnosis.robust_size.record_size`) keeps the window's the same
+        way, with the bound 0 (the tolerances are fitted with it).
         Then, with ``alternative: True``, the size of every
         other candidate of the final set under its own hypothesis (the
         candidates the data cannot tell apart: which one is the fault is not

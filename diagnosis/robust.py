@@ -95,6 +95,8 @@ import numpy as np
 
 from .bank import _hold_last
 from .robust_accommodate import retrack_corrected, retrack_input, retrack_without
+from .robust_size import record_size
+from .robust_hypotheses import key_target
 from .robust_component import component_tracking
 from .robust_filters import DFilter, ModeFilter, numeric_abcd
 from .robust_hypotheses import hypotheses
@@ -566,6 +568,14 @@ class RobustDiagnoser:
                 mode_estimate, switches, dfaults, candidates, estimate = comp
             elif got is not None:
                 mode_estimate, switches, dfaults = got
+        if estimate:
+            # a parameter fault's size over the whole record (the window's fit reads a
+            # large change through its first-order response on one mode: the two
+            # tanks' outlet at 5-8 times nominal sized 40-70 % short), for the named
+            # candidate and every alternative of the final set
+            for e in [estimate] + list(estimate.get("alternatives", [])):
+                if e.get("kind") == "parameter" and "source" not in e:
+                    self._record_size(e, t, u, y, missing, dt, act, x0, W)
         M_ = len(self.mode_names)
         res = DiagnosisResult(
             t=t, residuals=nu, thresholds=np.nanmax(bound, axis=0), signatures=~expl,
@@ -592,6 +602,24 @@ class RobustDiagnoser:
         return res
 
 
+
+    def _record_size(self, e, t, u, y, missing, dt, act, x0, W):
+        """Replace parameter estimate ``e``'s size by the record's output-error fit
+        (:func:`diagnosis.robust_size.record_size`) when that fit explains the record;
+        the window's size, std and bound are kept as ``window_*``."""
+        name = e.get("parameter") or key_target((e["candidate"], "parameter"), self.hyp)
+        got = record_size(self, t, u, y, missing, dt, act,
+                          int(np.searchsorted(t, e["onset"])), name, float(e["size"]), W, x0=x0)
+        if got is None:
+            return
+        d, std, _, _ = got
+        e["window_size"], e["window_std"] = e["size"], e["std"]
+        e["window_uncertainty_bound"] = e.get("uncertainty_bound")
+        # the tolerances are fitted with it (their share is in the std: no bound added)
+        e["size"], e["std"], e["uncertainty_bound"] = d, std, 0.0
+        e["source"] = "record fit"
+        if "nominal" in e:
+            e["absolute"] = d * e["nominal"]
 
     def minimal_detectable(self, result, *, worst_mode: bool = True, onsets=None,
                            coverage: float = 0.95, labels=None, n_onsets: int = 20) -> dict:

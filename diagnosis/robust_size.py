@@ -1,0 +1,355 @@
+"""A parameter fault's size over the whole record, in the robust method: an
+output-error fit of the changed model, which follows its own automaton, with the
+plant's tolerances fitted as a nuisance.
+
+The isolation's fit (:func:`diagnosis.robust_isolate.isolate`, then
+``refine_parameter``) reads a parameter change on one mode's window through the
+innovations of a fast full-output filter, on the nominal model otherwise. For a
+large change that is not enough: a resistance that enters the equations as
+``1/R`` and rises to ``1 + d`` times nominal changes its flow by ``d / (1 + d)``,
+so at ``d`` = 7 a 10 % error in ``d`` is 1.5 % of the effect, less than what the
+other parameters' 5 % tolerances leave on a window; the filter absorbs most of a
+slow effect into its state; and the window ends at the next switch. The two
+tanks' outlets R1 (5-8 times nominal) and R2 (9-14 times) were sized 40-90 %
+short. Yet the record holds the size: the levels between the valve's switches,
+and the switch times themselves, depend on it, and the samples before the onset
+fix the plant's own mismatch.
+
+:func:`record_size` simulates the model over the record from the plant's initial
+state (known, else fitted), in the estimate's first mode, switching where a guard
+of the automaton holds on the model's own outputs (the crossing located between
+the samples on the guard's margin, the state carried over the switch), as the
+plant does (:mod:`bondgraph.simulation`); each mode by its exact ZOH
+discretisation at the parameters. The unknowns are ``log(1 + d)`` (the parameter
+keeps its sign), the onset time (the step that holds it split there), the base
+parameters with a tolerance (in half-widths, prior ``N(0, 1)``: the windowed
+evidence's model, :mod:`diagnosis.robust_evidence`) and the initial state when it
+is not known; the cost is the noise-weighted squared output error plus the
+prior's. Levenberg-Marquardt (finite-difference Jacobian) in three stages: the
+tolerances on the samples before the onset alone, where the fault does not act;
+the size and onset from the best point of a multiplicative grid (around the
+window's size and on a fixed ladder, at onsets back to ``8 W`` samples before the
+window's: the detector dates a slow change late); then everything. The fit stands
+only when it explains the record at the noise level (the weighted squared error
+within the false-alarm level of a chi-square with one degree of freedom per
+sample); its standard error is the fit's (the nuisance counted in it). Only for
+models whose modes share one state vector, and guards that are single relations
+of the outputs (else None: the window's size stands).
+
+The functions take the :class:`~diagnosis.robust.RobustDiagnoser` as ``dg``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .robust_filters import numeric_abcd, parameter_value, zoh
+
+__all__ = ["record_size"]
+
+
+def _shared_states(dg):
+    """The state names every mode shares in the same order, or None."""
+    names = None
+    for ss in dg._models.values():
+        st = list(getattr(ss, "states", None) or [])
+        if names is None:
+            names = st
+        elif st != names:
+            return None
+    return names
+
+
+def _margins(dg):
+    """The automaton's guards as margins ``[(source, target, g(y) -> float)]``, the
+    guard holding where ``g >= 0`` (a single relation of the outputs), or None when
+    a guard is not one relation."""
+    import sympy
+
+    from bondgraph.expressions import lambdify_numpy
+    from bondgraph.model import symbol
+
+    names = dg.mode_names
+    syms = [symbol(o) for o in dg.output_names]
+    out = []
+    for tr in getattr(dg.automaton, "transitions", None) or ():
+        if tr.source not in names or tr.target not in names:
+            continue
+        e = tr.guard.expr
+        if isinstance(e, (sympy.GreaterThan, sympy.StrictGreaterThan)):
+            diff = e.lhs - e.rhs
+        elif isinstance(e, (sympy.LessThan, sympy.StrictLessThan)):
+            diff = e.rhs - e.lhs
+        else:
+            return None
+        fn = lambdify_numpy(syms, diff)
+        out.append((names.index(tr.source), names.index(tr.target),
+                    lambda yv, fn=fn: np.broadcast_to(np.asarray(fn(yv), float),
+                                                      np.shape(yv)[1:])))
+    return out
+
+
+def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_iter=30):
+    """The relative size of a change of parameter ``name`` at sample ``k1``, fitted
+    over the record (see the module docstring): ``(size, std, cost, level)`` or
+    None when the models do not share one state vector, a mode is missing, or the
+    fit does not explain the record at the noise level.
+
+    ``est`` (N,) the estimate's mode indices: the model starts in ``est[0]`` and
+    then follows its own automaton; samples where ``est`` has no mode (-1) are left
+    out of the cost; ``k1`` the window's onset and ``d0`` its size (start points),
+    ``W`` the cost window (the onset's grid steps back by multiples of it);
+    ``x0`` the plant's known initial state (state name -> value), else fitted.
+    ``cost`` is the fit's weighted squared output error (noise units, samples
+    left out excluded) and ``level`` the noise level it was judged against.
+    """
+    from scipy.special import ndtri
+
+    states = _shared_states(dg)
+    N, m = y.shape
+    est = np.asarray(est)
+    if states is None or not len(states) or N < 2 or not (0 < k1 < N) or est[0] < 0:
+        return None
+    n = len(states)
+    ss_of = {a: dg._models[mn] for a, mn in enumerate(dg.mode_names)}
+    if any(name not in getattr(ss, "parameters", {name: None}) for ss in ss_of.values()):
+        return None
+    tol = {k: v for k, v in dg._tol.items() if all(k in getattr(ss, "parameters", {k: None})
+                                                  for ss in ss_of.values())}
+    pnames = sorted(tol)
+    nominal = {k: float(parameter_value(next(iter(ss_of.values())), k, dg.params))
+               for k in pnames + [name]}
+    half = np.array([0.5 * (tol[k][1] - tol[k][0]) for k in pnames])
+    centre = np.array([0.5 * (tol[k][1] + tol[k][0]) for k in pnames])
+    sd = np.asarray(dg.noise_std, float)
+    floor = 1e-6 * max(float(np.nanmax(np.abs(y))), 1e-300)
+    sd = np.where(sd > 0, sd, floor)
+    valid = (~np.asarray(missing, bool)) & (est >= 0)[:, None]
+    nval = int(valid.sum())
+    if nval < 2 * (len(pnames) + 1 + n):
+        return None
+    free_x0 = not (x0 and all(s in x0 for s in states))
+    xs0 = np.array([float(x0[s]) for s in states]) if not free_x0 else None
+    if free_x0:
+        # the nominal first mode's equilibrium-ish least-squares start from the first
+        # sample (refined by the fit: the state enters linearly)
+        A, B, C, D = (np.atleast_2d(np.asarray(M, float))
+                      for M in numeric_abcd(ss_of[int(est[0])], dg.params))
+        xs0 = np.linalg.lstsq(C, y[0] - D @ u[0], rcond=None)[0]
+    guards = _margins(dg)
+    if guards is None:
+        return None
+    a0 = int(est[0])
+
+    def matrices(theta, lam):
+        """Per mode, before and after the onset: (A, B, Ad, Bd, C, D, du)."""
+        vals = {k: float(centre[i] + theta[i] * half[i]) for i, k in enumerate(pnames)}
+        pre = {**dg.params, **vals}
+        post = {**pre, name: nominal[name] * math.exp(lam)}
+        out = {}
+        for a, mn in enumerate(dg.mode_names):
+            ss = dg._models[mn]
+            for tag, par in (("pre", pre), ("post", post)):
+                A, B, C, D = (np.atleast_2d(np.asarray(M, float))
+                              for M in numeric_abcd(ss, par))
+                Ad, Bd = zoh(A, B, dt)
+                # the record's inputs are what the plant received (a source's value
+                # parameter only sets the model's default input)
+                du = np.zeros(0)
+                out[a, tag] = (A, B, Ad, Bd, C, D, du)
+        return out
+
+    def run_mode(Ad, Bd, C, D, du, x, lo, hi):
+        """States (hi - lo, n) and outputs of one mode from ``x`` at ``lo`` (modal
+        first-order recursions, ``x[k+1] = Ad x[k] + Bd u[k]``), and the state at
+        ``hi``."""
+        ue = u[lo:hi] + du[None] if du.size else u[lo:hi]
+        bu = ue @ Bd.T
+        lamd, V = np.linalg.eig(Ad)
+        if np.linalg.cond(V) < 1e8:
+            from scipy.signal import lfilter
+
+            Vi = np.linalg.inv(V)
+            z0 = Vi @ x
+            bz = bu @ Vi.T
+            Z = np.empty((hi - lo + 1, n), complex)
+            Z[0] = z0
+            for i in range(n):
+                Z[1:, i] = lfilter([1.0], [1.0, -lamd[i]], bz[:, i], zi=[lamd[i] * z0[i]])[0]
+            X = (Z @ V.T).real
+        else:
+            X = np.empty((hi - lo + 1, n))
+            X[0] = x
+            for k in range(hi - lo):
+                X[k + 1] = Ad @ X[k] + bu[k]
+        return X[:-1], X[:-1] @ C.T + ue @ D.T, X[-1]
+
+    def simulate(theta, lam, xi, t1):
+        """The model's outputs (N, m) with its own automaton: a guard read on the
+        model's outputs, the switch at the crossing located between the samples
+        (linear in the guard's margin) and the state carried over it, as the
+        plant switches (:mod:`bondgraph.simulation`); the parameter changes at the
+        time ``t1`` (the step that holds it split there)."""
+        mats = matrices(theta, lam)
+        kc = min(N, max(1, int(math.floor((t1 - t[0]) / dt))))   # the step [kc, kc+1) holds t1
+        yh = np.empty((N, m))
+        x = np.array(xi, float)
+        a, k = a0, 0
+        for _ in range(4 * N):
+            if k >= N:
+                break
+            tag = "pre" if k <= kc else "post"
+            A, B, Ad, Bd, C, D, du = mats[a, tag]
+            hi = min(kc if k < kc else kc + 1 if k == kc else N, N)
+            X, Y, xe = run_mode(Ad, Bd, C, D, du, x, k, hi)
+            # the first sample after k where a guard out of a holds
+            hit, dst = hi, None
+            if hi - k > 1:
+                for src, d_, gm in guards:
+                    if src != a:
+                        continue
+                    g = np.asarray(gm(Y.T), float).reshape(-1)
+                    h = np.flatnonzero(g[1:] >= 0.0)
+                    if h.size and k + 1 + int(h[0]) < hit:
+                        hit, dst, gsel = k + 1 + int(h[0]), d_, g
+            if k == kc and hi == kc + 1 and dst is None:
+                # the onset's step: pre over [kc dt, t1), post to the next sample
+                yh[k] = Y[0]
+                ue = u[k] + du if du.size else u[k]
+                tau = min(dt, max(0.0, t1 - kc * dt))
+                xm = (zoh(A, B, tau)[0] @ x + zoh(A, B, tau)[1] @ ue) if tau > 0 else x
+                A2, B2 = mats[a, "post"][0], mats[a, "post"][1]
+                du2 = mats[a, "post"][6]
+                ue2 = u[k] + du2 if du2.size else u[k]
+                Ad2, Bd2 = zoh(A2, B2, dt - tau) if dt - tau > 0 else (np.eye(n), 0 * B2)
+                x = Ad2 @ xm + Bd2 @ ue2
+                k = kc + 1
+                continue
+            if dst is None:
+                yh[k:hi] = Y
+                x, k = xe, hi
+                continue
+            # switch inside the step [hit - 1, hit): located on the guard's margin
+            j = hit - k
+            yh[k:hit] = Y[:j]
+            g0, g1 = float(gsel[j - 1]), float(gsel[j])
+            xa = X[j - 1]
+            ue = u[hit - 1] + du if du.size else u[hit - 1]
+            tau = dt * (min(1.0, max(0.0, -g0 / (g1 - g0))) if g1 > g0 and g0 < 0 else 0.0)
+            Ad1, Bd1 = zoh(A, B, tau) if tau > 0.0 else (np.eye(n), 0 * B)
+            A2, B2 = mats[dst, tag][0], mats[dst, tag][1]
+            Ad2, Bd2 = zoh(A2, B2, dt - tau) if dt - tau > 0.0 else (np.eye(n), 0 * B2)
+            x = Ad2 @ (Ad1 @ xa + Bd1 @ ue) + Bd2 @ ue
+            a, k = dst, hit
+        return yh
+
+    P = len(pnames)
+    it1 = 1 + P            # index of the onset time in the parameter vector
+
+    def residual(p, upto=N):
+        lam, theta, t1 = p[0], p[1:1 + P], p[it1]
+        if not (abs(lam) < 20.0 and t[1] <= t1 <= t[-1]):
+            return None
+        xi = p[2 + P:] if free_x0 else xs0
+        yh = simulate(theta, lam, xi, t1)
+        r = np.where(valid, (y - yh) / sd[None], 0.0)
+        r[upto:] = 0.0
+        return np.concatenate([r.ravel(), theta])
+
+    def fit(p, free, upto=N):
+        """Levenberg-Marquardt over the entries ``free`` of ``p``: (cost, p, r, H)."""
+        r = residual(p, upto)
+        if r is None:
+            return None
+        cost = float(r @ r)
+        mu, H = 1e-3, None
+        for _ in range(max_iter):
+            Jc = np.empty((r.size, len(free)))
+            for c_, i in enumerate(free):
+                h = 0.05 * dt if i == it1 else 1e-4 * max(1.0, abs(p[i])) if i < it1 else \
+                    1e-6 * max(float(np.abs(xs0).max(initial=0.0)), 1e-12)
+                q = p.copy()
+                q[i] += h
+                rq = residual(q, upto)
+                if rq is None:
+                    q[i] -= 2 * h
+                    rq, h = residual(q, upto), -h
+                if rq is None:
+                    return None
+                Jc[:, c_] = (rq - r) / h
+            H = Jc.T @ Jc
+            g = Jc.T @ r
+            improved = done = False
+            for _ in range(10):
+                step = np.linalg.solve(H + mu * np.diag(np.maximum(np.diag(H), 1e-12)), -g)
+                q = p.copy()
+                q[free] += step
+                rq = residual(q, upto)
+                cq = float(rq @ rq) if rq is not None else math.inf
+                if cq < cost:
+                    done = cost - cq < 1e-7 * cost
+                    p, r, cost = q, rq, cq
+                    mu = max(mu / 3.0, 1e-9)
+                    improved = True
+                    break
+                mu *= 4.0
+            if not improved or done:
+                break
+        return cost, p, r, H
+
+    lam0 = math.log1p(d0) if math.isfinite(d0) and d0 > -1.0 else 0.0
+    p = np.concatenate([[lam0], np.zeros(P), [float(t[k1])], xs0 if free_x0 else []])
+    xfree = list(range(2 + P, p.size))
+    # the plant's own mismatch from the samples before the onset (where the fault
+    # does not act): the tolerances' nuisance first fitted there
+    got = fit(p, list(range(1, 1 + P)) + xfree, upto=k1)
+    if got is None:
+        return None
+    p = got[1]
+    # the window's size may be far off (a first-order read of a large change), and
+    # its onset late (the detector dates a slow change late): the start is the best
+    # of a coarse multiplicative grid around the size, at onsets back from it
+    # (and sizes from a fixed ladder too: a window's size can be absurd, 1e8 times
+    # nominal for a pipe whose first-order response saturates)
+    lams = sorted({lam0 + dl for dl in (-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0)
+                   if abs(lam0 + dl) < 20.0}
+                  | {k_ * math.log(2.0) for k_ in (-4, -2, -1, 1, 2, 3, 4, 6, 8, 10)})
+    best = None
+    for back in (0, W, 2 * W, 4 * W, 8 * W):
+        if k1 - back < 1:
+            continue
+        for lm in lams:
+            q = p.copy()
+            q[0] = lm
+            q[it1] = float(t[k1 - back])
+            r = residual(q)
+            if r is None:
+                continue
+            c = float(r @ r)
+            if best is None or c < best[0]:
+                best = (c, q)
+    if best is None:
+        return None
+    # the size and onset alone, then everything
+    got = fit(best[1], [0, it1])
+    if got is None:
+        return None
+    got = fit(got[1], list(range(p.size)))
+    if got is None or got[3] is None:
+        return None
+    cost, p, r, H = got
+    # explained at the noise level: the weighted squared error of the valid samples
+    # (the prior's terms are the nuisance's, not data) within the false-alarm level
+    # of a chi-square with one degree of freedom per sample
+    e = float(np.sum(r[:N * m] ** 2))
+    level = nval + float(-ndtri(dg.options.alpha)) * math.sqrt(2.0 * nval)
+    if not e <= level:
+        return None
+    try:
+        cov = np.linalg.inv(H)
+    except np.linalg.LinAlgError:
+        return None
+    d = math.expm1(float(p[0]))
+    std = math.exp(float(p[0])) * math.sqrt(max(float(cov[0, 0]), 0.0))
+    return d, std, e, level
