@@ -95,14 +95,13 @@ import numpy as np
 
 from .bank import _hold_last
 from .robust_accommodate import retrack_corrected, retrack_input, retrack_without
-from .robust_size import record_size
-from .robust_hypotheses import key_target
 from .robust_component import component_tracking
 from .robust_filters import DFilter, ModeFilter, numeric_abcd
-from .robust_hypotheses import hypotheses
+from .robust_hypotheses import hypotheses, key_target
 from .robust_isolate import isolate, onset_search
 from .robust_modes import guard_functions, runlength, track, unguarded_before
 from .robust_options import RobustError, RobustOptions
+from .robust_size import record_size
 from .robust_stuck import forced_tracking
 
 __all__ = ["RobustDiagnoser", "RobustOptions", "RobustError", "relative_tolerances",

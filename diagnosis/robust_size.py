@@ -143,7 +143,7 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
     a0 = int(est[0])
 
     def matrices(theta, lam):
-        """Per mode, before and after the onset: (A, B, Ad, Bd, C, D, du)."""
+        """Per mode, before and after the onset: (A, B, Ad, Bd, C, D)."""
         vals = {k: float(centre[i] + theta[i] * half[i]) for i, k in enumerate(pnames)}
         pre = {**dg.params, **vals}
         post = {**pre, name: nominal[name] * math.exp(lam)}
@@ -156,15 +156,14 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
                 Ad, Bd = zoh(A, B, dt)
                 # the record's inputs are what the plant received (a source's value
                 # parameter only sets the model's default input)
-                du = np.zeros(0)
-                out[a, tag] = (A, B, Ad, Bd, C, D, du)
+                out[a, tag] = (A, B, Ad, Bd, C, D)
         return out
 
-    def run_mode(Ad, Bd, C, D, du, x, lo, hi):
+    def run_mode(Ad, Bd, C, D, x, lo, hi):
         """States (hi - lo, n) and outputs of one mode from ``x`` at ``lo`` (modal
         first-order recursions, ``x[k+1] = Ad x[k] + Bd u[k]``), and the state at
         ``hi``."""
-        ue = u[lo:hi] + du[None] if du.size else u[lo:hi]
+        ue = u[lo:hi]
         bu = ue @ Bd.T
         lamd, V = np.linalg.eig(Ad)
         if np.linalg.cond(V) < 1e8:
@@ -200,9 +199,9 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
             if k >= N:
                 break
             tag = "pre" if k <= kc else "post"
-            A, B, Ad, Bd, C, D, du = mats[a, tag]
+            A, B, Ad, Bd, C, D = mats[a, tag]
             hi = min(kc if k < kc else kc + 1 if k == kc else N, N)
-            X, Y, xe = run_mode(Ad, Bd, C, D, du, x, k, hi)
+            X, Y, xe = run_mode(Ad, Bd, C, D, x, k, hi)
             # the first sample after k where a guard out of a holds
             hit, dst = hi, None
             if hi - k > 1:
@@ -216,14 +215,13 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
             if k == kc and hi == kc + 1 and dst is None:
                 # the onset's step: pre over [kc dt, t1), post to the next sample
                 yh[k] = Y[0]
-                ue = u[k] + du if du.size else u[k]
-                tau = min(dt, max(0.0, t1 - kc * dt))
+                ue = u[k]
+                # (t1 from the record's start, as kc: a record need not start at 0)
+                tau = min(dt, max(0.0, t1 - t[0] - kc * dt))
                 xm = (zoh(A, B, tau)[0] @ x + zoh(A, B, tau)[1] @ ue) if tau > 0 else x
                 A2, B2 = mats[a, "post"][0], mats[a, "post"][1]
-                du2 = mats[a, "post"][6]
-                ue2 = u[k] + du2 if du2.size else u[k]
                 Ad2, Bd2 = zoh(A2, B2, dt - tau) if dt - tau > 0 else (np.eye(n), 0 * B2)
-                x = Ad2 @ xm + Bd2 @ ue2
+                x = Ad2 @ xm + Bd2 @ ue
                 k = kc + 1
                 continue
             if dst is None:
@@ -235,7 +233,7 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
             yh[k:hit] = Y[:j]
             g0, g1 = float(gsel[j - 1]), float(gsel[j])
             xa = X[j - 1]
-            ue = u[hit - 1] + du if du.size else u[hit - 1]
+            ue = u[hit - 1]
             tau = dt * (min(1.0, max(0.0, -g0 / (g1 - g0))) if g1 > g0 and g0 < 0 else 0.0)
             Ad1, Bd1 = zoh(A, B, tau) if tau > 0.0 else (np.eye(n), 0 * B)
             A2, B2 = mats[dst, tag][0], mats[dst, tag][1]

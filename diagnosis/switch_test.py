@@ -65,7 +65,8 @@ __all__ = ["SwitchTest", "ONE_CALL_STRADDLE"]
 
 #: Whether the compiled switch test of a bank with straddle maps weighs every
 #: hypothesis in one call (:func:`diagnosis.straddle_kernels.switch_straddle`);
-#: False: one call per target mode and per refinement (the same numbers; tests).
+#: False: one call per target mode and per refinement, every restart's terms
+#: summed (the reference: the same decisions and states, costs to rounding; tests).
 ONE_CALL_STRADDLE = True
 
 
@@ -221,8 +222,9 @@ class SwitchTest:
         maps (discrete-time banks: the noisy scenarios' switch test) every
         target's costs, refinement and acceptance in one compiled call
         (:func:`diagnosis.straddle_kernels.switch_straddle`; with a hand-over
-        of pure copies the window's rows too), the same numbers to the bit
-        as those per-target calls (:data:`ONE_CALL_STRADDLE` False).
+        of pure copies the window's rows too): the restart costs in closed
+        form over a finite window, so the same costs as those per-target calls
+        (:data:`ONE_CALL_STRADDLE` False) to rounding, not to the bit.
         """
         rk = self._rk
         if rk is None:

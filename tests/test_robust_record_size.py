@@ -36,7 +36,17 @@ CASES = [
 
 @pytest.mark.parametrize("system, par, seed, comp, onset, profile, label, size", CASES)
 def test_a_parameter_fault_sized_over_the_record(system, par, seed, comp, onset, profile, label,
-                                                 size):
+                                                 size, monkeypatch):
+    import diagnosis.robust as robust
+
+    calls = []
+
+    def spy(*args, **kw):
+        calls.append((args, kw))
+        return record_size(*args, **kw)
+
+    record_size = robust.record_size
+    monkeypatch.setattr(robust, "record_size", spy)
     _, r = campaign_run(system, parameters=par, noise_seed=seed, component=comp, onset=onset,
                         input=profile)
     got = {e["candidate"]: e for e in r.estimates}
@@ -47,6 +57,14 @@ def test_a_parameter_fault_sized_over_the_record(system, par, seed, comp, onset,
     # its standard error is honest: the truth within 4 of them, and below 10 % of it
     assert abs(e["size"] - size) <= 4 * e["std"] and e["std"] < 0.1 * size
     assert e["uncertainty_bound"] == 0.0 and math.isfinite(e["window_std"])
+    if system == "paper":
+        # a record need not start at t = 0: the same fit on the record's times shifted
+        args, kw = next(c for c in calls if c[0][8] == comp[0])
+        base = record_size(*args, **kw)
+        shifted = record_size(*args[:1], args[1] + 10.0, *args[2:], **kw)
+        assert base is not None and shifted is not None
+        assert shifted[0] == pytest.approx(base[0], rel=1e-6)
+        assert shifted[1] == pytest.approx(base[1], rel=1e-3)
     # a parameter estimate that does not explain the record keeps its window's size
     for other in got.values():
         if other["kind"] == "parameter" and other["candidate"] != label:
