@@ -143,7 +143,9 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
     a0 = int(est[0])
 
     def matrices(theta, lam):
-        """Per mode, before and after the onset: (A, B, Ad, Bd, C, D)."""
+        """Per mode, before and after the onset: (A, B, Ad, Bd, C, D, modal), ``modal``
+        Ad's eigen-decomposition ``(lamd, V, V^-1)`` for :func:`run_mode`, or None
+        when V is ill-conditioned (computed once per fit step, not per segment)."""
         vals = {k: float(centre[i] + theta[i] * half[i]) for i, k in enumerate(pnames)}
         pre = {**dg.params, **vals}
         post = {**pre, name: nominal[name] * math.exp(lam)}
@@ -156,20 +158,21 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
                 Ad, Bd = zoh(A, B, dt)
                 # the record's inputs are what the plant received (a source's value
                 # parameter only sets the model's default input)
-                out[a, tag] = (A, B, Ad, Bd, C, D)
+                lamd, V = np.linalg.eig(Ad)
+                modal = (lamd, V, np.linalg.inv(V)) if np.linalg.cond(V) < 1e8 else None
+                out[a, tag] = (A, B, Ad, Bd, C, D, modal)
         return out
 
-    def run_mode(Ad, Bd, C, D, x, lo, hi):
+    def run_mode(Ad, Bd, C, D, modal, x, lo, hi):
         """States (hi - lo, n) and outputs of one mode from ``x`` at ``lo`` (modal
         first-order recursions, ``x[k+1] = Ad x[k] + Bd u[k]``), and the state at
         ``hi``."""
         ue = u[lo:hi]
         bu = ue @ Bd.T
-        lamd, V = np.linalg.eig(Ad)
-        if np.linalg.cond(V) < 1e8:
+        if modal is not None:
             from scipy.signal import lfilter
 
-            Vi = np.linalg.inv(V)
+            lamd, V, Vi = modal
             z0 = Vi @ x
             bz = bu @ Vi.T
             Z = np.empty((hi - lo + 1, n), complex)
@@ -199,9 +202,9 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
             if k >= N:
                 break
             tag = "pre" if k <= kc else "post"
-            A, B, Ad, Bd, C, D = mats[a, tag]
+            A, B, Ad, Bd, C, D, modal = mats[a, tag]
             hi = min(kc if k < kc else kc + 1 if k == kc else N, N)
-            X, Y, xe = run_mode(Ad, Bd, C, D, x, k, hi)
+            X, Y, xe = run_mode(Ad, Bd, C, D, modal, x, k, hi)
             # the first sample after k where a guard out of a holds
             hit, dst = hi, None
             if hi - k > 1:
@@ -218,7 +221,11 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
                 ue = u[k]
                 # (t1 from the record's start, as kc: a record need not start at 0)
                 tau = min(dt, max(0.0, t1 - t[0] - kc * dt))
-                xm = (zoh(A, B, tau)[0] @ x + zoh(A, B, tau)[1] @ ue) if tau > 0 else x
+                if tau > 0:
+                    Ad1, Bd1 = zoh(A, B, tau)
+                    xm = Ad1 @ x + Bd1 @ ue
+                else:
+                    xm = x
                 A2, B2 = mats[a, "post"][0], mats[a, "post"][1]
                 Ad2, Bd2 = zoh(A2, B2, dt - tau) if dt - tau > 0 else (np.eye(n), 0 * B2)
                 x = Ad2 @ xm + Bd2 @ ue
