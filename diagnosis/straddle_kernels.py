@@ -23,19 +23,26 @@ restart costs, its refinement and :meth:`SwitchTest.better`, in the order
 of the per-target calls; in noise the test runs hundreds of times per
 record, and its Python calls cost more than its sums.
 
-Over a finite window the restart costs are computed in closed form: per
+Over a finite window the restart costs are ranked in closed form: per
 observer ``sum_{tau >= s} (R[tau] + h Phi^(tau-s) d)^2 = S2[s] + 2 d . W[s]
 + d' G[L - s] d``, the suffix sums ``S2`` of ``R^2`` and ``W[s] = R[s] h +
 W[s + 1] Phi`` by one backward pass, ``G`` the Gram sums of the powers
 (:func:`gram`, cached per bank): O(L n^2) per target and window instead of
 the O(L^2 n) terms (a 170-sample window of the buck: 85 -> 33 us per test).
-The costs are the same to rounding (not to the bit: the decisions, the
-states and the refinement's correction are the same, checked against the
-per-target calls, which sum every term, in ``tests/test_rewind_kernels.py``
-and on every switch test of the bundled noisy scenarios); the last
-sample's term (``zlast``) is the same to the bit. A window with a
-non-finite row sums every term (:func:`diagnosis.rewind_kernels._restart_sum`),
-as the per-target calls do: the same bits.
+The expanded square rounds otherwise than the sum of its terms: it breaks
+exact ties (a restart that is staying) and cancels when a restart explains a
+large transient (``R ~ -h Phi^(tau-s) d``: at 1e8 thresholds the cost loses
+every digit). So each closed-form cost comes with a bound on how far it and
+the term-by-term sum can be from the exact sum (:func:`_gamma` times the
+terms' size, from the same recursion and Gram sums on absolute values), and
+every cost the decision reads is summed term by term
+(:func:`diagnosis.rewind_kernels._restart_sum`): the starts (and the refined
+grid points) whose cost may be the least, the refined samples, the guard's
+crossing. The decision, every cost it reads and the accepted one are those of
+the per-target calls, to the bit (``tests/test_rewind_kernels.py``, and every
+switch test of the bundled noisy scenarios); the last sample's term
+(``zlast``) is the same to the bit anyway. A window with a non-finite row,
+state change, prior state or input sums every term, as the per-target calls do.
 """
 from __future__ import annotations
 
@@ -49,11 +56,14 @@ __all__ = ["straddle_costs", "switch_straddle", "switch_straddle_copies", "pack_
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _straddle(R, hp, obj, Tb, sa, dl, prefix, Xp, U, g0, g1, PaT, E, F, tgt, torder, Wt,
-              D, cost, zlast, best, quad, Gc, S2, Wv):  # pragma: no cover
+              D, cost, zlast, best, quad, Gc, Ga, S2, Wv, Wa):  # pragma: no cover
     # D[i, g] (N_o, n): the restart correction of hypothesis (sa[i], delta_g);
     # cost[i, g], zlast[i, g] as restart_costs with start sa[i] and states
-    # dl[sa[i]] + D[i, g] (with ``quad``: by _quad_cost, from the rows' sums
-    # S2, Wv and the Gram sums Gc); best[i] the first g of least cost (numpy's argmin)
+    # dl[sa[i]] + D[i, g]; best[i] the first g of least cost (numpy's argmin).
+    # With ``quad`` the costs are ranked in closed form (_quad_cost, from the
+    # rows' sums S2, Wv, Wa and the Gram sums Gc, Ga), and every grid point
+    # whose cost may be the least is summed term by term (_restart_sum): best[i]
+    # and cost[i, best[i]] are the full sums' to the bit (other costs to rounding)
     n = hp.shape[2]
     na = PaT.shape[1]
     nb = E.shape[1]
@@ -61,7 +71,10 @@ def _straddle(R, hp, obj, Tb, sa, dl, prefix, Xp, U, g0, g1, PaT, E, F, tgt, tor
     G = E.shape[0]
     xa = np.empty(na)
     Db = np.empty(nb)
-    dlt = np.empty(dl.shape[1:])
+    dlt = np.empty((G,) + dl.shape[1:])
+    eg = np.empty(G)
+    exg = np.empty(G, np.bool_)
+    gam = _gamma(R.shape[0], obj.shape[0], n)
     for i in range(sa.shape[0]):
         s = sa[i]
         for q in range(na):
@@ -86,13 +99,20 @@ def _straddle(R, hp, obj, Tb, sa, dl, prefix, Xp, U, g0, g1, PaT, E, F, tgt, tor
                     D[i, g, o, r] = v
             for o in range(dl.shape[1]):
                 for l in range(n):
-                    dlt[o, l] = dl[s, o, l] + D[i, g, o, l]
+                    dlt[g, o, l] = dl[s, o, l] + D[i, g, o, l]
             if quad:
-                c_, zl = _quad_cost(R, hp, Gc, obj, Tb, s, dlt, S2, Wv)
+                c_, zl, m_ = _quad_cost(R, hp, Gc, Ga, obj, Tb, s, dlt[g], S2, Wv, Wa)
+                cost[i, g] = prefix[s] + c_
+                eg[g] = _err(gam, m_, cost[i, g])
+                exg[g] = False
             else:
-                c_, zl = _restart_sum(R, hp, obj, Tb, s, dlt)
-            cost[i, g] = prefix[s] + c_
+                c_, zl = _restart_sum(R, hp, obj, Tb, s, dlt[g])
+                cost[i, g] = prefix[s] + c_
+                exg[g] = True
             zlast[i, g] = zl
+        if quad:
+            # every grid point that may be the least: its cost summed term by term
+            _exact_near_min(cost[i], zlast[i], eg, exg, G, R, hp, obj, Tb, dlt, prefix, s, True)
         b = 0
         for g in range(1, G):
             # numpy's argmin: the first least value; a NaN wins where it first occurs
@@ -129,16 +149,19 @@ def straddle_costs(R: np.ndarray, hp: np.ndarray, obj: np.ndarray, Tb: np.ndarra
     _straddle(R, hp, obj, Tb, np.ascontiguousarray(sa, np.int64),
               np.ascontiguousarray(dl, dtype=float), np.ascontiguousarray(prefix, dtype=float),
               np.ascontiguousarray(Xp, dtype=float), np.ascontiguousarray(U, dtype=float),
-              g0, g1, PaT, E, F, tgt, torder, Wt, D, cost, zlast, best, False, _NO4, _NO2, _NO3)
+              g0, g1, PaT, E, F, tgt, torder, Wt, D, cost, zlast, best, False, _NO4, _NO4, _NO2,
+              _NO3, _NO3)
     return D, cost, zlast, best
 
 
 # -- the whole switch test of a bank with straddle maps, in one call -----------
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _suffix_sums(R, Phi, hp, obj, S2, Wv):  # pragma: no cover
+def _suffix_sums(R, Phi, hp, obj, S2, Wv, Wa):  # pragma: no cover
     # per used observer o (ob = obj[o]) and start s: S2[s, o] = sum_{tau >= s} R[tau, ob]^2
     # and Wv[s, o] = sum_{tau >= s} R[tau, ob] hp[ob, tau - s] (hp[d] = h Phi^d), by the
-    # backward recursion Wv[s] = R[s] h + Wv[s + 1] Phi: O(L n^2), not O(L^2 n)
+    # backward recursion Wv[s] = R[s] h + Wv[s + 1] Phi: O(L n^2), not O(L^2 n); Wa the
+    # same recursion on absolute values (|R| |h| + Wa[s + 1] |Phi|), the size that
+    # bounds the rounding of Wv and of the terms' cross products (_quad_cost)
     L = R.shape[0]
     n = hp.shape[2]
     for o in range(obj.shape[0]):
@@ -150,34 +173,48 @@ def _suffix_sums(R, Phi, hp, obj, S2, Wv):  # pragma: no cover
             S2[s, o] = acc
             for m in range(n):
                 v = r * hp[ob, 0, m]
+                va = abs(v)
                 if s + 1 < L:
                     for k in range(n):
                         v += Wv[s + 1, o, k] * Phi[ob, k, m]
+                        va += Wa[s + 1, o, k] * abs(Phi[ob, k, m])
                 Wv[s, o, m] = v
+                Wa[s, o, m] = va
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _quad_cost(R, hp, Gc, obj, Tb, s, d, S2, Wv):  # pragma: no cover
+def _quad_cost(R, hp, Gc, Ga, obj, Tb, s, d, S2, Wv, Wa):  # pragma: no cover
     # _restart_sum by expanding the square, for finite rows: per observer
     # sum_{tau >= s} (R[tau] + hp[tau - s] . d)^2 = S2[s] + 2 d . Wv[s] + d' Gc[L - s] d
     # with Gc[m] = sum_{k < m} hp[k]' hp[k] (_suffix_sums' S2, Wv); O(n^2) per start.
-    # The same sum to rounding; the last sample's term (zl) exactly as _restart_sum
+    # The same sum to rounding; the last sample's term (zl) exactly as _restart_sum.
+    # Also the terms' size sum_o (S2 + 2 |d| . Wa[s] + |d|' Ga[L - s] |d|) / t^2 (Ga the
+    # Gram sums of |hp|): both this sum and _restart_sum's are within
+    # _gamma(...) times it of the exact value (cancellation when R ~ -hp . d is large)
     L = R.shape[0]
     n = hp.shape[2]
     g = L - s
     c = 0.0
     zl = 0.0
+    sz = 0.0
     for o in range(obj.shape[0]):
         ob = obj[o]
         t_ = Tb[o]
         q = S2[s, o]
+        qa = q
         for m in range(n):
             dm = d[ob, m]
+            am = abs(dm)
             v = 2.0 * Wv[s, o, m]
+            va = 2.0 * Wa[s, o, m]
             for k in range(n):
                 v += Gc[ob, g, m, k] * d[ob, k]
+                va += Ga[ob, g, m, k] * abs(d[ob, k])
             q += dm * v
-        c += q / (t_ * t_)
+            qa += am * va
+        t2 = t_ * t_
+        c += q / t2
+        sz += qa / t2
         x = R[L - 1, ob]
         for l in range(n):
             x += hp[ob, L - 1 - s, l] * d[ob, l]
@@ -185,38 +222,100 @@ def _quad_cost(R, hp, Gc, obj, Tb, s, d, S2, Wv):  # pragma: no cover
         v = x * x
         if zl == zl and not v <= zl:
             zl = v
-    return c, zl
+    return c, zl, sz
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _target_costs(quad, R, Phi, hp, Gc, obj, Tb, dl, base, cost, zlast, S2, Wv):  # pragma: no cover
+def _gamma(L, o, n):  # pragma: no cover
+    # a bound, relative to _quad_cost's size, on how far its closed form and
+    # _restart_sum's term-by-term sum can each be from the exact sum (products of
+    # n + 2 factors, sums of L o terms, the recursion and Gram sums over L steps),
+    # taken 8 times over: only which costs are summed again depends on it
+    return 8.0 * (L + n + 4) * (o + n + 2) * 2.220446049250313e-16
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _err(gam, sz, cost):  # pragma: no cover
+    # how far a closed-form cost (prefix added) may be from the full sum's
+    return gam * sz + 4.440892098500626e-16 * abs(cost) + 1e-300
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _exact_near_min(cost, zlast, err, ex, K, R, hp, obj, Tb, dl, base, s0, one):  # pragma: no cover
+    # cost[:K] of the restarts with state changes dl[k] (from start s0 if ``one``,
+    # else from start k; base[s0] or base[k] before it): every cost not yet
+    # exact (ex[k] False: the closed form's, within err[k] of the full sum) that
+    # may be the least, or is not finite, summed term by term (_restart_sum), so
+    # that the first least value (numpy's argmin, _argmin) and its cost are the
+    # full sums': a cost whose lower bound is above the least upper bound cannot be it
+    U = np.inf
+    for k in range(K):
+        v = cost[k] if ex[k] else cost[k] + err[k]
+        if v < U:
+            U = v
+    for k in range(K):
+        if ex[k] or cost[k] - err[k] > U:
+            continue
+        s = s0 if one else k
+        c, zl = _restart_sum(R, hp, obj, Tb, s, dl[k])
+        cost[k] = base[s] + c
+        zlast[k] = zl
+        ex[k] = True
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _exact_at(cost, zlast, ex, s, R, hp, obj, Tb, dl, base):  # pragma: no cover
+    # the cost of the restart from s summed term by term, if not yet
+    if not ex[s]:
+        c, zl = _restart_sum(R, hp, obj, Tb, s, dl[s])
+        cost[s] = base[s] + c
+        zlast[s] = zl
+        ex[s] = True
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _target_costs(quad, R, Phi, hp, Gc, Ga, obj, Tb, dl, base, cost, zlast, err, ex, S2, Wv,
+                  Wa):  # pragma: no cover
     # rewind_kernels._restart_costs from every start s (state changes dl[s]):
     # with ``quad`` (a finite window) in closed form (_quad_cost, the same
-    # costs to rounding; S2, Wv hold the rows' sums for the refinement), else
-    # every term summed (_restart_sum, the same bits)
+    # costs to rounding, within err[s] of the full sums, ex[s] False; S2, Wv, Wa
+    # hold the rows' sums for the refinement), else every term summed
+    # (_restart_sum, the same bits, ex[s] True)
     L = R.shape[0]
     if quad:
-        _suffix_sums(R, Phi, hp, obj, S2, Wv)
+        _suffix_sums(R, Phi, hp, obj, S2, Wv, Wa)
+        gam = _gamma(L, obj.shape[0], hp.shape[2])
     for s in range(L):
         if quad:
-            c, zl = _quad_cost(R, hp, Gc, obj, Tb, s, dl[s], S2, Wv)
+            c, zl, sz = _quad_cost(R, hp, Gc, Ga, obj, Tb, s, dl[s], S2, Wv, Wa)
+            cost[s] = base[s] + c
+            err[s] = _err(gam, sz, cost[s])
+            ex[s] = False
         else:
             c, zl = _restart_sum(R, hp, obj, Tb, s, dl[s])
-        cost[s] = base[s] + c
+            cost[s] = base[s] + c
+            ex[s] = True
         zlast[s] = zl
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _all_finite(R, dl):  # pragma: no cover
+def _all_finite(R, dl, Xp, ww):  # pragma: no cover
+    # every row the costs and the refinement's corrections read is finite (the
+    # closed form's inf - inf would be NaN where the full sum is inf)
     for l in range(R.shape[0]):
         for o in range(R.shape[1]):
             if not np.isfinite(R[l, o]):
                 return False
-    for l in range(dl.shape[0]):
-        for o in range(dl.shape[1]):
-            for i in range(dl.shape[2]):
-                if not np.isfinite(dl[l, o, i]):
-                    return False
+    for X in (dl, Xp):
+        for l in range(X.shape[0]):
+            for o in range(X.shape[1]):
+                for i in range(X.shape[2]):
+                    if not np.isfinite(X[l, o, i]):
+                        return False
+    for l in range(ww.shape[0]):
+        for c in range(ww.shape[1]):
+            if not np.isfinite(ww[l, c]):
+                return False
     return True
 
 
@@ -240,7 +339,7 @@ def _argmin(x, L):  # pragma: no cover
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _switch_straddle(rows, Xw, ww, h, j, oa, Ta, bound, always, src, R, prefix, Xh, dl, Xp, hp,
                      tb, tob, tTb, dims, ibuf, fbuf, gin, gsc, gain, evidence, strong, cost, zlast,
-                     Dsel, info, Phi, Gc, S2, Wv):  # pragma: no cover
+                     Dsel, info, Phi, Gc, Ga, S2, Wv, Wa):  # pragma: no cover
     # SwitchTest._compiled with straddle maps. With ``rows``: first the
     # window's rows and the cost of staying (_window_rows, as window_rows),
     # nothing more at or below ``bound`` unless ``always`` (info[0] = -1),
@@ -250,6 +349,11 @@ def _switch_straddle(rows, Xw, ww, h, j, oa, Ta, bound, always, src, R, prefix, 
     # from every start (_restart_costs), the straddle refinement of the
     # samples around its best one (_between_compiled: _straddle with the
     # target's maps, unpacked from dims/ibuf/fbuf), SwitchTest.better.
+    # A finite window's costs are ranked in closed form, and every cost the
+    # decision reads (the starts that may be the least, before and after the
+    # refinement, the refined samples, the guard's crossing) is summed term by
+    # term: the decision, the costs it reads and the one returned are the
+    # per-target calls' to the bit.
     # info: found, target index, s, weak, explains, whether the best's
     # sample was refined and its grid index, whose correction goes to Dsel
     # (N_o, n). Returns the cost of staying.
@@ -281,10 +385,20 @@ def _switch_straddle(rows, Xw, ww, h, j, oa, Ta, bound, always, src, R, prefix, 
     rg = np.empty(4, np.int64)
     # a finite window's costs by expanding the square (_quad_cost: O(L n^2)
     # per target, the same costs to rounding), else every term summed
-    quad = _all_finite(R, dl)
+    quad = _all_finite(R, dl, Xp, ww)
+    err = np.empty(L)
+    ex = np.empty(L, np.bool_)
     for i in range(nT):
         b = tb[i]
-        _target_costs(quad, R, Phi, hp, Gc, tob[i], tTb[i], dl, prefix, cost[i], zlast[i], S2, Wv)
+        ci = cost[i]
+        zi = zlast[i]
+        ob = tob[i]
+        Tb = tTb[i]
+        _target_costs(quad, R, Phi, hp, Gc, Ga, ob, Tb, dl, prefix, ci, zi, err, ex, S2, Wv, Wa)
+        # the starts that may cost the least, summed term by term (ex: summed)
+        _exact_near_min(ci, zi, err, ex, L, R, hp, ob, Tb, dl, prefix, 0, False)
+        if gin[b] and 0 <= gsc[b] < L:
+            _exact_at(ci, zi, ex, gsc[b], R, hp, ob, Tb, dl, prefix)
         k = 0
         if L >= 2 and dims[i, 0] > 0:
             # SwitchTest._between_compiled: the samples around the best one and
@@ -307,6 +421,8 @@ def _switch_straddle(rows, Xw, ww, h, j, oa, Ta, bound, always, src, R, prefix, 
                     r -= 1
                 sa[r] = v
                 k += 1
+            for q in range(k):
+                _exact_at(ci, zi, ex, sa[q], R, hp, ob, Tb, dl, prefix)
         Dq = np.zeros((max(k, 1), 8 if k == 0 else dims[i, 2], No, n))
         for q in range(4):
             rs[q] = -1
@@ -329,7 +445,7 @@ def _switch_straddle(rows, Xw, ww, h, j, oa, Ta, bound, always, src, R, prefix, 
                       ibuf[io + 2 * nr:io + 2 * nr + ntg],
                       ibuf[io + 2 * nr + ntg:io + 2 * nr + 2 * ntg],
                       fbuf[f3:f3 + ntg * rmax * nb].reshape((ntg, rmax, nb)), Dq, c2, z2, gs,
-                      quad, Gc, S2, Wv)
+                      quad, Gc, Ga, S2, Wv, Wa)
             for q in range(k):
                 g = gs[q]
                 s = sa[q]
@@ -338,6 +454,9 @@ def _switch_straddle(rows, Xw, ww, h, j, oa, Ta, bound, always, src, R, prefix, 
                     zlast[i, s] = z2[q, g]
                     rs[q] = s
                     rg[q] = g
+            # (a refined cost only lowers the least: nothing more to sum, unless
+            # a cost is not finite)
+            _exact_near_min(ci, zi, err, ex, L, R, hp, ob, Tb, dl, prefix, 0, False)
         # SwitchTest.better
         s = _argmin(cost[i], L)
         gv = stay - cost[i, s]
@@ -435,9 +554,10 @@ def switch_straddle(R, prefix, dl, Xp, ww, pack, guard_now, gain: float, evidenc
     inputs ``[u, y]``, ``pack`` :meth:`SwitchTest._straddle_pack`'s arrays
     (the powers ``h Phi^d`` among them), ``guard_now`` the target modes whose guard holds (mode -> window sample;
     or an empty tuple), ``gain``, ``evidence``, ``strong`` the acceptance
-    options. The same operations in the same order as the per-target calls
+    options. The same hypotheses in the same order as the per-target calls
     (:func:`diagnosis.rewind_kernels.restart_costs`, :func:`straddle_costs`,
-    :meth:`SwitchTest.better`): the same numbers.
+    :meth:`SwitchTest.better`): the same decision and accepted cost, to the bit
+    (the costs ranked in closed form, those the decision reads summed term by term).
 
     Returns ``(best, explains, refined)``: ``best = (cost, b, s, weak)`` or
     None; whether some hypothesis explains the last sample at a lower cost
@@ -475,7 +595,7 @@ def switch_straddle_copies(Xw, ww, h, j, oa, Ta, bound: float, always: bool, pac
 
 def _call(rows, Xw, ww, h, j, oa, Ta, bound, always, src, R, prefix, Xh, dl, Xp, pack, guard_now,
           gain, evidence, strong):
-    tb, tob, tTb, dims, ibuf, fbuf, M, _, hp, Phi, Gc = pack
+    tb, tob, tTb, dims, ibuf, fbuf, M, _, hp, Phi, Gc, Ga = pack
     L = R.shape[0]
     gin, gsc = _guards(guard_now, M)
     nT = tb.shape[0]
@@ -485,8 +605,8 @@ def _call(rows, Xw, ww, h, j, oa, Ta, bound, always, src, R, prefix, Xh, dl, Xp,
     D = np.zeros(dl.shape[1:])
     _switch_straddle(rows, Xw, ww, h, j, oa, Ta, bound, always, src, R, prefix, Xh, dl, Xp, hp,
                      tb, tob, tTb, dims, ibuf, fbuf, gin, gsc, float(gain), float(evidence),
-                     float(strong), cost, zlast, D, info, Phi, Gc, np.empty((L, tob.shape[1])),
-                     np.empty((L, tob.shape[1], dl.shape[2])))
+                     float(strong), cost, zlast, D, info, Phi, Gc, Ga, np.empty((L, tob.shape[1])),
+                     np.empty((L, tob.shape[1], dl.shape[2])), np.empty((L, tob.shape[1], dl.shape[2])))
     found, bi, bs, bw, expl, refined, g = info.tolist()
     if found < 0:
         return None, None

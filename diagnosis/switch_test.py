@@ -66,7 +66,7 @@ __all__ = ["SwitchTest", "ONE_CALL_STRADDLE"]
 #: Whether the compiled switch test of a bank with straddle maps weighs every
 #: hypothesis in one call (:func:`diagnosis.straddle_kernels.switch_straddle`);
 #: False: one call per target mode and per refinement, every restart's terms
-#: summed (the reference: the same decisions and states, costs to rounding; tests).
+#: summed (the reference: the same decisions, states and accepted cost to the bit; tests).
 ONE_CALL_STRADDLE = True
 
 
@@ -103,7 +103,7 @@ class SwitchTest:
         self.M, self.m = bank.n_modes, bank.n_outputs
         self._lag_cache: dict = {}
         self._hp_cache: np.ndarray | None = None
-        self._gram_cache: np.ndarray | None = None
+        self._gram_cache: tuple[np.ndarray, np.ndarray] | None = None
         self._pw_cache: np.ndarray | None = None
         self._gby: np.ndarray | bool | None = None
         self._target_cache: dict = {}
@@ -222,9 +222,10 @@ class SwitchTest:
         maps (discrete-time banks: the noisy scenarios' switch test) every
         target's costs, refinement and acceptance in one compiled call
         (:func:`diagnosis.straddle_kernels.switch_straddle`; with a hand-over
-        of pure copies the window's rows too): the restart costs in closed
-        form over a finite window, so the same costs as those per-target calls
-        (:data:`ONE_CALL_STRADDLE` False) to rounding, not to the bit.
+        of pure copies the window's rows too): the restart costs ranked in
+        closed form over a finite window and every cost the decision reads
+        summed term by term, so the same decision and costs read as those
+        per-target calls (:data:`ONE_CALL_STRADDLE` False) to the bit.
         """
         rk = self._rk
         if rk is None:
@@ -310,7 +311,8 @@ class SwitchTest:
         observers and thresholds, their straddle maps packed, the number of
         modes; then the hand-over's sources when it is pure copies and the
         observers do not read the new sample (else None), and the powers
-        ``h Phi^d``, the observers' ``Phi`` and the Gram sums of the powers
+        ``h Phi^d``, the observers' ``Phi`` and the Gram sums of the powers and
+        of their absolute values
         (:meth:`_gram`) (:func:`~diagnosis.straddle_kernels.switch_straddle_copies`)."""
         key = ("straddle", a, ja.tobytes())
         c = self._target_cache.get(key)
@@ -339,7 +341,7 @@ class SwitchTest:
                else None)
         c = self._target_cache[key] = (tb, tob, tTb, *pack_targets(self.straddle, a, tb.tolist()),
                                        self.M, src, self._hp(),
-                                       np.ascontiguousarray(B.Phi, dtype=float), self._gram())
+                                       np.ascontiguousarray(B.Phi, dtype=float), *self._gram())
         return c
 
     def _one_call(self, rk, a: int, ja: np.ndarray):
@@ -611,14 +613,16 @@ class SwitchTest:
             self._hp_cache = out
         return self._hp_cache
 
-    def _gram(self) -> np.ndarray:
+    def _gram(self) -> tuple[np.ndarray, np.ndarray]:
         """``G[o, m] = sum_{d < m} (h_o Phi_o^d)' (h_o Phi_o^d)`` for ``m = 0 .. H + 1``,
-        ``(N_o, H + 2, n, n)`` (cached): a restart's sum of squares in closed form
+        ``(N_o, H + 2, n, n)``, and the same sums of ``|h_o Phi_o^d|`` (cached): a
+        restart's sum of squares in closed form and the size of its rounding
         (:func:`diagnosis.straddle_kernels._quad_cost`)."""
         if self._gram_cache is None:
             from .straddle_kernels import gram
 
-            self._gram_cache = gram(self._hp())
+            hp = self._hp()
+            self._gram_cache = (gram(hp), gram(np.abs(hp)))
         return self._gram_cache
 
     def _lags(self, L: int):

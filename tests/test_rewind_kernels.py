@@ -528,17 +528,128 @@ def _same_decision(a, b) -> None:
     assert (fa is None) == (fb is None) and (da, ea) == (db, eb)
     if fa is not None:
         assert fa[0][1:] == fb[0][1:] and fa[1].tobytes() == fb[1].tobytes()
-        assert abs(fa[0][0] - fb[0][0]) <= 1e-9 * (1.0 + abs(fa[0][0]))
+        assert np.float64(fa[0][0]).tobytes() == np.float64(fb[0][0]).tobytes()
+
+
+def _one_call_and_per_target(test, ja, Xw, ww, guard):
+    """The straddle switch test of ``a`` = 0 by its one compiled call and by its
+    per-target calls (every term summed): ``(found, cost bytes, states bytes,
+    delta, explains)`` of each."""
+    import diagnosis.switch_test as stm
+
+    out = []
+    try:
+        for one in (False, True):
+            stm.ONE_CALL_STRADDLE = one
+            with compiled.use_kernels(True):
+                f = test(0, ja, Xw, ww, guard)
+            out.append((None if f is None else f[0][1:],
+                        None if f is None else np.float64(f[0][0]).tobytes(),
+                        None if f is None else f[1].tobytes(), test.delta, test.explains))
+    finally:
+        stm.ONE_CALL_STRADDLE = True
+    return out
+
+
+@pytest.mark.parametrize("plant", ["tanks", "starter"])
+def test_one_call_switch_test_reads_the_full_sums_at_a_tie(plant):
+    """A target mode that equals the active one (every restart is staying, the
+    state changes are zero) on a window whose only residual is the last
+    sample's: every restart costs exactly what staying costs, so no hypothesis
+    explains the window better (``explains`` False) and the guard's switch is
+    taken at exactly that cost. The closed form alone (S2 / t^2 against the
+    sum of (R / t)^2) broke the tie either way (review15 M1); the one call
+    sums the costs the decision reads term by term: the per-target calls' bits."""
+    from _diag_plants import PLANTS
+
+    from diagnosis import ObserverBank
+    from diagnosis.options import Options
+    from diagnosis.rewind import RewindCore
+
+    m = next(iter(PLANTS[plant][0].values()))
+    dt = 1e-2
+    bank = ObserverBank({"a": m, "b": m}, [-8.0, -9.0], dt=dt, time="discrete")
+    p, q = bank.n_inputs, bank.n_outputs
+    ja = np.flatnonzero(bank.index[0] >= 0)
+    L = 40
+    for r in (7e-4, 1e-3, 3e-3, 0.011, 0.013):
+        for t in (0.3, 0.7, 3.0):
+            core = RewindCore(bank, dt, np.full((2, q), t), Options(), "a")
+            B = core.blocks
+            ww = np.zeros((L, p + q))
+            ww[-1, p] = r
+            ref, one = _one_call_and_per_target(core.switch_test, ja,
+                                                np.zeros((L, B.n_blocks, B.n)), ww, {1: L - 3})
+            assert ref == one
+            # the guard's switch at exactly the cost of staying, which nothing beats
+            assert ref[0] == (1, L - 3, True) and not ref[4]
+            assert np.frombuffer(ref[1])[0] == (r / t) ** 2
+
+
+@pytest.mark.parametrize("plant", ["tanks", "starter", "paper"])
+def test_one_call_switch_test_reads_the_full_sums_after_a_large_transient(plant):
+    """The target's observers far off (their free response from a state up to
+    1e8 thresholds tall, in noise): the restart from the active mode's state
+    cancels it, and the closed form's expanded square loses every digit of the
+    cost (on the paper's bank it accepted a switch of cost -2730, on the
+    starter's it moved the switching instant). The one call sums the costs the
+    decision reads term by term: the same decision, cost, instant and states
+    as the per-target calls, to the bit, at every size."""
+    from _diag_plants import PLANTS, simulate, smooth_input
+
+    from diagnosis import ObserverBank
+    from diagnosis.options import Options
+    from diagnosis.rewind import RewindCore
+
+    models, dt = PLANTS[plant]
+    names = list(models)
+    rng = np.random.default_rng(3)
+    N, ks = 160, 100
+    t, u = smooth_input(N, models[names[0]][1].shape[1], dt, seed=3)
+    y, _ = simulate(models, [names[0]] * ks + [names[1]] * (N - ks), t, u,
+                    np.zeros(models[names[0]][0].shape[0]))
+    sd = 0.01 * (1 + np.abs(y).std(axis=0))
+    y = y + rng.normal(scale=sd, size=y.shape)
+    n = models[names[0]][0].shape[0]
+    bank = ObserverBank(models, [-8.0, -9.0, -10.0][:n], dt=dt, time="discrete")
+    T = np.broadcast_to(3 * sd, (len(names), y.shape[1])).copy()
+    core = RewindCore(bank, dt, T, Options(), names[0])
+    B = core.blocks
+    _, _, w, _ = bank.prepare(t, u, y)
+    _, _, xs = B.run(bank.initial_states(), w, return_states=True)
+    k = ks + 20
+    k0 = max(0, k - core.H)
+    ob = bank.index[1][bank.index[1] >= 0]
+    ja = np.flatnonzero(bank.index[0] >= 0)
+    x0 = rng.normal(size=(ob.size, B.n))
+    x0 /= np.abs(np.einsum("on,on->o", B.h[ob], x0)).max() / T[1, 0]
+    found = []
+    for A in (1e2, 1e6, 1e8):
+        Xw = xs[k0:k + 1].copy()
+        v = A * x0
+        for l in range(Xw.shape[0]):
+            Xw[l, ob] += v
+            v = np.einsum("onm,om->on", B.Phi[ob], v)
+        ref, one = _one_call_and_per_target(core.switch_test, ja, Xw, w[k0:k + 1], ())
+        assert ref == one
+        found.append(ref[:2])
+    # the full sums do not see the transient: the same switch and cost at every size
+    assert found[0][0] is None or all(f[0] == found[0][0] for f in found)
 
 
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), L=st.integers(1, 60), n=st.integers(1, 4),
-       o=st.integers(1, 3), scale=st.sampled_from([1e-3, 1.0, 1e3]))
-def test_closed_form_restart_costs_equal_the_sums(seed, L, n, o, scale):
+       o=st.integers(1, 3), scale=st.sampled_from([1e-3, 1.0, 1e3]),
+       big=st.sampled_from([0.0, 1e4, 1e8]))
+def test_closed_form_restart_costs_equal_the_sums(seed, L, n, o, scale, big):
     """straddle_kernels._quad_cost from _suffix_sums and gram (a restart's sum
     of squares in closed form) against rewind_kernels._restart_sum (every
-    term): the same cost to rounding from every start, with or without a
-    straddle-like correction of the state change; the last sample's term to the bit."""
+    term): from every start, with or without a straddle-like correction of the
+    state change, the two are within _gamma times the terms' size _quad_cost
+    reports (what decides which costs the switch test sums again), also when
+    the rows are a large transient the restart cancels (``big`` thresholds:
+    R = -hp . d + noise, every digit of the expanded square lost); the last
+    sample's term to the bit."""
     from diagnosis import rewind_kernels as rk
     from diagnosis import straddle_kernels as sk
 
@@ -556,30 +667,39 @@ def test_closed_form_restart_costs_equal_the_sums(seed, L, n, o, scale):
         v = np.einsum("on,onm->om", v, Phi)
     R = scale * rng.normal(size=(L, No))
     dl = scale * rng.normal(size=(L, No, n)) * rng.uniform(0, 3, size=(L, 1, 1))
+    if big:
+        s0 = int(rng.integers(L))
+        dl[s0] *= big
+        R[s0:] -= np.einsum("odn,on->do", hp[:, :L - s0], dl[s0])
     obj = rng.integers(0, No, size=o).astype(np.int64)
     Tb = rng.uniform(0.1, 2.0, size=o) * scale
-    G = sk.gram(hp)
-    S2, Wv = np.empty((L, o)), np.empty((L, o, n))
-    sk._suffix_sums(R, Phi, hp, obj, S2, Wv)
+    G, Ga = sk.gram(hp), sk.gram(np.abs(hp))
+    S2, Wv, Wa = np.empty((L, o)), np.empty((L, o, n)), np.empty((L, o, n))
+    sk._suffix_sums(R, Phi, hp, obj, S2, Wv, Wa)
+    gam = sk._gamma(L, o, n)
     for s in range(L):
         for d in (dl[s], dl[s] + 0.1 * scale * rng.normal(size=(No, n))):
             want = rk._restart_sum(R, hp, obj, Tb, s, np.ascontiguousarray(d))
-            got = sk._quad_cost(R, hp, G, obj, Tb, s, np.ascontiguousarray(d), S2, Wv)
-            # rounding of the expanded square: relative to the terms' size
-            size = sum(float(np.sum((R[s:, ob] / t) ** 2) + np.sum((hp[ob, :L - s] @ d[ob] / t) ** 2))
-                       for ob, t in zip(obj, Tb))
-            assert abs(got[0] - want[0]) <= 1e-10 * (1.0 + size)
+            got = sk._quad_cost(R, hp, G, Ga, obj, Tb, s, np.ascontiguousarray(d), S2, Wv, Wa)
+            # the exact sum (fractions would do; long double suffices here)
+            ex = sum(float(np.sum(((R[s:, ob].astype(np.longdouble)
+                                    + hp[ob, :L - s].astype(np.longdouble) @ d[ob]) / t) ** 2))
+                     for ob, t in zip(obj, Tb))
+            bound = gam * got[2]
+            assert abs(got[0] - ex) <= bound / 8 and abs(want[0] - ex) <= bound / 8
             assert got[1] == want[1]
 
 
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), L=st.integers(1, 40), n=st.integers(1, 3),
-       bad=st.sampled_from([None, np.nan, np.inf, -np.inf]))
-def test_switch_tests_restart_costs_sum_every_term_on_a_non_finite_window(seed, L, n, bad):
+       bad=st.sampled_from([None, np.nan, np.inf, -np.inf]), tie=st.booleans())
+def test_switch_tests_restart_costs_sum_every_term_on_a_non_finite_window(seed, L, n, bad, tie):
     """straddle_kernels._target_costs (the one compiled call's restart costs of a
     target from every start) against rewind_kernels._restart_costs: the same
     bits when a row or state change is not finite (every term summed: inf - inf
-    in the closed form), the same costs to rounding otherwise."""
+    in the closed form); otherwise within the reported error, and after
+    _exact_near_min the first least cost and its value are the full sums' to the
+    bit (with ``tie``: state changes zero, so that costs tie exactly)."""
     from diagnosis import rewind_kernels as rk
     from diagnosis import straddle_kernels as sk
 
@@ -592,25 +712,38 @@ def test_switch_tests_restart_costs_sum_every_term_on_a_non_finite_window(seed, 
         hp[:, d] = v
         v = np.einsum("on,onm->om", v, Phi)
     R = rng.normal(size=(L, No))
-    dl = rng.normal(size=(L, No, n))
+    dl = rng.normal(size=(L, No, n)) * (0.0 if tie else 1.0)
     if bad is not None:
         (R if seed % 2 else dl)[(int(rng.integers(L)),) + ((int(rng.integers(No)),) if seed % 2
                                                           else (int(rng.integers(No)), 0))] = bad
     obj = rng.choice(No, size=o, replace=False).astype(np.int64)
     Tb = rng.uniform(0.1, 2.0, size=o)
-    base = np.cumsum(rng.uniform(size=L + 1))
+    base = np.cumsum(rng.uniform(size=L + 1)) * (0.0 if tie else 1.0)
     want = np.empty(L), np.empty(L)
     rk._restart_costs(R, hp, obj, Tb, np.arange(L), dl, base[:L], *want)
-    quad = sk._all_finite(R, dl)
+    quad = sk._all_finite(R, dl, dl, R)
     assert quad == (bad is None)
+    if bad is not None:
+        # the refinement's prior states and held inputs are checked too (review15 L2)
+        fin = np.zeros((L, No, n)), np.zeros((L, No))
+        for X in (np.zeros((L, No, n)), np.zeros((L, 3))):
+            X.flat[int(rng.integers(X.size))] = bad
+            assert not sk._all_finite(fin[1], fin[0], X, fin[1]) if X.ndim == 3 \
+                else not sk._all_finite(fin[1], fin[0], fin[0], X)
     got = np.empty(L), np.empty(L)
-    sk._target_costs(quad, R, Phi, hp, sk.gram(hp), obj, Tb, dl, base, *got, np.empty((L, o)),
-                     np.empty((L, o, n)))
+    err, ex = np.empty(L), np.empty(L, dtype=bool)
+    sk._target_costs(quad, R, Phi, hp, sk.gram(hp), sk.gram(np.abs(hp)), obj, Tb, dl, base,
+                     *got, err, ex, np.empty((L, o)), np.empty((L, o, n)), np.empty((L, o, n)))
+    assert ex.all() != quad
     if quad:
-        assert np.allclose(got[0], want[0], rtol=1e-12, atol=1e-12)
-        assert got[1].tobytes() == want[1].tobytes()
+        assert np.all(np.abs(got[0] - want[0]) <= err)
     else:
-        assert got[0].tobytes() == want[0].tobytes() and got[1].tobytes() == want[1].tobytes()
+        assert got[0].tobytes() == want[0].tobytes()
+    assert got[1].tobytes() == want[1].tobytes()
+    sk._exact_near_min(*got, err, ex, L, R, hp, obj, Tb, dl, base, 0, False)
+    k = int(np.argmin(want[0]))
+    assert int(np.argmin(got[0])) == k and ex[k]
+    assert got[0][ex].tobytes() == want[0][ex].tobytes()
 
 
 def test_batched_straddle_corrections_equal_one_at_a_time():
