@@ -44,9 +44,28 @@ import math
 
 import numpy as np
 
+from bondgraph.statespace_function import numpy_function
+
 from .robust_filters import numeric_abcd, parameter_value, zoh
 
 __all__ = ["record_size"]
+
+
+# the last pre-onset fit, as one tuple (diagnoser, key of its record and onset,
+# its result): the estimates of a record are sized one after the other
+_PRE_FIT: list = [None]
+
+
+def _record_key(t, u, y, missing, est, rest) -> bytes:
+    """A digest of a record and the scalars ``rest`` (what the pre-onset fit reads)."""
+    import hashlib
+
+    h = hashlib.blake2b(repr(rest).encode(), digest_size=20)
+    for arr in (t, u, y, missing, est):
+        arr = np.ascontiguousarray(arr)
+        h.update(repr((arr.dtype.str, arr.shape)).encode())
+        h.update(arr.tobytes())
+    return h.digest()
 
 
 def _shared_states(dg):
@@ -142,26 +161,57 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
         return None
     a0 = int(est[0])
 
+    memo: dict = {}
+    moved = pnames + [name] * (name not in pnames)
+    fns: dict = {}
+
+    def abcd(a, par):
+        """``numeric_abcd`` of mode ``a`` at ``par``: for a symbolic mode by
+        :func:`bondgraph.statespace_function.numpy_function` over the parameters the
+        fit moves (the same arrays, bit for bit, each in microseconds)."""
+        ss = dg._models[dg.mode_names[a]]
+        if not hasattr(ss, "to_numpy"):
+            return numeric_abcd(ss, par)
+        names = tuple(k for k in moved if k in par)
+        fn = fns.get((a, names))
+        if fn is None:
+            base = {k: v for k, v in par.items() if k in ss.parameters and k not in names}
+            fn = fns[a, names] = numpy_function(ss, names, base)
+        return fn({k: par[k] for k in names})
+
+    def mode_matrices(a, key, par):
+        """Mode ``a``'s (A, B, Ad, Bd, C, D, modal) at the parameters ``par`` (``key``
+        their values), ``modal`` Ad's eigen-decomposition ``(lamd, V, V^-1)`` for
+        :func:`run_mode`, or None when V is ill-conditioned. Memoised on the values:
+        a finite-difference column moves one unknown, so the onset's and the initial
+        state's columns, and the size's column before the onset, reuse the point's
+        matrices (the same calls on the same values: the same numbers)."""
+        got = memo.get((a, key))
+        if got is None:
+            if len(memo) > 4096:
+                memo.clear()
+            A, B, C, D = (np.atleast_2d(np.asarray(M, float)) for M in abcd(a, par))
+            Ad, Bd = zoh(A, B, dt)
+            # the record's inputs are what the plant received (a source's value
+            # parameter only sets the model's default input)
+            lamd, V = np.linalg.eig(Ad)
+            modal = (lamd, V, np.linalg.inv(V)) if np.linalg.cond(V) < 1e8 else None
+            got = memo[a, key] = (A, B, Ad, Bd, C, D, modal)
+        return got
+
     def matrices(theta, lam):
-        """Per mode, before and after the onset: (A, B, Ad, Bd, C, D, modal), ``modal``
-        Ad's eigen-decomposition ``(lamd, V, V^-1)`` for :func:`run_mode`, or None
-        when V is ill-conditioned (computed once per fit step, not per segment)."""
+        """``mats(a, tag)``: mode ``a``'s :func:`mode_matrices` before (``tag`` "pre")
+        or after ("post") the onset, computed when the simulation first enters it."""
         vals = {k: float(centre[i] + theta[i] * half[i]) for i, k in enumerate(pnames)}
         pre = {**dg.params, **vals}
         post = {**pre, name: nominal[name] * math.exp(lam)}
-        out = {}
-        for a, mn in enumerate(dg.mode_names):
-            ss = dg._models[mn]
-            for tag, par in (("pre", pre), ("post", post)):
-                A, B, C, D = (np.atleast_2d(np.asarray(M, float))
-                              for M in numeric_abcd(ss, par))
-                Ad, Bd = zoh(A, B, dt)
-                # the record's inputs are what the plant received (a source's value
-                # parameter only sets the model's default input)
-                lamd, V = np.linalg.eig(Ad)
-                modal = (lamd, V, np.linalg.inv(V)) if np.linalg.cond(V) < 1e8 else None
-                out[a, tag] = (A, B, Ad, Bd, C, D, modal)
-        return out
+        kpre = tuple(vals.values())
+        at = {"pre": (pre, ("pre", kpre)), "post": (post, ("post", kpre + (post[name],)))}
+
+        def mats(a, tag):
+            par, key = at[tag]
+            return mode_matrices(a, key, par)
+        return mats
 
     def run_mode(Ad, Bd, C, D, modal, x, lo, hi):
         """States (hi - lo, n) and outputs of one mode from ``x`` at ``lo`` (modal
@@ -187,23 +237,25 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
                 X[k + 1] = Ad @ X[k] + bu[k]
         return X[:-1], X[:-1] @ C.T + ue @ D.T, X[-1]
 
-    def simulate(theta, lam, xi, t1):
+    def simulate(theta, lam, xi, t1, upto=N):
         """The model's outputs (N, m) with its own automaton: a guard read on the
         model's outputs, the switch at the crossing located between the samples
         (linear in the guard's margin) and the state carried over it, as the
         plant switches (:mod:`bondgraph.simulation`); the parameter changes at the
-        time ``t1`` (the step that holds it split there)."""
+        time ``t1`` (the step that holds it split there). Only the samples before
+        ``upto`` are simulated (the rows after it are left unset): the recursion
+        is causal, so they are the whole run's."""
         mats = matrices(theta, lam)
         kc = min(N, max(1, int(math.floor((t1 - t[0]) / dt))))   # the step [kc, kc+1) holds t1
         yh = np.empty((N, m))
         x = np.array(xi, float)
         a, k = a0, 0
         for _ in range(4 * N):
-            if k >= N:
+            if k >= upto:
                 break
             tag = "pre" if k <= kc else "post"
-            A, B, Ad, Bd, C, D, modal = mats[a, tag]
-            hi = min(kc if k < kc else kc + 1 if k == kc else N, N)
+            A, B, Ad, Bd, C, D, modal = mats(a, tag)
+            hi = min(kc if k < kc else kc + 1 if k == kc else N, upto)
             X, Y, xe = run_mode(Ad, Bd, C, D, modal, x, k, hi)
             # the first sample after k where a guard out of a holds
             hit, dst = hi, None
@@ -226,7 +278,7 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
                     xm = Ad1 @ x + Bd1 @ ue
                 else:
                     xm = x
-                A2, B2 = mats[a, "post"][0], mats[a, "post"][1]
+                A2, B2 = mats(a, "post")[:2]
                 Ad2, Bd2 = zoh(A2, B2, dt - tau) if dt - tau > 0 else (np.eye(n), 0 * B2)
                 x = Ad2 @ xm + Bd2 @ ue
                 k = kc + 1
@@ -243,7 +295,7 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
             ue = u[hit - 1]
             tau = dt * (min(1.0, max(0.0, -g0 / (g1 - g0))) if g1 > g0 and g0 < 0 else 0.0)
             Ad1, Bd1 = zoh(A, B, tau) if tau > 0.0 else (np.eye(n), 0 * B)
-            A2, B2 = mats[dst, tag][0], mats[dst, tag][1]
+            A2, B2 = mats(dst, tag)[:2]
             Ad2, Bd2 = zoh(A2, B2, dt - tau) if dt - tau > 0.0 else (np.eye(n), 0 * B2)
             x = Ad2 @ (Ad1 @ xa + Bd1 @ ue) + Bd2 @ ue
             a, k = dst, hit
@@ -257,9 +309,9 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
         if not (abs(lam) < 20.0 and t[1] <= t1 <= t[-1]):
             return None
         xi = p[2 + P:] if free_x0 else xs0
-        yh = simulate(theta, lam, xi, t1)
-        r = np.where(valid, (y - yh) / sd[None], 0.0)
-        r[upto:] = 0.0
+        yh = simulate(theta, lam, xi, t1, upto)
+        r = np.zeros((N, m))
+        r[:upto] = np.where(valid[:upto], (y[:upto] - yh[:upto]) / sd[None], 0.0)
         return np.concatenate([r.ravel(), theta])
 
     def fit(p, free, upto=N):
@@ -307,11 +359,24 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
     p = np.concatenate([[lam0], np.zeros(P), [float(t[k1])], xs0 if free_x0 else []])
     xfree = list(range(2 + P, p.size))
     # the plant's own mismatch from the samples before the onset (where the fault
-    # does not act): the tolerances' nuisance first fitted there
-    got = fit(p, list(range(1, 1 + P)) + xfree, upto=k1)
+    # does not act): the tolerances' nuisance first fitted there. It reads neither
+    # the parameter nor its size (the samples before the onset only), so the
+    # estimates of one record with the same onset share it (the named candidate
+    # and its alternatives)
+    key = _record_key(t, u, y, missing, est, (k1, dt, max_iter, N, free_x0,
+                                              None if free_x0 else tuple(xs0)))
+    if abs(lam0) >= 20.0:
+        return None
+    last = _PRE_FIT[0]            # one read: (diagnoser, key, result)
+    if last is not None and last[0] is dg and last[1] == key:
+        got = last[2]
+    else:
+        got = fit(p, list(range(1, 1 + P)) + xfree, upto=k1)
+        _PRE_FIT[0] = (dg, key, got)
     if got is None:
         return None
-    p = got[1]
+    p = got[1].copy()
+    p[0] = lam0
     # the window's size may be far off (a first-order read of a large change), and
     # its onset late (the detector dates a slow change late): the start is the best
     # of a coarse multiplicative grid around the size, at onsets back from it
