@@ -646,11 +646,41 @@ class ObserverBank:
         the first) and flagged in ``missing`` ``(N, m)``: the decision rules
         treat a missing sample as one no mode explains.
         """
+        if _kernels_enabled():
+            # stacked and checked in one compiled pass (the same values and errors)
+            from .kernels import stacked
+
+            t, dt, u, y = self._shaped(t, u, y)
+            w, flags = stacked(u, y)
+            if not flags:
+                return t, dt, w, np.zeros(y.shape, dtype=bool)
+            self._values_checked(u, y)          # raises (inputs first, as below)
+            missing = np.isnan(y)
+            y = _hold_last(y, missing)
+            return t, dt, np.hstack([u, y]), missing
         t, dt, u, y, missing = self._checked(t, u, y)
         return t, dt, np.hstack([u, y]), missing
 
     def _checked(self, t, u, y):
         """:meth:`prepare` without the stacking: ``(t, dt, u, y, missing)``."""
+        t, dt, u, y = self._shaped(t, u, y)
+        self._values_checked(u, y)
+        missing = np.isnan(y)
+        if missing.any():
+            y = _hold_last(y, missing)
+        return t, dt, u, y, missing
+
+    @staticmethod
+    def _values_checked(u, y) -> None:
+        """The values :meth:`prepare` refuses: a non-finite input, an infinite output."""
+        if not np.all(np.isfinite(u)):
+            raise BankError("u must be finite (NaN or inf found in the inputs)")
+        if np.any(np.isinf(y)):
+            raise BankError("y must not hold inf (NaN marks a missing sample)")
+
+    def _shaped(self, t, u, y):
+        """``(t, dt, u, y)``: the sample times checked uniform, ``u`` and ``y``
+        as ``(N, p)`` and ``(N, m)`` float arrays (values not checked)."""
         t = np.asarray(t, dtype=float).reshape(-1)
         N = t.size
         if N < 2:
@@ -678,14 +708,7 @@ class ObserverBank:
         if y.shape != (N, m):
             raise BankError(f"y must have shape ({N}, {m}) (outputs {', '.join(self.output_names)}), "
                             f"got {y.shape}")
-        if not np.all(np.isfinite(u)):
-            raise BankError("u must be finite (NaN or inf found in the inputs)")
-        if np.any(np.isinf(y)):
-            raise BankError("y must not hold inf (NaN marks a missing sample)")
-        missing = np.isnan(y)
-        if missing.any():
-            y = _hold_last(y, missing)
-        return t, dt, u, y, missing
+        return t, dt, u, y
 
     def initial_states(self, x0=None) -> np.ndarray:
         """Stacked, padded initial observer states ``(N_o, n_pad)``.

@@ -50,7 +50,7 @@ import numpy as np
 
 from bondgraph.compiled import import_generated
 
-__all__ = ["run", "run_split", "uniform_step"]
+__all__ = ["run", "run_split", "uniform_step", "stacked"]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -372,3 +372,36 @@ def uniform_step(t: np.ndarray) -> tuple[float, float, float]:
 
     med = at(m // 2) if m % 2 else (at(m // 2 - 1) + at(m // 2)) / 2.0
     return med, float(v[0]), float(v[-1])
+
+
+@numba.njit(cache=True, nogil=True)
+def _stack_scan(u, y, w):  # pragma: no cover - compiled
+    # w = [u, y] (np.hstack), and what ObserverBank._checked tests of the values
+    # in the same pass: bit 1 a non-finite input, 2 an inf output, 4 a NaN output
+    N, p = u.shape
+    m = y.shape[1]
+    flags = 0
+    for k in range(N):
+        for c in range(p):
+            v = u[k, c]
+            w[k, c] = v
+            if not np.isfinite(v):
+                flags |= 1
+        for c in range(m):
+            v = y[k, c]
+            w[k, p + c] = v
+            if v != v:
+                flags |= 4
+            elif not np.isfinite(v):
+                flags |= 2
+    return flags
+
+
+def stacked(u: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, int]:
+    """``(np.hstack([u, y]), flags)`` in one pass: ``flags`` bit 1 a non-finite
+    ``u``, bit 2 an infinite ``y``, bit 4 a NaN in ``y`` (``u`` ``(N, p)``, ``y``
+    ``(N, m)``; ``w`` holds the same values, copied)."""
+    u = np.ascontiguousarray(u, dtype=float)
+    y = np.ascontiguousarray(y, dtype=float)
+    w = np.empty((u.shape[0], u.shape[1] + y.shape[1]))
+    return w, int(_stack_scan(u, y, w))

@@ -109,15 +109,16 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         from . import rewind_loop
 
         loop_ok = fusable and rewind_loop.eligible(core, missing, finite)
-        # the measured outputs, contiguous once (the fused rules read them per chunk)
-        Y_all = np.ascontiguousarray(w[:, bank.n_inputs:]) if fusable else None
+        # the fused rules read the measured outputs in w's rows (after the
+        # inputs: fast_forward(yoff=)), no copy
+        wc = np.ascontiguousarray(w, dtype=float)
     else:
         run_states = functools.partial(B.run, return_states=True)
         fast_forward = core.fast_forward
         step = B.step
         fusable = gen_rules = False
-        Y_all = None
         lite_out = None
+        wc = w
     alarms = np.zeros((N, bank.n_outputs), dtype=bool)
     est = np.full(N, -1, dtype=int)
     # the parity test's windows hold no sample where a guard is within its
@@ -138,11 +139,10 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     loop = None
     sv_todo: list = []              # chunks whose signatures and votes are left to compute
     if compiled_rules and loop_ok:
-        assert Y_all is not None
         sig_all = np.empty((N, core.M, core.m), dtype=np.bool_)
         votes_all = np.empty((N, core.m), dtype=np.intp)
         try:
-            loop = rewind_loop.Loop(core, w, Y_all, r_all, alarms, est, sig_all, votes_all,
+            loop = rewind_loop.Loop(core, wc, r_all, alarms, est, sig_all, votes_all,
                                     generated=gen_rules)
         except rewind_loop.LoopUnavailable:
             loop = None
@@ -211,8 +211,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
                  and (missing is None or not missing[k:e_chunk].any()))
         zc = rk.chunk_rows(core, r, Yc) if compiled_rules and not fused else None
         if fused:
-            assert Y_all is not None          # made with fusable
-            Yc = Y_all[k:e_chunk]
+            Yc = wc[k:e_chunk]
             row_out = ((loop.zk.copy(), loop.ck.copy()) if pending is not None and loop is not None
                        else (np.empty((core.M, core.m)), np.empty(3 * nt, dtype=bool)))
         elif zc is not None:
@@ -267,7 +266,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
                 e = rk.fast_forward(core, k + s, None, None, alarms[k + s:k + e_h],
                                     est[k + s:k + e_h], zw_h, pf_h, rows=r_all, raw=r[s:e_h],
                                     Y=Yc[s:e_h], row_out=row_out, lite_out=lite_out,
-                                    generated=gen_rules)
+                                    generated=gen_rules, yoff=bank.n_inputs)
             else:
                 e = fast_forward(k + s, z[s:e_h], clear[s:e_h], alarms[k + s:k + e_h],
                                  est[k + s:k + e_h], zw_h, pf_h)

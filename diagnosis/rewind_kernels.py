@@ -241,7 +241,7 @@ def _dense(blocks):
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
-           fused, rr, Y, idx, T, pred, gj, gc, gb, op, zk, ck,
+           fused, rr, Y, yo, idx, T, pred, gj, gc, gb, op, zk, ck,
            cnt, pmem, hrun, ema, eruns, runs,
            latched, healthy, reads, readers, dos, others,
            a, P, trigger, al, omal, ages, H, nt, fa, veto, every, hold, Pper, last_reset, W,
@@ -256,9 +256,12 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
 
     ``fused``: the normalised rows ``r`` and guard rows ``clear`` are not
     given but computed row by row from the raw residuals ``rr`` ``(L, N_o)``
-    and the measured outputs ``Y`` ``(L, m)`` as :func:`_chunk_rows` computes
-    them (:func:`_row`, the same numbers), never stored; ``zk``, ``ck`` hold
-    the current row's (on return: the decision row's, for ``decide``).
+    and the measured outputs ``Y[:, yo:yo + m]`` (``Y`` ``(L, >= yo + m)``: the
+    record's ``w`` rows with ``yo`` inputs, or the outputs alone with 0) as
+    :func:`_chunk_rows` computes them (:func:`_row`, the same numbers), never
+    stored; ``ck`` holds the current row's guard row, ``zk`` the normalised
+    residuals the rules read (the active mode's row; every row on return:
+    the decision row's, for ``decide``).
 
     ``lite``: at a row that needs a decision, :meth:`RewindCore.decide`'s
     own rules are applied here when the row is of the common kinds (an
@@ -276,6 +279,7 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
     L = rr.shape[0] if fused else r.shape[0]
     M, m = zk.shape
     fire = np.zeros((M, m), dtype=np.bool_)
+    big = np.zeros((M, m), dtype=np.bool_)       # |zk| > 1, the fire test
     e_i = np.zeros((M, m), dtype=np.bool_)
     raw = np.zeros(m, dtype=np.bool_)
     E = np.zeros(m, dtype=np.bool_)
@@ -306,11 +310,40 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
         kk = k0 + k
         cand = False
         if fused:
-            _row(rr, Y, k, idx, T, a, pred, gj, gc, gb, op, zk, yp, ck)
+            # _row, written out here: as a call (16 array arguments) it is not
+            # inlined, and the call costs more than the row
+            for i in range(M):
+                for j in range(m):
+                    o = idx[i, j]
+                    if o < 0:
+                        zk[i, j] = np.nan
+                        big[i, j] = False
+                    elif a < 0 or i == a:
+                        z = rr[k, o] / T[i, j]
+                        zk[i, j] = z
+                        big[i, j] = abs(z) > 1.0
+                    else:
+                        big[i, j] = abs(rr[k, o]) > abs(T[i, j])
+            for j in range(m):
+                v = Y[k, yo + j]
+                if a >= 0 and pred[j]:
+                    o = idx[a, j]
+                    if o >= 0:
+                        x = rr[k, o]
+                        if np.isfinite(x):
+                            v = v - x
+                yp[j] = v
+            for g in range(op.shape[0]):
+                j0 = gj[g, 0]
+                s0 = gc[g, 0] * yp[j0] + gb[g, 0] if j0 >= 0 else gb[g, 0]
+                j1 = gj[g, 1]
+                s1 = gc[g, 1] * yp[j1] + gb[g, 1] if j1 >= 0 else gb[g, 1]
+                ck[g] = (s0 > s1) | ((op[g] == _GE) & (s0 == s1))
         else:
             for i in range(M):
                 for j in range(m):
                     zk[i, j] = r[k, i, j]
+                    big[i, j] = abs(zk[i, j]) > 1.0
             for g in range(ck.shape[0]):
                 ck[g] = clear[k, g]
         if k:
@@ -325,8 +358,7 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
         anyfire = False
         for i in range(M):
             for j in range(m):
-                v = abs(zk[i, j])
-                f = v > 1.0
+                f = big[i, j]
                 if has_zw and zw[k, i, j] > 1.0:
                     f = True
                 anyfire |= f
@@ -465,6 +497,8 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
                     chit = True
         test = False
         if cand:
+            if fused:
+                _zrest(rr, k, idx, T, a, zk)     # the whole row, for decide
             if not lite or a < 0 or chit:
                 return k            # (chit: the contradiction test may switch)
             # -- RewindCore.decide's rules at this row (its common kinds) ---------
@@ -517,7 +551,7 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
 
 def _rules_source(M: int, m: int, nt: int) -> str | None:
     """:func:`_rules` specialised to a bank of ``M`` modes, ``m`` outputs and
-    ``nt`` guards: its own source (and :func:`_row`'s) with the three sizes
+    ``nt`` guards: its own source (and :func:`_zrest`'s) with the three sizes
     as module constants, so that the compiler unrolls the loops over modes,
     outputs and guards (the same operations in the same order: the same
     numbers). None when the source is not available or not as expected."""
@@ -526,7 +560,7 @@ def _rules_source(M: int, m: int, nt: int) -> str | None:
 
     try:
         rules = textwrap.dedent(inspect.getsource(_rules.py_func))
-        row = textwrap.dedent(inspect.getsource(_row.py_func))
+        zrest = textwrap.dedent(inspect.getsource(_zrest.py_func))
     except (OSError, TypeError):
         return None
     shape = "    M, m = zk.shape\n"
@@ -538,8 +572,8 @@ def _rules_source(M: int, m: int, nt: int) -> str | None:
              .replace(body, '"""\n    nt = _NT\n    L = rr.shape[0] if fused'))
     head = ["# Generated by diagnosis.rewind_kernels (the rules for one bank shape); safe to delete.",
             "import numba", "import numpy as np", "", f"_M = {int(M)}", f"_MM = {int(m)}",
-            f"_NT = {int(nt)}", "", ""]
-    return "\n".join(head) + row + "\n\n" + rules
+            f"_NT = {int(nt)}", f"_GE = {_GE}", "", ""]
+    return "\n".join(head) + zrest + "\n\n" + rules
 
 
 @functools.lru_cache(maxsize=16)
@@ -623,7 +657,8 @@ def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
                  pf: np.ndarray | None = None, *, rows: np.ndarray | None = None,
                  raw: np.ndarray | None = None, Y: np.ndarray | None = None,
                  row_out: tuple[np.ndarray, np.ndarray] | None = None,
-                 lite_out: np.ndarray | None = None, generated: bool = False) -> int | None:
+                 lite_out: np.ndarray | None = None, generated: bool = False,
+                 yoff: int = 0) -> int | None:
     """:meth:`RewindCore.fast_forward` (same arguments, result and state updates), compiled.
 
     ``rows`` are the raw residual rows of the record ``(N, N_o)`` (what
@@ -632,7 +667,8 @@ def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
 
     With ``r`` and ``clear`` None the kernel computes each normalised row and
     guard row itself from the raw residual rows ``raw`` ``(L, N_o)`` and the
-    measured outputs ``Y`` ``(L, m)`` (as :func:`chunk_rows`, the same
+    measured outputs ``Y`` ``(L, m)`` (or ``Y[:, yoff:yoff + m]``: the
+    record's ``w`` rows, ``yoff`` its inputs; as :func:`chunk_rows`, the same
     numbers; :func:`fused_rows` says whether it can), never storing them:
     one pass over the rows. ``row_out = (z, clear)`` ``((M, m), (3 n_tr,))``
     receives the rows of the returned row (the one :meth:`RewindCore.decide`
@@ -663,7 +699,7 @@ def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
     if fused and (st is None or need_cx):
         # the contradiction test's increments read the normalised rows ahead
         assert raw is not None and Y is not None
-        zc = chunk_rows(core, raw, Y)
+        zc = chunk_rows(core, raw, Y[:, yoff:yoff + core.m])
         if zc is None:
             raise ValueError("fast_forward: the guards are not compiled comparisons "
                              "(fused_rows(core) is False): pass r and clear")
@@ -723,7 +759,7 @@ def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
     if generated:
         rules = _generated_rules(M, m, int(core.n_tr)) or _rules
     e = rules(k0, r, clear, zwa, has_zw, pfa, has_pf, rows_all, alarms_k,
-               fused, rr, Yc, idx, T, pred, gj, gc, gb, op, zk, ck,
+               fused, rr, Yc, int(yoff) if fused else 0, idx, T, pred, gj, gc, gb, op, zk, ck,
                cnt, pmem, hrun, ema, eruns, runs,
                np.ascontiguousarray(core.latched, dtype=np.bool_), c["healthy"], s["reads"],
                s["readers"], s["dos"], c["others"],
@@ -1067,8 +1103,10 @@ _NO_GBY = np.zeros((1, 1, 1))
 
 
 # -- the chunk's normalised rows and guard rows ------------------------------
-#: comparison codes of the compiled guards (a constant guard: 4 true, 5 false)
-_GE, _GT, _LE, _LT, _TRUE, _FALSE = range(6)
+#: comparison codes of the compiled guards: ``s0 >= s1``, ``s0 > s1``
+#: (:func:`guard_program` writes ``<=`` and ``<`` with their sides swapped,
+#: the same truth for every pair of floats, NaN included)
+_GE, _GT = 0, 1
 
 
 def _printed(c) -> float:
@@ -1120,6 +1158,13 @@ def guard_program(guards, output_names) -> tuple | None:
     either order), so the rows are bit-identical. Anything else (``And``,
     products of outputs, equalities) returns None: the numpy guards run.
     Cached on the (read-only) guard set per naming.
+
+    ``(gj, gc, gb, op)``: per guard row its two sides (output, -1 for a
+    constant; coefficient; constant) and ``op`` :data:`_GE` (``s0 >= s1``) or
+    :data:`_GT` (``s0 > s1``). ``s0 <= s1`` is stored as ``s1 >= s0`` and
+    ``s0 < s1`` as ``s1 > s0`` (the same truth for every pair of floats, NaN
+    included: both false); a constant guard as ``0 >= 0`` (true) or ``0 > 0``
+    (false). One comparison form: no dispatch per guard in the compiled rows.
     """
     import sympy
 
@@ -1130,8 +1175,9 @@ def guard_program(guards, output_names) -> tuple | None:
     if key in cache:
         return cache[key]
     index = {symbol(n): j for j, n in enumerate(output_names)}
-    ops = {sympy.GreaterThan: _GE, sympy.StrictGreaterThan: _GT, sympy.LessThan: _LE,
-           sympy.StrictLessThan: _LT}
+    # (code, sides swapped)
+    ops = {sympy.GreaterThan: (_GE, False), sympy.StrictGreaterThan: (_GT, False),
+           sympy.LessThan: (_GE, True), sympy.StrictLessThan: (_GT, True)}
     exprs = [f.expr for f in guards.clear + guards.near + guards.exact]
     G = len(exprs)
     gj = np.full((G, 2), -1, dtype=np.int64)
@@ -1141,7 +1187,7 @@ def guard_program(guards, output_names) -> tuple | None:
     prog: tuple | None = (gj, gc, gb, op)
     for g, e in enumerate(exprs):
         if e is sympy.true or e is sympy.false:
-            op[g] = _TRUE if e is sympy.true else _FALSE
+            op[g] = _GE if e is sympy.true else _GT        # 0 >= 0, 0 > 0
             continue
         code = ops.get(type(e))
         sides = ([_affine_side(e.lhs, index), _affine_side(e.rhs, index)]
@@ -1149,7 +1195,9 @@ def guard_program(guards, output_names) -> tuple | None:
         if code is None or any(sd is None for sd in sides):
             prog = None
             break
-        op[g] = code
+        op[g] = code[0]
+        if code[1]:
+            sides.reverse()
         for q, sd in enumerate(sides):
             assert sd is not None
             gj[g, q], gc[g, q], gb[g, q] = sd
@@ -1158,19 +1206,29 @@ def guard_program(guards, output_names) -> tuple | None:
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _row(r, Y, k, idx, T, a, pred, gj, gc, gb, op, zk, yp, ck):  # pragma: no cover
-    # row k of to_grid(r) / T into zk (M, m); the guards' row on
-    # predicted_outputs(Y, to_grid(r), slots, a) into ck (G,) (yp: scratch (m,))
+def _row(r, Y, yo, k, idx, T, a, pred, gj, gc, gb, op, zk, big, yp, ck):  # pragma: no cover
+    # row k of to_grid(r) / T into zk (M, m): every mode's with a < 0, else
+    # mode a's only (the others: _zrest); big = |to_grid(r)[k]| > |T|, which
+    # is |zk| > 1 bit for bit (the quotient is correctly rounded and monotone,
+    # and a quotient above 1 is at least 1 + ulp(T)/T > 1 + 2^-53: it never
+    # rounds to 1; NaN, inf and zero operands alike); the guards' row on
+    # predicted_outputs(Y[:, yo:], to_grid(r), slots, a) into ck (G,) (yp:
+    # scratch (m,)), guard_program's comparisons (GE or GT, no dispatch)
     M, m = idx.shape
     for i in range(M):
         for j in range(m):
             o = idx[i, j]
-            if o >= 0:
-                zk[i, j] = r[k, o] / T[i, j]
-            else:
+            if o < 0:
                 zk[i, j] = np.nan
+                big[i, j] = False
+            elif a < 0 or i == a:
+                z = r[k, o] / T[i, j]
+                zk[i, j] = z
+                big[i, j] = abs(z) > 1.0
+            else:
+                big[i, j] = abs(r[k, o]) > abs(T[i, j])
     for j in range(m):
-        v = Y[k, j]
+        v = Y[k, yo + j]
         if a >= 0 and pred[j]:
             o = idx[a, j]
             if o >= 0:
@@ -1179,60 +1237,50 @@ def _row(r, Y, k, idx, T, a, pred, gj, gc, gb, op, zk, yp, ck):  # pragma: no co
                     v = v - x
         yp[j] = v
     for g in range(op.shape[0]):
-        c = op[g]
-        if c == 4:
-            ck[g] = True
-            continue
-        if c == 5:
-            ck[g] = False
-            continue
         j0 = gj[g, 0]
         s0 = gc[g, 0] * yp[j0] + gb[g, 0] if j0 >= 0 else gb[g, 0]
         j1 = gj[g, 1]
         s1 = gc[g, 1] * yp[j1] + gb[g, 1] if j1 >= 0 else gb[g, 1]
-        if c == 0:
-            ck[g] = s0 >= s1
-        elif c == 1:
-            ck[g] = s0 > s1
-        elif c == 2:
-            ck[g] = s0 <= s1
-        else:
-            ck[g] = s0 < s1
+        ck[g] = (s0 > s1) | ((op[g] == _GE) & (s0 == s1))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _zrest(r, k, idx, T, a, zk):  # pragma: no cover
+    # the rows of zk that _row leaves out (every mode but a, when a >= 0)
+    if a < 0:
+        return
+    M, m = idx.shape
+    for i in range(M):
+        if i == a:
+            continue
+        for j in range(m):
+            o = idx[i, j]
+            if o >= 0:
+                zk[i, j] = r[k, o] / T[i, j]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _chunk_rows(r, Y, idx, T, a, pred, gj, gc, gb, op, z, clear):  # pragma: no cover
     # z = to_grid(r) / T; the guards' rows on predicted_outputs(Y, to_grid(r), slots, a)
     yp = np.empty(idx.shape[1])
+    big = np.empty(idx.shape, dtype=np.bool_)
     for k in range(r.shape[0]):
-        _row(r, Y, k, idx, T, a, pred, gj, gc, gb, op, z[k], yp, clear[k])
+        _row(r, Y, 0, k, idx, T, a, pred, gj, gc, gb, op, z[k], big, yp, clear[k])
+        _zrest(r, k, idx, T, a, z[k])
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _guards_any(Y, gj, gc, gb, op, sel):  # pragma: no cover
-    # any guard row sel[q] (of clear + near + exact) true at some row of Y
-    # (the measured outputs), each evaluated as _row evaluates it
+def _guards_any(Y, yo, gj, gc, gb, op, sel):  # pragma: no cover
+    # any guard row sel[q] (of clear + near + exact) true at some row of the
+    # measured outputs Y[:, yo:], each evaluated as _row evaluates it
     for k in range(Y.shape[0]):
         for q in range(sel.shape[0]):
             g = sel[q]
-            c = op[g]
-            if c == 4:
-                return True
-            if c == 5:
-                continue
             j0 = gj[g, 0]
-            s0 = gc[g, 0] * Y[k, j0] + gb[g, 0] if j0 >= 0 else gb[g, 0]
+            s0 = gc[g, 0] * Y[k, yo + j0] + gb[g, 0] if j0 >= 0 else gb[g, 0]
             j1 = gj[g, 1]
-            s1 = gc[g, 1] * Y[k, j1] + gb[g, 1] if j1 >= 0 else gb[g, 1]
-            if c == 0:
-                hold = s0 >= s1
-            elif c == 1:
-                hold = s0 > s1
-            elif c == 2:
-                hold = s0 <= s1
-            else:
-                hold = s0 < s1
-            if hold:
+            s1 = gc[g, 1] * Y[k, yo + j1] + gb[g, 1] if j1 >= 0 else gb[g, 1]
+            if s0 > s1 or (op[g] == _GE and s0 == s1):
                 return True
     return False
 
@@ -1246,7 +1294,7 @@ def guards_hold(core, Y: np.ndarray, rows) -> bool | None:
     if st is None:
         return None
     gj, gc, gb, op = st[0]
-    return bool(_guards_any(np.ascontiguousarray(Y, dtype=float), gj, gc, gb, op,
+    return bool(_guards_any(np.ascontiguousarray(Y, dtype=float), 0, gj, gc, gb, op,
                             np.asarray(rows, dtype=np.int64)))
 
 

@@ -61,7 +61,7 @@ def _copy_states(dst, src):  # pragma: no cover
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _switch_accept(kk, kw, a, pra, prb, nsw, nf, last_reset, Xw, w, Yall, p, h, j,
+def _switch_accept(kk, kw, a, pra, prb, nsw, nf, last_reset, Xw, w, Yall, yo, p, h, j,
                    jn, oaj_all, taj_all, bound_all, gby, has_gby, src_all, gO, gR, gT, tS, tC,
                    tK, hp, nb_all, tb_all, tobf, ttbf, toff, R, prefix, Xp, Xh, dl, starts_ar,
                    costf, zlastf, lite_out, gain, evidence, strong, Xn, Xo, pw, obs_all,
@@ -155,7 +155,7 @@ def _switch_accept(kk, kw, a, pra, prb, nsw, nf, last_reset, Xw, w, Yall, p, h, 
             nf += 1
         else:
             sel = allow_idx[a, b, :allow_n[a, b]] + nt
-            if not _guards_any(Yall[kw:kk + 1], gj, gc, gb, op, sel):
+            if not _guards_any(Yall[kw:kk + 1], yo, gj, gc, gb, op, sel):
                 fl[nf, 0], fl[nf, 1], fl[nf, 2], fl[nf, 3] = kk, 2, a, b
                 nf += 1
     # RewindCore._enter
@@ -190,7 +190,7 @@ def _chunk_votes(r_all, idx, T, k0, k1, g, sig, votes):  # pragma: no cover
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _drive(N, w, p, Yall, r_all, alarms, est,
+def _drive(N, w, p, Yall, yo, r_all, alarms, est,
            Phi, Ga, Gb, h, jv, cols, ncol, D0, D1, D2, D3, D4, padded,
            ist, seg_len, st_k, st_x, xs, xwin, rwin,
            cnt, pmem, hrun, ema, eruns, runs, veto, latched,
@@ -261,7 +261,7 @@ def _drive(N, w, p, Yall, r_all, alarms, est,
         while s < L:
             k0 = k + s
             e = _rules(k0, no_zw, no_pf, no_zw, off, no_pf, off, r_all, alarms[k0:e_chunk],
-                       on, r_all[k0:e_chunk], Yall[k0:e_chunk], idx, T, slots[a], gj, gc, gb,
+                       on, r_all[k0:e_chunk], Yall[k0:e_chunk], yo, idx, T, slots[a], gj, gc, gb,
                        op, zk, ck, cnt, pmem, hrun, ema, eruns, runs, latched, healthy, reads,
                        readers, dos, others, a, P, trigger, al, omal, ages, H, nt, fa_all[a],
                        veto, every, hold, Pper, last_reset, W, on, dwell, bound_all[a],
@@ -303,7 +303,7 @@ def _drive(N, w, p, Yall, r_all, alarms, est,
                         wc1 = end
                     Xw = xwin[kw - s0:kk - s0 + 1]
                 new, a, pra, prb, nsw, nf, last_reset = _switch_accept(
-                    kk, kw, a, pra, prb, nsw, nf, last_reset, Xw, w, Yall, p, D3, D4,
+                    kk, kw, a, pra, prb, nsw, nf, last_reset, Xw, w, Yall, yo, p, D3, D4,
                     jn, oaj_all, taj_all, bound_all, gby, has_gby, src_all, gO, gR, gT, tS, tC,
                     tK, hp, nb_all, tb_all, tobf, ttbf, toff, R, prefix, Xp, Xh, dl, starts_ar,
                     costf, zlastf, lite_out, gain, evidence, strong, Xn, Xo, pw, obs_all,
@@ -445,13 +445,15 @@ class Loop:
     chunks it finishes (the driver computes those of the others).
     """
 
-    def __init__(self, core, w, Y_all, r_all, alarms, est, sig, votes, generated: bool):
+    def __init__(self, core, w, r_all, alarms, est, sig, votes, generated: bool):
         self.core = core
         self.sig, self.votes = sig, votes
         B = core.blocks
         self.N = w.shape[0]
         self.w = np.ascontiguousarray(w, dtype=float)
-        self.Y, self.r_all, self.alarms, self.est = Y_all, r_all, alarms, est
+        # the rules read the measured outputs in w, after its p inputs (no copy)
+        self.Y, self.yo = self.w, int(core.p)
+        self.r_all, self.alarms, self.est = r_all, alarms, est
         self.compact = rk._compacted(B)
         self.dense = rk._dense(B)
         drive = None
@@ -626,7 +628,7 @@ class Loop:
         gO, gR, gT, tS, tC, tK = self.gen0
         gby = c["gby"]
         no = rk._NO_F
-        self.drive(self.N, self.w, core.p, self.Y, self.r_all, self.alarms, self.est,
+        self.drive(self.N, self.w, core.p, self.Y, self.yo, self.r_all, self.alarms, self.est,
                    Phi, Ga, Gb, h, jv, cols, ncol, *self.dense, self.padded,
                    ist, seg_arr, self.st_k, self.st_x, self.xs, self.xwin, self.rwin,
                    cnt, pmem, hrun, ema, eruns, runs, veto,

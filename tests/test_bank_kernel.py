@@ -165,3 +165,64 @@ def test_uniform_step_equals_numpys_median(n, dt, t0, jitter):
         t = t + np.random.default_rng(n).uniform(0, 1e-3 * dt, n)
     dts = np.diff(t)
     assert uniform_step(t) == (float(np.median(dts)), float(dts.min()), float(dts.max()))
+
+
+def test_prepare_compiled_equals_the_reference():
+    """``ObserverBank.prepare`` stacking and checking in one compiled pass: the
+    same ``w`` and ``missing`` (plain, constant input, missing samples), the same
+    errors (a non-finite input first, then an infinite output), on two plants."""
+    from _diag_plants import starter, tanks
+
+    import diagnosis
+
+    rng = np.random.default_rng(5)
+    banks = [diagnosis.ObserverBank(tanks(), [-1.0, -2.0]),
+             diagnosis.ObserverBank(starter(), [-300.0, -400.0])]
+    for bank in banks:
+        p, m, N = bank.n_inputs, bank.n_outputs, 40
+        t = np.arange(N) * 1e-3
+        u, y = rng.normal(size=(N, p)), rng.normal(size=(N, m))
+        cases = {"plain": (u, y), "constant input": (u[0], y)}
+        yn = y.copy()
+        yn[[0, 7, 8], 0] = np.nan
+        cases["missing"] = (u, yn)
+        ui = u.copy()
+        ui[3, 0] = np.inf
+        yi = y.copy()
+        yi[5, m - 1] = -np.inf
+        cases["inf input"], cases["inf output"] = (ui, y), (u, yi)
+        cases["both"] = (np.where(np.isinf(ui), np.nan, ui), yi)
+        for name, (uu, yy) in cases.items():
+            got = {}
+            for flag in (False, True):
+                with compiled.use_kernels(flag):
+                    try:
+                        got[flag] = bank.prepare(t, uu, yy)
+                    except diagnosis.BankError as exc:
+                        got[flag] = str(exc)
+            ref, new = got[False], got[True]
+            if isinstance(ref, str):
+                assert new == ref, name
+                continue
+            assert not isinstance(new, str), name
+            assert new[1] == ref[1]
+            for a, b in zip(new[2:], ref[2:]):
+                assert a.dtype == b.dtype and np.array_equal(a, b), name
+
+
+@settings(max_examples=400, deadline=None)
+@given(r=st.floats(allow_nan=True, allow_infinity=True),
+       T=st.floats(allow_nan=True, allow_infinity=True), near=st.integers(-3, 3))
+def test_fire_comparison_equals_the_normalised_residual_test(r, T, near):
+    """The compiled rules test ``|r| > |T|`` where the reference tests
+    ``|r / T| > 1`` (rewind_kernels._rules, the modes not active): the same
+    bit for every pair of floats (a correctly rounded quotient of ``|r| > |T|``
+    is at least ``1 + ulp(T) / T``, never rounded to 1), ``r`` also a few
+    ulps from ``T``."""
+    with np.errstate(all="ignore"):
+        if near and np.isfinite(T):
+            r = float(T)
+            for _ in range(abs(near)):
+                r = float(np.nextafter(r, np.inf if near > 0 else -np.inf))
+        ref = bool(abs(np.float64(r) / np.float64(T)) > 1.0)
+    assert (abs(r) > abs(T)) is ref

@@ -830,8 +830,12 @@ def test_fused_rows_equal_the_stored_rows(paper, plant):
             buf = (np.full((c.M, c.m), -1.0), np.zeros(3 * c.n_tr, dtype=bool))
             z, clear = rk.chunk_rows(c, rr, Y)
             if fused:
-                e = rk.fast_forward(c, k0, None, None, al, es, zw, rows=raw, raw=rr, Y=Y,
-                                    row_out=buf, generated=seed % 2 == 0)
+                # (every other seed the outputs read inside wider rows, as the
+                # offline driver's w: yoff input columns first)
+                yoff = seed // 2 % 2 * 2
+                Yw = np.hstack([rng.normal(size=(L, yoff)), Y])
+                e = rk.fast_forward(c, k0, None, None, al, es, zw, rows=raw, raw=rr, Y=Yw,
+                                    row_out=buf, generated=seed % 2 == 0, yoff=yoff)
             else:
                 e = rk.fast_forward(c, k0, z, clear, al, es, zw, rows=raw)
             outs.append((e, al, es, c, buf, z, clear))
