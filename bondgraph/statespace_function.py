@@ -88,7 +88,7 @@ def _tape(mats, leaves: dict):
     return ops, entries, consts
 
 
-def _sympy_arithmetic(expr):
+def _sympy_arithmetic(expr, canon):
     """``f(vals) -> float``: the value sympy gives ``expr.xreplace(vals)``, in floats.
 
     With floats put in, sympy evaluates a product or a sum of its numbers one
@@ -102,7 +102,8 @@ def _sympy_arithmetic(expr):
 
     def build(e):
         if e.is_Symbol:
-            return lambda v: v[e]
+            key = canon.get(e, e)
+            return lambda v: v[key]
         if isinstance(e, (sympy.Integer, sympy.Rational, sympy.Float)):
             c = float(e)
             return lambda v: c
@@ -196,7 +197,6 @@ def numpy_function(ss: StateSpaceModel, names: Sequence[str],
             return full
         order += ready
         left = [q for q in left if q not in ready]
-    reach = [(q, _sympy_arithmetic(q.expr)) for q in order]
     try:
         values0 = resolve_parameter_values(params, base)
         leaves: dict = {}
@@ -204,8 +204,13 @@ def numpy_function(ss: StateSpaceModel, names: Sequence[str],
     except Exception:              # not reproducible here: to_numpy's own path
         return full
     aux = list(ss.aux or ())
-    sym_slots = [(s, k) for s, k in leaves.items() if not isinstance(s, tuple)]
-    by_name = {params[k].symbol: k for k in moved}
+    # every symbol as the key object of values0 (a lookup by the same object skips
+    # sympy's structural comparison: most of a call's time otherwise)
+    canon = {s_: s_ for s_ in values0}
+    sym_slots = [(canon.get(s_, s_), k) for s_, k in leaves.items() if not isinstance(s_, tuple)]
+    by_name = {canon.get(params[k].symbol, params[k].symbol): k for k in moved}
+    reach = [(q, canon.get(q.symbol, q.symbol), _sympy_arithmetic(q.expr, canon))
+             for q in order]
     width = len(leaves)
 
     def evaluate(values: Mapping[str, float]):
@@ -213,9 +218,9 @@ def numpy_function(ss: StateSpaceModel, names: Sequence[str],
         try:
             for sym, k in by_name.items():
                 vals[sym] = _finite_value(params[k], values[k], overridden=True)
-            for p, fast in reach:
+            for p, psym, fast in reach:
                 v = fast(vals) if fast is not None else None
-                vals[p.symbol] = v if v is not None else _finite_value(
+                vals[psym] = v if v is not None else _finite_value(
                     p, p.expr.xreplace(vals) if p.expr.free_symbols else p.expr)
             if aux:
                 memo: dict = {}

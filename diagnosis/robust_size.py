@@ -20,7 +20,13 @@ state (known, else fitted), in the estimate's first mode, switching where a guar
 of the automaton holds on the model's own outputs (the crossing located between
 the samples on the guard's margin, the state carried over the switch), as the
 plant does (:mod:`bondgraph.simulation`); each mode by its exact ZOH
-discretisation at the parameters. The unknowns are ``log(1 + d)`` (the parameter
+discretisation at the parameters. With the compiled kernels
+(:func:`bondgraph.compiled.enabled`) and guards affine in the outputs, each
+stretch between switches runs in :mod:`diagnosis.segment_kernels` (the plain
+recursion, stopping at the guard's first sample) and the partial steps at a
+crossing by the mode's eigen-coordinates when well conditioned; the numpy path
+(modal filters over the rest of the record, a matrix exponential per partial
+step) gives the same fit to rounding (sizes within ~1e-6 relative). The unknowns are ``log(1 + d)`` (the parameter
 keeps its sign), the onset time (the step that holds it split there), the base
 parameters with a tolerance (in half-widths, prior ``N(0, 1)``: the windowed
 evidence's model, :mod:`diagnosis.robust_evidence`) and the initial state when it
@@ -41,6 +47,7 @@ The functions take the :class:`~diagnosis.robust.RobustDiagnoser` as ``dg``.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -105,8 +112,39 @@ def _margins(dg):
         fn = lambdify_numpy(syms, diff)
         out.append((names.index(tr.source), names.index(tr.target),
                     lambda yv, fn=fn: np.broadcast_to(np.asarray(fn(yv), float),
-                                                      np.shape(yv)[1:])))
+                                                      np.shape(yv)[1:]), diff))
     return out
+
+
+def _affine_guards(dg, guards):
+    """Per mode index, the margins of the guards out of it as ``(Ga, gb, targets)``
+    with ``g(y) = Ga @ y + gb`` (in the order of ``guards``), for the compiled
+    segment (:func:`diagnosis.segment_kernels.segment_until`); None when a margin
+    is not affine in the outputs."""
+    import sympy
+
+    from bondgraph.model import symbol
+
+    if guards is None:
+        return None
+    syms = [symbol(o) for o in dg.output_names]
+    zero = {s_: 0 for s_ in syms}
+    rows: dict = {a: ([], [], []) for a in range(len(dg.mode_names))}
+    for src, dst, _, diff in guards:
+        coef = [sympy.diff(diff, s_) for s_ in syms]
+        if any(c.free_symbols for c in coef) or (diff.free_symbols - set(syms)):
+            return None
+        try:
+            ga = [float(c) for c in coef]
+            gb = float(diff.xreplace(zero))
+        except (TypeError, ValueError):
+            return None
+        rows[src][0].append(ga)
+        rows[src][1].append(gb)
+        rows[src][2].append(dst)
+    m = len(syms)
+    return {a: (np.array(G, float).reshape(-1, m), np.array(b_, float), d)
+            for a, (G, b_, d) in rows.items()}
 
 
 def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_iter=30):
@@ -161,6 +199,14 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
         return None
     a0 = int(est[0])
 
+    # the plain recursion compiled (diagnosis.segment_kernels), else modal filters
+    from bondgraph.compiled import enabled
+
+    segment_until: Any = None
+    advance_modal: Any = None
+    affine = _affine_guards(dg, guards)
+    if affine is not None and enabled():
+        from .segment_kernels import advance as advance_modal, segment_until
     memo: dict = {}
     moved = pnames + [name] * (name not in pnames)
     fns: dict = {}
@@ -194,9 +240,16 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
             Ad, Bd = zoh(A, B, dt)
             # the record's inputs are what the plant received (a source's value
             # parameter only sets the model's default input)
-            lamd, V = np.linalg.eig(Ad)
-            modal = (lamd, V, np.linalg.inv(V)) if np.linalg.cond(V) < 1e8 else None
-            got = memo[a, key] = (A, B, Ad, Bd, C, D, modal)
+            modal = cont = None
+            if segment_until is None:
+                lamd, V = np.linalg.eig(Ad)
+                modal = (lamd, V, np.linalg.inv(V)) if np.linalg.cond(V) < 1e8 else None
+            else:
+                # contiguous for the kernel; the continuous eigen-decomposition for
+                # the partial steps at crossings (advance), when well conditioned
+                Ad, Bd, C, D = (np.ascontiguousarray(M) for M in (Ad, Bd, C, D))
+                cont = []          # filled on the first crossing (advance)
+            got = memo[a, key] = (A, B, Ad, Bd, C, D, modal, cont)
         return got
 
     def matrices(theta, lam):
@@ -237,6 +290,54 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
                 X[k + 1] = Ad @ X[k] + bu[k]
         return X[:-1], X[:-1] @ C.T + ue @ D.T, X[-1]
 
+    def advance(mm, x, ue, tau):
+        """The state ``tau`` (0 <= tau <= dt) after ``x`` in the mode of matrices
+        ``mm`` with the input ``ue`` held: by the exact ZOH of ``tau``, or with the
+        compiled path by the mode's continuous eigen-decomposition when it is well
+        conditioned (``e^(lam tau)`` and ``(e^(lam tau) - 1) / lam`` per coordinate:
+        the same to rounding, without a matrix exponential per crossing)."""
+        if not tau > 0.0:
+            return x
+        A, B = mm[0], mm[1]
+        cont = mm[7]
+        if cont is not None and not cont:
+            lc, Vc = np.linalg.eig(A)
+            cont.append(None if not np.linalg.cond(Vc) < 1e4 else tuple(
+                np.ascontiguousarray(M, dtype=complex) for M in (lc, Vc, np.linalg.inv(Vc))))
+        if cont is None or cont[0] is None:
+            Ad1, Bd1 = zoh(A, B, tau)
+            return Ad1 @ x + Bd1 @ ue
+        return advance_modal(*cont[0], B, x, ue, tau)
+
+    def run_segment(mm, a, x, k, hi):
+        """Mode ``a`` (matrices ``mm``) from state ``x`` at sample ``k`` towards
+        ``hi``, up to the first sample after ``k`` where a guard out of ``a``
+        holds: ``(X, Y, xe, hit, dst, g0, g1)``, the states and outputs from ``k``
+        (rows up to ``hit``), the state at ``hi`` when no guard holds before it
+        (``dst`` None, ``hit`` = hi), else the guard's target and its margins at
+        ``hit - 1`` and ``hit``."""
+        A, B, Ad, Bd, C, D, modal, cont = mm
+        if segment_until is not None:
+            Ga, gb, dsts = affine[a]
+            X, Y, j, g, g0, g1 = segment_until(Ad, Bd, C, D, x, u[k:hi], Ga, gb)
+            if g < 0:
+                return X, Y, X[hi - k], hi, None, 0.0, 0.0
+            return X, Y, None, k + j, dsts[g], g0, g1
+        X, Y, xe = run_mode(Ad, Bd, C, D, modal, x, k, hi)
+        hit, dst = hi, None
+        if hi - k > 1:
+            for src, d_, gm, _ in guards:
+                if src != a:
+                    continue
+                g = np.asarray(gm(Y.T), float).reshape(-1)
+                h = np.flatnonzero(g[1:] >= 0.0)
+                if h.size and k + 1 + int(h[0]) < hit:
+                    hit, dst, gsel = k + 1 + int(h[0]), d_, g
+        if dst is None:
+            return X, Y, xe, hit, None, 0.0, 0.0
+        j = hit - k
+        return X, Y, None, hit, dst, float(gsel[j - 1]), float(gsel[j])
+
     def simulate(theta, lam, xi, t1, upto=N):
         """The model's outputs (N, m) with its own automaton: a guard read on the
         model's outputs, the switch at the crossing located between the samples
@@ -254,50 +355,29 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
             if k >= upto:
                 break
             tag = "pre" if k <= kc else "post"
-            A, B, Ad, Bd, C, D, modal = mats(a, tag)
+            mm = mats(a, tag)
             hi = min(kc if k < kc else kc + 1 if k == kc else N, upto)
-            X, Y, xe = run_mode(Ad, Bd, C, D, modal, x, k, hi)
-            # the first sample after k where a guard out of a holds
-            hit, dst = hi, None
-            if hi - k > 1:
-                for src, d_, gm in guards:
-                    if src != a:
-                        continue
-                    g = np.asarray(gm(Y.T), float).reshape(-1)
-                    h = np.flatnonzero(g[1:] >= 0.0)
-                    if h.size and k + 1 + int(h[0]) < hit:
-                        hit, dst, gsel = k + 1 + int(h[0]), d_, g
+            X, Y, xe, hit, dst, g0, g1 = run_segment(mm, a, x, k, hi)
             if k == kc and hi == kc + 1 and dst is None:
                 # the onset's step: pre over [kc dt, t1), post to the next sample
                 yh[k] = Y[0]
                 ue = u[k]
                 # (t1 from the record's start, as kc: a record need not start at 0)
                 tau = min(dt, max(0.0, t1 - t[0] - kc * dt))
-                if tau > 0:
-                    Ad1, Bd1 = zoh(A, B, tau)
-                    xm = Ad1 @ x + Bd1 @ ue
-                else:
-                    xm = x
-                A2, B2 = mats(a, "post")[:2]
-                Ad2, Bd2 = zoh(A2, B2, dt - tau) if dt - tau > 0 else (np.eye(n), 0 * B2)
-                x = Ad2 @ xm + Bd2 @ ue
+                x = advance(mats(a, "post"), advance(mm, x, ue, tau), ue, dt - tau)
                 k = kc + 1
                 continue
             if dst is None:
-                yh[k:hi] = Y
+                yh[k:hi] = Y[:hi - k]
                 x, k = xe, hi
                 continue
             # switch inside the step [hit - 1, hit): located on the guard's margin
             j = hit - k
             yh[k:hit] = Y[:j]
-            g0, g1 = float(gsel[j - 1]), float(gsel[j])
             xa = X[j - 1]
             ue = u[hit - 1]
             tau = dt * (min(1.0, max(0.0, -g0 / (g1 - g0))) if g1 > g0 and g0 < 0 else 0.0)
-            Ad1, Bd1 = zoh(A, B, tau) if tau > 0.0 else (np.eye(n), 0 * B)
-            A2, B2 = mats(dst, tag)[:2]
-            Ad2, Bd2 = zoh(A2, B2, dt - tau) if dt - tau > 0.0 else (np.eye(n), 0 * B2)
-            x = Ad2 @ (Ad1 @ xa + Bd1 @ ue) + Bd2 @ ue
+            x = advance(mats(dst, tag), advance(mm, xa, ue, tau), ue, dt - tau)
             a, k = dst, hit
         return yh
 

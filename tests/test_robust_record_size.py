@@ -17,6 +17,7 @@ import math
 import pytest
 
 from _robust_runs import campaign_run
+from bondgraph.compiled import use_kernels
 
 TANKS_109 = {"A1": 0.007527755092339914, "A2": 0.007950959021475303, "Qp": 6.295765730570071e-05,
              "R1": 9701.417059541038, "R13": 1521.9121182671784, "R2": 1574.8470162647595}
@@ -42,8 +43,9 @@ def test_a_parameter_fault_sized_over_the_record(system, par, seed, comp, onset,
     calls = []
 
     def spy(*args, **kw):
-        calls.append((args, kw))
-        return record_size(*args, **kw)
+        got = record_size(*args, **kw)
+        calls.append((args, kw, got))
+        return got
 
     record_size = robust.record_size
     monkeypatch.setattr(robust, "record_size", spy)
@@ -57,10 +59,15 @@ def test_a_parameter_fault_sized_over_the_record(system, par, seed, comp, onset,
     # its standard error is honest: the truth within 4 of them, and below 10 % of it
     assert abs(e["size"] - size) <= 4 * e["std"] and e["std"] < 0.1 * size
     assert e["uncertainty_bound"] == 0.0 and math.isfinite(e["window_std"])
+    args, kw, base = next(c for c in calls if c[0][8] == comp[0])
+    # the compiled segments (diagnosis.segment_kernels) give the reference path's fit
+    with use_kernels(False):
+        ref = record_size(*args, **kw)
+    assert base is not None and ref is not None
+    assert base[0] == pytest.approx(ref[0], rel=1e-6)
+    assert base[1] == pytest.approx(ref[1], rel=1e-4)
     if system == "paper":
         # a record need not start at t = 0: the same fit on the record's times shifted
-        args, kw = next(c for c in calls if c[0][8] == comp[0])
-        base = record_size(*args, **kw)
         shifted = record_size(*args[:1], args[1] + 10.0, *args[2:], **kw)
         assert base is not None and shifted is not None
         assert shifted[0] == pytest.approx(base[0], rel=1e-6)
