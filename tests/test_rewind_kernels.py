@@ -243,7 +243,10 @@ def test_lite_rules_decide_as_decide(paper, seed, L, scale):
         core.P = int(rng.integers(5, 60))
     raw, k0, r, clear, zw, pf = _random_rows(core, bank, rng, L, scale, 0.3)
     ref = _decided(core, k0, r, clear, zw, pf, raw, lite=False)
-    new = _decided(core, k0, r, clear, zw, pf, raw, lite=True, generated=seed % 2 == 0)
+    # (the rules generated for a shape on the paper's bank only: the affine banks'
+    # shape would compile one more module for the same source, CI time)
+    new = _decided(core, k0, r, clear, zw, pf, raw, lite=True,
+                   generated=seed % 2 == 0 and bank is paper[1])
     assert new[0] == ref[0]
     assert np.array_equal(new[1], ref[1]) and np.array_equal(new[2], ref[2])
     c0, c1 = ref[3], new[3]
@@ -835,7 +838,8 @@ def test_fused_rows_equal_the_stored_rows(paper, plant):
                 yoff = seed // 2 % 2 * 2
                 Yw = np.hstack([rng.normal(size=(L, yoff)), Y])
                 e = rk.fast_forward(c, k0, None, None, al, es, zw, rows=raw, raw=rr, Y=Yw,
-                                    row_out=buf, generated=seed % 2 == 0, yoff=yoff)
+                                    row_out=buf, yoff=yoff,
+                                    generated=seed % 2 == 0 and plant == "paper")
             else:
                 e = rk.fast_forward(c, k0, z, clear, al, es, zw, rows=raw)
             outs.append((e, al, es, c, buf, z, clear))
