@@ -617,24 +617,32 @@ def switch_or_fault(dg, t, u, y, nu, sig, U, states, dt, k0, lo, hi, a, b, tau):
 
 def gain_unseen(dg, key, c: float, y) -> bool:
     """Whether a sensor-gain fit is no gain fault: its implied true signal is
-    below the sensor's noise.
+    within the sensor's noise.
 
     A gain's response is the reading itself (reading ``= (1 + d) x + n``, the
     fault's part ``d x = c (y - n)``, ``c = d / (1 + d)``), so the fit is also a
     regression of the innovation on the reading's own noise. As ``c -> 1`` (a
     gain without bound) it explains any excursion of that output, noise
     included, by reading it as all fault: the implied true signal ``(1 - c) y``
-    vanishes. Where its RMS over the window is within the sensor's noise std
-    the gain is not identifiable from the true signal (no finite gain fault
-    of a sensor reading a plant signal there is seen) and the fit is the
-    sensor read as nothing: an output that moved for another reason, such as
-    a clutch's engagement making the driven inertia's speed jump. A gain of
-    a signal that stands clear of the noise (any gain sized from data the
-    sensor saw) keeps its fit. Used by :func:`switch_or_fault` (not by
-    :func:`fault_explains`, whose first window can be too short for a slow
-    fault's own fit: there such a gain stood in for a level drift under way,
-    docs/robust-diagnosis.md step 4).
+    vanishes. Where that signal is indistinguishable from no signal at all the
+    gain is not identifiable from the true signal (no finite gain fault of a
+    sensor reading a plant signal there is seen) and the fit is the sensor read
+    as nothing: an output that moved for another reason, such as a clutch's
+    engagement making the driven inertia's speed jump. A gain of a signal that
+    stands clear of the noise (any gain sized from data the sensor saw) keeps
+    its fit. Used by :func:`switch_or_fault` (not by :func:`fault_explains`,
+    whose first window can be too short for a slow fault's own fit: there such
+    a gain stood in for a level drift under way, docs/robust-diagnosis.md step 4).
+
+    "Indistinguishable" is the test at the method's false-alarm level
+    ``options.alpha``: with no true signal, ``(1 - c) y = (1 - c) n`` on the
+    window's ``L`` samples, and for ``|1 - c| <= 1`` its mean square is at most
+    ``sd^2 chi2(L) / L``; the fit is refused while the implied signal's mean
+    square is within that law's ``1 - alpha`` quantile, ``sd^2 chi2_{1-alpha}(L)
+    / L`` (so an unidentifiable fit is kept with probability at most ``alpha``).
     """
+    from scipy.stats import chi2
+
     if key[1] != "gain" or not key[0].startswith("sensor:"):
         return False
     sd = np.asarray(getattr(dg, "noise_std", ()), float).reshape(-1)
@@ -642,7 +650,11 @@ def gain_unseen(dg, key, c: float, y) -> bool:
     if j >= sd.size or sd[j] <= 0 or not np.isfinite(c):
         return False
     yj = np.asarray(y, float)[:, j]
-    return bool(abs(1.0 - c) * math.sqrt(float(np.mean(yj * yj))) <= sd[j])
+    L = yj.size
+    if L == 0:
+        return False
+    level = float(chi2.ppf(1.0 - dg.options.alpha, L)) / L
+    return bool((1.0 - c) ** 2 * float(np.mean(yj * yj)) <= sd[j] ** 2 * level)
 
 
 def switch_label(dg, s_, g_):

@@ -89,3 +89,32 @@ def test_gain_unseen_only_where_the_reading_is_all_fault(scenario):
             assert gain_unseen(D, key, 1.0 + share * sd[j] / rms, y)
         # other kinds are never refused
         assert not gain_unseen(D, (f"sensor:{o}", "bias"), 1.0, y)
+
+
+@pytest.mark.parametrize("scenario", ["drivetrain_noise", "two_tanks_noise"])
+def test_gain_unseen_level_is_the_false_alarm_rate(scenario):
+    # with no true signal at all (the reading is the sensor's noise) the worst fit
+    # c = 0 leaves the noise itself as the implied signal: it is kept (read as a
+    # gain) on at most a share alpha of windows, and a true signal standing clear of
+    # the noise's chi-square level is kept on every window
+    sc, D = setup(scenario)
+    sd = np.asarray(D.noise_std, float)
+    alpha = D.options.alpha
+    rng = np.random.default_rng(7)
+    m, trials = sd.size, 400
+    for j, o in enumerate(D.output_names):
+        key = (f"sensor:{o}", "gain")
+        for L in (20, 200, 2000):
+            kept = sum(not gain_unseen(D, key, 0.0, rng.normal(0.0, 1.0, (L, m)) * sd)
+                       for _ in range(trials))
+            # Binomial(400, alpha): mean 4 for alpha = 0.01; 14 is 5 std above it
+            assert kept <= trials * alpha + 5 * np.sqrt(trials * alpha), (o, L, kept)
+            # one noise std as the threshold (a judgement) kept about half of them
+            assert kept < trials / 4
+            # a constant true signal of 1.5 noise std on top of the noise (a mean
+            # square of 3.25 sd^2, far above the level on 200 or more samples)
+            if L >= 200:
+                kept = sum(not gain_unseen(
+                    D, key, 0.0, (rng.normal(0.0, 1.0, (L, m)) + 1.5) * sd)
+                    for _ in range(trials))
+                assert kept == trials
