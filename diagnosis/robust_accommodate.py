@@ -14,7 +14,8 @@ import numpy as np
 from .robust_kernels import modal_run, spread
 from .robust_modes import drop_blips, modes, switch_margin, track, windowed
 
-__all__ = ["retrack_corrected", "retrack_input", "remaining_fault", "corrected_input", "retrack_without", "estimate_spread", "switched_estimate"]
+__all__ = ["retrack_corrected", "corrected_reading", "other_kind", "reading_cost", "record_cost",
+           "retrack_input", "remaining_fault", "corrected_input", "retrack_without", "estimate_spread", "switched_estimate"]
 
 
 def retrack_corrected(dg, t, u, y, missing, x0, mode0, dt, j, e, kr, settle, first_est,
@@ -28,6 +29,29 @@ def retrack_corrected(dg, t, u, y, missing, x0, mode0, dt, j, e, kr, settle, fir
     the splice; the new pass's only from the detection ``kd`` on (before it, a
     reading corrected from an onset estimated a few samples early is wrong there,
     and a discrete fault it raised would be an alarm before the fault)."""
+    k1 = int(np.searchsorted(t, e["onset"]))
+    y2 = corrected_reading(t, y, j, e)
+    if y2 is None:
+        return None
+    tr = track(dg, t, u, y2, missing, x0, mode0, dt)
+    expl2, (est2, sw2, df2), W = tr[16], tr[17:], tr[9]
+    # the corrected reading must be consistent: output j explained by the active
+    # mode away from switches (the detector's pauses) after the onset's settling;
+    # a wrong kind or size (a bias fitted to a gain on a short window) or a fault
+    # that is not this sensor's leaves it unexplained, and the modes are then
+    # tracked without the sensor instead
+    e2 = np.asarray(est2)
+    idx = np.flatnonzero(_quiet(t, k1, settle, W, sw2) & (e2 >= 0))
+    if idx.size and float(np.mean(~expl2[idx, e2[idx], j])) > 0.01:
+        return None
+    return _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults,
+                   est2, sw2, df2)
+
+
+def corrected_reading(t, y, j, e):
+    """The record (a copy of ``y``) with output ``j``'s estimated fault ``e`` removed
+    from its onset on (a bias subtracted, a drift's ramp, a gain divided out), or
+    None when ``e`` has no finite size to remove."""
     k1 = int(np.searchsorted(t, e["onset"]))
     d = float(e["size"])
     # a gain below -1 is a reading of the opposite sign (a factor 1 + g < 0, which the
@@ -43,19 +67,112 @@ def retrack_corrected(dg, t, u, y, missing, x0, mode0, dt, j, e, kr, settle, fir
         # the reading is (1 + g) times the true signal (size11: the estimate is
         # the gain g, no longer its share g / (1 + g) of the reading)
         y2[k1:, j] /= 1.0 + d
-    tr = track(dg, t, u, y2, missing, x0, mode0, dt)
-    expl2, (est2, sw2, df2), W = tr[16], tr[17:], tr[9]
-    # the corrected reading must be consistent: output j explained by the active
-    # mode away from switches (the detector's pauses) after the onset's settling;
-    # a wrong kind or size (a bias fitted to a gain on a short window) or a fault
-    # that is not this sensor's leaves it unexplained, and the modes are then
-    # tracked without the sensor instead
-    e2 = np.asarray(est2)
-    idx = np.flatnonzero(_quiet(t, k1, settle, W, sw2) & (e2 >= 0))
-    if idx.size and float(np.mean(~expl2[idx, e2[idx], j])) > 0.01:
+    return y2
+
+
+def other_kind(t, y, j, e):
+    """The sensor estimate of the other kind, bias or gain, that removes the same
+    level from output ``j``'s reading after the onset as ``e`` does (a copy of ``e``
+    with its kind, size, std and bound, or None): over the record from the onset,
+    a bias ``b`` and a gain ``g`` with ``(1 + g) xbar = xbar + b``, ``xbar`` the mean
+    of the corrected reading (the true signal's). On a window shorter than the
+    signal's own variation (a converter's current within its hysteresis band over
+    less than one switching period) the two are the same fit; the guards that read
+    the corrected reading tell them apart over the record."""
+    if e["kind"] not in ("bias", "gain"):
         return None
-    return _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults,
-                   est2, sw2, df2)
+    k1 = int(np.searchsorted(t, e["onset"]))
+    ybar = float(np.mean(y[k1:, j]))
+    d = float(e["size"])
+    if e["kind"] == "bias":
+        xbar = ybar - d
+        if not (math.isfinite(d) and abs(xbar) > 0.0):
+            return None
+        size, jac = d / xbar, 1.0 / abs(xbar)
+        kind, unit = "gain", "relative change"
+    else:
+        if not (math.isfinite(d) and 1.0 + d != 0.0):
+            return None
+        size, jac = ybar * d / (1.0 + d), abs(ybar) / (1.0 + d) ** 2
+        kind, unit = "bias", "signal units"
+    out = {k: v for k, v in e.items() if k not in ("equivalent_bias", "reading_share")}
+    out.update(kind=kind, size=size, std=float(e["std"]) * jac,
+               uncertainty_bound=float(e["uncertainty_bound"]) * jac, unit=unit)
+    if kind == "gain":
+        out.update(equivalent_bias=d, reading_share=size / (1.0 + size))
+    return out
+
+
+def reading_cost(dg, t, u, y, missing, dt, j, e, est, ks, x0, handover=False):
+    """:func:`record_cost` of the raw record under output ``j``'s estimated fault ``e``
+    (the modes' filters on the corrected reading, output ``j``'s innovation in the raw
+    reading's units: times ``1 + g`` for a gain), or None when ``e`` has no finite
+    size."""
+    y2 = corrected_reading(t, y, j, e)
+    if y2 is None:
+        return None
+    scale = np.ones(y.shape[1])
+    if e["kind"] == "gain":
+        scale[j] = abs(1.0 + float(e["size"]))
+    return record_cost(dg, t, u, y2, missing, dt, est, ks, x0, scale, handover)
+
+
+def record_cost(dg, t, u, y, missing, dt, est, ks, x0, scale=None, handover=False):
+    """``(N - ks,)``: each sample's cost from ``ks`` on along the mode sequence ``est``
+    (indices; <0: no mode, at the cap on every output), as the tracking scores a
+    sample: the mode's filter's innovations on ``(u, y)`` (a record corrected by a
+    fault hypothesis) over noise plus tolerances (each mode's bound from ``ks``),
+    squared, capped per output; the innovations times ``scale`` (m,) first when given.
+
+    ``handover``: one filter follows ``est``, handed over at each of its switches (the
+    mode entered starts from the one-step prediction of the mode left, as
+    :func:`switched_estimate` runs them; where the modes do not share one state
+    vector, each mode's own free-running filter): the likelihood of the record under
+    that mode sequence, with no transient of a free-running filter that was in the
+    wrong mode before the switch (a converter's on-time of a few samples under a
+    supply's bias is shorter than its filter's settling). Else each mode's filter runs
+    free over the record."""
+    from .robust_filters import start_state
+
+    N, m = y.shape
+    est = np.asarray(est)
+    banks = dg._banks(dt)
+    sig, _ = dg._noise_stats(dt)
+    ranges = np.ptp(y, axis=0)
+    sig = np.maximum(sig, 1e-6 * np.where(ranges > 0, ranges, 1.0)[None])
+    sc = np.ones(m) if scale is None else np.asarray(scale, float)
+    w = np.hstack([u, y, np.ones((N, 1))])
+    used = [int(i) for i in np.unique(est[ks:][est[ks:] >= 0])]
+    free, Ub = {}, {}
+    for i in used:
+        df = banks[i]
+        free[i] = df.run(w, start_state(df, x0, u[0], y[0]))
+        Ub[i] = dg.options.margin * df.bound(free[i][1][ks:], u[ks:])
+    shared = handover and len({tuple(getattr(b.f, "states", ()) or ()) for b in banks}) == 1
+    nu = np.zeros((N - ks, m))
+    k, x = ks, None
+    while k < N:
+        a = int(est[k])
+        nxt = np.flatnonzero(est[k + 1:] != est[k])
+        k1 = k + 1 + int(nxt[0]) if nxt.size else N
+        if a >= 0 and (not shared or x is None):
+            nu[k - ks:k1 - ks] = free[a][0][k:k1]
+            x = free[a][1][k1] if k1 < N else None
+        elif a >= 0:
+            r, xs = banks[a].run(w[k:min(N, k1 + 1)], x)
+            nu[k - ks:k1 - ks] = r[:k1 - k]
+            x = xs[k1 - k] if k1 < N else None
+        else:
+            x = None
+        k = k1
+    out = np.full(N - ks, 25.0 * m)
+    e = est[ks:]
+    for i in used:
+        sel = e == i
+        z = np.minimum((nu[sel] * sc / (sig[i] + Ub[i][sel])) ** 2, 25.0)
+        z[missing[ks:][sel]] = 25.0
+        out[sel] = z.sum(axis=1)
+    return out
 
 
 def retrack_input(dg, t, u, y, missing, x0, mode0, dt, q, e, kr, settle, first_est,

@@ -192,3 +192,121 @@ def test_modes_tracked_on_the_estimate_reported(system, par, seed, fault, onset,
     assert e["candidate"] == label and e["kind"] == kind
     assert abs(e["size"] - size) <= 0.1 * abs(size)
     assert mode_right_from(r, phys, onset) >= 0.97
+
+
+@pytest.mark.parametrize("system, par, seed, fault, onset, profile, kind, size", REFIT_CASES)
+def test_failed_retrack_keeps_one_rounds_estimate_and_modes(monkeypatch, system, par, seed,
+                                                            fault, onset, profile, kind, size):
+    """A re-fit whose corrected reading is not consistent after a round that tracked
+    the modes again (review15 L5): the estimate reported is the last one whose modes
+    were tracked, with those modes (before: the failed re-fit's estimate, reported with
+    the previous round's modes).
+
+    The same two draws as above (each re-fitted as the right kind, and tracked again on
+    it); the next round's re-fit is made a drift of the same size here, its window
+    explained to its end, and its corrected reading refused, as a third kind's would
+    be."""
+    import diagnosis.robust as R
+
+    real_track, real_isolate = R.retrack_corrected, R.isolate
+    calls: list = []          # (estimate, result) of each retrack_corrected
+
+    def retrack(*a, **k):
+        e = a[9]
+        out = None if e["kind"] == "drift" else real_track(*a, **k)
+        calls.append((dict(e), out))
+        return out
+
+    def isolate(*a, **k):
+        c, e = real_isolate(*a, **k)
+        if e is not None and sum(o is not None for _, o in calls) >= 2:
+            # the round after a re-tracking on the re-fit: another kind, whose window
+            # its fit explains to its end (drivetrain 548's bias there is cut short)
+            e = dict(e, kind="drift")
+            a[0]._fit_cut = False
+        return c, e
+
+    monkeypatch.setattr(R, "retrack_corrected", retrack)
+    monkeypatch.setattr(R, "isolate", isolate)
+    phys, r = campaign_run(system, parameters=par, noise_seed=seed, faults=[fault(onset)],
+                           onset=onset, input=profile)
+    assert [c[0]["kind"] for c in calls][-1] == "drift"        # the case was reached
+    tracked_e, tracked = next((e, o) for e, o in reversed(calls) if o is not None)
+    e = r.estimates[0]
+    assert e["kind"] == tracked_e["kind"] == kind
+    assert e["size"] == tracked_e["size"]
+    names = list(r.mode_names) + [None]
+    assert list(r.mode_estimate) == [names[i] for i in tracked[0]]
+
+
+BUCK_847 = {"C": 4.5988236765525995e-05, "L": 0.000977749169957899, "R": 4.866959757383525,
+            "RL": 0.05143511088349002, "Rd": 0.05008499852821252, "Rs": 0.02919453446737855,
+            "Vin": 11.700797019842748}
+
+
+def test_supply_bias_against_the_current_sensor_fit():
+    """A sensor estimate whose corrected reading the modes do not explain is tried
+    against an actuator's bias fitted on the record (``robust._rival_input``).
+
+    Buck 847 (``models/campaigns/buck_converter_robust.yaml``): the supply 75.8 V high
+    from 1.0 ms. The transistor's on-time falls to a few samples, on which an iL bias
+    of 0.10 A fits the window; its corrected reading is not consistent, and on main
+    (395d799) iL was named with the modes tracked without it: mode right 0.28. The
+    supply's bias explains the record far better (its log-likelihood ratio is
+    thousands against the level log(N / alpha)), and its modes are right on 0.99 of
+    the samples."""
+    from bondgraph.faults import ActuatorBias
+
+    onset, size = 0.00100114711685836, 75.8257176703907
+    phys, r = campaign_run("buck_converter", parameters=BUCK_847,
+                           noise_seed=7820215022429201445,
+                           faults=[ActuatorBias("Vs", onset, offset=size)], onset=onset, input=0)
+    assert r.diagnosed == "actuator:Vs"
+    e = r.estimates[0]
+    assert e["candidate"] == "actuator:Vs" and e["kind"] == "bias"
+    # the size: the on-time is a few samples whatever the size above ~50 V (the
+    # record's cost is flat there): only its sign and order are asserted
+    assert 0.5 * size <= e["size"] <= 2.0 * size
+    # the sensor's estimate stays on offer as an alternative
+    assert any(a["candidate"] == "sensor:iL" for a in r.estimates[1:])
+    assert mode_right_from(r, phys, onset) >= 0.97
+    # candidates over time name the supply first
+    assert r.candidates[-1][1][0] == "actuator:Vs"
+
+
+TANKS_355 = {"A1": 0.007485457012186141, "A2": 0.007697512551172577,
+             "Qp": 6.117825313469512e-05, "R1": 10250.257407974412,
+             "R13": 1481.460748964582, "R2": 1485.821818523304}
+TANKS_519 = {"A1": 0.00804767875010762, "A2": 0.008108376741020914,
+             "Qp": 5.9825303088638955e-05, "R1": 10282.808086025454,
+             "R13": 1570.9418500394224, "R2": 1454.8127512249375}
+
+
+def test_pump_fault_against_a_level_sensor_fit_and_a_sensor_that_stands():
+    """The same rival on the two tanks (``models/campaigns/two_tanks_valve_robust.yaml``).
+
+    - Run 355: the pump delivers -0.23 times its command from 54 s (the flow reversed).
+      An h2 drift fitted the window, its corrected reading not consistent; main
+      (395d799) named the valve (first) and then h2, with the modes tracked without h2:
+      mode right 0.45. The pump's bias explains the record: it is named, mode right
+      >= 0.97.
+    - Run 519: h1 reads -0.76 times the level from 84 s, fitted as a bias of -0.68
+      whose corrected reading is not consistent. The rival must beat the sensor at its
+      better kind (the gain that removes the same level, ``other_kind``): h1 stays
+      named (against the bias alone, a pump bias had won)."""
+    from bondgraph.faults import ActuatorGain
+
+    onset = 54.4058712555107
+    phys, r = campaign_run("two_tanks_valve", parameters=TANKS_355,
+                           noise_seed=2585233215986542775,
+                           faults=[ActuatorGain("Q1", onset, factor=-0.230692758435264)],
+                           onset=onset, input=0)
+    assert r.diagnosed == "actuator:Q1"
+    assert mode_right_from(r, phys, onset) >= 0.97
+    onset = 84.4885291706383
+    phys, r = campaign_run("two_tanks_valve", parameters=TANKS_519,
+                           noise_seed=2900480678667655455,
+                           faults=[SensorGain("h1", onset, factor=-0.763019331515195)],
+                           onset=onset, input=0)
+    assert r.diagnosed == "sensor:h1"
+    assert mode_right_from(r, phys, onset) >= 0.97
