@@ -443,8 +443,13 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
     # the parameter nor its size (the samples before the onset only), so the
     # estimates of one record with the same onset share it (the named candidate
     # and its alternatives)
+    # ... and what else it reads: the noise's weights, the parameter values and
+    # tolerances, and the path (compiled segments or numpy) that simulates it
     key = _record_key(t, u, y, missing, est, (k1, dt, max_iter, N, free_x0,
-                                              None if free_x0 else tuple(xs0)))
+                                              None if free_x0 else tuple(xs0),
+                                              sd.tobytes(), sorted(dg.params.items(), key=repr),
+                                              sorted(tol.items(), key=repr), id(dg._models),
+                                              segment_until is not None))
     if abs(lam0) >= 20.0:
         return None
     last = _PRE_FIT[0]            # one read: (diagnoser, key, result)

@@ -60,6 +60,12 @@ def test_a_parameter_fault_sized_over_the_record(system, par, seed, comp, onset,
     assert abs(e["size"] - size) <= 4 * e["std"] and e["std"] < 0.1 * size
     assert e["uncertainty_bound"] == 0.0 and math.isfinite(e["window_std"])
     args, kw, base = next(c for c in calls if c[0][8] == comp[0])
+    # the estimates of one record share its pre-onset fit (tanks: A1's, then R1's):
+    # a fresh fit gives the same result to the bit
+    import diagnosis.robust_size as robust_size
+
+    robust_size._PRE_FIT[0] = None
+    assert record_size(*args, **kw) == base
     # the compiled segments (diagnosis.segment_kernels) give the reference path's fit
     with use_kernels(False):
         ref = record_size(*args, **kw)
