@@ -22,34 +22,11 @@ __all__ = ["segment", "segment_until", "advance"]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _segment(Ad, Bd, C, D, x0, u, X, Y):  # pragma: no cover - compiled
-    L = u.shape[0]
-    n = Ad.shape[0]
-    m, q = D.shape
-    for i in range(n):
-        X[0, i] = x0[i]
-    for k in range(L):
-        for o in range(m):
-            s = 0.0
-            for i in range(n):
-                s += C[o, i] * X[k, i]
-            for c in range(q):
-                s += D[o, c] * u[k, c]
-            Y[k, o] = s
-        for i in range(n):
-            s = 0.0
-            for j in range(n):
-                s += Ad[i, j] * X[k, j]
-            for c in range(q):
-                s += Bd[i, c] * u[k, c]
-            X[k + 1, i] = s
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _segment_until(Ad, Bd, C, D, x0, u, Ga, gb, X, Y, gv):  # pragma: no cover - compiled
-    # as _segment, stopping at the first sample k >= 1 where a guard's margin
-    # Ga[g] . y[k] + gb[g] is >= 0 (the first such guard in order): returns (k, g)
-    # with the margins at k - 1 and k in gv, or (L, -1)
+    # the plain recursion (outputs, then the next state, per sample), stopping at
+    # the first sample k >= 1 where a guard's margin Ga[g] . y[k] + gb[g] is >= 0
+    # (the first such guard in order): returns (k, g) with the margins at k - 1
+    # and k in gv, or (L, -1); with no guards (ng = 0) the whole segment
     L = u.shape[0]
     n = Ad.shape[0]
     m, q = D.shape
@@ -154,5 +131,7 @@ def segment(Ad, Bd, C, D, x0, u):
     L, n = u.shape[0], Ad.shape[0]
     X = np.empty((L + 1, n))
     Y = np.empty((L, C.shape[0]))
-    _segment(Ad, Bd, C, D, np.ascontiguousarray(x0, dtype=float), u, X, Y)
+    # the guarded kernel with no guards: one compiled recursion, not two copies
+    _segment_until(Ad, Bd, C, D, np.ascontiguousarray(x0, dtype=float), u,
+                   np.zeros((0, C.shape[0])), np.zeros(0), X, Y, np.zeros(2))
     return X, Y
