@@ -14,7 +14,7 @@ import numpy as np
 from .robust_kernels import modal_run, spread
 from .robust_modes import drop_blips, modes, switch_margin, track, windowed
 
-__all__ = ["retrack_corrected", "corrected_reading", "other_kind", "reading_cost", "record_cost",
+__all__ = ["retrack_corrected", "rival_input", "corrected_reading", "other_kind", "reading_cost", "record_cost",
            "retrack_input", "remaining_fault", "corrected_input", "retrack_without", "estimate_spread", "switched_estimate"]
 
 
@@ -627,3 +627,109 @@ def switched_estimate(fl, filters, wr, u, states, ks, est, j):
             x = xs[k1 - k]
         k = k1
     return yj
+
+
+def rival_input(dg, t, u, y, missing, x0, mode0, dt, e, j, est, kr, settle, kd, first_pass):
+    """An actuator's bias against output ``j``'s estimate ``e`` when its corrected
+    reading was not consistent (``est``: the modes the sensor hypothesis ended with):
+    ``(est, switches, discrete faults, estimate)`` of the best input's bias whose
+    record beats the sensor's, or None.
+
+    For each input ``q`` with a bias hypothesis, its size ``d`` from ``e``'s onset
+    minimises the raw record's cost along the modes tracked on the input it gives
+    (:func:`~diagnosis.robust_modes.track` on ``u`` plus ``d``, spliced to the first
+    pass; :func:`~diagnosis.robust_accommodate.record_cost` with the filter handed
+    over at each switch): a grid of ``+-2^k`` times the input's largest magnitude,
+    ``k = -3..3``, refined by bounded Brent. The sensor's cost is its corrected
+    reading's along ``est``, handed over alike. The bias stands when its
+    log-likelihood ratio over the record is above ``log(N / alpha)`` and its modes
+    explain every output on 99 % of the quiet samples after the onset (the test of
+    :func:`~diagnosis.robust_accommodate.retrack_input`); they are then the modes
+    reported, provided the record along the modes tracked on the commanded input (no
+    bias) is worse by the same level (an actuator's bias, not another mode sequence
+    with a bias of nothing). The sensor's cost is that of its better kind of the two
+    that remove the same level from the reading (:func:`~diagnosis.robust_accommodate.other_kind`);
+    when that other kind's corrected reading is consistent, or when the modes do not
+    share one state vector (no handed-over likelihood), no rival is tried. Both
+    hypotheses have an onset and one size."""
+    from scipy.optimize import minimize_scalar
+
+    N = t.size
+    if len({tuple(getattr(b.f, "states", ()) or ()) for b in dg._banks(dt)}) != 1:
+        # the record's likelihood under a mode sequence is that of one filter handed
+        # over at its switches; where the modes do not share one state vector each
+        # mode's filter runs free, and its transients after a switch, not the
+        # hypotheses, would decide
+        return None
+    k1 = int(np.searchsorted(t, e["onset"]))
+    ks = max(0, min(kr, k1) - settle)
+    cs = reading_cost(dg, t, u, y, missing, dt, j, e, est, ks, x0, handover=True)
+    if cs is None:
+        return None
+    # the sensor's hypothesis at its best of the two kinds that remove the same level
+    # from the reading (a gain fitted as a bias on a short window leaves a corrected
+    # reading that is wrong away from that level: the rival must beat the sensor, not
+    # the wrong kind)
+    alt = other_kind(t, y, j, e)
+    if alt is not None and retrack_corrected(dg, t, u, y, missing, x0, mode0, dt, j, alt, kr,
+                                             settle, *first_pass, kd) is not None:
+        # ... whose corrected reading is consistent: the sensor's single fault is not
+        # in doubt, only the kind its window fitted
+        return None
+    ca = None if alt is None else reading_cost(dg, t, u, y, missing, dt, j, alt, est, ks, x0,
+                                               handover=True)
+    if ca is not None and float(ca.sum()) < float(cs.sum()):
+        cs = ca
+    level = math.log(max(N, 2) / dg.options.alpha)
+    f0 = np.asarray(first_pass[0])
+    best = None
+    for q, name in enumerate(dg.input_names):
+        lab = f"actuator:{name}"
+        scale = float(np.max(np.abs(u[:, q]), initial=0.0))
+        if (lab, "bias", name) not in dg.hyp or not scale > 0:
+            continue
+        memo: dict = {}
+
+        def cost(d, q=q, memo=memo):
+            if d not in memo:
+                u2 = corrected_input(t, u, q, {"onset": e["onset"], "kind": "bias", "size": d})
+                tr = track(dg, t, u2, y, missing, x0, mode0, dt)
+                e2 = np.concatenate([f0[:ks], np.asarray(tr[17])[ks:]])
+                memo[d] = (float(record_cost(dg, t, u2, y, missing, dt, e2, ks, x0,
+                                             handover=True).sum()), tr)
+            return memo[d][0]
+
+        grid = sorted(sg * scale * 2.0 ** k for k in range(-3, 4) for sg in (-1.0, 1.0))
+        i = int(np.argmin([cost(d) for d in grid]))
+        lo, hi = grid[max(0, i - 1)], grid[min(len(grid) - 1, i + 1)]
+        minimize_scalar(cost, bounds=(lo, hi), method="bounded",
+                        options={"xatol": 1e-2 * abs(grid[i]), "maxiter": 8})
+        d = min(memo, key=lambda d_: memo[d_][0])
+        gain = 0.5 * float(cs.sum() - memo[d][0])
+        # ... and the bias must be an actuator's fault: the record along the modes
+        # tracked on the commanded input (no bias) significantly worse, by the same
+        # level (else the rival is only another mode sequence, with a bias of nothing)
+        if gain > level and 0.5 * (cost(0.0) - memo[d][0]) > level \
+                and (best is None or gain > best[0]):
+            best = (gain, lab, d, memo[d][1])
+    if best is None:
+        return None
+    _, lab, d, tr = best
+    # ... and its modes explain the record as an accommodation's must (every output
+    # explained by the active mode on 99 % of the quiet samples after the onset,
+    # robust_accommodate.retrack_input's test)
+    W, expl2, (est2, sw2, df2) = tr[9], tr[16], tr[17:]
+    e2 = np.asarray(est2)
+    idx = np.flatnonzero(_quiet(t, k1, settle, W, sw2))
+    if not idx.size:
+        return None
+    act = e2[idx]
+    if float(np.mean((act < 0) | ~expl2[idx, np.maximum(act, 0)].all(axis=1))) > 0.01:
+        return None
+    # the sensor's estimate it replaces stays on offer as an alternative
+    rest = [a for a in e.get("alternatives", []) if a.get("candidate") != lab]
+    ea = {"candidate": lab, "kind": "bias", "size": d, "std": math.nan,
+          "uncertainty_bound": 0.0, "onset": e["onset"], "unit": "signal units",
+          "source": "record fit",
+          "alternatives": [{k: v for k, v in e.items() if k != "alternatives"}] + rest}
+    return _splice(t, kr, k1, settle, kd, *first_pass, est2, sw2, df2) + (ea,)

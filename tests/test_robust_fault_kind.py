@@ -246,7 +246,7 @@ BUCK_847 = {"C": 4.5988236765525995e-05, "L": 0.000977749169957899, "R": 4.86695
 
 def test_supply_bias_against_the_current_sensor_fit():
     """A sensor estimate whose corrected reading the modes do not explain is tried
-    against an actuator's bias fitted on the record (``robust._rival_input``).
+    against an actuator's bias fitted on the record (``robust_accommodate.rival_input``).
 
     Buck 847 (``models/campaigns/buck_converter_robust.yaml``): the supply 75.8 V high
     from 1.0 ms. The transistor's on-time falls to a few samples, on which an iL bias
