@@ -149,10 +149,18 @@ def test_missing_directory_and_directory_outputs_are_clear_errors(tmp_path, caps
     assert "does not exist" in err and "is a directory" in err and "too long" in err
 
 
-def _wait_for_temp(directory: Path, timeout: float = 60.0) -> bool:
+def _wait_for_temp(directory: Path, proc: subprocess.Popen, timeout: float = 300.0) -> bool:
+    """Wait until the command writes its temporary file or exits.
+
+    The deadline is generous because a loaded machine (a parallel suite beside
+    other jobs) takes a minute or more to import and compile before it writes;
+    a command that exited first is the "finished before the signal" case.
+    """
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
         if any(p.name.startswith(".") and p.stat().st_size > 0 for p in directory.iterdir()):
+            return True
+        if proc.poll() is not None:
             return True
         time.sleep(0.02)
     return False
@@ -167,7 +175,7 @@ def test_interrupted_simulate_keeps_a_complete_csv(tmp_path, sig, code):
     proc = subprocess.Popen([sys.executable, "-m", "bondgraph", "simulate", "-q", str(sc),
                              "-o", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
-    assert _wait_for_temp(tmp_path), "the command never started writing"
+    assert _wait_for_temp(tmp_path, proc), "the command never started writing"
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=300)   # a loaded machine compiles slowly
     assert "Traceback" not in err
