@@ -186,12 +186,11 @@ class CarriedState:
         if L == 0:
             return
         if self.last >= 0 and k0 > self.last + 1:
-            gap = np.arange(max(self.last + 1, k0 - self.n), k0)
-            self.ring[gap % self.n] = self.g
+            g0 = max(self.last + 1, k0 - self.n)
+            _ring_put(self.ring, g0, k0 - g0, self.g)
         self.g = G[-1].copy()
         tail = min(L, self.n)
-        ks = np.arange(k0 + L - tail, k0 + L)
-        self.ring[ks % self.n] = G[L - tail:]
+        _ring_put(self.ring, k0 + L - tail, tail, G[L - tail:])
         self.last = k0 + L - 1
         self.first = max(self.first, self.last - self.n + 1)
 
@@ -207,6 +206,19 @@ class CarriedState:
             k = max(k, self.first)                  # else the oldest state kept
             self.g = self.ring[k % self.n].copy()
         self.last = k
+
+
+def _ring_put(ring: np.ndarray, k0: int, count: int, rows) -> None:
+    """``ring[(k0 + i) % n] = rows[i]`` for ``i < count <= n`` (``rows`` one row or
+    ``count`` rows), as at most two slices: the per-decision commit is a few rows,
+    where an index array costs more than the copy."""
+    n = ring.shape[0]
+    p = k0 % n
+    first = min(count, n - p)
+    one = rows.ndim < ring.ndim
+    ring[p:p + first] = rows if one else rows[:first]
+    if first < count:
+        ring[:count - first] = rows if one else rows[first:]
 
 
 def fold_carried(zw, cz: np.ndarray, monitored: np.ndarray) -> np.ndarray:

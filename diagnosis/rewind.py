@@ -992,7 +992,9 @@ class RewindCore:
         cs = self.carried
         if cs is None:
             return healthy
-        flagged = cs.g.max(axis=0) > cs.test.bound
+        g = cs.g
+        # (g is (2, m): the larger of its two rows, as g.max(axis=0), NaN too)
+        flagged = np.maximum(g[0], g[1]) > cs.test.bound
         if not flagged.any():
             return healthy
         return healthy & ~flagged[None, :]

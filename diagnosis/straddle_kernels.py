@@ -525,13 +525,14 @@ def pack_targets(straddle, a: int, tb) -> tuple:
 
 
 def _guards(guard_now, M: int):
-    gin = np.zeros(M, dtype=np.bool_)
-    gsc = np.full(M, -1, dtype=np.int64)
+    # (lists, one conversion each: M is a few modes, per test)
+    gin = [False] * M
+    gsc = [-1] * M
     if isinstance(guard_now, dict):
         for b, sc in guard_now.items():
             gin[b] = True
             gsc[b] = sc if sc is not None else -1
-    return gin, gsc
+    return np.array(gin, dtype=np.bool_), np.array(gsc, dtype=np.int64)
 
 
 def _result(info, cost, tb, D):

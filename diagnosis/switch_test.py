@@ -108,6 +108,7 @@ class SwitchTest:
         self._gby: np.ndarray | bool | None = None
         self._target_cache: dict = {}
         self._obs_cache: dict = {}
+        self._bound_cache: dict = {}
         self._rk = None             # diagnosis.rewind_kernels, imported on first compiled use
         self._sk: Any = None        # diagnosis.straddle_kernels, likewise
         #: the test under way was fired by the trigger (not by a fresh alarm):
@@ -548,13 +549,19 @@ class SwitchTest:
         ``gate`` (default :attr:`gate`): a test the trigger fired, which
         ``test_bound`` also gates (:class:`~diagnosis.options.Options`)."""
         o = self.opts
+        g = self.gate if gate is None else gate
+        sb, tb = o.stay_bound, o.test_bound
+        key = (a, bool(g))
+        c = self._bound_cache.get(key)
+        # (per mode and gate; the options are frozen, their bounds held as given)
+        if c is not None and c[0] is sb and c[1] is tb:
+            return c[2]
         b = min(o.evidence, o.strong_evidence)
-        sb = o.stay_bound
         if sb is not None:
             b = max(b, float(np.asarray(sb, float).reshape(-1)[a]))
-        tb = o.test_bound
-        if (self.gate if gate is None else gate) and tb is not None:
+        if g and tb is not None:
             b = max(b, float(np.asarray(tb, float).reshape(-1)[a]))
+        self._bound_cache[key] = (sb, tb, b)
         return b
 
     def prior(self, Xw: np.ndarray, ww: np.ndarray) -> np.ndarray:

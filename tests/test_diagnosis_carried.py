@@ -11,6 +11,8 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as hs
 
 from bondgraph.scenario import load_scenario
 from diagnosis import diagnose_scenario
@@ -73,6 +75,46 @@ def test_a_switch_rewinds_the_state_to_its_onset_within_the_history():
     assert np.all(st.rows(np.full((5, 2), 9.0), None, 0) == 3.0)
     G = st.rows(np.full((5, 2), 9.0), 0, 0)
     assert np.all(G[:, :, 1] == 3.0) and G[-1, 0, 0] == pytest.approx(3.0 + 5 * 8.5)
+
+
+class _IndexedRing(CarriedState):
+    """CarriedState.commit as it was written with index arrays (the reference)."""
+
+    def commit(self, k0, G):
+        L = G.shape[0]
+        if L == 0:
+            return
+        if self.last >= 0 and k0 > self.last + 1:
+            gap = np.arange(max(self.last + 1, k0 - self.n), k0)
+            self.ring[gap % self.n] = self.g
+        self.g = G[-1].copy()
+        tail = min(L, self.n)
+        ks = np.arange(k0 + L - tail, k0 + L)
+        self.ring[ks % self.n] = G[L - tail:]
+        self.last = k0 + L - 1
+        self.first = max(self.first, self.last - self.n + 1)
+
+
+@given(hs.integers(1, 12), hs.lists(hs.tuples(hs.integers(0, 6), hs.integers(0, 30),
+                                              hs.integers(-1, 40)), max_size=25))
+def test_commit_writes_the_ring_as_index_arrays_do(history, steps):
+    # commits of 0-30 rows after gaps of 0-6 skipped samples (a rewind's), with
+    # rewinds between them, wrapping the ring: the same ring, state and rewinds
+    rng = np.random.default_rng(history)
+    a, b = CarriedState(_test(), history), _IndexedRing(_test(), history)
+    k = 0
+    for gap, L, back in steps:
+        k += gap if a.last >= 0 else 0
+        G = rng.standard_normal((L, 2, 2))
+        a.commit(k, G)
+        b.commit(k, G)
+        assert np.array_equal(a.ring, b.ring) and np.array_equal(a.g, b.g)
+        assert (a.last, a.first) == (b.last, b.first)
+        if back >= 0:
+            a.rewind(back)
+            b.rewind(back)
+            assert np.array_equal(a.g, b.g) and a.last == b.last
+        k = a.last + 1
 
 
 def test_the_tail_bound_holds_its_rate_on_fresh_runs():
