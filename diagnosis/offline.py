@@ -29,13 +29,20 @@ __all__ = ["run_rewind", "windowed", "CHUNK"]
 
 #: Longest chunk of samples filtered in one pass.
 CHUNK = 8192
-#: Least length of the first chunk after a reset (it is sized on the last
-#: segment of the mode entered, ``+ 128``), and the length later chunks
+#: Length of the first chunk after a reset into a mode with no segment of
+#: known length still ahead (:func:`_span`), and the length later chunks
 #: double from while nothing happens: short, since the rows of a chunk after
 #: the next switch are filtered for nothing (a PWM converter switches every
-#: ~170 samples). The compiled loop (:mod:`diagnosis.rewind_loop`) has the
-#: same schedule.
+#: ~170 samples). The compiled loop (:mod:`diagnosis.rewind_loop`: noise-free
+#: records) sizes its first chunk on the mode's last segment ``+ 128``, at
+#: least this.
 FIRST = 256
+#: Segment lengths kept per mode for the chunk schedule (:func:`_span`).
+RECENT = 4
+#: Least length of a chunk sized on a known segment length (:func:`_span`):
+#: a chunk's fixed cost (its calls of the recursion, the rows' and the tests'
+#: kernels) is that of filtering a few dozen rows.
+SPAN_MIN = 64
 #: Whether the per-chunk reads of the parity test and the contradiction test
 #: come from whole-record arrays: the parity names from
 #: :class:`~diagnosis.isolation.RecordNamed` (the record's estimates and
@@ -174,6 +181,9 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     # with regular dwell times is filtered about once (speed only: chunk
     # boundaries change no decision)
     seg_len: dict = {}
+    # ... and the last RECENT of them per mode (a mode's stays may be of a few
+    # kinds: long ones, and short ones between re-decisions near a guard)
+    recent: dict = {}
     while k < N:
         pending = None              # a row of this chunk the compiled loop left to decide
         if loop is not None and core.a is not None:
@@ -189,8 +199,7 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         if pending is None:
             # short chunks right after a reset (decisions cluster around switches),
             # doubling up to CHUNK while nothing happens
-            first = max(FIRST, seg_len.get(core.a, 0) + 128) if seg == 0 else FIRST
-            e_chunk = min(N, k + min(CHUNK, first << seg))
+            e_chunk = min(N, k + _span(recent.get(core.a, ()), k - k_reset, seg))
             seg += 1
             X = starts[k]
             if compiled_rules:
@@ -301,6 +310,10 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
                 reset = True
                 nxt = kk + 1
                 seg_len[a_before] = nxt - k_reset
+                if a_before is not None:
+                    got_len = recent.setdefault(a_before, [])
+                    got_len.append(nxt - k_reset)
+                    del got_len[:-RECENT]
                 k_reset = nxt
                 seg = 0
                 if nxt < N:
@@ -337,6 +350,27 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
         sig |= missing[:, None, :] & bank.monitored[None]
     return build_result(bank, t, R, T, alarms, est, label, sig, votes=votes,
                         events=(sorted(core.isolated), list(core.switches), list(core.faults)))
+
+
+def _span(lengths, offset: int, seg: int) -> int:
+    """Samples of the next chunk, ``offset`` samples into a segment (its
+    ``seg``-th chunk) of a mode whose last segments were ``lengths`` long.
+
+    Notes
+    -----
+    The chunk ends a margin after the shortest of those lengths still ahead,
+    so that the next switch likely falls in it and few rows after it are
+    filtered for nothing; the margin, ``16 + length / 16`` samples, covers the
+    spread of a regular stay (a PWM period's jitter in noise, a slow drift of
+    the duty cycle). Past every known length (or with none known) chunks
+    double from :data:`FIRST`. Only the speed depends on the schedule: the
+    rows, tests and decisions are those of any other chunking.
+    """
+    ahead = [n for n in lengths if n > offset]
+    if ahead:
+        n = min(ahead)
+        return min(CHUNK, max(SPAN_MIN, n + n // 16 + 16 - offset))
+    return min(CHUNK, FIRST << seg)
 
 
 class _Lazy:
