@@ -100,7 +100,7 @@ from .robust_component import component_tracking
 from .robust_filters import DFilter, ModeFilter, numeric_abcd
 from .robust_hypotheses import hypotheses, key_target
 from .robust_isolate import isolate, onset_search
-from .robust_modes import guard_functions, runlength, track, unguarded_before
+from .robust_modes import guard_functions, runlength, track, undecided_tail, unguarded_before
 from .robust_options import RobustError, RobustOptions
 from .robust_size import record_size
 from .robust_stuck import forced_tracking
@@ -352,7 +352,7 @@ class RobustDiagnoser:
         quiet[:settle] = False
         # the last 2 W samples are undecided: a switch there would be decided after
         # the record ends (offline detection latency)
-        quiet[max(0, N - 2 * W):] = False
+        quiet[max(0, N - undecided_tail(W)):] = False
         for s in switches:
             # from the window the switch was decided on to the filters' settling
             # (a switch the residuals found was decided up to 2 W after it happened:

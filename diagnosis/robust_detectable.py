@@ -258,7 +258,7 @@ def stuck_multiple(D, result, dy, k_f: int, commanded=None, until: int | None = 
         ``k_f`` on (see the module); ``inf`` when no multiple does within the
         record. The run's stuck switch is detectable when it is at most 1.
     """
-    from .robust_modes import switch_margin, windowed
+    from .robust_modes import switch_margin, undecided_tail, windowed
 
     det = getattr(result, "_robust_detector", None)
     if det is None or "scale" not in det:
@@ -285,7 +285,11 @@ def stuck_multiple(D, result, dy, k_f: int, commanded=None, until: int | None = 
     q = (r / np.asarray(det["scale"], float)[rows, est]) ** 2                      # cost per unit s^2
     # samples where the tracker may decide: after the onset, settle after a switch
     last = np.maximum.accumulate(np.where(np.r_[True, est[1:] != est[:-1]], rows, 0))
-    may = (rows >= k_f) & (rows - last >= settle) & (rows >= W)
+    # ... and not in the record's last 2 W samples, where the detector decides nothing
+    # (a lead there would be decided after the record ends): the footing of the
+    # other classes' sizes, whose detection samples are the detector's open ones
+    may = (rows >= k_f) & (rows - last >= settle) & (rows >= W) \
+        & (rows < N - undecided_tail(W))
     if until is not None:
         may &= rows < int(until)
     P = max(1, D.options.persistence)

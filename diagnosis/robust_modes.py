@@ -28,7 +28,7 @@ from .robust_hypotheses import responses
 from .robust_kernels import GUARDLESS, MISSED, NO_MODE, track_modes
 from .robust_options import RobustError
 
-__all__ = ["track", "modes", "windowed", "switch_margin", "guard_functions", "guard_rows", "unguarded_before", "verified",
+__all__ = ["track", "modes", "windowed", "switch_margin", "undecided_tail", "guard_functions", "guard_rows", "unguarded_before", "verified",
            "switch_label", "drop_blips", "dilate", "runlength"]
 
 
@@ -713,6 +713,22 @@ def switch_margin(W: int, m: int) -> float:
     another to be told from it (:func:`modes`' switch margin: three standard
     deviations of the difference of two chi-square sums, at least 9)."""
     return max(9.0, 3.0 * math.sqrt(2.0 * W * m))
+
+
+def undecided_tail(W: int) -> int:
+    """The samples at a record's end where the method decides nothing, ``2 W``.
+
+    Notes
+    -----
+    A switch the residuals find is decided up to two cost windows after it
+    happened (its windowed cost lead must pass :func:`switch_margin` first), so an
+    excursion in the last ``2 W`` samples could be a switch whose decision would
+    fall after the record ends: the detector is closed there (the offline
+    detection latency), and the minimal detectable sizes and a stuck switch's
+    detectability, which judge a fault by what this detector and mode test decide,
+    count no decision there either.
+    """
+    return 2 * int(W)
 
 
 def dilate(b: np.ndarray, before: int, after: int) -> np.ndarray:

@@ -377,21 +377,27 @@ def test_a_stuck_switch_is_detectable_when_its_effect_outlasts_the_mode_test(
         # where the tracker may decide: W samples in, settle after a commanded switch
         sw = np.flatnonzero(np.diff(est) != 0) + 1
         since = rows - np.array([max([0] + [k for k in sw if k <= j]) for j in rows])
-        may = (since >= det["settle"]) & (rows >= W)
+        # ... and not in the last 2 W samples, where the detector decides nothing
+        may = (since >= det["settle"]) & (rows >= W) & (rows < len(t) - 2 * W)
         # the comparison holds while the stuck run's automaton commands what the
         # fault-free plant does; after the two part only the stuck record can tell
         part = next((k for k in range(len(t)) if cmd_stuck[k] != cmd[k]), None)
         if part is not None:
             may &= rows < part
         P = rd.options.persistence
-        seen = False
+        seen, first_seen = False, len(t)
         for L in (W * 2 ** i for i in range(20) if W * 2 ** i <= len(t)):
             over = may & (windowed(q, L)[:, 0] > switch_margin(L, len(names)))
-            seen |= bool((np.convolve(over, np.ones(P), "valid") == P).any())
+            held = np.flatnonzero(np.convolve(over, np.ones(P), "valid") == P)
+            seen |= bool(held.size)
+            if held.size:
+                first_seen = min(first_seen, int(held[0]) + P - 1)
         if d.size_ratio is None:          # not detectable before the parting: not judged
-            assert part is not None and not seen
+            assert part is not None and part < len(t) - 2 * W and not seen
         else:
             assert seen == (d.size_ratio >= 1.0)
+        if d is long:
+            k_seen, W_long = first_seen, W
         # no decision sample before the onset's first window: nothing to judge
         from diagnosis.robust_detectable import stuck_multiple
         assert stuck_multiple(rd, free, ys - y0, 0, commanded=est, until=0) == float("inf")
@@ -400,3 +406,22 @@ def test_a_stuck_switch_is_detectable_when_its_effect_outlasts_the_mode_test(
     assert long.size_ratio >= 1.0
     assert brief.size_ratio is None or 0.0 < brief.size_ratio < long.size_ratio
     assert late.size_ratio == 0.0
+    # a record that ends W samples after the first decision that sees the stuck valve
+    # on the long record: the lead over the margin is there, but in the record's last
+    # 2 W samples, which the method leaves undecided (its detector is closed there, as
+    # the other classes' sizes assume): not detectable. Judged with decisions up to
+    # the record's end (no undecided tail), the same run counts as detectable
+    import diagnosis.robust_modes as robust_modes
+
+    assert k1 < k_seen < len(modes) - 2 * W_long
+    tail = replace(long, t_end=(k_seen + W_long) * dt)
+    simulate_run(c, tail)
+    tail.detectable_size = stuck_detectability(p, tail)
+    assert tail.size_ratio == 0.0
+    kept = robust_modes.undecided_tail
+    try:
+        robust_modes.undecided_tail = lambda W: 0
+        tail.detectable_size = stuck_detectability(p, tail)
+    finally:
+        robust_modes.undecided_tail = kept
+    assert tail.size_ratio >= 1.0

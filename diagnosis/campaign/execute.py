@@ -465,9 +465,13 @@ def stuck_detectability(p: Prepared, d: RunDraw) -> float | None:
     test faces, so only the samples before the parting are judged. A run not
     detectable on them gets None (it counts as detectable, as without this
     criterion): the criterion never moves a run below detectable on a comparison
-    it cannot make.
+    it cannot make. Unless the parting falls in the record's last samples where
+    the method decides nothing (:func:`diagnosis.robust_modes.undecided_tail`):
+    then no decision is left after it, and the judgement on the samples before it
+    is the run's.
     """
     from diagnosis.robust_detectable import stuck_multiple
+    from diagnosis.robust_modes import undecided_tail
 
     c = p.campaign
     rd = stuck_diagnoser(p, d)
@@ -479,7 +483,8 @@ def stuck_detectability(p: Prepared, d: RunDraw) -> float | None:
     idx = {n: i for i, n in enumerate(rd.mode_names)}
     part = next((k for k in range(k_f, len(modes)) if cmd[k] != modes[k]), None)
     s = stuck_multiple(rd, res, ys - y0, k_f, commanded=[idx[n] for n in modes], until=part)
-    return None if part is not None and not s <= 1.0 else s
+    decided = len(modes) - undecided_tail(res._robust_detector["W"])
+    return None if part is not None and part < decided and not s <= 1.0 else s
 
 
 def stuck_diagnoser(p: Prepared, d: RunDraw):
