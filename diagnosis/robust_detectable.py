@@ -43,7 +43,9 @@ window ``L = W`` or a longer one ``W 2^i`` (the segment evidence that checks
 a mode estimate weighs whole segments: a small persistent effect shows over
 a long window), on ``persistence`` consecutive samples where the tracker may
 decide (``settle`` samples after a commanded switch: the commanded filter's
-own transient is no evidence). The smallest multiple ``s`` of the effect
+own transient is no evidence; not in the record's last ``2 W`` samples, where
+the detector decides nothing, :func:`~diagnosis.robust_modes.undecided_tail`,
+as the other classes' sizes count only its open samples). The smallest multiple ``s`` of the effect
 that does so says whether the run's stuck switch is detectable (``s <= 1``);
 ``1 / s`` is its size ratio. The noise's own share of the cost is the same
 in both modes on average and does not count, and the method's missed-switch
