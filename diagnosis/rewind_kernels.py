@@ -247,7 +247,7 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
            a, P, trigger, al, omal, ages, H, nt, fa, veto, every, hold, Pper, last_reset, W,
            may, dwell, bound, oa, Ta, use_a, margin,
            cb, cx, hcb, ns, cD, cmin, czero, cnear, cnlast, cmargin,
-           lite, etgt, lite_out):  # pragma: no cover
+           lite, etgt, lite_out, sv, sig_out, votes_out):  # pragma: no cover
     """Rows of :meth:`RewindCore.fast_forward` until the first that needs a decision.
 
     Returns that row's offset (``L`` if none); the state arrays (``cnt`` ...
@@ -275,6 +275,13 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
     ``etgt``: each guard's target mode) and that row's offset is returned:
     what is left of ``decide`` there is :meth:`RewindCore.decide_test`. Any
     other decision row is returned uncommitted (``lite_out[0]`` 0).
+
+    ``sv`` (with ``fused``): each row's signatures and paper votes
+    (:func:`_sv_row`'s numbers: ``S = r > T or r < -T``, the first mode of
+    least ``|r|``, a missing pair NaN) are written to ``sig_out[k]``
+    ``(L, M, m)`` and ``votes_out[k]`` ``(L, m)`` as the row is read, the
+    returned row's too: the compiled loop's pass over the chunk's rows,
+    not a second one (:mod:`diagnosis.rewind_loop`).
     """
     L = rr.shape[0] if fused else r.shape[0]
     M, m = zk.shape
@@ -339,6 +346,24 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
                 j1 = gj[g, 1]
                 s1 = gc[g, 1] * yp[j1] + gb[g, 1] if j1 >= 0 else gb[g, 1]
                 ck[g] = (s0 > s1) | ((op[g] == _GE) & (s0 == s1))
+            if sv:
+                # _sv_row on the row (its operations, read from rr)
+                for j in range(m):
+                    best = np.inf
+                    v = -1
+                    for i in range(M):
+                        o = idx[i, j]
+                        if o < 0:
+                            sig_out[k, i, j] = False
+                        else:
+                            x = rr[k, o]
+                            t = T[i, j]
+                            sig_out[k, i, j] = x > t or x < -t
+                            ax = abs(x)
+                            if ax < best:
+                                best = ax
+                                v = i
+                    votes_out[k, j] = v
         else:
             for i in range(M):
                 for j in range(m):
@@ -769,7 +794,8 @@ def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
                int(core.P), int(core.last_reset), int(core.W),
                may, int(core.dwell), c["bound"], c["oa"], c["Ta"], c["use_a"], 1e-6,
                c["cb"], cx, c["hcb"], c["ns"], core.cD, core.cmin, core.czero, core.cnear,
-               core.cnlast, int(core.cmargin), lite, _edge_targets(core), lo)
+               core.cnlast, int(core.cmargin), lite, _edge_targets(core), lo, False,
+               _NO_B, _NO_VOTES)
     if row_out is not None and zk is not row_out[0] and e < L:
         row_out[0][...] = zk
         row_out[1][...] = ck
@@ -787,6 +813,8 @@ def fast_forward(core, k0: int, r: np.ndarray | None, clear: np.ndarray | None,
 
 
 _NO_LITE = np.zeros(1, dtype=np.int64)
+# (the votes' placeholder of _rules(sv=False): the dtype of the loop's votes)
+_NO_VOTES = np.zeros((0, 0), dtype=np.intp)
 
 
 def _edge_targets(core) -> np.ndarray:

@@ -39,7 +39,7 @@ import numpy as np
 from . import rewind_kernels as rk
 from .result import DiscreteFault, Switch
 from .rewind_kernels import (_guards_any, _recursion_states, _restarted_state, _rules,
-                             _step, _sv_row, _switch_window)
+                             _step, _switch_window)
 
 __all__ = ["eligible", "Loop"]
 
@@ -177,19 +177,6 @@ def _switch_accept(kk, kw, a, pra, prb, nsw, nf, last_reset, Xw, w, Yall, yo, p,
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _chunk_votes(r_all, idx, T, k0, k1, g, sig, votes):  # pragma: no cover
-    # rows k0 .. k1 - 1 of rewind_kernels.signatures_votes(to_grid(r_all), T),
-    # the grid read through idx (g: scratch (M, m)), with the same row kernel
-    M, m = idx.shape
-    for q in range(k0, k1):
-        for i in range(M):
-            for j_ in range(m):
-                o = idx[i, j_]
-                g[i, j_] = r_all[q, o] if o >= 0 else np.nan
-        _sv_row(g, T, sig[q], votes[q])
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _drive(N, w, p, Yall, yo, r_all, alarms, est,
            Phi, Ga, Gb, h, jv, cols, ncol, D0, D1, D2, D3, D4, padded,
            ist, seg_len, st_k, st_x, xs, xwin, rwin,
@@ -202,7 +189,7 @@ def _drive(N, w, p, Yall, yo, r_all, alarms, est,
            allow_idx, allow_n, has_guards, gain, evidence, strong, est_ok,
            zk, ck, lite_out, R, prefix, Xp, Xh, dl, starts_ar, costf, zlastf, Xn, Xo,
            sw, fl, no_zw, no_pf, no_f, cb, hcb, ns, cD, cmin, czero, cnear, cnlast,
-           sig, votes, g):  # pragma: no cover
+           sig, votes):  # pragma: no cover
     """run_rewind's chunk loop from chunk start ``ist[0]``; see :func:`drive`.
 
     ``ist``: k, seg, k_reset, a, last_reset, prior edge (a, b; -2 none),
@@ -211,7 +198,7 @@ def _drive(N, w, p, Yall, yo, r_all, alarms, est,
 
     Only what the bank's generated code changes is here (the recursion
     ``_rec``, the rules ``_rules``); the rest is in shared helpers
-    (:func:`_switch_accept`, :func:`_chunk_votes`), compiled once for this
+    (:func:`_switch_accept`), compiled once for this
     function and the loop generated for a bank (:func:`_loop_source`).
     """
     # flags and a zero that are not literals: the callees compile once, for
@@ -266,7 +253,8 @@ def _drive(N, w, p, Yall, yo, r_all, alarms, est,
                        readers, dos, others, a, P, trigger, al, omal, ages, H, nt, fa_all[a],
                        veto, every, hold, Pper, last_reset, W, on, dwell, bound_all[a],
                        oa_all[a], T[a], use_all[a], margin, cb, no_f, hcb, ns, cD, cmin, czero,
-                       cnear, cnlast, zero, on, etgt, lite_out)
+                       cnear, cnlast, zero, on, etgt, lite_out, on, sig[k0:e_chunk],
+                       votes[k0:e_chunk])
             for q in range(k0, k0 + e):
                 est[q] = e_v
             if e == L - s:
@@ -327,9 +315,8 @@ def _drive(N, w, p, Yall, yo, r_all, alarms, est,
                     wc1 = -1
                 break
             s = e + s + 1
-        # this chunk's rows are final up to nxt: their signatures and the
-        # paper's votes (rewind_kernels.signatures_votes), while in cache
-        _chunk_votes(r_all, idx, T, k, nxt, g, sig, votes)
+        # (this chunk's rows up to nxt, final, have their signatures and the
+        # paper's votes: written by the rules as they read each row)
         if not reset and e_chunk < N:
             # (as run_rewind: the chunk's last state steps into the next chunk,
             # not after a switch on its last row: that start holds the hand-over)
@@ -358,7 +345,7 @@ import numba
 import numpy as np
 
 from diagnosis.rewind_kernels import _step
-from {loop} import _chunk_votes, _copy_states, _switch_accept
+from {loop} import _copy_states, _switch_accept
 from {rules} import _rules
 from {states} import recursion
 
@@ -499,7 +486,6 @@ class Loop:
         self.starts_ar = np.arange(L, dtype=np.int64)
         self.costf = np.empty(M * L)          # (each window's (targets, L) rows, C order)
         self.zlastf = np.empty(M * L)
-        self.g = np.empty((M, m))
         self.Xn = np.empty((No, n))
         self.Xo = np.empty((No, n))
         st = core.switch_test
@@ -649,7 +635,7 @@ class Loop:
                    self.starts_ar, self.costf, self.zlastf, self.Xn, self.Xo,
                    self.sw, self.fl, rk._NO_ZW, rk._NO_PF, no, np.zeros(0, np.int64), np.zeros(0),
                    np.zeros((0, nt), np.bool_), core.cD, core.cmin, core.czero, core.cnear,
-                   core.cnlast, self.sig, self.votes, self.g)
+                   core.cnlast, self.sig, self.votes)
         k, seg, k_reset, a, last_reset, pra, prb, n_st, nsw, nf, bs, be = ist[:12].tolist()
         if bs == -2:
             raise RuntimeError("rewind_loop: no segment start at a chunk")
