@@ -340,7 +340,8 @@ def _rules(k0, r, clear, zw, has_zw, pf, has_pf, rows_all, alarms_out,
                         if np.isfinite(x):
                             v = v - x
                 yp[j] = v
-            for g in range(op.shape[0]):
+            # (3 nt rows, guard_program's: a bound the generated rules unroll)
+            for g in range(3 * nt):
                 j0 = gj[g, 0]
                 s0 = gc[g, 0] * yp[j0] + gb[g, 0] if j0 >= 0 else gb[g, 0]
                 j1 = gj[g, 1]
