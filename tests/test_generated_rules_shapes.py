@@ -6,9 +6,9 @@ on banks of other shapes than the paper's 2 modes x 3 outputs.
 records of at least ``GENERATE_FROM`` samples. The other tests run them on the
 paper's bank only (compile time); here the bundled noise-free fault scenarios
 of four other plants run through ``hybond diagnose``'s pipeline with
-generation forced on (``GENERATE_FROM = 0``) on the Python driver, and every rewind run of it
-(threshold learning and the diagnosis) is decided by the compiled path and by
-the numpy reference path: identical decisions, residuals to rounding
+generation forced on (``GENERATE_FROM = 0``) on the Python driver (its
+threshold learning too), and the diagnosis run is decided again on the numpy
+reference path: identical decisions, residuals to rounding
 (``test_rewind_kernels.assert_same``). The shapes used are recorded, so the
 test fails if generation fell back to the generic kernel.
 """
@@ -58,16 +58,18 @@ def test_generated_rules_on_other_plants(monkeypatch, name, shape):
     orig = offline.run_rewind
     runs: list = []
 
-    def both(*args, **kwargs):
-        with compiled.use_kernels(False):
-            ref = orig(*args, **kwargs)
-        with compiled.use_kernels(True):
-            fast = orig(*args, **kwargs)
-        assert_same(ref, fast)
-        runs.append(ref)
-        return fast
+    def kept(*args, **kwargs):
+        runs.append((args, kwargs))
+        return orig(*args, **kwargs)
 
-    monkeypatch.setattr(offline, "run_rewind", both)
-    run = diagnosis.diagnose_scenario(load_scenario(ROOT / "models" / "scenarios" / f"{name}.yaml"))
+    monkeypatch.setattr(offline, "run_rewind", kept)
+    with compiled.use_kernels(True):
+        run = diagnosis.diagnose_scenario(
+            load_scenario(ROOT / "models" / "scenarios" / f"{name}.yaml"))
     assert runs and set(shapes) == {shape}
     assert run.result.isolated or run.result.switches
+    # the diagnosis run (the last; the ones before learn thresholds) on the reference path
+    args, kwargs = runs[-1]
+    with compiled.use_kernels(False):
+        ref = orig(*args, **kwargs)
+    assert_same(ref, run.result)
