@@ -109,7 +109,12 @@ class DiagnosisResult:
         left no significant fault over the record on the pass that returned it.
         A parameter's size fitted over the record (``source: "record fit"``,
         :func:`diagnosis.robust_size.record_size`) keeps the window's the same
-        way, with the bound 0 (the tolerances are fitted with it).
+        way, with the bound 0 (the tolerances are fitted with it). A sensor's
+        kind judged over the record (``source: "record fit"``,
+        :func:`diagnosis.robust_kind.record_kind`) keeps the window's kind as
+        ``window_kind`` and its size, std and bound as above; its ``std`` is the
+        noise's and its bound the distance to the window's estimate converted to
+        the new kind.
         Then, with ``alternative: True``, the size of every
         other candidate of the final set under its own hypothesis (the
         candidates the data cannot tell apart: which one is the fault is not

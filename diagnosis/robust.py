@@ -97,6 +97,7 @@ from .bank import _hold_last
 from .robust_accommodate import (retrack_corrected, retrack_input, retrack_without,
                                   rival_input)
 from .robust_component import component_tracking
+from .robust_kind import record_kind
 from .robust_filters import DFilter, ModeFilter, numeric_abcd
 from .robust_hypotheses import hypotheses, key_target
 from .robust_isolate import isolate, onset_search
@@ -604,6 +605,11 @@ class RobustDiagnoser:
             for e in [estimate] + list(estimate.get("alternatives", [])):
                 if e.get("kind") == "parameter" and "source" not in e:
                     self._record_size(e, t, u, y, missing, dt, act, x0, W)
+            # a sensor's kind and size over the record (the window's kind is chosen on
+            # a misfit when a bias and a gain are nearly one regressor over it)
+            got = record_kind(self, t, u, y, missing, dt, act, estimate, x0, mode0, settle)
+            if got is not None:
+                estimate = got
         M_ = len(self.mode_names)
         res = DiagnosisResult(
             t=t, residuals=nu, thresholds=np.nanmax(bound, axis=0), signatures=~expl,

@@ -14,7 +14,7 @@ import numpy as np
 from .robust_kernels import modal_run, spread
 from .robust_modes import drop_blips, modes, switch_margin, track, windowed
 
-__all__ = ["retrack_corrected", "rival_input", "corrected_reading", "other_kind", "reading_cost", "record_cost",
+__all__ = ["retrack_corrected", "consistent_reading", "rival_input", "corrected_reading", "other_kind", "reading_cost", "record_cost",
            "retrack_input", "remaining_fault", "corrected_input", "retrack_without", "estimate_spread", "switched_estimate"]
 
 
@@ -30,22 +30,34 @@ def retrack_corrected(dg, t, u, y, missing, x0, mode0, dt, j, e, kr, settle, fir
     reading corrected from an onset estimated a few samples early is wrong there,
     and a discrete fault it raised would be an alarm before the fault)."""
     k1 = int(np.searchsorted(t, e["onset"]))
+    got = consistent_reading(dg, t, u, y, missing, x0, mode0, dt, j, e, settle)
+    if got is None:
+        return None
+    est2, sw2, df2 = got
+    return _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults,
+                   est2, sw2, df2)
+
+
+def consistent_reading(dg, t, u, y, missing, x0, mode0, dt, j, e, settle):
+    """The modes tracked on the record with output ``j``'s estimated fault ``e``
+    removed from its onset on, ``(est, switches, discrete faults)`` of the whole
+    record, when that corrected reading is consistent; else None.
+
+    Consistent: output ``j`` explained by the active mode on 99 % of the quiet
+    samples after the onset's settling (away from the switches, the detector's
+    pauses); a wrong kind or size (a bias fitted to a gain on a short window) or a
+    fault that is not this sensor's leaves it unexplained."""
+    k1 = int(np.searchsorted(t, e["onset"]))
     y2 = corrected_reading(t, y, j, e)
     if y2 is None:
         return None
     tr = track(dg, t, u, y2, missing, x0, mode0, dt)
     expl2, (est2, sw2, df2), W = tr[16], tr[17:], tr[9]
-    # the corrected reading must be consistent: output j explained by the active
-    # mode away from switches (the detector's pauses) after the onset's settling;
-    # a wrong kind or size (a bias fitted to a gain on a short window) or a fault
-    # that is not this sensor's leaves it unexplained, and the modes are then
-    # tracked without the sensor instead
     e2 = np.asarray(est2)
     idx = np.flatnonzero(_quiet(t, k1, settle, W, sw2) & (e2 >= 0))
     if idx.size and float(np.mean(~expl2[idx, e2[idx], j])) > 0.01:
         return None
-    return _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults,
-                   est2, sw2, df2)
+    return est2, sw2, df2
 
 
 def corrected_reading(t, y, j, e):
