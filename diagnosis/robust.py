@@ -47,7 +47,8 @@ The method (``RobustDiagnoser``, method name ``"robust"``), per mode ``i``:
    tracked again on its corrected reading and the fault fitted again on them
    (fault accommodation, ``robust_accommodate.retrack_corrected``); after an
    actuator is, on the input the plant received by its estimate
-   (``robust_accommodate.retrack_input``).
+   (``robust_accommodate.retrack_input``); after a component is, on the model
+   with the parameter at its estimated size (``robust_component.retrack_parameter``).
 6. **Stuck switches**: after a switch disagreement no continuous fault explains,
    the modes are tracked as the automaton's commanded mode with one junction
    forced, each configuration's filter scoring the samples (a declared mode's, or
@@ -96,7 +97,7 @@ import numpy as np
 from .bank import _hold_last
 from .robust_accommodate import (retrack_corrected, retrack_input, retrack_without,
                                   rival_input)
-from .robust_component import component_tracking
+from .robust_component import component_tracking, retrack_parameter
 from .robust_kind import record_kind
 from .robust_filters import DFilter, ModeFilter, numeric_abcd
 from .robust_hypotheses import hypotheses, key_target
@@ -410,6 +411,7 @@ class RobustDiagnoser:
         # isolation and estimation
         candidates, estimate, isolated = [], None, []
         best = None
+        record_tried: set = set()    # estimates whose record fit was already tried
         if (first >= 0).any():
             kd = int(first[first >= 0].min())
             k0 = int(onset[first >= 0].min())
@@ -578,6 +580,23 @@ class RobustDiagnoser:
                             estimate["window_std"] = estimate["std"]
                             estimate["window_uncertainty_bound"] = estimate["uncertainty_bound"]
                             estimate["std"], estimate["uncertainty_bound"] = std, 0.0
+            elif best and best.startswith("component:") and estimate is not None \
+                    and estimate["candidate"] == best and estimate["kind"] == "parameter":
+                # a parameter fault misleads every mode's filter alike (they are on the
+                # nominal model): from its onset on, the modes are tracked again on the
+                # model with the parameter at its estimated size (fault accommodation)
+                name = estimate.get("parameter") or key_target((best, "parameter"), self.hyp)
+                # at the record fit's size when it explains the record (the window's
+                # first-order size of a large change is far short: an outlet at 47
+                # times nominal read as 2.8)
+                self._record_size(estimate, t, u, y, missing, dt, act, x0, W)
+                record_tried.add(id(estimate))
+                kr = min(k0, unguarded_before(self, t, switches, k0))
+                redo = retrack_parameter(self, t, u, y, missing, x0, mode0, dt, name, estimate,
+                                         kr, settle, est, switches, dfaults, kd)
+                if redo is not None:
+                    est, switches, dfaults = redo
+                    act = np.asarray(est)
         mode_estimate = np.array(list(self.mode_names) + [None], dtype=object)[act].tolist()
         if dfaults and best is None:
             # a switch disagreement no continuous fault explains (under the single-
@@ -603,7 +622,8 @@ class RobustDiagnoser:
             # tanks' outlet at 5-8 times nominal sized 40-70 % short), for the named
             # candidate and every alternative of the final set
             for e in [estimate] + list(estimate.get("alternatives", [])):
-                if e.get("kind") == "parameter" and "source" not in e:
+                if e.get("kind") == "parameter" and "source" not in e \
+                        and id(e) not in record_tried:
                     self._record_size(e, t, u, y, missing, dt, act, x0, W)
             # a sensor's kind and size over the record (the window's kind is chosen on
             # a misfit when a bias and a gain are nearly one regressor over it)

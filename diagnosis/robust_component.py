@@ -33,6 +33,10 @@ the isolated fault, with its size (``kind: "parameter"``), and the modes are the
 commanded ones from the onset: the fault accommodated, as a sensor's or an
 actuator's is (:mod:`diagnosis.robust_accommodate`).
 
+After a component is isolated by the GLR fit (a parameter estimate, not behind a
+disagreement), :func:`retrack_parameter` tracks the modes again on the model with
+the parameter at its estimated size: the component fault accommodated.
+
 The functions take the :class:`~diagnosis.robust.RobustDiagnoser` as ``dg``.
 """
 from __future__ import annotations
@@ -45,7 +49,7 @@ from .robust_filters import DFilter, ModeFilter, numeric_abcd, parameter_value
 from .robust_options import RobustError
 from .robust_stuck import commanded_since
 
-__all__ = ["component_tracking"]
+__all__ = ["component_tracking", "retrack_parameter"]
 
 
 def _changed_banks(dg, dt, name, f, bound=True):
@@ -257,3 +261,64 @@ def component_tracking(dg, t, u, y, missing, dt, est, switches, dfaults, csamp, 
          "uncertainty_bound": math.nan, "onset": ts, "unit": "relative change",
          "source": "component tracking"} for _, l_, n_ in same[1:]]
     return out, sw, df_out, [(float(t[kf]), [lab_of[n_] for _, _, n_ in same])], estimate
+
+
+def retrack_parameter(dg, t, u, y, missing, x0, mode0, dt, name, e, kr, settle, first_est,
+                      first_switches, first_dfaults, kd):
+    """Mode tracking again on the model with parameter ``name`` at its estimated size
+    ``e`` (component accommodation): ``(est, switches, discrete faults)`` spliced to
+    the first pass from the onset's settling (as a sensor's or an actuator's
+    accommodation is, :mod:`diagnosis.robust_accommodate`), or None when the changed
+    model does not explain the record.
+
+    Every mode's filter is on the nominal model, so a parameter fault misleads them
+    all: the tracker follows whichever mode's error absorbs the fault (the two
+    tanks' outlet R2 at 300 times nominal holds the second tank's level with the
+    valve closed, which only the nominal *open* filter expects: the tracker stayed
+    open to the end, mode right 0.52). The record is tracked again
+    (:func:`~diagnosis.robust_modes.track`) by the filters of the changed model
+    (each mode's, with its own predictor gain, tolerance bound and noise level; the
+    changed parameter keeps its nominal half-widths, :func:`_changed_banks`). The
+    pass is consistent when every output is explained by its active mode on more
+    than 99 % of the quiet samples after the onset (the test of an actuator's
+    accommodation: a wrong parameter, or a wrong size, leaves a misfit the changed
+    filters cannot absorb). When the first pass's modes are consistent with the
+    changed model too, they stand (the passes then differ in switch timings only)."""
+    from .robust_accommodate import _quiet, _splice
+    from .robust_modes import track
+
+    import copy
+
+    d = float(e["size"])
+    if not math.isfinite(d) or d <= -1.0:
+        return None
+    banks = _changed_banks(dg, dt, name, 1.0 + d)
+    if banks is None:
+        return None
+    # a diagnoser whose filters are the changed model's (the same options, guards and
+    # per-record scratch, its own filter cache)
+    dg2 = copy.copy(dg)
+    dg2._cache = {k: v for k, v in dg._cache.items() if k == "guards"}
+    dg2._cache[round(dt, 15)] = banks
+    dg2.filters = [b.f for b in banks]
+    tr = track(dg2, t, u, y, missing, x0, mode0, dt)
+    W = tr[9]
+    expl2, (est2, sw2, df2) = tr[16], tr[17:]
+    k1 = int(np.searchsorted(t, e["onset"]))
+    quiet = _quiet(t, k1, settle, W, sw2)
+    idx = np.flatnonzero(quiet)
+    if not idx.size:
+        return None
+    e2 = np.asarray(est2)
+    act = e2[idx]
+    bad = (act < 0) | ~expl2[idx, np.maximum(act, 0)].all(axis=1)
+    if float(np.mean(bad)) > 0.01:
+        return None
+    q1 = np.flatnonzero(quiet & _quiet(t, k1, settle, W, first_switches))
+    a1 = np.asarray(first_est)[q1]
+    bad1 = (a1 < 0) | ~expl2[q1, np.maximum(a1, 0)].all(axis=1)
+    spliced = _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults,
+                      est2, sw2, df2)
+    if q1.size and float(np.mean(bad1)) <= 0.01:
+        return (list(first_est), list(first_switches), spliced[2])
+    return spliced
