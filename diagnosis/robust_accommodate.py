@@ -12,9 +12,10 @@ import math
 import numpy as np
 
 from .robust_kernels import modal_run, spread
-from .robust_modes import drop_blips, modes, switch_margin, track, windowed
+from .robust_modes import drop_blips, modes, switch_margin, track, undecided_tail, windowed
 
-__all__ = ["retrack_corrected", "consistent_reading", "rival_input", "corrected_reading", "other_kind", "reading_cost", "record_cost",
+__all__ = ["retrack_corrected", "consistent_reading", "explained", "accommodated", "splice",
+           "quiet_samples", "rival_input", "corrected_reading", "other_kind", "reading_cost", "record_cost",
            "retrack_input", "remaining_fault", "corrected_input", "retrack_without", "estimate_spread", "switched_estimate"]
 
 
@@ -34,7 +35,7 @@ def retrack_corrected(dg, t, u, y, missing, x0, mode0, dt, j, e, kr, settle, fir
     if got is None:
         return None
     est2, sw2, df2 = got
-    return _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults,
+    return splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults,
                    est2, sw2, df2)
 
 
@@ -54,7 +55,7 @@ def consistent_reading(dg, t, u, y, missing, x0, mode0, dt, j, e, settle):
     tr = track(dg, t, u, y2, missing, x0, mode0, dt)
     expl2, (est2, sw2, df2), W = tr[16], tr[17:], tr[9]
     e2 = np.asarray(est2)
-    idx = np.flatnonzero(_quiet(t, k1, settle, W, sw2) & (e2 >= 0))
+    idx = np.flatnonzero(quiet_samples(t, k1, settle, W, sw2) & (e2 >= 0))
     if idx.size and float(np.mean(~expl2[idx, e2[idx], j])) > 0.01:
         return None
     return est2, sw2, df2
@@ -231,32 +232,18 @@ def retrack_input(dg, t, u, y, missing, x0, mode0, dt, q, e, kr, settle, first_e
         W = tr[9]
         expl2, (est2, sw2, df2) = tr[16], tr[17:]
         e2 = np.asarray(est2)
-        quiet = _quiet(t, k1, settle, W, sw2)
+        quiet = quiet_samples(t, k1, settle, W, sw2)
         idx = np.flatnonzero(quiet)
         if not idx.size:
             return kept
-        act = e2[idx]
-        bad = (act < 0) | ~expl2[idx, np.maximum(act, 0)].all(axis=1)
-        consistent = float(np.mean(bad)) <= 0.01
+        consistent = explained(expl2, e2, idx)
         if consistent:
-            # the first pass's modes stand when they are consistent with the
-            # corrected record too (away from both passes' switches): they differ
-            # then only in switch timings, which the first pass's residuals found as
-            # well as the corrected pass's guards do
-            q1 = np.flatnonzero(quiet & _quiet(t, k1, settle, W, first_switches))
-            a1 = np.asarray(first_est)[q1]
-            bad1 = (a1 < 0) | ~expl2[q1, np.maximum(a1, 0)].all(axis=1)
-            spliced = _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults,
-                              est2, sw2, df2)
-            if q1.size and float(np.mean(bad1)) <= 0.01:
-                # ... with the corrected pass's discrete faults from the detection on
-                # (the first pass's there are the fault's effect on the filters)
-                kept = (list(first_est), list(first_switches), spliced[2], d, std, None)
-            else:
-                kept = spliced + (d, std, None)
+            kept = accommodated(t, kr, k1, settle, kd, W, quiet, expl2,
+                                (first_est, first_switches, first_dfaults),
+                                (est2, sw2, df2)) + (d, std, None)
         # what is left of the fault on this pass, with its standard error (on the
         # last pass too: whether the size it returns left a significant fault)
-        pre = np.flatnonzero(_quiet(t, 0, settle, W, sw2)[:k1])
+        pre = np.flatnonzero(quiet_samples(t, 0, settle, W, sw2)[:k1])
         # a gain's regressor is the commanded input (the plant received (1 + g) u,
         # the pass assumed (1 + d) u: the rest is (g - d) u)
         sgn = np.ones(t.size - k1) if kind == "bias" else u[k1:, q]
@@ -330,7 +317,7 @@ def remaining_fault(dg, dt, resp_of, k1, idx, act, tr, u2):
     return c / a, 1.0 / math.sqrt(a), c * c / a
 
 
-def _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults, est2, sw2, df2):
+def splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults, est2, sw2, df2):
     """A re-tracking's ``(est, switches, discrete faults)`` spliced to the first pass
     (see :func:`retrack_corrected`)."""
     ks = max(0, min(kr, k1) - settle)
@@ -350,12 +337,39 @@ def _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults, est
                    key=lambda d_: d_.time))
 
 
-def _quiet(t, k1, settle, W, switches):
+def explained(expl2, est, idx) -> bool:
+    """Every output explained by the active mode of ``est`` on more than 99 % of the
+    samples ``idx`` (``expl2[k, i, j]``: output ``j`` explained by mode ``i``'s
+    filter at sample ``k``; an unknown mode, -1, explains nothing): the consistency
+    test of an accommodated pass."""
+    act = np.asarray(est)[idx]
+    bad = (act < 0) | ~expl2[idx, np.maximum(act, 0)].all(axis=1)
+    return float(np.mean(bad)) <= 0.01
+
+
+def accommodated(t, kr, k1, settle, kd, W, quiet, expl2, first_pass, second_pass):
+    """A consistent second pass (``(est, switches, discrete faults)``, tracked with
+    the fault accommodated) spliced to the first pass from the onset's settling
+    (:func:`splice`); or the first pass's modes, when they are consistent with the
+    accommodated record too (away from both passes' switches: they differ then only
+    in switch timings, which the first pass's residuals found as well as the second
+    pass's guards do), with the second pass's discrete faults from the detection on
+    (the first pass's there are the fault's effect on the filters)."""
+    first_est, first_switches, first_dfaults = first_pass
+    q1 = np.flatnonzero(quiet & quiet_samples(t, k1, settle, W, first_switches))
+    spliced = splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults,
+                     *second_pass)
+    if q1.size and explained(expl2, first_est, q1):
+        return (list(first_est), list(first_switches), spliced[2])
+    return spliced
+
+
+def quiet_samples(t, k1, settle, W, switches):
     """Samples from ``k1``'s settling to the undecided tail, away from the switches
     (the detector's pauses)."""
     N = t.size
     quiet = np.zeros(N, dtype=bool)
-    quiet[min(N, k1 + settle):max(0, N - 2 * W)] = True
+    quiet[min(N, k1 + settle):max(0, N - undecided_tail(W))] = True
     for s_ in switches:
         k_, k0s = int(np.searchsorted(t, s_.time)), int(np.searchsorted(t, s_.onset))
         quiet[max(0, min(k0s, k_ - 2 * W) - W):k_ + settle] = False
@@ -732,11 +746,10 @@ def rival_input(dg, t, u, y, missing, x0, mode0, dt, e, j, est, kr, settle, kd, 
     # robust_accommodate.retrack_input's test)
     W, expl2, (est2, sw2, df2) = tr[9], tr[16], tr[17:]
     e2 = np.asarray(est2)
-    idx = np.flatnonzero(_quiet(t, k1, settle, W, sw2))
+    idx = np.flatnonzero(quiet_samples(t, k1, settle, W, sw2))
     if not idx.size:
         return None
-    act = e2[idx]
-    if float(np.mean((act < 0) | ~expl2[idx, np.maximum(act, 0)].all(axis=1))) > 0.01:
+    if not explained(expl2, e2, idx):
         return None
     # the sensor's estimate it replaces stays on offer as an alternative
     rest = [a for a in e.get("alternatives", []) if a.get("candidate") != lab]
@@ -744,4 +757,4 @@ def rival_input(dg, t, u, y, missing, x0, mode0, dt, e, j, est, kr, settle, kd, 
           "uncertainty_bound": 0.0, "onset": e["onset"], "unit": "signal units",
           "source": "record fit",
           "alternatives": [{k: v for k, v in e.items() if k != "alternatives"}] + rest}
-    return _splice(t, kr, k1, settle, kd, *first_pass, est2, sw2, df2) + (ea,)
+    return splice(t, kr, k1, settle, kd, *first_pass, est2, sw2, df2) + (ea,)

@@ -41,6 +41,7 @@ The functions take the :class:`~diagnosis.robust.RobustDiagnoser` as ``dg``.
 """
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -284,10 +285,8 @@ def retrack_parameter(dg, t, u, y, missing, x0, mode0, dt, name, e, kr, settle, 
     accommodation: a wrong parameter, or a wrong size, leaves a misfit the changed
     filters cannot absorb). When the first pass's modes are consistent with the
     changed model too, they stand (the passes then differ in switch timings only)."""
-    from .robust_accommodate import _quiet, _splice
+    from .robust_accommodate import accommodated, explained, quiet_samples
     from .robust_modes import track
-
-    import copy
 
     d = float(e["size"])
     if not math.isfinite(d) or d <= -1.0:
@@ -305,20 +304,9 @@ def retrack_parameter(dg, t, u, y, missing, x0, mode0, dt, name, e, kr, settle, 
     W = tr[9]
     expl2, (est2, sw2, df2) = tr[16], tr[17:]
     k1 = int(np.searchsorted(t, e["onset"]))
-    quiet = _quiet(t, k1, settle, W, sw2)
+    quiet = quiet_samples(t, k1, settle, W, sw2)
     idx = np.flatnonzero(quiet)
-    if not idx.size:
+    if not idx.size or not explained(expl2, est2, idx):
         return None
-    e2 = np.asarray(est2)
-    act = e2[idx]
-    bad = (act < 0) | ~expl2[idx, np.maximum(act, 0)].all(axis=1)
-    if float(np.mean(bad)) > 0.01:
-        return None
-    q1 = np.flatnonzero(quiet & _quiet(t, k1, settle, W, first_switches))
-    a1 = np.asarray(first_est)[q1]
-    bad1 = (a1 < 0) | ~expl2[q1, np.maximum(a1, 0)].all(axis=1)
-    spliced = _splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults,
-                      est2, sw2, df2)
-    if q1.size and float(np.mean(bad1)) <= 0.01:
-        return (list(first_est), list(first_switches), spliced[2])
-    return spliced
+    return accommodated(t, kr, k1, settle, kd, W, quiet, expl2,
+                        (first_est, first_switches, first_dfaults), (est2, sw2, df2))
