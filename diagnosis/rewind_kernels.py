@@ -1337,6 +1337,11 @@ def _chunk_state(core):
         else:
             prog = (np.zeros((0, 2), np.int64), np.zeros((0, 2)), np.zeros((0, 2)),
                     np.zeros(0, np.int64))
+        if prog is not None and not all(len(a) == 3 * core.n_tr for a in prog):
+            # the compiled rules loop over 3 n_tr rows unchecked (numba does not
+            # check bounds): a program of another size would read past its arrays
+            raise RuntimeError(f"guard program has {len(prog[0])} rows for "
+                               f"{core.n_tr} transitions (3 per transition expected)")
         st = core._rk_chunk = (None if prog is None else
                                (prog, np.ascontiguousarray(bank.index, dtype=np.int64),
                                 np.ascontiguousarray(core.T, dtype=float),

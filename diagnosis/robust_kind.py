@@ -188,6 +188,10 @@ def record_kind(dg, t, u, y, missing, dt, est, e, x0, mode0, settle):
     near = [k for k in _KINDS if k in fits and 0.5 * (fits[k][1] - cbest) <= level]
     kind = near[0]
     s, c, cost, s0 = fits[kind]
+    if s == 0.0:
+        # a gain's grid holds 0 when 1 + s0 is a power of two: a size of nothing is
+        # the fault-free reading, no fault of this kind (and no curvature step)
+        return None
     h = 1e-3 * abs(s)
     curv = (cost(s + h) - 2.0 * c + cost(s - h)) / (h * h)
     std = math.sqrt(2.0 / curv) if curv > 0.0 else math.nan

@@ -101,7 +101,7 @@ def track(dg, t, u, y, missing, x0, mode0, dt):
     hold = np.zeros(N, dtype=bool)
     gl = guard_functions(dg)
     for k0s, k, a_, b_, nxt in dg._guardless:
-        lo, hi = k0s + settle, min(nxt, N - 2 * W)
+        lo, hi = k0s + settle, min(nxt, N - undecided_tail(W))
         # the fault hypothesis keeps the plant in a only until a guard out of a
         # (nearly) holds: the automaton would switch there, fault or not
         outs = [r for r, g in enumerate(gl) if g[0] == a_]

@@ -32,7 +32,7 @@ import math
 import numpy as np
 
 from .robust_filters import DFilter, ModeFilter, start_state
-from .robust_modes import guard_functions
+from .robust_modes import guard_functions, undecided_tail
 from .robust_options import RobustError
 
 __all__ = ["stuck_configurations", "configuration_key", "forced_tracking", "commanded_since"]
@@ -263,7 +263,7 @@ def forced_tracking(dg, t, u, y, missing, x0, dt, est, switches, dfaults, csamp,
     # configuration's costs are the least bad
     okm = np.column_stack(ok)
     quiet = np.zeros(N - k0, dtype=bool)
-    quiet[min(N - k0, i1 + settle):max(0, N - k0 - 2 * W)] = True
+    quiet[min(N - k0, i1 + settle):max(0, N - k0 - undecided_tail(W))] = True
     for ch_ in np.flatnonzero(ci[1:] != ci[:-1]) + 1:
         quiet[ch_:ch_ + settle] = False
     qi = np.flatnonzero(quiet)

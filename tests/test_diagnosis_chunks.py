@@ -55,10 +55,15 @@ def test_the_chunk_schedule_changes_no_bit(name, scale, monkeypatch):
         spans.append((bool(lengths), n))
         return n
 
+    n_switches = []
     for schedule in (counted, _last_plus_128, _fixed):
         monkeypatch.setattr(offline, "_span", schedule)
-        runs.append(_outcome(diagnose_scenario(sc).result))
-    assert len(runs[0][4]) > 20 or name != "buck_noise"      # (the buck switches)
+        res = diagnose_scenario(sc).result
+        runs.append(_outcome(res))
+        n_switches.append(len(res.switches))
+    # the buck switches many times, so chunks end at switches and segment lengths
+    # are known; the other records switch at least once
+    assert min(n_switches) > (20 if name == "buck_noise" else 0)
     assert runs[0] == runs[1] == runs[2]
     # the schedule did size chunks on known segment lengths here
     assert any(known and n != offline.FIRST for known, n in spans)

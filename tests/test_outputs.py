@@ -149,16 +149,24 @@ def test_missing_directory_and_directory_outputs_are_clear_errors(tmp_path, caps
     assert "does not exist" in err and "is a directory" in err and "too long" in err
 
 
-def _wait_for_temp(directory: Path, proc: subprocess.Popen, timeout: float = 300.0) -> bool:
+def _written(p: Path) -> bool:
+    try:
+        return p.stat().st_size > 0
+    except FileNotFoundError:   # renamed into place between the listing and the stat
+        return False
+
+
+def _wait_for_temp(directory: Path, proc: subprocess.Popen, timeout: float = 240.0) -> bool:
     """Wait until the command writes its temporary file or exits.
 
     The deadline is generous because a loaded machine (a parallel suite beside
     other jobs) takes a minute or more to import and compile before it writes;
-    a command that exited first is the "finished before the signal" case.
+    a command that exited first is the "finished before the signal" case. With
+    the 300 s of ``communicate`` after it, it stays inside pytest's 600 s timeout.
     """
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
-        if any(p.name.startswith(".") and p.stat().st_size > 0 for p in directory.iterdir()):
+        if any(p.name.startswith(".") and _written(p) for p in directory.iterdir()):
             return True
         if proc.poll() is not None:
             return True
@@ -183,7 +191,8 @@ def test_interrupted_simulate_keeps_a_complete_csv(tmp_path, sig, code):
     if proc.returncode == code:
         assert text == old
     else:  # finished just before the signal: the new file, complete
-        assert proc.returncode == 0 and text.count("\n") == 100002
+        assert proc.returncode == 0, err
+        assert text.count("\n") == 100002
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "s.yaml"]
 
 
