@@ -553,15 +553,16 @@ class SwitchTest:
         sb, tb = o.stay_bound, o.test_bound
         key = (a, bool(g))
         c = self._bound_cache.get(key)
-        # (per mode and gate; the options are frozen, their bounds held as given)
-        if c is not None and c[0] is sb and c[1] is tb:
-            return c[2]
+        # (per mode and gate, for these options: they are frozen, so every field
+        # the bound reads is the cached one's)
+        if c is not None and c[0] is o:
+            return c[1]
         b = min(o.evidence, o.strong_evidence)
         if sb is not None:
             b = max(b, float(np.asarray(sb, float).reshape(-1)[a]))
         if g and tb is not None:
             b = max(b, float(np.asarray(tb, float).reshape(-1)[a]))
-        self._bound_cache[key] = (sb, tb, b)
+        self._bound_cache[key] = (o, b)
         return b
 
     def prior(self, Xw: np.ndarray, ww: np.ndarray) -> np.ndarray:
