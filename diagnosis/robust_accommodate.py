@@ -408,6 +408,9 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
     c = float(-ndtri(dg.options.alpha / (2.0 * max(N, 1))))
     cr, cf, yp, nm = csamp.copy(), csamp.copy(), ypred.copy(), nomode.copy()
     bad = np.zeros((N, len(fl)))
+    base = getattr(dg, "_guard_bound", None)
+    gb = None if base is None else base.copy()
+    ov = np.zeros(ypred.shape)
     # the guards reading the faulty sensor read its estimate from the other outputs:
     # its uncertainty is the noise through the filter plus the tolerances' spread,
     # far above the sensor's own bound (a level estimated from a motor's current and
@@ -437,6 +440,35 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
         f = dg.filters[i]
         # guards reading the faulty sensor read its estimate from the others
         yp[ks:, i, j] = xs[ks:] @ f.C[j] + u[ks:] @ f.D[j]
+        # ... and guards reading the other outputs read the full filter's one-step
+        # prediction of each, which reads more data, unless its squared errors on
+        # it over the last settling time (the span of a filter's pull by a reading,
+        # or of its lag) exceed those of the filter that does not read the sensor by
+        # the tracker's switch margin (in that output's noise variance): then the
+        # latter's, and a guard on it holds only where it holds over the latter's
+        # bound in excess of the full filter's (modes(over=)): nearly nothing where
+        # the other outputs observe the output's state as well as the full filter
+        # (a tank's level it reads itself, ~5 mm each), several times the full
+        # filter's where the faulty sensor carried much of it (the paper's level
+        # without the motor speed: 0.22 m against 0.03 m; read as a point it crossed
+        # a 1.5 m threshold the level stopped 1 cm short of). The full filter's is
+        # pulled towards the faulty reading where the outputs share a state (an engaged
+        # clutch's load-shaft speed stuck at 320 rad/s held the motor-speed
+        # prediction above the 250 rad/s opening threshold for 0.3 s after the motor
+        # speed itself had crossed it), while the reduced filter's lags where the
+        # faulty reading still carried what it lost (a converter's output voltage
+        # stuck near its mean: the current's prediction from the current alone
+        # stayed short of the hysteresis thresholds the current turns at)
+        pr = y[ks:, keep] - nur[ks:]
+        pf = ypred[ks:, i][:, keep]
+        lead = (_trailing((y[ks:, keep] - pf) ** 2, settle) - _trailing(nur[ks:] ** 2, settle))
+        better = lead / sig[i][None] ** 2 > switch_margin(settle, 1)
+        yp[ks:, i, keep] = np.where(better, pr, pf)
+        if gb is not None:
+            br = Ur[ks:] + c * sig[i][None]
+            bf = base[ks:, i][:, keep]
+            gb[ks:, i, keep] = np.where(better, br, bf)
+            ov[ks:, i, keep] = np.where(better, np.maximum(br - bf, 0.0), 0.0)
         bj[ks:, i] = dg.options.margin * estimate_spread(d, f, j, xs[ks:], u[ks:]) + c * sj[i]
         expl_i = np.abs(nur) <= Ur + c * sig[i]
         bad[:, i] = (~expl_i).sum(axis=1)
@@ -473,7 +505,7 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
     best, sbest, cbest = None, None, csamp
     for cs in (cr, cf):
         est, switches, dfaults = modes(dg, t, cs, windowed(cs, W), nm, yp, W, missed, m, settle,
-                                       estimated=(j, ks, bj) if sure else None)
+                                       estimated=(j, ks, bj) if sure else None, bound=gb, over=ov)
         est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W, dg._asked_guardless)
         sc = score(est)
         if sbest is None or sc.sum() < sbest.sum():
@@ -492,7 +524,7 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
         bj2 = bj.copy()
         bj2[ks:] = bj[np.arange(ks, N), ea[ks:]][:, None]
         est, switches, dfaults = modes(dg, t, cbest, windowed(cbest, W), nm, yp2, W, missed, m, settle,
-                                       estimated=(j, ks, bj2))
+                                       estimated=(j, ks, bj2), bound=gb, over=ov)
         est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W, dg._asked_guardless)
         best = (est, switches, dfaults)
     # the first pass read the faulty sensor (its guards too): it stands only when
@@ -521,6 +553,14 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
     if prefer_first:
         return best if gain < -margin else None
     return None if gain > margin else best
+
+
+def _trailing(x, W):
+    """Sums of ``x`` (N, k) over the ``W`` samples before each sample (not
+    including it: what is known of a one-step prediction's errors when it is read)."""
+    c = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(x, axis=0)])
+    k = np.arange(x.shape[0])
+    return c[k] - c[np.maximum(0, k - W)]
 
 
 def _separable(dg, j, cs, ks, W, m):

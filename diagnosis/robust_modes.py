@@ -200,12 +200,18 @@ def unguarded_before(dg, t, switches, k0):
 
 
 def modes(dg, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None,
-           force=None, block=None, estimated=None):
+           force=None, block=None, estimated=None, bound=None, over=None):
     """The mode sequence of a record by :func:`~diagnosis.robust_kernels.track_modes`:
     ``(est, switches, discrete faults)``; ``estimated = (j, ks, bj)``: from sample
     ``ks`` on, output ``j`` in ``ypred`` is an estimate from the other outputs (the
     sensor is faulty), ``bj`` (N, modes) its bound, which the guards read in place
-    of the sensor's (a guard on it holds only where it holds over the bound)."""
+    of the sensor's (a guard on it holds only where it holds over the bound);
+    ``bound`` (N, modes, m): the predictions' bounds the guards read, when not the
+    first pass's (``ypred`` from other filters); ``over`` (N, modes, m): for
+    predictions that are estimates from fewer outputs than the first pass's, the
+    uncertainty a guard on them must clear (a guard holds only where it holds with
+    the output moved by ``over`` either way; 0: read as a point, as the first
+    pass's predictions are; ``j``'s estimate clears its whole bound ``bj``)."""
     from .result import DiscreteFault, Switch
 
     N, M = cost.shape
@@ -232,20 +238,24 @@ def modes(dg, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None,
     best = np.argmin(cost, axis=1)
     # the guard rows depend on the predictions and bounds only: computed once per
     # record, the same for every re-tracking of it (hold/force/block differ)
-    bnd = getattr(dg, "_guard_bound", None)
+    bnd = getattr(dg, "_guard_bound", None) if bound is None else bound
+    sure = None if over is None else over.copy()
     if estimated is not None and bnd is not None:
         je, kse, bje = estimated
         bnd = bnd.copy()
         bnd[kse:, :, je] = bje[kse:]
+        if sure is None:
+            sure = np.zeros(ypred.shape)
+        sure[kse:, :, je] = bje[kse:]
     memo = getattr(dg, "_guard_memo", None)
     if memo is not None and memo[0] is ypred and memo[1] is bnd and memo[2] is gl \
-            and memo[3] == (W, settle):
+            and memo[3] == (W, settle) and memo[5] is over:
         gtrue, loose, strict, near, near_nominal = memo[4]
     else:
         gtrue, loose, strict, near, near_nominal = guard_rows(
-            gl, ypred, bnd, N, W, settle, None if estimated is None else estimated[:2])
+            gl, ypred, bnd, N, W, settle, sure)
         dg._guard_memo = (ypred, bnd, gl, (W, settle),
-                            (gtrue, loose, strict, near, near_nominal))
+                            (gtrue, loose, strict, near, near_nominal), over)
     dg._loose = loose
     dg._near_nominal = near_nominal
     dg._strict = strict
@@ -321,11 +331,12 @@ def modes(dg, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None,
 
 def guard_rows(gl, ypred, bnd, N, W, settle, sure=None):
     """:func:`modes`' guard rows ``(gtrue, loose, strict, near, near_nominal)``
-    from the modes' one-step predictions ``ypred`` and bounds ``bnd``; ``sure = (j,
-    ks)``: output ``j`` is estimated, not measured, from sample ``ks`` on: there a
-    guard holds (``gtrue``) only where it holds with ``j`` at either edge of its
-    bound (an estimate crossing a threshold within its uncertainty is no evidence
-    the plant crossed it)."""
+    from the modes' one-step predictions ``ypred`` and bounds ``bnd``; ``sure`` (N,
+    modes, m): where positive, the prediction is an estimate from fewer outputs (a
+    faulty sensor's from the others, or a healthy output's from the filter that does
+    not read the faulty one) and a guard holds (``gtrue``) only where it holds with
+    that output moved by ``sure`` either way (an estimate crossing a threshold
+    within its uncertainty is no evidence the plant crossed it)."""
     gtrue = np.zeros((len(gl), N), dtype=bool)
     for r, (src, _, fn) in enumerate(gl):
         yp = ypred[:, src]
@@ -340,7 +351,8 @@ def guard_rows(gl, ypred, bnd, N, W, settle, sure=None):
     # edge of its bound (a stuck switch is reported only against such a guard);
     # both from one evaluation of each guard per moved output
     loose, strict = gtrue.copy(), gtrue.copy()
-    both = gtrue.copy() if sure is not None else None
+    if sure is not None and not (sure > 0).any():
+        sure = None
     if bnd is not None and len(gl):
         for r, (src, _, fn) in enumerate(gl):
             yp = ypred[:, src]
@@ -351,10 +363,12 @@ def guard_rows(gl, ypred, bnd, N, W, settle, sure=None):
                     held = np.broadcast_to(np.asarray(fn(yq.T), dtype=bool), (N,))
                     loose[r] |= held
                     strict[r] &= held
-                    if both is not None and j == sure[0]:
-                        both[r] &= held
-    if both is not None:
-        gtrue[:, sure[1]:] = both[:, sure[1]:]
+                    if sure is not None and (sure[:, src, j] > 0).any():
+                        sj = sure[:, src, j]
+                        if not np.array_equal(sj, bnd[:, src, j]):
+                            yq[:, j] = yp[:, j] + sgn * sj
+                            held = np.broadcast_to(np.asarray(fn(yq.T), dtype=bool), (N,))
+                        gtrue[r] &= held | (sj <= 0)
     near = dilate(loose, 2 * W + settle, W)
     return gtrue, loose, strict, near, dilate(gtrue, 2 * W + settle, W)
 
