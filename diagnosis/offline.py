@@ -98,6 +98,8 @@ def run_rewind(bank, t, dt, w, missing, T, *, x0=None, mode0=None, options=None,
     fast_forward: Callable[..., int | None]
     step: Callable[..., np.ndarray]
     compiled_rules = compiled.enabled() and not reference
+    # (the switch test asks once per record, not at each of its calls)
+    core.switch_test.kernels = compiled_rules
     if compiled_rules:
         from . import rewind_kernels as rk
 
@@ -397,7 +399,7 @@ class _Lazy:
     def fire(self) -> np.ndarray:
         """:meth:`RewindCore.parity_fire` of the chunk's estimates."""
         c = self.core
-        if c.parity is None or c.a is None or c.latched.any():
+        if c.parity is None or c.a is None or True in c.latched.tolist():
             return np.zeros((self.e - self.k, c.m), dtype=bool)
         if self.names is not None and c.a == self.a:
             # (parity_fire with no sensor latched: nothing excluded)

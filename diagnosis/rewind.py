@@ -992,12 +992,15 @@ class RewindCore:
         cs = self.carried
         if cs is None:
             return healthy
-        g = cs.g
-        # (g is (2, m): the larger of its two rows, as g.max(axis=0), NaN too)
-        flagged = np.maximum(g[0], g[1]) > cs.test.bound
-        if not flagged.any():
+        # (g is (2, m): the larger of its two rows beyond the bound, as
+        # g.max(axis=0) > bound, a NaN in either row not beyond it; in lists:
+        # a few outputs, per test, where numpy's calls cost more than the sums)
+        g0, g1 = cs.g.tolist()
+        bl = cs.test.bound.tolist()
+        flagged = [(x > b or y > b) and x == x and y == y for x, y, b in zip(g0, g1, bl)]
+        if True not in flagged:
             return healthy
-        return healthy & ~flagged[None, :]
+        return healthy & ~np.array(flagged, dtype=bool)[None, :]
 
     def _leaving_near(self, clear: list) -> bool:
         """A guard out of the active mode nearly holds at this sample (``clear``: :meth:`guard_rows`'s row)."""
@@ -1034,8 +1037,11 @@ class RewindCore:
         """Missed-switch counters of the guards leaving the active mode (end of :meth:`decide`)."""
         bank, o, nt = self.bank, self.opts, self.n_tr
         from_a = self._from_a().tolist()
+        cl = clear[:nt]
+        # (Python bools: zip over a numpy row makes a numpy scalar per item)
+        cl = cl.tolist() if isinstance(cl, np.ndarray) else cl
         runs = [r + 1 if (c and f) else 0
-                for r, c, f in zip(self.runs.tolist(), clear[:nt], from_a)]
+                for r, c, f in zip(self.runs.tolist(), cl, from_a)]
         self.runs = np.array(runs, dtype=int)
         for n in range(nt):
             if runs[n] == self.W and from_a[n]:
@@ -1139,7 +1145,8 @@ class RewindCore:
             return
         Y = ww[:, self.p:]
         held = None
-        if compiled.enabled() and not self.reference:
+        kern = self.switch_test.kernels
+        if (compiled.enabled() if kern is None else kern) and not self.reference:
             from . import rewind_kernels
 
             # the relaxed guards ("near": after the clear rows) as compiled comparisons

@@ -525,7 +525,14 @@ def pack_targets(straddle, a: int, tb) -> tuple:
 
 
 def _guards(guard_now, M: int):
-    # (lists, one conversion each: M is a few modes, per test)
+    # (lists, one conversion each: M is a few modes, per test; no guard
+    # holding, the test's common case, reads one pair kept per M: the kernel
+    # only reads them)
+    if not guard_now:
+        got = _NO_GUARD.get(M)
+        if got is None:
+            got = _NO_GUARD[M] = (np.zeros(M, dtype=np.bool_), np.full(M, -1, dtype=np.int64))
+        return got
     gin = [False] * M
     gsc = [-1] * M
     if isinstance(guard_now, dict):
@@ -617,6 +624,7 @@ def _call(rows, Xw, ww, h, j, oa, Ta, bound, always, src, R, prefix, Xh, dl, Xp,
     return Xh, (best, bool(expl), ((g, D) if refined else None))
 
 
+_NO_GUARD: dict = {}
 _NO1 = np.zeros(0)
 _NO2 = np.zeros((0, 0))
 _NO3 = np.zeros((0, 0, 0))

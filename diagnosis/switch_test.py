@@ -117,6 +117,11 @@ class SwitchTest:
         #: after a call: some hypothesis explains the last sample (every used
         #: residual within its threshold) at a lower cost than staying, won or not
         self.explains = False
+        #: whether the compiled path runs: None asks
+        #: :func:`bondgraph.compiled.enabled` at each call; the offline driver
+        #: sets it once per record (it reads the environment: ~1.5 % of a
+        #: noisy PWM converter's run, asked at every test)
+        self.kernels: bool | None = None
 
     def __call__(self, a: int, ja: np.ndarray, Xw: np.ndarray, ww: np.ndarray, guard_now=()):
         """The best accepted hypothesis and the observer states at the window's end.
@@ -155,7 +160,8 @@ class SwitchTest:
         convolution of :meth:`rerun` (same numbers up to rounding) is not
         needed.
         """
-        if compiled.enabled():
+        kern = self.kernels
+        if compiled.enabled() if kern is None else kern:
             return self._compiled(a, ja, Xw, ww, guard_now)
         bank, B = self.bank, self.blocks
         oa = bank.index[a]
