@@ -43,7 +43,9 @@ The method (``RobustDiagnoser``, method name ``"robust"``), per mode ``i``:
    (correlation-inflated) and a bound from the uncertain parameters. The onset
    is searched back through detection pauses and through switches a sensor
    fault made the tracker take (the GLR over the onset and the plant's mode,
-   ``robust_isolate.onset_search``); after a sensor is isolated with a size, the modes are
+   ``robust_isolate.onset_search``), and for a sensor drift also before the switches it
+   made in the estimate (its likelihood along the estimated modes,
+   ``robust_along.drift_taken``); after a sensor is isolated with a size, the modes are
    tracked again on its corrected reading and the fault fitted again on them
    (fault accommodation, ``robust_accommodate.retrack_corrected``); after an
    actuator is, on the input the plant received by its estimate
@@ -58,7 +60,8 @@ The method (``RobustDiagnoser``, method name ``"robust"``), per mode ``i``:
 Where each step lives: the filters in :mod:`diagnosis.robust_filters`, the
 hypotheses and their responses in :mod:`diagnosis.robust_hypotheses`, the
 mode tracking (4) in :mod:`diagnosis.robust_modes`, the onset search,
-isolation and estimation (5) in :mod:`diagnosis.robust_isolate`, the
+isolation and estimation (5) in :mod:`diagnosis.robust_isolate`, a sensor drift
+dated along the estimated modes in :mod:`diagnosis.robust_along`, the
 re-tracking after a sensor or an actuator is isolated in
 :mod:`diagnosis.robust_accommodate`, the stuck-switch configurations (6) in
 :mod:`diagnosis.robust_stuck`;
@@ -101,6 +104,7 @@ from .robust_component import component_tracking, retrack_parameter
 from .robust_kind import record_kind
 from .robust_filters import DFilter, ModeFilter, numeric_abcd
 from .robust_hypotheses import hypotheses, key_target
+from .robust_along import drift_taken
 from .robust_isolate import isolate, onset_search
 from .robust_modes import guard_functions, runlength, track, undecided_tail, unguarded_before
 from .robust_options import RobustError, RobustOptions
@@ -436,6 +440,16 @@ class RobustDiagnoser:
                 Ui = U[np.arange(N), ia_i]
                 candidates, estimate = isolate(self, t, u, y, nu, sig, tau, Ui, ia_i, states,
                                                      k0, kd, dt, stuck)
+            # a sensor drift that began before switches it made in the estimate (the
+            # onset search above looks back along one mode only)
+            along_adopted = False
+            taken = None if stuck else drift_taken(
+                self, t, u, y, missing, x0, mode0, dt, nu, sig, tau, U, ia, states, banks, kdet,
+                kd, k0, W, settle, est, switches, dfaults, estimate)
+            if taken is not None:
+                k0, along = taken
+                ia_i, along_adopted = ia, True
+                candidates, estimate = [(float(t[kd]), [along["candidate"]])], along
             best = candidates[-1][1][0] if candidates and candidates[-1][1] else None
             if best and best.startswith("sensor:"):
                 isolated = [(float(t[kd]), best.split(":", 1)[1])]
@@ -477,7 +491,7 @@ class RobustDiagnoser:
                 if redo is not None:
                     est, switches, dfaults = redo
                     act = np.asarray(est)
-                    if accommodated:
+                    if accommodated and not along_adopted:
                         # the fit again on the modes the corrected reading gives (the
                         # first fit's window ran on modes the faulty reading misled)
                         # ... and the modes tracked again on that fit when it is of
