@@ -208,7 +208,8 @@ def retrack_input(dg, t, u, y, missing, x0, mode0, dt, q, e, kr, settle, first_e
     per-sample bounds). ``size`` is the last size used, ``std`` the standard error
     of the last fit over the record (None when the first size stood untested).
     When the first pass's modes are consistent with the corrected record as well,
-    they stand (with the new size). A gain at or below -1 is accommodated like any
+    they stand (with the new size; the discrete faults reported with either pass:
+    :func:`accommodated`). A gain at or below -1 is accommodated like any
     other: the plant received ``(1 + g) u``, which is zero or of the opposite sign
     (the campaigns draw pump factors below 0); only a sensor's reading cannot be
     divided by a zero factor (:func:`retrack_corrected`).
@@ -353,15 +354,72 @@ def accommodated(t, kr, k1, settle, kd, W, quiet, expl2, first_pass, second_pass
     (:func:`splice`); or the first pass's modes, when they are consistent with the
     accommodated record too (away from both passes' switches: they differ then only
     in switch timings, which the first pass's residuals found as well as the second
-    pass's guards do), with the second pass's discrete faults from the detection on
-    (the first pass's there are the fault's effect on the filters)."""
+    pass's guards do).
+
+    Discrete faults: the second pass's from the detection ``kd`` on, once its
+    filters settled on the accommodated model (``settle`` samples after the onset
+    ``k1``; where the first pass's modes stand, only those raised in the mode the
+    first pass reports at their time); the first pass's before the splice, and
+    after it those the second pass raises too (on the same switch, decided within
+    ``2 W + settle`` samples of the first pass's or of its own settling, whichever
+    is later: the same disagreement, reported once, at the first pass's time).
+
+    Notes
+    -----
+    A discrete fault is a judgement of one tracking's modes against the automaton:
+    the report keeps those of the pass whose modes it reports at their time. From
+    the splice on (a settling time before the onset), the first pass's filters do not
+    know the fault, and a disagreement they raise is its effect when the second
+    pass, whose filters know it, does not raise it (an actuator's bias read by the
+    nominal filters as a contactor's switch, one sample after the onset and before
+    the detection; the same contactor's disagreement five seconds later is another
+    one); when the second pass raises it too, the fault accommodated does not
+    explain it, and the first pass's is the earlier sight of it (a bypass stuck
+    open, seen before a resistance fault that explains the rest of the record was
+    isolated). The second pass's filters run on the accommodated model or input:
+    its consistency is tested only from the onset's settling (:func:`quiet_samples`),
+    and a disagreement it raised before is the transient of its filters at the
+    change, as the detector pauses ``settle`` samples after every switch. Where the
+    first pass's modes stand, a disagreement the second pass raised in another mode
+    judges a sequence not reported (the starter's bypass, on the changed model of a
+    starter section's resistance, in a mode the first pass is not in)."""
     first_est, first_switches, first_dfaults = first_pass
+    est2, _, df2 = second_pass
+    N = t.size
+    k2 = min(N - 1, max(kd, k1 + settle))
     q1 = np.flatnonzero(quiet & quiet_samples(t, k1, settle, W, first_switches))
-    spliced = splice(t, kr, k1, settle, kd, first_est, first_switches, first_dfaults,
-                     *second_pass)
     if q1.size and explained(expl2, first_est, q1):
-        return (list(first_est), list(first_switches), spliced[2])
-    return spliced
+        t2 = float(t[k2])
+        e1, e2 = np.asarray(first_est), np.asarray(est2)
+
+        def shared(d_):
+            k = min(N - 1, int(np.searchsorted(t, d_.time)))
+            return bool(e1[k] == e2[k])
+
+        ts = float(t[max(0, min(kr, k1) - settle)])
+        later = [d_ for d_ in df2 if d_.time >= t2]
+        # the same disagreement: the accommodated pass's on that switch, decided
+        # within 2 W + settle samples (a switch the residuals find is decided up to
+        # that long after it) of the first pass's or of the accommodated pass's
+        # settling, whichever is later
+        span = 2 * W + settle
+        kept, seen = [], set()
+        for d_ in first_dfaults:
+            if d_.time >= ts:
+                lo = max(float(d_.time), t2)
+                hi = float(t[min(N - 1, int(np.searchsorted(t, lo)) + span)])
+                same = next((i for i, e_ in enumerate(later)
+                             if i not in seen and d_.candidate is not None
+                             and e_.candidate == d_.candidate and lo <= e_.time <= hi), None)
+                if same is None:
+                    continue
+                seen.add(same)
+            kept.append(d_)
+        return (list(first_est), list(first_switches),
+                sorted(kept + [d_ for i, d_ in enumerate(later) if i not in seen and shared(d_)],
+                       key=lambda d_: d_.time))
+    return splice(t, kr, k1, settle, k2, first_est, first_switches, first_dfaults,
+                  *second_pass)
 
 
 def quiet_samples(t, k1, settle, W, switches):

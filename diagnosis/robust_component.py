@@ -284,7 +284,9 @@ def retrack_parameter(dg, t, u, y, missing, x0, mode0, dt, name, e, kr, settle, 
     than 99 % of the quiet samples after the onset (the test of an actuator's
     accommodation: a wrong parameter, or a wrong size, leaves a misfit the changed
     filters cannot absorb). When the first pass's modes are consistent with the
-    changed model too, they stand (the passes then differ in switch timings only)."""
+    changed model too, they stand (the passes then differ in switch timings only;
+    the discrete faults reported with either pass:
+    :func:`~diagnosis.robust_accommodate.accommodated`)."""
     from .robust_accommodate import accommodated, explained, quiet_samples
     from .robust_modes import track
 
