@@ -123,6 +123,14 @@ def _recursion_dense(Phi, Ga, Gb, h, jv, x0, w, r, x_last):
 #: ~1-2 s once per (state size, width) and installation (numba's disk cache);
 #: shorter records use the generic kernel.
 SPECIALISE_FROM = 200_000
+#: ... and the loop specialised for the block size and input width
+#: (:func:`_specialised`: the generic loop's operations in the same order,
+#: so the same bits) from this many samples, below :data:`SPECIALISE_FROM`
+#: too: its compile is once per installation, and from here the generic
+#: loop's extra time over a record (~40 % of it: the full-output trackers'
+#: record run is a fifth of a noisy DC motor starter's rewind run at 10^5
+#: samples) repays it within a few dozen records.
+LOOP_SPECIALISE_FROM = 20_000
 _MAX_SPECIAL = 8
 
 
@@ -303,8 +311,8 @@ def run(bank, x0: np.ndarray, w: np.ndarray):
     Gac, Gbc, jc, cols, ncol = _compact(Ga, Gb, jv)
     x_last = np.empty((No, n))
     width = cols.shape[1]
-    if N >= SPECIALISE_FROM and n <= _MAX_SPECIAL and width <= _MAX_SPECIAL \
-            and np.all(ncol == width):
+    if N >= min(SPECIALISE_FROM, LOOP_SPECIALISE_FROM) and n <= _MAX_SPECIAL \
+            and width <= _MAX_SPECIAL and np.all(ncol == width):
         _specialised(n, width)(Phi, Gac, Gbc, h, jc, cols, x0, w, r, x_last)
     else:
         _recursion(Phi, Gac, Gbc, h, jc, cols, ncol, x0, w, r, x_last)

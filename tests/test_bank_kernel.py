@@ -123,7 +123,7 @@ def test_specialised_kernel_equals_the_generic_one(monkeypatch):
     w = rng.normal(size=(200, 3))
     with compiled.use_kernels(True):
         r_g, x_g = bank.run(np.zeros((2, 3)), w)
-        monkeypatch.setattr(kernels, "SPECIALISE_FROM", 0)
+        monkeypatch.setattr(kernels, "LOOP_SPECIALISE_FROM", 0)
         monkeypatch.setattr(kernels, "GENERATE_UP_TO", 0)  # the loop, not the generated code
         r_s, x_s = bank.run(np.zeros((2, 3)), w)
     np.testing.assert_array_equal(r_s, r_g)  # the same sums, term for term
