@@ -15,7 +15,7 @@ from .robust_kernels import modal_run, spread
 from .robust_modes import drop_blips, modes, switch_margin, track, undecided_tail, windowed
 
 __all__ = ["retrack_corrected", "consistent_reading", "explained", "accommodated", "splice",
-           "quiet_samples", "rival_input", "corrected_reading", "other_kind", "reading_cost", "record_cost",
+           "quiet_samples", "rival_input", "guarded_size", "corrected_reading", "other_kind", "reading_cost", "record_cost",
            "retrack_input", "remaining_fault", "corrected_input", "retrack_without", "estimate_spread", "switched_estimate"]
 
 
@@ -753,6 +753,47 @@ def switched_estimate(fl, filters, wr, u, states, ks, est, j):
     return yj
 
 
+def guarded_size(dg, t, u, y, missing, dt, x0, q, onset, ks, f0, scale, c_tracked):
+    """Input ``q``'s bias from ``onset`` that minimises the record's cost (from
+    ``ks``, :func:`record_cost` handed over) along the modes the automaton's guards
+    give on the biased input (:func:`~diagnosis.robust_guarded.guarded_modes`, the
+    first pass's modes ``f0`` before ``ks``), when that cost is below
+    ``c_tracked`` (the cost along the tracked modes at their best size), else None
+    (also when the guards cannot give modes). The size search is
+    :func:`rival_input`'s: a grid of ``+-2^k`` times ``scale`` (the input's largest
+    magnitude), ``k = -3..4``, refined by bounded Brent."""
+    from scipy.optimize import minimize_scalar
+
+    from .robust_guarded import guarded_modes
+
+    if f0[ks] < 0:
+        return None
+    memo: dict = {}
+
+    def cost(d):
+        if d not in memo:
+            u2 = corrected_input(t, u, q, {"onset": onset, "kind": "bias", "size": d})
+            g = guarded_modes(dg, t, u2, y, dt, ks, f0, x0)
+            if g is None:
+                memo[d] = math.inf
+            else:
+                e2 = np.concatenate([f0[:ks], g[ks:]])
+                memo[d] = float(record_cost(dg, t, u2, y, missing, dt, e2, ks, x0,
+                                            handover=True).sum())
+        return memo[d]
+
+    grid = sorted(sg * scale * 2.0 ** k for k in range(-3, 5) for sg in (-1.0, 1.0))
+    c = [cost(d) for d in grid]
+    if not np.isfinite(c).any():
+        return None
+    i = int(np.argmin(c))
+    lo, hi = grid[max(0, i - 1)], grid[min(len(grid) - 1, i + 1)]
+    minimize_scalar(cost, bounds=(lo, hi), method="bounded",
+                    options={"xatol": 1e-2 * abs(grid[i]), "maxiter": 8})
+    d = min(memo, key=lambda d_: memo[d_])
+    return d if memo[d] < c_tracked else None
+
+
 def rival_input(dg, t, u, y, missing, x0, mode0, dt, e, j, est, kr, settle, kd, first_pass):
     """An actuator's bias against output ``j``'s estimate ``e`` when its corrected
     reading was not consistent (``est``: the modes the sensor hypothesis ended with):
@@ -835,10 +876,10 @@ def rival_input(dg, t, u, y, missing, x0, mode0, dt, e, j, est, kr, settle, kd, 
         # level (else the rival is only another mode sequence, with a bias of nothing)
         if gain > level and 0.5 * (cost(0.0) - memo[d][0]) > level \
                 and (best is None or gain > best[0]):
-            best = (gain, lab, d, memo[d][1])
+            best = (gain, lab, d, memo[d][1], memo[d][0], q, scale)
     if best is None:
         return None
-    _, lab, d, tr = best
+    _, lab, d, tr, c_tracked, q, scale = best
     # ... and its modes explain the record as an accommodation's must (every output
     # explained by the active mode on 99 % of the quiet samples after the onset,
     # robust_accommodate.retrack_input's test)
@@ -849,10 +890,20 @@ def rival_input(dg, t, u, y, missing, x0, mode0, dt, e, j, est, kr, settle, kd, 
         return None
     if not explained(expl2, e2, idx):
         return None
+    # the size: where the modes the automaton's guards give on the bias's predicted
+    # outputs explain the record better than the tracked ones at their best, the size
+    # of that profile (a segment shorter than the tracker's window is held in the
+    # mode around it, and the cost along it is lowest at a wrong size); the modes
+    # reported stay the tracked ones, and the distance between the two sizes is the
+    # estimate's uncertainty bound
+    size, bound = d, 0.0
+    dgd = guarded_size(dg, t, u, y, missing, dt, x0, q, e["onset"], ks, f0, scale, c_tracked)
+    if dgd is not None:
+        size, bound = dgd, abs(dgd - d)
     # the sensor's estimate it replaces stays on offer as an alternative
     rest = [a for a in e.get("alternatives", []) if a.get("candidate") != lab]
-    ea = {"candidate": lab, "kind": "bias", "size": d, "std": math.nan,
-          "uncertainty_bound": 0.0, "onset": e["onset"], "unit": "signal units",
+    ea = {"candidate": lab, "kind": "bias", "size": size, "std": math.nan,
+          "uncertainty_bound": bound, "onset": e["onset"], "unit": "signal units",
           "source": "record fit",
           "alternatives": [{k: v for k, v in e.items() if k != "alternatives"}] + rest}
     return splice(t, kr, k1, settle, kd, *first_pass, est2, sw2, df2) + (ea,)

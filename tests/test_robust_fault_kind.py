@@ -264,8 +264,9 @@ def test_supply_bias_against_the_current_sensor_fit():
     assert r.diagnosed == "actuator:Vs"
     e = r.estimates[0]
     assert e["candidate"] == "actuator:Vs" and e["kind"] == "bias"
-    # the size: the on-time is a few samples whatever the size above ~50 V (the
-    # record's cost is flat there): only its sign and order are asserted
+    # the size: only its sign and order here (the modes the tracker holds through
+    # the short on-times, or the guards' modes where they explain the record better:
+    # tests/test_robust_guarded.py)
     assert 0.5 * size <= e["size"] <= 2.0 * size
     # the sensor's estimate stays on offer as an alternative
     assert any(a["candidate"] == "sensor:iL" for a in r.estimates[1:])
