@@ -212,6 +212,30 @@ class RobustDiagnoser:
         self._fit_misfit = math.inf  # ... its cost over the noise level (<= 1: explained)
         self._cache: dict = {}
 
+    def _no_feedthrough(self):
+        """(m,) bool: outputs no input reaches directly (a zero ``D`` row in every
+        mode and stuck configuration). An actuator's step moves such an output only
+        through the states; one read through ``D`` (the starter's supply terminal
+        voltage, ``vs = U - Rs i``) jumps with it as a sensor's step would, so a jump
+        there is no evidence of a reading's fault (:func:`_jump_open`)."""
+        if "no_feedthrough" not in self._cache:
+            confs = list(self._models.values()) + list(
+                (getattr(self.options, "configurations", None) or {}).values())
+            ok = np.ones(len(self.output_names), dtype=bool)
+            for ss in confs:
+                try:
+                    D = np.atleast_2d(np.asarray(numeric_abcd(ss, self.params)[3], float))
+                except (RobustError, ValueError, TypeError, KeyError):
+                    ok[:] = False
+                    break
+                if D.shape[0] != ok.size:
+                    ok[:] = False
+                    break
+                if D.size:
+                    ok &= ~np.any(D != 0.0, axis=1)
+            self._cache["no_feedthrough"] = ok
+        return self._cache["no_feedthrough"]
+
     def _continuous(self):
         """(m,) bool: outputs no change of configuration can make jump.
 
@@ -375,7 +399,8 @@ class RobustDiagnoser:
         hj = hcus * taua
         # a reading's jump that every mode's filter fails to explain, right after a
         # window every filter explained, is no switch's excursion: seen inside a pause
-        cont = self._continuous()
+        # (on an output an input reaches directly an actuator's step jumps too)
+        cont = self._continuous() & self._no_feedthrough()
         if cont.any():
             jok = _jump_open(z, W, max(1, opts.persistence), settle) & (act >= 0)[:, None] \
                 & cont[None]
@@ -882,8 +907,9 @@ def _jump_open(z, W: int, P: int, settle: int):
     -------
     (N, m) bool array
         True on the ``P`` samples from ``k`` on output ``j`` when no mode's filter
-        explains ``j`` on any of them, every mode's filter explained every output
-        over the ``W`` samples before ``k``, and the excursion is largest at ``k``
+        explains ``j`` on any of them, every mode's filter explained ``j`` and some
+        mode's filter explained every output over the ``W`` samples before ``k``,
+        and the excursion is largest at ``k``
         (the caller keeps the outputs no switch can make jump,
         :meth:`RobustDiagnoser._continuous`).
 
@@ -892,9 +918,14 @@ def _jump_open(z, W: int, P: int, settle: int):
     The pause around a switch (from the window it was decided on to the new
     filter's settling) excuses the excursion a switch makes. A real switch cannot
     make this one: the filters run free in every mode, so the target mode's
-    filter, which explained the outputs before, keeps explaining them once the
+    filter, which explained the output before, keeps explaining it once the
     plant follows its model (an output whose equation differs between the modes
-    is predicted by the target's own). Only the reading itself moving by more
+    is predicted by the target's own). The other modes' filters need explain only
+    output ``j`` before ``k``: where the modes differ by a resistor in the
+    armature circuit (the starter), a filter of another configuration never
+    explains the current or the terminal voltage, and asking it to did not let the
+    rule open on the starter at all; that some mode explained every output says no
+    fault was under way. Only the reading itself moving by more
     than every filter's bound at once does, and a step of the reading enters the
     innovation whole and decays at the filter's poles, where an actuator's or a
     parameter's fault enters through the plant's dynamics and grows. A level
@@ -909,14 +940,19 @@ def _jump_open(z, W: int, P: int, settle: int):
     if N <= settle + W + P:
         return out
     with np.errstate(invalid="ignore"):
-        allok = ~np.any(z > 1.0, axis=(1, 2))
+        # output j explained by every mode's filter, and every output by some mode's
+        # (the plant followed a mode: no fault under way); the other modes' filters
+        # need not explain the outputs a change of configuration moves (the starter's
+        # current and terminal voltage differ by a starting resistor between modes)
+        some = np.any(~np.any(z > 1.0, axis=2), axis=1)    # (N,)
+        allok = some[:, None] & ~np.any(z > 1.0, axis=1)   # (N, m)
         none = np.all(z > 1.0, axis=1)                     # (N, m): no mode explains j
-    clean = runlength(allok[:, None])[:, 0]
-    before = np.zeros(N, dtype=bool)
+    clean = runlength(allok)
+    before = np.zeros((N, m), dtype=bool)
     before[1:] = clean[:-1] >= W
     before[:settle] = False
     runs = runlength(none[::-1])[::-1]                     # samples of no-mode ahead of k
-    starts = before[:, None] & (runs >= P)
+    starts = before & (runs >= P)
     za = np.nanmin(z, axis=1)
     for k, j in zip(*np.nonzero(starts)):
         # ... and the excursion is largest at its first sample: a step of the reading

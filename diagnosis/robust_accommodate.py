@@ -564,7 +564,8 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
     for cs in (cr, cf):
         est, switches, dfaults = modes(dg, t, cs, windowed(cs, W), nm, yp, W, missed, m, settle,
                                        estimated=(j, ks, bj) if sure else None, bound=gb, over=ov)
-        est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W, dg._asked_guardless)
+        est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W, dg._asked_guardless,
+                                   dg._reflex)
         sc = score(est)
         if sbest is None or sc.sum() < sbest.sum():
             best, sbest, cbest = (est, switches, dfaults), sc, cs
@@ -583,7 +584,8 @@ def retrack_without(dg, t, u, y, w, dt, j, k0, csamp, ypred, W, missed, settle, 
         bj2[ks:] = bj[np.arange(ks, N), ea[ks:]][:, None]
         est, switches, dfaults = modes(dg, t, cbest, windowed(cbest, W), nm, yp2, W, missed, m, settle,
                                        estimated=(j, ks, bj2), bound=gb, over=ov)
-        est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W, dg._asked_guardless)
+        est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W, dg._asked_guardless,
+                                   dg._reflex)
         best = (est, switches, dfaults)
     # the first pass read the faulty sensor (its guards too): it stands only when
     # the other outputs prefer it significantly (a chi-square margin over the

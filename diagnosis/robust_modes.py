@@ -93,7 +93,8 @@ def track(dg, t, u, y, missing, x0, mode0, dt):
     dg._guard_bound = bound
     dg._t = t
     est, switches, dfaults = modes(dg, t, csamp, cost, nomode, ypred, W, missed, m, settle)
-    est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W, dg._asked_guardless)
+    est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W, dg._asked_guardless,
+                                   dg._reflex)
     # a switch the residuals found while its guard did not hold is a switch fault
     # or a continuous fault the new mode's filter happens to absorb (a level
     # sensor's bias): the one that explains the data after it better stands; for
@@ -124,7 +125,8 @@ def track(dg, t, u, y, missing, x0, mode0, dt):
     if hold.any():
         est, switches, dfaults = modes(dg, t, csamp, cost, nomode, ypred, W, missed, m,
                                              settle, hold=hold)
-        est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W, dg._asked_guardless)
+        est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W, dg._asked_guardless,
+                                   dg._reflex)
     # the segments of the mode estimate checked by the windowed evidence of every
     # mode (tolerances as nuisance): a switch the data say did not happen (stuck),
     # or one the tracker missed
@@ -285,6 +287,10 @@ def modes(dg, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None,
     switches = [Switch(float(t[k]), float(t[k0]), names[s_], names[g_], by_prior=byg == 1)
                 for k, k0, s_, g_, byg in sw]
     dg._by_guard = [bool(b) for *_, b in sw]
+    # per switch, for drop_blips: a guard switch out of a mode whose guard held from
+    # the tracker's entry into that mode to the switch (the automaton leaves the mode
+    # the moment it is in it: REFLEX)
+    dg._reflex = _reflex(sw, gl, gtrue, ypred)
     # per switch, for drop_blips: (the automaton asked for it: a guard of it held
     # loosely between its onset, less the guard's persistence, and its decision;
     # the residuals found it while no guard of it was near: GUARDLESS)
@@ -298,7 +304,16 @@ def modes(dg, t, csamp, cost, nomode, ypred, W, missed, m, settle, hold=None,
     dfaults = []
     dg._guardless = []        # (onset, k, source, target, next switch)
     ks = [int(r[0]) for r in sw]
+    # the residual switches of the blips drop_blips removes for a reflex return:
+    # their disagreement with the automaton is no switch's (a fault's onset moved
+    # the residuals into a mode the automaton leaves at once)
+    reflexed = {ks[i] for i in _reflex_blips([int(r[4]) != 0 for r in sw], ks,
+                                             dg._asked_guardless, dg._reflex,
+                                             [int(r[2]) for r in sw],
+                                             [int(r[3]) for r in sw], settle + W)}
     for k, kind, s_, g_ in dfl:
+        if kind != NO_MODE and kind != MISSED and k in reflexed:
+            continue
         if kind == GUARDLESS and k in ks:
             i = ks.index(k)
             if i + 1 < len(sw) and int(sw[i + 1][3]) == s_ and not sw[i + 1][4] \
@@ -438,7 +453,8 @@ def verified(dg, t, u, y, nu, sig, U, tau, sums, states, dt, W, settle, missed, 
                                            f"holding (switch stuck or failed?)", label))
         est, switches, dfaults = modes(dg, t, csamp, cost, nomode, ypred, W, missed, m,
                                              settle, hold=hold, force=force, block=block)
-        est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W, dg._asked_guardless)
+        est, switches = drop_blips(t, est, switches, dg._by_guard, settle + W, dg._asked_guardless,
+                                   dg._reflex)
     # a switch found not to happen is reported stuck once its guard held beyond
     # doubt (every output at either edge of its bound) while the data stayed in
     # the source mode (a guard that only grazed its threshold on a noisy
@@ -683,7 +699,72 @@ def switch_label(dg, s_, g_):
     return f"switch:{diff[0]}" if diff else None
 
 
-def drop_blips(t, est, switches, by_guard, span, guardless):
+def _reflex(sw, gl, gtrue, ypred) -> list:
+    """Per switch row of :func:`~diagnosis.robust_kernels.track_modes`: a guard
+    switch whose guard held on every sample from the tracker's entry into its
+    source mode (the previous switch's decision) to its own decision, on that
+    mode's prediction and on the prediction of the mode the tracker came from: the
+    automaton leaves the mode the moment it is entered, whichever of the two the
+    plant was in (a guard that holds only on the new mode's prediction may hold
+    because that filter reads a faulty sensor: the drivetrain's engaged filter,
+    which shares the two shafts' speed, pulls its motor speed down to a w2
+    reading of minus the load's, and "w1 <= 250" holds on it alone)."""
+    out = []
+    for i, (k, _, s_, g_, byg) in enumerate(sw):
+        k, s_, g_ = int(k), int(s_), int(g_)
+        if int(byg) != 1 or i == 0:
+            out.append(False)
+            continue
+        ke, p_ = int(sw[i - 1][0]), int(sw[i - 1][2])
+        rows = [r for r, g in enumerate(gl) if g[0] == s_ and g[1] == g_]
+        out.append(any(bool(gtrue[r, ke:k + 1].all())
+                       and bool(np.all(np.broadcast_to(np.asarray(
+                           gl[r][2](ypred[ke:k + 1, p_].T), dtype=bool), (k + 1 - ke,))))
+                       for r in rows))
+    return out
+
+
+def _reflex_blips(by_guard, idx, guardless, reflex, src, tgt, span) -> list:
+    """Indices of the switches that start a reflex blip (see :func:`drop_blips`)."""
+    out: list = []
+    if reflex is None:
+        return out
+    for k in range(len(idx)):
+        if by_guard[k] or guardless[k][0]:
+            continue
+        j = k + 1
+        while j < len(idx) and reflex[j] and idx[j] - idx[k] <= span \
+                and src[j] == tgt[j - 1]:
+            if tgt[j] == src[k]:
+                # ... unless the residuals go the same way again at once: the plant
+                # is there, a switch failed (the starter's bypass opening in "run")
+                again = j + 1 < len(idx) and not by_guard[j + 1] \
+                    and src[j + 1] == src[k] and tgt[j + 1] == tgt[k] \
+                    and idx[j + 1] - idx[j] <= span
+                if not again:
+                    out.append(k)
+                break
+            j += 1
+    return out
+    for k in range(len(idx)):
+        if by_guard[k] or guardless[k][0]:
+            continue
+        j, guarded = k + 1, False
+        # the way back: reflex guard switches, or residual switches the automaton
+        # did not ask for either, with at least one reflex (a pair of residual
+        # switches alone is drop_blips' own blip)
+        while j < len(idx) and idx[j] - idx[k] <= span and src[j] == tgt[j - 1] \
+                and (reflex[j] or not (by_guard[j] or guardless[j][0])):
+            guarded |= bool(reflex[j])
+            if tgt[j] == src[k]:
+                if guarded or j > k + 1:
+                    out.append(k)
+                break
+            j += 1
+    return out
+
+
+def drop_blips(t, est, switches, by_guard, span, guardless, reflex=None):
     """A switch found by the residuals alone and undone by them within ``span``
     samples is not a switch: a fault's onset moved the residuals (the mode
     estimate keeps the first mode; detection is not paused there).
@@ -693,13 +774,47 @@ def drop_blips(t, est, switches, by_guard, span, guardless):
     switch's onset to its decision) and whose undoing had no guard near is kept:
     a real switch the plant made, then left without its guard (a switch stuck
     right after it switched, or a fault the old mode's filter absorbs:
-    :func:`switch_or_fault` tells which)."""
+    :func:`switch_or_fault` tells which).
+
+    ``reflex`` (per switch, see :func:`modes`): a switch the residuals found and
+    the automaton did not ask for, undone within ``span`` samples by guard
+    switches each of whose guards held from the tracker's entry into its source
+    mode (a **reflex** return), is a blip too: the automaton would have left the
+    mode the residuals moved to the moment the plant entered it, so the plant
+    never stayed there, and the residuals' move was a fault's onset (a speed or a
+    current sensor's step that makes the starter's "start2" filter fit better for
+    a few samples while the speed is far above its 90 rad/s guard back to "run").
+    A plant that did switch there on its own (a switch failed) is found again by
+    the residuals once the guard has switched back: when they switch the same way
+    again within ``span`` samples, the first pair is kept (its pause covers the
+    switch, and its disagreement names the junction)."""
     keep, k = [], 0
     idx = [int(np.searchsorted(t, s.time)) for s in switches]
     on = [int(np.searchsorted(t, s.onset)) for s in switches]
     est = np.array(est)
+    ends = {}
+    if reflex is not None and len(reflex) == len(switches):
+        # the modes by name (a switch's source may be None: no mode explained the data)
+        names: dict = {}
+        for s in switches:
+            names.setdefault(s.source, len(names))
+            names.setdefault(s.target, len(names))
+        for k1 in _reflex_blips(list(by_guard), idx, guardless, reflex,
+                                [names[s.source] for s in switches],
+                                [names[s.target] for s in switches], span):
+            j = k1 + 1
+            while switches[j].target != switches[k1].source:
+                j += 1
+            ends[k1] = j
     while k < len(switches):
         s1 = switches[k]
+        if k in ends:
+            j = ends[k]
+            k0 = min(on[k], idx[k])
+            a = est[k0 - 1] if k0 > 0 else est[k0]
+            est[k0:idx[j]] = a
+            k = j + 1
+            continue
         if k + 1 < len(switches):
             s2 = switches[k + 1]
             if s2.target == s1.source and idx[k + 1] - idx[k] <= span \

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from _robust_runs import campaign_run
-from bondgraph.faults import SensorBias
+from bondgraph.faults import SensorBias, SensorGain
 from diagnosis.campaign.execute import diagnosed
 from diagnosis.robust import _jump_open
 from diagnosis.robust_options import RobustOptions
@@ -32,6 +32,13 @@ PAPER_643 = {"Cy": 1.5147928862473628e-06, "J": 4.119466326335605e-05, "La": 0.0
              "R": 10052.926255444248, "Ra": 3.989400119990872, "S": 1.0066955492142204,
              "Ua": 49.387948322181145, "f": 0.00026480421557657633, "g": 9.808335415796904,
              "k": 0.001950207628332489, "rho": 985.0792765204981}
+
+STARTER_390 = {"J": 0.0209491917727917, "K": 0.10419607413988735, "La": 0.004900327003111858,
+               "R1": 0.7780421230859192, "R2": 0.39745792586489137, "Ra": 0.20187850514524436,
+               "Rs": 0.05218967955096424, "U0": 24.60133772822467, "b": 0.02057309399951896}
+STARTER_180 = {"J": 0.020814750875264156, "K": 0.09618519255479903, "La": 0.0049270249918152995,
+               "R1": 0.7746867851191541, "R2": 0.418292436232508, "Ra": 0.20245846930036301,
+               "Rs": 0.05215817296335057, "U0": 22.94325961869279, "b": 0.019118845948724643}
 
 # (system, parameters, noise seed, fault, input profile, label, least mode right)
 CASES = [
@@ -47,6 +54,19 @@ CASES = [
     ("paper", PAPER_643, 1967246998916449977, SensorBias("l", 4.24901633628691,
                                                          offset=-0.267673455730414),
      1, "sensor:l", 0.99),
+    # run 390: a +15.7 rad/s speed bias (3.0x the reported size) at 6.3787 s, 1.3 ms
+    # before the bypass closes at 45 rad/s: the step falls in that switch's pause, and
+    # the other modes' filters never explain the current and the terminal voltage in
+    # "start1" (a starting resistor apart), so a pause rule asking every filter to
+    # explain every output before the step never opened (main: never detected; the
+    # biased speed then crossed the 90 rad/s guard 0.44 s early, switch:byp2 named)
+    ("dc_motor_starter", STARTER_390, 8950668346132249689,
+     SensorBias("w", 6.37871820837167, offset=15.7268391668687), 0, "sensor:w", 0.99),
+    # run 180: the speed reading scaled by 0.091 (gain -0.909, 2.4x) at 3.4128 s in
+    # "run" drops it under the 20 rad/s guard back to "start1" at the step (main: the
+    # guard switch's pause hid the step, switch:byp1 then component:J named)
+    ("dc_motor_starter", STARTER_180, 376719132066167439,
+     SensorGain("w", 3.41280673866933, factor=0.0908827744264781), 0, "sensor:w", 0.99),
 ]
 
 
@@ -60,7 +80,7 @@ def test_sensor_jump_that_switched_the_tracker_is_detected(system, par, seed, fa
     assert alarms.any() and not alarms[:k].any()
     # at the step, by the 3-sample rule
     assert int(np.argmax(alarms)) - k <= RobustOptions().persistence + 1
-    named = [n for _, n in diagnosed(r, "switch:valve").named]
+    named = [n for _, n in diagnosed(r, "switch").named]
     assert named and named[0] == label
     est = np.array([str(m) for m in r.mode_estimate], dtype=object)
     truth = np.array([str(m) for m in phys], dtype=object)
@@ -79,6 +99,21 @@ def test_jump_open_a_step_after_a_clean_window():
     z[100:106, :, 2] = np.array([4.0, 3.0, 2.0, 1.6, 1.2, 1.1])[:, None]
     got = _jump_open(z, W, P, settle)
     assert got[100:103, 2].all() and got.sum() == P
+
+
+def test_jump_open_other_modes_need_explain_only_the_jumping_output():
+    # the modes differ on output 0 (another configuration: mode 1's filter never
+    # explains it while the plant is in mode 0), and output 2 jumps in every mode
+    W, P, settle = 20, 3, 5
+    z = _z()
+    z[:, 1, 0] = 3.0
+    z[100:106, :, 2] = np.array([4.0, 3.0, 2.0, 1.6, 1.2, 1.1])[:, None]
+    got = _jump_open(z, W, P, settle)
+    assert got[100:103, 2].all() and got.sum() == P
+    # ... but some mode must explain every output: with none doing so, a fault
+    # may be under way
+    z[80:100, 0, 1] = 3.0
+    assert not _jump_open(z, W, P, settle).any()
 
 
 @pytest.mark.parametrize("case", ["ramp", "one_mode_explains", "fault_under_way", "short"])
@@ -129,3 +164,18 @@ def _diagnoser(system):
 ])
 def test_outputs_no_switch_can_make_jump(system, expected):
     assert _diagnoser(system)._continuous().tolist() == expected
+
+
+@pytest.mark.parametrize("system, expected", [
+    ("paper", [True, True, True]),
+    ("two_tanks_valve", [True, True]),
+    ("drivetrain_clutch", [True, True, True]),
+    ("buck_converter", [True, True]),
+    # vs = U - Rs i and vt = U - (Rs + Rst) i read the supply directly: a supply
+    # bias steps them as a sensor's bias would (campaign runs 221, 750, 932: with
+    # the jump rule open on vs, their supply biases were named sensor:vs, modes
+    # 0.98 -> 0.45-0.79)
+    ("dc_motor_starter", [True, True, False, False]),
+])
+def test_outputs_no_input_reaches_directly(system, expected):
+    assert _diagnoser(system)._no_feedthrough().tolist() == expected
