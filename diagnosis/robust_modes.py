@@ -746,22 +746,6 @@ def _reflex_blips(by_guard, idx, guardless, reflex, src, tgt, span) -> list:
                 break
             j += 1
     return out
-    for k in range(len(idx)):
-        if by_guard[k] or guardless[k][0]:
-            continue
-        j, guarded = k + 1, False
-        # the way back: reflex guard switches, or residual switches the automaton
-        # did not ask for either, with at least one reflex (a pair of residual
-        # switches alone is drop_blips' own blip)
-        while j < len(idx) and idx[j] - idx[k] <= span and src[j] == tgt[j - 1] \
-                and (reflex[j] or not (by_guard[j] or guardless[j][0])):
-            guarded |= bool(reflex[j])
-            if tgt[j] == src[k]:
-                if guarded or j > k + 1:
-                    out.append(k)
-                break
-            j += 1
-    return out
 
 
 def drop_blips(t, est, switches, by_guard, span, guardless, reflex=None):
