@@ -761,14 +761,24 @@ def guarded_size(dg, t, u, y, missing, dt, x0, q, onset, ks, f0, scale, c_tracke
     give on the biased input (:func:`~diagnosis.robust_guarded.guarded_modes`, the
     first pass's modes ``f0`` before ``ks``), when that cost is below
     ``c_tracked`` (the cost along the tracked modes at their best size), else None
-    (also when the guards cannot give modes). The size search is
-    :func:`rival_input`'s: a grid of ``+-2^k`` times ``scale`` (the input's largest
-    magnitude), ``k = -3..4``, refined by bounded Brent."""
+    (also when the guards cannot give modes). The size search starts from
+    :func:`rival_input`'s grid, ``+-2^k`` times ``scale`` (the input's largest
+    magnitude), ``k = -3..3``, widened an octave at a time on the side where the
+    grid's edge is its best point (a bias of 8 times the input is within the draws
+    of a supply's fault: the buck's 106-117 V on a 12 V supply), then refined by
+    bounded Brent between the best point's neighbours.
+
+    Notes
+    -----
+    The widening stops at 2^12 times the input (no cost found there is believed:
+    the record is then explained by an input no actuator delivers) or where the
+    edge's cost is not finite. Where the best point is inside the first grid the
+    search is :func:`rival_input`'s own."""
     from scipy.optimize import minimize_scalar
 
     from .robust_guarded import guarded_modes
 
-    if f0[ks] < 0:
+    if f0[ks] < 0 or not (np.isfinite(u).all() and np.isfinite(y).all()):
         return None
     memo: dict = {}
 
@@ -784,11 +794,22 @@ def guarded_size(dg, t, u, y, missing, dt, x0, q, onset, ks, f0, scale, c_tracke
                                             handover=True).sum())
         return memo[d]
 
-    grid = sorted(sg * scale * 2.0 ** k for k in range(-3, 5) for sg in (-1.0, 1.0))
+    grid = sorted(sg * scale * 2.0 ** k for k in range(-3, 4) for sg in (-1.0, 1.0))
     c = [cost(d) for d in grid]
     if not np.isfinite(c).any():
         return None
     i = int(np.argmin(c))
+    # widened while an edge is the best point (its cost finite)
+    while i in (0, len(grid) - 1) and math.isfinite(c[i]) \
+            and abs(grid[i]) < scale * 2.0 ** 12:
+        d = 2.0 * grid[i]
+        if i == 0:
+            grid.insert(0, d)
+            c.insert(0, cost(d))
+        else:
+            grid.append(d)
+            c.append(cost(d))
+        i = int(np.argmin(c))
     lo, hi = grid[max(0, i - 1)], grid[min(len(grid) - 1, i + 1)]
     minimize_scalar(cost, bounds=(lo, hi), method="bounded",
                     options={"xatol": 1e-2 * abs(grid[i]), "maxiter": 8})

@@ -50,8 +50,47 @@ def guarded_modes(dg, t, u, y, dt, ks, before, x0):
     first sample, started at the known initial state ``x0`` (state name -> value),
     else at the least-squares estimate of the first sample; the run from ``ks``
     starts in mode ``before[ks]`` (>= 0) from the state they reach there.
+
+    Parameters
+    ----------
+    dg : RobustDiagnoser
+        The diagnoser (its filters, guards and parameters).
+    t : (N,) array
+        Sample times [s].
+    u, y : (N, p), (N, m) arrays
+        Inputs and readings, finite (missing readings filled first, as
+        :meth:`~diagnosis.robust.RobustDiagnoser.run` does).
+    dt : float
+        Sample period [s].
+    ks : int
+        First sample the guards decide.
+    before : (N,) int array
+        Mode indices the filter is handed over along before ``ks``.
+    x0 : dict or None
+        Initial state (state name -> value).
+
+    Returns
+    -------
+    (N,) int array or None
+
+    Raises
+    ------
+    ValueError
+        When ``u`` or ``y`` holds a non-finite value (a NaN would stop the filter's
+        prediction, and with it every switch after it, silently).
+
+    Notes
+    -----
+    A guard decides on one prediction, not on evidence over a window: a switch the
+    guard's margin grazes within the noise is taken or missed by that prediction
+    alone (the buck's valleys where the off mode's prediction turns back just short
+    of the 0.75 A guard lose an on-time). The modes are meant for a size search
+    compared by the record's cost, not reported as the mode estimate.
     """
     N, m = y.shape
+    if not (np.isfinite(u).all() and np.isfinite(y).all()):
+        raise ValueError("guarded_modes: non-finite input or reading; fill missing samples "
+                         "first (RobustDiagnoser.run holds the last reading)")
     before = np.asarray(before)
     if _shared_states(dg) is None or not (0 <= ks < N) or before[ks] < 0:
         return None

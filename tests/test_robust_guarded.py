@@ -26,11 +26,14 @@ BUCK_259 = {"C": 4.756604362497936e-05, "L": 0.0009655805054298336, "R": 4.84028
             "Vin": 12.478354315351723}
 
 
-# the floor per plant: the tanks' valve switches on a level's steady ramp; the buck's
-# 58 switches include valleys where the off mode's prediction, pulled up by the
-# readings after the plant switched on, turns back short of the 0.75 A guard (a
-# switch missed: one on-time held off, ~140 samples at 12 V)
-@pytest.mark.parametrize("scenario, floor", [("two_tanks_noise", 0.99), ("buck_noise", 0.95)])
+# the floor per plant, with the filters the diagnoser runs on the record (its run
+# sets their rate to a fifth of the sample rate on a slow plant: the tanks' 0.45 ->
+# 2 rad/s, the buck's 9.3e3 -> 4e5): the tanks' guarded modes miss 2 of the valve's
+# 6 switches on this record (95.7 % of samples; 99.6 % with the slower filters a
+# diagnoser has before its first run); the buck's 58 switches include valleys where
+# the off mode's prediction turns back short of the 0.75 A guard (one on-time held
+# off, ~140 samples at 12 V; 98.1 %)
+@pytest.mark.parametrize("scenario, floor", [("two_tanks_noise", 0.95), ("buck_noise", 0.97)])
 def test_guarded_modes_follow_a_fault_free_plant(scenario, floor):
     """On a fault-free record of a plant off nominal (the scenario's noise), the guards
     on the filter's prediction give the plant's own modes on most samples."""
@@ -46,6 +49,9 @@ def test_guarded_modes_follow_a_fault_free_plant(scenario, floor):
                             parameters=par, mode0=sc.mode0)
     dt = float(tr.t[1] - tr.t[0])
     a0 = D.mode_names.index(sc.mode0)
+    # (the filters as the diagnoser configures them for this sample rate, as in
+    # rival_input: guarded_modes is called inside a run)
+    D.run(tr.t, tr.u_nominal, tr.y_measured, x0=sc.x0, mode0=sc.mode0)
     est = guarded_modes(D, tr.t, tr.u_nominal, tr.y_measured, dt, 0, np.full(len(tr.t), a0), sc.x0)
     assert est is not None and (est >= 0).all()
     truth = np.array([D.mode_names.index(str(x)) for x in tr.mode])
@@ -69,6 +75,20 @@ def test_guarded_modes_need_one_state_vector():
     u = np.zeros((N, len(D.input_names)))
     y = np.zeros((N, len(D.output_names)))
     assert guarded_modes(D, t, u, y, 1e-3, 0, np.zeros(N, int), None) is None
+
+
+def test_guarded_modes_refuse_a_non_finite_record():
+    """A NaN would stop the filter's prediction and every switch after it, silently."""
+    from diagnosis.robust_guarded import guarded_modes
+
+    sc, D = setup("two_tanks_noise")
+    N = 50
+    t = np.arange(N) * 1.0
+    u = np.zeros((N, len(D.input_names)))
+    y = np.zeros((N, len(D.output_names)))
+    y[N // 2, 0] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        guarded_modes(D, t, u, y, 1.0, 0, np.zeros(N, int), None)
 
 
 @pytest.mark.parametrize("par, seed, onset, size", [
