@@ -121,7 +121,8 @@ def _recursion_dense(Phi, Ga, Gb, h, jv, x0, w, r, x_last):
 #: input width (loop bounds known to the compiler: fully unrolled inner
 #: loops, ~1.4x the generic kernel on the paper's bank). Compiling one costs
 #: ~1-2 s once per (state size, width) and installation (numba's disk cache);
-#: shorter records use the generic kernel.
+#: shorter records use the loop specialised without it from
+#: :data:`LOOP_SPECIALISE_FROM`, and the generic kernel below that.
 SPECIALISE_FROM = 200_000
 #: ... and the loop specialised for the block size and input width
 #: (:func:`_specialised`: the generic loop's operations in the same order,
