@@ -13,7 +13,10 @@ the first pass reports there.
 Each case is one stored draw of the 1000-run campaigns
 (``models/campaigns/<system>_robust.yaml``, run number in the comment), rebuilt by
 ``_robust_runs.campaign_run``; main before this rule (0953aab) named another fault
-first on each.
+first on each. They are all the DC motor starter's: the rule was A/B'd on every run
+of the five systems' 1000-run campaigns that names an actuator or a component
+(tanks 179, drivetrain 225, buck 230, starter 217, paper 223) and moved starter runs
+only (92, 353, 224); the synthetic cases below test the rule itself, on no plant.
 """
 from __future__ import annotations
 

@@ -85,3 +85,41 @@ def test_drop_blips_reflex_return(spec, reflex, asked, dropped):
     # without the reflex flags only a pair of residual switches is a blip (the old rule)
     _, kept0 = drop_blips(T, est, sw, by_guard, 20, guardless)
     assert kept0 == sw
+
+
+@pytest.mark.parametrize("scenario", ["two_tanks_noise", "buck_noise", "drivetrain_noise",
+                                      "starter_noise"])
+def test_reflex_rule_leaves_a_fault_free_plants_switches(scenario, monkeypatch):
+    """On a fault-free record of a plant off nominal (the scenario's noise), every call of
+    ``drop_blips`` keeps what it kept without the reflex flags: a real switch followed
+    by a guard's return is not read as a fault's blip (the two tanks' valve, the buck's
+    hysteresis, the drivetrain's clutch, the starter's contactors)."""
+    import bondgraph
+    import diagnosis.robust_accommodate as ra
+    import diagnosis.robust_modes as rm
+
+    from _robust_runs import setup
+
+    calls = []
+    orig = rm.drop_blips
+
+    def checked(t, est, switches, by_guard, span, guardless, reflex=None):
+        out = orig(t, est, switches, by_guard, span, guardless, reflex)
+        if reflex is not None:
+            ref = orig(t, est, switches, by_guard, span, guardless)
+            calls.append((len(switches), out[1] == ref[1]
+                          and np.array_equal(np.asarray(out[0]), np.asarray(ref[0]))))
+        return out
+
+    monkeypatch.setattr(rm, "drop_blips", checked)
+    monkeypatch.setattr(ra, "drop_blips", checked)
+    sc, D = setup(scenario)
+    m = sc.model
+    rng = np.random.default_rng(11)
+    par = {k: p.value * (1 + rng.uniform(-0.05, 0.05)) for k, p in m.parameters.items()
+           if not p.derived}
+    tr = bondgraph.simulate(m, sc.t_end, sc.dt, x0=sc.x0, noise=sc.noise, seed=11,
+                            parameters=par, mode0=sc.mode0)
+    D.run(tr.t, tr.u_nominal, tr.y_measured, x0=sc.x0, mode0=sc.mode0)
+    assert calls and sum(n for n, _ in calls) >= 1
+    assert all(same for _, same in calls)
