@@ -28,6 +28,19 @@ def setup(scenario: str):
     return _CACHE[scenario]
 
 
+def fault_free_record(scenario: str, seed: int):
+    """``(scenario, diagnoser, trajectory)``: a fault-free record of a plant off nominal
+    (base parameters within +-5 %, drawn from ``seed``; the scenario's noise)."""
+    sc, D = setup(scenario)
+    m = sc.model
+    rng = np.random.default_rng(seed)
+    par = {k: p.value * (1 + rng.uniform(-0.05, 0.05)) for k, p in m.parameters.items()
+           if not p.derived}
+    tr = bondgraph.simulate(m, sc.t_end, sc.dt, x0=sc.x0, noise=sc.noise, seed=seed,
+                            parameters=par, mode0=sc.mode0)
+    return sc, D, tr
+
+
 def faulty_run(scenario: str, fault, seed: int):
     """``(scenario, trajectory, result)``: ``fault`` on a plant off nominal (seed ``seed``)."""
     sc, D = setup(scenario)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from _robust_runs import campaign_run, setup
+from _robust_runs import campaign_run, fault_free_record, setup
 from bondgraph.faults import ActuatorBias
 
 BUCK_220 = {"C": 4.7714841671243834e-05, "L": 0.0010012169700938155, "R": 5.098307375103829,
@@ -37,16 +37,9 @@ BUCK_259 = {"C": 4.756604362497936e-05, "L": 0.0009655805054298336, "R": 4.84028
 def test_guarded_modes_follow_a_fault_free_plant(scenario, floor):
     """On a fault-free record of a plant off nominal (the scenario's noise), the guards
     on the filter's prediction give the plant's own modes on most samples."""
-    import bondgraph
     from diagnosis.robust_guarded import guarded_modes
 
-    sc, D = setup(scenario)
-    m = sc.model
-    rng = np.random.default_rng(5)
-    par = {k: p.value * (1 + rng.uniform(-0.05, 0.05)) for k, p in m.parameters.items()
-           if not p.derived}
-    tr = bondgraph.simulate(m, sc.t_end, sc.dt, x0=sc.x0, noise=sc.noise, seed=5,
-                            parameters=par, mode0=sc.mode0)
+    sc, D, tr = fault_free_record(scenario, 5)
     dt = float(tr.t[1] - tr.t[0])
     a0 = D.mode_names.index(sc.mode0)
     # (the filters as the diagnoser configures them for this sample rate, as in

@@ -94,11 +94,10 @@ def test_reflex_rule_leaves_a_fault_free_plants_switches(scenario, monkeypatch):
     ``drop_blips`` keeps what it kept without the reflex flags: a real switch followed
     by a guard's return is not read as a fault's blip (the two tanks' valve, the buck's
     hysteresis, the drivetrain's clutch, the starter's contactors)."""
-    import bondgraph
     import diagnosis.robust_accommodate as ra
     import diagnosis.robust_modes as rm
 
-    from _robust_runs import setup
+    from _robust_runs import fault_free_record
 
     calls = []
     orig = rm.drop_blips
@@ -113,13 +112,7 @@ def test_reflex_rule_leaves_a_fault_free_plants_switches(scenario, monkeypatch):
 
     monkeypatch.setattr(rm, "drop_blips", checked)
     monkeypatch.setattr(ra, "drop_blips", checked)
-    sc, D = setup(scenario)
-    m = sc.model
-    rng = np.random.default_rng(11)
-    par = {k: p.value * (1 + rng.uniform(-0.05, 0.05)) for k, p in m.parameters.items()
-           if not p.derived}
-    tr = bondgraph.simulate(m, sc.t_end, sc.dt, x0=sc.x0, noise=sc.noise, seed=11,
-                            parameters=par, mode0=sc.mode0)
+    sc, D, tr = fault_free_record(scenario, 11)
     D.run(tr.t, tr.u_nominal, tr.y_measured, x0=sc.x0, mode0=sc.mode0)
     assert calls and sum(n for n, _ in calls) >= 1
     assert all(same for _, same in calls)
