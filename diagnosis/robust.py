@@ -212,6 +212,25 @@ class RobustDiagnoser:
         self._fit_misfit = math.inf  # ... its cost over the noise level (<= 1: explained)
         self._cache: dict = {}
 
+    def _configuration_matrices(self):
+        """``[(state names, C, D)]`` (numeric, 2-D) of every mode and every stuck
+        configuration (``options.configurations``), or None when one's matrices
+        cannot be evaluated at the nominal parameters (cached)."""
+        if "configurations" not in self._cache:
+            confs = list(self._models.values()) + list(
+                (getattr(self.options, "configurations", None) or {}).values())
+            rows = []
+            for ss in confs:
+                try:
+                    _, _, C, D = (np.atleast_2d(np.asarray(M, float))
+                                  for M in numeric_abcd(ss, self.params))
+                except (RobustError, ValueError, TypeError, KeyError):
+                    rows = None
+                    break
+                rows.append((list(getattr(ss, "states", None) or []), C, D))
+            self._cache["configurations"] = rows
+        return self._cache["configurations"]
+
     def _no_feedthrough(self):
         """(m,) bool: outputs no input reaches directly (a zero ``D`` row in every
         mode and stuck configuration). An actuator's step moves such an output only
@@ -219,15 +238,9 @@ class RobustDiagnoser:
         voltage, ``vs = U - Rs i``) jumps with it as a sensor's step would, so a jump
         there is no evidence of a reading's fault (:func:`_jump_open`)."""
         if "no_feedthrough" not in self._cache:
-            confs = list(self._models.values()) + list(
-                (getattr(self.options, "configurations", None) or {}).values())
-            ok = np.ones(len(self.output_names), dtype=bool)
-            for ss in confs:
-                try:
-                    D = np.atleast_2d(np.asarray(numeric_abcd(ss, self.params)[3], float))
-                except (RobustError, ValueError, TypeError, KeyError):
-                    ok[:] = False
-                    break
+            rows = self._configuration_matrices()
+            ok = np.full(len(self.output_names), rows is not None)
+            for _, _, D in rows or ():
                 if D.shape[0] != ok.size:
                     ok[:] = False
                     break
@@ -248,17 +261,9 @@ class RobustDiagnoser:
         (the buck's inductor with both switches off) or merges two (a clutch
         engaging shares the inertias' momentum) re-initialises them at once."""
         if "continuous" not in self._cache:
-            confs = list(self._models.values()) + list(
-                (getattr(self.options, "configurations", None) or {}).values())
-            rows = []
-            for ss in confs:
-                try:
-                    _, _, C, D = (np.atleast_2d(np.asarray(M, float))
-                                  for M in numeric_abcd(ss, self.params))
-                except (RobustError, ValueError, TypeError, KeyError):
-                    rows = None
-                    break
-                names = list(getattr(ss, "states", None) or [])
+            confs = self._configuration_matrices()
+            rows = None if confs is None else []
+            for names, C, D in confs or ():
                 if len(names) != C.shape[1] or C.shape[0] != len(self.output_names):
                     rows = None
                     break
