@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from .robust_filters import start_state
-from .robust_size import _affine_guards, _margins, _shared_states
+from .robust_size import _guard_margins, _shared_states
 
 __all__ = ["guarded_modes"]
 
@@ -94,7 +94,7 @@ def guarded_modes(dg, t, u, y, dt, ks, before, x0):
     before = np.asarray(before)
     if _shared_states(dg) is None or not (0 <= ks < N) or before[ks] < 0:
         return None
-    affine = _affine_guards(dg, _margins(dg))
+    affine = _guard_margins(dg)[1]
     if affine is None:
         return None
     banks = dg._banks(dt)

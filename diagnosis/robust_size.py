@@ -116,6 +116,20 @@ def _margins(dg):
     return out
 
 
+def _guard_margins(dg):
+    """``(_margins(dg), _affine_guards(dg, margins))``, once per diagnoser (the
+    automaton and the outputs do not change between records; each costs ~3 ms of
+    sympy, and the guarded size search asks for them ~24 times per run it reaches)."""
+    cache = getattr(dg, "_cache", None)
+    if cache is not None and "guard_margins" in cache:
+        return cache["guard_margins"]
+    g = _margins(dg)
+    out = (g, _affine_guards(dg, g))
+    if cache is not None:
+        cache["guard_margins"] = out
+    return out
+
+
 def _affine_guards(dg, guards):
     """Per mode index, the margins of the guards out of it as ``(Ga, gb, targets)``
     with ``g(y) = Ga @ y + gb`` (in the order of ``guards``), for the compiled
@@ -194,7 +208,7 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
         A, B, C, D = (np.atleast_2d(np.asarray(M, float))
                       for M in numeric_abcd(ss_of[int(est[0])], dg.params))
         xs0 = np.linalg.lstsq(C, y[0] - D @ u[0], rcond=None)[0]
-    guards = _margins(dg)
+    guards, affine = _guard_margins(dg)
     if guards is None:
         return None
     a0 = int(est[0])
@@ -204,7 +218,6 @@ def record_size(dg, t, u, y, missing, dt, est, k1, name, d0, W, x0=None, max_ite
 
     segment_until: Any = None
     advance_modal: Any = None
-    affine = _affine_guards(dg, guards)
     if affine is not None and enabled():
         from .segment_kernels import advance as advance_modal, segment_until
     memo: dict = {}
