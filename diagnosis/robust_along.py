@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from .robust_accommodate import corrected_reading, retrack_corrected
+from .robust_isolate import max_level
 from .robust_modes import track, unguarded_before
 
 __all__ = ["drift_along", "drift_taken"]
@@ -72,7 +73,6 @@ def drift_along(dg, t, u, nu, sig, tau, U, ia, states, banks, k0, kd, W, settle,
     sizes.
     """
     from .robust_detectable import _plant_response
-    from scipy.special import ndtri
 
     N = ia.shape[0]
     a0 = int(ia[kd])
@@ -174,7 +174,7 @@ def drift_along(dg, t, u, nu, sig, tau, U, ia, states, banks, k0, kd, W, settle,
         within = best_of(s0, kd + 1)
         if across is None:
             return None
-        chi = max(6.63 * tc0, tc0 * float(ndtri(0.005 / max(1, len(memo)))) ** 2)
+        chi = max_level(tc0, max(1, len(memo)))
         ref = min(float(ce[Ns]), within[0] if within is not None else math.inf)
         if not across[0] + chi < ref:
             return None
@@ -228,7 +228,6 @@ def drift_taken(dg, t, u, y, missing, x0, mode0, dt, nu, sig, tau, U, ia, states
         if retrack_corrected(dg, t, u, y, missing, x0, mode0, dt, je, estimate, kre, settle,
                              est, switches, dfaults, kd) is not None:
             return None
-    from scipy.special import ndtri
 
     ja = dg.output_names.index(along["candidate"].split(":", 1)[1])
     Ns_a = along["Ns"]
@@ -251,7 +250,7 @@ def drift_taken(dg, t, u, y, missing, x0, mode0, dt, nu, sig, tau, U, ia, states
             if fit is not None and riv is not None:
                 tc_ = float(np.mean(tau[int(ia[kd])]))
                 n_ = fit["tries"] + riv["tries"]
-                chi_ = max(6.63 * tc_, tc_ * float(ndtri(0.005 / n_)) ** 2)
+                chi_ = max_level(tc_, n_)
                 if not fit["J"] + chi_ < riv["J"]:
                     return None
             return ka, along
@@ -260,7 +259,8 @@ def drift_taken(dg, t, u, y, missing, x0, mode0, dt, nu, sig, tau, U, ia, states
         y2 = corrected_reading(t, y, ja, along)
         if y2 is None:
             return None
-        e2 = np.asarray(track(dg, t, u, y2, missing, x0, mode0, dt)[17])
+        *_, e2, _, _ = track(dg, t, u, y2, missing, x0, mode0, dt)   # (est, switches, dfaults) last
+        e2 = np.asarray(e2)
         again = drift_along(dg, t, u, nu, sig, tau, U, np.where(e2 >= 0, e2, 0), states, banks,
                             kdet, kd, W, settle, only=key_a, gate=False)
         if again is None or (again["k"] == ka and again["size"] == along["size"]):

@@ -15,7 +15,7 @@ import numpy as np
 from .robust_filters import DFilter, numeric_abcd, parameter_value
 from .robust_hypotheses import key_target, responses
 
-__all__ = ["onset_search", "isolate", "refine_parameter", "shifted_fit"]
+__all__ = ["onset_search", "isolate", "refine_parameter", "shifted_fit", "max_level"]
 
 
 def onset_search(dg, t, u, y, nu, sig, tau, U, ia, states, k0, kd, W, settle,
@@ -182,11 +182,10 @@ def onset_search(dg, t, u, y, nu, sig, tau, U, ia, states, k0, kd, W, settle,
         J, key = score(k, a0, drifts=True)
         if key is not None and (best is None or J < best[0]):
             best, drift = (J, k, a0, key), True
-    from scipy.special import ndtri
 
     tc0 = float(np.mean(tau[a0]))
     chi = 6.63 * tc0
-    chi_s = max(chi, tc0 * float(ndtri(0.005 / span.size)) ** 2)
+    chi_s = max_level(tc0, span.size)
     if J0 is None:
         return k0, ia
     grid_ok = best is not None and best[3] is not None and best[0] + chi < J0
@@ -544,3 +543,13 @@ def _sensor_gain(key) -> bool:
     """Whether hypothesis ``key`` is a sensor gain, whose fit reads ``d'`` times
     the reading (``d' = g / (1 + g)``) rather than the size itself."""
     return key[1] == "gain" and key[0].startswith("sensor:")
+
+
+def max_level(tc: float, n: int) -> float:
+    """The chi-square level (1 % each side, one degree of freedom, inflated by the
+    residuals' correlation time ``tc`` in samples) of the maximum of ``n`` tried
+    onsets or hypotheses: Bonferroni's ``0.005 / n`` tail, at least the single
+    test's 6.63."""
+    from scipy.special import ndtri
+
+    return max(6.63 * tc, tc * float(ndtri(0.005 / n)) ** 2)
